@@ -1,0 +1,72 @@
+"""Compile CasADi functions to native code, cached on disk, with an interpreted fallback.
+
+The generated C source is hashed (with the CasADi version and compiler flags);
+the shared library lives in ``$BALANCE_OPT_CACHE`` (default
+``~/.cache/balance_opt``) and is reused by every later process. Where no C
+compiler is found, or ``BALANCE_OPT_COMPILE=0`` is set, or compilation fails,
+the CasADi virtual machine evaluates the same functions (slower, same results).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+import casadi as ca
+
+__all__ = ["compile_functions", "cache_dir", "compiler"]
+
+_FLAGS = ["-O3", "-fPIC", "-shared"]
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("BALANCE_OPT_CACHE", Path.home() / ".cache" / "balance_opt"))
+
+
+def compiler() -> str | None:
+    """The C compiler used, or None when compilation is disabled or none exists."""
+    if os.environ.get("BALANCE_OPT_COMPILE", "1") == "0":
+        return None
+    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if cc and shutil.which(cc):
+            return cc
+    return None
+
+
+def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, ca.Function]:
+    """Native versions of ``functions`` (by name); the originals where compiling is impossible."""
+    cc = compiler()
+    if cc is None:
+        return {f.name(): f for f in functions}
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    for f in functions:
+        gen.add(f)
+    source = gen.dump()
+    key = hashlib.sha256((source + ca.__version__ + " ".join(_FLAGS)).encode()).hexdigest()[:20]
+    folder = cache_dir()
+    library = folder / f"{name}_{key}.so"
+    if not library.exists():
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=folder) as tmp:
+                c_file = Path(tmp) / f"{name}.c"
+                c_file.write_text(source)
+                so_tmp = Path(tmp) / f"{name}.so"
+                subprocess.run([cc, *_FLAGS, str(c_file), "-o", str(so_tmp), "-lm"], check=True, capture_output=True)
+                os.replace(so_tmp, library)  # atomic: concurrent processes see all or nothing
+        except (OSError, subprocess.CalledProcessError) as exc:
+            detail = getattr(exc, "stderr", b"") or b""
+            warnings.warn(
+                f"compiling {name} with {cc} failed ({exc}; {detail.decode(errors='replace')[:300]}); "
+                "falling back to the slower interpreted CasADi functions",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return {f.name(): f for f in functions}
+    return {f.name(): ca.external(f.name(), str(library)) for f in functions}

@@ -1,0 +1,209 @@
+"""The compiled closed-loop rollout: fixed-step RK4 of the robot under a strategy.
+
+One CasADi function integrates the whole horizon (``mapaccum`` over an RK4 step
+whose right-hand side evaluates the strategy's law at every stage, so the
+switching law acts continuously), and carries running summaries in an augmented
+state: failure times, peak CoP and torques, recovery effort. It is compiled once
+per chain layout (n, joint signs), strategy, step count and hold setting, and
+takes the setpoint, gain, Region of Trust, robot parameters, step size and fall
+angle at call time, so one library serves every pose, robot and locked model.
+
+Layout of the call-time parameter vector ``theta``:
+``q_ref (n) | K (n*2n, column-major) | tau_ref (n) | lo | hi | P (4n+1) | dt | fall | window_start | cop_tol``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .compiled import compile_functions
+from .strategies import law
+
+__all__ = ["SUMMARY", "Layout", "rollout_functions", "pack_theta", "NEVER"]
+
+NEVER = 1e30  # "time" of an event that did not happen
+
+# Summary fields of the augmented state, after x = (q, dq).
+SUMMARY = (
+    "t", "effort", "effort_rel", "cop_excess", "fy_min", "dev_max", "alpha_min", "alpha_max",
+    "t_last_adapted", "t_last_switch", "mode_prev", "window_dev_max", "window_adapted", "cop_max", "cop_min",
+    "t_cop_exit", "t_liftoff", "t_alpha", "t_fall",
+)
+_INIT = {
+    "t": 0.0, "effort": 0.0, "effort_rel": 0.0, "cop_excess": -NEVER, "fy_min": NEVER, "dev_max": 0.0,
+    "alpha_min": 1.0, "alpha_max": 1.0, "t_last_adapted": -1.0, "t_last_switch": -1.0, "mode_prev": 0.0,
+    "window_dev_max": 0.0, "window_adapted": 0.0, "cop_max": -NEVER, "cop_min": NEVER, "t_cop_exit": NEVER,
+    "t_liftoff": NEVER, "t_alpha": NEVER, "t_fall": NEVER,
+}
+DIAGNOSTICS = ("t", "cop", "cop_default", "fx", "fy", "mode", "alpha")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Index bookkeeping of the augmented state for an n-link chain."""
+
+    n: int
+    hold: bool
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.n
+
+    def index(self, name: str) -> int:
+        return self.nx + SUMMARY.index(name)
+
+    @property
+    def peak_tau(self) -> slice:
+        start = self.nx + len(SUMMARY)
+        return slice(start, start + self.n)
+
+    @property
+    def held_tau(self) -> slice:
+        start = self.nx + len(SUMMARY) + self.n
+        return slice(start, start + (self.n if self.hold else 0))
+
+    @property
+    def size(self) -> int:
+        return self.nx + len(SUMMARY) + self.n * (2 if self.hold else 1)
+
+    @property
+    def theta_size(self) -> int:
+        n = self.n
+        return n + 2 * n * n + n + 2 + (4 * n + 1) + 4
+
+    def initial(self, x0: np.ndarray) -> np.ndarray:
+        """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B)."""
+        B = x0.shape[0]
+        aug = np.zeros((self.size, B))
+        aug[: self.nx] = x0.T
+        for name, value in _INIT.items():
+            aug[self.index(name)] = value
+        return aug
+
+
+def pack_theta(q_ref, K, tau_ref, rot, P, dt, fall, window_start, cop_tol) -> np.ndarray:
+    """The call-time parameter vector (see the module docstring)."""
+    return np.concatenate([
+        np.ravel(q_ref), np.asarray(K, dtype=float).ravel(order="F"), np.ravel(tau_ref), np.ravel(rot),
+        np.ravel(P), [dt, fall, window_start, cop_tol],
+    ])
+
+
+def _unpack(theta: ca.SX, n: int):
+    i = 0
+
+    def take(k):
+        nonlocal i
+        out = theta[i : i + k]
+        i += k
+        return out
+
+    q_ref = take(n)
+    K = ca.reshape(take(2 * n * n), n, 2 * n)
+    tau_ref = take(n)
+    lo, hi = take(1), take(1)
+    P = take(4 * n + 1)
+    dt, fall, window_start, cop_tol = take(1), take(1), take(1), take(1)
+    return q_ref, K, tau_ref, lo, hi, P, dt, fall, window_start, cop_tol
+
+
+def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every: int):
+    """SX step function aug -> (aug_next, diagnostics at the step's start)."""
+    L = Layout(n, hold_every > 0)
+    aug = ca.SX.sym("aug", L.size)
+    theta = ca.SX.sym("theta", L.theta_size)
+    q_ref, K, tau_ref, lo, hi, P, dt, fall, window_start, cop_tol = _unpack(theta, n)
+    x = aug[: 2 * n]
+    get = {name: aug[L.index(name)] for name in SUMMARY}
+    t = get["t"]
+
+    def evaluate(xs, tau_default=None):
+        return law(n, signs, strategy, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default)
+
+    now = evaluate(x)
+    if L.hold:
+        # zero-order hold of the default torques: refresh every ``hold_every`` steps
+        step_index = ca.floor(t / dt + 0.5)
+        refresh = ca.fmod(step_index, hold_every) < 0.5
+        held_default = ca.if_else(refresh, now.tau_default, aug[L.held_tau])
+        now = evaluate(x, held_default)
+
+    def rhs(xs, out):
+        tau = out.tau
+        return ca.vertcat(xs[n:], out.ddq, ca.sumsqr(tau), ca.sumsqr(tau - tau_ref))
+
+    def stage(xs):
+        return rhs(xs, evaluate(xs, held_default if L.hold else None))
+
+    z0 = ca.vertcat(x, 0, 0)
+    k1 = rhs(x, now)
+    k2 = stage((z0 + dt / 2 * k1)[: 2 * n])
+    k3 = stage((z0 + dt / 2 * k2)[: 2 * n])
+    k4 = stage((z0 + dt * k3)[: 2 * n])
+    dz = dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    dev = ca.mmax(ca.fabs(x[:n] - q_ref))
+    fallen = ca.logic_not(dev <= fall)  # NaN counts as fallen
+    adapting = now.mode != 0
+    cop_excess = ca.fmax(now.cop - hi, lo - now.cop)
+    in_window = t >= window_start - 1e-12
+
+    new = dict(get)
+    new["t"] = t + dt
+    new["effort"] = get["effort"] + dz[2 * n]
+    new["effort_rel"] = get["effort_rel"] + dz[2 * n + 1]
+    new["cop_excess"] = ca.fmax(get["cop_excess"], cop_excess)
+    new["fy_min"] = ca.fmin(get["fy_min"], now.grf[1])
+    new["dev_max"] = ca.fmax(get["dev_max"], dev)
+    new["alpha_min"] = ca.fmin(get["alpha_min"], now.alpha)
+    new["alpha_max"] = ca.fmax(get["alpha_max"], now.alpha)
+    new["t_last_adapted"] = ca.if_else(adapting, t, get["t_last_adapted"])
+    new["t_last_switch"] = ca.if_else(now.mode != get["mode_prev"], t, get["t_last_switch"])
+    new["mode_prev"] = now.mode
+    new["window_dev_max"] = ca.if_else(in_window, ca.fmax(get["window_dev_max"], dev), get["window_dev_max"])
+    new["window_adapted"] = ca.if_else(ca.logic_and(in_window, adapting), 1, get["window_adapted"])
+    new["cop_max"] = ca.fmax(get["cop_max"], now.cop)
+    new["cop_min"] = ca.fmin(get["cop_min"], now.cop)
+    new["t_cop_exit"] = ca.fmin(get["t_cop_exit"], ca.if_else(cop_excess > cop_tol, t, NEVER))
+    new["t_liftoff"] = ca.fmin(get["t_liftoff"], ca.if_else(now.grf[1] <= 0, t, NEVER))
+    alpha_bad = ca.logic_or(now.alpha < -1e-12, now.alpha > 1 + 1e-12)
+    new["t_alpha"] = ca.fmin(get["t_alpha"], ca.if_else(alpha_bad, t, NEVER))
+    new["t_fall"] = get["t_fall"]
+
+    moved = ca.vertcat(
+        x + dz[: 2 * n],
+        *[new[name] for name in SUMMARY],
+        ca.fmax(aug[L.peak_tau], ca.fabs(now.tau)),
+        *( [held_default] if L.hold else [] ),
+    )
+    # A fallen (or non-finite) robot is frozen where it fell; only the clock runs on.
+    frozen = ca.SX(aug)
+    frozen[L.index("t")] = t + dt
+    frozen[L.index("t_fall")] = ca.fmin(get["t_fall"], t)
+    aug_next = ca.if_else(fallen, frozen, moved)
+
+    diag = ca.vertcat(t, now.cop, now.cop_default, now.grf[0], now.grf[1], now.mode, now.alpha, now.tau, now.tau_default)
+    both = ca.cse(ca.vertcat(aug_next, diag))
+    return aug, theta, both[: L.size], both[L.size :]
+
+
+@lru_cache(maxsize=None)
+def rollout_functions(n: int, signs: tuple[int, ...], strategy: str, steps: int, hold_every: int = 0):
+    """Compiled ``summary(aug0, theta) -> aug_N`` and ``trajectory(aug0, theta) -> (aug_1..N, diag_0..N-1)``."""
+    L = Layout(n, hold_every > 0)
+    aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every)
+    summary_step = ca.Function("summary_step", [aug, theta], [step_out])
+    traj_step = ca.Function("traj_step", [aug, theta], [step_out, diag])
+    tag = f"{strategy}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_{steps}_h{hold_every}"
+    aug0 = ca.MX.sym("aug0", L.size)
+    theta0 = ca.MX.sym("theta", L.theta_size)
+    final = summary_step.fold(steps)(aug0, theta0)
+    summary = ca.Function(f"summary_{tag}", [aug0, theta0], [final], ["aug0", "theta"], ["augN"])
+    a_all, d_all = traj_step.mapaccum("traj_acc", steps)(aug0, theta0)
+    trajectory = ca.Function(f"trajectory_{tag}", [aug0, theta0], [a_all, d_all], ["aug0", "theta"], ["aug", "diag"])
+    compiled = compile_functions(f"rollout_{tag}", [summary, trajectory])
+    return L, compiled[summary.name()], compiled[trajectory.name()]

@@ -1,0 +1,304 @@
+"""Closed-loop push recovery: settings, failure criteria, outcomes and trajectories.
+
+A simulation starts with the robot at rest at its setpoint ``q_ref``, applies an
+impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``) and
+integrates the closed loop under a strategy (``lqr``, ``atr`` or ``utr``) for the
+horizon with the compiled RK4 rollout of :mod:`balance_opt.rollout`.
+
+Failure criteria (:class:`Criteria`), all explicit and configurable:
+
+* ``cop_in_rot``: for the listed strategies (default only ``lqr``, the paper's
+  definition) the run fails as soon as the CoP leaves the Region of Trust;
+* ``fall_angle``: a fall when any ``|q_i - q_ref,i|`` exceeds it (default pi/2 rad);
+  the rollout freezes there;
+* ``lift_off``: failure when ``f_y <= 0`` (the foot would leave the ground);
+* ``alpha_range``: for UTR, failure when the needed alpha leaves [0, 1];
+* success: ``"final"`` requires ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``
+  at the horizon; ``"window"`` requires, over the last ``window`` seconds, the default
+  law active throughout and ``max |q - q_ref| < q_tol``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, asdict, replace
+from typing import Sequence
+
+import numpy as np
+
+from .control import LQR
+from .dynamics import Model
+from .rollout import NEVER, Layout, pack_theta, rollout_functions
+from .strategies import STRATEGIES
+
+__all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint"]
+
+CHUNK_STEPS = 250  # failures end a batched run early, chunk by chunk
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Integration settings: horizon [s], RK4 step dt [s], and an optional zero-order-hold
+    control period [s] (a multiple of dt; None evaluates the law continuously)."""
+
+    horizon: float = 4.0
+    dt: float = 1e-3
+    control_period: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.dt > 0 and self.horizon > 0):
+            raise ValueError(f"horizon and dt must be > 0 s, got horizon={self.horizon}, dt={self.dt}")
+        steps = self.horizon / self.dt
+        if abs(steps - round(steps)) > 1e-6 * steps:
+            raise ValueError(f"horizon {self.horizon} s must be a whole number of steps dt={self.dt} s")
+        if self.control_period is not None:
+            k = self.control_period / self.dt
+            if self.control_period <= 0 or abs(k - round(k)) > 1e-6 * max(k, 1):
+                raise ValueError(
+                    f"control_period {self.control_period} s must be a positive multiple of dt={self.dt} s"
+                )
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.horizon / self.dt))
+
+    @property
+    def hold_every(self) -> int:
+        return 0 if self.control_period is None else int(round(self.control_period / self.dt))
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """What counts as surviving a push (see the module docstring); angles [rad], rates [rad/s], times [s]."""
+
+    cop_in_rot: tuple[str, ...] = ("lqr",)
+    fall_angle: float = math.pi / 2
+    lift_off: bool = True
+    alpha_range: bool = True
+    success: str = "final"
+    q_tol: float = 1e-2
+    dq_tol: float = 5e-2
+    window: float = 1.0
+    cop_tol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "cop_in_rot", tuple(self.cop_in_rot))
+        bad = set(self.cop_in_rot) - set(STRATEGIES)
+        if bad:
+            raise ValueError(f"cop_in_rot names unknown strategies {sorted(bad)}; allowed: {list(STRATEGIES)}")
+        if self.success not in ("final", "window"):
+            raise ValueError(f"success must be 'final' or 'window', got {self.success!r}")
+        if not (self.fall_angle > 0 and self.q_tol > 0 and self.dq_tol > 0 and self.window > 0):
+            raise ValueError("fall_angle, q_tol, dq_tol and window must be > 0")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Result of one push: survived or not, why, and what the run cost.
+
+    ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
+    ``"alpha_out_of_range"``, ``"fall"``, ``"not_recovered"``; ``t_fail`` its time [s]
+    (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
+    largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
+    last change between default and adapted torques (None if never); ``effort`` the
+    integral of |tau|^2 [N^2 m^2 s]; ``effort_rel`` that of |tau - Phi(q_ref)|^2;
+    ``peak_tau`` max |tau_i| [N m]."""
+
+    push: float
+    survived: bool
+    reason: str
+    t_fail: float | None
+    peak_cop: float
+    cop_range: tuple[float, float]
+    last_switch_s: float | None
+    effort: float
+    effort_rel: float
+    peak_tau: tuple[float, ...]
+    alpha_range: tuple[float, float]
+    min_fy: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A rollout sampled every dt: arrays of shape (N+1, ...) with t [s], q [rad], dq [rad/s],
+    tau and tau_default [N m] (the last sample repeats the one before), cop and cop_default [m],
+    grf (f_x, f_y) [N], com (x, y) [m], mode (+1 toe edge, -1 heel edge, 0 default), alpha."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tau_default: np.ndarray
+    cop: np.ndarray
+    cop_default: np.ndarray
+    grf: np.ndarray
+    com: np.ndarray
+    mode: np.ndarray
+    alpha: np.ndarray
+    outcome: Outcome
+    strategy: str
+    q_ref: np.ndarray
+
+
+def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarray]:
+    """The model and setpoint to simulate: the chain itself, or its joint-locked lump."""
+    q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
+    if locked:
+        return model.locked(q_ref), model.locked_pose(q_ref)
+    return model, q_ref
+
+
+class Simulator:
+    """Pushes of a robot at rest at ``q_ref`` under one strategy, batched and compiled.
+
+    Parameters
+    ----------
+    model : Model
+    q_ref : array (n,)
+        Setpoint [rad].
+    strategy : "lqr" | "atr" | "utr"
+    settings : Settings
+    criteria : Criteria
+    controller : LQR, optional
+        The default law; by default ``LQR(model, q_ref)`` with the paper's weights.
+    locked : bool
+        Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
+    """
+
+    def __init__(self, model: Model, q_ref, strategy: str = "lqr", settings: Settings | None = None,
+                 criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False):
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
+        self.chain = model
+        self.model, self.q_ref = setpoint(model, q_ref, locked)
+        self.locked = locked
+        self.strategy = strategy
+        self.settings = settings or Settings()
+        self.criteria = criteria or Criteria()
+        self.controller = controller if controller is not None else LQR(self.model, self.q_ref)
+        s = self.settings
+        n = self.model.n
+        window_start = s.horizon - self.criteria.window
+        self.theta = pack_theta(
+            self.q_ref, self.controller.K, self.controller.tau_ref, self.model.robot.rot, self.model.P,
+            s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
+        )
+        self.chunk = min(CHUNK_STEPS, s.steps)
+        self.layout, self._chunk_fn, _ = rollout_functions(n, self.model.signs, strategy, self.chunk, s.hold_every)
+        rest = s.steps % self.chunk
+        self._rest_fn = rollout_functions(n, self.model.signs, strategy, rest, s.hold_every)[1] if rest else None
+        self._trajectory_fn = None
+
+    # --------------------------------------------------------------- pushes
+    def initial_states(self, pushes: np.ndarray) -> np.ndarray:
+        """x0 = (q_ref, dq+) for each push, shape (B, 2n)."""
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        dq = self.model.push(np.tile(self.q_ref, (len(pushes), 1)), pushes)
+        return np.hstack([np.tile(self.q_ref, (len(pushes), 1)), dq])
+
+    def _failed_early(self, aug: np.ndarray) -> np.ndarray:
+        L, c = self.layout, self.criteria
+        failed = aug[L.index("t_fall")] < NEVER
+        if c.lift_off:
+            failed |= aug[L.index("t_liftoff")] < NEVER
+        if self.strategy in c.cop_in_rot:
+            failed |= aug[L.index("t_cop_exit")] < NEVER
+        if self.strategy == "utr" and c.alpha_range:
+            failed |= aug[L.index("t_alpha")] < NEVER
+        return failed
+
+    def run(self, pushes) -> np.ndarray:
+        """Final augmented states (size, B) of a batch of pushes; runs that have
+        failed are not integrated further (their summaries stop there)."""
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        aug = self.layout.initial(self.initial_states(pushes))
+        active = np.arange(len(pushes))
+        for _ in range(self.settings.steps // self.chunk):
+            if active.size == 0:
+                break
+            aug[:, active] = np.asarray(self._chunk_fn(aug[:, active], self.theta))
+            active = active[~self._failed_early(aug[:, active])]
+        if self._rest_fn is not None and active.size:
+            aug[:, active] = np.asarray(self._rest_fn(aug[:, active], self.theta))
+        return aug
+
+    def outcomes(self, pushes) -> list[Outcome]:
+        """Outcomes of a batch of pushes [kg m/s]."""
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        aug = self.run(pushes)
+        return [self._outcome(float(p), aug[:, j]) for j, p in enumerate(pushes)]
+
+    def survives(self, pushes) -> np.ndarray:
+        """Boolean array: which pushes are survived."""
+        return np.array([o.survived for o in self.outcomes(pushes)])
+
+    def _outcome(self, push: float, a: np.ndarray) -> Outcome:
+        L, c, n = self.layout, self.criteria, self.model.n
+        g = lambda name: float(a[L.index(name)])  # noqa: E731
+        events = {"fall": g("t_fall")}
+        if c.lift_off:
+            events["lift_off"] = g("t_liftoff")
+        if self.strategy in c.cop_in_rot:
+            events["cop_left_rot"] = g("t_cop_exit")
+        if self.strategy == "utr" and c.alpha_range:
+            events["alpha_out_of_range"] = g("t_alpha")
+        x = a[: 2 * n]
+        if not np.all(np.isfinite(x)):
+            events["fall"] = min(events["fall"], self.settings.horizon)
+        reason, t_fail = min(events.items(), key=lambda kv: kv[1])
+        if t_fail >= NEVER:
+            if c.success == "final":
+                ok = np.max(np.abs(x[:n] - self.q_ref)) < c.q_tol and np.max(np.abs(x[n:])) < c.dq_tol
+            else:
+                ok = g("window_dev_max") < c.q_tol and g("window_adapted") < 0.5
+            reason, t_fail = ("survived", None) if ok else ("not_recovered", self.settings.horizon)
+        cop_min, cop_max = g("cop_min"), g("cop_max")
+        last_switch = g("t_last_switch")
+        return Outcome(
+            push=push,
+            survived=reason == "survived",
+            reason=reason,
+            t_fail=t_fail,
+            peak_cop=cop_max if abs(cop_max) >= abs(cop_min) else cop_min,
+            cop_range=(cop_min, cop_max),
+            last_switch_s=None if last_switch < 0 else last_switch,
+            effort=g("effort"),
+            effort_rel=g("effort_rel"),
+            peak_tau=tuple(float(v) for v in a[L.peak_tau]),
+            alpha_range=(g("alpha_min"), g("alpha_max")),
+            min_fy=g("fy_min"),
+        )
+
+    # ----------------------------------------------------------- trajectory
+    def trajectory(self, push: float) -> Trajectory:
+        """The full sampled trajectory of one push."""
+        s, n, L = self.settings, self.model.n, self.layout
+        if self._trajectory_fn is None:
+            self._trajectory_fn = rollout_functions(n, self.model.signs, self.strategy, s.steps, s.hold_every)[2]
+        aug0 = L.initial(self.initial_states([push]))
+        aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
+        aug = np.hstack([aug0, aug])  # samples 0..N
+        diag = np.hstack([diag, diag[:, -1:]])
+        x = aug[: 2 * n].T
+        t = np.arange(s.steps + 1) * s.dt
+        q, dq = x[:, :n], x[:, n:]
+        outcome = self._outcome(float(push), aug[:, -1])
+        return Trajectory(
+            t=t, q=q, dq=dq,
+            tau=diag[7 : 7 + n].T, tau_default=diag[7 + n : 7 + 2 * n].T,
+            cop=diag[1], cop_default=diag[2], grf=diag[3:5].T,
+            com=self.model.com(q), mode=np.rint(diag[5]).astype(int), alpha=diag[6],
+            outcome=outcome, strategy=self.strategy, q_ref=self.q_ref,
+        )
+
+
+def simulate(model: Model, q_ref, push: float, strategy: str = "lqr", *, settings: Settings | None = None,
+             criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False) -> Trajectory:
+    """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
+
+    Returns the sampled :class:`Trajectory` with its :class:`Outcome`."""
+    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked)
+    return sim.trajectory(push)
