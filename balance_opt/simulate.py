@@ -33,7 +33,17 @@ from .strategies import STRATEGIES
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint"]
 
-CHUNK_STEPS = 250  # failures end a batched run early, chunk by chunk
+# A batched run is integrated in chunks so that failed runs drop out early: a few short
+# chunks over the first second (where most failures happen), then the rest in one call.
+HEAD_STEPS = 200
+HEAD_CHUNKS = 5
+
+
+def chunk_schedule(steps: int) -> list[int]:
+    """Step counts of the successive calls that integrate ``steps`` steps."""
+    k = min(HEAD_CHUNKS, steps // HEAD_STEPS)
+    rest = steps - k * HEAD_STEPS
+    return [HEAD_STEPS] * k + ([rest] if rest else [])
 
 
 @dataclass(frozen=True)
@@ -186,10 +196,10 @@ class Simulator:
             self.q_ref, self.controller.K, self.controller.tau_ref, self.model.robot.rot, self.model.P,
             s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
         )
-        self.chunk = min(CHUNK_STEPS, s.steps)
-        self.layout, self._chunk_fn, _ = rollout_functions(n, self.model.signs, strategy, self.chunk, s.hold_every)
-        rest = s.steps % self.chunk
-        self._rest_fn = rollout_functions(n, self.model.signs, strategy, rest, s.hold_every)[1] if rest else None
+        self.schedule = chunk_schedule(s.steps)
+        self._chunk_fns = {k: rollout_functions(n, self.model.signs, strategy, k, s.hold_every)[1]
+                           for k in set(self.schedule)}
+        self.layout = Layout(n, s.hold_every > 0)
         self._trajectory_fn = None
 
     # --------------------------------------------------------------- pushes
@@ -216,13 +226,14 @@ class Simulator:
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         aug = self.layout.initial(self.initial_states(pushes))
         active = np.arange(len(pushes))
-        for _ in range(self.settings.steps // self.chunk):
+        for steps in self.schedule:
+            if active.size == len(pushes):
+                aug = np.asarray(self._chunk_fns[steps](aug, self.theta))
+            else:
+                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self.theta))
+            active = active[~self._failed_early(aug[:, active])]
             if active.size == 0:
                 break
-            aug[:, active] = np.asarray(self._chunk_fn(aug[:, active], self.theta))
-            active = active[~self._failed_early(aug[:, active])]
-        if self._rest_fn is not None and active.size:
-            aug[:, active] = np.asarray(self._rest_fn(aug[:, active], self.theta))
         return aug
 
     def outcomes(self, pushes) -> list[Outcome]:

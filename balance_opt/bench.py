@@ -1,0 +1,98 @@
+"""`balance-opt bench`: timings of the compiled path beside the plain numpy + scipy path.
+
+Figures (median of repeats, wall time on this machine):
+
+* ``sim_ms``: one 4 s three-link simulation (a survived push, so the full horizon runs);
+* ``bound_ms``: one perturbation bound (p+ and p-, tol 0.01 kg m/s);
+* ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.reference`;
+* ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from .bounds import bounds_of
+from .control import LQR
+from .dynamics import Model
+from .model import Robot
+from .reference import NumpyChain, numpy_bounds, numpy_outcome
+from .simulate import Settings, Simulator
+
+__all__ = ["run_bench", "BENCH_POSE"]
+
+# An upright-ish Atlas pose with the CoM over the middle of the RoT (x_com = 0.07 m).
+BENCH_POSE = (0.25, 0.30, 0.20)
+
+
+def _median_ms(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def _batch_worker(args) -> int:
+    strategy, pushes = args
+    model = Model(Robot.atlas())
+    sim = Simulator(model, np.array(BENCH_POSE), strategy)
+    sim.run(np.asarray(pushes))
+    return len(pushes)
+
+
+def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
+              batch: int = 64, progress=print) -> dict:
+    """Run the benchmark and return its figures (see the module docstring)."""
+    robot = Robot.atlas()
+    model = Model(robot)
+    q = np.array(BENCH_POSE)
+    settings = Settings()
+    sim = Simulator(model, q, strategy, settings)
+    lqr = sim.controller
+    push = 5.0  # survived by every strategy: the full 4 s horizon is integrated
+    sim.run([push])  # compile / load the library first
+    out: dict = {"strategy": strategy, "pose": list(BENCH_POSE), "horizon_s": settings.horizon, "dt_s": settings.dt}
+    progress(f"compiled simulation ({strategy}) ...")
+    out["sim_ms"] = _median_ms(lambda: sim.run([push]), repeats * 3)
+    progress(f"  one 4 s simulation: {out['sim_ms']:.2f} ms")
+    out["bound_ms"] = _median_ms(lambda: bounds_of(sim, tol=0.01), repeats)
+    b = bounds_of(sim, tol=0.01)
+    out["bound"] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations}
+    progress(f"  one bound (tol 0.01): {out['bound_ms']:.1f} ms, p+ = {b.p_plus:.3f}, p- = {b.p_minus:.3f} kg m/s, "
+             f"{b.simulations} simulations")
+
+    chain = NumpyChain(robot)
+    progress("plain numpy + scipy path ...")
+    args = (chain, q, lqr.K, lqr.tau_ref, robot.rot)
+    out["numpy_sim_ms"] = _median_ms(lambda: numpy_outcome(*args, push, strategy), 1)
+    progress(f"  one 4 s simulation: {out['numpy_sim_ms']:.0f} ms")
+    if numpy_bound:
+        t0 = time.perf_counter()
+        nb = numpy_bounds(*args, strategy, tol=0.01)
+        out["numpy_bound_ms"] = 1e3 * (time.perf_counter() - t0)
+        out["numpy_bound"] = {"p_plus": nb[0], "p_minus": nb[1]}
+        progress(f"  one bound: {out['numpy_bound_ms']:.0f} ms, p+ = {nb[0]:.3f}, p- = {nb[1]:.3f} kg m/s")
+    else:
+        out["numpy_bound_ms"] = None
+    out["sim_ratio"] = out["numpy_sim_ms"] / out["sim_ms"]
+    out["bound_ratio"] = out["numpy_bound_ms"] / out["bound_ms"] if out["numpy_bound_ms"] else None
+
+    workers = workers or os.cpu_count() or 1
+    progress(f"batch throughput on {workers} worker process(es), {batch} simulations each ...")
+    pushes = np.linspace(-2.0, 5.0, batch)
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_batch_worker, [(strategy, pushes[:2])] * workers))  # warm up: import, load library
+        t0 = time.perf_counter()
+        total = sum(pool.map(_batch_worker, [(strategy, pushes)] * (2 * workers)))
+        wall = time.perf_counter() - t0
+    out["workers"] = workers
+    out["batch_sims_per_s"] = total / wall
+    progress(f"  {out['batch_sims_per_s']:.0f} simulations/s")
+    return out

@@ -1,0 +1,244 @@
+"""The command line: ``balance-opt <command> ...``; ``balance-opt <command> --help`` documents each."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Sequence
+
+import numpy as np
+
+from . import __version__
+
+STRATEGY_CHOICES = ("lqr", "atr", "utr")
+
+
+class UsageError(Exception):
+    """Bad command-line input; the message says what to change."""
+
+
+# ------------------------------------------------------------------ helpers
+def _robot(spec: str):
+    from .model import Robot
+
+    return Robot.load(spec)
+
+
+def _pose(text: str, n: int) -> np.ndarray:
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v]
+    except ValueError:
+        raise UsageError(f"--pose must be {n} comma-separated angles in radians, e.g. 0.2,0.4,0.3; got {text!r}") from None
+    if len(values) != n:
+        raise UsageError(f"--pose needs {n} angles (one per link) for this robot, got {len(values)}: {text!r}")
+    return np.array(values)
+
+
+def _strategies(text: str) -> list[str]:
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [s for s in names if s not in STRATEGY_CHOICES]
+    if bad or not names:
+        raise UsageError(f"--strategy takes a comma-separated list of {', '.join(STRATEGY_CHOICES)}; got {text!r}")
+    return names
+
+
+def _settings_and_criteria(args):
+    from .simulate import Criteria, Settings
+
+    try:
+        settings = Settings(horizon=args.horizon, dt=args.dt, control_period=args.control_period)
+        criteria = Criteria(success=args.success)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return settings, criteria
+
+
+def _setpoint_from_args(args, model):
+    if args.pose is not None and args.y_com is not None:
+        raise UsageError("give either --pose or --y-com, not both")
+    if args.pose is not None:
+        return _pose(args.pose, model.n)
+    if args.y_com is not None:
+        from .poses import optimise_pose
+
+        return optimise_pose(model, args.y_com, criterion="effort").q
+    raise UsageError("give the setpoint: --pose Q1,Q2,... [rad] or --y-com Y [m] (the least-effort pose at that height)")
+
+
+def _emit(args, payload: dict, text: str) -> None:
+    if args.json:
+        print(json.dumps(payload, indent=2, default=_jsonable))
+    else:
+        print(text)
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
+    p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
+    if pose:
+        p.add_argument("--pose", help="setpoint joint angles theta_1,...,theta_n [rad], e.g. 0.2,0.4,0.3")
+        p.add_argument("--y-com", type=float, help="instead of --pose: use the least-effort pose with this CoM height [m]")
+    p.add_argument("--locked", action="store_true", help="use the joint-locked one-link lump of the robot in that pose")
+    p.add_argument("--horizon", type=float, default=4.0, help="simulated time after the push [s] [default: 4]")
+    p.add_argument("--dt", type=float, default=1e-3, help="RK4 step [s] [default: 0.001]")
+    p.add_argument("--control-period", type=float, default=None,
+                   help="zero-order-hold period of the default law [s], a multiple of --dt [default: continuous]")
+    p.add_argument("--success", choices=("final", "window"), default="final",
+                   help="success test: at rest at the horizon (final) or settled over the last second (window)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+# ----------------------------------------------------------------- commands
+def cmd_simulate(args) -> None:
+    from .dynamics import Model
+    from .simulate import Simulator
+
+    model = Model(_robot(args.robot))
+    q_ref = _setpoint_from_args(args, model)
+    settings, criteria = _settings_and_criteria(args)
+    if args.strategy not in STRATEGY_CHOICES:
+        raise UsageError(f"--strategy must be one of {', '.join(STRATEGY_CHOICES)}")
+    sim = Simulator(model, q_ref, args.strategy, settings, criteria, locked=args.locked)
+    traj = sim.trajectory(args.push)
+    o = traj.outcome
+    payload = {
+        "survived": o.survived, "reason": o.reason, "t_fail": o.t_fail, "peak_cop": o.peak_cop,
+        "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": o.effort,
+        "effort_rel": o.effort_rel, "peak_tau": list(o.peak_tau), "push": args.push, "strategy": args.strategy,
+        "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
+    }
+    lines = [
+        f"{args.strategy.upper()}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
+        f"push {args.push:g} kg m/s",
+        f"  outcome:      {'survived' if o.survived else 'FAILED: ' + o.reason}"
+        + (f" at t = {o.t_fail:.3f} s" if o.t_fail is not None else ""),
+        f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
+        f"  peak CoP:     {o.peak_cop:+.4f} m (range {o.cop_range[0]:+.4f} .. {o.cop_range[1]:+.4f}, RoT {list(sim.model.robot.rot)})",
+        f"  peak torques: {', '.join(f'{v:.1f}' for v in o.peak_tau)} N m",
+        f"  effort:       {o.effort:.1f} N^2 m^2 s (above steady state: {o.effort_rel:.1f})",
+    ]
+    if args.plot:
+        from .plots import plot_trajectory
+
+        written = plot_trajectory([traj], args.plot, rot=sim.model.robot.rot)
+        lines.append(f"  plot:         {', '.join(map(str, written))}")
+        payload["plot"] = [str(w) for w in written]
+    _emit(args, payload, "\n".join(lines))
+
+
+def cmd_bounds(args) -> None:
+    from .bounds import bounds_of
+    from .dynamics import Model
+    from .simulate import Simulator
+
+    if not args.tol > 0:
+        raise UsageError(f"--tol must be > 0 kg m/s, got {args.tol}")
+    model = Model(_robot(args.robot))
+    q_ref = _setpoint_from_args(args, model)
+    settings, criteria = _settings_and_criteria(args)
+    payload, lines = {}, [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
+                          f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
+    for strategy in _strategies(args.strategy):
+        sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked)
+        b = bounds_of(sim, tol=args.tol)
+        payload[strategy] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
+                             "monotone": b.monotone, "notes": list(b.notes)}
+        lines.append(f"  {strategy.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
+                     + (f"   ({'; '.join(b.notes)})" if b.notes else ""))
+    _emit(args, payload, "\n".join(lines))
+
+
+def cmd_bench(args) -> None:
+    from .bench import run_bench
+
+    log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
+    out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
+                    workers=args.workers, progress=log)
+    lines = [
+        "",
+        f"three-link Atlas, {out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
+        f"  one simulation:  {out['sim_ms']:8.2f} ms compiled   {out['numpy_sim_ms']:10.1f} ms numpy   "
+        f"ratio {out['sim_ratio']:7.0f}x",
+    ]
+    if out["numpy_bound_ms"]:
+        lines.append(f"  one bound:       {out['bound_ms']:8.2f} ms compiled   {out['numpy_bound_ms']:10.1f} ms numpy   "
+                     f"ratio {out['bound_ratio']:7.0f}x")
+    else:
+        lines.append(f"  one bound:       {out['bound_ms']:8.2f} ms compiled")
+    lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
+    _emit(args, out, "\n".join(lines))
+
+
+# -------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="balance-opt",
+        description="Humanoid standing balance in the sagittal plane: ATR/UTR torque reduction, "
+                    "perturbation bounds, pose optimisation, studies and figures.",
+    )
+    parser.add_argument("--version", action="version", version=f"balance-opt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("simulate", help="push the robot once and simulate the closed loop",
+                       description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
+    _add_common(p)
+    p.add_argument("--push", type=float, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
+    p.add_argument("--strategy", default="atr", help="lqr, atr or utr [default: atr]")
+    p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this PNG/PDF file")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("bounds", help="largest survivable pushes p+ and p- per strategy",
+                       description="Bisect the largest positive and negative push that is survived.")
+    _add_common(p)
+    p.add_argument("--strategy", default="lqr,atr,utr", help="comma-separated strategies [default: lqr,atr,utr]")
+    p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
+    p.set_defaults(func=cmd_bounds)
+
+    p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",
+                       description="Benchmark: one simulation, one bound, batch throughput; compiled vs numpy.")
+    p.add_argument("--strategy", default="atr", choices=STRATEGY_CHOICES, help="strategy timed [default: atr]")
+    p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
+    p.add_argument("--workers", type=int, default=None, help="processes for the throughput figure [default: all cores]")
+    p.add_argument("--no-numpy-bound", action="store_true", help="skip the slow numpy bound (about a minute)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
+    p.set_defaults(func=cmd_bench)
+
+    for extra in _EXTRA_COMMANDS:
+        extra(sub)
+    return parser
+
+
+_EXTRA_COMMANDS: list = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    from .control import ControlError
+    from .model import RobotError
+
+    try:
+        args.func(args)
+    except (UsageError, RobotError, ControlError, ValueError) as exc:
+        print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"balance-opt {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
