@@ -78,6 +78,10 @@ class LQR:
         R = 0.1 * np.eye(n) if self.R is None else np.asarray(self.R, dtype=float)
         if Q.shape != (2 * n, 2 * n) or R.shape != (n, n):
             raise ControlError(f"Q must be {2*n}x{2*n} and R {n}x{n} for this {n}-link model; got {Q.shape} and {R.shape}")
+        if not (np.all(np.isfinite(Q)) and np.allclose(Q, Q.T)) or np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max()):
+            raise ControlError("Q must be a finite, symmetric positive semi-definite matrix; check the state weights")
+        if not (np.all(np.isfinite(R)) and np.allclose(R, R.T)) or np.linalg.eigvalsh(R).min() <= 0:
+            raise ControlError("R must be a finite, symmetric positive definite matrix (a positive weight on every torque)")
         A, B = linearise(self.model, q_ref)
         if not np.all(np.isfinite(A)) or not np.all(np.isfinite(B)):
             raise ControlError(f"the linearisation at q_ref={q_ref.tolist()} is not finite; choose another pose")

@@ -205,8 +205,10 @@ class Model:
         return f"Model({self.robot.name!r}, n={self.n})"
 
     # ------------------------------------------------------------ plumbing
-    def _eval(self, name: str, args: Sequence[tuple[object, str, str]]):
-        """Evaluate function ``name``; args are (value, kind, label) with kind 'v' (n-vector) or 's' (scalar)."""
+    def _eval(self, name: str, args: Sequence[tuple[object, str, str]], scalar: bool = False):
+        """Evaluate function ``name``; args are (value, kind, label) with kind 'v' (n-vector) or 's' (scalar).
+
+        Vector outputs come back as (rows,) or (B, rows); scalar outputs (``scalar=True``) as a number or (B,)."""
         cols, batched, batch = [], False, 1
         for value, kind, label in args:
             a, b = _columns(value, self.n, label) if kind == "v" else _scalars(value, label)
@@ -222,7 +224,10 @@ class Model:
         result = []
         for o in outs:
             o = np.asarray(o)
-            result.append(o.T if batched else (o[:, 0] if o.shape[0] > 1 else o[0, 0]))
+            if scalar:
+                result.append(o[0, :] if batched else o[0, 0])
+            else:
+                result.append(o.T if batched else o[:, 0])
         return result[0] if len(result) == 1 else tuple(result)
 
     # ------------------------------------------------------------- Eq. (1)
@@ -258,7 +263,7 @@ class Model:
 
     def energy(self, q, dq):
         """Total mechanical energy T + V [J] (V = 0 at the ankle height)."""
-        T, V = self._eval("energy", [(q, "v", "q"), (dq, "v", "dq")])
+        T, V = self._eval("energy", [(q, "v", "q"), (dq, "v", "dq")], scalar=True)
         return T + V
 
     # ---------------------------------------------------------- kinematics
@@ -297,7 +302,7 @@ class Model:
 
     def cop(self, q, dq, tau):
         """Center of Pressure xi_x [m] that torques tau produce in state (q, dq)."""
-        return self._eval("cop", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau")])
+        return self._eval("cop", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau")], scalar=True)
 
     # ------------------------------------------------------ ATR, UTR (III)
     def atr(self, q, dq, tau, xi) -> np.ndarray:
@@ -306,7 +311,7 @@ class Model:
 
     def utr(self, q, dq, tau, xi):
         """Uniform Torque Reduction: the factor alpha with ``cop(q, dq, alpha * tau) == xi``."""
-        return self._eval("utr", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau"), (xi, "s", "xi")])
+        return self._eval("utr", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau"), (xi, "s", "xi")], scalar=True)
 
     # --------------------------------------------------------------- pushes
     def push(self, q, p) -> np.ndarray:

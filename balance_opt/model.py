@@ -107,8 +107,15 @@ class Robot:
     def __post_init__(self) -> None:
         object.__setattr__(self, "links", tuple(self.links))
         object.__setattr__(self, "constraints", tuple(self.constraints))
-        object.__setattr__(self, "foot", tuple(float(v) for v in self.foot))
-        object.__setattr__(self, "rot", tuple(float(v) for v in self.rot))
+        for key in ("foot", "rot"):
+            value = getattr(self, key)
+            try:
+                pair = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise RobotError(
+                    f"robot {self.name!r}: {key} must be two numbers [x_min, x_max] in metres, got {value!r}"
+                ) from None
+            object.__setattr__(self, key, pair)
         self._validate()
 
     # ------------------------------------------------------------------ basics
@@ -286,7 +293,12 @@ class Robot:
         for j, raw in enumerate(data.get("constraints") or [], start=1):
             if not isinstance(raw, dict) or set(raw) - _CONSTRAINT_KEYS or "coeffs" not in raw:
                 raise RobotError(f"{source}: constraints[{j}] must be a mapping {{coeffs: [...], min: value}}")
-            constraints.append(LinearConstraint(tuple(float(c) for c in raw["coeffs"]), float(raw.get("min", 0.0))))
+            try:
+                constraints.append(LinearConstraint(tuple(float(c) for c in raw["coeffs"]), float(raw.get("min", 0.0))))
+            except (TypeError, ValueError):
+                raise RobotError(
+                    f"{source}: constraints[{j}]: coeffs must be a list of numbers (one per link) and min a number"
+                ) from None
         kwargs: dict[str, Any] = {"links": tuple(links), "constraints": tuple(constraints)}
         for key in ("name", "gravity", "foot", "rot"):
             if key in data:

@@ -1,0 +1,220 @@
+"""The default controller: LQR about a standing pose, checked against finite
+differences, Newton-Euler, the Riccati equation and one-link closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import solve_continuous_are
+
+import newton_euler as ne
+from balance_opt import LQR, ControlError, Link, Model, Robot
+from balance_opt.control import linearise
+
+ATLAS_POSES = [
+    (0.05, 0.10, 0.05),  # nearly upright
+    (0.20, 0.50, 0.30),
+    (0.30, 0.90, 0.60),  # crouched
+    (0.60, 1.60, 1.00),  # deep squat
+]
+
+
+def _cases():
+    cases = [pytest.param(Robot.atlas(), np.array(q), id=f"atlas-{q}") for q in ATLAS_POSES]
+    for n, seed in ((1, 0), (2, 1), (4, 2)):
+        rng = np.random.default_rng(300 + seed)
+        cases.append(pytest.param(ne.random_robot(rng, n), rng.uniform(-0.3, 0.3, n), id=f"random-n{n}"))
+    return cases
+
+
+CASES = _cases()
+
+
+def fd_linearisation(model: Model, q_ref, h=1e-6):
+    """Central finite differences of x' = (dq, Model.ddq(q, dq, tau)) about (q_ref, 0, Phi(q_ref))."""
+    n = model.n
+    tau_ref = model.Phi(q_ref)
+
+    def f(x, tau):
+        return np.r_[x[n:], model.ddq(x[:n], x[n:], tau)]
+
+    x_ref = np.r_[q_ref, np.zeros(n)]
+    A = np.column_stack([(f(x_ref + h * e, tau_ref) - f(x_ref - h * e, tau_ref)) / (2 * h) for e in np.eye(2 * n)])
+    B = np.column_stack([(f(x_ref, tau_ref + h * e) - f(x_ref, tau_ref - h * e)) / (2 * h) for e in np.eye(n)])
+    return A, B
+
+
+def paper_weights(n):
+    return np.diag(np.r_[np.ones(n), np.zeros(n)]), 0.1 * np.eye(n)
+
+
+# ----------------------------------------------------------- linearisation
+@pytest.mark.parametrize("robot, q_ref", CASES)
+def test_linearisation_matches_finite_differences_of_the_dynamics(robot, q_ref):
+    model = Model(robot)
+    A, B = linearise(model, q_ref)
+    A_fd, B_fd = fd_linearisation(model, q_ref)
+    np.testing.assert_allclose(A, A_fd, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(A_fd).max()))
+    np.testing.assert_allclose(B, B_fd, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(B_fd).max()))
+
+
+@pytest.mark.parametrize("robot, q_ref", CASES)
+def test_linearisation_about_rest_is_newton_eulers(robot, q_ref):
+    """At rest: A = [[0, I], [-M^-1 dPhi/dq, 0]] and B = [[0], [M^-1]], with M and Phi from Newton-Euler."""
+    model, chain = Model(robot), ne.Chain.from_robot(robot)
+    n = model.n
+    A, B = linearise(model, q_ref)
+    Minv = np.linalg.inv(ne.mass_matrix(chain, q_ref))
+    h = 1e-6
+    dPhi = np.column_stack([(ne.gravity_terms(chain, q_ref + h * e) - ne.gravity_terms(chain, q_ref - h * e)) / (2 * h)
+                            for e in np.eye(n)])
+    A_ne = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ dPhi, np.zeros((n, n))]])
+    B_ne = np.vstack([np.zeros((n, n)), Minv])
+    np.testing.assert_allclose(A, A_ne, rtol=1e-6, atol=1e-6 * np.abs(A_ne).max())
+    np.testing.assert_allclose(B, B_ne, rtol=1e-9, atol=1e-9 * np.abs(B_ne).max())
+
+
+# --------------------------------------------------------------------- LQR
+@pytest.mark.parametrize("robot, q_ref", CASES)
+def test_lqr_closed_loop_is_stable(robot, q_ref):
+    """eig(A - B K) in the open left half-plane, with A, B by finite differences."""
+    model = Model(robot)
+    lqr = LQR(model, q_ref)
+    A_fd, B_fd = fd_linearisation(model, q_ref)
+    eig = np.linalg.eigvals(A_fd - B_fd @ lqr.K)
+    assert np.all(eig.real < 0), eig
+    assert np.all(np.asarray(lqr.poles).real < 0)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(lqr.A - lqr.B @ lqr.K)), np.sort_complex(lqr.poles),
+                               rtol=1e-6, atol=1e-8)
+    # the open loop of a standing pose is unstable: the controller has something to do
+    assert np.linalg.eigvals(A_fd).real.max() > 0
+
+
+@pytest.mark.parametrize("robot, q_ref", CASES)
+def test_lqr_gain_solves_the_riccati_equation(robot, q_ref):
+    """K = R^-1 B^T P with P the stabilising solution of the CARE for the finite-difference A, B."""
+    model = Model(robot)
+    lqr = LQR(model, q_ref)
+    Q, R = paper_weights(model.n)
+    np.testing.assert_array_equal(lqr.Q, Q)
+    np.testing.assert_array_equal(lqr.R, R)
+    A_fd, B_fd = fd_linearisation(model, q_ref)
+    P = solve_continuous_are(A_fd, B_fd, Q, R)
+    K = np.linalg.solve(R, B_fd.T @ P)
+    np.testing.assert_allclose(lqr.K, K, rtol=1e-5, atol=1e-5 * np.abs(K).max())
+
+
+@pytest.mark.parametrize("robot, q_ref", CASES)
+def test_lqr_holds_the_setpoint_with_the_steady_torque(robot, q_ref):
+    """At x_ref the default law gives tau = Phi(q_ref), the torque Newton-Euler needs to hold the pose."""
+    model, chain = Model(robot), ne.Chain.from_robot(robot)
+    lqr = LQR(model, q_ref)
+    Phi_ne = ne.gravity_terms(chain, q_ref)
+    np.testing.assert_allclose(lqr(lqr.x_ref), Phi_ne, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(lqr.tau_ref, Phi_ne, rtol=1e-12, atol=1e-9)
+    # away from the setpoint: tau = Phi(q_ref) - K (x - x_ref), also batched
+    rng = np.random.default_rng(3)
+    X = lqr.x_ref + rng.normal(scale=0.05, size=(4, 2 * model.n))
+    want = np.stack([Phi_ne - lqr.K @ (x - lqr.x_ref) for x in X])
+    np.testing.assert_allclose(lqr(X), want, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(lqr(X[0]), want[0], rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("q_ref", [ATLAS_POSES[0], ATLAS_POSES[2]])
+def test_default_controller_recovers_from_a_small_push(q_ref):
+    """Nonlinear closed loop: after a small push the state returns to the setpoint."""
+    model = Model(Robot.atlas())
+    lqr = LQR(model, np.array(q_ref))
+    n = model.n
+    dq0 = model.push(lqr.q_ref, 2.0)
+
+    def rhs(_t, x):
+        return np.r_[x[n:], model.ddq(x[:n], x[n:], lqr(x))]
+
+    sol = solve_ivp(rhs, (0.0, 6.0), np.r_[lqr.q_ref, dq0], rtol=1e-8, atol=1e-10)
+    assert sol.success
+    assert np.abs(sol.y[:, -1] - lqr.x_ref).max() < 1e-3
+    assert np.abs(sol.y[:, 0] - lqr.x_ref).max() > 1e-2
+
+
+# -------------------------------------------------------- one-link oracles
+def _one_link(sign=1, m=20.0, Jc=0.5, l=1.0, lc=0.6, g=9.81):
+    model = Model(Robot(links=(Link(m, Jc, l, lc, sign=sign),), gravity=g))
+    return model, m, Jc + m * lc**2, lc, g
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+@pytest.mark.parametrize("th", [0.0, 0.15, -0.3])
+@pytest.mark.parametrize("q1, r", [(1.0, 0.1), (10.0, 0.01), (0.5, 2.0)])
+def test_one_link_lqr_gain_matches_the_scalar_riccati_solution(sign, th, q1, r):
+    """Linearised pendulum: I_a dd(dth) = m g lc cos(th_ref) dth + dtau, so A = [[0, 1], [a, 0]],
+    B = [0, b] with a = m g lc cos th / I_a, b = 1 / I_a. With Q = diag(q1, 0), R = r and
+    P = [[p1, p2], [p2, p3]] the CARE reads 2 a p2 - b^2 p2^2 / r + q1 = 0 and 2 p2 - b^2 p3^2 / r = 0,
+    so p2 = r (a + sqrt(a^2 + q1 b^2 / r)) / b^2, p3 = sqrt(2 p2 r) / b and K = b (p2, p3) / r."""
+    model, m, Ia, lc, g = _one_link(sign)
+    a, b = m * g * lc * math.cos(th) / Ia, 1.0 / Ia
+    p2 = r * (a + math.sqrt(a**2 + q1 * b**2 / r)) / b**2
+    p3 = math.sqrt(2 * p2 * r) / b
+    K_hand = np.array([[b * p2 / r, b * p3 / r]])
+    A, B = np.array([[0.0, 1.0], [a, 0.0]]), np.array([[0.0], [b]])
+    Q, R = np.diag([q1, 0.0]), np.array([[r]])
+    K_care = np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))
+    np.testing.assert_allclose(K_care, K_hand, rtol=1e-9)
+
+    lqr = LQR(model, np.array([th]), Q=Q, R=R)
+    np.testing.assert_allclose(lqr.A, A, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(lqr.B, B, rtol=1e-12)
+    np.testing.assert_allclose(lqr.K, K_hand, rtol=1e-9)
+
+
+def test_one_link_lqr_with_no_state_weight_mirrors_the_unstable_pole():
+    """Q = 0 on the upright pendulum does *not* fail: the cheapest stabilising law mirrors the
+    unstable pole +sqrt(a) to -sqrt(a) (double pole), i.e. K = (2 a / b, 2 sqrt(a) / b)."""
+    model, m, Ia, lc, g = _one_link()
+    a, b = m * g * lc / Ia, 1.0 / Ia
+    lqr = LQR(model, np.array([0.0]), Q=np.zeros((2, 2)))
+    np.testing.assert_allclose(lqr.K, [[2 * a / b, 2 * math.sqrt(a) / b]], rtol=1e-6)
+    np.testing.assert_allclose(np.sort(lqr.poles.real), [-math.sqrt(a)] * 2, rtol=1e-6)
+
+
+# ------------------------------------------------------------------ errors
+def test_hanging_pendulum_without_state_weight_has_no_lqr_gain():
+    """Hanging (theta = pi) the pendulum oscillates: eigenvalues +-i w on the imaginary axis, and
+    with Q = 0 they are undetectable, so the Riccati equation has no stabilising solution."""
+    model, *_ = _one_link()
+    A, _ = linearise(model, [math.pi])
+    assert np.allclose(np.linalg.eigvals(A).real, 0.0, atol=1e-9)
+    # scipy either finds no stabilising Riccati solution or returns one whose poles sit on the axis
+    with pytest.raises(ControlError, match=r"q_ref=\[3.14159\d*\].*(not stabilisable or Q is not detectable|is not stable)"):
+        LQR(model, np.array([math.pi]), Q=np.zeros((2, 2)))
+    # with the paper's weights the angle is seen and the hanging pose is fine
+    assert np.all(LQR(model, np.array([math.pi])).poles.real < 0)
+
+
+@pytest.mark.parametrize("Q, R", [
+    (np.eye(3), None),
+    (np.eye(6)[:, :5], None),
+    (None, np.eye(2)),
+    (None, np.eye(6)),
+    (None, 0.1),
+])
+def test_weights_of_the_wrong_shape_raise(Q, R):
+    with pytest.raises(ControlError, match=r"Q must be 6x6 and R 3x3 for this 3-link model"):
+        LQR(Model(Robot.atlas()), np.array(ATLAS_POSES[0]), Q=Q, R=R)
+
+
+@pytest.mark.parametrize("Q, R, message", [
+    (None, np.zeros((3, 3)), r"R must be a finite, symmetric positive definite matrix"),
+    (None, -0.1 * np.eye(3), r"R must be a finite, symmetric positive definite matrix"),
+    (None, np.diag([0.1, 0.1, 0.0]), r"R must be a finite, symmetric positive definite"),
+    (None, np.triu(np.ones((3, 3))), r"R must be a finite, symmetric"),
+    (-np.eye(6), None, r"Q must be a finite, symmetric positive semi-definite matrix"),
+    (np.triu(np.ones((6, 6))), None, r"Q must be a finite, symmetric positive semi-definite"),
+    (np.full((6, 6), np.nan), None, r"Q must be a finite"),
+])
+def test_weights_that_are_not_positive_raise(Q, R, message):
+    with pytest.raises(ControlError, match=message):
+        LQR(Model(Robot.atlas()), np.array(ATLAS_POSES[0]), Q=Q, R=R)
