@@ -178,6 +178,29 @@ def cmd_bench(args) -> None:
     _emit(args, out, "\n".join(lines))
 
 
+def cmd_pose(args) -> None:
+    from .dynamics import Model
+    from .poses import optimise_pose, pose_bounds
+
+    model = Model(_robot(args.robot))
+    progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
+    res = optimise_pose(model, args.y_com, args.criterion, None if args.criterion == "effort" else args.strategy,
+                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress)
+    bounds = pose_bounds(model, res.q, tol=args.tol)
+    payload = res.to_dict() | {"bounds": {k: {"p_plus": b.p_plus, "p_minus": b.p_minus} for k, b in bounds.items()}}
+    what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({args.strategy.upper()})"
+    lines = [
+        f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m",
+        f"  q:        {np.round(res.q, 5).tolist()} rad",
+        f"  CoM:      x = {res.com[0]:.4f} m, y = {res.com[1]:.4f} m",
+        f"  effort:   {res.effort:.2f} N^2 m^2 (Phi^T Phi)",
+        f"  solver:   {res.status}, {res.iterations} iterations, {len(res.optima)} distinct local optima, "
+        f"{len(res.failed_starts)} failed starts, {res.seconds:.1f} s",
+        "  bounds at this pose (tol %g kg m/s):" % args.tol,
+    ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s" for k, b in bounds.items()]
+    _emit(args, payload, "\n".join(lines))
+
+
 # -------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -212,12 +235,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     p.set_defaults(func=cmd_bench)
 
-    for extra in _EXTRA_COMMANDS:
-        extra(sub)
+    p = sub.add_parser("pose", help="optimise the standing pose at a CoM height",
+                       description="Least-effort (Eq. 15) or robustness-optimal pose at a CoM height, IPOPT multistart.")
+    p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
+    p.add_argument("--y-com", type=float, required=True, help="CoM height [m]")
+    p.add_argument("--criterion", default="effort", choices=("effort", "robust", "maximin"),
+                   help="effort: min Phi^T Phi; robust: J = (p+ + p-)^2, tie-break max min(p+, -p-); "
+                        "maximin: max min(p+, -p-) [default: effort]")
+    p.add_argument("--strategy", default="atr", choices=STRATEGY_CHOICES,
+                   help="strategy whose bounds the robust criteria use [default: atr]")
+    p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
+    p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
+    p.add_argument("--tol", type=float, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=cmd_pose)
+
+    from .study import add_plot_arguments, add_study_arguments
+
+    p = sub.add_parser("study", help="run a study from a YAML file (poses, bounds, trajectories, figures)",
+                       description="Run every task of a YAML study in parallel, resumably, and draw its figures.")
+    add_study_arguments(p)
+    p = sub.add_parser("plot", help="redraw every figure of a study from its stored results",
+                       description="Redraw the figures of a finished (or partial) study without recomputing.")
+    add_plot_arguments(p)
     return parser
-
-
-_EXTRA_COMMANDS: list = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -228,10 +270,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     from .control import ControlError
     from .model import RobotError
+    from .poses import PoseError
 
     try:
         args.func(args)
-    except (UsageError, RobotError, ControlError, ValueError) as exc:
+    except (UsageError, RobotError, ControlError, PoseError, ValueError) as exc:
         print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,471 @@
+"""Pose optimisation (the paper's Section IV-A) with IPOPT and multistart.
+
+Every pose problem at a CoM height ``y_des`` [m] shares the constraints of Eq. (15):
+``y_com(q) = y_des``, the robot's joint limits ``lower <= q <= upper`` and linear
+constraints ``coeffs . q >= min``, and the steady-state condition that the CoM x lies
+inside the Region of Trust.
+
+Criteria:
+
+* ``effort``: min ``Phi(q)^T Phi(q)`` (Eq. 15), exact derivatives, from a seeded
+  space-filling set of starts; every distinct local optimum is returned.
+* ``maximin``: max ``min(p+, -p-)`` over the pose, the bounds from the simulated
+  pushes under a strategy (what the paper's Fig. 6 plots).
+* ``robust``: the paper's ``J = (p+ + p-)^2``. J vanishes on a whole curve of poses
+  at each height (every pose with symmetric bounds), so it is settled by the
+  tie-break "largest min(p+, -p-)": max p+ subject to ``p+ + p- = 0``. Where no
+  symmetric pose is found, J itself is minimised.
+
+The bounds come from bisection of simulations, so they are piecewise constant on
+the scale of their tolerance. The robust criteria therefore use (i) bounds bisected
+to ``opt_tol`` (default 1e-3 kg m/s, warm-started from the last evaluation), (ii)
+forward differences with a step ``fd_step`` (default 5e-3 rad) that is large against
+``opt_tol`` / |grad|, inside IPOPT with a limited-memory Hessian, and (iii) a
+pre-scan: the candidate starts are evaluated first and IPOPT is run from the best
+``refine`` of them. The best pose evaluated anywhere is returned.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+from scipy.stats import qmc
+
+from .bounds import Bounds, bounds_of
+from .control import ControlError
+from .dynamics import Model
+from .simulate import Criteria, Settings, Simulator
+from .strategies import STRATEGIES
+
+__all__ = ["PoseError", "LocalOptimum", "PoseResult", "optimise_pose", "reachable_heights", "feasible_poses",
+           "pose_bounds", "CRITERIA"]
+
+CRITERIA = ("effort", "robust", "maximin")
+_IPOPT_QUIET = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+
+
+class PoseError(ValueError):
+    """A pose problem that cannot be posed or solved; the message says what to change."""
+
+
+@dataclass(frozen=True)
+class LocalOptimum:
+    """One IPOPT solution: pose q [rad], CoM (x, y) [m], effort [N^2 m^2], solver status, iterations."""
+
+    q: tuple[float, ...]
+    com: tuple[float, float]
+    effort: float
+    status: str
+    iterations: int
+    objective: float
+
+
+@dataclass(frozen=True)
+class PoseResult:
+    """The chosen pose and how it was found.
+
+    ``bounds`` holds, for robust criteria, the bounds under ``strategy`` at the pose
+    (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first);
+    ``failed_starts`` the starts whose solve failed, with IPOPT's status."""
+
+    criterion: str
+    strategy: str | None
+    y_com: float
+    q: np.ndarray
+    com: tuple[float, float]
+    effort: float
+    status: str
+    iterations: int
+    optima: tuple[LocalOptimum, ...]
+    failed_starts: tuple[str, ...]
+    seconds: float
+    bounds: Bounds | None = None
+    evaluations: int = 0
+
+    def to_dict(self) -> dict:
+        return {
+            "criterion": self.criterion, "strategy": self.strategy, "y_com": self.y_com, "q": list(map(float, self.q)),
+            "com": list(self.com), "effort": self.effort, "status": self.status, "iterations": self.iterations,
+            "optima": [o.__dict__ | {"q": list(o.q), "com": list(o.com)} for o in self.optima],
+            "failed_starts": list(self.failed_starts), "seconds": self.seconds,
+            "bounds": None if self.bounds is None else self.bounds.to_dict(), "evaluations": self.evaluations,
+        }
+
+
+# ------------------------------------------------------------------ constraints
+@dataclass(frozen=True)
+class _Problem:
+    """Symbolic pieces shared by every pose NLP of one model."""
+
+    q: ca.SX
+    com: ca.SX
+    effort: ca.SX
+    lin_A: np.ndarray
+    lin_b: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    rot: tuple[float, float]
+
+
+def _problem(model: Model) -> _Problem:
+    robot = model.robot
+    s = model.sym
+    P = ca.DM(model.P)
+    com = ca.substitute(s.com, s.P, P)
+    phi = ca.substitute(s.Phi, s.P, P)
+    A = np.array([c.coeffs for c in robot.constraints], dtype=float).reshape(-1, model.n)
+    b = np.array([c.min for c in robot.constraints], dtype=float)
+    lower, upper = np.array(robot.lower), np.array(robot.upper)
+    if np.any(lower > upper):
+        raise PoseError(f"joint limits contradict: lower {lower.tolist()} > upper {upper.tolist()}")
+    return _Problem(s.q, com, ca.sumsqr(phi), A, b, lower, upper, robot.rot)
+
+
+def _constraints(pb: _Problem, y_des, with_height: bool = True):
+    """g(q) in pb.q and its bounds: [y_com - y_des = 0], [A q - b >= 0], [lo <= x_com <= hi]."""
+    q, com = pb.q, pb.com
+    g, lbg, ubg = [], [], []
+    if with_height:
+        g.append(com[1] - y_des)
+        lbg.append(0.0)
+        ubg.append(0.0)
+    if pb.lin_A.size:
+        g.append(ca.mtimes(ca.DM(pb.lin_A), q) - ca.DM(pb.lin_b))
+        lbg += [0.0] * len(pb.lin_b)
+        ubg += [math.inf] * len(pb.lin_b)
+    g.append(com[0])
+    lbg.append(pb.rot[0])
+    ubg.append(pb.rot[1])
+    return ca.vertcat(*g), lbg, ubg
+
+
+def _violation(model: Model, pb: _Problem, q: np.ndarray, y_des: float) -> float:
+    """Largest constraint violation of pose q [rad or m]."""
+    x, y = model.com(q)
+    v = [abs(y - y_des), *(pb.lower - q), *(q - pb.upper), pb.rot[0] - x, x - pb.rot[1]]
+    if pb.lin_A.size:
+        v += list(pb.lin_b - pb.lin_A @ q)
+    return float(max(0.0, max(v)))
+
+
+def _starts(pb: _Problem, count: int, seed: int) -> np.ndarray:
+    """A seeded, space-filling (scrambled Sobol) set of points in the joint-limit box."""
+    if count < 1:
+        raise PoseError(f"the number of starts must be >= 1, got {count}")
+    sampler = qmc.Sobol(d=len(pb.lower), scramble=True, seed=seed)
+    m = max(1, math.ceil(math.log2(count)))
+    pts = sampler.random_base2(m)[:count]
+    return qmc.scale(pts, pb.lower, pb.upper) if np.all(pb.upper > pb.lower) else np.tile(pb.lower, (count, 1))
+
+
+def _status(solver) -> tuple[str, int]:
+    st = solver.stats()
+    return str(st.get("return_status", "unknown")), int(st.get("iter_count", -1))
+
+
+_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+# ------------------------------------------------------------------ reachability
+_REACHABLE: dict[tuple, tuple[float, float]] = {}
+
+
+def reachable_heights(model: Model, starts: int = 8, seed: int = 0) -> tuple[float, float]:
+    """The lowest and highest CoM height [m] a pose within the limits (CoM x in the RoT) reaches."""
+    key = (repr(model.robot), starts, seed)
+    if key not in _REACHABLE:
+        _REACHABLE[key] = _reachable(model, starts, seed)
+    return _REACHABLE[key]
+
+
+def _reachable(model: Model, starts: int, seed: int) -> tuple[float, float]:
+    pb = _problem(model)
+    g, lbg, ubg = _constraints(pb, 0.0, with_height=False)
+    out = []
+    for sign in (+1, -1):
+        solver = ca.nlpsol("reach", "ipopt", {"x": pb.q, "f": sign * pb.com[1], "g": g},
+                           _IPOPT_QUIET)
+        best = None
+        for x0 in _starts(pb, starts, seed):
+            sol = solver(x0=x0, lbx=pb.lower, ubx=pb.upper, lbg=lbg, ubg=ubg)
+            q = np.asarray(sol["x"]).ravel()
+            if _status(solver)[0] in _OK and _violation(model, pb, q, model.com(q)[1]) < 1e-7:
+                y = float(model.com(q)[1])
+                best = y if best is None else (min(best, y) if sign > 0 else max(best, y))
+        if best is None:
+            raise PoseError("no pose satisfies the joint limits with the CoM x inside the Region of Trust; "
+                            "check the robot's limits, constraints and rot")
+        out.append(best)
+    return out[0], out[1]
+
+
+def _check_height(model: Model, y_des: float) -> None:
+    if not (isinstance(y_des, (int, float)) and math.isfinite(y_des)):
+        raise PoseError(f"the CoM height must be a finite number of metres, got {y_des!r}")
+    lo, hi = reachable_heights(model)
+    if not lo - 1e-9 <= y_des <= hi + 1e-9:
+        raise PoseError(f"no pose of {model.robot.name!r} has its CoM at y = {y_des:g} m within the limits; "
+                        f"the reachable range is [{lo:.4f}, {hi:.4f}] m")
+
+
+# ---------------------------------------------------------------- effort (Eq. 15)
+def _distinct(optima: list[LocalOptimum], tol: float = 1e-5) -> list[LocalOptimum]:
+    optima = sorted(optima, key=lambda o: o.objective)
+    kept: list[LocalOptimum] = []
+    for o in optima:
+        if all(np.max(np.abs(np.subtract(o.q, k.q))) > tol for k in kept):
+            kept.append(o)
+    return kept
+
+
+def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResult:
+    t0 = time.perf_counter()
+    pb = _problem(model)
+    g, lbg, ubg = _constraints(pb, y_des)
+    solver = ca.nlpsol("effort", "ipopt", {"x": pb.q, "f": pb.effort, "g": g},
+                       _IPOPT_QUIET | {"ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-10})
+    optima, failed = [], []
+    for i, x0 in enumerate(_starts(pb, starts, seed)):
+        sol = solver(x0=x0, lbx=pb.lower, ubx=pb.upper, lbg=lbg, ubg=ubg)
+        status, iters = _status(solver)
+        q = np.asarray(sol["x"]).ravel()
+        if status in _OK and _violation(model, pb, q, y_des) < 1e-8:
+            optima.append(LocalOptimum(tuple(q), tuple(model.com(q)), float(model.effort(q)), status, iters,
+                                       float(sol["f"])))
+        else:
+            failed.append(f"start {i} {np.round(x0, 4).tolist()}: {status}")
+    if not optima:
+        raise PoseError(f"no start of {starts} reached a feasible least-effort pose at y = {y_des:g} m "
+                        f"({'; '.join(failed[:3])}); try more starts")
+    optima = _distinct(optima)
+    best = optima[0]
+    return PoseResult("effort", None, y_des, np.array(best.q), best.com, best.effort, best.status, best.iterations,
+                      tuple(optima), tuple(failed), time.perf_counter() - t0)
+
+
+# -------------------------------------------------------------- robust criteria
+def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0) -> tuple[np.ndarray, list[str]]:
+    """Poses at height y_des spread over the feasible set: each seeded space-filling point
+    of the joint-limit box projected onto the constraints (nearest feasible pose)."""
+    pb = _problem(model)
+    g, lbg, ubg = _constraints(pb, y_des)
+    target = ca.SX.sym("target", model.n)
+    solver = ca.nlpsol("project", "ipopt", {"x": pb.q, "p": target, "f": ca.sumsqr(pb.q - target), "g": g},
+                       _IPOPT_QUIET | {"ipopt.tol": 1e-10})
+    poses, failed = [], []
+    for i, x0 in enumerate(_starts(pb, count, seed)):
+        sol = solver(x0=x0, p=x0, lbx=pb.lower, ubx=pb.upper, lbg=lbg, ubg=ubg)
+        q = np.asarray(sol["x"]).ravel()
+        status, _ = _status(solver)
+        if status in _OK and _violation(model, pb, q, y_des) < 1e-8:
+            poses.append(q)
+        else:
+            failed.append(f"projection of start {i}: {status}")
+    return np.array(poses).reshape(-1, model.n), failed
+
+
+class _BoundsAt:
+    """Memoised perturbation bounds at a pose, warm-started from the previous evaluation."""
+
+    def __init__(self, model, strategy, tol, settings, criteria):
+        self.model, self.strategy, self.tol = model, strategy, tol
+        self.settings, self.criteria = settings, criteria
+        self.cache: dict[bytes, tuple[float, float]] = {}
+        self.last: tuple[float, float] | None = None
+        self.evaluations = 0
+
+    def __call__(self, q: np.ndarray) -> tuple[float, float]:
+        key = np.round(np.asarray(q, dtype=float), 12).tobytes()
+        if key in self.cache:
+            return self.cache[key]
+        try:
+            sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria)
+        except ControlError:
+            out = (0.0, 0.0)
+        else:
+            if self.last is None or min(self.last[0], -self.last[1]) <= 0:
+                b = bounds_of(sim, tol=self.tol, check=False)
+            else:
+                b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False)
+            out = (b.p_plus, b.p_minus)
+            self.last = out
+        self.evaluations += 1
+        self.cache[key] = out
+        return out
+
+
+class _BoundsCallback(ca.Callback):
+    """(p+, p-) of a pose as a CasADi function, with a forward-difference Jacobian."""
+
+    def __init__(self, name: str, n: int, fn: _BoundsAt, fd_step: float):
+        ca.Callback.__init__(self)
+        self.n, self.fn, self.fd_step = n, fn, fd_step
+        self._jac = None
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(2, 1)
+
+    def eval(self, arg):
+        return [ca.DM(self.fn(np.asarray(arg[0]).ravel()))]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _BoundsJacobian(name, self, opts)
+        return self._jac
+
+
+class _BoundsJacobian(ca.Callback):
+    def __init__(self, name, parent: _BoundsCallback, opts):
+        ca.Callback.__init__(self)
+        self.parent = parent
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.parent.n, 1) if i == 0 else ca.Sparsity.dense(2, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(2, self.parent.n)
+
+    def eval(self, arg):
+        q = np.asarray(arg[0]).ravel()
+        f0 = np.array(self.parent.fn(q))
+        J = np.zeros((2, self.parent.n))
+        for j in range(self.parent.n):
+            h = self.parent.fd_step
+            dq = np.zeros_like(q)
+            dq[j] = h
+            J[:, j] = (np.array(self.parent.fn(q + dq)) - f0) / h
+        return [ca.DM(J)]
+
+
+def _score(criterion: str, b: tuple[float, float], tol: float) -> tuple:
+    """Sort key (smaller is better) of a pose's bounds under a robust criterion."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return (-smaller,)
+    asym = abs(b[0] + b[1])
+    return (max(asym - 2 * tol, 0.0), -smaller)  # J first (to the tolerance), then the tie-break
+
+
+def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
+                 opt_tol: float, fd_step: float, settings: Settings | None, criteria: Criteria | None,
+                 max_iter: int, progress: Callable[[str], None] | None) -> PoseResult:
+    t0 = time.perf_counter()
+    pb = _problem(model)
+    fn = _BoundsAt(model, strategy, opt_tol, settings, criteria)
+    effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
+    candidates, failed = feasible_poses(model, y_des, starts, seed)
+    candidates = np.vstack([effort0.q[None, :], candidates])
+    evaluated: list[tuple[np.ndarray, tuple[float, float]]] = []
+    for q in candidates:
+        evaluated.append((q, fn(q)))
+    order = sorted(range(len(evaluated)), key=lambda i: _score(criterion, evaluated[i][1], opt_tol))
+
+    cb = _BoundsCallback("bounds", model.n, fn, fd_step)
+    x = ca.MX.sym("q", model.n)
+    b = cb(x)
+    g_base, lbg, ubg = _constraints(pb, y_des)
+    g_fun = ca.Function("g", [pb.q], [g_base])
+    opts = _IPOPT_QUIET | {
+        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter, "ipopt.tol": 1e-4,
+        "ipopt.acceptable_tol": 1e-3, "ipopt.constr_viol_tol": 1e-6,
+    }
+    if criterion == "maximin":
+        t = ca.MX.sym("t")
+        nlp = {"x": ca.vertcat(x, t), "f": -t, "g": ca.vertcat(g_fun(x), b[0] - t, -b[1] - t)}
+        lbg_all, ubg_all = lbg + [0.0, 0.0], ubg + [math.inf, math.inf]
+    else:
+        nlp = {"x": x, "f": -b[0], "g": ca.vertcat(g_fun(x), b[0] + b[1])}
+        lbg_all, ubg_all = lbg + [-opt_tol], ubg + [opt_tol]
+    solver = ca.nlpsol("robust", "ipopt", nlp, opts)
+    optima = []
+    for rank, i in enumerate(order[:refine]):
+        q0, b0 = evaluated[i]
+        if progress:
+            progress(f"refining start {rank + 1}/{min(refine, len(order))} (p+ {b0[0]:.2f}, p- {b0[1]:.2f})")
+        fn.last = b0
+        if criterion == "maximin":
+            x0, lbx, ubx = np.r_[q0, min(b0[0], -b0[1])], np.r_[pb.lower, -math.inf], np.r_[pb.upper, math.inf]
+        else:
+            x0, lbx, ubx = q0, pb.lower, pb.upper
+        try:
+            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg_all, ubg=ubg_all)
+            status, iters = _status(solver)
+            q = np.asarray(sol["x"]).ravel()[: model.n]
+        except RuntimeError as exc:  # a callback failure inside IPOPT
+            failed.append(f"refinement {rank}: {exc}")
+            continue
+        if _violation(model, pb, q, y_des) < 1e-6:
+            bq = fn(q)
+            evaluated.append((q, bq))
+            optima.append(LocalOptimum(tuple(q), tuple(model.com(q)), float(model.effort(q)), status, iters,
+                                       float(_score(criterion, bq, opt_tol)[-1])))
+        else:
+            failed.append(f"refinement {rank}: {status} (infeasible end point)")
+    # every pose evaluated by IPOPT went through fn: take the best feasible one of all
+    for key, bq in fn.cache.items():
+        q = np.frombuffer(key)
+        if _violation(model, pb, q, y_des) < 1e-6:
+            evaluated.append((q, bq))
+    q_best, b_best = min(evaluated, key=lambda e: _score(criterion, e[1], opt_tol))
+    bounds = Bounds(strategy, b_best[0], b_best[1], opt_tol, 0)
+    status = optima[0].status if optima else "prescan"
+    iters = sum(o.iterations for o in optima)
+    return PoseResult(criterion, strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
+                      float(model.effort(q_best)), status, iters, tuple(_distinct(optima, 1e-3)), tuple(failed),
+                      time.perf_counter() - t0, bounds, fn.evaluations)
+
+
+# ---------------------------------------------------------------------- public
+def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strategy: str | None = None, *,
+                  starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, fd_step: float = 5e-3,
+                  settings: Settings | None = None, criteria: Criteria | None = None, max_iter: int = 25,
+                  progress: Callable[[str], None] | None = None) -> PoseResult:
+    """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
+
+    ``effort`` needs no strategy; ``robust`` and ``maximin`` need one of lqr, atr, utr.
+    ``starts`` seeded space-filling starts (``seed``); for the robust criteria IPOPT
+    refines the best ``refine`` of them (see the module docstring for ``opt_tol``, ``fd_step``)."""
+    if criterion not in CRITERIA:
+        raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
+    if not isinstance(starts, int) or starts < 1:
+        raise PoseError(f"starts must be a whole number >= 1, got {starts!r}")
+    _problem(model)  # validates the limits
+    _check_height(model, y_com)
+    if criterion == "effort":
+        return _effort_pose(model, float(y_com), starts, seed)
+    if strategy not in STRATEGIES:
+        raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(STRATEGIES)}")
+    if refine < 1:
+        raise PoseError(f"refine must be >= 1, got {refine}")
+    return _robust_pose(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, fd_step, settings,
+                        criteria, max_iter, progress)
+
+
+def pose_bounds(model: Model, q, strategies=STRATEGIES, tol: float = 0.01, settings: Settings | None = None,
+                criteria: Criteria | None = None, locked: bool = False) -> dict[str, Bounds]:
+    """Perturbation bounds of every strategy at pose q."""
+    return {s: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked), tol=tol) for s in strategies}
