@@ -249,54 +249,79 @@ def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResu
 
 
 # -------------------------------------------------------------- robust criteria
-def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0) -> tuple[np.ndarray, list[str]]:
-    """Poses at height y_des spread over the feasible set: each seeded space-filling point
-    of the joint-limit box projected onto the constraints (nearest feasible pose)."""
+def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin: float = 0.05
+                   ) -> tuple[np.ndarray, list[str]]:
+    """Poses at height y_des spread over the feasible set.
+
+    Each seeded space-filling point (q_s, x_s) of the joint-limit box times the Region of
+    Trust (shrunk by ``margin`` of its width at each edge) is projected to the nearest pose
+    with ``y_com = y_des`` and ``x_com = x_s`` within the limits. Returns the poses (k, n)
+    and a line per projection that failed."""
     pb = _problem(model)
     g, lbg, ubg = _constraints(pb, y_des)
-    target = ca.SX.sym("target", model.n)
-    solver = ca.nlpsol("project", "ipopt", {"x": pb.q, "p": target, "f": ca.sumsqr(pb.q - target), "g": g},
+    target = ca.SX.sym("target", model.n + 1)
+    g = ca.vertcat(g, pb.com[0] - target[-1])
+    solver = ca.nlpsol("project", "ipopt",
+                       {"x": pb.q, "p": target, "f": ca.sumsqr(pb.q - target[:-1]), "g": g},
                        _IPOPT_QUIET | {"ipopt.tol": 1e-10})
+    lo, hi = pb.rot
+    width = hi - lo
+    box = _Problem(pb.q, pb.com, pb.effort, pb.lin_A, pb.lin_b, np.r_[pb.lower, lo + margin * width],
+                   np.r_[pb.upper, hi - margin * width], pb.rot)
     poses, failed = [], []
-    for i, x0 in enumerate(_starts(pb, count, seed)):
-        sol = solver(x0=x0, p=x0, lbx=pb.lower, ubx=pb.upper, lbg=lbg, ubg=ubg)
+    for i, point in enumerate(_starts(box, count, seed)):
+        sol = solver(x0=point[:-1], p=point, lbx=pb.lower, ubx=pb.upper, lbg=lbg + [0.0], ubg=ubg + [0.0])
         q = np.asarray(sol["x"]).ravel()
         status, _ = _status(solver)
         if status in _OK and _violation(model, pb, q, y_des) < 1e-8:
             poses.append(q)
         else:
-            failed.append(f"projection of start {i}: {status}")
+            failed.append(f"projection of start {i} (x_com {point[-1]:.3f} m): {status}")
     return np.array(poses).reshape(-1, model.n), failed
 
 
-class _BoundsAt:
-    """Memoised perturbation bounds at a pose, warm-started from the previous evaluation."""
+def _to_height(model: Model, q: np.ndarray, y_des: float, iterations: int = 4) -> np.ndarray:
+    """q moved to the height manifold y_com(q) = y_des by Gauss-Newton steps along grad y_com."""
+    q = np.array(q, dtype=float)
+    for _ in range(iterations):
+        err = model.com(q)[1] - y_des
+        if abs(err) < 1e-13:
+            break
+        grad = model.com_jacobian(q)[1]
+        q -= err * grad / grad.dot(grad)
+    return q
 
-    def __init__(self, model, strategy, tol, settings, criteria):
-        self.model, self.strategy, self.tol = model, strategy, tol
+
+class _BoundsAt:
+    """Memoised perturbation bounds at a pose (moved onto the height manifold first),
+    warm-started from the previous evaluation."""
+
+    def __init__(self, model, y_des, strategy, tol, settings, criteria):
+        self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
         self.settings, self.criteria = settings, criteria
-        self.cache: dict[bytes, tuple[float, float]] = {}
+        self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
         self.last: tuple[float, float] | None = None
         self.evaluations = 0
 
     def __call__(self, q: np.ndarray) -> tuple[float, float]:
-        key = np.round(np.asarray(q, dtype=float), 12).tobytes()
-        if key in self.cache:
-            return self.cache[key]
+        key = np.asarray(q, dtype=float).tobytes()
+        if key not in self.cache:
+            pose = _to_height(self.model, q, self.y_des)
+            self.cache[key] = (pose, self._bounds(pose))
+        return self.cache[key][1]
+
+    def _bounds(self, q: np.ndarray) -> tuple[float, float]:
+        self.evaluations += 1
         try:
             sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria)
         except ControlError:
-            out = (0.0, 0.0)
+            return (0.0, 0.0)
+        if self.last is None or min(self.last[0], -self.last[1]) <= 0:
+            b = bounds_of(sim, tol=self.tol, check=False)
         else:
-            if self.last is None or min(self.last[0], -self.last[1]) <= 0:
-                b = bounds_of(sim, tol=self.tol, check=False)
-            else:
-                b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False)
-            out = (b.p_plus, b.p_minus)
-            self.last = out
-        self.evaluations += 1
-        self.cache[key] = out
-        return out
+            b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False)
+        self.last = (b.p_plus, b.p_minus)
+        return self.last
 
 
 class _BoundsCallback(ca.Callback):
@@ -361,28 +386,32 @@ class _BoundsJacobian(ca.Callback):
         return [ca.DM(J)]
 
 
-def _score(criterion: str, b: tuple[float, float], tol: float) -> tuple:
-    """Sort key (smaller is better) of a pose's bounds under a robust criterion."""
+def _score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
+    """Sort key (smaller is better) of a pose's bounds under a robust criterion: maximin
+    ranks by min(p+, -p-); robust ranks by J, counting |p+ + p-| <= sym_tol as J = 0,
+    then by min(p+, -p-)."""
     smaller = min(b[0], -b[1])
     if criterion == "maximin":
         return (-smaller,)
     asym = abs(b[0] + b[1])
-    return (max(asym - 2 * tol, 0.0), -smaller)  # J first (to the tolerance), then the tie-break
+    return (0.0 if asym <= sym_tol else asym, -smaller)
 
 
 def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
-                 opt_tol: float, fd_step: float, settings: Settings | None, criteria: Criteria | None,
-                 max_iter: int, progress: Callable[[str], None] | None) -> PoseResult:
+                 opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None,
+                 criteria: Criteria | None, max_iter: int, progress: Callable[[str], None] | None) -> PoseResult:
     t0 = time.perf_counter()
     pb = _problem(model)
-    fn = _BoundsAt(model, strategy, opt_tol, settings, criteria)
+    fn = _BoundsAt(model, y_des, strategy, opt_tol, settings, criteria)
     effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
     candidates, failed = feasible_poses(model, y_des, starts, seed)
     candidates = np.vstack([effort0.q[None, :], candidates])
-    evaluated: list[tuple[np.ndarray, tuple[float, float]]] = []
-    for q in candidates:
-        evaluated.append((q, fn(q)))
-    order = sorted(range(len(evaluated)), key=lambda i: _score(criterion, evaluated[i][1], opt_tol))
+    if progress:
+        progress(f"pre-scan: bounds ({strategy.upper()}) at {len(candidates)} feasible poses")
+    scanned = [(q, fn(q)) for q in candidates]
+    # IPOPT starts from the poses with the largest min(p+, -p-): the symmetric poses of the
+    # robust criterion lie between the poses that do well in either direction.
+    order = sorted(range(len(scanned)), key=lambda i: _score("maximin", scanned[i][1], sym_tol))
 
     cb = _BoundsCallback("bounds", model.n, fn, fd_step)
     x = ca.MX.sym("q", model.n)
@@ -391,7 +420,7 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     g_fun = ca.Function("g", [pb.q], [g_base])
     opts = _IPOPT_QUIET | {
         "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter, "ipopt.tol": 1e-4,
-        "ipopt.acceptable_tol": 1e-3, "ipopt.constr_viol_tol": 1e-6,
+        "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 3, "ipopt.constr_viol_tol": 1e-6,
     }
     if criterion == "maximin":
         t = ca.MX.sym("t")
@@ -399,13 +428,13 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
         lbg_all, ubg_all = lbg + [0.0, 0.0], ubg + [math.inf, math.inf]
     else:
         nlp = {"x": x, "f": -b[0], "g": ca.vertcat(g_fun(x), b[0] + b[1])}
-        lbg_all, ubg_all = lbg + [-opt_tol], ubg + [opt_tol]
+        lbg_all, ubg_all = lbg + [-sym_tol / 2], ubg + [sym_tol / 2]
     solver = ca.nlpsol("robust", "ipopt", nlp, opts)
     optima = []
     for rank, i in enumerate(order[:refine]):
-        q0, b0 = evaluated[i]
+        q0, b0 = scanned[i]
         if progress:
-            progress(f"refining start {rank + 1}/{min(refine, len(order))} (p+ {b0[0]:.2f}, p- {b0[1]:.2f})")
+            progress(f"IPOPT from start {rank + 1}/{min(refine, len(order))} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
         fn.last = b0
         if criterion == "maximin":
             x0, lbx, ubx = np.r_[q0, min(b0[0], -b0[1])], np.r_[pb.lower, -math.inf], np.r_[pb.upper, math.inf]
@@ -413,26 +442,24 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
             x0, lbx, ubx = q0, pb.lower, pb.upper
         try:
             sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg_all, ubg=ubg_all)
-            status, iters = _status(solver)
-            q = np.asarray(sol["x"]).ravel()[: model.n]
         except RuntimeError as exc:  # a callback failure inside IPOPT
-            failed.append(f"refinement {rank}: {exc}")
+            failed.append(f"IPOPT run {rank + 1}: {exc}")
             continue
-        if _violation(model, pb, q, y_des) < 1e-6:
-            bq = fn(q)
-            evaluated.append((q, bq))
-            optima.append(LocalOptimum(tuple(q), tuple(model.com(q)), float(model.effort(q)), status, iters,
-                                       float(_score(criterion, bq, opt_tol)[-1])))
-        else:
-            failed.append(f"refinement {rank}: {status} (infeasible end point)")
-    # every pose evaluated by IPOPT went through fn: take the best feasible one of all
-    for key, bq in fn.cache.items():
-        q = np.frombuffer(key)
-        if _violation(model, pb, q, y_des) < 1e-6:
-            evaluated.append((q, bq))
-    q_best, b_best = min(evaluated, key=lambda e: _score(criterion, e[1], opt_tol))
+        status, iters = _status(solver)
+        q = _to_height(model, np.asarray(sol["x"]).ravel()[: model.n], y_des)
+        bq = fn(q)
+        optima.append(LocalOptimum(tuple(q), tuple(model.com(q)), float(model.effort(q)), status, iters,
+                                   float(_score(criterion, bq, sym_tol)[-1])))
+        if status not in _OK:
+            failed.append(f"IPOPT run {rank + 1}: {status} (the best pose it evaluated is kept)")
+    # Every pose IPOPT evaluated went through fn (moved onto the height manifold):
+    # take the best one that satisfies all constraints.
+    feasible = [(q, bq) for q, bq in fn.cache.values() if _violation(model, pb, q, y_des) < 1e-9]
+    if not feasible:
+        raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
+    q_best, b_best = min(feasible, key=lambda e: _score(criterion, e[1], sym_tol))
     bounds = Bounds(strategy, b_best[0], b_best[1], opt_tol, 0)
-    status = optima[0].status if optima else "prescan"
+    status = optima[0].status if optima else "pre-scan only"
     iters = sum(o.iterations for o in optima)
     return PoseResult(criterion, strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
                       float(model.effort(q_best)), status, iters, tuple(_distinct(optima, 1e-3)), tuple(failed),
@@ -441,7 +468,8 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
 
 # ---------------------------------------------------------------------- public
 def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strategy: str | None = None, *,
-                  starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, fd_step: float = 5e-3,
+                  starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, sym_tol: float = 0.05,
+                  fd_step: float = 5e-3,
                   settings: Settings | None = None, criteria: Criteria | None = None, max_iter: int = 25,
                   progress: Callable[[str], None] | None = None) -> PoseResult:
     """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
@@ -461,7 +489,8 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(STRATEGIES)}")
     if refine < 1:
         raise PoseError(f"refine must be >= 1, got {refine}")
-    return _robust_pose(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, fd_step, settings,
+    return _robust_pose(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, sym_tol, fd_step,
+                        settings,
                         criteria, max_iter, progress)
 
 
