@@ -97,12 +97,22 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     J_com = ca.jacobian(com, q)
 
     dphi = ca.jtimes(phi, q, dq)
-    kinetic = 0
+    # The Lagrangian of the planar chain. With the lever a_ik of link k's direction
+    # u(phi_k) = (sin phi_k, cos phi_k) in the CoM of link i (l_k for k < i, lc_i for
+    # k = i), the CoM velocity is v_i = sum_k a_ik u'(phi_k) dphi_k and u'(a).u'(b) =
+    # cos(a - b), so T = 1/2 sum_kj mu_kj cos(phi_k - phi_j) dphi_k dphi_j + 1/2 sum_k J_k
+    # dphi_k^2 with mu_kj = sum_i m_i a_ik a_ij, and V = g sum_k (sum_i m_i a_ik) cos phi_k.
+    # (The same T as summing 1/2 m_i |v_i|^2, written so that its derivatives stay compact.)
+    def lever(i, k):
+        return l[k] if k < i else (lc[i] if k == i else 0)
+
+    kinetic = 0.5 * ca.sumsqr(ca.sqrt(J) * dphi)
     potential = 0
-    for i in range(n):
-        v = ca.jtimes(coms[:, i], q, dq)
-        kinetic += 0.5 * m[i] * ca.dot(v, v) + 0.5 * J[i] * dphi[i] ** 2
-        potential += m[i] * g * coms[1, i]
+    for k in range(n):
+        potential += g * sum(m[i] * lever(i, k) for i in range(k, n)) * ca.cos(phi[k])
+        for j in range(n):
+            mu = sum(m[i] * lever(i, k) * lever(i, j) for i in range(max(k, j), n))
+            kinetic += 0.5 * mu * ca.cos(phi[k] - phi[j]) * dphi[k] * dphi[j]
     M = ca.hessian(kinetic, dq)[0]
     Phi = ca.gradient(potential, q)
     # Lagrange: d/dt(M dq) - dT/dq + dV/dq = tau  =>  H = (dM/dt) dq - dT/dq
