@@ -55,13 +55,17 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
 
     Each side starts at its ``guess`` and steps away from it by ``spread * guess``, the step
     doubling each time, until survival and failure are bracketed; then it bisects. A small
-    ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation)."""
+    ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation).
+    No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is reported as
+    ``p_max`` with a note."""
     if not tol > 0:
         raise ValueError(f"tol must be > 0 kg m/s, got {tol}")
     if not spread > 0:
         raise ValueError(f"spread must be > 0, got {spread}")
+    p_max = float(p_max)
     g_plus, g_minus = (guess, guess) if np.isscalar(guess) else guess
-    guesses = {+1: max(abs(float(g_plus)), 4 * tol), -1: max(abs(float(g_minus)), 4 * tol)}
+    # never try beyond p_max: the cap is itself a trial, so a capped bound has p_max survived
+    guesses = {s: min(max(abs(float(g)), 4 * tol), p_max) for s, g in ((+1, g_plus), (-1, g_minus))}
     notes: list[str] = []
     sims = 1
     if not sim.survives([0.0])[0]:
@@ -89,11 +93,13 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
             if survived:
                 lo[s] = mag
                 if hi[s] is None:
-                    trial[s] = mag + step[s]
-                    step[s] *= 2
-                    if trial[s] > p_max:
+                    if mag >= p_max:
                         capped[s] = True
-                        notes.append(f"{'p+' if s > 0 else 'p-'} exceeds p_max = {p_max} kg m/s; reported as {mag:g}")
+                        notes.append(f"{'p+' if s > 0 else 'p-'} reaches p_max = {p_max} kg m/s (survived there); "
+                                     f"reported as {mag:g}")
+                    else:
+                        trial[s] = min(mag + step[s], p_max)
+                        step[s] *= 2
             else:
                 hi[s] = mag
                 if lo[s] is None:
