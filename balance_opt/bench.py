@@ -5,7 +5,8 @@ Figures (median of repeats, wall time on this machine):
 * ``sim_ms``: one 4 s three-link simulation (a survived push, so the full horizon runs);
 * ``bound_ms``: one perturbation bound (p+ and p-, tol 0.01 kg m/s);
 * ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.reference`;
-* ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores.
+* ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores;
+* ``api_us``: microseconds per call of each model function (M, H, Phi, ddq, grf, cop, atr, ...).
 """
 
 from __future__ import annotations
@@ -39,6 +40,26 @@ def _median_ms(fn, repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def api_call_costs(model: Model, q: np.ndarray, repeats: int = 2000) -> dict[str, float]:
+    """Microseconds per call of each compiled model function through its numpy wrapper (one state)."""
+    dq = model.push(q, 20.0)
+    tau = model.Phi(q)
+    calls = {
+        "M": lambda: model.M(q), "H": lambda: model.H(q, dq), "Phi": lambda: model.Phi(q),
+        "ddq": lambda: model.ddq(q, dq, tau), "com": lambda: model.com(q), "grf": lambda: model.grf(q, dq, tau),
+        "cop": lambda: model.cop(q, dq, tau), "atr": lambda: model.atr(q, dq, tau, 0.18),
+        "utr": lambda: model.utr(q, dq, tau, 0.18), "push": lambda: model.push(q, 20.0),
+    }
+    out = {}
+    for name, fn in calls.items():
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        out[name] = 1e6 * (time.perf_counter() - t0) / repeats
+    return out
+
+
 def _batch_worker(args) -> int:
     strategy, pushes = args
     model = Model(Robot.atlas())
@@ -59,6 +80,8 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     push = 5.0  # survived by every strategy: the full 4 s horizon is integrated
     sim.run([push])  # compile / load the library first
     out: dict = {"strategy": strategy, "pose": list(BENCH_POSE), "horizon_s": settings.horizon, "dt_s": settings.dt}
+    out["api_us"] = api_call_costs(model, q)
+    progress("model functions, one call each [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     progress(f"compiled simulation ({strategy}) ...")
     out["sim_ms"] = _median_ms(lambda: sim.run([push]), repeats * 3)
     progress(f"  one 4 s simulation: {out['sim_ms']:.2f} ms")

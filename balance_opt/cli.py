@@ -175,6 +175,7 @@ def cmd_bench(args) -> None:
     else:
         lines.append(f"  one bound:       {out['bound_ms']:8.2f} ms compiled")
     lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
+    lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     _emit(args, out, "\n".join(lines))
 
 
