@@ -6,10 +6,22 @@ Uniform Torque Reduction laws with the CoP-based switching law, perturbation
 bounds, pose optimisation, studies and figures.
 """
 
-from .model import Link, LinearConstraint, Robot, RobotError
-from .dynamics import Model
-from .control import LQR, ControlError
+from importlib import import_module
 
 __version__ = "0.1.0"
 
-__all__ = ["Link", "LinearConstraint", "Robot", "RobotError", "Model", "LQR", "ControlError", "__version__"]
+# Names exported lazily (PEP 562), so that `balance-opt --help` does not import CasADi.
+_EXPORTS = {
+    "Link": "model", "LinearConstraint": "model", "Robot": "model", "RobotError": "model",
+    "Model": "dynamics", "LQR": "control", "ControlError": "control",
+    "Settings": "simulate", "Criteria": "simulate", "Simulator": "simulate",
+    "perturbation_bounds": "bounds", "Bounds": "bounds", "optimise_pose": "poses",
+}
+
+__all__ = [*_EXPORTS, "__version__"]
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module 'balance_opt' has no attribute {name!r}")

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import casadi as ca
-import control
 import numpy as np
 
 from .dynamics import Model, symbolic
@@ -85,6 +84,8 @@ class LQR:
         A, B = linearise(self.model, q_ref)
         if not np.all(np.isfinite(A)) or not np.all(np.isfinite(B)):
             raise ControlError(f"the linearisation at q_ref={q_ref.tolist()} is not finite; choose another pose")
+        import control  # python-control; imported here because it is slow to import
+
         try:
             K, _, poles = control.lqr(A, B, Q, R, method="scipy")
         except Exception as exc:  # python-control raises several types here
