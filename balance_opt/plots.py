@@ -43,29 +43,56 @@ def save(fig, path: str | Path) -> list[Path]:
 
 
 def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[float] | None = None,
-                    title: str | None = None) -> list[Path]:
-    """The paper's Fig. 5: (a) joint torques over time, (b) CoP and CoM x over time, per strategy."""
+                    title: str | None = None, foot: Sequence[float] | None = None) -> list[Path]:
+    """The paper's Fig. 5: (a) joint torques over time, (b) CoP and CoM x over time, per strategy.
+
+    ``trajectories`` are :class:`balance_opt.simulate.Trajectory` objects (or anything with
+    ``t``, ``tau``, ``cop``, ``com``, ``strategy`` and ``outcome.survived/reason/t_fail``).
+    A run that fails is drawn thin and faded over the whole horizon (the simulation goes
+    on past the failure event), with its failure time marked by a cross; ``rot`` and
+    ``foot`` draw the Region of Trust and the support polygon [m]."""
     with plt.rc_context(STYLE):
-        fig, (ax_tau, ax_cop) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
+        fig, (ax_tau, ax_cop) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 6.2))
+        styles = ["-", "--", ":", "-."]
+        cop_seen = []
         for tr in trajectories:
             color = STRATEGY_COLORS.get(tr.strategy, None)
-            label = tr.strategy.upper() + ("" if tr.outcome.survived else f" (fails: {tr.outcome.reason})")
-            end = len(tr.t) if tr.outcome.t_fail is None else int(np.searchsorted(tr.t, tr.outcome.t_fail)) + 1
-            styles = ["-", "--", ":", "-."]
-            for i in range(tr.tau.shape[1]):
-                ax_tau.plot(tr.t[:end], tr.tau[:end, i], styles[i % 4], color=color,
-                            label=f"{label}: tau_{i + 1}" if tr.tau.shape[1] > 1 else label, lw=1.1)
-            ax_cop.plot(tr.t[:end], tr.cop[:end], "-", color=color, label=f"{label}: CoP xi_x", lw=1.2)
-            ax_cop.plot(tr.t[:end], tr.com[:end, 0], "--", color=color, label=f"{label}: x_CoM", lw=1.0)
+            o = tr.outcome
+            if o.survived:
+                label, lw, alpha = f"{tr.strategy.upper()} (recovers)", 1.2, 1.0
+            else:
+                when = "" if o.t_fail is None else f" at {o.t_fail:.2f} s"
+                label, lw, alpha = f"{tr.strategy.upper()} (fails: {o.reason}{when})", 0.8, 0.5
+            n = tr.tau.shape[1]
+            for i in range(n):
+                ax_tau.plot(tr.t, tr.tau[:, i], styles[i % 4], color=color, lw=lw, alpha=alpha,
+                            label=f"{label}: tau_{i + 1}" if n > 1 else label)
+            ax_cop.plot(tr.t, tr.cop, "-", color=color, lw=lw + 0.2, alpha=alpha, label=f"{label}: CoP xi_x")
+            ax_cop.plot(tr.t, tr.com[:, 0], "--", color=color, lw=lw, alpha=alpha, label=f"{label}: x_CoM")
+            cop_seen.append(tr.cop)
+            if not o.survived and o.t_fail is not None:
+                k = min(int(np.searchsorted(tr.t, o.t_fail)), len(tr.t) - 1)
+                ax_cop.plot(tr.t[k], tr.cop[k], "x", color="tab:red", ms=7, mew=1.5)
+                ax_tau.plot(tr.t[k], tr.tau[k, 0], "x", color="tab:red", ms=7, mew=1.5)
         if rot is not None:
             for edge in rot:
                 ax_cop.axhline(edge, color="k", lw=0.8, ls=":")
-            ax_cop.text(0.99, rot[1], " RoT edge", va="bottom", ha="right", transform=ax_cop.get_yaxis_transform())
+            ax_cop.text(0.99, rot[1], "RoT edge ", va="bottom", ha="right", fontsize=7,
+                        transform=ax_cop.get_yaxis_transform())
+        if foot is not None:
+            for edge in foot:
+                ax_cop.axhline(edge, color="0.5", lw=0.8, ls="-.")
+            ax_cop.text(0.99, foot[1], "toe ", va="bottom", ha="right", fontsize=7, color="0.4",
+                        transform=ax_cop.get_yaxis_transform())
+            if cop_seen:  # keep the interesting band visible when a failed run's CoP runs away
+                lo = min(float(np.nanmin(c)) for c in cop_seen)
+                hi = max(float(np.nanmax(c)) for c in cop_seen)
+                ax_cop.set_ylim(max(lo, foot[0] - 0.15) - 0.01, min(hi, foot[1] + 0.15) + 0.01)
         ax_tau.set_ylabel("joint torque tau [N m]")
-        ax_cop.set_ylabel("x [m]")
+        ax_cop.set_ylabel("CoP xi_x and x_CoM [m]")
         ax_cop.set_xlabel("time t [s]")
-        ax_tau.set_title("(a) joint torques" if title is None else title)
-        ax_cop.set_title("(b) Center of Pressure and CoM x")
-        ax_tau.legend(fontsize=7, ncol=2)
-        ax_cop.legend(fontsize=7, ncol=2)
+        ax_tau.set_title("(a) joint torques" if title is None else title, fontsize=9)
+        ax_cop.set_title("(b) Center of Pressure (solid) and CoM x (dashed)", fontsize=9)
+        ax_tau.legend(fontsize=6, ncol=2)
+        ax_cop.legend(fontsize=6, ncol=2)
         return save(fig, path)

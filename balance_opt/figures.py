@@ -1,0 +1,519 @@
+"""The study figures (the paper's Figs. 4a-f, 5, 6, 7a-b) and headline numbers, drawn from result tables.
+
+Every function here takes the tables of a study (lists of row dicts, as
+:func:`balance_opt.study.read_study` returns them) and its manifest, never a model or
+a simulator: ``balance-opt plot`` redraws everything without recomputing. Figures
+are written as PDF (vector) and PNG with :func:`balance_opt.plots.save`, in
+:data:`balance_opt.plots.STYLE`. Impulses are in kg m/s; p- is drawn negative.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Callable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .plots import STRATEGY_COLORS, STYLE, plot_trajectory, save  # noqa: E402
+
+__all__ = ["draw", "FIGURES", "headline_numbers", "write_comparison", "pose_name"]
+
+POSE_MARKERS = {"effort": "o", "robust-lqr": "s", "robust-atr": "^", "robust-utr": "v"}
+POSE_COLORS = {"effort": "tab:green", "robust-lqr": "tab:gray", "robust-atr": "tab:blue", "robust-utr": "tab:orange"}
+IMPULSE = "impulse at the CoM [kg m/s]"
+
+
+def pose_name(label: str) -> str:
+    """A legend name for a pose criterion label (``effort``, ``robust-atr``, ...)."""
+    if label == "effort":
+        return "least steady-state effort"
+    crit, _, strategy = label.partition("-")
+    return f"{strategy.upper()}-{'robust' if crit == 'robust' else crit}"
+
+
+def _ok(rows: list[dict]) -> list[dict]:
+    return [r for r in rows if r.get("task_status") == "ok"]
+
+
+def _sorted(rows: list[dict], key: str = "y_target") -> list[dict]:
+    return sorted(rows, key=lambda r: r[key])
+
+
+def _bounds(tables: dict, pose: str, strategy: str, locked: bool = False) -> list[dict]:
+    return _sorted([r for r in _ok(tables["bounds"])
+                    if r["pose"] == pose and r["strategy"] == strategy and bool(r["locked"]) == locked])
+
+
+def _poses(tables: dict, label: str) -> list[dict]:
+    return _sorted([r for r in _ok(tables["poses"]) if r["pose"] == label])
+
+
+def _labels(tables: dict) -> list[str]:
+    seen: list[str] = []
+    for r in tables["poses"]:
+        if r["pose"] not in seen:
+            seen.append(r["pose"])
+    return seen
+
+
+def _rot(manifest: dict) -> tuple[float, float]:
+    return tuple(manifest["robot"]["rot"])
+
+
+def _foot(manifest: dict) -> tuple[float, float]:
+    return tuple(manifest["robot"]["foot"])
+
+
+def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus="--", marker="o") -> None:
+    if not rows:
+        return
+    y = [r["y_target"] for r in rows]
+    ax.plot(y, [r["p_plus"] for r in rows], ls_plus, color=color, marker=marker, ms=3.5, lw=1.3,
+            label=f"{label}: p+")
+    ax.plot(y, [r["p_minus"] for r in rows], ls_minus, color=color, marker=marker, ms=3.5, lw=1.3,
+            mfc="white", label=f"{label}: p-")
+
+
+def _finish_bounds(ax, title: str) -> None:
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("CoM height y_CoM [m]")
+    ax.set_ylabel(IMPULSE)
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+
+
+# --------------------------------------------------------------------- Fig. 4
+def fig4a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """CoM locations (x_CoM, y_CoM) of the optimal poses per pose criterion."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(5.0, 4.2))
+        for label in _labels(tables):
+            rows = _poses(tables, label)
+            if rows:
+                ax.plot([r["x_com"] for r in rows], [r["y_com"] for r in rows], "-", marker=POSE_MARKERS.get(label, "o"),
+                        color=POSE_COLORS.get(label), ms=4, lw=1.2, label=pose_name(label))
+        lo, hi = _rot(manifest)
+        for edge in (lo, hi):
+            ax.axvline(edge, color="k", ls=":", lw=0.8)
+        ax.axvline(0.0, color="k", lw=0.5, alpha=0.5)
+        ax.text(hi, ax.get_ylim()[0], " RoT edge", rotation=90, va="bottom", ha="right", fontsize=7)
+        ax.set_xlabel("CoM x_CoM [m] (ankle at 0, toes at +x)")
+        ax.set_ylabel("CoM height y_CoM [m]")
+        ax.set_title("(4a) CoM location of the optimal poses")
+        ax.legend(fontsize=7)
+        return save(fig, folder / "fig4a")
+
+
+def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """Stick figures of the optimal poses, one panel per criterion, coloured by CoM height."""
+    labels = [lb for lb in _labels(tables) if _poses(tables, lb)]
+    if not labels:
+        raise ValueError("no pose was optimised successfully")
+    all_rows = [r for lb in labels for r in _poses(tables, lb)]
+    heights = [r["y_target"] for r in all_rows]
+    norm = matplotlib.colors.Normalize(min(heights), max(heights) if max(heights) > min(heights) else min(heights) + 1)
+    cmap = plt.get_cmap("viridis")
+    foot, (lo, hi) = _foot(manifest), _rot(manifest)
+    n_joints = sum(1 for k in all_rows[0] if k.startswith("joint") and k.endswith("_x"))
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(labels), figsize=(2.2 * len(labels) + 0.8, 3.8), sharey=True, squeeze=False)
+        for ax, label in zip(axes[0], labels):
+            for r in _poses(tables, label):
+                xs = [r[f"joint{j}_x"] for j in range(n_joints)]
+                ys = [r[f"joint{j}_y"] for j in range(n_joints)]
+                c = cmap(norm(r["y_target"]))
+                ax.plot(xs, ys, "-", color=c, lw=1.4, solid_capstyle="round")
+                ax.plot(xs[1:-1], ys[1:-1], "o", color=c, ms=2.5)
+                ax.plot(r["x_com"], r["y_com"], "x", color=c, ms=4)
+            ax.plot(foot, [0, 0], "-", color="k", lw=3, solid_capstyle="butt")
+            ax.plot([lo, hi], [-0.02, -0.02], "-", color="tab:red", lw=2, solid_capstyle="butt")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(pose_name(label), fontsize=8)
+            ax.set_xlabel("x [m]")
+        axes[0][0].set_ylabel("y [m]")
+        axes[0][0].text(lo, -0.03, "RoT", color="tab:red", fontsize=7, va="top")
+        sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
+        cb = fig.colorbar(sm, ax=axes[0].tolist(), shrink=0.8, pad=0.02)
+        cb.set_label("CoM height y_CoM [m]")
+        fig.suptitle("(4b) optimal poses (x: CoM; black: foot; red: Region of Trust)", fontsize=9)
+        return save(fig, folder / "fig4b")
+
+
+def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """Bounds of LQR, ATR, UTR, each at its own robust poses."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots()
+        for s in ("lqr", "atr", "utr"):
+            _bound_lines(ax, _bounds(tables, f"robust-{s}", s), STRATEGY_COLORS[s], f"{s.upper()} at {s.upper()}-robust poses",
+                         marker=POSE_MARKERS[f"robust-{s}"])
+        _finish_bounds(ax, "(4c) bounds of each strategy at its own robust poses")
+        return save(fig, folder / "fig4c")
+
+
+def _bounds_at(pose: str, tag: str, title: str) -> Callable:
+    def figure(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+        with plt.rc_context(STYLE):
+            fig, ax = plt.subplots()
+            for s in ("lqr", "atr", "utr"):
+                _bound_lines(ax, _bounds(tables, pose, s), STRATEGY_COLORS[s], s.upper())
+            _finish_bounds(ax, f"({tag}) bounds at the {title} poses")
+            return save(fig, folder / f"fig{tag}")
+
+    figure.__name__ = f"fig{tag}"
+    figure.__doc__ = f"Bounds of LQR, ATR and UTR over y_CoM at the {title} poses."
+    return figure
+
+
+fig4d = _bounds_at("effort", "4d", "least-effort")
+fig4e = _bounds_at("robust-atr", "4e", "ATR(/LQR)-robust")
+fig4f = _bounds_at("robust-utr", "4f", "UTR-robust")
+
+
+# --------------------------------------------------------------------- Fig. 5
+def _trajectories(tables: dict) -> dict[tuple, SimpleNamespace]:
+    """Sampled trajectories by (pose, y, strategy, locked, push), as objects plot_trajectory draws."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in tables["trajectories"]:
+        groups.setdefault((r["pose"], r["y_target"], r["strategy"], bool(r["locked"]), r["push"]), []).append(r)
+    outcomes = {(o["pose"], o["y_target"], o["strategy"], bool(o["locked"]), o["push"]): o
+                for o in _ok(tables["outcomes"])}
+    out = {}
+    for key, rows in groups.items():
+        rows = sorted(rows, key=lambda r: r["t"])
+        n = sum(1 for k in rows[0] if k.startswith("tau") and k[3:].isdigit() and rows[0][k] is not None)
+        o = outcomes.get(key, {})
+        out[key] = SimpleNamespace(
+            t=np.array([r["t"] for r in rows]),
+            tau=np.array([[r[f"tau{i + 1}"] for i in range(n)] for r in rows]),
+            cop=np.array([r["cop"] for r in rows]),
+            com=np.array([[r["x_com"], r["y_com"]] for r in rows]),
+            strategy=key[2],
+            outcome=SimpleNamespace(survived=bool(o.get("survived")), reason=o.get("reason", "?"),
+                                    t_fail=o.get("t_fail"), last_switch_s=o.get("last_switch_s")),
+        )
+    return out
+
+
+def fig5(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """Torques, CoP and CoM x over time, one figure per (pose, height, push): the paper's Fig. 5."""
+    trajs = _trajectories(tables)
+    if not trajs:
+        raise ValueError("no sampled trajectory in the results")
+    written = []
+    cases = sorted({(k[0], k[1], k[4]) for k in trajs if not k[3]}, key=lambda c: (c[0], c[1], -c[2]))
+    several_heights = len({c[1] for c in cases}) > 1 or len({c[0] for c in cases}) > 1
+    for pose, y, push in cases:
+        items = [trajs[k] for k in sorted(trajs, key=lambda k: ("lqr", "atr", "utr").index(k[2]))
+                 if k[0] == pose and k[1] == y and k[4] == push and not k[3]]
+        name = f"fig5_p{push:g}" + (f"_{pose}_y{y:g}" if several_heights else "")
+        title = (f"(5a) joint torques, push {push:g} kg m/s at y_CoM = {y:g} m "
+                 f"({pose_name(pose)} pose)")
+        written += plot_trajectory(items, folder / name, rot=_rot(manifest), title=title, foot=_foot(manifest))
+    return written
+
+
+# --------------------------------------------------------------------- Fig. 6
+def fig6(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """min(p+, -p-) over the steady-state effort Phi^T Phi of the poses, per strategy and pose criterion."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots()
+        strategies = [s for s in ("atr", "utr") if any(r["strategy"] == s for r in _ok(tables["bounds"]))]
+        if not strategies:
+            strategies = ["lqr"]
+        for label in _labels(tables):
+            for s in strategies:
+                rows = _sorted(_bounds(tables, label, s), "effort")
+                if not rows:
+                    continue
+                ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=STRATEGY_COLORS[s],
+                        marker=POSE_MARKERS.get(label, "o"), ms=4.5, lw=1.0,
+                        label=f"{s.upper()} str., {pose_name(label)} poses")
+        ax.set_xscale("log")
+        ax.set_xlabel("steady-state effort Phi^T Phi [N^2 m^2]")
+        ax.set_ylabel("min(p+, -p-) [kg m/s]")
+        ax.set_title("(6) smaller admissible impulse over steady-state effort")
+        ax.legend(fontsize=7)
+        return save(fig, folder / "fig6")
+
+
+# --------------------------------------------------------------------- Fig. 7
+def _locked_pose(tables: dict) -> str:
+    for label in _labels(tables):
+        if any(r["pose"] == label and r["locked"] for r in _ok(tables["bounds"])):
+            return label
+    raise ValueError("no joint-locked bound in the results")
+
+
+def fig7a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """Bounds of LQR with unlocked joints against LQR and ATR with locked knee and hip."""
+    pose = _locked_pose(tables)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots()
+        _bound_lines(ax, _bounds(tables, pose, "lqr"), STRATEGY_COLORS["lqr"], "LQR, unlocked")
+        _bound_lines(ax, _bounds(tables, pose, "lqr", True), STRATEGY_COLORS["locked"], "LQR, locked", marker="s")
+        _bound_lines(ax, _bounds(tables, pose, "atr", True), STRATEGY_COLORS["atr"], "ATR, locked", marker="^")
+        if any(r["strategy"] == "utr" for r in _bounds(tables, pose, "utr", True)):
+            _bound_lines(ax, _bounds(tables, pose, "utr", True), STRATEGY_COLORS["utr"], "UTR, locked", marker="v")
+        _finish_bounds(ax, f"(7a) joint-locked vs unlocked bounds ({pose_name(pose)} poses)")
+        return save(fig, folder / "fig7a")
+
+
+def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """Recovery effort (integral of squared torques) for pushes equal to a bound, per strategy/locking."""
+    rows = [r for r in _ok(tables["outcomes"]) if r.get("push_from")]
+    if not rows:
+        raise ValueError("no push_from outcome in the results")
+    series: dict[tuple, list[dict]] = {}
+    for r in rows:
+        series.setdefault((r["strategy"], bool(r["locked"]), r["pose"]), []).append(r)
+    with plt.rc_context(STYLE):
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.8))
+        keys = sorted(series, key=lambda k: (not k[1], k[0]))
+        width = 0.8 * _step([r["y_target"] for r in rows]) / max(len(keys), 1)
+        for i, key in enumerate(keys):
+            s, locked, pose = key
+            rs = _sorted(series[key])
+            color = STRATEGY_COLORS["locked"] if (s == "lqr" and locked) else STRATEGY_COLORS[s]
+            label = f"{s.upper()}, {'locked' if locked else 'unlocked'}"
+            x = np.array([r["y_target"] for r in rs]) + (i - (len(keys) - 1) / 2) * width
+            hatch = None if locked else "//"
+            for ax, col in ((ax1, "effort"), (ax2, "effort_rel")):
+                vals = [r[col] for r in rs]
+                ax.bar(x, vals, width=width, color=color, alpha=0.85, hatch=hatch, edgecolor="k", lw=0.4,
+                       label=label)
+                for xi, r in zip(x, rs):
+                    if not r["survived"]:
+                        ax.text(xi, 0, "x", ha="center", va="bottom", color="tab:red", fontsize=8)
+        push_from = rows[0]["push_from"]
+        ax1.set_ylabel("int tau^T tau dt [N^2 m^2 s]")
+        ax2.set_ylabel("int (tau - Phi)^T (tau - Phi) dt [N^2 m^2 s]")
+        ax1.set_title("recovery effort", fontsize=9)
+        ax2.set_title("recovery effort above steady state", fontsize=9)
+        for ax in (ax1, ax2):
+            ax.set_xlabel("CoM height y_CoM [m]")
+            ax.set_ylim(0, ax.get_ylim()[1] * 1.15)
+            ax.legend(fontsize=7, ncol=2, loc="upper center")
+        fig.suptitle(f"(7b) recovery effort for pushes equal to the {push_from} (x: not recovered)", fontsize=9)
+        fig.tight_layout()
+        return save(fig, folder / "fig7b")
+
+
+def _step(values: list[float]) -> float:
+    v = sorted(set(values))
+    return min(np.diff(v)) if len(v) > 1 else 0.05
+
+
+FIGURES: dict[str, Callable] = {"fig4a": fig4a, "fig4b": fig4b, "fig4c": fig4c, "fig4d": fig4d, "fig4e": fig4e,
+                                "fig4f": fig4f, "fig5": fig5, "fig6": fig6, "fig7a": fig7a, "fig7b": fig7b}
+
+
+def draw(name: str, tables: dict, manifest: dict, folder: str | Path) -> list[Path]:
+    """Draw figure ``name`` of a study into ``folder``; returns the files written (PDF and PNG)."""
+    if name not in FIGURES:
+        raise ValueError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
+    return FIGURES[name](tables, manifest, Path(folder))
+
+
+# ------------------------------------------------------------ headline numbers
+def _gain(a: float, b: float) -> float | None:
+    """Relative gain |a| / |b| - 1, or None when b is 0."""
+    return abs(a) / abs(b) - 1.0 if b else None
+
+
+def _range(values: list) -> dict | None:
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    return {"min": min(vals), "max": max(vals), "count": len(vals)} if vals else None
+
+
+def _by_height(rows: list[dict]) -> dict[float, dict]:
+    return {r["y_target"]: r for r in rows}
+
+
+def headline_numbers(tables: dict, manifest: dict) -> dict:
+    """The numbers the paper states, computed from this study's tables (what exists of them)."""
+    out: dict = {"study": manifest.get("name")}
+    labels = _labels(tables)
+    gains = {}
+    for label in labels:
+        lqr = _by_height(_bounds(tables, label, "lqr"))
+        if not lqr:
+            continue
+        per = {}
+        for s in ("atr", "utr"):
+            rows = _bounds(tables, label, s)
+            vals = {"plus": [], "minus": []}
+            for r in rows:
+                b = lqr.get(r["y_target"])
+                if b is not None:
+                    vals["plus"].append(_gain(r["p_plus"], b["p_plus"]))
+                    vals["minus"].append(_gain(r["p_minus"], b["p_minus"]))
+            if rows:
+                per[s] = {"plus": _range(vals["plus"]), "minus": _range(vals["minus"]),
+                          "all": _range(vals["plus"] + vals["minus"]),
+                          "heights": [r["y_target"] for r in rows]}
+        if per:
+            gains[label] = per
+    if gains:
+        out["gains_over_lqr"] = gains
+    own_lqr = _by_height(_bounds(tables, "robust-lqr", "lqr"))
+    if own_lqr:
+        own = {}
+        for s in ("atr", "utr"):
+            rows = _bounds(tables, f"robust-{s}", s)
+            vals = {"smaller": [], "plus": [], "minus": []}
+            for r in rows:
+                b = own_lqr.get(r["y_target"])
+                if b is not None:
+                    vals["smaller"].append(_gain(r["smaller"], b["smaller"]))
+                    vals["plus"].append(_gain(r["p_plus"], b["p_plus"]))
+                    vals["minus"].append(_gain(r["p_minus"], b["p_minus"]))
+            if rows:
+                own[s] = {k: _range(v) for k, v in vals.items()}
+        asym = {s: _range([abs(r["p_plus"] + r["p_minus"]) for r in _bounds(tables, f"robust-{s}", s)])
+                for s in ("lqr", "atr", "utr")}
+        out["own_pose_gains"] = own
+        out["own_pose_asymmetry"] = asym
+    locked = {}
+    for label in labels:
+        unl = _by_height(_bounds(tables, label, "lqr"))
+        for s in ("atr", "lqr", "utr"):
+            rows = _bounds(tables, label, s, True)
+            vals = [g for r in rows if (b := unl.get(r["y_target"])) is not None
+                    for g in (_gain(r["p_plus"], b["p_plus"]), _gain(r["p_minus"], b["p_minus"]))]
+            if rows and vals:
+                locked[f"{s}_locked_vs_lqr_unlocked@{label}"] = _range(vals)
+    if locked:
+        out["locked_gains"] = locked
+    rec = [r for r in _ok(tables["outcomes"]) if r.get("push_from")]
+    if rec:
+        ref = {r["y_target"]: r for r in rec if r["strategy"] == "lqr" and not r["locked"]}
+        ratios = {}
+        for s in ("atr", "utr", "lqr"):
+            rows = [r for r in rec if r["strategy"] == s and r["locked"]]
+            vals = [r["effort"] / ref[r["y_target"]]["effort"] for r in rows if r["y_target"] in ref]
+            vals_rel = [r["effort_rel"] / ref[r["y_target"]]["effort_rel"] for r in rows
+                        if r["y_target"] in ref and ref[r["y_target"]]["effort_rel"]]
+            if vals:
+                ratios[f"{s}_locked"] = {"effort_ratio": _range(vals), "effort_rel_ratio": _range(vals_rel),
+                                         "all_survived": all(r["survived"] for r in rows)}
+        out["recovery_effort_vs_lqr_unlocked"] = ratios | {
+            "lqr_unlocked_all_survived": all(r["survived"] for r in ref.values())}
+    fixed = [r for r in _ok(tables["outcomes"]) if not r.get("push_from")]
+    if fixed:
+        out["pushes"] = [{k: r.get(k) for k in ("pose", "y_target", "strategy", "locked", "push", "survived", "reason",
+                                                "t_fail", "last_switch_s", "peak_cop")} for r in fixed]
+        out["bounds_at_pushes"] = [{k: r.get(k) for k in ("pose", "y_target", "strategy", "locked", "p_plus",
+                                                          "p_minus")}
+                                   for r in _ok(tables["bounds"])
+                                   if (r["pose"], r["y_target"]) in {(f["pose"], f["y_target"]) for f in fixed}]
+    com = {label: _range([r["x_com"] for r in _poses(tables, label)]) for label in labels}
+    if com:
+        out["com_x"] = com
+    a, l = _by_height(_poses(tables, "robust-atr")), _by_height(_poses(tables, "robust-lqr"))
+    if a and l:
+        out["com_x_robust_atr_minus_lqr"] = _range([a[y]["x_com"] - l[y]["x_com"] for y in a if y in l])
+    cmp_ = {}
+    for label in labels:
+        atr, utr = _by_height(_bounds(tables, label, "atr")), _by_height(_bounds(tables, label, "utr"))
+        ys = sorted(set(atr) & set(utr))
+        if ys:
+            cmp_[label] = {"atr_more_robust_negative": [y for y in ys if atr[y]["p_minus"] < utr[y]["p_minus"]],
+                           "utr_more_robust_positive": [y for y in ys if utr[y]["p_plus"] > atr[y]["p_plus"]],
+                           "heights": ys}
+    if cmp_:
+        out["atr_vs_utr"] = cmp_
+    return out
+
+
+def _pct(r: dict | None) -> str:
+    if not r:
+        return "n/a"
+    return f"{100 * r['min']:.0f} % to {100 * r['max']:.0f} %"
+
+
+def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
+    """(claim, paper, ours) for every number the paper states that the given studies computed."""
+    def first(key):
+        for n in numbers.values():
+            if key in n:
+                return n[key]
+        return None
+
+    rows = []
+    gains = first("gains_over_lqr") or {}
+    for label, fig, paper in (("effort", "4d", "10 % to 77 %"), ("robust-atr", "4e", "10 % to 77 %"),
+                              ("robust-utr", "4f", "largest 149 %")):
+        g = gains.get(label)
+        if g:
+            ours = "; ".join(f"{s.upper()} {_pct(v['all'])}" for s, v in g.items())
+            rows.append((f"Fig. {fig}: gain of ATR/UTR over LQR (magnitude ratio - 1, p+ and p-) at "
+                         f"{pose_name(label)} poses", paper, ours))
+    every = [v["all"] for g in gains.values() for v in g.values() if v.get("all")]
+    if every:
+        rows.append(("Figs. 4d-f: range of all relative gains", "10 % to 149 %",
+                     _pct({"min": min(e["min"] for e in every), "max": max(e["max"] for e in every)})))
+    own = first("own_pose_gains") or {}
+    for s, paper in (("utr", "39 % to 57 %"), ("atr", "51 % to 74 %")):
+        if s in own:
+            rows.append((f"Fig. 4c: {s.upper()} at its own robust poses vs LQR at its own, gain of min(p+, -p-)",
+                         paper, _pct(own[s]["smaller"])))
+    locked = first("locked_gains") or {}
+    for key, v in locked.items():
+        if key.startswith("atr_locked"):
+            rows.append(("Fig. 7a: joint-locked ATR vs unlocked LQR, smallest gain over heights and sides",
+                         ">= 46 %", f"{_pct(v)} (smallest {100 * v['min']:.0f} %)"))
+    rec = first("recovery_effort_vs_lqr_unlocked") or {}
+    if "atr_locked" in rec:
+        v = rec["atr_locked"]
+        e = v["effort_ratio"]
+        rows.append(("Fig. 7b: recovery effort of locked ATR / unlocked LQR at push = LQR p+",
+                     "significantly smaller (< 1)",
+                     f"{e['min']:.2f} to {e['max']:.2f} (integral of squared torques); "
+                     f"{_fmt_range(v['effort_rel_ratio'])} above steady state"))
+    pushes = first("pushes") or []
+    for p in sorted({r["push"] for r in pushes}, reverse=True):
+        here = [r for r in pushes if r["push"] == p and not r["locked"]]
+        ours = ", ".join(f"{r['strategy'].upper()} {'recovers' if r['survived'] else 'fails (' + str(r['reason']) + ')'}"
+                         for r in sorted(here, key=lambda r: ("lqr", "atr", "utr").index(r["strategy"])))
+        paper = "LQR fails, ATR and UTR recover" if abs(p - 45) < 1e-9 else "(not in the paper)"
+        rows.append((f"Fig. 5: push {p:g} kg m/s at y_CoM = {here[0]['y_target']:g} m, least-effort pose",
+                     paper, ours))
+    d = first("com_x_robust_atr_minus_lqr")
+    if d:
+        rows.append(("Fig. 4a: CoM x of ATR-robust minus LQR-robust poses", "0 (same within resolution)",
+                     f"{1000 * d['min']:.1f} mm to {1000 * d['max']:.1f} mm"))
+    cmp_ = first("atr_vs_utr") or {}
+    for label, v in cmp_.items():
+        if label not in ("effort", "robust-atr", "robust-utr"):
+            continue
+        n = len(v["heights"])
+        rows.append((f"ATR more robust than UTR to negative pushes ({pose_name(label)} poses)", "always",
+                     f"at {len(v['atr_more_robust_negative'])} of {n} heights"))
+        rows.append((f"UTR more robust than ATR to positive pushes ({pose_name(label)} poses)",
+                     "except y_CoM ~ 0.90-0.96 m", f"at {len(v['utr_more_robust_positive'])} of {n} heights "
+                     f"({', '.join(f'{y:g}' for y in v['utr_more_robust_positive']) or 'none'})"))
+    return rows
+
+
+def _fmt_range(r: dict | None) -> str:
+    return "n/a" if not r else f"{r['min']:.2f} to {r['max']:.2f}"
+
+
+def write_comparison(folder: str | Path, numbers: dict[str, dict]) -> Path:
+    """``comparison.md``: the paper's numbers beside ours (generated; see results/REPORT.md for the discussion)."""
+    folder = Path(folder)
+    rows = comparison_rows(numbers)
+    lines = ["# Paper vs this run (generated by balance-opt; do not edit)", "",
+             "| claim | paper | ours |", "| --- | --- | --- |"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    if not rows:
+        lines.append("| (no number of the paper is computed by this study) | | |")
+    path = folder / "comparison.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
