@@ -160,7 +160,7 @@ def _starts(pb: _Problem, count: int, seed: int) -> np.ndarray:
     sampler = qmc.Sobol(d=len(pb.lower), scramble=True, seed=seed)
     m = max(1, math.ceil(math.log2(count)))
     pts = sampler.random_base2(m)[:count]
-    return qmc.scale(pts, pb.lower, pb.upper) if np.all(pb.upper > pb.lower) else np.tile(pb.lower, (count, 1))
+    return pb.lower + pts * (pb.upper - pb.lower)  # a joint with lower == upper stays fixed
 
 
 def _status(solver) -> tuple[str, int]:
@@ -205,7 +205,7 @@ def _reachable(model: Model, starts: int, seed: int) -> tuple[float, float]:
 
 
 def _check_height(model: Model, y_des: float) -> None:
-    if not (isinstance(y_des, (int, float)) and math.isfinite(y_des)):
+    if isinstance(y_des, bool) or not (isinstance(y_des, (int, float, np.integer, np.floating)) and math.isfinite(y_des)):
         raise PoseError(f"the CoM height must be a finite number of metres, got {y_des!r}")
     lo, hi = reachable_heights(model)
     if not lo - 1e-9 <= y_des <= hi + 1e-9:

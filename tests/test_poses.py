@@ -402,12 +402,7 @@ def _atlas_with_fixed_hip(width: float) -> Robot:
     return Robot(links=(shank, thigh, torso), constraints=ATLAS.constraints, name="atlas-fixed-hip")
 
 
-@pytest.mark.parametrize("width", [
-    pytest.param(0.0, marks=pytest.mark.xfail(strict=True, reason=(
-        "bug in poses._starts: when any joint has lower == upper every start is the corner "
-        "`lower`, and at y = 0.76 all of them end Infeasible_Problem_Detected (PoseError)"))),
-    1e-9,
-])
+@pytest.mark.parametrize("width", [0.0, 1e-9])
 def test_a_joint_fixed_by_its_limits_still_gets_a_least_effort_pose(width):
     """Robot allows lower == upper (a locked joint); the problem is then Eq. (15) in the free joints."""
     robot = _atlas_with_fixed_hip(width)
