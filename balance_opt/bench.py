@@ -19,7 +19,6 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from .bounds import bounds_of
-from .control import LQR
 from .dynamics import Model
 from .model import Robot
 from .reference import NumpyChain, numpy_bounds, numpy_outcome

@@ -23,7 +23,7 @@ import numpy as np
 from .compiled import compile_functions
 from .strategies import law
 
-__all__ = ["SUMMARY", "Layout", "rollout_functions", "pack_theta", "NEVER"]
+__all__ = ["SUMMARY", "DIAGNOSTICS", "Layout", "rollout_functions", "pack_theta", "NEVER"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
@@ -39,6 +39,7 @@ _INIT = {
     "window_dev_max": 0.0, "window_adapted": 0.0, "cop_max": -NEVER, "cop_min": NEVER, "t_cop_exit": NEVER,
     "t_liftoff": NEVER, "t_alpha": NEVER, "t_fall": NEVER,
 }
+# Rows of the trajectory's per-step diagnostics; then tau (n) and tau_default (n).
 DIAGNOSTICS = ("t", "cop", "cop_default", "fx", "fy", "mode", "alpha")
 
 
@@ -186,7 +187,9 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every:
     frozen[L.index("t_fall")] = ca.fmin(get["t_fall"], t)
     aug_next = ca.if_else(fallen, frozen, moved)
 
-    diag = ca.vertcat(t, now.cop, now.cop_default, now.grf[0], now.grf[1], now.mode, now.alpha, now.tau, now.tau_default)
+    rows = {"t": t, "cop": now.cop, "cop_default": now.cop_default, "fx": now.grf[0], "fy": now.grf[1],
+            "mode": now.mode, "alpha": now.alpha}
+    diag = ca.vertcat(*[rows[name] for name in DIAGNOSTICS], now.tau, now.tau_default)
     both = ca.cse(ca.vertcat(aug_next, diag))
     return aug, theta, both[: L.size], both[L.size :]
 

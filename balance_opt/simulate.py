@@ -21,14 +21,13 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, asdict, replace
-from typing import Sequence
+from dataclasses import dataclass, asdict
 
 import numpy as np
 
 from .control import LQR
 from .dynamics import Model
-from .rollout import NEVER, Layout, pack_theta, rollout_functions
+from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_functions
 from .strategies import STRATEGIES
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint"]
@@ -297,11 +296,13 @@ class Simulator:
         t = np.arange(s.steps + 1) * s.dt
         q, dq = x[:, :n], x[:, n:]
         outcome = self._outcome(float(push), aug[:, -1])
+        row = {name: diag[i] for i, name in enumerate(DIAGNOSTICS)}
+        k = len(DIAGNOSTICS)
         return Trajectory(
             t=t, q=q, dq=dq,
-            tau=diag[7 : 7 + n].T, tau_default=diag[7 + n : 7 + 2 * n].T,
-            cop=diag[1], cop_default=diag[2], grf=diag[3:5].T,
-            com=self.model.com(q), mode=np.rint(diag[5]).astype(int), alpha=diag[6],
+            tau=diag[k : k + n].T, tau_default=diag[k + n : k + 2 * n].T,
+            cop=row["cop"], cop_default=row["cop_default"], grf=np.stack([row["fx"], row["fy"]], axis=1),
+            com=self.model.com(q), mode=np.rint(row["mode"]).astype(int), alpha=row["alpha"],
             outcome=outcome, strategy=self.strategy, q_ref=self.q_ref,
         )
 
