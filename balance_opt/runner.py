@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
+import heapq
+import itertools
 import json
 import math
 import multiprocessing
@@ -465,6 +467,8 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
     inputs_of: dict[str, tuple[str, dict]] = {}  # key -> (kind, inputs)
     attempts: dict[str, int] = {}
     done_keys: dict[str, Record] = {}
+    ready: list[tuple] = []  # heap of (not a pose, -expected seconds, order, key)
+    order = itertools.count()
     bar = _Progress(len(specs), n_workers, progress)
 
     def finish(spec: Spec, rec: Record) -> None:
@@ -472,10 +476,29 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
         if rec.status != "ok":
             bar.failed += 1
 
+    def restart(victims: list[str]) -> None:
+        """A worker process died: start a new pool and queue the tasks it took down again."""
+        nonlocal executor, n_workers, description, close
+        close(True)
+        executor, n_workers, description, close = make_executor(workers, scheduler)
+        log(f"a worker process died; restarted {description}, retrying {len(victims)} task(s)")
+        for key in victims:
+            if attempts.get(key, 0) >= MAX_ATTEMPTS:
+                complete(key, {"status": "failed", "result": None, "seconds": 0.0,
+                               "reason": "a worker process died while running it (killed or crashed)"})
+            else:
+                heapq.heappush(ready, (False, -math.inf, next(order), key))  # first again
+
     def submit(key: str) -> None:
         kind, inputs = inputs_of[key]
         attempts[key] = attempts.get(key, 0) + 1
-        fut = executor.submit(execute, kind, inputs)
+        try:
+            fut = executor.submit(execute, kind, inputs)
+        except BrokenProcessPool:  # a worker died while the pool was idle
+            victims = [key] + list(inflight.values())
+            inflight.clear()
+            restart(victims)
+            return
         inflight[fut] = key
         started[key] = time.perf_counter()
 
@@ -498,7 +521,6 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
                                 float(outcome.get("seconds", 0.0)))
 
     def schedule_ready() -> None:
-        ready: list[tuple[float, str]] = []
         still = []
         for spec in waiting:
             deps = [records.get(d) for d in spec.deps]
@@ -531,10 +553,17 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
                 continue
             attached[key] = [spec]
             inputs_of[key] = (spec.kind, inputs)
-            ready.append((bar.expected(spec.cost), key))
+            # poses first, the quick ones (least effort) before the long ones since they unlock the most
+            # work; then the others, longest first, so that short ones fill the end
+            cost = bar.expected(spec.cost)
+            heapq.heappush(ready, (spec.kind != "pose", cost if spec.kind == "pose" else -cost, next(order), key))
         waiting[:] = still
-        for _, key in sorted(ready, key=lambda e: -e[0]):  # longest first
-            submit(key)
+
+    def submit_ready() -> None:
+        # only as many tasks in flight as there are workers, so that "running" means running and
+        # the order of the ready queue is the order of execution
+        while ready and len(inflight) < n_workers:
+            submit(heapq.heappop(ready)[-1])
 
     old_term = signal.getsignal(signal.SIGTERM)
 
@@ -547,13 +576,14 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
             signal.signal(signal.SIGTERM, on_term)
         while True:
             schedule_ready()
+            submit_ready()
             if not inflight:
                 if waiting:  # cannot happen with a valid plan
                     for spec in waiting:
                         finish(spec, Record(spec, "blocked", reason="dependencies never finished"))
                 break
             now = time.perf_counter()
-            remaining = [s.cost for s in waiting] + [attached[k][0].cost for k in attached if k not in started]
+            remaining = [s.cost for s in waiting] + [attached[e[-1]][0].cost for e in ready]
             running = [(attached[k][0].cost, now - started[k]) for k in inflight.values()]
             bar.refresh(len(records), remaining, running)
             done, _ = cf.wait(list(inflight), timeout=1.0, return_when=cf.FIRST_COMPLETED)
@@ -573,15 +603,7 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
             if broken:
                 victims = list(inflight.values())
                 inflight.clear()
-                close(True)
-                executor, n_workers, description, close = make_executor(workers, scheduler)
-                log(f"a worker process died; restarting {description} and retrying {len(victims)} task(s)")
-                for key in victims:
-                    if attempts.get(key, 0) >= MAX_ATTEMPTS:
-                        complete(key, {"status": "failed", "result": None, "seconds": 0.0,
-                                       "reason": "a worker process died while running it (killed or crashed)"})
-                    else:
-                        submit(key)
+                restart(victims)
         bar.refresh(len(records), [], [])
     except KeyboardInterrupt:
         interrupted = True

@@ -877,8 +877,13 @@ def _git(folder: Path) -> dict:
 def _machine() -> dict:
     from .runner import default_workers
 
-    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(), "usable_cpus": default_workers()}
+    out = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+           "cpus": os.cpu_count(), "usable_cpus": default_workers()}
+    try:
+        out["load_average_1_5_15min"] = [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover - not available
+        pass
+    return out
 
 
 def _timings(summary, records) -> dict:
@@ -915,6 +920,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         per_study[st.name] = ps
         specs += ps
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    machine_before = _machine()
     count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory")}
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
         f"{count['trajectory']} trajectories) -> {out}")
@@ -927,7 +933,8 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
             f"\n  {cmd}")
         raise
     finished = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    common = {"versions": _versions(), "git": _git(config.path.resolve().parent), "machine": _machine(),
+    common = {"versions": _versions(), "git": _git(config.path.resolve().parent),
+              "machine": machine_before | {"load_average_at_end": _machine().get("load_average_1_5_15min")},
               "code_fingerprint": runner.code_fingerprint(), "started": started, "finished": finished}
     study_manifests = {}
     for st in config.studies:
