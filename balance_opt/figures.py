@@ -121,6 +121,10 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     cmap = plt.get_cmap("viridis")
     foot, (lo, hi) = _foot(manifest), _rot(manifest)
     n_joints = sum(1 for k in all_rows[0] if k.startswith("joint") and k.endswith("_x"))
+    xs_all = [r[f"joint{j}_x"] for r in all_rows for j in range(n_joints)] + list(foot)
+    ys_all = [r[f"joint{j}_y"] for r in all_rows for j in range(n_joints)]
+    x_lim = (min(xs_all) - 0.05, max(xs_all) + 0.05)
+    y_lim = (-0.08, max(ys_all) + 0.05)
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, len(labels), figsize=(2.2 * len(labels) + 0.8, 3.8), sharey=True, squeeze=False)
         for ax, label in zip(axes[0], labels):
@@ -133,7 +137,9 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                 ax.plot(r["x_com"], r["y_com"], "x", color=c, ms=4)
             ax.plot(foot, [0, 0], "-", color="k", lw=3, solid_capstyle="butt")
             ax.plot([lo, hi], [-0.02, -0.02], "-", color="tab:red", lw=2, solid_capstyle="butt")
-            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlim(x_lim)
+            ax.set_ylim(y_lim)
+            ax.set_aspect("equal", adjustable="box")
             ax.set_title(pose_name(label), fontsize=8)
             ax.set_xlabel("x [m]")
         axes[0][0].set_ylabel("y [m]")
@@ -228,14 +234,14 @@ def fig6(tables: dict, manifest: dict, folder: Path) -> list[Path]:
             strategies = ["lqr"]
         for label in _labels(tables):
             for s in strategies:
-                rows = _sorted(_bounds(tables, label, s), "effort")
+                rows = _bounds(tables, label, s)  # joined in order of CoM height
                 if not rows:
                     continue
                 ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=STRATEGY_COLORS[s],
                         marker=POSE_MARKERS.get(label, "o"), ms=4.5, lw=1.0,
                         label=f"{s.upper()} str., {pose_name(label)} poses")
         ax.set_xscale("log")
-        ax.set_xlabel("steady-state effort Phi^T Phi [N^2 m^2]")
+        ax.set_xlabel("steady-state effort Phi^T Phi [N^2 m^2] (points joined in order of y_CoM)")
         ax.set_ylabel("min(p+, -p-) [kg m/s]")
         ax.set_title("(6) smaller admissible impulse over steady-state effort")
         ax.legend(fontsize=7)

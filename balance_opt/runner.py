@@ -383,13 +383,17 @@ def _shutdown(ex: cf.ProcessPoolExecutor, terminate: bool) -> None:
     if not terminate:
         ex.shutdown(wait=True)
         return
+    if hasattr(ex, "terminate_workers"):  # Python >= 3.14
+        ex.terminate_workers()
+        return
     procs = list((getattr(ex, "_processes", None) or {}).values())  # the workers this runner started
-    ex.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         if p.is_alive():
             p.terminate()
     for p in procs:
         p.join(timeout=5)
+    # with its workers gone the pool's manager thread ends; join it so that exit does not wait on it
+    ex.shutdown(wait=True, cancel_futures=True)
 
 
 # ----------------------------------------------------------------- progress

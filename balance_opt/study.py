@@ -926,12 +926,17 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         f"{count['trajectory']} trajectories) -> {out}")
     try:
         summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
+        return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log)
     except KeyboardInterrupt:
         done = sum(1 for _ in store.root.glob("*/*.json")) if store.root.exists() else 0
-        cmd = f"balance-opt study {config.path}" + (f" --out {out}" if out else "")
+        cmd = f"balance-opt study {config.path} --out {out}"
         log(f"interrupted; {done} finished task(s) are stored in {store.root}. Run the same command again to resume:"
             f"\n  {cmd}")
         raise
+
+
+def _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log) -> dict:
+    from . import runner
     finished = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     common = {"versions": _versions(), "git": _git(config.path.resolve().parent),
               "machine": machine_before | {"load_average_at_end": _machine().get("load_average_1_5_15min")},
@@ -1061,5 +1066,6 @@ def cmd_plot(args) -> None:
         m, tables = read_study(f)
         written = draw_figures(f, m, tables, log)
         numbers[m["name"]] = headline_numbers(tables, m)
+        (f / "numbers.json").write_text(json.dumps(numbers[m["name"]], indent=2))
         print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
     write_comparison(folder, numbers)

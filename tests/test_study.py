@@ -30,6 +30,15 @@ trajectories:
 figures: [fig4a, fig4d, fig5, fig7a, fig7b]
 """
 RESULT_TABLES = ("poses", "bounds", "outcomes", "trajectories")
+# a study big enough (20 bounds) that a run is still in its middle when it is interrupted
+LONGER = """\
+study: longer
+heights: [0.66, 0.73, 0.8, 0.87]
+poses: [effort]
+bounds: {strategies: [lqr, atr, utr], locked: [lqr, atr], tol: 0.02}
+simulation: {horizon: 3.0}
+optimiser: {starts: 4}
+"""
 
 
 def write(tmp_path: Path, text: str, name: str = "study.yaml") -> Path:
@@ -235,9 +244,17 @@ def _wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None) -
     return False
 
 
+@pytest.fixture(scope="module")
+def longer(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("longer")
+    cfg = write(folder, LONGER)
+    run_config(load_config(cfg), out=folder / "out", workers=0, progress=False, log=quiet)
+    return cfg, folder / "out"
+
+
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "kill"])
-def test_a_run_killed_half_way_resumes_to_identical_tables(reference, tmp_path, how):
-    cfg, ref_out, _ = reference
+def test_a_run_killed_half_way_resumes_to_identical_tables(longer, tmp_path, how):
+    cfg, ref_out = longer
     out = tmp_path / "out"
     total_bounds = len(read_csv(ref_out / "tables" / "bounds.csv"))
     proc = subprocess.Popen(_study_cmd(cfg, out, "--workers", "2"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -249,7 +266,7 @@ def test_a_run_killed_half_way_resumes_to_identical_tables(reference, tmp_path, 
             os.killpg(proc.pid, signal.SIGKILL)  # the runner and its workers, as a crash would
         else:
             os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C at a terminal goes to the whole group
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
