@@ -299,19 +299,25 @@ class RunSummary:
     scheduler: str
 
     def by_kind(self) -> dict[str, dict]:
+        """Per task kind: ``tasks`` (specs), ``distinct`` tasks (specs of a suite may share one), how many
+        distinct tasks were ``computed`` in this run or ``cached`` (reused), ``failed``, ``blocked``, and
+        ``task_seconds``, the time the distinct tasks took when they were computed."""
         out: dict[str, dict] = {}
         seen: set[str] = set()
         for rec in self.records.values():
-            d = out.setdefault(rec.spec.kind, {"tasks": 0, "computed": 0, "cached": 0, "failed": 0, "blocked": 0,
-                                               "task_seconds": 0.0})
+            d = out.setdefault(rec.spec.kind, {"tasks": 0, "distinct": 0, "computed": 0, "cached": 0, "failed": 0,
+                                               "blocked": 0, "task_seconds": 0.0})
             d["tasks"] += 1
+            if rec.key is not None and rec.key in seen:
+                continue  # a task shared by several specs counts once
+            if rec.key is not None:
+                seen.add(rec.key)
+            d["distinct"] += 1
             if rec.status == "ok":
                 d["cached" if rec.cached else "computed"] += 1
             else:
                 d[rec.status] += 1
-            if rec.key and rec.key not in seen:  # a task shared by several specs counts once
-                seen.add(rec.key)
-                d["task_seconds"] += rec.seconds
+            d["task_seconds"] += rec.seconds
         return out
 
     def failures(self) -> list[Record]:

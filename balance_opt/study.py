@@ -1003,7 +1003,8 @@ def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
 def _print_summary(config: LoadedConfig, summary, out: Path, log) -> None:
     lines = [f"{config.kind} {config.name} done in {summary.wall_s:.1f} s on {summary.scheduler}; results in {out}"]
     for kind, d in summary.by_kind().items():
-        lines.append(f"  {kind:10s} {d['tasks']:4d} tasks: {d['computed']} computed, {d['cached']} reused, "
+        shared = f" ({d['distinct']} distinct)" if d["distinct"] != d["tasks"] else ""
+        lines.append(f"  {kind:10s} {d['tasks']:4d} tasks{shared}: {d['computed']} computed, {d['cached']} reused, "
                      f"{d['failed']} failed, {d['blocked']} blocked; {d['task_seconds']:.1f} s of task time")
     fails = summary.failures()
     if fails:

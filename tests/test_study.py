@@ -186,7 +186,7 @@ def test_a_study_runs_end_to_end_and_a_rerun_reuses_every_task(reference, tmp_pa
     before = tables_of(out)
     again = run_config(load_config(cfg), out=out, workers=0, progress=False, log=quiet, figures=False)
     kinds = again["timings"]["by_kind"]
-    assert all(k["computed"] == 0 and k["cached"] == k["tasks"] for k in kinds.values())
+    assert all(k["computed"] == 0 and k["cached"] == k["distinct"] == k["tasks"] for k in kinds.values())
     assert tables_of(out) == before
 
 
