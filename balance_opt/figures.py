@@ -470,10 +470,12 @@ def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
             rows.append((f"Fig. 4c: {s.upper()} at its own robust poses vs LQR at its own, gain of min(p+, -p-)",
                          paper, _pct(own[s]["smaller"])))
     locked = first("locked_gains") or {}
-    for key, v in locked.items():
+    for key, v in sorted(locked.items(), key=lambda kv: not kv[0].endswith("@effort")):
         if key.startswith("atr_locked"):
-            rows.append(("Fig. 7a: joint-locked ATR vs unlocked LQR, smallest gain over heights and sides",
-                         ">= 46 %", f"{_pct(v)} (smallest {100 * v['min']:.0f} %)"))
+            label = key.split("@", 1)[1]
+            rows.append((f"Fig. 7a: joint-locked ATR vs unlocked LQR at {pose_name(label)} poses, gains over "
+                         f"heights and sides", ">= 46 %" if label == "effort" else "(not in the paper)",
+                         f"{_pct(v)} (smallest {100 * v['min']:.0f} %)"))
     rec = first("recovery_effort_vs_lqr_unlocked") or {}
     if "atr_locked" in rec:
         v = rec["atr_locked"]
