@@ -233,6 +233,12 @@ def _study_cmd(cfg: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "balance_opt", "study", str(cfg), "--out", str(out), "--no-figures", *extra]
 
 
+def _as_in_a_terminal() -> None:
+    # A shell without job control starts background commands with SIGINT ignored, and children inherit
+    # that (so would the runner, which then never sees the Ctrl-C): give it the default, as a terminal does.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -258,7 +264,7 @@ def test_a_run_killed_half_way_resumes_to_identical_tables(longer, tmp_path, how
     out = tmp_path / "out"
     total_bounds = len(read_csv(ref_out / "tables" / "bounds.csv"))
     proc = subprocess.Popen(_study_cmd(cfg, out, "--workers", "2"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+                            text=True, start_new_session=True, preexec_fn=_as_in_a_terminal)
     try:
         stored = lambda: len(list((out / "tasks" / "bound").glob("*.json"))) if (out / "tasks").exists() else 0  # noqa
         assert _wait_for(lambda: stored() >= 2, 60, proc), "no task finished"
