@@ -13,8 +13,10 @@ Criteria:
   pushes under a strategy (what the paper's Fig. 6 plots).
 * ``robust``: the paper's ``J = (p+ + p-)^2``. J vanishes on a whole curve of poses
   at each height (every pose with symmetric bounds), so it is settled by the
-  tie-break "largest min(p+, -p-)": max p+ subject to ``p+ + p- = 0``. Where no
-  symmetric pose is found, J itself is minimised.
+  tie-break "largest min(p+, -p-)" among the poses with ``|p+ + p-| <= sym_tol``.
+  The search first maximises min(p+, -p-); where that optimum is symmetric it is
+  also the robust optimum (no symmetric pose can have a larger min(p+, -p-)),
+  otherwise IPOPT maximises p+ subject to ``|p+ + p-| <= sym_tol / 2`` from it.
 
 The bounds come from bisection of simulations, so they are piecewise constant on
 the scale of their tolerance. The robust criteria therefore use (i) bounds bisected
@@ -422,36 +424,48 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
         "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter, "ipopt.tol": 1e-4,
         "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 3, "ipopt.constr_viol_tol": 1e-6,
     }
-    if criterion == "maximin":
-        t = ca.MX.sym("t")
-        nlp = {"x": ca.vertcat(x, t), "f": -t, "g": ca.vertcat(g_fun(x), b[0] - t, -b[1] - t)}
-        lbg_all, ubg_all = lbg + [0.0, 0.0], ubg + [math.inf, math.inf]
-    else:
-        nlp = {"x": x, "f": -b[0], "g": ca.vertcat(g_fun(x), b[0] + b[1])}
-        lbg_all, ubg_all = lbg + [-sym_tol / 2], ubg + [sym_tol / 2]
-    solver = ca.nlpsol("robust", "ipopt", nlp, opts)
+    t = ca.MX.sym("t")
+    problems = {  # name: (solver, extra lbg, extra ubg)
+        "maximin": (ca.nlpsol("maximin", "ipopt", {"x": ca.vertcat(x, t), "f": -t,
+                                                    "g": ca.vertcat(g_fun(x), b[0] - t, -b[1] - t)}, opts),
+                    [0.0, 0.0], [math.inf, math.inf]),
+        "robust": (ca.nlpsol("robust", "ipopt", {"x": x, "f": -b[0], "g": ca.vertcat(g_fun(x), b[0] + b[1])}, opts),
+                   [-sym_tol / 2], [sym_tol / 2]),
+    }
     optima = []
-    for rank, i in enumerate(order[:refine]):
-        q0, b0 = scanned[i]
+
+    def run(kind: str, q0: np.ndarray, b0: tuple[float, float], label: str) -> None:
+        solver, lbg_extra, ubg_extra = problems[kind]
         if progress:
-            progress(f"IPOPT from start {rank + 1}/{min(refine, len(order))} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
+            progress(f"IPOPT ({kind}) from {label} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
         fn.last = b0
-        if criterion == "maximin":
+        if kind == "maximin":
             x0, lbx, ubx = np.r_[q0, min(b0[0], -b0[1])], np.r_[pb.lower, -math.inf], np.r_[pb.upper, math.inf]
         else:
             x0, lbx, ubx = q0, pb.lower, pb.upper
         try:
-            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg_all, ubg=ubg_all)
+            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg + lbg_extra, ubg=ubg + ubg_extra)
         except RuntimeError as exc:  # a callback failure inside IPOPT
-            failed.append(f"IPOPT run {rank + 1}: {exc}")
-            continue
+            failed.append(f"IPOPT ({kind}) from {label}: {exc}")
+            return
         status, iters = _status(solver)
         q = _to_height(model, np.asarray(sol["x"]).ravel()[: model.n], y_des)
         bq = fn(q)
         optima.append(LocalOptimum(tuple(q), tuple(model.com(q)), float(model.effort(q)), status, iters,
                                    float(_score(criterion, bq, sym_tol)[-1])))
         if status not in _OK:
-            failed.append(f"IPOPT run {rank + 1}: {status} (the best pose it evaluated is kept)")
+            failed.append(f"IPOPT ({kind}) from {label}: {status} (the best pose it evaluated is kept)")
+
+    # Both criteria first maximise min(p+, -p-). Where that optimum has symmetric bounds it
+    # is also the robust optimum: no pose with J = 0 has a larger min(p+, -p-).
+    for rank, i in enumerate(order[:refine]):
+        run("maximin", *scanned[i], f"start {rank + 1}/{min(refine, len(order))}")
+    if criterion == "robust":
+        q_mm, b_mm = min(((q, bq) for q, bq in fn.cache.values() if _violation(model, pb, q, y_des) < 1e-9),
+                         key=lambda e: _score("maximin", e[1], sym_tol))
+        if abs(b_mm[0] + b_mm[1]) > sym_tol:
+            # otherwise: max p+ on the symmetric set, from the maximin pose
+            run("robust", q_mm, b_mm, "the maximin pose")
     # Every pose IPOPT evaluated went through fn (moved onto the height manifold):
     # take the best one that satisfies all constraints.
     feasible = [(q, bq) for q, bq in fn.cache.values() if _violation(model, pb, q, y_des) < 1e-9]
