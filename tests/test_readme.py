@@ -22,3 +22,10 @@ def test_readme_quick_start_commands_are_the_ci_ones():
     ci = (Path(__file__).resolve().parents[1] / ".ci" / "run").read_text()
     test_cmd = "pip install '.[test]' && python -m pytest -q"
     assert test_cmd in text and test_cmd in ci
+
+
+def test_shipped_atlas_yaml_is_the_builtin_robot():
+    from balance_opt import Robot
+
+    path = Path(__file__).resolve().parents[1] / "balance_opt" / "robots" / "atlas.yaml"
+    assert Robot.from_yaml(path) == Robot.atlas()
