@@ -112,7 +112,9 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
         potential += g * sum(m[i] * lever(i, k) for i in range(k, n)) * ca.cos(phi[k])
         for j in range(n):
             mu = sum(m[i] * lever(i, k) * lever(i, j) for i in range(max(k, j), n))
-            kinetic += 0.5 * mu * ca.cos(phi[k] - phi[j]) * dphi[k] * dphi[j]
+            # cos(phi_k - phi_j) expanded, so that a step needs n sines and cosines, not n^2
+            cos_kj = ca.cos(phi[k]) * ca.cos(phi[j]) + ca.sin(phi[k]) * ca.sin(phi[j])
+            kinetic += 0.5 * mu * cos_kj * dphi[k] * dphi[j]
     M = ca.hessian(kinetic, dq)[0]
     Phi = ca.gradient(potential, q)
     # Lagrange: d/dt(M dq) - dT/dq + dV/dq = tau  =>  H = (dM/dt) dq - dT/dq
