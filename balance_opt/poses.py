@@ -155,14 +155,14 @@ def _violation(model: Model, pb: _Problem, q: np.ndarray, y_des: float) -> float
     return float(max(0.0, max(v)))
 
 
-def _starts(pb: _Problem, count: int, seed: int) -> np.ndarray:
-    """A seeded, space-filling (scrambled Sobol) set of points in the joint-limit box."""
+def _starts(lower: np.ndarray, upper: np.ndarray, count: int, seed: int) -> np.ndarray:
+    """A seeded, space-filling (scrambled Sobol) set of points in the box [lower, upper]."""
     if count < 1:
         raise PoseError(f"the number of starts must be >= 1, got {count}")
-    sampler = qmc.Sobol(d=len(pb.lower), scramble=True, seed=seed)
+    sampler = qmc.Sobol(d=len(lower), scramble=True, seed=seed)
     m = max(1, math.ceil(math.log2(count)))
     pts = sampler.random_base2(m)[:count]
-    return pb.lower + pts * (pb.upper - pb.lower)  # a joint with lower == upper stays fixed
+    return lower + pts * (upper - lower)  # a coordinate with lower == upper stays fixed
 
 
 def _status(solver) -> tuple[str, int]:
@@ -193,7 +193,7 @@ def _reachable(model: Model, starts: int, seed: int) -> tuple[float, float]:
         solver = ca.nlpsol("reach", "ipopt", {"x": pb.q, "f": sign * pb.com[1], "g": g},
                            _IPOPT_QUIET)
         best = None
-        for x0 in _starts(pb, starts, seed):
+        for x0 in _starts(pb.lower, pb.upper, starts, seed):
             sol = solver(x0=x0, lbx=pb.lower, ubx=pb.upper, lbg=lbg, ubg=ubg)
             q = np.asarray(sol["x"]).ravel()
             if _status(solver)[0] in _OK and _violation(model, pb, q, model.com(q)[1]) < 1e-7:
@@ -232,7 +232,7 @@ def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResu
     solver = ca.nlpsol("effort", "ipopt", {"x": pb.q, "f": pb.effort, "g": g},
                        _IPOPT_QUIET | {"ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-10})
     optima, failed = [], []
-    for i, x0 in enumerate(_starts(pb, starts, seed)):
+    for i, x0 in enumerate(_starts(pb.lower, pb.upper, starts, seed)):
         sol = solver(x0=x0, lbx=pb.lower, ubx=pb.upper, lbg=lbg, ubg=ubg)
         status, iters = _status(solver)
         q = np.asarray(sol["x"]).ravel()
@@ -268,10 +268,9 @@ def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin
                        _IPOPT_QUIET | {"ipopt.tol": 1e-10})
     lo, hi = pb.rot
     width = hi - lo
-    box = _Problem(pb.q, pb.com, pb.effort, pb.lin_A, pb.lin_b, np.r_[pb.lower, lo + margin * width],
-                   np.r_[pb.upper, hi - margin * width], pb.rot)
     poses, failed = [], []
-    for i, point in enumerate(_starts(box, count, seed)):
+    points = _starts(np.r_[pb.lower, lo + margin * width], np.r_[pb.upper, hi - margin * width], count, seed)
+    for i, point in enumerate(points):
         sol = solver(x0=point[:-1], p=point, lbx=pb.lower, ubx=pb.upper, lbg=lbg + [0.0], ubg=ubg + [0.0])
         q = np.asarray(sol["x"]).ravel()
         status, _ = _status(solver)
