@@ -23,19 +23,19 @@ import numpy as np
 from .compiled import compile_functions
 from .strategies import law
 
-__all__ = ["SUMMARY", "DIAGNOSTICS", "Layout", "rollout_functions", "pack_theta", "NEVER"]
+__all__ = ["SUMMARY", "DIAGNOSTICS", "Layout", "rollout_function", "pack_theta", "NEVER"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
 # Summary fields of the augmented state, after x = (q, dq).
 SUMMARY = (
-    "t", "effort", "effort_rel", "cop_excess", "fy_min", "dev_max", "alpha_min", "alpha_max",
-    "t_last_adapted", "t_last_switch", "mode_prev", "window_dev_max", "window_adapted", "cop_max", "cop_min",
+    "t", "effort", "effort_rel", "fy_min", "alpha_min", "alpha_max",
+    "t_last_switch", "mode_prev", "window_dev_max", "window_adapted", "cop_max", "cop_min",
     "t_cop_exit", "t_liftoff", "t_alpha", "t_fall",
 )
 _INIT = {
-    "t": 0.0, "effort": 0.0, "effort_rel": 0.0, "cop_excess": -NEVER, "fy_min": NEVER, "dev_max": 0.0,
-    "alpha_min": 1.0, "alpha_max": 1.0, "t_last_adapted": -1.0, "t_last_switch": -1.0, "mode_prev": 0.0,
+    "t": 0.0, "effort": 0.0, "effort_rel": 0.0, "fy_min": NEVER,
+    "alpha_min": 1.0, "alpha_max": 1.0, "t_last_switch": -1.0, "mode_prev": 0.0,
     "window_dev_max": 0.0, "window_adapted": 0.0, "cop_max": -NEVER, "cop_min": NEVER, "t_cop_exit": NEVER,
     "t_liftoff": NEVER, "t_alpha": NEVER, "t_fall": NEVER,
 }
@@ -157,12 +157,9 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every:
     new["t"] = t + dt
     new["effort"] = get["effort"] + dz[2 * n]
     new["effort_rel"] = get["effort_rel"] + dz[2 * n + 1]
-    new["cop_excess"] = ca.fmax(get["cop_excess"], cop_excess)
     new["fy_min"] = ca.fmin(get["fy_min"], now.grf[1])
-    new["dev_max"] = ca.fmax(get["dev_max"], dev)
     new["alpha_min"] = ca.fmin(get["alpha_min"], now.alpha)
     new["alpha_max"] = ca.fmax(get["alpha_max"], now.alpha)
-    new["t_last_adapted"] = ca.if_else(adapting, t, get["t_last_adapted"])
     new["t_last_switch"] = ca.if_else(now.mode != get["mode_prev"], t, get["t_last_switch"])
     new["mode_prev"] = now.mode
     new["window_dev_max"] = ca.if_else(in_window, ca.fmax(get["window_dev_max"], dev), get["window_dev_max"])
@@ -195,18 +192,22 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every:
 
 
 @lru_cache(maxsize=None)
-def rollout_functions(n: int, signs: tuple[int, ...], strategy: str, steps: int, hold_every: int = 0):
-    """Compiled ``summary(aug0, theta) -> aug_N`` and ``trajectory(aug0, theta) -> (aug_1..N, diag_0..N-1)``."""
+def rollout_function(n: int, signs: tuple[int, ...], strategy: str, steps: int, hold_every: int = 0,
+                     trajectory: bool = False):
+    """(Layout, compiled function) integrating ``steps`` steps: ``summary(aug0, theta) -> aug_N``,
+    or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``. Each is generated
+    and compiled only when first asked for."""
     L = Layout(n, hold_every > 0)
     aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every)
-    summary_step = ca.Function("summary_step", [aug, theta], [step_out])
-    traj_step = ca.Function("traj_step", [aug, theta], [step_out, diag])
     tag = f"{strategy}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_{steps}_h{hold_every}"
     aug0 = ca.MX.sym("aug0", L.size)
     theta0 = ca.MX.sym("theta", L.theta_size)
-    final = summary_step.fold(steps)(aug0, theta0)
-    summary = ca.Function(f"summary_{tag}", [aug0, theta0], [final], ["aug0", "theta"], ["augN"])
-    a_all, d_all = traj_step.mapaccum("traj_acc", steps)(aug0, theta0)
-    trajectory = ca.Function(f"trajectory_{tag}", [aug0, theta0], [a_all, d_all], ["aug0", "theta"], ["aug", "diag"])
-    compiled = compile_functions(f"rollout_{tag}", [summary, trajectory])
-    return L, compiled[summary.name()], compiled[trajectory.name()]
+    if trajectory:
+        step = ca.Function("traj_step", [aug, theta], [step_out, diag])
+        a_all, d_all = step.mapaccum("traj_acc", steps)(aug0, theta0)
+        fn = ca.Function(f"trajectory_{tag}", [aug0, theta0], [a_all, d_all], ["aug0", "theta"], ["aug", "diag"])
+    else:
+        step = ca.Function("summary_step", [aug, theta], [step_out])
+        fn = ca.Function(f"summary_{tag}", [aug0, theta0], [step.fold(steps)(aug0, theta0)], ["aug0", "theta"],
+                         ["augN"])
+    return L, compile_functions(fn.name(), [fn])[fn.name()]

@@ -27,7 +27,7 @@ import numpy as np
 
 from .control import LQR
 from .dynamics import Model
-from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_functions
+from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 from .strategies import STRATEGIES
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint"]
@@ -196,7 +196,7 @@ class Simulator:
             s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
         )
         self.schedule = chunk_schedule(s.steps)
-        self._chunk_fns = {k: rollout_functions(n, self.model.signs, strategy, k, s.hold_every)[1]
+        self._chunk_fns = {k: rollout_function(n, self.model.signs, strategy, k, s.hold_every)[1]
                            for k in set(self.schedule)}
         self.layout = Layout(n, s.hold_every > 0)
         self._trajectory_fn = None
@@ -287,7 +287,8 @@ class Simulator:
         """The full sampled trajectory of one push."""
         s, n, L = self.settings, self.model.n, self.layout
         if self._trajectory_fn is None:
-            self._trajectory_fn = rollout_functions(n, self.model.signs, self.strategy, s.steps, s.hold_every)[2]
+            self._trajectory_fn = rollout_function(n, self.model.signs, self.strategy, s.steps, s.hold_every,
+                                                   trajectory=True)[1]
         aug0 = L.initial(self.initial_states([push]))
         aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
         aug = np.hstack([aug0, aug])  # samples 0..N

@@ -439,7 +439,7 @@ def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
         with monkeypatch.context() as mp:
             mp.setenv("BALANCE_OPT_COMPILE", "0")
             assert balance_opt.compiled.compiler() is None
-            balance_opt.rollout.rollout_functions.cache_clear()
+            balance_opt.rollout.rollout_function.cache_clear()
             for s in ("lqr", "atr", "utr"):
                 interpreted = Simulator(model("atlas"), Q_SSE, s, settings).outcomes(pushes)
                 for a, b in zip(compiled[s], interpreted):
@@ -451,4 +451,4 @@ def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
             assert np.allclose(tr.q, compiled_traj.q, rtol=0, atol=1e-10)
             assert np.array_equal(tr.mode, compiled_traj.mode)
     finally:
-        balance_opt.rollout.rollout_functions.cache_clear()  # later tests get compiled functions again
+        balance_opt.rollout.rollout_function.cache_clear()  # later tests get compiled functions again
