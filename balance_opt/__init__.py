@@ -2,7 +2,8 @@
 
 n-link inverted pendulum models on a flat massless foot, their exact nonlinear
 dynamics, ground reaction force and Center of Pressure (CasADi), the Ankle and
-Uniform Torque Reduction laws with the CoP-based switching law, perturbation
+Uniform Torque Reduction laws and the minimum-norm CoP projection with the
+CoP-based switching law (strategies are plug-ins), perturbation
 bounds, pose optimisation, studies and figures.
 """
 
@@ -16,6 +17,8 @@ _EXPORTS = {
     "Model": "dynamics", "LQR": "control", "ControlError": "control",
     "Settings": "simulate", "Criteria": "simulate", "Simulator": "simulate",
     "perturbation_bounds": "bounds", "Bounds": "bounds", "optimise_pose": "poses",
+    "Strategy": "strategies", "Situation": "strategies", "Adaptation": "strategies",
+    "MinimumNormProjection": "strategies",
 }
 
 __all__ = [*_EXPORTS, "__version__"]

@@ -11,7 +11,8 @@ import numpy as np
 
 from . import __version__
 
-STRATEGY_CHOICES = ("lqr", "atr", "utr")
+STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
+                 "path/to/file.py:Name")
 
 
 class UsageError(Exception):
@@ -35,12 +36,25 @@ def _pose(text: str, n: int) -> np.ndarray:
     return np.array(values)
 
 
-def _strategies(text: str) -> list[str]:
-    names = [s.strip() for s in text.split(",") if s.strip()]
-    bad = [s for s in names if s not in STRATEGY_CHOICES]
-    if bad or not names:
-        raise UsageError(f"--strategy takes a comma-separated list of {', '.join(STRATEGY_CHOICES)}; got {text!r}")
-    return names
+def _strategy(text: str):
+    """The Strategy named by one --strategy value (a name or path/to/file.py:Name)."""
+    from . import strategies
+
+    try:
+        return strategies.get(text.strip())
+    except strategies.StrategyError as exc:
+        raise UsageError(f"--strategy: {exc}") from None
+
+
+def _strategies(text: str) -> list:
+    specs = [s.strip() for s in text.split(",") if s.strip()]
+    if not specs:
+        raise UsageError(f"--strategy takes a comma-separated list of strategies; got {text!r}")
+    found = [_strategy(s) for s in specs]
+    twice = sorted({s.name for s in found if [t.name for t in found].count(s.name) > 1})
+    if twice:
+        raise UsageError(f"--strategy lists {', '.join(twice)} twice")
+    return found
 
 
 def _settings_and_criteria(args):
@@ -104,19 +118,18 @@ def cmd_simulate(args) -> None:
     model = Model(_robot(args.robot))
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
-    if args.strategy not in STRATEGY_CHOICES:
-        raise UsageError(f"--strategy must be one of {', '.join(STRATEGY_CHOICES)}")
-    sim = Simulator(model, q_ref, args.strategy, settings, criteria, locked=args.locked)
+    strategy = _strategy(args.strategy)
+    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked)
     traj = sim.trajectory(args.push)
     o = traj.outcome
     payload = {
         "survived": o.survived, "reason": o.reason, "t_fail": o.t_fail, "peak_cop": o.peak_cop,
         "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": o.effort,
-        "effort_rel": o.effort_rel, "peak_tau": list(o.peak_tau), "push": args.push, "strategy": args.strategy,
+        "effort_rel": o.effort_rel, "peak_tau": list(o.peak_tau), "push": args.push, "strategy": strategy.name,
         "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
     }
     lines = [
-        f"{args.strategy.upper()}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
+        f"{strategy.label}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
         f"push {args.push:g} kg m/s",
         f"  outcome:      {'survived' if o.survived else 'FAILED: ' + o.reason}"
         + (f" at t = {o.t_fail:.3f} s" if o.t_fail is not None else ""),
@@ -149,9 +162,9 @@ def cmd_bounds(args) -> None:
     for strategy in _strategies(args.strategy):
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked)
         b = bounds_of(sim, tol=args.tol)
-        payload[strategy] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
+        payload[strategy.name] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
                              "monotone": b.monotone, "notes": list(b.notes)}
-        lines.append(f"  {strategy.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
+        lines.append(f"  {strategy.label:4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
                      + (f"   ({'; '.join(b.notes)})" if b.notes else ""))
     _emit(args, payload, "\n".join(lines))
 
@@ -184,11 +197,12 @@ def cmd_pose(args) -> None:
 
     model = Model(_robot(args.robot))
     progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
-    res = optimise_pose(model, args.y_com, args.criterion, None if args.criterion == "effort" else args.strategy,
+    strategy = None if args.criterion == "effort" else _strategy(args.strategy)
+    res = optimise_pose(model, args.y_com, args.criterion, strategy,
                         starts=args.starts, seed=args.seed, refine=args.refine, progress=progress)
     bounds = pose_bounds(model, res.q, tol=args.tol)
     payload = res.to_dict() | {"bounds": {k: {"p_plus": b.p_plus, "p_minus": b.p_minus} for k, b in bounds.items()}}
-    what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({args.strategy.upper()})"
+    what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({strategy.label})"
     lines = [
         f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m",
         f"  q:        {np.round(res.q, 5).tolist()} rad",
@@ -215,20 +229,21 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     _add_common(p)
     p.add_argument("--push", type=float, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
-    p.add_argument("--strategy", default="atr", help="lqr, atr or utr [default: atr]")
+    p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
     p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this PNG/PDF file")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("bounds", help="largest survivable pushes p+ and p- per strategy",
                        description="Bisect the largest positive and negative push that is survived.")
     _add_common(p)
-    p.add_argument("--strategy", default="lqr,atr,utr", help="comma-separated strategies [default: lqr,atr,utr]")
+    p.add_argument("--strategy", default="lqr,atr,utr,mnp",
+                   help=f"comma-separated strategies, each {STRATEGY_HELP} [default: lqr,atr,utr,mnp]")
     p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
     p.set_defaults(func=cmd_bounds)
 
     p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",
                        description="Benchmark: one simulation, one bound, batch throughput; compiled vs numpy.")
-    p.add_argument("--strategy", default="atr", choices=STRATEGY_CHOICES, help="strategy timed [default: atr]")
+    p.add_argument("--strategy", default="atr", help=f"strategy timed: {STRATEGY_HELP} [default: atr]")
     p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
     p.add_argument("--workers", type=int, default=None, help="processes for the throughput figure [default: all cores]")
     p.add_argument("--no-numpy-bound", action="store_true", help="skip the slow numpy bound (about a minute)")
@@ -242,8 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--criterion", default="effort", choices=("effort", "robust", "maximin"),
                    help="effort: min Phi^T Phi; robust: J = (p+ + p-)^2, tie-break max min(p+, -p-); "
                         "maximin: max min(p+, -p-) [default: effort]")
-    p.add_argument("--strategy", default="atr", choices=STRATEGY_CHOICES,
-                   help="strategy whose bounds the robust criteria use [default: atr]")
+    p.add_argument("--strategy", default="atr",
+                   help=f"strategy whose bounds the robust criteria use: {STRATEGY_HELP} [default: atr]")
     p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
     p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")

@@ -58,6 +58,9 @@ class Symbolic:
     ddq: ca.SX
     grf: ca.SX  # 2
     cop: ca.SX  # 1
+    cop_moment: ca.SX  # 1: xi_x f_y = -s1 tau_1, the moment the CoP balances [N m]
+    cop_row: ca.SX  # 1 x n: the CoP condition cop(tau) = xi is cop_row @ tau = cop_rhs
+    cop_rhs: ca.SX  # 1
     fy_free: ca.SX  # f_y with tau = 0
     fy_gain: ca.SX  # d f_y / d tau (1 x n): f_y = fy_free + fy_gain @ tau
     atr: ca.SX  # n: tau with tau_1 replaced so that cop = xi
@@ -126,24 +129,32 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     momentum_rate = ca.jtimes(momentum, q, dq) + m_total * ca.mtimes(J_com, ddq)
     grf = momentum_rate + ca.vertcat(0, m_total * g)
 
+    # Eq. (3): the torque balance of the massless foot about the ankle gives
+    # xi_x f_y = -s1 tau_1 (the CoP moment); the CoP is that moment over f_y.
     s1 = signs[0]
-    cop = -s1 * tau[0] / grf[1]
+    cop_moment = -s1 * tau[0]
+    cop = cop_moment / grf[1]
 
     # f_y is affine in tau: f_y = fy_free + fy_gain @ tau (exact, ddq is linear in tau)
     fy_gain = ca.jacobian(grf[1], tau)
     fy_free = ca.substitute(grf[1], tau, ca.DM.zeros(n))
-    # ATR: -s1 tau_1 = xi (fy_free + fy_gain_rest tau_rest + fy_gain_1 tau_1)
-    rest = fy_free + ca.mtimes(fy_gain[1:], tau[1:]) if n > 1 else fy_free
-    tau1 = xi * rest / (-s1 - xi * fy_gain[0])
+    # The CoP condition cop(tau) = xi, multiplied by f_y, is one linear equation in tau:
+    # cop_row @ tau = cop_rhs with cop_row = d(cop_moment)/d tau - xi fy_gain, cop_rhs = xi fy_free.
+    cop_row = ca.jacobian(cop_moment, tau) - xi * fy_gain
+    cop_rhs = xi * fy_free
+    # ATR (Eq. 14): solve the CoP condition for tau_1, tau_2..tau_n unchanged
+    rest = cop_rhs - (ca.mtimes(cop_row[1:], tau[1:]) if n > 1 else 0)
+    tau1 = rest / cop_row[0]
     atr = ca.vertcat(tau1, tau[1:]) if n > 1 else tau1
-    # UTR: -s1 alpha tau_1 = xi (fy_free + alpha fy_gain tau)
-    utr = xi * fy_free / (-s1 * tau[0] - xi * ca.mtimes(fy_gain, tau))
+    # UTR: cop_row @ (alpha tau) = cop_rhs
+    utr = cop_rhs / ca.mtimes(cop_row, tau)
 
     push = ca.solve(M, J_com[0, :].T * p)
 
     return Symbolic(
         n=n, signs=signs, q=q, dq=dq, tau=tau, xi=xi, P=P, phi=phi, joints=joints, coms=coms,
-        com=com, J_com=J_com, M=M, H=H, Phi=Phi, ddq=ddq, grf=grf, cop=cop, fy_free=fy_free,
+        com=com, J_com=J_com, M=M, H=H, Phi=Phi, ddq=ddq, grf=grf, cop=cop, cop_moment=cop_moment,
+        cop_row=cop_row, cop_rhs=cop_rhs, fy_free=fy_free,
         fy_gain=fy_gain, atr=atr, utr=utr, push=push, impulse=p, kinetic=kinetic, potential=potential,
     )
 

@@ -20,12 +20,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .plots import STRATEGY_COLORS, STYLE, plot_trajectory, save  # noqa: E402
+from .plots import STRATEGY_COLORS, STYLE, plot_trajectory, save, strategy_color, strategy_order  # noqa: E402
 
 __all__ = ["draw", "FIGURES", "headline_numbers", "write_comparison", "pose_name"]
 
-POSE_MARKERS = {"effort": "o", "robust-lqr": "s", "robust-atr": "^", "robust-utr": "v"}
-POSE_COLORS = {"effort": "tab:green", "robust-lqr": "tab:gray", "robust-atr": "tab:blue", "robust-utr": "tab:orange"}
+POSE_MARKERS = {"effort": "o", "robust-lqr": "s", "robust-atr": "^", "robust-utr": "v", "robust-mnp": "D"}
+POSE_COLORS = {"effort": "tab:green", "robust-lqr": "tab:gray", "robust-atr": "tab:blue", "robust-utr": "tab:orange",
+               "robust-mnp": "tab:purple"}
 IMPULSE = "impulse at the CoM [kg m/s]"
 
 
@@ -48,6 +49,21 @@ def _sorted(rows: list[dict], key: str = "y_target") -> list[dict]:
 def _bounds(tables: dict, pose: str, strategy: str, locked: bool = False) -> list[dict]:
     return _sorted([r for r in _ok(tables["bounds"])
                     if r["pose"] == pose and r["strategy"] == strategy and bool(r["locked"]) == locked])
+
+
+def _strategies(tables: dict, locked: bool | None = None) -> list[str]:
+    """The strategies with bounds in the tables (``locked``: only those with locked or unlocked bounds)."""
+    return strategy_order({r["strategy"] for r in _ok(tables["bounds"])
+                           if locked is None or bool(r["locked"]) == locked})
+
+
+def _adapting(tables: dict) -> list[str]:
+    """The strategies that adapt the torques (every one but the default law alone, lqr)."""
+    return [s for s in _strategies(tables, False) if s != "lqr"]
+
+
+def _color(tables: dict, s: str) -> str:
+    return strategy_color(s, _strategies(tables))
 
 
 def _poses(tables: dict, label: str) -> list[dict]:
@@ -152,12 +168,12 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
 
 
 def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
-    """Bounds of LQR, ATR, UTR, each at its own robust poses."""
+    """Bounds of every strategy, each at its own robust poses."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
-        for s in ("lqr", "atr", "utr"):
-            _bound_lines(ax, _bounds(tables, f"robust-{s}", s), STRATEGY_COLORS[s], f"{s.upper()} at {s.upper()}-robust poses",
-                         marker=POSE_MARKERS[f"robust-{s}"])
+        for s in _strategies(tables, False):
+            _bound_lines(ax, _bounds(tables, f"robust-{s}", s), _color(tables, s),
+                         f"{s.upper()} at {s.upper()}-robust poses", marker=POSE_MARKERS.get(f"robust-{s}", "o"))
         _finish_bounds(ax, "(4c) bounds of each strategy at its own robust poses")
         return save(fig, folder / "fig4c")
 
@@ -166,13 +182,13 @@ def _bounds_at(pose: str, tag: str, title: str) -> Callable:
     def figure(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
-            for s in ("lqr", "atr", "utr"):
-                _bound_lines(ax, _bounds(tables, pose, s), STRATEGY_COLORS[s], s.upper())
+            for s in _strategies(tables, False):
+                _bound_lines(ax, _bounds(tables, pose, s), _color(tables, s), s.upper())
             _finish_bounds(ax, f"({tag}) bounds at the {title} poses")
             return save(fig, folder / f"fig{tag}")
 
     figure.__name__ = f"fig{tag}"
-    figure.__doc__ = f"Bounds of LQR, ATR and UTR over y_CoM at the {title} poses."
+    figure.__doc__ = f"Bounds of every strategy over y_CoM at the {title} poses."
     return figure
 
 
@@ -215,7 +231,8 @@ def fig5(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     cases = sorted({(k[0], k[1], k[4]) for k in trajs if not k[3]}, key=lambda c: (c[0], c[1], -c[2]))
     several_heights = len({c[1] for c in cases}) > 1 or len({c[0] for c in cases}) > 1
     for pose, y, push in cases:
-        items = [trajs[k] for k in sorted(trajs, key=lambda k: ("lqr", "atr", "utr").index(k[2]))
+        order = strategy_order({k[2] for k in trajs})
+        items = [trajs[k] for k in sorted(trajs, key=lambda k: order.index(k[2]))
                  if k[0] == pose and k[1] == y and k[4] == push and not k[3]]
         name = f"fig5_p{push:g}" + (f"_{pose}_y{y:g}" if several_heights else "")
         title = (f"(5a) joint torques, push {push:g} kg m/s at y_CoM = {y:g} m "
@@ -229,15 +246,13 @@ def fig6(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """min(p+, -p-) over the steady-state effort Phi^T Phi of the poses, per strategy and pose criterion."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
-        strategies = [s for s in ("atr", "utr") if any(r["strategy"] == s for r in _ok(tables["bounds"]))]
-        if not strategies:
-            strategies = ["lqr"]
+        strategies = _adapting(tables) or ["lqr"]
         for label in _labels(tables):
             for s in strategies:
                 rows = _bounds(tables, label, s)  # joined in order of CoM height
                 if not rows:
                     continue
-                ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=STRATEGY_COLORS[s],
+                ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=_color(tables, s),
                         marker=POSE_MARKERS.get(label, "o"), ms=4.5, lw=1.0,
                         label=f"{s.upper()} str., {pose_name(label)} poses")
         ax.set_xscale("log")
@@ -257,15 +272,15 @@ def _locked_pose(tables: dict) -> str:
 
 
 def fig7a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
-    """Bounds of LQR with unlocked joints against LQR and ATR with locked knee and hip."""
+    """Bounds of LQR with unlocked joints against every strategy with locked knee and hip."""
     pose = _locked_pose(tables)
+    markers = {"lqr": "s", "atr": "^", "utr": "v", "mnp": "D"}
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
         _bound_lines(ax, _bounds(tables, pose, "lqr"), STRATEGY_COLORS["lqr"], "LQR, unlocked")
-        _bound_lines(ax, _bounds(tables, pose, "lqr", True), STRATEGY_COLORS["locked"], "LQR, locked", marker="s")
-        _bound_lines(ax, _bounds(tables, pose, "atr", True), STRATEGY_COLORS["atr"], "ATR, locked", marker="^")
-        if any(r["strategy"] == "utr" for r in _bounds(tables, pose, "utr", True)):
-            _bound_lines(ax, _bounds(tables, pose, "utr", True), STRATEGY_COLORS["utr"], "UTR, locked", marker="v")
+        for s in _strategies(tables, True):
+            color = STRATEGY_COLORS["locked"] if s == "lqr" else _color(tables, s)
+            _bound_lines(ax, _bounds(tables, pose, s, True), color, f"{s.upper()}, locked", marker=markers.get(s, "o"))
         _finish_bounds(ax, f"(7a) joint-locked vs unlocked bounds ({pose_name(pose)} poses)")
         return save(fig, folder / "fig7a")
 
@@ -285,7 +300,7 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         for i, key in enumerate(keys):
             s, locked, pose = key
             rs = _sorted(series[key])
-            color = STRATEGY_COLORS["locked"] if (s == "lqr" and locked) else STRATEGY_COLORS[s]
+            color = STRATEGY_COLORS["locked"] if (s == "lqr" and locked) else _color(tables, s)
             label = f"{s.upper()}, {'locked' if locked else 'unlocked'}"
             x = np.array([r["y_target"] for r in rs]) + (i - (len(keys) - 1) / 2) * width
             hatch = None if locked else "//"
@@ -351,7 +366,7 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
         if not lqr:
             continue
         per = {}
-        for s in ("atr", "utr"):
+        for s in _adapting(tables):
             rows = _bounds(tables, label, s)
             vals = {"plus": [], "minus": []}
             for r in rows:
@@ -370,7 +385,7 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
     own_lqr = _by_height(_bounds(tables, "robust-lqr", "lqr"))
     if own_lqr:
         own = {}
-        for s in ("atr", "utr"):
+        for s in _adapting(tables):
             rows = _bounds(tables, f"robust-{s}", s)
             vals = {"smaller": [], "plus": [], "minus": []}
             for r in rows:
@@ -382,13 +397,13 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
             if rows:
                 own[s] = {k: _range(v) for k, v in vals.items()}
         asym = {s: _range([abs(r["p_plus"] + r["p_minus"]) for r in _bounds(tables, f"robust-{s}", s)])
-                for s in ("lqr", "atr", "utr")}
+                for s in _strategies(tables, False)}
         out["own_pose_gains"] = own
         out["own_pose_asymmetry"] = asym
     locked = {}
     for label in labels:
         unl = _by_height(_bounds(tables, label, "lqr"))
-        for s in ("atr", "lqr", "utr"):
+        for s in _strategies(tables, True):
             rows = _bounds(tables, label, s, True)
             vals = [g for r in rows if (b := unl.get(r["y_target"])) is not None
                     for g in (_gain(r["p_plus"], b["p_plus"]), _gain(r["p_minus"], b["p_minus"]))]
@@ -400,7 +415,7 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
     if rec:
         ref = {r["y_target"]: r for r in rec if r["strategy"] == "lqr" and not r["locked"]}
         ratios = {}
-        for s in ("atr", "utr", "lqr"):
+        for s in strategy_order({r["strategy"] for r in rec if r["locked"]}):
             rows = [r for r in rec if r["strategy"] == s and r["locked"]]
             vals = [r["effort"] / ref[r["y_target"]]["effort"] for r in rows if r["y_target"] in ref]
             vals_rel = [r["effort_rel"] / ref[r["y_target"]]["effort_rel"] for r in rows
@@ -488,7 +503,8 @@ def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
     for p in sorted({r["push"] for r in pushes}, reverse=True):
         here = [r for r in pushes if r["push"] == p and not r["locked"]]
         ours = ", ".join(f"{r['strategy'].upper()} {'recovers' if r['survived'] else 'fails (' + str(r['reason']) + ')'}"
-                         for r in sorted(here, key=lambda r: ("lqr", "atr", "utr").index(r["strategy"])))
+                         for r in sorted(here, key=lambda r: strategy_order({h["strategy"] for h in here})
+                                         .index(r["strategy"])))
         paper = "LQR fails, ATR and UTR recover" if abs(p - 45) < 1e-9 else "(not in the paper)"
         rows.append((f"Fig. 5: push {p:g} kg m/s at y_CoM = {here[0]['y_target']:g} m, least-effort pose",
                      paper, ours))

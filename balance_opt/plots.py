@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["STYLE", "STRATEGY_COLORS", "save", "plot_trajectory"]
+__all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "plot_trajectory"]
 
 STYLE = {
     "figure.figsize": (6.4, 4.0),
@@ -24,7 +24,25 @@ STYLE = {
     "savefig.bbox": "tight",
     "savefig.dpi": 200,
 }
-STRATEGY_COLORS = {"lqr": "tab:gray", "atr": "tab:blue", "utr": "tab:orange", "locked": "tab:green"}
+STRATEGY_COLORS = {"lqr": "tab:gray", "atr": "tab:blue", "utr": "tab:orange", "mnp": "tab:purple",
+                   "locked": "tab:green"}
+# Colours of user strategies, in the order of their names.
+_MORE_COLORS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:red", "black")
+_FIRST = ("lqr", "atr", "utr", "mnp")
+
+
+def strategy_order(names) -> list[str]:
+    """Strategy names in drawing order: the built-ins in the paper's order, then the rest by name."""
+    names = set(names)
+    return [s for s in _FIRST if s in names] + sorted(names - set(_FIRST))
+
+
+def strategy_color(name: str, names=()) -> str:
+    """The colour of a strategy: fixed for the built-ins; a user strategy's by its place among ``names``."""
+    if name in STRATEGY_COLORS:
+        return STRATEGY_COLORS[name]
+    others = [s for s in strategy_order(set(names) | {name}) if s not in STRATEGY_COLORS]
+    return _MORE_COLORS[others.index(name) % len(_MORE_COLORS)]
 
 
 def save(fig, path: str | Path) -> list[Path]:
@@ -58,7 +76,7 @@ def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[floa
         styles = ["-", "--", ":", "-."]
         cop_seen, tau_seen = [], []
         for tr in trajectories:
-            color = STRATEGY_COLORS.get(tr.strategy, None)
+            color = strategy_color(tr.strategy, [t.strategy for t in trajectories])
             o = tr.outcome
             if o.survived:
                 label, lw, alpha = f"{tr.strategy.upper()} (recovers)", 1.2, 1.0

@@ -42,7 +42,7 @@ from .bounds import Bounds, bounds_of
 from .control import ControlError
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
-from .strategies import STRATEGIES
+from . import strategies as _strategies
 
 __all__ = ["PoseError", "LocalOptimum", "PoseResult", "optimise_pose", "reachable_heights", "feasible_poses",
            "pose_bounds", "CRITERIA"]
@@ -408,7 +408,7 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     candidates, failed = feasible_poses(model, y_des, starts, seed)
     candidates = np.vstack([effort0.q[None, :], candidates])
     if progress:
-        progress(f"pre-scan: bounds ({strategy.upper()}) at {len(candidates)} feasible poses")
+        progress(f"pre-scan: bounds ({_strategies.get(strategy).label}) at {len(candidates)} feasible poses")
     scanned = [(q, fn(q)) for q in candidates]
     # IPOPT starts from the poses with the largest min(p+, -p-): the symmetric poses of the
     # robust criterion lie between the poses that do well in either direction.
@@ -471,10 +471,11 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     if not feasible:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
     q_best, b_best = min(feasible, key=lambda e: _score(criterion, e[1], sym_tol))
-    bounds = Bounds(strategy, b_best[0], b_best[1], opt_tol, 0)
+    name = _strategies.get(strategy).name
+    bounds = Bounds(name, b_best[0], b_best[1], opt_tol, 0)
     status = optima[0].status if optima else "pre-scan only"
     iters = sum(o.iterations for o in optima)
-    return PoseResult(criterion, strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
+    return PoseResult(criterion, name, y_des, np.array(q_best), tuple(model.com(q_best)),
                       float(model.effort(q_best)), status, iters, tuple(_distinct(optima, 1e-3)), tuple(failed),
                       time.perf_counter() - t0, bounds, fn.evaluations)
 
@@ -487,7 +488,7 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                   progress: Callable[[str], None] | None = None) -> PoseResult:
     """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
 
-    ``effort`` needs no strategy; ``robust`` and ``maximin`` need one of lqr, atr, utr.
+    ``effort`` needs no strategy; ``robust`` and ``maximin`` need one (a name or a user file, see :func:`balance_opt.strategies.get`).
     ``starts`` seeded space-filling starts (``seed``); for the robust criteria IPOPT
     refines the best ``refine`` of them (see the module docstring for ``opt_tol``, ``fd_step``)."""
     if criterion not in CRITERIA:
@@ -498,8 +499,12 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     _check_height(model, y_com)
     if criterion == "effort":
         return _effort_pose(model, float(y_com), starts, seed)
-    if strategy not in STRATEGIES:
-        raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(STRATEGIES)}")
+    if strategy is None:
+        raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(_strategies.names())}")
+    try:
+        strategy = _strategies.get(strategy).ref
+    except _strategies.StrategyError as exc:
+        raise PoseError(str(exc)) from None
     if refine < 1:
         raise PoseError(f"refine must be >= 1, got {refine}")
     return _robust_pose(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, sym_tol, fd_step,
@@ -507,7 +512,8 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                         criteria, max_iter, progress)
 
 
-def pose_bounds(model: Model, q, strategies=STRATEGIES, tol: float = 0.01, settings: Settings | None = None,
+def pose_bounds(model: Model, q, strategies=None, tol: float = 0.01, settings: Settings | None = None,
                 criteria: Criteria | None = None, locked: bool = False) -> dict[str, Bounds]:
-    """Perturbation bounds of every strategy at pose q."""
-    return {s: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked), tol=tol) for s in strategies}
+    """Perturbation bounds of every strategy (default: every registered one) at pose q, by name."""
+    strategies = _strategies.names() if strategies is None else strategies
+    return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked), tol=tol) for s in strategies}

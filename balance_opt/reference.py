@@ -1,4 +1,8 @@
-"""A plain numpy + scipy implementation of the closed loop, for benchmarking.
+"""A plain numpy + scipy implementation of the closed loop: the independent baseline.
+
+Nothing in the compiled path imports it; it exists to be timed beside the compiled
+rollout by ``balance-opt bench`` and written without CasADi, so that it shares no
+code with what it is compared against (built-in strategies lqr, atr, utr, mnp).
 
 Independent of CasADi: the chain's equations are written in absolute angles
 ``phi = L q`` in closed form (``mu_kj cos(phi_k - phi_j)`` inertia, ``mu_kj
@@ -62,16 +66,27 @@ class NumpyChain:
         gain = scipy.linalg.lu_solve(lu, fy_row, trans=1)  # fy = free + gain @ tau
         free = fy0 - gain @ h
         tau = tau_ref - K @ (x - np.r_[q_ref, np.zeros(n)])
-        cop = -self.s1 * tau[0] / (free + gain @ tau)
+        fy_d = free + gain @ tau
+        moment = -self.s1 * tau[0]
+        # f_y,d <= 0: the default CoP lies beyond the edge on the side of the CoP moment
+        cop = moment / fy_d if fy_d > 0 else (np.inf if moment >= 0 else -np.inf)
         alpha = 1.0
         if strategy != "lqr" and not rot[0] <= cop <= rot[1]:
             edge = rot[1] if cop > rot[1] else rot[0]
+            # the CoP condition cop(tau) = edge as one linear equation a @ tau = b
+            a = -edge * gain
+            a[0] -= self.s1
+            b = edge * free
             if strategy == "atr":
                 tau = tau.copy()
-                tau[0] = edge * (free + gain[1:] @ tau[1:]) / (-self.s1 - edge * gain[0])
-            else:
-                alpha = edge * free / (-self.s1 * tau[0] - edge * gain @ tau)
+                tau[0] = (b - a[1:] @ tau[1:]) / a[0]
+            elif strategy == "utr":
+                alpha = b / (a @ tau)
                 tau = alpha * tau
+            elif strategy == "mnp":  # identity weights
+                tau = tau + a * (b - a @ tau) / (a @ a)
+            else:
+                raise ValueError(f"the numpy baseline has no strategy {strategy!r} (lqr, atr, utr, mnp)")
         fy = free + gain @ tau
         ddq = scipy.linalg.lu_solve(lu, tau - h)
         return tau, ddq, -self.s1 * tau[0] / fy, fy, alpha

@@ -14,6 +14,7 @@ Layout of the call-time parameter vector ``theta``:
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -21,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import compile_functions
-from .strategies import law
+from .strategies import Strategy, law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Layout", "rollout_function", "pack_theta", "NEVER"]
 
@@ -31,13 +32,13 @@ NEVER = 1e30  # "time" of an event that did not happen
 SUMMARY = (
     "t", "effort", "effort_rel", "fy_min", "alpha_min", "alpha_max",
     "t_last_switch", "mode_prev", "window_dev_max", "window_adapted", "cop_max", "cop_min",
-    "t_cop_exit", "t_liftoff", "t_alpha", "t_fall",
+    "t_cop_exit", "t_liftoff", "t_invalid", "t_fall",
 )
 _INIT = {
     "t": 0.0, "effort": 0.0, "effort_rel": 0.0, "fy_min": NEVER,
     "alpha_min": 1.0, "alpha_max": 1.0, "t_last_switch": -1.0, "mode_prev": 0.0,
     "window_dev_max": 0.0, "window_adapted": 0.0, "cop_max": -NEVER, "cop_min": NEVER, "t_cop_exit": NEVER,
-    "t_liftoff": NEVER, "t_alpha": NEVER, "t_fall": NEVER,
+    "t_liftoff": NEVER, "t_invalid": NEVER, "t_fall": NEVER,
 }
 # Rows of the trajectory's per-step diagnostics; then tau (n) and tau_default (n).
 DIAGNOSTICS = ("t", "cop", "cop_default", "fx", "fy", "mode", "alpha")
@@ -112,7 +113,7 @@ def _unpack(theta: ca.SX, n: int):
     return q_ref, K, tau_ref, lo, hi, P, dt, fall, window_start, cop_tol
 
 
-def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every: int):
+def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int):
     """SX step function aug -> (aug_next, diagnostics at the step's start)."""
     L = Layout(n, hold_every > 0)
     aug = ca.SX.sym("aug", L.size)
@@ -123,7 +124,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every:
     t = get["t"]
 
     def evaluate(xs, tau_default=None):
-        return law(n, signs, strategy, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default)
+        return law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default)
 
     now = evaluate(x)
     if L.hold:
@@ -168,8 +169,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every:
     new["cop_min"] = ca.fmin(get["cop_min"], now.cop)
     new["t_cop_exit"] = ca.fmin(get["t_cop_exit"], ca.if_else(cop_excess > cop_tol, t, NEVER))
     new["t_liftoff"] = ca.fmin(get["t_liftoff"], ca.if_else(now.grf[1] <= 0, t, NEVER))
-    alpha_bad = ca.logic_or(now.alpha < -1e-12, now.alpha > 1 + 1e-12)
-    new["t_alpha"] = ca.fmin(get["t_alpha"], ca.if_else(alpha_bad, t, NEVER))
+    new["t_invalid"] = ca.fmin(get["t_invalid"], ca.if_else(now.valid, NEVER, t))
     new["t_fall"] = get["t_fall"]
 
     moved = ca.vertcat(
@@ -192,14 +192,15 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: str, hold_every:
 
 
 @lru_cache(maxsize=None)
-def rollout_function(n: int, signs: tuple[int, ...], strategy: str, steps: int, hold_every: int = 0,
+def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: int, hold_every: int = 0,
                      trajectory: bool = False):
     """(Layout, compiled function) integrating ``steps`` steps: ``summary(aug0, theta) -> aug_N``,
     or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``. Each is generated
     and compiled only when first asked for."""
     L = Layout(n, hold_every > 0)
     aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every)
-    tag = f"{strategy}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_{steps}_h{hold_every}"
+    params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8]
+    tag = f"{strategy.name}_{params}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_{steps}_h{hold_every}"
     aug0 = ca.MX.sym("aug0", L.size)
     theta0 = ca.MX.sym("theta", L.theta_size)
     if trajectory:

@@ -2,7 +2,8 @@
 
 A simulation starts with the robot at rest at its setpoint ``q_ref``, applies an
 impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``) and
-integrates the closed loop under a strategy (``lqr``, ``atr`` or ``utr``) for the
+integrates the closed loop under a strategy (``lqr``, ``atr``, ``utr``, ``mnp`` or a user's, see
+:mod:`balance_opt.strategies`) for the
 horizon with the compiled RK4 rollout of :mod:`balance_opt.rollout`.
 
 Failure criteria (:class:`Criteria`), all explicit and configurable:
@@ -12,7 +13,8 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 * ``fall_angle``: a fall when any ``|q_i - q_ref,i|`` exceeds it (default pi/2 rad);
   the rollout freezes there;
 * ``lift_off``: failure when ``f_y <= 0`` (the foot would leave the ground);
-* ``alpha_range``: for UTR, failure when the needed alpha leaves [0, 1];
+* ``alpha_range``: failure where the strategy's adaptation is not meaningful
+  (:attr:`Strategy.invalid_reason`; for UTR, ``alpha_out_of_range``: alpha outside [0, 1]);
 * success: ``"final"`` requires ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``
   at the horizon; ``"window"`` requires, over the last ``window`` seconds, the default
   law active throughout and ``max |q - q_ref| < q_tol``.
@@ -28,7 +30,7 @@ import numpy as np
 from .control import LQR
 from .dynamics import Model
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
-from .strategies import STRATEGIES
+from . import strategies
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint"]
 
@@ -91,10 +93,11 @@ class Criteria:
     cop_tol: float = 1e-9
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "cop_in_rot", tuple(self.cop_in_rot))
-        bad = set(self.cop_in_rot) - set(STRATEGIES)
-        if bad:
-            raise ValueError(f"cop_in_rot names unknown strategies {sorted(bad)}; allowed: {list(STRATEGIES)}")
+        try:
+            names = tuple(strategies.get(s).name for s in self.cop_in_rot)
+        except strategies.StrategyError as exc:
+            raise ValueError(f"cop_in_rot: {exc}") from None
+        object.__setattr__(self, "cop_in_rot", names)
         if self.success not in ("final", "window"):
             raise ValueError(f"success must be 'final' or 'window', got {self.success!r}")
         if not (self.fall_angle > 0 and self.q_tol > 0 and self.dq_tol > 0 and self.window > 0):
@@ -106,7 +109,7 @@ class Outcome:
     """Result of one push: survived or not, why, and what the run cost.
 
     ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
-    ``"alpha_out_of_range"``, ``"fall"``, ``"not_recovered"``; ``t_fail`` its time [s]
+    the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, ``"not_recovered"``; ``t_fail`` its time [s]
     (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
     largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
     last change between default and adapted torques (None if never); ``effort`` the
@@ -168,7 +171,9 @@ class Simulator:
     model : Model
     q_ref : array (n,)
         Setpoint [rad].
-    strategy : "lqr" | "atr" | "utr"
+    strategy : str or Strategy
+        A registered name (``lqr``, ``atr``, ``utr``, ``mnp``), ``path/to/file.py:Name``,
+        or a :class:`~balance_opt.strategies.Strategy` instance.
     settings : Settings
     criteria : Criteria
     controller : LQR, optional
@@ -177,10 +182,11 @@ class Simulator:
         Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
     """
 
-    def __init__(self, model: Model, q_ref, strategy: str = "lqr", settings: Settings | None = None,
-                 criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False):
-        if strategy not in STRATEGIES:
-            raise ValueError(f"unknown strategy {strategy!r}; choose one of {', '.join(STRATEGIES)}")
+    def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
+                 settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
+                 locked: bool = False):
+        self.law = strategies.get(strategy)
+        strategy = self.law.name
         self.chain = model
         self.model, self.q_ref = setpoint(model, q_ref, locked)
         self.locked = locked
@@ -196,7 +202,7 @@ class Simulator:
             s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
         )
         self.schedule = chunk_schedule(s.steps)
-        self._chunk_fns = {k: rollout_function(n, self.model.signs, strategy, k, s.hold_every)[1]
+        self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every)[1]
                            for k in set(self.schedule)}
         self.layout = Layout(n, s.hold_every > 0)
         self._trajectory_fn = None
@@ -215,8 +221,8 @@ class Simulator:
             failed |= aug[L.index("t_liftoff")] < NEVER
         if self.strategy in c.cop_in_rot:
             failed |= aug[L.index("t_cop_exit")] < NEVER
-        if self.strategy == "utr" and c.alpha_range:
-            failed |= aug[L.index("t_alpha")] < NEVER
+        if c.alpha_range:
+            failed |= aug[L.index("t_invalid")] < NEVER
         return failed
 
     def run(self, pushes) -> np.ndarray:
@@ -253,8 +259,8 @@ class Simulator:
             events["lift_off"] = g("t_liftoff")
         if self.strategy in c.cop_in_rot:
             events["cop_left_rot"] = g("t_cop_exit")
-        if self.strategy == "utr" and c.alpha_range:
-            events["alpha_out_of_range"] = g("t_alpha")
+        if c.alpha_range:
+            events[self.law.invalid_reason] = g("t_invalid")
         x = a[: 2 * n]
         if not np.all(np.isfinite(x)):
             events["fall"] = min(events["fall"], self.settings.horizon)
@@ -287,7 +293,7 @@ class Simulator:
         """The full sampled trajectory of one push."""
         s, n, L = self.settings, self.model.n, self.layout
         if self._trajectory_fn is None:
-            self._trajectory_fn = rollout_function(n, self.model.signs, self.strategy, s.steps, s.hold_every,
+            self._trajectory_fn = rollout_function(n, self.model.signs, self.law, s.steps, s.hold_every,
                                                    trajectory=True)[1]
         aug0 = L.initial(self.initial_states([push]))
         aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
@@ -308,7 +314,7 @@ class Simulator:
         )
 
 
-def simulate(model: Model, q_ref, push: float, strategy: str = "lqr", *, settings: Settings | None = None,
+def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *, settings: Settings | None = None,
              criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
 

@@ -33,18 +33,37 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from . import __version__
 
 __all__ = ["ConfigError", "StudyConfig", "SuiteConfig", "load_config", "plan", "run_config", "write_tables",
            "read_study", "add_study_arguments", "add_plot_arguments", "FIGURE_NAMES"]
 
-STRATEGIES = ("lqr", "atr", "utr")
-Strategy = Literal["lqr", "atr", "utr"]
+
+
+def _known_strategy(name: str) -> str:
+    """A registered strategy name (built-in, or loaded through the study's user_strategies)."""
+    from . import strategies
+
+    if ":" in name:
+        raise ValueError(f"{name!r}: load a user strategy with user_strategies: [{name}] and use its name here")
+    if name not in strategies.names():
+        raise ValueError(f"unknown strategy {name!r}; choose one of {', '.join(strategies.names())} "
+                         "(a user strategy: list its file in user_strategies)")
+    return name
+
+
+def _builtin_strategies() -> list[str]:
+    from . import strategies
+
+    return list(strategies.builtin_names())
+
+
+Strategy = Annotated[str, AfterValidator(_known_strategy)]
 FIGURE_NAMES = ("fig4a", "fig4b", "fig4c", "fig4d", "fig4e", "fig4f", "fig5", "fig6", "fig7a", "fig7b")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -81,10 +100,10 @@ class PoseSpec(_Section):
     @classmethod
     def _from_string(cls, data: Any) -> Any:
         if isinstance(data, str):
-            m = re.fullmatch(r"(effort)|(robust|maximin)-(lqr|atr|utr)", data.strip())
+            m = re.fullmatch(r"(effort)|(robust|maximin)-([a-z][a-z0-9_]*)", data.strip())
             if not m:
                 raise ValueError(f"{data!r} is not a pose criterion; write effort, robust-STRATEGY or "
-                                 f"maximin-STRATEGY with STRATEGY one of lqr, atr, utr "
+                                 f"maximin-STRATEGY with STRATEGY a strategy name such as atr "
                                  f"(or a mapping {{criterion: ..., strategy: ...}})")
             return {"criterion": "effort"} if m.group(1) else {"criterion": m.group(2), "strategy": m.group(3)}
         return data
@@ -94,7 +113,7 @@ class PoseSpec(_Section):
         if self.criterion == "effort" and self.strategy is not None:
             raise ValueError("the effort criterion (min Phi^T Phi) takes no strategy; remove 'strategy'")
         if self.criterion != "effort" and self.strategy is None:
-            raise ValueError(f"criterion {self.criterion!r} needs a strategy: one of lqr, atr, utr")
+            raise ValueError(f"criterion {self.criterion!r} needs a strategy, e.g. {self.criterion}-atr")
         return self
 
     @property
@@ -105,7 +124,7 @@ class PoseSpec(_Section):
 class BoundSettings(_Section):
     """Perturbation bounds found at every pose of the study."""
 
-    strategies: list[Strategy] = list(STRATEGIES)
+    strategies: list[Strategy] = Field(default_factory=_builtin_strategies)
     locked: list[Strategy] = []
     tol: float = 0.01
     check: bool = True
@@ -204,7 +223,7 @@ class TrajectorySpec(_Section):
 
     pose: str = "effort"
     heights: list[float] | None = None
-    strategies: list[Strategy] = list(STRATEGIES)
+    strategies: list[Strategy] = Field(default_factory=_builtin_strategies)
     locked: bool = False
     pushes: list[float] | None = None
     push_from: PushFrom | None = None
@@ -243,6 +262,7 @@ class StudyConfig(_Section):
     study: str
     description: str = ""
     robot: str | dict = "atlas"
+    user_strategies: list[str] = []
     heights: list[float]
     poses: list[PoseSpec] = [PoseSpec(criterion="effort")]
     bounds: BoundSettings = BoundSettings()
@@ -468,7 +488,33 @@ def load_config(path: str | Path) -> LoadedConfig:
     return LoadedConfig(path, "study", st.name, [st], st.config.out, data)
 
 
+def _load_user_strategies(path: Path, data: dict) -> list[str]:
+    """Load the files named by ``user_strategies`` (relative to the study file), so that
+    their strategies' names validate; returns the problems found."""
+    from . import strategies
+
+    specs = data.get("user_strategies") if isinstance(data, dict) else None
+    if not isinstance(specs, list):
+        return []
+    problems = []
+    for i, spec in enumerate(specs):
+        if not isinstance(spec, str) or ":" not in spec:
+            problems.append(f"user_strategies[{i}]: {spec!r} must be 'path/to/file.py:Name' (a path relative to "
+                            "the study file's folder)")
+            continue
+        file, _, attr = spec.rpartition(":")
+        full = Path(file) if Path(file).is_absolute() else path.parent / file
+        try:
+            strategies.get(f"{full}:{attr}")
+        except strategies.StrategyError as exc:
+            problems.append(f"user_strategies[{i}]: {exc}")
+    return problems
+
+
 def _load_study(path: Path, data: dict) -> LoadedStudy:
+    loading = _load_user_strategies(path, data)
+    if loading:
+        _raise(path, loading)
     try:
         cfg = StudyConfig.model_validate(data)
     except ValidationError as exc:
@@ -553,7 +599,7 @@ def _figure_needs(name: str, cfg: StudyConfig, labels: list[str], bounds: set) -
     if name in ("fig4a", "fig4b"):
         return None if labels else "at least one pose criterion in 'poses'"
     if name == "fig4c":
-        own = [s for s in STRATEGIES if f"robust-{s}" in labels and s in unlocked]
+        own = [s for s in unlocked if f"robust-{s}" in labels]
         return None if own else ("a robust pose with that strategy's bound, e.g. poses: [robust-atr] and "
                                  "bounds.strategies: [atr]")
     pose = {"fig4d": "effort", "fig4e": "robust-atr", "fig4f": "robust-utr"}.get(name)
@@ -584,10 +630,25 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
     """The study's task specs (see :class:`balance_opt.runner.Spec`), ids prefixed by ``prefix``."""
     from .runner import Spec
 
+    from . import strategies
+
     cfg = study.config
     robot = study.robot.to_dict()
     settings = cfg.simulation.model_dump()
     criteria = cfg.criteria.model_dump()
+    # Task inputs name strategies so that a worker process can find them (a user file's
+    # path, with a digest of the file so that editing it invalidates stored results).
+    def ref(name: str) -> str:
+        return strategies.get(name).ref
+
+    digests = {name: strategies.digest(strategies.get(name)) for name in strategies.names()}
+    digests = {k: v for k, v in digests.items() if v}
+    criteria["cop_in_rot"] = [ref(s) for s in criteria["cop_in_rot"]]
+
+    def strategy_inputs(name: str | None) -> dict[str, Any]:
+        if name is None:
+            return {"strategy": None}
+        return {"strategy": ref(name)} | ({"strategy_digest": digests[name]} if name in digests else {})
     opt = cfg.optimiser
     specs: dict[str, Spec] = {}
     poses_by = {p.label: p for p in cfg.poses}
@@ -597,8 +658,8 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
         if sid in specs:
             return sid
         p = poses_by[label]
-        inputs: dict[str, Any] = {"robot": robot, "y_com": y, "criterion": p.criterion, "strategy": p.strategy,
-                                  "starts": opt.starts, "seed": opt.seed}
+        inputs: dict[str, Any] = {"robot": robot, "y_com": y, "criterion": p.criterion,
+                                  **strategy_inputs(p.strategy), "starts": opt.starts, "seed": opt.seed}
         if p.criterion != "effort":
             inputs |= {"refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
                        "settings": settings, "criteria": criteria}
@@ -614,7 +675,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
             return sid
 
         def build(deps, pid=pid, strategy=strategy, locked=locked):
-            return {"robot": robot, "q": deps[pid]["q"], "strategy": strategy, "locked": locked,
+            return {"robot": robot, "q": deps[pid]["q"], **strategy_inputs(strategy), "locked": locked,
                     "tol": cfg.bounds.tol, "check": cfg.bounds.check, "settings": settings, "criteria": criteria}
 
         specs[sid] = Spec(sid, "bound", build, (pid,), "bound",
@@ -651,7 +712,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
                             b = deps[bid]
                             push = tr.push_from.fraction * (b["p_plus"] if tr.push_from.side == "plus"
                                                             else b["p_minus"])
-                        return {"robot": robot, "q": deps[pid]["q"], "strategy": s, "locked": tr.locked,
+                        return {"robot": robot, "q": deps[pid]["q"], **strategy_inputs(s), "locked": tr.locked,
                                 "push": float(push), "settings": settings, "criteria": criteria,
                                 "samples": tr.samples, "sample_every": tr.sample_every}
 
@@ -659,7 +720,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
                     pf = tr.push_from
                     push_from = None if pf is None else (
                         ("" if pf.fraction == 1 else f"{pf.fraction:g} x ")
-                        + f"{'locked' if pf.locked else 'unlocked'} {pf.strategy.upper()} bound "
+                        + f"{'locked' if pf.locked else 'unlocked'} {strategies.get(pf.strategy).label} bound "
                         + ("p+" if pf.side == "plus" else "p-"))
                     specs[sid] = Spec(sid, "trajectory", build, deps, "trajectory",
                                       {"pose": tr.pose, "y_target": y, "strategy": s, "locked": tr.locked,

@@ -13,11 +13,14 @@ recursive Newton-Euler of ``tests/newton_euler.py`` and only the robot descripti
   is Newton-Euler's own ``u_1 / f_y`` (moment balance of the massless foot).
 * Default law: ``tau_d = Phi(q_ref) - K (x - x_ref)`` with ``Phi`` from NE statics.
 * Switching law (the paper's Fig. 3): inside the Region of Trust ``[lo, hi]`` the
-  default torques act; outside, ATR changes tau_1 and UTR scales all torques by
-  alpha so that the NE CoP lands on the violated edge. Both unknowns enter ``u_1``
-  and ``f_y`` affinely, so the Newton-Euler response at unknown = 0 and = 1 fixes the
-  line and the edge condition ``u_1 = edge * f_y`` is solved on it; :func:`check_adaptation`
-  verifies the result with fresh NE passes.
+  default torques act; outside, ATR changes tau_1, UTR scales all torques by
+  alpha, and MNP moves the torques by the least W-norm, so that the NE CoP lands on
+  the violated edge. The torques enter ``u_1`` and ``f_y`` affinely, so Newton-Euler
+  responses at a few torques fix the edge condition ``u_1 = edge * f_y`` as a line
+  (ATR, UTR) or a plane (MNP: n + 1 responses give its normal), and it is solved
+  there; :func:`check_adaptation` verifies the result with fresh NE passes. Where the
+  default torques give ``f_y <= 0`` their CoP is taken to lie beyond the edge on the
+  side of the ankle moment ``u_1`` (toe for ``u_1 >= 0``).
 * Integration: ``scipy.integrate.solve_ivp`` (DOP853, rtol = atol = 1e-11,
   max_step = 5 ms; its error control resolves the kinks of the switching law), continuous
   in time. Tightening to 1e-13 with max_step = 0.5 ms moves the Atlas ATR/UTR runs of
@@ -90,9 +93,10 @@ class ReferenceLoop:
 
     ``K`` is the (n x 2n) gain of the default law (state order x = (q, dq))."""
 
-    def __init__(self, robot, q_ref, K, strategy: str, control_period: float | None = None):
-        if strategy not in ("lqr", "atr", "utr"):
+    def __init__(self, robot, q_ref, K, strategy: str, control_period: float | None = None, weights=None):
+        if strategy not in ("lqr", "atr", "utr", "mnp"):
             raise ValueError(strategy)
+        self.weights = weights
         self.chain = ne.Chain.from_robot(robot)
         self.n = self.chain.n
         self.lo, self.hi = (float(v) for v in robot.rot)
@@ -139,13 +143,29 @@ class ReferenceLoop:
         # u(s) = u0 + s (u1 - u0), f_y(s) = g0 + s (g1 - g0);  u(s) = edge f_y(s)
         return (edge * g0[1] - u0) / ((u1 - u0) - edge * (g1[1] - g0[1]))
 
+    def _min_norm(self, T: Terms, tau_d, edge: float) -> np.ndarray:
+        """argmin (tau - tau_d)^T W (tau - tau_d) with CoP(tau) = edge: the edge condition
+        c(tau) = u_1 - edge f_y is affine, its normal from n + 1 NE responses."""
+        def c(tau):
+            _, g, u = self._response(T, tau)
+            return u - edge * g[1]
+
+        c_d = c(tau_d)
+        normal = np.array([c(tau_d + e) - c_d for e in np.eye(self.n)])
+        w = np.ones(self.n) if self.weights is None else np.asarray(self.weights, float)
+        winv = np.where(np.isinf(w), 0.0, 1.0 / w)
+        return tau_d - winv * normal * c_d / (normal @ (winv * normal))
+
     def law(self, x, tau_default=None) -> Law:
         n = self.n
         q, dq = x[:n], x[n:]
         T = self.terms(q, dq)
         tau_d = self.default(x) if tau_default is None else np.asarray(tau_default, float)
         ddq_d, grf_d, u1_d = self._response(T, tau_d)
-        cop_d = u1_d / grf_d[1]
+        if grf_d[1] > 0:
+            cop_d = u1_d / grf_d[1]
+        else:
+            cop_d = np.inf if u1_d >= 0 else -np.inf
         mode, alpha, tau = 0, 1.0, tau_d
         if self.strategy != "lqr" and not (self.lo <= cop_d <= self.hi):
             mode = 1 if cop_d > self.hi else -1
@@ -153,6 +173,8 @@ class ReferenceLoop:
             if self.strategy == "atr":
                 tau1 = self._on_edge(T, lambda s: np.r_[s, tau_d[1:]], edge)
                 tau = np.r_[tau1, tau_d[1:]]
+            elif self.strategy == "mnp":
+                tau = self._min_norm(T, tau_d, edge)
             else:
                 alpha = self._on_edge(T, lambda s: s * tau_d, edge)
                 tau = alpha * tau_d

@@ -45,7 +45,7 @@ def test_pose_json_has_the_pose_its_com_effort_and_bounds(effort_json):
     out = effort_json
     assert len(out["q"]) == 3 and len(out["com"]) == 2
     assert isinstance(out["effort"], float)
-    assert set(out["bounds"]) == {"lqr", "atr", "utr"}
+    assert set(out["bounds"]) == {"lqr", "atr", "utr", "mnp"}
     for b in out["bounds"].values():
         assert b["p_plus"] >= 0 >= b["p_minus"]
 

@@ -491,7 +491,9 @@ def test_unknown_criterion_lists_the_choices(atlas):
 @pytest.mark.parametrize("criterion", ["robust", "maximin"])
 @pytest.mark.parametrize("strategy", [None, "pid"])
 def test_robust_criteria_need_a_strategy(atlas, criterion, strategy):
-    with pytest.raises(PoseError, match=f"criterion '{criterion}' needs a strategy: one of lqr, atr, utr"):
+    match = f"criterion '{criterion}' needs a strategy: one of lqr, atr, utr, mnp" if strategy is None else \
+        "unknown strategy 'pid'; choose one of lqr, atr, utr, mnp"
+    with pytest.raises(PoseError, match=match):
         optimise_pose(atlas, 0.76, criterion, strategy)
 
 

@@ -72,7 +72,7 @@ def test_a_range_of_heights_and_pose_shorthands_are_expanded(tmp_path):
     assert study.config.heights == [0.56, 0.61, 0.66, 0.71, 0.76, 0.81, 0.86, 0.91, 0.96]
     assert study.config.pose_labels == ["effort", "robust-atr", "maximin-utr"]
     kinds = [s.kind for s in plan(study)]
-    assert kinds.count("pose") == 27 and kinds.count("bound") == 81  # defaults: lqr, atr, utr bounds
+    assert kinds.count("pose") == 27 and kinds.count("bound") == 108  # defaults: lqr, atr, utr, mnp bounds
 
 
 def test_an_unknown_key_is_named_with_the_file_and_the_allowed_keys(tmp_path):
@@ -87,7 +87,7 @@ def test_an_unknown_key_is_named_with_the_file_and_the_allowed_keys(tmp_path):
 @pytest.mark.parametrize("text, expected", [
     ("heights: [0.7, '0.8']", "heights[1]: must be a number (got '0.8')"),
     ("heights: [0.7]\nbounds: {tol: -1}", "bounds.tol: must be > 0 kg m/s"),
-    ("heights: [0.7]\nbounds: {strategies: [lqr, pid]}", "bounds.strategies[1]: must be one of 'lqr', 'atr' or 'utr'"),
+    ("heights: [0.7]\nbounds: {strategies: [lqr, pid]}", "bounds.strategies[1]: unknown strategy 'pid'; choose one of lqr, atr, utr, mnp"),
     ("heights: [0.7]\nposes: [robust]", "poses[0]: 'robust' is not a pose criterion"),
     ("heights: [0.7]\nposes: [{criterion: effort, strategy: atr}]", "takes no strategy"),
     ("heights: [0.7]\nsimulation: {horizon: 1.0005}", "must be a whole number of steps"),
