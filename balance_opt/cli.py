@@ -169,6 +169,22 @@ def cmd_bounds(args) -> None:
     _emit(args, payload, "\n".join(lines))
 
 
+def cmd_strategies(args) -> None:
+    from . import strategies
+
+    for spec in args.load or []:
+        _strategy(spec)
+    payload = {}
+    lines = ["strategies (name: what it does when the default CoP leaves the Region of Trust)"]
+    for name in strategies.names():
+        s = strategies.get(name)
+        doc = " ".join((type(s).__doc__ or "").strip().split("\n\n")[0].split())
+        payload[name] = {"adapts": s.adapts, "source": s.source, "description": doc, "parameters": repr(s)}
+        lines.append(f"  {name:10s} {doc}" + (f"  [{s.source}]" if s.source else ""))
+    lines.append("a user strategy: --strategy path/to/file.py:Name (see README, 'Strategies')")
+    _emit(args, payload, "\n".join(lines))
+
+
 def cmd_bench(args) -> None:
     from .bench import run_bench
 
@@ -240,6 +256,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated strategies, each {STRATEGY_HELP} [default: lqr,atr,utr,mnp]")
     p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
     p.set_defaults(func=cmd_bounds)
+
+    p = sub.add_parser("strategies", help="list the control strategies (built-in and loaded)",
+                       description="List the strategies a --strategy option accepts, with what each does.")
+    p.add_argument("--load", action="append", metavar="FILE.py:NAME", help="also load this user strategy (repeatable)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=cmd_strategies)
 
     p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",
                        description="Benchmark: one simulation, one bound, batch throughput; compiled vs numpy.")

@@ -473,14 +473,15 @@ def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
         g = gains.get(label)
         if g:
             ours = "; ".join(f"{s.upper()} {_pct(v['all'])}" for s, v in g.items())
-            rows.append((f"Fig. {fig}: gain of ATR/UTR over LQR (magnitude ratio - 1, p+ and p-) at "
+            rows.append((f"Fig. {fig}: gain of ATR/UTR (and MNP, not in the paper) over LQR (magnitude ratio - 1, "
+                         f"p+ and p-) at "
                          f"{pose_name(label)} poses", paper, ours))
-    every = [v["all"] for g in gains.values() for v in g.values() if v.get("all")]
+    every = [v["all"] for g in gains.values() for s, v in g.items() if s in ("atr", "utr") and v.get("all")]
     if every:
-        rows.append(("Figs. 4d-f: range of all relative gains", "10 % to 149 %",
+        rows.append(("Figs. 4d-f: range of all relative gains of ATR and UTR", "10 % to 149 %",
                      _pct({"min": min(e["min"] for e in every), "max": max(e["max"] for e in every)})))
     own = first("own_pose_gains") or {}
-    for s, paper in (("utr", "39 % to 57 %"), ("atr", "51 % to 74 %")):
+    for s, paper in (("utr", "39 % to 57 %"), ("atr", "51 % to 74 %"), ("mnp", "(not in the paper)")):
         if s in own:
             rows.append((f"Fig. 4c: {s.upper()} at its own robust poses vs LQR at its own, gain of min(p+, -p-)",
                          paper, _pct(own[s]["smaller"])))

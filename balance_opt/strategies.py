@@ -48,7 +48,7 @@ from .dynamics import Symbolic, symbolic
 
 __all__ = [
     "Strategy", "Situation", "Adaptation", "LawOutputs", "StrategyError",
-    "DefaultLaw", "AnkleTorqueReduction", "UniformTorqueReduction", "MinimumNormProjection", "law", "register", "get", "names", "builtin_names",
+    "DefaultLaw", "AnkleTorqueReduction", "UniformTorqueReduction", "MinimumNormProjection", "law", "law_function", "register", "get", "names", "builtin_names",
 ]
 
 
@@ -180,16 +180,20 @@ class UniformTorqueReduction(Strategy):
 
 @dataclass(frozen=True)
 class MinimumNormProjection(Strategy):
-    """Minimum-norm CoP projection: ``argmin (tau - tau_d)^T W (tau - tau_d)`` subject
-    to ``cop(tau) = edge``. The CoP condition is linear in tau, ``a @ tau = b``, so
+    """Minimum-norm CoP projection: the torques closest to tau_d in the W-norm whose CoP
+    is on the edge.
+
+    ``argmin (tau - tau_d)^T W (tau - tau_d)`` subject to ``cop(tau) = edge``. The CoP
+    condition is linear in tau, ``a @ tau = b``, so
 
         tau = tau_d + W^-1 a^T (b - a tau_d) / (a W^-1 a^T).
 
     ``weights`` are the diagonal of W (dimensionless, > 0; ``inf`` keeps a joint's
-    torque unchanged; None: identity). ``weights = (1, inf, ..., inf)`` is ATR."""
+    torque unchanged; None: identity). ``weights = (1, inf, ..., inf)`` is ATR. A variant
+    with other weights needs its own ``name`` (names are unique in the registry)."""
 
-    name = "mnp"
     weights: tuple[float, ...] | None = None
+    name: str = "mnp"  # give a weighted variant its own name, e.g. "mnp_hip"
 
     def __post_init__(self) -> None:
         if self.weights is not None:
@@ -413,3 +417,18 @@ def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau
     grf = f["grf"](q, dq, tau, P)
     return LawOutputs(tau=tau, tau_default=tau_d, cop=f["cop"](q, dq, tau, P), cop_default=cop_d, grf=grf,
                       ddq=f["ddq"](q, dq, tau, P), mode=mode, alpha=alpha, valid=valid)
+
+
+@lru_cache(maxsize=None)
+def law_function(strategy: Strategy, n: int, signs: tuple[int, ...]) -> ca.Function:
+    """The switching law as a CasADi function, for evaluating a strategy at given states:
+    ``(q, dq, q_ref, K, tau_ref, rot, P) -> (tau, tau_default, cop, cop_default, grf, mode, alpha, valid)``
+    with ``K`` (n x 2n), ``rot = (lo, hi)`` [m] and ``P`` the robot's parameter vector."""
+    q, dq, q_ref, tau_ref = (ca.SX.sym(k, n) for k in ("q", "dq", "q_ref", "tau_ref"))
+    K = ca.SX.sym("K", n, 2 * n)
+    rot = ca.SX.sym("rot", 2)
+    P = ca.SX.sym("P", 4 * n + 1)
+    out = law(strategy, n, signs, q, dq, q_ref, K, tau_ref, rot[0], rot[1], P)
+    names = ["tau", "tau_default", "cop", "cop_default", "grf", "mode", "alpha", "valid"]
+    return ca.Function(f"law_{strategy.name}", [q, dq, q_ref, K, tau_ref, rot, P],
+                       [getattr(out, k) for k in names], ["q", "dq", "q_ref", "K", "tau_ref", "rot", "P"], names)

@@ -1,10 +1,11 @@
-# Fig. 4a-f: optimal poses per criterion over the CoM height, and the bounds of LQR, ATR
-# and UTR at each of them (4c: each strategy at its own robust poses).
+# Fig. 4a-f: optimal poses per criterion over the CoM height, and the bounds of LQR, ATR,
+# UTR and the minimum-norm CoP projection (MNP, not in the paper) at each of them (4c: each
+# strategy at its own robust poses).
 study: fig4
 description: Paper Fig. 4a-f - CoM locations, stick figures and perturbation bounds per pose criterion.
 heights: {start: 0.56, stop: 0.96, step: 0.05}
-poses: [effort, robust-lqr, robust-atr, robust-utr]
-bounds: {strategies: [lqr, atr, utr], tol: 0.01}
+poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
+bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}
 robot: atlas
 simulation: {horizon: 4.0, dt: 0.001, control_period: null}
 criteria:                     # what counts as surviving a push (README: "Failure criteria")

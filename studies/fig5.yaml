@@ -1,14 +1,14 @@
 # Fig. 5: torques, CoP and CoM x over time after the paper's push of 45 kg m/s at
-# y_CoM = 0.76 m (least-effort pose), LQR, ATR and UTR. In this model ATR and UTR do not
+# y_CoM = 0.76 m (least-effort pose), LQR, ATR, UTR and MNP (not in the paper). In this model ATR and UTR do not
 # survive 45 kg m/s at that pose (their bounds are about 44 and 41 kg m/s), so the figure is
 # also drawn at 40 kg m/s, between the LQR bound (about 25) and theirs.
 study: fig5
 description: Paper Fig. 5 - trajectories for 45 (and 40) kg m/s at y_CoM = 0.76 m, least-effort pose.
 heights: [0.76]
 poses: [effort]
-bounds: {strategies: [lqr, atr, utr], tol: 0.01}
+bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}
 trajectories:
-  - {pose: effort, strategies: [lqr, atr, utr], pushes: [45, 40], sample_every: 5}
+  - {pose: effort, strategies: [lqr, atr, utr, mnp], pushes: [45, 40], sample_every: 5}
 robot: atlas
 simulation: {horizon: 4.0, dt: 0.001, control_period: null}
 criteria:                     # what counts as surviving a push (README: "Failure criteria")

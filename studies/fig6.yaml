@@ -1,11 +1,11 @@
-# Fig. 6: the smaller admissible impulse min(p+, -p-) of ATR and UTR over the steady-state
-# effort of least-effort, ATR-robust and UTR-robust poses. Same tasks as fig4.yaml (shared
+# Fig. 6: the smaller admissible impulse min(p+, -p-) of ATR, UTR and MNP over the steady-state
+# effort of least-effort, ATR-robust, UTR-robust and MNP-robust poses. Same tasks as fig4.yaml (shared
 # when both run in one suite).
 study: fig6
 description: Paper Fig. 6 - min(p+, -p-) over steady-state effort.
 heights: {start: 0.56, stop: 0.96, step: 0.05}
-poses: [effort, robust-atr, robust-utr]
-bounds: {strategies: [atr, utr], tol: 0.01}
+poses: [effort, robust-atr, robust-utr, robust-mnp]
+bounds: {strategies: [atr, utr, mnp], tol: 0.01}
 robot: atlas
 simulation: {horizon: 4.0, dt: 0.001, control_period: null}
 criteria:                     # what counts as surviving a push (README: "Failure criteria")

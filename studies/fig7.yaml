@@ -1,11 +1,12 @@
-# Fig. 7a/b: at each least-effort pose, bounds of LQR with unlocked joints against LQR and
-# ATR on the joint-locked (knee and hip) one-link model, and the recovery effort of locked
+# Fig. 7a/b: at each least-effort pose, bounds of LQR with unlocked joints against LQR, ATR
+# and MNP on the joint-locked (knee and hip) one-link model (with one joint ATR, UTR and MNP
+# are the same law, so MNP's locked bounds repeat ATR's: a check), and the recovery effort of locked
 # ATR and unlocked LQR for pushes equal to the unlocked LQR bound p+.
 study: fig7
 description: Paper Fig. 7a/b - joint-locked ATR vs unlocked LQR, bounds and recovery effort.
 heights: {start: 0.56, stop: 0.96, step: 0.05}
 poses: [effort]
-bounds: {strategies: [lqr], locked: [lqr, atr], tol: 0.01}
+bounds: {strategies: [lqr], locked: [lqr, atr, mnp], tol: 0.01}
 trajectories:
   - {pose: effort, strategies: [lqr], push_from: {strategy: lqr, side: plus}, samples: false}
   - {pose: effort, strategies: [atr], locked: true, push_from: {strategy: lqr, side: plus}, samples: false}

@@ -7,14 +7,14 @@ robot: atlas
 heights: [0.66, 0.86]
 poses: [effort, robust-lqr, robust-atr, robust-utr]
 bounds:
-  strategies: [lqr, atr, utr]
+  strategies: [lqr, atr, utr, mnp]
   locked: [lqr, atr]
   tol: 0.02
 simulation: {horizon: 3.0, dt: 0.001}
 optimiser: {starts: 2, seed: 0, refine: 1, opt_tol: 0.005, max_iter: 10}
 trajectories:
   # Fig. 5: the paper's push at y_CoM = 0.76 m, and one between the LQR bound and the ATR/UTR bounds
-  - {pose: effort, heights: [0.76], strategies: [lqr, atr, utr], pushes: [45, 40], sample_every: 5}
+  - {pose: effort, heights: [0.76], strategies: [lqr, atr, utr, mnp], pushes: [45, 40], sample_every: 5}
   # Fig. 7b: pushes equal to the unlocked LQR bound p+, for unlocked LQR and locked ATR
   - {pose: effort, strategies: [lqr], push_from: {strategy: lqr, side: plus}, samples: false}
   - {pose: effort, strategies: [atr], locked: true, push_from: {strategy: lqr, side: plus}, samples: false}
