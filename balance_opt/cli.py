@@ -47,6 +47,10 @@ def _strategy(text: str):
 
 
 def _strategies(text: str) -> list:
+    if text.strip() == "all":
+        from . import strategies
+
+        text = ",".join(strategies.builtin_names())
     specs = [s.strip() for s in text.split(",") if s.strip()]
     if not specs:
         raise UsageError(f"--strategy takes a comma-separated list of strategies; got {text!r}")
@@ -252,8 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bounds", help="largest survivable pushes p+ and p- per strategy",
                        description="Bisect the largest positive and negative push that is survived.")
     _add_common(p)
-    p.add_argument("--strategy", default="lqr,atr,utr,mnp",
-                   help=f"comma-separated strategies, each {STRATEGY_HELP} [default: lqr,atr,utr,mnp]")
+    p.add_argument("--strategy", default="all",
+                   help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
     p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
     p.set_defaults(func=cmd_bounds)
 

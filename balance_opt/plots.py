@@ -28,13 +28,15 @@ STRATEGY_COLORS = {"lqr": "tab:gray", "atr": "tab:blue", "utr": "tab:orange", "m
                    "locked": "tab:green"}
 # Colours of user strategies, in the order of their names.
 _MORE_COLORS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:red", "black")
-_FIRST = ("lqr", "atr", "utr", "mnp")
 
 
 def strategy_order(names) -> list[str]:
-    """Strategy names in drawing order: the built-ins in the paper's order, then the rest by name."""
+    """Strategy names in drawing order: the built-ins in the registry's order, then the rest by name."""
+    from .strategies import builtin_names
+
+    first = builtin_names()
     names = set(names)
-    return [s for s in _FIRST if s in names] + sorted(names - set(_FIRST))
+    return [s for s in first if s in names] + sorted(names - set(first))
 
 
 def strategy_color(name: str, names=()) -> str:

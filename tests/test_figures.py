@@ -154,7 +154,7 @@ def test_relative_gains_are_magnitude_ratios_minus_one(tables):
 def test_the_comparison_puts_the_papers_numbers_beside_ours(tables, tmp_path):
     rows = comparison_rows({"s": headline_numbers(tables, MANIFEST)})
     claims = {claim: (paper, ours) for claim, paper, ours in rows}
-    assert claims["Figs. 4d-f: range of all relative gains"][0] == "10 % to 149 %"
+    assert claims["Figs. 4d-f: range of all relative gains of ATR and UTR"][0] == "10 % to 149 %"
     fig5 = [v for k, v in claims.items() if k.startswith("Fig. 5: push 45")]
     assert fig5 == [("LQR fails, ATR and UTR recover", "LQR fails (cop_left_rot), ATR recovers, UTR recovers")]
     text = write_comparison(tmp_path, {"s": headline_numbers(tables, MANIFEST)}).read_text()
