@@ -32,13 +32,14 @@ import numpy as np
 
 from .model import Link, Robot
 
-__all__ = ["Model", "Symbolic", "symbolic"]
+__all__ = ["Model", "Symbolic", "parameter_count", "symbolic"]
 
 
 @dataclass(frozen=True)
 class Symbolic:
     """SX expressions of one chain layout (n links, joint signs), in the symbols
-    ``q, dq, tau`` (n), ``xi`` (1) and the parameter vector ``P`` (4n + 1)."""
+    ``q, dq, tau`` (n), ``xi`` (1) and the parameter vector ``P`` (5n + 1,
+    ``[m_1..m_n, J_1..J_n, l_1..l_n, lc_1..lc_n, g, lp_1..lp_n]``)."""
 
     n: int
     signs: tuple[int, ...]
@@ -68,8 +69,13 @@ class Symbolic:
     potential: ca.SX
 
 
+def parameter_count(n: int) -> int:
+    """Length of the parameter vector of an n-link chain: ``[m, J, l, lc, g, lp]`` (5n + 1)."""
+    return 5 * n + 1
+
+
 def _split_parameters(P: ca.SX, n: int):
-    return P[0:n], P[n : 2 * n], P[2 * n : 3 * n], P[3 * n : 4 * n], P[4 * n]
+    return P[0:n], P[n : 2 * n], P[2 * n : 3 * n], P[3 * n : 4 * n], P[4 * n], P[4 * n + 1 : 5 * n + 1]
 
 
 @lru_cache(maxsize=None)
@@ -80,15 +86,16 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     tau = ca.SX.sym("tau", n)
     xi = ca.SX.sym("xi")
     p = ca.SX.sym("p")
-    P = ca.SX.sym("P", 4 * n + 1)
-    m, J, l, lc, g = _split_parameters(P, n)
+    P = ca.SX.sym("P", parameter_count(n))
+    m, J, l, lc, g, lp = _split_parameters(P, n)
 
     phi = ca.vertcat(*[sum(signs[k] * q[k] for k in range(i + 1)) for i in range(n)])
     joint_list = [ca.vertcat(0, 0)]
     com_list = []
     for i in range(n):
         direction = ca.vertcat(ca.sin(phi[i]), ca.cos(phi[i]))
-        com_list.append(joint_list[-1] + lc[i] * direction)
+        normal = ca.vertcat(ca.cos(phi[i]), -ca.sin(phi[i]))  # perpendicular, toward +x when upright
+        com_list.append(joint_list[-1] + lc[i] * direction + lp[i] * normal)
         joint_list.append(joint_list[-1] + l[i] * direction)
     joints = ca.horzcat(*joint_list)
     coms = ca.horzcat(*com_list)
@@ -106,15 +113,26 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     def lever(i, k):
         return l[k] if k < i else (lc[i] if k == i else 0)
 
+    # The perpendicular CoM offsets lp_i (along w(phi_i) = u'(phi_i), toward +x when upright) add
+    # -lp_i u(phi_i) dphi_i to v_i; with w(phi_k).u(phi_i) = sin(phi_i - phi_k) (zero for k = i) they add
+    # m_i lp_i^2 dphi_i^2 / 2 - nu_ik sin(phi_i - phi_k) dphi_i dphi_k (k < i, nu_ik = m_i lp_i l_k) to T
+    # and -g m_i lp_i sin(phi_i) to V. Each pair k < j is written once, with cos(phi_k - phi_j) and
+    # sin(phi_j - phi_k) expanded, so that a step needs n sines and cosines, not n^2.
+    sin_phi = [ca.sin(phi[k]) for k in range(n)]
+    cos_phi = [ca.cos(phi[k]) for k in range(n)]
     kinetic = 0.5 * ca.sumsqr(ca.sqrt(J) * dphi)
     potential = 0
     for k in range(n):
-        potential += g * sum(m[i] * lever(i, k) for i in range(k, n)) * ca.cos(phi[k])
-        for j in range(n):
-            mu = sum(m[i] * lever(i, k) * lever(i, j) for i in range(max(k, j), n))
-            # cos(phi_k - phi_j) expanded, so that a step needs n sines and cosines, not n^2
-            cos_kj = ca.cos(phi[k]) * ca.cos(phi[j]) + ca.sin(phi[k]) * ca.sin(phi[j])
-            kinetic += 0.5 * mu * cos_kj * dphi[k] * dphi[j]
+        potential += g * sum(m[i] * lever(i, k) for i in range(k, n)) * cos_phi[k]
+        potential -= g * m[k] * lp[k] * sin_phi[k]
+        mu_kk = sum(m[i] * lever(i, k) ** 2 for i in range(k, n)) + m[k] * lp[k] ** 2
+        kinetic += 0.5 * mu_kk * dphi[k] ** 2
+        for j in range(k + 1, n):
+            mu = sum(m[i] * lever(i, k) * lever(i, j) for i in range(j, n))
+            nu = m[j] * lp[j] * l[k]
+            # mu cos(phi_k - phi_j) - nu sin(phi_j - phi_k), twice (the pairs kj and jk)
+            kinetic += (cos_phi[k] * (mu * cos_phi[j] - nu * sin_phi[j])
+                        + sin_phi[k] * (mu * sin_phi[j] + nu * cos_phi[j])) * dphi[k] * dphi[j]
     M = ca.hessian(kinetic, dq)[0]
     Phi = ca.gradient(potential, q)
     # Lagrange: d/dt(M dq) - dT/dq + dV/dq = tau  =>  H = (dM/dt) dq - dT/dq

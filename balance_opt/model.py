@@ -9,7 +9,10 @@ Conventions (SI units throughout):
   vertical is ``phi_i = sum_{k<=i} s_k * theta_k`` with the per-joint sign
   ``s_k`` (``Link.sign``).  A positive ``phi`` leans a link toward +x.
 * ``Link.com`` is the distance [m] from the proximal joint to the link's centre
-  of mass along the link; ``Link.inertia`` [kg m^2] is about that centre of mass.
+  of mass along the link and ``Link.com_perp`` [m] its offset perpendicular to
+  the link, positive toward +x when the link is upright: the CoM of link i sits
+  at ``p_{i-1} + com (sin phi_i, cos phi_i) + com_perp (cos phi_i, -sin phi_i)``.
+  ``Link.inertia`` [kg m^2] is about that centre of mass.
 * The support polygon (``foot``) and the Region of Trust (``rot``) are intervals
   of the ground x axis [m]; the RoT lies inside the support polygon.
 * Joint limits: ``lower <= q <= upper`` per joint and linear inequalities
@@ -19,7 +22,7 @@ Conventions (SI units throughout):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -52,6 +55,11 @@ class Link:
         Joint limits on theta_i [rad] used by pose optimisation.
     name : str
         Human-readable name ("shanks", ...).
+    com_perp : float
+        Offset [m] of the centre of mass perpendicular to the link, positive toward
+        +x when the link is upright (along ``(cos phi_i, -sin phi_i)``); 0 puts the
+        CoM on the joint-to-joint line (the paper's models). Converted URDF models
+        need it: a real link's CoM is rarely on the line between its joints.
     """
 
     mass: float
@@ -62,6 +70,7 @@ class Link:
     lower: float = -math.pi
     upper: float = math.pi
     name: str = ""
+    com_perp: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -72,8 +81,8 @@ class LinearConstraint:
     min: float = 0.0
 
 
-_ROBOT_KEYS = {"name", "gravity", "foot", "rot", "links", "constraints"}
-_LINK_KEYS = {"name", "mass", "inertia", "length", "com", "sign", "lower", "upper"}
+_ROBOT_KEYS = {"name", "gravity", "foot", "rot", "links", "constraints", "source"}
+_LINK_KEYS = {"name", "mass", "inertia", "length", "com", "com_perp", "sign", "lower", "upper"}
 _CONSTRAINT_KEYS = {"coeffs", "min"}
 
 
@@ -95,6 +104,10 @@ class Robot:
         Linear pose constraints ``coeffs . q >= min``.
     name : str
         Name of the robot.
+    source : mapping or None
+        Where the numbers come from (a converted URDF: file, package version,
+        joints, reference configuration, approximations). Kept verbatim in
+        YAML under ``source:``; it never enters the dynamics.
     """
 
     links: tuple[Link, ...]
@@ -103,6 +116,7 @@ class Robot:
     gravity: float = 9.81
     constraints: tuple[LinearConstraint, ...] = ()
     name: str = "robot"
+    source: Any = field(default=None, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "links", tuple(self.links))
@@ -142,11 +156,12 @@ class Robot:
 
     def parameters(self) -> list[float]:
         """The numeric parameter vector the symbolic model takes:
-        ``[m_1..m_n, J_1..J_n, l_1..l_n, lc_1..lc_n, g]``."""
+        ``[m_1..m_n, J_1..J_n, l_1..l_n, lc_1..lc_n, g, lp_1..lp_n]`` (lp = ``com_perp``)."""
         out: list[float] = []
         for attr in ("mass", "inertia", "length", "com"):
             out.extend(float(getattr(link, attr)) for link in self.links)
         out.append(float(self.gravity))
+        out.extend(float(link.com_perp) for link in self.links)
         return out
 
     def with_rot(self, rot: Sequence[float]) -> "Robot":
@@ -160,7 +175,7 @@ class Robot:
             raise RobotError(f"{where}: needs at least one link; 'links' is empty")
         for i, link in enumerate(self.links, start=1):
             at = f"{where}, link {i}" + (f" ({link.name})" if link.name else "")
-            for attr in ("mass", "inertia", "length", "com", "lower", "upper"):
+            for attr in ("mass", "inertia", "length", "com", "com_perp", "lower", "upper"):
                 value = getattr(link, attr)
                 if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                     raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}")
@@ -243,7 +258,8 @@ class Robot:
 
     # ------------------------------------------------------------------ YAML
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {"source": self.source} if self.source is not None else {}
+        return out | {
             "name": self.name,
             "gravity": float(self.gravity),
             "foot": list(self.foot),
@@ -255,6 +271,7 @@ class Robot:
                     "inertia": float(link.inertia),
                     "length": float(link.length),
                     "com": float(link.com),
+                    **({"com_perp": float(link.com_perp)} if link.com_perp else {}),
                     "sign": int(link.sign),
                     "lower": float(link.lower),
                     "upper": float(link.upper),
@@ -300,7 +317,7 @@ class Robot:
                     f"{source}: constraints[{j}]: coeffs must be a list of numbers (one per link) and min a number"
                 ) from None
         kwargs: dict[str, Any] = {"links": tuple(links), "constraints": tuple(constraints)}
-        for key in ("name", "gravity", "foot", "rot"):
+        for key in ("name", "gravity", "foot", "rot", "source"):
             if key in data:
                 kwargs[key] = data[key]
         for key in ("foot", "rot"):

@@ -21,6 +21,11 @@ class NumpyChain:
     """Numeric dynamics of an n-link chain (same conventions as :class:`balance_opt.Model`)."""
 
     def __init__(self, robot: Robot):
+        if any(link.com_perp for link in robot.links):
+            raise ValueError(
+                f"robot {robot.name!r}: the numpy reference chain takes CoMs on the joint-to-joint lines only; "
+                "benchmark a robot whose links all have com_perp = 0"
+            )
         n = robot.n
         self.n = n
         self.s1 = robot.signs[0]

@@ -9,7 +9,7 @@ takes the setpoint, gain, Region of Trust, robot parameters, step size and fall
 angle at call time, so one library serves every pose, robot and locked model.
 
 Layout of the call-time parameter vector ``theta``:
-``q_ref (n) | K (n*2n, column-major) | tau_ref (n) | lo | hi | P (4n+1) | dt | fall | window_start | cop_tol``.
+``q_ref (n) | K (n*2n, column-major) | tau_ref (n) | lo | hi | P (5n+1) | dt | fall | window_start | cop_tol``.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import compile_functions
+from .dynamics import parameter_count
 from .strategies import law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Layout", "rollout_function", "pack_theta", "NEVER"]
@@ -74,7 +75,7 @@ class Layout:
     @property
     def theta_size(self) -> int:
         n = self.n
-        return n + 2 * n * n + n + 2 + (4 * n + 1) + 4
+        return n + 2 * n * n + n + 2 + parameter_count(n) + 4
 
     def initial(self, x0: np.ndarray) -> np.ndarray:
         """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B)."""
@@ -107,7 +108,7 @@ def _unpack(theta: ca.SX, n: int):
     K = ca.reshape(take(2 * n * n), n, 2 * n)
     tau_ref = take(n)
     lo, hi = take(1), take(1)
-    P = take(4 * n + 1)
+    P = take(parameter_count(n))
     dt, fall, window_start, cop_tol = take(1), take(1), take(1), take(1)
     return q_ref, K, tau_ref, lo, hi, P, dt, fall, window_start, cop_tol
 

@@ -12,7 +12,7 @@ Conventions (DESIGN.md):
   ``phi`` is a *clockwise* rotation: the angular velocity about z of link i is
   ``omega_i = -dphi_i``.
 * joint i at ``p_i = sum_{k<=i} l_k (sin phi_k, cos phi_k)``; CoM of link i at
-  ``p_{i-1} + lc_i (sin phi_i, cos phi_i)``.
+  ``p_{i-1} + lc_i (sin phi_i, cos phi_i) + lp_i (cos phi_i, -sin phi_i)`` (lp = ``com_perp``).
 
 Forces: ``f_i`` is the force link i receives from link i-1 (the foot for
 i = 1) at ``p_{i-1}``; ``u_i`` the physical torque about z it receives there.
@@ -55,6 +55,7 @@ class Chain:
     lc: np.ndarray
     s: np.ndarray
     g: float
+    lp: np.ndarray | None = None  # perpendicular CoM offsets (None: all zero)
 
     @classmethod
     def from_robot(cls, robot) -> "Chain":
@@ -66,6 +67,7 @@ class Chain:
             lc=np.array([k.com for k in links], float),
             s=np.array([k.sign for k in links], float),
             g=float(robot.gravity),
+            lp=np.array([getattr(k, "com_perp", 0.0) for k in links], float),
         )
 
     @property
@@ -90,14 +92,17 @@ def kinematics(chain: Chain, q, dq=None):
     e = np.stack([np.sin(phi), np.cos(phi)], axis=1)  # unit vectors along the links
     joints = np.zeros((chain.n + 1, 2))
     joints[1:] = np.cumsum(chain.l[:, None] * e, axis=0)
-    coms = joints[:-1] + chain.lc[:, None] * e
+    lp = np.zeros(chain.n) if chain.lp is None else chain.lp
+    normals = np.stack([np.cos(phi), -np.sin(phi)], axis=1)  # perpendicular to the links, +x when upright
+    coms = joints[:-1] + chain.lc[:, None] * e + lp[:, None] * normals
     if dq is None:
         return phi, joints, coms
     dphi = np.cumsum(chain.s * np.asarray(dq, float).reshape(chain.n))
     de = np.stack([np.cos(phi), -np.sin(phi)], axis=1) * dphi[:, None]  # d/dt of the unit vectors
     vjoints = np.zeros((chain.n + 1, 2))
     vjoints[1:] = np.cumsum(chain.l[:, None] * de, axis=0)
-    vcoms = vjoints[:-1] + chain.lc[:, None] * de
+    dnormals = -e * dphi[:, None]  # d/dt of the normals
+    vcoms = vjoints[:-1] + chain.lc[:, None] * de + lp[:, None] * dnormals
     return phi, joints, coms, dphi, vcoms
 
 
@@ -182,8 +187,9 @@ def forward_dynamics(chain: Chain, q, dq, tau) -> np.ndarray:
 
 
 # ------------------------------------------------------------- test helpers
-def random_robot(rng: np.random.Generator, n: int, signs=None):
-    """A random, well-conditioned n-link robot with random joint signs."""
+def random_robot(rng: np.random.Generator, n: int, signs=None, perp: bool = False):
+    """A random, well-conditioned n-link robot with random joint signs (``perp``: with
+    random perpendicular CoM offsets too, drawn after everything else)."""
     from balance_opt.model import Link, Robot
 
     links = []
@@ -197,4 +203,9 @@ def random_robot(rng: np.random.Generator, n: int, signs=None):
             sign=int(rng.choice([-1, 1])) if signs is None else int(signs[i]),
             name=f"link{i + 1}",
         ))
-    return Robot(links=tuple(links), gravity=rng.uniform(9.0, 10.0), name=f"random{n}")
+    gravity = rng.uniform(9.0, 10.0)
+    if perp:
+        from dataclasses import replace
+
+        links = [replace(link, com_perp=rng.uniform(-0.3, 0.3) * link.length) for link in links]
+    return Robot(links=tuple(links), gravity=gravity, name=f"random{n}")

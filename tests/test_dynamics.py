@@ -25,6 +25,10 @@ def _cases():
     # make sure both signs of the ankle joint and mixed signs are covered whatever the seeds draw
     cases.append(pytest.param(ne.random_robot(np.random.default_rng(7), 1, signs=[-1]), id="random-n1-negative"))
     cases.append(pytest.param(ne.random_robot(np.random.default_rng(8), 4, signs=[-1, 1, -1, 1]), id="random-n4-alternating"))
+    # CoMs off the joint-to-joint lines (com_perp, the converted URDF models)
+    for n in (1, 2, 3, 4):
+        rng = np.random.default_rng(5000 + n)
+        cases.append(pytest.param(ne.random_robot(rng, n, perp=True), id=f"random-n{n}-perpendicular-com"))
     return cases
 
 

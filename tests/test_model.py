@@ -47,7 +47,20 @@ def test_parameter_vector_layout():
     robot = Robot.atlas()
     P = robot.parameters()
     cols = list(zip(*[row[1:] for row in TABLE_I]))
-    assert P == [*cols[0], *cols[1], *cols[2], *cols[3], robot.gravity]
+    assert P == [*cols[0], *cols[1], *cols[2], *cols[3], robot.gravity, 0.0, 0.0, 0.0]
+
+
+def test_perpendicular_com_offset_round_trips_through_yaml_and_defaults_to_zero(tmp_path):
+    robot = Robot.atlas()
+    assert all(link.com_perp == 0.0 for link in robot.links)
+    assert "com_perp" not in yaml.safe_dump(robot.to_dict())  # the paper's files stay as they were
+    links = list(robot.links)
+    links[2] = Link(61.99, 3.42, 0.752, 0.322, sign=1, name="torso", com_perp=-0.031)
+    shifted = Robot(links=tuple(links), name="shifted", source={"note": "a test"})
+    shifted.to_yaml(tmp_path / "r.yaml")
+    back = Robot.from_yaml(tmp_path / "r.yaml")
+    assert back.links[2].com_perp == -0.031 and back.parameters()[-1] == -0.031
+    assert back.source == {"note": "a test"}
 
 
 def test_with_rot_replaces_only_the_region_of_trust():
