@@ -238,6 +238,18 @@ class Robot:
         )
 
     @classmethod
+    def from_urdf(cls, path: str | Path, chain: Sequence[str | Sequence[str]], pose: dict | None = None,
+                  **options: Any) -> "Robot":
+        """The sagittal chain of a URDF humanoid (needs Pinocchio: ``pip install balance-opt[urdf]``).
+
+        ``chain`` names the planar joints from the ankle upward (a list of names for joints that
+        move together, e.g. both knees); ``pose`` [rad] locks the other joints. See
+        :func:`balance_opt.urdf.robot_from_urdf` for the options and what is exact."""
+        from .urdf import robot_from_urdf
+
+        return robot_from_urdf(path, chain, pose, **options)
+
+    @classmethod
     def builtin(cls, name: str) -> "Robot":
         """A built-in robot by name (``atlas``)."""
         builtins = {"atlas": cls.atlas}
