@@ -64,7 +64,7 @@ from .model import Link, LinearConstraint, Robot, RobotError
 
 __all__ = ["UrdfError", "robot_from_urdf", "check_against_pinocchio", "urdf_joint_angles", "PinocchioCheck"]
 
-_AXIS_TOL = 1e-6  # |axis x e_y| above which a joint is not a pitch joint
+_AXIS_TOL = 1e-3  # |axis x e_y| [rad] above which a joint is not a pitch joint (URDFs round their rpy)
 
 
 class UrdfError(RobotError):
@@ -105,6 +105,7 @@ class _Built:
     ids: list[list[int]]  # joint ids per group
     c: list[list[int]]  # relative-rotation sign per member
     segment: dict[int, int]  # pinocchio joint id -> planar link (0: foot, 1..n)
+    tilt: float  # largest angle [rad] between a chain joint's axis and the pitch axis
     ankle_world: np.ndarray  # 3D position of the primary ankle
     world: Any  # SE3 placement of the root
 
@@ -151,6 +152,7 @@ def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built
     ankles = ids[0]
     leg_type = [[any(j in model.supports[a] for a in ankles) for j in g] for g in ids]
     c: list[list[int]] = []
+    tilt = 0.0
     for group, gids, legs in zip(groups, ids, leg_type):
         signs = []
         for name, j, leg in zip(group, gids, legs):
@@ -168,6 +170,7 @@ def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built
                     f"at the reference configuration, not about the pitch axis y; name pitch joints "
                     f"(here: {', '.join(pitch)}) or change the pose of the joints above it"
                 )
+            tilt = max(tilt, float(np.linalg.norm(np.cross(axis, [0.0, 1.0, 0.0]))))
             signs.append(int(round(axis[1])) * (-1 if leg else 1))
         c.append(signs)
     _check_order(path, groups, ids, leg_type, model)
@@ -186,7 +189,7 @@ def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built
             best = count if best is None else min(best, count)
         segment[b] = best
     ankle_world = data.oMi[ankles[0]].translation.copy()
-    return _Built(pin, model, data, q, groups, ids, c, segment, ankle_world, world)
+    return _Built(pin, model, data, q, groups, ids, c, segment, tilt, ankle_world, world)
 
 
 def _pitch_joints(pin, model, data, world) -> list[str]:
@@ -427,9 +430,9 @@ def robot_from_urdf(
         heel, toe, z_sole = _sole_extent(built, path, sole, package_dirs)
         ankle_height = -z_sole
         foot = (heel, toe)
-    foot = (float(foot[0]), float(foot[1]))
+    foot = (round(float(foot[0]), 6), round(float(foot[1]), 6))
     margins = (rot_margin, rot_margin) if np.ndim(rot_margin) == 0 else tuple(rot_margin)
-    rot = (foot[0] + float(margins[0]), foot[1] - float(margins[1]))
+    rot = (round(foot[0] + float(margins[0]), 6), round(foot[1] - float(margins[1]), 6))
 
     urdf_mass = float(sum(inertia.mass for inertia in model.inertias))
     feet_mass = float(inertias[0].mass)
@@ -446,6 +449,7 @@ def robot_from_urdf(
         "urdf_mass": round(urdf_mass, 9),
         "feet_mass": round(feet_mass, 9),
         "mirror_mismatch": float(f"{spread:.3e}"),
+        "pitch_axis_tilt": float(f"{built.tilt:.3e}"),
         "ankle_height": None if ankle_height is None else round(ankle_height, 6),
         "approximations": [
             f"the feet ({feet_mass:.3f} kg of the URDF's {urdf_mass:.3f} kg) are fixed to the ground and not modelled",
@@ -453,6 +457,7 @@ def robot_from_urdf(
                 f", {ankle_height:.4f} m above the sole" if ankle_height is not None else "")
             + ": the CoP on the sole is xi - h f_x / f_y (equal at rest)",
             f"lumped joints lie up to {spread:.2e} m apart in the sagittal plane (0: mirroring is exact)",
+            f"the chain's joint axes are up to {built.tilt:.2e} rad off the pitch axis (0: the chain is exactly planar)",
         ],
     })
     robot = Robot(

@@ -129,8 +129,8 @@ def test_static_pose_has_its_cop_under_its_com(lumped):
 
 def test_support_polygon_is_the_sole_box_and_the_rot_is_inside(lumped):
     """The box is 0.24 m long, centred 0.045 m ahead of the ankle (as in the file); RoT margin 0.01 m."""
-    assert lumped.foot == pytest.approx((0.045 - 0.12, 0.045 + 0.12), abs=1e-12)
-    assert lumped.rot == pytest.approx((0.045 - 0.11, 0.045 + 0.11), abs=1e-12)
+    assert lumped.foot == pytest.approx((0.045 - 0.12, 0.045 + 0.12), abs=1e-6)  # rounded to um
+    assert lumped.rot == pytest.approx((0.045 - 0.11, 0.045 + 0.11), abs=1e-6)
     assert lumped.source["ankle_height"] == pytest.approx(0.065 + 0.015, abs=1e-6)
 
 
