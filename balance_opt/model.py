@@ -250,6 +250,16 @@ class Robot:
         return robot_from_urdf(path, chain, pose, **options)
 
     @classmethod
+    def human(cls, mass: float = 75.0, height: float = 1.78, sex: str = "male", segments: int = 3,
+              **options: Any) -> "Robot":
+        """A person [kg, m] as a 2-, 3- or 4-link chain from de Leva (1996), "Adjustments to
+        Zatsiorsky-Seluyanov's segment inertia parameters", J. Biomech. 29(9):1223-1230, both
+        legs lumped; see :func:`balance_opt.anthropometry.human`."""
+        from .anthropometry import human
+
+        return human(mass, height, sex, segments, **options)
+
+    @classmethod
     def builtin(cls, name: str) -> "Robot":
         """A built-in robot by name (``atlas``)."""
         builtins = {"atlas": cls.atlas}
