@@ -44,7 +44,7 @@ from typing import ClassVar
 
 import casadi as ca
 
-from .dynamics import Symbolic, symbolic
+from .dynamics import Symbolic, parameter_count, symbolic
 
 __all__ = [
     "Strategy", "Situation", "Adaptation", "LawOutputs", "StrategyError",
@@ -427,7 +427,7 @@ def law_function(strategy: Strategy, n: int, signs: tuple[int, ...]) -> ca.Funct
     q, dq, q_ref, tau_ref = (ca.SX.sym(k, n) for k in ("q", "dq", "q_ref", "tau_ref"))
     K = ca.SX.sym("K", n, 2 * n)
     rot = ca.SX.sym("rot", 2)
-    P = ca.SX.sym("P", 4 * n + 1)
+    P = ca.SX.sym("P", parameter_count(n))
     out = law(strategy, n, signs, q, dq, q_ref, K, tau_ref, rot[0], rot[1], P)
     names = ["tau", "tau_default", "cop", "cop_default", "grf", "mode", "alpha", "valid"]
     return ca.Function(f"law_{strategy.name}", [q, dq, q_ref, K, tau_ref, rot, P],
