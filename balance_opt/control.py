@@ -13,10 +13,11 @@ from functools import lru_cache
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from .dynamics import Model, symbolic
 
-__all__ = ["LQR", "ControlError", "linearise"]
+__all__ = ["LQR", "ControlError", "linearise", "lqr_gain"]
 
 
 class ControlError(ValueError):
@@ -40,6 +41,18 @@ def linearise(model: Model, q_ref) -> tuple[np.ndarray, np.ndarray]:
     tau_ref = model.Phi(q_ref)
     A, B = _linearisation(model.n, model.signs)(q_ref, np.zeros(model.n), tau_ref, model.P)
     return np.asarray(A), np.asarray(B)
+
+
+def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
+    """K = R^-1 B^T X and the closed-loop eigenvalues eig(A - B K) [1/s], X the stabilising
+    solution of the continuous algebraic Riccati equation A^T X + X A - X B R^-1 B^T X + Q = 0.
+
+    The same computation as python-control's ``lqr(A, B, Q, R, method="scipy")`` without its
+    import (about 1.8 s of CPU per process); raises ``ValueError`` or ``LinAlgError`` where
+    scipy finds no stabilising solution."""
+    X = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ X)
+    return K, np.linalg.eigvals(A - B @ K)
 
 
 @dataclass(frozen=True)
@@ -84,11 +97,9 @@ class LQR:
         A, B = linearise(self.model, q_ref)
         if not np.all(np.isfinite(A)) or not np.all(np.isfinite(B)):
             raise ControlError(f"the linearisation at q_ref={q_ref.tolist()} is not finite; choose another pose")
-        import control  # python-control; imported here because it is slow to import
-
         try:
-            K, _, poles = control.lqr(A, B, Q, R, method="scipy")
-        except Exception as exc:  # python-control raises several types here
+            K, poles = lqr_gain(A, B, Q, R)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # scipy's "no stabilising solution" and friends
             raise ControlError(
                 f"no LQR gain at q_ref={np.round(q_ref, 6).tolist()}: the linearisation is not stabilisable "
                 f"or Q is not detectable ({exc}); check the pose and the weights Q, R"

@@ -218,3 +218,24 @@ def test_weights_of_the_wrong_shape_raise(Q, R):
 def test_weights_that_are_not_positive_raise(Q, R, message):
     with pytest.raises(ControlError, match=message):
         LQR(Model(Robot.atlas()), np.array(ATLAS_POSES[0]), Q=Q, R=R)
+
+
+@pytest.mark.parametrize("robot, q_ref", CASES)
+def test_lqr_gain_is_python_controls(robot, q_ref):
+    """The scipy Riccati solve behind LQR gives python-control's lqr(..., method="scipy") gain and poles."""
+    control = pytest.importorskip("control")
+    lqr = LQR(Model(robot), q_ref)
+    K, _, poles = control.lqr(lqr.A, lqr.B, lqr.Q, lqr.R, method="scipy")
+    np.testing.assert_allclose(lqr.K, K, rtol=1e-9, atol=1e-9 * np.abs(K).max())
+    np.testing.assert_allclose(np.sort_complex(lqr.poles), np.sort_complex(poles), rtol=1e-9)
+
+
+def test_designing_an_lqr_does_not_import_python_control():
+    """python-control costs seconds of CPU per process to import; the design needs only scipy."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from balance_opt import LQR, Model, Robot; "
+            "LQR(Model(Robot.atlas()), np.array([0.2, 0.5, 0.3])); print('control' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
