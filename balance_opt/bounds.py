@@ -1,29 +1,63 @@
 """Perturbation bounds: the largest survivable pushes p+ > 0 and p- < 0 [kg m/s].
 
 Survival is assumed monotone in |p| (a push that is survived implies every smaller
-one of the same sign is). Each side is bracketed by growing steps away from a first
+one of the same sign is). "Survived" is always judged by the simulator's own
+settings (by default fixed-step RK4 at dt = 1 ms over 4 s), the *reference step*.
+
+``method="reference"``: each side is bracketed by growing steps away from a first
 guess, then the bracket is shrunk by bisection to ``tol``; both sides run together
-in one batch per round. The result is the largest push *known to be survived*
-(so ``p_plus <= true bound < p_plus + tol``). With ``check`` the monotonicity
-assumption is tested at a few pushes below each bound, and any violation is
-reported in ``Bounds.notes``.
+in one batch per round, every run at the reference step.
+
+``method="fast"`` (the default) finds the same bound with far fewer RK4 steps:
+
+1. *predict*: the same bracketing and bisection, to ``tol / 4``, with the simulator's
+   runs at a coarse step (``COARSE_DT``, about 10 ms: a tenth of the steps). For a
+   strategy that never adapts and fails where its CoP leaves the RoT (LQR), the
+   prediction first tries the push at which the CoP right after the push
+   (t = 0+, independent of the step) reaches the RoT edge, a root of a closed form;
+2. *confirm* at the reference step: ``lo`` (the prediction less tol/2) must survive
+   and ``lo + tol`` must fail;
+3. *repair*, only where the confirmation fails: from what the reference step has
+   shown, bracket (steps of tol, doubling) and bisect again at the reference step.
+
+The reported bound is a push survived at the reference step with a push at most
+``tol`` larger failed there, exactly the reference path's guarantee; under the
+monotonicity assumption both paths report the same boundary to within tol
+(``|fast - reference| < tol``; a test checks it on many random poses and strategies).
+Runs that fail stop within a chunk of their failure (failed runs drop out per chunk).
+
+Both paths report the largest push *known to be survived* (so
+``p_plus <= true bound < p_plus + tol``). With ``check`` the monotonicity assumption is
+tested at 0.25, 0.5 and 0.75 of each bound, and any violation is reported in
+``Bounds.notes``; the fast path runs these probes at the coarse step and reports a
+violation only once the reference step confirms it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, asdict
+from dataclasses import dataclass, asdict, field
 
 import numpy as np
+from scipy.optimize import brentq
 
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
 
-__all__ = ["Bounds", "perturbation_bounds", "bounds_of"]
+__all__ = ["Bounds", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT"]
+
+METHODS = ("fast", "reference")
+COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
+COARSE_CHUNK = 100  # steps per call at the coarse step (1 s at 10 ms)
+FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
+PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
 
 
 @dataclass(frozen=True)
 class Bounds:
-    """p_plus >= 0 and p_minus <= 0 [kg m/s], the number of simulations used, and notes."""
+    """p_plus >= 0 and p_minus <= 0 [kg m/s], the number of simulations used, and notes.
+
+    ``steps`` is the number of RK4 steps integrated over all those simulations (0 where
+    not counted) and ``method`` the path that found the bounds ("fast" or "reference")."""
 
     strategy: str
     p_plus: float
@@ -32,6 +66,8 @@ class Bounds:
     simulations: int
     monotone: bool = True
     notes: tuple[str, ...] = ()
+    steps: int = 0
+    method: str = "reference"
 
     @property
     def symmetric_cost(self) -> float:
@@ -49,9 +85,89 @@ class Bounds:
         return d
 
 
+# ------------------------------------------------------------- one side's search
+@dataclass
+class _Side:
+    """The search state of one side: sign +1 (p+) or -1 (p-), magnitudes [kg m/s].
+
+    ``lo`` is the largest magnitude known survived, ``hi`` the smallest known failed
+    (None: not yet); ``trial`` the next magnitude while bracketing, ``step`` the
+    bracketing step (doubled after each use)."""
+
+    sign: int
+    trial: float
+    step: float
+    lo: float | None = None
+    hi: float | None = None
+    capped: bool = False
+    done: bool = False  # found by other means (bracket confirmed at the reference step)
+
+    @property
+    def label(self) -> str:
+        return "p+" if self.sign > 0 else "p-"
+
+    def is_open(self, tol: float) -> bool:
+        return not (self.capped or self.done) and (self.lo is None or self.hi is None or self.hi - self.lo > tol)
+
+    def next_push(self) -> float:
+        if self.lo is not None and self.hi is not None:
+            self.trial = 0.5 * (self.lo + self.hi)
+        return self.sign * self.trial
+
+    def record(self, mag: float, survived: bool, tol: float, p_max: float, notes: list[str]) -> None:
+        """Update with the outcome of the push of magnitude ``mag``."""
+        if survived:
+            self.lo = mag
+            if self.hi is None:
+                if mag >= p_max:
+                    self.capped = True
+                    notes.append(_capped_note(self, p_max))
+                else:
+                    self.trial = min(mag + self.step, p_max)
+                    self.step *= 2
+        else:
+            self.hi = mag
+            if self.lo is None:
+                self.trial = mag - self.step
+                self.step *= 2
+                if self.trial <= tol:
+                    self.lo = 0.0  # the unpushed robot survives (checked before)
+
+
+def _search(survives, sides: list[_Side], tol: float, p_max: float, notes: list[str]) -> int:
+    """Bracket and bisect every side to ``tol`` with the batch oracle ``survives(pushes)``;
+    returns the number of simulations."""
+    sims = 0
+    while open_sides := [s for s in sides if s.is_open(tol)]:
+        pushes = [s.next_push() for s in open_sides]
+        for s, p, survived in zip(open_sides, pushes, survives(pushes)):
+            s.record(abs(p), bool(survived), tol, p_max, notes)
+        sims += len(pushes)
+    return sims
+
+
+def _start(guess, tol: float, p_max: float, spread: float) -> list[_Side]:
+    g_plus, g_minus = (guess, guess) if np.isscalar(guess) else guess
+    # never try beyond p_max: the cap is itself a trial, so a capped bound has p_max survived
+    mags = [min(max(abs(float(g)), 4 * tol), p_max) for g in (g_plus, g_minus)]
+    return [_Side(sign, m, spread * m) for sign, m in zip((+1, -1), mags)]
+
+
+def _unpushed_fails(sim, tol: float, sims: int) -> Bounds:
+    reason = sim.outcomes([0.0])[0].reason
+    return Bounds(sim.strategy, 0.0, 0.0, tol, sims + 1, True, (f"the unpushed robot already fails ({reason})",),
+                  method="reference")
+
+
+def _steps(sim) -> int:
+    return int(getattr(sim, "steps_integrated", 0))
+
+
+# ------------------------------------------------------------------ public API
 def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, float] = 40.0,
-              p_max: float = 2000.0, check: bool = True, spread: float = 1.0) -> Bounds:
-    """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`).
+              p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast") -> Bounds:
+    """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`
+    and the module docstring for ``method``).
 
     Each side starts at its ``guess`` and steps away from it by ``spread * guess``, the step
     doubling each time, until survival and failure are bracketed; then it bisects. A small
@@ -62,73 +178,212 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
         raise ValueError(f"tol must be > 0 kg m/s, got {tol}")
     if not spread > 0:
         raise ValueError(f"spread must be > 0, got {spread}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     p_max = float(p_max)
-    g_plus, g_minus = (guess, guess) if np.isscalar(guess) else guess
-    # never try beyond p_max: the cap is itself a trial, so a capped bound has p_max survived
-    guesses = {s: min(max(abs(float(g)), 4 * tol), p_max) for s, g in ((+1, g_plus), (-1, g_minus))}
+    coarse = _coarse(sim) if method == "fast" else None
+    if coarse is None:  # the reference path, or a simulator without a coarser step
+        return _reference(sim, tol, guess, p_max, check, spread)
+    return _fast(sim, coarse, tol, guess, p_max, check, spread)
+
+
+def _reference(sim, tol, guess, p_max, check, spread) -> Bounds:
+    """Bracketing and bisection, every run at the simulator's own step."""
+    steps0 = _steps(sim)
     notes: list[str] = []
     sims = 1
     if not sim.survives([0.0])[0]:
-        reason = sim.outcomes([0.0])[0].reason
-        return Bounds(sim.strategy, 0.0, 0.0, tol, sims + 1, True, (f"the unpushed robot already fails ({reason})",))
-
-    # per side: lo = largest magnitude known survived, hi = smallest known failed (None: not yet)
-    lo: dict[int, float | None] = {+1: None, -1: None}
-    hi: dict[int, float | None] = {+1: None, -1: None}
-    step = {s: spread * guesses[s] for s in (+1, -1)}
-    trial = dict(guesses)
-    capped = {+1: False, -1: False}
-
-    def open_sides():
-        return [s for s in (+1, -1) if not capped[s] and (lo[s] is None or hi[s] is None or hi[s] - lo[s] > tol)]
-
-    while sides := open_sides():
-        pushes = []
-        for s in sides:
-            if lo[s] is not None and hi[s] is not None:
-                trial[s] = 0.5 * (lo[s] + hi[s])
-            pushes.append(s * trial[s])
-        for s, p, survived in zip(sides, pushes, sim.survives(pushes)):
-            mag = abs(p)
-            if survived:
-                lo[s] = mag
-                if hi[s] is None:
-                    if mag >= p_max:
-                        capped[s] = True
-                        notes.append(f"{'p+' if s > 0 else 'p-'} reaches p_max = {p_max} kg m/s (survived there); "
-                                     f"reported as {mag:g}")
-                    else:
-                        trial[s] = min(mag + step[s], p_max)
-                        step[s] *= 2
-            else:
-                hi[s] = mag
-                if lo[s] is None:
-                    trial[s] = mag - step[s]
-                    step[s] *= 2
-                    if trial[s] <= tol:
-                        lo[s] = 0.0  # the unpushed robot survives (checked above)
-        sims += len(pushes)
-    result = {s: lo[s] or 0.0 for s in (+1, -1)}
+        return _unpushed_fails(sim, tol, sims)
+    sides = _start(guess, tol, p_max, spread)
+    sims += _search(sim.survives, sides, tol, p_max, notes)
+    result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
     if check:
-        probes = [s * f * result[s] for s in (+1, -1) for f in (0.25, 0.5, 0.75) if result[s] > 0]
+        probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
         if probes:
             for p, survived in zip(probes, sim.survives(probes)):
                 if not survived:
                     monotone = False
                     notes.append(f"not monotone: push {p:.4g} kg m/s below the bound fails")
             sims += len(probes)
-    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes))
+    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes),
+                  _steps(sim) - steps0, "reference")
+
+
+# ------------------------------------------------------------------- fast path
+def coarse_settings(settings: Settings, coarse_dt: float = COARSE_DT) -> Settings | None:
+    """The settings of the fast path's predictions: dt times the largest whole k with
+    k dt <= ``coarse_dt`` that divides the horizon's steps and the hold period; None if k = 1."""
+    hold = settings.hold_every
+    k = max(1, int(coarse_dt / settings.dt + 1e-9))
+    while k > 1 and (settings.steps % k or (hold and hold % k)):
+        k -= 1
+    if k == 1:
+        return None
+    return Settings(horizon=settings.horizon, dt=settings.dt * k, control_period=settings.control_period)
+
+
+def _coarse(sim) -> Simulator | None:
+    """The coarse variant of a Simulator, or None (another kind of oracle, or no coarser step)."""
+    if not isinstance(sim, Simulator):
+        return None
+    settings = coarse_settings(sim.settings)
+    return None if settings is None else sim.variant(settings, COARSE_CHUNK)
+
+
+def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -> Bounds:
+    fine = sim.variant(sim.settings, FINE_CHUNK)
+    steps0 = _steps(coarse) + _steps(fine)
+    notes: list[str] = []
+    sims = 1
+    if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
+        b = _reference(fine, tol, guess, p_max, check, spread)
+        return Bounds(b.strategy, b.p_plus, b.p_minus, tol, b.simulations + sims, b.monotone, b.notes,
+                      _steps(coarse) + _steps(fine) - steps0, "fast")
+    sides = _start(guess, tol, p_max, spread)
+    sims += _predict_t0(fine, sides, tol, p_max)
+    sims += _search(coarse.survives, sides, tol / 4, p_max, [])  # its p_max notes are not yet known
+    n_confirm, no_survivor = _confirm(fine, sides, tol, p_max)
+    sims += n_confirm
+    notes += [_capped_note(s, p_max) for s in sides if s.capped]
+    if any(s.is_open(tol) for s in sides):
+        if no_survivor:  # the repair may step down to p = 0, which must survive at the reference step
+            sims += 1
+            if not fine.survives([0.0])[0]:
+                return _unpushed_fails(fine, tol, sims - 1)
+        sims += _search(fine.survives, sides, tol, p_max, notes)
+    result = {s.sign: s.lo or 0.0 for s in sides}
+    monotone = True
+    if check:
+        sims_probe, violations = _probe(coarse, fine, result)
+        sims += sims_probe
+        monotone = not violations
+        notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
+    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes),
+                  _steps(coarse) + _steps(fine) - steps0, "fast")
+
+
+def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> tuple[int, bool]:
+    """Re-run each side's predicted bracket at the reference step and reset the side to what
+    that step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
+    about the centre c of its predicted bracket. Returns the number of simulations and
+    whether some side has no push survived at the reference step."""
+    trials: list[tuple[_Side, float]] = []
+    for s in sides:
+        if s.done:
+            continue
+        if s.capped:
+            mags = [p_max]
+        else:
+            centre = 0.5 * (s.lo + s.hi)
+            lo = max(centre - 0.5 * tol, 0.0)
+            mags = [lo, min(lo + tol, p_max)]
+        trials += [(s, m) for m in mags]
+    outcomes = fine.survives([s.sign * m for s, m in trials]) if trials else []
+    no_survivor = False
+    for s in sides:
+        seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
+        if seen:
+            no_survivor |= not any(ok for _, ok in seen)
+            _reset(s, seen, tol, p_max)
+    return len(trials), no_survivor
+
+
+def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
+    """Set a side's state from reference-step outcomes ``(magnitude, survived)`` alone; the
+    bracketing then goes on from there in steps of tol, doubling."""
+    survived = [m for m, ok in seen if ok]
+    s.lo = max(survived) if survived else None
+    failed = [m for m, ok in seen if not ok and (s.lo is None or m > s.lo)]
+    s.hi = min(failed) if failed else None
+    s.capped = s.hi is None and s.lo is not None and s.lo >= p_max
+    s.step = 2 * tol
+    if s.lo is None:
+        s.trial = s.hi - tol
+        if s.trial <= tol:
+            s.lo = 0.0  # the unpushed robot survives (checked before the repair)
+    elif s.hi is None and not s.capped:
+        s.trial = min(s.lo + tol, p_max)
+
+
+def _capped_note(s: _Side, p_max: float) -> str:
+    return f"{s.label} reaches p_max = {p_max} kg m/s (survived there); reported as {s.lo:g}"
+
+
+def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tuple[int, list[float]]:
+    """The monotonicity probes at the coarse step; a failure counts once the reference step
+    confirms it. Returns (simulations, pushes that fail below their bound)."""
+    probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
+    if not probes:
+        return 0, []
+    suspects = [p for p, ok in zip(probes, coarse.survives(probes)) if not ok]
+    if not suspects:
+        return len(probes), []
+    return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
+
+
+def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+    """For a strategy that never adapts and fails where its CoP leaves the RoT (LQR): the push
+    at which the CoP right after it (t = 0+, the same at every step size) reaches the RoT edge
+    is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
+    ``c - tol/2`` survived and ``c + tol/2`` failed at the reference step and is then done;
+    otherwise the side starts its prediction below c. Returns the number of simulations."""
+    if fine.law.adapts or fine.strategy not in fine.criteria.cop_in_rot:
+        return 0
+    roots = _cop0_crossings(fine)
+    trials: list[tuple[_Side, float]] = []
+    for s in sides:
+        crossing = roots[(roots * s.sign > 0) & (np.abs(roots) <= p_max)]
+        if crossing.size:
+            c = float(np.min(np.abs(crossing)))
+            lo = max(c - 0.5 * tol, 0.0)
+            trials += [(s, lo), (s, min(lo + tol, p_max))]
+    if not trials:
+        return 0
+    outcomes = fine.survives([s.sign * m for s, m in trials])
+    for s in sides:
+        seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
+        if len(seen) == 2 and seen[0][1] and not seen[1][1]:
+            s.lo, s.hi, s.done = seen[0][0], seen[1][0], True
+        elif seen and not seen[0][1]:  # the bound is set later, below c
+            s.trial, s.step = 0.75 * seen[0][0], 0.25 * seen[0][0]
+    return len(trials)
+
+
+def _cop0_crossings(sim: Simulator) -> np.ndarray:
+    """Pushes [kg m/s] at which the default law's CoP right after the push reaches a RoT edge
+    (beyond it by cop_tol) or its f_y reaches 0: real roots, in closed form.
+
+    Right after a push p the state is (q_ref, p v) with v = push(q_ref, 1), so tau_d is affine
+    in p, and f_y (affine in tau, quadratic in dq) is a quadratic D(p); the CoP moment
+    N(p) = cop f_y is affine. cop(p) = e  <=>  N(p) - e D(p) = 0, a quadratic; both are
+    fitted exactly from three pushes."""
+    model, q, n = sim.model, sim.q_ref, sim.model.n
+    ps = np.array([-1.0, 0.0, 1.0])
+    Q = np.tile(q, (3, 1))
+    dq = model.push(Q, ps)
+    tau = sim.controller.tau_ref - dq @ sim.controller.K[:, n:].T
+    fy = model.grf(Q, dq, tau)[:, 1]
+    D = np.polyfit(ps, fy, 2)
+    N = np.polyfit(ps, model.cop(Q, dq, tau) * fy, 2)
+    lo, hi = model.robot.rot
+    tol = sim.criteria.cop_tol
+    roots = [np.roots(D)] + [np.roots(N - e * D) for e in (hi + tol, lo - tol)]
+    r = np.concatenate(roots)
+    return r[np.abs(r.imag) < 1e-9 * np.maximum(1.0, np.abs(r.real))].real
 
 
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float = 0.01, *,
                         settings: Settings | None = None, criteria: Criteria | None = None,
                         locked: bool = False, guess: float | tuple[float, float] = 40.0,
-                        p_max: float = 2000.0, check: bool = True, spread: float = 1.0) -> Bounds:
+                        p_max: float = 2000.0, check: bool = True, spread: float = 1.0,
+                        method: str = "fast") -> Bounds:
     """The largest positive and most negative pushes [kg m/s] at the CoM that the robot at rest at
     ``q_ref`` survives under ``strategy``, to ``tol`` kg m/s.
 
     ``guess`` (one magnitude, or (p+, |p-|)) is where the bracketing starts; ``locked`` uses the
-    joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what counts as survived."""
+    joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what counts as survived.
+    ``method`` is ``"fast"`` (default) or ``"reference"`` (see the module docstring): both give
+    the same bounds to within tol."""
     sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked)
-    return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread)
+    return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread, method=method)

@@ -22,6 +22,7 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, asdict
 
@@ -40,8 +41,14 @@ HEAD_STEPS = 200
 HEAD_CHUNKS = 5
 
 
-def chunk_schedule(steps: int) -> list[int]:
-    """Step counts of the successive calls that integrate ``steps`` steps."""
+def chunk_schedule(steps: int, chunk: int | None = None) -> list[int]:
+    """Step counts of the successive calls that integrate ``steps`` steps: the default head
+    chunks and one long rest, or with ``chunk`` equal chunks of that many steps (and a remainder)."""
+    if chunk is not None:
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1 step, got {chunk}")
+        k, rest = divmod(steps, chunk)
+        return [chunk] * k + ([rest] if rest else [])
     k = min(HEAD_CHUNKS, steps // HEAD_STEPS)
     rest = steps - k * HEAD_STEPS
     return [HEAD_STEPS] * k + ([rest] if rest else [])
@@ -180,11 +187,19 @@ class Simulator:
         The default law; by default ``LQR(model, q_ref)`` with the paper's weights.
     locked : bool
         Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
+    chunk : int, optional
+        Integrate in calls of ``chunk`` steps each, so that failed runs drop out within
+        ``chunk`` steps of their failure (default: a few short head chunks, then the rest).
+        The survival of a push does not depend on it; the summaries of *failed* runs
+        (peak CoP, effort, ...) stop at the end of the chunk in which they failed.
+
+    ``runs`` and ``steps_integrated`` count the simulations and the RK4 steps (summed over
+    the runs of a batch) this simulator has integrated so far.
     """
 
     def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
                  settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
-                 locked: bool = False):
+                 locked: bool = False, chunk: int | None = None):
         self.law = strategies.get(strategy)
         strategy = self.law.name
         self.chain = model
@@ -194,6 +209,14 @@ class Simulator:
         self.settings = settings or Settings()
         self.criteria = criteria or Criteria()
         self.controller = controller if controller is not None else LQR(self.model, self.q_ref)
+        self.chunk = chunk
+        self.runs = 0
+        self.steps_integrated = 0
+        self._variants: dict = {}
+        self._compile()
+
+    def _compile(self) -> None:
+        """Parameters and chunk functions for the current settings and chunk size."""
         s = self.settings
         n = self.model.n
         window_start = s.horizon - self.criteria.window
@@ -201,11 +224,30 @@ class Simulator:
             self.q_ref, self.controller.K, self.controller.tau_ref, self.model.robot.rot, self.model.P,
             s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
         )
-        self.schedule = chunk_schedule(s.steps)
+        self.schedule = chunk_schedule(s.steps, self.chunk)
         self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every)[1]
                            for k in set(self.schedule)}
         self.layout = Layout(n, s.hold_every > 0)
         self._trajectory_fn = None
+
+    def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
+        """The same robot, setpoint, strategy, criteria and controller (no new LQR design)
+        with other integration ``settings`` and ``chunk`` size, made once and kept (its
+        counters run on from one use to the next)."""
+        key = (settings or self.settings, chunk)
+        if key not in self._variants:
+            self._variants[key] = self._make_variant(*key)
+        return self._variants[key]
+
+    def _make_variant(self, settings: Settings, chunk: int | None) -> "Simulator":
+        other = copy.copy(self)
+        other._variants = {}
+        other.settings = settings
+        other.chunk = chunk
+        other.runs = 0
+        other.steps_integrated = 0
+        other._compile()
+        return other
 
     # --------------------------------------------------------------- pushes
     def initial_states(self, pushes: np.ndarray) -> np.ndarray:
@@ -231,7 +273,9 @@ class Simulator:
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         aug = self.layout.initial(self.initial_states(pushes))
         active = np.arange(len(pushes))
+        self.runs += len(pushes)
         for steps in self.schedule:
+            self.steps_integrated += steps * active.size
             if active.size == len(pushes):
                 aug = np.asarray(self._chunk_fns[steps](aug, self.theta))
             else:
