@@ -3,7 +3,11 @@
 Figures (median of repeats, wall time on this machine):
 
 * ``sim_ms``: one 4 s three-link simulation (a survived push, so the full horizon runs);
-* ``bound_ms``: one perturbation bound (p+ and p-, tol 0.01 kg m/s);
+* ``bounds``: per strategy, one bound pair (p+ and p-, tol 0.01 kg m/s, with the monotonicity
+  check) by the fast path and by the reference bisection: ``fast_ms``, ``reference_ms``, their
+  ``ratio``, the bounds, simulations per bound pair and RK4 steps per simulation of each;
+  ``bound_ms`` is the fast pair of the timed strategy;
+* ``setup_ms``: making a :class:`Simulator` for a new pose (LQR design included);
 * ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.reference`;
 * ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores;
 * ``api_us``: microseconds per call of each model function (M, H, Phi, ddq, grf, cop, atr, ...).
@@ -18,11 +22,12 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from .bounds import bounds_of
+from .bounds import METHODS, bounds_of
 from .dynamics import Model
 from .model import Robot
 from .reference import NumpyChain, numpy_bounds, numpy_outcome
 from .simulate import Settings, Simulator
+from .strategies import builtin_names
 
 __all__ = ["run_bench", "BENCH_POSE"]
 
@@ -67,9 +72,23 @@ def _batch_worker(args) -> int:
     return len(pushes)
 
 
+def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
+    """Median wall time [ms] of one bound pair by each method, its bounds and what it integrated."""
+    out = {}
+    for method in METHODS:
+        b = bounds_of(sim, tol=0.01, method=method)
+        ms = _median_ms(lambda: bounds_of(sim, tol=0.01, method=method), repeats)
+        out[method] = {"ms": ms, "p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
+                       "steps": b.steps, "steps_per_simulation": b.steps / max(b.simulations, 1)}
+    out["ratio"] = out["reference"]["ms"] / out["fast"]["ms"]
+    return out
+
+
 def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
-              batch: int = 64, progress=print) -> dict:
-    """Run the benchmark and return its figures (see the module docstring)."""
+              batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None) -> dict:
+    """Run the benchmark and return its figures (see the module docstring); ``strategies``
+    (default: the built-ins) are those whose bound pairs are timed by both methods."""
+    strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
     robot = Robot.atlas()
     model = Model(robot)
     q = np.array(BENCH_POSE)
@@ -78,17 +97,28 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     lqr = sim.controller
     push = 5.0  # survived by every strategy: the full 4 s horizon is integrated
     sim.run([push])  # compile / load the library first
+    t0 = time.perf_counter()
+    Simulator(model, q, strategy, settings)
+    setup_ms = 1e3 * (time.perf_counter() - t0)
     out: dict = {"strategy": strategy, "pose": list(BENCH_POSE), "horizon_s": settings.horizon, "dt_s": settings.dt}
+    out["setup_ms"] = setup_ms
     out["api_us"] = api_call_costs(model, q)
     progress("model functions, one call each [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     progress(f"compiled simulation ({strategy}) ...")
     out["sim_ms"] = _median_ms(lambda: sim.run([push]), repeats * 3)
     progress(f"  one 4 s simulation: {out['sim_ms']:.2f} ms")
-    out["bound_ms"] = _median_ms(lambda: bounds_of(sim, tol=0.01), repeats)
-    b = bounds_of(sim, tol=0.01)
-    out["bound"] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations}
-    progress(f"  one bound (tol 0.01): {out['bound_ms']:.1f} ms, p+ = {b.p_plus:.3f}, p- = {b.p_minus:.3f} kg m/s, "
-             f"{b.simulations} simulations")
+    out["bounds"] = {}
+    for name in strategies:
+        row = bound_pair_costs(Simulator(model, q, name, settings, controller=lqr), repeats)
+        out["bounds"][name] = row
+        f, r = row["fast"], row["reference"]
+        progress(f"  {name} bound pair (tol 0.01): fast {f['ms']:.1f} ms, reference {r['ms']:.1f} ms, "
+                 f"ratio {row['ratio']:.1f}x; p+ = {f['p_plus']:.3f} / {r['p_plus']:.3f}, "
+                 f"p- = {f['p_minus']:.3f} / {r['p_minus']:.3f} kg m/s; {f['simulations']} / {r['simulations']} "
+                 f"simulations of {f['steps_per_simulation']:.0f} / {r['steps_per_simulation']:.0f} steps")
+    main = out["bounds"].get(strategy) or bound_pair_costs(sim, repeats)
+    out["bound_ms"] = main["fast"]["ms"]
+    out["bound"] = {k: main["fast"][k] for k in ("p_plus", "p_minus", "simulations")}
 
     chain = NumpyChain(robot)
     progress("plain numpy + scipy path ...")
@@ -105,6 +135,7 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
         out["numpy_bound_ms"] = None
     out["sim_ratio"] = out["numpy_sim_ms"] / out["sim_ms"]
     out["bound_ratio"] = out["numpy_bound_ms"] / out["bound_ms"] if out["numpy_bound_ms"] else None
+    out["bound_reference_ratio"] = out["numpy_bound_ms"] / main["reference"]["ms"] if out["numpy_bound_ms"] else None
 
     workers = workers or os.cpu_count() or 1
     progress(f"batch throughput on {workers} worker process(es), {batch} simulations each ...")

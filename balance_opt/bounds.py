@@ -48,6 +48,7 @@ __all__ = ["Bounds", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT"]
 METHODS = ("fast", "reference")
 COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
 COARSE_CHUNK = 100  # steps per call at the coarse step (1 s at 10 ms)
+COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION
 FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
 PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
 
@@ -211,11 +212,11 @@ def _reference(sim, tol, guess, p_max, check, spread) -> Bounds:
 
 
 # ------------------------------------------------------------------- fast path
-def coarse_settings(settings: Settings, coarse_dt: float = COARSE_DT) -> Settings | None:
+def coarse_settings(settings: Settings, coarse_dt: float | None = None) -> Settings | None:
     """The settings of the fast path's predictions: dt times the largest whole k with
     k dt <= ``coarse_dt`` that divides the horizon's steps and the hold period; None if k = 1."""
     hold = settings.hold_every
-    k = max(1, int(coarse_dt / settings.dt + 1e-9))
+    k = max(1, int((coarse_dt or COARSE_DT) / settings.dt + 1e-9))
     while k > 1 and (settings.steps % k or (hold and hold % k)):
         k -= 1
     if k == 1:
@@ -242,7 +243,7 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
                       _steps(coarse) + _steps(fine) - steps0, "fast")
     sides = _start(guess, tol, p_max, spread)
     sims += _predict_t0(fine, sides, tol, p_max)
-    sims += _search(coarse.survives, sides, tol / 4, p_max, [])  # its p_max notes are not yet known
+    sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # its p_max notes are not yet known
     n_confirm, no_survivor = _confirm(fine, sides, tol, p_max)
     sims += n_confirm
     notes += [_capped_note(s, p_max) for s in sides if s.capped]

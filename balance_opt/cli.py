@@ -182,10 +182,17 @@ def cmd_bench(args) -> None:
         f"ratio {out['sim_ratio']:7.0f}x",
     ]
     if out["numpy_bound_ms"]:
-        lines.append(f"  one bound:       {out['bound_ms']:8.2f} ms compiled   {out['numpy_bound_ms']:10.1f} ms numpy   "
-                     f"ratio {out['bound_ratio']:7.0f}x")
-    else:
-        lines.append(f"  one bound:       {out['bound_ms']:8.2f} ms compiled")
+        lines.append(f"  one bound pair:  {out['bound_ms']:8.2f} ms compiled   {out['numpy_bound_ms']:10.1f} ms numpy   "
+                     f"ratio {out['bound_ratio']:7.0f}x  (fast path; reference path {out['bound_reference_ratio']:.0f}x)")
+    lines.append(f"  simulator set-up for a new pose (LQR design): {out['setup_ms']:.1f} ms")
+    lines.append("  bound pairs (tol 0.01 kg m/s, monotonicity check), fast vs reference path:")
+    lines.append(f"    {'strategy':10s} {'fast ms':>8s} {'ref ms':>8s} {'ratio':>6s}  {'sims':>9s}  {'steps/sim':>11s}  "
+                 f"{'p+ fast / ref':>17s}  {'p- fast / ref':>17s}")
+    for name, row in out["bounds"].items():
+        f, r = row["fast"], row["reference"]
+        lines.append(f"    {name:10s} {f['ms']:8.2f} {r['ms']:8.2f} {row['ratio']:5.1f}x  {f['simulations']:4d}/{r['simulations']:<4d}  "
+                     f"{f['steps_per_simulation']:5.0f}/{r['steps_per_simulation']:<5.0f}  "
+                     f"{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  {f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
     lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
     lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     _emit(args, out, "\n".join(lines))
@@ -242,7 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bounds)
 
     p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",
-                       description="Benchmark: one simulation, one bound, batch throughput; compiled vs numpy.")
+                       description="Benchmark: one simulation, bound pairs per strategy by the fast and the reference "
+                                   "path, batch throughput; compiled vs numpy.")
     p.add_argument("--strategy", default="atr", help=f"strategy timed: {STRATEGY_HELP} [default: atr]")
     p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
     p.add_argument("--workers", type=int, default=None, help="processes for the throughput figure [default: all cores]")
