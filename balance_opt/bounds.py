@@ -102,6 +102,7 @@ class _Side:
     hi: float | None = None
     capped: bool = False
     done: bool = False  # found by other means (bracket confirmed at the reference step)
+    zero_assumed: bool = False  # lo = 0 was set without a run at p = 0 (the unpushed robot survives)
 
     @property
     def label(self) -> str:
@@ -133,6 +134,7 @@ class _Side:
                 self.step *= 2
                 if self.trial <= tol:
                     self.lo = 0.0  # the unpushed robot survives (checked before)
+                    self.zero_assumed = True
 
 
 def _search(survives, sides: list[_Side], tol: float, p_max: float, notes: list[str]) -> int:
@@ -244,15 +246,15 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
     sides = _start(guess, tol, p_max, spread)
     sims += _predict_t0(fine, sides, tol, p_max)
     sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # its p_max notes are not yet known
-    n_confirm, no_survivor = _confirm(fine, sides, tol, p_max)
-    sims += n_confirm
+    for s in sides:
+        s.zero_assumed = False  # p = 0 survives at the coarse step (checked above)
+    sims += _confirm(fine, sides, tol, p_max)
     notes += [_capped_note(s, p_max) for s in sides if s.capped]
-    if any(s.is_open(tol) for s in sides):
-        if no_survivor:  # the repair may step down to p = 0, which must survive at the reference step
-            sims += 1
-            if not fine.survives([0.0])[0]:
-                return _unpushed_fails(fine, tol, sims - 1)
-        sims += _search(fine.survives, sides, tol, p_max, notes)
+    sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
+    if any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived at the reference step
+        sims += 1
+        if not fine.survives([0.0])[0]:
+            return _unpushed_fails(fine, tol, sims - 1)
     result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
     if check:
@@ -264,11 +266,10 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
                   _steps(coarse) + _steps(fine) - steps0, "fast")
 
 
-def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> tuple[int, bool]:
+def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
     """Re-run each side's predicted bracket at the reference step and reset the side to what
     that step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
-    about the centre c of its predicted bracket. Returns the number of simulations and
-    whether some side has no push survived at the reference step."""
+    about the centre c of its predicted bracket. Returns the number of simulations."""
     trials: list[tuple[_Side, float]] = []
     for s in sides:
         if s.done:
@@ -281,13 +282,11 @@ def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> t
             mags = [lo, min(lo + tol, p_max)]
         trials += [(s, m) for m in mags]
     outcomes = fine.survives([s.sign * m for s, m in trials]) if trials else []
-    no_survivor = False
     for s in sides:
         seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
         if seen:
-            no_survivor |= not any(ok for _, ok in seen)
             _reset(s, seen, tol, p_max)
-    return len(trials), no_survivor
+    return len(trials)
 
 
 def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
@@ -302,7 +301,7 @@ def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -
     if s.lo is None:
         s.trial = s.hi - tol
         if s.trial <= tol:
-            s.lo = 0.0  # the unpushed robot survives (checked before the repair)
+            s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked after the repair)
     elif s.hi is None and not s.capped:
         s.trial = min(s.lo + tol, p_max)
 

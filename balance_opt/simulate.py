@@ -292,8 +292,22 @@ class Simulator:
         return [self._outcome(float(p), aug[:, j]) for j, p in enumerate(pushes)]
 
     def survives(self, pushes) -> np.ndarray:
-        """Boolean array: which pushes are survived."""
-        return np.array([o.survived for o in self.outcomes(pushes)])
+        """Boolean array: which pushes are survived (``Outcome.survived``, decided for the
+        whole batch at once from the final augmented states)."""
+        return self.survived(self.run(pushes))
+
+    def survived(self, aug: np.ndarray) -> np.ndarray:
+        """Which columns of final augmented states (size, B) are survived runs: no failure
+        event, a finite state, and the success test of the criteria (as :meth:`_outcome`)."""
+        L, c, n = self.layout, self.criteria, self.model.n
+        x = aug[: 2 * n]
+        ok = ~self._failed_early(aug) & np.all(np.isfinite(x), axis=0)
+        if c.success == "final":
+            ok &= np.max(np.abs(x[:n] - self.q_ref[:, None]), axis=0) < c.q_tol
+            ok &= np.max(np.abs(x[n:]), axis=0) < c.dq_tol
+        else:
+            ok &= (aug[L.index("window_dev_max")] < c.q_tol) & (aug[L.index("window_adapted")] < 0.5)
+        return ok
 
     def _outcome(self, push: float, a: np.ndarray) -> Outcome:
         L, c, n = self.layout, self.criteria, self.model.n

@@ -452,3 +452,20 @@ def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
             assert np.array_equal(tr.mode, compiled_traj.mode)
     finally:
         balance_opt.rollout.rollout_function.cache_clear()  # later tests get compiled functions again
+
+
+@pytest.mark.parametrize("criteria", [Criteria(), Criteria(success="window"), Criteria(lift_off=False, alpha_range=False)],
+                         ids=["final", "window", "lenient"])
+@pytest.mark.parametrize("strategy", ["lqr", "atr", "utr"])
+def test_survives_is_the_outcomes_verdict(strategy, criteria):
+    """The batch verdict of Simulator.survives is Outcome.survived, push by push, over pushes
+    that fail for every reason (CoP, lift-off, alpha, fall, not recovered) and that survive;
+    the fast path's variants (another step, chunked) say the same of their own runs."""
+    pushes = np.r_[np.linspace(-80.0, 80.0, 17), 1e4, -1e4]
+    for settings in (Settings(), Settings(horizon=1.0)):
+        sim = Simulator(model("atlas"), Q_SSE, strategy, settings, criteria)
+        for other in (sim, sim.variant(Settings(horizon=settings.horizon, dt=0.01), 30), sim.variant(chunk=250)):
+            verdicts = [o.survived for o in other.outcomes(pushes)]
+            assert list(other.survives(pushes)) == verdicts
+            reasons = {o.reason for o in other.outcomes(pushes)}
+            assert len(reasons) >= 2
