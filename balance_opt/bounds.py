@@ -8,29 +8,32 @@ settings (by default fixed-step RK4 at dt = 1 ms over 4 s), the *reference step*
 guess, then the bracket is shrunk by bisection to ``tol``; both sides run together
 in one batch per round, every run at the reference step.
 
-``method="fast"`` (the default) finds the same bound with far fewer RK4 steps:
+``method="fast"`` (the default) reaches the same guarantee with far fewer RK4 steps:
 
-1. *predict*: the same bracketing and bisection, to ``tol / 4``, with the simulator's
-   runs at a coarse step (``COARSE_DT``, about 10 ms: a tenth of the steps). For a
-   strategy that never adapts and fails where its CoP leaves the RoT (LQR), the
-   prediction first tries the push at which the CoP right after the push
-   (t = 0+, independent of the step) reaches the RoT edge, a root of a closed form;
-2. *confirm* at the reference step: ``lo`` (the prediction less tol/2) must survive
-   and ``lo + tol`` must fail;
-3. *repair*, only where the confirmation fails: from what the reference step has
-   shown, bracket (steps of tol, doubling) and bisect again at the reference step.
+1. *predict*: the same bracketing and bisection, to ``tol / 4``, with runs at a coarse
+   step (``COARSE_DT`` = 10 ms, the largest whole multiple of dt up to it that fits the
+   horizon and the hold period: a tenth of the steps). For a strategy that never adapts
+   and fails where its CoP leaves the RoT (LQR), the push at which the CoP right after
+   the push (t = 0+, the same at every step) reaches the RoT edge is found first, in
+   closed form; where the reference step confirms it (below), that side needs no prediction;
+2. *confirm* at the reference step: ``lo = c - tol/2`` (c the centre of the predicted
+   bracket) must survive and ``lo + tol`` must fail;
+3. *repair*, only where the confirmation fails: from what the reference step has shown,
+   bracket (steps of tol, doubling) and bisect again at the reference step. A bound of 0
+   that rests on the unpushed robot surviving is checked at the reference step, as is the
+   unpushed robot whenever the coarse step says it fails (then the reference path runs).
 
-The reported bound is a push survived at the reference step with a push at most
-``tol`` larger failed there, exactly the reference path's guarantee; under the
-monotonicity assumption both paths report the same boundary to within tol
-(``|fast - reference| < tol``; a test checks it on many random poses and strategies).
-Runs that fail stop within a chunk of their failure (failed runs drop out per chunk).
+So the fast bound, like the reference bound, is a push survived at the reference step with
+a push at most ``tol`` larger failed there; under the monotonicity assumption both paths
+report the largest push *known to be survived* of the same boundary, so
+``p_plus <= true bound < p_plus + tol`` and ``|fast - reference| < tol``. (A test checks
+this on about 100 random poses x every strategy; where survival is not monotone near the
+boundary, both answers are boundaries and may differ by more than tol.) Runs that fail
+stop within a chunk of their failure (failed runs drop out of the batch per chunk).
 
-Both paths report the largest push *known to be survived* (so
-``p_plus <= true bound < p_plus + tol``). With ``check`` the monotonicity assumption is
-tested at 0.25, 0.5 and 0.75 of each bound, and any violation is reported in
-``Bounds.notes``; the fast path runs these probes at the coarse step and reports a
-violation only once the reference step confirms it.
+With ``check`` the monotonicity assumption is tested at 0.25, 0.5 and 0.75 of each
+bound, and any violation is reported in ``Bounds.notes``; the fast path runs these probes
+at the coarse step and reports a violation only once the reference step confirms it.
 """
 
 from __future__ import annotations

@@ -161,9 +161,9 @@ def cmd_bounds(args) -> None:
                           f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
     for strategy in _strategies(args.strategy):
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked)
-        b = bounds_of(sim, tol=args.tol)
+        b = bounds_of(sim, tol=args.tol, method=args.method)
         payload[strategy.name] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
-                             "monotone": b.monotone, "notes": list(b.notes)}
+                             "monotone": b.monotone, "notes": list(b.notes), "method": b.method}
         lines.append(f"  {strategy.label:4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
                      + (f"   ({'; '.join(b.notes)})" if b.notes else ""))
     _emit(args, payload, "\n".join(lines))
@@ -246,6 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--strategy", default="lqr,atr,utr,mnp",
                    help=f"comma-separated strategies, each {STRATEGY_HELP} [default: lqr,atr,utr,mnp]")
     p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
+    p.add_argument("--method", default="fast", choices=("fast", "reference"),
+                   help="fast: coarse-step prediction confirmed at the reference step; reference: bisection "
+                        "at the reference step (the same bounds to within tol) [default: fast]")
     p.set_defaults(func=cmd_bounds)
 
     p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",

@@ -52,6 +52,15 @@ def test_bounds_json_has_p_plus_and_p_minus_per_strategy():
     assert out["atr"]["p_plus"] >= out["lqr"]["p_plus"] and out["atr"]["p_minus"] <= out["lqr"]["p_minus"]
 
 
+def test_bounds_by_the_reference_method_agree_with_the_fast_default():
+    fast = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")
+    ref = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--method", "reference", "--json")
+    for name in ("lqr", "atr"):
+        assert (fast[name]["method"], ref[name]["method"]) == ("fast", "reference")
+        for side in ("p_plus", "p_minus"):
+            assert abs(fast[name][side] - ref[name][side]) < 0.01
+
+
 def test_simulate_writes_a_plot(tmp_path):
     target = tmp_path / "fig5.png"
     res = balance_opt("simulate", "--pose", POSE, "--push", "40", "--strategy", "utr", "--plot", str(target))
