@@ -51,7 +51,7 @@ __all__ = ["Bounds", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT"]
 METHODS = ("fast", "reference")
 COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
 COARSE_CHUNK = 100  # steps per call at the coarse step (1 s at 10 ms)
-COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION
+COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION at the coarse step
 FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
 PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
 
@@ -229,28 +229,29 @@ def coarse_settings(settings: Settings, coarse_dt: float | None = None) -> Setti
     return Settings(horizon=settings.horizon, dt=settings.dt * k, control_period=settings.control_period)
 
 
-def _coarse(sim) -> Simulator | None:
+def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
     """The coarse variant of a Simulator, or None (another kind of oracle, or no coarser step)."""
     if not isinstance(sim, Simulator):
         return None
-    settings = coarse_settings(sim.settings)
+    settings = coarse_settings(sim.settings, coarse_dt)
     return None if settings is None else sim.variant(settings, COARSE_CHUNK)
 
 
 def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -> Bounds:
     fine = sim.variant(sim.settings, FINE_CHUNK)
-    steps0 = _steps(coarse) + _steps(fine)
+    used = (coarse, fine)
+    steps0 = sum(_steps(v) for v in used)
+
+    def steps() -> int:
+        return sum(_steps(v) for v in used) - steps0
+
     notes: list[str] = []
     sims = 1
     if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
         b = _reference(fine, tol, guess, p_max, check, spread)
-        return Bounds(b.strategy, b.p_plus, b.p_minus, tol, b.simulations + sims, b.monotone, b.notes,
-                      _steps(coarse) + _steps(fine) - steps0, "fast")
+        return Bounds(b.strategy, b.p_plus, b.p_minus, tol, b.simulations + sims, b.monotone, b.notes, steps(), "fast")
     sides = _start(guess, tol, p_max, spread)
-    sims += _predict_t0(fine, sides, tol, p_max)
-    sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # its p_max notes are not yet known
-    for s in sides:
-        s.zero_assumed = False  # p = 0 survives at the coarse step (checked above)
+    sims += _predict(coarse, fine, sides, tol, p_max)
     sims += _confirm(fine, sides, tol, p_max)
     notes += [_capped_note(s, p_max) for s in sides if s.capped]
     sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
@@ -265,14 +266,23 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
         sims += sims_probe
         monotone = not violations
         notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
-    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes),
-                  _steps(coarse) + _steps(fine) - steps0, "fast")
+    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast")
 
 
-def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
-    """Re-run each side's predicted bracket at the reference step and reset the side to what
-    that step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
-    about the centre c of its predicted bracket. Returns the number of simulations."""
+def _predict(coarse: Simulator, fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+    """Step 1 of the fast path: each side's bracket of width <= tol / COARSE_FRACTION at the
+    coarse step (or, from the t = 0+ crossing, done). Returns the number of simulations."""
+    sims = _predict_t0(fine, sides, tol, p_max)
+    sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
+    for s in sides:
+        s.zero_assumed = False  # p = 0 survives at the coarse step (checked before)
+    return sims
+
+
+def _confirm(sim: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+    """Re-run each side's bracket at ``sim``'s (finer) step and reset the side to what that
+    step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
+    about the centre c of its bracket. Returns the number of simulations."""
     trials: list[tuple[_Side, float]] = []
     for s in sides:
         if s.done:
@@ -284,7 +294,7 @@ def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> i
             lo = max(centre - 0.5 * tol, 0.0)
             mags = [lo, min(lo + tol, p_max)]
         trials += [(s, m) for m in mags]
-    outcomes = fine.survives([s.sign * m for s, m in trials]) if trials else []
+    outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else []
     for s in sides:
         seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
         if seen:
@@ -293,7 +303,7 @@ def _confirm(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> i
 
 
 def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
-    """Set a side's state from reference-step outcomes ``(magnitude, survived)`` alone; the
+    """Set a side's state from one step size's outcomes ``(magnitude, survived)`` alone; the
     bracketing then goes on from there in steps of tol, doubling."""
     survived = [m for m, ok in seen if ok]
     s.lo = max(survived) if survived else None
@@ -304,7 +314,7 @@ def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -
     if s.lo is None:
         s.trial = s.hi - tol
         if s.trial <= tol:
-            s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked after the repair)
+            s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked where it matters)
     elif s.hi is None and not s.capped:
         s.trial = min(s.lo + tol, p_max)
 

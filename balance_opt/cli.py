@@ -206,7 +206,8 @@ def cmd_pose(args) -> None:
     progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
     strategy = None if args.criterion == "effort" else _strategy(args.strategy)
     res = optimise_pose(model, args.y_com, args.criterion, strategy,
-                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress)
+                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
+                        scan=args.scan if args.criterion != "effort" else 0)
     bounds = pose_bounds(model, res.q, tol=args.tol)
     payload = res.to_dict() | {"bounds": {k: {"p_plus": b.p_plus, "p_minus": b.p_minus} for k, b in bounds.items()}}
     what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({strategy.label})"
@@ -219,6 +220,11 @@ def cmd_pose(args) -> None:
         f"{len(res.failed_starts)} failed starts, {res.seconds:.1f} s",
         "  bounds at this pose (tol %g kg m/s):" % args.tol,
     ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s" for k, b in bounds.items()]
+    if res.certificate:
+        c = res.certificate
+        lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} the best of a dense "
+                     f"scan of {c['scan_poses']} poses (score {c['score']} vs {c['scan_score']}; "
+                     f"scan best at q = {np.round(c['scan_q'], 4).tolist()})")
     _emit(args, payload, "\n".join(lines))
 
 
@@ -274,6 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
     p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
     p.add_argument("--tol", type=float, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
+    p.add_argument("--scan", type=int, default=0,
+                   help="robust criteria: poses of a dense scan of the height manifold that the result must match "
+                        "or beat, reported as a certificate [default: 0, no scan]")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=cmd_pose)
 

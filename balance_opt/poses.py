@@ -25,6 +25,12 @@ forward differences with a step ``fd_step`` (default 5e-3 rad) that is large aga
 ``opt_tol`` / |grad|, inside IPOPT with a limited-memory Hessian, and (iii) a
 pre-scan: the candidate starts are evaluated first and IPOPT is run from the best
 ``refine`` of them. The best pose evaluated anywhere is returned.
+
+With ``scan = N`` the robust criteria also evaluate a dense scan of the height manifold
+(N seeded space-filling poses projected onto it, another seed than the starts') and
+return a *certificate*: the best scan pose's score beside the returned pose's. The
+returned pose is the best evaluated anywhere, so it matches or beats every scan pose;
+the certificate says by how much the search improved on the scan.
 """
 
 from __future__ import annotations
@@ -73,7 +79,11 @@ class PoseResult:
 
     ``bounds`` holds, for robust criteria, the bounds under ``strategy`` at the pose
     (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first);
-    ``failed_starts`` the starts whose solve failed, with IPOPT's status."""
+    ``failed_starts`` the starts whose solve failed, with IPOPT's status; ``certificate``
+    (robust criteria with a scan) the dense scan's size, its best pose and score
+    (min(p+, -p-) [kg m/s] for maximin; |p+ + p-| counted 0 within sym_tol and
+    min(p+, -p-) for robust), the returned pose's score, and whether it matches or beats
+    the scan."""
 
     criterion: str
     strategy: str | None
@@ -88,6 +98,7 @@ class PoseResult:
     seconds: float
     bounds: Bounds | None = None
     evaluations: int = 0
+    certificate: dict | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -96,6 +107,7 @@ class PoseResult:
             "optima": [o.__dict__ | {"q": list(o.q), "com": list(o.com)} for o in self.optima],
             "failed_starts": list(self.failed_starts), "seconds": self.seconds,
             "bounds": None if self.bounds is None else self.bounds.to_dict(), "evaluations": self.evaluations,
+            "certificate": self.certificate,
         }
 
 
@@ -398,9 +410,34 @@ def _score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
     return (0.0 if asym <= sym_tol else asym, -smaller)
 
 
+def _scan(model: Model, pb: "_Problem", y_des: float, fn: "_BoundsAt", count: int, seed: int, criterion: str,
+          sym_tol: float) -> tuple[np.ndarray, tuple[float, float], int]:
+    """Bounds at ``count`` space-filling poses of the height manifold: the best feasible
+    pose (as evaluated, i.e. moved onto the height by ``fn``), its bounds and the number
+    of poses scanned."""
+    poses, _ = feasible_poses(model, y_des, count, seed=seed)
+    for q in poses:
+        fn(q)
+    evaluated = [fn.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
+    evaluated = [(q, b) for q, b in evaluated if _violation(model, pb, q, y_des) < 1e-9]
+    if not evaluated:
+        raise PoseError(f"the scan found no feasible pose at y = {y_des:g} m; try a larger scan")
+    q, b = min(evaluated, key=lambda e: _score(criterion, e[1], sym_tol))
+    return q, b, len(evaluated)
+
+
+def _certificate(criterion: str, sym_tol: float, scan: tuple, q_best: np.ndarray, b_best) -> dict:
+    q_scan, b_scan, count = scan
+    s_scan, s_best = _score(criterion, b_scan, sym_tol), _score(criterion, b_best, sym_tol)
+    return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
+            "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
+            "matches_or_beats_scan": bool(s_best <= s_scan)}
+
+
 def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
                  opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None,
-                 criteria: Criteria | None, max_iter: int, progress: Callable[[str], None] | None) -> PoseResult:
+                 criteria: Criteria | None, max_iter: int, progress: Callable[[str], None] | None,
+                 scan: int = 0) -> PoseResult:
     t0 = time.perf_counter()
     pb = _problem(model)
     fn = _BoundsAt(model, y_des, strategy, opt_tol, settings, criteria)
@@ -465,8 +502,13 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
         if abs(b_mm[0] + b_mm[1]) > sym_tol:
             # otherwise: max p+ on the symmetric set, from the maximin pose
             run("robust", q_mm, b_mm, "the maximin pose")
-    # Every pose IPOPT evaluated went through fn (moved onto the height manifold):
-    # take the best one that satisfies all constraints.
+    dense = None
+    if scan:
+        if progress:
+            progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
+        dense = _scan(model, pb, y_des, fn, scan, seed + 7919, criterion, sym_tol)
+    # Every pose IPOPT (and the scan) evaluated went through fn (moved onto the height
+    # manifold): take the best one that satisfies all constraints.
     feasible = [(q, bq) for q, bq in fn.cache.values() if _violation(model, pb, q, y_des) < 1e-9]
     if not feasible:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
@@ -477,7 +519,8 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     iters = sum(o.iterations for o in optima)
     return PoseResult(criterion, name, y_des, np.array(q_best), tuple(model.com(q_best)),
                       float(model.effort(q_best)), status, iters, tuple(_distinct(optima, 1e-3)), tuple(failed),
-                      time.perf_counter() - t0, bounds, fn.evaluations)
+                      time.perf_counter() - t0, bounds, fn.evaluations,
+                      None if dense is None else _certificate(criterion, sym_tol, dense, q_best, b_best))
 
 
 # ---------------------------------------------------------------------- public
@@ -485,12 +528,13 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                   starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, sym_tol: float = 0.05,
                   fd_step: float = 5e-3,
                   settings: Settings | None = None, criteria: Criteria | None = None, max_iter: int = 25,
-                  progress: Callable[[str], None] | None = None) -> PoseResult:
+                  progress: Callable[[str], None] | None = None, scan: int = 0) -> PoseResult:
     """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
 
     ``effort`` needs no strategy; ``robust`` and ``maximin`` need one (a name or a user file, see :func:`balance_opt.strategies.get`).
     ``starts`` seeded space-filling starts (``seed``); for the robust criteria IPOPT
-    refines the best ``refine`` of them (see the module docstring for ``opt_tol``, ``fd_step``)."""
+    refines the best ``refine`` of them (see the module docstring for ``opt_tol``, ``fd_step``
+    and ``scan``, the number of poses of a dense scan whose best the result must match or beat)."""
     if criterion not in CRITERIA:
         raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
     if not isinstance(starts, int) or starts < 1:
@@ -507,9 +551,10 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         raise PoseError(str(exc)) from None
     if refine < 1:
         raise PoseError(f"refine must be >= 1, got {refine}")
+    if not isinstance(scan, int) or scan < 0:
+        raise PoseError(f"scan must be a whole number >= 0 (poses of the certificate's dense scan), got {scan!r}")
     return _robust_pose(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, sym_tol, fd_step,
-                        settings,
-                        criteria, max_iter, progress)
+                        settings, criteria, max_iter, progress, scan)
 
 
 def pose_bounds(model: Model, q, strategies=None, tol: float = 0.01, settings: Settings | None = None,

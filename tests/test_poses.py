@@ -572,3 +572,21 @@ def test_robust_pose_is_symmetric_and_as_robust_as_the_maximin_optimum(atlas):
     assert abs(b.p_plus + b.p_minus) <= 0.1
     assert smaller(b) >= values.max() - SLACK
     assert smaller(b) >= smaller(bm) - SLACK
+
+
+def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas):
+    """The certificate: every pose of the dense scan was evaluated with the same bounds, and
+    the returned pose scores at least as well as the best of them (2 s horizon, short IPOPT)."""
+    from balance_opt.simulate import Settings
+
+    res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=4, refine=1, scan=24, settings=Settings(horizon=2.0),
+                        max_iter=5)
+    c = res.certificate
+    assert c is not None and c["scan_poses"] >= 15 and c["matches_or_beats_scan"]
+    assert c["score"] <= c["scan_score"]  # scores: smaller is better (-min(p+, -p-) for maximin)
+    assert -c["score"][0] == pytest.approx(smaller(res.bounds)) and -c["scan_score"][0] == pytest.approx(min(c["scan_bounds"][0], -c["scan_bounds"][1]))
+    assert res.to_dict()["certificate"] == c
+    assert optimise_pose(atlas, 0.86, "maximin", "lqr", starts=2, refine=1, settings=Settings(horizon=1.0),
+                         max_iter=1).certificate is None
+    with pytest.raises(PoseError, match="scan must be a whole number >= 0"):
+        optimise_pose(atlas, 0.86, "maximin", "lqr", scan=-1)
