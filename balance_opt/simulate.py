@@ -26,6 +26,7 @@ import copy
 import math
 from dataclasses import dataclass, asdict
 
+import casadi as ca
 import numpy as np
 
 from .control import LQR
@@ -224,6 +225,7 @@ class Simulator:
             self.q_ref, self.controller.K, self.controller.tau_ref, self.model.robot.rot, self.model.P,
             s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
         )
+        self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
         self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every)[1]
                            for k in set(self.schedule)}
@@ -277,9 +279,9 @@ class Simulator:
         for steps in self.schedule:
             self.steps_integrated += steps * active.size
             if active.size == len(pushes):
-                aug = np.asarray(self._chunk_fns[steps](aug, self.theta))
+                aug = np.asarray(self._chunk_fns[steps](aug, self._theta_dm))
             else:
-                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self.theta))
+                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self._theta_dm))
             active = active[~self._failed_early(aug[:, active])]
             if active.size == 0:
                 break
