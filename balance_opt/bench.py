@@ -10,6 +10,9 @@ Figures (median of repeats, wall time on this machine):
 * ``setup_ms``: making a :class:`Simulator` for a new pose (LQR design included);
 * ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.reference`;
 * ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores;
+* ``poses`` (only with ``poses=True``, tens of seconds each): per strategy, one robust pose of
+  Atlas at y_CoM = 0.76 m with the paper's settings (16 starts, 2 refined): seconds, bound
+  evaluations, the solver status and the bounds at the pose;
 * ``api_us``: microseconds per call of each model function (M, H, Phi, ddq, grf, cop, atr, ...).
 """
 
@@ -85,7 +88,8 @@ def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
 
 
 def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
-              batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None) -> dict:
+              batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None,
+              poses: bool = False) -> dict:
     """Run the benchmark and return its figures (see the module docstring); ``strategies``
     (default: the built-ins) are those whose bound pairs are timed by both methods."""
     strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
@@ -148,4 +152,24 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     out["workers"] = workers
     out["batch_sims_per_s"] = total / wall
     progress(f"  {out['batch_sims_per_s']:.0f} simulations/s")
+    if poses:
+        out["poses"] = {}
+        for name in strategies:
+            progress(f"robust pose ({name}) at y_CoM = {POSE_HEIGHT} m ...")
+            out["poses"][name] = robust_pose_cost(model, name)
+            r = out["poses"][name]
+            progress(f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}")
     return out
+
+
+POSE_HEIGHT = 0.76  # [m] the CoM height of the timed robust poses
+
+
+def robust_pose_cost(model: Model, strategy: str) -> dict:
+    """Wall time [s] of one robust pose search (the paper's settings) and what it found."""
+    from .poses import optimise_pose
+
+    t0 = time.perf_counter()
+    res = optimise_pose(model, POSE_HEIGHT, "robust", strategy)
+    return {"seconds": time.perf_counter() - t0, "evaluations": res.evaluations, "status": res.status,
+            "q": [float(v) for v in res.q], "p_plus": res.bounds.p_plus, "p_minus": res.bounds.p_minus}

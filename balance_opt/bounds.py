@@ -38,10 +38,9 @@ at the coarse step and reports a violation only once the reference step confirms
 
 from __future__ import annotations
 
-from dataclasses import dataclass, asdict, field
+from dataclasses import dataclass, asdict
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
@@ -159,10 +158,10 @@ def _start(guess, tol: float, p_max: float, spread: float) -> list[_Side]:
     return [_Side(sign, m, spread * m) for sign, m in zip((+1, -1), mags)]
 
 
-def _unpushed_fails(sim, tol: float, sims: int) -> Bounds:
+def _unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:
     reason = sim.outcomes([0.0])[0].reason
     return Bounds(sim.strategy, 0.0, 0.0, tol, sims + 1, True, (f"the unpushed robot already fails ({reason})",),
-                  method="reference")
+                  method=method)
 
 
 def _steps(sim) -> int:
@@ -199,7 +198,7 @@ def _reference(sim, tol, guess, p_max, check, spread) -> Bounds:
     notes: list[str] = []
     sims = 1
     if not sim.survives([0.0])[0]:
-        return _unpushed_fails(sim, tol, sims)
+        return _unpushed_fails(sim, tol, sims, "reference")
     sides = _start(guess, tol, p_max, spread)
     sims += _search(sim.survives, sides, tol, p_max, notes)
     result = {s.sign: s.lo or 0.0 for s in sides}
@@ -258,7 +257,7 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
     if any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived at the reference step
         sims += 1
         if not fine.survives([0.0])[0]:
-            return _unpushed_fails(fine, tol, sims - 1)
+            return _unpushed_fails(fine, tol, sims - 1, "fast")
     result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
     if check:

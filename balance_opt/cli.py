@@ -174,7 +174,7 @@ def cmd_bench(args) -> None:
 
     log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
-                    workers=args.workers, progress=log)
+                    workers=args.workers, progress=log, poses=args.poses)
     lines = [
         "",
         f"three-link Atlas, {out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
@@ -194,6 +194,9 @@ def cmd_bench(args) -> None:
                      f"{f['steps_per_simulation']:5.0f}/{r['steps_per_simulation']:<5.0f}  "
                      f"{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  {f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
     lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
+    for name, r in out.get("poses", {}).items():
+        lines.append(f"  robust pose ({name}, y_CoM 0.76 m): {r['seconds']:6.1f} s, {r['evaluations']} bound evaluations, "
+                     f"{r['status']}, p+ {r['p_plus']:.3f} p- {r['p_minus']:.3f} kg m/s")
     lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     _emit(args, out, "\n".join(lines))
 
@@ -264,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
     p.add_argument("--workers", type=int, default=None, help="processes for the throughput figure [default: all cores]")
     p.add_argument("--no-numpy-bound", action="store_true", help="skip the slow numpy bound (about a minute)")
+    p.add_argument("--poses", action="store_true",
+                   help="also time one robust pose per strategy at y_CoM = 0.76 m (tens of seconds each)")
     p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     p.set_defaults(func=cmd_bench)
 
