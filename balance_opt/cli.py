@@ -227,7 +227,8 @@ def cmd_pose(args) -> None:
         c = res.certificate
         lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} the best of a dense "
                      f"scan of {c['scan_poses']} poses (score {c['score']} vs {c['scan_score']}; "
-                     f"scan best at q = {np.round(c['scan_q'], 4).tolist()})")
+                     f"scan best at q = {np.round(c['scan_q'], 4).tolist()}"
+                     f"{'' if c['search_beats_scan'] else '; the result is that scan pose'})")
     _emit(args, payload, "\n".join(lines))
 
 

@@ -27,7 +27,8 @@ pre-scan: the candidate starts are evaluated first and IPOPT is run from the bes
 ``refine`` of them. The best pose evaluated anywhere is returned.
 
 With ``scan = N`` the robust criteria also evaluate a dense scan of the height manifold
-(N seeded space-filling poses projected onto it, another seed than the starts') and
+(N seeded space-filling poses projected onto it, another seed than the starts', and
+N / 10 more on each face where one joint sits on a limit) and
 return a *certificate*: the best scan pose's score beside the returned pose's. The
 returned pose is the best evaluated anywhere, so it matches or beats every scan pose;
 the certificate says by how much the search improved on the scan.
@@ -35,6 +36,7 @@ the certificate says by how much the search improved on the scan.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -82,8 +84,9 @@ class PoseResult:
     ``failed_starts`` the starts whose solve failed, with IPOPT's status; ``certificate``
     (robust criteria with a scan) the dense scan's size, its best pose and score
     (min(p+, -p-) [kg m/s] for maximin; |p+ + p-| counted 0 within sym_tol and
-    min(p+, -p-) for robust), the returned pose's score, and whether it matches or beats
-    the scan."""
+    min(p+, -p-) for robust), the returned pose's score, whether it matches or beats the
+    scan (always, by construction) and whether the search itself beat it (else the
+    result is the scan's best pose)."""
 
     criterion: str
     strategy: str | None
@@ -263,15 +266,22 @@ def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResu
 
 
 # -------------------------------------------------------------- robust criteria
-def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin: float = 0.05
-                   ) -> tuple[np.ndarray, list[str]]:
+def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin: float = 0.05,
+                   pin: tuple[int, float] | None = None) -> tuple[np.ndarray, list[str]]:
     """Poses at height y_des spread over the feasible set.
 
     Each seeded space-filling point (q_s, x_s) of the joint-limit box times the Region of
     Trust (shrunk by ``margin`` of its width at each edge) is projected to the nearest pose
-    with ``y_com = y_des`` and ``x_com = x_s`` within the limits. Returns the poses (k, n)
-    and a line per projection that failed."""
+    with ``y_com = y_des`` and ``x_com = x_s`` within the limits. ``pin = (j, value)`` holds
+    joint j at ``value`` [rad] (e.g. on a limit: poses on that face of the feasible set) and
+    drops the target x_s (the face is one dimension smaller: q_s alone spreads the poses).
+    Returns the poses (k, n) and a line per projection that failed."""
     pb = _problem(model)
+    if pin is not None:
+        j, value = pin
+        lower, upper = pb.lower.copy(), pb.upper.copy()
+        lower[j] = upper[j] = value
+        pb = dataclasses.replace(pb, lower=lower, upper=upper)
     g, lbg, ubg = _constraints(pb, y_des)
     target = ca.SX.sym("target", model.n + 1)
     g = ca.vertcat(g, pb.com[0] - target[-1])
@@ -282,8 +292,9 @@ def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin
     width = hi - lo
     poses, failed = [], []
     points = _starts(np.r_[pb.lower, lo + margin * width], np.r_[pb.upper, hi - margin * width], count, seed)
+    free = [-math.inf, math.inf] if pin is not None else [0.0, 0.0]  # bounds of x_com - x_s
     for i, point in enumerate(points):
-        sol = solver(x0=point[:-1], p=point, lbx=pb.lower, ubx=pb.upper, lbg=lbg + [0.0], ubg=ubg + [0.0])
+        sol = solver(x0=point[:-1], p=point, lbx=pb.lower, ubx=pb.upper, lbg=lbg + free[:1], ubg=ubg + free[1:])
         q = np.asarray(sol["x"]).ravel()
         status, _ = _status(solver)
         if status in _OK and _violation(model, pb, q, y_des) < 1e-8:
@@ -412,10 +423,16 @@ def _score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
 
 def _scan(model: Model, pb: "_Problem", y_des: float, fn: "_BoundsAt", count: int, seed: int, criterion: str,
           sym_tol: float) -> tuple[np.ndarray, tuple[float, float], int]:
-    """Bounds at ``count`` space-filling poses of the height manifold: the best feasible
-    pose (as evaluated, i.e. moved onto the height by ``fn``), its bounds and the number
-    of poses scanned."""
-    poses, _ = feasible_poses(model, y_des, count, seed=seed)
+    """Bounds at ``count`` space-filling poses of the height manifold and, on each face where
+    a joint is on a (finite) limit, ``max(6, count // 10)`` more (optima sit on limits, which
+    interior points never reach): the best feasible pose (as evaluated, i.e. moved onto the
+    height by ``fn``), its bounds and the number of poses scanned."""
+    poses = [feasible_poses(model, y_des, count, seed=seed)[0]]
+    for j in range(model.n):
+        for limit in (pb.lower[j], pb.upper[j]):
+            if np.isfinite(limit):
+                poses.append(feasible_poses(model, y_des, max(6, count // 10), seed=seed + 1 + j, pin=(j, limit))[0])
+    poses = np.vstack(poses)
     for q in poses:
         fn(q)
     evaluated = [fn.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
@@ -431,7 +448,8 @@ def _certificate(criterion: str, sym_tol: float, scan: tuple, q_best: np.ndarray
     s_scan, s_best = _score(criterion, b_scan, sym_tol), _score(criterion, b_best, sym_tol)
     return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
             "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
-            "matches_or_beats_scan": bool(s_best <= s_scan)}
+            "matches_or_beats_scan": bool(s_best <= s_scan),
+            "search_beats_scan": bool(s_best < s_scan)}  # False: the scan's best pose is the result
 
 
 def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,

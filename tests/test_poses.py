@@ -575,8 +575,9 @@ def test_robust_pose_is_symmetric_and_as_robust_as_the_maximin_optimum(atlas):
 
 
 def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas):
-    """The certificate: every pose of the dense scan was evaluated with the same bounds, and
-    the returned pose scores at least as well as the best of them (2 s horizon, short IPOPT)."""
+    """The certificate: every pose of the dense scan (interior and joint-limit faces) was
+    evaluated with the same bounds, and the returned pose scores at least as well as the
+    best of them (2 s horizon, short IPOPT)."""
     from balance_opt.simulate import Settings
 
     res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=4, refine=1, scan=24, settings=Settings(horizon=2.0),
@@ -584,9 +585,12 @@ def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas
     c = res.certificate
     assert c is not None and c["scan_poses"] >= 15 and c["matches_or_beats_scan"]
     assert c["score"] <= c["scan_score"]  # scores: smaller is better (-min(p+, -p-) for maximin)
+    assert c["search_beats_scan"] == (c["score"] < c["scan_score"])
     assert -c["score"][0] == pytest.approx(smaller(res.bounds)) and -c["scan_score"][0] == pytest.approx(min(c["scan_bounds"][0], -c["scan_bounds"][1]))
     assert res.to_dict()["certificate"] == c
     assert optimise_pose(atlas, 0.86, "maximin", "lqr", starts=2, refine=1, settings=Settings(horizon=1.0),
                          max_iter=1).certificate is None
+    on_limit = [q for q in feasible_poses(atlas, 0.96, 6, seed=3, pin=(1, 0.0))[0]]
+    assert on_limit and all(q[1] == 0.0 for q in on_limit)  # the knee held straight, on its limit
     with pytest.raises(PoseError, match="scan must be a whole number >= 0"):
         optimise_pose(atlas, 0.86, "maximin", "lqr", scan=-1)
