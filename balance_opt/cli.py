@@ -194,7 +194,7 @@ def cmd_bench(args) -> None:
 
     log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
-                    workers=args.workers, progress=log)
+                    workers=args.workers, progress=log, poses=args.poses)
     lines = [
         "",
         f"three-link Atlas, {out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
@@ -214,6 +214,9 @@ def cmd_bench(args) -> None:
                      f"{f['steps_per_simulation']:5.0f}/{r['steps_per_simulation']:<5.0f}  "
                      f"{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  {f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
     lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
+    for name, r in out.get("poses", {}).items():
+        lines.append(f"  robust pose ({name}, y_CoM 0.76 m): {r['seconds']:6.1f} s, {r['evaluations']} bound evaluations, "
+                     f"{r['status']}, p+ {r['p_plus']:.3f} p- {r['p_minus']:.3f} kg m/s")
     lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     _emit(args, out, "\n".join(lines))
 
@@ -226,7 +229,8 @@ def cmd_pose(args) -> None:
     progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
     strategy = None if args.criterion == "effort" else _strategy(args.strategy)
     res = optimise_pose(model, args.y_com, args.criterion, strategy,
-                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress)
+                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
+                        scan=args.scan if args.criterion != "effort" else 0)
     bounds = pose_bounds(model, res.q, tol=args.tol)
     payload = res.to_dict() | {"bounds": {k: {"p_plus": b.p_plus, "p_minus": b.p_minus} for k, b in bounds.items()}}
     what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({strategy.label})"
@@ -239,6 +243,12 @@ def cmd_pose(args) -> None:
         f"{len(res.failed_starts)} failed starts, {res.seconds:.1f} s",
         "  bounds at this pose (tol %g kg m/s):" % args.tol,
     ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s" for k, b in bounds.items()]
+    if res.certificate:
+        c = res.certificate
+        lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} the best of a dense "
+                     f"scan of {c['scan_poses']} poses (score {c['score']} vs {c['scan_score']}; "
+                     f"scan best at q = {np.round(c['scan_q'], 4).tolist()}"
+                     f"{'' if c['search_beats_scan'] else '; the result is that scan pose'})")
     _emit(args, payload, "\n".join(lines))
 
 
@@ -352,6 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
     p.add_argument("--workers", type=int, default=None, help="processes for the throughput figure [default: all cores]")
     p.add_argument("--no-numpy-bound", action="store_true", help="skip the slow numpy bound (about a minute)")
+    p.add_argument("--poses", action="store_true",
+                   help="also time one robust pose per strategy at y_CoM = 0.76 m (tens of seconds each)")
     p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     p.set_defaults(func=cmd_bench)
 
@@ -368,6 +380,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
     p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
     p.add_argument("--tol", type=float, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
+    p.add_argument("--scan", type=int, default=0,
+                   help="robust criteria: poses of a dense scan of the height manifold that the result must match "
+                        "or beat, reported as a certificate [default: 0, no scan]")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=cmd_pose)
 
