@@ -1,13 +1,13 @@
 # atlas: least-effort and robust poses and the bounds of every strategy at CoM heights of
 # 0.70, 0.80 and 0.90 of its upright CoM height (0.967 m), comparable across robots.
-# Part of studies/beyond/robots.yaml; results are regenerated, not committed.
+# Part of studies/beyond/robots.yaml (results in results/beyond/robots/).
 study: beyond-atlas
-description: atlas - poses and bounds of LQR, ATR and UTR at 0.70/0.80/0.90 of the upright CoM height.
+description: atlas - poses and bounds of LQR, ATR, UTR and MNP at 0.70/0.80/0.90 of the upright CoM height.
 robot: atlas
 heights: [0.677, 0.773, 0.87]
-poses: [effort, robust-lqr, robust-atr, robust-utr]
-bounds: {strategies: [lqr, atr, utr], tol: 0.01}
+poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
+bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}
 simulation: {horizon: 4.0, dt: 0.001, control_period: null}
 optimiser: {starts: 16, seed: 0, refine: 2, opt_tol: 0.001, max_iter: 25}
 figures: [fig4a, fig4d]
-out: results/beyond/atlas
+out: results/beyond/robots/atlas
