@@ -167,6 +167,7 @@ def task_pose(inp: dict) -> dict:
     model = _model(inp["robot"])
     kw: dict[str, Any] = {"starts": inp["starts"], "seed": inp["seed"]}
     if inp["criterion"] != "effort":
+        kw |= {"scan": inp.get("scan", 0)} if inp.get("scan") else {}
         kw |= {"refine": inp["refine"], "opt_tol": inp["opt_tol"], "max_iter": inp["max_iter"],
                "settings": _settings(inp["settings"]), "criteria": _criteria(inp["criteria"])}
     res = optimise_pose(model, inp["y_com"], inp["criterion"], inp.get("strategy"), **kw)

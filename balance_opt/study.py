@@ -187,11 +187,13 @@ class OptimiserSettings(_Section):
     refine: int = 2
     opt_tol: float = 1e-3
     max_iter: int = 25
+    scan: int = 0  # robust criteria: poses of a dense scan the result must match or beat (0: none)
 
     _starts = _positive_int("starts")
     _seed = _positive_int("seed", 0)
     _refine = _positive_int("refine")
     _max_iter = _positive_int("max_iter")
+    _scan = _positive_int("scan", 0)
 
     @field_validator("opt_tol")
     @classmethod
@@ -661,6 +663,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
         inputs: dict[str, Any] = {"robot": robot, "y_com": y, "criterion": p.criterion,
                                   **strategy_inputs(p.strategy), "starts": opt.starts, "seed": opt.seed}
         if p.criterion != "effort":
+            inputs |= {"scan": opt.scan} if opt.scan else {}
             inputs |= {"refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
                        "settings": settings, "criteria": criteria}
         specs[sid] = Spec(sid, "pose", lambda deps, inputs=inputs: inputs, (),
@@ -785,13 +788,17 @@ def _pose_rows(records, n: int) -> list[dict]:
                     "failed_starts": len(r["failed_starts"]), "evaluations": r["evaluations"]}
             if r.get("bounds"):
                 row |= {"opt_p_plus": r["bounds"]["p_plus"], "opt_p_minus": r["bounds"]["p_minus"]}
+            cert = r.get("certificate")
+            if cert:
+                row |= {"scan_poses": cert["scan_poses"], "scan_p_plus": cert["scan_bounds"][0],
+                        "scan_p_minus": cert["scan_bounds"][1], "search_beats_scan": cert["search_beats_scan"]}
             for j, (x, y) in enumerate(r["joints"]):
                 row |= {f"joint{j}_x": x, f"joint{j}_y": y}
         rows.append(row)
     cols = (["pose", "criterion", "strategy", "y_target"] + [f"q{i + 1}" for i in range(n)]
             + ["x_com", "y_com", "effort"] + [f"tau_ss{i + 1}" for i in range(n)]
             + ["solver_status", "iterations", "local_optima", "failed_starts", "evaluations", "opt_p_plus",
-               "opt_p_minus"] + [f"joint{j}_{c}" for j in range(n + 1) for c in "xy"] + ["task_status", "task_reason"])
+               "opt_p_minus", "scan_poses", "scan_p_plus", "scan_p_minus", "search_beats_scan"] + [f"joint{j}_{c}" for j in range(n + 1) for c in "xy"] + ["task_status", "task_reason"])
     return rows, cols
 
 

@@ -343,3 +343,16 @@ def test_plot_redraws_every_figure_from_the_tables_alone(reference, tmp_path):
     drawn = sorted(p.name for p in (out / "figures").iterdir())
     assert drawn == sorted(Path(f).name for f in manifest["figures"])
     assert main(["plot", str(tmp_path / "nothing")]) == 2
+
+
+def test_a_robust_pose_with_a_scan_reports_its_certificate_and_beats_or_matches_it(tmp_path):
+    """optimiser.scan reaches the pose search: poses.csv holds the scan's best bounds, and the
+    returned pose's min(p+, -p-) is at least the scan's (maximin: larger is better)."""
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("study: s\nheights: [0.76]\nposes: [maximin-lqr]\nbounds: {strategies: [lqr], tol: 0.05, check: false}\n"
+                   "simulation: {horizon: 1.0}\noptimiser: {starts: 2, refine: 1, opt_tol: 0.01, max_iter: 3, scan: 12}\n")
+    run_config(load_config(cfg), out=tmp_path / "out", workers=0, log=lambda *a, **k: None)
+    (row,) = read_csv(tmp_path / "out" / "tables" / "poses.csv")
+    assert row["task_status"] == "ok" and row["scan_poses"] > 0
+    scan_smaller = min(row["scan_p_plus"], -row["scan_p_minus"])
+    assert min(row["opt_p_plus"], -row["opt_p_minus"]) >= scan_smaller - 1e-12
