@@ -16,6 +16,6 @@ criteria:                     # what counts as surviving a push (README: "Failur
   success: final              # at rest at the horizon: |q - q_ref| < q_tol, |dq| < dq_tol
   q_tol: 0.01
   dq_tol: 0.05
-optimiser: {starts: 16, seed: 0, refine: 2, opt_tol: 0.001, max_iter: 25}
+optimiser: {starts: 16, seed: 0, refine: 2, opt_tol: 0.001, max_iter: 25, scan: 200}  # scan: the certificate
 figures: [fig4a, fig4b, fig4c, fig4d, fig4e, fig4f]
 out: results/fig4
