@@ -373,7 +373,7 @@ def _cop0_crossings(sim: Simulator) -> np.ndarray:
     model, q, n = sim.model, sim.q_ref, sim.model.n
     ps = np.array([-1.0, 0.0, 1.0])
     Q = np.tile(q, (3, 1))
-    dq = model.push(Q, ps)
+    dq = sim.initial_states(ps)[:, n:]  # the simulator's own impulse model (linear in p)
     tau = sim.controller.tau_ref - dq @ sim.controller.K[:, n:].T
     fy = model.grf(Q, dq, tau)[:, 1]
     D = np.polyfit(ps, fy, 2)

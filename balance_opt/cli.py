@@ -414,6 +414,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="robot YAML file to write")
     p.set_defaults(func=cmd_robot_from_urdf)
 
+    from .cli_maps import add_commands as add_map_commands
+
+    add_map_commands(sub, _add_common)
+
     from .study import add_plot_arguments, add_study_arguments
 
     p = sub.add_parser("study", help="run a study from a YAML file (poses, bounds, trajectories, figures)",

@@ -272,13 +272,18 @@ class Simulator:
     def run(self, pushes) -> np.ndarray:
         """Final augmented states (size, B) of a batch of pushes; runs that have
         failed are not integrated further (their summaries stop there)."""
-        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
-        aug = self.layout.initial(self.initial_states(pushes))
-        active = np.arange(len(pushes))
-        self.runs += len(pushes)
+        return self.run_states(self.initial_states(np.atleast_1d(np.asarray(pushes, dtype=float))))
+
+    def run_states(self, x0) -> np.ndarray:
+        """Final augmented states (size, B) of runs from initial states x0 = (q, dq), shape (B, 2n)
+        (any states, not only right after a push); failed runs stop early as in :meth:`run`."""
+        x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+        aug = self.layout.initial(x0)
+        active = np.arange(x0.shape[0])
+        self.runs += x0.shape[0]
         for steps in self.schedule:
             self.steps_integrated += steps * active.size
-            if active.size == len(pushes):
+            if active.size == x0.shape[0]:
                 aug = np.asarray(self._chunk_fns[steps](aug, self._theta_dm))
             else:
                 aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self._theta_dm))

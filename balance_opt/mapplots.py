@@ -1,0 +1,94 @@
+"""Figures of survival maps and basin slices (PDF and PNG, the style of :mod:`balance_opt.plots`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+from .maps import REASONS, BasinSlice, SurvivalMap  # noqa: E402
+from .plots import STYLE, save  # noqa: E402
+
+__all__ = ["plot_maps", "plot_basins", "REASON_COLORS"]
+
+REASON_COLORS = {"survived": "#a6dba0", "cop_left_rot": "#fdb863", "lift_off": "#b2abd2",
+                 "alpha_out_of_range": "#f4a582", "fall": "#d6604d", "not_recovered": "#92c5de", "other": "#bababa"}
+AXIS_LABELS = {"height": "push point height above the ankle [m]", "y_com": "CoM height y_CoM [m]"}
+_CMAP = ListedColormap([REASON_COLORS[r] for r in REASONS])
+_NORM = BoundaryNorm(np.arange(len(REASONS) + 1) - 0.5, len(REASONS))
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, float)
+    if v.size == 1:
+        return np.array([v[0] - 0.05, v[0] + 0.05])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.r_[v[0] - (mid[0] - v[0]), mid, v[-1] + (v[-1] - mid[-1])]
+
+
+def _legend(fig, used: set[int], bound: bool = True) -> None:
+    handles = [Patch(color=REASON_COLORS[REASONS[k]], label=REASONS[k].replace("_", " ")) for k in sorted(used)]
+    if bound:
+        handles.append(plt.Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
+               bbox_to_anchor=(0.5, -0.02))
+
+
+def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None = None) -> list[Path]:
+    """Survival maps side by side (one panel per strategy): cells coloured by outcome, the
+    bisected bounds of each row as black ticks; for push-height maps the CoM height dashed."""
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(maps), figsize=(3.2 * len(maps) + 0.6, 3.6), sharey=True, squeeze=False)
+        used: set[int] = set()
+        for ax, m in zip(axes[0], maps):
+            ax.pcolormesh(_edges(m.pushes), _edges(m.values), m.reasons, cmap=_CMAP, norm=_NORM, shading="flat")
+            used |= set(np.unique(m.reasons).tolist())
+            for v, (bp, bm) in zip(m.values, m.bounds):
+                for b in (bp, bm):
+                    if m.pushes.min() <= b <= m.pushes.max():
+                        ax.plot([b], [v], "k|", ms=6, mew=1.2)
+            if m.axis == "height" and "com_height" in m.meta:
+                ax.axhline(m.meta["com_height"], color="k", ls="--", lw=0.8)
+                ax.text(m.pushes.min(), m.meta["com_height"], " CoM", va="bottom", fontsize=7)
+            ax.set_title(m.strategy.upper(), fontsize=9)
+            ax.set_xlabel("impulse [kg m/s]")
+            ax.grid(False)
+        axes[0][0].set_ylabel(AXIS_LABELS.get(maps[0].axis, f"criteria.{maps[0].axis}"))
+        _legend(fig, used)
+        if title:
+            fig.suptitle(title, fontsize=9)
+        fig.tight_layout(rect=(0, 0.08, 1, 1))
+        return save(fig, path)
+
+
+def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | None = None) -> list[Path]:
+    """Basin-of-attraction slices (theta_1 - theta_1,ref, dtheta_1) side by side: cells coloured by
+    outcome, the push line (states right after CoM pushes) and the LIPM capture-point region."""
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(slices), figsize=(3.2 * len(slices) + 0.6, 3.6), sharey=True, squeeze=False)
+        used: set[int] = set()
+        for ax, b in zip(axes[0], slices):
+            ax.pcolormesh(_edges(b.angles), _edges(b.rates), b.reasons, cmap=_CMAP, norm=_NORM, shading="flat")
+            used |= set(np.unique(b.reasons).tolist())
+            ax.contour(b.angles, b.rates, b.capture.astype(float), levels=[0.5], colors="k", linestyles=":",
+                       linewidths=1.0)
+            inside = (b.push_line[:, 1] >= b.rates.min()) & (b.push_line[:, 1] <= b.rates.max())
+            ax.plot(b.push_line[inside, 0], b.push_line[inside, 1], "k-", lw=2.0)
+            ax.set_xlim(b.angles.min(), b.angles.max())
+            ax.set_ylim(b.rates.min(), b.rates.max())
+            ax.set_title(b.strategy.upper(), fontsize=9)
+            ax.set_xlabel("theta_1 - theta_1,ref [rad]")
+            ax.grid(False)
+        axes[0][0].set_ylabel("dtheta_1 [rad/s] (other states at the setpoint)")
+        _legend(fig, used, bound=False)
+        if title:
+            fig.suptitle(title + "  (solid: push line; dotted: LIPM capture point at the RoT edges)", fontsize=8)
+        fig.tight_layout(rect=(0, 0.08, 1, 1))
+        return save(fig, path)

@@ -1,0 +1,238 @@
+"""Survival maps and basin-of-attraction slices: where, and why, a push is survived.
+
+A **survival map** simulates every cell of a grid over two axes: the push magnitude p
+[kg m/s] (x axis) and one of
+
+* ``height``: the height [m] above the ankle of the point of the chain where the impulse
+  acts (:mod:`balance_opt.perturbations`); the CoM height is the paper's push;
+* ``y_com``: the CoM height [m] of the setpoint, at the least-effort pose of each height;
+* any number field of :class:`~balance_opt.simulate.Criteria` (e.g. ``fall_angle``, ``q_tol``).
+
+Each cell's outcome reason (survived or how it failed) is recorded. Every row is one
+batch of compiled rollouts (failed runs drop out early); rows run on all cores. The
+bisected bounds of each row are computed beside it (``bounds_of``, the reference path
+for point pushes) so that the map's boundary can be checked against them: along a row
+the last survived cell before the first failure lies within one grid step of the bound
+wherever survival is monotone.
+
+A **basin slice** simulates initial states on a 2-D grid of (theta_1 - theta_1,ref,
+dtheta_1) with every other state at the setpoint, and draws the push line
+p -> (q_ref, M^-1 J_com,x^T p) projected onto the slice, and the capture-point (LIPM)
+estimate x_com + v_com / omega inside the RoT, omega = sqrt(g / y_com), as a reference.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .bounds import bounds_of
+from .dynamics import Model
+from .model import Robot
+from .simulate import Criteria, Settings, Simulator
+
+__all__ = ["MapError", "SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
+
+#: outcome reasons in drawing order (a map's cell values index this tuple)
+REASONS = ("survived", "cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "other")
+
+
+class MapError(ValueError):
+    """A map request that cannot be run; the message says what to change."""
+
+
+@dataclass(frozen=True)
+class SurvivalMap:
+    """Outcomes on a grid: ``reasons[i, j]`` indexes :data:`REASONS` for ``axis`` value
+    ``values[i]`` and push ``pushes[j]`` [kg m/s]; ``bounds[i] = (p+, p-)`` bisected for row i."""
+
+    strategy: str
+    axis: str
+    values: np.ndarray
+    pushes: np.ndarray
+    reasons: np.ndarray
+    bounds: np.ndarray
+    tol: float
+    seconds: float = 0.0
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def survived(self) -> np.ndarray:
+        return self.reasons == 0
+
+    def boundary(self) -> np.ndarray:
+        """Per row, (largest survived push before the first failure going +, same going -) [kg m/s];
+        nan where the row has no such cell."""
+        out = np.full((len(self.values), 2), np.nan)
+        pos, neg = self.pushes >= 0, self.pushes <= 0
+        for i, row in enumerate(self.survived):
+            for side, mask, order in ((0, pos, 1), (1, neg, -1)):
+                idx = np.flatnonzero(mask)[np.argsort(order * self.pushes[mask])]
+                last = np.nan
+                for j in idx:
+                    if not row[j]:
+                        break
+                    last = self.pushes[j]
+                out[i, side] = last
+        return out
+
+    def to_dict(self) -> dict:
+        return {"strategy": self.strategy, "axis": self.axis, "values": self.values.tolist(),
+                "pushes": self.pushes.tolist(), "reasons": [[REASONS[k] for k in row] for row in self.reasons],
+                "bounds": self.bounds.tolist(), "tol": self.tol, "seconds": self.seconds, "meta": self.meta}
+
+
+def _reason_index(reason: str) -> int:
+    return REASONS.index(reason) if reason in REASONS else len(REASONS) - 1
+
+
+def _criteria_fields() -> list[str]:
+    return [f.name for f in fields(Criteria) if f.type in ("float", float)]
+
+
+def _simulator(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria,
+               height: float | None):
+    model = Model(Robot.from_dict(robot_dict, source="map"))
+    if height is None:
+        return Simulator(model, q_ref, strategy, settings, criteria)
+    from .perturbations import PointPushSimulator
+
+    return PointPushSimulator(model, q_ref, strategy, settings, criteria, height=height)
+
+
+def _row(args) -> tuple[list[int], tuple[float, float]]:
+    """One row of a map in a worker: outcome reasons of every push and the bisected bounds."""
+    robot_dict, q_ref, strategy, settings, criteria, height, pushes, tol = args
+    sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height)
+    reasons = [_reason_index(o.reason) for o in sim.outcomes(pushes)]
+    method = "fast" if height is None else "reference"
+    b = bounds_of(sim, tol=tol, check=False, p_max=max(abs(pushes).max() * 4, 1.0), method=method)
+    return reasons, (b.p_plus, b.p_minus)
+
+
+def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str = "height", values=None,
+                 pushes=None, settings: Settings | None = None, criteria: Criteria | None = None,
+                 tol: float | None = None, workers: int | None = None, progress=None) -> SurvivalMap:
+    """The outcome of every (axis value, push) cell; see the module docstring for ``axis``.
+
+    ``q_ref`` is the setpoint [rad] (not used for ``axis="y_com"``, whose rows are least-effort
+    poses at each height); ``values`` the axis values; ``pushes`` the impulses [kg m/s]
+    (default: 81 from -60 to 60); ``tol`` the bisection tolerance of the row bounds (default:
+    a tenth of the push spacing); ``workers`` processes (default: all cores, 0: in this process)."""
+    import time
+
+    from . import strategies
+
+    strategy = strategies.get(strategy).ref
+    settings = settings or Settings()
+    criteria = criteria or Criteria()
+    pushes = np.linspace(-60.0, 60.0, 81) if pushes is None else np.asarray(pushes, float)
+    if pushes.ndim != 1 or pushes.size < 2 or not np.all(np.isfinite(pushes)):
+        raise MapError("pushes must be at least two finite impulses [kg m/s]")
+    if values is None:
+        raise MapError(f"give the values of the map's axis {axis!r}")
+    values = np.asarray(values, float)
+    if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
+        raise MapError(f"values of {axis!r} must be a list of finite numbers")
+    step = float(np.min(np.diff(np.unique(pushes))))
+    tol = step / 10 if tol is None else float(tol)
+    robot_dict = model.robot.to_dict()
+    jobs = []
+    meta: dict = {"robot": model.robot.name}
+    if axis == "height":
+        if q_ref is None:
+            raise MapError("a push-height map needs a setpoint q_ref")
+        from .perturbations import push_point
+
+        for h in values:
+            push_point(model, q_ref, h)  # every height is on the chain, or a clear error now
+        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings, criteria, float(h), pushes, tol)
+                for h in values]
+        meta["q_ref"] = np.asarray(q_ref, float).tolist()
+        meta["com_height"] = float(model.com(np.asarray(q_ref, float))[1])
+    elif axis == "y_com":
+        from .poses import optimise_pose
+
+        poses = [optimise_pose(model, float(y)).q for y in values]
+        jobs = [(robot_dict, q, strategy, settings, criteria, None, pushes, tol) for q in poses]
+        meta["poses"] = [q.tolist() for q in poses]
+    elif axis in _criteria_fields():
+        if q_ref is None:
+            raise MapError(f"a map over criteria.{axis} needs a setpoint q_ref")
+        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings,
+                 Criteria(**{**criteria.__dict__, axis: float(v)}), None, pushes, tol) for v in values]
+        meta["q_ref"] = np.asarray(q_ref, float).tolist()
+    else:
+        raise MapError(f"unknown map axis {axis!r}; choose height, y_com or a criteria field "
+                       f"({', '.join(_criteria_fields())})")
+    t0 = time.perf_counter()
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers == 0 or len(jobs) == 1:
+        rows = []
+        for i, j in enumerate(jobs):
+            rows.append(_row(j))
+            if progress:
+                progress(i + 1, len(jobs))
+    else:
+        with ProcessPoolExecutor(min(workers, len(jobs))) as pool:
+            rows = []
+            for i, r in enumerate(pool.map(_row, jobs)):
+                rows.append(r)
+                if progress:
+                    progress(i + 1, len(jobs))
+    reasons = np.array([r[0] for r in rows], dtype=int)
+    bounds = np.array([r[1] for r in rows], dtype=float)
+    return SurvivalMap(strategies.get(strategy).name, axis, values, pushes, reasons, bounds, tol,
+                       time.perf_counter() - t0, meta)
+
+
+# ---------------------------------------------------------------------------------- basins
+@dataclass(frozen=True)
+class BasinSlice:
+    """Outcomes of initial states (q_ref + e_1 dtheta, e_1 rate) on a grid: ``reasons[i, j]``
+    for ``angles[j]`` [rad] (theta_1 - theta_1,ref) and ``rates[i]`` [rad/s] (dtheta_1);
+    ``push_line`` the states right after CoM pushes projected on the slice (pushes, 2) and
+    ``capture`` the LIPM estimate: True where x_com + v_com / omega lies in the RoT."""
+
+    strategy: str
+    angles: np.ndarray
+    rates: np.ndarray
+    reasons: np.ndarray
+    push_line: np.ndarray
+    capture: np.ndarray
+
+
+def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rates=None,
+                settings: Settings | None = None, criteria: Criteria | None = None) -> BasinSlice:
+    """Survive/fail of initial states on the (theta_1, dtheta_1) slice through the setpoint."""
+    from . import strategies
+
+    q_ref = np.asarray(q_ref, float).reshape(model.n)
+    angles = np.linspace(-0.15, 0.15, 41) if angles is None else np.asarray(angles, float)
+    rates = np.linspace(-1.0, 1.0, 41) if rates is None else np.asarray(rates, float)
+    sim = Simulator(model, q_ref, strategies.get(strategy), settings or Settings(), criteria or Criteria())
+    A, R = np.meshgrid(angles, rates)
+    n = model.n
+    x0 = np.zeros((A.size, 2 * n))
+    x0[:, :n] = q_ref
+    x0[:, 0] += A.ravel()
+    x0[:, n] = R.ravel()
+    aug = sim.run_states(x0)
+    reasons = np.array([_reason_index(sim._outcome(math.nan, aug[:, j]).reason) for j in range(A.size)])
+    ps = np.linspace(-80, 80, 161)
+    dq = model.push(np.tile(q_ref, (ps.size, 1)), ps)
+    line = np.column_stack([np.zeros(ps.size), dq[:, 0]])
+    # LIPM capture point of each grid state: x + v / omega, omega = sqrt(g / y_com)
+    q = x0[:, :n]
+    com = model.com(q)
+    J = model.com_jacobian(q)
+    v = np.einsum("bj,bj->b", J[:, 0, :], x0[:, n:])
+    omega = np.sqrt(model.robot.gravity / com[:, 1])
+    cp = com[:, 0] + v / omega
+    lo, hi = model.robot.rot
+    capture = ((cp >= lo) & (cp <= hi)).reshape(A.shape)
+    return BasinSlice(sim.strategy, angles, rates, reasons.reshape(A.shape), line, capture)

@@ -1,0 +1,162 @@
+"""Survival maps, basin slices, point impulses and animations against independent routes.
+
+* A point impulse obeys the impulse-momentum law M dq+ = J_r^T p, with J_r the derivative
+  of the point's position, here by finite differences of the joint positions; its kinetic
+  energy is p v_r / 2 (Kelvin) and at the CoM it is the CoM push.
+* A map's boundary along each row lies within one grid step of the row's bisected bound.
+* A basin slice's state at the push line equals a push; the LIPM capture region is checked
+  against its closed form.
+* An animation is read back and has the frames asked for.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from balance_opt import Model, Robot
+from balance_opt.maps import REASONS, MapError, basin_slice, survival_map
+from balance_opt.perturbations import PointPushSimulator, PushPointError, point_impulse, push_point
+from balance_opt.simulate import Settings, Simulator
+
+Q = np.array([0.3546, 1.2473, 1.6096])  # least-effort pose of Atlas at y_CoM = 0.76 m
+
+
+@pytest.fixture(scope="module")
+def atlas() -> Model:
+    return Model(Robot.atlas())
+
+
+def _point_x(model: Model, q, k: int, d: float) -> float:
+    joints = model.joint_positions(q)
+    a, b = joints[k], joints[k + 1]
+    return float(a[0] + d / model.robot.links[k].length * (b[0] - a[0]))
+
+
+@pytest.mark.parametrize("height", [0.2, 0.5, 0.9, 1.2])
+def test_a_point_impulse_obeys_impulse_momentum_and_kelvins_energy(atlas, height):
+    k, d = push_point(atlas, Q, height)
+    y = atlas.joint_positions(Q)[k, 1] + d / atlas.robot.links[k].length * np.diff(atlas.joint_positions(Q)[k:k + 2, 1])[0]
+    assert y == pytest.approx(height, abs=1e-12)
+    eps = 1e-6
+    J = np.array([(_point_x(atlas, Q + eps * e, k, d) - _point_x(atlas, Q - eps * e, k, d)) / (2 * eps)
+                  for e in np.eye(3)])
+    p = 7.0
+    dq = point_impulse(atlas, Q, [p], height)[0]
+    assert np.allclose(atlas.M(Q) @ dq, J * p, rtol=1e-7, atol=1e-7)
+    T = 0.5 * dq @ atlas.M(Q) @ dq
+    assert T == pytest.approx(0.5 * p * (J @ dq), rel=1e-7)
+
+
+def test_points_off_the_chain_are_refused(atlas):
+    with pytest.raises(PushPointError, match="not on the chain"):
+        push_point(atlas, Q, 3.0)
+    with pytest.raises(PushPointError, match="not on the chain"):
+        push_point(atlas, Q, float("nan"))  # nan is not a height
+
+
+def test_a_point_push_simulator_survives_small_pushes_and_its_bounds_shrink_with_height(atlas):
+    from balance_opt.bounds import bounds_of
+
+    low = PointPushSimulator(atlas, Q, "atr", height=0.4)
+    high = PointPushSimulator(atlas, Q, "atr", height=1.1)
+    assert low.survives([2.0, -2.0]).all()
+    b_low = bounds_of(low, tol=0.05, check=False, method="reference")
+    b_high = bounds_of(high, tol=0.05, check=False, method="reference")
+    assert b_low.p_plus > b_high.p_plus > 0 and b_low.p_minus < b_high.p_minus < 0
+
+
+def test_the_map_boundary_agrees_with_the_bisected_bounds(atlas):
+    """Along every row, the last survived cell before the first failure lies within one push step
+    (plus the bisection tolerance) of the row's bisected bound, wherever the bound is in the grid."""
+    pushes = np.linspace(-50, 50, 51)
+    step = pushes[1] - pushes[0]
+    for strategy in ("lqr", "atr"):
+        m = survival_map(atlas, Q, strategy, axis="height", values=[0.4, 0.76, 1.1], pushes=pushes,
+                         settings=Settings(horizon=2.0), workers=0)
+        assert m.reasons.shape == (3, 51) and set(np.unique(m.reasons)) <= set(range(len(REASONS)))
+        checked = 0
+        for (bp, bm), (cp, cm) in zip(m.bounds, m.boundary()):
+            for b, c in ((bp, cp), (bm, cm)):
+                if abs(b) < pushes.max() - step:
+                    assert c - m.tol <= b + 1e-9 if c >= 0 else b <= c + m.tol + 1e-9
+                    assert abs(b - c) <= step + m.tol, (strategy, b, c)
+                    checked += 1
+        assert checked >= 4
+
+
+def test_a_map_over_a_criteria_field_and_bad_axes(atlas):
+    m = survival_map(atlas, Q, "lqr", axis="fall_angle", values=[0.5, 1.5], pushes=np.linspace(-30, 30, 7),
+                     settings=Settings(horizon=1.0), workers=0)
+    assert m.reasons.shape == (2, 7)
+    with pytest.raises(MapError, match="unknown map axis 'colour'"):
+        survival_map(atlas, Q, "lqr", axis="colour", values=[1.0], workers=0)
+
+
+def test_a_basin_slice_contains_the_push_states_and_the_lipm_capture_region(atlas):
+    angles, rates = np.linspace(-0.1, 0.1, 5), np.linspace(-0.6, 0.6, 7)
+    b = basin_slice(atlas, Q, "lqr", angles=angles, rates=rates, settings=Settings(horizon=2.0))
+    assert b.reasons.shape == (7, 5)
+    # the slice state (0, rate) with rate = dtheta_1 of a push is not that push (the other rates differ),
+    # but the push line's rates are the push's dtheta_1
+    p = 10.0
+    assert np.interp(p, np.linspace(-80, 80, 161), b.push_line[:, 1]) == pytest.approx(atlas.push(Q, p)[0], rel=1e-9)
+    # capture region by its closed form at one cell
+    i, j = 2, 3
+    q = Q.copy()
+    q[0] += angles[j]
+    dq = np.zeros(3)
+    dq[0] = rates[i]
+    x, y = atlas.com(q)
+    v = atlas.com_jacobian(q)[0] @ dq
+    cp = x + v / np.sqrt(atlas.robot.gravity / y)
+    assert b.capture[i, j] == (atlas.robot.rot[0] <= cp <= atlas.robot.rot[1])
+    # the slice's centre is the setpoint at rest: survived
+    assert b.reasons[3, 2] == 0
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "balance_opt", *args], capture_output=True, text=True)
+
+
+def test_cli_map_and_animate_write_their_files(tmp_path):
+    r = _cli("map", "--pose", ",".join(map(str, Q)), "--strategy", "lqr,atr", "--values", "0.5,0.9",
+             "--pushes=-30:30:10", "--horizon", "1", "--workers", "0", "--out", str(tmp_path / "m.pdf"), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert [m["strategy"] for m in out["maps"]] == ["lqr", "atr"] and out["cells"] == 2 * 2 * 7
+    assert (tmp_path / "m.pdf").exists() and (tmp_path / "m.png").exists()
+    gif = tmp_path / "a.gif"
+    r = _cli("animate", "--pose", ",".join(map(str, Q)), "--push", "30", "--strategy", "lqr,atr", "--horizon", "1",
+             "--fps", "10", "--out", str(gif), "--filmstrip", str(tmp_path / "f.pdf"), "--times", "0,0.5")
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == 11  # 0, 0.1, ..., 1.0 s
+    assert (tmp_path / "f.pdf").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["animate", "--y-com", "0.76", "--push", "3", "--out", "x.avi"], "unknown animation format '.avi'"),
+    (["map", "--y-com", "0.76", "--values", "1:0:0.1"], "--values must be START:STOP:STEP"),
+    (["map", "--y-com", "0.76", "--values", "3.0"], "push height 3 m is not on the chain"),
+])
+def test_cli_map_and_animate_refuse_bad_input_in_one_line(args, message):
+    r = _cli(*args)
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch):
+    import shutil
+
+    from balance_opt.animate import AnimationError, animate
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    tr = Simulator(atlas, Q, "lqr", Settings(horizon=0.2)).trajectory(1.0)
+    with pytest.raises(AnimationError, match="needs ffmpeg"):
+        animate(atlas, [tr], tmp_path / "a.mp4")
