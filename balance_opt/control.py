@@ -17,7 +17,7 @@ import scipy.linalg
 
 from .dynamics import Model, symbolic
 
-__all__ = ["LQR", "ControlError", "linearise", "lqr_gain"]
+__all__ = ["LQR", "ControlError", "linearise", "lqr_gain", "link_angle_map"]
 
 
 class ControlError(ValueError):
@@ -43,6 +43,12 @@ def linearise(model: Model, q_ref) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(A), np.asarray(B)
 
 
+def link_angle_map(signs) -> np.ndarray:
+    """L with phi = L q: the absolute link angles from the relative joint angles, L[i, k] = s_k for k <= i."""
+    n = len(signs)
+    return np.tril(np.ones((n, n))) * np.asarray(signs, dtype=float)[None, :]
+
+
 def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
     """K = R^-1 B^T X and the closed-loop eigenvalues eig(A - B K) [1/s], X the stabilising
     solution of the continuous algebraic Riccati equation A^T X + X A - X B R^-1 B^T X + Q = 0.
@@ -66,6 +72,12 @@ class LQR:
         Setpoint pose [rad].
     Q, R : arrays, optional
         Weights (2n x 2n, n x n); default the paper's ``diag(1 I, 0 I)`` and ``0.1 I``.
+    coordinates : "relative" or "absolute"
+        What Q and R weigh: ``relative`` (the paper's Eq. (1)): the joint angles q, rates dq
+        and the torques tau conjugate to q; ``absolute``: the link angles phi = L q
+        (``phi_i = sum_{k<=i} s_k q_k``), their rates, and the torques conjugate to phi,
+        ``tau_phi = L^-T tau``, as models written in segment angles weigh them. The gain K
+        always acts on x = (q, dq) and gives tau.
 
     Attributes
     ----------
@@ -77,6 +89,7 @@ class LQR:
     q_ref: np.ndarray
     Q: np.ndarray | None = None
     R: np.ndarray | None = None
+    coordinates: str = "relative"
     K: np.ndarray = field(init=False)
     tau_ref: np.ndarray = field(init=False)
     A: np.ndarray = field(init=False)
@@ -94,11 +107,23 @@ class LQR:
             raise ControlError("Q must be a finite, symmetric positive semi-definite matrix; check the state weights")
         if not (np.all(np.isfinite(R)) and np.allclose(R, R.T)) or np.linalg.eigvalsh(R).min() <= 0:
             raise ControlError("R must be a finite, symmetric positive definite matrix (a positive weight on every torque)")
+        if self.coordinates not in ("relative", "absolute"):
+            raise ControlError(f"coordinates must be 'relative' (joint angles) or 'absolute' (link angles), "
+                               f"got {self.coordinates!r}")
+        if self.coordinates == "absolute":
+            # x_phi = T x with T = diag(L, L); tau = L^T tau_phi, so the same costs in x and tau are
+            # T^T Q T and L^-1 R L^-T
+            L = link_angle_map(self.model.signs)
+            T = scipy.linalg.block_diag(L, L)
+            Linv = np.linalg.inv(L)
+            Q_x, R_tau = T.T @ Q @ T, Linv @ R @ Linv.T
+        else:
+            Q_x, R_tau = Q, R
         A, B = linearise(self.model, q_ref)
         if not np.all(np.isfinite(A)) or not np.all(np.isfinite(B)):
             raise ControlError(f"the linearisation at q_ref={q_ref.tolist()} is not finite; choose another pose")
         try:
-            K, poles = lqr_gain(A, B, Q, R)
+            K, poles = lqr_gain(A, B, Q_x, 0.5 * (R_tau + R_tau.T))
         except (ValueError, np.linalg.LinAlgError) as exc:  # scipy's "no stabilising solution" and friends
             raise ControlError(
                 f"no LQR gain at q_ref={np.round(q_ref, 6).tolist()}: the linearisation is not stabilisable "

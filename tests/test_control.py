@@ -239,3 +239,28 @@ def test_designing_an_lqr_does_not_import_python_control():
             "LQR(Model(Robot.atlas()), np.array([0.2, 0.5, 0.3])); print('control' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles():
+    """coordinates='absolute': Q weighs (phi, dphi) and R the torques conjugate to phi. Independent
+    route: transform the linearisation itself to x_phi = T x, u = tau_phi (tau = L^T u), design
+    there with python-control, and map the gain back, K = L^T K_phi T."""
+    import control as ct
+    import scipy.linalg
+
+    from balance_opt.control import LQR, link_angle_map, linearise
+
+    model = Model(Robot.atlas())
+    q = np.array([0.3546, 1.2473, 1.6096])
+    Q = np.diag([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+    R = np.diag([0.1, 0.2, 0.05])
+    L = link_angle_map(model.signs)
+    T = scipy.linalg.block_diag(L, L)
+    A, B = linearise(model, q)
+    A_phi, B_phi = T @ A @ np.linalg.inv(T), T @ B @ L.T
+    K_phi, _, _ = ct.lqr(A_phi, B_phi, Q, R)
+    ours = LQR(model, q, Q, R, coordinates="absolute")
+    assert np.allclose(ours.K, L.T @ np.asarray(K_phi) @ T, rtol=1e-8, atol=1e-8)
+    assert not np.allclose(ours.K, LQR(model, q, Q, R).K, rtol=1e-3)  # the two structures really differ
+    with pytest.raises(ControlError, match="coordinates must be 'relative'"):
+        LQR(model, q, coordinates="segment")
