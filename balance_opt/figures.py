@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from .plots import STRATEGY_COLORS, STYLE, plot_trajectory, save, strategy_color, strategy_order  # noqa: E402
 
-__all__ = ["draw", "FIGURES", "headline_numbers", "write_comparison", "pose_name"]
+__all__ = ["draw", "FIGURES", "headline_numbers", "write_comparison", "pose_name", "draw_maps", "draw_animations"]
 
 POSE_MARKERS = {"effort": "o", "robust-lqr": "s", "robust-atr": "^", "robust-utr": "v", "robust-mnp": "D"}
 POSE_COLORS = {"effort": "tab:green", "robust-lqr": "tab:gray", "robust-atr": "tab:blue", "robust-utr": "tab:orange",
@@ -215,6 +215,9 @@ def _trajectories(tables: dict) -> dict[tuple, SimpleNamespace]:
             tau=np.array([[r[f"tau{i + 1}"] for i in range(n)] for r in rows]),
             cop=np.array([r["cop"] for r in rows]),
             com=np.array([[r["x_com"], r["y_com"]] for r in rows]),
+            q=np.array([[r[f"q{i + 1}"] for i in range(n)] for r in rows]),
+            grf=np.array([[r["fx"], r["fy"]] for r in rows]),
+            mode=np.array([r["mode"] for r in rows]),
             strategy=key[2],
             outcome=SimpleNamespace(survived=bool(o.get("survived")), reason=o.get("reason", "?"),
                                     t_fail=o.get("t_fail"), last_switch_s=o.get("last_switch_s")),
@@ -542,3 +545,71 @@ def write_comparison(folder: str | Path, numbers: dict[str, dict]) -> Path:
     path = folder / "comparison.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+# ------------------------------------------------------------- maps and animations
+def draw_maps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """One figure per (map, pose, height): the strategies' survival maps side by side (study ``maps``)."""
+    from .mapplots import plot_maps
+    from .maps import REASONS, SurvivalMap
+
+    rows = tables.get("maps") or []
+    specs = {m["name"]: m for m in manifest["config"].get("maps", [])}
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["map"], r["pose"], r["y_target"]), []).append(r)
+    written: list[Path] = []
+    several = {k[0]: sum(1 for g in groups if g[0] == k[0]) > 1 for k in groups}
+    for (name, pose, y), cells in sorted(groups.items()):
+        maps = []
+        for s in strategy_order({c["strategy"] for c in cells}):
+            mine = [c for c in cells if c["strategy"] == s]
+            values = np.array(sorted({c["value"] for c in mine}))
+            pushes = np.array(sorted({c["push"] for c in mine}))
+            reasons = np.full((values.size, pushes.size), len(REASONS) - 1, dtype=int)
+            bounds = np.full((values.size, 2), np.nan)
+            for c in mine:
+                i, j = np.searchsorted(values, c["value"]), np.searchsorted(pushes, c["push"])
+                reasons[i, j] = REASONS.index(c["reason"]) if c["reason"] in REASONS else len(REASONS) - 1
+                bounds[i] = (c["p_plus"], c["p_minus"])
+            axis = mine[0]["axis"]
+            meta = {}
+            com = [p for p in _ok(tables["poses"]) if p["pose"] == pose and p["y_target"] == y]
+            if axis == "height" and com:
+                meta["com_height"] = com[0]["y_com"]
+            maps.append(SurvivalMap(s, axis, values, pushes, reasons, bounds, 0.0, 0.0, meta))
+        stem = name + (f"_{pose}_y{y:g}" if several[name] else "")
+        title = (f"survival map '{name}': {pose_name(pose)} pose at y_CoM = {y:g} m"
+                 + (f" ({specs[name]['axis']})" if name in specs and specs[name]["axis"] != "height" else ""))
+        written += plot_maps(maps, folder / stem, title=title)
+    return written
+
+
+def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """The study's ``animations``: one GIF/MP4 (and filmstrip) per (animation, height) from the
+    sampled trajectories; the robot from the manifest."""
+    specs = manifest["config"].get("animations", [])
+    if not specs:
+        return []
+    from .animate import animate, filmstrip
+    from .dynamics import Model
+    from .model import Robot
+
+    model = Model(Robot.from_dict(manifest["robot"], source="manifest"))
+    trajs = _trajectories(tables)
+    written: list[Path] = []
+    for a in specs:
+        heights = sorted({k[1] for k in trajs if k[0] == a["pose"] and k[4] == a["push"] and not k[3]})
+        for y in heights:
+            items = [trajs[k] for k in sorted(trajs, key=lambda k: strategy_order({k[2] for k in trajs}).index(k[2]))
+                     if k[0] == a["pose"] and k[1] == y and k[4] == a["push"] and not k[3] and k[2] in a["strategies"]]
+            if not items:
+                continue
+            stem = a["name"] + (f"_y{y:g}" if len(heights) > 1 else "")
+            title = f"push {a['push']:g} kg m/s at the CoM, {pose_name(a['pose'])} pose at y_CoM = {y:g} m"
+            folder.mkdir(parents=True, exist_ok=True)
+            written.append(animate(model, items, folder / f"{stem}.{a.get('format', 'gif')}", fps=a.get("fps", 20.0),
+                                   duration=a.get("duration"), title=title))
+            if a.get("filmstrip"):
+                written += filmstrip(model, items, folder / f"{stem}_filmstrip", times=a["filmstrip"], title=title)
+    return written

@@ -236,3 +236,8 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     lo, hi = model.robot.rot
     capture = ((cp >= lo) & (cp <= hi)).reshape(A.shape)
     return BasinSlice(sim.strategy, angles, rates, reasons.reshape(A.shape), line, capture)
+
+
+def map_axes(study: bool = False) -> tuple[str, ...]:
+    """The axes a map can have (``y_com`` only outside studies, whose heights are their own axis)."""
+    return ("height",) + (() if study else ("y_com",)) + tuple(_criteria_fields())

@@ -51,7 +51,8 @@ __all__ = ["Spec", "Record", "TaskStore", "TaskFailure", "task_key", "code_finge
 RECORD_FORMAT = 1
 
 # Expected seconds per task class before any has been timed (for the time-left estimate).
-DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "bound": 0.5, "trajectory": 0.5}
+DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "bound": 0.5, "trajectory": 0.5,
+                "map_row": 1.0}
 
 # The modules whose code decides a task's result; their source enters every task key.
 _NUMERICAL_MODULES = ("model", "dynamics", "control", "strategies", "rollout", "compiled", "simulate", "bounds",
@@ -211,7 +212,32 @@ def task_trajectory(inp: dict) -> dict:
     return out
 
 
-TASKS: dict[str, Callable[[dict], dict]] = {"pose": task_pose, "bound": task_bound, "trajectory": task_trajectory}
+def task_map_row(inp: dict) -> dict:
+    """One row of a survival map: the outcome reason of every push at one axis value, and the
+    row's bisected bounds (see :mod:`balance_opt.maps`)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from .maps import _row
+
+    settings, criteria = _settings(inp["settings"]), _criteria(inp["criteria"])
+    height = None
+    if inp["axis"] == "height":
+        height = inp["value"]
+    else:
+        criteria = replace(criteria, **{inp["axis"]: inp["value"]})
+    pushes = np.asarray(inp["pushes"], float)
+    step = float(np.min(np.diff(np.unique(pushes))))
+    from .maps import REASONS
+
+    reasons, (p_plus, p_minus) = _row((inp["robot"], np.asarray(inp["q"], float), inp["strategy"], settings, criteria,
+                                       height, pushes, step / 10))
+    return {"pushes": pushes.tolist(), "reasons": [REASONS[k] for k in reasons], "p_plus": p_plus, "p_minus": p_minus}
+
+
+TASKS: dict[str, Callable[[dict], dict]] = {"pose": task_pose, "bound": task_bound, "trajectory": task_trajectory,
+                                            "map_row": task_map_row}
 
 
 def execute(kind: str, inputs: dict) -> dict:

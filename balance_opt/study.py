@@ -244,6 +244,75 @@ class TrajectorySpec(_Section):
         return self
 
 
+class MapSpec(_Section):
+    """A survival map (:mod:`balance_opt.maps`) at the poses of one criterion: push magnitudes
+    ``pushes`` [kg m/s] x ``values`` of ``axis`` (``height``: the push point height [m], or a
+    number field of the failure criteria), per strategy; each (height, strategy, value) row is a task."""
+
+    name: str
+    pose: str = "effort"
+    heights: list[float] | None = None
+    strategies: list[Strategy] = Field(default_factory=_builtin_strategies)
+    axis: str = "height"
+    values: list[float]
+    pushes: list[float]
+
+    @field_validator("values", "pushes", mode="before")
+    @classmethod
+    def _ranges(cls, v: Any) -> Any:
+        return HeightRange.model_validate(v).values() if isinstance(v, dict) else v
+
+    @model_validator(mode="after")
+    def _check(self) -> "MapSpec":
+        from .maps import map_axes
+
+        if self.axis not in map_axes(study=True):
+            raise ValueError(f"axis {self.axis!r} is not a map axis; choose one of {', '.join(map_axes(study=True))}")
+        for key in ("values", "pushes"):
+            v = getattr(self, key)
+            if len(v) < 1 or not all(math.isfinite(x) for x in v):
+                raise ValueError(f"{key} must be a non-empty list (or {{start, stop, step}}) of finite numbers")
+        if len(self.pushes) < 2:
+            raise ValueError("pushes needs at least two impulses [kg m/s]")
+        if not _NAME.match(self.name):
+            raise ValueError(f"name {self.name!r}: use letters, digits, '_', '-', '.' (it names files)")
+        return self
+
+
+class AnimationSpec(_Section):
+    """An animation (GIF/MP4) of one push per strategy at the poses of one criterion, drawn from the
+    sampled trajectories (planned here like a trajectories entry), and an optional filmstrip."""
+
+    name: str
+    pose: str = "effort"
+    heights: list[float] | None = None
+    strategies: list[Strategy] = Field(default_factory=_builtin_strategies)
+    push: float
+    format: Literal["gif", "mp4"] = "gif"
+    fps: float = 20.0
+    duration: float | None = None
+    filmstrip: list[float] | None = None
+    sample_every: int = 5
+
+    _sample_every = _positive_int("sample_every")
+
+    @model_validator(mode="after")
+    def _check(self) -> "AnimationSpec":
+        if not math.isfinite(self.push):
+            raise ValueError(f"push must be a finite impulse [kg m/s], got {self.push}")
+        if not (math.isfinite(self.fps) and self.fps > 0):
+            raise ValueError(f"fps must be > 0, got {self.fps}")
+        if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be > 0 s, got {self.duration}")
+        if not _NAME.match(self.name):
+            raise ValueError(f"name {self.name!r}: use letters, digits, '_', '-', '.' (it names files)")
+        return self
+
+    def trajectory(self) -> "TrajectorySpec":
+        return TrajectorySpec(pose=self.pose, heights=self.heights, strategies=self.strategies, pushes=[self.push],
+                              samples=True, sample_every=self.sample_every)
+
+
 class HeightRange(_Section):
     start: float
     stop: float
@@ -272,6 +341,8 @@ class StudyConfig(_Section):
     criteria: FailureCriteria = FailureCriteria()
     optimiser: OptimiserSettings = OptimiserSettings()
     trajectories: list[TrajectorySpec] = []
+    maps: list[MapSpec] = []
+    animations: list[AnimationSpec] = []
     figures: list[Literal[FIGURE_NAMES]] = []  # type: ignore[valid-type]
     out: str | None = None
 
@@ -530,6 +601,10 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
         for t, tr in enumerate(cfg.trajectories):
             for i, h in enumerate(tr.heights or []):
                 heights[(f"trajectories[{t}].heights", i)] = h
+        for key, entries in (("maps", cfg.maps), ("animations", cfg.animations)):
+            for t, e in enumerate(entries):
+                for i, h in enumerate(e.heights or []):
+                    heights[(f"{key}[{t}].heights", i)] = h
         for (key, i), h in heights.items():
             if not reach[0] - 1e-9 <= h <= reach[1] + 1e-9:
                 problems.append(f"{key}[{i}]: no pose of robot {robot.name!r} has its CoM at {h:g} m within the "
@@ -589,6 +664,13 @@ def _semantic(cfg: StudyConfig) -> list[str]:
             where = "bounds.locked" if pf.locked else "bounds.strategies"
             problems.append(f"trajectories[{t}].push_from: the study finds no {'locked ' if pf.locked else ''}"
                             f"{pf.strategy} bound; add {pf.strategy} to {where}")
+    names = [m.name for m in cfg.maps] + [a.name for a in cfg.animations]
+    if len(set(names)) != len(names):
+        problems.append(f"maps, animations: names must differ (each names a figure file), got {names}")
+    for key, entries in (("maps", cfg.maps), ("animations", cfg.animations)):
+        for i, e in enumerate(entries):
+            if e.pose not in labels:
+                problems.append(f"{key}[{i}].pose: {e.pose!r} is not among this study's poses {labels}")
     for name in cfg.figures:
         need = _figure_needs(name, cfg, labels, bounds)
         if need:
@@ -694,7 +776,8 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
                 bound_spec(label, y, s, False)
             for s in cfg.bounds.locked:
                 bound_spec(label, y, s, True)
-    for t, tr in enumerate(cfg.trajectories):
+    # animations are drawn from sampled trajectories, planned like trajectories entries
+    for t, tr in enumerate(list(cfg.trajectories) + [a.trajectory() for a in cfg.animations]):
         for y in (tr.heights or cfg.heights):
             pid = pose_spec(tr.pose, y)
             for s in tr.strategies:
@@ -728,6 +811,21 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
                     specs[sid] = Spec(sid, "trajectory", build, deps, "trajectory",
                                       {"pose": tr.pose, "y_target": y, "strategy": s, "locked": tr.locked,
                                        "push_from": push_from, "pose_id": pid, "entry": t, "samples": tr.samples})
+    for mp in cfg.maps:
+        for y in (mp.heights or cfg.heights):
+            pid = pose_spec(mp.pose, y)
+            for s in mp.strategies:
+                for v in mp.values:
+                    sid = f"{prefix}map:{mp.name}:{mp.pose}@{_hkey(y)}:{s}:{mp.axis}={v!r}"
+
+                    def build(deps, pid=pid, s=s, v=v, mp=mp):
+                        return {"robot": robot, "q": deps[pid]["q"], **strategy_inputs(s), "settings": settings,
+                                "criteria": criteria, "axis": mp.axis, "value": float(v),
+                                "pushes": [float(p) for p in mp.pushes]}
+
+                    specs[sid] = Spec(sid, "map_row", build, (pid,), "map_row",
+                                      {"map": mp.name, "pose": mp.pose, "y_target": y, "strategy": s, "axis": mp.axis,
+                                       "value": float(v), "pose_id": pid})
     return list(specs.values())
 
 
@@ -872,7 +970,20 @@ def _sample_rows(records, n: int) -> list[dict]:
     return rows, cols
 
 
-TABLES = ("poses", "bounds", "outcomes", "trajectories", "tasks")
+def _map_rows(records) -> tuple[list[dict], list[str]]:
+    """One row per map cell: the outcome reason of the push at the row's axis value."""
+    rows = []
+    for rec in records:
+        m, r = rec.spec.meta, rec.result
+        if rec.status != "ok" or not r:
+            continue
+        base = {"map": m["map"], "pose": m["pose"], "y_target": m["y_target"], "strategy": m["strategy"],
+                "axis": m["axis"], "value": m["value"], "p_plus": r["p_plus"], "p_minus": r["p_minus"]}
+        rows += [base | {"push": p, "reason": reason} for p, reason in zip(r["pushes"], r["reasons"])]
+    return rows, ["map", "pose", "y_target", "strategy", "axis", "value", "push", "reason", "p_plus", "p_minus"]
+
+
+TABLES = ("poses", "bounds", "outcomes", "trajectories", "maps", "tasks")
 
 
 def write_tables(folder: Path, study: LoadedStudy, records: list) -> dict[str, list[dict]]:
@@ -886,12 +997,13 @@ def write_tables(folder: Path, study: LoadedStudy, records: list) -> dict[str, l
         r = by_id.get(pid)
         return r.result if r is not None and r.status == "ok" else None
 
-    kinds = {k: [r for r in records if r.spec.kind == k] for k in ("pose", "bound", "trajectory")}
+    kinds = {k: [r for r in records if r.spec.kind == k] for k in ("pose", "bound", "trajectory", "map_row")}
     built = {
         "poses": _pose_rows(kinds["pose"], n),
         "bounds": _bound_rows(kinds["bound"], pose_of),
         "outcomes": _outcome_rows(kinds["trajectory"], pose_of, n),
         "trajectories": _sample_rows(kinds["trajectory"], n),
+        "maps": _map_rows(kinds["map_row"]),
         "tasks": ([{"id": r.spec.id, "kind": r.spec.kind, "class": r.spec.cost, "key": r.key, "status": r.status,
                     "cached": r.cached, "seconds": r.seconds, "reason": r.reason} for r in records],
                   ["id", "kind", "class", "key", "status", "cached", "seconds", "reason"]),
@@ -989,9 +1101,10 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         specs += ps
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     machine_before = _machine()
-    count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory")}
+    count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory", "map_row")}
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
-        f"{count['trajectory']} trajectories) -> {out}")
+        f"{count['trajectory']} trajectories" + (f", {count['map_row']} map rows" if count["map_row"] else "")
+        + f") -> {out}")
     try:
         summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
         return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log)
@@ -1065,6 +1178,14 @@ def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
             log(f"figure {name} of {manifest['name']} could not be drawn: {type(exc).__name__}: {exc}")
             continue
         written += [os.path.relpath(p, folder) for p in paths]
+    from .figures import draw_animations, draw_maps
+
+    for drawer in (draw_maps, draw_animations):
+        try:
+            written += [os.path.relpath(p, folder) for p in drawer(tables, manifest, folder / "figures")]
+        except Exception as exc:  # noqa: BLE001
+            log(f"{drawer.__name__.replace('draw_', '')} of {manifest['name']} could not be drawn: "
+                f"{type(exc).__name__}: {exc}")
     return written
 
 
@@ -1111,9 +1232,9 @@ def cmd_study(args) -> None:
     config = load_config(args.config)
     if args.check:
         specs = [s for st in config.studies for s in plan(st, f"{st.name}/")]
-        count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory")}
+        count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory", "map_row")}
         print(f"{args.config}: valid {config.kind} {config.name!r}; {len(specs)} tasks ({count['pose']} poses, "
-              f"{count['bound']} bounds, {count['trajectory']} trajectories)")
+              f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows)")
         return
     run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
                figures=not args.no_figures)

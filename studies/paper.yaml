@@ -4,5 +4,5 @@
 #   balance-opt study studies/paper.yaml            (about 5-10 min on 2 cores)
 suite: paper
 description: All figures of Giftthaler & Byl (Figs. 4a-f, 5, 6, 7a-b).
-studies: [fig4.yaml, fig5.yaml, fig6.yaml, fig7.yaml]
+studies: [fig4.yaml, fig5.yaml, fig6.yaml, fig7.yaml, maps.yaml]
 out: results

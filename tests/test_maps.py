@@ -160,3 +160,52 @@ def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch):
     tr = Simulator(atlas, Q, "lqr", Settings(horizon=0.2)).trajectory(1.0)
     with pytest.raises(AnimationError, match="needs ffmpeg"):
         animate(atlas, [tr], tmp_path / "a.mp4")
+
+
+def test_a_study_with_maps_and_animations_runs_resumes_and_draws(tmp_path):
+    from PIL import Image
+
+    from balance_opt.study import load_config, read_study, run_config
+
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text(
+        "study: s\nheights: [0.76]\nposes: [effort]\nbounds: {strategies: [lqr], tol: 0.05, check: false}\n"
+        "simulation: {horizon: 1.0}\noptimiser: {starts: 2}\n"
+        "maps:\n  - {name: m, strategies: [lqr, atr], axis: height, values: {start: 0.4, stop: 1.0, step: 0.3},\n"
+        "     pushes: {start: -30, stop: 30, step: 10}}\n"
+        "animations:\n  - {name: a, strategies: [lqr, atr], push: 30, fps: 10, filmstrip: [0, 0.5]}\n")
+    log = []
+    run_config(load_config(cfg), out=tmp_path / "out", workers=0, log=log.append)
+    _, tables = read_study(tmp_path / "out")
+    cells = tables["maps"]
+    assert len(cells) == 2 * 3 * 7 and {c["strategy"] for c in cells} == {"lqr", "atr"}
+    figures = tmp_path / "out" / "figures"
+    assert (figures / "m.pdf").exists() and (figures / "a_filmstrip.pdf").exists()
+    with Image.open(figures / "a.gif") as im:
+        assert im.n_frames == 11
+    # the map's cells are the API's
+    m = survival_map(Model(Robot.atlas()), _pose_of(tables), "atr", axis="height",
+                     values=[0.4, 0.7, 1.0], pushes=np.arange(-30, 31, 10.0), settings=Settings(horizon=1.0), workers=0)
+    api = {(v, p): REASONS[m.reasons[i, j]] for i, v in enumerate(m.values) for j, p in enumerate(m.pushes)}
+    assert all(api[(c["value"], c["push"])] == c["reason"] for c in cells if c["strategy"] == "atr")
+    # a rerun reuses every task
+    log.clear()
+    run_config(load_config(cfg), out=tmp_path / "out", workers=0, log=log.append)
+    assert any("6 reused" in line for line in log if "map_row" in line), log
+
+
+def _pose_of(tables) -> np.ndarray:
+    (row,) = [r for r in tables["poses"] if r["pose"] == "effort"]
+    return np.array([row["q1"], row["q2"], row["q3"]])
+
+
+def test_study_maps_refuse_bad_axes_and_unknown_poses(tmp_path):
+    from balance_opt.study import ConfigError, load_config
+
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("study: s\nheights: [0.76]\nmaps:\n  - {name: m, axis: colour, values: [1], pushes: [1, 2]}\n")
+    with pytest.raises(ConfigError, match="axis 'colour' is not a map axis"):
+        load_config(cfg)
+    cfg.write_text("study: s\nheights: [0.76]\nanimations:\n  - {name: a, pose: robust-atr, push: 30}\n")
+    with pytest.raises(ConfigError, match=r"animations\[0\].pose: 'robust-atr' is not among this study's poses"):
+        load_config(cfg)
