@@ -140,7 +140,7 @@ def test_the_shipped_studies_are_valid():
         cfg = load_config(root / f"{name}.yaml")
         assert cfg.studies
     paper = load_config(root / "paper.yaml")
-    assert [s.name for s in paper.studies] == ["fig4", "fig5", "fig6", "fig7"]
+    assert [s.name for s in paper.studies] == ["fig4", "fig5", "fig6", "fig7", "maps"]
     figures = {f for s in paper.studies for f in s.config.figures}
     assert figures == {"fig4a", "fig4b", "fig4c", "fig4d", "fig4e", "fig4f", "fig5", "fig6", "fig7a", "fig7b"}
 
