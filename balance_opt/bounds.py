@@ -31,6 +31,12 @@ this on about 100 random poses x every strategy; where survival is not monotone 
 boundary, both answers are boundaries and may differ by more than tol.) Runs that fail
 stop within a chunk of their failure (failed runs drop out of the batch per chunk).
 
+Each side also says what limits it (:class:`Limit`): the outcome, at the reference step, of
+the smallest failed push found just beyond the bound (at most ``tol`` beyond it): its reason
+(``cop_left_rot``, ``lift_off``, ``fall``, ``alpha_out_of_range``, ``not_recovered``), the time
+of the failure and, for ``not_recovered``, its residual at the horizon. A side capped at p_max
+has reason ``"p_max"``; both sides of an unpushed robot that fails have the reason of p = 0.
+
 With ``check`` the monotonicity assumption is tested at 0.25, 0.5 and 0.75 of each
 bound, and any violation is reported in ``Bounds.notes``; the fast path runs these probes
 at the coarse step and reports a violation only once the reference step confirms it.
@@ -38,14 +44,17 @@ at the coarse step and reports a violation only once the reference step confirms
 
 from __future__ import annotations
 
-from dataclasses import dataclass, asdict
+from dataclasses import dataclass, asdict, replace
 
 import numpy as np
 
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
 
-__all__ = ["Bounds", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT"]
+__all__ = ["Bounds", "Limit", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT", "REASONS"]
+
+# every reason a Limit can give (the failure reasons of an Outcome, and a side capped at p_max)
+REASONS = ("cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "p_max")
 
 METHODS = ("fast", "reference")
 COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
@@ -56,11 +65,31 @@ PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity ch
 
 
 @dataclass(frozen=True)
+class Limit:
+    """What ends the first failing push just beyond a bound: that push [kg m/s] (signed; None
+    when capped at p_max), the reason (see :data:`REASONS`), the time of the failure t_fail [s]
+    (the horizon for ``not_recovered``) and for ``not_recovered`` the residual at the horizon
+    (:attr:`Outcome.residual <balance_opt.simulate.Outcome.residual>`, else None)."""
+
+    push: float | None
+    reason: str
+    t_fail: float | None = None
+    residual: tuple[float, float] | None = None
+
+    @classmethod
+    def of(cls, outcome) -> "Limit":
+        return cls(float(outcome.push), outcome.reason, outcome.t_fail,
+                   None if outcome.residual is None else tuple(float(v) for v in outcome.residual))
+
+
+@dataclass(frozen=True)
 class Bounds:
     """p_plus >= 0 and p_minus <= 0 [kg m/s], the number of simulations used, and notes.
 
     ``steps`` is the number of RK4 steps integrated over all those simulations (0 where
-    not counted) and ``method`` the path that found the bounds ("fast" or "reference")."""
+    not counted) and ``method`` the path that found the bounds ("fast" or "reference").
+    ``limit_plus`` and ``limit_minus`` say what limits each side (:class:`Limit`; None where
+    not asked for, ``limits=False``)."""
 
     strategy: str
     p_plus: float
@@ -71,6 +100,8 @@ class Bounds:
     notes: tuple[str, ...] = ()
     steps: int = 0
     method: str = "reference"
+    limit_plus: Limit | None = None
+    limit_minus: Limit | None = None
 
     @property
     def symmetric_cost(self) -> float:
@@ -159,9 +190,21 @@ def _start(guess, tol: float, p_max: float, spread: float) -> list[_Side]:
 
 
 def _unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:
-    reason = sim.outcomes([0.0])[0].reason
-    return Bounds(sim.strategy, 0.0, 0.0, tol, sims + 1, True, (f"the unpushed robot already fails ({reason})",),
-                  method=method)
+    outcome = sim.outcomes([0.0])[0]
+    limit = Limit.of(outcome)
+    return Bounds(sim.strategy, 0.0, 0.0, tol, sims + 1, True,
+                  (f"the unpushed robot already fails ({outcome.reason})",), method=method,
+                  limit_plus=limit, limit_minus=limit)
+
+
+def _limits(sim, sides: list[_Side]) -> tuple[dict[int, Limit], int]:
+    """Each side's :class:`Limit`: the outcome of its smallest failed push at ``sim``'s step
+    (one batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
+    failing = [s for s in sides if s.hi is not None]
+    outcomes = sim.outcomes([s.sign * s.hi for s in failing]) if failing else []
+    limits = {s.sign: Limit(None, "p_max") for s in sides}
+    limits |= {s.sign: Limit.of(o) for s, o in zip(failing, outcomes)}
+    return limits, len(failing)
 
 
 def _steps(sim) -> int:
@@ -170,7 +213,8 @@ def _steps(sim) -> int:
 
 # ------------------------------------------------------------------ public API
 def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, float] = 40.0,
-              p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast") -> Bounds:
+              p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast",
+              limits: bool = True) -> Bounds:
     """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`
     and the module docstring for ``method``).
 
@@ -178,7 +222,8 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     doubling each time, until survival and failure are bracketed; then it bisects. A small
     ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation).
     No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is reported as
-    ``p_max`` with a note."""
+    ``p_max`` with a note. ``limits`` runs the first failing push beyond each bound once more
+    (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``)."""
     if not tol > 0:
         raise ValueError(f"tol must be > 0 kg m/s, got {tol}")
     if not spread > 0:
@@ -188,11 +233,11 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     p_max = float(p_max)
     coarse = _coarse(sim) if method == "fast" else None
     if coarse is None:  # the reference path, or a simulator without a coarser step
-        return _reference(sim, tol, guess, p_max, check, spread)
-    return _fast(sim, coarse, tol, guess, p_max, check, spread)
+        return _reference(sim, tol, guess, p_max, check, spread, limits)
+    return _fast(sim, coarse, tol, guess, p_max, check, spread, limits)
 
 
-def _reference(sim, tol, guess, p_max, check, spread) -> Bounds:
+def _reference(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:
     """Bracketing and bisection, every run at the simulator's own step."""
     steps0 = _steps(sim)
     notes: list[str] = []
@@ -211,8 +256,12 @@ def _reference(sim, tol, guess, p_max, check, spread) -> Bounds:
                     monotone = False
                     notes.append(f"not monotone: push {p:.4g} kg m/s below the bound fails")
             sims += len(probes)
+    lim: dict[int, Limit | None] = {+1: None, -1: None}
+    if limits:
+        lim, extra = _limits(sim, sides)
+        sims += extra
     return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes),
-                  _steps(sim) - steps0, "reference")
+                  _steps(sim) - steps0, "reference", lim[+1], lim[-1])
 
 
 # ------------------------------------------------------------------- fast path
@@ -236,7 +285,7 @@ def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
     return None if settings is None else sim.variant(settings, COARSE_CHUNK)
 
 
-def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -> Bounds:
+def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True) -> Bounds:
     fine = sim.variant(sim.settings, FINE_CHUNK)
     used = (coarse, fine)
     steps0 = sum(_steps(v) for v in used)
@@ -247,8 +296,8 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
     notes: list[str] = []
     sims = 1
     if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
-        b = _reference(fine, tol, guess, p_max, check, spread)
-        return Bounds(b.strategy, b.p_plus, b.p_minus, tol, b.simulations + sims, b.monotone, b.notes, steps(), "fast")
+        b = _reference(fine, tol, guess, p_max, check, spread, limits)
+        return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
     sides = _start(guess, tol, p_max, spread)
     sims += _predict(coarse, fine, sides, tol, p_max)
     sims += _confirm(fine, sides, tol, p_max)
@@ -265,7 +314,12 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread) -
         sims += sims_probe
         monotone = not violations
         notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
-    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast")
+    lim: dict[int, Limit | None] = {+1: None, -1: None}
+    if limits:
+        lim, extra = _limits(fine, sides)
+        sims += extra
+    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast",
+                  lim[+1], lim[-1])
 
 
 def _predict(coarse: Simulator, fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
@@ -389,13 +443,14 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float =
                         settings: Settings | None = None, criteria: Criteria | None = None,
                         locked: bool = False, guess: float | tuple[float, float] = 40.0,
                         p_max: float = 2000.0, check: bool = True, spread: float = 1.0,
-                        method: str = "fast") -> Bounds:
+                        method: str = "fast", allow_infeasible: bool = False) -> Bounds:
     """The largest positive and most negative pushes [kg m/s] at the CoM that the robot at rest at
     ``q_ref`` survives under ``strategy``, to ``tol`` kg m/s.
 
     ``guess`` (one magnitude, or (p+, |p-|)) is where the bracketing starts; ``locked`` uses the
     joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what counts as survived.
     ``method`` is ``"fast"`` (default) or ``"reference"`` (see the module docstring): both give
-    the same bounds to within tol."""
-    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked)
+    the same bounds to within tol. An infeasible setpoint (outside the joint limits or linear
+    constraints, or its CoM outside the RoT) is refused unless ``allow_infeasible``."""
+    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible)
     return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread, method=method)

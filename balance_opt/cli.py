@@ -105,6 +105,10 @@ def _add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
         p.add_argument("--pose", help="setpoint joint angles theta_1,...,theta_n [rad], e.g. 0.2,0.4,0.3")
         p.add_argument("--y-com", type=float, help="instead of --pose: use the least-effort pose with this CoM height [m]")
     p.add_argument("--locked", action="store_true", help="use the joint-locked one-link lump of the robot in that pose")
+    if pose:
+        p.add_argument("--allow-infeasible", action="store_true",
+                       help="simulate a setpoint outside the joint limits or linear constraints, or with its CoM "
+                            "outside the Region of Trust (refused by default)")
     p.add_argument("--horizon", type=float, default=4.0, help="simulated time after the push [s] [default: 4]")
     p.add_argument("--dt", type=float, default=1e-3, help="RK4 step [s] [default: 0.001]")
     p.add_argument("--control-period", type=float, default=None,
@@ -123,7 +127,8 @@ def cmd_simulate(args) -> None:
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
     strategy = _strategy(args.strategy)
-    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked)
+    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
+                    allow_infeasible=args.allow_infeasible)
     traj = sim.trajectory(args.push)
     o = traj.outcome
     payload = {
@@ -164,7 +169,8 @@ def cmd_bounds(args) -> None:
     payload, lines = {}, [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
                           f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
     for strategy in _strategies(args.strategy):
-        sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked)
+        sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
+                        allow_infeasible=args.allow_infeasible)
         b = bounds_of(sim, tol=args.tol, method=args.method)
         payload[strategy.name] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
                              "monotone": b.monotone, "notes": list(b.notes), "method": b.method}

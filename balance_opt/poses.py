@@ -337,13 +337,15 @@ class _BoundsAt:
     def _bounds(self, q: np.ndarray) -> tuple[float, float]:
         self.evaluations += 1
         try:
-            sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria)
+            # the optimiser's iterates may lie a little outside the feasible set
+            sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True)
         except ControlError:
             return (0.0, 0.0)
         if self.last is None or min(self.last[0], -self.last[1]) <= 0:
-            b = bounds_of(sim, tol=self.tol, check=False)
+            b = bounds_of(sim, tol=self.tol, check=False, limits=False)
         else:
-            b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False)
+            b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False,
+                          limits=False)
         self.last = (b.p_plus, b.p_minus)
         return self.last
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from .control import LQR
 from .dynamics import Model
+from .feasibility import check_setpoint
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 from . import strategies
 
@@ -122,7 +123,10 @@ class Outcome:
     largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
     last change between default and adapted torques (None if never); ``effort`` the
     integral of |tau|^2 [N^2 m^2 s]; ``effort_rel`` that of |tau - Phi(q_ref)|^2;
-    ``peak_tau`` max |tau_i| [N m]."""
+    ``peak_tau`` max |tau_i| [N m]. ``residual`` is, for ``not_recovered`` only (else None),
+    how far the run is from the success test at the horizon: (max |q - q_ref| [rad],
+    max |dq| [rad/s]) for ``success="final"``, (max |q - q_ref| over the window [rad],
+    1.0 if the adapted law acted inside the window else 0.0) for ``success="window"``."""
 
     push: float
     survived: bool
@@ -136,6 +140,7 @@ class Outcome:
     peak_tau: tuple[float, ...]
     alpha_range: tuple[float, float]
     min_fy: float
+    residual: tuple[float, float] | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -188,6 +193,10 @@ class Simulator:
         The default law; by default ``LQR(model, q_ref)`` with the paper's weights.
     locked : bool
         Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
+    allow_infeasible : bool
+        Simulate a setpoint outside the joint limits, the linear constraints or with its CoM
+        outside the RoT (by default refused with
+        :class:`~balance_opt.feasibility.InfeasibleSetpoint`; see :mod:`balance_opt.feasibility`).
     chunk : int, optional
         Integrate in calls of ``chunk`` steps each, so that failed runs drop out within
         ``chunk`` steps of their failure (default: a few short head chunks, then the rest).
@@ -200,8 +209,10 @@ class Simulator:
 
     def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
                  settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
-                 locked: bool = False, chunk: int | None = None):
+                 locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False):
         self.law = strategies.get(strategy)
+        if not allow_infeasible:
+            check_setpoint(model, q_ref)
         strategy = self.law.name
         self.chain = model
         self.model, self.q_ref = setpoint(model, q_ref, locked)
@@ -325,12 +336,16 @@ class Simulator:
         if not np.all(np.isfinite(x)):
             events["fall"] = min(events["fall"], self.settings.horizon)
         reason, t_fail = min(events.items(), key=lambda kv: kv[1])
+        residual = None
         if t_fail >= NEVER:
             if c.success == "final":
-                ok = np.max(np.abs(x[:n] - self.q_ref)) < c.q_tol and np.max(np.abs(x[n:])) < c.dq_tol
+                dev, rate = float(np.max(np.abs(x[:n] - self.q_ref))), float(np.max(np.abs(x[n:])))
+                ok = dev < c.q_tol and rate < c.dq_tol
             else:
-                ok = g("window_dev_max") < c.q_tol and g("window_adapted") < 0.5
+                dev, rate = g("window_dev_max"), float(g("window_adapted") >= 0.5)
+                ok = dev < c.q_tol and rate < 0.5
             reason, t_fail = ("survived", None) if ok else ("not_recovered", self.settings.horizon)
+            residual = None if ok else (dev, rate)
         cop_min, cop_max = g("cop_min"), g("cop_max")
         last_switch = g("t_last_switch")
         return Outcome(
@@ -346,6 +361,7 @@ class Simulator:
             peak_tau=tuple(float(v) for v in a[L.peak_tau]),
             alpha_range=(g("alpha_min"), g("alpha_max")),
             min_fy=g("fy_min"),
+            residual=residual,
         )
 
     # ----------------------------------------------------------- trajectory
@@ -375,9 +391,11 @@ class Simulator:
 
 
 def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *, settings: Settings | None = None,
-             criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False) -> Trajectory:
+             criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False,
+             allow_infeasible: bool = False) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
 
-    Returns the sampled :class:`Trajectory` with its :class:`Outcome`."""
-    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked)
+    Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An infeasible setpoint
+    is refused unless ``allow_infeasible`` (see :class:`Simulator`)."""
+    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked, allow_infeasible=allow_infeasible)
     return sim.trajectory(push)

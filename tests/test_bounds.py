@@ -136,7 +136,7 @@ def test_tolerance_must_be_positive():
 def test_an_unpushed_robot_that_already_fails_has_zero_bounds_and_a_note():
     """A one-link robot leaning so far that its CoM (0.9 sin 0.25 = 0.22 m) is beyond the RoT's toe edge:
     the LQR CoP at rest is outside the RoT."""
-    b = perturbation_bounds(Model(ONE_LINK), [0.25], "lqr", TOL)
+    b = perturbation_bounds(Model(ONE_LINK), [0.25], "lqr", TOL, allow_infeasible=True)
     assert (b.p_plus, b.p_minus) == (0.0, 0.0)
     assert any("unpushed" in note and "cop_left_rot" in note for note in b.notes)
 
