@@ -54,7 +54,14 @@ from .simulate import Criteria, Settings, Simulator
 __all__ = ["Bounds", "Limit", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT", "REASONS"]
 
 # every reason a Limit can give (the failure reasons of an Outcome, and a side capped at p_max)
-REASONS = ("cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "p_max")
+REASONS = {
+    "cop_left_rot": "the CoP left the Region of Trust (a strategy listed in Criteria.cop_in_rot, LQR by default)",
+    "lift_off": "the vertical ground reaction force f_y reached 0 (the whole foot would leave the ground)",
+    "alpha_out_of_range": "UTR's scale alpha left [0, 1] (a strategy's invalid adaptation)",
+    "fall": "a joint left q_ref by more than Criteria.fall_angle (or the state diverged)",
+    "not_recovered": "no failure event, but the success test failed at the horizon (residual given)",
+    "p_max": "no failing push: the side survived p_max",
+}
 
 METHODS = ("fast", "reference")
 COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
@@ -200,6 +207,8 @@ def _unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:
 def _limits(sim, sides: list[_Side]) -> tuple[dict[int, Limit], int]:
     """Each side's :class:`Limit`: the outcome of its smallest failed push at ``sim``'s step
     (one batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
+    if not isinstance(sim, Simulator):  # another oracle: it need only say survived or not
+        return {+1: None, -1: None}, 0
     failing = [s for s in sides if s.hi is not None]
     outcomes = sim.outcomes([s.sign * s.hi for s in failing]) if failing else []
     limits = {s.sign: Limit(None, "p_max") for s in sides}

@@ -156,8 +156,21 @@ def cmd_simulate(args) -> None:
     _emit(args, payload, "\n".join(lines))
 
 
+def _limit_text(label: str, limit) -> str:
+    if limit is None:
+        return f"{label} -"
+    if limit.reason == "p_max":
+        return f"{label} p_max (no failing push)"
+    text = f"{label} {limit.reason} at {limit.t_fail:.3f} s (push {limit.push:+.3f})"
+    if limit.residual is not None:
+        text += f", residual {limit.residual[0]:.4f} rad, {limit.residual[1]:.4f}"
+    return text
+
+
 def cmd_bounds(args) -> None:
-    from .bounds import bounds_of
+    from dataclasses import asdict
+
+    from .bounds import REASONS, bounds_of
     from .dynamics import Model
     from .simulate import Simulator
 
@@ -166,16 +179,29 @@ def cmd_bounds(args) -> None:
     model = Model(_robot(args.robot))
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
-    payload, lines = {}, [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
-                          f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
+    result: dict = {}
+    lines = [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
+             f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
     for strategy in _strategies(args.strategy):
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
                         allow_infeasible=args.allow_infeasible)
         b = bounds_of(sim, tol=args.tol, method=args.method)
-        payload[strategy.name] = {"p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
-                             "monotone": b.monotone, "notes": list(b.notes), "method": b.method}
+        d = b.to_dict()
+        result[strategy.name] = {k: d[k] for k in ("p_plus", "p_minus", "simulations", "monotone", "notes", "method",
+                                                   "limit_plus", "limit_minus")}
         lines.append(f"  {strategy.label:4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
                      + (f"   ({'; '.join(b.notes)})" if b.notes else ""))
+        lines.append(f"       limited by: {_limit_text('p+', b.limit_plus)}; {_limit_text('p-', b.limit_minus)}")
+    payload = {
+        "robot": model.robot.name, "pose": q_ref.tolist(), "com": model.com(q_ref).tolist(), "locked": args.locked,
+        "tol": args.tol, "method": args.method, "settings": asdict(settings), "criteria": asdict(criteria),
+        "bounds": result,
+        "reasons": dict(REASONS),
+    }
+    lines.append("  (limited by: the outcome of the first failing push just beyond each bound; residual: "
+                 "max |q - q_ref| [rad] and max |dq| [rad/s] at the horizon)" if any(
+                     v[k] and v[k]["residual"] for v in result.values() for k in ("limit_plus", "limit_minus")) else
+                 "  (limited by: the outcome of the first failing push just beyond each bound)")
     _emit(args, payload, "\n".join(lines))
 
 

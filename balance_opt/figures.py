@@ -86,22 +86,47 @@ def _foot(manifest: dict) -> tuple[float, float]:
     return tuple(manifest["robot"]["foot"])
 
 
-def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus="--", marker="o") -> None:
+# What ends the first failing push just beyond a bound (bounds.csv's limit_*_reason), one marker each.
+REASON_MARKERS = {"cop_left_rot": "o", "lift_off": "^", "alpha_out_of_range": "D", "fall": "v",
+                  "not_recovered": "X", "p_max": "*"}
+REASON_NAMES = {"cop_left_rot": "CoP left RoT", "lift_off": "lift-off (f_y = 0)", "alpha_out_of_range": "alpha out of [0, 1]",
+                "fall": "fall", "not_recovered": "not recovered at horizon", "p_max": "capped at p_max"}
+
+
+def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus="--", marker="o") -> set[str]:
+    """p+ (solid, filled markers) and p- (dashed, open markers) over y_CoM. Where bounds.csv says
+    what limits a bound (``limit_plus_reason``), its point is drawn with that reason's marker
+    (:data:`REASON_MARKERS`), else with ``marker``. Returns the reasons drawn."""
     if not rows:
-        return
+        return set()
     y = [r["y_target"] for r in rows]
-    ax.plot(y, [r["p_plus"] for r in rows], ls_plus, color=color, marker=marker, ms=3.5, lw=1.3,
-            label=f"{label}: p+")
-    ax.plot(y, [r["p_minus"] for r in rows], ls_minus, color=color, marker=marker, ms=3.5, lw=1.3,
-            mfc="white", label=f"{label}: p-")
+    seen: set[str] = set()
+    for side, ls, filled in (("plus", ls_plus, True), ("minus", ls_minus, False)):
+        values = [r[f"p_{side}"] for r in rows]
+        ax.plot(y, values, ls, color=color, lw=1.3, label=f"{label}: p{'+' if side == 'plus' else '-'}")
+        for yi, v, r in zip(y, values, rows):
+            reason = r.get(f"limit_{side}_reason")
+            m = REASON_MARKERS.get(reason, marker)
+            if reason in REASON_MARKERS:
+                seen.add(reason)
+            ax.plot([yi], [v], m, color=color, ms=4.5, mfc=color if filled else "white", mew=1.0)
+    return seen
 
 
-def _finish_bounds(ax, title: str) -> None:
+def _finish_bounds(ax, title: str, reasons: set[str] = frozenset()) -> None:
+    """Axes labels, the curves' legend and, for the reasons drawn, a legend of the limit markers,
+    both outside the axes (right) so that they never cover data."""
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("CoM height y_CoM [m]")
     ax.set_ylabel(IMPULSE)
     ax.set_title(title)
-    ax.legend(fontsize=7, ncol=2)
+    first = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    if reasons:
+        handles = [matplotlib.lines.Line2D([], [], ls="", marker=REASON_MARKERS[r], color="k", mfc="0.6", ms=5,
+                                           label=REASON_NAMES[r]) for r in REASON_MARKERS if r in reasons]
+        ax.add_artist(first)
+        ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
+                  title="bound limited by (filled p+, open p-)", title_fontsize=7)
 
 
 # --------------------------------------------------------------------- Fig. 4
@@ -171,10 +196,11 @@ def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """Bounds of every strategy, each at its own robust poses."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
+        reasons: set[str] = set()
         for s in _strategies(tables, False):
-            _bound_lines(ax, _bounds(tables, f"robust-{s}", s), _color(tables, s),
-                         f"{s.upper()} at {s.upper()}-robust poses", marker=POSE_MARKERS.get(f"robust-{s}", "o"))
-        _finish_bounds(ax, "(4c) bounds of each strategy at its own robust poses")
+            reasons |= _bound_lines(ax, _bounds(tables, f"robust-{s}", s), _color(tables, s),
+                                    f"{s.upper()} at {s.upper()}-robust poses", marker=POSE_MARKERS.get(f"robust-{s}", "o"))
+        _finish_bounds(ax, "(4c) bounds of each strategy at its own robust poses", reasons)
         return save(fig, folder / "fig4c")
 
 
@@ -182,9 +208,10 @@ def _bounds_at(pose: str, tag: str, title: str) -> Callable:
     def figure(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
+            reasons: set[str] = set()
             for s in _strategies(tables, False):
-                _bound_lines(ax, _bounds(tables, pose, s), _color(tables, s), s.upper())
-            _finish_bounds(ax, f"({tag}) bounds at the {title} poses")
+                reasons |= _bound_lines(ax, _bounds(tables, pose, s), _color(tables, s), s.upper())
+            _finish_bounds(ax, f"({tag}) bounds at the {title} poses", reasons)
             return save(fig, folder / f"fig{tag}")
 
     figure.__name__ = f"fig{tag}"
@@ -277,11 +304,12 @@ def fig7a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     markers = {"lqr": "s", "atr": "^", "utr": "v", "mnp": "D"}
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
-        _bound_lines(ax, _bounds(tables, pose, "lqr"), STRATEGY_COLORS["lqr"], "LQR, unlocked")
+        reasons = _bound_lines(ax, _bounds(tables, pose, "lqr"), STRATEGY_COLORS["lqr"], "LQR, unlocked")
         for s in _strategies(tables, True):
             color = STRATEGY_COLORS["locked"] if s == "lqr" else _color(tables, s)
-            _bound_lines(ax, _bounds(tables, pose, s, True), color, f"{s.upper()}, locked", marker=markers.get(s, "o"))
-        _finish_bounds(ax, f"(7a) joint-locked vs unlocked bounds ({pose_name(pose)} poses)")
+            reasons |= _bound_lines(ax, _bounds(tables, pose, s, True), color, f"{s.upper()}, locked",
+                                    marker=markers.get(s, "o"))
+        _finish_bounds(ax, f"(7a) joint-locked vs unlocked bounds ({pose_name(pose)} poses)", reasons)
         return save(fig, folder / "fig7a")
 
 

@@ -795,6 +795,19 @@ def _pose_rows(records, n: int) -> list[dict]:
     return rows, cols
 
 
+LIMIT_COLUMNS = ("reason", "t", "push", "residual_q", "residual_dq")
+
+
+def _limit_columns(side: str, limit: dict | None) -> dict:
+    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.Limit`): reason, time
+    of the failure [s], the failing push [kg m/s] and, for not_recovered, the residual at the horizon."""
+    if not limit:
+        return {}
+    res = limit.get("residual") or (None, None)
+    values = (limit["reason"], limit.get("t_fail"), limit.get("push"), res[0], res[1])
+    return {f"limit_{side}_{k}": v for k, v in zip(LIMIT_COLUMNS, values)}
+
+
 def _bound_rows(records, pose_of) -> list[dict]:
     rows = []
     for rec in records:
@@ -808,9 +821,13 @@ def _bound_rows(records, pose_of) -> list[dict]:
         if rec.status == "ok" and r:
             row |= {k: r[k] for k in ("p_plus", "p_minus", "smaller", "J", "tol", "simulations", "monotone")}
             row["notes"] = "; ".join(r.get("notes") or [])
+            for side in ("plus", "minus"):
+                row |= _limit_columns(side, r.get(f"limit_{side}"))
         rows.append(row)
-    cols = ["pose", "y_target", "x_com", "y_com", "effort", "strategy", "locked", "p_plus", "p_minus", "smaller", "J",
-            "tol", "simulations", "monotone", "notes", "task_status", "task_reason"]
+    cols = (["pose", "y_target", "x_com", "y_com", "effort", "strategy", "locked", "p_plus", "p_minus", "smaller", "J",
+             "tol", "simulations", "monotone"]
+            + [f"limit_{side}_{k}" for side in ("plus", "minus") for k in LIMIT_COLUMNS]
+            + ["notes", "task_status", "task_reason"])
     return rows, cols
 
 

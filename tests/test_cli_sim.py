@@ -45,7 +45,7 @@ def test_simulate_json_reports_the_outcome():
 
 
 def test_bounds_json_has_p_plus_and_p_minus_per_strategy():
-    out = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")
+    out = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")["bounds"]
     assert set(out) == {"lqr", "atr"}
     for b in out.values():
         assert {"p_plus", "p_minus"} <= set(b) and b["p_plus"] > 0 > b["p_minus"]
@@ -53,8 +53,8 @@ def test_bounds_json_has_p_plus_and_p_minus_per_strategy():
 
 
 def test_bounds_by_the_reference_method_agree_with_the_fast_default():
-    fast = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")
-    ref = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--method", "reference", "--json")
+    fast = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")["bounds"]
+    ref = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--method", "reference", "--json")["bounds"]
     for name in ("lqr", "atr"):
         assert (fast[name]["method"], ref[name]["method"]) == ("fast", "reference")
         for side in ("p_plus", "p_minus"):

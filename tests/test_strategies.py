@@ -349,7 +349,7 @@ def test_cli_bounds_prints_every_builtin_and_a_user_strategy(user_file):
     r = _cli("bounds", "--y-com", "0.76", "--strategy", f"lqr,atr,utr,mnp,{user_file}:AnkleHip", "--json",
              "--horizon", "2")
     assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+    out = json.loads(r.stdout)["bounds"]
     assert list(out) == ["lqr", "atr", "utr", "mnp", "ankle_hip"]
     assert all(out[s]["p_plus"] > 0 > out[s]["p_minus"] for s in out)
     r = _cli("simulate", "--y-com", "0.76", "--push", "30", "--strategy", f"{user_file}:AnkleHip", "--json")
