@@ -3,8 +3,8 @@
 Every function here takes the tables of a study (lists of row dicts, as
 :func:`balance_opt.study.read_study` returns them) and its manifest, never a model or
 a simulator: ``balance-opt plot`` redraws everything without recomputing. Figures
-are written as PDF (vector) and PNG with :func:`balance_opt.plots.save`, in
-:data:`balance_opt.plots.STYLE`. Impulses are in kg m/s; p- is drawn negative.
+are written as PDF (vector) and PNG with :func:`balance_opt.plots.save` (pinned metadata:
+redrawing unchanged tables gives the same bytes), in :data:`balance_opt.plots.STYLE`. Impulses are in kg m/s; p- is drawn negative.
 """
 
 from __future__ import annotations
@@ -152,42 +152,43 @@ def fig4a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
 
 
 def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
-    """Stick figures of the optimal poses, one panel per criterion, coloured by CoM height."""
+    """Stick figures of the optimal poses: one row per criterion, the heights side by side (each
+    on its own foot, shifted along x, labelled with its CoM height), for any number of links."""
     labels = [lb for lb in _labels(tables) if _poses(tables, lb)]
     if not labels:
         raise ValueError("no pose was optimised successfully")
     all_rows = [r for lb in labels for r in _poses(tables, lb)]
-    heights = [r["y_target"] for r in all_rows]
-    norm = matplotlib.colors.Normalize(min(heights), max(heights) if max(heights) > min(heights) else min(heights) + 1)
-    cmap = plt.get_cmap("viridis")
+    heights = sorted({r["y_target"] for r in all_rows})
     foot, (lo, hi) = _foot(manifest), _rot(manifest)
     n_joints = sum(1 for k in all_rows[0] if k.startswith("joint") and k.endswith("_x"))
     xs_all = [r[f"joint{j}_x"] for r in all_rows for j in range(n_joints)] + list(foot)
     ys_all = [r[f"joint{j}_y"] for r in all_rows for j in range(n_joints)]
-    x_lim = (min(xs_all) - 0.05, max(xs_all) + 0.05)
-    y_lim = (-0.08, max(ys_all) + 0.05)
+    left, right = min(xs_all) - 0.03, max(xs_all) + 0.03
+    spacing = (right - left) * 1.15  # [m] between the ankles of neighbouring heights
+    y_lim = (-0.14, max(ys_all) + 0.05)
+    width = spacing * len(heights)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, len(labels), figsize=(2.2 * len(labels) + 0.8, 3.8), sharey=True, squeeze=False)
-        for ax, label in zip(axes[0], labels):
+        fig, axes = plt.subplots(len(labels), 1, figsize=(min(2.0 + 1.6 * len(heights), 14.0), 2.6 * len(labels) + 0.6),
+                                 sharex=True, squeeze=False)
+        for ax, label in zip(axes[:, 0], labels):
             for r in _poses(tables, label):
-                xs = [r[f"joint{j}_x"] for j in range(n_joints)]
+                dx = spacing * heights.index(r["y_target"])
+                xs = [r[f"joint{j}_x"] + dx for j in range(n_joints)]
                 ys = [r[f"joint{j}_y"] for j in range(n_joints)]
-                c = cmap(norm(r["y_target"]))
-                ax.plot(xs, ys, "-", color=c, lw=1.4, solid_capstyle="round")
-                ax.plot(xs[1:-1], ys[1:-1], "o", color=c, ms=2.5)
-                ax.plot(r["x_com"], r["y_com"], "x", color=c, ms=4)
-            ax.plot(foot, [0, 0], "-", color="k", lw=3, solid_capstyle="butt")
-            ax.plot([lo, hi], [-0.02, -0.02], "-", color="tab:red", lw=2, solid_capstyle="butt")
-            ax.set_xlim(x_lim)
+                ax.plot(xs, ys, "-", color="tab:blue", lw=1.4, solid_capstyle="round")
+                ax.plot(xs[1:-1], ys[1:-1], "o", color="tab:blue", ms=2.5)
+                ax.plot(r["x_com"] + dx, r["y_com"], "x", color="tab:red", ms=4)
+                ax.plot([foot[0] + dx, foot[1] + dx], [0, 0], "-", color="k", lw=3, solid_capstyle="butt")
+                ax.plot([lo + dx, hi + dx], [-0.03, -0.03], "-", color="tab:red", lw=2, solid_capstyle="butt")
+                ax.text(dx + 0.5 * (foot[0] + foot[1]), -0.06, f"{r['y_target']:g} m", ha="center", va="top",
+                        fontsize=7)
+            ax.set_xlim(left, left + width)
             ax.set_ylim(y_lim)
             ax.set_aspect("equal", adjustable="box")
             ax.set_title(pose_name(label), fontsize=8)
-            ax.set_xlabel("x [m]")
-        axes[0][0].set_ylabel("y [m]")
-        axes[0][0].text(lo, -0.03, "RoT", color="tab:red", fontsize=7, va="top")
-        sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
-        cb = fig.colorbar(sm, ax=axes[0].tolist(), shrink=0.8, pad=0.02)
-        cb.set_label("CoM height y_CoM [m]")
+            ax.set_ylabel("y [m]")
+        axes[-1, 0].set_xlabel("x [m] (each pose shifted by a multiple of "
+                               f"{spacing:.2f} m; labels: target CoM height y_CoM)")
         fig.suptitle("(4b) optimal poses (x: CoM; black: foot; red: Region of Trust)", fontsize=9)
         return save(fig, folder / "fig4b")
 
@@ -270,7 +271,8 @@ def fig5(tables: dict, manifest: dict, folder: Path) -> list[Path]:
 
 # --------------------------------------------------------------------- Fig. 6
 def fig6(tables: dict, manifest: dict, folder: Path) -> list[Path]:
-    """min(p+, -p-) over the steady-state effort Phi^T Phi of the poses, per strategy and pose criterion."""
+    """min(p+, -p-) over the steady-state effort Phi^T Phi of the poses, per strategy and pose
+    criterion; each point labelled with its CoM height (the curves are joined in height order)."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
         strategies = _adapting(tables) or ["lqr"]
@@ -279,14 +281,18 @@ def fig6(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                 rows = _bounds(tables, label, s)  # joined in order of CoM height
                 if not rows:
                     continue
-                ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=_color(tables, s),
+                color = _color(tables, s)
+                ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=color,
                         marker=POSE_MARKERS.get(label, "o"), ms=4.5, lw=1.0,
                         label=f"{s.upper()} str., {pose_name(label)} poses")
+                for r in rows:
+                    ax.annotate(f"{r['y_target']:g}", (r["effort"], r["smaller"]), textcoords="offset points",
+                                xytext=(3, 3), fontsize=5.5, color=color)
         ax.set_xscale("log")
-        ax.set_xlabel("steady-state effort Phi^T Phi [N^2 m^2] (points joined in order of y_CoM)")
+        ax.set_xlabel("steady-state effort Phi^T Phi [N^2 m^2] (labels: y_CoM [m]; joined in order of y_CoM)")
         ax.set_ylabel("min(p+, -p-) [kg m/s]")
         ax.set_title("(6) smaller admissible impulse over steady-state effort")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         return save(fig, folder / "fig6")
 
 
@@ -314,25 +320,28 @@ def fig7a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
 
 
 def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
-    """Recovery effort (integral of squared torques) for pushes equal to a bound, per strategy/locking."""
+    """Recovery effort for pushes equal to a bound, per strategy/locking: the headline (left) is the
+    effort above steady state, int (tau - Phi)^T (tau - Phi) dt, which holding torque does not
+    inflate; the total int tau^T tau dt is on the right. Bars grouped around one tick per height."""
     rows = [r for r in _ok(tables["outcomes"]) if r.get("push_from")]
     if not rows:
         raise ValueError("no push_from outcome in the results")
     series: dict[tuple, list[dict]] = {}
     for r in rows:
         series.setdefault((r["strategy"], bool(r["locked"]), r["pose"]), []).append(r)
+    heights = sorted({r["y_target"] for r in rows})
     with plt.rc_context(STYLE):
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.8))
         keys = sorted(series, key=lambda k: (not k[1], k[0]))
-        width = 0.8 * _step([r["y_target"] for r in rows]) / max(len(keys), 1)
+        width = 0.8 / max(len(keys), 1)  # in tick units: one tick per height
         for i, key in enumerate(keys):
             s, locked, pose = key
             rs = _sorted(series[key])
             color = STRATEGY_COLORS["locked"] if (s == "lqr" and locked) else _color(tables, s)
             label = f"{s.upper()}, {'locked' if locked else 'unlocked'}"
-            x = np.array([r["y_target"] for r in rs]) + (i - (len(keys) - 1) / 2) * width
+            x = np.array([heights.index(r["y_target"]) for r in rs]) + (i - (len(keys) - 1) / 2) * width
             hatch = None if locked else "//"
-            for ax, col in ((ax1, "effort"), (ax2, "effort_rel")):
+            for ax, col in ((ax1, "effort_rel"), (ax2, "effort")):
                 vals = [r[col] for r in rs]
                 ax.bar(x, vals, width=width, color=color, alpha=0.85, hatch=hatch, edgecolor="k", lw=0.4,
                        label=label)
@@ -340,22 +349,19 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                     if not r["survived"]:
                         ax.text(xi, 0, "x", ha="center", va="bottom", color="tab:red", fontsize=8)
         push_from = rows[0]["push_from"]
-        ax1.set_ylabel("int tau^T tau dt [N^2 m^2 s]")
-        ax2.set_ylabel("int (tau - Phi)^T (tau - Phi) dt [N^2 m^2 s]")
-        ax1.set_title("recovery effort", fontsize=9)
-        ax2.set_title("recovery effort above steady state", fontsize=9)
+        ax1.set_ylabel("int (tau - Phi)^T (tau - Phi) dt [N^2 m^2 s]")
+        ax2.set_ylabel("int tau^T tau dt [N^2 m^2 s]")
+        ax1.set_title("recovery effort above steady state", fontsize=9)
+        ax2.set_title("total effort (includes the holding torque)", fontsize=9)
         for ax in (ax1, ax2):
+            ax.set_xticks(range(len(heights)), [f"{y:g}" for y in heights])
+            ax.set_xlim(-0.6, len(heights) - 0.4)
             ax.set_xlabel("CoM height y_CoM [m]")
             ax.set_ylim(0, ax.get_ylim()[1] * 1.15)
-            ax.legend(fontsize=7, ncol=2, loc="upper center")
+        ax2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         fig.suptitle(f"(7b) recovery effort for pushes equal to the {push_from} (x: not recovered)", fontsize=9)
         fig.tight_layout()
         return save(fig, folder / "fig7b")
-
-
-def _step(values: list[float]) -> float:
-    v = sorted(set(values))
-    return min(np.diff(v)) if len(v) > 1 else 0.05
 
 
 FIGURES: dict[str, Callable] = {"fig4a": fig4a, "fig4b": fig4b, "fig4c": fig4c, "fig4d": fig4d, "fig4e": fig4e,

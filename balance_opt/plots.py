@@ -1,4 +1,4 @@
-"""Figures in one consistent style, each written as PDF (vector) and PNG."""
+"""Figures in one consistent style, written as PDF (vector) and/or PNG with pinned metadata (reproducible bytes)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "plot_trajectory"]
+__all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "figure_paths", "joint_style",
+           "plot_trajectory"]
 
 STYLE = {
     "figure.figsize": (6.4, 4.0),
@@ -47,35 +48,74 @@ def strategy_color(name: str, names=()) -> str:
     return _MORE_COLORS[others.index(name) % len(_MORE_COLORS)]
 
 
-def save(fig, path: str | Path) -> list[Path]:
-    """Write ``fig`` to ``path``; a path without a suffix, or with .pdf/.png, writes both PDF and PNG."""
+FORMATS = ("pdf", "png", "svg")
+# Metadata pinned so that drawing the same figure twice writes the same bytes (no creation date).
+METADATA = {"pdf": {"CreationDate": None, "ModDate": None}, "png": {"Software": None}, "svg": {"Date": None}}
+
+
+def figure_paths(path: str | Path, formats: Sequence[str] | None = None) -> list[Path]:
+    """The files :func:`save` writes for ``path``: with a suffix .pdf/.png/.svg that format alone
+    (``formats`` for more), without one (or with another, e.g. ``fig5_y0.76``) ``path`` + each of
+    ``formats`` (default PDF and PNG)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix.lower() in (".pdf", ".png", ""):
-        stem = path.with_suffix("")
-        outs = [stem.with_suffix(".pdf"), stem.with_suffix(".png")]
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix in FORMATS:
+        stem, formats = path.with_suffix(""), list(formats or [suffix])
     else:
-        outs = [path]
-    for out in outs:
-        fig.savefig(out)
-    plt.close(fig)
+        stem, formats = path, list(formats or ["pdf", "png"])
+    bad = [f for f in formats if f.lower().lstrip(".") not in FORMATS]
+    if bad:
+        raise ValueError(f"figure formats must be among {', '.join(FORMATS)}, got {', '.join(map(str, bad))}")
+    names = dict.fromkeys(f.lower().lstrip(".") for f in formats)
+    return [stem.with_name(f"{stem.name}.{f}") for f in names]
+
+
+def save(fig, path: str | Path, formats: Sequence[str] | None = None) -> list[Path]:
+    """Write ``fig`` to the files of :func:`figure_paths` (``path``, ``formats``), with pinned
+    metadata (the same figure gives the same bytes). Only the folder that holds ``path`` may be
+    created, never its parents: a missing grandparent is an error."""
+    outs = figure_paths(path, formats)
+    parent = Path(path).parent
+    if not parent.exists():
+        if not parent.parent.exists():
+            plt.close(fig)
+            raise ValueError(f"cannot write {path}: the folder {parent.parent} does not exist")
+        parent.mkdir()
+    try:
+        for out in outs:
+            fmt = out.suffix.lstrip(".")
+            fig.savefig(out, format=fmt, metadata=METADATA[fmt])
+    finally:
+        plt.close(fig)
     return outs
+
+
+# line styles of the joint torques tau_1..tau_n: distinct for any n (none is reused)
+_JOINT_DASHES = ["-", "--", "-.", (0, (1, 1.2)), (0, (5, 1.5, 1, 1.5, 1, 1.5)), (0, (8, 2))]
+
+
+def joint_style(i: int):
+    """The line style of the torque of joint i (0-based): fixed for the first six, then longer dash patterns."""
+    if i < len(_JOINT_DASHES):
+        return _JOINT_DASHES[i]
+    return (0, (2 + i, 1.5) + (1, 1.5) * (i - len(_JOINT_DASHES) + 1))
 
 
 def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[float] | None = None,
                     title: str | None = None, foot: Sequence[float] | None = None,
-                    after_failure: float = 0.3) -> list[Path]:
+                    after_failure: float = 0.3, formats: Sequence[str] | None = None) -> list[Path]:
     """The paper's Fig. 5: (a) joint torques over time, (b) CoP and CoM x over time, per strategy.
 
     ``trajectories`` are :class:`balance_opt.simulate.Trajectory` objects (or anything with
     ``t``, ``tau``, ``cop``, ``com``, ``strategy`` and ``outcome.survived/reason/t_fail``).
-    A run that fails is drawn faded up to its failure time (marked by a cross), and dotted for
-    ``after_failure`` seconds beyond it (what the model would do next, although the run has
-    failed; a run that fails at once stays visible); ``rot`` and ``foot`` draw the Region of
-    Trust and the support polygon [m]."""
+    Colour: the strategy; line style: the joint (tau_1 solid, tau_2 dashed, ..., distinct for any n)
+    and in (b) the CoP (solid) or x_CoM (dashed). A run that fails is drawn up to its failure
+    (a red cross) and, faint and thin, for ``after_failure`` seconds beyond it (what the model
+    would do next, although the run has failed). ``rot`` is shaded (the CoP held on its edge stays
+    visible) and ``foot`` drawn as grey lines [m]; legends sit outside the axes. ``formats``: see
+    :func:`save`."""
     with plt.rc_context(STYLE):
         fig, (ax_tau, ax_cop) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 6.2))
-        styles = ["-", "--", ":", "-."]
         cop_seen, tau_seen = [], []
         for tr in trajectories:
             color = strategy_color(tr.strategy, [t.strategy for t in trajectories])
@@ -84,24 +124,24 @@ def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[floa
                 label, lw, alpha = f"{tr.strategy.upper()} (recovers)", 1.2, 1.0
             else:
                 when = "" if o.t_fail is None else f" at {o.t_fail:.2f} s"
-                label, lw, alpha = f"{tr.strategy.upper()} (fails: {o.reason}{when})", 0.8, 0.5
+                label, lw, alpha = f"{tr.strategy.upper()} (fails: {o.reason}{when})", 1.0, 0.8
             n = tr.tau.shape[1]
             end = after = len(tr.t)
             if not o.survived and o.t_fail is not None:
                 end = min(int(np.searchsorted(tr.t, o.t_fail, side="right")), len(tr.t))
                 after = min(int(np.searchsorted(tr.t, o.t_fail + after_failure, side="right")), len(tr.t))
-            pieces = [(slice(0, max(end, 1)), "solid", True)]
+            pieces = [(slice(0, max(end, 1)), True)]
             if after > end:
-                pieces.append((slice(max(end - 1, 0), after), "dotted", False))
-            for part, ls, labelled in pieces:
+                pieces.append((slice(max(end - 1, 0), after), False))
+            for part, before in pieces:
+                w, a = (lw, alpha) if before else (0.6, 0.3)
                 for i in range(n):
-                    style = styles[i % 4] if ls == "solid" else ":"
-                    ax_tau.plot(tr.t[part], tr.tau[part, i], style, color=color, lw=lw, alpha=alpha,
-                                label=(f"{label}: tau_{i + 1}" if n > 1 else label) if labelled else None)
-                ax_cop.plot(tr.t[part], tr.cop[part], "-" if ls == "solid" else ":", color=color, lw=lw + 0.2,
-                            alpha=alpha, label=f"{label}: CoP xi_x" if labelled else None)
-                ax_cop.plot(tr.t[part], tr.com[part, 0], "--" if ls == "solid" else ":", color=color, lw=lw,
-                            alpha=alpha, label=f"{label}: x_CoM" if labelled else None)
+                    ax_tau.plot(tr.t[part], tr.tau[part, i], ls=joint_style(i), color=color, lw=w, alpha=a,
+                                label=(f"{label}: tau_{i + 1}" if n > 1 else label) if before else None)
+                ax_cop.plot(tr.t[part], tr.cop[part], "-", color=color, lw=w + 0.2, alpha=a,
+                            label=f"{label}: CoP xi_x" if before else None)
+                ax_cop.plot(tr.t[part], tr.com[part, 0], "--", color=color, lw=w, alpha=a,
+                            label=f"{label}: x_CoM" if before else None)
             cop_seen.append(np.r_[tr.cop[:after], tr.com[:after, 0]])
             tau_seen.append(tr.tau[: max(end, 1)])
             if not o.survived and o.t_fail is not None:
@@ -109,19 +149,20 @@ def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[floa
                 ax_cop.plot(tr.t[k], tr.cop[k], "x", color="tab:red", ms=7, mew=1.5)
                 ax_tau.plot(tr.t[k], tr.tau[k, 0], "x", color="tab:red", ms=7, mew=1.5)
         if rot is not None:
-            for edge in rot:
-                ax_cop.axhline(edge, color="k", lw=0.8, ls=":")
-            ax_cop.text(0.99, rot[1], "RoT edge ", va="bottom", ha="right", fontsize=7,
-                        transform=ax_cop.get_yaxis_transform())
+            ax_cop.axhspan(rot[0], rot[1], color="tab:green", alpha=0.12, lw=0, zorder=0,
+                           label=f"Region of Trust [{rot[0]:g}, {rot[1]:g}] m")
         if foot is not None:
-            for edge in foot:
-                ax_cop.axhline(edge, color="0.5", lw=0.8, ls="-.")
-            ax_cop.text(0.99, foot[1], "toe ", va="bottom", ha="right", fontsize=7, color="0.4",
-                        transform=ax_cop.get_yaxis_transform())
-            if cop_seen:  # keep the interesting band visible when a failed run's CoP runs away
-                lo = min(float(np.nanmin(c)) for c in cop_seen)
-                hi = max(float(np.nanmax(c)) for c in cop_seen)
-                ax_cop.set_ylim(max(lo, foot[0] - 0.15) - 0.01, min(hi, foot[1] + 0.15) + 0.01)
+            for k, edge in enumerate(foot):
+                ax_cop.axhline(edge, color="0.5", lw=0.8, ls="-.", zorder=0,
+                               label=f"support polygon (heel, toe) [{foot[0]:g}, {foot[1]:g}] m" if k == 0 else None)
+        if cop_seen:  # keep the interesting band visible when a failed run's CoP runs away
+            lo = min(float(np.nanmin(c)) for c in cop_seen)
+            hi = max(float(np.nanmax(c)) for c in cop_seen)
+            edges = list(rot or ()) + list(foot or ())
+            band = (min([lo] + edges), max([hi] + edges))
+            lim_lo = max(band[0], (foot[0] if foot is not None else lo) - 0.15)
+            lim_hi = min(band[1], (foot[1] if foot is not None else hi) + 0.15)
+            ax_cop.set_ylim(lim_lo - 0.01, lim_hi + 0.01)
         if tau_seen:  # the torques up to the failures set the scale; what comes after may run off
             lo = min(float(np.nanmin(v)) for v in tau_seen)
             hi = max(float(np.nanmax(v)) for v in tau_seen)
@@ -131,7 +172,7 @@ def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[floa
         ax_cop.set_ylabel("CoP xi_x and x_CoM [m]")
         ax_cop.set_xlabel("time t [s]")
         ax_tau.set_title("(a) joint torques" if title is None else title, fontsize=9)
-        ax_cop.set_title("(b) Center of Pressure (solid) and CoM x (dashed); dotted: after a failure", fontsize=9)
-        ax_tau.legend(fontsize=6, ncol=2)
-        ax_cop.legend(fontsize=6, ncol=2)
-        return save(fig, path)
+        ax_cop.set_title("(b) CoP (solid) and CoM x (dashed); faint: after a failure (x)", fontsize=9)
+        for ax in (ax_tau, ax_cop):
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        return save(fig, path) if formats is None else save(fig, path, formats)
