@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from typing import Sequence
 
@@ -62,13 +63,18 @@ def _strategies(text: str) -> list:
 
 
 def _settings_and_criteria(args):
-    from .simulate import Criteria, Settings
+    from .simulate import Criteria, Settings, consistency
 
     try:
         settings = Settings(horizon=args.horizon, dt=args.dt, control_period=args.control_period)
         criteria = Criteria(success=args.success)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    errors, warns = consistency(settings, criteria)
+    if errors:
+        raise UsageError("; ".join(errors) + " (--horizon, --success, --dt)")
+    for w in warns:
+        print(f"balance-opt {args.command}: warning: {w}", file=sys.stderr)
     return settings, criteria
 
 
@@ -145,15 +151,66 @@ def cmd_simulate(args) -> None:
         f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
         f"  peak CoP:     {o.peak_cop:+.4f} m (range {o.cop_range[0]:+.4f} .. {o.cop_range[1]:+.4f}, RoT {list(sim.model.robot.rot)})",
         f"  peak torques: {', '.join(f'{v:.1f}' for v in o.peak_tau)} N m",
-        f"  effort:       {o.effort:.1f} N^2 m^2 s (above steady state: {o.effort_rel:.1f})",
+        f"  effort:       int |tau|^2 dt = {o.effort:.1f} N^2 m^2 s; int |tau - Phi(q_ref)|^2 dt = {o.effort_rel:.1f} "
+        f"(the deviation from the holding torque; it can exceed the total where tau opposes Phi)",
     ]
+    if args.csv:
+        written = write_trajectory_csv(traj, args.csv)
+        lines.append(f"  trajectory:   {written} ({len(traj.t)} samples)")
+        payload["csv"] = str(written)
     if args.plot:
         from .plots import plot_trajectory
 
-        written = plot_trajectory([traj], args.plot, rot=sim.model.robot.rot)
+        written = plot_trajectory([traj], args.plot, rot=sim.model.robot.rot, foot=sim.model.robot.foot,
+                                  formats=_plot_formats(args))
         lines.append(f"  plot:         {', '.join(map(str, written))}")
         payload["plot"] = [str(w) for w in written]
     _emit(args, payload, "\n".join(lines))
+
+
+def _output_file(text: str, flag: str):
+    """The path of an output file whose folder exists (no folder is ever created for it)."""
+    from pathlib import Path
+
+    path = Path(text)
+    if not path.parent.is_dir():
+        raise UsageError(f"{flag}: the folder {str(path.parent)!r} of {text!r} does not exist; create it first")
+    return path
+
+
+def _plot_formats(args):
+    from .plots import FORMATS, figure_paths
+
+    _output_file(args.plot, "--plot")
+    formats = None
+    if args.plot_formats:
+        formats = [f.strip().lower().lstrip(".") for f in args.plot_formats.split(",") if f.strip()]
+        bad = [f for f in formats if f not in FORMATS]
+        if bad or not formats:
+            raise UsageError(f"--plot-formats takes a comma-separated list of {', '.join(FORMATS)}; got "
+                             f"{args.plot_formats!r}")
+    figure_paths(args.plot, formats)
+    return formats
+
+
+def write_trajectory_csv(traj, path) -> str:
+    """The sampled trajectory as CSV: t [s], q_i [rad], dq_i [rad/s], tau_i and tau_default_i [N m],
+    cop and cop_default [m], fx and fy [N], x_com and y_com [m], mode (+1 toe, -1 heel, 0 default), alpha."""
+    import csv
+
+    path = _output_file(str(path), "--csv")
+    n = traj.q.shape[1]
+    cols = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"dq{i + 1}" for i in range(n)]
+            + [f"tau{i + 1}" for i in range(n)] + [f"tau_default{i + 1}" for i in range(n)]
+            + ["cop", "cop_default", "fx", "fy", "x_com", "y_com", "mode", "alpha"])
+    data = np.column_stack([traj.t, traj.q, traj.dq, traj.tau, traj.tau_default, traj.cop, traj.cop_default,
+                            traj.grf, traj.com, traj.mode, traj.alpha])
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for row in data:
+            w.writerow([repr(float(v)) for v in row])
+    return str(path)
 
 
 def _limit_text(label: str, limit) -> str:
@@ -260,9 +317,14 @@ def cmd_pose(args) -> None:
     model = Model(_robot(args.robot))
     progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
     strategy = None if args.criterion == "effort" else _strategy(args.strategy)
+    for flag, value, ok in (("--opt-tol", args.opt_tol, args.opt_tol > 0), ("--max-iter", args.max_iter, args.max_iter >= 1),
+                            ("--sym-tol", args.sym_tol, args.sym_tol > 0), ("--fd-step", args.fd_step, args.fd_step > 0)):
+        if not ok:
+            raise UsageError(f"{flag} must be > 0, got {value}")
     res = optimise_pose(model, args.y_com, args.criterion, strategy,
                         starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
-                        scan=args.scan if args.criterion != "effort" else 0)
+                        scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
+                        max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step)
     bounds = pose_bounds(model, res.q, tol=args.tol)
     payload = res.to_dict() | {"bounds": {k: {"p_plus": b.p_plus, "p_minus": b.p_minus} for k, b in bounds.items()}}
     what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({strategy.label})"
@@ -367,7 +429,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--push", type=float, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
     p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
-    p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this PNG/PDF file")
+    p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this file: "
+                                  "FILE.png or FILE.pdf (or .svg) writes that format; its folder must exist")
+    p.add_argument("--plot-formats", help="comma-separated formats of --plot instead of its suffix's, e.g. pdf,png")
+    p.add_argument("--csv", help="write the sampled trajectory (t, q, dq, tau, CoP, GRF, CoM, mode, alpha) to this "
+                                 "CSV file; its folder must exist")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("bounds", help="largest survivable pushes p+ and p- per strategy",
@@ -411,6 +477,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
     p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
+    p.add_argument("--opt-tol", type=float, default=1e-3,
+                   help="robust criteria: bound tolerance inside the optimisation [kg m/s] [default: 0.001]")
+    p.add_argument("--max-iter", type=int, default=25, help="robust criteria: IPOPT iterations per run [default: 25]")
+    p.add_argument("--sym-tol", type=float, default=0.05,
+                   help="robust criterion: |p+ + p-| counted as symmetric [kg m/s] [default: 0.05]")
+    p.add_argument("--fd-step", type=float, default=5e-3,
+                   help="robust criteria: finite-difference step of the bound gradients [rad] [default: 0.005]")
     p.add_argument("--tol", type=float, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
     p.add_argument("--scan", type=int, default=0,
                    help="robust criteria: poses of a dense scan of the height manifold that the result must match "
@@ -457,10 +530,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NUMBERS = re.compile(r"^-(\d|\.\d)[\d.eE+-]*(,\s*-?(\d|\.\d)[\d.eE+-]*)*,?$")
+
+
+def join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--opt -0.3,0.4`` -> ``--opt=-0.3,0.4``: a value that starts with a minus sign and is a
+    number or a comma-separated list of numbers belongs to the option before it (argparse would
+    take it for an option itself)."""
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NUMBERS.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)[2:]  # the arguments after "robot from-urdf"
+    args.argv = argv[2:]  # the arguments after "robot from-urdf"
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

@@ -13,6 +13,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -54,6 +55,8 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
     if not library.exists():
         try:
             folder.mkdir(parents=True, exist_ok=True)
+            print(f"balance-opt: compiling {name} to C with {cc} (first run only; cached in {folder})",
+                  file=sys.stderr, flush=True)
             with tempfile.TemporaryDirectory(dir=folder) as tmp:
                 c_file = Path(tmp) / f"{name}.c"
                 c_file.write_text(source)

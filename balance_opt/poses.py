@@ -240,7 +240,8 @@ def _distinct(optima: list[LocalOptimum], tol: float = 1e-5) -> list[LocalOptimu
     return kept
 
 
-def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResult:
+def _effort_pose(model: Model, y_des: float, starts: int, seed: int,
+                 progress: Callable[[str], None] | None = None) -> PoseResult:
     t0 = time.perf_counter()
     pb = _problem(model)
     g, lbg, ubg = _constraints(pb, y_des)
@@ -256,6 +257,9 @@ def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResu
                                        float(sol["f"])))
         else:
             failed.append(f"start {i} {np.round(x0, 4).tolist()}: {status}")
+        if progress:
+            progress(f"start {i + 1}/{starts}: {status}, {iters} iterations"
+                     + (f", effort {float(sol['f']):.1f}" if status in _OK else ""))
     if not optima:
         raise PoseError(f"no start of {starts} reached a feasible least-effort pose at y = {y_des:g} m "
                         f"({'; '.join(failed[:3])}); try more starts")
@@ -466,7 +470,11 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     candidates = np.vstack([effort0.q[None, :], candidates])
     if progress:
         progress(f"pre-scan: bounds ({_strategies.get(strategy).label}) at {len(candidates)} feasible poses")
-    scanned = [(q, fn(q)) for q in candidates]
+    scanned = []
+    for k, q in enumerate(candidates):
+        scanned.append((q, fn(q)))
+        if progress:
+            progress(f"pre-scan {k + 1}/{len(candidates)}: p+ {scanned[-1][1][0]:.2f}, p- {scanned[-1][1][1]:.2f} kg m/s")
     # IPOPT starts from the poses with the largest min(p+, -p-): the symmetric poses of the
     # robust criterion lie between the poses that do well in either direction.
     order = sorted(range(len(scanned)), key=lambda i: _score("maximin", scanned[i][1], sym_tol))
@@ -562,7 +570,7 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     _problem(model)  # validates the limits
     _check_height(model, y_com)
     if criterion == "effort":
-        return _effort_pose(model, float(y_com), starts, seed)
+        return _effort_pose(model, float(y_com), starts, seed, progress)
     if strategy is None:
         raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(_strategies.names())}")
     try:

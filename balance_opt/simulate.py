@@ -35,7 +35,13 @@ from .feasibility import check_setpoint
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 from . import strategies
 
-__all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint"]
+__all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint", "consistency",
+           "DT_ACCURACY_LIMIT"]
+
+# [s] Above this RK4 step a warning is given. Measured: the bounds (reference path, tol 0.01 kg m/s) of
+# LQR, ATR and UTR at Atlas's least-effort pose at y_CoM = 0.76 m are the same at dt = 0.5, 1, 2, 4 and
+# 5 ms; at 10 ms UTR's p+ moves by 0.009 kg m/s, about the tolerance.
+DT_ACCURACY_LIMIT = 5e-3
 
 # A batched run is integrated in chunks so that failed runs drop out early: a few short
 # chunks over the first second (where most failures happen), then the rest in one call.
@@ -111,6 +117,20 @@ class Criteria:
             raise ValueError(f"success must be 'final' or 'window', got {self.success!r}")
         if not (self.fall_angle > 0 and self.q_tol > 0 and self.dq_tol > 0 and self.window > 0):
             raise ValueError("fall_angle, q_tol, dq_tol and window must be > 0")
+
+
+def consistency(settings: "Settings", criteria: "Criteria") -> tuple[list[str], list[str]]:
+    """Checks across integration settings and failure criteria, the same for the CLI and a study's
+    YAML: (errors, warnings). An error: a settling window (``success="window"``) not shorter than the
+    horizon. A warning: dt above :data:`DT_ACCURACY_LIMIT`."""
+    errors, warns = [], []
+    if criteria.success == "window" and criteria.window >= settings.horizon:
+        errors.append(f"the settling window ({criteria.window:g} s) must be shorter than the horizon "
+                      f"({settings.horizon:g} s)")
+    if settings.dt > DT_ACCURACY_LIMIT * (1 + 1e-9):
+        warns.append(f"dt = {settings.dt:g} s exceeds {DT_ACCURACY_LIMIT:g} s, the largest RK4 step at which the "
+                     f"bounds were measured to agree with dt = 0.5 ms to within 0.01 kg m/s; results may be inaccurate")
+    return errors, warns
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ import platform
 import re
 import subprocess
 import sys
+import warnings
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -571,13 +572,23 @@ def _reach(robot) -> tuple[float, float]:
     return _REACH_CACHE[key]
 
 
+def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
+    """The checks across settings and criteria that the CLI makes too (simulate.consistency)."""
+    from .simulate import Criteria, Settings, consistency
+
+    settings = Settings(**cfg.simulation.model_dump())
+    criteria = Criteria(**(cfg.criteria.model_dump() | {"cop_in_rot": tuple(cfg.criteria.cop_in_rot)}))
+    return consistency(settings, criteria)
+
+
 def _semantic(cfg: StudyConfig) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
     labels = cfg.pose_labels
-    if cfg.criteria.success == "window" and cfg.criteria.window >= cfg.simulation.horizon:
-        problems.append(f"criteria.window: the settling window ({cfg.criteria.window:g} s) must be shorter than "
-                        f"simulation.horizon ({cfg.simulation.horizon:g} s)")
+    errors, warns = _consistency(cfg)
+    problems += [f"criteria.window: {e} (simulation.horizon)" for e in errors]
+    for w in warns:
+        warnings.warn(f"simulation.dt: {w}", UserWarning, stacklevel=2)
     bounds = {(s, False) for s in cfg.bounds.strategies} | {(s, True) for s in cfg.bounds.locked}
     for t, tr in enumerate(cfg.trajectories):
         if tr.pose not in labels:
