@@ -265,11 +265,12 @@ class StudyConfig(_Section):
     robot: str | dict = "atlas"
     user_strategies: list[str] = []
     heights: list[float]
-    poses: list[PoseSpec] = [PoseSpec(criterion="effort")]
-    bounds: BoundSettings = BoundSettings()
-    simulation: SimulationSettings = SimulationSettings()
-    criteria: FailureCriteria = FailureCriteria()
-    optimiser: OptimiserSettings = OptimiserSettings()
+    # default factories: built when a file is read, not at import (``balance-opt --help`` stays light)
+    poses: list[PoseSpec] = Field(default_factory=lambda: [PoseSpec(criterion="effort")])
+    bounds: BoundSettings = Field(default_factory=BoundSettings)
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings)
+    criteria: FailureCriteria = Field(default_factory=FailureCriteria)
+    optimiser: OptimiserSettings = Field(default_factory=OptimiserSettings)
     trajectories: list[TrajectorySpec] = []
     figures: list[Literal[FIGURE_NAMES]] = []  # type: ignore[valid-type]
     out: str | None = None

@@ -98,3 +98,14 @@ def test_the_cli_and_a_study_refuse_the_same_window_and_warn_about_the_same_dt(t
     cfg.write_text("study: s\nheights: [0.76]\nposes: [effort]\nsimulation: {horizon: 0.5, dt: 0.01}\nfigures: []\n")
     with pytest.warns(UserWarning, match=r"dt = 0.01 s exceeds 0.005 s"):
         load_config(cfg)
+
+
+def test_help_imports_neither_casadi_nor_scipy_nor_matplotlib():
+    """--help builds the whole parser (every subcommand, the study schema included) and nothing numerical."""
+    code = ("import sys, contextlib, io\nfrom balance_opt.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
+            "print(sorted(m for m in ('casadi', 'scipy', 'matplotlib', 'control') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
