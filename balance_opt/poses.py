@@ -80,7 +80,8 @@ class PoseResult:
     """The chosen pose and how it was found.
 
     ``bounds`` holds, for robust criteria, the bounds under ``strategy`` at the pose
-    (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first);
+    (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first; for the robust
+    criteria the returned ``q`` is always ``optima[0]``, an IPOPT end point or the best pose evaluated);
     ``failed_starts`` the starts whose solve failed, with IPOPT's status; ``certificate``
     (robust criteria with a scan) the dense scan's size, its best pose and score
     (min(p+, -p-) [kg m/s] for maximin; |p+ + p-| counted 0 within sym_tol and
@@ -546,12 +547,24 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     status = optima[0].status if optima else "pre-scan only"
     iters = sum(o.iterations for o in optima)
     return PoseResult(criterion, name, y_des, np.array(q_best), tuple(model.com(q_best)),
-                      float(model.effort(q_best)), status, iters, tuple(_distinct(optima, 1e-3)), tuple(failed),
+                      float(model.effort(q_best)), status, iters,
+                      _returned_first(model, _distinct(optima, 1e-3), q_best, _score(criterion, b_best, sym_tol)[-1]),
+                      tuple(failed),
                       time.perf_counter() - t0, bounds, fn.evaluations,
                       None if dense is None else _certificate(criterion, sym_tol, dense, q_best, b_best))
 
 
 # ---------------------------------------------------------------------- public
+def _returned_first(model: Model, optima: list[LocalOptimum], q: np.ndarray, objective: float
+                    ) -> tuple[LocalOptimum, ...]:
+    """The optima with the returned pose q first: the IPOPT end point at q if there is one, else q as the
+    best pose evaluated (an iterate of IPOPT or a scan pose that beat every end point)."""
+    same = [o for o in optima if np.max(np.abs(np.subtract(o.q, q))) <= 1e-12]
+    first = same[0] if same else LocalOptimum(tuple(float(v) for v in q), tuple(model.com(q)), float(model.effort(q)),
+                                              "best pose evaluated (not an IPOPT end point)", 0, float(objective))
+    return (first, *[o for o in optima if o is not first])
+
+
 def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strategy: str | None = None, *,
                   starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, sym_tol: float = 0.05,
                   fd_step: float = 5e-3,

@@ -79,3 +79,24 @@ def test_the_cli_refuses_an_infeasible_pose_and_allows_it_on_request():
     res = balance_opt("simulate", "--pose", "2.0,0.4,0.3", "--push", "10", "--horizon", "0.5", "--allow-infeasible")
     assert res.returncode == 0, res.stderr
     assert "FAILED" in res.stdout
+
+
+def test_a_robust_pose_is_feasible_is_the_first_of_its_optima_and_simulates():
+    res = optimise_pose(ATLAS, 0.86, "maximin", "lqr", starts=2, refine=1, max_iter=2, opt_tol=0.01, seed=5)
+    assert setpoint_violations(ATLAS, res.q, tol=1e-9) == []
+    assert np.array_equal(np.asarray(res.optima[0].q), res.q)  # the returned pose is among its optima
+    b = perturbation_bounds(ATLAS, res.q, "lqr", 0.01, settings=SHORT)
+    assert b.p_plus > 0 > b.p_minus
+
+
+def test_the_returned_pose_comes_first_among_the_optima_even_if_ipopt_never_ended_there():
+    from balance_opt.poses import LocalOptimum, _returned_first
+
+    ends = [LocalOptimum((0.3, 1.2, 1.6), (0.0, 0.76), 1.0, "Solve_Succeeded", 5, -20.0),
+            LocalOptimum((0.35, 1.25, 1.61), (0.0, 0.76), 1.0, "Solve_Succeeded", 5, -21.0)]
+    q = np.array([0.35, 1.25, 1.61])
+    assert _returned_first(ATLAS, ends, q, -21.0)[0] is ends[1]
+    other = np.array([0.36, 1.25, 1.61])
+    out = _returned_first(ATLAS, ends, other, -22.0)
+    assert len(out) == 3 and out[0].q == tuple(other) and "not an IPOPT end point" in out[0].status
+    assert out[0].com == pytest.approx(tuple(ATLAS.com(other)))
