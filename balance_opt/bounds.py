@@ -85,7 +85,8 @@ class Limit:
 
     @classmethod
     def of(cls, outcome) -> "Limit":
-        return cls(float(outcome.push), outcome.reason, outcome.t_fail,
+        t = None if outcome.t_fail is None else round(float(outcome.t_fail), 9)  # the step sum's rounding off
+        return cls(float(outcome.push), outcome.reason, t,
                    None if outcome.residual is None else tuple(float(v) for v in outcome.residual))
 
 

@@ -326,7 +326,9 @@ def cmd_pose(args) -> None:
                         scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
                         max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step)
     bounds = pose_bounds(model, res.q, tol=args.tol)
-    payload = res.to_dict() | {"bounds": {k: {"p_plus": b.p_plus, "p_minus": b.p_minus} for k, b in bounds.items()}}
+    payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
+                                                                               "limit_minus")}
+                                          for k, b in bounds.items()}}
     what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({strategy.label})"
     lines = [
         f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m",
@@ -336,7 +338,8 @@ def cmd_pose(args) -> None:
         f"  solver:   {res.status}, {res.iterations} iterations, {len(res.optima)} distinct local optima, "
         f"{len(res.failed_starts)} failed starts, {res.seconds:.1f} s",
         "  bounds at this pose (tol %g kg m/s):" % args.tol,
-    ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s" for k, b in bounds.items()]
+    ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s   limited by: "
+         f"{_limit_text('p+', b.limit_plus)}; {_limit_text('p-', b.limit_minus)}" for k, b in bounds.items()]
     if res.certificate:
         c = res.certificate
         lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} the best of a dense "

@@ -100,3 +100,11 @@ def test_bounds_csv_has_the_limit_columns(tmp_path):
             o = simulate(ATLAS, q, r[f"limit_{side}_push"], r["strategy"], settings=Settings(horizon=2.0)).outcome
             assert not o.survived and r[f"limit_{side}_reason"] == o.reason
             assert r[f"limit_{side}_t"] == pytest.approx(o.t_fail, abs=1e-9)
+
+
+def test_pose_reports_what_limits_the_bounds_at_its_pose():
+    res = balance_opt("pose", "--y-com", "0.76", "--starts", "2", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["bounds"]["lqr"]["limit_plus"]["reason"] == "cop_left_rot"
+    assert all(b["limit_minus"]["reason"] in REASONS for b in out["bounds"].values())
