@@ -213,14 +213,19 @@ def write_trajectory_csv(traj, path) -> str:
     return str(path)
 
 
-def _limit_text(label: str, limit) -> str:
+def _limit_text(label: str, limit, window: bool = False) -> str:
+    """One side's limit: reason, time, the failing push and for not_recovered its residual (success
+    "final": max |q - q_ref| and max |dq| at the horizon; "window": max |q - q_ref| over the window and
+    whether the adapted law acted in it)."""
     if limit is None:
         return f"{label} -"
     if limit.reason == "p_max":
         return f"{label} p_max (no failing push)"
     text = f"{label} {limit.reason} at {limit.t_fail:.3f} s (push {limit.push:+.3f})"
     if limit.residual is not None:
-        text += f", residual {limit.residual[0]:.4f} rad, {limit.residual[1]:.4f}"
+        dev, other = limit.residual
+        text += (f", max |q - q_ref| in the window {dev:.4f} rad{', adapted law active' if other else ''}" if window
+                 else f", residual |q - q_ref| {dev:.4f} rad, |dq| {other:.4f} rad/s")
     return text
 
 
@@ -248,17 +253,16 @@ def cmd_bounds(args) -> None:
                                                    "limit_plus", "limit_minus")}
         lines.append(f"  {strategy.label:4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
                      + (f"   ({'; '.join(b.notes)})" if b.notes else ""))
-        lines.append(f"       limited by: {_limit_text('p+', b.limit_plus)}; {_limit_text('p-', b.limit_minus)}")
+        window = criteria.success == "window"
+        lines.append(f"       limited by: {_limit_text('p+', b.limit_plus, window)}; "
+                     f"{_limit_text('p-', b.limit_minus, window)}")
     payload = {
         "robot": model.robot.name, "pose": q_ref.tolist(), "com": model.com(q_ref).tolist(), "locked": args.locked,
         "tol": args.tol, "method": args.method, "settings": asdict(settings), "criteria": asdict(criteria),
         "bounds": result,
         "reasons": dict(REASONS),
     }
-    lines.append("  (limited by: the outcome of the first failing push just beyond each bound; residual: "
-                 "max |q - q_ref| [rad] and max |dq| [rad/s] at the horizon)" if any(
-                     v[k] and v[k]["residual"] for v in result.values() for k in ("limit_plus", "limit_minus")) else
-                 "  (limited by: the outcome of the first failing push just beyond each bound)")
+    lines.append("  (limited by: the outcome of the first failing push just beyond each bound)")
     _emit(args, payload, "\n".join(lines))
 
 
