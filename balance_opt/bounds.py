@@ -86,8 +86,9 @@ class Limit:
     @classmethod
     def of(cls, outcome) -> "Limit":
         t = None if outcome.t_fail is None else round(float(outcome.t_fail), 9)  # the step sum's rounding off
+        # the residual to 6 significant digits: a diagnostic, the same from compiled and interpreted runs
         return cls(float(outcome.push), outcome.reason, t,
-                   None if outcome.residual is None else tuple(float(v) for v in outcome.residual))
+                   None if outcome.residual is None else tuple(float(f"{v:.6g}") for v in outcome.residual))
 
 
 @dataclass(frozen=True)

@@ -50,8 +50,8 @@ def test_a_bound_set_by_the_settling_test_gives_its_residual_at_the_horizon():
     limit, _ = _check_side(b, +1, "atr", settings)
     assert limit.reason == "not_recovered" and limit.t_fail == 1.5
     tr = simulate(ATLAS, POSE, limit.push, "atr", settings=settings)
-    assert limit.residual[0] == pytest.approx(np.max(np.abs(tr.q[-1] - tr.q_ref)), rel=1e-9)
-    assert limit.residual[1] == pytest.approx(np.max(np.abs(tr.dq[-1])), rel=1e-9)
+    assert limit.residual[0] == pytest.approx(np.max(np.abs(tr.q[-1] - tr.q_ref)), rel=1e-5)
+    assert limit.residual[1] == pytest.approx(np.max(np.abs(tr.dq[-1])), rel=1e-5)
     assert limit.residual[0] >= 0.01 or limit.residual[1] >= 0.05
 
 
