@@ -133,6 +133,9 @@ def cmd_simulate(args) -> None:
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
     strategy = _strategy(args.strategy)
+    formats = _plot_formats(args) if args.plot else None  # bad output paths fail before the simulation
+    if args.csv:
+        _output_file(args.csv, "--csv")
     sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
                     allow_infeasible=args.allow_infeasible)
     traj = sim.trajectory(args.push)
@@ -162,7 +165,7 @@ def cmd_simulate(args) -> None:
         from .plots import plot_trajectory
 
         written = plot_trajectory([traj], args.plot, rot=sim.model.robot.rot, foot=sim.model.robot.foot,
-                                  formats=_plot_formats(args))
+                                  formats=formats)
         lines.append(f"  plot:         {', '.join(map(str, written))}")
         payload["plot"] = [str(w) for w in written]
     _emit(args, payload, "\n".join(lines))
