@@ -80,7 +80,8 @@ class PoseResult:
     """The chosen pose and how it was found.
 
     ``bounds`` holds, for robust criteria, the bounds under ``strategy`` at the pose
-    (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first);
+    (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first; for the robust
+    criteria the returned ``q`` is always ``optima[0]``, an IPOPT end point or the best pose evaluated);
     ``failed_starts`` the starts whose solve failed, with IPOPT's status; ``certificate``
     (robust criteria with a scan) the dense scan's size, its best pose and score
     (min(p+, -p-) [kg m/s] for maximin; |p+ + p-| counted 0 within sym_tol and
@@ -240,7 +241,8 @@ def _distinct(optima: list[LocalOptimum], tol: float = 1e-5) -> list[LocalOptimu
     return kept
 
 
-def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResult:
+def _effort_pose(model: Model, y_des: float, starts: int, seed: int,
+                 progress: Callable[[str], None] | None = None) -> PoseResult:
     t0 = time.perf_counter()
     pb = _problem(model)
     g, lbg, ubg = _constraints(pb, y_des)
@@ -256,6 +258,9 @@ def _effort_pose(model: Model, y_des: float, starts: int, seed: int) -> PoseResu
                                        float(sol["f"])))
         else:
             failed.append(f"start {i} {np.round(x0, 4).tolist()}: {status}")
+        if progress:
+            progress(f"start {i + 1}/{starts}: {status}, {iters} iterations"
+                     + (f", effort {float(sol['f']):.1f}" if status in _OK else ""))
     if not optima:
         raise PoseError(f"no start of {starts} reached a feasible least-effort pose at y = {y_des:g} m "
                         f"({'; '.join(failed[:3])}); try more starts")
@@ -337,13 +342,15 @@ class _BoundsAt:
     def _bounds(self, q: np.ndarray) -> tuple[float, float]:
         self.evaluations += 1
         try:
-            sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria)
+            # the optimiser's iterates may lie a little outside the feasible set
+            sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True)
         except ControlError:
             return (0.0, 0.0)
         if self.last is None or min(self.last[0], -self.last[1]) <= 0:
-            b = bounds_of(sim, tol=self.tol, check=False)
+            b = bounds_of(sim, tol=self.tol, check=False, limits=False)
         else:
-            b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False)
+            b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False,
+                          limits=False)
         self.last = (b.p_plus, b.p_minus)
         return self.last
 
@@ -464,7 +471,11 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     candidates = np.vstack([effort0.q[None, :], candidates])
     if progress:
         progress(f"pre-scan: bounds ({_strategies.get(strategy).label}) at {len(candidates)} feasible poses")
-    scanned = [(q, fn(q)) for q in candidates]
+    scanned = []
+    for k, q in enumerate(candidates):
+        scanned.append((q, fn(q)))
+        if progress:
+            progress(f"pre-scan {k + 1}/{len(candidates)}: p+ {scanned[-1][1][0]:.2f}, p- {scanned[-1][1][1]:.2f} kg m/s")
     # IPOPT starts from the poses with the largest min(p+, -p-): the symmetric poses of the
     # robust criterion lie between the poses that do well in either direction.
     order = sorted(range(len(scanned)), key=lambda i: _score("maximin", scanned[i][1], sym_tol))
@@ -536,12 +547,24 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     status = optima[0].status if optima else "pre-scan only"
     iters = sum(o.iterations for o in optima)
     return PoseResult(criterion, name, y_des, np.array(q_best), tuple(model.com(q_best)),
-                      float(model.effort(q_best)), status, iters, tuple(_distinct(optima, 1e-3)), tuple(failed),
+                      float(model.effort(q_best)), status, iters,
+                      _returned_first(model, _distinct(optima, 1e-3), q_best, _score(criterion, b_best, sym_tol)[-1]),
+                      tuple(failed),
                       time.perf_counter() - t0, bounds, fn.evaluations,
                       None if dense is None else _certificate(criterion, sym_tol, dense, q_best, b_best))
 
 
 # ---------------------------------------------------------------------- public
+def _returned_first(model: Model, optima: list[LocalOptimum], q: np.ndarray, objective: float
+                    ) -> tuple[LocalOptimum, ...]:
+    """The optima with the returned pose q first: the IPOPT end point at q if there is one, else q as the
+    best pose evaluated (an iterate of IPOPT or a scan pose that beat every end point)."""
+    same = [o for o in optima if np.max(np.abs(np.subtract(o.q, q))) <= 1e-12]
+    first = same[0] if same else LocalOptimum(tuple(float(v) for v in q), tuple(model.com(q)), float(model.effort(q)),
+                                              "best pose evaluated (not an IPOPT end point)", 0, float(objective))
+    return (first, *[o for o in optima if o is not first])
+
+
 def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strategy: str | None = None, *,
                   starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, sym_tol: float = 0.05,
                   fd_step: float = 5e-3,
@@ -560,7 +583,7 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     _problem(model)  # validates the limits
     _check_height(model, y_com)
     if criterion == "effort":
-        return _effort_pose(model, float(y_com), starts, seed)
+        return _effort_pose(model, float(y_com), starts, seed, progress)
     if strategy is None:
         raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(_strategies.names())}")
     try:

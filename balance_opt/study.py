@@ -30,6 +30,7 @@ import platform
 import re
 import subprocess
 import sys
+import warnings
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -335,11 +336,12 @@ class StudyConfig(_Section):
     robot: str | dict = "atlas"
     user_strategies: list[str] = []
     heights: list[float]
-    poses: list[PoseSpec] = [PoseSpec(criterion="effort")]
-    bounds: BoundSettings = BoundSettings()
-    simulation: SimulationSettings = SimulationSettings()
-    criteria: FailureCriteria = FailureCriteria()
-    optimiser: OptimiserSettings = OptimiserSettings()
+    # default factories: built when a file is read, not at import (``balance-opt --help`` stays light)
+    poses: list[PoseSpec] = Field(default_factory=lambda: [PoseSpec(criterion="effort")])
+    bounds: BoundSettings = Field(default_factory=BoundSettings)
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings)
+    criteria: FailureCriteria = Field(default_factory=FailureCriteria)
+    optimiser: OptimiserSettings = Field(default_factory=OptimiserSettings)
     trajectories: list[TrajectorySpec] = []
     maps: list[MapSpec] = []
     animations: list[AnimationSpec] = []
@@ -648,13 +650,23 @@ def _reach(robot) -> tuple[float, float]:
     return _REACH_CACHE[key]
 
 
+def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
+    """The checks across settings and criteria that the CLI makes too (simulate.consistency)."""
+    from .simulate import Criteria, Settings, consistency
+
+    settings = Settings(**cfg.simulation.model_dump())
+    criteria = Criteria(**(cfg.criteria.model_dump() | {"cop_in_rot": tuple(cfg.criteria.cop_in_rot)}))
+    return consistency(settings, criteria)
+
+
 def _semantic(cfg: StudyConfig) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
     labels = cfg.pose_labels
-    if cfg.criteria.success == "window" and cfg.criteria.window >= cfg.simulation.horizon:
-        problems.append(f"criteria.window: the settling window ({cfg.criteria.window:g} s) must be shorter than "
-                        f"simulation.horizon ({cfg.simulation.horizon:g} s)")
+    errors, warns = _consistency(cfg)
+    problems += [f"criteria.window: {e} (simulation.horizon)" for e in errors]
+    for w in warns:
+        warnings.warn(f"simulation.dt: {w}", UserWarning, stacklevel=2)
     bounds = {(s, False) for s in cfg.bounds.strategies} | {(s, True) for s in cfg.bounds.locked}
     for t, tr in enumerate(cfg.trajectories):
         if tr.pose not in labels:
@@ -900,6 +912,19 @@ def _pose_rows(records, n: int) -> list[dict]:
     return rows, cols
 
 
+LIMIT_COLUMNS = ("reason", "t", "push", "residual_q", "residual_dq")
+
+
+def _limit_columns(side: str, limit: dict | None) -> dict:
+    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.Limit`): reason, time
+    of the failure [s], the failing push [kg m/s] and, for not_recovered, the residual at the horizon."""
+    if not limit:
+        return {}
+    res = limit.get("residual") or (None, None)
+    values = (limit["reason"], limit.get("t_fail"), limit.get("push"), res[0], res[1])
+    return {f"limit_{side}_{k}": v for k, v in zip(LIMIT_COLUMNS, values)}
+
+
 def _bound_rows(records, pose_of) -> list[dict]:
     rows = []
     for rec in records:
@@ -913,9 +938,13 @@ def _bound_rows(records, pose_of) -> list[dict]:
         if rec.status == "ok" and r:
             row |= {k: r[k] for k in ("p_plus", "p_minus", "smaller", "J", "tol", "simulations", "monotone")}
             row["notes"] = "; ".join(r.get("notes") or [])
+            for side in ("plus", "minus"):
+                row |= _limit_columns(side, r.get(f"limit_{side}"))
         rows.append(row)
-    cols = ["pose", "y_target", "x_com", "y_com", "effort", "strategy", "locked", "p_plus", "p_minus", "smaller", "J",
-            "tol", "simulations", "monotone", "notes", "task_status", "task_reason"]
+    cols = (["pose", "y_target", "x_com", "y_com", "effort", "strategy", "locked", "p_plus", "p_minus", "smaller", "J",
+             "tol", "simulations", "monotone"]
+            + [f"limit_{side}_{k}" for side in ("plus", "minus") for k in LIMIT_COLUMNS]
+            + ["notes", "task_status", "task_reason"])
     return rows, cols
 
 
