@@ -134,7 +134,7 @@ def add_commands(sub, add_common) -> None:
     p.add_argument("--pushes", default="-60:60:1.5", help="impulses [kg m/s]: START:STOP:STEP or a list "
                                                             "[default: -60:60:1.5]")
     p.add_argument("--workers", type=int, default=None, help="processes [default: all cores; 0: this process]")
-    p.add_argument("--out", default="map.pdf", help="figure file (PDF and PNG are written) [default: map.pdf]")
+    p.add_argument("--out", default="map.pdf", help="figure file, in the format its suffix names (.pdf, .png, ...) [default: map.pdf]")
     p.add_argument("--title", help="figure title")
     p.set_defaults(func=cmd_map)
 
@@ -158,7 +158,7 @@ def add_commands(sub, add_common) -> None:
     p.add_argument("--out", default="push.gif", help="animation file, .gif or .mp4 [default: push.gif]")
     p.add_argument("--fps", type=float, default=25.0, help="frames per second [default: 25]")
     p.add_argument("--duration", type=float, default=None, help="animated time [s] [default: the horizon]")
-    p.add_argument("--filmstrip", help="also write a filmstrip (PDF and PNG) to this file")
+    p.add_argument("--filmstrip", help="also write a filmstrip to this file (the format its suffix names)")
     p.add_argument("--times", default="0,0.2,0.4,0.8,1.6", help="filmstrip times [s] [default: 0,0.2,0.4,0.8,1.6]")
     p.add_argument("--title", help="title")
     p.set_defaults(func=cmd_animate)

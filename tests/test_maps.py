@@ -129,7 +129,7 @@ def test_cli_map_and_animate_write_their_files(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert [m["strategy"] for m in out["maps"]] == ["lqr", "atr"] and out["cells"] == 2 * 2 * 7
-    assert (tmp_path / "m.pdf").exists() and (tmp_path / "m.png").exists()
+    assert (tmp_path / "m.pdf").exists()  # the format its suffix names
     gif = tmp_path / "a.gif"
     r = _cli("animate", "--pose", ",".join(map(str, Q)), "--push", "30", "--strategy", "lqr,atr", "--horizon", "1",
              "--fps", "10", "--out", str(gif), "--filmstrip", str(tmp_path / "f.pdf"), "--times", "0,0.5")
