@@ -38,6 +38,7 @@ at the coarse step and reports a violation only once the reference step confirms
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, asdict
 
 import numpy as np
@@ -169,6 +170,36 @@ def _steps(sim) -> int:
 
 
 # ------------------------------------------------------------------ public API
+MIN_RELATIVE_TOL = 1e-12  # tol / p_max below this: the bisection would go below double resolution
+
+
+def _check_inputs(tol, guess, p_max, spread) -> None:
+    """Refuse inputs the search cannot finish with: non-finite numbers, a tol below what double
+    precision resolves at p_max (the bisection would never close)."""
+    def number(name, v):
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number, got {v!r}") from None
+        if not math.isfinite(f):
+            raise ValueError(f"{name} must be a finite number, got {v!r}")
+        return f
+
+    tol, p_max, spread = number("tol", tol), number("p_max", p_max), number("spread", spread)
+    guesses = [guess] if np.isscalar(guess) else list(guess)
+    for g in guesses:
+        number("guess", g)
+    if not tol > 0:
+        raise ValueError(f"tol must be > 0 kg m/s, got {tol}")
+    if not p_max > 0:
+        raise ValueError(f"p_max must be > 0 kg m/s, got {p_max}")
+    if not spread > 0:
+        raise ValueError(f"spread must be > 0, got {spread}")
+    if tol < MIN_RELATIVE_TOL * p_max:
+        raise ValueError(f"tol = {tol:g} kg m/s is below what double precision resolves for pushes up to p_max = "
+                         f"{p_max:g} kg m/s; it needs tol >= {MIN_RELATIVE_TOL * p_max:g} kg m/s")
+
+
 def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, float] = 40.0,
               p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast") -> Bounds:
     """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`
@@ -179,10 +210,7 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation).
     No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is reported as
     ``p_max`` with a note."""
-    if not tol > 0:
-        raise ValueError(f"tol must be > 0 kg m/s, got {tol}")
-    if not spread > 0:
-        raise ValueError(f"spread must be > 0, got {spread}")
+    _check_inputs(tol, guess, p_max, spread)
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     p_max = float(p_max)

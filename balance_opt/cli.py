@@ -20,6 +20,17 @@ class UsageError(Exception):
 
 
 # ------------------------------------------------------------------ helpers
+def finite(text: str) -> float:
+    """An argparse type: a finite number (NaN and infinities are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
 def _robot(spec: str):
     from .model import Robot
 
@@ -29,6 +40,8 @@ def _robot(spec: str):
 def _pose(text: str, n: int) -> np.ndarray:
     try:
         values = [float(v) for v in text.replace(" ", "").split(",") if v]
+        if not all(np.isfinite(values)):
+            raise ValueError
     except ValueError:
         raise UsageError(f"--pose must be {n} comma-separated angles in radians, e.g. 0.2,0.4,0.3; got {text!r}") from None
     if len(values) != n:
@@ -103,11 +116,11 @@ def _add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
     p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
     if pose:
         p.add_argument("--pose", help="setpoint joint angles theta_1,...,theta_n [rad], e.g. 0.2,0.4,0.3")
-        p.add_argument("--y-com", type=float, help="instead of --pose: use the least-effort pose with this CoM height [m]")
+        p.add_argument("--y-com", type=finite, help="instead of --pose: use the least-effort pose with this CoM height [m]")
     p.add_argument("--locked", action="store_true", help="use the joint-locked one-link lump of the robot in that pose")
-    p.add_argument("--horizon", type=float, default=4.0, help="simulated time after the push [s] [default: 4]")
-    p.add_argument("--dt", type=float, default=1e-3, help="RK4 step [s] [default: 0.001]")
-    p.add_argument("--control-period", type=float, default=None,
+    p.add_argument("--horizon", type=finite, default=4.0, help="simulated time after the push [s] [default: 4]")
+    p.add_argument("--dt", type=finite, default=1e-3, help="RK4 step [s] [default: 0.001]")
+    p.add_argument("--control-period", type=finite, default=None,
                    help="zero-order-hold period of the default law [s], a multiple of --dt [default: continuous]")
     p.add_argument("--success", choices=("final", "window"), default="final",
                    help="success test: at rest at the horizon (final) or settled over the last second (window)")
@@ -333,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="push the robot once and simulate the closed loop",
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     _add_common(p)
-    p.add_argument("--push", type=float, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
+    p.add_argument("--push", type=finite, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
     p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
     p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this PNG/PDF file")
     p.set_defaults(func=cmd_simulate)
@@ -343,7 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
-    p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
+    p.add_argument("--tol", type=finite, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
     p.add_argument("--method", default="fast", choices=("fast", "reference"),
                    help="fast: coarse-step prediction confirmed at the reference step; reference: bisection "
                         "at the reference step (the same bounds to within tol) [default: fast]")
@@ -370,7 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("pose", help="optimise the standing pose at a CoM height",
                        description="Least-effort (Eq. 15) or robustness-optimal pose at a CoM height, IPOPT multistart.")
     p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
-    p.add_argument("--y-com", type=float, required=True, help="CoM height [m]")
+    p.add_argument("--y-com", type=finite, required=True, help="CoM height [m]")
     p.add_argument("--criterion", default="effort", choices=("effort", "robust", "maximin"),
                    help="effort: min Phi^T Phi; robust: J = (p+ + p-)^2, tie-break max min(p+, -p-); "
                         "maximin: max min(p+, -p-) [default: effort]")
@@ -379,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
     p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
-    p.add_argument("--tol", type=float, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
+    p.add_argument("--tol", type=finite, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
     p.add_argument("--scan", type=int, default=0,
                    help="robust criteria: poses of a dense scan of the height manifold that the result must match "
                         "or beat, reported as a certificate [default: 0, no scan]")

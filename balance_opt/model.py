@@ -308,8 +308,12 @@ class Robot:
         if not isinstance(data, dict):
             raise RobotError(f"{source}: expected a mapping with keys {sorted(_ROBOT_KEYS)}, got {type(data).__name__}")
         unknown = set(data) - _ROBOT_KEYS
+        if unknown and "links" not in data:  # not a robot file at all: say so without echoing its content
+            raise RobotError(f"{source}: not a robot description (no 'links' key); a robot file is a mapping "
+                             f"with keys {sorted(_ROBOT_KEYS)}")
         if unknown:
-            raise RobotError(f"{source}: unknown key(s) {sorted(unknown)}; allowed keys are {sorted(_ROBOT_KEYS)}")
+            raise RobotError(f"{source}: unknown key(s) {sorted(str(k)[:40] for k in unknown)[:10]}; "
+                             f"allowed keys are {sorted(_ROBOT_KEYS)}")
         if "links" not in data:
             raise RobotError(f"{source}: missing key 'links' (a list of links from the ankle upward)")
         raw_links = data["links"]
@@ -354,10 +358,18 @@ class Robot:
     def from_yaml(cls, path: str | Path) -> "Robot":
         """Read a robot from a YAML file (the layout of :meth:`to_yaml`)."""
         path = Path(path)
+        if path.is_dir():
+            raise RobotError(f"{path}: is a folder, not a robot YAML file")
         try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise RobotError(f"{path}: not valid YAML: {exc}") from None
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RobotError(f"{path}: cannot read this robot file ({type(exc).__name__})") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:  # the position only: the file's lines are not echoed
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            raise RobotError(f"{path}: not valid YAML{where}; not a robot file?") from None
         return cls.from_dict(data, source=str(path))
 
     def to_yaml(self, path: str | Path) -> None:

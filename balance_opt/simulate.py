@@ -40,6 +40,8 @@ __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simula
 # chunks over the first second (where most failures happen), then the rest in one call.
 HEAD_STEPS = 200
 HEAD_CHUNKS = 5
+# The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
+MAX_STEPS = 10_000_000
 
 
 def chunk_schedule(steps: int, chunk: int | None = None) -> list[int]:
@@ -65,6 +67,13 @@ class Settings:
     control_period: float | None = None
 
     def __post_init__(self) -> None:
+        for name in ("horizon", "dt", "control_period"):
+            v = getattr(self, name)
+            if v is None and name == "control_period":
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(float(v)):
+                raise ValueError(f"{name} must be a finite number of seconds > 0, got {v!r}")
         if not (self.dt > 0 and self.horizon > 0):
             raise ValueError(f"horizon and dt must be > 0 s, got horizon={self.horizon}, dt={self.dt}")
         steps = self.horizon / self.dt
@@ -76,6 +85,9 @@ class Settings:
                 raise ValueError(
                     f"control_period {self.control_period} s must be a positive multiple of dt={self.dt} s"
                 )
+        if steps > MAX_STEPS:
+            raise ValueError(f"horizon/dt = {self.horizon:g}/{self.dt:g} = {steps:.3g} RK4 steps per push; at most "
+                             f"{MAX_STEPS:.0e} are allowed (a shorter horizon or a larger dt)")
 
     @property
     def steps(self) -> int:
@@ -108,6 +120,11 @@ class Criteria:
         object.__setattr__(self, "cop_in_rot", names)
         if self.success not in ("final", "window"):
             raise ValueError(f"success must be 'final' or 'window', got {self.success!r}")
+        for name in ("fall_angle", "q_tol", "dq_tol", "window", "cop_tol"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(float(v)):
+                raise ValueError(f"{name} must be a finite number, got {v!r}")
         if not (self.fall_angle > 0 and self.q_tol > 0 and self.dq_tol > 0 and self.window > 0):
             raise ValueError("fall_angle, q_tol, dq_tol and window must be > 0")
 
@@ -166,6 +183,8 @@ class Trajectory:
 def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarray]:
     """The model and setpoint to simulate: the chain itself, or its joint-locked lump."""
     q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
+    if not np.all(np.isfinite(q_ref)):
+        raise ValueError(f"the setpoint q_ref must be finite joint angles [rad], got {q_ref.tolist()}")
     if locked:
         return model.locked(q_ref), model.locked_pose(q_ref)
     return model, q_ref
@@ -255,6 +274,8 @@ class Simulator:
     def initial_states(self, pushes: np.ndarray) -> np.ndarray:
         """x0 = (q_ref, dq+) for each push, shape (B, 2n)."""
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        if not np.all(np.isfinite(pushes)):
+            raise ValueError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
         dq = self.model.push(np.tile(self.q_ref, (len(pushes), 1)), pushes)
         return np.hstack([np.tile(self.q_ref, (len(pushes), 1)), dq])
 

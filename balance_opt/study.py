@@ -121,6 +121,17 @@ class PoseSpec(_Section):
         return "effort" if self.criterion == "effort" else f"{self.criterion}-{self.strategy}"
 
 
+def _resolvable(tol: float) -> float:
+    """A bound tolerance the bisection can reach in double precision (pushes up to the default p_max)."""
+    from .bounds import MIN_RELATIVE_TOL
+
+    need = MIN_RELATIVE_TOL * 2000.0
+    if tol < need:
+        raise ValueError(f"{tol:g} kg m/s is below what double precision resolves for pushes up to 2000 kg m/s; "
+                         f"it must be >= {need:g} kg m/s")
+    return tol
+
+
 class BoundSettings(_Section):
     """Perturbation bounds found at every pose of the study."""
 
@@ -134,7 +145,7 @@ class BoundSettings(_Section):
     def _tol(cls, v: float) -> float:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"must be > 0 kg m/s (the bisection tolerance), got {v}")
-        return v
+        return _resolvable(v)
 
     @field_validator("strategies", "locked")
     @classmethod
@@ -198,7 +209,7 @@ class OptimiserSettings(_Section):
     def _opt_tol(cls, v: float) -> float:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"must be > 0 kg m/s (the bound tolerance inside the optimisation), got {v}")
-        return v
+        return _resolvable(v)
 
 
 class PushFrom(_Section):
@@ -239,6 +250,20 @@ class TrajectorySpec(_Section):
                              "(a bound of this study)")
         if self.pushes is not None and (not self.pushes or not all(math.isfinite(p) for p in self.pushes)):
             raise ValueError(f"pushes must be a non-empty list of finite impulses [kg m/s], got {self.pushes}")
+        if self.pushes is not None:
+            first: dict[float, int] = {}
+            for i, p in enumerate(self.pushes):
+                if float(p) in first:
+                    raise ValueError(f"pushes lists the impulse {p!r} kg m/s twice (entries {first[float(p)]} "
+                                     f"and {i})")
+                first[float(p)] = i
+        if self.heights is not None:
+            if not all(math.isfinite(h) and h > 0 for h in self.heights):
+                raise ValueError(f"heights must be positive finite CoM heights [m]")
+            rounded = [round(float(h), 10) for h in self.heights]
+            if len(set(rounded)) != len(rounded):
+                twice = next(h for h, r in zip(self.heights, rounded) if rounded.count(r) > 1)
+                raise ValueError(f"heights lists {twice!r} m twice (the same to 1e-10 m)")
         return self
 
 
@@ -252,7 +277,10 @@ class HeightRange(_Section):
             raise ValueError(f"step must be > 0 m, got {self.step}")
         if self.stop < self.start:
             raise ValueError(f"stop ({self.stop}) must be >= start ({self.start})")
-        count = int(math.floor((self.stop - self.start) / self.step + 1e-9)) + 1
+        count = math.floor((self.stop - self.start) / self.step + 1e-9) + 1
+        if count > MAX_TASKS:
+            raise ValueError(f"the range from {self.start:g} to {self.stop:g} m in steps of {self.step:g} m has "
+                             f"{count:.3g} heights; at most {MAX_TASKS} are allowed (a larger step)")
         return [round(self.start + i * self.step, 10) for i in range(count)]
 
 
@@ -296,9 +324,14 @@ class StudyConfig(_Section):
             raise ValueError("needs at least one CoM height [m]")
         if not all(math.isfinite(h) and h > 0 for h in v):
             raise ValueError(f"CoM heights must be positive finite numbers of metres, got {v}")
-        if len({round(h, 9) for h in v}) != len(v):
-            raise ValueError(f"lists a height twice: {v}")
-        return [round(float(h), 10) for h in v]
+        seen: dict[float, int] = {}
+        for i, h in enumerate(v):
+            r = round(float(h), 10)  # heights are kept to 1e-10 m
+            if r in seen:
+                raise ValueError(f"lists the height {h!r} m (entry {i}) twice: entry {seen[r]} is {v[seen[r]]!r} m, "
+                                 f"the same to 1e-10 m")
+            seen[r] = i
+        return list(seen)
 
     @field_validator("poses")
     @classmethod
@@ -422,13 +455,68 @@ def _raise(path: Path, problems: list[str]) -> None:
     raise ConfigError(f"{path}: {len(problems)} problems:\n  " + "\n  ".join(problems))
 
 
+MAX_YAML_NODES = 100_000  # values in a study file once its aliases are expanded
+MAX_TASKS = 100_000  # tasks one study or suite may plan
+
+
+def _expanded_nodes(root) -> int:
+    """How many values a YAML node graph holds once every alias is expanded (shared nodes counted
+    each time they are used), computed without expanding it."""
+    memo: dict[int, int] = {}
+
+    def size(node) -> int:
+        if id(node) in memo:
+            return memo[id(node)]
+        memo[id(node)] = 1  # a recursive alias counts once here (safe_load rejects none, pydantic does)
+        if isinstance(node, yaml.MappingNode):
+            n = 1 + sum(size(k) + size(v) for k, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            n = 1 + sum(size(v) for v in node.value)
+        else:
+            n = 1
+        memo[id(node)] = n
+        return n
+
+    return size(root) if root is not None else 0
+
+
+def _nonfinite_key(value: Any, where: str = "") -> str | None:
+    """The key path of the first NaN or infinity in parsed YAML, or None."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if (hit := _nonfinite_key(v, f"{where}.{k}" if where else str(k))) is not None:
+                return hit
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            if (hit := _nonfinite_key(v, f"{where}[{i}]")) is not None:
+                return hit
+    elif isinstance(value, float) and not math.isfinite(value):
+        return f"{where or '(top level)'}: must be a finite number, got {value}"
+    return None
+
+
 def _read_yaml(path: Path) -> dict:
     if not path.exists():
         raise ConfigError(f"{path}: no such study file")
+    if not path.is_file():
+        raise ConfigError(f"{path}: is a folder, not a study file")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read this study file ({type(exc).__name__})") from None
+    try:
+        nodes = _expanded_nodes(yaml.compose(text, Loader=yaml.SafeLoader))
+        if nodes > MAX_YAML_NODES:
+            raise ConfigError(f"{path}: its aliases expand to {nodes:.3g} values; at most {MAX_YAML_NODES} are "
+                              f"allowed (write the values out, or use a heights range)")
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or ""
+        raise ConfigError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
+    if isinstance(data, dict) and (bad := _nonfinite_key(data)) is not None:
+        raise ConfigError(f"{path}: {bad}")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: a study file must be a mapping (keys study, heights, poses, ...) "
                           f"or a suite (keys suite, studies); got {type(data).__name__}")
@@ -548,7 +636,7 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
             return Robot.builtin(cfg.robot)
         file = Path(cfg.robot)
         file = file if file.is_absolute() else path.parent / file
-        if not file.exists():
+        if not file.is_file():
             problems.append(f"robot: {cfg.robot!r} is neither a built-in robot (atlas) nor a robot YAML file "
                             f"(looked for {file}; a relative path is taken from the study file's folder)")
             return None
@@ -571,10 +659,40 @@ def _reach(robot) -> tuple[float, float]:
     return _REACH_CACHE[key]
 
 
+def _trajectory_bytes(steps: int, n: int = 3) -> float:
+    """Rough peak memory of one trajectory task [bytes]: the sampled arrays of a rollout of ``steps``
+    steps (4n + 9 doubles per step), about three copies of them while the result is built."""
+    return 3.0 * 8 * (4 * n + 9) * (steps + 1)
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return None
+
+
+def check_plan(config: "LoadedConfig", specs: list) -> None:
+    """Refuse a plan of more than MAX_TASKS tasks before any work starts."""
+    if len(specs) > MAX_TASKS:
+        raise ConfigError(f"{config.path}: plans {len(specs):,} tasks; at most {MAX_TASKS:,} are allowed "
+                          f"(fewer heights, poses, strategies or pushes)")
+
+
 def _semantic(cfg: StudyConfig) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
     labels = cfg.pose_labels
+    if cfg.trajectories:  # a trajectory task holds every step of its push in memory
+        from .simulate import Settings
+
+        steps = Settings(**cfg.simulation.model_dump()).steps
+        need = _trajectory_bytes(steps)
+        have = _physical_memory()
+        if have and need > have / 2:
+            problems.append(f"simulation.horizon: a trajectory of {steps:,} steps needs about {need / 2**30:.1f} GiB "
+                            f"in its worker, more than half of this machine's {have / 2**30:.1f} GiB; "
+                            f"shorten the horizon or enlarge dt")
     if cfg.criteria.success == "window" and cfg.criteria.window >= cfg.simulation.horizon:
         problems.append(f"criteria.window: the settling window ({cfg.criteria.window:g} s) must be shorter than "
                         f"simulation.horizon ({cfg.simulation.horizon:g} s)")
@@ -623,7 +741,15 @@ def _figure_needs(name: str, cfg: StudyConfig, labels: list[str], bounds: set) -
 
 # ====================================================================== plan
 def _hkey(y: float) -> str:
-    return f"{y:.4f}"
+    """A height in a task id: 4 decimals where they are exact, else every digit (ids never merge heights)."""
+    short = f"{y:.4f}"
+    return short if float(short) == y else repr(float(y))
+
+
+def _pkey(p: float) -> str:
+    """An impulse in a task id: %g where it is exact, else every digit (ids never merge pushes)."""
+    short = f"{p:g}"
+    return short if float(short) == p else repr(float(p))
 
 
 def plan(study: LoadedStudy, prefix: str = "") -> list:
@@ -696,7 +822,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
             pid = pose_spec(tr.pose, y)
             for s in tr.strategies:
                 if tr.pushes is not None:
-                    pushes = [(f"{p:g}", p, None) for p in tr.pushes]
+                    pushes = [(_pkey(p), p, None) for p in tr.pushes]
                 else:
                     pf = tr.push_from
                     bid = bound_spec(tr.pose, y, pf.strategy, pf.locked)
@@ -980,6 +1106,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         ps = plan(st, prefix)
         per_study[st.name] = ps
         specs += ps
+    check_plan(config, specs)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     machine_before = _machine()
     count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory")}
@@ -1104,6 +1231,7 @@ def cmd_study(args) -> None:
     config = load_config(args.config)
     if args.check:
         specs = [s for st in config.studies for s in plan(st, f"{st.name}/")]
+        check_plan(config, specs)
         count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory")}
         print(f"{args.config}: valid {config.kind} {config.name!r}; {len(specs)} tasks ({count['pose']} poses, "
               f"{count['bound']} bounds, {count['trajectory']} trajectories)")

@@ -1,0 +1,7 @@
+# expect: criteria.fall_angle: must be a finite number
+study: case
+heights: [0.76]
+poses: [effort]
+bounds: {strategies: [lqr], tol: 0.05, check: false}
+optimiser: {starts: 1}
+criteria: {fall_angle: .inf}

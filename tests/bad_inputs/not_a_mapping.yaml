@@ -1,0 +1,3 @@
+# expect: a study file must be a mapping
+- just
+- a list

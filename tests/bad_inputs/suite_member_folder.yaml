@@ -1,0 +1,3 @@
+# expect: is a folder, not a study file
+suite: case
+studies: [.]

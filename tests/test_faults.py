@@ -1,0 +1,130 @@
+"""Faults a careful user meets: bad numbers, hangs, damaged files, interruptions, paths.
+
+Every bad input ends in a one-line error that names the option (or file and key) and what is
+allowed, within seconds; the command-line cases run the console script as a user would."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+BAD = HERE / "bad_inputs"
+POSE = "0.3546,1.2473,1.6096"  # the least-effort pose of Atlas at y_CoM = 0.76 m
+Q = np.array([0.3546, 1.2473, 1.6096])
+
+
+def balance_opt(*args: str, timeout: float = 120, cwd=None, env=None) -> subprocess.CompletedProcess:
+    """Run the installed console script (next to this interpreter, else ``python -m balance_opt``)."""
+    beside = Path(sys.executable).parent / "balance-opt"
+    cmd = [str(beside)] if beside.exists() else [sys.executable, "-m", "balance_opt"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
+
+
+# ------------------------------------------------------------ the bad-input corpus
+def _expectation(path: Path) -> tuple[str, str]:
+    first = path.read_text().splitlines()[0]
+    kind, _, text = first.removeprefix("# ").partition(": ")
+    assert kind in ("expect", "expect-ok"), f"{path.name}: the first line must be '# expect: ...' or '# expect-ok: ...'"
+    return kind, text.strip()
+
+
+@pytest.mark.parametrize("case", sorted(BAD.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_bad_input_ends_in_a_clear_error_or_its_documented_result(case):
+    """Each file of tests/bad_inputs says on its first line what it must produce: an error (exit 2,
+    one message naming the file and the key) or a documented valid plan, within 30 s."""
+    kind, text = _expectation(case)
+    t0 = time.perf_counter()
+    res = balance_opt("study", str(case), "--check", timeout=30)
+    assert time.perf_counter() - t0 < 30
+    assert "Traceback" not in res.stderr, res.stderr
+    if kind == "expect":
+        assert res.returncode == 2, (res.stdout, res.stderr)
+        assert str(case) in res.stderr and text in res.stderr, res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+    else:
+        assert res.returncode == 0, res.stderr
+        assert text in res.stdout, res.stdout
+
+
+def test_a_python_tag_in_a_study_file_runs_nothing(tmp_path):
+    marker = Path("/tmp/balance_opt_tag_ran")
+    marker.unlink(missing_ok=True)
+    res = balance_opt("study", str(BAD / "yaml_python_tag.yaml"), "--check", timeout=30)
+    assert res.returncode == 2 and not marker.exists()
+
+
+# ------------------------------------------------------ non-finite and absurd numbers
+@pytest.mark.parametrize("args, option", [
+    (("bounds", "--pose", POSE, "--tol", "inf"), "--tol"),
+    (("bounds", "--pose", POSE, "--tol", "nan"), "--tol"),
+    (("simulate", "--pose", POSE, "--push", "nan"), "--push"),
+    (("simulate", "--pose", POSE, "--push", "inf"), "--push"),
+    (("simulate", "--pose", POSE, "--push=-inf"), "--push"),
+    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "inf"), "--horizon"),
+    (("simulate", "--pose", POSE, "--push", "10", "--control-period", "inf"), "--control-period"),
+    (("simulate", "--pose", POSE, "--push", "10", "--dt", "inf"), "--dt"),
+    (("simulate", "--pose", "0.3,nan,1.6", "--push", "10"), "--pose"),
+    (("pose", "--y-com", "nan"), "--y-com"),
+])
+def test_the_command_line_refuses_non_finite_numbers_by_name(args, option):
+    res = balance_opt(*args, timeout=30)
+    assert res.returncode == 2, res.stdout
+    assert option in res.stderr and ("finite" in res.stderr or "radians" in res.stderr), res.stderr
+    assert "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    (("bounds", "--pose", POSE, "--strategy", "lqr", "--tol", "1e-20"), "double precision"),
+    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "1e6"), "RK4 steps per push"),
+    (("simulate", "--robot", "/", "--pose", POSE, "--push", "10"), "is a folder"),
+])
+def test_the_command_line_refuses_hopeless_numbers_and_paths_up_front(args, words):
+    res = balance_opt(*args, timeout=30)
+    assert res.returncode == 2 and words in res.stderr and "Traceback" not in res.stderr, res.stderr
+
+
+def test_the_api_refuses_non_finite_settings_criteria_pushes_and_bound_inputs():
+    from balance_opt.bounds import perturbation_bounds
+    from balance_opt.dynamics import Model
+    from balance_opt.model import Robot
+    from balance_opt.simulate import Criteria, Settings, simulate
+
+    for kw in ({"dt": math.inf}, {"horizon": math.nan}, {"control_period": math.inf}, {"horizon": 1e6}):
+        with pytest.raises(ValueError, match=next(iter(kw))):
+            Settings(**kw)
+    for name in ("fall_angle", "q_tol", "dq_tol", "window"):
+        with pytest.raises(ValueError, match=name):
+            Criteria(**{name: math.nan})
+    model = Model(Robot.builtin("atlas"))
+    short = Settings(horizon=0.5)
+    for push in (math.nan, math.inf):
+        with pytest.raises(ValueError, match="finite"):
+            simulate(model, Q, push, "lqr", settings=short)
+    with pytest.raises(ValueError, match="q_ref"):
+        simulate(model, [0.3, math.nan, 1.6], 10.0, "lqr", settings=short)
+    for kw, name in (({"tol": math.inf}, "tol"), ({"tol": 1e-20}, "double precision"), ({"guess": math.nan}, "guess"),
+                     ({"guess": (40.0, math.inf)}, "guess"), ({"p_max": math.inf}, "p_max")):
+        with pytest.raises(ValueError, match=name):
+            perturbation_bounds(model, Q, "lqr", settings=short, **kw)
+
+
+def test_robot_errors_never_echo_the_content_of_a_file_that_is_not_a_robot(tmp_path):
+    secret = tmp_path / "secret.txt"
+    secret.write_text("root:SECRETHASH:20228:0:99999:7:::\nalice:OTHERSECRET:1:2:3\n")
+    bad_yaml = tmp_path / "bad.yaml"
+    bad_yaml.write_text("key: [unclosed SECRETVALUE\n")
+    for f in (secret, bad_yaml):
+        res = balance_opt("simulate", "--robot", str(f), "--pose", POSE, "--push", "10", timeout=30)
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        assert "SECRET" not in res.stderr + res.stdout, res.stderr
