@@ -450,14 +450,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .poses import PoseError
 
     try:
-        args.func(args)
+        code = args.func(args)
     except (UsageError, RobotError, ControlError, PoseError, ValueError) as exc:
         print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"balance-opt {args.command}: interrupted", file=sys.stderr)
         return 130
-    return 0
+    return int(code or 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

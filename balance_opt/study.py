@@ -73,6 +73,18 @@ class ConfigError(ValueError):
 
 
 # ===================================================================== schema
+def _confined_out(v: str | None) -> str | None:
+    """An ``out`` key of a file: a relative path inside the working directory (no '..', not absolute);
+    a folder elsewhere is chosen only by typing --out."""
+    if v is None:
+        return v
+    p = Path(v)
+    if p.is_absolute() or ".." in p.parts or not v.strip():
+        raise ValueError(f"{v!r} must be a relative folder inside the working directory (no '..', not "
+                         f"absolute); to write elsewhere, give --out on the command line")
+    return v
+
+
 class _Section(BaseModel):
     """A mapping with a fixed set of keys; unknown keys are reported with the allowed ones."""
 
@@ -308,6 +320,8 @@ class StudyConfig(_Section):
             raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.' (it names a folder)")
         return v
 
+    _out = field_validator("out")(classmethod(lambda cls, v: _confined_out(v)))
+
     @field_validator("heights", mode="before")
     @classmethod
     def _heights(cls, v: Any) -> Any:
@@ -360,6 +374,8 @@ class SuiteConfig(_Section):
         if not _NAME.match(v):
             raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.'")
         return v
+
+    _out = field_validator("out")(classmethod(lambda cls, v: _confined_out(v)))
 
     @field_validator("studies")
     @classmethod
@@ -1227,7 +1243,10 @@ def add_plot_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=cmd_plot)
 
 
-def cmd_study(args) -> None:
+EXIT_INCOMPLETE = 3  # a study that finished with failed or blocked tasks (everything else written)
+
+
+def cmd_study(args) -> int:
     config = load_config(args.config)
     if args.check:
         specs = [s for st in config.studies for s in plan(st, f"{st.name}/")]
@@ -1236,8 +1255,13 @@ def cmd_study(args) -> None:
         print(f"{args.config}: valid {config.kind} {config.name!r}; {len(specs)} tasks ({count['pose']} poses, "
               f"{count['bound']} bounds, {count['trajectory']} trajectories)")
         return
-    run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
-               figures=not args.no_figures)
+    top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
+                     figures=not args.no_figures)
+    if top.get("failures"):
+        print(f"balance-opt study: {len(top['failures'])} task(s) failed or were blocked; everything else is "
+              f"written. Run the same command again to retry them (exit code {EXIT_INCOMPLETE})", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    return 0
 
 
 def cmd_plot(args) -> None:
@@ -1246,8 +1270,28 @@ def cmd_plot(args) -> None:
     if not path.exists():
         raise ValueError(f"{folder}: no manifest.json here; give the output folder of a finished study "
                          f"(balance-opt study FILE --out {folder})")
-    manifest = json.loads(path.read_text())
-    folders = [folder / n for n in manifest["studies"]] if manifest.get("kind") == "suite" else [folder]
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable manifest ({type(exc).__name__}); run the study again "
+                         f"(balance-opt study FILE --out {folder})") from None
+    folders = [folder]
+    if isinstance(manifest, dict) and manifest.get("kind") == "suite":
+        names = manifest.get("studies")
+        if not isinstance(names, list) or not all(isinstance(n, str) and _NAME.match(n) for n in names):
+            raise ValueError(f"{path}: 'studies' must list the suite's study folders by name (letters, digits, "
+                             f"'_', '-', '.'; no paths): the manifest is damaged")
+        folders = [folder / n for n in names]
+    root = folder.resolve()
+    for f in folders:
+        if f.resolve() != root and root not in f.resolve().parents:
+            raise ValueError(f"{path}: study folder {f.name!r} lies outside {folder}; the manifest is damaged")
+    missing = [f / "manifest.json" for f in folders if not (f / "manifest.json").is_file()]
+    missing += [f / "tables" / f"{n}.csv" for f in folders for n in TABLES if not (f / "tables" / f"{n}.csv").is_file()]
+    if missing:
+        config = manifest.get("config_file") if isinstance(manifest, dict) else None
+        raise ValueError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "
+                         f"them (balance-opt study {config or 'FILE'} --out {folder}: finished tasks are reused)")
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     from .figures import headline_numbers, write_comparison
 

@@ -128,3 +128,118 @@ def test_robot_errors_never_echo_the_content_of_a_file_that_is_not_a_robot(tmp_p
         res = balance_opt("simulate", "--robot", str(f), "--pose", POSE, "--push", "10", timeout=30)
         assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
         assert "SECRET" not in res.stderr + res.stdout, res.stderr
+
+
+# ----------------------------------------------------------------- studies on disk
+OK = """study: ok
+heights: [0.76]
+poses: [effort]
+bounds: {strategies: [lqr], tol: 0.05, check: false}
+simulation: {horizon: 1.0}
+optimiser: {starts: 1}
+"""
+
+
+def _run_study(cfg: Path, out: Path, *extra: str, patch: str = "", timeout: float = 300):
+    """``balance-opt study`` through its entry point, optionally with task functions patched first
+    (possible with --workers 0, where the tasks run in that process)."""
+    code = ("import sys\nimport balance_opt.runner as runner\n" + patch +
+            "\nfrom balance_opt.cli import main\nsys.exit(main(sys.argv[1:]))\n")
+    return subprocess.run([sys.executable, "-c", code, "study", str(cfg), "--out", str(out), "--no-figures",
+                           "--no-progress", *extra], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ok")
+    cfg = folder / "ok.yaml"
+    cfg.write_text(OK)
+    res = balance_opt("study", str(cfg), "--out", str(folder / "out"), "--workers", "0", "--no-figures",
+                      "--no-progress", timeout=300)
+    assert res.returncode == 0, res.stderr
+    return cfg, folder / "out"
+
+
+def _copy(finished, tmp_path) -> tuple[Path, Path]:
+    cfg, out = finished
+    shutil.copytree(out, tmp_path / "out")
+    return cfg, tmp_path / "out"
+
+
+def test_every_requested_height_and_push_is_planned():
+    """Heights 4e-5 m apart, 10,000 heights and pushes equal to 6 digits are all distinct tasks."""
+    from balance_opt.study import load_config, plan
+
+    def planned(extra: str, heights: str):
+        path = Path(os.environ.get("TMPDIR", "/tmp")) / f"plan_{os.getpid()}.yaml"
+        path.write_text(f"study: p\nheights: {heights}\nposes: [effort]\nbounds: {{strategies: [lqr]}}\n{extra}")
+        try:
+            return plan(load_config(path).studies[0])
+        finally:
+            path.unlink()
+
+    specs = planned("", "[0.76, 0.76004]")
+    assert sum(s.kind == "pose" for s in specs) == 2
+    assert {s.meta["y_target"] for s in specs} == {0.76, 0.76004}
+    many = list(np.linspace(0.7, 0.8, 10_000))
+    specs = planned("", "[" + ", ".join(repr(float(h)) for h in many) + "]")
+    assert sum(s.kind == "pose" for s in specs) == 10_000
+    specs = planned("trajectories: [{pose: effort, strategies: [lqr], samples: false, "
+                    "pushes: [12.3456789, 12.3456781, 40, 40.000001]}]", "[0.76]")
+    trajectories = [s for s in specs if s.kind == "trajectory"]
+    assert len(trajectories) == 4
+    pushes = {s.build({s.deps[0]: {"q": [0.0, 0.0, 0.0]}})["push"] for s in trajectories}
+    assert pushes == {12.3456789, 12.3456781, 40.0, 40.000001}
+
+
+FAIL_BOUND = """
+def broken(inp):
+    raise RuntimeError("IPOPT said no")
+runner.TASKS["bound"] = broken
+"""
+
+
+def test_a_study_with_failed_tasks_writes_everything_and_exits_3(tmp_path):
+    cfg = tmp_path / "ok.yaml"
+    cfg.write_text(OK)
+    out = tmp_path / "out"
+    res = _run_study(cfg, out, "--workers", "0", patch=FAIL_BOUND)
+    assert res.returncode == 3, res.stderr
+    assert "1 task(s) failed or were blocked" in res.stderr
+    assert (out / "tables" / "poses.csv").exists() and (out / "tables" / "bounds.csv").exists()
+    assert (out / "manifest.json").exists() and (out / "numbers.json").exists()
+    res = _run_study(cfg, out, "--workers", "0")  # retried and now done
+    assert res.returncode == 0, res.stderr
+
+
+def test_plot_with_a_missing_table_says_what_to_run(finished, tmp_path):
+    cfg, out = _copy(finished, tmp_path)
+    numbers = (out / "numbers.json").read_text()
+    (out / "tables" / "bounds.csv").unlink()
+    res = balance_opt("plot", str(out), timeout=60)
+    assert res.returncode == 2, res.stderr
+    assert "bounds.csv" in res.stderr and f"balance-opt study {cfg}" in res.stderr and "--out" in res.stderr
+    assert (out / "numbers.json").read_text() == numbers  # nothing overwritten
+
+
+def test_plot_never_follows_a_manifest_out_of_its_folder(finished, tmp_path):
+    _, out = _copy(finished, tmp_path)
+    victim = tmp_path / "victim"
+    shutil.copytree(out, victim)
+    before = sorted(p.name for p in victim.rglob("*"))
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    (suite / "manifest.json").write_text(json.dumps({"format": 1, "kind": "suite", "name": "s",
+                                                     "studies": ["../victim"]}))
+    res = balance_opt("plot", str(suite), timeout=60)
+    assert res.returncode == 2 and "damaged" in res.stderr, res.stderr
+    assert sorted(p.name for p in victim.rglob("*")) == before
+    assert not (suite / "comparison.json").exists()
+
+
+def test_an_out_key_cannot_leave_the_working_directory(tmp_path):
+    cfg = tmp_path / "escape.yaml"
+    cfg.write_text(OK + "out: ../../escaped\n")
+    res = balance_opt("study", str(cfg), "--workers", "0", timeout=60, cwd=tmp_path)
+    assert res.returncode == 2 and "out: '../../escaped' must be a relative folder" in res.stderr, res.stderr
+    assert not (tmp_path.parent.parent / "escaped").exists()

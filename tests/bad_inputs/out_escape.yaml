@@ -1,0 +1,5 @@
+# expect: out: '../escape' must be a relative folder inside the working directory
+study: case
+heights: [0.76]
+poses: [effort]
+out: ../escape
