@@ -46,9 +46,9 @@ import numpy as np
 from . import __version__
 
 __all__ = ["Spec", "Record", "TaskStore", "TaskFailure", "task_key", "code_fingerprint", "execute", "run",
-           "make_executor", "RunSummary", "TASKS"]
+           "make_executor", "RunSummary", "TASKS", "RESULT_SCHEMA", "result_problem", "checksum"]
 
-RECORD_FORMAT = 1
+RECORD_FORMAT = 2  # 2: every record carries the checksum of its content
 
 # Expected seconds per task class before any has been timed (for the time-left estimate).
 DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "bound": 0.5, "trajectory": 0.5}
@@ -230,9 +230,70 @@ def execute(kind: str, inputs: dict) -> dict:
                 "traceback": "".join(tb[-6:]), "seconds": time.perf_counter() - t0} | info
 
 
+# ------------------------------------------------------------ result schema
+# What the tables and dependent tasks read from each kind's result: key -> type. "num" is a finite
+# number, "num?" a finite number or null, "vec" a list of finite numbers; other keys may be present.
+RESULT_SCHEMA: dict[str, dict[str, str]] = {
+    "pose": {"q": "vec", "com": "vec", "effort": "num", "tau_ss": "vec", "status": "str", "iterations": "int",
+             "optima": "list", "failed_starts": "list", "evaluations": "int", "joints": "list", "bounds": "dict?"},
+    "bound": {"p_plus": "num", "p_minus": "num", "smaller": "num", "J": "num", "tol": "num", "simulations": "int",
+              "monotone": "bool", "notes": "list"},
+    "trajectory": {"outcome": "dict", "q_ref": "vec", "n": "int"},
+}
+OUTCOME_SCHEMA = {"push": "num", "survived": "bool", "reason": "str", "t_fail": "num?", "peak_cop": "num",
+                  "cop_range": "vec", "last_switch_s": "num?", "effort": "num", "effort_rel": "num", "min_fy": "num",
+                  "alpha_range": "vec", "peak_tau": "vec"}
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _type_ok(v: Any, kind: str) -> bool:
+    if kind.endswith("?"):
+        return v is None or _type_ok(v, kind[:-1])
+    return {"num": _is_num, "int": lambda x: isinstance(x, int) and not isinstance(x, bool),
+            "bool": lambda x: isinstance(x, bool), "str": lambda x: isinstance(x, str),
+            "list": lambda x: isinstance(x, list), "dict": lambda x: isinstance(x, dict),
+            "vec": lambda x: isinstance(x, list) and all(_is_num(e) for e in x)}[kind](v)
+
+
+def _fields_problem(data: Any, schema: dict[str, str], where: str) -> str | None:
+    if not isinstance(data, dict):
+        return f"{where} is {type(data).__name__}, not a mapping"
+    for key, kind in schema.items():
+        if key not in data and kind.endswith("?"):
+            continue
+        if key not in data:
+            return f"{where} lacks {key!r}"
+        if not _type_ok(data[key], kind):
+            return f"{where}.{key} is {data[key]!r:.60}, not {kind.rstrip('?')}"
+    return None
+
+
+def result_problem(kind: str, result: Any) -> str | None:
+    """Why a stored result of a task kind cannot be used (missing or mistyped fields), or None."""
+    schema = RESULT_SCHEMA.get(kind)
+    if schema is None:
+        return None
+    problem = _fields_problem(result, schema, "result")
+    if problem is None and kind == "trajectory":
+        problem = _fields_problem(result["outcome"], OUTCOME_SCHEMA, "result.outcome")
+    if problem is None and kind == "bound" and not (result["p_plus"] >= 0 >= result["p_minus"]):
+        problem = "result has p_plus < 0 or p_minus > 0"
+    return problem
+
+
+def checksum(record: dict) -> str:
+    """sha256 of a record's canonical JSON without its own ``checksum`` field."""
+    return hashlib.sha256(canonical({k: v for k, v in record.items() if k != "checksum"}).encode()).hexdigest()
+
+
 # -------------------------------------------------------------------- store
 class TaskStore:
-    """Task records as ``<root>/<kind>/<key>.json``, each written atomically."""
+    """Task records as ``<root>/<kind>/<key>.json``, each written atomically with a checksum of
+    its content. A record whose checksum or result does not hold is *damaged*: reported and
+    computed again (then overwritten)."""
 
     def __init__(self, root: str | Path):
         self.root = Path(root)
@@ -241,22 +302,46 @@ class TaskStore:
         return self.root / kind / f"{key}.json"
 
     def get(self, kind: str, key: str) -> dict | None:
-        """The stored record of a task, or None (absent or unreadable)."""
+        """The stored record of a task, or None (absent, unreadable or damaged)."""
+        return self.lookup(kind, key)[0]
+
+    def lookup(self, kind: str, key: str) -> tuple[dict | None, str | None]:
+        """``(record, None)`` for a sound record, ``(None, None)`` when there is none, and
+        ``(None, why)`` for a damaged one (unreadable, wrong key, checksum, result schema)."""
+        path = self.path(kind, key)
         try:
-            record = json.loads(self.path(kind, key).read_text())
-        except (OSError, ValueError):
-            return None
-        return record if isinstance(record, dict) and record.get("key") == key else None
+            text = path.read_text()
+        except FileNotFoundError:
+            return None, None
+        except (OSError, UnicodeDecodeError) as exc:
+            return None, f"unreadable ({type(exc).__name__})"
+        try:
+            record = json.loads(text)
+        except ValueError:
+            return None, "not valid JSON (truncated?)"
+        if not isinstance(record, dict) or record.get("key") != key or record.get("kind") != kind:
+            return None, "its kind or key does not match its file name"
+        if record.get("checksum") != checksum(record):
+            return None, "its checksum does not match its content (edited or damaged)"
+        if record.get("status") == "ok" and (why := result_problem(kind, record.get("result"))) is not None:
+            return None, why
+        return record, None
 
     def put(self, record: dict) -> Path:
         path = self.path(record["kind"], record["key"])
         path.parent.mkdir(parents=True, exist_ok=True)
+        record = plain(record)
+        record["checksum"] = checksum(record)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(record, fh, separators=(",", ":"), allow_nan=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "w") as fh:
+                json.dump(record, fh, separators=(",", ":"), allow_nan=False)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)  # no partial file left behind (a full disk, an interruption)
+            raise
         return path
 
 
@@ -554,7 +639,9 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
             if key in attached:  # the same task is already pending
                 attached[key].append(spec)
                 continue
-            stored = store.get(spec.kind, key)
+            stored, damage = store.lookup(spec.kind, key)
+            if damage is not None:
+                log(f"damaged task record {store.path(spec.kind, key)}: {damage}; computing {spec.id} again")
             if stored is not None and stored.get("status") == "ok":
                 rec = Record(spec, "ok", key, stored["result"], None, float(stored.get("seconds", 0.0)), True)
                 done_keys[key] = rec

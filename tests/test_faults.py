@@ -243,3 +243,43 @@ def test_an_out_key_cannot_leave_the_working_directory(tmp_path):
     res = balance_opt("study", str(cfg), "--workers", "0", timeout=60, cwd=tmp_path)
     assert res.returncode == 2 and "out: '../../escaped' must be a relative folder" in res.stderr, res.stderr
     assert not (tmp_path.parent.parent / "escaped").exists()
+
+
+# ------------------------------------------------------------------ damaged store
+def _records(out: Path, kind: str) -> list[Path]:
+    return sorted((out / "tasks" / kind).glob("*.json"))
+
+
+@pytest.mark.parametrize("damage", ["edited", "null_result", "missing_field", "truncated", "not_json_object"])
+def test_a_damaged_store_record_is_reported_and_computed_again(finished, tmp_path, damage):
+    """A record edited with its key intact (p_plus = 999), an ok record without its result or with a
+    field missing, a torn file: each is named on stderr, computed again, and the tables hold the truth."""
+    from balance_opt.study import read_csv
+
+    _, out = _copy(finished, tmp_path)
+    cfg = tmp_path / "ok.yaml"
+    cfg.write_text(OK)
+    truth = read_csv(out / "tables" / "bounds.csv")[0]["p_plus"]
+    path = _records(out, "bound")[0]
+    record = json.loads(path.read_text())
+    if damage == "edited":
+        record["result"]["p_plus"] = 999.0
+        path.write_text(json.dumps(record))
+    elif damage == "null_result":
+        record["result"] = None
+        path.write_text(json.dumps(record))
+    elif damage == "missing_field":
+        del record["result"]["p_minus"]
+        path.write_text(json.dumps(record))
+    elif damage == "truncated":
+        path.write_text(path.read_text()[:100])
+    else:
+        path.write_text("[1, 2]")
+    res = balance_opt("study", str(cfg), "--out", str(out), "--workers", "0", "--no-figures", "--no-progress",
+                      timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert f"damaged task record {path}" in res.stderr and "computing bound:" in res.stderr, res.stderr
+    assert read_csv(out / "tables" / "bounds.csv")[0]["p_plus"] == truth
+    again = balance_opt("study", str(cfg), "--out", str(out), "--workers", "0", "--no-figures", "--no-progress",
+                        timeout=300)
+    assert again.returncode == 0 and "damaged task record" not in again.stderr, again.stderr  # repaired for good

@@ -119,10 +119,10 @@ def test_every_problem_of_a_file_is_reported_at_once(tmp_path):
 def test_a_suite_validates_every_member_before_any_work_starts(tmp_path):
     write(tmp_path, TINY, "good.yaml")
     write(tmp_path, "study: bad\nheights: [0.7]\nposes: [effort, effort]\n", "bad.yaml")
-    suite = write(tmp_path, f"suite: s\nstudies: [good.yaml, bad.yaml, missing.yaml]\nout: {tmp_path / 'out'}\n",
+    suite = write(tmp_path, "suite: s\nstudies: [good.yaml, bad.yaml, missing.yaml]\nout: out/never-written-s\n",
                   "suite.yaml")
     assert main(["study", str(suite)]) == 2
-    assert not (tmp_path / "out").exists()
+    assert not Path("out/never-written-s").exists()
     msg = str(pytest.raises(ConfigError, load_config, suite).value)
     assert "studies[1]: " in msg and "lists a pose criterion twice" in msg and "missing.yaml: no such study file" in msg
 
@@ -157,10 +157,13 @@ def test_a_task_key_hashes_its_canonical_inputs_and_the_toolkit_version(monkeypa
 
 def test_the_store_writes_each_record_atomically(tmp_path):
     store = runner.TaskStore(tmp_path)
-    record = {"kind": "bound", "key": "abc", "status": "ok", "result": {"p_plus": 1.5}}
+    result = {"p_plus": 1.5, "p_minus": -2.0, "smaller": 1.5, "J": 0.25, "tol": 0.01, "simulations": 9,
+              "monotone": True, "notes": []}
+    record = {"kind": "bound", "key": "abc", "status": "ok", "result": result}
     path = store.put(record)
     assert path == tmp_path / "bound" / "abc.json"
-    assert store.get("bound", "abc") == record
+    stored = store.get("bound", "abc")
+    assert stored == record | {"checksum": runner.checksum(record)}
     assert [p.name for p in path.parent.iterdir()] == ["abc.json"]  # no temporary file left
     path.write_text('{"kind": "bound", "key": "ab')  # a torn write (impossible with os.replace)
     assert store.get("bound", "abc") is None
