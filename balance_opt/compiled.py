@@ -2,7 +2,9 @@
 
 The generated C source is hashed (with the CasADi version and compiler flags);
 the shared library lives in ``$BALANCE_OPT_CACHE`` (default
-``~/.cache/balance_opt``) and is reused by every later process. Where no C
+``~/.cache/balance_opt``) and is reused by every later process. The sha256 of each
+library is recorded next to it (``<library>.so.sha256``) when it is written; a library
+whose content no longer matches (zero bytes, truncated, changed) is rebuilt, never loaded. Where no C
 compiler is found, or ``BALANCE_OPT_COMPILE=0`` is set, or compilation fails,
 the CasADi virtual machine evaluates the same functions (slower, same results).
 """
@@ -51,22 +53,59 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
     key = hashlib.sha256((source + ca.__version__ + " ".join(_FLAGS)).encode()).hexdigest()[:20]
     folder = cache_dir()
     library = folder / f"{name}_{key}.so"
-    if not library.exists():
+    if not _verified(library):
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                c_file = Path(tmp) / f"{name}.c"
-                c_file.write_text(source)
-                so_tmp = Path(tmp) / f"{name}.so"
-                subprocess.run([cc, *_FLAGS, str(c_file), "-o", str(so_tmp), "-lm"], check=True, capture_output=True)
-                os.replace(so_tmp, library)  # atomic: concurrent processes see all or nothing
+            _build(cc, name, source, folder, library)
         except (OSError, subprocess.CalledProcessError) as exc:
-            detail = getattr(exc, "stderr", b"") or b""
-            warnings.warn(
-                f"compiling {name} with {cc} failed ({exc}; {detail.decode(errors='replace')[:300]}); "
-                "falling back to the slower interpreted CasADi functions",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            return {f.name(): f for f in functions}
-    return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+            return _fallback(name, cc, exc, functions)
+    try:
+        return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+    except RuntimeError as exc:  # a library that verifies but does not load: rebuild it once
+        try:
+            _build(cc, name, source, folder, library)
+            return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+        except (OSError, RuntimeError, subprocess.CalledProcessError) as exc2:
+            return _fallback(name, cc, exc2 or exc, functions)
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _sidecar(library: Path) -> Path:
+    return library.with_name(library.name + ".sha256")
+
+
+def _verified(library: Path) -> bool:
+    """True when the cached library exists and its content hash is the one recorded when it was
+    written (a zero-byte, truncated or otherwise changed file is rebuilt, never loaded)."""
+    try:
+        return library.stat().st_size > 0 and _sidecar(library).read_text().strip() == _digest(library)
+    except OSError:
+        return False
+
+
+def _build(cc: str, name: str, source: str, folder: Path, library: Path) -> None:
+    """Compile ``source`` into ``library`` and record its content hash next to it, each file
+    moved into place atomically (concurrent processes see all or nothing)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        c_file = Path(tmp) / f"{name}.c"
+        c_file.write_text(source)
+        so_tmp = Path(tmp) / f"{name}.so"
+        subprocess.run([cc, *_FLAGS, str(c_file), "-o", str(so_tmp), "-lm"], check=True, capture_output=True)
+        digest_tmp = Path(tmp) / "digest"
+        digest_tmp.write_text(_digest(so_tmp) + "\n")
+        os.replace(so_tmp, library)
+        os.replace(digest_tmp, _sidecar(library))
+
+
+def _fallback(name: str, cc: str, exc: Exception, functions) -> dict[str, ca.Function]:
+    detail = getattr(exc, "stderr", b"") or b""
+    warnings.warn(
+        f"compiling {name} with {cc} failed ({exc}; {detail.decode(errors='replace')[:300]}); "
+        "falling back to the slower interpreted CasADi functions",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+    return {f.name(): f for f in functions}

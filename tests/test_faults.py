@@ -283,3 +283,28 @@ def test_a_damaged_store_record_is_reported_and_computed_again(finished, tmp_pat
     again = balance_opt("study", str(cfg), "--out", str(out), "--workers", "0", "--no-figures", "--no-progress",
                         timeout=300)
     assert again.returncode == 0 and "damaged task record" not in again.stderr, again.stderr  # repaired for good
+
+
+# --------------------------------------------------------------- compile cache
+@pytest.mark.parametrize("damage", ["zero_bytes", "truncated", "no_digest"])
+def test_a_damaged_compiled_library_is_rebuilt_not_loaded(tmp_path, damage):
+    """A zero-byte or truncated library in the cache (a full disk, a killed copy) must not crash
+    (a truncated ELF can end in a bus error): its content hash no longer matches, so it is rebuilt."""
+    env = os.environ | {"BALANCE_OPT_CACHE": str(tmp_path / "cache")}
+    args = ("simulate", "--pose", POSE, "--push", "10", "--strategy", "lqr", "--horizon", "1", "--json")
+    first = balance_opt(*args, timeout=120, env=env)
+    assert first.returncode == 0, first.stderr
+    libraries = sorted((tmp_path / "cache").glob("*.so"))
+    assert libraries and all(Path(f"{p}.sha256").exists() for p in libraries)
+    sizes = {p: p.stat().st_size for p in libraries}
+    for p in libraries:
+        if damage == "zero_bytes":
+            p.write_bytes(b"")
+        elif damage == "truncated":
+            p.write_bytes(p.read_bytes()[: sizes[p] // 3])
+        else:
+            Path(f"{p}.sha256").unlink()
+    again = balance_opt(*args, timeout=120, env=env)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout) == json.loads(first.stdout)
+    assert {p: p.stat().st_size for p in libraries} == sizes  # rebuilt in place
