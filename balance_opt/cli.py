@@ -449,14 +449,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .model import RobotError
     from .poses import PoseError
 
+    import signal
+
+    def on_term(signum, frame):  # SIGTERM ends a command as Ctrl-C does (nothing half-done is stored)
+        raise KeyboardInterrupt
+
+    try:
+        old_term = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        old_term = None
     try:
         code = args.func(args)
     except (UsageError, RobotError, ControlError, PoseError, ValueError) as exc:
         print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"balance-opt {args.command}: interrupted", file=sys.stderr)
+        print(f"balance-opt {args.command}: interrupted; nothing unfinished was stored (exit code 130)",
+              file=sys.stderr)
         return 130
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     return int(code or 0)
 
 

@@ -36,6 +36,8 @@ the certificate says by how much the search improved on the scan.
 
 from __future__ import annotations
 
+import contextlib
+
 import dataclasses
 import math
 import time
@@ -370,7 +372,8 @@ class _BoundsCallback(ca.Callback):
         return ca.Sparsity.dense(2, 1)
 
     def eval(self, arg):
-        return [ca.DM(self.fn(np.asarray(arg[0]).ravel()))]
+        with _interruptible(self.fn):
+            return [ca.DM(self.fn(np.asarray(arg[0]).ravel()))]
 
     def has_jacobian(self):
         return True
@@ -399,15 +402,59 @@ class _BoundsJacobian(ca.Callback):
         return ca.Sparsity.dense(2, self.parent.n)
 
     def eval(self, arg):
-        q = np.asarray(arg[0]).ravel()
-        f0 = np.array(self.parent.fn(q))
-        J = np.zeros((2, self.parent.n))
-        for j in range(self.parent.n):
-            h = self.parent.fd_step
-            dq = np.zeros_like(q)
-            dq[j] = h
-            J[:, j] = (np.array(self.parent.fn(q + dq)) - f0) / h
-        return [ca.DM(J)]
+        with _interruptible(self.parent.fn):
+            q = np.asarray(arg[0]).ravel()
+            f0 = np.array(self.parent.fn(q))
+            J = np.zeros((2, self.parent.n))
+            for j in range(self.parent.n):
+                h = self.parent.fd_step
+                dq = np.zeros_like(q)
+                dq[j] = h
+                J[:, j] = (np.array(self.parent.fn(q + dq)) - f0) / h
+            return [ca.DM(J)]
+
+
+@contextlib.contextmanager
+def _remember_interrupts(fn):
+    """While IPOPT runs: a SIGINT or SIGTERM whose handler raises KeyboardInterrupt also marks ``fn``
+    as interrupted, so that the interrupt survives wherever CasADi swallows the exception (signals that
+    are ignored or left to their default, as in pool workers, are not touched)."""
+    import signal
+    import threading
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            prev = signal.getsignal(signum)
+            if callable(prev):
+                def handler(num, frame, prev=prev):
+                    fn.interrupted = True
+                    prev(num, frame)
+                    raise KeyboardInterrupt  # a handler that returned: still stop
+
+                previous[signum] = prev
+                signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        for signum, prev in previous.items():
+            signal.signal(signum, prev)
+    if getattr(fn, "interrupted", False):
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interruptible(fn):
+    """Inside an IPOPT callback: a Ctrl-C (or SIGTERM turned into KeyboardInterrupt) would be
+    swallowed by CasADi as a failed evaluation and IPOPT would go on; remember it on ``fn`` (and
+    fail every later evaluation at once) so that the solve ends and the caller re-raises it."""
+    if getattr(fn, "interrupted", False):
+        raise KeyboardInterrupt
+    try:
+        yield
+    except KeyboardInterrupt:
+        fn.interrupted = True
+        raise
 
 
 def _score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
@@ -498,10 +545,15 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
         else:
             x0, lbx, ubx = q0, pb.lower, pb.upper
         try:
-            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg + lbg_extra, ubg=ubg + ubg_extra)
+            with _remember_interrupts(fn):
+                sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg + lbg_extra, ubg=ubg + ubg_extra)
         except RuntimeError as exc:  # a callback failure inside IPOPT
+            if getattr(fn, "interrupted", False):
+                raise KeyboardInterrupt from None  # an interrupted pose is never a result
             failed.append(f"IPOPT ({kind}) from {label}: {exc}")
             return
+        if getattr(fn, "interrupted", False):
+            raise KeyboardInterrupt
         status, iters = _status(solver)
         q = _to_height(model, np.asarray(sol["x"]).ravel()[: model.n], y_des)
         bq = fn(q)

@@ -308,3 +308,60 @@ def test_a_damaged_compiled_library_is_rebuilt_not_loaded(tmp_path, damage):
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout) == json.loads(first.stdout)
     assert {p: p.stat().st_size for p in libraries} == sizes  # rebuilt in place
+
+
+# ------------------------------------------------------------------- interrupts
+def _default_sigint() -> None:
+    # a shell without job control starts background commands with SIGINT ignored; give it back
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupted_robust_pose_command_stops_at_once_with_a_non_zero_exit(how):
+    """IPOPT runs the bound callbacks: the interrupt surfaces there and used to be swallowed as a
+    failed evaluation (exit 0 with a half-optimised pose)."""
+    beside = Path(sys.executable).parent / "balance-opt"
+    cmd = [str(beside)] if beside.exists() else [sys.executable, "-m", "balance_opt"]
+    proc = subprocess.Popen([*cmd, "pose", "--y-com", "0.76", "--criterion", "robust", "--starts", "2", "--refine", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
+    for line in proc.stderr:
+        if "IPOPT (maximin)" in line:
+            break
+    time.sleep(2.0)
+    t0 = time.perf_counter()
+    proc.send_signal(how)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert time.perf_counter() - t0 < 5
+    assert "interrupted" in err and out == ""
+
+
+ROBUST = """study: robust
+heights: [0.76]
+poses: [robust-atr]
+bounds: {strategies: [lqr], tol: 0.05, check: false}
+optimiser: {starts: 2, refine: 1}
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupted_in_process_study_never_stores_its_running_task(tmp_path, how):
+    cfg = tmp_path / "robust.yaml"
+    cfg.write_text(ROBUST)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "balance_opt", "study", str(cfg), "--out", str(out), "--workers",
+                             "0", "--no-figures", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=_default_sigint)
+    for line in proc.stderr:
+        if "study robust:" in line:  # planned; the robust pose is running in this process
+            break
+    time.sleep(4.0)
+    assert proc.poll() is None, "the pose finished before the interrupt; make it longer"
+    proc.send_signal(how)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert f"balance-opt study {cfg} --out {out}" in err  # the resume line
+    stored = [json.loads(p.read_text()) for p in (out / "tasks").rglob("*.json")] if (out / "tasks").exists() else []
+    assert not [r for r in stored if r["kind"] == "pose"], stored
