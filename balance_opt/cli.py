@@ -15,6 +15,9 @@ STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategi
                  "path/to/file.py:Name")
 
 
+EXIT_WRITE = 4  # results could not be written (a full disk, no permission); finished tasks are kept
+
+
 class UsageError(Exception):
     """Bad command-line input; the message says what to change."""
 
@@ -280,16 +283,16 @@ def cmd_robot_from_urdf(args) -> None:
     for item in args.pose or []:
         name, sep, value = item.partition("=")
         try:
-            pose[name] = float(value)
-        except ValueError:
+            pose[name] = finite(value)
+        except (ValueError, argparse.ArgumentTypeError):
             raise UsageError(f"--pose takes JOINT=ANGLE (radians), e.g. --pose waist_yaw=0.0; got {item!r}") from None
         if not sep or not name:
             raise UsageError(f"--pose takes JOINT=ANGLE (radians), e.g. --pose waist_yaw=0.0; got {item!r}")
 
     def numbers(text, count, flag):
         try:
-            values = [float(v) for v in text.split(",")]
-        except ValueError:
+            values = [finite(v) for v in text.split(",")]
+        except (ValueError, argparse.ArgumentTypeError):
             values = []
         if len(values) != count:
             raise UsageError(f"{flag} takes {count} comma-separated numbers, got {text!r}")
@@ -297,7 +300,8 @@ def cmd_robot_from_urdf(args) -> None:
 
     signs = [int(v) for v in numbers(args.signs, len(chain), "--signs")] if args.signs else None
     foot = numbers(args.foot, 2, "--foot") if args.foot else None
-    margin = numbers(args.rot_margin, 2, "--rot-margin") if "," in args.rot_margin else float(args.rot_margin)
+    margin = (numbers(args.rot_margin, 2, "--rot-margin") if "," in args.rot_margin
+              else numbers(args.rot_margin, 1, "--rot-margin")[0])
     names = [v.strip() for v in args.names.split(",")] if args.names else None
     constraints = ()
     if args.torso_forward:
@@ -448,6 +452,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .control import ControlError
     from .model import RobotError
     from .poses import PoseError
+    from .runner import StoreBusy, StoreError
 
     import signal
 
@@ -460,9 +465,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         old_term = None
     try:
         code = args.func(args)
-    except (UsageError, RobotError, ControlError, PoseError, ValueError) as exc:
+    except (UsageError, RobotError, ControlError, PoseError, ValueError, StoreBusy) as exc:
         print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except StoreError as exc:  # already explained with the resume line
+        print(f"balance-opt {args.command}: error: {exc.strerror or exc} (exit code {EXIT_WRITE})", file=sys.stderr)
+        return EXIT_WRITE
     except KeyboardInterrupt:
         print(f"balance-opt {args.command}: interrupted; nothing unfinished was stored (exit code 130)",
               file=sys.stderr)

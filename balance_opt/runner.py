@@ -64,6 +64,14 @@ class TaskFailure(RuntimeError):
     """A task that ran but produced no usable result (for example non-finite numbers)."""
 
 
+class StoreError(OSError):
+    """The task store cannot be written (a full disk, no permission): the run stops, finished tasks stay."""
+
+
+class StoreBusy(RuntimeError):
+    """Another live process holds the task store (the same --out)."""
+
+
 # --------------------------------------------------------------------- keys
 def canonical(value: Any) -> str:
     """Canonical JSON: sorted keys, no spaces, floats as their shortest repr."""
@@ -339,10 +347,51 @@ class TaskStore:
                 fh.flush()
                 os.fsync(fh.fileno())
             os.replace(tmp, path)
-        except BaseException:
+        except BaseException as exc:
             tmp.unlink(missing_ok=True)  # no partial file left behind (a full disk, an interruption)
+            if isinstance(exc, OSError):
+                raise StoreError(exc.errno, f"cannot write the task record {path}: {exc.strerror or exc}") from exc
             raise
         return path
+
+    def lock(self) -> "StoreLock":
+        """Hold the store for this process (see :class:`StoreLock`)."""
+        return StoreLock(self.root)
+
+
+class StoreLock:
+    """An exclusive lock on a task store (``<root>/.lock``, ``flock``), held while a run writes it:
+    a second run on the same store is refused at once with the pid of the holder. The lock ends
+    with its process, however that ends (a killed run leaves no stale lock)."""
+
+    def __init__(self, root: Path):
+        self.path = Path(root) / ".lock"
+        self.fh = None
+
+    def __enter__(self) -> "StoreLock":
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise StoreBusy(f"{self.path.parent} is in use by another running study (pid {holder}); wait for it to "
+                            f"finish (its results are then reused) or give another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self.fh = fh
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.fh is not None:
+            self.fh.close()  # releases the flock
+            self.fh = None
 
 
 # -------------------------------------------------------------------- specs
@@ -410,9 +459,35 @@ class RunSummary:
 
 
 # ---------------------------------------------------------------- executors
-def _worker_init() -> None:
+def _worker_init(parent: int | None = None) -> None:
     # Ctrl-C goes to the whole process group: the runner handles it and ends the workers.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _end_with_parent(parent if parent is not None else os.getppid())
+
+
+def _end_with_parent(parent: int) -> None:
+    """End this worker when the process that started it dies (even by SIGKILL, which runs no
+    clean-up there): on Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG); everywhere a daemon
+    thread also checks once a second that the parent is still there."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no libc
+            pass
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 class InlineExecutor(cf.Executor):
@@ -462,7 +537,8 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     if workers == 0:
         ex = InlineExecutor()
         return ex, 1, "this process", lambda terminate=False: None
-    ex = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
+    ex = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init,
+                                initargs=(os.getpid(),))
 
     def close(terminate: bool = False) -> None:
         _shutdown(ex, terminate)
@@ -702,7 +778,7 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
                 inflight.clear()
                 restart(victims)
         bar.refresh(len(records), [], [])
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, StoreError):  # end the workers now: what they finish could not be kept
         interrupted = True
         raise
     finally:

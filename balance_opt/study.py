@@ -883,12 +883,16 @@ def _fmt(v: Any) -> str:
 
 def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(columns)
-        for row in rows:
-            w.writerow([_fmt(row.get(c)) for c in columns])
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(columns)
+            for row in rows:
+                w.writerow([_fmt(row.get(c)) for c in columns])
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _parse(v: str) -> Any:
@@ -1128,15 +1132,27 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
     count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory")}
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
         f"{count['trajectory']} trajectories) -> {out}")
+    cmd = f"balance-opt study {config.path} --out {out}"
+
+    def stored() -> int:
+        return sum(1 for _ in store.root.glob("*/*.json")) if store.root.exists() else 0
+
     try:
-        summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
-        return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log)
+        with store.lock():
+            summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
+            return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures,
+                                  log)
     except KeyboardInterrupt:
-        done = sum(1 for _ in store.root.glob("*/*.json")) if store.root.exists() else 0
-        cmd = f"balance-opt study {config.path} --out {out}"
-        log(f"interrupted; {done} finished task(s) are stored in {store.root}. Run the same command again to resume:"
-            f"\n  {cmd}")
+        log(f"interrupted; {stored()} finished task(s) are stored in {store.root}. Run the same command again to "
+            f"resume:\n  {cmd}")
         raise
+    except runner.StoreBusy:
+        raise
+    except OSError as exc:  # a full disk, no permission: what is stored stays, nothing half-written
+        why = exc.strerror if isinstance(exc, runner.StoreError) else f"{exc.strerror or exc} ({exc.filename})"
+        log(f"cannot write the results: {why}; {stored()} finished task(s) are kept in {store.root}. Free space "
+            f"(or fix the permissions) and run the same command again to resume:\n  {cmd}")
+        raise runner.StoreError(exc.errno, why) from None
 
 
 def _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log) -> dict:
@@ -1161,7 +1177,7 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
         from .figures import headline_numbers
 
         numbers = headline_numbers(tables, manifest)
-        (folder / "numbers.json").write_text(json.dumps(numbers, indent=2))
+        _write_json(folder / "numbers.json", numbers)
         manifest["figures"] = draw_figures(folder, manifest, tables, log) if figures else []
         _write_json(folder / "manifest.json", manifest)
         study_manifests[st.name] = manifest
@@ -1186,8 +1202,12 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
 
 def _write_json(path: Path, data: dict) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(data, indent=2, default=str))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:

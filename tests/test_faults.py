@@ -365,3 +365,113 @@ def test_an_interrupted_in_process_study_never_stores_its_running_task(tmp_path,
     assert f"balance-opt study {cfg} --out {out}" in err  # the resume line
     stored = [json.loads(p.read_text()) for p in (out / "tasks").rglob("*.json")] if (out / "tasks").exists() else []
     assert not [r for r in stored if r["kind"] == "pose"], stored
+
+
+# ------------------------------------------------------------------ a full disk
+DISK_FULL = """
+import errno, os
+_real_fsync, _calls = os.fsync, [0]
+def _fsync(fd):
+    _calls[0] += 1
+    if _calls[0] >= 2:  # the first task record is written, then the disk is full
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    return _real_fsync(fd)
+os.fsync = _fsync
+"""
+
+
+def test_a_full_disk_stops_the_study_cleanly_and_it_resumes_to_the_same_tables(finished, tmp_path):
+    from balance_opt.study import read_csv
+
+    _, ref = finished
+    cfg = tmp_path / "ok.yaml"
+    cfg.write_text(OK)
+    out = tmp_path / "out"
+    res = _run_study(cfg, out, "--workers", "0", patch=DISK_FULL)
+    assert res.returncode == 4, res.stderr
+    assert "Traceback" not in res.stderr, res.stderr
+    assert "No space left on device" in res.stderr and f"balance-opt study {cfg} --out {out}" in res.stderr
+    assert "1 finished task(s) are kept" in res.stderr
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    assert len(list((out / "tasks").glob("*/*.json"))) == 1
+    res = _run_study(cfg, out, "--workers", "0")
+    assert res.returncode == 0, res.stderr
+    for name in ("poses", "bounds"):
+        drop = {"task_reason", "iterations", "evaluations"} if name == "poses" else set()
+        strip = lambda rows: [{k: v for k, v in r.items() if k not in drop} for r in rows]  # noqa: E731
+        assert strip(read_csv(out / "tables" / f"{name}.csv")) == strip(read_csv(ref / "tables" / f"{name}.csv"))
+
+
+# -------------------------------------------------- one store, one live process
+def _slow_study(tmp_path) -> tuple[Path, Path, subprocess.Popen]:
+    cfg = tmp_path / "robust.yaml"
+    cfg.write_text(ROBUST.replace("heights: [0.76]", "heights: [0.72, 0.76]"))  # two poses: two workers busy
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "balance_opt", "study", str(cfg), "--out", str(out), "--workers",
+                             "2", "--no-figures", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    return cfg, out, proc
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except (OSError, ValueError):
+            continue
+        if entry.isdigit() and int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+            found.append(int(entry))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except OSError:
+        return False
+
+
+def _until(predicate, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
+
+
+@pytest.mark.slow
+def test_a_second_study_on_the_same_out_is_refused_while_the_first_runs(tmp_path):
+    cfg, out, first = _slow_study(tmp_path)
+    try:
+        assert _until(lambda: (out / "tasks" / ".lock").exists(), 60)
+        t0 = time.perf_counter()
+        second = balance_opt("study", str(cfg), "--out", str(out), "--workers", "0", "--no-progress", timeout=60)
+        assert time.perf_counter() - t0 < 20
+        assert second.returncode == 2, second.stderr
+        assert f"is in use by another running study (pid {first.pid})" in second.stderr
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait()
+    import fcntl
+
+    with open(out / "tasks" / ".lock", "a+") as fh:  # a killed holder leaves no stale lock
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+
+@pytest.mark.slow
+def test_workers_end_when_their_main_process_is_killed(tmp_path):
+    _, out, proc = _slow_study(tmp_path)
+    try:
+        assert _until(lambda: len([c for c in _children(proc.pid) if _alive(c)]) >= 2, 60)  # the 2 workers
+        time.sleep(2.0)
+        children = [c for c in _children(proc.pid) if _alive(c)]
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        assert _until(lambda: not [c for c in children if _alive(c)], 15), [c for c in children if _alive(c)]
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
