@@ -18,6 +18,9 @@ STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategi
 EXIT_WRITE = 4  # results could not be written (a full disk, no permission); finished tasks are kept
 
 
+EXIT_LOST = 5  # the Dask scheduler was lost during the run; finished tasks are kept
+
+
 class UsageError(Exception):
     """Bad command-line input; the message says what to change."""
 
@@ -452,7 +455,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .control import ControlError
     from .model import RobotError
     from .poses import PoseError
-    from .runner import StoreBusy, StoreError
+    from .runner import SchedulerLost, StoreBusy, StoreError
 
     import signal
 
@@ -471,6 +474,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StoreError as exc:  # already explained with the resume line
         print(f"balance-opt {args.command}: error: {exc.strerror or exc} (exit code {EXIT_WRITE})", file=sys.stderr)
         return EXIT_WRITE
+    except SchedulerLost as exc:  # already explained with the resume line
+        print(f"balance-opt {args.command}: error: {exc} (exit code {EXIT_LOST})", file=sys.stderr)
+        return EXIT_LOST
     except KeyboardInterrupt:
         print(f"balance-opt {args.command}: interrupted; nothing unfinished was stored (exit code 130)",
               file=sys.stderr)

@@ -68,6 +68,10 @@ class StoreError(OSError):
     """The task store cannot be written (a full disk, no permission): the run stops, finished tasks stay."""
 
 
+class SchedulerLost(RuntimeError):
+    """The Dask scheduler went away during a run: the run stops; finished tasks stay stored."""
+
+
 class StoreBusy(RuntimeError):
     """Another live process holds the task store (the same --out)."""
 
@@ -524,10 +528,14 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
             raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         nthreads = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
         executor = client.get_executor(pure=False)
+        executor.balance_opt_alive = lambda: client.status == "running"  # read by run(): a lost scheduler
 
         def close(terminate: bool = False) -> None:
-            executor.shutdown(wait=False)
-            client.close()
+            try:
+                executor.shutdown(wait=False)
+                client.close(timeout=5)
+            except Exception:  # noqa: BLE001 - a scheduler that is gone cannot be told goodbye
+                pass
 
         return executor, max(nthreads, 1), f"dask {scheduler}", close
     if workers is None:
@@ -611,6 +619,7 @@ def _hms(seconds: float) -> str:
 
 # ---------------------------------------------------------------------- run
 MAX_ATTEMPTS = 2  # a task in flight when a worker process dies is tried once more in the same run
+SCHEDULER_GRACE = 10.0  # [s] a Dask client that stays disconnected this long: the scheduler is lost
 
 
 def run(specs: list[Spec], store: TaskStore, workers: int | None = None, scheduler: str | None = None,
@@ -744,6 +753,7 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
         raise KeyboardInterrupt
 
     interrupted = False
+    lost_since: float | None = None
     try:
         if threading_main():
             signal.signal(signal.SIGTERM, on_term)
@@ -760,6 +770,14 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
             running = [(attached[k][0].cost, now - started[k]) for k in inflight.values()]
             bar.refresh(len(records), remaining, running)
             done, _ = cf.wait(list(inflight), timeout=1.0, return_when=cf.FIRST_COMPLETED)
+            alive = getattr(executor, "balance_opt_alive", None)
+            if alive is not None and not alive():
+                lost_since = lost_since or time.perf_counter()
+                if time.perf_counter() - lost_since > SCHEDULER_GRACE:
+                    raise SchedulerLost(f"lost the Dask scheduler {scheduler} ({len(inflight)} task(s) were running; "
+                                        f"none of them is stored)")
+                continue  # futures of a disconnected client say nothing about their tasks
+            lost_since = None
             broken = False
             for fut in done:
                 key = inflight.pop(fut)
@@ -770,15 +788,17 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
                     inflight[fut] = key  # handled below with the other victims
                     continue
                 except Exception as exc:  # noqa: BLE001 - e.g. a Dask worker lost
+                    if alive is not None and not alive():
+                        raise SchedulerLost(f"lost the Dask scheduler {scheduler}") from None
                     outcome = {"status": "failed", "result": None, "seconds": 0.0,
-                               "reason": f"the worker running it failed: {type(exc).__name__}: {exc}"}
+                               "reason": f"the worker running it failed: {type(exc).__name__}: {exc}".rstrip(": ")}
                 complete(key, outcome)
             if broken:
                 victims = list(inflight.values())
                 inflight.clear()
                 restart(victims)
         bar.refresh(len(records), [], [])
-    except (KeyboardInterrupt, StoreError):  # end the workers now: what they finish could not be kept
+    except (KeyboardInterrupt, StoreError, SchedulerLost):  # end the workers now: what they finish is not kept
         interrupted = True
         raise
     finally:

@@ -1148,6 +1148,10 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         raise
     except runner.StoreBusy:
         raise
+    except runner.SchedulerLost as exc:
+        log(f"{exc}; {stored()} finished task(s) are stored in {store.root}. Start the scheduler (and its workers) "
+            f"again and run the same command to resume:\n  {cmd}")
+        raise
     except OSError as exc:  # a full disk, no permission: what is stored stays, nothing half-written
         why = exc.strerror if isinstance(exc, runner.StoreError) else f"{exc.strerror or exc} ({exc.filename})"
         log(f"cannot write the results: {why}; {stored()} finished task(s) are kept in {store.root}. Free space "

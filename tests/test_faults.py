@@ -475,3 +475,51 @@ def test_workers_end_when_their_main_process_is_killed(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+
+
+# ------------------------------------------------------------ a lost scheduler
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_a_lost_dask_scheduler_stops_the_study_resumably(tmp_path):
+    pytest.importorskip("distributed")
+    dask = Path(sys.executable).parent / "dask"
+    if not dask.exists():
+        pytest.skip("the dask command is not installed next to this interpreter")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    sched = subprocess.Popen([str(dask), "scheduler", "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    worker = subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    cfg = tmp_path / "robust.yaml"
+    cfg.write_text(ROBUST.replace("heights: [0.76]", "heights: [0.66, 0.7, 0.72, 0.76, 0.8, 0.84]"))
+    out = tmp_path / "out"
+    try:
+        time.sleep(5.0)
+        proc = subprocess.Popen([sys.executable, "-m", "balance_opt", "study", str(cfg), "--out", str(out),
+                                 "--scheduler", address, "--no-figures", "--no-progress"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert _until(lambda: (out / "tasks" / "pose").exists() or proc.poll() is not None, 90)
+        assert proc.poll() is None, proc.communicate()[1]
+        os.killpg(sched.pid, signal.SIGKILL)
+        t0 = time.perf_counter()
+        _, err = proc.communicate(timeout=90)
+        assert proc.returncode == 5, err
+        assert time.perf_counter() - t0 < 60
+        assert f"lost the Dask scheduler {address}" in err and f"balance-opt study {cfg} --out {out}" in err
+        records = [json.loads(p.read_text()) for p in (out / "tasks").rglob("*.json")]
+        assert records and all(r["status"] == "ok" for r in records)  # nothing in flight stored as failed
+    finally:
+        for p in (sched, worker):
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait()
