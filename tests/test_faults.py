@@ -529,8 +529,7 @@ def test_a_trajectory_that_would_not_fit_in_memory_is_refused_with_the_figure(tm
     from balance_opt import study
 
     cfg = tmp_path / "big.yaml"
-    cfg.write_text(OK + "trajectories: [{pose: effort, strategies: [lqr], pushes: [10]}]\n"
-                   .replace("horizon: 1.0", "horizon: 1.0"))
+    cfg.write_text(OK + "trajectories: [{pose: effort, strategies: [lqr], pushes: [10]}]\n")
     monkeypatch.setattr(study, "_physical_memory", lambda: 2**16)  # a machine of 64 KiB
     with pytest.raises(study.ConfigError, match=r"simulation.horizon: a trajectory of 1,000 steps needs about"):
         study.load_config(cfg)
