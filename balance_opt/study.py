@@ -636,7 +636,7 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
             if not reach[0] - 1e-9 <= h <= reach[1] + 1e-9:
                 problems.append(f"{key}[{i}]: no pose of robot {robot.name!r} has its CoM at {h:g} m within the "
                                 f"joint limits; its reachable CoM heights are [{reach[0]:.4f}, {reach[1]:.4f}] m")
-    problems += _semantic(cfg)
+    problems += _semantic(cfg, robot.n if robot is not None else 3)
     if problems:
         _raise(path, problems)
     return LoadedStudy(path, cfg, robot, reach)
@@ -695,7 +695,7 @@ def check_plan(config: "LoadedConfig", specs: list) -> None:
                           f"(fewer heights, poses, strategies or pushes)")
 
 
-def _semantic(cfg: StudyConfig) -> list[str]:
+def _semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
     labels = cfg.pose_labels
@@ -703,7 +703,7 @@ def _semantic(cfg: StudyConfig) -> list[str]:
         from .simulate import Settings
 
         steps = Settings(**cfg.simulation.model_dump()).steps
-        need = _trajectory_bytes(steps)
+        need = _trajectory_bytes(steps, n)
         have = _physical_memory()
         if have and need > have / 2:
             problems.append(f"simulation.horizon: a trajectory of {steps:,} steps needs about {need / 2**30:.1f} GiB "
