@@ -16,11 +16,28 @@ STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategi
                  "path/to/file.py:Name")
 
 
+EXIT_WRITE = 4  # results could not be written (a full disk, no permission); finished tasks are kept
+
+
+EXIT_LOST = 5  # the Dask scheduler was lost during the run; finished tasks are kept
+
+
 class UsageError(Exception):
     """Bad command-line input; the message says what to change."""
 
 
 # ------------------------------------------------------------------ helpers
+def finite(text: str) -> float:
+    """An argparse type: a finite number (NaN and infinities are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
 def _robot(spec: str):
     from .model import Robot
 
@@ -30,6 +47,8 @@ def _robot(spec: str):
 def _pose(text: str, n: int) -> np.ndarray:
     try:
         values = [float(v) for v in text.replace(" ", "").split(",") if v]
+        if not all(np.isfinite(values)):
+            raise ValueError
     except ValueError:
         raise UsageError(f"--pose must be {n} comma-separated angles in radians, e.g. 0.2,0.4,0.3; got {text!r}") from None
     if len(values) != n:
@@ -109,15 +128,15 @@ def _add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
     p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
     if pose:
         p.add_argument("--pose", help="setpoint joint angles theta_1,...,theta_n [rad], e.g. 0.2,0.4,0.3")
-        p.add_argument("--y-com", type=float, help="instead of --pose: use the least-effort pose with this CoM height [m]")
+        p.add_argument("--y-com", type=finite, help="instead of --pose: use the least-effort pose with this CoM height [m]")
     p.add_argument("--locked", action="store_true", help="use the joint-locked one-link lump of the robot in that pose")
     if pose:
         p.add_argument("--allow-infeasible", action="store_true",
                        help="simulate a setpoint outside the joint limits or linear constraints, or with its CoM "
                             "outside the Region of Trust (refused by default)")
-    p.add_argument("--horizon", type=float, default=4.0, help="simulated time after the push [s] [default: 4]")
-    p.add_argument("--dt", type=float, default=1e-3, help="RK4 step [s] [default: 0.001]")
-    p.add_argument("--control-period", type=float, default=None,
+    p.add_argument("--horizon", type=finite, default=4.0, help="simulated time after the push [s] [default: 4]")
+    p.add_argument("--dt", type=finite, default=1e-3, help="RK4 step [s] [default: 0.001]")
+    p.add_argument("--control-period", type=finite, default=None,
                    help="zero-order-hold period of the default law [s], a multiple of --dt [default: continuous]")
     p.add_argument("--success", choices=("final", "window"), default="final",
                    help="success test: at rest at the horizon (final) or settled over the last second (window)")
@@ -371,16 +390,16 @@ def cmd_robot_from_urdf(args) -> None:
     for item in args.pose or []:
         name, sep, value = item.partition("=")
         try:
-            pose[name] = float(value)
-        except ValueError:
+            pose[name] = finite(value)
+        except (ValueError, argparse.ArgumentTypeError):
             raise UsageError(f"--pose takes JOINT=ANGLE (radians), e.g. --pose waist_yaw=0.0; got {item!r}") from None
         if not sep or not name:
             raise UsageError(f"--pose takes JOINT=ANGLE (radians), e.g. --pose waist_yaw=0.0; got {item!r}")
 
     def numbers(text, count, flag):
         try:
-            values = [float(v) for v in text.split(",")]
-        except ValueError:
+            values = [finite(v) for v in text.split(",")]
+        except (ValueError, argparse.ArgumentTypeError):
             values = []
         if len(values) != count:
             raise UsageError(f"{flag} takes {count} comma-separated numbers, got {text!r}")
@@ -388,7 +407,8 @@ def cmd_robot_from_urdf(args) -> None:
 
     signs = [int(v) for v in numbers(args.signs, len(chain), "--signs")] if args.signs else None
     foot = numbers(args.foot, 2, "--foot") if args.foot else None
-    margin = numbers(args.rot_margin, 2, "--rot-margin") if "," in args.rot_margin else float(args.rot_margin)
+    margin = (numbers(args.rot_margin, 2, "--rot-margin") if "," in args.rot_margin
+              else numbers(args.rot_margin, 1, "--rot-margin")[0])
     names = [v.strip() for v in args.names.split(",")] if args.names else None
     constraints = ()
     if args.torso_forward:
@@ -437,7 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="push the robot once and simulate the closed loop",
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     _add_common(p)
-    p.add_argument("--push", type=float, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
+    p.add_argument("--push", type=finite, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
     p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
     p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this file: "
                                   "FILE.png or FILE.pdf (or .svg) writes that format; its folder must exist")
@@ -451,7 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
-    p.add_argument("--tol", type=float, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
+    p.add_argument("--tol", type=finite, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
     p.add_argument("--method", default="fast", choices=("fast", "reference"),
                    help="fast: coarse-step prediction confirmed at the reference step; reference: bisection "
                         "at the reference step (the same bounds to within tol) [default: fast]")
@@ -478,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("pose", help="optimise the standing pose at a CoM height",
                        description="Least-effort (Eq. 15) or robustness-optimal pose at a CoM height, IPOPT multistart.")
     p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
-    p.add_argument("--y-com", type=float, required=True, help="CoM height [m]")
+    p.add_argument("--y-com", type=finite, required=True, help="CoM height [m]")
     p.add_argument("--criterion", default="effort", choices=("effort", "robust", "maximin"),
                    help="effort: min Phi^T Phi; robust: J = (p+ + p-)^2, tie-break max min(p+, -p-); "
                         "maximin: max min(p+, -p-) [default: effort]")
@@ -487,14 +507,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
     p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
-    p.add_argument("--opt-tol", type=float, default=1e-3,
+    p.add_argument("--opt-tol", type=finite, default=1e-3,
                    help="robust criteria: bound tolerance inside the optimisation [kg m/s] [default: 0.001]")
     p.add_argument("--max-iter", type=int, default=25, help="robust criteria: IPOPT iterations per run [default: 25]")
-    p.add_argument("--sym-tol", type=float, default=0.05,
+    p.add_argument("--sym-tol", type=finite, default=0.05,
                    help="robust criterion: |p+ + p-| counted as symmetric [kg m/s] [default: 0.05]")
-    p.add_argument("--fd-step", type=float, default=5e-3,
+    p.add_argument("--fd-step", type=finite, default=5e-3,
                    help="robust criteria: finite-difference step of the bound gradients [rad] [default: 0.005]")
-    p.add_argument("--tol", type=float, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
+    p.add_argument("--tol", type=finite, default=0.01, help="tolerance of the reported bounds [kg m/s] [default: 0.01]")
     p.add_argument("--scan", type=int, default=0,
                    help="robust criteria: poses of a dense scan of the height manifold that the result must match "
                         "or beat, reported as a certificate [default: 0, no scan]")
@@ -571,16 +591,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .control import ControlError
     from .model import RobotError
     from .poses import PoseError
+    from .runner import SchedulerLost, StoreBusy, StoreError
+
+    import signal
+
+    def on_term(signum, frame):  # SIGTERM ends a command as Ctrl-C does (nothing half-done is stored)
+        raise KeyboardInterrupt
 
     try:
-        args.func(args)
-    except (UsageError, RobotError, ControlError, PoseError, ValueError) as exc:
+        old_term = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        old_term = None
+    try:
+        code = args.func(args)
+    except (UsageError, RobotError, ControlError, PoseError, ValueError, StoreBusy) as exc:
         print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except StoreError as exc:  # already explained with the resume line
+        print(f"balance-opt {args.command}: error: {exc.strerror or exc} (exit code {EXIT_WRITE})", file=sys.stderr)
+        return EXIT_WRITE
+    except SchedulerLost as exc:  # already explained with the resume line
+        print(f"balance-opt {args.command}: error: {exc} (exit code {EXIT_LOST})", file=sys.stderr)
+        return EXIT_LOST
     except KeyboardInterrupt:
-        print(f"balance-opt {args.command}: interrupted", file=sys.stderr)
+        print(f"balance-opt {args.command}: interrupted; nothing unfinished was stored (exit code 130)",
+              file=sys.stderr)
         return 130
-    return 0
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+    return int(code or 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

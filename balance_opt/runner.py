@@ -46,9 +46,9 @@ import numpy as np
 from . import __version__
 
 __all__ = ["Spec", "Record", "TaskStore", "TaskFailure", "task_key", "code_fingerprint", "execute", "run",
-           "make_executor", "RunSummary", "TASKS"]
+           "make_executor", "RunSummary", "TASKS", "RESULT_SCHEMA", "result_problem", "checksum"]
 
-RECORD_FORMAT = 1
+RECORD_FORMAT = 2  # 2: every record carries the checksum of its content
 
 # Expected seconds per task class before any has been timed (for the time-left estimate).
 DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "bound": 0.5, "trajectory": 0.5,
@@ -63,6 +63,18 @@ TASKS_VERSION = 1
 
 class TaskFailure(RuntimeError):
     """A task that ran but produced no usable result (for example non-finite numbers)."""
+
+
+class StoreError(OSError):
+    """The task store cannot be written (a full disk, no permission): the run stops, finished tasks stay."""
+
+
+class SchedulerLost(RuntimeError):
+    """The Dask scheduler went away during a run: the run stops; finished tasks stay stored."""
+
+
+class StoreBusy(RuntimeError):
+    """Another live process holds the task store (the same --out)."""
 
 
 # --------------------------------------------------------------------- keys
@@ -257,9 +269,71 @@ def execute(kind: str, inputs: dict) -> dict:
                 "traceback": "".join(tb[-6:]), "seconds": time.perf_counter() - t0} | info
 
 
+# ------------------------------------------------------------ result schema
+# What the tables and dependent tasks read from each kind's result: key -> type. "num" is a finite
+# number, "num?" a finite number or null, "vec" a list of finite numbers; other keys may be present.
+RESULT_SCHEMA: dict[str, dict[str, str]] = {
+    "pose": {"q": "vec", "com": "vec", "effort": "num", "tau_ss": "vec", "status": "str", "iterations": "int",
+             "optima": "list", "failed_starts": "list", "evaluations": "int", "joints": "list", "bounds": "dict?"},
+    "bound": {"p_plus": "num", "p_minus": "num", "smaller": "num", "J": "num", "tol": "num", "simulations": "int",
+              "monotone": "bool", "notes": "list"},
+    "trajectory": {"outcome": "dict", "q_ref": "vec", "n": "int"},
+    "map_row": {"pushes": "vec", "reasons": "list", "p_plus": "num", "p_minus": "num"},
+}
+OUTCOME_SCHEMA = {"push": "num", "survived": "bool", "reason": "str", "t_fail": "num?", "peak_cop": "num",
+                  "cop_range": "vec", "last_switch_s": "num?", "effort": "num", "effort_rel": "num", "min_fy": "num",
+                  "alpha_range": "vec", "peak_tau": "vec"}
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _type_ok(v: Any, kind: str) -> bool:
+    if kind.endswith("?"):
+        return v is None or _type_ok(v, kind[:-1])
+    return {"num": _is_num, "int": lambda x: isinstance(x, int) and not isinstance(x, bool),
+            "bool": lambda x: isinstance(x, bool), "str": lambda x: isinstance(x, str),
+            "list": lambda x: isinstance(x, list), "dict": lambda x: isinstance(x, dict),
+            "vec": lambda x: isinstance(x, list) and all(_is_num(e) for e in x)}[kind](v)
+
+
+def _fields_problem(data: Any, schema: dict[str, str], where: str) -> str | None:
+    if not isinstance(data, dict):
+        return f"{where} is {type(data).__name__}, not a mapping"
+    for key, kind in schema.items():
+        if key not in data and kind.endswith("?"):
+            continue
+        if key not in data:
+            return f"{where} lacks {key!r}"
+        if not _type_ok(data[key], kind):
+            return f"{where}.{key} is {data[key]!r:.60}, not {kind.rstrip('?')}"
+    return None
+
+
+def result_problem(kind: str, result: Any) -> str | None:
+    """Why a stored result of a task kind cannot be used (missing or mistyped fields), or None."""
+    schema = RESULT_SCHEMA.get(kind)
+    if schema is None:
+        return None
+    problem = _fields_problem(result, schema, "result")
+    if problem is None and kind == "trajectory":
+        problem = _fields_problem(result["outcome"], OUTCOME_SCHEMA, "result.outcome")
+    if problem is None and kind == "bound" and not (result["p_plus"] >= 0 >= result["p_minus"]):
+        problem = "result has p_plus < 0 or p_minus > 0"
+    return problem
+
+
+def checksum(record: dict) -> str:
+    """sha256 of a record's canonical JSON without its own ``checksum`` field."""
+    return hashlib.sha256(canonical({k: v for k, v in record.items() if k != "checksum"}).encode()).hexdigest()
+
+
 # -------------------------------------------------------------------- store
 class TaskStore:
-    """Task records as ``<root>/<kind>/<key>.json``, each written atomically."""
+    """Task records as ``<root>/<kind>/<key>.json``, each written atomically with a checksum of
+    its content. A record whose checksum or result does not hold is *damaged*: reported and
+    computed again (then overwritten)."""
 
     def __init__(self, root: str | Path):
         self.root = Path(root)
@@ -268,23 +342,88 @@ class TaskStore:
         return self.root / kind / f"{key}.json"
 
     def get(self, kind: str, key: str) -> dict | None:
-        """The stored record of a task, or None (absent or unreadable)."""
+        """The stored record of a task, or None (absent, unreadable or damaged)."""
+        return self.lookup(kind, key)[0]
+
+    def lookup(self, kind: str, key: str) -> tuple[dict | None, str | None]:
+        """``(record, None)`` for a sound record, ``(None, None)`` when there is none, and
+        ``(None, why)`` for a damaged one (unreadable, wrong key, checksum, result schema)."""
+        path = self.path(kind, key)
         try:
-            record = json.loads(self.path(kind, key).read_text())
-        except (OSError, ValueError):
-            return None
-        return record if isinstance(record, dict) and record.get("key") == key else None
+            text = path.read_text()
+        except FileNotFoundError:
+            return None, None
+        except (OSError, UnicodeDecodeError) as exc:
+            return None, f"unreadable ({type(exc).__name__})"
+        try:
+            record = json.loads(text)
+        except ValueError:
+            return None, "not valid JSON (truncated?)"
+        if not isinstance(record, dict) or record.get("key") != key or record.get("kind") != kind:
+            return None, "its kind or key does not match its file name"
+        if record.get("checksum") != checksum(record):
+            return None, "its checksum does not match its content (edited or damaged)"
+        if record.get("status") == "ok" and (why := result_problem(kind, record.get("result"))) is not None:
+            return None, why
+        return record, None
 
     def put(self, record: dict) -> Path:
         path = self.path(record["kind"], record["key"])
         path.parent.mkdir(parents=True, exist_ok=True)
+        record = plain(record)
+        record["checksum"] = checksum(record)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(record, fh, separators=(",", ":"), allow_nan=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "w") as fh:
+                json.dump(record, fh, separators=(",", ":"), allow_nan=False)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException as exc:
+            tmp.unlink(missing_ok=True)  # no partial file left behind (a full disk, an interruption)
+            if isinstance(exc, OSError):
+                raise StoreError(exc.errno, f"cannot write the task record {path}: {exc.strerror or exc}") from exc
+            raise
         return path
+
+    def lock(self) -> "StoreLock":
+        """Hold the store for this process (see :class:`StoreLock`)."""
+        return StoreLock(self.root)
+
+
+class StoreLock:
+    """An exclusive lock on a task store (``<root>/.lock``, ``flock``), held while a run writes it:
+    a second run on the same store is refused at once with the pid of the holder. The lock ends
+    with its process, however that ends (a killed run leaves no stale lock)."""
+
+    def __init__(self, root: Path):
+        self.path = Path(root) / ".lock"
+        self.fh = None
+
+    def __enter__(self) -> "StoreLock":
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise StoreBusy(f"{self.path.parent} is in use by another running study (pid {holder}); wait for it to "
+                            f"finish (its results are then reused) or give another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self.fh = fh
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.fh is not None:
+            self.fh.close()  # releases the flock
+            self.fh = None
 
 
 # -------------------------------------------------------------------- specs
@@ -352,9 +491,35 @@ class RunSummary:
 
 
 # ---------------------------------------------------------------- executors
-def _worker_init() -> None:
+def _worker_init(parent: int | None = None) -> None:
     # Ctrl-C goes to the whole process group: the runner handles it and ends the workers.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _end_with_parent(parent if parent is not None else os.getppid())
+
+
+def _end_with_parent(parent: int) -> None:
+    """End this worker when the process that started it dies (even by SIGKILL, which runs no
+    clean-up there): on Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG); everywhere a daemon
+    thread also checks once a second that the parent is still there."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no libc
+            pass
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 class InlineExecutor(cf.Executor):
@@ -391,10 +556,14 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
             raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         nthreads = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
         executor = client.get_executor(pure=False)
+        executor.balance_opt_alive = lambda: client.status == "running"  # read by run(): a lost scheduler
 
         def close(terminate: bool = False) -> None:
-            executor.shutdown(wait=False)
-            client.close()
+            try:
+                executor.shutdown(wait=False)
+                client.close(timeout=5)
+            except Exception:  # noqa: BLE001 - a scheduler that is gone cannot be told goodbye
+                pass
 
         return executor, max(nthreads, 1), f"dask {scheduler}", close
     if workers is None:
@@ -404,7 +573,8 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     if workers == 0:
         ex = InlineExecutor()
         return ex, 1, "this process", lambda terminate=False: None
-    ex = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
+    ex = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init,
+                                initargs=(os.getpid(),))
 
     def close(terminate: bool = False) -> None:
         _shutdown(ex, terminate)
@@ -477,6 +647,7 @@ def _hms(seconds: float) -> str:
 
 # ---------------------------------------------------------------------- run
 MAX_ATTEMPTS = 2  # a task in flight when a worker process dies is tried once more in the same run
+SCHEDULER_GRACE = 10.0  # [s] a Dask client that stays disconnected this long: the scheduler is lost
 
 
 def run(specs: list[Spec], store: TaskStore, workers: int | None = None, scheduler: str | None = None,
@@ -581,7 +752,9 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
             if key in attached:  # the same task is already pending
                 attached[key].append(spec)
                 continue
-            stored = store.get(spec.kind, key)
+            stored, damage = store.lookup(spec.kind, key)
+            if damage is not None:
+                log(f"damaged task record {store.path(spec.kind, key)}: {damage}; computing {spec.id} again")
             if stored is not None and stored.get("status") == "ok":
                 rec = Record(spec, "ok", key, stored["result"], None, float(stored.get("seconds", 0.0)), True)
                 done_keys[key] = rec
@@ -608,6 +781,7 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
         raise KeyboardInterrupt
 
     interrupted = False
+    lost_since: float | None = None
     try:
         if threading_main():
             signal.signal(signal.SIGTERM, on_term)
@@ -624,6 +798,14 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
             running = [(attached[k][0].cost, now - started[k]) for k in inflight.values()]
             bar.refresh(len(records), remaining, running)
             done, _ = cf.wait(list(inflight), timeout=1.0, return_when=cf.FIRST_COMPLETED)
+            alive = getattr(executor, "balance_opt_alive", None)
+            if alive is not None and not alive():
+                lost_since = lost_since or time.perf_counter()
+                if time.perf_counter() - lost_since > SCHEDULER_GRACE:
+                    raise SchedulerLost(f"lost the Dask scheduler {scheduler} ({len(inflight)} task(s) were running; "
+                                        f"none of them is stored)")
+                continue  # futures of a disconnected client say nothing about their tasks
+            lost_since = None
             broken = False
             for fut in done:
                 key = inflight.pop(fut)
@@ -634,15 +816,17 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
                     inflight[fut] = key  # handled below with the other victims
                     continue
                 except Exception as exc:  # noqa: BLE001 - e.g. a Dask worker lost
+                    if alive is not None and not alive():
+                        raise SchedulerLost(f"lost the Dask scheduler {scheduler}") from None
                     outcome = {"status": "failed", "result": None, "seconds": 0.0,
-                               "reason": f"the worker running it failed: {type(exc).__name__}: {exc}"}
+                               "reason": f"the worker running it failed: {type(exc).__name__}: {exc}".rstrip(": ")}
                 complete(key, outcome)
             if broken:
                 victims = list(inflight.values())
                 inflight.clear()
                 restart(victims)
         bar.refresh(len(records), [], [])
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, StoreError, SchedulerLost):  # end the workers now: what they finish is not kept
         interrupted = True
         raise
     finally:

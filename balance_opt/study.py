@@ -74,6 +74,18 @@ class ConfigError(ValueError):
 
 
 # ===================================================================== schema
+def _confined_out(v: str | None) -> str | None:
+    """An ``out`` key of a file: a relative path inside the working directory (no '..', not absolute);
+    a folder elsewhere is chosen only by typing --out."""
+    if v is None:
+        return v
+    p = Path(v)
+    if p.is_absolute() or ".." in p.parts or not v.strip():
+        raise ValueError(f"{v!r} must be a relative folder inside the working directory (no '..', not "
+                         f"absolute); to write elsewhere, give --out on the command line")
+    return v
+
+
 class _Section(BaseModel):
     """A mapping with a fixed set of keys; unknown keys are reported with the allowed ones."""
 
@@ -122,6 +134,17 @@ class PoseSpec(_Section):
         return "effort" if self.criterion == "effort" else f"{self.criterion}-{self.strategy}"
 
 
+def _resolvable(tol: float) -> float:
+    """A bound tolerance the bisection can reach in double precision (pushes up to the default p_max)."""
+    from .bounds import MIN_RELATIVE_TOL
+
+    need = MIN_RELATIVE_TOL * 2000.0
+    if tol < need:
+        raise ValueError(f"{tol:g} kg m/s is below what double precision resolves for pushes up to 2000 kg m/s; "
+                         f"it must be >= {need:g} kg m/s")
+    return tol
+
+
 class BoundSettings(_Section):
     """Perturbation bounds found at every pose of the study."""
 
@@ -135,7 +158,7 @@ class BoundSettings(_Section):
     def _tol(cls, v: float) -> float:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"must be > 0 kg m/s (the bisection tolerance), got {v}")
-        return v
+        return _resolvable(v)
 
     @field_validator("strategies", "locked")
     @classmethod
@@ -201,7 +224,7 @@ class OptimiserSettings(_Section):
     def _opt_tol(cls, v: float) -> float:
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"must be > 0 kg m/s (the bound tolerance inside the optimisation), got {v}")
-        return v
+        return _resolvable(v)
 
 
 class PushFrom(_Section):
@@ -242,6 +265,20 @@ class TrajectorySpec(_Section):
                              "(a bound of this study)")
         if self.pushes is not None and (not self.pushes or not all(math.isfinite(p) for p in self.pushes)):
             raise ValueError(f"pushes must be a non-empty list of finite impulses [kg m/s], got {self.pushes}")
+        if self.pushes is not None:
+            first: dict[float, int] = {}
+            for i, p in enumerate(self.pushes):
+                if float(p) in first:
+                    raise ValueError(f"pushes lists the impulse {p!r} kg m/s twice (entries {first[float(p)]} "
+                                     f"and {i})")
+                first[float(p)] = i
+        if self.heights is not None:
+            if not all(math.isfinite(h) and h > 0 for h in self.heights):
+                raise ValueError(f"heights must be positive finite CoM heights [m]")
+            rounded = [round(float(h), 10) for h in self.heights]
+            if len(set(rounded)) != len(rounded):
+                twice = next(h for h, r in zip(self.heights, rounded) if rounded.count(r) > 1)
+                raise ValueError(f"heights lists {twice!r} m twice (the same to 1e-10 m)")
         return self
 
 
@@ -324,7 +361,10 @@ class HeightRange(_Section):
             raise ValueError(f"step must be > 0 m, got {self.step}")
         if self.stop < self.start:
             raise ValueError(f"stop ({self.stop}) must be >= start ({self.start})")
-        count = int(math.floor((self.stop - self.start) / self.step + 1e-9)) + 1
+        count = math.floor((self.stop - self.start) / self.step + 1e-9) + 1
+        if count > MAX_TASKS:
+            raise ValueError(f"the range from {self.start:g} to {self.stop:g} m in steps of {self.step:g} m has "
+                             f"{count:.3g} heights; at most {MAX_TASKS} are allowed (a larger step)")
         return [round(self.start + i * self.step, 10) for i in range(count)]
 
 
@@ -355,6 +395,8 @@ class StudyConfig(_Section):
             raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.' (it names a folder)")
         return v
 
+    _out = field_validator("out")(classmethod(lambda cls, v: _confined_out(v)))
+
     @field_validator("heights", mode="before")
     @classmethod
     def _heights(cls, v: Any) -> Any:
@@ -371,9 +413,14 @@ class StudyConfig(_Section):
             raise ValueError("needs at least one CoM height [m]")
         if not all(math.isfinite(h) and h > 0 for h in v):
             raise ValueError(f"CoM heights must be positive finite numbers of metres, got {v}")
-        if len({round(h, 9) for h in v}) != len(v):
-            raise ValueError(f"lists a height twice: {v}")
-        return [round(float(h), 10) for h in v]
+        seen: dict[float, int] = {}
+        for i, h in enumerate(v):
+            r = round(float(h), 10)  # heights are kept to 1e-10 m
+            if r in seen:
+                raise ValueError(f"lists the height {h!r} m (entry {i}) twice: entry {seen[r]} is {v[seen[r]]!r} m, "
+                                 f"the same to 1e-10 m")
+            seen[r] = i
+        return list(seen)
 
     @field_validator("poses")
     @classmethod
@@ -402,6 +449,8 @@ class SuiteConfig(_Section):
         if not _NAME.match(v):
             raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.'")
         return v
+
+    _out = field_validator("out")(classmethod(lambda cls, v: _confined_out(v)))
 
     @field_validator("studies")
     @classmethod
@@ -497,13 +546,68 @@ def _raise(path: Path, problems: list[str]) -> None:
     raise ConfigError(f"{path}: {len(problems)} problems:\n  " + "\n  ".join(problems))
 
 
+MAX_YAML_NODES = 100_000  # values in a study file once its aliases are expanded
+MAX_TASKS = 100_000  # tasks one study or suite may plan
+
+
+def _expanded_nodes(root) -> int:
+    """How many values a YAML node graph holds once every alias is expanded (shared nodes counted
+    each time they are used), computed without expanding it."""
+    memo: dict[int, int] = {}
+
+    def size(node) -> int:
+        if id(node) in memo:
+            return memo[id(node)]
+        memo[id(node)] = 1  # a recursive alias counts once here (safe_load rejects none, pydantic does)
+        if isinstance(node, yaml.MappingNode):
+            n = 1 + sum(size(k) + size(v) for k, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            n = 1 + sum(size(v) for v in node.value)
+        else:
+            n = 1
+        memo[id(node)] = n
+        return n
+
+    return size(root) if root is not None else 0
+
+
+def _nonfinite_key(value: Any, where: str = "") -> str | None:
+    """The key path of the first NaN or infinity in parsed YAML, or None."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if (hit := _nonfinite_key(v, f"{where}.{k}" if where else str(k))) is not None:
+                return hit
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            if (hit := _nonfinite_key(v, f"{where}[{i}]")) is not None:
+                return hit
+    elif isinstance(value, float) and not math.isfinite(value):
+        return f"{where or '(top level)'}: must be a finite number, got {value}"
+    return None
+
+
 def _read_yaml(path: Path) -> dict:
     if not path.exists():
         raise ConfigError(f"{path}: no such study file")
+    if not path.is_file():
+        raise ConfigError(f"{path}: is a folder, not a study file")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read this study file ({type(exc).__name__})") from None
+    try:
+        nodes = _expanded_nodes(yaml.compose(text, Loader=yaml.SafeLoader))
+        if nodes > MAX_YAML_NODES:
+            raise ConfigError(f"{path}: its aliases expand to {nodes:.3g} values; at most {MAX_YAML_NODES} are "
+                              f"allowed (write the values out, or use a heights range)")
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or ""
+        raise ConfigError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
+    if isinstance(data, dict) and (bad := _nonfinite_key(data)) is not None:
+        raise ConfigError(f"{path}: {bad}")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: a study file must be a mapping (keys study, heights, poses, ...) "
                           f"or a suite (keys suite, studies); got {type(data).__name__}")
@@ -611,7 +715,7 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
             if not reach[0] - 1e-9 <= h <= reach[1] + 1e-9:
                 problems.append(f"{key}[{i}]: no pose of robot {robot.name!r} has its CoM at {h:g} m within the "
                                 f"joint limits; its reachable CoM heights are [{reach[0]:.4f}, {reach[1]:.4f}] m")
-    problems += _semantic(cfg)
+    problems += _semantic(cfg, robot.n if robot is not None else 3)
     if problems:
         _raise(path, problems)
     return LoadedStudy(path, cfg, robot, reach)
@@ -627,7 +731,7 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
             return Robot.builtin(cfg.robot)
         file = Path(cfg.robot)
         file = file if file.is_absolute() else path.parent / file
-        if not file.exists():
+        if not file.is_file():
             problems.append(f"robot: {cfg.robot!r} is neither a built-in robot (atlas) nor a robot YAML file "
                             f"(looked for {file}; a relative path is taken from the study file's folder)")
             return None
@@ -659,10 +763,40 @@ def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
     return consistency(settings, criteria)
 
 
-def _semantic(cfg: StudyConfig) -> list[str]:
+def _trajectory_bytes(steps: int, n: int = 3) -> float:
+    """Rough peak memory of one trajectory task [bytes]: the sampled arrays of a rollout of ``steps``
+    steps (4n + 9 doubles per step), about three copies of them while the result is built."""
+    return 3.0 * 8 * (4 * n + 9) * (steps + 1)
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return None
+
+
+def check_plan(config: "LoadedConfig", specs: list) -> None:
+    """Refuse a plan of more than MAX_TASKS tasks before any work starts."""
+    if len(specs) > MAX_TASKS:
+        raise ConfigError(f"{config.path}: plans {len(specs):,} tasks; at most {MAX_TASKS:,} are allowed "
+                          f"(fewer heights, poses, strategies or pushes)")
+
+
+def _semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
     labels = cfg.pose_labels
+    if cfg.trajectories:  # a trajectory task holds every step of its push in memory
+        from .simulate import Settings
+
+        steps = Settings(**cfg.simulation.model_dump()).steps
+        need = _trajectory_bytes(steps, n)
+        have = _physical_memory()
+        if have and need > have / 2:
+            problems.append(f"simulation.horizon: a trajectory of {steps:,} steps needs about {need / 2**30:.1f} GiB "
+                            f"in its worker, more than half of this machine's {have / 2**30:.1f} GiB; "
+                            f"shorten the horizon or enlarge dt")
     errors, warns = _consistency(cfg)
     problems += [f"criteria.window: {e} (simulation.horizon)" for e in errors]
     for w in warns:
@@ -719,7 +853,15 @@ def _figure_needs(name: str, cfg: StudyConfig, labels: list[str], bounds: set) -
 
 # ====================================================================== plan
 def _hkey(y: float) -> str:
-    return f"{y:.4f}"
+    """A height in a task id: 4 decimals where they are exact, else every digit (ids never merge heights)."""
+    short = f"{y:.4f}"
+    return short if float(short) == y else repr(float(y))
+
+
+def _pkey(p: float) -> str:
+    """An impulse in a task id: %g where it is exact, else every digit (ids never merge pushes)."""
+    short = f"{p:g}"
+    return short if float(short) == p else repr(float(p))
 
 
 def plan(study: LoadedStudy, prefix: str = "") -> list:
@@ -794,7 +936,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
             pid = pose_spec(tr.pose, y)
             for s in tr.strategies:
                 if tr.pushes is not None:
-                    pushes = [(f"{p:g}", p, None) for p in tr.pushes]
+                    pushes = [(_pkey(p), p, None) for p in tr.pushes]
                 else:
                     pf = tr.push_from
                     bid = bound_spec(tr.pose, y, pf.strategy, pf.locked)
@@ -854,12 +996,16 @@ def _fmt(v: Any) -> str:
 
 def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(columns)
-        for row in rows:
-            w.writerow([_fmt(row.get(c)) for c in columns])
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(columns)
+            for row in rows:
+                w.writerow([_fmt(row.get(c)) for c in columns])
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _parse(v: str) -> Any:
@@ -1128,21 +1274,38 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         ps = plan(st, prefix)
         per_study[st.name] = ps
         specs += ps
+    check_plan(config, specs)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     machine_before = _machine()
     count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory", "map_row")}
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
         f"{count['trajectory']} trajectories" + (f", {count['map_row']} map rows" if count["map_row"] else "")
         + f") -> {out}")
+    cmd = f"balance-opt study {config.path} --out {out}"
+
+    def stored() -> int:
+        return sum(1 for _ in store.root.glob("*/*.json")) if store.root.exists() else 0
+
     try:
-        summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
-        return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log)
+        with store.lock():
+            summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
+            return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures,
+                                  log)
     except KeyboardInterrupt:
-        done = sum(1 for _ in store.root.glob("*/*.json")) if store.root.exists() else 0
-        cmd = f"balance-opt study {config.path} --out {out}"
-        log(f"interrupted; {done} finished task(s) are stored in {store.root}. Run the same command again to resume:"
-            f"\n  {cmd}")
+        log(f"interrupted; {stored()} finished task(s) are stored in {store.root}. Run the same command again to "
+            f"resume:\n  {cmd}")
         raise
+    except runner.StoreBusy:
+        raise
+    except runner.SchedulerLost as exc:
+        log(f"{exc}; {stored()} finished task(s) are stored in {store.root}. Start the scheduler (and its workers) "
+            f"again and run the same command to resume:\n  {cmd}")
+        raise
+    except OSError as exc:  # a full disk, no permission: what is stored stays, nothing half-written
+        why = exc.strerror if isinstance(exc, runner.StoreError) else f"{exc.strerror or exc} ({exc.filename})"
+        log(f"cannot write the results: {why}; {stored()} finished task(s) are kept in {store.root}. Free space "
+            f"(or fix the permissions) and run the same command again to resume:\n  {cmd}")
+        raise runner.StoreError(exc.errno, why) from None
 
 
 def _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log) -> dict:
@@ -1167,7 +1330,7 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
         from .figures import headline_numbers
 
         numbers = headline_numbers(tables, manifest)
-        (folder / "numbers.json").write_text(json.dumps(numbers, indent=2))
+        _write_json(folder / "numbers.json", numbers)
         manifest["figures"] = draw_figures(folder, manifest, tables, log) if figures else []
         _write_json(folder / "manifest.json", manifest)
         study_manifests[st.name] = manifest
@@ -1192,8 +1355,12 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
 
 def _write_json(path: Path, data: dict) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(data, indent=2, default=str))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
@@ -1257,16 +1424,25 @@ def add_plot_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=cmd_plot)
 
 
-def cmd_study(args) -> None:
+EXIT_INCOMPLETE = 3  # a study that finished with failed or blocked tasks (everything else written)
+
+
+def cmd_study(args) -> int:
     config = load_config(args.config)
     if args.check:
         specs = [s for st in config.studies for s in plan(st, f"{st.name}/")]
+        check_plan(config, specs)
         count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory", "map_row")}
         print(f"{args.config}: valid {config.kind} {config.name!r}; {len(specs)} tasks ({count['pose']} poses, "
               f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows)")
         return
-    run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
-               figures=not args.no_figures)
+    top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
+                     figures=not args.no_figures)
+    if top.get("failures"):
+        print(f"balance-opt study: {len(top['failures'])} task(s) failed or were blocked; everything else is "
+              f"written. Run the same command again to retry them (exit code {EXIT_INCOMPLETE})", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    return 0
 
 
 def cmd_plot(args) -> None:
@@ -1275,8 +1451,28 @@ def cmd_plot(args) -> None:
     if not path.exists():
         raise ValueError(f"{folder}: no manifest.json here; give the output folder of a finished study "
                          f"(balance-opt study FILE --out {folder})")
-    manifest = json.loads(path.read_text())
-    folders = [folder / n for n in manifest["studies"]] if manifest.get("kind") == "suite" else [folder]
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable manifest ({type(exc).__name__}); run the study again "
+                         f"(balance-opt study FILE --out {folder})") from None
+    folders = [folder]
+    if isinstance(manifest, dict) and manifest.get("kind") == "suite":
+        names = manifest.get("studies")
+        if not isinstance(names, list) or not all(isinstance(n, str) and _NAME.match(n) for n in names):
+            raise ValueError(f"{path}: 'studies' must list the suite's study folders by name (letters, digits, "
+                             f"'_', '-', '.'; no paths): the manifest is damaged")
+        folders = [folder / n for n in names]
+    root = folder.resolve()
+    for f in folders:
+        if f.resolve() != root and root not in f.resolve().parents:
+            raise ValueError(f"{path}: study folder {f.name!r} lies outside {folder}; the manifest is damaged")
+    missing = [f / "manifest.json" for f in folders if not (f / "manifest.json").is_file()]
+    missing += [f / "tables" / f"{n}.csv" for f in folders for n in TABLES if not (f / "tables" / f"{n}.csv").is_file()]
+    if missing:
+        config = manifest.get("config_file") if isinstance(manifest, dict) else None
+        raise ValueError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "
+                         f"them (balance-opt study {config or 'FILE'} --out {folder}: finished tasks are reused)")
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     from .figures import headline_numbers, write_comparison
 
