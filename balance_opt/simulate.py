@@ -250,11 +250,11 @@ class Simulator:
                  settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
                  locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False):
         self.law = strategies.get(strategy)
+        self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
         if not allow_infeasible:
             check_setpoint(model, q_ref)
         strategy = self.law.name
         self.chain = model
-        self.model, self.q_ref = setpoint(model, q_ref, locked)
         self.locked = locked
         self.strategy = strategy
         self.settings = settings or Settings()
