@@ -1276,6 +1276,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         specs += ps
     check_plan(config, specs)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    t0 = time.perf_counter()
     machine_before = _machine()
     count = {k: sum(s.kind == k for s in specs) for k in ("pose", "bound", "trajectory", "map_row")}
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
@@ -1290,7 +1291,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         with store.lock():
             summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
             return _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures,
-                                  log)
+                                  log, t0)
     except KeyboardInterrupt:
         log(f"interrupted; {stored()} finished task(s) are stored in {store.root}. Run the same command again to "
             f"resume:\n  {cmd}")
@@ -1308,7 +1309,8 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         raise runner.StoreError(exc.errno, why) from None
 
 
-def _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log) -> dict:
+def _write_results(config, out, store, specs, per_study, summary, started, machine_before, figures, log,
+                   t0: float | None = None) -> dict:
     from . import runner
     finished = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     common = {"versions": _versions(), "git": _git(config.path.resolve().parent),
@@ -1349,7 +1351,7 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
         from .figures import write_comparison
 
         write_comparison(out, {config.name: json.loads((out / "numbers.json").read_text())})
-    _print_summary(config, summary, out, log)
+    _print_summary(config, summary, out, log, None if t0 is None else time.perf_counter() - t0)
     return top
 
 
@@ -1385,8 +1387,11 @@ def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
     return written
 
 
-def _print_summary(config: LoadedConfig, summary, out: Path, log) -> None:
-    lines = [f"{config.kind} {config.name} done in {summary.wall_s:.1f} s on {summary.scheduler}; results in {out}"]
+def _print_summary(config: LoadedConfig, summary, out: Path, log, wall: float | None = None) -> None:
+    """The run's summary; ``wall`` [s] is the whole command's time (tasks, tables, figures)."""
+    took = (f"done in {wall:.1f} s (tasks {summary.wall_s:.1f} s, tables and figures the rest)" if wall is not None
+            else f"done in {summary.wall_s:.1f} s")
+    lines = [f"{config.kind} {config.name} {took} on {summary.scheduler}; results in {out}"]
     for kind, d in summary.by_kind().items():
         shared = f" ({d['distinct']} distinct)" if d["distinct"] != d["tasks"] else ""
         lines.append(f"  {kind:10s} {d['tasks']:4d} tasks{shared}: {d['computed']} computed, {d['cached']} reused, "
