@@ -1313,6 +1313,8 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
                    t0: float | None = None) -> dict:
     from . import runner
     finished = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    log(f"writing tables{' and drawing figures' if figures else ''} of {len(config.studies)} stud"
+        f"{'y' if len(config.studies) == 1 else 'ies'} ...")
     common = {"versions": _versions(), "git": _git(config.path.resolve().parent),
               "machine": machine_before | {"load_average_at_end": _machine().get("load_average_1_5_15min")},
               "code_fingerprint": runner.code_fingerprint(), "started": started, "finished": finished}
