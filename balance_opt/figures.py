@@ -492,7 +492,7 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
 def _pct(r: dict | None) -> str:
     if not r:
         return "n/a"
-    return f"{100 * r['min']:.0f} % to {100 * r['max']:.0f} %"
+    return f"{round(100 * r['min']) + 0:.0f} % to {round(100 * r['max']) + 0:.0f} %"  # + 0: no "-0 %"
 
 
 def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
