@@ -118,15 +118,27 @@ def cmd_animate(args) -> None:
     _emit(args, payload, "\n".join(lines))
 
 
-def add_commands(sub, add_common) -> None:
-    """Register map, basin and animate on the sub-parser collection ``sub``."""
+def _command(sub, add_common, name: str, help: str, description: str, func, out: str, out_help: str):
+    """A sub-command with the shared options: robot, setpoint, simulation, strategies, --out, --title."""
     from .cli import STRATEGY_HELP
 
-    p = sub.add_parser("map", help="survival map: outcome of every (push, axis value) cell, bounds overlaid",
-                       description="Simulate a grid of pushes x one more axis (push height, CoM height or a "
-                                   "criteria parameter) per strategy and draw the outcomes.")
+    p = sub.add_parser(name, help=help, description=description)
     add_common(p)
     p.add_argument("--strategy", default="all", help=f"comma-separated strategies, each {STRATEGY_HELP} [default: all]")
+    p.add_argument("--out", default=out, help=f"{out_help} [default: {out}]")
+    p.add_argument("--title", help="title")
+    p.set_defaults(func=func)
+    return p
+
+
+def add_commands(sub, add_common) -> None:
+    """Register map, basin and animate on the sub-parser collection ``sub``."""
+    from .cli import finite
+
+    figure = "figure file, in the format its suffix names (.pdf, .png, ...)"
+    p = _command(sub, add_common, "map", "survival map: outcome of every (push, axis value) cell, bounds overlaid",
+                 "Simulate a grid of pushes x one more axis (push height, CoM height or a criteria parameter) per "
+                 "strategy and draw the outcomes.", cmd_map, "map.pdf", figure)
     p.add_argument("--axis", default="height",
                    help="height (push point height [m]), y_com (CoM height of least-effort poses [m]) or a "
                         "criteria field such as fall_angle [default: height]")
@@ -134,31 +146,18 @@ def add_commands(sub, add_common) -> None:
     p.add_argument("--pushes", default="-60:60:1.5", help="impulses [kg m/s]: START:STOP:STEP or a list "
                                                             "[default: -60:60:1.5]")
     p.add_argument("--workers", type=int, default=None, help="processes [default: all cores; 0: this process]")
-    p.add_argument("--out", default="map.pdf", help="figure file, in the format its suffix names (.pdf, .png, ...) [default: map.pdf]")
-    p.add_argument("--title", help="figure title")
-    p.set_defaults(func=cmd_map)
 
-    p = sub.add_parser("basin", help="basin-of-attraction slice (theta_1, dtheta_1) with the push line",
-                       description="Simulate initial states on the (theta_1, dtheta_1) slice through the setpoint "
-                                   "per strategy; draw the push line and the LIPM capture-point region.")
-    add_common(p)
-    p.add_argument("--strategy", default="all", help=f"comma-separated strategies, each {STRATEGY_HELP} [default: all]")
+    p = _command(sub, add_common, "basin", "basin-of-attraction slice (theta_1, dtheta_1) with the push line",
+                 "Simulate initial states on the (theta_1, dtheta_1) slice through the setpoint per strategy; draw "
+                 "the push line and the LIPM capture-point region.", cmd_basin, "basin.pdf", figure)
     p.add_argument("--angles", default="-0.15:0.15:0.005", help="theta_1 - theta_1,ref [rad] [default: -0.15:0.15:0.005]")
     p.add_argument("--rates", default="-1.2:1.2:0.02", help="dtheta_1 [rad/s] [default: -1.2:1.2:0.02]")
-    p.add_argument("--out", default="basin.pdf", help="figure file [default: basin.pdf]")
-    p.add_argument("--title", help="figure title")
-    p.set_defaults(func=cmd_basin)
 
-    p = sub.add_parser("animate", help="animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
-                       description="Simulate one push per strategy and write an animation (GIF with Pillow, MP4 "
-                                   "with ffmpeg) and optionally a filmstrip PDF for papers.")
-    add_common(p)
-    p.add_argument("--push", type=float, required=True, help="impulse along +x at the CoM [kg m/s]")
-    p.add_argument("--strategy", default="all", help=f"comma-separated strategies, each {STRATEGY_HELP} [default: all]")
-    p.add_argument("--out", default="push.gif", help="animation file, .gif or .mp4 [default: push.gif]")
-    p.add_argument("--fps", type=float, default=25.0, help="frames per second [default: 25]")
-    p.add_argument("--duration", type=float, default=None, help="animated time [s] [default: the horizon]")
+    p = _command(sub, add_common, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
+                 "Simulate one push per strategy and write an animation (GIF with Pillow, MP4 with ffmpeg) and "
+                 "optionally a filmstrip for papers.", cmd_animate, "push.gif", "animation file, .gif or .mp4")
+    p.add_argument("--push", type=finite, required=True, help="impulse along +x at the CoM [kg m/s]")
+    p.add_argument("--fps", type=finite, default=25.0, help="frames per second [default: 25]")
+    p.add_argument("--duration", type=finite, default=None, help="animated time [s] [default: the horizon]")
     p.add_argument("--filmstrip", help="also write a filmstrip to this file (the format its suffix names)")
     p.add_argument("--times", default="0,0.2,0.4,0.8,1.6", help="filmstrip times [s] [default: 0,0.2,0.4,0.8,1.6]")
-    p.add_argument("--title", help="title")
-    p.set_defaults(func=cmd_animate)

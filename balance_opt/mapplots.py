@@ -41,15 +41,25 @@ def _legend(fig, used: set[int], bound: bool = True) -> None:
                bbox_to_anchor=(0.5, -0.02))
 
 
+def _panels(count: int):
+    """A row of ``count`` axes sharing y, one per strategy."""
+    return plt.subplots(1, count, figsize=(3.2 * count + 0.6, 3.6), sharey=True, squeeze=False)
+
+
+def _cells(ax, x: np.ndarray, y: np.ndarray, reasons: np.ndarray) -> set[int]:
+    """Outcome cells coloured by reason; returns the reasons drawn."""
+    ax.pcolormesh(_edges(x), _edges(y), reasons, cmap=_CMAP, norm=_NORM, shading="flat")
+    return set(np.unique(reasons).tolist())
+
+
 def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None = None) -> list[Path]:
     """Survival maps side by side (one panel per strategy): cells coloured by outcome, the
     bisected bounds of each row as black ticks; for push-height maps the CoM height dashed."""
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, len(maps), figsize=(3.2 * len(maps) + 0.6, 3.6), sharey=True, squeeze=False)
+        fig, axes = _panels(len(maps))
         used: set[int] = set()
         for ax, m in zip(axes[0], maps):
-            ax.pcolormesh(_edges(m.pushes), _edges(m.values), m.reasons, cmap=_CMAP, norm=_NORM, shading="flat")
-            used |= set(np.unique(m.reasons).tolist())
+            used |= _cells(ax, m.pushes, m.values, m.reasons)
             for v, (bp, bm) in zip(m.values, m.bounds):
                 for b in (bp, bm):
                     if m.pushes.min() <= b <= m.pushes.max():
@@ -72,11 +82,10 @@ def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | Non
     """Basin-of-attraction slices (theta_1 - theta_1,ref, dtheta_1) side by side: cells coloured by
     outcome, the push line (states right after CoM pushes) and the LIPM capture-point region."""
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, len(slices), figsize=(3.2 * len(slices) + 0.6, 3.6), sharey=True, squeeze=False)
+        fig, axes = _panels(len(slices))
         used: set[int] = set()
         for ax, b in zip(axes[0], slices):
-            ax.pcolormesh(_edges(b.angles), _edges(b.rates), b.reasons, cmap=_CMAP, norm=_NORM, shading="flat")
-            used |= set(np.unique(b.reasons).tolist())
+            used |= _cells(ax, b.angles, b.rates, b.reasons)
             ax.contour(b.angles, b.rates, b.capture.astype(float), levels=[0.5], colors="k", linestyles=":",
                        linewidths=1.0)
             inside = (b.push_line[:, 1] >= b.rates.min()) & (b.push_line[:, 1] <= b.rates.max())
