@@ -1335,7 +1335,7 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
 
         numbers = headline_numbers(tables, manifest)
         _write_json(folder / "numbers.json", numbers)
-        manifest["figures"] = draw_figures(folder, manifest, tables, log) if figures else []
+        manifest["figures"] = _figures_of(folder, manifest, tables, log) if figures else []
         _write_json(folder / "manifest.json", manifest)
         study_manifests[st.name] = manifest
     if config.kind == "suite":
@@ -1365,6 +1365,35 @@ def _write_json(path: Path, data: dict) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _figures_digest(manifest: dict, tables: dict) -> str:
+    """What the figures of a study are drawn from: its tables, config and robot, and the drawing code."""
+    import hashlib
+
+    h = hashlib.sha256()
+    drawn_from = {k: v for k, v in tables.items() if k != "tasks"}  # task timings change on every run
+    h.update(json.dumps({"tables": drawn_from, "config": manifest["config"], "robot": manifest["robot"],
+                         "name": manifest["name"]}, sort_keys=True, default=str).encode())
+    for module in ("figures", "plots", "mapplots", "animate"):
+        h.update((Path(__file__).parent / f"{module}.py").read_bytes())
+    return h.hexdigest()[:20]
+
+
+def _figures_of(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
+    """The study's figures: those of the previous run when nothing they are drawn from changed and
+    every file is still there (a rerun with every task reused draws nothing), else drawn anew."""
+    digest = _figures_digest(manifest, tables)
+    manifest["figures_digest"] = digest
+    try:
+        old = json.loads((folder / "manifest.json").read_text())
+    except (OSError, ValueError):
+        old = {}
+    kept = old.get("figures") if isinstance(old, dict) and old.get("figures_digest") == digest else None
+    if isinstance(kept, list) and kept and all(isinstance(f, str) and (folder / f).is_file() for f in kept):
+        log(f"figures of {manifest['name']} unchanged ({len(kept)} files kept)")
+        return kept
+    return draw_figures(folder, manifest, tables, log)
 
 
 def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:

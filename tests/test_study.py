@@ -359,3 +359,19 @@ def test_a_robust_pose_with_a_scan_reports_its_certificate_and_beats_or_matches_
     assert row["task_status"] == "ok" and row["scan_poses"] > 0
     scan_smaller = min(row["scan_p_plus"], -row["scan_p_minus"])
     assert min(row["opt_p_plus"], -row["opt_p_minus"]) >= scan_smaller - 1e-12
+
+
+def test_a_rerun_with_every_task_reused_keeps_unchanged_figures_and_redraws_missing_ones(tmp_path):
+    cfg = write(tmp_path, "study: s\nheights: [0.76]\nposes: [effort]\nbounds: {strategies: [lqr], tol: 0.05, "
+                          "check: false}\nsimulation: {horizon: 1.0}\noptimiser: {starts: 1}\nfigures: [fig4a, fig4d]\n")
+    out = tmp_path / "out"
+    run_config(load_config(cfg), out=out, workers=0, log=lambda *a: None)
+    pdf = out / "figures" / "fig4d.pdf"
+    first = pdf.stat().st_mtime_ns
+    log: list[str] = []
+    run_config(load_config(cfg), out=out, workers=0, log=log.append)
+    assert any("figures of s unchanged" in line for line in log) and pdf.stat().st_mtime_ns == first
+    pdf.unlink()
+    log.clear()
+    run_config(load_config(cfg), out=out, workers=0, log=log.append)
+    assert pdf.exists() and not any("unchanged" in line for line in log)
