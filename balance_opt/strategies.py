@@ -397,7 +397,8 @@ def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau
     fy_d = fy_free + ca.mtimes(fy_gain, tau_d)
     moment_d = f["moment"](tau_d)
     beyond = ca.if_else(moment_d >= 0, ca.inf, -ca.inf)  # f_y,d <= 0: beyond the edge the moment points to
-    cop_d = ca.if_else(fy_d > 0, f["cop"](q, dq, tau_d, P), beyond)
+    # Eq. (3) with dynamics' CoP moment and its affine f_y (no second solve of Eq. (1) for tau_d)
+    cop_d = ca.if_else(fy_d > 0, moment_d / fy_d, beyond)
     if not strategy.adapts:
         tau, mode, alpha, valid = tau_d, ca.SX(0), ca.SX(1), ca.SX(1)
     else:
