@@ -540,9 +540,9 @@ def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
     pushes = first("pushes") or []
     for p in sorted({r["push"] for r in pushes}, reverse=True):
         here = [r for r in pushes if r["push"] == p and not r["locked"]]
+        order = strategy_order({r["strategy"] for r in here})
         ours = ", ".join(f"{r['strategy'].upper()} {'recovers' if r['survived'] else 'fails (' + str(r['reason']) + ')'}"
-                         for r in sorted(here, key=lambda r: strategy_order({h["strategy"] for h in here})
-                                         .index(r["strategy"])))
+                         for r in sorted(here, key=lambda r: order.index(r["strategy"])))
         paper = "LQR fails, ATR and UTR recover" if abs(p - 45) < 1e-9 else "(not in the paper)"
         rows.append((f"Fig. 5: push {p:g} kg m/s at y_CoM = {here[0]['y_target']:g} m, least-effort pose",
                      paper, ours))
@@ -631,11 +631,12 @@ def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
 
     model = Model(Robot.from_dict(manifest["robot"], source="manifest"))
     trajs = _trajectories(tables)
+    order = strategy_order({k[2] for k in trajs})
     written: list[Path] = []
     for a in specs:
         heights = sorted({k[1] for k in trajs if k[0] == a["pose"] and k[4] == a["push"] and not k[3]})
         for y in heights:
-            items = [trajs[k] for k in sorted(trajs, key=lambda k: strategy_order({k[2] for k in trajs}).index(k[2]))
+            items = [trajs[k] for k in sorted(trajs, key=lambda k: order.index(k[2]))
                      if k[0] == a["pose"] and k[1] == y and k[4] == a["push"] and not k[3] and k[2] in a["strategies"]]
             if not items:
                 continue

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -104,14 +104,30 @@ def _simulator(robot_dict: dict, q_ref, strategy: str, settings: Settings, crite
     return PointPushSimulator(model, q_ref, strategy, settings, criteria, height=height)
 
 
-def _row(args) -> tuple[list[int], tuple[float, float]]:
-    """One row of a map in a worker: outcome reasons of every push and the bisected bounds."""
-    robot_dict, q_ref, strategy, settings, criteria, height, pushes, tol = args
+def _default_tol(pushes: np.ndarray) -> float:
+    """The bisection tolerance of a map's row bounds: a tenth of the push spacing [kg m/s]."""
+    return float(np.min(np.diff(np.unique(pushes)))) / 10
+
+
+def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria, axis: str,
+            value: float, pushes, tol: float | None = None) -> tuple[list[str], tuple[float, float]]:
+    """One row of a map: the outcome reason of every push [kg m/s] at ``value`` of ``axis`` (the
+    push point height [m], a criteria field, or ``y_com``, whose row is simply the pose q_ref), and
+    the row's bisected bounds (p+, p-) to ``tol`` (default: a tenth of the push spacing)."""
+    pushes = np.asarray(pushes, float)
+    tol = _default_tol(pushes) if tol is None else tol
+    height = float(value) if axis == "height" else None
+    if axis in _criteria_fields():
+        criteria = replace(criteria, **{axis: float(value)})
     sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height)
-    reasons = [_reason_index(o.reason) for o in sim.outcomes(pushes)]
-    method = "fast" if height is None else "reference"
+    reasons = [o.reason for o in sim.outcomes(pushes)]
+    method = "fast" if height is None else "reference"  # the closed-form LQR start assumes CoM pushes
     b = bounds_of(sim, tol=tol, check=False, p_max=max(abs(pushes).max() * 4, 1.0), method=method)
     return reasons, (b.p_plus, b.p_minus)
+
+
+def _row(args) -> tuple[list[str], tuple[float, float]]:
+    return map_row(*args)
 
 
 def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str = "height", values=None,
@@ -138,8 +154,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     values = np.asarray(values, float)
     if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
         raise MapError(f"values of {axis!r} must be a list of finite numbers")
-    step = float(np.min(np.diff(np.unique(pushes))))
-    tol = step / 10 if tol is None else float(tol)
+    tol = _default_tol(pushes) if tol is None else float(tol)
     robot_dict = model.robot.to_dict()
     jobs = []
     meta: dict = {"robot": model.robot.name}
@@ -150,7 +165,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
 
         for h in values:
             push_point(model, q_ref, h)  # every height is on the chain, or a clear error now
-        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings, criteria, float(h), pushes, tol)
+        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings, criteria, axis, h, pushes, tol)
                 for h in values]
         meta["q_ref"] = np.asarray(q_ref, float).tolist()
         meta["com_height"] = float(model.com(np.asarray(q_ref, float))[1])
@@ -158,13 +173,13 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
         from .poses import optimise_pose
 
         poses = [optimise_pose(model, float(y)).q for y in values]
-        jobs = [(robot_dict, q, strategy, settings, criteria, None, pushes, tol) for q in poses]
+        jobs = [(robot_dict, q, strategy, settings, criteria, axis, y, pushes, tol) for q, y in zip(poses, values)]
         meta["poses"] = [q.tolist() for q in poses]
     elif axis in _criteria_fields():
         if q_ref is None:
             raise MapError(f"a map over criteria.{axis} needs a setpoint q_ref")
-        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings,
-                 Criteria(**{**criteria.__dict__, axis: float(v)}), None, pushes, tol) for v in values]
+        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings, criteria, axis, v, pushes, tol)
+                for v in values]
         meta["q_ref"] = np.asarray(q_ref, float).tolist()
     else:
         raise MapError(f"unknown map axis {axis!r}; choose height, y_com or a criteria field "
@@ -184,7 +199,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
                 rows.append(r)
                 if progress:
                     progress(i + 1, len(jobs))
-    reasons = np.array([r[0] for r in rows], dtype=int)
+    reasons = np.array([[_reason_index(k) for k in r[0]] for r in rows], dtype=int)
     bounds = np.array([r[1] for r in rows], dtype=float)
     return SurvivalMap(strategies.get(strategy).name, axis, values, pushes, reasons, bounds, tol,
                        time.perf_counter() - t0, meta)

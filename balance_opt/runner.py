@@ -226,26 +226,15 @@ def task_trajectory(inp: dict) -> dict:
 
 def task_map_row(inp: dict) -> dict:
     """One row of a survival map: the outcome reason of every push at one axis value, and the
-    row's bisected bounds (see :mod:`balance_opt.maps`)."""
-    from dataclasses import replace
-
+    row's bisected bounds (see :func:`balance_opt.maps.map_row`)."""
     import numpy as np
 
-    from .maps import _row
+    from .maps import map_row
 
-    settings, criteria = _settings(inp["settings"]), _criteria(inp["criteria"])
-    height = None
-    if inp["axis"] == "height":
-        height = inp["value"]
-    else:
-        criteria = replace(criteria, **{inp["axis"]: inp["value"]})
-    pushes = np.asarray(inp["pushes"], float)
-    step = float(np.min(np.diff(np.unique(pushes))))
-    from .maps import REASONS
-
-    reasons, (p_plus, p_minus) = _row((inp["robot"], np.asarray(inp["q"], float), inp["strategy"], settings, criteria,
-                                       height, pushes, step / 10))
-    return {"pushes": pushes.tolist(), "reasons": [REASONS[k] for k in reasons], "p_plus": p_plus, "p_minus": p_minus}
+    reasons, (p_plus, p_minus) = map_row(inp["robot"], np.asarray(inp["q"], float), inp["strategy"],
+                                         _settings(inp["settings"]), _criteria(inp["criteria"]), inp["axis"],
+                                         inp["value"], inp["pushes"])
+    return {"pushes": [float(p) for p in inp["pushes"]], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
 
 
 TASKS: dict[str, Callable[[dict], dict]] = {"pose": task_pose, "bound": task_bound, "trajectory": task_trajectory,
