@@ -62,11 +62,15 @@ def push_point(model: Model, q, height: float) -> tuple[int, float]:
 def point_impulse(model: Model, q, pushes, height: float) -> np.ndarray:
     """Joint rates [rad/s] right after impulses ``pushes`` [kg m/s] along +x at the chain's point at
     ``height`` [m] (robot at rest in pose q): shape (B, n)."""
+    return np.outer(np.atleast_1d(np.asarray(pushes, float)), _unit_impulse(model, q, height))
+
+
+def _unit_impulse(model: Model, q, height: float) -> np.ndarray:
+    """dq+ [rad/s] of a unit impulse [kg m/s] at the chain's point at ``height``: M^-1 J_r,x^T."""
     q = np.asarray(q, float).reshape(model.n)
     k, d = push_point(model, q, height)
     J = np.asarray(_point_jacobian(model.n, model.signs)(q, model.P, k, d)).ravel()
-    v = np.linalg.solve(model.M(q), J)
-    return np.outer(np.atleast_1d(np.asarray(pushes, float)), v)
+    return np.linalg.solve(model.M(q), J)
 
 
 class PointPushSimulator(Simulator):
@@ -77,9 +81,9 @@ class PointPushSimulator(Simulator):
                  height: float):
         super().__init__(model, q_ref, strategy, settings, criteria, controller)
         self.height = float(height)
-        self._point = push_point(self.model, self.q_ref, self.height)  # checked once, here
+        self._unit = _unit_impulse(self.model, self.q_ref, self.height)  # the point checked once, here
 
     def initial_states(self, pushes) -> np.ndarray:
+        """x0 = (q_ref, p dq+ of a unit impulse at the push point) for each push, shape (B, 2n)."""
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
-        q = np.tile(self.q_ref, (len(pushes), 1))
-        return np.hstack([q, point_impulse(self.model, self.q_ref, pushes, self.height)])
+        return np.hstack([np.tile(self.q_ref, (len(pushes), 1)), np.outer(pushes, self._unit)])
