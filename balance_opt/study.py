@@ -866,9 +866,9 @@ def _pkey(p: float) -> str:
 
 def plan(study: LoadedStudy, prefix: str = "") -> list:
     """The study's task specs (see :class:`balance_opt.runner.Spec`), ids prefixed by ``prefix``."""
-    from .runner import Spec
-
     from . import strategies
+    from .runner import Spec
+    from .tasks import BoundTask, MapRowTask, PoseTask, TrajectoryTask
 
     cfg = study.config
     robot = study.robot.to_dict()
@@ -886,7 +886,7 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
     def strategy_inputs(name: str | None) -> dict[str, Any]:
         if name is None:
             return {"strategy": None}
-        return {"strategy": ref(name)} | ({"strategy_digest": digests[name]} if name in digests else {})
+        return {"strategy": ref(name), "strategy_digest": digests.get(name)}
     opt = cfg.optimiser
     specs: dict[str, Spec] = {}
     poses_by = {p.label: p for p in cfg.poses}
@@ -899,10 +899,10 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
         inputs: dict[str, Any] = {"robot": robot, "y_com": y, "criterion": p.criterion,
                                   **strategy_inputs(p.strategy), "starts": opt.starts, "seed": opt.seed}
         if p.criterion != "effort":
-            inputs |= {"scan": opt.scan} if opt.scan else {}
-            inputs |= {"refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
+            inputs |= {"scan": opt.scan, "refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
                        "settings": settings, "criteria": criteria}
-        specs[sid] = Spec(sid, "pose", lambda deps, inputs=inputs: inputs, (),
+        task = PoseTask(**inputs)
+        specs[sid] = Spec(sid, "pose", lambda deps, task=task: task, (),
                           "pose:effort" if p.criterion == "effort" else f"pose:{p.criterion}",
                           {"pose": label, "criterion": p.criterion, "pose_strategy": p.strategy, "y_target": y})
         return sid
@@ -914,8 +914,8 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
             return sid
 
         def build(deps, pid=pid, strategy=strategy, locked=locked):
-            return {"robot": robot, "q": deps[pid]["q"], **strategy_inputs(strategy), "locked": locked,
-                    "tol": cfg.bounds.tol, "check": cfg.bounds.check, "settings": settings, "criteria": criteria}
+            return BoundTask(robot=robot, q=tuple(deps[pid]["q"]), **strategy_inputs(strategy), locked=locked,
+                             tol=cfg.bounds.tol, check=cfg.bounds.check, settings=settings, criteria=criteria)
 
         specs[sid] = Spec(sid, "bound", build, (pid,), "bound",
                           {"pose": label, "y_target": y, "strategy": strategy, "locked": locked, "pose_id": pid})
@@ -952,9 +952,9 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
                             b = deps[bid]
                             push = tr.push_from.fraction * (b["p_plus"] if tr.push_from.side == "plus"
                                                             else b["p_minus"])
-                        return {"robot": robot, "q": deps[pid]["q"], **strategy_inputs(s), "locked": tr.locked,
-                                "push": float(push), "settings": settings, "criteria": criteria,
-                                "samples": tr.samples, "sample_every": tr.sample_every}
+                        return TrajectoryTask(robot=robot, q=tuple(deps[pid]["q"]), **strategy_inputs(s),
+                                              locked=tr.locked, push=float(push), settings=settings,
+                                              criteria=criteria, samples=tr.samples, sample_every=tr.sample_every)
 
                     deps = (pid,) if bid is None else (pid, bid)
                     pf = tr.push_from
@@ -973,9 +973,9 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
                     sid = f"{prefix}map:{mp.name}:{mp.pose}@{_hkey(y)}:{s}:{mp.axis}={v!r}"
 
                     def build(deps, pid=pid, s=s, v=v, mp=mp):
-                        return {"robot": robot, "q": deps[pid]["q"], **strategy_inputs(s), "settings": settings,
-                                "criteria": criteria, "axis": mp.axis, "value": float(v),
-                                "pushes": [float(p) for p in mp.pushes]}
+                        return MapRowTask(robot=robot, q=tuple(deps[pid]["q"]), **strategy_inputs(s),
+                                          settings=settings, criteria=criteria, axis=mp.axis, value=float(v),
+                                          pushes=tuple(float(p) for p in mp.pushes))
 
                     specs[sid] = Spec(sid, "map_row", build, (pid,), "map_row",
                                       {"map": mp.name, "pose": mp.pose, "y_target": y, "strategy": s, "axis": mp.axis,
@@ -1285,7 +1285,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
     cmd = f"balance-opt study {config.path} --out {out}"
 
     def stored() -> int:
-        return sum(1 for _ in store.root.glob("*/*.json")) if store.root.exists() else 0
+        return store.count()
 
     try:
         with store.lock():

@@ -188,14 +188,15 @@ def test_every_requested_height_and_push_is_planned():
                     "pushes: [12.3456789, 12.3456781, 40, 40.000001]}]", "[0.76]")
     trajectories = [s for s in specs if s.kind == "trajectory"]
     assert len(trajectories) == 4
-    pushes = {s.build({s.deps[0]: {"q": [0.0, 0.0, 0.0]}})["push"] for s in trajectories}
+    pushes = {s.build({s.deps[0]: {"q": [0.0, 0.0, 0.0]}}).push for s in trajectories}
     assert pushes == {12.3456789, 12.3456781, 40.0, 40.000001}
 
 
 FAIL_BOUND = """
-def broken(inp):
+from balance_opt.tasks import BoundTask
+def broken(task):
     raise RuntimeError("IPOPT said no")
-runner.TASKS["bound"] = broken
+BoundTask.run = broken
 """
 
 

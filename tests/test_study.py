@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from balance_opt import runner
+from balance_opt import runner, tasks
 from balance_opt.cli import main
 from balance_opt.study import ConfigError, load_config, plan, read_csv, run_config
 
@@ -146,13 +146,48 @@ def test_the_shipped_studies_are_valid():
 
 
 # ------------------------------------------------------------------ the store
+def _bound(**change) -> tasks.BoundTask:
+    base = dict(robot={"name": "r"}, q=(0.1, 0.2), strategy="atr", settings={"horizon": 1.0},
+                criteria={"fall_angle": 1.5}, tol=0.01)
+    return tasks.BoundTask(**(base | change))
+
+
 def test_a_task_key_hashes_its_canonical_inputs_and_the_toolkit_version(monkeypatch):
-    a = runner.task_key("bound", {"q": [0.1, 0.2], "tol": 0.01, "strategy": "atr"})
-    assert a == runner.task_key("bound", {"strategy": "atr", "tol": 0.01, "q": [0.1, 0.2]})
-    assert a != runner.task_key("bound", {"q": [0.1, 0.2], "tol": 0.02, "strategy": "atr"})
-    assert a != runner.task_key("trajectory", {"q": [0.1, 0.2], "tol": 0.01, "strategy": "atr"})
-    monkeypatch.setattr(runner, "__version__", "99.0")
-    assert a != runner.task_key("bound", {"q": [0.1, 0.2], "tol": 0.01, "strategy": "atr"})
+    a = _bound().key()
+    assert a == _bound(q=[0.1, 0.2], settings={"horizon": 1.0}).key()  # a list or a tuple: the same inputs
+    assert a != _bound(tol=0.02).key()
+    assert a != tasks.TrajectoryTask(**{k: getattr(_bound(), k) for k in ("robot", "q", "strategy", "settings",
+                                                                         "criteria")}).key()
+    monkeypatch.setattr(tasks, "__version__", "99.0")
+    assert a != _bound().key()
+
+
+def test_a_task_key_changes_with_the_code_fingerprint(monkeypatch):
+    a = _bound().key()
+    monkeypatch.setattr(tasks, "code_fingerprint", lambda: "0123456789abcdef")
+    assert _bound().key() != a
+
+
+def test_the_code_fingerprint_covers_every_module_the_tasks_import_and_no_other(tmp_path):
+    import shutil
+
+    package = Path(tasks.__file__).resolve().parent
+    copy = tmp_path / "balance_opt"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    modules = tasks.package_modules(package=copy)
+    for name in ("runner", "tasks", "store", "executors", "bounds", "poses", "simulate", "rollout", "maps"):
+        assert name in modules
+    assert "figures" not in modules and "cli" not in modules
+    before = tasks.code_fingerprint(copy)
+    assert before == tasks.code_fingerprint(package)
+    for name, changed in (("runner.py", True), ("rollout.py", True), ("figures.py", False)):
+        path = copy / name
+        original = path.read_text()
+        path.write_text(original + "\n# edited\n")
+        tasks._fingerprint.cache_clear()
+        assert (tasks.code_fingerprint(copy) != before) is changed, name
+        path.write_text(original)
+        tasks._fingerprint.cache_clear()
 
 
 def test_the_store_writes_each_record_atomically(tmp_path):
@@ -195,20 +230,20 @@ def test_a_study_runs_end_to_end_and_a_rerun_reuses_every_task(reference, tmp_pa
 
 def test_a_failed_task_is_recorded_does_not_stop_the_study_and_is_retried(tmp_path, monkeypatch, capsys):
     cfg = write(tmp_path, TINY.replace("figures: [fig4a, fig4d, fig5, fig7a, fig7b]", "figures: [fig4d]"))
-    real_bound, real_pose = runner.TASKS["bound"], runner.TASKS["pose"]
+    real_bound, real_pose = tasks.BoundTask.run, tasks.PoseTask.run
 
-    def flaky_bound(inp):
-        if inp["strategy"] == "utr":
+    def flaky_bound(task):
+        if task.strategy == "utr":
             raise RuntimeError("IPOPT said no")
-        return real_bound(inp)
+        return real_bound(task)
 
-    def flaky_pose(inp):
-        if inp["y_com"] == 0.86:
+    def flaky_pose(task):
+        if task.y_com == 0.86:
             raise RuntimeError("Infeasible_Problem_Detected")
-        return real_pose(inp)
+        return real_pose(task)
 
-    monkeypatch.setitem(runner.TASKS, "bound", flaky_bound)
-    monkeypatch.setitem(runner.TASKS, "pose", flaky_pose)
+    monkeypatch.setattr(tasks.BoundTask, "run", flaky_bound)
+    monkeypatch.setattr(tasks.PoseTask, "run", flaky_pose)
     out = tmp_path / "out"
     manifest = run_config(load_config(cfg), out=out, workers=0, progress=False, log=print)
     printed = capsys.readouterr().out
@@ -223,8 +258,8 @@ def test_a_failed_task_is_recorded_does_not_stop_the_study_and_is_retried(tmp_pa
     assert {f["status"] for f in manifest["failures"]} == {"failed", "blocked"}
     assert (out / "figures" / "fig4d.pdf").exists()  # drawn from what finished
 
-    monkeypatch.setitem(runner.TASKS, "bound", real_bound)
-    monkeypatch.setitem(runner.TASKS, "pose", real_pose)
+    monkeypatch.setattr(tasks.BoundTask, "run", real_bound)
+    monkeypatch.setattr(tasks.PoseTask, "run", real_pose)
     manifest = run_config(load_config(cfg), out=out, workers=0, progress=False, log=quiet)
     assert manifest["failures"] == []
     kinds = manifest["timings"]["by_kind"]
@@ -375,3 +410,34 @@ def test_a_rerun_with_every_task_reused_keeps_unchanged_figures_and_redraws_miss
     log.clear()
     run_config(load_config(cfg), out=out, workers=0, log=log.append)
     assert pdf.exists() and not any("unchanged" in line for line in log)
+
+
+def test_push_from_takes_the_side_and_fraction_of_the_bound_it_names(tmp_path):
+    """push_from.side: minus pushes toward the heel with fraction x p- (negative); plus with p+. A push
+    inside the bound is survived (the bisection's own verdict), and the table names where it came from."""
+    cfg = write(tmp_path, "study: s\nheights: [0.76]\nposes: [effort]\nbounds: {strategies: [lqr], tol: 0.05, "
+                          "check: false}\nsimulation: {horizon: 1.0}\noptimiser: {starts: 1}\ntrajectories:\n"
+                          "  - {pose: effort, strategies: [lqr], push_from: {strategy: lqr, side: minus, "
+                          "fraction: 0.5}, samples: false}\n"
+                          "  - {pose: effort, strategies: [lqr], push_from: {strategy: lqr, side: plus}, "
+                          "samples: false}\n")
+    out = tmp_path / "out"
+    run_config(load_config(cfg), out=out, workers=0, progress=False, log=quiet)
+    (bound,) = read_csv(out / "tables" / "bounds.csv")
+    by_from = {o["push_from"]: o for o in read_csv(out / "tables" / "outcomes.csv")}
+    minus, plus = by_from["0.5 x unlocked LQR bound p-"], by_from["unlocked LQR bound p+"]
+    assert bound["p_minus"] < 0 < bound["p_plus"]
+    assert minus["push"] == 0.5 * bound["p_minus"] and minus["survived"] is True
+    assert plus["push"] == bound["p_plus"] and plus["survived"] is True
+
+
+def test_a_store_of_an_older_record_format_is_named_once_and_not_reused(tmp_path):
+    old = tmp_path / "tasks"
+    (old / "bound").mkdir(parents=True)
+    (old / "bound" / "0123.json").write_text('{"format": 2, "kind": "bound", "key": "0123"}')
+    said: list[str] = []
+    runner.run([], runner.TaskStore(old), workers=0, progress=False, log=said.append)
+    assert len(said) == 1 and "older format" in said[0] and "computed again" in said[0] and str(old) in said[0]
+    said.clear()
+    runner.run([], runner.TaskStore(old), workers=0, progress=False, log=said.append)
+    assert said == []  # marked with the current format
