@@ -26,13 +26,12 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
-
-import numpy as np
 
 from . import __version__
 from .executors import Backend, BrokenProcessPool, default_workers, make_backend
+from .progress import Progress
 from .store import (
     RECORD_FORMAT,
     StoreBusy,
@@ -81,9 +80,6 @@ __all__ = [
     "run",
 ]
 
-# Expected seconds per task class before any has been timed (for the time-left estimate).
-DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "bound": 0.5, "trajectory": 0.5,
-                "map_row": 1.0}
 MAX_ATTEMPTS = 2  # a task in flight when a worker process dies is tried once more in the same run
 SCHEDULER_GRACE = 10.0  # [s] a Dask client that stays disconnected this long: the scheduler is lost
 
@@ -156,51 +152,6 @@ class RunSummary:
         return [r for r in self.records.values() if r.status != "ok"]
 
 
-# ----------------------------------------------------------------- progress
-class _Progress:
-    """A tqdm bar over task counts with a time-left estimate weighted by task class."""
-
-    def __init__(self, total: int, workers: int, enabled: bool | None):
-        from tqdm import tqdm
-
-        self.workers = max(workers, 1)
-        self.times: dict[str, list[float]] = {}
-        self.failed = 0
-        disable = (not sys.stderr.isatty()) if enabled is None else not enabled
-        self.bar = tqdm(total=total, unit="task", file=sys.stderr, disable=disable, dynamic_ncols=True,
-                        bar_format="{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} tasks "
-                                   "[{elapsed} elapsed{postfix}]")
-        self.bar.set_description_str("study ")
-        self.bar.set_postfix_str("estimating time left")
-
-    def observe(self, cost: str, seconds: float) -> None:
-        self.times.setdefault(cost, []).append(seconds)
-
-    def expected(self, cost: str) -> float:
-        seen = self.times.get(cost)
-        if seen:
-            return float(np.mean(seen))
-        return DEFAULT_COST.get(cost, DEFAULT_COST.get(cost.split(":")[0], 1.0))
-
-    def refresh(self, done: int, remaining: Iterable[str], running: Iterable[tuple[str, float]]) -> None:
-        work = sum(self.expected(c) for c in remaining)
-        work += sum(max(self.expected(c) - age, 0.0) for c, age in running)
-        self.bar.n = done
-        fail = f", {self.failed} failed" if self.failed else ""
-        self.bar.set_postfix_str(f"~{_hms(work / self.workers)} left{fail}", refresh=False)
-        self.bar.refresh()
-
-    def close(self) -> None:
-        self.bar.close()
-
-
-def _hms(seconds: float) -> str:
-    seconds = int(round(seconds))
-    h, rem = divmod(seconds, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
-
-
 # ----------------------------------------------------------------- the graph
 @dataclass
 class _Pending:
@@ -232,7 +183,7 @@ class _Run:
     """One execution of a task graph: resolves ready specs to tasks (reusing stored ones), keeps
     at most one task per worker in flight, stores each as it finishes."""
 
-    def __init__(self, specs: list[Spec], store: TaskStore, backend: Backend, bar: _Progress, log, scheduler):
+    def __init__(self, specs: list[Spec], store: TaskStore, backend: Backend, bar: Progress, log, scheduler):
         self.specs = {s.id: s for s in specs}
         self.graph = _check_plan(specs)
         self.store, self.backend, self.bar, self.log, self.scheduler = store, backend, bar, log, scheduler
@@ -411,7 +362,7 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
     if (notice := store.format_notice()) is not None:
         log(notice)
     backend = make_backend(workers, scheduler)
-    bar = _Progress(len(specs), backend.workers, progress)
+    bar = Progress(len(specs), backend.workers, progress)
     state = _Run(specs, store, backend, bar, log, scheduler)
     main = threading.current_thread() is threading.main_thread()
     old_term = signal.getsignal(signal.SIGTERM)
