@@ -553,14 +553,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_map_commands(sub, _add_common)
 
-    from .study import add_plot_arguments, add_study_arguments
+    from .cli_study import add_commands as add_study_commands
 
-    p = sub.add_parser("study", help="run a study from a YAML file (poses, bounds, trajectories, figures)",
-                       description="Run every task of a YAML study in parallel, resumably, and draw its figures.")
-    add_study_arguments(p)
-    p = sub.add_parser("plot", help="redraw every figure of a study from its stored results",
-                       description="Redraw the figures of a finished (or partial) study without recomputing.")
-    add_plot_arguments(p)
+    add_study_commands(sub)
     return parser
 
 

@@ -528,11 +528,12 @@ def test_a_lost_dask_scheduler_stops_the_study_resumably(tmp_path):
 
 def test_a_trajectory_that_would_not_fit_in_memory_is_refused_with_the_figure(tmp_path, monkeypatch):
     from balance_opt import study
+    from balance_opt.study import checks
 
     cfg = tmp_path / "big.yaml"
     cfg.write_text(OK + "trajectories: [{pose: effort, strategies: [lqr], pushes: [10]}]\n")
-    monkeypatch.setattr(study, "_physical_memory", lambda: 2**16)  # a machine of 64 KiB
+    monkeypatch.setattr(checks, "_physical_memory", lambda: 2**16)  # a machine of 64 KiB
     with pytest.raises(study.ConfigError, match=r"simulation.horizon: a trajectory of 1,000 steps needs about"):
         study.load_config(cfg)
-    monkeypatch.setattr(study, "_physical_memory", lambda: 2**34)
+    monkeypatch.setattr(checks, "_physical_memory", lambda: 2**34)
     assert study.load_config(cfg).studies[0].config.trajectories

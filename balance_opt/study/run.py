@@ -1,0 +1,147 @@
+"""Running a validated study or suite: plan, run the tasks (:mod:`balance_opt.runner`), then write
+per study ``tables/*.csv``, ``numbers.json``, ``manifest.json`` and the figures; stop cleanly and
+say how to resume when interrupted, when the disk is full or when a Dask scheduler is lost."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from . import manifest as mf
+from .checks import check_plan
+from .columns import TABLES
+from .draw import figures_of
+from .load import LoadedConfig, LoadedStudy
+from .plan import plan
+from .tables import write_tables
+
+KINDS = ("pose", "bound", "trajectory", "map_row")
+
+
+def plan_study(st: LoadedStudy, prefix: str = "") -> list:
+    """The specs of one study (of every swept point of a swept study), ids prefixed by ``prefix``."""
+    if not st.points:
+        return plan(st, prefix)
+    specs = []
+    for point in st.points:
+        specs += plan(point.study, f"{prefix}{point.tag}/", {"sweep": point.values})
+    return specs
+
+
+def plan_config(config: LoadedConfig) -> tuple[list, dict[str, list]]:
+    """Every spec of a study or suite, and the specs of each study by name."""
+    specs, per_study = [], {}
+    for st in config.studies:
+        per_study[st.name] = plan_study(st, f"{st.name}/" if config.kind == "suite" else "")
+        specs += per_study[st.name]
+    check_plan(config, specs)
+    return specs, per_study
+
+
+def task_counts(specs: list) -> dict[str, int]:
+    return {k: sum(s.kind == k for s in specs) for k in KINDS}
+
+
+def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int | None = None,
+               scheduler: str | None = None, progress: bool | None = None, figures: bool = True,
+               log=None) -> dict:
+    """Run a validated study or suite; write tables, manifests and figures. Returns the top manifest."""
+    from .. import runner
+
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    out = Path(out or config.out or Path("out") / config.name)
+    store = runner.TaskStore(out / "tasks")
+    specs, per_study = plan_config(config)
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    t0 = time.perf_counter()
+    machine_before = mf.machine()
+    count = task_counts(specs)
+    log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
+        f"{count['trajectory']} trajectories" + (f", {count['map_row']} map rows" if count["map_row"] else "")
+        + f") -> {out}")
+    cmd = f"balance-opt study {config.path} --out {out}"
+    try:
+        with store.lock():
+            summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
+            top = _write_results(config, out, store, per_study, summary, mf.common(config.path, machine_before,
+                                 started, time.strftime("%Y-%m-%dT%H:%M:%S%z")), figures, log)
+            _print_summary(config, summary, out, log, time.perf_counter() - t0)
+            return top
+    except KeyboardInterrupt:
+        log(f"interrupted; {store.count()} finished task(s) are stored in {store.root}. Run the same command again "
+            f"to resume:\n  {cmd}")
+        raise
+    except runner.StoreBusy:
+        raise
+    except runner.SchedulerLost as exc:
+        log(f"{exc}; {store.count()} finished task(s) are stored in {store.root}. Start the scheduler (and its "
+            f"workers) again and run the same command to resume:\n  {cmd}")
+        raise
+    except OSError as exc:  # a full disk, no permission: what is stored stays, nothing half-written
+        why = exc.strerror if isinstance(exc, runner.StoreError) else f"{exc.strerror or exc} ({exc.filename})"
+        log(f"cannot write the results: {why}; {store.count()} finished task(s) are kept in {store.root}. Free "
+            f"space (or fix the permissions) and run the same command again to resume:\n  {cmd}")
+        raise runner.StoreError(exc.errno, why) from None
+
+
+def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, common: dict, figures: bool,
+                 log) -> dict:
+    from ..figures import headline_numbers
+
+    tables = write_tables(folder, st.robot.n, records, getattr(st.config, "sweep", None))
+    manifest = {
+        "format": 1, "kind": "study", "name": st.name, "config_file": str(st.path),
+        "config": st.config.model_dump(mode="json"), "robot": st.robot.to_dict(),
+        "reachable_heights": list(st.reach), "tasks_folder": os.path.relpath(store.root, folder),
+        "tables": [f"tables/{n}.csv" for n in TABLES], **common, "timings": mf.timings(summary, records),
+        "failures": mf.failures(records),
+    }
+    mf.write_json(folder / "numbers.json", headline_numbers(tables, manifest))
+    manifest["figures"] = figures_of(folder, manifest, tables, log) if figures else []
+    mf.write_json(folder / "manifest.json", manifest)
+    return manifest
+
+
+def _write_results(config: LoadedConfig, out: Path, store, per_study: dict, summary, common: dict, figures: bool,
+                   log) -> dict:
+    from ..figures import write_comparison
+
+    log(f"writing tables{' and drawing figures' if figures else ''} of {len(config.studies)} stud"
+        f"{'y' if len(config.studies) == 1 else 'ies'} ...")
+    manifests = {}
+    for st in config.studies:
+        folder = out / st.name if config.kind == "suite" else out
+        records = [summary.records[s.id] for s in per_study[st.name]]
+        manifests[st.name] = _write_study(folder, st, records, store, summary, common, figures, log)
+    if config.kind != "suite":
+        write_comparison(out, {config.name: json.loads((out / "numbers.json").read_text())})
+        return manifests[config.name]
+    top = {"format": 1, "kind": "suite", "name": config.name, "config_file": str(config.path),
+           "config": config.raw, "studies": [st.name for st in config.studies], **common,
+           "timings": mf.timings(summary, list(summary.records.values())),
+           "failures": mf.failures(summary.failures())}
+    write_comparison(out, {n: json.loads((out / n / "numbers.json").read_text()) for n in top["studies"]})
+    mf.write_json(out / "manifest.json", top)
+    return top
+
+
+def _print_summary(config: LoadedConfig, summary, out: Path, log, wall: float | None = None) -> None:
+    """The run's summary; ``wall`` [s] is the whole command's time (tasks, tables, figures)."""
+    took = (f"done in {wall:.1f} s (tasks {summary.wall_s:.1f} s, tables and figures the rest)" if wall is not None
+            else f"done in {summary.wall_s:.1f} s")
+    lines = [f"{config.kind} {config.name} {took} on {summary.scheduler}; results in {out}"]
+    for kind, d in summary.by_kind().items():
+        shared = f" ({d['distinct']} distinct)" if d["distinct"] != d["tasks"] else ""
+        lines.append(f"  {kind:10s} {d['tasks']:4d} tasks{shared}: {d['computed']} computed, {d['cached']} reused, "
+                     f"{d['failed']} failed, {d['blocked']} blocked; {d['task_seconds']:.1f} s of task time")
+    fails = summary.failures()
+    if fails:
+        lines.append(f"  {len(fails)} task(s) did not finish (they are retried on the next run):")
+        for r in fails[:20]:
+            lines.append(f"    {r.spec.id}: {r.status}: {r.reason}")
+        if len(fails) > 20:
+            lines.append(f"    ... and {len(fails) - 20} more (see tables/tasks.csv)")
+    log("\n".join(lines))

@@ -1,0 +1,246 @@
+"""The schema of a study file and of a suite file (pydantic): every key, its type, default and check.
+
+See README.md, "Studies", for every key; the entries that simulate single pushes, maps and
+animations are in :mod:`balance_opt.study.entries`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from .base import (
+    FIGURE_NAMES,
+    NAME,
+    HeightRange,
+    Section,
+    Strategy,
+    builtin_strategies,
+    confined_out,
+    positive_int,
+)
+from .entries import AnimationSpec, MapSpec, TrajectorySpec
+
+
+class PoseSpec(Section):
+    """A pose criterion: ``effort`` (Eq. 15), or ``robust`` / ``maximin`` under a strategy.
+
+    Written as a mapping or as the string ``effort``, ``robust-atr``, ``maximin-utr``, ..."""
+
+    criterion: Literal["effort", "robust", "maximin"]
+    strategy: Strategy | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_string(cls, data: Any) -> Any:
+        if isinstance(data, str):
+            m = re.fullmatch(r"(effort)|(robust|maximin)-([a-z][a-z0-9_]*)", data.strip())
+            if not m:
+                raise ValueError(f"{data!r} is not a pose criterion; write effort, robust-STRATEGY or "
+                                 f"maximin-STRATEGY with STRATEGY a strategy name such as atr "
+                                 f"(or a mapping {{criterion: ..., strategy: ...}})")
+            return {"criterion": "effort"} if m.group(1) else {"criterion": m.group(2), "strategy": m.group(3)}
+        return data
+
+    @model_validator(mode="after")
+    def _strategy_fits(self) -> "PoseSpec":
+        if self.criterion == "effort" and self.strategy is not None:
+            raise ValueError("the effort criterion (min Phi^T Phi) takes no strategy; remove 'strategy'")
+        if self.criterion != "effort" and self.strategy is None:
+            raise ValueError(f"criterion {self.criterion!r} needs a strategy, e.g. {self.criterion}-atr")
+        return self
+
+    @property
+    def label(self) -> str:
+        return "effort" if self.criterion == "effort" else f"{self.criterion}-{self.strategy}"
+
+
+def _resolvable(tol: float) -> float:
+    """A bound tolerance the bisection can reach in double precision (pushes up to the default p_max)."""
+    from ..bounds import MIN_RELATIVE_TOL
+
+    need = MIN_RELATIVE_TOL * 2000.0
+    if tol < need:
+        raise ValueError(f"{tol:g} kg m/s is below what double precision resolves for pushes up to 2000 kg m/s; "
+                         f"it must be >= {need:g} kg m/s")
+    return tol
+
+
+
+class BoundSettings(Section):
+    """Perturbation bounds found at every pose of the study."""
+
+    strategies: list[Strategy] = Field(default_factory=builtin_strategies)
+    locked: list[Strategy] = []
+    tol: float = 0.01
+    check: bool = True
+
+    @field_validator("tol")
+    @classmethod
+    def _tol(cls, v: float) -> float:
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"must be > 0 kg m/s (the bisection tolerance), got {v}")
+        return _resolvable(v)
+
+    @field_validator("strategies", "locked")
+    @classmethod
+    def _unique(cls, v: list) -> list:
+        if len(set(v)) != len(v):
+            raise ValueError(f"lists a strategy twice: {v}")
+        return v
+
+
+class SimulationSettings(Section):
+    """Integration of one push: horizon [s], RK4 step [s], zero-order-hold period [s] or null."""
+
+    horizon: float = 4.0
+    dt: float = 1e-3
+    control_period: float | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "SimulationSettings":
+        from ..simulate import Settings
+
+        Settings(**self.model_dump())  # raises ValueError with the reason
+        return self
+
+
+class FailureCriteria(Section):
+    """What counts as surviving a push (see :class:`balance_opt.simulate.Criteria`)."""
+
+    cop_in_rot: list[Strategy] = ["lqr"]
+    fall_angle: float = math.pi / 2
+    lift_off: bool = True
+    alpha_range: bool = True
+    success: Literal["final", "window"] = "final"
+    q_tol: float = 1e-2
+    dq_tol: float = 5e-2
+    window: float = 1.0
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "FailureCriteria":
+        from ..simulate import Criteria
+
+        Criteria(**(self.model_dump() | {"cop_in_rot": tuple(self.cop_in_rot)}))
+        return self
+
+
+class OptimiserSettings(Section):
+    """IPOPT multistart settings of the pose optimisations."""
+
+    starts: int = 16
+    seed: int = 0
+    refine: int = 2
+    opt_tol: float = 1e-3
+    max_iter: int = 25
+    scan: int = 0  # robust criteria: poses of a dense scan the result must match or beat (0: none)
+
+    _starts = positive_int("starts")
+    _seed = positive_int("seed", 0)
+    _refine = positive_int("refine")
+    _max_iter = positive_int("max_iter")
+    _scan = positive_int("scan", 0)
+
+    @field_validator("opt_tol")
+    @classmethod
+    def _opt_tol(cls, v: float) -> float:
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"must be > 0 kg m/s (the bound tolerance inside the optimisation), got {v}")
+        return _resolvable(v)
+
+
+
+class StudyConfig(Section):
+    """One study (see README.md, "Studies")."""
+
+    study: str
+    description: str = ""
+    robot: str | dict = "atlas"
+    user_strategies: list[str] = []
+    heights: list[float]
+    # default factories: built when a file is read, not at import (``balance-opt --help`` stays light)
+    poses: list[PoseSpec] = Field(default_factory=lambda: [PoseSpec(criterion="effort")])
+    bounds: BoundSettings = Field(default_factory=BoundSettings)
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings)
+    criteria: FailureCriteria = Field(default_factory=FailureCriteria)
+    optimiser: OptimiserSettings = Field(default_factory=OptimiserSettings)
+    trajectories: list[TrajectorySpec] = []
+    maps: list[MapSpec] = []
+    animations: list[AnimationSpec] = []
+    figures: list[Literal[FIGURE_NAMES]] = []  # type: ignore[valid-type]
+    out: str | None = None
+
+    @field_validator("study")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not NAME.match(v):
+            raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.' (it names a folder)")
+        return v
+
+    _out = field_validator("out")(classmethod(lambda cls, v: confined_out(v)))
+
+    @field_validator("heights", mode="before")
+    @classmethod
+    def _heights(cls, v: Any) -> Any:
+        if isinstance(v, dict):
+            return HeightRange.model_validate(v).values()
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return [v]
+        return v
+
+    @field_validator("heights")
+    @classmethod
+    def _heights_ok(cls, v: list[float]) -> list[float]:
+        if not v:
+            raise ValueError("needs at least one CoM height [m]")
+        if not all(math.isfinite(h) and h > 0 for h in v):
+            raise ValueError(f"CoM heights must be positive finite numbers of metres, got {v}")
+        seen: dict[float, int] = {}
+        for i, h in enumerate(v):
+            r = round(float(h), 10)  # heights are kept to 1e-10 m
+            if r in seen:
+                raise ValueError(f"lists the height {h!r} m (entry {i}) twice: entry {seen[r]} is {v[seen[r]]!r} m, "
+                                 f"the same to 1e-10 m")
+            seen[r] = i
+        return list(seen)
+
+    @field_validator("poses")
+    @classmethod
+    def _poses(cls, v: list[PoseSpec]) -> list[PoseSpec]:
+        labels = [p.label for p in v]
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"lists a pose criterion twice: {labels}")
+        return v
+
+    @property
+    def pose_labels(self) -> list[str]:
+        return [p.label for p in self.poses]
+
+
+class SuiteConfig(Section):
+    """Several study files run together: ``studies`` are paths relative to the suite file."""
+
+    suite: str
+    description: str = ""
+    studies: list[str]
+    out: str | None = None
+
+    @field_validator("suite")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not NAME.match(v):
+            raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.'")
+        return v
+
+    _out = field_validator("out")(classmethod(lambda cls, v: confined_out(v)))
+
+    @field_validator("studies")
+    @classmethod
+    def _some(cls, v: list[str]) -> list[str]:
+        if not v:
+            raise ValueError("needs at least one study file")
+        return v
+

@@ -1,0 +1,214 @@
+"""The tidy result tables of a study (CSV), written and read by their declared columns
+(:mod:`balance_opt.study.columns`): one row per pose, bound, simulated push, trajectory sample,
+map cell and task. Numbers are written as their shortest repr, booleans as true/false, a
+missing value as an empty cell."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from .columns import (
+    OUTCOMES,
+    POSES,
+    SCHEMAS,
+    TABLES,
+    TRAJECTORIES,
+    Table,
+    parse_cell,
+    sweep_columns,
+)
+
+__all__ = ["TABLES", "write_tables", "read_csv", "read_study"]
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return str(v)
+
+
+def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(columns)
+            for row in rows:
+                w.writerow([_fmt(row.get(c)) for c in columns])
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def read_csv(path: str | Path, table: Table | None = None, sweep: dict | None = None) -> list[dict]:
+    """Rows of a table written by this module, each cell parsed by its declared type (empty: None).
+
+    ``table``: its schema (default: the one its file name names); ``sweep``: the study's swept keys
+    (key -> values), whose columns lead the table."""
+    path = Path(path)
+    table = table or SCHEMAS[path.stem]
+    extra = sweep_columns(sweep)
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        kinds = {name: table.kind_of(name, extra) for name in reader.fieldnames or []}
+        return [{k: parse_cell(v, kinds[k]) for k, v in row.items()} for row in reader]
+
+
+# ---------------------------------------------------------------------- rows
+def _pose_row(rec, n: int) -> dict:
+    m = rec.spec.meta
+    row = {"pose": m["pose"], "criterion": m["criterion"], "strategy": m["pose_strategy"], "y_target": m["y_target"],
+           "task_status": rec.status, "task_reason": rec.reason}
+    r = rec.result
+    if rec.status != "ok" or not r:
+        return row
+    row |= dict(zip(POSES.names("q{}", n), r["q"]))
+    row |= {"x_com": r["com"][0], "y_com": r["com"][1], "effort": r["effort"]}
+    row |= dict(zip(POSES.names("tau_ss{}", n), r["tau_ss"]))
+    row |= {"solver_status": r["status"], "iterations": r["iterations"], "local_optima": len(r["optima"]),
+            "failed_starts": len(r["failed_starts"]), "evaluations": r["evaluations"]}
+    if r.get("bounds"):
+        row |= {"opt_p_plus": r["bounds"]["p_plus"], "opt_p_minus": r["bounds"]["p_minus"]}
+    cert = r.get("certificate")
+    if cert:
+        row |= {"scan_poses": cert["scan_poses"], "scan_p_plus": cert["scan_bounds"][0],
+                "scan_p_minus": cert["scan_bounds"][1], "search_beats_scan": cert["search_beats_scan"]}
+    xs, ys = POSES.names("joint{}_x", n), POSES.names("joint{}_y", n)
+    for j, (x, y) in enumerate(r["joints"]):
+        row |= {xs[j]: x, ys[j]: y}
+    return row
+
+
+def _limit_columns(side: str, limit: dict | None) -> dict:
+    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.Limit`): reason, time
+    of the failure [s], the failing push [kg m/s] and, for not_recovered, the residual at the horizon."""
+    if not limit:
+        return {}
+    res = limit.get("residual") or (None, None)
+    values = (limit["reason"], limit.get("t_fail"), limit.get("push"), res[0], res[1])
+    return {f"limit_{side}_{k}": v for k, v in zip(("reason", "t", "push", "residual_q", "residual_dq"), values)}
+
+
+def _bound_row(rec, pose) -> dict:
+    m = rec.spec.meta
+    row = {"pose": m["pose"], "y_target": m["y_target"], "strategy": m["strategy"], "locked": m["locked"],
+           "task_status": rec.status, "task_reason": rec.reason}
+    if pose is not None:
+        row |= {"x_com": pose["com"][0], "y_com": pose["com"][1], "effort": pose["effort"]}
+    r = rec.result
+    if rec.status == "ok" and r:
+        row |= {k: r[k] for k in ("p_plus", "p_minus", "smaller", "J", "tol", "simulations", "monotone")}
+        row["notes"] = "; ".join(r.get("notes") or [])
+        for side in ("plus", "minus"):
+            row |= _limit_columns(side, r.get(f"limit_{side}"))
+    return row
+
+
+def _outcome_row(rec, pose, n: int) -> dict:
+    m = rec.spec.meta
+    row = {"pose": m["pose"], "y_target": m["y_target"], "strategy": m["strategy"], "locked": m["locked"],
+           "push_from": m["push_from"], "task_status": rec.status, "task_reason": rec.reason}
+    if pose is not None:
+        row |= {"x_com": pose["com"][0], "y_com": pose["com"][1]}
+    r = rec.result
+    if rec.status == "ok" and r:
+        o = r["outcome"]
+        row |= {k: o[k] for k in ("push", "survived", "reason", "t_fail", "peak_cop", "last_switch_s", "effort",
+                                  "effort_rel", "min_fy")}
+        row |= {"cop_min": o["cop_range"][0], "cop_max": o["cop_range"][1], "alpha_min": o["alpha_range"][0],
+                "alpha_max": o["alpha_range"][1]}
+        row |= dict(zip(OUTCOMES.names("peak_tau{}", n), o["peak_tau"]))
+    return row
+
+
+def _sample_rows(rec, n: int) -> list[dict]:
+    r = rec.result
+    if rec.status != "ok" or not r or "samples" not in r:
+        return []
+    m, s = rec.spec.meta, r["samples"]
+    base = {"pose": m["pose"], "y_target": m["y_target"], "strategy": m["strategy"], "locked": m["locked"],
+            "push": r["outcome"]["push"]}
+    per_link = {name: TRAJECTORIES.names(f"{name}{{}}", n) for name in ("q", "dq", "tau", "tau_default")}
+    rows = []
+    for k in range(len(s["t"])):
+        row = base | {"t": s["t"][k]}
+        for name, cols in per_link.items():
+            row |= dict(zip(cols, s[name][k]))
+        row |= {"cop": s["cop"][k], "cop_default": s["cop_default"][k], "fx": s["grf"][k][0], "fy": s["grf"][k][1],
+                "x_com": s["com"][k][0], "y_com": s["com"][k][1], "mode": s["mode"][k], "alpha": s["alpha"][k]}
+        rows.append(row)
+    return rows
+
+
+def _map_rows(rec) -> list[dict]:
+    """One row per map cell: the outcome reason of the push at the row's axis value."""
+    m, r = rec.spec.meta, rec.result
+    if rec.status != "ok" or not r:
+        return []
+    base = {"map": m["map"], "pose": m["pose"], "y_target": m["y_target"], "strategy": m["strategy"],
+            "axis": m["axis"], "value": m["value"], "p_plus": r["p_plus"], "p_minus": r["p_minus"]}
+    return [base | {"push": p, "reason": reason} for p, reason in zip(r["pushes"], r["reasons"])]
+
+
+def _task_row(rec) -> dict:
+    return {"id": rec.spec.id, "kind": rec.spec.kind, "class": rec.spec.cost, "key": rec.key, "status": rec.status,
+            "cached": rec.cached, "seconds": rec.seconds, "reason": rec.reason}
+
+
+def _rows(records: list, n: int) -> dict[str, list[dict]]:
+    """Every table's rows (each row led by the swept values of its spec, if any)."""
+    by_id = {r.spec.id: r for r in records}
+
+    def pose_of(rec):
+        r = by_id.get(rec.spec.meta.get("pose_id"))
+        return r.result if r is not None and r.status == "ok" else None
+
+    out: dict[str, list[dict]] = {name: [] for name in TABLES}
+    for rec in records:
+        sweep = rec.spec.meta.get("sweep") or {}
+        kind = rec.spec.kind
+        if kind == "pose":
+            out["poses"].append(sweep | _pose_row(rec, n))
+        elif kind == "bound":
+            out["bounds"].append(sweep | _bound_row(rec, pose_of(rec)))
+        elif kind == "trajectory":
+            out["outcomes"].append(sweep | _outcome_row(rec, pose_of(rec), n))
+            out["trajectories"] += [sweep | row for row in _sample_rows(rec, n)]
+        elif kind == "map_row":
+            out["maps"] += [sweep | row for row in _map_rows(rec)]
+        out["tasks"].append(sweep | _task_row(rec))
+    return out
+
+
+def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None) -> dict[str, list[dict]]:
+    """Write the tidy tables (CSV) of a study of a robot of ``n`` links to ``folder/tables``; returns
+    them as lists of rows. ``sweep``: the study's swept keys (key -> values), columns of every table."""
+    tables_dir = Path(folder) / "tables"
+    tables_dir.mkdir(parents=True, exist_ok=True)
+    extra = sweep_columns(sweep)
+    rows = _rows(records, n)
+    for name, table in SCHEMAS.items():
+        _write_csv(tables_dir / f"{name}.csv", rows[name], table.header(n, extra))
+    return rows
+
+
+def read_study(folder: str | Path) -> tuple[dict, dict[str, list[dict]]]:
+    """The manifest and tables of a study folder."""
+    folder = Path(folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    sweep = (manifest.get("config") or {}).get("sweep") if isinstance(manifest, dict) else None
+    tables = {}
+    for name in TABLES:
+        path = folder / "tables" / f"{name}.csv"
+        tables[name] = read_csv(path, SCHEMAS[name], sweep) if path.exists() else []
+    return manifest, tables
