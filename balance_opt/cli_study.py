@@ -98,8 +98,8 @@ def _study_folders(folder: Path) -> list[Path]:
 
 
 def cmd_plot(args) -> int:
-    from .figures import headline_numbers, write_comparison
-    from .study.draw import draw_figures
+    from .figures import write_comparison
+    from .study.draw import draw_figures, study_numbers
     from .study.tables import read_study
 
     folder = Path(args.results)
@@ -108,7 +108,7 @@ def cmd_plot(args) -> int:
     for f in folders:
         m, tables = read_study(f)
         written = draw_figures(f, m, tables, lambda msg: print(msg, file=sys.stderr))
-        numbers[m["name"]] = headline_numbers(tables, m)
+        numbers[m["name"]] = study_numbers(m, tables)
         (f / "numbers.json").write_text(json.dumps(numbers[m["name"]], indent=2))
         print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
     write_comparison(folder, numbers)

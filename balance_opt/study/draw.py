@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 # The modules whose code draws a study's figures (their source enters the figures digest).
-DRAWING_MODULES = ("figures", "plots", "mapplots", "animate")
+DRAWING_MODULES = ("figures", "plots", "mapplots", "animate", "sweepplots")
 
 
 def figures_digest(manifest: dict, tables: dict) -> str:
@@ -40,25 +40,64 @@ def figures_of(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
     return draw_figures(folder, manifest, tables, log)
 
 
-def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
-    from ..figures import draw
+def point_views(manifest: dict, tables: dict) -> list[tuple[str, dict, dict]]:
+    """``(subfolder, manifest, tables)`` of every swept point of a study (its rows only, its config
+    and robot), or the one view ``("", manifest, tables)`` of a study without a sweep."""
+    from .sweep import folder_name
 
-    written = []
+    points = manifest.get("points")
+    if not points:
+        return [("", manifest, tables)]
+    views = []
+    for p in points:
+        mine = {name: [r for r in rows if all(r.get(k) == v for k, v in p["values"].items())]
+                for name, rows in tables.items()}
+        views.append((folder_name(p["tag"]), manifest | {"config": p["config"], "robot": p["robot"]}, mine))
+    return views
+
+
+def study_numbers(manifest: dict, tables: dict) -> dict:
+    """The headline numbers of a study (``numbers.json``); of a swept study, those of every point."""
+    from ..figures import headline_numbers
+
+    if not manifest.get("points"):
+        return headline_numbers(tables, manifest)
+    return {"study": manifest.get("name"), "points": [
+        {"sweep": p["values"], **headline_numbers(t, m)}
+        for p, (_, m, t) in zip(manifest["points"], point_views(manifest, tables))]}
+
+
+def _draw_view(folder: Path, sub: str, manifest: dict, tables: dict, log) -> list[Path]:
+    """The paper figures, maps and animations of one view into ``folder/figures/sub``."""
+    from ..figures import draw, draw_animations, draw_maps
+
+    into = folder / "figures" / sub if sub else folder / "figures"
+    if sub:
+        into.mkdir(parents=True, exist_ok=True)
+    where = f"{manifest['name']}{f' at {sub}' if sub else ''}"
+    written: list[Path] = []
     for name in manifest["config"].get("figures", []):
         try:
-            paths = draw(name, tables, manifest, folder / "figures")
+            written += draw(name, tables, manifest, into)
         except Exception as exc:  # noqa: BLE001 - one bad figure must not hide the others
-            log(f"figure {name} of {manifest['name']} could not be drawn: {type(exc).__name__}: {exc}")
-            continue
-        written += [os.path.relpath(p, folder) for p in paths]
-    from ..figures import draw_animations, draw_maps
-
+            log(f"figure {name} of {where} could not be drawn: {type(exc).__name__}: {exc}")
     for drawer in (draw_maps, draw_animations):
         try:
-            written += [os.path.relpath(p, folder) for p in drawer(tables, manifest, folder / "figures")]
+            written += drawer(tables, manifest, into)
         except Exception as exc:  # noqa: BLE001
-            log(f"{drawer.__name__.replace('draw_', '')} of {manifest['name']} could not be drawn: "
-                f"{type(exc).__name__}: {exc}")
+            log(f"{drawer.__name__.replace('draw_', '')} of {where} could not be drawn: {type(exc).__name__}: {exc}")
     return written
 
 
+def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
+    """Every figure of a study (per swept point, and the sweep figures); the files, relative to ``folder``."""
+    from ..sweepplots import draw_sweeps
+
+    written: list[Path] = []
+    for sub, m, t in point_views(manifest, tables):
+        written += _draw_view(folder, sub, m, t, log)
+    try:
+        written += draw_sweeps(tables, manifest, folder / "figures")
+    except Exception as exc:  # noqa: BLE001
+        log(f"the sweep figures of {manifest['name']} could not be drawn: {type(exc).__name__}: {exc}")
+    return [os.path.relpath(p, folder) for p in written]

@@ -93,7 +93,8 @@ class LoadedStudy:
     config: StudyConfig
     robot: Any  # Robot
     reach: tuple[float, float]
-    points: list = field(default_factory=list)  # the swept points of a study with a sweep
+    points: list = field(default_factory=list)  # the swept points of a study with a sweep (sweep.Point)
+    sweep: dict = field(default_factory=dict)  # swept key -> its values
 
     @property
     def name(self) -> str:
@@ -175,22 +176,54 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
     reach = (0.0, math.inf)
     if robot is not None:
         reach = _reach(robot)
-        heights = {("heights", i): h for i, h in enumerate(cfg.heights)}
-        for t, tr in enumerate(cfg.trajectories):
-            for i, h in enumerate(tr.heights or []):
-                heights[(f"trajectories[{t}].heights", i)] = h
-        for key, entries in (("maps", cfg.maps), ("animations", cfg.animations)):
-            for t, e in enumerate(entries):
-                for i, h in enumerate(e.heights or []):
-                    heights[(f"{key}[{t}].heights", i)] = h
-        for (key, i), h in heights.items():
-            if not reach[0] - 1e-9 <= h <= reach[1] + 1e-9:
-                problems.append(f"{key}[{i}]: no pose of robot {robot.name!r} has its CoM at {h:g} m within the "
-                                f"joint limits; its reachable CoM heights are [{reach[0]:.4f}, {reach[1]:.4f}] m")
+        problems += _unreachable(cfg, robot, reach)
     problems += semantic(cfg, robot.n if robot is not None else 3)
     if problems:
         raise_problems(path, problems)
-    return LoadedStudy(path, cfg, robot, reach)
+    study = LoadedStudy(path, cfg, robot, reach)
+    if cfg.sweep:
+        _sweep(study)
+    return study
+
+
+def _unreachable(cfg: StudyConfig, robot, reach: tuple[float, float]) -> list[str]:
+    """The CoM heights of the study that no pose of the robot reaches within its joint limits."""
+    heights = {("heights", i): h for i, h in enumerate(cfg.heights)}
+    for key, entries in (("trajectories", cfg.trajectories), ("maps", cfg.maps), ("animations", cfg.animations)):
+        for t, e in enumerate(entries):
+            for i, h in enumerate(e.heights or []):
+                heights[(f"{key}[{t}].heights", i)] = h
+    return [f"{key}[{i}]: no pose of robot {robot.name!r} has its CoM at {h:g} m within the joint limits; its "
+            f"reachable CoM heights are [{reach[0]:.4f}, {reach[1]:.4f}] m"
+            for (key, i), h in heights.items() if not reach[0] - 1e-9 <= h <= reach[1] + 1e-9]
+
+
+def _sweep(study: LoadedStudy) -> None:
+    """The swept values and points of a study with ``sweep`` (each point validated as a study)."""
+    from .sweep import points, sweep_values
+
+    base = study.config.model_dump(mode="python", exclude={"sweep"})
+    base["robot"] = study.robot.to_dict()
+    problems, sweep = [], {}
+    for key, values in study.config.sweep.items():
+        try:
+            sweep[key] = sweep_values(key, values, base)
+        except ValueError as exc:
+            problems.append(f"sweep.{key}: {exc}")
+    if not problems:
+        try:
+            study.points = points(sweep, base)
+        except ValueError as exc:
+            problems.append(f"sweep: {exc}")
+    prefix = f"{study.path}: "
+    for p in study.points:
+        try:
+            p.study = _load_study(study.path, p.study)
+        except ConfigError as exc:
+            problems.append(f"sweep at {p.tag}: {str(exc).removeprefix(prefix)}")
+    if problems:
+        raise_problems(study.path, problems)
+    study.sweep = sweep
 
 
 def _robot(path: Path, cfg: StudyConfig, problems: list[str]):

@@ -13,7 +13,7 @@ from pathlib import Path
 from . import manifest as mf
 from .checks import check_plan
 from .columns import TABLES
-from .draw import figures_of
+from .draw import figures_of, study_numbers
 from .load import LoadedConfig, LoadedStudy
 from .plan import plan
 from .tables import write_tables
@@ -89,9 +89,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
 
 def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, common: dict, figures: bool,
                  log) -> dict:
-    from ..figures import headline_numbers
-
-    tables = write_tables(folder, st.robot.n, records, getattr(st.config, "sweep", None))
+    tables = write_tables(folder, st.robot.n, records, st.sweep)
     manifest = {
         "format": 1, "kind": "study", "name": st.name, "config_file": str(st.path),
         "config": st.config.model_dump(mode="json"), "robot": st.robot.to_dict(),
@@ -99,7 +97,11 @@ def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, c
         "tables": [f"tables/{n}.csv" for n in TABLES], **common, "timings": mf.timings(summary, records),
         "failures": mf.failures(records),
     }
-    mf.write_json(folder / "numbers.json", headline_numbers(tables, manifest))
+    if st.points:
+        manifest["sweep"] = st.sweep
+        manifest["points"] = [{"tag": p.tag, "values": p.values, "config": p.study.config.model_dump(mode="json"),
+                               "robot": p.study.robot.to_dict()} for p in st.points]
+    mf.write_json(folder / "numbers.json", study_numbers(manifest, tables))
     manifest["figures"] = figures_of(folder, manifest, tables, log) if figures else []
     mf.write_json(folder / "manifest.json", manifest)
     return manifest

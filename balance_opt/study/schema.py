@@ -171,6 +171,8 @@ class StudyConfig(Section):
     maps: list[MapSpec] = []
     animations: list[AnimationSpec] = []
     figures: list[Literal[FIGURE_NAMES]] = []  # type: ignore[valid-type]
+    # dotted key path -> values (a list or {start, stop, step}); several keys: every combination
+    sweep: dict[str, Any] | None = None
     out: str | None = None
 
     @field_validator("study")

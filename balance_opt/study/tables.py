@@ -206,7 +206,7 @@ def read_study(folder: str | Path) -> tuple[dict, dict[str, list[dict]]]:
     """The manifest and tables of a study folder."""
     folder = Path(folder)
     manifest = json.loads((folder / "manifest.json").read_text())
-    sweep = (manifest.get("config") or {}).get("sweep") if isinstance(manifest, dict) else None
+    sweep = manifest.get("sweep") if isinstance(manifest, dict) else None
     tables = {}
     for name in TABLES:
         path = folder / "tables" / f"{name}.csv"

@@ -1,0 +1,128 @@
+"""Sweeps in studies: every swept point is the study with that value written in, its values lead
+every table, a rerun reuses every task, `balance-opt plot` redraws the sweep figure, and a bad
+key or value is refused in one line that names it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from balance_opt.cli import main
+from balance_opt.model import Robot
+from balance_opt.study import ConfigError, load_config, read_study, run_config
+
+BASE = """\
+study: sw
+heights: [0.76]
+poses: [effort]
+bounds: {strategies: [lqr, atr], tol: 0.05, check: false}
+simulation: {horizon: 1.5}
+optimiser: {starts: 1}
+figures: [fig4d]
+"""
+SWEEP = "sweep:\n  robot.rot[1]: [0.12, 0.18]\n"
+
+
+def quiet(msg: str) -> None:
+    pass
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep")
+    cfg = folder / "sw.yaml"
+    cfg.write_text(BASE + SWEEP)
+    manifest = run_config(load_config(cfg), out=folder / "out", workers=0, progress=False, log=quiet)
+    return cfg, folder / "out", manifest
+
+
+def test_every_table_leads_with_the_swept_values(swept):
+    _, out, manifest = swept
+    assert manifest["sweep"] == {"robot.rot[1]": [0.12, 0.18]}
+    for name in ("poses", "bounds", "tasks"):
+        header = (out / "tables" / f"{name}.csv").read_text().splitlines()[0]
+        assert header.startswith("robot.rot[1],"), name
+    _, tables = read_study(out)
+    assert [r["robot.rot[1]"] for r in tables["poses"]] == [0.12, 0.18]
+    assert sorted((r["robot.rot[1]"], r["strategy"]) for r in tables["bounds"]) == [
+        (0.12, "atr"), (0.12, "lqr"), (0.18, "atr"), (0.18, "lqr")]
+    assert all(r["task_status"] == "ok" and r["p_plus"] > 0 > r["p_minus"] for r in tables["bounds"])
+
+
+def test_a_swept_point_gives_what_the_study_gives_with_that_value_written_in(swept, tmp_path):
+    """The point robot.rot[1] = 0.12 against a separate study whose robot mapping has that RoT."""
+    _, out, _ = swept
+    robot = Robot.builtin("atlas").to_dict()
+    robot.pop("source", None)
+    robot["rot"] = [robot["rot"][0], 0.12]
+    cfg = tmp_path / "fixed.yaml"
+    cfg.write_text(BASE.replace("study: sw", "study: fixed") + yaml.safe_dump({"robot": robot}))
+    run_config(load_config(cfg), out=tmp_path / "fixed", workers=0, progress=False, log=quiet)
+    _, alone = read_study(tmp_path / "fixed")
+    _, tables = read_study(out)
+    point = {r["strategy"]: r for r in tables["bounds"] if r["robot.rot[1]"] == 0.12}
+    for r in alone["bounds"]:
+        assert (point[r["strategy"]]["p_plus"], point[r["strategy"]]["p_minus"]) == (r["p_plus"], r["p_minus"])
+    # LQR does not adapt to the RoT: with the toe edge at 0.12 m instead of 0.18 m its CoP leaves the RoT
+    # under a smaller forward push (p+), while the heel edge, and so p-, is the same
+    wide = {r["strategy"]: r for r in tables["bounds"] if r["robot.rot[1]"] == 0.18}
+    assert point["lqr"]["limit_plus_reason"] == "cop_left_rot"
+    assert point["lqr"]["p_plus"] < wide["lqr"]["p_plus"] - 0.05
+    assert point["lqr"]["p_minus"] == pytest.approx(wide["lqr"]["p_minus"], abs=0.05)
+
+
+def test_a_rerun_of_a_sweep_reuses_every_task_and_plot_redraws_its_figures(swept, tmp_path):
+    import shutil
+
+    cfg, out, first = swept
+    again = run_config(load_config(cfg), out=out, workers=0, progress=False, log=quiet, figures=False)
+    kinds = again["timings"]["by_kind"]
+    assert set(kinds) == {"pose", "bound"}
+    assert all(k["computed"] == 0 and k["cached"] == k["distinct"] for k in kinds.values())
+    names = {Path(f).name for f in first["figures"]}
+    assert {"sweep_robot.rot_1_.pdf", "sweep_robot.rot_1_.png"} <= names
+    assert {f for f in first["figures"] if f.endswith("fig4d.pdf")} == {
+        "figures/robot.rot_1_=0.12/fig4d.pdf", "figures/robot.rot_1_=0.18/fig4d.pdf"}
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("tasks", "figures"))
+    assert main(["plot", str(copy)]) == 0
+    drawn = sorted(str(p.relative_to(copy)) for p in (copy / "figures").rglob("*") if p.is_file())
+    assert drawn == sorted(first["figures"])
+
+
+@pytest.mark.parametrize("sweep, expected", [
+    ("criteria.fal_angle: [1, 2]", "sweep.criteria.fal_angle: criteria has no key 'fal_angle' (its keys: cop_in_rot"),
+    ("robot.links[5].mass: [1, 2]", "sweep.robot.links[5].mass: no entry [5] in robot.links (a list of 3)"),
+    ("criteria.fall_angle: 3", "sweep.criteria.fall_angle: must be a non-empty list of values"),
+    ("criteria.fall_angle: [1.0, -1.0]", "sweep at criteria.fall_angle=-1.0: criteria: fall_angle"),
+    ("robot.links[0].mass: [8, -1]", "sweep at robot.links[0].mass=-1: robot:"),
+    ("robot.rot: [0.1]", "sweep.robot.rot: is a list, not a single value; sweep one entry at a time: robot.rot[0]"),
+    ("out: [a]", "sweep.out: 'out' cannot be swept"),
+    ("bounds.tol: [0.1, 0.1]", "sweep.bounds.tol: lists a value twice"),
+    ("criteria..x: [1]", "sweep.criteria..x: 'criteria..x' is not a key path"),
+])
+def test_a_bad_sweep_key_or_value_is_one_line_naming_the_key(tmp_path, sweep, expected):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(BASE + f"sweep:\n  {sweep}\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(cfg)
+    msg = str(err.value)
+    assert msg.startswith(f"{cfg}: ") and expected in msg and "\n" not in msg, msg
+
+
+def test_a_grid_plans_every_combination_and_shares_equal_tasks(tmp_path):
+    from balance_opt.study.run import plan_config
+
+    cfg = tmp_path / "grid.yaml"
+    cfg.write_text(BASE + "sweep:\n  robot.links[0].mass: [8, 9]\n  criteria.fall_angle: {start: 0.5, stop: 1.5, "
+                          "step: 0.5}\n")
+    config = load_config(cfg)
+    points = config.studies[0].points
+    assert [p.values for p in points] == [{"robot.links[0].mass": m, "criteria.fall_angle": f}
+                                          for m in (8, 9) for f in (0.5, 1.0, 1.5)]
+    specs, _ = plan_config(config)
+    poses = [s for s in specs if s.kind == "pose"]
+    assert len(poses) == 6 and len({s.build({}).key() for s in poses}) == 2  # the fall angle is no input of a pose
+    assert all(s.id.startswith(f"robot.links[0].mass={s.meta['sweep']['robot.links[0].mass']},") for s in specs)
