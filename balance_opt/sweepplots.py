@@ -46,7 +46,7 @@ def _draw_panel(ax, rows: list[dict], key: str, where: dict, order: list[str]) -
         x = [where[r[key]] for r in mine]
         for side, ls, filled in (("plus", "-", True), ("minus", "--", False)):
             y = [r[f"p_{side}"] for r in mine]
-            ax.plot(x, y, ls, color=color, lw=1.3, label=f"{s}: p{'+' if side == 'plus' else '-'}")
+            ax.plot(x, y, ls, color=color, lw=1.3, label=f"{s.upper()}: p{'+' if side == 'plus' else '-'}")
             for xi, yi, r in zip(x, y, mine):
                 reason = r.get(f"limit_{side}_reason")
                 seen |= {reason} if reason in REASON_MARKERS else set()

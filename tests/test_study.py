@@ -412,6 +412,7 @@ def test_a_rerun_with_every_task_reused_keeps_unchanged_figures_and_redraws_miss
     assert pdf.exists() and not any("unchanged" in line for line in log)
 
 
+@pytest.mark.slow
 def test_push_from_takes_the_side_and_fraction_of_the_bound_it_names(tmp_path):
     """push_from.side: minus pushes toward the heel with fraction x p- (negative); plus with p+. A push
     inside the bound is survived (the bisection's own verdict), and the table names where it came from."""

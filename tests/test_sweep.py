@@ -38,6 +38,7 @@ def swept(tmp_path_factory):
     return cfg, folder / "out", manifest
 
 
+@pytest.mark.slow
 def test_every_table_leads_with_the_swept_values(swept):
     _, out, manifest = swept
     assert manifest["sweep"] == {"robot.rot[1]": [0.12, 0.18]}
@@ -51,6 +52,7 @@ def test_every_table_leads_with_the_swept_values(swept):
     assert all(r["task_status"] == "ok" and r["p_plus"] > 0 > r["p_minus"] for r in tables["bounds"])
 
 
+@pytest.mark.slow
 def test_a_swept_point_gives_what_the_study_gives_with_that_value_written_in(swept, tmp_path):
     """The point robot.rot[1] = 0.12 against a separate study whose robot mapping has that RoT."""
     _, out, _ = swept
@@ -73,6 +75,7 @@ def test_a_swept_point_gives_what_the_study_gives_with_that_value_written_in(swe
     assert point["lqr"]["p_minus"] == pytest.approx(wide["lqr"]["p_minus"], abs=0.05)
 
 
+@pytest.mark.slow
 def test_a_rerun_of_a_sweep_reuses_every_task_and_plot_redraws_its_figures(swept, tmp_path):
     import shutil
 
