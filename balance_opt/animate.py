@@ -12,17 +12,15 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib
+import numpy as np
+from matplotlib import animation
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
+from .dynamics import Model
+from .plots import STYLE, save, strategy_color, subplots
+from .rows import pose_name, strategy_order, trajectories
+from .simulate import Trajectory
 
-from .dynamics import Model  # noqa: E402
-from .plots import STRATEGY_COLORS, STYLE, save, strategy_color  # noqa: E402
-from .simulate import Trajectory  # noqa: E402
-
-__all__ = ["AnimationError", "animate", "filmstrip"]
+__all__ = ["AnimationError", "animate", "filmstrip", "draw_animations"]
 
 GRF_SCALE = 1e-3  # m per N of the drawn ground reaction force
 
@@ -84,7 +82,7 @@ class _Panel:
 
 def _figure(model: Model, trajectories: Sequence[Trajectory], title: str | None):
     names = [tr.strategy for tr in trajectories]
-    fig, axes = plt.subplots(1, len(trajectories), figsize=(2.6 * len(trajectories) + 0.4, 3.4), squeeze=False)
+    fig, axes = subplots(1, len(trajectories), figsize=(2.6 * len(trajectories) + 0.4, 3.4), squeeze=False)
     panels = [_Panel(ax, model, tr, names) for ax, tr in zip(axes[0], trajectories)]
     if title:
         fig.suptitle(title, fontsize=8)
@@ -112,7 +110,7 @@ def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, 
     if not path.parent.exists():
         raise AnimationError(f"folder {path.parent} does not exist")
     frames = _frames(trajectories[0].t, fps, duration)
-    with plt.rc_context(STYLE):
+    with matplotlib.rc_context(STYLE):
         fig, panels = _figure(model, trajectories, title)
 
         def update(i):
@@ -120,7 +118,6 @@ def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, 
 
         anim = animation.FuncAnimation(fig, update, frames=len(frames), blit=False)
         anim.save(str(path), writer=writer, dpi=dpi)
-        plt.close(fig)
     return path
 
 
@@ -130,8 +127,8 @@ def filmstrip(model: Model, trajectories: Sequence[Trajectory], path: str | Path
     times = list(times)
     if not times:
         raise AnimationError("give at least one time for the filmstrip")
-    with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(len(trajectories), len(times), figsize=(1.5 * len(times) + 0.4,
+    with matplotlib.rc_context(STYLE):
+        fig, axes = subplots(len(trajectories), len(times), figsize=(1.5 * len(times) + 0.4,
                                  1.9 * len(trajectories)), squeeze=False)
         names = [tr.strategy for tr in trajectories]
         for r, tr in enumerate(trajectories):
@@ -145,3 +142,32 @@ def filmstrip(model: Model, trajectories: Sequence[Trajectory], path: str | Path
             fig.suptitle(title, fontsize=8)
         fig.tight_layout()
         return save(fig, path)
+
+
+def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """The study's ``animations``: one GIF/MP4 (and filmstrip) per (animation, height) from the
+    sampled trajectories; the robot from the manifest."""
+    specs = manifest["config"].get("animations", [])
+    if not specs:
+        return []
+    from .model import Robot
+
+    model = Model(Robot.from_dict(manifest["robot"], source="manifest"))
+    trajs = trajectories(tables)
+    order = strategy_order({k[2] for k in trajs})
+    written: list[Path] = []
+    for a in specs:
+        heights = sorted({k[1] for k in trajs if k[0] == a["pose"] and k[4] == a["push"] and not k[3]})
+        for y in heights:
+            items = [trajs[k] for k in sorted(trajs, key=lambda k: order.index(k[2]))
+                     if k[0] == a["pose"] and k[1] == y and k[4] == a["push"] and not k[3] and k[2] in a["strategies"]]
+            if not items:
+                continue
+            stem = a["name"] + (f"_y{y:g}" if len(heights) > 1 else "")
+            title = f"push {a['push']:g} kg m/s at the CoM, {pose_name(a['pose'])} pose at y_CoM = {y:g} m"
+            folder.mkdir(parents=True, exist_ok=True)
+            written.append(animate(model, items, folder / f"{stem}.{a.get('format', 'gif')}", fps=a.get("fps", 20.0),
+                                   duration=a.get("duration"), title=title))
+            if a.get("filmstrip"):
+                written += filmstrip(model, items, folder / f"{stem}_filmstrip", times=a["filmstrip"], title=title)
+    return written

@@ -6,17 +6,16 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib
+import numpy as np
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from .maps import REASONS, BasinSlice, SurvivalMap
+from .plots import STYLE, save, subplots
+from .rows import ok, pose_name, strategy_order
 
-from .maps import REASONS, BasinSlice, SurvivalMap  # noqa: E402
-from .plots import STYLE, save  # noqa: E402
-
-__all__ = ["plot_maps", "plot_basins", "REASON_COLORS"]
+__all__ = ["plot_maps", "plot_basins", "draw_maps", "REASON_COLORS"]
 
 REASON_COLORS = {"survived": "#a6dba0", "cop_left_rot": "#fdb863", "lift_off": "#b2abd2",
                  "alpha_out_of_range": "#f4a582", "fall": "#d6604d", "not_recovered": "#92c5de", "other": "#bababa"}
@@ -36,14 +35,14 @@ def _edges(v: np.ndarray) -> np.ndarray:
 def _legend(fig, used: set[int], bound: bool = True) -> None:
     handles = [Patch(color=REASON_COLORS[REASONS[k]], label=REASONS[k].replace("_", " ")) for k in sorted(used)]
     if bound:
-        handles.append(plt.Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
+        handles.append(Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
                bbox_to_anchor=(0.5, -0.02))
 
 
 def _panels(count: int):
     """A row of ``count`` axes sharing y, one per strategy."""
-    return plt.subplots(1, count, figsize=(3.2 * count + 0.6, 3.6), sharey=True, squeeze=False)
+    return subplots(1, count, figsize=(3.2 * count + 0.6, 3.6), sharey=True, squeeze=False)
 
 
 def _cells(ax, x: np.ndarray, y: np.ndarray, reasons: np.ndarray) -> set[int]:
@@ -55,7 +54,7 @@ def _cells(ax, x: np.ndarray, y: np.ndarray, reasons: np.ndarray) -> set[int]:
 def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None = None) -> list[Path]:
     """Survival maps side by side (one panel per strategy): cells coloured by outcome, the
     bisected bounds of each row as black ticks; for push-height maps the CoM height dashed."""
-    with plt.rc_context(STYLE):
+    with matplotlib.rc_context(STYLE):
         fig, axes = _panels(len(maps))
         used: set[int] = set()
         for ax, m in zip(axes[0], maps):
@@ -81,7 +80,7 @@ def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None =
 def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | None = None) -> list[Path]:
     """Basin-of-attraction slices (theta_1 - theta_1,ref, dtheta_1) side by side: cells coloured by
     outcome, the push line (states right after CoM pushes) and the LIPM capture-point region."""
-    with plt.rc_context(STYLE):
+    with matplotlib.rc_context(STYLE):
         fig, axes = _panels(len(slices))
         used: set[int] = set()
         for ax, b in zip(axes[0], slices):
@@ -101,3 +100,37 @@ def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | Non
             fig.suptitle(title + "  (solid: push line; dotted: LIPM capture point at the RoT edges)", fontsize=8)
         fig.tight_layout(rect=(0, 0.08, 1, 1))
         return save(fig, path)
+
+
+def draw_maps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """One figure per (map, pose, height): the strategies' survival maps side by side (study ``maps``)."""
+    rows = tables.get("maps") or []
+    specs = {m["name"]: m for m in manifest["config"].get("maps", [])}
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["map"], r["pose"], r["y_target"]), []).append(r)
+    written: list[Path] = []
+    several = {k[0]: sum(1 for g in groups if g[0] == k[0]) > 1 for k in groups}
+    for (name, pose, y), cells in sorted(groups.items()):
+        maps = []
+        for s in strategy_order({c["strategy"] for c in cells}):
+            mine = [c for c in cells if c["strategy"] == s]
+            values = np.array(sorted({c["value"] for c in mine}))
+            pushes = np.array(sorted({c["push"] for c in mine}))
+            reasons = np.full((values.size, pushes.size), len(REASONS) - 1, dtype=int)
+            bounds = np.full((values.size, 2), np.nan)
+            for c in mine:
+                i, j = np.searchsorted(values, c["value"]), np.searchsorted(pushes, c["push"])
+                reasons[i, j] = REASONS.index(c["reason"]) if c["reason"] in REASONS else len(REASONS) - 1
+                bounds[i] = (c["p_plus"], c["p_minus"])
+            axis = mine[0]["axis"]
+            meta = {}
+            com = [p for p in ok(tables["poses"]) if p["pose"] == pose and p["y_target"] == y]
+            if axis == "height" and com:
+                meta["com_height"] = com[0]["y_com"]
+            maps.append(SurvivalMap(s, axis, values, pushes, reasons, bounds, 0.0, 0.0, meta))
+        stem = name + (f"_{pose}_y{y:g}" if several[name] else "")
+        title = (f"survival map '{name}': {pose_name(pose)} pose at y_CoM = {y:g} m"
+                 + (f" ({specs[name]['axis']})" if name in specs and specs[name]["axis"] != "height" else ""))
+        written += plot_maps(maps, folder / stem, title=title)
+    return written

@@ -6,13 +6,12 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 __all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "figure_paths", "joint_style",
-           "plot_trajectory"]
+           "plot_trajectory", "subplots"]
 
 STYLE = {
     "figure.figsize": (6.4, 4.0),
@@ -48,6 +47,16 @@ def strategy_color(name: str, names=()) -> str:
     return _MORE_COLORS[others.index(name) % len(_MORE_COLORS)]
 
 
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs):
+    """A new :class:`~matplotlib.figure.Figure` on its own Agg canvas and its axes, as
+    ``matplotlib.pyplot.subplots`` gives them but without pyplot's global state (no backend is
+    chosen, no figure is registered). ``figsize`` [inch] defaults to the rcParams in force; call
+    it inside ``matplotlib.rc_context(STYLE)``."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
 FORMATS = ("pdf", "png", "svg")
 # Metadata pinned so that drawing the same figure twice writes the same bytes (no creation date).
 METADATA = {"pdf": {"CreationDate": None, "ModDate": None}, "png": {"Software": None}, "svg": {"Date": None}}
@@ -78,15 +87,11 @@ def save(fig, path: str | Path, formats: Sequence[str] | None = None) -> list[Pa
     parent = Path(path).parent
     if not parent.exists():
         if not parent.parent.exists():
-            plt.close(fig)
             raise ValueError(f"cannot write {path}: the folder {parent.parent} does not exist")
         parent.mkdir()
-    try:
-        for out in outs:
-            fmt = out.suffix.lstrip(".")
-            fig.savefig(out, format=fmt, metadata=METADATA[fmt])
-    finally:
-        plt.close(fig)
+    for out in outs:
+        fmt = out.suffix.lstrip(".")
+        fig.savefig(out, format=fmt, metadata=METADATA[fmt])
     return outs
 
 
@@ -114,8 +119,8 @@ def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[floa
     would do next, although the run has failed). ``rot`` is shaded (the CoP held on its edge stays
     visible) and ``foot`` drawn as grey lines [m]; legends sit outside the axes. ``formats``: see
     :func:`save`."""
-    with plt.rc_context(STYLE):
-        fig, (ax_tau, ax_cop) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 6.2))
+    with matplotlib.rc_context(STYLE):
+        fig, (ax_tau, ax_cop) = subplots(2, 1, sharex=True, figsize=(6.4, 6.2))
         cop_seen, tau_seen = [], []
         for tr in trajectories:
             color = strategy_color(tr.strategy, [t.strategy for t in trajectories])

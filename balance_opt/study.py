@@ -1331,7 +1331,7 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
             "failures": [{"id": r.spec.id, "status": r.status, "reason": r.reason} for r in records
                          if r.status != "ok"],
         }
-        from .figures import headline_numbers
+        from .comparison import headline_numbers
 
         numbers = headline_numbers(tables, manifest)
         _write_json(folder / "numbers.json", numbers)
@@ -1344,13 +1344,13 @@ def _write_results(config, out, store, specs, per_study, summary, started, machi
                "timings": _timings(summary, list(summary.records.values())),
                "failures": [{"id": r.spec.id, "status": r.status, "reason": r.reason}
                             for r in summary.failures()]}
-        from .figures import write_comparison
+        from .comparison import write_comparison
 
         write_comparison(out, {n: json.loads((out / n / "numbers.json").read_text()) for n in top["studies"]})
         _write_json(out / "manifest.json", top)
     else:
         top = study_manifests[config.name]
-        from .figures import write_comparison
+        from .comparison import write_comparison
 
         write_comparison(out, {config.name: json.loads((out / "numbers.json").read_text())})
     _print_summary(config, summary, out, log, None if t0 is None else time.perf_counter() - t0)
@@ -1375,7 +1375,7 @@ def _figures_digest(manifest: dict, tables: dict) -> str:
     drawn_from = {k: v for k, v in tables.items() if k != "tasks"}  # task timings change on every run
     h.update(json.dumps({"tables": drawn_from, "config": manifest["config"], "robot": manifest["robot"],
                          "name": manifest["name"]}, sort_keys=True, default=str).encode())
-    for module in ("figures", "plots", "mapplots", "animate"):
+    for module in ("figures", "plots", "mapplots", "animate", "rows"):
         h.update((Path(__file__).parent / f"{module}.py").read_bytes())
     return h.hexdigest()[:20]
 
@@ -1407,7 +1407,8 @@ def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
             log(f"figure {name} of {manifest['name']} could not be drawn: {type(exc).__name__}: {exc}")
             continue
         written += [os.path.relpath(p, folder) for p in paths]
-    from .figures import draw_animations, draw_maps
+    from .animate import draw_animations
+    from .mapplots import draw_maps
 
     for drawer in (draw_maps, draw_animations):
         try:
@@ -1510,7 +1511,7 @@ def cmd_plot(args) -> None:
         raise ValueError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "
                          f"them (balance-opt study {config or 'FILE'} --out {folder}: finished tasks are reused)")
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
-    from .figures import headline_numbers, write_comparison
+    from .comparison import headline_numbers, write_comparison
 
     numbers = {}
     for f in folders:
