@@ -10,6 +10,7 @@ magnitudes |p| / |p_LQR| - 1 (p+ and p- in kg m/s at the same target CoM height)
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 from .rows import adapting as _adapting
@@ -37,12 +38,10 @@ def _by_height(rows: list[dict]) -> dict[float, dict]:
     return {r["y_target"]: r for r in rows}
 
 
-def headline_numbers(tables: dict, manifest: dict) -> dict:
-    """The numbers the paper states, computed from this study's tables (what exists of them)."""
-    out: dict = {"study": manifest.get("name")}
-    labels = _labels(tables)
+def _gains_over_lqr(tables: dict) -> dict:
+    """Per pose criterion and adapting strategy: the gains of p+ and p- over LQR at the same poses."""
     gains = {}
-    for label in labels:
+    for label in _labels(tables):
         lqr = _by_height(_bounds(tables, label, "lqr"))
         if not lqr:
             continue
@@ -61,28 +60,35 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
                           "heights": [r["y_target"] for r in rows]}
         if per:
             gains[label] = per
-    if gains:
-        out["gains_over_lqr"] = gains
+    return {"gains_over_lqr": gains} if gains else {}
+
+
+def _own_pose_gains(tables: dict) -> dict:
+    """Each strategy at its own robust poses against LQR at its own (Fig. 4c), and the asymmetry |p+ + p-|."""
     own_lqr = _by_height(_bounds(tables, "robust-lqr", "lqr"))
-    if own_lqr:
-        own = {}
-        for s in _adapting(tables):
-            rows = _bounds(tables, f"robust-{s}", s)
-            vals = {"smaller": [], "plus": [], "minus": []}
-            for r in rows:
-                b = own_lqr.get(r["y_target"])
-                if b is not None:
-                    vals["smaller"].append(_gain(r["smaller"], b["smaller"]))
-                    vals["plus"].append(_gain(r["p_plus"], b["p_plus"]))
-                    vals["minus"].append(_gain(r["p_minus"], b["p_minus"]))
-            if rows:
-                own[s] = {k: _range(v) for k, v in vals.items()}
-        asym = {s: _range([abs(r["p_plus"] + r["p_minus"]) for r in _bounds(tables, f"robust-{s}", s)])
-                for s in _strategies(tables, False)}
-        out["own_pose_gains"] = own
-        out["own_pose_asymmetry"] = asym
+    if not own_lqr:
+        return {}
+    own = {}
+    for s in _adapting(tables):
+        rows = _bounds(tables, f"robust-{s}", s)
+        vals = {"smaller": [], "plus": [], "minus": []}
+        for r in rows:
+            b = own_lqr.get(r["y_target"])
+            if b is not None:
+                vals["smaller"].append(_gain(r["smaller"], b["smaller"]))
+                vals["plus"].append(_gain(r["p_plus"], b["p_plus"]))
+                vals["minus"].append(_gain(r["p_minus"], b["p_minus"]))
+        if rows:
+            own[s] = {k: _range(v) for k, v in vals.items()}
+    asym = {s: _range([abs(r["p_plus"] + r["p_minus"]) for r in _bounds(tables, f"robust-{s}", s)])
+            for s in _strategies(tables, False)}
+    return {"own_pose_gains": own, "own_pose_asymmetry": asym}
+
+
+def _locked_gains(tables: dict) -> dict:
+    """Joint-locked strategies against unlocked LQR at the same poses (Fig. 7a)."""
     locked = {}
-    for label in labels:
+    for label in _labels(tables):
         unl = _by_height(_bounds(tables, label, "lqr"))
         for s in _strategies(tables, True):
             rows = _bounds(tables, label, s, True)
@@ -90,46 +96,70 @@ def headline_numbers(tables: dict, manifest: dict) -> dict:
                     for g in (_gain(r["p_plus"], b["p_plus"]), _gain(r["p_minus"], b["p_minus"]))]
             if rows and vals:
                 locked[f"{s}_locked_vs_lqr_unlocked@{label}"] = _range(vals)
-    if locked:
-        out["locked_gains"] = locked
+    return {"locked_gains": locked} if locked else {}
+
+
+def _recovery_effort(tables: dict) -> dict:
+    """Recovery effort of the locked strategies over unlocked LQR's, pushed from a bound (Fig. 7b)."""
     rec = [r for r in _ok(tables["outcomes"]) if r.get("push_from")]
-    if rec:
-        ref = {r["y_target"]: r for r in rec if r["strategy"] == "lqr" and not r["locked"]}
-        ratios = {}
-        for s in strategy_order({r["strategy"] for r in rec if r["locked"]}):
-            rows = [r for r in rec if r["strategy"] == s and r["locked"]]
-            vals = [r["effort"] / ref[r["y_target"]]["effort"] for r in rows if r["y_target"] in ref]
-            vals_rel = [r["effort_rel"] / ref[r["y_target"]]["effort_rel"] for r in rows
-                        if r["y_target"] in ref and ref[r["y_target"]]["effort_rel"]]
-            if vals:
-                ratios[f"{s}_locked"] = {"effort_ratio": _range(vals), "effort_rel_ratio": _range(vals_rel),
-                                         "all_survived": all(r["survived"] for r in rows)}
-        out["recovery_effort_vs_lqr_unlocked"] = ratios | {
-            "lqr_unlocked_all_survived": all(r["survived"] for r in ref.values())}
+    if not rec:
+        return {}
+    ref = {r["y_target"]: r for r in rec if r["strategy"] == "lqr" and not r["locked"]}
+    ratios = {}
+    for s in strategy_order({r["strategy"] for r in rec if r["locked"]}):
+        rows = [r for r in rec if r["strategy"] == s and r["locked"]]
+        vals = [r["effort"] / ref[r["y_target"]]["effort"] for r in rows if r["y_target"] in ref]
+        vals_rel = [r["effort_rel"] / ref[r["y_target"]]["effort_rel"] for r in rows
+                    if r["y_target"] in ref and ref[r["y_target"]]["effort_rel"]]
+        if vals:
+            ratios[f"{s}_locked"] = {"effort_ratio": _range(vals), "effort_rel_ratio": _range(vals_rel),
+                                     "all_survived": all(r["survived"] for r in rows)}
+    return {"recovery_effort_vs_lqr_unlocked": ratios | {
+        "lqr_unlocked_all_survived": all(r["survived"] for r in ref.values())}}
+
+
+def _pushes(tables: dict) -> dict:
+    """The outcomes of the fixed pushes (Fig. 5) and the bounds at their poses."""
     fixed = [r for r in _ok(tables["outcomes"]) if not r.get("push_from")]
-    if fixed:
-        out["pushes"] = [{k: r.get(k) for k in ("pose", "y_target", "strategy", "locked", "push", "survived", "reason",
-                                                "t_fail", "last_switch_s", "peak_cop")} for r in fixed]
-        out["bounds_at_pushes"] = [{k: r.get(k) for k in ("pose", "y_target", "strategy", "locked", "p_plus",
-                                                          "p_minus")}
-                                   for r in _ok(tables["bounds"])
-                                   if (r["pose"], r["y_target"]) in {(f["pose"], f["y_target"]) for f in fixed}]
-    com = {label: _range([r["x_com"] for r in _poses(tables, label)]) for label in labels}
+    if not fixed:
+        return {}
+    at = {(f["pose"], f["y_target"]) for f in fixed}
+    return {"pushes": [{k: r.get(k) for k in ("pose", "y_target", "strategy", "locked", "push", "survived", "reason",
+                                              "t_fail", "last_switch_s", "peak_cop")} for r in fixed],
+            "bounds_at_pushes": [{k: r.get(k) for k in ("pose", "y_target", "strategy", "locked", "p_plus", "p_minus")}
+                                 for r in _ok(tables["bounds"]) if (r["pose"], r["y_target"]) in at]}
+
+
+def _com_x(tables: dict) -> dict:
+    """The CoM x [m] of the poses per criterion, and ATR-robust minus LQR-robust (Fig. 4a)."""
+    out = {}
+    com = {label: _range([r["x_com"] for r in _poses(tables, label)]) for label in _labels(tables)}
     if com:
         out["com_x"] = com
     a, l = _by_height(_poses(tables, "robust-atr")), _by_height(_poses(tables, "robust-lqr"))
     if a and l:
         out["com_x_robust_atr_minus_lqr"] = _range([a[y]["x_com"] - l[y]["x_com"] for y in a if y in l])
+    return out
+
+
+def _atr_vs_utr(tables: dict) -> dict:
+    """The heights at which ATR is more robust to negative pushes, UTR to positive ones."""
     cmp_ = {}
-    for label in labels:
+    for label in _labels(tables):
         atr, utr = _by_height(_bounds(tables, label, "atr")), _by_height(_bounds(tables, label, "utr"))
         ys = sorted(set(atr) & set(utr))
         if ys:
             cmp_[label] = {"atr_more_robust_negative": [y for y in ys if atr[y]["p_minus"] < utr[y]["p_minus"]],
                            "utr_more_robust_positive": [y for y in ys if utr[y]["p_plus"] > atr[y]["p_plus"]],
                            "heights": ys}
-    if cmp_:
-        out["atr_vs_utr"] = cmp_
+    return {"atr_vs_utr": cmp_} if cmp_ else {}
+
+
+def headline_numbers(tables: dict, manifest: dict) -> dict:
+    """The numbers the paper states, computed from this study's tables (what exists of them)."""
+    out: dict = {"study": manifest.get("name")}
+    for part in (_gains_over_lqr, _own_pose_gains, _locked_gains, _recovery_effort, _pushes, _com_x, _atr_vs_utr):
+        out |= part(tables)
     return out
 
 
@@ -181,6 +211,14 @@ def comparison_rows(numbers: dict[str, dict]) -> list[tuple[str, str, str]]:
                      "significantly smaller (< 1)",
                      f"{e['min']:.2f} to {e['max']:.2f} (integral of squared torques); "
                      f"{_fmt_range(v['effort_rel_ratio'])} above steady state"))
+    return rows + _push_and_pose_rows(first)
+
+
+
+def _push_and_pose_rows(first: Callable) -> list[tuple[str, str, str]]:
+    """(claim, paper, ours) for the fixed pushes (Fig. 5), the CoM x of the poses (Fig. 4a) and
+    where ATR or UTR is the more robust; ``first(key)``: the first study's numbers under ``key``."""
+    rows = []
     pushes = first("pushes") or []
     for p in sorted({r["push"] for r in pushes}, reverse=True):
         here = [r for r in pushes if r["push"] == p and not r["locked"]]
