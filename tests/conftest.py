@@ -1,11 +1,46 @@
-"""Shared test plumbing: a recorder for the largest deviations against the
-independent references, printed in pytest's terminal summary."""
+"""Shared test plumbing: the models and poses that many test files use (defined once here),
+and a recorder for the largest deviations against the independent references, printed in
+pytest's terminal summary."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+# The least-effort pose of Atlas at y_CoM = 0.76 m [rad] (absolute link angles from the vertical).
+Q_SSE = (0.3546, 1.2473, 1.6096)
+
 _DEVIATIONS: dict[str, float] = {}
+
+
+@pytest.fixture(scope="session")
+def atlas():
+    """The built-in 3-link Atlas model (:meth:`balance_opt.Robot.atlas`), compiled once per run."""
+    from balance_opt import Model, Robot
+
+    return Model(Robot.atlas())
+
+
+@pytest.fixture
+def q_sse() -> np.ndarray:
+    """The least-effort pose of Atlas at y_CoM = 0.76 m [rad], a fresh array per test."""
+    return np.array(Q_SSE)
+
+
+@pytest.fixture(scope="session")
+def one_link_robot():
+    """A one-link inverted pendulum: 60 kg, 5 kg m^2 about its CoM, 1 m long, CoM 0.9 m above the ankle."""
+    from balance_opt import Link, Robot
+
+    return Robot(links=(Link(mass=60.0, inertia=5.0, length=1.0, com=0.9, name="body"),), name="one-link")
+
+
+@pytest.fixture(scope="session")
+def one_link(one_link_robot):
+    """The model of :func:`one_link_robot`."""
+    from balance_opt import Model
+
+    return Model(one_link_robot)
 
 
 @pytest.fixture

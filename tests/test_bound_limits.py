@@ -9,54 +9,51 @@ import json
 import numpy as np
 import pytest
 
-from balance_opt import Link, Model, Robot
 from balance_opt.bounds import REASONS, bounds_of, perturbation_bounds
 from balance_opt.simulate import Settings, Simulator, simulate
 from balance_opt.study import load_config, read_csv, run_config
 from test_cli_sim import balance_opt
 
-ATLAS = Model(Robot.atlas())
-POSE = [0.3546, 1.2473, 1.6096]  # the least-effort pose at y_CoM = 0.76 m
 TOL = 0.01
 
 
-def _check_side(b, side: int, strategy: str, settings: Settings):
+def _check_side(atlas, pose, b, side: int, strategy: str, settings: Settings):
     bound = b.p_plus if side > 0 else b.p_minus
     limit = b.limit_plus if side > 0 else b.limit_minus
     assert limit.reason in REASONS and limit.reason != "p_max"
     assert 0 < side * (limit.push - bound) <= TOL + 1e-12  # just beyond the bound
     # the same push through the full-trajectory function (another compiled function)
-    o = simulate(ATLAS, POSE, limit.push, strategy, settings=settings).outcome
+    o = simulate(atlas, pose, limit.push, strategy, settings=settings).outcome
     assert not o.survived and (o.reason, o.t_fail) == (limit.reason, pytest.approx(limit.t_fail, abs=1e-9))
-    assert simulate(ATLAS, POSE, bound, strategy, settings=settings).outcome.survived
+    assert simulate(atlas, pose, bound, strategy, settings=settings).outcome.survived
     return limit, o
 
 
 @pytest.mark.parametrize("method", ["fast", "reference"])
 @pytest.mark.parametrize("strategy", ["lqr", "atr", "utr"])
-def test_each_side_names_the_failure_of_the_first_push_beyond_it(method, strategy):
+def test_each_side_names_the_failure_of_the_first_push_beyond_it(method, strategy, atlas, q_sse):
     settings = Settings(horizon=2.0)
-    b = perturbation_bounds(ATLAS, POSE, strategy, TOL, settings=settings, method=method)
+    b = perturbation_bounds(atlas, q_sse, strategy, TOL, settings=settings, method=method)
     for side in (+1, -1):
-        _check_side(b, side, strategy, settings)
+        _check_side(atlas, q_sse, b, side, strategy, settings)
     if strategy == "lqr":  # the LQR bound is set where its CoP leaves the RoT right after the push
         assert (b.limit_plus.reason, b.limit_plus.t_fail) == ("cop_left_rot", 0.0)
 
 
-def test_a_bound_set_by_the_settling_test_gives_its_residual_at_the_horizon():
+def test_a_bound_set_by_the_settling_test_gives_its_residual_at_the_horizon(atlas, q_sse):
     """A 1.5 s horizon: just beyond p+ the robot is still 0.01 rad off its setpoint at 1.5 s."""
     settings = Settings(horizon=1.5)
-    b = perturbation_bounds(ATLAS, POSE, "atr", TOL, settings=settings)
-    limit, _ = _check_side(b, +1, "atr", settings)
+    b = perturbation_bounds(atlas, q_sse, "atr", TOL, settings=settings)
+    limit, _ = _check_side(atlas, q_sse, b, +1, "atr", settings)
     assert limit.reason == "not_recovered" and limit.t_fail == 1.5
-    tr = simulate(ATLAS, POSE, limit.push, "atr", settings=settings)
+    tr = simulate(atlas, q_sse, limit.push, "atr", settings=settings)
     assert limit.residual[0] == pytest.approx(np.max(np.abs(tr.q[-1] - tr.q_ref)), rel=1e-5)
     assert limit.residual[1] == pytest.approx(np.max(np.abs(tr.dq[-1])), rel=1e-5)
     assert limit.residual[0] >= 0.01 or limit.residual[1] >= 0.05
 
 
-def test_a_capped_side_and_an_unpushed_failure_say_so():
-    one = Model(Robot(links=(Link(mass=60.0, inertia=5.0, length=1.0, com=0.9),), name="one-link"))
+def test_a_capped_side_and_an_unpushed_failure_say_so(one_link):
+    one = one_link
     b = perturbation_bounds(one, [0.0], "atr", TOL, settings=Settings(horizon=0.5), p_max=1.0)
     assert b.p_plus == 1.0 and b.limit_plus.reason == "p_max" and b.limit_plus.push is None
     b = perturbation_bounds(one, [0.25], "lqr", TOL, allow_infeasible=True)  # CoM beyond the RoT
@@ -64,20 +61,21 @@ def test_a_capped_side_and_an_unpushed_failure_say_so():
     assert b.limit_plus.push == 0.0 and b.limit_plus.t_fail == 0.0
 
 
-def test_no_limits_when_not_asked_for():
-    sim = Simulator(ATLAS, POSE, "atr", Settings(horizon=1.0))
+def test_no_limits_when_not_asked_for(atlas, q_sse):
+    sim = Simulator(atlas, q_sse, "atr", Settings(horizon=1.0))
     b = bounds_of(sim, tol=TOL, limits=False)
     assert b.limit_plus is None and b.limit_minus is None
 
 
-def test_the_cli_prints_the_limits_and_its_json_describes_itself():
+@pytest.mark.slow
+def test_the_cli_prints_the_limits_and_its_json_describes_itself(q_sse):
     res = balance_opt("bounds", "--pose", "0.3546,1.2473,1.6096", "--strategy", "lqr,atr", "--horizon", "2")
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("limited by: p+ ") == 2 and "cop_left_rot at 0.000 s" in res.stdout
     res = balance_opt("bounds", "--pose", "0.3546,1.2473,1.6096", "--strategy", "lqr,atr", "--horizon", "2",
                       "--tol", "0.02", "--json")
     out = json.loads(res.stdout)
-    assert out["pose"] == POSE and out["tol"] == 0.02 and out["settings"]["horizon"] == 2.0
+    assert out["pose"] == q_sse.tolist() and out["tol"] == 0.02 and out["settings"]["horizon"] == 2.0
     assert out["criteria"]["success"] == "final" and out["method"] == "fast" and out["robot"] == "atlas"
     assert set(out["bounds"]) == {"lqr", "atr"}
     for b in out["bounds"].values():
@@ -86,7 +84,7 @@ def test_the_cli_prints_the_limits_and_its_json_describes_itself():
             assert lim["reason"] in out["reasons"] and 0 < abs(lim["push"]) - abs(bound) <= 0.02 + 1e-12
 
 
-def test_bounds_csv_has_the_limit_columns(tmp_path):
+def test_bounds_csv_has_the_limit_columns(tmp_path, atlas):
     cfg = tmp_path / "s.yaml"
     cfg.write_text("study: lim\nheights: [0.76]\nposes: [effort]\nbounds: {strategies: [lqr, atr], tol: 0.02}\n"
                    "simulation: {horizon: 2.0}\noptimiser: {starts: 4}\nfigures: []\n")
@@ -97,7 +95,7 @@ def test_bounds_csv_has_the_limit_columns(tmp_path):
     for r in rows:
         q = [poses[r["pose"]][f"q{i}"] for i in (1, 2, 3)]
         for side in ("plus", "minus"):
-            o = simulate(ATLAS, q, r[f"limit_{side}_push"], r["strategy"], settings=Settings(horizon=2.0)).outcome
+            o = simulate(atlas, q, r[f"limit_{side}_push"], r["strategy"], settings=Settings(horizon=2.0)).outcome
             assert not o.survived and r[f"limit_{side}_reason"] == o.reason
             assert r[f"limit_{side}_t"] == pytest.approx(o.t_fail, abs=1e-9)
 

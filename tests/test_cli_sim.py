@@ -31,6 +31,7 @@ def ok_json(*args: str) -> dict:
     return json.loads(res.stdout)
 
 
+@pytest.mark.slow
 def test_simulate_json_reports_the_outcome():
     """ATR recovers from 40 kg m/s at this pose with the CoP held at the RoT's toe edge (0.18 m);
     LQR fails at once because its CoP leaves the RoT."""
@@ -52,6 +53,7 @@ def test_bounds_json_has_p_plus_and_p_minus_per_strategy():
     assert out["atr"]["p_plus"] >= out["lqr"]["p_plus"] and out["atr"]["p_minus"] <= out["lqr"]["p_minus"]
 
 
+@pytest.mark.slow
 def test_bounds_by_the_reference_method_agree_with_the_fast_default():
     fast = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")["bounds"]
     ref = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--method", "reference", "--json")["bounds"]

@@ -33,6 +33,7 @@ def test_the_cli_reads_a_pose_with_negative_angles():
     assert "pose [-0.05, 0.1, 0.2] rad, push -5 kg m/s" in res.stdout
 
 
+@pytest.mark.slow
 def test_plot_writes_only_the_format_of_its_suffix_unless_told_and_creates_no_folder(tmp_path):
     args = ("simulate", "--pose", POSE, "--push", "30", "--horizon", "0.5")
     assert balance_opt(*args, "--plot", str(tmp_path / "x.png")).returncode == 0
@@ -61,6 +62,7 @@ def test_simulate_writes_its_trajectory_as_csv(tmp_path):
     assert "trajectory:" in res.stdout
 
 
+@pytest.mark.slow
 def test_a_c_compile_says_so_once(tmp_path):
     if shutil.which("gcc") is None and shutil.which("cc") is None:
         pytest.skip("no C compiler")
@@ -73,6 +75,7 @@ def test_a_c_compile_says_so_once(tmp_path):
     assert again.returncode == 0 and "compiling" not in again.stderr
 
 
+@pytest.mark.slow
 def test_pose_reports_each_start_and_takes_every_optimiser_option():
     res = balance_opt("pose", "--y-com", "0.76", "--starts", "3")
     assert res.returncode == 0, res.stderr
@@ -85,6 +88,7 @@ def test_pose_reports_each_start_and_takes_every_optimiser_option():
     assert res.returncode == 2 and "--opt-tol" in res.stderr
 
 
+@pytest.mark.slow
 def test_the_cli_and_a_study_refuse_the_same_window_and_warn_about_the_same_dt(tmp_path):
     res = balance_opt("simulate", "--pose", POSE, "--push", "10", "--horizon", "0.5", "--success", "window")
     assert res.returncode == 2 and "settling window (1 s) must be shorter than the horizon (0.5 s)" in res.stderr

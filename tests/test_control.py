@@ -124,9 +124,9 @@ def test_lqr_holds_the_setpoint_with_the_steady_torque(robot, q_ref):
 
 
 @pytest.mark.parametrize("q_ref", [ATLAS_POSES[0], ATLAS_POSES[2]])
-def test_default_controller_recovers_from_a_small_push(q_ref):
+def test_default_controller_recovers_from_a_small_push(q_ref, atlas):
     """Nonlinear closed loop: after a small push the state returns to the setpoint."""
-    model = Model(Robot.atlas())
+    model = atlas
     lqr = LQR(model, np.array(q_ref))
     n = model.n
     dq0 = model.push(lqr.q_ref, 2.0)
@@ -241,7 +241,7 @@ def test_designing_an_lqr_does_not_import_python_control():
     assert out.stdout.strip() == "False"
 
 
-def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles():
+def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles(atlas, q_sse):
     """coordinates='absolute': Q weighs (phi, dphi) and R the torques conjugate to phi. Independent
     route: transform the linearisation itself to x_phi = T x, u = tau_phi (tau = L^T u), design
     there with python-control, and map the gain back, K = L^T K_phi T."""
@@ -250,8 +250,7 @@ def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles():
 
     from balance_opt.control import LQR, link_angle_map, linearise
 
-    model = Model(Robot.atlas())
-    q = np.array([0.3546, 1.2473, 1.6096])
+    model, q = atlas, q_sse
     Q = np.diag([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
     R = np.diag([0.1, 0.2, 0.05])
     L = link_angle_map(model.signs)

@@ -430,8 +430,8 @@ def test_single_calls_return_one_entry_per_link(robot):
         assert np.ndim(value) == 0
 
 
-def test_wrong_state_shape_is_rejected():
-    model = Model(Robot.atlas())
+def test_wrong_state_shape_is_rejected(atlas):
+    model = atlas
     with pytest.raises(ValueError, match=r"q must have 3 entries \(one per link\)"):
         model.Phi([0.1, 0.2])
     with pytest.raises(ValueError, match=r"q must have shape \(3,\) or \(batch, 3\)"):

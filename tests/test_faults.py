@@ -21,7 +21,6 @@ import pytest
 HERE = Path(__file__).resolve().parent
 BAD = HERE / "bad_inputs"
 POSE = "0.3546,1.2473,1.6096"  # the least-effort pose of Atlas at y_CoM = 0.76 m
-Q = np.array([0.3546, 1.2473, 1.6096])
 
 
 def balance_opt(*args: str, timeout: float = 120, cwd=None, env=None) -> subprocess.CompletedProcess:
@@ -94,7 +93,7 @@ def test_the_command_line_refuses_hopeless_numbers_and_paths_up_front(args, word
     assert res.returncode == 2 and words in res.stderr and "Traceback" not in res.stderr, res.stderr
 
 
-def test_the_api_refuses_non_finite_settings_criteria_pushes_and_bound_inputs():
+def test_the_api_refuses_non_finite_settings_criteria_pushes_and_bound_inputs(q_sse):
     from balance_opt.bounds import perturbation_bounds
     from balance_opt.dynamics import Model
     from balance_opt.model import Robot
@@ -110,13 +109,13 @@ def test_the_api_refuses_non_finite_settings_criteria_pushes_and_bound_inputs():
     short = Settings(horizon=0.5)
     for push in (math.nan, math.inf):
         with pytest.raises(ValueError, match="finite"):
-            simulate(model, Q, push, "lqr", settings=short)
+            simulate(model, q_sse, push, "lqr", settings=short)
     with pytest.raises(ValueError, match="q_ref"):
         simulate(model, [0.3, math.nan, 1.6], 10.0, "lqr", settings=short)
     for kw, name in (({"tol": math.inf}, "tol"), ({"tol": 1e-20}, "double precision"), ({"guess": math.nan}, "guess"),
                      ({"guess": (40.0, math.inf)}, "guess"), ({"p_max": math.inf}, "p_max")):
         with pytest.raises(ValueError, match=name):
-            perturbation_bounds(model, Q, "lqr", settings=short, **kw)
+            perturbation_bounds(model, q_sse, "lqr", settings=short, **kw)
 
 
 def test_robot_errors_never_echo_the_content_of_a_file_that_is_not_a_robot(tmp_path):
@@ -199,6 +198,7 @@ runner.TASKS["bound"] = broken
 """
 
 
+@pytest.mark.slow
 def test_a_study_with_failed_tasks_writes_everything_and_exits_3(tmp_path):
     cfg = tmp_path / "ok.yaml"
     cfg.write_text(OK)
@@ -212,6 +212,7 @@ def test_a_study_with_failed_tasks_writes_everything_and_exits_3(tmp_path):
     assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.slow
 def test_plot_with_a_missing_table_says_what_to_run(finished, tmp_path):
     cfg, out = _copy(finished, tmp_path)
     numbers = (out / "numbers.json").read_text()
@@ -251,6 +252,7 @@ def _records(out: Path, kind: str) -> list[Path]:
 
 
 @pytest.mark.parametrize("damage", ["edited", "null_result", "missing_field", "truncated", "not_json_object"])
+@pytest.mark.slow
 def test_a_damaged_store_record_is_reported_and_computed_again(finished, tmp_path, damage):
     """A record edited with its key intact (p_plus = 999), an ok record without its result or with a
     field missing, a torn file: each is named on stderr, computed again, and the tables hold the truth."""
@@ -287,6 +289,7 @@ def test_a_damaged_store_record_is_reported_and_computed_again(finished, tmp_pat
 
 # --------------------------------------------------------------- compile cache
 @pytest.mark.parametrize("damage", ["zero_bytes", "truncated", "no_digest"])
+@pytest.mark.slow
 def test_a_damaged_compiled_library_is_rebuilt_not_loaded(tmp_path, damage):
     """A zero-byte or truncated library in the cache (a full disk, a killed copy) must not crash
     (a truncated ELF can end in a bus error): its content hash no longer matches, so it is rebuilt."""
@@ -380,6 +383,7 @@ os.fsync = _fsync
 """
 
 
+@pytest.mark.slow
 def test_a_full_disk_stops_the_study_cleanly_and_it_resumes_to_the_same_tables(finished, tmp_path):
     from balance_opt.study import read_csv
 

@@ -15,7 +15,6 @@ from balance_opt.poses import optimise_pose
 from balance_opt.simulate import Settings, Simulator, simulate
 from test_cli_sim import balance_opt
 
-ATLAS = Model(Robot.atlas())
 # one rigid link, CoM 0.9 m up the link: x_com = 0.9 sin(theta), by hand
 ONE_LINK = Model(Robot(links=(Link(mass=60.0, inertia=5.0, length=1.0, com=0.9, lower=-1.0, upper=1.0),),
                        name="one-link"))
@@ -24,18 +23,18 @@ EDGE = math.asin(0.18 / 0.9)  # the lean that puts the one-link CoM on the RoT's
 
 
 @pytest.mark.parametrize("entry", ["Simulator", "simulate", "perturbation_bounds"])
-def test_a_setpoint_beyond_a_joint_limit_is_refused_naming_the_joint_and_the_limit(entry):
+def test_a_setpoint_beyond_a_joint_limit_is_refused_naming_the_joint_and_the_limit(entry, atlas):
     q = [2.0, 0.4, 0.3]  # theta_1 beyond its upper limit pi/2
-    call = {"Simulator": lambda: Simulator(ATLAS, q, "atr", SHORT),
-            "simulate": lambda: simulate(ATLAS, q, 10.0, "atr", settings=SHORT),
-            "perturbation_bounds": lambda: perturbation_bounds(ATLAS, q, "atr", settings=SHORT)}[entry]
+    call = {"Simulator": lambda: Simulator(atlas, q, "atr", SHORT),
+            "simulate": lambda: simulate(atlas, q, 10.0, "atr", settings=SHORT),
+            "perturbation_bounds": lambda: perturbation_bounds(atlas, q, "atr", settings=SHORT)}[entry]
     with pytest.raises(InfeasibleSetpoint, match=r"joint 1 \(shanks\).*above its upper limit 1\.5708"):
         call()
 
 
-def test_a_setpoint_breaking_the_torso_constraint_is_refused_naming_it():
+def test_a_setpoint_breaking_the_torso_constraint_is_refused_naming_it(atlas):
     with pytest.raises(InfeasibleSetpoint, match=r"constraint 1: theta_1 - theta_2 \+ theta_3 = -1\.6 rad violates >= 0"):
-        Simulator(ATLAS, [0.1, 2.0, 0.3], "lqr", SHORT)
+        Simulator(atlas, [0.1, 2.0, 0.3], "lqr", SHORT)
 
 
 def test_a_setpoint_with_its_com_beyond_the_rot_is_refused_and_the_edge_itself_is_not():
@@ -48,12 +47,12 @@ def test_a_setpoint_with_its_com_beyond_the_rot_is_refused_and_the_edge_itself_i
     assert setpoint_violations(ONE_LINK, [math.asin(-0.04 / 0.9) - 1e-6]) != []
 
 
-def test_every_violation_is_listed_and_a_limit_itself_is_feasible():
+def test_every_violation_is_listed_and_a_limit_itself_is_feasible(atlas):
     robot = ONE_LINK.robot
     assert setpoint_violations(ONE_LINK, [robot.links[0].upper]) == ["CoM: x_com = 0.757324 m lies outside the "
                                                                      "Region of Trust [-0.04, 0.18] m"]
-    assert len(setpoint_violations(ATLAS, [2.0, -0.1, 0.3])) == 3  # theta_1 high, theta_2 low, CoM
-    assert setpoint_violations(ATLAS, [0.2, 0.2, 0.0]) == []  # theta_3 = 0 and the constraint = 0: on two limits
+    assert len(setpoint_violations(atlas, [2.0, -0.1, 0.3])) == 3  # theta_1 high, theta_2 low, CoM
+    assert setpoint_violations(atlas, [0.2, 0.2, 0.0]) == []  # theta_3 = 0 and the constraint = 0: on two limits
 
 
 def test_allow_infeasible_simulates_it_anyway():
@@ -62,14 +61,15 @@ def test_allow_infeasible_simulates_it_anyway():
 
 
 @pytest.mark.parametrize("y_com", [0.6, 0.76, 0.96])
-def test_least_effort_poses_are_feasible_and_simulate_chain_and_locked(y_com):
-    q = optimise_pose(ATLAS, y_com, "effort", starts=4).q
-    assert setpoint_violations(ATLAS, q, tol=1e-9) == []
+def test_least_effort_poses_are_feasible_and_simulate_chain_and_locked(y_com, atlas):
+    q = optimise_pose(atlas, y_com, "effort", starts=4).q
+    assert setpoint_violations(atlas, q, tol=1e-9) == []
     for locked in (False, True):
-        sim = Simulator(ATLAS, q, "atr", SHORT, locked=locked)
+        sim = Simulator(atlas, q, "atr", SHORT, locked=locked)
         assert sim.outcomes([1.0])[0].survived
 
 
+@pytest.mark.slow
 def test_the_cli_refuses_an_infeasible_pose_and_allows_it_on_request():
     res = balance_opt("simulate", "--pose", "2.0,0.4,0.3", "--push", "10")
     assert res.returncode == 2
@@ -81,22 +81,22 @@ def test_the_cli_refuses_an_infeasible_pose_and_allows_it_on_request():
     assert "FAILED" in res.stdout
 
 
-def test_a_robust_pose_is_feasible_is_the_first_of_its_optima_and_simulates():
-    res = optimise_pose(ATLAS, 0.86, "maximin", "lqr", starts=2, refine=1, max_iter=2, opt_tol=0.01, seed=5)
-    assert setpoint_violations(ATLAS, res.q, tol=1e-9) == []
+def test_a_robust_pose_is_feasible_is_the_first_of_its_optima_and_simulates(atlas):
+    res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=2, refine=1, max_iter=2, opt_tol=0.01, seed=5)
+    assert setpoint_violations(atlas, res.q, tol=1e-9) == []
     assert np.array_equal(np.asarray(res.optima[0].q), res.q)  # the returned pose is among its optima
-    b = perturbation_bounds(ATLAS, res.q, "lqr", 0.01, settings=SHORT)
+    b = perturbation_bounds(atlas, res.q, "lqr", 0.01, settings=SHORT)
     assert b.p_plus > 0 > b.p_minus
 
 
-def test_the_returned_pose_comes_first_among_the_optima_even_if_ipopt_never_ended_there():
+def test_the_returned_pose_comes_first_among_the_optima_even_if_ipopt_never_ended_there(atlas):
     from balance_opt.poses import LocalOptimum, _returned_first
 
     ends = [LocalOptimum((0.3, 1.2, 1.6), (0.0, 0.76), 1.0, "Solve_Succeeded", 5, -20.0),
             LocalOptimum((0.35, 1.25, 1.61), (0.0, 0.76), 1.0, "Solve_Succeeded", 5, -21.0)]
     q = np.array([0.35, 1.25, 1.61])
-    assert _returned_first(ATLAS, ends, q, -21.0)[0] is ends[1]
+    assert _returned_first(atlas, ends, q, -21.0)[0] is ends[1]
     other = np.array([0.36, 1.25, 1.61])
-    out = _returned_first(ATLAS, ends, other, -22.0)
+    out = _returned_first(atlas, ends, other, -22.0)
     assert len(out) == 3 and out[0].q == tuple(other) and "not an IPOPT end point" in out[0].status
-    assert out[0].com == pytest.approx(tuple(ATLAS.com(other)))
+    assert out[0].com == pytest.approx(tuple(atlas.com(other)))

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 
-import matplotlib
 import pytest
 
 from balance_opt import figures, plots

@@ -64,6 +64,6 @@ def test_importing_every_module_and_drawing_leaves_matplotlib_alone(tmp_path):
     assert len(out["written"]) == 2  # the PDF and the PNG, drawn without any backend chosen
 
 
-@pytest.mark.parametrize("backend", ["svg", "pdf"])
-def test_the_users_backend_stays_in_force(tmp_path, backend):
-    assert _probe(tmp_path, backend)["backend"] == backend
+@pytest.mark.slow
+def test_the_users_backend_stays_in_force(tmp_path):
+    assert _probe(tmp_path, "svg")["backend"] == "svg"

@@ -105,6 +105,7 @@ def test_fig7b_leads_with_the_effort_above_steady_state_and_centres_bars_on_thei
         assert len(group) == 2 and np.mean(group) == pytest.approx(tick)
 
 
+@pytest.mark.slow
 def test_a_single_height_draws_every_figure(tables, tmp_path):  # noqa: F811
     one = {k: [r for r in v if r.get("y_target", 0.76) == 0.76] for k, v in tables.items()}
     for name in figures.FIGURES:

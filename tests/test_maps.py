@@ -18,18 +18,10 @@ import sys
 import numpy as np
 import pytest
 
-from balance_opt import Model, Robot
+from balance_opt import Model
 from balance_opt.maps import REASONS, MapError, basin_slice, survival_map
 from balance_opt.perturbations import PointPushSimulator, PushPointError, point_impulse, push_point
 from balance_opt.simulate import Settings, Simulator
-
-Q = np.array([0.3546, 1.2473, 1.6096])  # least-effort pose of Atlas at y_CoM = 0.76 m
-
-
-@pytest.fixture(scope="module")
-def atlas() -> Model:
-    return Model(Robot.atlas())
-
 
 def _point_x(model: Model, q, k: int, d: float) -> float:
     joints = model.joint_positions(q)
@@ -38,45 +30,45 @@ def _point_x(model: Model, q, k: int, d: float) -> float:
 
 
 @pytest.mark.parametrize("height", [0.2, 0.5, 0.9, 1.2])
-def test_a_point_impulse_obeys_impulse_momentum_and_kelvins_energy(atlas, height):
-    k, d = push_point(atlas, Q, height)
-    y = atlas.joint_positions(Q)[k, 1] + d / atlas.robot.links[k].length * np.diff(atlas.joint_positions(Q)[k:k + 2, 1])[0]
+def test_a_point_impulse_obeys_impulse_momentum_and_kelvins_energy(atlas, height, q_sse):
+    k, d = push_point(atlas, q_sse, height)
+    y = atlas.joint_positions(q_sse)[k, 1] + d / atlas.robot.links[k].length * np.diff(atlas.joint_positions(q_sse)[k:k + 2, 1])[0]
     assert y == pytest.approx(height, abs=1e-12)
     eps = 1e-6
-    J = np.array([(_point_x(atlas, Q + eps * e, k, d) - _point_x(atlas, Q - eps * e, k, d)) / (2 * eps)
+    J = np.array([(_point_x(atlas, q_sse + eps * e, k, d) - _point_x(atlas, q_sse - eps * e, k, d)) / (2 * eps)
                   for e in np.eye(3)])
     p = 7.0
-    dq = point_impulse(atlas, Q, [p], height)[0]
-    assert np.allclose(atlas.M(Q) @ dq, J * p, rtol=1e-7, atol=1e-7)
-    T = 0.5 * dq @ atlas.M(Q) @ dq
+    dq = point_impulse(atlas, q_sse, [p], height)[0]
+    assert np.allclose(atlas.M(q_sse) @ dq, J * p, rtol=1e-7, atol=1e-7)
+    T = 0.5 * dq @ atlas.M(q_sse) @ dq
     assert T == pytest.approx(0.5 * p * (J @ dq), rel=1e-7)
 
 
-def test_points_off_the_chain_are_refused(atlas):
+def test_points_off_the_chain_are_refused(atlas, q_sse):
     with pytest.raises(PushPointError, match="not on the chain"):
-        push_point(atlas, Q, 3.0)
+        push_point(atlas, q_sse, 3.0)
     with pytest.raises(PushPointError, match="not on the chain"):
-        push_point(atlas, Q, float("nan"))  # nan is not a height
+        push_point(atlas, q_sse, float("nan"))  # nan is not a height
 
 
-def test_a_point_push_simulator_survives_small_pushes_and_its_bounds_shrink_with_height(atlas):
+def test_a_point_push_simulator_survives_small_pushes_and_its_bounds_shrink_with_height(atlas, q_sse):
     from balance_opt.bounds import bounds_of
 
-    low = PointPushSimulator(atlas, Q, "atr", height=0.4)
-    high = PointPushSimulator(atlas, Q, "atr", height=1.1)
+    low = PointPushSimulator(atlas, q_sse, "atr", height=0.4)
+    high = PointPushSimulator(atlas, q_sse, "atr", height=1.1)
     assert low.survives([2.0, -2.0]).all()
     b_low = bounds_of(low, tol=0.05, check=False, method="reference")
     b_high = bounds_of(high, tol=0.05, check=False, method="reference")
     assert b_low.p_plus > b_high.p_plus > 0 and b_low.p_minus < b_high.p_minus < 0
 
 
-def test_the_map_boundary_agrees_with_the_bisected_bounds(atlas):
+def test_the_map_boundary_agrees_with_the_bisected_bounds(atlas, q_sse):
     """Along every row, the last survived cell before the first failure lies within one push step
     (plus the bisection tolerance) of the row's bisected bound, wherever the bound is in the grid."""
     pushes = np.linspace(-50, 50, 51)
     step = pushes[1] - pushes[0]
     for strategy in ("lqr", "atr"):
-        m = survival_map(atlas, Q, strategy, axis="height", values=[0.4, 0.76, 1.1], pushes=pushes,
+        m = survival_map(atlas, q_sse, strategy, axis="height", values=[0.4, 0.76, 1.1], pushes=pushes,
                          settings=Settings(horizon=2.0), workers=0)
         assert m.reasons.shape == (3, 51) and set(np.unique(m.reasons)) <= set(range(len(REASONS)))
         checked = 0
@@ -89,25 +81,25 @@ def test_the_map_boundary_agrees_with_the_bisected_bounds(atlas):
         assert checked >= 4
 
 
-def test_a_map_over_a_criteria_field_and_bad_axes(atlas):
-    m = survival_map(atlas, Q, "lqr", axis="fall_angle", values=[0.5, 1.5], pushes=np.linspace(-30, 30, 7),
+def test_a_map_over_a_criteria_field_and_bad_axes(atlas, q_sse):
+    m = survival_map(atlas, q_sse, "lqr", axis="fall_angle", values=[0.5, 1.5], pushes=np.linspace(-30, 30, 7),
                      settings=Settings(horizon=1.0), workers=0)
     assert m.reasons.shape == (2, 7)
     with pytest.raises(MapError, match="unknown map axis 'colour'"):
-        survival_map(atlas, Q, "lqr", axis="colour", values=[1.0], workers=0)
+        survival_map(atlas, q_sse, "lqr", axis="colour", values=[1.0], workers=0)
 
 
-def test_a_basin_slice_contains_the_push_states_and_the_lipm_capture_region(atlas):
+def test_a_basin_slice_contains_the_push_states_and_the_lipm_capture_region(atlas, q_sse):
     angles, rates = np.linspace(-0.1, 0.1, 5), np.linspace(-0.6, 0.6, 7)
-    b = basin_slice(atlas, Q, "lqr", angles=angles, rates=rates, settings=Settings(horizon=2.0))
+    b = basin_slice(atlas, q_sse, "lqr", angles=angles, rates=rates, settings=Settings(horizon=2.0))
     assert b.reasons.shape == (7, 5)
     # the slice state (0, rate) with rate = dtheta_1 of a push is not that push (the other rates differ),
     # but the push line's rates are the push's dtheta_1
     p = 10.0
-    assert np.interp(p, np.linspace(-80, 80, 161), b.push_line[:, 1]) == pytest.approx(atlas.push(Q, p)[0], rel=1e-9)
+    assert np.interp(p, np.linspace(-80, 80, 161), b.push_line[:, 1]) == pytest.approx(atlas.push(q_sse, p)[0], rel=1e-9)
     # capture region by its closed form at one cell
     i, j = 2, 3
-    q = Q.copy()
+    q = q_sse.copy()
     q[0] += angles[j]
     dq = np.zeros(3)
     dq[0] = rates[i]
@@ -123,15 +115,16 @@ def _cli(*args):
     return subprocess.run([sys.executable, "-m", "balance_opt", *args], capture_output=True, text=True)
 
 
-def test_cli_map_and_animate_write_their_files(tmp_path):
-    r = _cli("map", "--pose", ",".join(map(str, Q)), "--strategy", "lqr,atr", "--values", "0.5,0.9",
+@pytest.mark.slow
+def test_cli_map_and_animate_write_their_files(tmp_path, q_sse):
+    r = _cli("map", "--pose", ",".join(map(str, q_sse)), "--strategy", "lqr,atr", "--values", "0.5,0.9",
              "--pushes=-30:30:10", "--horizon", "1", "--workers", "0", "--out", str(tmp_path / "m.pdf"), "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert [m["strategy"] for m in out["maps"]] == ["lqr", "atr"] and out["cells"] == 2 * 2 * 7
     assert (tmp_path / "m.pdf").exists()  # the format its suffix names
     gif = tmp_path / "a.gif"
-    r = _cli("animate", "--pose", ",".join(map(str, Q)), "--push", "30", "--strategy", "lqr,atr", "--horizon", "1",
+    r = _cli("animate", "--pose", ",".join(map(str, q_sse)), "--push", "30", "--strategy", "lqr,atr", "--horizon", "1",
              "--fps", "10", "--out", str(gif), "--filmstrip", str(tmp_path / "f.pdf"), "--times", "0,0.5")
     assert r.returncode == 0, r.stderr
     from PIL import Image
@@ -146,23 +139,25 @@ def test_cli_map_and_animate_write_their_files(tmp_path):
     (["map", "--y-com", "0.76", "--values", "1:0:0.1"], "--values must be START:STOP:STEP"),
     (["map", "--y-com", "0.76", "--values", "3.0"], "push height 3 m is not on the chain"),
 ])
+@pytest.mark.slow
 def test_cli_map_and_animate_refuse_bad_input_in_one_line(args, message):
     r = _cli(*args)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
-def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch):
+def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch, q_sse):
     import shutil
 
     from balance_opt.animate import AnimationError, animate
 
     monkeypatch.setattr(shutil, "which", lambda name: None)
-    tr = Simulator(atlas, Q, "lqr", Settings(horizon=0.2)).trajectory(1.0)
+    tr = Simulator(atlas, q_sse, "lqr", Settings(horizon=0.2)).trajectory(1.0)
     with pytest.raises(AnimationError, match="needs ffmpeg"):
         animate(atlas, [tr], tmp_path / "a.mp4")
 
 
-def test_a_study_with_maps_and_animations_runs_resumes_and_draws(tmp_path):
+@pytest.mark.slow
+def test_a_study_with_maps_and_animations_runs_resumes_and_draws(tmp_path, atlas):
     from PIL import Image
 
     from balance_opt.study import load_config, read_study, run_config
@@ -184,7 +179,7 @@ def test_a_study_with_maps_and_animations_runs_resumes_and_draws(tmp_path):
     with Image.open(figures / "a.gif") as im:
         assert im.n_frames == 11
     # the map's cells are the API's
-    m = survival_map(Model(Robot.atlas()), _pose_of(tables), "atr", axis="height",
+    m = survival_map(atlas, _pose_of(tables), "atr", axis="height",
                      values=[0.4, 0.7, 1.0], pushes=np.arange(-30, 31, 10.0), settings=Settings(horizon=1.0), workers=0)
     api = {(v, p): REASONS[m.reasons[i, j]] for i, v in enumerate(m.values) for j, p in enumerate(m.pushes)}
     assert all(api[(c["value"], c["push"])] == c["reason"] for c in cells if c["strategy"] == "atr")

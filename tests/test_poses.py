@@ -218,7 +218,7 @@ def test_the_kkt_check_rejects_feasible_poses_that_are_not_optimal(atlas):
         assert residual > 1e-3 or np.any(lam < -1e-3), q
 
 
-@pytest.mark.parametrize("y", ATLAS_HEIGHTS)
+@pytest.mark.parametrize("y", [pytest.param(y, marks=pytest.mark.slow) if y >= 0.76 else y for y in ATLAS_HEIGHTS])
 def test_no_random_slsqp_start_finds_a_lower_effort(atlas, y, record_deviation):
     """200 uniform random starts of scipy's SLSQP (closed-form statics, same constraints); the
     result is judged with the Newton-Euler torques."""
@@ -541,6 +541,7 @@ def maximin_pose(model, y):
 
 
 @pytest.mark.parametrize("y", [0.76, 0.86])
+@pytest.mark.slow
 def test_maximin_pose_is_at_least_as_robust_as_a_dense_sample(atlas, y):
     poses, values = dense_sample(atlas, y)
     res = maximin_pose(atlas, y)
@@ -574,6 +575,7 @@ def test_robust_pose_is_symmetric_and_as_robust_as_the_maximin_optimum(atlas):
     assert smaller(b) >= smaller(bm) - SLACK
 
 
+@pytest.mark.slow
 def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas):
     """The certificate: every pose of the dense scan (interior and joint-limit faces) was
     evaluated with the same bounds, and the returned pose scores at least as well as the

@@ -106,7 +106,7 @@ def compare(tr, ref, robot: Robot, record, topic: str) -> np.ndarray:
 
 # ------------------------------------------------- the trajectory itself
 @pytest.mark.parametrize("strategy", ["lqr", "atr", "utr"])
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "atlas" else c for c in CASES])
 def test_trajectory_matches_the_independent_closed_loop(case, strategy, record_deviation):
     """q, dq, torques, CoP, GRF, mode and alpha of the compiled RK4 rollout equal the Newton-Euler
     closed loop integrated by scipy, through the adaptation phase and the return to the setpoint."""
@@ -363,6 +363,7 @@ def test_criteria_and_settings_reject_bad_values():
 
 
 # --------------------------------------------------- zero-order hold
+@pytest.mark.slow
 def test_zero_order_hold_matches_the_reference_and_stays_close_to_the_continuous_law(record_deviation):
     """Default torques held for 2 ms (the switching law still acts continuously on the held torques):
     the rollout equals the reference with the same hold, the held torques are piecewise constant and

@@ -25,7 +25,7 @@ import pytest
 from scipy.optimize import minimize
 
 import newton_euler as ne
-from balance_opt import LQR, Model, Robot
+from balance_opt import LQR
 from balance_opt import strategies
 from balance_opt.simulate import Criteria, Simulator
 from closed_loop_reference import ReferenceLoop, ne_cop
@@ -261,13 +261,13 @@ def test_a_default_law_that_would_lift_the_foot_adapts_toward_the_side_of_the_co
 
 
 @pytest.mark.slow
-def test_utr_survives_37_70_at_the_least_effort_pose_at_0_96():
+def test_utr_survives_37_70_at_the_least_effort_pose_at_0_96(atlas):
     """Regression: at the least-effort pose at y_CoM = 0.96 m, f_y,d of the LQR torques passes
     through 0 during a 37.70 kg m/s push; with the CoP beyond the toe edge the UTR law adapts and
     the push is survived (before: bound 37.66)."""
     from balance_opt.poses import optimise_pose
 
-    m = Model(Robot.atlas())
+    m = atlas
     q = optimise_pose(m, 0.96).q
     o = Simulator(m, q, "utr").outcomes([37.70])[0]
     assert o.survived, o
@@ -345,6 +345,7 @@ def _cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "balance_opt", *args], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_cli_bounds_prints_every_builtin_and_a_user_strategy(user_file):
     r = _cli("bounds", "--y-com", "0.76", "--strategy", f"lqr,atr,utr,mnp,{user_file}:AnkleHip", "--json",
              "--horizon", "2")

@@ -170,6 +170,7 @@ def test_the_store_writes_each_record_atomically(tmp_path):
 
 
 # ----------------------------------------------------------------- the runner
+@pytest.mark.slow
 def test_a_study_runs_end_to_end_and_a_rerun_reuses_every_task(reference, tmp_path):
     cfg, out, manifest = reference
     for t in ("poses", "bounds", "outcomes", "trajectories", "tasks"):
@@ -262,6 +263,7 @@ def longer(tmp_path_factory):
 
 
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "kill"])
+@pytest.mark.slow
 def test_a_run_killed_half_way_resumes_to_identical_tables(longer, tmp_path, how):
     cfg, ref_out = longer
     out = tmp_path / "out"
@@ -293,6 +295,7 @@ def test_a_run_killed_half_way_resumes_to_identical_tables(longer, tmp_path, how
     assert manifest["timings"]["by_kind"]["bound"]["cached"] >= done_before
 
 
+@pytest.mark.slow
 def test_a_killed_worker_process_does_not_lose_the_study(reference, tmp_path):
     cfg, ref_out, _ = reference
     out = tmp_path / "out"
@@ -323,6 +326,7 @@ def test_a_killed_worker_process_does_not_lose_the_study(reference, tmp_path):
     assert tables_of(out) == tables_of(ref_out)
 
 
+@pytest.mark.slow
 def test_the_same_tasks_run_on_a_dask_cluster(reference, tmp_path):
     distributed = pytest.importorskip("distributed")
     cfg, ref_out, _ = reference
