@@ -39,6 +39,7 @@ from __future__ import annotations
 import contextlib
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -192,15 +193,15 @@ _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 # ------------------------------------------------------------------ reachability
-_REACHABLE: dict[tuple, tuple[float, float]] = {}
-
-
 def reachable_heights(model: Model, starts: int = 8, seed: int = 0) -> tuple[float, float]:
     """The lowest and highest CoM height [m] a pose within the limits (CoM x in the RoT) reaches."""
-    key = (repr(model.robot), starts, seed)
-    if key not in _REACHABLE:
-        _REACHABLE[key] = _reachable(model, starts, seed)
-    return _REACHABLE[key]
+    return _reachable_of(model.robot, starts, seed)
+
+
+@functools.lru_cache(maxsize=None)
+def _reachable_of(robot, starts: int, seed: int) -> tuple[float, float]:
+    """:func:`reachable_heights` of a robot (a frozen, hashable :class:`balance_opt.Robot`): a pure function, cached."""
+    return _reachable(Model(robot), starts, seed)
 
 
 def _reachable(model: Model, starts: int, seed: int) -> tuple[float, float]:

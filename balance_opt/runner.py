@@ -24,6 +24,7 @@ as soon as its dependencies are done.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import hashlib
 import heapq
 import itertools
@@ -145,18 +146,18 @@ def _nonfinite(value: Any, path: str = "") -> str | None:
 
 
 # -------------------------------------------------------------------- tasks
-_MODELS: dict[str, Any] = {}
-
-
 def _model(robot: dict):
     """The Model of a robot description, built once per process."""
+    return _model_of(canonical(robot))
+
+
+@functools.lru_cache(maxsize=None)
+def _model_of(robot_json: str):
+    """The Model of a robot description given as canonical JSON (a pure builder, cached)."""
     from .dynamics import Model
     from .model import Robot
 
-    key = canonical(robot)
-    if key not in _MODELS:
-        _MODELS[key] = Model(Robot.from_dict(robot, source="task robot"))
-    return _MODELS[key]
+    return Model(Robot.from_dict(json.loads(robot_json), source="task robot"))
 
 
 def _settings(d: dict):

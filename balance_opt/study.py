@@ -741,17 +741,12 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
         return None
 
 
-_REACH_CACHE: dict[str, tuple[float, float]] = {}
-
-
 def _reach(robot) -> tuple[float, float]:
+    """The robot's reachable CoM heights [m] (cached by :func:`balance_opt.poses.reachable_heights`)."""
     from .dynamics import Model
     from .poses import reachable_heights
 
-    key = json.dumps(robot.to_dict(), sort_keys=True)
-    if key not in _REACH_CACHE:
-        _REACH_CACHE[key] = reachable_heights(Model(robot))
-    return _REACH_CACHE[key]
+    return reachable_heights(Model(robot))
 
 
 def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:

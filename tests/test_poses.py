@@ -553,6 +553,7 @@ def test_maximin_pose_is_at_least_as_robust_as_a_dense_sample(atlas, y):
     assert smaller(b) >= values.max() - SLACK
 
 
+@pytest.mark.slow
 def test_robust_pose_is_symmetric_and_as_robust_as_the_maximin_optimum(atlas):
     """J = (p+ + p-)^2 vanishes on a curve of symmetric poses and the tie-break maximises
     min(p+, -p-) on it. The samples almost never lie on that curve, but when the maximin

@@ -189,6 +189,7 @@ def test_adapted_cop_sits_on_the_rot_edge_and_default_torques_act_inside(case, s
     assert worst_law <= 1e-9
 
 
+@pytest.mark.slow
 def test_run_summaries_agree_with_the_reference():
     """The Outcome's effort, peak CoP and last switch equal the same quantities of the reference run:
     effort = integral of |tau|^2 (Simpson on the 1 ms samples), CoP held at 0.18 m at its peak,
