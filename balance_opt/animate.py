@@ -17,7 +17,8 @@ from matplotlib import animation
 
 from .dynamics import Model
 from .plots import STYLE, save, strategy_color, subplots
-from .rows import pose_name, strategy_order, trajectories
+from .rows import pose_name, strategy_order
+from .rows import trajectories as table_trajectories
 from .simulate import Trajectory
 
 __all__ = ["AnimationError", "animate", "filmstrip", "draw_animations"]
@@ -153,7 +154,7 @@ def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     from .model import Robot
 
     model = Model(Robot.from_dict(manifest["robot"], source="manifest"))
-    trajs = trajectories(tables)
+    trajs = table_trajectories(tables)
     order = strategy_order({k[2] for k in trajs})
     written: list[Path] = []
     for a in specs:
