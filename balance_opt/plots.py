@@ -10,6 +10,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .rows import strategy_order
+
 __all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "figure_paths", "joint_style",
            "plot_trajectory", "subplots"]
 
@@ -28,15 +30,6 @@ STRATEGY_COLORS = {"lqr": "tab:gray", "atr": "tab:blue", "utr": "tab:orange", "m
                    "locked": "tab:green"}
 # Colours of user strategies, in the order of their names.
 _MORE_COLORS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:red", "black")
-
-
-def strategy_order(names) -> list[str]:
-    """Strategy names in drawing order: the built-ins in the registry's order, then the rest by name."""
-    from .strategies import builtin_names
-
-    first = builtin_names()
-    names = set(names)
-    return [s for s in first if s in names] + sorted(names - set(first))
 
 
 def strategy_color(name: str, names=()) -> str:
