@@ -98,7 +98,7 @@ def _study_folders(folder: Path) -> list[Path]:
 
 
 def cmd_plot(args) -> int:
-    from .figures import write_comparison
+    from .comparison import write_comparison
     from .study.draw import draw_figures, study_numbers
     from .study.tables import read_study
 

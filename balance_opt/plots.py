@@ -6,13 +6,14 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .rows import strategy_order
 
 __all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "figure_paths", "joint_style",
-           "plot_trajectory"]
+           "plot_trajectory", "subplots"]
 
 STYLE = {
     "figure.figsize": (6.4, 4.0),
@@ -31,21 +32,22 @@ STRATEGY_COLORS = {"lqr": "tab:gray", "atr": "tab:blue", "utr": "tab:orange", "m
 _MORE_COLORS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:red", "black")
 
 
-def strategy_order(names) -> list[str]:
-    """Strategy names in drawing order: the built-ins in the registry's order, then the rest by name."""
-    from .strategies import builtin_names
-
-    first = builtin_names()
-    names = set(names)
-    return [s for s in first if s in names] + sorted(names - set(first))
-
-
 def strategy_color(name: str, names=()) -> str:
     """The colour of a strategy: fixed for the built-ins; a user strategy's by its place among ``names``."""
     if name in STRATEGY_COLORS:
         return STRATEGY_COLORS[name]
     others = [s for s in strategy_order(set(names) | {name}) if s not in STRATEGY_COLORS]
     return _MORE_COLORS[others.index(name) % len(_MORE_COLORS)]
+
+
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs):
+    """A new :class:`~matplotlib.figure.Figure` on its own Agg canvas and its axes, as
+    ``matplotlib.pyplot.subplots`` gives them but without pyplot's global state (no backend is
+    chosen, no figure is registered). ``figsize`` [inch] defaults to the rcParams in force; call
+    it inside ``matplotlib.rc_context(STYLE)``."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
 FORMATS = ("pdf", "png", "svg")
@@ -78,15 +80,11 @@ def save(fig, path: str | Path, formats: Sequence[str] | None = None) -> list[Pa
     parent = Path(path).parent
     if not parent.exists():
         if not parent.parent.exists():
-            plt.close(fig)
             raise ValueError(f"cannot write {path}: the folder {parent.parent} does not exist")
         parent.mkdir()
-    try:
-        for out in outs:
-            fmt = out.suffix.lstrip(".")
-            fig.savefig(out, format=fmt, metadata=METADATA[fmt])
-    finally:
-        plt.close(fig)
+    for out in outs:
+        fmt = out.suffix.lstrip(".")
+        fig.savefig(out, format=fmt, metadata=METADATA[fmt])
     return outs
 
 
@@ -114,8 +112,8 @@ def plot_trajectory(trajectories: Sequence, path: str | Path, rot: Sequence[floa
     would do next, although the run has failed). ``rot`` is shaded (the CoP held on its edge stays
     visible) and ``foot`` drawn as grey lines [m]; legends sit outside the axes. ``formats``: see
     :func:`save`."""
-    with plt.rc_context(STYLE):
-        fig, (ax_tau, ax_cop) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 6.2))
+    with matplotlib.rc_context(STYLE):
+        fig, (ax_tau, ax_cop) = subplots(2, 1, sharex=True, figsize=(6.4, 6.2))
         cop_seen, tau_seen = [], []
         for tr in trajectories:
             color = strategy_color(tr.strategy, [t.strategy for t in trajectories])

@@ -71,16 +71,15 @@ def _legend(fig, ax, reasons: set[str]) -> None:
 
 
 def _figure(key: str, rows: list[dict], values: list, others: list[str]):
-    from matplotlib.figure import Figure
-
-    from .plots import strategy_order
+    from .plots import strategy_order, subplots
 
     groups = _panels(rows, key, others)
     contexts = sorted(groups, key=repr)[:MAX_PANELS]
     ncols = min(len(contexts), 3)
     nrows = math.ceil(len(contexts) / ncols)
-    fig = Figure(figsize=(4.6 * ncols + 1.6, 3.4 * nrows), layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    fig, axes = subplots(nrows, ncols, figsize=(4.6 * ncols + 1.6, 3.4 * nrows), squeeze=False)
+    fig.set_layout_engine("constrained")
+    axes = axes.ravel()
     where, labels = _positions(values)
     order = strategy_order({r["strategy"] for r in rows})
     reasons: set[str] = set()
@@ -101,7 +100,9 @@ def _figure(key: str, rows: list[dict], values: list, others: list[str]):
 
 def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """The sweep figures of a study (none without ``sweep``): one per swept key, see the module docstring."""
-    from .plots import save
+    import matplotlib
+
+    from .plots import STYLE, save
 
     sweep = manifest.get("sweep") or {}
     rows = [r for r in tables.get("bounds") or [] if r.get("task_status") == "ok" and not r.get("locked")]
@@ -111,6 +112,7 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     for key, values in sweep.items():
-        fig = _figure(key, rows, values, [k for k in sweep if k != key])
-        written += save(fig, folder / f"sweep_{re.sub(r'[^A-Za-z0-9_.=-]', '_', key)}")
+        with matplotlib.rc_context(STYLE):
+            fig = _figure(key, rows, values, [k for k in sweep if k != key])
+            written += save(fig, folder / f"sweep_{re.sub(r'[^A-Za-z0-9_.=-]', '_', key)}")
     return written

@@ -4,7 +4,7 @@
 * :mod:`.errors`: validation errors as key paths (``bounds.tol: must be > 0 kg m/s``);
 * :mod:`.load`: reading a file safely, robot resolution, the checks across keys (:mod:`.checks`);
 * :mod:`.sweep`: the swept points of a study with ``sweep:``;
-* :mod:`.plan`: the task plan (:class:`balance_opt.runner.Spec` s);
+* :mod:`.planning`: the task plan (:class:`balance_opt.runner.Spec` s);
 * :mod:`.columns`, :mod:`.tables`: the declared columns of every result table, their writer and reader;
 * :mod:`.manifest`, :mod:`.draw`, :mod:`.run`: manifests, figures and the orchestration of a run.
 
@@ -15,16 +15,19 @@ any work starts, splits it into tasks, runs them, and writes under DIR ``tasks/<
 ``figures/``. ``balance-opt plot DIR`` redraws every figure from the tables and manifest alone.
 """
 
-from .base import FIGURE_NAMES, MAX_TASKS
-from .checks import check_plan
-from .columns import SCHEMAS, TABLES
-from .errors import ConfigError
-from .load import LoadedConfig, LoadedStudy, load_config
-from .plan import plan
-from .run import run_config
-from .schema import StudyConfig, SuiteConfig
-from .tables import read_csv, read_study, write_tables
+from importlib import import_module
 
-__all__ = ["FIGURE_NAMES", "MAX_TASKS", "SCHEMAS", "TABLES", "ConfigError", "LoadedConfig", "LoadedStudy",
-           "StudyConfig", "SuiteConfig", "check_plan", "load_config", "plan", "read_csv", "read_study", "run_config",
-           "write_tables"]
+# Names exported lazily (PEP 562): importing balance_opt.study.columns (the figures do) loads no schema.
+_EXPORTS = {
+    "FIGURE_NAMES": "base", "MAX_TASKS": "base", "check_plan": "checks", "SCHEMAS": "columns", "TABLES": "columns",
+    "ConfigError": "errors", "LoadedConfig": "load", "LoadedStudy": "load", "load_config": "load", "plan": "planning",
+    "run_config": "run", "StudyConfig": "schema", "SuiteConfig": "schema", "read_csv": "tables",
+    "read_study": "tables", "write_tables": "tables",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module 'balance_opt.study' has no attribute {name!r}")

@@ -84,10 +84,19 @@ class Table:
                 return col.kind
         raise ValueError(f"table {self.name}: column {name!r} is not declared (written by another version?)")
 
+    def family(self, fmt: str) -> PerIndex:
+        return next(c for c in self.columns if isinstance(c, PerIndex) and fmt in c.fmts)
+
     def names(self, fmt: str, n: int) -> list[str]:
         """The names of the per-link or per-joint columns written ``fmt`` (``q{}``) for ``n`` links."""
-        family = next(c for c in self.columns if isinstance(c, PerIndex) and fmt in c.fmts)
-        return family.names(n, fmt)
+        return self.family(fmt).names(n, fmt)
+
+    def links(self, fmt: str, row: dict) -> int:
+        """The number of links n whose columns ``fmt`` a row (of this table, as read) holds, non-empty."""
+        family, n = self.family(fmt), 0
+        while all(row.get(name) is not None for name in family.names(n + 1, fmt)):
+            n += 1
+        return n
 
 
 def _cols(*names: str, kind: str = "float", unit: str = "") -> tuple[Column, ...]:

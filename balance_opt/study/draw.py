@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 # The modules whose code draws a study's figures (their source enters the figures digest).
-DRAWING_MODULES = ("figures", "plots", "mapplots", "animate", "sweepplots")
+DRAWING_MODULES = ("figures", "plots", "mapplots", "animate", "rows", "sweepplots")
 
 
 def figures_digest(manifest: dict, tables: dict) -> str:
@@ -58,7 +58,7 @@ def point_views(manifest: dict, tables: dict) -> list[tuple[str, dict, dict]]:
 
 def study_numbers(manifest: dict, tables: dict) -> dict:
     """The headline numbers of a study (``numbers.json``); of a swept study, those of every point."""
-    from ..figures import headline_numbers
+    from ..comparison import headline_numbers
 
     if not manifest.get("points"):
         return headline_numbers(tables, manifest)
@@ -69,7 +69,9 @@ def study_numbers(manifest: dict, tables: dict) -> dict:
 
 def _draw_view(folder: Path, sub: str, manifest: dict, tables: dict, log) -> list[Path]:
     """The paper figures, maps and animations of one view into ``folder/figures/sub``."""
-    from ..figures import draw, draw_animations, draw_maps
+    from ..animate import draw_animations
+    from ..figures import draw
+    from ..mapplots import draw_maps
 
     into = folder / "figures" / sub if sub else folder / "figures"
     if sub:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -247,14 +246,8 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
 
 
 def _reach(robot) -> tuple[float, float]:
-    """The CoM heights [m] the robot reaches within its joint limits."""
-    return _reach_of(json.dumps(robot.to_dict(), sort_keys=True))
-
-
-@lru_cache(maxsize=32)
-def _reach_of(robot_json: str) -> tuple[float, float]:
+    """The robot's reachable CoM heights [m] (cached by :func:`balance_opt.poses.reachable_heights`)."""
     from ..dynamics import Model
-    from ..model import Robot
     from ..poses import reachable_heights
 
-    return reachable_heights(Model(Robot.from_dict(json.loads(robot_json), source="robot")))
+    return reachable_heights(Model(robot))

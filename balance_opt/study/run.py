@@ -15,7 +15,7 @@ from .checks import check_plan
 from .columns import TABLES
 from .draw import figures_of, study_numbers
 from .load import LoadedConfig, LoadedStudy
-from .plan import plan
+from .planning import plan
 from .tables import write_tables
 
 KINDS = ("pose", "bound", "trajectory", "map_row")
@@ -109,7 +109,7 @@ def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, c
 
 def _write_results(config: LoadedConfig, out: Path, store, per_study: dict, summary, common: dict, figures: bool,
                    log) -> dict:
-    from ..figures import write_comparison
+    from ..comparison import write_comparison
 
     log(f"writing tables{' and drawing figures' if figures else ''} of {len(config.studies)} stud"
         f"{'y' if len(config.studies) == 1 else 'ies'} ...")
