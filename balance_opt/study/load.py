@@ -3,7 +3,6 @@ and the checks across keys (:mod:`balance_opt.study.checks`), all before any wor
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
