@@ -26,13 +26,14 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .bounds import bounds_of
 from .dynamics import Model
 from .model import Robot
+from .options import number_fields
 from .simulate import Criteria, Settings, Simulator
 
 __all__ = ["MapError", "SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
@@ -91,7 +92,7 @@ def _reason_index(reason: str) -> int:
 
 
 def _criteria_fields() -> list[str]:
-    return [f.name for f in fields(Criteria) if f.type in ("float", float)]
+    return number_fields(Criteria)
 
 
 def _simulator(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria,

@@ -160,16 +160,17 @@ def _model(robot: dict):
 
 
 def _settings(d: dict):
-    from .simulate import Settings
+    """The integration settings of a task's inputs (keys of :class:`balance_opt.options.Settings`)."""
+    from .options import Settings
 
     return Settings(**d)
 
 
 def _criteria(d: dict):
-    from .simulate import Criteria
+    """The failure criteria of a task's inputs (keys of :class:`balance_opt.options.Criteria`;
+    ``cop_in_rot`` a list of strategy references)."""
+    from .options import Criteria
 
-    d = dict(d)
-    d["cop_in_rot"] = tuple(d.get("cop_in_rot", ("lqr",)))
     return Criteria(**d)
 
 

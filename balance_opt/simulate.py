@@ -23,7 +23,6 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, asdict
 
 import casadi as ca
@@ -32,6 +31,7 @@ import numpy as np
 from .control import LQR
 from .dynamics import Model
 from .feasibility import check_setpoint
+from .options import MAX_STEPS, Criteria, Settings  # noqa: F401  (the option sets, defined once)
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 from . import strategies
 
@@ -47,8 +47,6 @@ DT_ACCURACY_LIMIT = 5e-3
 # chunks over the first second (where most failures happen), then the rest in one call.
 HEAD_STEPS = 200
 HEAD_CHUNKS = 5
-# The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
-MAX_STEPS = 10_000_000
 
 
 def chunk_schedule(steps: int, chunk: int | None = None) -> list[int]:
@@ -62,78 +60,6 @@ def chunk_schedule(steps: int, chunk: int | None = None) -> list[int]:
     k = min(HEAD_CHUNKS, steps // HEAD_STEPS)
     rest = steps - k * HEAD_STEPS
     return [HEAD_STEPS] * k + ([rest] if rest else [])
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Integration settings: horizon [s], RK4 step dt [s], and an optional zero-order-hold
-    control period [s] (a multiple of dt; None evaluates the law continuously)."""
-
-    horizon: float = 4.0
-    dt: float = 1e-3
-    control_period: float | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("horizon", "dt", "control_period"):
-            v = getattr(self, name)
-            if v is None and name == "control_period":
-                continue
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(float(v)):
-                raise ValueError(f"{name} must be a finite number of seconds > 0, got {v!r}")
-        if not (self.dt > 0 and self.horizon > 0):
-            raise ValueError(f"horizon and dt must be > 0 s, got horizon={self.horizon}, dt={self.dt}")
-        steps = self.horizon / self.dt
-        if abs(steps - round(steps)) > 1e-6 * steps:
-            raise ValueError(f"horizon {self.horizon} s must be a whole number of steps dt={self.dt} s")
-        if self.control_period is not None:
-            k = self.control_period / self.dt
-            if self.control_period <= 0 or abs(k - round(k)) > 1e-6 * max(k, 1):
-                raise ValueError(
-                    f"control_period {self.control_period} s must be a positive multiple of dt={self.dt} s"
-                )
-        if steps > MAX_STEPS:
-            raise ValueError(f"horizon/dt = {self.horizon:g}/{self.dt:g} = {steps:.3g} RK4 steps per push; at most "
-                             f"{MAX_STEPS:.0e} are allowed (a shorter horizon or a larger dt)")
-
-    @property
-    def steps(self) -> int:
-        return int(round(self.horizon / self.dt))
-
-    @property
-    def hold_every(self) -> int:
-        return 0 if self.control_period is None else int(round(self.control_period / self.dt))
-
-
-@dataclass(frozen=True)
-class Criteria:
-    """What counts as surviving a push (see the module docstring); angles [rad], rates [rad/s], times [s]."""
-
-    cop_in_rot: tuple[str, ...] = ("lqr",)
-    fall_angle: float = math.pi / 2
-    lift_off: bool = True
-    alpha_range: bool = True
-    success: str = "final"
-    q_tol: float = 1e-2
-    dq_tol: float = 5e-2
-    window: float = 1.0
-    cop_tol: float = 1e-9
-
-    def __post_init__(self) -> None:
-        try:
-            names = tuple(strategies.get(s).name for s in self.cop_in_rot)
-        except strategies.StrategyError as exc:
-            raise ValueError(f"cop_in_rot: {exc}") from None
-        object.__setattr__(self, "cop_in_rot", names)
-        if self.success not in ("final", "window"):
-            raise ValueError(f"success must be 'final' or 'window', got {self.success!r}")
-        for name in ("fall_angle", "q_tol", "dq_tol", "window", "cop_tol"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(float(v)):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
-        if not (self.fall_angle > 0 and self.q_tol > 0 and self.dq_tol > 0 and self.window > 0):
-            raise ValueError("fall_angle, q_tol, dq_tol and window must be > 0")
 
 
 def consistency(settings: "Settings", criteria: "Criteria") -> tuple[list[str], list[str]]:

@@ -32,7 +32,7 @@ import subprocess
 import sys
 import warnings
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -40,6 +40,8 @@ import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from . import __version__
+from .exceptions import ConfigError
+from .options import Criteria, Settings
 
 __all__ = ["ConfigError", "StudyConfig", "SuiteConfig", "load_config", "plan", "run_config", "write_tables",
            "read_study", "add_study_arguments", "add_plot_arguments", "FIGURE_NAMES"]
@@ -67,10 +69,6 @@ def _builtin_strategies() -> list[str]:
 Strategy = Annotated[str, AfterValidator(_known_strategy)]
 FIGURE_NAMES = ("fig4a", "fig4b", "fig4c", "fig4d", "fig4e", "fig4f", "fig5", "fig6", "fig7a", "fig7b")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-
-
-class ConfigError(ValueError):
-    """A study file that cannot be run; the message names the file, the key and what is allowed."""
 
 
 # ===================================================================== schema
@@ -168,39 +166,10 @@ class BoundSettings(_Section):
         return v
 
 
-class SimulationSettings(_Section):
-    """Integration of one push: horizon [s], RK4 step [s], zero-order-hold period [s] or null."""
-
-    horizon: float = 4.0
-    dt: float = 1e-3
-    control_period: float | None = None
-
-    @model_validator(mode="after")
-    def _consistent(self) -> "SimulationSettings":
-        from .simulate import Settings
-
-        Settings(**self.model_dump())  # raises ValueError with the reason
-        return self
-
-
-class FailureCriteria(_Section):
-    """What counts as surviving a push (see :class:`balance_opt.simulate.Criteria`)."""
-
-    cop_in_rot: list[Strategy] = ["lqr"]
-    fall_angle: float = math.pi / 2
-    lift_off: bool = True
-    alpha_range: bool = True
-    success: Literal["final", "window"] = "final"
-    q_tol: float = 1e-2
-    dq_tol: float = 5e-2
-    window: float = 1.0
-
-    @model_validator(mode="after")
-    def _consistent(self) -> "FailureCriteria":
-        from .simulate import Criteria
-
-        Criteria(**(self.model_dump() | {"cop_in_rot": tuple(self.cop_in_rot)}))
-        return self
+# The integration settings and failure criteria of a study are the option sets of the Python API and
+# the CLI (balance_opt.options), with the same keys, defaults and checks.
+SimulationSettings = Settings
+FailureCriteria = Criteria
 
 
 class OptimiserSettings(_Section):
@@ -473,7 +442,7 @@ def _inner_section(annotation) -> type | None:
     """The _Section class inside an annotation such as ``list[PoseSpec] | None``."""
     import typing
 
-    if isinstance(annotation, type) and issubclass(annotation, _Section):
+    if isinstance(annotation, type) and (issubclass(annotation, _Section) or annotation in (Settings, Criteria)):
         return annotation
     for arg in typing.get_args(annotation):
         if (found := _inner_section(arg)) is not None:
@@ -481,12 +450,17 @@ def _inner_section(annotation) -> type | None:
     return None
 
 
+def _fields(cls: type) -> dict:
+    """The fields of a section (a pydantic model or an option set's pydantic dataclass)."""
+    return cls.model_fields if hasattr(cls, "model_fields") else cls.__pydantic_fields__
+
+
 def _section_at(root: type, loc: tuple) -> type | None:
     cls = root
     for part in loc:
         if isinstance(part, int) or cls is None:
             continue
-        field = cls.model_fields.get(part)
+        field = _fields(cls).get(part)
         if field is not None:
             cls = _inner_section(field.annotation)
     return cls
@@ -499,7 +473,7 @@ def _where(root: type, loc: tuple) -> str:
         if isinstance(part, int):
             out += f"[{part}]"
             continue
-        fields = cls.model_fields if cls is not None else {}
+        fields = _fields(cls) if cls is not None else {}
         if cls is not None and part not in fields and loc.index(part) < len(loc) - 1:
             continue  # a union or validator tag
         out += f".{part}" if out else str(part)
@@ -514,17 +488,18 @@ def _messages(exc: ValidationError, root: type) -> list[str]:
         loc = tuple(err["loc"])
         where = _where(root, loc)
         kind = err["type"]
-        if kind == "extra_forbidden":
+        if kind in ("extra_forbidden", "unexpected_keyword_argument"):
+            kind = "extra_forbidden"
             parent = _section_at(root, loc[:-1])
-            allowed = ", ".join(parent.model_fields) if parent is not None else "?"
+            allowed = ", ".join(_fields(parent)) if parent is not None else "?"
             msg = f"unknown key; allowed keys here: {allowed}"
         elif kind in ("value_error", "assertion_error"):
             msg = str(err["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
         elif kind == "literal_error":
             msg = "must be one of " + str(err.get("ctx", {}).get("expected", err["msg"]))
-        elif kind in ("model_type", "dict_type", "model_attributes_type"):
+        elif kind in ("model_type", "dict_type", "model_attributes_type", "dataclass_type"):
             parent = _section_at(root, loc)
-            keys = f" with the keys {', '.join(parent.model_fields)}" if parent is not None else ""
+            keys = f" with the keys {', '.join(_fields(parent))}" if parent is not None else ""
             msg = f"must be a mapping{keys}"
         elif kind in _TYPE_WORDS:
             msg = _TYPE_WORDS[kind]
@@ -756,11 +731,9 @@ def _reach(robot) -> tuple[float, float]:
 
 def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
     """The checks across settings and criteria that the CLI makes too (simulate.consistency)."""
-    from .simulate import Criteria, Settings, consistency
+    from .simulate import consistency
 
-    settings = Settings(**cfg.simulation.model_dump())
-    criteria = Criteria(**(cfg.criteria.model_dump() | {"cop_in_rot": tuple(cfg.criteria.cop_in_rot)}))
-    return consistency(settings, criteria)
+    return consistency(cfg.simulation, cfg.criteria)
 
 
 def _trajectory_bytes(steps: int, n: int = 3) -> float:
@@ -788,9 +761,7 @@ def _semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     problems = []
     labels = cfg.pose_labels
     if cfg.trajectories:  # a trajectory task holds every step of its push in memory
-        from .simulate import Settings
-
-        steps = Settings(**cfg.simulation.model_dump()).steps
+        steps = cfg.simulation.steps
         need = _trajectory_bytes(steps, n)
         have = _physical_memory()
         if have and need > have / 2:
@@ -872,8 +843,8 @@ def plan(study: LoadedStudy, prefix: str = "") -> list:
 
     cfg = study.config
     robot = study.robot.to_dict()
-    settings = cfg.simulation.model_dump()
-    criteria = cfg.criteria.model_dump()
+    settings = asdict(cfg.simulation)
+    criteria = asdict(cfg.criteria)
     # Task inputs name strategies so that a worker process can find them (a user file's
     # path, with a digest of the file so that editing it invalidates stored results).
     def ref(name: str) -> str:
