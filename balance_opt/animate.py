@@ -21,13 +21,14 @@ from matplotlib import animation  # noqa: E402
 from .dynamics import Model  # noqa: E402
 from .plots import STRATEGY_COLORS, STYLE, save, strategy_color  # noqa: E402
 from .simulate import Trajectory  # noqa: E402
+from .exceptions import ConfigError
 
 __all__ = ["AnimationError", "animate", "filmstrip"]
 
 GRF_SCALE = 1e-3  # m per N of the drawn ground reaction force
 
 
-class AnimationError(ValueError):
+class AnimationError(ConfigError):
     """An animation that cannot be written; the message says what to change."""
 
 

@@ -51,6 +51,7 @@ import numpy as np
 
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
+from .exceptions import ConfigError
 
 __all__ = ["Bounds", "Limit", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT", "REASONS"]
 
@@ -234,9 +235,9 @@ def _check_inputs(tol, guess, p_max, spread) -> None:
         try:
             f = float(v)
         except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a number, got {v!r}") from None
+            raise ConfigError(f"{name} must be a number, got {v!r}") from None
         if not math.isfinite(f):
-            raise ValueError(f"{name} must be a finite number, got {v!r}")
+            raise ConfigError(f"{name} must be a finite number, got {v!r}")
         return f
 
     tol, p_max, spread = number("tol", tol), number("p_max", p_max), number("spread", spread)
@@ -244,13 +245,13 @@ def _check_inputs(tol, guess, p_max, spread) -> None:
     for g in guesses:
         number("guess", g)
     if not tol > 0:
-        raise ValueError(f"tol must be > 0 kg m/s, got {tol}")
+        raise ConfigError(f"tol must be > 0 kg m/s, got {tol}")
     if not p_max > 0:
-        raise ValueError(f"p_max must be > 0 kg m/s, got {p_max}")
+        raise ConfigError(f"p_max must be > 0 kg m/s, got {p_max}")
     if not spread > 0:
-        raise ValueError(f"spread must be > 0, got {spread}")
+        raise ConfigError(f"spread must be > 0, got {spread}")
     if tol < MIN_RELATIVE_TOL * p_max:
-        raise ValueError(f"tol = {tol:g} kg m/s is below what double precision resolves for pushes up to p_max = "
+        raise ConfigError(f"tol = {tol:g} kg m/s is below what double precision resolves for pushes up to p_max = "
                          f"{p_max:g} kg m/s; it needs tol >= {MIN_RELATIVE_TOL * p_max:g} kg m/s")
 
 
@@ -268,7 +269,7 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``)."""
     _check_inputs(tol, guess, p_max, spread)
     if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     p_max = float(p_max)
     coarse = _coarse(sim) if method == "fast" else None
     if coarse is None:  # the reference path, or a simulator without a coarser step

@@ -11,6 +11,8 @@ from typing import Sequence
 import numpy as np
 
 from . import __version__
+from .exceptions import BalanceOptError, UsageError
+from .cli_options import add_option_arguments, options_from_args
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
@@ -20,10 +22,6 @@ EXIT_WRITE = 4  # results could not be written (a full disk, no permission); fin
 
 
 EXIT_LOST = 5  # the Dask scheduler was lost during the run; finished tasks are kept
-
-
-class UsageError(Exception):
-    """Bad command-line input; the message says what to change."""
 
 
 # ------------------------------------------------------------------ helpers
@@ -82,13 +80,9 @@ def _strategies(text: str) -> list:
 
 
 def _settings_and_criteria(args):
-    from .simulate import Criteria, Settings, consistency
+    from .simulate import consistency
 
-    try:
-        settings = Settings(horizon=args.horizon, dt=args.dt, control_period=args.control_period)
-        criteria = Criteria(success=args.success)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    settings, criteria = options_from_args(args)
     errors, warns = consistency(settings, criteria)
     if errors:
         raise UsageError("; ".join(errors) + " (--horizon, --success, --dt)")
@@ -134,12 +128,7 @@ def _add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
         p.add_argument("--allow-infeasible", action="store_true",
                        help="simulate a setpoint outside the joint limits or linear constraints, or with its CoM "
                             "outside the Region of Trust (refused by default)")
-    p.add_argument("--horizon", type=finite, default=4.0, help="simulated time after the push [s] [default: 4]")
-    p.add_argument("--dt", type=finite, default=1e-3, help="RK4 step [s] [default: 0.001]")
-    p.add_argument("--control-period", type=finite, default=None,
-                   help="zero-order-hold period of the default law [s], a multiple of --dt [default: continuous]")
-    p.add_argument("--success", choices=("final", "window"), default="final",
-                   help="success test: at rest at the horizon (final) or settled over the last second (window)")
+    add_option_arguments(p)  # --horizon, --dt, ..., --fall-angle, --cop-tol: every Settings and Criteria field
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
@@ -588,10 +577,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-    from .control import ControlError
-    from .model import RobotError
-    from .poses import PoseError
-    from .runner import SchedulerLost, StoreBusy, StoreError
+    from .runner import SchedulerLost, StoreError
 
     import signal
 
@@ -604,7 +590,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         old_term = None
     try:
         code = args.func(args)
-    except (UsageError, RobotError, ControlError, PoseError, ValueError, StoreBusy) as exc:
+    except BalanceOptError as exc:  # a deliberate error: one line; anything else is a bug (traceback)
         print(f"balance-opt {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except StoreError as exc:  # already explained with the resume line

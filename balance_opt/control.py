@@ -16,11 +16,12 @@ import numpy as np
 import scipy.linalg
 
 from .dynamics import Model, symbolic
+from .exceptions import SolverError
 
 __all__ = ["LQR", "ControlError", "linearise", "lqr_gain", "link_angle_map"]
 
 
-class ControlError(ValueError):
+class ControlError(SolverError):
     """A controller that cannot be designed; the message says why and what to change."""
 
 

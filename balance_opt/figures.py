@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .plots import STRATEGY_COLORS, STYLE, plot_trajectory, save, strategy_color, strategy_order  # noqa: E402
+from .exceptions import ConfigError
 
 __all__ = ["draw", "FIGURES", "headline_numbers", "write_comparison", "pose_name", "draw_maps", "draw_animations"]
 
@@ -156,7 +157,7 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     on its own foot, shifted along x, labelled with its CoM height), for any number of links."""
     labels = [lb for lb in _labels(tables) if _poses(tables, lb)]
     if not labels:
-        raise ValueError("no pose was optimised successfully")
+        raise ConfigError("no pose was optimised successfully")
     all_rows = [r for lb in labels for r in _poses(tables, lb)]
     heights = sorted({r["y_target"] for r in all_rows})
     foot, (lo, hi) = _foot(manifest), _rot(manifest)
@@ -257,7 +258,7 @@ def fig5(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """Torques, CoP and CoM x over time, one figure per (pose, height, push): the paper's Fig. 5."""
     trajs = _trajectories(tables)
     if not trajs:
-        raise ValueError("no sampled trajectory in the results")
+        raise ConfigError("no sampled trajectory in the results")
     written = []
     cases = sorted({(k[0], k[1], k[4]) for k in trajs if not k[3]}, key=lambda c: (c[0], c[1], -c[2]))
     several_heights = len({c[1] for c in cases}) > 1 or len({c[0] for c in cases}) > 1
@@ -304,7 +305,7 @@ def _locked_pose(tables: dict) -> str:
     for label in _labels(tables):
         if any(r["pose"] == label and r["locked"] for r in _ok(tables["bounds"])):
             return label
-    raise ValueError("no joint-locked bound in the results")
+    raise ConfigError("no joint-locked bound in the results")
 
 
 def fig7a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
@@ -328,7 +329,7 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     inflate; the total int tau^T tau dt is on the right. Bars grouped around one tick per height."""
     rows = [r for r in _ok(tables["outcomes"]) if r.get("push_from")]
     if not rows:
-        raise ValueError("no push_from outcome in the results")
+        raise ConfigError("no push_from outcome in the results")
     series: dict[tuple, list[dict]] = {}
     for r in rows:
         series.setdefault((r["strategy"], bool(r["locked"]), r["pose"]), []).append(r)
@@ -374,7 +375,7 @@ FIGURES: dict[str, Callable] = {"fig4a": fig4a, "fig4b": fig4b, "fig4c": fig4c, 
 def draw(name: str, tables: dict, manifest: dict, folder: str | Path) -> list[Path]:
     """Draw figure ``name`` of a study into ``folder``; returns the files written (PDF and PNG)."""
     if name not in FIGURES:
-        raise ValueError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
+        raise ConfigError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
     return FIGURES[name](tables, manifest, Path(folder))
 
 

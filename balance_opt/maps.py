@@ -35,6 +35,7 @@ from .dynamics import Model
 from .model import Robot
 from .options import number_fields
 from .simulate import Criteria, Settings, Simulator
+from .exceptions import ConfigError
 
 __all__ = ["MapError", "SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
 
@@ -42,7 +43,7 @@ __all__ = ["MapError", "SurvivalMap", "survival_map", "BasinSlice", "basin_slice
 REASONS = ("survived", "cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "other")
 
 
-class MapError(ValueError):
+class MapError(ConfigError):
     """A map request that cannot be run; the message says what to change."""
 
 

@@ -27,11 +27,12 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import yaml
+from .exceptions import ModelError
 
 __all__ = ["Link", "LinearConstraint", "Robot", "RobotError"]
 
 
-class RobotError(ValueError):
+class RobotError(ModelError):
     """A robot description that cannot be used; the message says what to fix."""
 
 

@@ -14,13 +14,13 @@ message names the field and what to change; :func:`build` turns it into an
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BeforeValidator, ConfigDict, Field, StrictBool, ValidationError, model_validator
 from pydantic.dataclasses import dataclass
+from pydantic.fields import FieldInfo
 
 from .exceptions import OptionError
 
@@ -122,10 +122,10 @@ class Criteria:
     cop_tol: Finite = Field(1e-9, description="the CoP may pass a RoT edge by this much before it counts [m]")
 
 
-def option_fields(cls: type) -> list[dataclasses.Field]:
-    """The fields of an option set (each with ``.name``, ``.default`` and the pydantic
-    ``FieldInfo`` whose ``description`` gives the unit)."""
-    return list(dataclasses.fields(cls))
+def option_fields(cls: type) -> dict[str, FieldInfo]:
+    """The fields of an option set in order: ``{name: FieldInfo}`` with ``.default``, ``.annotation``
+    and ``.description`` (the meaning and unit)."""
+    return dict(cls.__pydantic_fields__)
 
 
 def number_fields(cls: type) -> list[str]:

@@ -18,11 +18,12 @@ import numpy as np
 
 from .dynamics import Model, parameter_count, symbolic
 from .simulate import Simulator
+from .exceptions import ModelError
 
 __all__ = ["PushPointError", "push_point", "point_impulse", "PointPushSimulator"]
 
 
-class PushPointError(ValueError):
+class PushPointError(ModelError):
     """A push point that is not on the chain; the message gives the reachable heights."""
 
 

@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from .exceptions import ConfigError
 
 __all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "figure_paths", "joint_style",
            "plot_trajectory"]
@@ -65,7 +66,7 @@ def figure_paths(path: str | Path, formats: Sequence[str] | None = None) -> list
         stem, formats = path, list(formats or ["pdf", "png"])
     bad = [f for f in formats if f.lower().lstrip(".") not in FORMATS]
     if bad:
-        raise ValueError(f"figure formats must be among {', '.join(FORMATS)}, got {', '.join(map(str, bad))}")
+        raise ConfigError(f"figure formats must be among {', '.join(FORMATS)}, got {', '.join(map(str, bad))}")
     names = dict.fromkeys(f.lower().lstrip(".") for f in formats)
     return [stem.with_name(f"{stem.name}.{f}") for f in names]
 
@@ -79,7 +80,7 @@ def save(fig, path: str | Path, formats: Sequence[str] | None = None) -> list[Pa
     if not parent.exists():
         if not parent.parent.exists():
             plt.close(fig)
-            raise ValueError(f"cannot write {path}: the folder {parent.parent} does not exist")
+            raise ConfigError(f"cannot write {path}: the folder {parent.parent} does not exist")
         parent.mkdir()
     try:
         for out in outs:

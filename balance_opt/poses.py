@@ -53,6 +53,7 @@ from .control import ControlError
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
 from . import strategies as _strategies
+from .exceptions import SolverError
 
 __all__ = ["PoseError", "LocalOptimum", "PoseResult", "optimise_pose", "reachable_heights", "feasible_poses",
            "pose_bounds", "CRITERIA"]
@@ -61,7 +62,7 @@ CRITERIA = ("effort", "robust", "maximin")
 _IPOPT_QUIET = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
 
 
-class PoseError(ValueError):
+class PoseError(SolverError):
     """A pose problem that cannot be posed or solved; the message says what to change."""
 
 

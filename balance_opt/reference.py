@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 
 from .model import Robot
+from .exceptions import ConfigError
 
 __all__ = ["NumpyChain", "numpy_outcome", "numpy_bounds"]
 
@@ -91,7 +92,7 @@ class NumpyChain:
             elif strategy == "mnp":  # identity weights
                 tau = tau + a * (b - a @ tau) / (a @ a)
             else:
-                raise ValueError(f"the numpy baseline has no strategy {strategy!r} (lqr, atr, utr, mnp)")
+                raise ConfigError(f"the numpy baseline has no strategy {strategy!r} (lqr, atr, utr, mnp)")
         fy = free + gain @ tau
         ddq = scipy.linalg.lu_solve(lu, tau - h)
         return tau, ddq, -self.s1 * tau[0] / fy, fy, alpha

@@ -8,8 +8,12 @@ per chain layout (n, joint signs), strategy, step count and hold setting, and
 takes the setpoint, gain, Region of Trust, robot parameters, step size and fall
 angle at call time, so one library serves every pose, robot and locked model.
 
-Layout of the call-time parameter vector ``theta``:
-``q_ref (n) | K (n*2n, column-major) | tau_ref (n) | lo | hi | P (5n+1) | dt | fall | window_start | cop_tol``.
+The call-time parameter vector ``theta`` and the augmented state are each declared once,
+by name and size (:func:`theta_fields`, :meth:`Layout.fields`): :func:`pack_theta` packs
+``theta`` from keywords (a missing or unknown name is an error) and the step unpacks it by
+name from the same declaration. ``theta`` holds, in order: ``q_ref`` [rad] (n), ``K`` (n x 2n,
+column-major), ``tau_ref`` [N m] (n), ``lo``, ``hi`` [m] (the RoT edges), ``P`` (the robot's
+5n+1 parameters), ``dt`` [s], ``fall`` [rad], ``window_start`` [s], ``cop_tol`` [m].
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ from .compiled import compile_functions
 from .dynamics import parameter_count
 from .strategies import Strategy, law
 
-__all__ = ["SUMMARY", "DIAGNOSTICS", "Layout", "rollout_function", "pack_theta", "NEVER"]
+__all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "rollout_function", "theta_fields", "pack_theta",
+           "unpack_theta", "NEVER"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
@@ -46,37 +51,86 @@ DIAGNOSTICS = ("t", "cop", "cop_default", "fx", "fy", "mode", "alpha")
 
 
 @dataclass(frozen=True)
+class Fields:
+    """An ordered declaration of named segments ``((name, size), ...)`` of a flat vector."""
+
+    items: tuple[tuple[str, int], ...]
+
+    @property
+    def size(self) -> int:
+        return sum(k for _, k in self.items)
+
+    def slice(self, name: str) -> slice:
+        """The segment of ``name`` (a KeyError for an undeclared name)."""
+        start = 0
+        for field, k in self.items:
+            if field == name:
+                return slice(start, start + k)
+            start += k
+        raise KeyError(f"no field {name!r}; declared: {', '.join(f for f, _ in self.items)}")
+
+    def pack(self, values: dict) -> np.ndarray:
+        """The flat vector of ``values`` (one entry per declared name, each of its declared size)."""
+        names = [f for f, _ in self.items]
+        missing, unknown = set(names) - set(values), set(values) - set(names)
+        if missing or unknown:
+            raise TypeError(f"pack needs exactly the fields {', '.join(names)}; missing: "
+                            f"{', '.join(sorted(missing)) or '-'}, unknown: {', '.join(sorted(unknown)) or '-'}")
+        parts = []
+        for name, k in self.items:
+            v = np.ravel(np.asarray(values[name], dtype=float))
+            if v.size != k:
+                raise ValueError(f"field {name!r} has {v.size} values, declared {k}")
+            parts.append(v)
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def unpack(self, vector) -> dict:
+        """``{name: segment}`` of a flat vector (numpy or CasADi) of this declaration's size."""
+        return {name: vector[self.slice(name)] for name, _ in self.items}
+
+
+def theta_fields(n: int) -> Fields:
+    """The declaration of the call-time parameter vector of an n-link chain (module docstring)."""
+    return Fields((("q_ref", n), ("K", 2 * n * n), ("tau_ref", n), ("lo", 1), ("hi", 1),
+                   ("P", parameter_count(n)), ("dt", 1), ("fall", 1), ("window_start", 1), ("cop_tol", 1)))
+
+
+@dataclass(frozen=True)
 class Layout:
-    """Index bookkeeping of the augmented state for an n-link chain."""
+    """The augmented state of an n-link chain, declared by name: x = (q, dq) (2n), the
+    :data:`SUMMARY` scalars, ``peak_tau`` (n) and, with a hold, ``held_tau`` (n)."""
 
     n: int
     hold: bool
+
+    @property
+    def fields(self) -> Fields:
+        n = self.n
+        return Fields((("x", 2 * n), *((name, 1) for name in SUMMARY), ("peak_tau", n),
+                       ("held_tau", n if self.hold else 0)))
 
     @property
     def nx(self) -> int:
         return 2 * self.n
 
     def index(self, name: str) -> int:
-        return self.nx + SUMMARY.index(name)
+        return self.fields.slice(name).start
 
     @property
     def peak_tau(self) -> slice:
-        start = self.nx + len(SUMMARY)
-        return slice(start, start + self.n)
+        return self.fields.slice("peak_tau")
 
     @property
     def held_tau(self) -> slice:
-        start = self.nx + len(SUMMARY) + self.n
-        return slice(start, start + (self.n if self.hold else 0))
+        return self.fields.slice("held_tau")
 
     @property
     def size(self) -> int:
-        return self.nx + len(SUMMARY) + self.n * (2 if self.hold else 1)
+        return self.fields.size
 
     @property
     def theta_size(self) -> int:
-        n = self.n
-        return n + 2 * n * n + n + 2 + parameter_count(n) + 4
+        return theta_fields(self.n).size
 
     def initial(self, x0: np.ndarray) -> np.ndarray:
         """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B)."""
@@ -88,30 +142,21 @@ class Layout:
         return aug
 
 
-def pack_theta(q_ref, K, tau_ref, rot, P, dt, fall, window_start, cop_tol) -> np.ndarray:
-    """The call-time parameter vector (see the module docstring)."""
-    return np.concatenate([
-        np.ravel(q_ref), np.asarray(K, dtype=float).ravel(order="F"), np.ravel(tau_ref), np.ravel(rot),
-        np.ravel(P), [dt, fall, window_start, cop_tol],
-    ])
+def pack_theta(*, q_ref, K, rot, **rest) -> np.ndarray:
+    """The call-time parameter vector from its fields by name (:func:`theta_fields`): ``K`` as an
+    (n, 2n) gain matrix, ``rot`` = (lo, hi) [m]; every other field under its own name."""
+    K = np.asarray(K, dtype=float)
+    lo, hi = np.ravel(np.asarray(rot, dtype=float))  # the two RoT edges
+    values = {"q_ref": q_ref, "K": K.ravel(order="F"), "lo": lo, "hi": hi, **rest}
+    return theta_fields(np.size(q_ref)).pack(values)
 
 
-def _unpack(theta: ca.SX, n: int):
-    i = 0
-
-    def take(k):
-        nonlocal i
-        out = theta[i : i + k]
-        i += k
-        return out
-
-    q_ref = take(n)
-    K = ca.reshape(take(2 * n * n), n, 2 * n)
-    tau_ref = take(n)
-    lo, hi = take(1), take(1)
-    P = take(parameter_count(n))
-    dt, fall, window_start, cop_tol = take(1), take(1), take(1), take(1)
-    return q_ref, K, tau_ref, lo, hi, P, dt, fall, window_start, cop_tol
+def unpack_theta(theta, n: int) -> dict:
+    """``{name: segment}`` of a (symbolic or numeric) parameter vector, ``K`` reshaped to (n, 2n)."""
+    out = theta_fields(n).unpack(theta)
+    out["K"] = ca.reshape(out["K"], n, 2 * n) if isinstance(theta, (ca.SX, ca.MX, ca.DM)) \
+        else np.reshape(out["K"], (n, 2 * n), order="F")
+    return out
 
 
 def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int):
@@ -119,7 +164,9 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     L = Layout(n, hold_every > 0)
     aug = ca.SX.sym("aug", L.size)
     theta = ca.SX.sym("theta", L.theta_size)
-    q_ref, K, tau_ref, lo, hi, P, dt, fall, window_start, cop_tol = _unpack(theta, n)
+    th = unpack_theta(theta, n)
+    q_ref, K, tau_ref, lo, hi, P = (th[k] for k in ("q_ref", "K", "tau_ref", "lo", "hi", "P"))
+    dt, fall, window_start, cop_tol = (th[k] for k in ("dt", "fall", "window_start", "cop_tol"))
     x = aug[: 2 * n]
     get = {name: aug[L.index(name)] for name in SUMMARY}
     t = get["t"]

@@ -44,6 +44,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from . import __version__
+from .exceptions import BalanceOptError, UsageError
 
 __all__ = ["Spec", "Record", "TaskStore", "TaskFailure", "task_key", "code_fingerprint", "execute", "run",
            "make_executor", "RunSummary", "TASKS", "RESULT_SCHEMA", "result_problem", "checksum"]
@@ -73,7 +74,7 @@ class SchedulerLost(RuntimeError):
     """The Dask scheduler went away during a run: the run stops; finished tasks stay stored."""
 
 
-class StoreBusy(RuntimeError):
+class StoreBusy(BalanceOptError, RuntimeError):
     """Another live process holds the task store (the same --out)."""
 
 
@@ -539,11 +540,11 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
         try:
             from distributed import Client
         except ImportError:
-            raise ValueError("--scheduler needs Dask distributed: pip install 'balance-opt[dask]'") from None
+            raise UsageError("--scheduler needs Dask distributed: pip install 'balance-opt[dask]'") from None
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
-            raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+            raise UsageError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         nthreads = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
         executor = client.get_executor(pure=False)
         executor.balance_opt_alive = lambda: client.status == "running"  # read by run(): a lost scheduler
@@ -559,7 +560,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     if workers is None:
         workers = default_workers()
     if workers < 0:
-        raise ValueError(f"--workers must be >= 0 (0 runs the tasks in this process), got {workers}")
+        raise UsageError(f"--workers must be >= 0 (0 runs the tasks in this process), got {workers}")
     if workers == 0:
         ex = InlineExecutor()
         return ex, 1, "this process", lambda terminate=False: None

@@ -34,6 +34,7 @@ from .feasibility import check_setpoint
 from .options import MAX_STEPS, Criteria, Settings  # noqa: F401  (the option sets, defined once)
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 from . import strategies
+from .exceptions import ConfigError, ModelError
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint", "consistency",
            "DT_ACCURACY_LIMIT"]
@@ -54,7 +55,7 @@ def chunk_schedule(steps: int, chunk: int | None = None) -> list[int]:
     chunks and one long rest, or with ``chunk`` equal chunks of that many steps (and a remainder)."""
     if chunk is not None:
         if chunk < 1:
-            raise ValueError(f"chunk must be >= 1 step, got {chunk}")
+            raise ConfigError(f"chunk must be >= 1 step, got {chunk}")
         k, rest = divmod(steps, chunk)
         return [chunk] * k + ([rest] if rest else [])
     k = min(HEAD_CHUNKS, steps // HEAD_STEPS)
@@ -135,7 +136,7 @@ def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarr
     """The model and setpoint to simulate: the chain itself, or its joint-locked lump."""
     q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
     if not np.all(np.isfinite(q_ref)):
-        raise ValueError(f"the setpoint q_ref must be finite joint angles [rad], got {q_ref.tolist()}")
+        raise ModelError(f"the setpoint q_ref must be finite joint angles [rad], got {q_ref.tolist()}")
     if locked:
         return model.locked(q_ref), model.locked_pose(q_ref)
     return model, q_ref
@@ -198,8 +199,9 @@ class Simulator:
         n = self.model.n
         window_start = s.horizon - self.criteria.window
         self.theta = pack_theta(
-            self.q_ref, self.controller.K, self.controller.tau_ref, self.model.robot.rot, self.model.P,
-            s.dt, self.criteria.fall_angle, window_start, self.criteria.cop_tol,
+            q_ref=self.q_ref, K=self.controller.K, tau_ref=self.controller.tau_ref, rot=self.model.robot.rot,
+            P=self.model.P, dt=s.dt, fall=self.criteria.fall_angle, window_start=window_start,
+            cop_tol=self.criteria.cop_tol,
         )
         self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
@@ -232,7 +234,7 @@ class Simulator:
         """x0 = (q_ref, dq+) for each push, shape (B, 2n)."""
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         if not np.all(np.isfinite(pushes)):
-            raise ValueError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
+            raise ConfigError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
         dq = self.model.push(np.tile(self.q_ref, (len(pushes), 1)), pushes)
         return np.hstack([np.tile(self.q_ref, (len(pushes), 1)), dq])
 

@@ -45,6 +45,7 @@ from typing import ClassVar
 import casadi as ca
 
 from .dynamics import Symbolic, parameter_count, symbolic
+from .exceptions import ConfigError
 
 __all__ = [
     "Strategy", "Situation", "Adaptation", "LawOutputs", "StrategyError",
@@ -52,7 +53,7 @@ __all__ = [
 ]
 
 
-class StrategyError(ValueError):
+class StrategyError(ConfigError):
     """A strategy name, file or object that cannot be used; the message says what to change."""
 
 

@@ -1,0 +1,103 @@
+"""Command-line flags of the option sets, generated from their definitions in :mod:`balance_opt.options`.
+
+Every field of :class:`~balance_opt.options.Settings` and :class:`~balance_opt.options.Criteria`
+becomes one flag ``--field-name`` (dest ``field_name``) with the field's description (and
+unit) and default as its help: a real number takes a finite value, an optional one also
+``none``; a boolean is ``--name`` / ``--no-name``; a choice lists its values; a tuple of names is
+comma-separated. :func:`options_from_args` builds the option sets back from the parsed flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import typing
+from typing import Any
+
+from .exceptions import UsageError
+from .options import Criteria, Settings, build, option_fields
+
+__all__ = ["OPTION_SETS", "flag", "add_option_arguments", "options_from_args"]
+
+OPTION_SETS = (Settings, Criteria)
+_TITLES = {Settings: "integration settings", Criteria: "failure criteria"}
+
+
+def flag(name: str) -> str:
+    """The command-line flag of option field ``name``."""
+    return "--" + name.replace("_", "-")
+
+
+def _number(optional: bool):
+    def parse(text: str) -> float | None:
+        if optional and text.strip().lower() in ("none", "null"):
+            return None
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number{' or none' if optional else ''}, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+        return value
+
+    return parse
+
+
+def _names(text: str) -> tuple[str, ...]:
+    """A comma-separated list of names ('' or 'none': the empty list)."""
+    if text.strip().lower() in ("", "none"):
+        return ()
+    return tuple(s.strip() for s in text.split(",") if s.strip())
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, tuple):
+        return ",".join(value) or "none"
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return "none" if value is None else str(value)
+
+
+def _kind(ann) -> dict:
+    """argparse keywords (type/choices/action) of a field from its annotation."""
+    if ann is bool:
+        return {"action": argparse.BooleanOptionalAction}
+    if typing.get_origin(ann) is typing.Literal:
+        return {"choices": typing.get_args(ann)}
+    if typing.get_origin(ann) is tuple:
+        return {"type": _names, "metavar": "NAME,..."}
+    optional = type(None) in typing.get_args(ann)
+    return {"type": _number(optional), "metavar": "X"}
+
+
+def add_option_arguments(p: argparse.ArgumentParser) -> None:
+    """One flag per field of every option set, in an argument group per set."""
+    for cls in OPTION_SETS:
+        group = p.add_argument_group(_TITLES[cls])
+        for name, info in option_fields(cls).items():
+            group.add_argument(flag(name), dest=name, default=info.default,
+                               help=f"{info.description} [default: {_shown(info.default)}]".replace("%", "%%"),
+                               **_kind(info.annotation))
+
+
+def options_from_args(args: argparse.Namespace) -> tuple[Settings, Criteria]:
+    """(Settings, Criteria) from the parsed flags; a bad value is a :class:`UsageError` naming its flag."""
+    out = []
+    for cls in OPTION_SETS:
+        values = {name: getattr(args, name) for name in option_fields(cls)}
+        try:
+            out.append(build(cls, **values))
+        except ValueError as exc:
+            raise UsageError(_with_flags(str(exc), cls)) from None
+    return out[0], out[1]
+
+
+def _with_flags(message: str, cls: type) -> str:
+    """``dt: must be ...`` -> ``--dt: must be ...`` (field names at the start of a problem as flags)."""
+    parts = []
+    for part in message.split("; "):
+        head, sep, rest = part.partition(": ")
+        parts.append(f"{flag(head)}: {rest}" if sep and head in cls.__pydantic_fields__ else part)
+    return "; ".join(parts)
