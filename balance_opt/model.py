@@ -82,11 +82,6 @@ class LinearConstraint:
     min: float = 0.0
 
 
-_ROBOT_KEYS = {"name", "gravity", "foot", "rot", "links", "constraints", "source"}
-_LINK_KEYS = {"name", "mass", "inertia", "length", "com", "com_perp", "sign", "lower", "upper"}
-_CONSTRAINT_KEYS = {"coeffs", "min"}
-
-
 @dataclass(frozen=True)
 class Robot:
     """An n-link sagittal-plane humanoid model standing on a flat massless foot.
@@ -170,31 +165,36 @@ class Robot:
         return replace(self, rot=tuple(rot))
 
     # ------------------------------------------------------------ validation
+    @staticmethod
+    def _validate_link(where: str, i: int, link: "Link") -> None:
+        """The values of link i (1-based) of robot ``where``: finite, positive, CoM on the link, sign, limits."""
+        at = f"{where}, link {i}" + (f" ({link.name})" if link.name else "")
+        for attr in ("mass", "inertia", "length", "com", "com_perp", "lower", "upper"):
+            value = getattr(link, attr)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}")
+        if link.mass <= 0:
+            raise RobotError(f"{at}: mass must be > 0 kg, got {link.mass}")
+        if link.length <= 0:
+            raise RobotError(f"{at}: length must be > 0 m, got {link.length}")
+        if link.inertia < 0:
+            raise RobotError(f"{at}: inertia about the CoM must be >= 0 kg m^2, got {link.inertia}")
+        if not 0 <= link.com <= link.length:
+            raise RobotError(
+                f"{at}: CoM offset com={link.com} m lies outside the link; "
+                f"it must be between 0 and the length {link.length} m"
+            )
+        if link.sign not in (1, -1):
+            raise RobotError(f"{at}: sign must be +1 or -1, got {link.sign!r}")
+        if link.lower > link.upper:
+            raise RobotError(f"{at}: joint limits contradict: lower={link.lower} > upper={link.upper} rad")
+
     def _validate(self) -> None:
         where = f"robot {self.name!r}"
         if self.n < 1:
             raise RobotError(f"{where}: needs at least one link; 'links' is empty")
         for i, link in enumerate(self.links, start=1):
-            at = f"{where}, link {i}" + (f" ({link.name})" if link.name else "")
-            for attr in ("mass", "inertia", "length", "com", "com_perp", "lower", "upper"):
-                value = getattr(link, attr)
-                if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                    raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}")
-            if link.mass <= 0:
-                raise RobotError(f"{at}: mass must be > 0 kg, got {link.mass}")
-            if link.length <= 0:
-                raise RobotError(f"{at}: length must be > 0 m, got {link.length}")
-            if link.inertia < 0:
-                raise RobotError(f"{at}: inertia about the CoM must be >= 0 kg m^2, got {link.inertia}")
-            if not 0 <= link.com <= link.length:
-                raise RobotError(
-                    f"{at}: CoM offset com={link.com} m lies outside the link; "
-                    f"it must be between 0 and the length {link.length} m"
-                )
-            if link.sign not in (1, -1):
-                raise RobotError(f"{at}: sign must be +1 or -1, got {link.sign!r}")
-            if link.lower > link.upper:
-                raise RobotError(f"{at}: joint limits contradict: lower={link.lower} > upper={link.upper} rad")
+            self._validate_link(where, i, link)
         if len(self.foot) != 2 or not self.foot[0] < 0 < self.foot[1]:
             raise RobotError(
                 f"{where}: foot must be [x_heel, x_toe] with x_heel < 0 < x_toe (the ankle is at 0), got {list(self.foot)}"
@@ -306,37 +306,15 @@ class Robot:
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "robot description") -> "Robot":
-        if not isinstance(data, dict):
-            raise RobotError(f"{source}: expected a mapping with keys {sorted(_ROBOT_KEYS)}, got {type(data).__name__}")
-        unknown = set(data) - _ROBOT_KEYS
-        if unknown and "links" not in data:  # not a robot file at all: say so without echoing its content
-            raise RobotError(f"{source}: not a robot description (no 'links' key); a robot file is a mapping "
-                             f"with keys {sorted(_ROBOT_KEYS)}")
-        if unknown:
-            raise RobotError(f"{source}: unknown key(s) {sorted(str(k)[:40] for k in unknown)[:10]}; "
-                             f"allowed keys are {sorted(_ROBOT_KEYS)}")
-        if "links" not in data:
-            raise RobotError(f"{source}: missing key 'links' (a list of links from the ankle upward)")
-        raw_links = data["links"]
-        if not isinstance(raw_links, list) or not raw_links:
-            raise RobotError(f"{source}: 'links' must be a non-empty list of link mappings")
-        links = []
-        for i, raw in enumerate(raw_links, start=1):
-            if not isinstance(raw, dict):
-                raise RobotError(f"{source}: links[{i}] must be a mapping with keys {sorted(_LINK_KEYS)}")
-            unknown = set(raw) - _LINK_KEYS
-            if unknown:
-                raise RobotError(f"{source}: links[{i}]: unknown key(s) {sorted(unknown)}; allowed are {sorted(_LINK_KEYS)}")
-            missing = {"mass", "inertia", "length", "com"} - set(raw)
-            if missing:
-                raise RobotError(f"{source}: links[{i}]: missing key(s) {sorted(missing)}")
-            kwargs = dict(raw)
-            kwargs["name"] = str(kwargs.get("name", ""))
-            links.append(Link(**kwargs))
+        from . import robot_schema
+
+        try:  # the file's layout (keys, lists, pairs); the values are checked by Link and Robot
+            parsed = robot_schema.parse(data, Link)
+        except ValueError as exc:
+            raise RobotError(f"{source}: {exc}") from None
+        links = [Link(**(entry.model_dump() | {"name": str(entry.name)})) for entry in parsed.links]
         constraints = []
         for j, raw in enumerate(data.get("constraints") or [], start=1):
-            if not isinstance(raw, dict) or set(raw) - _CONSTRAINT_KEYS or "coeffs" not in raw:
-                raise RobotError(f"{source}: constraints[{j}] must be a mapping {{coeffs: [...], min: value}}")
             try:
                 constraints.append(LinearConstraint(tuple(float(c) for c in raw["coeffs"]), float(raw.get("min", 0.0))))
             except (TypeError, ValueError):
@@ -347,9 +325,6 @@ class Robot:
         for key in ("name", "gravity", "foot", "rot", "source"):
             if key in data:
                 kwargs[key] = data[key]
-        for key in ("foot", "rot"):
-            if key in kwargs and (not isinstance(kwargs[key], (list, tuple)) or len(kwargs[key]) != 2):
-                raise RobotError(f"{source}: {key!r} must be a list of two numbers [x_min, x_max] in metres")
         try:
             return cls(**kwargs)
         except RobotError as exc:

@@ -1456,29 +1456,29 @@ def cmd_plot(args) -> None:
     folder = Path(args.results)
     path = folder / "manifest.json"
     if not path.exists():
-        raise ValueError(f"{folder}: no manifest.json here; give the output folder of a finished study "
+        raise ConfigError(f"{folder}: no manifest.json here; give the output folder of a finished study "
                          f"(balance-opt study FILE --out {folder})")
     try:
         manifest = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: not a readable manifest ({type(exc).__name__}); run the study again "
+        raise ConfigError(f"{path}: not a readable manifest ({type(exc).__name__}); run the study again "
                          f"(balance-opt study FILE --out {folder})") from None
     folders = [folder]
     if isinstance(manifest, dict) and manifest.get("kind") == "suite":
         names = manifest.get("studies")
         if not isinstance(names, list) or not all(isinstance(n, str) and _NAME.match(n) for n in names):
-            raise ValueError(f"{path}: 'studies' must list the suite's study folders by name (letters, digits, "
+            raise ConfigError(f"{path}: 'studies' must list the suite's study folders by name (letters, digits, "
                              f"'_', '-', '.'; no paths): the manifest is damaged")
         folders = [folder / n for n in names]
     root = folder.resolve()
     for f in folders:
         if f.resolve() != root and root not in f.resolve().parents:
-            raise ValueError(f"{path}: study folder {f.name!r} lies outside {folder}; the manifest is damaged")
+            raise ConfigError(f"{path}: study folder {f.name!r} lies outside {folder}; the manifest is damaged")
     missing = [f / "manifest.json" for f in folders if not (f / "manifest.json").is_file()]
     missing += [f / "tables" / f"{n}.csv" for f in folders for n in TABLES if not (f / "tables" / f"{n}.csv").is_file()]
     if missing:
         config = manifest.get("config_file") if isinstance(manifest, dict) else None
-        raise ValueError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "
+        raise ConfigError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "
                          f"them (balance-opt study {config or 'FILE'} --out {folder}: finished tasks are reused)")
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     from .figures import headline_numbers, write_comparison
