@@ -35,7 +35,8 @@ def _number(optional: bool):
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a number{' or none' if optional else ''}, got {text!r}") from None
+            what = "a number or none" if optional else "a number"
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
         return value
