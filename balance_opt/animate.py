@@ -21,12 +21,14 @@ from .rows import pose_name, strategy_order
 from .rows import trajectories as table_trajectories
 from .simulate import Trajectory
 
+from .exceptions import ConfigError
+
 __all__ = ["AnimationError", "animate", "filmstrip", "draw_animations"]
 
 GRF_SCALE = 1e-3  # m per N of the drawn ground reaction force
 
 
-class AnimationError(ValueError):
+class AnimationError(ConfigError):
     """An animation that cannot be written; the message says what to change."""
 
 
