@@ -372,7 +372,8 @@ def cmd_robot_from_urdf(args) -> None:
     import yaml
 
     from .model import LinearConstraint
-    from .urdf import check_against_pinocchio, robot_from_urdf
+    from .urdf import robot_from_urdf
+    from .urdf_check import check_against_pinocchio
 
     chain = [tuple(j for j in entry.split("+") if j) for entry in args.joint]
     pose = {}
