@@ -19,6 +19,8 @@ import threading
 import time
 from concurrent.futures.process import BrokenProcessPool
 
+from .exceptions import UsageError
+
 __all__ = [
     "Backend",
     "BrokenProcessPool",
@@ -164,11 +166,11 @@ class DaskBackend(Backend):
         try:
             from distributed import Client
         except ImportError:
-            raise ValueError("--scheduler needs Dask distributed: pip install 'balance-opt[dask]'") from None
+            raise UsageError("--scheduler needs Dask distributed: pip install 'balance-opt[dask]'") from None
         try:
             self.client = Client(address, timeout="20s")
         except (OSError, TimeoutError) as exc:
-            raise ValueError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+            raise UsageError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
         info = self.client.scheduler_info().get("workers", {})
         self.workers = max(sum(w.get("nthreads", 1) for w in info.values()), 1)
         self.description = f"dask {address}"
@@ -190,11 +192,11 @@ class DaskBackend(Backend):
 
 def make_backend(workers: int | None = None, scheduler: str | None = None) -> Backend:
     """A Dask backend for ``scheduler``, else ``workers`` local processes (default: every core;
-    0: this process). Raises ValueError with what to change for a bad choice."""
+    0: this process). Raises UsageError with what to change for a bad choice."""
     if scheduler:
         return DaskBackend(scheduler)
     if workers is None:
         workers = default_workers()
     if workers < 0:
-        raise ValueError(f"--workers must be >= 0 (0 runs the tasks in this process), got {workers}")
+        raise UsageError(f"--workers must be >= 0 (0 runs the tasks in this process), got {workers}")
     return InlineBackend() if workers == 0 else LocalPool(workers)

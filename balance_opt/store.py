@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from .exceptions import BalanceOptError
+
 __all__ = [
     "RECORD_FORMAT",
     "StoreBusy",
@@ -39,7 +41,7 @@ class StoreError(OSError):
     """The task store cannot be written (a full disk, no permission): the run stops, finished tasks stay."""
 
 
-class StoreBusy(RuntimeError):
+class StoreBusy(BalanceOptError, RuntimeError):
     """Another live process holds the task store (the same --out)."""
 
 

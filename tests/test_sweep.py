@@ -99,7 +99,7 @@ def test_a_rerun_of_a_sweep_reuses_every_task_and_plot_redraws_its_figures(swept
     ("criteria.fal_angle: [1, 2]", "sweep.criteria.fal_angle: criteria has no key 'fal_angle' (its keys: cop_in_rot"),
     ("robot.links[5].mass: [1, 2]", "sweep.robot.links[5].mass: no entry [5] in robot.links (a list of 3)"),
     ("criteria.fall_angle: 3", "sweep.criteria.fall_angle: must be a non-empty list of values"),
-    ("criteria.fall_angle: [1.0, -1.0]", "sweep at criteria.fall_angle=-1.0: criteria: fall_angle"),
+    ("criteria.fall_angle: [1.0, -1.0]", "sweep at criteria.fall_angle=-1.0: criteria.fall_angle: must be > 0"),
     ("robot.links[0].mass: [8, -1]", "sweep at robot.links[0].mass=-1: robot:"),
     ("robot.rot: [0.1]", "sweep.robot.rot: is a list, not a single value; sweep one entry at a time: robot.rot[0]"),
     ("out: [a]", "sweep.out: 'out' cannot be swept"),

@@ -14,11 +14,9 @@ from .schema import StudyConfig
 
 def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
     """The checks across settings and criteria that the CLI makes too (simulate.consistency)."""
-    from ..simulate import Criteria, Settings, consistency
+    from ..simulate import consistency
 
-    settings = Settings(**cfg.simulation.model_dump())
-    criteria = Criteria(**(cfg.criteria.model_dump() | {"cop_in_rot": tuple(cfg.criteria.cop_in_rot)}))
-    return consistency(settings, criteria)
+    return consistency(cfg.simulation, cfg.criteria)
 
 
 def _trajectory_bytes(steps: int, n: int = 3) -> float:
@@ -46,9 +44,7 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     problems = []
     labels = cfg.pose_labels
     if cfg.trajectories:  # a trajectory task holds every step of its push in memory
-        from ..simulate import Settings
-
-        steps = Settings(**cfg.simulation.model_dump()).steps
+        steps = cfg.simulation.steps
         need = _trajectory_bytes(steps, n)
         have = _physical_memory()
         if have and need > have / 2:

@@ -13,6 +13,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from ..exceptions import ConfigError
+
 __all__ = ["Column", "PerIndex", "Table", "TABLES", "SCHEMAS", "parse_cell", "sweep_columns"]
 
 TYPES = ("float", "int", "bool", "str")
@@ -78,11 +80,12 @@ class Table:
         return [c.name for c in sweep] + [name for col in self.columns for name in col.names(n)]
 
     def kind_of(self, name: str, sweep: tuple[Column, ...] = ()) -> str:
-        """The declared type of column ``name``; ValueError for a column this table does not declare."""
+        """The declared type of column ``name``; ConfigError for a column this table does not declare."""
         for col in (*sweep, *self.columns):
             if col.name == name if isinstance(col, Column) else col.matches(name):
                 return col.kind
-        raise ValueError(f"table {self.name}: column {name!r} is not declared (written by another version?)")
+        raise ConfigError(f"table {self.name}: column {name!r} is not declared (written by another version? run "
+                          f"the study again to rewrite its tables)")
 
     def family(self, fmt: str) -> PerIndex:
         return next(c for c in self.columns if isinstance(c, PerIndex) and fmt in c.fmts)

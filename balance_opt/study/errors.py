@@ -8,11 +8,11 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from ..exceptions import ConfigError
+from ..options import Criteria, Settings
 from .base import Section
 
-
-class ConfigError(ValueError):
-    """A study file that cannot be run; the message names the file, the key and what is allowed."""
+__all__ = ["ConfigError", "messages", "raise_problems"]
 
 
 _TYPE_WORDS = {
@@ -26,7 +26,7 @@ _TYPE_WORDS = {
 def _inner_section(annotation) -> type | None:
     """The Section class inside an annotation such as ``list[PoseSpec] | None``."""
 
-    if isinstance(annotation, type) and issubclass(annotation, Section):
+    if isinstance(annotation, type) and (issubclass(annotation, Section) or annotation in (Settings, Criteria)):
         return annotation
     for arg in typing.get_args(annotation):
         if (found := _inner_section(arg)) is not None:
@@ -34,12 +34,17 @@ def _inner_section(annotation) -> type | None:
     return None
 
 
+def _fields(cls: type) -> dict:
+    """The fields of a section (a pydantic model or an option set's pydantic dataclass)."""
+    return cls.model_fields if hasattr(cls, "model_fields") else cls.__pydantic_fields__
+
+
 def _section_at(root: type, loc: tuple) -> type | None:
     cls = root
     for part in loc:
         if isinstance(part, int) or cls is None:
             continue
-        field = cls.model_fields.get(part)
+        field = _fields(cls).get(part)
         if field is not None:
             cls = _inner_section(field.annotation)
     return cls
@@ -52,7 +57,7 @@ def _where(root: type, loc: tuple) -> str:
         if isinstance(part, int):
             out += f"[{part}]"
             continue
-        fields = cls.model_fields if cls is not None else {}
+        fields = _fields(cls) if cls is not None else {}
         if cls is not None and part not in fields and loc.index(part) < len(loc) - 1:
             continue  # a union or validator tag
         out += f".{part}" if out else str(part)
@@ -67,17 +72,18 @@ def messages(exc: ValidationError, root: type) -> list[str]:
         loc = tuple(err["loc"])
         where = _where(root, loc)
         kind = err["type"]
-        if kind == "extra_forbidden":
+        if kind in ("extra_forbidden", "unexpected_keyword_argument"):
+            kind = "extra_forbidden"
             parent = _section_at(root, loc[:-1])
-            allowed = ", ".join(parent.model_fields) if parent is not None else "?"
+            allowed = ", ".join(_fields(parent)) if parent is not None else "?"
             msg = f"unknown key; allowed keys here: {allowed}"
         elif kind in ("value_error", "assertion_error"):
             msg = str(err["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
         elif kind == "literal_error":
             msg = "must be one of " + str(err.get("ctx", {}).get("expected", err["msg"]))
-        elif kind in ("model_type", "dict_type", "model_attributes_type"):
+        elif kind in ("model_type", "dict_type", "model_attributes_type", "dataclass_type"):
             parent = _section_at(root, loc)
-            keys = f" with the keys {', '.join(parent.model_fields)}" if parent is not None else ""
+            keys = f" with the keys {', '.join(_fields(parent))}" if parent is not None else ""
             msg = f"must be a mapping{keys}"
         elif kind in _TYPE_WORDS:
             msg = _TYPE_WORDS[kind]

@@ -8,6 +8,7 @@ file so that editing it invalidates stored results).
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from typing import Any
 
 from .load import LoadedStudy
@@ -35,8 +36,8 @@ class _Planner:
         self.cfg = cfg = study.config
         self.prefix, self.meta = prefix, meta
         self.robot = study.robot.to_dict()
-        self.settings = cfg.simulation.model_dump()
-        self.criteria = cfg.criteria.model_dump()
+        self.settings = asdict(cfg.simulation)
+        self.criteria = asdict(cfg.criteria)
         self.criteria["cop_in_rot"] = [self.ref(s) for s in self.criteria["cop_in_rot"]]
         digests = {name: strategies.digest(strategies.get(name)) for name in strategies.names()}
         self.digests = {k: v for k, v in digests.items() if v}

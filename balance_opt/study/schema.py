@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from ..options import Criteria, Settings
 from .base import (
     FIGURE_NAMES,
     NAME,
@@ -93,39 +94,10 @@ class BoundSettings(Section):
         return v
 
 
-class SimulationSettings(Section):
-    """Integration of one push: horizon [s], RK4 step [s], zero-order-hold period [s] or null."""
-
-    horizon: float = 4.0
-    dt: float = 1e-3
-    control_period: float | None = None
-
-    @model_validator(mode="after")
-    def _consistent(self) -> "SimulationSettings":
-        from ..simulate import Settings
-
-        Settings(**self.model_dump())  # raises ValueError with the reason
-        return self
-
-
-class FailureCriteria(Section):
-    """What counts as surviving a push (see :class:`balance_opt.simulate.Criteria`)."""
-
-    cop_in_rot: list[Strategy] = ["lqr"]
-    fall_angle: float = math.pi / 2
-    lift_off: bool = True
-    alpha_range: bool = True
-    success: Literal["final", "window"] = "final"
-    q_tol: float = 1e-2
-    dq_tol: float = 5e-2
-    window: float = 1.0
-
-    @model_validator(mode="after")
-    def _consistent(self) -> "FailureCriteria":
-        from ..simulate import Criteria
-
-        Criteria(**(self.model_dump() | {"cop_in_rot": tuple(self.cop_in_rot)}))
-        return self
+# The integration settings and failure criteria of a study are the option sets of the Python API and
+# the CLI (balance_opt.options), with the same keys, defaults and checks.
+SimulationSettings = Settings
+FailureCriteria = Criteria
 
 
 class OptimiserSettings(Section):

@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ..exceptions import ConfigError
 from .columns import (
     OUTCOMES,
     POSES,
@@ -60,8 +61,18 @@ def read_csv(path: str | Path, table: Table | None = None, sweep: dict | None = 
     extra = sweep_columns(sweep)
     with open(path, newline="") as fh:
         reader = csv.DictReader(fh)
-        kinds = {name: table.kind_of(name, extra) for name in reader.fieldnames or []}
-        return [{k: parse_cell(v, kinds[k]) for k, v in row.items()} for row in reader]
+        try:
+            kinds = {name: table.kind_of(name, extra) for name in reader.fieldnames or []}
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+        rows = []
+        for i, row in enumerate(reader):
+            try:
+                rows.append({k: parse_cell(v, kinds[k]) for k, v in row.items()})
+            except (ValueError, KeyError, TypeError):
+                raise ConfigError(f"{path}: row {i + 1} does not fit the declared columns of table {table.name} "
+                                  f"(damaged? run the study again to rewrite its tables)") from None
+        return rows
 
 
 # ---------------------------------------------------------------------- rows
