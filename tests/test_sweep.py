@@ -129,3 +129,17 @@ def test_a_grid_plans_every_combination_and_shares_equal_tasks(tmp_path):
     poses = [s for s in specs if s.kind == "pose"]
     assert len(poses) == 6 and len({s.build({}).key() for s in poses}) == 2  # the fall angle is no input of a pose
     assert all(s.id.startswith(f"robot.links[0].mass={s.meta['sweep']['robot.links[0].mass']},") for s in specs)
+
+
+@pytest.mark.slow
+def test_a_sweep_runs_on_a_dask_cluster_to_the_same_tables(swept, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg, out, _ = swept
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        rc = main(["study", str(cfg), "--out", str(tmp_path / "dask"), "--scheduler", cluster.scheduler_address,
+                   "--no-progress", "--no-figures"])
+    assert rc == 0
+    for name in ("poses", "bounds"):
+        table = f"tables/{name}.csv"
+        assert (tmp_path / "dask" / table).read_text() == (out / table).read_text()
