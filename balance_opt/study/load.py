@@ -216,7 +216,7 @@ def _sweep(study: LoadedStudy) -> None:
     prefix = f"{study.path}: "
     for p in study.points:
         try:
-            p.study = _load_study(study.path, p.study)
+            p.study = _load_study(study.path, p.data)
         except ConfigError as exc:
             problems.append(f"sweep at {p.tag}: {str(exc).removeprefix(prefix)}")
     if problems:

@@ -31,10 +31,12 @@ _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 @dataclass
 class Point:
     """One swept point: its values (key -> value, in the order of ``sweep``), a tag naming it in
-    task ids and figure folders, and the validated study (a :class:`LoadedStudy`) at those values."""
+    task ids and figure folders, the study's config with those values set (``data``) and, once
+    validated, the study at those values (a :class:`balance_opt.study.load.LoadedStudy`)."""
 
     values: dict[str, Any]
     tag: str
+    data: dict
     study: Any = None
 
 
@@ -113,8 +115,8 @@ def _tag_value(v: Any) -> str:
 
 
 def points(sweep: dict[str, list], base: dict) -> list[Point]:
-    """Every combination of the swept values (the first key varies slowest), each with ``base``
-    (the study's resolved config, unchanged) copied and those values set in ``Point.study`` as data."""
+    """Every combination of the swept values (the first key varies slowest), each with a copy of
+    ``base`` (the study's resolved config, unchanged) with those values set (``Point.data``)."""
     keys = list(sweep)
     combos = list(itertools.product(*(sweep[k] for k in keys)))
     if len(combos) > MAX_POINTS:
