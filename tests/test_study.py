@@ -446,3 +446,22 @@ def test_a_store_of_an_older_record_format_is_named_once_and_not_reused(tmp_path
     said.clear()
     runner.run([], runner.TaskStore(old), workers=0, progress=False, log=said.append)
     assert said == []  # marked with the current format
+
+
+def test_tables_are_read_by_their_declared_column_types_never_guessed(tmp_path):
+    from balance_opt.study.columns import BOUNDS, TASKS
+
+    header = TASKS.header(3)
+    assert header == ["id", "kind", "class", "key", "status", "cached", "seconds", "reason"]
+    path = tmp_path / "tasks.csv"
+    path.write_text(",".join(header) + "\nbound:x,bound,bound,1e3,ok,false,2,12\n")
+    (row,) = read_csv(path)
+    assert row == {"id": "bound:x", "kind": "bound", "class": "bound", "key": "1e3", "status": "ok", "cached": False,
+                   "seconds": 2.0, "reason": "12"}  # a key or reason that looks like a number stays text
+    assert BOUNDS.header(2)[:4] == ["pose", "y_target", "x_com", "y_com"]
+    path.write_text(",".join(header + ["colour"]) + "\n" + "a," * len(header) + "red\n")
+    with pytest.raises(ConfigError, match=r"tasks.csv: table tasks: column 'colour' is not declared"):
+        read_csv(path)
+    path.write_text(",".join(header) + "\nbound:x,bound,bound,k,ok,maybe,2,\n")
+    with pytest.raises(ConfigError, match=r"row 1 does not fit the declared columns of table tasks"):
+        read_csv(path)
