@@ -28,6 +28,9 @@ def _panels(rows: list[dict], key: str, others: list[str]) -> dict[tuple, list[d
 
 def _positions(values: list) -> tuple[dict, list | None]:
     """x positions of swept values: the values themselves when they are numbers, else 0, 1, ..."""
+    from .study.columns import cell
+
+    values = [cell(v) for v in values]
     if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         return {v: float(v) for v in values}, None
     return {v: float(i) for i, v in enumerate(values)}, [str(v) for v in values]

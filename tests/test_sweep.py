@@ -101,7 +101,7 @@ def test_a_rerun_of_a_sweep_reuses_every_task_and_plot_redraws_its_figures(swept
     ("criteria.fall_angle: 3", "sweep.criteria.fall_angle: must be a non-empty list of values"),
     ("criteria.fall_angle: [1.0, -1.0]", "sweep at criteria.fall_angle=-1.0: criteria.fall_angle: must be > 0"),
     ("robot.links[0].mass: [8, -1]", "sweep at robot.links[0].mass=-1: robot:"),
-    ("robot.rot: [0.1]", "sweep.robot.rot: is a list, not a single value; sweep one entry at a time: robot.rot[0]"),
+    ("robot.rot: [0.1]", "sweep.robot.rot: is a list, not a single value; sweep one entry at a time (robot.rot[0]"),
     ("out: [a]", "sweep.out: 'out' cannot be swept"),
     ("bounds.tol: [0.1, 0.1]", "sweep.bounds.tol: lists a value twice"),
     ("criteria..x: [1]", "sweep.criteria..x: 'criteria..x' is not a key path"),
@@ -143,3 +143,22 @@ def test_a_sweep_runs_on_a_dask_cluster_to_the_same_tables(swept, tmp_path):
     for name in ("poses", "bounds"):
         table = f"tables/{name}.csv"
         assert (tmp_path / "dask" / table).read_text() == (out / table).read_text()
+
+
+@pytest.mark.slow
+def test_a_whole_list_can_be_swept_and_gives_the_tasks_of_its_entries(swept, tmp_path):
+    """robot.rot: [[heel, 0.12], [heel, 0.18]] is the sweep of robot.rot[1]: the same tasks, all reused."""
+    import shutil
+
+    cfg, out, _ = swept
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    lists = tmp_path / "lists.yaml"
+    lists.write_text(BASE + "sweep:\n  robot.rot: [[-0.04, 0.12], [-0.04, 0.18]]\n")
+    again = run_config(load_config(lists), out=copy, workers=0, progress=False, log=quiet, figures=False)
+    assert all(k["computed"] == 0 for k in again["timings"]["by_kind"].values())
+    _, tables = read_study(copy)
+    _, before = read_study(out)
+    assert [r["robot.rot"] for r in tables["bounds"]] == ["[-0.04,0.12]"] * 2 + ["[-0.04,0.18]"] * 2
+    assert [(r["p_plus"], r["p_minus"]) for r in tables["bounds"]] == [(r["p_plus"], r["p_minus"])
+                                                                       for r in before["bounds"]]

@@ -152,10 +152,18 @@ SCHEMAS: dict[str, Table] = {t.name: t for t in (POSES, BOUNDS, OUTCOMES, TRAJEC
 TABLES = tuple(SCHEMAS)
 
 
+def cell(value):
+    """A swept value as a table holds it: a list (a weight diagonal, a matrix) as its compact JSON text."""
+    import json
+
+    return json.dumps(value, separators=(",", ":")) if isinstance(value, list) else value
+
+
 def sweep_columns(sweep: dict | None) -> tuple[Column, ...]:
     """The columns of a study's swept keys (its ``sweep`` mapping, key -> values), typed by their values."""
     cols = []
     for key, values in (sweep or {}).items():
+        values = [cell(v) for v in values]
         if all(isinstance(v, bool) for v in values):
             kind = "bool"
         elif all(isinstance(v, int) and not isinstance(v, bool) for v in values):

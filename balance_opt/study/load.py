@@ -200,7 +200,7 @@ def _sweep(study: LoadedStudy) -> None:
     """The swept values and points of a study with ``sweep`` (each point validated as a study)."""
     from .sweep import points, sweep_values
 
-    base = study.config.model_dump(mode="python", exclude={"sweep"})
+    base = study.config.model_dump(mode="json", exclude={"sweep"})
     base["robot"] = study.robot.to_dict()
     problems, sweep = [], {}
     for key, values in study.config.sweep.items():

@@ -21,6 +21,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from .base import HeightRange
+from .columns import cell
 
 # Keys a sweep may not vary: they name the study, its outputs or the sweep itself.
 FIXED = ("study", "description", "out", "sweep", "figures", "user_strategies")
@@ -34,7 +35,7 @@ class Point:
     task ids and figure folders, the study's config with those values set (``data``) and, once
     validated, the study at those values (a :class:`balance_opt.study.load.LoadedStudy`)."""
 
-    values: dict[str, Any]
+    values: dict[str, Any]  # as the tables hold them (a list as its JSON text, see columns.cell)
     tag: str
     data: dict
     study: Any = None
@@ -81,6 +82,18 @@ def _scalar(v: Any) -> bool:
     return v is None or isinstance(v, (bool, int, float, str))
 
 
+def _finite(v: Any) -> bool:
+    """A value a sweep may set: a finite number, true/false, a string, null, or a list of finite numbers
+    (nested lists for a matrix)."""
+    if isinstance(v, list):
+        return bool(v) and all(isinstance(e, list) and _finite(e) or _number(e) for e in v)
+    return _scalar(v) and not (isinstance(v, float) and not math.isfinite(v))
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def sweep_values(key: str, values: Any, base: dict) -> list:
     """The checked values of one swept key (a list, or a {start, stop, step} range) against the
     study's resolved config ``base``; ValueError with what to change."""
@@ -91,9 +104,6 @@ def sweep_values(key: str, values: Any, base: dict) -> list:
     if isinstance(current, dict):
         raise ValueError(f"is a mapping, not a single value; sweep one of its keys: "
                          f"{', '.join(f'{key}.{k}' for k in current)}")
-    if isinstance(current, list):
-        raise ValueError(f"is a list, not a single value; sweep one entry at a time: {key}[0] ... "
-                         f"{key}[{len(current) - 1}]")
     if isinstance(values, dict):
         try:
             values = HeightRange.model_validate(values).values()
@@ -102,15 +112,21 @@ def sweep_values(key: str, values: Any, base: dict) -> list:
                              f"{values!r}") from None
     if not isinstance(values, list) or not values:
         raise ValueError(f"must be a non-empty list of values (or {{start, stop, step}}), got {values!r}")
+    if isinstance(current, list) and not all(isinstance(v, list) for v in values):
+        raise ValueError(f"is a list, not a single value; sweep one entry at a time ({key}[0] ... "
+                         f"{key}[{len(current) - 1}]) or give whole lists as the values")
     for i, v in enumerate(values):
-        if not _scalar(v) or (isinstance(v, float) and not math.isfinite(v)):
-            raise ValueError(f"[{i}] is {v!r}; each value must be a finite number, true/false, a string or null")
+        if not _finite(v):
+            raise ValueError(f"[{i}] is {v!r}; each value must be a finite number, true/false, a string, null "
+                             f"or a list of finite numbers")
     if len({repr(v) for v in values}) != len(values):
         raise ValueError(f"lists a value twice: {values}")
     return values
 
 
 def _tag_value(v: Any) -> str:
+    if isinstance(v, list):
+        return cell(v)
     return repr(v) if isinstance(v, float) else str(v).lower() if isinstance(v, bool) else str(v)
 
 
@@ -127,7 +143,8 @@ def points(sweep: dict[str, list], base: dict) -> list[Point]:
         for key, v in zip(keys, combo):
             _set(data, parse_key(key), v)
         values = dict(zip(keys, combo))
-        out.append(Point(values, ",".join(f"{k}={_tag_value(v)}" for k, v in values.items()), data))
+        tag = ",".join(f"{k}={_tag_value(v)}" for k, v in values.items())
+        out.append(Point({k: cell(v) for k, v in values.items()}, tag, data))
     return out
 
 
