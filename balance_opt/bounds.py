@@ -11,8 +11,8 @@ in one batch per round, every run at the reference step.
 ``method="fast"`` (the default) reaches the same guarantee with far fewer RK4 steps:
 
 1. *predict*: the same bracketing and bisection, to ``tol / 4``, with runs at a coarse
-   step (``COARSE_DT`` = 10 ms, the largest whole multiple of dt up to it that fits the
-   horizon and the hold period: a tenth of the steps). For a strategy that never adapts
+   step (``COARSE_DT`` = 20 ms, the largest whole multiple of dt up to it that fits the
+   horizon and the hold period: a twentieth of the steps). For a strategy that never adapts
    and fails where its CoP leaves the RoT (LQR), the push at which the CoP right after
    the push (t = 0+, the same at every step) reaches the RoT edge is found first, in
    closed form; where the reference step confirms it (below), that side needs no prediction;
@@ -22,6 +22,9 @@ in one batch per round, every run at the reference step.
    bracket (steps of tol, doubling) and bisect again at the reference step. A bound of 0
    that rests on the unpushed robot surviving is checked at the reference step, as is the
    unpushed robot whenever the coarse step says it fails (then the reference path runs).
+
+The outcomes of the reference step's runs are kept: a side's limit (below) is the outcome of
+its confirmed failing push, not a second run of it.
 
 So the fast bound, like the reference bound, is a push survived at the reference step with
 a push at most ``tol`` larger failed there; under the monotonicity assumption both paths
@@ -65,8 +68,8 @@ REASONS = {
 }
 
 METHODS = ("fast", "reference")
-COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
-COARSE_CHUNK = 100  # steps per call at the coarse step (1 s at 10 ms)
+COARSE_DT = 0.02  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
+COARSE_CHUNK = 50  # steps per call at the coarse step (1 s at 20 ms)
 COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION at the coarse step
 FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
 PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
@@ -207,16 +210,36 @@ def _unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:
                   limit_plus=limit, limit_minus=limit)
 
 
-def _limits(sim, sides: list[_Side]) -> tuple[dict[int, Limit], int]:
+def _limits(sim, sides: list[_Side], known: dict[float, object] | None = None) -> tuple[dict[int, Limit], int]:
     """Each side's :class:`Limit`: the outcome of its smallest failed push at ``sim``'s step
-    (one batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
+    (taken from ``known`` outcomes of that step where the push was run already, else one
+    batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
     if not isinstance(sim, Simulator):  # another oracle: it need only say survived or not
         return {+1: None, -1: None}, 0
+    known = known or {}
     failing = [s for s in sides if s.hi is not None]
-    outcomes = sim.outcomes([s.sign * s.hi for s in failing]) if failing else []
+    todo = [s for s in failing if s.sign * s.hi not in known]
+    outcomes = dict(zip([s.sign for s in todo], sim.outcomes([s.sign * s.hi for s in todo]) if todo else []))
     limits = {s.sign: Limit(None, "p_max") for s in sides}
-    limits |= {s.sign: Limit.of(o) for s, o in zip(failing, outcomes)}
-    return limits, len(failing)
+    limits |= {s.sign: Limit.of(outcomes.get(s.sign) or known[s.sign * s.hi]) for s in failing}
+    return limits, len(todo)
+
+
+class _Recorded:
+    """A Simulator whose :meth:`survives` keeps the :class:`Outcome` of every push it runs
+    (``known``, by push), so that a limit need not run its push again."""
+
+    def __init__(self, sim: Simulator):
+        self.sim = sim
+        self.known: dict[float, object] = {}
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+    def survives(self, pushes) -> np.ndarray:
+        outcomes = self.sim.outcomes(pushes)
+        self.known |= {o.push: o for o in outcomes}
+        return np.array([o.survived for o in outcomes], dtype=bool)
 
 
 def _steps(sim) -> int:
@@ -325,8 +348,8 @@ def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
 
 
 def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True) -> Bounds:
-    fine = sim.variant(sim.settings, FINE_CHUNK)
-    used = (coarse, fine)
+    fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
+    used = (coarse, fine.sim)
     steps0 = sum(_steps(v) for v in used)
 
     def steps() -> int:
@@ -335,7 +358,7 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, l
     notes: list[str] = []
     sims = 1
     if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
-        b = _reference(fine, tol, guess, p_max, check, spread, limits)
+        b = _reference(fine.sim, tol, guess, p_max, check, spread, limits)
         return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
     sides = _start(guess, tol, p_max, spread)
     sims += _predict(coarse, fine, sides, tol, p_max)
@@ -345,7 +368,7 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, l
     if any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived at the reference step
         sims += 1
         if not fine.survives([0.0])[0]:
-            return _unpushed_fails(fine, tol, sims - 1, "fast")
+            return _unpushed_fails(fine.sim, tol, sims - 1, "fast")
     result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
     if check:
@@ -355,7 +378,7 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, l
         notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
     lim: dict[int, Limit | None] = {+1: None, -1: None}
     if limits:
-        lim, extra = _limits(fine, sides)
+        lim, extra = _limits(fine.sim, sides, fine.known)
         sims += extra
     return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast",
                   lim[+1], lim[-1])

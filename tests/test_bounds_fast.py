@@ -153,14 +153,14 @@ def test_fast_bounds_are_the_reference_bounds(model, q_ref, strategy, locked, se
 
 
 def test_coarse_settings_keep_the_horizon_and_the_hold():
-    assert coarse_settings(Settings()) == Settings(dt=0.01)
+    assert coarse_settings(Settings()) == Settings(dt=0.02)
     assert coarse_settings(Settings(control_period=0.004)) == Settings(dt=0.004, control_period=0.004)
-    assert coarse_settings(Settings(horizon=4.0, dt=0.01)) is None  # no coarser step: the reference path
+    assert coarse_settings(Settings(horizon=4.0, dt=0.02)) is None  # no coarser step: the reference path
     assert coarse_settings(Settings(horizon=0.999, dt=0.001)).dt == pytest.approx(0.009)
 
 
 def test_a_simulator_without_a_coarser_step_takes_the_reference_path():
-    sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr", Settings(dt=0.01))
+    sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr", Settings(dt=0.02))
     assert bounds_of(sim, tol=TOL).method == "reference"
 
 
