@@ -48,10 +48,11 @@ at the coarse step and reports a violation only once the reference step confirms
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, asdict, replace
+from dataclasses import dataclass, asdict, field, replace
 
 import numpy as np
 
+from .blas import single_threaded
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
 
@@ -115,6 +116,9 @@ class Bounds:
     method: str = "reference"
     limit_plus: Limit | None = None
     limit_minus: Limit | None = None
+    # fast path: per side (p+, p-) the reference-step bound's centre minus the coarse prediction's
+    # [kg m/s of |p|] (None where not predicted); pass it as ``shift`` at a nearby pose. Not stored.
+    offsets: tuple[float | None, float | None] | None = field(default=None, compare=False)
 
     @property
     def symmetric_cost(self) -> float:
@@ -128,6 +132,7 @@ class Bounds:
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d.pop("offsets")
         d["notes"] = list(self.notes)
         return d
 
@@ -149,6 +154,8 @@ class _Side:
     capped: bool = False
     done: bool = False  # found by other means (bracket confirmed at the reference step)
     zero_assumed: bool = False  # lo = 0 was set without a run at p = 0 (the unpushed robot survives)
+    shift: float = 0.0  # expected reference-step bound minus coarse prediction [kg m/s of |p|]
+    centre: float | None = None  # the coarse prediction's centre, once confirmed
 
     @property
     def label(self) -> str:
@@ -279,7 +286,7 @@ def _check_inputs(tol, guess, p_max, spread) -> None:
 
 def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, float] = 40.0,
               p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast",
-              limits: bool = True) -> Bounds:
+              limits: bool = True, shift: tuple[float | None, float | None] | None = None) -> Bounds:
     """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`
     and the module docstring for ``method``).
 
@@ -288,7 +295,10 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation).
     No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is reported as
     ``p_max`` with a note. ``limits`` runs the first failing push beyond each bound once more
-    (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``)."""
+    (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``).
+    ``shift`` (fast path): the expected offset of each side's bound at the reference step from
+    its coarse prediction, e.g. ``Bounds.offsets`` of a nearby pose; the confirmation is then
+    centred there (a good shift saves the repair runs; any shift gives the same bounds)."""
     _check_inputs(tol, guess, p_max, spread)
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -296,7 +306,7 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     coarse = _coarse(sim) if method == "fast" else None
     if coarse is None:  # the reference path, or a simulator without a coarser step
         return _reference(sim, tol, guess, p_max, check, spread, limits)
-    return _fast(sim, coarse, tol, guess, p_max, check, spread, limits)
+    return _fast(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
 
 
 def _reference(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:
@@ -347,7 +357,7 @@ def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
     return None if settings is None else sim.variant(settings, COARSE_CHUNK)
 
 
-def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True) -> Bounds:
+def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True, shift=None) -> Bounds:
     fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
     used = (coarse, fine.sim)
     steps0 = sum(_steps(v) for v in used)
@@ -361,6 +371,9 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, l
         b = _reference(fine.sim, tol, guess, p_max, check, spread, limits)
         return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
     sides = _start(guess, tol, p_max, spread)
+    for s, d in zip(sides, shift or (None, None)):
+        if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
+            s.shift = float(d)
     sims += _predict(coarse, fine, sides, tol, p_max)
     sims += _confirm(fine, sides, tol, p_max)
     notes += [_capped_note(s, p_max) for s in sides if s.capped]
@@ -380,8 +393,10 @@ def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, l
     if limits:
         lim, extra = _limits(fine.sim, sides, fine.known)
         sims += extra
+    offsets = tuple(None if s.centre is None or s.capped or s.hi is None else s.lo + 0.5 * tol - s.centre
+                    for s in sides)
     return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast",
-                  lim[+1], lim[-1])
+                  lim[+1], lim[-1], offsets)
 
 
 def _predict(coarse: Simulator, fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
@@ -405,8 +420,8 @@ def _confirm(sim: Simulator, sides: list[_Side], tol: float, p_max: float) -> in
         if s.capped:
             mags = [p_max]
         else:
-            centre = 0.5 * (s.lo + s.hi)
-            lo = max(centre - 0.5 * tol, 0.0)
+            s.centre = 0.5 * (s.lo + s.hi)
+            lo = max(s.centre + s.shift - 0.5 * tol, 0.0)
             mags = [lo, min(lo + tol, p_max)]
         trials += [(s, m) for m in mags]
     outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else []
@@ -514,5 +529,6 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float =
     ``method`` is ``"fast"`` (default) or ``"reference"`` (see the module docstring): both give
     the same bounds to within tol. An infeasible setpoint (outside the joint limits or linear
     constraints, or its CoM outside the RoT) is refused unless ``allow_infeasible``."""
-    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible)
+    with single_threaded():  # the LQR design's small solves
+        sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible)
     return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread, method=method)

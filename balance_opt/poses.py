@@ -1,4 +1,5 @@
-"""Pose optimisation (the paper's Section IV-A) with IPOPT and multistart.
+"""Pose optimisation (the paper's Section IV-A): least effort by IPOPT multistart, robust poses
+by a search on the height manifold.
 
 Every pose problem at a CoM height ``y_des`` [m] shares the constraints of Eq. (15):
 ``y_com(q) = y_des``, the robot's joint limits ``lower <= q <= upper`` and linear
@@ -14,29 +15,19 @@ Criteria:
 * ``robust``: the paper's ``J = (p+ + p-)^2``. J vanishes on a whole curve of poses
   at each height (every pose with symmetric bounds), so it is settled by the
   tie-break "largest min(p+, -p-)" among the poses with ``|p+ + p-| <= sym_tol``.
-  The search first maximises min(p+, -p-); where that optimum is symmetric it is
-  also the robust optimum (no symmetric pose can have a larger min(p+, -p-)),
-  otherwise IPOPT maximises p+ subject to ``|p+ + p-| <= sym_tol / 2`` from it.
 
-The bounds come from bisection of simulations, so they are piecewise constant on
-the scale of their tolerance. The robust criteria therefore use (i) bounds bisected
-to ``opt_tol`` (default 1e-3 kg m/s, warm-started from the last evaluation), (ii)
-forward differences with a step ``fd_step`` (default 5e-3 rad) that is large against
-``opt_tol`` / |grad|, inside IPOPT with a limited-memory Hessian, and (iii) a
-pre-scan: the candidate starts are evaluated first and IPOPT is run from the best
-``refine`` of them. The best pose evaluated anywhere is returned.
-
-With ``scan = N`` the robust criteria also evaluate a dense scan of the height manifold
-(N seeded space-filling poses projected onto it, another seed than the starts', and
-N / 10 more on each face where one joint sits on a limit) and
-return a *certificate*: the best scan pose's score beside the returned pose's. The
-returned pose is the best evaluated anywhere, so it matches or beats every scan pose;
-the certificate says by how much the search improved on the scan.
+The robust criteria (:mod:`balance_opt.robustpose`, :mod:`balance_opt.posesearch`) evaluate
+bounds bisected to ``opt_tol`` (default 1e-3 kg m/s) at the least-effort pose and ``starts``
+space-filling poses of the height manifold, then run a trust-region search on the manifold (on
+p+ and -p- separately, whose min has kinks; forward differences of step ``fd_step``, default
+5e-3 rad, also its smallest radius; at most ``max_iter`` iterations) from the best ``refine`` of
+them; the status says whether it converged. With ``scan = N`` they also
+evaluate a dense scan of the manifold (N poses, N / 10 more on each joint-limit face) and return a
+*certificate*: the scan's best score beside the returned pose's and the gap. The returned pose
+is the best evaluated anywhere, so it matches or beats every scan pose.
 """
 
 from __future__ import annotations
-
-import contextlib
 
 import dataclasses
 import math
@@ -49,7 +40,6 @@ import numpy as np
 from scipy.stats import qmc
 
 from .bounds import Bounds, bounds_of
-from .control import ControlError
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
 from . import strategies as _strategies
@@ -323,297 +313,43 @@ def _to_height(model: Model, q: np.ndarray, y_des: float, iterations: int = 4) -
     return q
 
 
-class _BoundsAt:
-    """Memoised perturbation bounds at a pose (moved onto the height manifold first),
-    warm-started from the previous evaluation."""
-
-    def __init__(self, model, y_des, strategy, tol, settings, criteria):
-        self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
-        self.settings, self.criteria = settings, criteria
-        self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
-        self.last: tuple[float, float] | None = None
-        self.evaluations = 0
-
-    def __call__(self, q: np.ndarray) -> tuple[float, float]:
-        key = np.asarray(q, dtype=float).tobytes()
-        if key not in self.cache:
-            pose = _to_height(self.model, q, self.y_des)
-            self.cache[key] = (pose, self._bounds(pose))
-        return self.cache[key][1]
-
-    def _bounds(self, q: np.ndarray) -> tuple[float, float]:
-        self.evaluations += 1
-        try:
-            # the optimiser's iterates may lie a little outside the feasible set
-            sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True)
-        except ControlError:
-            return (0.0, 0.0)
-        if self.last is None or min(self.last[0], -self.last[1]) <= 0:
-            b = bounds_of(sim, tol=self.tol, check=False, limits=False)
-        else:
-            b = bounds_of(sim, tol=self.tol, guess=(self.last[0], -self.last[1]), spread=0.03, check=False,
-                          limits=False)
-        self.last = (b.p_plus, b.p_minus)
-        return self.last
-
-
-class _BoundsCallback(ca.Callback):
-    """(p+, p-) of a pose as a CasADi function, with a forward-difference Jacobian."""
-
-    def __init__(self, name: str, n: int, fn: _BoundsAt, fd_step: float):
-        ca.Callback.__init__(self)
-        self.n, self.fn, self.fd_step = n, fn, fd_step
-        self._jac = None
-        self.construct(name, {})
-
-    def get_n_in(self):
-        return 1
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.n, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(2, 1)
-
-    def eval(self, arg):
-        with _interruptible(self.fn):
-            return [ca.DM(self.fn(np.asarray(arg[0]).ravel()))]
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        self._jac = _BoundsJacobian(name, self, opts)
-        return self._jac
-
-
-class _BoundsJacobian(ca.Callback):
-    def __init__(self, name, parent: _BoundsCallback, opts):
-        ca.Callback.__init__(self)
-        self.parent = parent
-        self.construct(name, opts)
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.parent.n, 1) if i == 0 else ca.Sparsity.dense(2, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(2, self.parent.n)
-
-    def eval(self, arg):
-        with _interruptible(self.parent.fn):
-            q = np.asarray(arg[0]).ravel()
-            f0 = np.array(self.parent.fn(q))
-            J = np.zeros((2, self.parent.n))
-            for j in range(self.parent.n):
-                h = self.parent.fd_step
-                dq = np.zeros_like(q)
-                dq[j] = h
-                J[:, j] = (np.array(self.parent.fn(q + dq)) - f0) / h
-            return [ca.DM(J)]
-
-
-@contextlib.contextmanager
-def _remember_interrupts(fn):
-    """While IPOPT runs: a SIGINT or SIGTERM whose handler raises KeyboardInterrupt also marks ``fn``
-    as interrupted, so that the interrupt survives wherever CasADi swallows the exception (signals that
-    are ignored or left to their default, as in pool workers, are not touched)."""
-    import signal
-    import threading
-
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            prev = signal.getsignal(signum)
-            if callable(prev):
-                def handler(num, frame, prev=prev):
-                    fn.interrupted = True
-                    prev(num, frame)
-                    raise KeyboardInterrupt  # a handler that returned: still stop
-
-                previous[signum] = prev
-                signal.signal(signum, handler)
-    try:
-        yield
-    finally:
-        for signum, prev in previous.items():
-            signal.signal(signum, prev)
-    if getattr(fn, "interrupted", False):
-        raise KeyboardInterrupt
-
-
-@contextlib.contextmanager
-def _interruptible(fn):
-    """Inside an IPOPT callback: a Ctrl-C (or SIGTERM turned into KeyboardInterrupt) would be
-    swallowed by CasADi as a failed evaluation and IPOPT would go on; remember it on ``fn`` (and
-    fail every later evaluation at once) so that the solve ends and the caller re-raises it."""
-    if getattr(fn, "interrupted", False):
-        raise KeyboardInterrupt
-    try:
-        yield
-    except KeyboardInterrupt:
-        fn.interrupted = True
-        raise
-
-
-def _score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
-    """Sort key (smaller is better) of a pose's bounds under a robust criterion: maximin
-    ranks by min(p+, -p-); robust ranks by J, counting |p+ + p-| <= sym_tol as J = 0,
-    then by min(p+, -p-)."""
-    smaller = min(b[0], -b[1])
-    if criterion == "maximin":
-        return (-smaller,)
-    asym = abs(b[0] + b[1])
-    return (0.0 if asym <= sym_tol else asym, -smaller)
-
-
-def _scan(model: Model, pb: "_Problem", y_des: float, fn: "_BoundsAt", count: int, seed: int, criterion: str,
-          sym_tol: float) -> tuple[np.ndarray, tuple[float, float], int]:
-    """Bounds at ``count`` space-filling poses of the height manifold and, on each face where
-    a joint is on a (finite) limit, ``max(6, count // 10)`` more (optima sit on limits, which
-    interior points never reach): the best feasible pose (as evaluated, i.e. moved onto the
-    height by ``fn``), its bounds and the number of poses scanned."""
-    poses = [feasible_poses(model, y_des, count, seed=seed)[0]]
-    for j in range(model.n):
-        for limit in (pb.lower[j], pb.upper[j]):
-            if np.isfinite(limit):
-                poses.append(feasible_poses(model, y_des, max(6, count // 10), seed=seed + 1 + j, pin=(j, limit))[0])
-    poses = np.vstack(poses)
-    for q in poses:
-        fn(q)
-    evaluated = [fn.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
-    evaluated = [(q, b) for q, b in evaluated if _violation(model, pb, q, y_des) < 1e-9]
-    if not evaluated:
-        raise PoseError(f"the scan found no feasible pose at y = {y_des:g} m; try a larger scan")
-    q, b = min(evaluated, key=lambda e: _score(criterion, e[1], sym_tol))
-    return q, b, len(evaluated)
-
-
-def _certificate(criterion: str, sym_tol: float, scan: tuple, q_best: np.ndarray, b_best) -> dict:
-    q_scan, b_scan, count = scan
-    s_scan, s_best = _score(criterion, b_scan, sym_tol), _score(criterion, b_best, sym_tol)
-    return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
-            "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
-            "matches_or_beats_scan": bool(s_best <= s_scan),
-            "search_beats_scan": bool(s_best < s_scan)}  # False: the scan's best pose is the result
-
-
 def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
                  opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None,
                  criteria: Criteria | None, max_iter: int, progress: Callable[[str], None] | None,
                  scan: int = 0) -> PoseResult:
+    from .robustpose import robust_pose
+
     t0 = time.perf_counter()
     pb = _problem(model)
-    fn = _BoundsAt(model, y_des, strategy, opt_tol, settings, criteria)
     effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
-    candidates, failed = feasible_poses(model, y_des, starts, seed)
-    candidates = np.vstack([effort0.q[None, :], candidates])
-    if progress:
-        progress(f"pre-scan: bounds ({_strategies.get(strategy).label}) at {len(candidates)} feasible poses")
-    scanned = []
-    for k, q in enumerate(candidates):
-        scanned.append((q, fn(q)))
-        if progress:
-            progress(f"pre-scan {k + 1}/{len(candidates)}: p+ {scanned[-1][1][0]:.2f}, p- {scanned[-1][1][1]:.2f} kg m/s")
-    # IPOPT starts from the poses with the largest min(p+, -p-): the symmetric poses of the
-    # robust criterion lie between the poses that do well in either direction.
-    order = sorted(range(len(scanned)), key=lambda i: _score("maximin", scanned[i][1], sym_tol))
-
-    cb = _BoundsCallback("bounds", model.n, fn, fd_step)
-    x = ca.MX.sym("q", model.n)
-    b = cb(x)
-    g_base, lbg, ubg = _constraints(pb, y_des)
-    g_fun = ca.Function("g", [pb.q], [g_base])
-    opts = _IPOPT_QUIET | {
-        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter, "ipopt.tol": 1e-4,
-        "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 3, "ipopt.constr_viol_tol": 1e-6,
-    }
-    t = ca.MX.sym("t")
-    problems = {  # name: (solver, extra lbg, extra ubg)
-        "maximin": (ca.nlpsol("maximin", "ipopt", {"x": ca.vertcat(x, t), "f": -t,
-                                                    "g": ca.vertcat(g_fun(x), b[0] - t, -b[1] - t)}, opts),
-                    [0.0, 0.0], [math.inf, math.inf]),
-        "robust": (ca.nlpsol("robust", "ipopt", {"x": x, "f": -b[0], "g": ca.vertcat(g_fun(x), b[0] + b[1])}, opts),
-                   [-sym_tol / 2], [sym_tol / 2]),
-    }
-    optima = []
-
-    def run(kind: str, q0: np.ndarray, b0: tuple[float, float], label: str) -> None:
-        solver, lbg_extra, ubg_extra = problems[kind]
-        if progress:
-            progress(f"IPOPT ({kind}) from {label} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
-        fn.last = b0
-        if kind == "maximin":
-            x0, lbx, ubx = np.r_[q0, min(b0[0], -b0[1])], np.r_[pb.lower, -math.inf], np.r_[pb.upper, math.inf]
-        else:
-            x0, lbx, ubx = q0, pb.lower, pb.upper
-        try:
-            with _remember_interrupts(fn):
-                sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg + lbg_extra, ubg=ubg + ubg_extra)
-        except RuntimeError as exc:  # a callback failure inside IPOPT
-            if getattr(fn, "interrupted", False):
-                raise KeyboardInterrupt from None  # an interrupted pose is never a result
-            failed.append(f"IPOPT ({kind}) from {label}: {exc}")
-            return
-        if getattr(fn, "interrupted", False):
-            raise KeyboardInterrupt
-        status, iters = _status(solver)
-        q = _to_height(model, np.asarray(sol["x"]).ravel()[: model.n], y_des)
-        bq = fn(q)
-        optima.append(LocalOptimum(tuple(q), tuple(model.com(q)), float(model.effort(q)), status, iters,
-                                   float(_score(criterion, bq, sym_tol)[-1])))
-        if status not in _OK:
-            failed.append(f"IPOPT ({kind}) from {label}: {status} (the best pose it evaluated is kept)")
-
-    # Both criteria first maximise min(p+, -p-). Where that optimum has symmetric bounds it
-    # is also the robust optimum: no pose with J = 0 has a larger min(p+, -p-).
-    for rank, i in enumerate(order[:refine]):
-        run("maximin", *scanned[i], f"start {rank + 1}/{min(refine, len(order))}")
-    if criterion == "robust":
-        q_mm, b_mm = min(((q, bq) for q, bq in fn.cache.values() if _violation(model, pb, q, y_des) < 1e-9),
-                         key=lambda e: _score("maximin", e[1], sym_tol))
-        if abs(b_mm[0] + b_mm[1]) > sym_tol:
-            # otherwise: max p+ on the symmetric set, from the maximin pose
-            run("robust", q_mm, b_mm, "the maximin pose")
-    dense = None
-    if scan:
-        if progress:
-            progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
-        dense = _scan(model, pb, y_des, fn, scan, seed + 7919, criterion, sym_tol)
-    # Every pose IPOPT (and the scan) evaluated went through fn (moved onto the height
-    # manifold): take the best one that satisfies all constraints.
-    feasible = [(q, bq) for q, bq in fn.cache.values() if _violation(model, pb, q, y_des) < 1e-9]
-    if not feasible:
+    found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
+                        opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
+                        max_iter=max_iter, progress=progress, scan=scan,
+                        feasible=lambda q: _violation(model, pb, q, y_des) < 1e-9, to_height=_to_height,
+                        effort_pose=effort0)
+    if found is None:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
-    q_best, b_best = min(feasible, key=lambda e: _score(criterion, e[1], sym_tol))
-    name = _strategies.get(strategy).name
-    bounds = Bounds(name, b_best[0], b_best[1], opt_tol, 0)
-    status = optima[0].status if optima else "pre-scan only"
-    iters = sum(o.iterations for o in optima)
-    return PoseResult(criterion, name, y_des, np.array(q_best), tuple(model.com(q_best)),
-                      float(model.effort(q_best)), status, iters,
-                      _returned_first(model, _distinct(optima, 1e-3), q_best, _score(criterion, b_best, sym_tol)[-1]),
-                      tuple(failed),
-                      time.perf_counter() - t0, bounds, fn.evaluations,
-                      None if dense is None else _certificate(criterion, sym_tol, dense, q_best, b_best))
+    q_best, bounds, ends, evaluations, cert, status = found
+    objective = bounds.smaller if criterion == "maximin" else -abs(bounds.p_plus + bounds.p_minus)
+    optima = [LocalOptimum(tuple(float(v) for v in e.q), tuple(model.com(e.q)), float(model.effort(e.q)), e.status,
+                           e.iterations, float(e.merit)) for e in ends]
+    optima = sorted(optima, key=lambda o: -o.objective)
+    failed = tuple(f"local search {i + 1}: {e.status} after {e.iterations} iterations "
+                   "(the best pose it evaluated is kept)" for i, e in enumerate(ends) if e.status != "Converged")
+    return PoseResult(criterion, bounds.strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
+                      float(model.effort(q_best)), status, sum(e.iterations for e in ends),
+                      _returned_first(model, _distinct(optima, 1e-3), q_best, objective), failed,
+                      time.perf_counter() - t0, bounds, evaluations, cert)
 
 
 # ---------------------------------------------------------------------- public
 def _returned_first(model: Model, optima: list[LocalOptimum], q: np.ndarray, objective: float
                     ) -> tuple[LocalOptimum, ...]:
-    """The optima with the returned pose q first: the IPOPT end point at q if there is one, else q as the
-    best pose evaluated (an iterate of IPOPT or a scan pose that beat every end point)."""
+    """The optima with the returned pose q first: the end point at q if there is one, else q as the
+    best pose evaluated (a pose a search or the scan evaluated that beat every end point)."""
     same = [o for o in optima if np.max(np.abs(np.subtract(o.q, q))) <= 1e-12]
     first = same[0] if same else LocalOptimum(tuple(float(v) for v in q), tuple(model.com(q)), float(model.effort(q)),
-                                              "best pose evaluated (not an IPOPT end point)", 0, float(objective))
+                                              "best pose evaluated (not a search end point)", 0, float(objective))
     return (first, *[o for o in optima if o is not first])
 
 

@@ -1,0 +1,59 @@
+"""Single-threaded BLAS for the small dense solves of a pose (LQR design on a 2n x 2n Riccati).
+
+OpenBLAS (bundled with numpy and scipy) starts its thread pool for every call, which for a 6 x 6
+solve costs far more than the arithmetic (measured: 15 ms per triangular solve with the cores
+shared). :func:`single_threaded` sets every OpenBLAS library loaded in this process to one thread
+for the duration of a ``with`` block and restores the previous counts after it. Where no OpenBLAS
+is loaded (another BLAS) it does nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+from functools import lru_cache
+
+__all__ = ["single_threaded", "openblas_libraries"]
+
+_PAIRS = (("openblas_get_num_threads", "openblas_set_num_threads"),
+          ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+          ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+          ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"))
+
+
+@lru_cache(maxsize=1)
+def openblas_libraries() -> tuple:
+    """(get, set) function pairs of every OpenBLAS library loaded (read from /proc/self/maps)."""
+    import numpy  # noqa: F401  (load the libraries first)
+    import scipy.linalg  # noqa: F401
+
+    try:
+        with open("/proc/self/maps") as f:
+            paths = sorted({line.split()[-1] for line in f if "openblas" in line.lower() and "/" in line})
+    except OSError:
+        return ()
+    out = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, set_ in _PAIRS:
+            if hasattr(lib, get) and hasattr(lib, set_):
+                out.append((getattr(lib, get), getattr(lib, set_)))
+                break
+    return tuple(out)
+
+
+@contextlib.contextmanager
+def single_threaded():
+    """Run the block with every loaded OpenBLAS on one thread."""
+    libs = openblas_libraries()
+    before = [get() for get, _ in libs]
+    for _, set_ in libs:
+        set_(1)
+    try:
+        yield
+    finally:
+        for (_, set_), k in zip(libs, before):
+            set_(k)

@@ -1,0 +1,199 @@
+"""Robust poses (criteria ``maximin`` and ``robust`` of :func:`balance_opt.poses.optimise_pose`).
+
+The bounds come from bisected simulations, so they are piecewise constant on the scale of their
+tolerance ``opt_tol`` and have kinks (min(p+, -p-) changes side, the failure mode changes, a joint
+reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesearch`):
+
+1. *starts*: the least-effort pose and ``starts`` space-filling poses of the height manifold
+   (and one on each joint-limit face), all evaluated;
+2. *local searches*: the trust-region search of :func:`balance_opt.posesearch.trust_region_search`
+   from each of the best ``refine`` distinct starts (first radius 0.04 rad; forward differences
+   and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter`` iterations each);
+   ``status`` says whether the search that ended at the returned pose converged (``"Converged"``)
+   or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``);
+3. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
+   N / 10 more on each joint-limit face; another seed than the starts'). Where the scan's best pose
+   beats the search's, one more local search runs from it. The certificate reports the scan's
+   best score, the search's before and after the scan, and the gap.
+
+The merit maximised (and linearised by the search) is min(p+, -p-) for ``maximin``; for ``robust`` (the paper's J = (p+ + p-)^2,
+zero on a curve of symmetric poses, tie-broken by the largest min(p+, -p-)) it is the exact
+penalty ``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
+evaluated anywhere by the criterion's score (:func:`score`), so it matches or beats every start
+and scan pose.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from .blas import single_threaded
+from .bounds import Bounds, bounds_of
+from .control import ControlError
+from .posesearch import CONVERGED, manifold_scan, trust_region_search
+from .simulate import Simulator
+from . import strategies as _strategies
+
+__all__ = ["robust_pose", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
+
+PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
+FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
+
+
+class BoundsAt:
+    """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
+    manifold first), each bisection started from the bounds of the nearest pose evaluated."""
+
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, to_height):
+        self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
+        self.settings, self.criteria, self.to_height = settings, criteria, to_height
+        self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
+        self.evaluations = 0
+        self._poses: list[np.ndarray] = []
+        self._values: list[tuple[float, float]] = []
+        self._offsets: list = []
+
+    def __call__(self, q: np.ndarray) -> tuple[float, float]:
+        key = np.asarray(q, dtype=float).tobytes()
+        if key not in self.cache:
+            pose = self.to_height(self.model, q, self.y_des)
+            self.cache[key] = (pose, self._bounds(pose))
+        return self.cache[key][1]
+
+    def _guess(self, q: np.ndarray):
+        """(guess, spread, shift) for bounds_of from the nearest pose evaluated."""
+        if not self._poses:
+            return None, 1.0, None
+        d = np.max(np.abs(np.asarray(self._poses) - q), axis=1)
+        i = int(np.argmin(d))
+        b = self._values[i]
+        if min(b[0], -b[1]) <= 0:
+            return None, 1.0, None
+        return (b[0], -b[1]), (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
+
+    def _bounds(self, q: np.ndarray) -> tuple[float, float]:
+        self.evaluations += 1
+        try:
+            with single_threaded():  # the LQR design's small solves
+                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True)
+        except ControlError:
+            return (0.0, 0.0)
+        guess, spread, shift = self._guess(q)
+        b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
+                      limits=False, shift=shift)
+        self._poses.append(np.asarray(q, dtype=float))
+        self._values.append((b.p_plus, b.p_minus))
+        self._offsets.append(b.offsets)
+        return self._values[-1]
+
+
+def score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
+    """Sort key (smaller is better) of a pose's bounds under a robust criterion: maximin
+    ranks by min(p+, -p-); robust ranks by J, counting |p+ + p-| <= sym_tol as J = 0,
+    then by min(p+, -p-)."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return (-smaller,)
+    asym = abs(b[0] + b[1])
+    return (0.0 if asym <= sym_tol else asym, -smaller)
+
+
+def merit(criterion: str, b: tuple[float, float], sym_tol: float) -> float:
+    """The merit the local search maximises [kg m/s] (see the module docstring)."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return smaller
+    return smaller - PENALTY * max(0.0, abs(b[0] + b[1]) - sym_tol / 2)
+
+
+def _certificate(criterion, sym_tol, scan, before, q_best, b_best) -> dict:
+    """The dense scan's best beside the search's (``before``: its best score before the scan)."""
+    q_scan, b_scan, count = scan
+    s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
+    gap = merit(criterion, b_best, sym_tol) - merit(criterion, b_scan, sym_tol)
+    return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
+            "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
+            "search_score_before_scan": [float(v) for v in before],
+            "gap": float(gap),  # merit of the returned pose minus the scan's best [kg m/s], >= 0
+            "matches_or_beats_scan": bool(s_best <= s_scan),
+            "search_beats_scan": bool(before) and tuple(before) < tuple(s_scan)}
+
+
+def _distinct_best(evaluated, key, count: int, apart: float):
+    """The ``count`` best (pose, bounds) by ``key`` that lie more than ``apart`` [rad] from each other."""
+    chosen = []
+    for q, b in sorted(evaluated, key=key):
+        if all(np.max(np.abs(q - c[0])) > apart for c in chosen):
+            chosen.append((q, b))
+        if len(chosen) == count:
+            break
+    return chosen
+
+
+def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
+                opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
+                progress: Callable[[str], None] | None, scan: int, feasible: Callable, to_height: Callable,
+                effort_pose: Callable):
+    """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
+    or None, status), or None where no feasible pose was evaluated; see the module docstring.
+    ``feasible(q)`` says whether a pose satisfies every constraint, ``to_height(model, q, y)``
+    moves a pose onto the height, ``effort_pose`` is the least-effort :class:`PoseResult`."""
+    fn = BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height)
+    interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
+    faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
+    candidates = np.vstack([effort_pose.q[None, :], interior, faces])
+    label = _strategies.get(strategy).label
+    if progress:
+        progress(f"starts: bounds ({label}) at {len(candidates)} feasible poses")
+    evaluated = [(q, fn(q)) for q in candidates]
+    m = lambda b: merit(criterion, b, sym_tol)  # noqa: E731
+    ends = []
+
+    def search(q0, b0, name):
+        if progress:
+            progress(f"local search from {name} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
+        end = trust_region_search(fn, m, model, pb, y_des, q0, FIRST_STEP, step_min, step_min, max_iter,
+                                  sym=None if criterion == "maximin" else sym_tol / 2, penalty=PENALTY)
+        ends.append(end)
+        if progress:
+            progress(f"  {end.status} after {end.iterations} iterations, {end.evaluations} evaluations: "
+                     f"merit {end.merit:.3f} kg m/s")
+
+    for rank, (q0, b0) in enumerate(_distinct_best(evaluated, lambda e: -m(e[1]), refine, 2 * FIRST_STEP)):
+        search(q0, b0, f"start {rank + 1}/{refine}")
+
+    def best():
+        ok = [(q, b) for q, b in fn.cache.values() if feasible(q)]
+        return min(ok, key=lambda e: score(criterion, e[1], sym_tol)) if ok else (None, None)
+
+    q_best, b_best = best()
+    before = score(criterion, b_best, sym_tol) if b_best is not None else ()
+    dense = None
+    if scan:
+        t0 = time.perf_counter()
+        if progress:
+            progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
+        poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
+        scanned = [(q, fn(q)) for q in poses]
+        scanned = [(fn.cache[np.asarray(q, dtype=float).tobytes()][0], b) for q, b in scanned]
+        scanned = [(q, b) for q, b in scanned if feasible(q)]
+        if scanned:
+            q_s, b_s = min(scanned, key=lambda e: score(criterion, e[1], sym_tol))
+            dense = (q_s, b_s, len(scanned))
+            if b_best is None or m(b_s) > m(b_best):
+                search(q_s, b_s, "the scan's best pose")
+            if progress:
+                progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
+        q_best, b_best = best()
+    if q_best is None:
+        return None
+    # the status of the search that ended nearest the returned pose (the best end point)
+    chosen = min(ends, key=lambda e: float(np.max(np.abs(e.q - q_best)))) if ends else None
+    status = chosen.status if chosen is not None else "starts only"
+    cert = None if dense is None else _certificate(criterion, sym_tol, dense, before, q_best, b_best)
+    bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
+    return q_best, bounds, ends, fn.evaluations, cert, status
+
