@@ -10,9 +10,12 @@ Figures (median of repeats, wall time on this machine):
 * ``setup_ms``: making a :class:`Simulator` for a new pose (LQR design included);
 * ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.reference`;
 * ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores;
-* ``poses`` (only with ``poses=True``, tens of seconds each): per strategy, one robust pose of
-  Atlas at y_CoM = 0.76 m with the paper's settings (16 starts, 2 refined): seconds, bound
-  evaluations, the solver status and the bounds at the pose;
+* ``poses`` (with ``poses=True``, seconds each): per strategy, one robust pose of Atlas at
+  y_CoM = 0.76 m with the paper's settings (16 starts, 2 local searches, opt_tol 1e-3): seconds
+  of the search, bound evaluations, whether it converged (the status), the bounds at the pose,
+  and its certificate (a second search with a dense scan of ``pose_scan`` poses, timed whole):
+  the scan's best min(p+, -p-), ``search_gap`` (the search's merit before the scan minus the
+  scan's best; < 0: the scan found a better pose) and ``gap`` (the returned pose's, >= 0);
 * ``api_us``: microseconds per call of each model function (M, H, Phi, ddq, grf, cop, atr, ...).
 """
 
@@ -25,6 +28,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from .blas import single_threaded
 from .bounds import METHODS, bounds_of
 from .dynamics import Model
 from .model import Robot
@@ -89,7 +93,7 @@ def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
 
 def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
               batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None,
-              poses: bool = False) -> dict:
+              poses: bool = False, pose_scan: int = 100) -> dict:
     """Run the benchmark and return its figures (see the module docstring); ``strategies``
     (default: the built-ins) are those whose bound pairs are timed by both methods."""
     strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
@@ -101,9 +105,8 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     lqr = sim.controller
     push = 5.0  # survived by every strategy: the full 4 s horizon is integrated
     sim.run([push])  # compile / load the library first
-    t0 = time.perf_counter()
-    Simulator(model, q, strategy, settings)
-    setup_ms = 1e3 * (time.perf_counter() - t0)
+    with single_threaded():  # as the bounds and pose searches make it
+        setup_ms = _median_ms(lambda: Simulator(model, q, strategy, settings), repeats)
     out: dict = {"strategy": strategy, "pose": list(BENCH_POSE), "horizon_s": settings.horizon, "dt_s": settings.dt}
     out["setup_ms"] = setup_ms
     out["api_us"] = api_call_costs(model, q)
@@ -156,20 +159,31 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
         out["poses"] = {}
         for name in strategies:
             progress(f"robust pose ({name}) at y_CoM = {POSE_HEIGHT} m ...")
-            out["poses"][name] = robust_pose_cost(model, name)
+            out["poses"][name] = robust_pose_cost(model, name, pose_scan)
             r = out["poses"][name]
-            progress(f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}")
+            progress(f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}; with a scan of "
+                     f"{r['scan_poses']} poses {r['seconds_with_scan']:.1f} s, search gap {r['search_gap']:.3f} kg m/s")
     return out
 
 
 POSE_HEIGHT = 0.76  # [m] the CoM height of the timed robust poses
 
 
-def robust_pose_cost(model: Model, strategy: str) -> dict:
-    """Wall time [s] of one robust pose search (the paper's settings) and what it found."""
+def robust_pose_cost(model: Model, strategy: str, scan: int = 100) -> dict:
+    """One robust pose search (the paper's settings) at POSE_HEIGHT: its wall time [s] without
+    and with a dense-scan certificate of ``scan`` poses, what it found and the certificate."""
     from .poses import optimise_pose
 
     t0 = time.perf_counter()
     res = optimise_pose(model, POSE_HEIGHT, "robust", strategy)
-    return {"seconds": time.perf_counter() - t0, "evaluations": res.evaluations, "status": res.status,
-            "q": [float(v) for v in res.q], "p_plus": res.bounds.p_plus, "p_minus": res.bounds.p_minus}
+    seconds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cert = optimise_pose(model, POSE_HEIGHT, "robust", strategy, scan=scan).certificate if scan else None
+    return {"seconds": seconds, "evaluations": res.evaluations, "status": res.status,
+            "converged": res.status == "Converged", "q": [float(v) for v in res.q],
+            "p_plus": res.bounds.p_plus, "p_minus": res.bounds.p_minus, "smaller": res.bounds.smaller,
+            "seconds_with_scan": time.perf_counter() - t0 if scan else None,
+            "scan_poses": cert["scan_poses"] if cert else 0,
+            "scan_smaller": min(cert["scan_bounds"][0], -cert["scan_bounds"][1]) if cert else None,
+            "gap": cert["gap"] if cert else None, "search_gap": cert["search_gap"] if cert else None,
+            "search_beats_scan": cert["search_beats_scan"] if cert else None}

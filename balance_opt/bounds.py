@@ -303,10 +303,11 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     p_max = float(p_max)
-    coarse = _coarse(sim) if method == "fast" else None
-    if coarse is None:  # the reference path, or a simulator without a coarser step
-        return _reference(sim, tol, guess, p_max, check, spread, limits)
-    return _fast(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
+    with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
+        coarse = _coarse(sim) if method == "fast" else None
+        if coarse is None:  # the reference path, or a simulator without a coarser step
+            return _reference(sim, tol, guess, p_max, check, spread, limits)
+        return _fast(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
 
 
 def _reference(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:

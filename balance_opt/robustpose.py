@@ -109,17 +109,21 @@ def merit(criterion: str, b: tuple[float, float], sym_tol: float) -> float:
     return smaller - PENALTY * max(0.0, abs(b[0] + b[1]) - sym_tol / 2)
 
 
-def _certificate(criterion, sym_tol, scan, before, q_best, b_best) -> dict:
-    """The dense scan's best beside the search's (``before``: its best score before the scan)."""
+def _certificate(criterion, sym_tol, scan, b_before, q_best, b_best) -> dict:
+    """The dense scan's best beside the search's (``b_before``: the bounds of the search's best
+    pose before the scan)."""
     q_scan, b_scan, count = scan
     s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
+    before = score(criterion, b_before, sym_tol)
     gap = merit(criterion, b_best, sym_tol) - merit(criterion, b_scan, sym_tol)
     return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
             "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
             "search_score_before_scan": [float(v) for v in before],
             "gap": float(gap),  # merit of the returned pose minus the scan's best [kg m/s], >= 0
+            # the same for the search alone, before the scan (< 0: the scan found a better pose)
+            "search_gap": float(merit(criterion, b_before, sym_tol) - merit(criterion, b_scan, sym_tol)),
             "matches_or_beats_scan": bool(s_best <= s_scan),
-            "search_beats_scan": bool(before) and tuple(before) < tuple(s_scan)}
+            "search_beats_scan": tuple(before) < tuple(s_scan)}
 
 
 def _distinct_best(evaluated, key, count: int, apart: float):
@@ -170,7 +174,7 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
         return min(ok, key=lambda e: score(criterion, e[1], sym_tol)) if ok else (None, None)
 
     q_best, b_best = best()
-    before = score(criterion, b_best, sym_tol) if b_best is not None else ()
+    b_before = b_best
     dense = None
     if scan:
         t0 = time.perf_counter()
@@ -183,7 +187,7 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
         if scanned:
             q_s, b_s = min(scanned, key=lambda e: score(criterion, e[1], sym_tol))
             dense = (q_s, b_s, len(scanned))
-            if b_best is None or m(b_s) > m(b_best):
+            if b_best is None or score(criterion, b_s, sym_tol) < score(criterion, b_best, sym_tol):
                 search(q_s, b_s, "the scan's best pose")
             if progress:
                 progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
@@ -193,7 +197,8 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
     # the status of the search that ended nearest the returned pose (the best end point)
     chosen = min(ends, key=lambda e: float(np.max(np.abs(e.q - q_best)))) if ends else None
     status = chosen.status if chosen is not None else "starts only"
-    cert = None if dense is None else _certificate(criterion, sym_tol, dense, before, q_best, b_best)
+    cert = None if dense is None or b_before is None else _certificate(criterion, sym_tol, dense, b_before, q_best,
+                                                                        b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
     return q_best, bounds, ends, fn.evaluations, cert, status
 
