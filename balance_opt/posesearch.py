@@ -10,18 +10,20 @@ min(p+, -p-) changes side or the failure mode changes, and optima can sit on a j
   beyond a limit lands on that face of the manifold). Returns the poses and which are feasible.
 * :func:`manifold_scan`: seeded space-filling (scrambled Sobol) points (q_s, x_s) of the joint box
   times the RoT, each projected onto the height with its CoM x at x_s, and more on each face
-  where a joint is held on a finite limit (height only); the feasible ones.
+  where a joint is held on a finite limit; the feasible ones.
 * :func:`trust_region_search`: a local search that handles the kinks of min(p+, -p-) by working on
   the two bounds themselves, each smooth where the other is not: forward-difference gradients of
   p+ and -p- along the manifold's tangent directions (one projected pose per direction: the
   bounds are bisected, so the step ``h`` must be large against their tolerance / |gradient|),
-  then the linear program "maximise t with t <= f_i + g_i . d, |d_i| <= radius, the joint limits
-  linearised" (and, for the robust criterion, the exact penalty of |p+ + p-| beyond sym_tol / 2,
+  then the linear program "maximise t with t <= f_i + g_i . d, |d_i| <= radius, the joint limits,
+  the RoT and the linear constraints linearised" (and, for the robust criterion, the exact
+  penalty of |p+ + p-| beyond sym_tol / 2,
   linearised) in a box trust region of the tangent coordinates; the step is projected back onto
   the manifold and taken if it raises the merit, else the radius halves. It *converges* when the
   radius falls below ``radius_min`` (no improving step within it, at that resolution: a
   stationary point of the maximin problem as far as the bounds' tolerance resolves it), else it
-  stops at ``max_iter`` iterations and says so.
+  stops at ``max_iter`` iterations, or where no difference step along a tangent direction stays
+  feasible (down to h / 16), and says so.
 """
 
 from __future__ import annotations
@@ -34,10 +36,11 @@ import numpy as np
 from scipy.stats import qmc
 
 __all__ = ["project", "feasible", "manifold_scan", "tangent_basis", "trust_region_search", "SearchEnd",
-           "CONVERGED", "ITERATION_LIMIT"]
+           "CONVERGED", "ITERATION_LIMIT", "STALLED"]
 
 CONVERGED = "Converged"
 ITERATION_LIMIT = "Maximum_Iterations_Exceeded"
+STALLED = "Stopped_No_Feasible_Difference"  # every difference step along a direction left the feasible set
 HEIGHT_TOL = 1e-11  # [m] a projected pose is on the height manifold within this
 FEASIBLE_TOL = 1e-9  # [m or rad] the largest constraint violation of a feasible pose
 
@@ -73,7 +76,7 @@ def project(model, pb, Q, y_des: float, iterations: int = 12, fixed: np.ndarray 
         G = model.com_jacobian(Q)[:, rows, :]
         Q = np.clip(Q + _gauss_newton_step(Q, err, G, pb.lower, pb.upper, fixed), pb.lower, pb.upper)
     if x_target is not None:  # polish the height alone (an unreachable x target leaves a residual)
-        return project(model, pb, Q, y_des, 4, fixed)
+        return project(model, pb, Q, y_des, 6, fixed)
     return Q, feasible(model, pb, Q, y_des)
 
 
@@ -112,9 +115,9 @@ def manifold_scan(model, pb, y_des: float, count: int, seed: int, face_count: in
         for k, limit in enumerate((pb.lower[j], pb.upper[j])):
             if not np.isfinite(limit) or face_count <= 0:
                 continue
-            Q = _sobol(pb.lower, pb.upper, face_count, seed + 1 + 2 * j + k)
-            Q[:, j] = limit
-            out.append(project(model, pb, Q, y_des, fixed=np.arange(n) == j))
+            pts = _sobol(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], face_count, seed + 1 + 2 * j + k)
+            pts[:, j] = limit
+            out.append(project(model, pb, pts[:, :n], y_des, fixed=np.arange(n) == j, x_target=pts[:, n]))
     if not out:
         return np.zeros((0, n))
     poses = np.vstack([Q[ok] for Q, ok in out])
@@ -132,8 +135,8 @@ def tangent_basis(model, q: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SearchEnd:
-    """Where a local search ended: pose q [rad], its merit [kg m/s], ``status`` (CONVERGED or
-    ITERATION_LIMIT), iterations, bound evaluations and the final trust-region radius [rad]."""
+    """Where a local search ended: pose q [rad], its merit [kg m/s], ``status`` (CONVERGED,
+    ITERATION_LIMIT or STALLED), iterations, bound evaluations and the final trust-region radius [rad]."""
 
     q: np.ndarray
     merit: float
@@ -164,10 +167,10 @@ def _gradients(bounds, model, pb, y_des, q, b, T, h):
     return G, m
 
 
-def _lp_step(f, G, radius, q, T, pb, sym: float | None, penalty: float):
+def _lp_step(model, f, G, radius, q, T, pb, sym: float | None, penalty: float):
     """The step d (m,) maximising the linearised min(f1, f2) (minus ``penalty`` times the
     linearised |f1 - f2| beyond ``sym``, where given) in the box |d_i| <= radius within the joint
-    limits, and its predicted merit."""
+    limits, the RoT (CoM x, linearised) and the linear constraints, and its predicted merit."""
     from scipy.optimize import linprog
 
     m = T.shape[1]
@@ -188,6 +191,12 @@ def _lp_step(f, G, radius, q, T, pb, sym: float | None, penalty: float):
         if finite_lo[j]:
             A.append(np.r_[-T[j], 0.0, 0.0])
             b.append(q[j] - pb.lower[j])
+    x_com, jx = model.com(q)[0], model.com_jacobian(q)[0] @ T  # lo <= x_com + jx d <= hi
+    A += [np.r_[jx, 0.0, 0.0], np.r_[-jx, 0.0, 0.0]]
+    b += [pb.rot[1] - x_com, x_com - pb.rot[0]]
+    if pb.lin_A.size:  # lin_A (q + T d) >= lin_b
+        A += [np.r_[-row, 0.0, 0.0] for row in pb.lin_A @ T]
+        b += list(pb.lin_A @ q - pb.lin_b)
     bounds = [(-radius, radius)] * m + [(None, None), (0.0, None)]
     res = linprog(c, A_ub=np.array(A), b_ub=np.array(b), bounds=bounds, method="highs")
     if res.status != 0:
@@ -213,12 +222,13 @@ def trust_region_search(bounds: Callable[[np.ndarray], tuple[float, float]], mer
     while radius >= radius_min and iterations < max_iter:
         iterations += 1
         T = tangent_basis(model, q)
-        if G is None:
-            G, used = _gradients(bounds, model, pb, y_des, q, b, T, h)
-            evaluations += used
+        for shrink in (1, 4, 16):  # a difference step that leaves the feasible set both ways: shorter
             if G is None:
-                break
-        d, predicted = _lp_step((b[0], -b[1]), G, radius, q, T, pb, sym, penalty)
+                G, used = _gradients(bounds, model, pb, y_des, q, b, T, h / shrink)
+                evaluations += used
+        if G is None:
+            return SearchEnd(q, value, STALLED, iterations, evaluations, radius)
+        d, predicted = _lp_step(model, (b[0], -b[1]), G, radius, q, T, pb, sym, penalty)
         Q, ok = project(model, pb, q[None, :] + (T @ d)[None, :], y_des)
         if not ok[0] or np.max(np.abs(Q[0] - q)) < 1e-9 or predicted <= value:
             radius /= 2

@@ -7,18 +7,21 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
 1. *starts*: the least-effort pose and ``starts`` space-filling poses of the height manifold
    (and one on each joint-limit face), all evaluated;
 2. *local searches*: the trust-region search of :func:`balance_opt.posesearch.trust_region_search`
-   from each of the best ``refine`` distinct starts (first radius 0.04 rad; forward differences
-   and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter`` iterations each);
-   ``status`` says whether the search that ended at the returned pose converged (``"Converged"``)
-   or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``);
+   maximising min(p+, -p-) from each of the best ``refine`` distinct starts (first radius 0.04 rad;
+   forward differences and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter``
+   iterations each). For ``robust``, where that optimum is symmetric (|p+ + p-| <= sym_tol) it is
+   also the robust optimum (no symmetric pose has a larger min(p+, -p-)); otherwise the search
+   goes on from it with the penalised merit (below), which keeps |p+ + p-| within sym_tol / 2;
+   ``status`` says whether the search that ended nearest the returned pose converged
+   (``"Converged"``) or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``) or
+   where no difference step stayed feasible (``"Stopped_No_Feasible_Difference"``);
 3. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts'). Where the scan's best pose
    beats the search's, one more local search runs from it. The certificate reports the scan's
    best score, the search's before and after the scan, and the gap.
 
-The merit maximised (and linearised by the search) is min(p+, -p-) for ``maximin``; for ``robust`` (the paper's J = (p+ + p-)^2,
-zero on a curve of symmetric poses, tie-broken by the largest min(p+, -p-)) it is the exact
-penalty ``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
+The merit of the second, robust search (linearised by it) is the exact penalty
+``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
 evaluated anywhere by the criterion's score (:func:`score`), so it matches or beats every start
 and scan pose.
 """
@@ -153,21 +156,29 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
     if progress:
         progress(f"starts: bounds ({label}) at {len(candidates)} feasible poses")
     evaluated = [(q, fn(q)) for q in candidates]
-    m = lambda b: merit(criterion, b, sym_tol)  # noqa: E731
     ends = []
 
-    def search(q0, b0, name):
+    def search(q0, b0, name, kind):
         if progress:
-            progress(f"local search from {name} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
-        end = trust_region_search(fn, m, model, pb, y_des, q0, FIRST_STEP, step_min, step_min, max_iter,
-                                  sym=None if criterion == "maximin" else sym_tol / 2, penalty=PENALTY)
+            progress(f"local search ({kind}) from {name} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
+        end = trust_region_search(fn, lambda b: merit(kind, b, sym_tol), model, pb, y_des, q0, FIRST_STEP, step_min,
+                                  step_min, max_iter, sym=None if kind == "maximin" else sym_tol / 2, penalty=PENALTY)
         ends.append(end)
         if progress:
             progress(f"  {end.status} after {end.iterations} iterations, {end.evaluations} evaluations: "
                      f"merit {end.merit:.3f} kg m/s")
+        return end
 
-    for rank, (q0, b0) in enumerate(_distinct_best(evaluated, lambda e: -m(e[1]), refine, 2 * FIRST_STEP)):
-        search(q0, b0, f"start {rank + 1}/{refine}")
+    def refine_from(q0, b0, name):
+        """max min(p+, -p-) from q0; for robust, where that ends asymmetric, the penalised search from there."""
+        end = search(q0, b0, name, "maximin")
+        b = fn(end.q)
+        if criterion == "robust" and abs(b[0] + b[1]) > sym_tol:
+            search(end.q, b, "the end of that search", "robust")
+
+    for rank, (q0, b0) in enumerate(_distinct_best(evaluated, lambda e: -min(e[1][0], -e[1][1]), refine,
+                                                   2 * FIRST_STEP)):
+        refine_from(q0, b0, f"start {rank + 1}/{refine}")
 
     def best():
         ok = [(q, b) for q, b in fn.cache.values() if feasible(q)]
@@ -188,7 +199,7 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
             q_s, b_s = min(scanned, key=lambda e: score(criterion, e[1], sym_tol))
             dense = (q_s, b_s, len(scanned))
             if b_best is None or score(criterion, b_s, sym_tol) < score(criterion, b_best, sym_tol):
-                search(q_s, b_s, "the scan's best pose")
+                refine_from(q_s, b_s, "the scan's best pose")
             if progress:
                 progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
         q_best, b_best = best()

@@ -98,5 +98,5 @@ def test_the_returned_pose_comes_first_among_the_optima_even_if_ipopt_never_ende
     assert _returned_first(ATLAS, ends, q, -21.0)[0] is ends[1]
     other = np.array([0.36, 1.25, 1.61])
     out = _returned_first(ATLAS, ends, other, -22.0)
-    assert len(out) == 3 and out[0].q == tuple(other) and "not an IPOPT end point" in out[0].status
+    assert len(out) == 3 and out[0].q == tuple(other) and "not a search end point" in out[0].status
     assert out[0].com == pytest.approx(tuple(ATLAS.com(other)))
