@@ -15,15 +15,22 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
    ``status`` says whether the search that ended nearest the returned pose converged
    (``"Converged"``) or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``) or
    where no difference step stayed feasible (``"Stopped_No_Feasible_Difference"``);
-3. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
-   N / 10 more on each joint-limit face; another seed than the starts'). Where the scan's best pose
-   beats the search's, one more local search runs from it. The certificate reports the scan's
-   best score, the search's before and after the scan, and the gap.
+3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 5 ms (the largest
+   multiple of the simulator's dt up to it; measured to move a bound by about 1e-3 kg m/s or
+   less, the size of ``opt_tol``), a quarter of the steps; its ``CONFIRMED`` best poses are
+   evaluated again at the reference step (the simulator's own settings), and the best of those
+   by the reference bounds is returned, with those bounds;
+4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
+   N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
+   ``CONFIRMED`` best at the reference step. Where the scan's best pose beats the search's, the
+   local searches run again from it. The certificate reports the scan's best, the search's
+   score before the scan, the returned pose's and the gaps.
 
 The merit of the second, robust search (linearised by it) is the exact penalty
 ``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
-evaluated anywhere by the criterion's score (:func:`score`), so it matches or beats every start
-and scan pose.
+evaluated at the reference step by the criterion's score (:func:`score`), so it matches or beats
+every start and scan pose confirmed there (and, up to the search step's effect on the bounds,
+every other).
 """
 
 from __future__ import annotations
@@ -34,16 +41,18 @@ from typing import Callable
 import numpy as np
 
 from .blas import single_threaded
-from .bounds import Bounds, bounds_of
+from .bounds import Bounds, bounds_of, coarse_settings
 from .control import ControlError
 from .posesearch import CONVERGED, manifold_scan, trust_region_search
-from .simulate import Simulator
+from .simulate import Settings, Simulator
 from . import strategies as _strategies
 
 __all__ = ["robust_pose", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
 
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
+SEARCH_DT = 0.005  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
+CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
 
 
 class BoundsAt:
@@ -140,6 +149,11 @@ def _distinct_best(evaluated, key, count: int, apart: float):
     return chosen
 
 
+def _top(pairs, criterion, sym_tol, count):
+    """The ``count`` best distinct (pose, bounds) by the criterion's score."""
+    return _distinct_best(pairs, lambda e: score(criterion, e[1], sym_tol), count, 1e-9)
+
+
 def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
                 opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
                 progress: Callable[[str], None] | None, scan: int, feasible: Callable, to_height: Callable,
@@ -148,13 +162,16 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
     or None, status), or None where no feasible pose was evaluated; see the module docstring.
     ``feasible(q)`` says whether a pose satisfies every constraint, ``to_height(model, q, y)``
     moves a pose onto the height, ``effort_pose`` is the least-effort :class:`PoseResult`."""
-    fn = BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height)
+    settings = settings or Settings()
+    step = coarse_settings(settings, SEARCH_DT) or settings
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height)
+    ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height)
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
     faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
     candidates = np.vstack([effort_pose.q[None, :], interior, faces])
     label = _strategies.get(strategy).label
     if progress:
-        progress(f"starts: bounds ({label}) at {len(candidates)} feasible poses")
+        progress(f"starts: bounds ({label}, dt {step.dt:g} s) at {len(candidates)} feasible poses")
     evaluated = [(q, fn(q)) for q in candidates]
     ends = []
 
@@ -176,40 +193,50 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
         if criterion == "robust" and abs(b[0] + b[1]) > sym_tol:
             search(end.q, b, "the end of that search", "robust")
 
+    def searched():
+        return [(q, b) for q, b in fn.cache.values() if feasible(q)]
+
+    def confirmed(pairs):
+        """The best few at the reference step: [(pose, reference bounds)]."""
+        return [(q, ref(q)) for q, _ in _top(pairs, criterion, sym_tol, CONFIRMED)]
+
     for rank, (q0, b0) in enumerate(_distinct_best(evaluated, lambda e: -min(e[1][0], -e[1][1]), refine,
                                                    2 * FIRST_STEP)):
         refine_from(q0, b0, f"start {rank + 1}/{refine}")
-
-    def best():
-        ok = [(q, b) for q, b in fn.cache.values() if feasible(q)]
-        return min(ok, key=lambda e: score(criterion, e[1], sym_tol)) if ok else (None, None)
-
-    q_best, b_best = best()
-    b_before = b_best
+    mine = confirmed(searched())
+    if not mine:
+        return None
+    b_before = _top(mine, criterion, sym_tol, 1)[0][1]
     dense = None
     if scan:
-        t0 = time.perf_counter()
-        if progress:
-            progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
-        poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
-        scanned = [(q, fn(q)) for q in poses]
-        scanned = [(fn.cache[np.asarray(q, dtype=float).tobytes()][0], b) for q, b in scanned]
-        scanned = [(q, b) for q, b in scanned if feasible(q)]
-        if scanned:
-            q_s, b_s = min(scanned, key=lambda e: score(criterion, e[1], sym_tol))
-            dense = (q_s, b_s, len(scanned))
-            if b_best is None or score(criterion, b_s, sym_tol) < score(criterion, b_best, sym_tol):
-                refine_from(q_s, b_s, "the scan's best pose")
-            if progress:
-                progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
-        q_best, b_best = best()
-    if q_best is None:
-        return None
+        dense = _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress)
+        if dense is not None and score(criterion, dense[1], sym_tol) < score(criterion, b_before, sym_tol):
+            refine_from(dense[0], fn(dense[0]), "the scan's best pose")
+            confirmed(searched())
+    q_best, b_best = _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
     # the status of the search that ended nearest the returned pose (the best end point)
     chosen = min(ends, key=lambda e: float(np.max(np.abs(e.q - q_best)))) if ends else None
     status = chosen.status if chosen is not None else "starts only"
-    cert = None if dense is None or b_before is None else _certificate(criterion, sym_tol, dense, b_before, q_best,
-                                                                        b_best)
+    cert = None if dense is None else _certificate(criterion, sym_tol, dense, b_before, q_best, b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
-    return q_best, bounds, ends, fn.evaluations, cert, status
+    evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
+    return q_best, bounds, ends, evaluations, cert, status
 
+
+def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress):
+    """(pose, reference bounds, poses scanned) of the scan's best, or None: every scan pose at the
+    search step, the best CONFIRMED of them at the reference step."""
+    t0 = time.perf_counter()
+    if progress:
+        progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
+    poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
+    for q in poses:
+        fn(q)
+    scanned = [fn.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
+    scanned = [(q, b) for q, b in scanned if feasible(q)]
+    if not scanned:
+        return None
+    q_s, b_s = _top(confirmed(scanned), criterion, sym_tol, 1)[0]
+    if progress:
+        progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
+    return q_s, b_s, len(scanned)
