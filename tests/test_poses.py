@@ -594,3 +594,32 @@ def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas
     assert on_limit and all(q[1] == 0.0 for q in on_limit)  # the knee held straight, on its limit
     with pytest.raises(PoseError, match="scan must be a whole number >= 0"):
         optimise_pose(atlas, 0.86, "maximin", "lqr", scan=-1)
+
+
+def test_the_lqr_robust_pose_at_0_96_m_is_at_least_as_robust_as_every_straight_knee_pose(atlas):
+    """At y_CoM = 0.96 m the LQR optimum sits on the knee limit (straight knee), which interior
+    samples never reach: the returned pose must match or beat a scan of that face (poses with
+    q2 = 0 at the height: one ankle angle each, the hip solved from the height by bisection on the
+    Newton-Euler CoM), each re-measured here."""
+    chain = ne.Chain.from_robot(ATLAS)
+    y = 0.96
+    res = optimise_pose(atlas, y, "robust", "lqr")
+    assert violation(ATLAS, chain, res.q, y) <= FEAS_TOL
+    b = lqr_bounds(atlas, res.q)
+    face = []
+    for q1 in np.linspace(0.0, 0.2, 21):
+        lo, hi = 0.0, 1.5  # y_com falls as the hip bends (the knee straight)
+        f = lambda q3: ne.com(chain, np.array([q1, 0.0, q3]))[1] - y  # noqa: E731
+        if f(lo) < 0 or f(hi) > 0:
+            continue
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
+        q = np.array([q1, 0.0, 0.5 * (lo + hi)])
+        if violation(ATLAS, chain, q, y) <= FEAS_TOL:
+            face.append(smaller(lqr_bounds(atlas, q)))
+    assert len(face) >= 5
+    print(f"\nrobust LQR y=0.96: p+ {b.p_plus:.4f}, p- {b.p_minus:.4f} at q={np.round(res.q, 4).tolist()}; "
+          f"best straight-knee pose min(p+,-p-) = {max(face):.4f} of {len(face)}")
+    assert abs(b.p_plus + b.p_minus) <= 0.1
+    assert smaller(b) >= max(face) - SLACK
