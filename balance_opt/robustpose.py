@@ -7,7 +7,9 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
 1. *starts*: the least-effort pose and ``starts`` space-filling poses of the height manifold
    (and one on each joint-limit face), all evaluated;
 2. *local searches*: the trust-region search of :func:`balance_opt.posesearch.trust_region_search`
-   maximising min(p+, -p-) from each of the best ``refine`` distinct starts (first radius 0.04 rad;
+   maximising min(p+, -p-) from each of the best ``refine`` distinct starts and from the starts
+   with the largest p+ and the largest -p- (they lie on either side of the ridge p+ = -p-; a
+   search from them finds optima the best-balanced starts miss) (first radius 0.04 rad;
    forward differences and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter``
    iterations each). For ``robust``, where that optimum is symmetric (|p+ + p-| <= sym_tol) it is
    also the robust optimum (no symmetric pose has a larger min(p+, -p-)); otherwise the search
@@ -127,13 +129,13 @@ def _certificate(criterion, sym_tol, scan, b_before, q_best, b_best) -> dict:
     q_scan, b_scan, count = scan
     s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
     before = score(criterion, b_before, sym_tol)
-    gap = merit(criterion, b_best, sym_tol) - merit(criterion, b_scan, sym_tol)
+    gap = min(b_best[0], -b_best[1]) - min(b_scan[0], -b_scan[1])
     return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
             "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
             "search_score_before_scan": [float(v) for v in before],
-            "gap": float(gap),  # merit of the returned pose minus the scan's best [kg m/s], >= 0
-            # the same for the search alone, before the scan (< 0: the scan found a better pose)
-            "search_gap": float(merit(criterion, b_before, sym_tol) - merit(criterion, b_scan, sym_tol)),
+            # min(p+, -p-) of the returned pose minus the scan's best's [kg m/s] (robust: compare the
+            # scores too, |p+ + p-| first), and the same for the search alone before the scan
+            "gap": float(gap), "search_gap": float(min(b_before[0], -b_before[1]) - min(b_scan[0], -b_scan[1])),
             "matches_or_beats_scan": bool(s_best <= s_scan),
             "search_beats_scan": tuple(before) < tuple(s_scan)}
 
@@ -146,6 +148,18 @@ def _distinct_best(evaluated, key, count: int, apart: float):
             chosen.append((q, b))
         if len(chosen) == count:
             break
+    return chosen
+
+
+def _starts(evaluated, refine: int):
+    """The starts of the local searches: the best ``refine`` distinct by min(p+, -p-), then the
+    best by p+ and the best by -p- where not already among them (the poses that do well in either
+    direction lie on both sides of the ridge p+ = -p-, where the optima are)."""
+    chosen = _distinct_best(evaluated, lambda e: -min(e[1][0], -e[1][1]), refine, 2 * FIRST_STEP)
+    for key in (lambda e: -e[1][0], lambda e: e[1][1]):
+        q, b = min(evaluated, key=key)
+        if all(np.max(np.abs(q - c[0])) > 2 * FIRST_STEP for c in chosen):
+            chosen.append((q, b))
     return chosen
 
 
@@ -200,9 +214,9 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
         """The best few at the reference step: [(pose, reference bounds)]."""
         return [(q, ref(q)) for q, _ in _top(pairs, criterion, sym_tol, CONFIRMED)]
 
-    for rank, (q0, b0) in enumerate(_distinct_best(evaluated, lambda e: -min(e[1][0], -e[1][1]), refine,
-                                                   2 * FIRST_STEP)):
-        refine_from(q0, b0, f"start {rank + 1}/{refine}")
+    chosen = _starts(evaluated, refine)
+    for rank, (q0, b0) in enumerate(chosen):
+        refine_from(q0, b0, f"start {rank + 1}/{len(chosen)}")
     mine = confirmed(searched())
     if not mine:
         return None
