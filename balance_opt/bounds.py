@@ -35,6 +35,12 @@ this on about 100 random poses x every strategy; where survival is not monotone 
 boundary, both answers are boundaries and may differ by more than tol.) Runs that fail
 stop within a chunk of their failure (failed runs drop out of the batch per chunk).
 
+Runs that survive are integrated to the horizon. A certified early stop (a region about the
+setpoint proven invariant and convergent for the RK4 step, checked by interval arithmetic) was
+measured not to pay at dt = 1 ms: the interval extension of the step's Jacobian overestimates its
+range about 1000-fold, and even its sampled range certifies only deviations of order 1e-4 rad,
+which a run near a bound reaches in the last second of a 4 s horizon.
+
 Each side also says what limits it (:class:`Limit`): the outcome, at the reference step, of
 the smallest failed push found just beyond the bound (at most ``tol`` beyond it): its reason
 (``cop_left_rot``, ``lift_off``, ``fall``, ``alpha_out_of_range``, ``not_recovered``), the time

@@ -173,3 +173,21 @@ def test_fast_bounds_need_far_fewer_steps():
 def test_method_must_be_known():
     with pytest.raises(ValueError, match="method must be one of fast, reference"):
         bounds_of(Simulator(ATLAS, _atlas_poses()[0][1], "lqr"), method="quick")
+
+
+@pytest.mark.parametrize("strategy", ["lqr", "atr"])
+def test_a_shift_moves_only_where_the_confirmation_looks_not_the_answer(strategy):
+    """``shift`` (a nearby pose's coarse-to-reference offset) centres the confirmation; a wrong
+    one costs repair runs but gives bounds within tol of the reference, confirmed at the
+    reference step. Bounds.offsets is the offset this pose would pass on."""
+    sim = Simulator(ATLAS, _atlas_poses()[1][1], strategy, SHORT)
+    ref = bounds_of(sim, tol=TOL, method="reference", check=False)
+    plain = bounds_of(sim, tol=TOL, check=False)
+    for shift in ((0.05, -0.05), plain.offsets):
+        b = bounds_of(sim, tol=TOL, check=False, shift=shift)
+        for sign, f, r in ((+1, b.p_plus, ref.p_plus), (-1, -b.p_minus, -ref.p_minus)):
+            assert abs(f - r) < TOL
+            assert list(sim.survives([sign * f, sign * (f + TOL)])) == [True, False] or f == 0.0
+    good = bounds_of(sim, tol=TOL, check=False, shift=plain.offsets)
+    assert good.simulations <= plain.simulations
+    assert "offsets" not in plain.to_dict()

@@ -1,0 +1,27 @@
+"""Single-threaded BLAS for small solves: the thread count is one inside the block and restored
+after it, and the LQR design gives the same gain either way."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from balance_opt import Model, Robot
+from balance_opt.blas import openblas_libraries, single_threaded
+from balance_opt.control import LQR
+
+
+def test_inside_the_block_every_openblas_runs_one_thread_and_the_count_is_restored():
+    libs = openblas_libraries()
+    before = [get() for get, _ in libs]
+    with single_threaded():
+        assert all(get() == 1 for get, _ in libs)
+    assert [get() for get, _ in libs] == before
+
+
+def test_the_lqr_gain_does_not_depend_on_the_thread_count():
+    model = Model(Robot.atlas())
+    q = np.array([0.25, 0.30, 0.20])
+    K = LQR(model, q).K
+    with single_threaded():
+        K1 = LQR(model, q).K
+    np.testing.assert_allclose(K1, K, rtol=1e-10, atol=1e-9)
