@@ -507,7 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("pose", help="optimise the standing pose at a CoM height",
-                       description="Least-effort (Eq. 15) or robustness-optimal pose at a CoM height, IPOPT multistart.")
+                       description="Least-effort (Eq. 15, IPOPT multistart) or robustness-optimal pose (trust-region "
+                                   "search on the height manifold) at a CoM height.")
     p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
     p.add_argument("--y-com", type=finite, required=True, help="CoM height [m]")
     p.add_argument("--criterion", default="effort", choices=("effort", "robust", "maximin"),
@@ -517,10 +518,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"strategy whose bounds the robust criteria use: {STRATEGY_HELP} [default: atr]")
     p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
-    p.add_argument("--refine", type=int, default=2, help="robust criteria: IPOPT runs from the best starts [default: 2]")
+    p.add_argument("--refine", type=int, default=2, help="robust criteria: local searches from the best starts [default: 2]")
     p.add_argument("--opt-tol", type=finite, default=1e-3,
                    help="robust criteria: bound tolerance inside the optimisation [kg m/s] [default: 0.001]")
-    p.add_argument("--max-iter", type=int, default=25, help="robust criteria: IPOPT iterations per run [default: 25]")
+    p.add_argument("--max-iter", type=int, default=25, help="robust criteria: iterations per local search [default: 25]")
     p.add_argument("--sym-tol", type=finite, default=0.05,
                    help="robust criterion: |p+ + p-| counted as symmetric [kg m/s] [default: 0.05]")
     p.add_argument("--fd-step", type=finite, default=5e-3,

@@ -319,16 +319,16 @@ def _default_sigint() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_an_interrupted_robust_pose_command_stops_at_once_with_a_non_zero_exit(how):
-    """IPOPT runs the bound callbacks: the interrupt surfaces there and used to be swallowed as a
-    failed evaluation (exit 0 with a half-optimised pose)."""
+    """An interrupt during the local search (it used to surface inside IPOPT's bound callbacks and
+    be swallowed as a failed evaluation: exit 0 with a half-optimised pose)."""
     beside = Path(sys.executable).parent / "balance-opt"
     cmd = [str(beside)] if beside.exists() else [sys.executable, "-m", "balance_opt"]
     proc = subprocess.Popen([*cmd, "pose", "--y-com", "0.76", "--criterion", "robust", "--starts", "2", "--refine", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     for line in proc.stderr:
-        if "IPOPT (maximin)" in line:
+        if "local search (maximin)" in line:
             break
-    time.sleep(2.0)
+    time.sleep(0.2)
     t0 = time.perf_counter()
     proc.send_signal(how)
     out, err = proc.communicate(timeout=60)
