@@ -72,14 +72,16 @@ class PoseResult:
     """The chosen pose and how it was found.
 
     ``bounds`` holds, for robust criteria, the bounds under ``strategy`` at the pose
-    (bisected to ``opt_tol``); ``optima`` every distinct local optimum (best first; for the robust
-    criteria the returned ``q`` is always ``optima[0]``, an IPOPT end point or the best pose evaluated);
-    ``failed_starts`` the starts whose solve failed, with IPOPT's status; ``certificate``
-    (robust criteria with a scan) the dense scan's size, its best pose and score
-    (min(p+, -p-) [kg m/s] for maximin; |p+ + p-| counted 0 within sym_tol and
-    min(p+, -p-) for robust), the returned pose's score, whether it matches or beats the
-    scan (always, by construction) and whether the search itself beat it (else the
-    result is the scan's best pose)."""
+    (bisected to ``opt_tol`` at the reference step); ``optima`` every distinct local optimum
+    (best first; for the robust criteria the returned ``q`` is always ``optima[0]``, a local
+    search's end point or the best pose evaluated; ``objective`` there is the search's merit);
+    ``failed_starts`` the starts whose solve failed (effort: IPOPT's status; robust: the local
+    searches that did not converge, and why); ``certificate`` (robust criteria with a scan) the
+    dense scan's size, its best pose, bounds and score (min(p+, -p-) [kg m/s] for maximin;
+    |p+ + p-| counted 0 within sym_tol and min(p+, -p-) for robust), the returned pose's score
+    and the search's before the scan, the gaps in min(p+, -p-) (``gap`` of the returned pose,
+    ``search_gap`` of the search alone; < 0: the scan found the better pose), whether the result
+    matches or beats the scan (always, by construction) and whether the search itself beat it."""
 
     criterion: str
     strategy: str | None
@@ -361,9 +363,12 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
 
     ``effort`` needs no strategy; ``robust`` and ``maximin`` need one (a name or a user file, see :func:`balance_opt.strategies.get`).
-    ``starts`` seeded space-filling starts (``seed``); for the robust criteria IPOPT
-    refines the best ``refine`` of them (see the module docstring for ``opt_tol``, ``fd_step``
-    and ``scan``, the number of poses of a dense scan whose best the result must match or beat)."""
+    ``starts`` seeded space-filling starts (``seed``); for the robust criteria a local search
+    runs from the best ``refine`` of them (and from the best in p+ and in -p-), at most
+    ``max_iter`` iterations each (see the module docstring for ``opt_tol``, ``fd_step`` and
+    ``scan``, the number of poses of a dense scan whose best the result must match or beat).
+    ``PoseResult.status`` is ``"Converged"`` where the search that ended at the returned pose
+    converged, else why it stopped."""
     if criterion not in CRITERIA:
         raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
     if not isinstance(starts, int) or starts < 1:
