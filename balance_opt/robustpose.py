@@ -70,11 +70,12 @@ class BoundsAt:
         self._values: list[tuple[float, float]] = []
         self._offsets: list = []
 
-    def __call__(self, q: np.ndarray) -> tuple[float, float]:
+    def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None) -> tuple[float, float]:
+        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from."""
         key = np.asarray(q, dtype=float).tobytes()
         if key not in self.cache:
             pose = self.to_height(self.model, q, self.y_des)
-            self.cache[key] = (pose, self._bounds(pose))
+            self.cache[key] = (pose, self._bounds(pose, hint))
         return self.cache[key][1]
 
     def _guess(self, q: np.ndarray):
@@ -88,7 +89,7 @@ class BoundsAt:
             return None, 1.0, None
         return (b[0], -b[1]), (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
 
-    def _bounds(self, q: np.ndarray) -> tuple[float, float]:
+    def _bounds(self, q: np.ndarray, hint=None) -> tuple[float, float]:
         self.evaluations += 1
         try:
             with single_threaded():  # the LQR design's small solves
@@ -96,6 +97,8 @@ class BoundsAt:
         except ControlError:
             return (0.0, 0.0)
         guess, spread, shift = self._guess(q)
+        if hint is not None and min(hint[0], -hint[1]) > 0:
+            guess, spread = (hint[0], -hint[1]), 0.03
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
                       limits=False, shift=shift)
         self._poses.append(np.asarray(q, dtype=float))
@@ -212,7 +215,7 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: in
 
     def confirmed(pairs):
         """The best few at the reference step: [(pose, reference bounds)]."""
-        return [(q, ref(q)) for q, _ in _top(pairs, criterion, sym_tol, CONFIRMED)]
+        return [(q, ref(q, hint=b)) for q, b in _top(pairs, criterion, sym_tol, CONFIRMED)]
 
     chosen = _starts(evaluated, refine)
     for rank, (q0, b0) in enumerate(chosen):
