@@ -219,6 +219,8 @@ def trust_region_search(bounds: Callable[[np.ndarray], tuple[float, float]], mer
     value = merit(b)
     iterations = evaluations = 0
     G = None
+    if model.n == 1:  # the height fixes the pose: nothing to search
+        return SearchEnd(q, value, CONVERGED, 0, 0, radius)
     while radius >= radius_min and iterations < max_iter:
         iterations += 1
         T = tangent_basis(model, q)
