@@ -1,0 +1,82 @@
+"""Robust poses against independent scans: the LQR optimum at 0.96 m on the knee limit, a
+two-link robot's height curve, a one-link robot's single pose (the helpers of test_poses:
+Newton-Euler constraint violations and re-measured LQR bounds)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import newton_euler as ne
+from balance_opt import Link, Model, Robot
+from balance_opt.poses import optimise_pose
+from test_poses import ATLAS, FEAS_TOL, ONE, SLACK, lqr_bounds, smaller, violation
+
+
+@pytest.fixture(scope="module")
+def atlas():
+    return Model(ATLAS)
+
+
+def test_the_lqr_robust_pose_at_0_96_m_is_at_least_as_robust_as_every_straight_knee_pose(atlas):
+    """At y_CoM = 0.96 m the LQR optimum sits on the knee limit (straight knee), which interior
+    samples never reach: the returned pose must match or beat a scan of that face (poses with
+    q2 = 0 at the height: one ankle angle each, the hip solved from the height by bisection on the
+    Newton-Euler CoM), each re-measured here."""
+    chain = ne.Chain.from_robot(ATLAS)
+    y = 0.96
+    res = optimise_pose(atlas, y, "robust", "lqr")
+    assert violation(ATLAS, chain, res.q, y) <= FEAS_TOL
+    b = lqr_bounds(atlas, res.q)
+    face = []
+    for q1 in np.linspace(0.0, 0.2, 21):
+        lo, hi = 0.0, 1.5  # y_com falls as the hip bends (the knee straight)
+        f = lambda q3: ne.com(chain, np.array([q1, 0.0, q3]))[1] - y  # noqa: E731
+        if f(lo) < 0 or f(hi) > 0:
+            continue
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
+        q = np.array([q1, 0.0, 0.5 * (lo + hi)])
+        if violation(ATLAS, chain, q, y) <= FEAS_TOL:
+            face.append(smaller(lqr_bounds(atlas, q)))
+    assert len(face) >= 5
+    print(f"\nrobust LQR y=0.96: p+ {b.p_plus:.4f}, p- {b.p_minus:.4f} at q={np.round(res.q, 4).tolist()}; "
+          f"best straight-knee pose min(p+,-p-) = {max(face):.4f} of {len(face)}")
+    assert abs(b.p_plus + b.p_minus) <= 0.1
+    assert smaller(b) >= max(face) - SLACK
+
+
+def test_a_two_link_maximin_pose_matches_or_beats_a_scan_of_its_height_curve():
+    """Two links: at a fixed height the poses form a curve (two branches, the knee bent either
+    way). Scan it with the Newton-Euler CoM (q1 on a grid, q2 by bisection on each branch) and
+    re-measure the LQR bounds there; the search's pose must match or beat the best."""
+    two = Robot(links=(Link(mass=30, inertia=2, length=0.5, com=0.25, lower=-1.0, upper=1.0),
+                       Link(mass=30, inertia=2, length=0.5, com=0.25, lower=-1.5, upper=1.5)))
+    model, chain, y = Model(two), ne.Chain.from_robot(two), 0.4
+    res = optimise_pose(model, y, "maximin", "lqr", starts=8)
+    assert res.status == "Converged" and violation(two, chain, res.q, y) <= FEAS_TOL
+    scan = []
+    for q1 in np.linspace(-1.0, 1.0, 41):
+        for a, b in ((0.0, 1.5), (-1.5, 0.0)):  # y_com falls as |q2| grows on either branch
+            f = lambda q2: ne.com(chain, np.array([q1, q2]))[1] - y  # noqa: E731
+            if np.sign(f(a)) == np.sign(f(b)):
+                continue
+            for _ in range(60):
+                mid = 0.5 * (a + b)
+                a, b = (mid, b) if np.sign(f(mid)) == np.sign(f(a)) else (a, mid)
+            q = np.array([q1, 0.5 * (a + b)])
+            if violation(two, chain, q, y) <= FEAS_TOL:
+                scan.append(smaller(lqr_bounds(model, q)))
+    assert len(scan) >= 10
+    assert smaller(lqr_bounds(model, res.q)) >= max(scan) - SLACK
+
+
+def test_a_one_link_robust_pose_is_the_one_pose_at_its_height():
+    """One link: the height leaves one pose inside the RoT (theta = asin(1/9), by hand above);
+    the search has nothing to move and says it converged."""
+    res = optimise_pose(Model(ONE), math.sqrt(0.8), "maximin", "lqr", starts=4)
+    assert res.q[0] == pytest.approx(math.asin(1 / 9), abs=1e-8)
+    assert res.status == "Converged" and res.bounds.p_plus > 0 > res.bounds.p_minus
