@@ -45,6 +45,7 @@ import numpy as np
 from .blas import single_threaded
 from .bounds import Bounds, bounds_of, coarse_settings
 from .control import ControlError
+from .interrupts import Remembered
 from .posesearch import CONVERGED, manifold_scan, trust_region_search
 from .simulate import Settings, Simulator
 from . import strategies as _strategies
@@ -66,16 +67,26 @@ class BoundsAt:
         self.settings, self.criteria, self.to_height = settings, criteria, to_height
         self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
         self.evaluations = 0
+        self.interrupts = None  # a Remembered while a search runs
         self._poses: list[np.ndarray] = []
         self._values: list[tuple[float, float]] = []
         self._offsets: list = []
 
     def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None) -> tuple[float, float]:
-        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from."""
+        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from.
+        An interrupt that CasADi swallowed on the way (``self.interrupts``) is raised here."""
         key = np.asarray(q, dtype=float).tobytes()
         if key not in self.cache:
-            pose = self.to_height(self.model, q, self.y_des)
-            self.cache[key] = (pose, self._bounds(pose, hint))
+            try:
+                pose = self.to_height(self.model, q, self.y_des)
+                value = self._bounds(pose, hint)
+            except Exception:
+                if self.interrupts is not None:
+                    self.interrupts.check()
+                raise
+            if self.interrupts is not None:
+                self.interrupts.check()
+            self.cache[key] = (pose, value)
         return self.cache[key][1]
 
     def _guess(self, q: np.ndarray):
@@ -171,18 +182,27 @@ def _top(pairs, criterion, sym_tol, count):
     return _distinct_best(pairs, lambda e: score(criterion, e[1], sym_tol), count, 1e-9)
 
 
-def robust_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
-                opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
-                progress: Callable[[str], None] | None, scan: int, feasible: Callable, to_height: Callable,
-                effort_pose: Callable):
+def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
     """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
     or None, status), or None where no feasible pose was evaluated; see the module docstring.
-    ``feasible(q)`` says whether a pose satisfies every constraint, ``to_height(model, q, y)``
-    moves a pose onto the height, ``effort_pose`` is the least-effort :class:`PoseResult`."""
+    Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
+    progress, scan``, and ``feasible(q)`` (whether a pose satisfies every constraint),
+    ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
+    :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
+    swallowed the exception (:mod:`balance_opt.interrupts`)."""
+    with Remembered() as interrupts:
+        return _search_pose(model, pb, y_des, criterion, strategy, interrupts=interrupts, **kw)
+
+
+def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
+                 opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
+                 progress: Callable[[str], None] | None, scan: int, feasible: Callable, to_height: Callable,
+                 effort_pose, interrupts: Remembered):
     settings = settings or Settings()
     step = coarse_settings(settings, SEARCH_DT) or settings
     fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height)
     ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height)
+    fn.interrupts = ref.interrupts = interrupts
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
     faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
     candidates = np.vstack([effort_pose.q[None, :], interior, faces])

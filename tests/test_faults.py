@@ -349,7 +349,7 @@ optimiser: {starts: 2, refine: 1}
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_an_interrupted_in_process_study_never_stores_its_running_task(tmp_path, how):
     cfg = tmp_path / "robust.yaml"
-    cfg.write_text(ROBUST.replace("{starts: 2, refine: 1}", "{starts: 6, refine: 2}"))  # a pose of ~10 s
+    cfg.write_text(ROBUST.replace("{starts: 2, refine: 1}", "{starts: 6, refine: 2, scan: 3000}"))  # a pose of ~30 s
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "balance_opt", "study", str(cfg), "--out", str(out), "--workers",
                              "0", "--no-figures", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -1,0 +1,35 @@
+"""An interrupt swallowed on the way (as CasADi's overload dispatch can) is still raised."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+
+from balance_opt.interrupts import Remembered
+
+
+def _swallowed_interrupt():
+    try:
+        os.kill(os.getpid(), signal.SIGINT)  # Python's handler raises KeyboardInterrupt here
+    except BaseException:  # noqa: BLE001 - what a swallowing caller does
+        pass
+
+
+def test_a_swallowed_interrupt_is_raised_by_check_and_on_leaving():
+    with pytest.raises(KeyboardInterrupt):
+        with Remembered() as r:
+            _swallowed_interrupt()
+            assert r.interrupted
+            r.check()
+    with pytest.raises(KeyboardInterrupt):
+        with Remembered():
+            _swallowed_interrupt()  # never checked: leaving the block raises it
+
+
+def test_the_handlers_are_restored_and_nothing_is_raised_without_an_interrupt():
+    before = signal.getsignal(signal.SIGINT)
+    with Remembered() as r:
+        r.check()
+    assert signal.getsignal(signal.SIGINT) is before and not r.interrupted
