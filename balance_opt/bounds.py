@@ -8,11 +8,12 @@ settings (by default fixed-step RK4 at dt = 1 ms over 4 s), the *reference step*
 guess, then the bracket is shrunk by bisection to ``tol``; both sides run together
 in one batch per round, every run at the reference step.
 
-``method="fast"`` (the default) reaches the same guarantee with far fewer RK4 steps:
+``method="fast"`` (the default; :mod:`balance_opt.bounds_fast`) reaches the same guarantee with far
+fewer RK4 steps:
 
 1. *predict*: the same bracketing and bisection, to ``tol / 4``, with runs at a coarse
-   step (``COARSE_DT`` = 10 ms, the largest whole multiple of dt up to it that fits the
-   horizon and the hold period: a tenth of the steps). For a strategy that never adapts
+   step (``COARSE_DT`` = 20 ms, the largest whole multiple of dt up to it that fits the
+   horizon and the hold period: a twentieth of the steps). For a strategy that never adapts
    and fails where its CoP leaves the RoT (LQR), the push at which the CoP right after
    the push (t = 0+, the same at every step) reaches the RoT edge is found first, in
    closed form; where the reference step confirms it (below), that side needs no prediction;
@@ -23,6 +24,9 @@ in one batch per round, every run at the reference step.
    that rests on the unpushed robot surviving is checked at the reference step, as is the
    unpushed robot whenever the coarse step says it fails (then the reference path runs).
 
+The outcomes of the reference step's runs are kept: a side's limit (below) is the outcome of
+its confirmed failing push, not a second run of it.
+
 So the fast bound, like the reference bound, is a push survived at the reference step with
 a push at most ``tol`` larger failed there; under the monotonicity assumption both paths
 report the largest push *known to be survived* of the same boundary, so
@@ -30,6 +34,12 @@ report the largest push *known to be survived* of the same boundary, so
 this on about 100 random poses x every strategy; where survival is not monotone near the
 boundary, both answers are boundaries and may differ by more than tol.) Runs that fail
 stop within a chunk of their failure (failed runs drop out of the batch per chunk).
+
+Runs that survive are integrated to the horizon. A certified early stop (a region about the
+setpoint proven invariant and convergent for the RK4 step, checked by interval arithmetic) was
+measured not to pay at dt = 1 ms: the interval extension of the step's Jacobian overestimates its
+range about 1000-fold, and even its sampled range certifies only deviations of order 1e-4 rad,
+which a run near a bound reaches in the last second of a 4 s horizon.
 
 Each side also says what limits it (:class:`Limit`): the outcome, at the reference step, of
 the smallest failed push found just beyond the bound (at most ``tol`` beyond it): its reason
@@ -45,10 +55,11 @@ at the coarse step and reports a violation only once the reference step confirms
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, asdict, replace
+from dataclasses import dataclass, asdict, field
 
 import numpy as np
 
+from .blas import single_threaded
 from .dynamics import Model
 from .simulate import Criteria, Settings, Simulator
 from .exceptions import ConfigError
@@ -66,8 +77,8 @@ REASONS = {
 }
 
 METHODS = ("fast", "reference")
-COARSE_DT = 0.01  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
-COARSE_CHUNK = 100  # steps per call at the coarse step (1 s at 10 ms)
+COARSE_DT = 0.02  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
+COARSE_CHUNK = 50  # steps per call at the coarse step (1 s at 20 ms)
 COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION at the coarse step
 FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
 PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
@@ -113,6 +124,9 @@ class Bounds:
     method: str = "reference"
     limit_plus: Limit | None = None
     limit_minus: Limit | None = None
+    # fast path: per side (p+, p-) the reference-step bound's centre minus the coarse prediction's
+    # [kg m/s of |p|] (None where not predicted); pass it as ``shift`` at a nearby pose. Not stored.
+    offsets: tuple[float | None, float | None] | None = field(default=None, compare=False)
 
     @property
     def symmetric_cost(self) -> float:
@@ -126,6 +140,7 @@ class Bounds:
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d.pop("offsets")
         d["notes"] = list(self.notes)
         return d
 
@@ -147,6 +162,8 @@ class _Side:
     capped: bool = False
     done: bool = False  # found by other means (bracket confirmed at the reference step)
     zero_assumed: bool = False  # lo = 0 was set without a run at p = 0 (the unpushed robot survives)
+    shift: float = 0.0  # expected reference-step bound minus coarse prediction [kg m/s of |p|]
+    centre: float | None = None  # the coarse prediction's centre, once confirmed
 
     @property
     def label(self) -> str:
@@ -208,16 +225,19 @@ def _unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:
                   limit_plus=limit, limit_minus=limit)
 
 
-def _limits(sim, sides: list[_Side]) -> tuple[dict[int, Limit], int]:
+def _limits(sim, sides: list[_Side], known: dict[float, object] | None = None) -> tuple[dict[int, Limit], int]:
     """Each side's :class:`Limit`: the outcome of its smallest failed push at ``sim``'s step
-    (one batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
+    (taken from ``known`` outcomes of that step where the push was run already, else one
+    batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
     if not isinstance(sim, Simulator):  # another oracle: it need only say survived or not
         return {+1: None, -1: None}, 0
+    known = known or {}
     failing = [s for s in sides if s.hi is not None]
-    outcomes = sim.outcomes([s.sign * s.hi for s in failing]) if failing else []
+    todo = [s for s in failing if s.sign * s.hi not in known]
+    outcomes = dict(zip([s.sign for s in todo], sim.outcomes([s.sign * s.hi for s in todo]) if todo else []))
     limits = {s.sign: Limit(None, "p_max") for s in sides}
-    limits |= {s.sign: Limit.of(o) for s, o in zip(failing, outcomes)}
-    return limits, len(failing)
+    limits |= {s.sign: Limit.of(outcomes.get(s.sign) or known[s.sign * s.hi]) for s in failing}
+    return limits, len(todo)
 
 
 def _steps(sim) -> int:
@@ -257,7 +277,7 @@ def _check_inputs(tol, guess, p_max, spread) -> None:
 
 def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, float] = 40.0,
               p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast",
-              limits: bool = True) -> Bounds:
+              limits: bool = True, shift: tuple[float | None, float | None] | None = None) -> Bounds:
     """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`
     and the module docstring for ``method``).
 
@@ -266,15 +286,21 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation).
     No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is reported as
     ``p_max`` with a note. ``limits`` runs the first failing push beyond each bound once more
-    (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``)."""
+    (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``).
+    ``shift`` (fast path): the expected offset of each side's bound at the reference step from
+    its coarse prediction, e.g. ``Bounds.offsets`` of a nearby pose; the confirmation is then
+    centred there (a good shift saves the repair runs; any shift gives the same bounds)."""
     _check_inputs(tol, guess, p_max, spread)
     if method not in METHODS:
         raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     p_max = float(p_max)
-    coarse = _coarse(sim) if method == "fast" else None
-    if coarse is None:  # the reference path, or a simulator without a coarser step
-        return _reference(sim, tol, guess, p_max, check, spread, limits)
-    return _fast(sim, coarse, tol, guess, p_max, check, spread, limits)
+    with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
+        coarse = _coarse(sim) if method == "fast" else None
+        if coarse is None:  # the reference path, or a simulator without a coarser step
+            return _reference(sim, tol, guess, p_max, check, spread, limits)
+        from .bounds_fast import fast_bounds
+
+        return fast_bounds(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
 
 
 def _reference(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:
@@ -325,158 +351,8 @@ def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
     return None if settings is None else sim.variant(settings, COARSE_CHUNK)
 
 
-def _fast(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True) -> Bounds:
-    fine = sim.variant(sim.settings, FINE_CHUNK)
-    used = (coarse, fine)
-    steps0 = sum(_steps(v) for v in used)
-
-    def steps() -> int:
-        return sum(_steps(v) for v in used) - steps0
-
-    notes: list[str] = []
-    sims = 1
-    if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
-        b = _reference(fine, tol, guess, p_max, check, spread, limits)
-        return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
-    sides = _start(guess, tol, p_max, spread)
-    sims += _predict(coarse, fine, sides, tol, p_max)
-    sims += _confirm(fine, sides, tol, p_max)
-    notes += [_capped_note(s, p_max) for s in sides if s.capped]
-    sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
-    if any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived at the reference step
-        sims += 1
-        if not fine.survives([0.0])[0]:
-            return _unpushed_fails(fine, tol, sims - 1, "fast")
-    result = {s.sign: s.lo or 0.0 for s in sides}
-    monotone = True
-    if check:
-        sims_probe, violations = _probe(coarse, fine, result)
-        sims += sims_probe
-        monotone = not violations
-        notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
-    lim: dict[int, Limit | None] = {+1: None, -1: None}
-    if limits:
-        lim, extra = _limits(fine, sides)
-        sims += extra
-    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast",
-                  lim[+1], lim[-1])
-
-
-def _predict(coarse: Simulator, fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
-    """Step 1 of the fast path: each side's bracket of width <= tol / COARSE_FRACTION at the
-    coarse step (or, from the t = 0+ crossing, done). Returns the number of simulations."""
-    sims = _predict_t0(fine, sides, tol, p_max)
-    sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
-    for s in sides:
-        s.zero_assumed = False  # p = 0 survives at the coarse step (checked before)
-    return sims
-
-
-def _confirm(sim: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
-    """Re-run each side's bracket at ``sim``'s (finer) step and reset the side to what that
-    step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
-    about the centre c of its bracket. Returns the number of simulations."""
-    trials: list[tuple[_Side, float]] = []
-    for s in sides:
-        if s.done:
-            continue
-        if s.capped:
-            mags = [p_max]
-        else:
-            centre = 0.5 * (s.lo + s.hi)
-            lo = max(centre - 0.5 * tol, 0.0)
-            mags = [lo, min(lo + tol, p_max)]
-        trials += [(s, m) for m in mags]
-    outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else []
-    for s in sides:
-        seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
-        if seen:
-            _reset(s, seen, tol, p_max)
-    return len(trials)
-
-
-def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
-    """Set a side's state from one step size's outcomes ``(magnitude, survived)`` alone; the
-    bracketing then goes on from there in steps of tol, doubling."""
-    survived = [m for m, ok in seen if ok]
-    s.lo = max(survived) if survived else None
-    failed = [m for m, ok in seen if not ok and (s.lo is None or m > s.lo)]
-    s.hi = min(failed) if failed else None
-    s.capped = s.hi is None and s.lo is not None and s.lo >= p_max
-    s.step = 2 * tol
-    if s.lo is None:
-        s.trial = s.hi - tol
-        if s.trial <= tol:
-            s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked where it matters)
-    elif s.hi is None and not s.capped:
-        s.trial = min(s.lo + tol, p_max)
-
-
 def _capped_note(s: _Side, p_max: float) -> str:
     return f"{s.label} reaches p_max = {p_max} kg m/s (survived there); reported as {s.lo:g}"
-
-
-def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tuple[int, list[float]]:
-    """The monotonicity probes at the coarse step; a failure counts once the reference step
-    confirms it. Returns (simulations, pushes that fail below their bound)."""
-    probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
-    if not probes:
-        return 0, []
-    suspects = [p for p, ok in zip(probes, coarse.survives(probes)) if not ok]
-    if not suspects:
-        return len(probes), []
-    return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
-
-
-def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
-    """For a strategy that never adapts and fails where its CoP leaves the RoT (LQR): the push
-    at which the CoP right after it (t = 0+, the same at every step size) reaches the RoT edge
-    is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
-    ``c - tol/2`` survived and ``c + tol/2`` failed at the reference step and is then done;
-    otherwise the side starts its prediction below c. Returns the number of simulations."""
-    if fine.law.adapts or fine.strategy not in fine.criteria.cop_in_rot:
-        return 0
-    roots = _cop0_crossings(fine)
-    trials: list[tuple[_Side, float]] = []
-    for s in sides:
-        crossing = roots[(roots * s.sign > 0) & (np.abs(roots) <= p_max)]
-        if crossing.size:
-            c = float(np.min(np.abs(crossing)))
-            lo = max(c - 0.5 * tol, 0.0)
-            trials += [(s, lo), (s, min(lo + tol, p_max))]
-    if not trials:
-        return 0
-    outcomes = fine.survives([s.sign * m for s, m in trials])
-    for s in sides:
-        seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
-        if len(seen) == 2 and seen[0][1] and not seen[1][1]:
-            s.lo, s.hi, s.done = seen[0][0], seen[1][0], True
-        elif seen and not seen[0][1]:  # the bound is set later, below c
-            s.trial, s.step = 0.75 * seen[0][0], 0.25 * seen[0][0]
-    return len(trials)
-
-
-def _cop0_crossings(sim: Simulator) -> np.ndarray:
-    """Pushes [kg m/s] at which the default law's CoP right after the push reaches a RoT edge
-    (beyond it by cop_tol) or its f_y reaches 0: real roots, in closed form.
-
-    Right after a push p the state is (q_ref, p v) with v = push(q_ref, 1), so tau_d is affine
-    in p, and f_y (affine in tau, quadratic in dq) is a quadratic D(p); the CoP moment
-    N(p) = cop f_y is affine. cop(p) = e  <=>  N(p) - e D(p) = 0, a quadratic; both are
-    fitted exactly from three pushes."""
-    model, q, n = sim.model, sim.q_ref, sim.model.n
-    ps = np.array([-1.0, 0.0, 1.0])
-    Q = np.tile(q, (3, 1))
-    dq = sim.initial_states(ps)[:, n:]  # the simulator's own impulse model (linear in p)
-    tau = sim.controller.tau_ref - dq @ sim.controller.K[:, n:].T
-    fy = model.grf(Q, dq, tau)[:, 1]
-    D = np.polyfit(ps, fy, 2)
-    N = np.polyfit(ps, model.cop(Q, dq, tau) * fy, 2)
-    lo, hi = model.robot.rot
-    tol = sim.criteria.cop_tol
-    roots = [np.roots(D)] + [np.roots(N - e * D) for e in (hi + tol, lo - tol)]
-    r = np.concatenate(roots)
-    return r[np.abs(r.imag) < 1e-9 * np.maximum(1.0, np.abs(r.real))].real
 
 
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float = 0.01, *,
@@ -492,5 +368,6 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float =
     ``method`` is ``"fast"`` (default) or ``"reference"`` (see the module docstring): both give
     the same bounds to within tol. An infeasible setpoint (outside the joint limits or linear
     constraints, or its CoM outside the RoT) is refused unless ``allow_infeasible``."""
-    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible)
+    with single_threaded():  # the LQR design's small solves
+        sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible)
     return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread, method=method)

@@ -153,14 +153,14 @@ def test_fast_bounds_are_the_reference_bounds(model, q_ref, strategy, locked, se
 
 
 def test_coarse_settings_keep_the_horizon_and_the_hold():
-    assert coarse_settings(Settings()) == Settings(dt=0.01)
+    assert coarse_settings(Settings()) == Settings(dt=0.02)
     assert coarse_settings(Settings(control_period=0.004)) == Settings(dt=0.004, control_period=0.004)
-    assert coarse_settings(Settings(horizon=4.0, dt=0.01)) is None  # no coarser step: the reference path
+    assert coarse_settings(Settings(horizon=4.0, dt=0.02)) is None  # no coarser step: the reference path
     assert coarse_settings(Settings(horizon=0.999, dt=0.001)).dt == pytest.approx(0.009)
 
 
 def test_a_simulator_without_a_coarser_step_takes_the_reference_path():
-    sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr", Settings(dt=0.01))
+    sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr", Settings(dt=0.02))
     assert bounds_of(sim, tol=TOL).method == "reference"
 
 
@@ -173,3 +173,21 @@ def test_fast_bounds_need_far_fewer_steps():
 def test_method_must_be_known():
     with pytest.raises(ValueError, match="method must be one of fast, reference"):
         bounds_of(Simulator(ATLAS, _atlas_poses()[0][1], "lqr"), method="quick")
+
+
+@pytest.mark.parametrize("strategy", ["lqr", "atr"])
+def test_a_shift_moves_only_where_the_confirmation_looks_not_the_answer(strategy):
+    """``shift`` (a nearby pose's coarse-to-reference offset) centres the confirmation; a wrong
+    one costs repair runs but gives bounds within tol of the reference, confirmed at the
+    reference step. Bounds.offsets is the offset this pose would pass on."""
+    sim = Simulator(ATLAS, _atlas_poses()[1][1], strategy, SHORT)
+    ref = bounds_of(sim, tol=TOL, method="reference", check=False)
+    plain = bounds_of(sim, tol=TOL, check=False)
+    for shift in ((0.05, -0.05), plain.offsets):
+        b = bounds_of(sim, tol=TOL, check=False, shift=shift)
+        for sign, f, r in ((+1, b.p_plus, ref.p_plus), (-1, -b.p_minus, -ref.p_minus)):
+            assert abs(f - r) < TOL
+            assert list(sim.survives([sign * f, sign * (f + TOL)])) == [True, False] or f == 0.0
+    good = bounds_of(sim, tol=TOL, check=False, shift=plain.offsets)
+    assert good.simulations <= plain.simulations
+    assert "offsets" not in plain.to_dict()

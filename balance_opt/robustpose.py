@@ -1,0 +1,279 @@
+"""Robust poses (criteria ``maximin`` and ``robust`` of :func:`balance_opt.poses.optimise_pose`).
+
+The bounds come from bisected simulations, so they are piecewise constant on the scale of their
+tolerance ``opt_tol`` and have kinks (min(p+, -p-) changes side, the failure mode changes, a joint
+reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesearch`):
+
+1. *starts*: the least-effort pose and ``starts`` space-filling poses of the height manifold
+   (and one on each joint-limit face), all evaluated;
+2. *local searches*: the trust-region search of :func:`balance_opt.posesearch.trust_region_search`
+   maximising min(p+, -p-) from each of the best ``refine`` distinct starts and from the starts
+   with the largest p+ and the largest -p- (they lie on either side of the ridge p+ = -p-; a
+   search from them finds optima the best-balanced starts miss) (first radius 0.04 rad;
+   forward differences and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter``
+   iterations each). For ``robust``, where that optimum is symmetric (|p+ + p-| <= sym_tol) it is
+   also the robust optimum (no symmetric pose has a larger min(p+, -p-)); otherwise the search
+   goes on from it with the penalised merit (below), which keeps |p+ + p-| within sym_tol / 2;
+   ``status`` says whether the search that ended nearest the returned pose converged
+   (``"Converged"``) or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``) or
+   where no difference step stayed feasible (``"Stopped_No_Feasible_Difference"``);
+3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 5 ms (the largest
+   multiple of the simulator's dt up to it; measured to move a bound by about 1e-3 kg m/s or
+   less, the size of ``opt_tol``), a quarter of the steps; its ``CONFIRMED`` best poses are
+   evaluated again at the reference step (the simulator's own settings), and the best of those
+   by the reference bounds is returned, with those bounds;
+4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
+   N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
+   ``CONFIRMED`` best at the reference step. Where the scan's best pose beats the search's, the
+   local searches run again from it. The certificate reports the scan's best, the search's
+   score before the scan, the returned pose's and the gaps.
+
+The merit of the second, robust search (linearised by it) is the exact penalty
+``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
+evaluated at the reference step by the criterion's score (:func:`score`), so it matches or beats
+every start and scan pose confirmed there (and, up to the search step's effect on the bounds,
+every other).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from .blas import single_threaded
+from .bounds import Bounds, bounds_of, coarse_settings
+from .control import ControlError
+from .interrupts import Remembered
+from .posesearch import CONVERGED, manifold_scan, trust_region_search
+from .simulate import Settings, Simulator
+from . import strategies as _strategies
+
+__all__ = ["robust_pose", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
+
+PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
+FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
+SEARCH_DT = 0.005  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
+CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
+
+
+class BoundsAt:
+    """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
+    manifold first), each bisection started from the bounds of the nearest pose evaluated."""
+
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, to_height):
+        self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
+        self.settings, self.criteria, self.to_height = settings, criteria, to_height
+        self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
+        self.evaluations = 0
+        self.interrupts = None  # a Remembered while a search runs
+        self._poses: list[np.ndarray] = []
+        self._values: list[tuple[float, float]] = []
+        self._offsets: list = []
+
+    def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None) -> tuple[float, float]:
+        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from.
+        An interrupt that CasADi swallowed on the way (``self.interrupts``) is raised here."""
+        key = np.asarray(q, dtype=float).tobytes()
+        if key not in self.cache:
+            try:
+                pose = self.to_height(self.model, q, self.y_des)
+                value = self._bounds(pose, hint)
+            except Exception:
+                if self.interrupts is not None:
+                    self.interrupts.check()
+                raise
+            if self.interrupts is not None:
+                self.interrupts.check()
+            self.cache[key] = (pose, value)
+        return self.cache[key][1]
+
+    def _guess(self, q: np.ndarray):
+        """(guess, spread, shift) for bounds_of from the nearest pose evaluated."""
+        if not self._poses:
+            return None, 1.0, None
+        d = np.max(np.abs(np.asarray(self._poses) - q), axis=1)
+        i = int(np.argmin(d))
+        b = self._values[i]
+        if min(b[0], -b[1]) <= 0:
+            return None, 1.0, None
+        return (b[0], -b[1]), (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
+
+    def _bounds(self, q: np.ndarray, hint=None) -> tuple[float, float]:
+        self.evaluations += 1
+        try:
+            with single_threaded():  # the LQR design's small solves
+                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True)
+        except ControlError:
+            return (0.0, 0.0)
+        guess, spread, shift = self._guess(q)
+        if hint is not None and min(hint[0], -hint[1]) > 0:
+            guess, spread = (hint[0], -hint[1]), 0.03
+        b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
+                      limits=False, shift=shift)
+        self._poses.append(np.asarray(q, dtype=float))
+        self._values.append((b.p_plus, b.p_minus))
+        self._offsets.append(b.offsets)
+        return self._values[-1]
+
+
+def score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
+    """Sort key (smaller is better) of a pose's bounds under a robust criterion: maximin
+    ranks by min(p+, -p-); robust ranks by J, counting |p+ + p-| <= sym_tol as J = 0,
+    then by min(p+, -p-)."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return (-smaller,)
+    asym = abs(b[0] + b[1])
+    return (0.0 if asym <= sym_tol else asym, -smaller)
+
+
+def merit(criterion: str, b: tuple[float, float], sym_tol: float) -> float:
+    """The merit the local search maximises [kg m/s] (see the module docstring)."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return smaller
+    return smaller - PENALTY * max(0.0, abs(b[0] + b[1]) - sym_tol / 2)
+
+
+def _certificate(criterion, sym_tol, scan, b_before, q_best, b_best) -> dict:
+    """The dense scan's best beside the search's (``b_before``: the bounds of the search's best
+    pose before the scan)."""
+    q_scan, b_scan, count = scan
+    s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
+    before = score(criterion, b_before, sym_tol)
+    gap = min(b_best[0], -b_best[1]) - min(b_scan[0], -b_scan[1])
+    return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
+            "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
+            "search_score_before_scan": [float(v) for v in before],
+            # min(p+, -p-) of the returned pose minus the scan's best's [kg m/s] (robust: compare the
+            # scores too, |p+ + p-| first), and the same for the search alone before the scan
+            "gap": float(gap), "search_gap": float(min(b_before[0], -b_before[1]) - min(b_scan[0], -b_scan[1])),
+            "matches_or_beats_scan": bool(s_best <= s_scan),
+            "search_beats_scan": tuple(before) < tuple(s_scan)}
+
+
+def _distinct_best(evaluated, key, count: int, apart: float):
+    """The ``count`` best (pose, bounds) by ``key`` that lie more than ``apart`` [rad] from each other."""
+    chosen = []
+    for q, b in sorted(evaluated, key=key):
+        if all(np.max(np.abs(q - c[0])) > apart for c in chosen):
+            chosen.append((q, b))
+        if len(chosen) == count:
+            break
+    return chosen
+
+
+def _starts(evaluated, refine: int):
+    """The starts of the local searches: the best ``refine`` distinct by min(p+, -p-), then the
+    best by p+ and the best by -p- where not already among them (the poses that do well in either
+    direction lie on both sides of the ridge p+ = -p-, where the optima are)."""
+    chosen = _distinct_best(evaluated, lambda e: -min(e[1][0], -e[1][1]), refine, 2 * FIRST_STEP)
+    for key in (lambda e: -e[1][0], lambda e: e[1][1]):
+        q, b = min(evaluated, key=key)
+        if all(np.max(np.abs(q - c[0])) > 2 * FIRST_STEP for c in chosen):
+            chosen.append((q, b))
+    return chosen
+
+
+def _top(pairs, criterion, sym_tol, count):
+    """The ``count`` best distinct (pose, bounds) by the criterion's score."""
+    return _distinct_best(pairs, lambda e: score(criterion, e[1], sym_tol), count, 1e-9)
+
+
+def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
+    """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
+    or None, status), or None where no feasible pose was evaluated; see the module docstring.
+    Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
+    progress, scan``, and ``feasible(q)`` (whether a pose satisfies every constraint),
+    ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
+    :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
+    swallowed the exception (:mod:`balance_opt.interrupts`)."""
+    with Remembered() as interrupts:
+        return _search_pose(model, pb, y_des, criterion, strategy, interrupts=interrupts, **kw)
+
+
+def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
+                 opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
+                 progress: Callable[[str], None] | None, scan: int, feasible: Callable, to_height: Callable,
+                 effort_pose, interrupts: Remembered):
+    settings = settings or Settings()
+    step = coarse_settings(settings, SEARCH_DT) or settings
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height)
+    ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height)
+    fn.interrupts = ref.interrupts = interrupts
+    interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
+    faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
+    candidates = np.vstack([effort_pose.q[None, :], interior, faces])
+    label = _strategies.get(strategy).label
+    if progress:
+        progress(f"starts: bounds ({label}, dt {step.dt:g} s) at {len(candidates)} feasible poses")
+    evaluated = [(q, fn(q)) for q in candidates]
+    ends = []
+
+    def search(q0, b0, name, kind):
+        if progress:
+            progress(f"local search ({kind}) from {name} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
+        end = trust_region_search(fn, lambda b: merit(kind, b, sym_tol), model, pb, y_des, q0, FIRST_STEP, step_min,
+                                  step_min, max_iter, sym=None if kind == "maximin" else sym_tol / 2, penalty=PENALTY)
+        ends.append(end)
+        if progress:
+            progress(f"  {end.status} after {end.iterations} iterations, {end.evaluations} evaluations: "
+                     f"merit {end.merit:.3f} kg m/s")
+        return end
+
+    def refine_from(q0, b0, name):
+        """max min(p+, -p-) from q0; for robust, where that ends asymmetric, the penalised search from there."""
+        end = search(q0, b0, name, "maximin")
+        b = fn(end.q)
+        if criterion == "robust" and abs(b[0] + b[1]) > sym_tol:
+            search(end.q, b, "the end of that search", "robust")
+
+    def searched():
+        return [(q, b) for q, b in fn.cache.values() if feasible(q)]
+
+    def confirmed(pairs):
+        """The best few at the reference step: [(pose, reference bounds)]."""
+        return [(q, ref(q, hint=b)) for q, b in _top(pairs, criterion, sym_tol, CONFIRMED)]
+
+    chosen = _starts(evaluated, refine)
+    for rank, (q0, b0) in enumerate(chosen):
+        refine_from(q0, b0, f"start {rank + 1}/{len(chosen)}")
+    mine = confirmed(searched())
+    if not mine:
+        return None
+    b_before = _top(mine, criterion, sym_tol, 1)[0][1]
+    dense = None
+    if scan:
+        dense = _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress)
+        if dense is not None and score(criterion, dense[1], sym_tol) < score(criterion, b_before, sym_tol):
+            refine_from(dense[0], fn(dense[0]), "the scan's best pose")
+            confirmed(searched())
+    q_best, b_best = _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
+    # the status of the search that ended nearest the returned pose (the best end point)
+    chosen = min(ends, key=lambda e: float(np.max(np.abs(e.q - q_best)))) if ends else None
+    status = chosen.status if chosen is not None else "starts only"
+    cert = None if dense is None else _certificate(criterion, sym_tol, dense, b_before, q_best, b_best)
+    bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
+    evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
+    return q_best, bounds, ends, evaluations, cert, status
+
+
+def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress):
+    """(pose, reference bounds, poses scanned) of the scan's best, or None: every scan pose at the
+    search step, the best CONFIRMED of them at the reference step."""
+    t0 = time.perf_counter()
+    if progress:
+        progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
+    poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
+    for q in poses:
+        fn(q)
+    scanned = [fn.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
+    scanned = [(q, b) for q, b in scanned if feasible(q)]
+    if not scanned:
+        return None
+    q_s, b_s = _top(confirmed(scanned), criterion, sym_tol, 1)[0]
+    if progress:
+        progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
+    return q_s, b_s, len(scanned)
