@@ -1,4 +1,5 @@
-"""The option sets of a simulation, defined once: integration :class:`Settings` and failure :class:`Criteria`.
+"""The option sets of a simulation, defined once: integration :class:`Settings`, failure :class:`Criteria`
+(the physical limits among them), the perturbation :class:`Push` and the default law's :class:`LQRDesign`.
 
 Each is a frozen pydantic dataclass: the Python API (``Settings(horizon=2.0)``,
 ``dataclasses.replace``, ``asdict``, hashing), the study YAML (``simulation:`` and
@@ -24,7 +25,7 @@ from pydantic.fields import FieldInfo
 
 from .exceptions import OptionError
 
-__all__ = ["Settings", "Criteria", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields", "number_fields",
+__all__ = ["Settings", "Criteria", "Push", "LQRDesign", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields", "number_fields",
            "describe_error"]
 
 # The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
@@ -64,8 +65,32 @@ def _strategy_names(v: Any) -> tuple[str, ...]:
     return tuple(out)
 
 
+def _non_negative(v: Any) -> float:
+    v = _finite(v)
+    if not v >= 0:
+        raise ValueError(f"must be >= 0, got {v:g}")
+    return v
+
+
+def _torque_limits(v: Any) -> tuple[float, ...] | None:
+    """Per-joint torque limits [N m]: a list of numbers, each > 0 (``inf``: that joint unlimited)."""
+    if v is None:
+        return None
+    if isinstance(v, str) or not isinstance(v, (list, tuple, np.ndarray)) or len(v) == 0:
+        raise ValueError(f"must be a list of per-joint torque limits [N m], e.g. [150, inf, inf], got {v!r}")
+    out = []
+    for i, x in enumerate(v, start=1):
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or math.isnan(float(x)):
+            raise ValueError(f"joint {i}: must be a number [N m] (inf: unlimited), got {x!r}")
+        if not float(x) > 0:
+            raise ValueError(f"joint {i}: a torque limit must be > 0 N m (inf: unlimited), got {float(x):g}")
+        out.append(float(x))
+    return tuple(out)
+
+
 Positive = Annotated[float, BeforeValidator(_positive)]
 Finite = Annotated[float, BeforeValidator(_finite)]
+NonNegative = Annotated[float, BeforeValidator(_non_negative)]
 
 
 @dataclass(frozen=True, config=_CONFIG)
@@ -77,6 +102,9 @@ class Settings:
     dt: Positive = Field(1e-3, description="RK4 step [s]")
     control_period: Positive | None = Field(
         None, description="zero-order hold of the default torques [s], a multiple of dt (none: continuous)")
+    delay: NonNegative = Field(
+        0.0, description="sensing/actuation delay: the law acts on the state this old [s], a multiple of dt "
+                         "(0: none)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Settings":
@@ -88,6 +116,11 @@ class Settings:
             if abs(k - round(k)) > 1e-6 * max(k, 1) or round(k) < 1:
                 raise ValueError(
                     f"control_period {self.control_period} s must be a positive multiple of dt={self.dt} s")
+        k = self.delay / self.dt
+        if abs(k - round(k)) > 1e-6 * max(k, 1):
+            raise ValueError(f"delay {self.delay} s must be a whole multiple of dt={self.dt} s (0: none)")
+        if self.delay >= self.horizon:
+            raise ValueError(f"delay {self.delay} s must be shorter than the horizon {self.horizon} s")
         if steps > MAX_STEPS:
             raise ValueError(f"horizon/dt = {self.horizon:g}/{self.dt:g} = {steps:.3g} RK4 steps per push; at most "
                              f"{MAX_STEPS:.0e} are allowed (a shorter horizon or a larger dt)")
@@ -102,6 +135,11 @@ class Settings:
     def hold_every(self) -> int:
         """RK4 steps per control period (0: the law acts continuously)."""
         return 0 if self.control_period is None else int(round(self.control_period / self.dt))
+
+    @property
+    def delay_steps(self) -> int:
+        """RK4 steps of the sensing/actuation delay (0: the law acts on the current state)."""
+        return int(round(self.delay / self.dt))
 
 
 @dataclass(frozen=True, config=_CONFIG)
@@ -121,6 +159,102 @@ class Criteria:
     dq_tol: Positive = Field(5e-2, description="success (final): max |dq| below it [rad/s]")
     window: Positive = Field(1.0, description="success (window): the settling window before the horizon [s]")
     cop_tol: Finite = Field(1e-9, description="the CoP may pass a RoT edge by this much before it counts [m]")
+    torque_limit: Annotated[tuple[float, ...] | None, BeforeValidator(_torque_limits)] = Field(
+        None, description="per-joint torque limits |tau_i| <= limit_i [N m], one per joint, inf: unlimited "
+                          "(none: no limit)")
+    torque_limit_action: Literal["fail", "saturate"] = Field(
+        "fail", description="fail: a failure torque_limit once a strategy's torque exceeds a limit; saturate: the "
+                            "plant clips the torque to the limits and the dynamics decide")
+    mu: NonNegative | None = Field(
+        None, description="friction coefficient [-]: |f_x| > mu f_y is a failure slip (none: no friction limit)")
+    joint_limits: StrictBool = Field(
+        False, description="fail (joint_limit) when a joint leaves the robot's [lower, upper] during recovery")
+
+
+def _matrix(v: Any) -> tuple | None:
+    """LQR weights: a diagonal (a list of numbers) or a full matrix (a list of rows), finite."""
+    if v is None:
+        return None
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, str) or not isinstance(v, (list, tuple)) or len(v) == 0:
+        raise ValueError(f"must be a diagonal [w1, w2, ...] or a matrix [[...], [...]], got {v!r}")
+    if all(isinstance(row, (list, tuple, np.ndarray)) for row in v):
+        rows = tuple(tuple(_finite(x) for x in row) for row in v)
+        if any(len(row) != len(rows) for row in rows):
+            raise ValueError(f"a full weight matrix must be square, got rows of lengths {[len(r) for r in rows]}")
+        return rows
+    return tuple(_finite(x) for x in v)
+
+
+Weights = Annotated[tuple | None, BeforeValidator(_matrix)]
+
+
+@dataclass(frozen=True, config=_CONFIG)
+class Push:
+    """The perturbation whose signed magnitude p a simulation or a bound varies.
+
+    ``impulse``: an impulse p [kg m/s] (``dq+ = M^-1 J_r^T u p``); ``pulse``: a force of p / duration [N]
+    for ``duration`` [s] from t = 0, so p is the pulse's impulse F * duration [kg m/s] and bounds are in
+    those terms. It acts at the overall CoM (no ``height`` or ``link``), at the chain's point at ``height``
+    [m] above the ankle in the setpoint, or at ``offset`` [m] along link ``link`` (1-based) from its lower
+    joint; along ``u = (cos direction, sin direction)`` (``direction`` [rad] from +x toward +y; 0: +x)."""
+
+    kind: Literal["impulse", "pulse"] = Field("impulse", description="impulse (instantaneous) or pulse (a force "
+                                                                     "for duration s)")
+    height: Positive | None = Field(None, description="push point: height above the ankle in the setpoint [m] "
+                                                      "(none: the CoM, or link/offset)")
+    link: Annotated[int, Field(ge=1)] | None = Field(None, description="push point: link number, 1 = the lowest "
+                                                                       "(with offset; none: the CoM or height)")
+    offset: NonNegative = Field(0.0, description="push point: distance along the link from its lower joint [m]")
+    direction: Finite = Field(0.0, description="push direction from +x toward +y [rad] (0: horizontal, +x)")
+    duration: Positive | None = Field(None, description="pulse duration [s] (kind pulse only)")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Push":
+        if self.kind == "pulse" and self.duration is None:
+            raise ValueError("a pulse needs its duration [s], e.g. duration: 0.05")
+        if self.kind == "impulse" and self.duration is not None:
+            raise ValueError("duration applies to kind pulse only; remove it or set kind: pulse")
+        if self.height is not None and self.link is not None:
+            raise ValueError("give the push point by height or by link and offset, not both")
+        if self.link is None and self.offset != 0.0:
+            raise ValueError("offset needs link (the link it is measured along)")
+        return self
+
+    @property
+    def at_com(self) -> bool:
+        """Whether the push acts at the overall CoM."""
+        return self.height is None and self.link is None
+
+    @property
+    def is_default(self) -> bool:
+        """The paper's push: an impulse along +x at the CoM."""
+        return self == Push()
+
+
+@dataclass(frozen=True, config=_CONFIG)
+class LQRDesign:
+    """The default law's LQR weights: ``Q`` on x = (q, dq) (2n) and ``R`` on the torques (n), each a
+    diagonal or a full matrix (none: the paper's ``Q = diag(1 I, 0 I)``, ``R = 0.1 I``), weighing
+    ``coordinates``: the relative joint angles of Eq. (1) or the absolute link angles (see
+    :class:`balance_opt.control.LQR`)."""
+
+    Q: Weights = Field(None, description="state weights on (q, dq): a diagonal of 2n values or a 2n x 2n matrix "
+                                         "[-] (none: diag(1 I, 0 I))")
+    R: Weights = Field(None, description="torque weights: a diagonal of n values or an n x n matrix [-] "
+                                         "(none: 0.1 I)")
+    coordinates: Literal["relative", "absolute"] = Field(
+        "relative", description="what Q and R weigh: relative joint angles (Eq. 1) or absolute link angles")
+
+    def matrices(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(Q, R) as arrays (a diagonal made a matrix), None where the paper's default applies."""
+        def full(w):
+            if w is None:
+                return None
+            a = np.asarray(w, dtype=float)
+            return np.diag(a) if a.ndim == 1 else a
+        return full(self.Q), full(self.R)
 
 
 def option_fields(cls: type) -> dict[str, FieldInfo]:

@@ -13,7 +13,23 @@ by name and size (:func:`theta_fields`, :meth:`Layout.fields`): :func:`pack_thet
 ``theta`` from keywords (a missing or unknown name is an error) and the step unpacks it by
 name from the same declaration. ``theta`` holds, in order: ``q_ref`` [rad] (n), ``K`` (n x 2n,
 column-major), ``tau_ref`` [N m] (n), ``lo``, ``hi`` [m] (the RoT edges), ``P`` (the robot's
-5n+1 parameters), ``dt`` [s], ``fall`` [rad], ``window_start`` [s], ``cop_tol`` [m].
+5n+1 parameters), ``dt`` [s], ``fall`` [rad], ``window_start`` [s], ``cop_tol`` [m], and, only where
+the :class:`Physics` of the rollout asks for them: ``tau_max`` [N m] (n, torque limits), ``mu`` [-]
+(friction), ``q_min``, ``q_max`` [rad] (n each, joint limits), ``pulse_T`` [s] (the pulse's duration),
+``pulse_u`` (2, its unit direction) and, for a pulse at a point of the chain, ``pulse_k`` (the link,
+0-based) and ``pulse_d`` [m] (the distance along it).
+
+:class:`Physics` (compile-time, part of the compiled function's name) switches on the limits and
+the pulse; with its defaults the step is exactly the one of the paper's model. The limits act at
+a step's start, as the other criteria: ``t_torque`` records the first step whose torques (those the
+strategy asks for) exceed a limit (``torque="fail"``; with ``"saturate"`` the plant clips them and
+nothing is recorded), ``t_slip`` the first with ``|f_x| > mu f_y``, ``t_joint`` the first with a
+joint outside ``[q_min, q_max]``. With a delay of ``delay`` steps the law acts on the state of
+``delay`` steps before (a buffer ``x_past`` in the augmented state, oldest first, filled with the rest
+state before the push) and its torques are held over each step. A pulse applies the force
+``pulse_F u`` [N] (``pulse_F`` per run, in the augmented state) during ``[0, pulse_T)``, the step
+from t weighted by the fraction ``clip((pulse_T - t) / dt, 0, 1)`` of it inside the pulse, so the
+integrated impulse is ``pulse_F pulse_T`` at any dt (:mod:`balance_opt.plant`).
 """
 
 from __future__ import annotations
@@ -27,9 +43,10 @@ import numpy as np
 
 from .compiled import compile_functions
 from .dynamics import parameter_count
+from .plant import EVENTS, Physics, event_active, limit_events, plant_action
 from .strategies import Strategy, law
 
-__all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "rollout_function", "theta_fields", "pack_theta",
+__all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields", "pack_theta",
            "unpack_theta", "NEVER"]
 
 NEVER = 1e30  # "time" of an event that did not happen
@@ -89,25 +106,50 @@ class Fields:
         return {name: vector[self.slice(name)] for name, _ in self.items}
 
 
-def theta_fields(n: int) -> Fields:
+def theta_fields(n: int, physics: Physics = Physics()) -> Fields:
     """The declaration of the call-time parameter vector of an n-link chain (module docstring)."""
+    extra = []
+    if physics.torque != "off":
+        extra.append(("tau_max", n))
+    if physics.slip:
+        extra.append(("mu", 1))
+    if physics.joints:
+        extra += [("q_min", n), ("q_max", n)]
+    if physics.pulse != "off":
+        extra += [("pulse_T", 1), ("pulse_u", 2)]
+    if physics.pulse == "point":
+        extra += [("pulse_k", 1), ("pulse_d", 1)]
     return Fields((("q_ref", n), ("K", 2 * n * n), ("tau_ref", n), ("lo", 1), ("hi", 1),
-                   ("P", parameter_count(n)), ("dt", 1), ("fall", 1), ("window_start", 1), ("cop_tol", 1)))
+                   ("P", parameter_count(n)), ("dt", 1), ("fall", 1), ("window_start", 1), ("cop_tol", 1),
+                   *extra))
 
 
 @dataclass(frozen=True)
 class Layout:
     """The augmented state of an n-link chain, declared by name: x = (q, dq) (2n), the
-    :data:`SUMMARY` scalars, ``peak_tau`` (n) and, with a hold, ``held_tau`` (n)."""
+    :data:`SUMMARY` scalars, ``peak_tau`` (n), with a hold ``held_tau`` (n), and what the
+    :class:`Physics` adds: the event times of :data:`EVENTS`, ``x_past`` (2n per step of delay)
+    and ``pulse_F`` [N] (the pulse's force)."""
 
     n: int
     hold: bool
+    physics: Physics = Physics()
 
     @property
     def fields(self) -> Fields:
-        n = self.n
+        n, ph = self.n, self.physics
+        extra = [(field, 1) for attr, field, _ in EVENTS if event_active(ph, attr)]
+        if ph.delay:
+            extra.append(("x_past", 2 * n * ph.delay))
+        if ph.pulse != "off":
+            extra.append(("pulse_F", 1))
         return Fields((("x", 2 * n), *((name, 1) for name in SUMMARY), ("peak_tau", n),
-                       ("held_tau", n if self.hold else 0)))
+                       ("held_tau", n if self.hold else 0), *extra))
+
+    @property
+    def events(self) -> tuple[tuple[str, str], ...]:
+        """((summary field, failure reason), ...) of the limits this layout records."""
+        return tuple((field, reason) for attr, field, reason in EVENTS if event_active(self.physics, attr))
 
     @property
     def nx(self) -> int:
@@ -130,64 +172,82 @@ class Layout:
 
     @property
     def theta_size(self) -> int:
-        return theta_fields(self.n).size
+        return theta_fields(self.n, self.physics).size
 
-    def initial(self, x0: np.ndarray) -> np.ndarray:
-        """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B)."""
+    def initial(self, x0: np.ndarray, pulse_force=None) -> np.ndarray:
+        """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B); with a pulse,
+        ``pulse_force`` [N] (B) is each run's force. A delay's buffer holds the rest state (q0, 0)."""
         B = x0.shape[0]
         aug = np.zeros((self.size, B))
         aug[: self.nx] = x0.T
         for name, value in _INIT.items():
             aug[self.index(name)] = value
+        for field, _ in self.events:
+            aug[self.index(field)] = NEVER
+        if self.physics.delay:
+            rest = np.hstack([x0[:, : self.n], np.zeros((B, self.n))])
+            aug[self.fields.slice("x_past")] = np.tile(rest, (1, self.physics.delay)).T
+        if self.physics.pulse != "off":
+            if pulse_force is None:
+                raise TypeError("a layout with a pulse needs each run's pulse_force [N]")
+            aug[self.index("pulse_F")] = np.broadcast_to(np.asarray(pulse_force, dtype=float), (B,))
         return aug
 
 
-def pack_theta(*, q_ref, K, rot, **rest) -> np.ndarray:
-    """The call-time parameter vector from its fields by name (:func:`theta_fields`): ``K`` as an
-    (n, 2n) gain matrix, ``rot`` = (lo, hi) [m]; every other field under its own name."""
+def pack_theta(*, q_ref, K, rot, physics: Physics = Physics(), **rest) -> np.ndarray:
+    """The call-time parameter vector from its fields by name (:func:`theta_fields` of ``physics``):
+    ``K`` as an (n, 2n) gain matrix, ``rot`` = (lo, hi) [m]; every other field under its own name."""
     K = np.asarray(K, dtype=float)
     lo, hi = np.ravel(np.asarray(rot, dtype=float))  # the two RoT edges
     values = {"q_ref": q_ref, "K": K.ravel(order="F"), "lo": lo, "hi": hi, **rest}
-    return theta_fields(np.size(q_ref)).pack(values)
+    return theta_fields(np.size(q_ref), physics).pack(values)
 
 
-def unpack_theta(theta, n: int) -> dict:
+def unpack_theta(theta, n: int, physics: Physics = Physics()) -> dict:
     """``{name: segment}`` of a (symbolic or numeric) parameter vector, ``K`` reshaped to (n, 2n)."""
-    out = theta_fields(n).unpack(theta)
+    out = theta_fields(n, physics).unpack(theta)
     out["K"] = ca.reshape(out["K"], n, 2 * n) if isinstance(theta, (ca.SX, ca.MX, ca.DM)) \
         else np.reshape(out["K"], (n, 2 * n), order="F")
     return out
 
 
-def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int):
+def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int,
+                      ph: Physics = Physics()):
     """SX step function aug -> (aug_next, diagnostics at the step's start)."""
-    L = Layout(n, hold_every > 0)
+    L = Layout(n, hold_every > 0, ph)
     aug = ca.SX.sym("aug", L.size)
     theta = ca.SX.sym("theta", L.theta_size)
-    th = unpack_theta(theta, n)
+    th = unpack_theta(theta, n, ph)
     q_ref, K, tau_ref, lo, hi, P = (th[k] for k in ("q_ref", "K", "tau_ref", "lo", "hi", "P"))
     dt, fall, window_start, cop_tol = (th[k] for k in ("dt", "fall", "window_start", "cop_tol"))
     x = aug[: 2 * n]
-    get = {name: aug[L.index(name)] for name in SUMMARY}
+    get = {name: aug[L.index(name)] for name in SUMMARY} | {f: aug[L.index(f)] for f, _ in L.events}
     t = get["t"]
+    past = aug[L.fields.slice("x_past")] if ph.delay else None
+    sensed = past[: 2 * n] if ph.delay else x  # the state the law acts on
+    w_pulse = ca.fmin(ca.fmax((th["pulse_T"] - t) / dt, 0), 1) if ph.pulse != "off" else None
+    act = plant_action(n, signs, ph, th, w_pulse, aug[L.index("pulse_F")] if ph.pulse != "off" else None)
 
     def evaluate(xs, tau_default=None):
         return law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default)
 
-    now = evaluate(x)
+    ordered = evaluate(sensed)
     if L.hold:
         # zero-order hold of the default torques: refresh every ``hold_every`` steps
         step_index = ca.floor(t / dt + 0.5)
         refresh = ca.fmod(step_index, hold_every) < 0.5
-        held_default = ca.if_else(refresh, now.tau_default, aug[L.held_tau])
-        now = evaluate(x, held_default)
+        held_default = ca.if_else(refresh, ordered.tau_default, aug[L.held_tau])
+        ordered = evaluate(sensed, held_default)
+    now = act(x, ordered)
 
     def rhs(xs, out):
         tau = out.tau
         return ca.vertcat(xs[n:], out.ddq, ca.sumsqr(tau), ca.sumsqr(tau - tau_ref))
 
     def stage(xs):
-        return rhs(xs, evaluate(xs, held_default if L.hold else None))
+        if ph.delay:  # the law's torques of the delayed state, held over the step
+            return rhs(xs, act(xs, ordered))
+        return rhs(xs, act(xs, evaluate(xs, held_default if L.hold else None)))
 
     z0 = ca.vertcat(x, 0, 0)
     k1 = rhs(x, now)
@@ -219,12 +279,19 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     new["t_liftoff"] = ca.fmin(get["t_liftoff"], ca.if_else(now.grf[1] <= 0, t, NEVER))
     new["t_invalid"] = ca.fmin(get["t_invalid"], ca.if_else(now.valid, NEVER, t))
     new["t_fall"] = get["t_fall"]
+    new |= limit_events(ph, th, x, now, t, get, NEVER)
 
+    extra = [new[f] for f, _ in L.events]
+    if ph.delay:
+        extra.append(ca.vertcat(past[2 * n :], x))  # drop the oldest sample, append x_k
+    if ph.pulse != "off":
+        extra.append(aug[L.index("pulse_F")])
     moved = ca.vertcat(
         x + dz[: 2 * n],
         *[new[name] for name in SUMMARY],
         ca.fmax(aug[L.peak_tau], ca.fabs(now.tau)),
         *( [held_default] if L.hold else [] ),
+        *extra,
     )
     # A fallen (or non-finite) robot is frozen where it fell; only the clock runs on.
     frozen = ca.SX(aug)
@@ -241,14 +308,16 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
 
 @lru_cache(maxsize=None)
 def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: int, hold_every: int = 0,
-                     trajectory: bool = False):
+                     trajectory: bool = False, physics: Physics = Physics()):
     """(Layout, compiled function) integrating ``steps`` steps: ``summary(aug0, theta) -> aug_N``,
     or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``. Each is generated
-    and compiled only when first asked for."""
-    L = Layout(n, hold_every > 0)
-    aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every)
+    and compiled only when first asked for; ``physics`` adds limits, a delay or a pulse."""
+    L = Layout(n, hold_every > 0, physics)
+    aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every, physics)
     params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8]
     tag = f"{strategy.name}_{params}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_{steps}_h{hold_every}"
+    if physics.tag:
+        tag += f"_{physics.tag}"
     aug0 = ca.MX.sym("aug0", L.size)
     theta0 = ca.MX.sym("theta", L.theta_size)
     if trajectory:

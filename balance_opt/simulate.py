@@ -1,7 +1,8 @@
 """Closed-loop push recovery: settings, failure criteria, outcomes and trajectories.
 
 A simulation starts with the robot at rest at its setpoint ``q_ref``, applies an
-impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``) and
+impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``; or another
+:class:`~balance_opt.options.Push`: at a point, in a direction, or a force pulse, :mod:`balance_opt.pushes`) and
 integrates the closed loop under a strategy (``lqr``, ``atr``, ``utr``, ``mnp`` or a user's, see
 :mod:`balance_opt.strategies`) for the
 horizon with the compiled RK4 rollout of :mod:`balance_opt.rollout`.
@@ -15,6 +16,9 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 * ``lift_off``: failure when ``f_y <= 0`` (the foot would leave the ground);
 * ``alpha_range``: failure where the strategy's adaptation is not meaningful
   (:attr:`Strategy.invalid_reason`; for UTR, ``alpha_out_of_range``: alpha outside [0, 1]);
+* the physical limits, each off by default (:mod:`balance_opt.limits`): ``torque_limit``
+  (failure ``torque_limit``, or with ``torque_limit_action="saturate"`` clipped torques), ``mu``
+  (failure ``slip``), ``joint_limits`` (failure ``joint_limit``) and ``Settings.delay``;
 * success: ``"final"`` requires ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``
   at the horizon; ``"window"`` requires, over the last ``window`` seconds, the default
   law active throughout and ``max |q - q_ref| < q_tol``.
@@ -31,7 +35,9 @@ import numpy as np
 from .control import LQR
 from .dynamics import Model
 from .feasibility import check_setpoint
-from .options import MAX_STEPS, Criteria, Settings  # noqa: F401  (the option sets, defined once)
+from .limits import limit_parameters, physics_of
+from .options import MAX_STEPS, Criteria, LQRDesign, Push, Settings  # noqa: F401  (the option sets, defined once)
+from .pushes import pulse_parameters, unit_impulse
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 from . import strategies
 from .exceptions import ConfigError, ModelError
@@ -82,7 +88,8 @@ class Outcome:
     """Result of one push: survived or not, why, and what the run cost.
 
     ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
-    the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, ``"not_recovered"``; ``t_fail`` its time [s]
+    the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, the limits'
+    ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"``; ``t_fail`` its time [s]
     (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
     largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
     last change between default and adapted torques (None if never); ``effort`` the
@@ -156,7 +163,11 @@ class Simulator:
     settings : Settings
     criteria : Criteria
     controller : LQR, optional
-        The default law; by default ``LQR(model, q_ref)`` with the paper's weights.
+        The default law; by default ``LQR(model, q_ref)`` with the weights of ``lqr``.
+    push : Push, optional
+        What a push p is (:class:`~balance_opt.options.Push`); by default an impulse along +x at the CoM.
+    lqr : LQRDesign, optional
+        The weights of the default LQR when no ``controller`` is given (default: the paper's).
     locked : bool
         Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
     allow_infeasible : bool
@@ -175,7 +186,8 @@ class Simulator:
 
     def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
                  settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
-                 locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False):
+                 locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False,
+                 push: Push | None = None, lqr: LQRDesign | None = None):
         self.law = strategies.get(strategy)
         self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
         if not allow_infeasible:
@@ -186,7 +198,13 @@ class Simulator:
         self.strategy = strategy
         self.settings = settings or Settings()
         self.criteria = criteria or Criteria()
-        self.controller = controller if controller is not None else LQR(self.model, self.q_ref)
+        if controller is None:
+            design = lqr or LQRDesign()
+            Q, R = design.matrices()
+            controller = LQR(self.model, self.q_ref, Q, R, design.coordinates)
+        self.controller = controller
+        self.push = push or Push()
+        self._unit = None if self.push.is_default else unit_impulse(self.model, self.q_ref, self.push)
         self.chunk = chunk
         self.runs = 0
         self.steps_integrated = 0
@@ -198,16 +216,21 @@ class Simulator:
         s = self.settings
         n = self.model.n
         window_start = s.horizon - self.criteria.window
+        self.physics = physics_of(s, self.criteria, self.push)
+        extra = limit_parameters(self.model, self.controller.tau_ref, self.criteria)
+        if self.physics.pulse != "off":
+            extra |= pulse_parameters(self.model, self.q_ref, self.push, s)
         self.theta = pack_theta(
             q_ref=self.q_ref, K=self.controller.K, tau_ref=self.controller.tau_ref, rot=self.model.robot.rot,
             P=self.model.P, dt=s.dt, fall=self.criteria.fall_angle, window_start=window_start,
-            cop_tol=self.criteria.cop_tol,
+            cop_tol=self.criteria.cop_tol, physics=self.physics, **extra,
         )
         self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
-        self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every)[1]
+        self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every,
+                                               physics=self.physics)[1]
                            for k in set(self.schedule)}
-        self.layout = Layout(n, s.hold_every > 0)
+        self.layout = Layout(n, s.hold_every > 0, self.physics)
         self._trajectory_fn = None
 
     def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
@@ -231,16 +254,27 @@ class Simulator:
 
     # --------------------------------------------------------------- pushes
     def initial_states(self, pushes: np.ndarray) -> np.ndarray:
-        """x0 = (q_ref, dq+) for each push, shape (B, 2n)."""
+        """x0 = (q_ref, dq+) for each push, shape (B, 2n) (dq+ = 0 for a pulse: it acts in the rollout)."""
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         if not np.all(np.isfinite(pushes)):
             raise ConfigError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
-        dq = self.model.push(np.tile(self.q_ref, (len(pushes), 1)), pushes)
-        return np.hstack([np.tile(self.q_ref, (len(pushes), 1)), dq])
+        q = np.tile(self.q_ref, (len(pushes), 1))
+        if self.push.kind == "pulse":
+            return np.hstack([q, np.zeros_like(q)])
+        dq = self.model.push(q, pushes) if self._unit is None else np.outer(pushes, self._unit)
+        return np.hstack([q, dq])
+
+    def pulse_forces(self, pushes) -> np.ndarray | None:
+        """The force [N] of the pulse of each push (its impulse over the duration); None for an impulse."""
+        if self.push.kind != "pulse":
+            return None
+        return np.atleast_1d(np.asarray(pushes, dtype=float)) / self.push.duration
 
     def _failed_early(self, aug: np.ndarray) -> np.ndarray:
         L, c = self.layout, self.criteria
         failed = aug[L.index("t_fall")] < NEVER
+        for field, _ in L.events:
+            failed |= aug[L.index(field)] < NEVER
         if c.lift_off:
             failed |= aug[L.index("t_liftoff")] < NEVER
         if self.strategy in c.cop_in_rot:
@@ -252,13 +286,17 @@ class Simulator:
     def run(self, pushes) -> np.ndarray:
         """Final augmented states (size, B) of a batch of pushes; runs that have
         failed are not integrated further (their summaries stop there)."""
-        return self.run_states(self.initial_states(np.atleast_1d(np.asarray(pushes, dtype=float))))
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        return self.run_states(self.initial_states(pushes), self.pulse_forces(pushes))
 
-    def run_states(self, x0) -> np.ndarray:
+    def run_states(self, x0, pulse_force=None) -> np.ndarray:
         """Final augmented states (size, B) of runs from initial states x0 = (q, dq), shape (B, 2n)
-        (any states, not only right after a push); failed runs stop early as in :meth:`run`."""
+        (any states, not only right after a push; with a pulse, ``pulse_force`` [N] per run, default 0);
+        failed runs stop early as in :meth:`run`."""
         x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-        aug = self.layout.initial(x0)
+        if self.physics.pulse != "off" and pulse_force is None:
+            pulse_force = np.zeros(x0.shape[0])
+        aug = self.layout.initial(x0, pulse_force)
         active = np.arange(x0.shape[0])
         self.runs += x0.shape[0]
         for steps in self.schedule:
@@ -300,6 +338,7 @@ class Simulator:
         L, c, n = self.layout, self.criteria, self.model.n
         g = lambda name: float(a[L.index(name)])  # noqa: E731
         events = {"fall": g("t_fall")}
+        events |= {reason: g(field) for field, reason in L.events}
         if c.lift_off:
             events["lift_off"] = g("t_liftoff")
         if self.strategy in c.cop_in_rot:
@@ -344,8 +383,8 @@ class Simulator:
         s, n, L = self.settings, self.model.n, self.layout
         if self._trajectory_fn is None:
             self._trajectory_fn = rollout_function(n, self.model.signs, self.law, s.steps, s.hold_every,
-                                                   trajectory=True)[1]
-        aug0 = L.initial(self.initial_states([push]))
+                                                   trajectory=True, physics=self.physics)[1]
+        aug0 = L.initial(self.initial_states([push]), self.pulse_forces([push]))
         aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
         aug = np.hstack([aug0, aug])  # samples 0..N
         diag = np.hstack([diag, diag[:, -1:]])
@@ -366,10 +405,13 @@ class Simulator:
 
 def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *, settings: Settings | None = None,
              criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False,
-             allow_infeasible: bool = False) -> Trajectory:
+             allow_infeasible: bool = False, perturbation: Push | None = None,
+             lqr: LQRDesign | None = None) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
 
-    Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An infeasible setpoint
-    is refused unless ``allow_infeasible`` (see :class:`Simulator`)."""
-    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked, allow_infeasible=allow_infeasible)
+    ``perturbation`` says what the push is (default: an impulse along +x at the CoM), ``lqr`` the
+    default law's weights. Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An
+    infeasible setpoint is refused unless ``allow_infeasible`` (see :class:`Simulator`)."""
+    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked, allow_infeasible=allow_infeasible,
+                    push=perturbation, lqr=lqr)
     return sim.trajectory(push)
