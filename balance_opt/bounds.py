@@ -33,7 +33,8 @@ stop within a chunk of their failure (failed runs drop out of the batch per chun
 
 Each side also says what limits it (:class:`Limit`): the outcome, at the reference step, of
 the smallest failed push found just beyond the bound (at most ``tol`` beyond it): its reason
-(``cop_left_rot``, ``lift_off``, ``fall``, ``alpha_out_of_range``, ``not_recovered``), the time
+(``cop_left_rot``, ``lift_off``, ``fall``, ``alpha_out_of_range``, ``torque_limit``, ``slip``,
+``joint_limit``, ``not_recovered``), the time
 of the failure and, for ``not_recovered``, its residual at the horizon. A side capped at p_max
 has reason ``"p_max"``; both sides of an unpushed robot that fails have the reason of p = 0.
 
@@ -61,6 +62,9 @@ REASONS = {
     "lift_off": "the vertical ground reaction force f_y reached 0 (the whole foot would leave the ground)",
     "alpha_out_of_range": "UTR's scale alpha left [0, 1] (a strategy's invalid adaptation)",
     "fall": "a joint left q_ref by more than Criteria.fall_angle (or the state diverged)",
+    "torque_limit": "a strategy's torque exceeded Criteria.torque_limit (torque_limit_action: fail)",
+    "slip": "the foot slipped: |f_x| > Criteria.mu f_y",
+    "joint_limit": "a joint left the robot's [lower, upper] (Criteria.joint_limits)",
     "not_recovered": "no failure event, but the success test failed at the horizon (residual given)",
     "p_max": "no failing push: the side survived p_max",
 }
@@ -307,14 +311,15 @@ def _reference(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:
 # ------------------------------------------------------------------- fast path
 def coarse_settings(settings: Settings, coarse_dt: float | None = None) -> Settings | None:
     """The settings of the fast path's predictions: dt times the largest whole k with
-    k dt <= ``coarse_dt`` that divides the horizon's steps and the hold period; None if k = 1."""
-    hold = settings.hold_every
+    k dt <= ``coarse_dt`` that divides the horizon's steps, the hold period and the delay; None if k = 1."""
+    hold, delay = settings.hold_every, settings.delay_steps
     k = max(1, int((coarse_dt or COARSE_DT) / settings.dt + 1e-9))
-    while k > 1 and (settings.steps % k or (hold and hold % k)):
+    while k > 1 and (settings.steps % k or (hold and hold % k) or (delay and delay % k)):
         k -= 1
     if k == 1:
         return None
-    return Settings(horizon=settings.horizon, dt=settings.dt * k, control_period=settings.control_period)
+    return Settings(horizon=settings.horizon, dt=settings.dt * k, control_period=settings.control_period,
+                    delay=settings.delay)
 
 
 def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
@@ -483,7 +488,7 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float =
                         settings: Settings | None = None, criteria: Criteria | None = None,
                         locked: bool = False, guess: float | tuple[float, float] = 40.0,
                         p_max: float = 2000.0, check: bool = True, spread: float = 1.0,
-                        method: str = "fast", allow_infeasible: bool = False) -> Bounds:
+                        method: str = "fast", allow_infeasible: bool = False, push=None, lqr=None) -> Bounds:
     """The largest positive and most negative pushes [kg m/s] at the CoM that the robot at rest at
     ``q_ref`` survives under ``strategy``, to ``tol`` kg m/s.
 
@@ -491,6 +496,9 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float =
     joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what counts as survived.
     ``method`` is ``"fast"`` (default) or ``"reference"`` (see the module docstring): both give
     the same bounds to within tol. An infeasible setpoint (outside the joint limits or linear
-    constraints, or its CoM outside the RoT) is refused unless ``allow_infeasible``."""
-    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible)
+    constraints, or its CoM outside the RoT) is refused unless ``allow_infeasible``. ``push``
+    (:class:`~balance_opt.options.Push`) makes the pushes another perturbation (bounds of a pulse are
+    its impulse F * duration [kg m/s]); ``lqr`` (:class:`~balance_opt.options.LQRDesign`) sets the weights."""
+    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible,
+                    push=push, lqr=lqr)
     return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread, method=method)

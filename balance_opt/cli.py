@@ -12,7 +12,7 @@ import numpy as np
 
 from . import __version__
 from .exceptions import BalanceOptError, UsageError
-from .cli_options import add_option_arguments, options_from_args
+from .cli_options import add_option_arguments, add_option_group, option_set_from_args, options_from_args
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
@@ -91,6 +91,29 @@ def _settings_and_criteria(args):
     return settings, criteria
 
 
+def _add_push_and_lqr(p: argparse.ArgumentParser) -> None:
+    """The perturbation (--push-kind, --push-height, ...) and LQR weight flags (--lqr-Q, --lqr-R, ...)."""
+    from .options import LQRDesign, Push
+
+    add_option_group(p, Push, "perturbation (what a push p is)", "push")
+    add_option_group(p, LQRDesign, "LQR design (the default law's weights)", "lqr")
+
+
+def _push_and_lqr(args):
+    from .options import LQRDesign, Push
+
+    return option_set_from_args(args, Push, "push"), option_set_from_args(args, LQRDesign, "lqr")
+
+
+def _push_text(push) -> str:
+    """How a push p is meant, for the output."""
+    where = ("the CoM" if push.at_com else f"height {push.height:g} m" if push.height is not None
+             else f"{push.offset:g} m along link {push.link}")
+    what = (f"a pulse of {push.duration:g} s (p: its impulse F * duration [kg m/s])" if push.kind == "pulse"
+            else "an impulse [kg m/s]")
+    return f"{what} at {where}, direction {push.direction:g} rad from +x"
+
+
 def _setpoint_from_args(args, model):
     if args.pose is not None and args.y_com is not None:
         raise UsageError("give either --pose or --y-com, not both")
@@ -134,18 +157,21 @@ def _add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
 
 # ----------------------------------------------------------------- commands
 def cmd_simulate(args) -> None:
+    from dataclasses import asdict
+
     from .dynamics import Model
     from .simulate import Simulator
 
     model = Model(_robot(args.robot))
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
+    push, lqr = _push_and_lqr(args)
     strategy = _strategy(args.strategy)
     formats = _plot_formats(args) if args.plot else None  # bad output paths fail before the simulation
     if args.csv:
         _output_file(args.csv, "--csv")
     sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
-                    allow_infeasible=args.allow_infeasible)
+                    allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
     traj = sim.trajectory(args.push)
     o = traj.outcome
     payload = {
@@ -153,10 +179,11 @@ def cmd_simulate(args) -> None:
         "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": o.effort,
         "effort_rel": o.effort_rel, "peak_tau": list(o.peak_tau), "push": args.push, "strategy": strategy.name,
         "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
+        "perturbation": asdict(push), "lqr": asdict(lqr),
     }
     lines = [
         f"{strategy.label}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
-        f"push {args.push:g} kg m/s",
+        f"push {args.push:g} kg m/s" + ("" if push.is_default else f": {_push_text(push)}"),
         f"  outcome:      {'survived' if o.survived else 'FAILED: ' + o.reason}"
         + (f" at t = {o.t_fail:.3f} s" if o.t_fail is not None else ""),
         f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
@@ -252,12 +279,15 @@ def cmd_bounds(args) -> None:
     model = Model(_robot(args.robot))
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
+    push, lqr = _push_and_lqr(args)
     result: dict = {}
     lines = [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
              f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
+    if not push.is_default:
+        lines.append(f"  p+ and p- are the magnitudes of {_push_text(push)}")
     for strategy in _strategies(args.strategy):
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
-                        allow_infeasible=args.allow_infeasible)
+                        allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
         b = bounds_of(sim, tol=args.tol, method=args.method)
         d = b.to_dict()
         result[strategy.name] = {k: d[k] for k in ("p_plus", "p_minus", "simulations", "monotone", "notes", "method",
@@ -270,7 +300,9 @@ def cmd_bounds(args) -> None:
     payload = {
         "robot": model.robot.name, "pose": q_ref.tolist(), "com": model.com(q_ref).tolist(), "locked": args.locked,
         "tol": args.tol, "method": args.method, "settings": asdict(settings), "criteria": asdict(criteria),
-        "bounds": result,
+        "perturbation": asdict(push), "bound_units": ("impulse F * duration [kg m/s]" if push.kind == "pulse"
+                                                      else "impulse [kg m/s]"),
+        "lqr": asdict(lqr), "bounds": result,
         "reasons": dict(REASONS),
     }
     lines.append("  (limited by: the outcome of the first failing push just beyond each bound)")
@@ -446,7 +478,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="push the robot once and simulate the closed loop",
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     _add_common(p)
-    p.add_argument("--push", type=finite, required=True, help="impulse along +x at the CoM [kg m/s] (negative: backward)")
+    _add_push_and_lqr(p)
+    p.add_argument("--push", type=finite, required=True,
+                   help="the push p [kg m/s]: an impulse along +x at the CoM (negative: backward), or as "
+                        "--push-kind etc. say (a pulse: its impulse F * duration)")
     p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
     p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this file: "
                                   "FILE.png or FILE.pdf (or .svg) writes that format; its folder must exist")
@@ -458,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bounds", help="largest survivable pushes p+ and p- per strategy",
                        description="Bisect the largest positive and negative push that is survived.")
     _add_common(p)
+    _add_push_and_lqr(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
     p.add_argument("--tol", type=finite, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")

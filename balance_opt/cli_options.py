@@ -4,20 +4,26 @@ Every field of :class:`~balance_opt.options.Settings` and :class:`~balance_opt.o
 becomes one flag ``--field-name`` (dest ``field_name``) with the field's description (and
 unit) and default as its help: a real number takes a finite value, an optional one also
 ``none``; a boolean is ``--name`` / ``--no-name``; a choice lists its values; a tuple of names is
-comma-separated. :func:`options_from_args` builds the option sets back from the parsed flags.
+comma-separated, and so is a list of numbers (``300,inf,250``); a matrix is rows separated by ``;``.
+:func:`options_from_args` builds the option sets back from the parsed flags. The perturbation
+(:class:`~balance_opt.options.Push`) and LQR weights (:class:`~balance_opt.options.LQRDesign`) are
+groups of their own with prefixed flags (``--push-duration``, ``--lqr-Q``; :func:`add_option_group`,
+:func:`option_set_from_args`).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import types
 import typing
 from typing import Any
 
 from .exceptions import UsageError
 from .options import Criteria, Settings, build, option_fields
 
-__all__ = ["OPTION_SETS", "flag", "add_option_arguments", "options_from_args"]
+__all__ = ["OPTION_SETS", "flag", "add_option_arguments", "options_from_args", "add_option_group",
+           "option_set_from_args"]
 
 OPTION_SETS = (Settings, Criteria)
 _TITLES = {Settings: "integration settings", Criteria: "failure criteria"}
@@ -51,9 +57,29 @@ def _names(text: str) -> tuple[str, ...]:
     return tuple(s.strip() for s in text.split(",") if s.strip())
 
 
+def _numbers(text: str) -> tuple | None:
+    """A comma-separated list of numbers (``inf`` allowed), rows of a matrix separated by ';' ('none': None)."""
+    if text.strip().lower() in ("none", "null"):
+        return None
+    try:
+        rows = [tuple(float(v) for v in row.split(",") if v.strip()) for row in text.split(";") if row.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be numbers separated by ',' (matrix rows by ';'), got {text!r}") from None
+    return rows[0] if len(rows) == 1 else tuple(rows)
+
+
+def _integer(text: str) -> int | None:
+    if text.strip().lower() in ("none", "null"):
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number or none, got {text!r}") from None
+
+
 def _shown(value: Any) -> str:
     if isinstance(value, tuple):
-        return ",".join(value) or "none"
+        return ",".join(_shown(v) for v in value) or "none"
     if isinstance(value, bool):
         return "on" if value else "off"
     if isinstance(value, float):
@@ -67,9 +93,17 @@ def _kind(ann) -> dict:
         return {"action": argparse.BooleanOptionalAction}
     if typing.get_origin(ann) is typing.Literal:
         return {"choices": typing.get_args(ann)}
-    if typing.get_origin(ann) is tuple:
-        return {"type": _names, "metavar": "NAME,..."}
-    optional = type(None) in typing.get_args(ann)
+    args = typing.get_args(ann)
+    optional = type(None) in args
+    core = [a for a in args if a is not type(None)] if typing.get_origin(ann) in (typing.Union, types.UnionType) \
+        else [ann]
+    core = core[0] if len(core) == 1 else ann
+    if core is tuple or typing.get_origin(core) is tuple:
+        if typing.get_args(core)[:1] == (str,):
+            return {"type": _names, "metavar": "NAME,..."}
+        return {"type": _numbers, "metavar": "X,..."}
+    if core is int:
+        return {"type": _integer, "metavar": "N"}
     return {"type": _number(optional), "metavar": "X"}
 
 
@@ -81,6 +115,29 @@ def add_option_arguments(p: argparse.ArgumentParser) -> None:
             group.add_argument(flag(name), dest=name, default=info.default,
                                help=f"{info.description} [default: {_shown(info.default)}]".replace("%", "%%"),
                                **_kind(info.annotation))
+
+
+def add_option_group(p: argparse.ArgumentParser, cls: type, title: str, prefix: str) -> None:
+    """One flag ``--<prefix>-<field>`` (dest ``<prefix>_<field>``) per field of option set ``cls``."""
+    group = p.add_argument_group(title)
+    for name, info in option_fields(cls).items():
+        group.add_argument(flag(f"{prefix}_{name}"), dest=f"{prefix}_{name}", default=info.default,
+                           help=f"{info.description} [default: {_shown(info.default)}]".replace("%", "%%"),
+                           **_kind(info.annotation))
+
+
+def option_set_from_args(args: argparse.Namespace, cls: type, prefix: str):
+    """Option set ``cls`` from the flags of :func:`add_option_group`; a bad value is a :class:`UsageError`
+    naming its flag."""
+    values = {name: getattr(args, f"{prefix}_{name}") for name in option_fields(cls)}
+    try:
+        return build(cls, **values)
+    except ValueError as exc:
+        parts = []
+        for part in str(exc).split("; "):
+            head, sep, rest = part.partition(": ")
+            parts.append(f"{flag(prefix + '_' + head)}: {rest}" if sep and head in values else part)
+        raise UsageError("; ".join(parts)) from None
 
 
 def options_from_args(args: argparse.Namespace) -> tuple[Settings, Criteria]:

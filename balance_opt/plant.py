@@ -22,7 +22,7 @@ import casadi as ca
 
 from .dynamics import symbolic
 
-__all__ = ["Physics", "EVENTS", "plant_function", "point_function", "com_jacobian_function", "saturate",
+__all__ = ["Physics", "PAPER", "EVENTS", "plant_function", "point_function", "com_jacobian_function", "saturate",
            "plant_action", "limit_events", "event_active"]
 
 
@@ -97,6 +97,8 @@ class Physics:
                  f"F{self.pulse[0]}" if self.pulse != "off" else ""]
         return "".join(parts)
 
+
+PAPER = Physics()  # the paper's model: no limits, no delay, no pulse
 
 # The failure events the limits add: (Physics attribute, summary field, failure reason)
 EVENTS = (("torque", "t_torque", "torque_limit"), ("slip", "t_slip", "slip"), ("joints", "t_joint", "joint_limit"))

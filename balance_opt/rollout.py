@@ -43,7 +43,7 @@ import numpy as np
 
 from .compiled import compile_functions
 from .dynamics import parameter_count
-from .plant import EVENTS, Physics, event_active, limit_events, plant_action
+from .plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action
 from .strategies import Strategy, law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields", "pack_theta",
@@ -106,7 +106,7 @@ class Fields:
         return {name: vector[self.slice(name)] for name, _ in self.items}
 
 
-def theta_fields(n: int, physics: Physics = Physics()) -> Fields:
+def theta_fields(n: int, physics: Physics = PAPER) -> Fields:
     """The declaration of the call-time parameter vector of an n-link chain (module docstring)."""
     extra = []
     if physics.torque != "off":
@@ -133,7 +133,7 @@ class Layout:
 
     n: int
     hold: bool
-    physics: Physics = Physics()
+    physics: Physics = PAPER
 
     @property
     def fields(self) -> Fields:
@@ -194,7 +194,7 @@ class Layout:
         return aug
 
 
-def pack_theta(*, q_ref, K, rot, physics: Physics = Physics(), **rest) -> np.ndarray:
+def pack_theta(*, q_ref, K, rot, physics: Physics = PAPER, **rest) -> np.ndarray:
     """The call-time parameter vector from its fields by name (:func:`theta_fields` of ``physics``):
     ``K`` as an (n, 2n) gain matrix, ``rot`` = (lo, hi) [m]; every other field under its own name."""
     K = np.asarray(K, dtype=float)
@@ -203,7 +203,7 @@ def pack_theta(*, q_ref, K, rot, physics: Physics = Physics(), **rest) -> np.nda
     return theta_fields(np.size(q_ref), physics).pack(values)
 
 
-def unpack_theta(theta, n: int, physics: Physics = Physics()) -> dict:
+def unpack_theta(theta, n: int, physics: Physics = PAPER) -> dict:
     """``{name: segment}`` of a (symbolic or numeric) parameter vector, ``K`` reshaped to (n, 2n)."""
     out = theta_fields(n, physics).unpack(theta)
     out["K"] = ca.reshape(out["K"], n, 2 * n) if isinstance(theta, (ca.SX, ca.MX, ca.DM)) \
@@ -212,7 +212,7 @@ def unpack_theta(theta, n: int, physics: Physics = Physics()) -> dict:
 
 
 def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int,
-                      ph: Physics = Physics()):
+                      ph: Physics = PAPER):
     """SX step function aug -> (aug_next, diagnostics at the step's start)."""
     L = Layout(n, hold_every > 0, ph)
     aug = ca.SX.sym("aug", L.size)
@@ -308,7 +308,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
 
 @lru_cache(maxsize=None)
 def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: int, hold_every: int = 0,
-                     trajectory: bool = False, physics: Physics = Physics()):
+                     trajectory: bool = False, physics: Physics = PAPER):
     """(Layout, compiled function) integrating ``steps`` steps: ``summary(aug0, theta) -> aug_N``,
     or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``. Each is generated
     and compiled only when first asked for; ``physics`` adds limits, a delay or a pulse."""

@@ -27,7 +27,6 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, asdict
 
 import casadi as ca
 import numpy as np
@@ -36,6 +35,7 @@ from .control import LQR
 from .dynamics import Model
 from .feasibility import check_setpoint
 from .limits import limit_parameters, physics_of
+from .outcome import Outcome, Trajectory
 from .options import MAX_STEPS, Criteria, LQRDesign, Push, Settings  # noqa: F401  (the option sets, defined once)
 from .pushes import pulse_parameters, unit_impulse
 from .rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
@@ -81,62 +81,6 @@ def consistency(settings: "Settings", criteria: "Criteria") -> tuple[list[str], 
         warns.append(f"dt = {settings.dt:g} s exceeds {DT_ACCURACY_LIMIT:g} s, the largest RK4 step at which the "
                      f"bounds were measured to agree with dt = 0.5 ms to within 0.01 kg m/s; results may be inaccurate")
     return errors, warns
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """Result of one push: survived or not, why, and what the run cost.
-
-    ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
-    the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, the limits'
-    ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"``; ``t_fail`` its time [s]
-    (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
-    largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
-    last change between default and adapted torques (None if never); ``effort`` the
-    integral of |tau|^2 [N^2 m^2 s]; ``effort_rel`` that of |tau - Phi(q_ref)|^2;
-    ``peak_tau`` max |tau_i| [N m]. ``residual`` is, for ``not_recovered`` only (else None),
-    how far the run is from the success test at the horizon: (max |q - q_ref| [rad],
-    max |dq| [rad/s]) for ``success="final"``, (max |q - q_ref| over the window [rad],
-    1.0 if the adapted law acted inside the window else 0.0) for ``success="window"``."""
-
-    push: float
-    survived: bool
-    reason: str
-    t_fail: float | None
-    peak_cop: float
-    cop_range: tuple[float, float]
-    last_switch_s: float | None
-    effort: float
-    effort_rel: float
-    peak_tau: tuple[float, ...]
-    alpha_range: tuple[float, float]
-    min_fy: float
-    residual: tuple[float, float] | None = None
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A rollout sampled every dt: arrays of shape (N+1, ...) with t [s], q [rad], dq [rad/s],
-    tau and tau_default [N m] (the last sample repeats the one before), cop and cop_default [m],
-    grf (f_x, f_y) [N], com (x, y) [m], mode (+1 toe edge, -1 heel edge, 0 default), alpha."""
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    tau: np.ndarray
-    tau_default: np.ndarray
-    cop: np.ndarray
-    cop_default: np.ndarray
-    grf: np.ndarray
-    com: np.ndarray
-    mode: np.ndarray
-    alpha: np.ndarray
-    outcome: Outcome
-    strategy: str
-    q_ref: np.ndarray
 
 
 def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarray]:

@@ -30,7 +30,7 @@ def _parse(*argv):
 def test_python_api_keeps_dataclass_behaviour():
     s = Settings(horizon=2, dt=np.float64(2e-3))
     assert s == Settings(horizon=2.0, dt=0.002) and hash(s) == hash(Settings(horizon=2.0, dt=0.002))
-    assert dataclasses.asdict(s) == {"horizon": 2.0, "dt": 0.002, "control_period": None}
+    assert dataclasses.asdict(s) == {"horizon": 2.0, "dt": 0.002, "control_period": None, "delay": 0.0}
     assert dataclasses.replace(s, dt=1e-3).steps == 2000
     with pytest.raises(ValueError, match="whole number of steps"):
         dataclasses.replace(s, dt=3e-3)  # replace validates too
@@ -62,11 +62,15 @@ def test_every_option_has_a_flag_with_the_definitions_default(command):
 def test_flags_reach_every_field():
     args = _parse("bounds", "--horizon", "2", "--dt", "0.002", "--control-period", "0.004", "--cop-in-rot", "lqr,utr",
                   "--fall-angle", "0.5", "--no-lift-off", "--no-alpha-range", "--success", "window", "--q-tol", "0.02",
-                  "--dq-tol", "0.1", "--window", "0.5", "--cop-tol", "1e-6")
+                  "--dq-tol", "0.1", "--window", "0.5", "--cop-tol", "1e-6", "--delay", "0.004",
+                  "--torque-limit", "300,inf,250", "--torque-limit-action", "saturate", "--mu", "0.7",
+                  "--joint-limits")
     settings, criteria = options_from_args(args)
-    assert settings == Settings(horizon=2.0, dt=0.002, control_period=0.004)
+    assert settings == Settings(horizon=2.0, dt=0.002, control_period=0.004, delay=0.004)
     assert criteria == Criteria(cop_in_rot=("lqr", "utr"), fall_angle=0.5, lift_off=False, alpha_range=False,
-                                success="window", q_tol=0.02, dq_tol=0.1, window=0.5, cop_tol=1e-6)
+                                success="window", q_tol=0.02, dq_tol=0.1, window=0.5, cop_tol=1e-6,
+                                torque_limit=(300.0, math.inf, 250.0), torque_limit_action="saturate", mu=0.7,
+                                joint_limits=True)
 
 
 def test_a_bad_flag_value_names_the_flag():
@@ -78,7 +82,9 @@ def test_a_bad_flag_value_names_the_flag():
 
 def test_yaml_takes_every_field_including_cop_tol():
     values = {"cop_in_rot": ["lqr", "atr"], "fall_angle": 0.5, "lift_off": False, "alpha_range": False,
-              "success": "window", "q_tol": 0.02, "dq_tol": 0.1, "window": 0.5, "cop_tol": 1e-6}
+              "success": "window", "q_tol": 0.02, "dq_tol": 0.1, "window": 0.5, "cop_tol": 1e-6,
+              "torque_limit": [300.0, math.inf, 250.0], "torque_limit_action": "saturate", "mu": 0.7,
+              "joint_limits": True}
     cfg = StudyConfig.model_validate({"study": "s", "heights": [0.7], "criteria": values,
                                       "simulation": {"horizon": 2.0, "dt": 0.002, "control_period": 0.004}})
     assert cfg.criteria == Criteria(**values)

@@ -1,0 +1,65 @@
+"""What a simulation returns: the :class:`Outcome` of a push and its sampled :class:`Trajectory`."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["Outcome", "Trajectory"]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Result of one push: survived or not, why, and what the run cost.
+
+    ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
+    the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, the limits'
+    ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"``; ``t_fail`` its time [s]
+    (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
+    largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
+    last change between default and adapted torques (None if never); ``effort`` the
+    integral of |tau|^2 [N^2 m^2 s]; ``effort_rel`` that of |tau - Phi(q_ref)|^2;
+    ``peak_tau`` max |tau_i| [N m]. ``residual`` is, for ``not_recovered`` only (else None),
+    how far the run is from the success test at the horizon: (max |q - q_ref| [rad],
+    max |dq| [rad/s]) for ``success="final"``, (max |q - q_ref| over the window [rad],
+    1.0 if the adapted law acted inside the window else 0.0) for ``success="window"``."""
+
+    push: float
+    survived: bool
+    reason: str
+    t_fail: float | None
+    peak_cop: float
+    cop_range: tuple[float, float]
+    last_switch_s: float | None
+    effort: float
+    effort_rel: float
+    peak_tau: tuple[float, ...]
+    alpha_range: tuple[float, float]
+    min_fy: float
+    residual: tuple[float, float] | None = None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A rollout sampled every dt: arrays of shape (N+1, ...) with t [s], q [rad], dq [rad/s],
+    tau and tau_default [N m] (the last sample repeats the one before), cop and cop_default [m],
+    grf (f_x, f_y) [N], com (x, y) [m], mode (+1 toe edge, -1 heel edge, 0 default), alpha."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tau_default: np.ndarray
+    cop: np.ndarray
+    cop_default: np.ndarray
+    grf: np.ndarray
+    com: np.ndarray
+    mode: np.ndarray
+    alpha: np.ndarray
+    outcome: Outcome
+    strategy: str
+    q_ref: np.ndarray
