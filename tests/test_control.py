@@ -263,3 +263,53 @@ def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles(atlas, 
     assert not np.allclose(ours.K, LQR(model, q, Q, R).K, rtol=1e-3)  # the two structures really differ
     with pytest.raises(ControlError, match="coordinates must be 'relative'"):
         LQR(model, q, coordinates="segment")
+
+
+# ------------------------------------------------------------- LQR design options
+def test_lqr_design_defaults_are_the_papers_weights(atlas, q_sse):
+    from balance_opt.options import LQRDesign
+    from balance_opt.simulate import Simulator
+
+    sim = Simulator(atlas, q_sse, "lqr", lqr=LQRDesign())
+    np.testing.assert_array_equal(sim.controller.K, LQR(atlas, q_sse).K)
+
+
+@pytest.mark.parametrize("coordinates", ["relative", "absolute"])
+def test_lqr_design_weights_reach_the_gain_and_solve_the_riccati_equation(atlas, q_sse, coordinates):
+    from balance_opt.control import link_angle_map
+    from balance_opt.options import LQRDesign
+    from balance_opt.simulate import Simulator
+
+    design = LQRDesign(Q=[2.0, 1.0, 3.0, 0.1, 0.2, 0.1], R=[[0.5, 0.1, 0.0], [0.1, 0.4, 0.0], [0.0, 0.0, 0.3]],
+                       coordinates=coordinates)
+    Q, R = design.matrices()
+    np.testing.assert_array_equal(Q, np.diag([2.0, 1.0, 3.0, 0.1, 0.2, 0.1]))
+    K = Simulator(atlas, q_sse, "atr", lqr=design).controller.K
+    assert np.max(np.abs(K - LQR(atlas, q_sse).K)) > 1.0  # not the default gain
+    # independently: the Riccati equation in the weighed coordinates (x, or phi = L q with tau_phi = L^-T tau)
+    A, B = linearise(atlas, q_sse)
+    if coordinates == "absolute":
+        L = link_angle_map(atlas.signs)
+        T = np.kron(np.eye(2), L)
+        A, B = T @ A @ np.linalg.inv(T), T @ B @ L.T
+        K = np.linalg.inv(L.T) @ K @ np.linalg.inv(T)  # the gain from x_phi to tau_phi
+    X = solve_continuous_are(A, B, Q, R)
+    np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ X), rtol=1e-7, atol=1e-7)
+
+
+def test_lqr_design_from_the_command_line_and_bad_weights():
+    from balance_opt.cli import build_parser
+    from balance_opt.cli_options import option_set_from_args
+    from balance_opt.exceptions import OptionError, UsageError
+    from balance_opt.options import LQRDesign, build
+
+    args = build_parser().parse_args(["bounds", "--lqr-Q", "1,1,1,0,0,0", "--lqr-R", "1,0,0;0,2,0;0,0,3",
+                                      "--lqr-coordinates", "absolute"])
+    design = option_set_from_args(args, LQRDesign, "lqr")
+    assert design == LQRDesign(Q=(1.0, 1.0, 1.0, 0.0, 0.0, 0.0), R=((1, 0, 0), (0, 2, 0), (0, 0, 3)),
+                               coordinates="absolute")
+    assert option_set_from_args(build_parser().parse_args(["bounds"]), LQRDesign, "lqr") == LQRDesign()
+    with pytest.raises(UsageError, match="--lqr-R: a full weight matrix must be square"):
+        option_set_from_args(build_parser().parse_args(["bounds", "--lqr-R", "1,0;0"]), LQRDesign, "lqr")
+    with pytest.raises(OptionError, match="Q: must be a finite number"):
+        build(LQRDesign, Q=[1.0, float("nan")])

@@ -161,17 +161,40 @@ def test_a_short_pulse_leaves_the_generalised_impulse_of_an_impulse(duration):
 # ------------------------------------------------------------------- bounds
 @pytest.mark.slow
 def test_the_pulse_bound_tends_to_the_impulsive_bound():
+    """ATR's bounds for pulses of 20, 5, 1 ms approach the impulsive bounds (the gap shrinks about in
+    proportion to the duration) where the criteria are those the impulsive model can check: an
+    impulse has no ground reaction during it, so lift-off is not a criterion here. (With it, a short
+    forward pulse lifts the foot while it acts: the CoM of a forward-leaning robot is driven down
+    about the ankle, f_y < 0; the impulsive model hides that; see the next test.)"""
     model = Model(ATLAS)
-    settings = Settings(horizon=3.0)
-    imp = bounds_of(Simulator(model, Q_SSE, "atr", settings), tol=0.02)
+    settings, criteria = Settings(horizon=3.0), Criteria(lift_off=False)
+    imp = bounds_of(Simulator(model, Q_SSE, "atr", settings, criteria), tol=0.02)
     gaps = []
     for duration in (0.02, 0.005, 0.001):
-        b = bounds_of(Simulator(model, Q_SSE, "atr", settings, push=Push(kind="pulse", duration=duration)), tol=0.02)
+        push = Push(kind="pulse", duration=duration)
+        b = bounds_of(Simulator(model, Q_SSE, "atr", settings, criteria, push=push), tol=0.02)
         gaps.append((abs(b.p_plus - imp.p_plus), abs(b.p_minus - imp.p_minus)))
     gaps = np.array(gaps)
-    assert np.all(np.diff(gaps, axis=0) <= 0.05)  # shrinking (to within the tolerances)
-    assert np.all(gaps[-1] < 0.05 * np.array([imp.p_plus, -imp.p_minus]))
-    assert np.all(gaps[0] > gaps[-1])
+    assert np.all(np.diff(gaps, axis=0) <= 0.04)  # shrinking, to within the two tolerances
+    assert np.all(gaps[0] > 0.1) and np.all(gaps[-1] < 0.1)  # 20 ms is visibly apart, 1 ms within 0.1 kg m/s
+
+
+@pytest.mark.slow
+def test_a_short_strong_forward_pulse_lifts_the_foot_while_it_acts():
+    model = Model(ATLAS)
+    settings = Settings(horizon=3.0)
+    sim = Simulator(model, Q_SSE, "atr", settings, push=Push(kind="pulse", duration=0.001))
+    imp = bounds_of(Simulator(model, Q_SSE, "atr", settings), tol=0.02)
+    b = bounds_of(sim, tol=0.02)
+    assert b.p_plus < 0.5 * imp.p_plus and b.limit_plus.reason == "lift_off" and b.limit_plus.t_fail == 0.0
+    assert abs(b.p_minus - imp.p_minus) < 0.05  # backward: f_y grows during the pulse
+    # the same lift-off, independently: the Newton-Euler f_y of the first step's motion under the pulse
+    chain = ne.Chain.from_robot(ATLAS)
+    F = np.array([b.limit_plus.push / 0.001, 0.0])
+    x = np.r_[Q_SSE, 0.0, 0.0, 0.0]
+    tau = sim.controller(x)
+    ddq = ne.forward_dynamics(chain, Q_SSE, np.zeros(3), tau + ne.com_jacobian(chain, Q_SSE).T @ F)
+    assert (ne.inverse_dynamics(chain, Q_SSE, np.zeros(3), ddq).grf - F)[1] <= 0
 
 
 # ------------------------------------------------------------------- bad values
@@ -192,3 +215,35 @@ def test_bad_perturbations_are_clear_errors():
     with pytest.raises(PushPointError, match="not on the chain"):
         Simulator(model, Q_SSE, "lqr", push=Push(height=5.0))
     assert Criteria() == Criteria()  # the criteria are untouched by a push
+
+
+def test_cli_bounds_of_a_pulse_state_their_units(capsys):
+    import json
+
+    from balance_opt import cli
+
+    argv = ["bounds", "--pose", "0.3546,1.2473,1.6096", "--strategy", "lqr", "--tol", "0.5", "--horizon", "1",
+            "--push-kind", "pulse", "--push-duration", "0.05", "--push-height", "1.2", "--json"]
+    assert cli.main(argv) in (0, None)
+    out = json.loads(capsys.readouterr().out)
+    assert out["bound_units"] == "impulse F * duration [kg m/s]"
+    assert out["perturbation"] == {"kind": "pulse", "height": 1.2, "link": None, "offset": 0.0, "direction": 0.0,
+                                   "duration": 0.05}
+    b = out["bounds"]["lqr"]
+    model = Model(ATLAS)
+    sim = Simulator(model, Q_SSE, "lqr", Settings(horizon=1.0), push=Push(kind="pulse", duration=0.05, height=1.2))
+    assert sim.survives([b["p_plus"], b["p_minus"]]).all()
+    assert not sim.survives([b["p_plus"] + 0.5]).any() and not sim.survives([b["p_minus"] - 0.5]).any()
+    assert cli.main(argv[:-1]) in (0, None)
+    assert "p+ and p- are the magnitudes of a pulse of 0.05 s (p: its impulse F * duration [kg m/s])" in \
+        capsys.readouterr().out
+
+
+def test_simulate_takes_a_perturbation():
+    from balance_opt.simulate import simulate
+
+    model = Model(ATLAS)
+    push = Push(kind="pulse", duration=0.1, link=3, offset=0.6, direction=0.2)
+    traj = simulate(model, Q_SSE, 30.0, "atr", settings=Settings(horizon=1.0), perturbation=push)
+    assert np.all(traj.dq[0] == 0)  # a pulse starts from rest
+    assert traj.outcome == Simulator(model, Q_SSE, "atr", Settings(horizon=1.0), push=push).outcomes([30.0])[0]
