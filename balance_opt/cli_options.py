@@ -64,7 +64,8 @@ def _numbers(text: str) -> tuple | None:
     try:
         rows = [tuple(float(v) for v in row.split(",") if v.strip()) for row in text.split(";") if row.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be numbers separated by ',' (matrix rows by ';'), got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"must be numbers separated by ',' (matrix rows by ';'), got {text!r}") from None
     return rows[0] if len(rows) == 1 else tuple(rows)
 
 

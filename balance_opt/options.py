@@ -25,8 +25,8 @@ from pydantic.fields import FieldInfo
 
 from .exceptions import OptionError
 
-__all__ = ["Settings", "Criteria", "Push", "LQRDesign", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields", "number_fields",
-           "describe_error"]
+__all__ = ["Settings", "Criteria", "Push", "LQRDesign", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields",
+           "number_fields", "describe_error"]
 
 # The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
 MAX_STEPS = 10_000_000

@@ -46,8 +46,8 @@ from .dynamics import parameter_count
 from .plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action
 from .strategies import Strategy, law
 
-__all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields", "pack_theta",
-           "unpack_theta", "NEVER"]
+__all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields",
+           "pack_theta", "unpack_theta", "NEVER"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
