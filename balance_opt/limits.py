@@ -57,12 +57,17 @@ def check_torque_limits(limits, tau_ref, joint_names=None) -> np.ndarray:
     return limits
 
 
-def limit_parameters(model, tau_ref, criteria: Criteria) -> dict:
-    """The call-time parameters of the limits that are on (:func:`~balance_opt.rollout.theta_fields`)."""
+def limit_parameters(model, tau_ref, criteria: Criteria, locked_from: int = 0) -> dict:
+    """The call-time parameters of the limits that are on (:func:`~balance_opt.rollout.theta_fields`).
+    For the joint-locked lump of an n-link chain (``locked_from = n``) the torque limits may be the
+    chain's n: the lump's only joint is the ankle, limited by the first."""
     out = {}
     if criteria.torque_limit is not None:
         names = [link.name for link in model.robot.links]
-        out["tau_max"] = check_torque_limits(criteria.torque_limit, tau_ref, names)
+        limits = criteria.torque_limit
+        if locked_from and len(limits) == locked_from:
+            limits = limits[:1]
+        out["tau_max"] = check_torque_limits(limits, tau_ref, names)
     if criteria.mu is not None:
         out["mu"] = criteria.mu
     if criteria.joint_limits:

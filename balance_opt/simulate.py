@@ -161,7 +161,8 @@ class Simulator:
         n = self.model.n
         window_start = s.horizon - self.criteria.window
         self.physics = physics_of(s, self.criteria, self.push)
-        extra = limit_parameters(self.model, self.controller.tau_ref, self.criteria)
+        extra = limit_parameters(self.model, self.controller.tau_ref, self.criteria,
+                                 self.chain.n if self.locked else 0)
         if self.physics.pulse != "off":
             extra |= pulse_parameters(self.model, self.q_ref, self.push, s)
         self.theta = pack_theta(

@@ -312,3 +312,19 @@ def test_with_every_limit_off_bounds_equal_those_before_the_limits():
         got = [repr(b.p_plus), repr(b.p_minus), b.limit_plus.reason, b.limit_minus.reason, b.limit_plus.t_fail,
                b.limit_minus.t_fail]
         assert got == expected, key
+
+
+def test_the_locked_lump_takes_the_ankle_limit_of_the_chain():
+    model = Model(ATLAS)
+    free = Simulator(model, Q_SSE, "lqr", Settings(horizon=1.0), locked=True).trajectory(10.0)
+    assert free.outcome.survived
+    holding = abs(Model(ATLAS).locked(Q_SSE).Phi(Model(ATLAS).locked_pose(Q_SSE))[0])
+    ankle = 0.5 * (np.max(np.abs(free.tau[:, 0])) + holding)  # between the holding and the peak torque
+    assert np.max(np.abs(free.tau[:, 0])) > holding + 1.0
+    lump = Simulator(model, Q_SSE, "lqr", Settings(horizon=1.0), Criteria(torque_limit=(ankle, 1.0, 1.0)),
+                     locked=True)
+    alone = Simulator(model, Q_SSE, "lqr", Settings(horizon=1.0), Criteria(torque_limit=(ankle,)), locked=True)
+    o = lump.outcomes([10.0])[0]
+    assert o == alone.outcomes([10.0])[0]
+    assert o.reason == "torque_limit"
+    assert o.t_fail == pytest.approx(_first(np.abs(free.tau[:-1, 0]) > ankle, free.t), abs=1e-12)
