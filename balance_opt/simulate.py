@@ -348,8 +348,8 @@ class Simulator:
         )
 
 
-def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *, settings: Settings | None = None,
-             criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False,
+def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *,
+             settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False,
              allow_infeasible: bool = False, perturbation: Push | None = None,
              lqr: LQRDesign | None = None) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
