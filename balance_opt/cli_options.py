@@ -61,8 +61,11 @@ def _numbers(text: str) -> tuple | None:
     """A comma-separated list of numbers (``inf`` allowed), rows of a matrix separated by ';' ('none': None)."""
     if text.strip().lower() in ("none", "null"):
         return None
+    def value(v: str) -> float | None:
+        return None if v.strip().lower() in ("none", "null") else float(v)
+
     try:
-        rows = [tuple(float(v) for v in row.split(",") if v.strip()) for row in text.split(";") if row.strip()]
+        rows = [tuple(value(v) for v in row.split(",") if v.strip()) for row in text.split(";") if row.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"must be numbers separated by ',' (matrix rows by ';'), got {text!r}") from None

@@ -44,7 +44,7 @@ def check_torque_limits(limits, tau_ref, joint_names=None) -> np.ndarray:
     robot's joints' or one is below the setpoint's steady-state torque ``|tau_ref|``."""
     tau_ref = np.asarray(tau_ref, dtype=float)
     n = tau_ref.size
-    limits = np.asarray(limits, dtype=float)
+    limits = np.array([np.inf if v is None else v for v in limits], dtype=float)
     if limits.size != n:
         raise ConfigError(f"torque_limit has {limits.size} values but the model has {n} joints; give one per joint "
                           "(inf: unlimited)")

@@ -72,18 +72,22 @@ def _non_negative(v: Any) -> float:
     return v
 
 
-def _torque_limits(v: Any) -> tuple[float, ...] | None:
-    """Per-joint torque limits [N m]: a list of numbers, each > 0 (``inf``: that joint unlimited)."""
+def _torque_limits(v: Any) -> tuple[float | None, ...] | None:
+    """Per-joint torque limits [N m]: a list of numbers, each > 0, ``null`` (or ``inf``, stored as
+    None so that the option set stays JSON) for a joint without a limit."""
     if v is None:
         return None
     if isinstance(v, str) or not isinstance(v, (list, tuple, np.ndarray)) or len(v) == 0:
-        raise ValueError(f"must be a list of per-joint torque limits [N m], e.g. [150, inf, inf], got {v!r}")
+        raise ValueError(f"must be a list of per-joint torque limits [N m], e.g. [150, null, null], got {v!r}")
     out = []
     for i, x in enumerate(v, start=1):
+        if x is None or (isinstance(x, (float, np.floating)) and x == math.inf):
+            out.append(None)
+            continue
         if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or math.isnan(float(x)):
-            raise ValueError(f"joint {i}: must be a number [N m] (inf: unlimited), got {x!r}")
+            raise ValueError(f"joint {i}: must be a number [N m] (null: unlimited), got {x!r}")
         if not float(x) > 0:
-            raise ValueError(f"joint {i}: a torque limit must be > 0 N m (inf: unlimited), got {float(x):g}")
+            raise ValueError(f"joint {i}: a torque limit must be > 0 N m (null: unlimited), got {float(x):g}")
         out.append(float(x))
     return tuple(out)
 
@@ -159,9 +163,9 @@ class Criteria:
     dq_tol: Positive = Field(5e-2, description="success (final): max |dq| below it [rad/s]")
     window: Positive = Field(1.0, description="success (window): the settling window before the horizon [s]")
     cop_tol: Finite = Field(1e-9, description="the CoP may pass a RoT edge by this much before it counts [m]")
-    torque_limit: Annotated[tuple[float, ...] | None, BeforeValidator(_torque_limits)] = Field(
-        None, description="per-joint torque limits |tau_i| <= limit_i [N m], one per joint, inf: unlimited "
-                          "(none: no limit)")
+    torque_limit: Annotated[tuple[float | None, ...] | None, BeforeValidator(_torque_limits)] = Field(
+        None, description="per-joint torque limits |tau_i| <= limit_i [N m], one per joint, none (or inf): that "
+                          "joint unlimited (none: no limits)")
     torque_limit_action: Literal["fail", "saturate"] = Field(
         "fail", description="fail: a failure torque_limit once a strategy's torque exceeds a limit; saturate: the "
                             "plant clips the torque to the limits and the dynamics decide")

@@ -271,6 +271,18 @@ def test_a_bound_says_when_a_torque_limit_limits_it():
 
 
 # ----------------------------------------------------------------- bad values
+def test_an_unlimited_joint_is_stored_as_none_so_the_criteria_stay_json():
+    import dataclasses
+
+    c = Criteria(torque_limit=[150, math.inf, None])
+    assert c.torque_limit == (150.0, None, None) and c == Criteria(torque_limit=(150.0, None, math.inf))
+    assert json.loads(json.dumps(dataclasses.asdict(c), allow_nan=False))["torque_limit"] == [150.0, None, None]
+    model = Model(ATLAS)
+    a = Simulator(model, Q_SSE, "atr", Settings(horizon=1.0), c).outcomes([30.0])
+    b = Simulator(model, Q_SSE, "atr", Settings(horizon=1.0), Criteria(torque_limit=(150.0, 1e9, 1e9))).outcomes([30.0])
+    assert a == b
+
+
 def test_bad_limit_values_are_clear_errors():
     with pytest.raises(OptionError, match="torque_limit: joint 2: a torque limit must be > 0 N m"):
         build(Criteria, torque_limit=[100.0, -5.0, 100.0])
