@@ -11,6 +11,11 @@ external force. The plant that the rollout integrates may differ from it in two 
 
 A point of the chain is named by its link ``k`` (0-based here) and the distance ``d`` [m] along the
 link from its lower joint: ``r = p_k + d (sin phi_k, cos phi_k)``.
+
+:class:`Physics` declares, at compile time, which of these (and which limits, and a delay) a rollout
+has; :func:`plant_action` and :func:`limit_events` are the pieces of the rollout's step they add.
+The law does not know the external force: its CoP (and ATR's, UTR's or MNP's edge condition) is the
+model's without it, while the criteria see the true ground reaction and CoP.
 """
 
 from __future__ import annotations
