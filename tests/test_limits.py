@@ -8,7 +8,8 @@ numbers computed independently of the compiled model: the default torques ``tau_
 in numpy (the LQR gain is a matrix), the ground reaction of the plain-numpy Newton-Euler chain.
 
 ``tests/data/limits_off_reference.json`` holds outcomes (every field) of 5 pushes x 4 strategies x
-(continuous, 4 ms hold) at two Atlas poses and the bounds (fast and reference) of each strategy,
+(continuous, 4 ms hold) at two Atlas poses, of 3 pushes of the joint-locked lump and of impulses at
+1 m height, and the bounds (fast and reference) of each strategy,
 computed once by ``tests/data/make_limits_off_reference.py`` with the package as it was before the
 limits were added (commit ebdc5f8); they are compared exactly.
 """
@@ -312,6 +313,21 @@ def test_with_every_limit_off_outcomes_equal_those_before_the_limits():
         sim = Simulator(model, ref["poses"][pose], strategy, settings, Criteria())
         got = json.loads(json.dumps([o.to_dict() for o in sim.outcomes([-30.0, -10.0, 5.0, 20.0, 40.0])]))
         assert got == expected, key
+
+
+def test_with_every_limit_off_locked_and_point_push_outcomes_equal_those_before_the_limits():
+    from balance_opt.perturbations import PointPushSimulator
+
+    ref = _reference()
+    model = Model(ATLAS)
+    for key in ref["locked"]:
+        pose, strategy = key.split("/")
+        q = ref["poses"][pose]
+        sims = {"locked": Simulator(model, q, strategy, Settings(horizon=2.0), Criteria(), locked=True),
+                "point": PointPushSimulator(model, q, strategy, Settings(horizon=2.0), Criteria(), height=1.0)}
+        for kind, sim in sims.items():
+            got = json.loads(json.dumps([o.to_dict() for o in sim.outcomes([-10.0, 5.0, 20.0])]))
+            assert got == ref[kind][key], (kind, key)
 
 
 @pytest.mark.slow

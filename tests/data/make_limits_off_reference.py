@@ -1,4 +1,8 @@
-"""Reference outcomes and bounds from the code before the limits (run with the old package on PYTHONPATH)."""
+"""Reference outcomes and bounds from the code before the limits (run with the old package on PYTHONPATH):
+
+    git archive ebdc5f8 balance_opt | tar -x -C /tmp/old
+    PYTHONPATH=/tmp/old python tests/data/make_limits_off_reference.py tests/data/limits_off_reference.json
+"""
 import json, sys
 import numpy as np
 import balance_opt
@@ -22,4 +26,13 @@ for pname, q in poses.items():
             out["bounds"][f"{pname}/{strat}/{method}"] = [repr(b.p_plus), repr(b.p_minus),
                                                           b.limit_plus.reason, b.limit_minus.reason,
                                                           b.limit_plus.t_fail, b.limit_minus.t_fail]
+# the joint-locked lump and impulses at a height of the chain (PointPushSimulator)
+from balance_opt.perturbations import PointPushSimulator
+out["locked"], out["point"] = {}, {}
+for pname, q in poses.items():
+    for strat in ("lqr", "atr", "utr"):
+        sim = Simulator(model, q, strat, Settings(horizon=2.0), Criteria(), locked=True)
+        out["locked"][f"{pname}/{strat}"] = [o.to_dict() for o in sim.outcomes([-10.0, 5.0, 20.0])]
+        sim = PointPushSimulator(model, q, strat, Settings(horizon=2.0), Criteria(), height=1.0)
+        out["point"][f"{pname}/{strat}"] = [o.to_dict() for o in sim.outcomes([-10.0, 5.0, 20.0])]
 json.dump(out, open(sys.argv[1], "w"), indent=1)
