@@ -48,9 +48,10 @@ def _color(tables: dict, s: str) -> str:
 
 # What ends the first failing push just beyond a bound (bounds.csv's limit_*_reason), one marker each.
 REASON_MARKERS = {"cop_left_rot": "o", "lift_off": "^", "alpha_out_of_range": "D", "fall": "v",
-                  "not_recovered": "X", "p_max": "*"}
+                  "not_recovered": "X", "p_max": "*", "torque_limit": "s", "slip": "P", "joint_limit": "<"}
 REASON_NAMES = {"cop_left_rot": "CoP left RoT", "lift_off": "lift-off (f_y = 0)", "alpha_out_of_range": "alpha out of [0, 1]",
-                "fall": "fall", "not_recovered": "not recovered at horizon", "p_max": "capped at p_max"}
+                "fall": "fall", "not_recovered": "not recovered at horizon", "p_max": "capped at p_max",
+                "torque_limit": "torque limit", "slip": "slip (|f_x| > mu f_y)", "joint_limit": "joint limit"}
 
 
 def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus="--", marker="o") -> set[str]:

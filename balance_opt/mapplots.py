@@ -18,7 +18,8 @@ from .rows import ok, pose_name, strategy_order
 __all__ = ["plot_maps", "plot_basins", "draw_maps", "REASON_COLORS"]
 
 REASON_COLORS = {"survived": "#a6dba0", "cop_left_rot": "#fdb863", "lift_off": "#b2abd2",
-                 "alpha_out_of_range": "#f4a582", "fall": "#d6604d", "not_recovered": "#92c5de", "other": "#bababa"}
+                 "alpha_out_of_range": "#f4a582", "fall": "#d6604d", "not_recovered": "#92c5de",
+                 "torque_limit": "#8073ac", "slip": "#e08214", "joint_limit": "#4393c3", "other": "#bababa"}
 AXIS_LABELS = {"height": "push point height above the ankle [m]", "y_com": "CoM height y_CoM [m]"}
 _CMAP = ListedColormap([REASON_COLORS[r] for r in REASONS])
 _NORM = BoundaryNorm(np.arange(len(REASONS) + 1) - 0.5, len(REASONS))

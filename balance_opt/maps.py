@@ -40,7 +40,8 @@ from .exceptions import ConfigError
 __all__ = ["MapError", "SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
 
 #: outcome reasons in drawing order (a map's cell values index this tuple)
-REASONS = ("survived", "cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "other")
+REASONS = ("survived", "cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "torque_limit",
+           "slip", "joint_limit", "other")
 
 
 class MapError(ConfigError):
