@@ -12,7 +12,7 @@ import numpy as np
 
 from . import __version__
 from .exceptions import BalanceOptError, UsageError
-from .cli_options import add_option_arguments, add_option_group, option_set_from_args, options_from_args
+from .cli_options import add_option_arguments, add_push_and_lqr, options_from_args, push_and_lqr, push_text
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
@@ -91,29 +91,6 @@ def _settings_and_criteria(args):
     return settings, criteria
 
 
-def _add_push_and_lqr(p: argparse.ArgumentParser) -> None:
-    """The perturbation (--push-kind, --push-height, ...) and LQR weight flags (--lqr-Q, --lqr-R, ...)."""
-    from .options import LQRDesign, Push
-
-    add_option_group(p, Push, "perturbation (what a push p is)", "push")
-    add_option_group(p, LQRDesign, "LQR design (the default law's weights)", "lqr")
-
-
-def _push_and_lqr(args):
-    from .options import LQRDesign, Push
-
-    return option_set_from_args(args, Push, "push"), option_set_from_args(args, LQRDesign, "lqr")
-
-
-def _push_text(push) -> str:
-    """How a push p is meant, for the output."""
-    where = ("the CoM" if push.at_com else f"height {push.height:g} m" if push.height is not None
-             else f"{push.offset:g} m along link {push.link}")
-    what = (f"a pulse of {push.duration:g} s (p: its impulse F * duration [kg m/s])" if push.kind == "pulse"
-            else "an impulse [kg m/s]")
-    return f"{what} at {where}, direction {push.direction:g} rad from +x"
-
-
 def _setpoint_from_args(args, model):
     if args.pose is not None and args.y_com is not None:
         raise UsageError("give either --pose or --y-com, not both")
@@ -165,7 +142,7 @@ def cmd_simulate(args) -> None:
     model = Model(_robot(args.robot))
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
-    push, lqr = _push_and_lqr(args)
+    push, lqr = push_and_lqr(args)
     strategy = _strategy(args.strategy)
     formats = _plot_formats(args) if args.plot else None  # bad output paths fail before the simulation
     if args.csv:
@@ -183,7 +160,7 @@ def cmd_simulate(args) -> None:
     }
     lines = [
         f"{strategy.label}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
-        f"push {args.push:g} kg m/s" + ("" if push.is_default else f": {_push_text(push)}"),
+        f"push {args.push:g} kg m/s" + ("" if push.is_default else f": {push_text(push)}"),
         f"  outcome:      {'survived' if o.survived else 'FAILED: ' + o.reason}"
         + (f" at t = {o.t_fail:.3f} s" if o.t_fail is not None else ""),
         f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
@@ -279,12 +256,12 @@ def cmd_bounds(args) -> None:
     model = Model(_robot(args.robot))
     q_ref = _setpoint_from_args(args, model)
     settings, criteria = _settings_and_criteria(args)
-    push, lqr = _push_and_lqr(args)
+    push, lqr = push_and_lqr(args)
     result: dict = {}
     lines = [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
              f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
     if not push.is_default:
-        lines.append(f"  p+ and p- are the magnitudes of {_push_text(push)}")
+        lines.append(f"  p+ and p- are the magnitudes of {push_text(push)}")
     for strategy in _strategies(args.strategy):
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
                         allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
@@ -478,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="push the robot once and simulate the closed loop",
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     _add_common(p)
-    _add_push_and_lqr(p)
+    add_push_and_lqr(p)
     p.add_argument("--push", type=finite, required=True,
                    help="the push p [kg m/s]: an impulse along +x at the CoM (negative: backward), or as "
                         "--push-kind etc. say (a pulse: its impulse F * duration)")
@@ -493,7 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bounds", help="largest survivable pushes p+ and p- per strategy",
                        description="Bisect the largest positive and negative push that is survived.")
     _add_common(p)
-    _add_push_and_lqr(p)
+    add_push_and_lqr(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
     p.add_argument("--tol", type=finite, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")

@@ -20,10 +20,10 @@ import typing
 from typing import Any
 
 from .exceptions import UsageError
-from .options import Criteria, Settings, build, option_fields
+from .options import Criteria, LQRDesign, Push, Settings, build, option_fields
 
 __all__ = ["OPTION_SETS", "flag", "add_option_arguments", "options_from_args", "add_option_group",
-           "option_set_from_args"]
+           "option_set_from_args", "add_push_and_lqr", "push_and_lqr", "push_text"]
 
 OPTION_SETS = (Settings, Criteria)
 _TITLES = {Settings: "integration settings", Criteria: "failure criteria"}
@@ -163,3 +163,23 @@ def _with_flags(message: str, cls: type) -> str:
         head, sep, rest = part.partition(": ")
         parts.append(f"{flag(head)}: {rest}" if sep and head in cls.__pydantic_fields__ else part)
     return "; ".join(parts)
+
+
+def add_push_and_lqr(p: argparse.ArgumentParser) -> None:
+    """The perturbation (--push-kind, --push-height, ...) and LQR weight flags (--lqr-Q, --lqr-R, ...)."""
+    add_option_group(p, Push, "perturbation (what a push p is)", "push")
+    add_option_group(p, LQRDesign, "LQR design (the default law's weights)", "lqr")
+
+
+def push_and_lqr(args) -> tuple[Push, LQRDesign]:
+    """The perturbation and the LQR weights from the flags of :func:`add_push_and_lqr`."""
+    return option_set_from_args(args, Push, "push"), option_set_from_args(args, LQRDesign, "lqr")
+
+
+def push_text(push) -> str:
+    """How a push p is meant, for the output."""
+    where = ("the CoM" if push.at_com else f"height {push.height:g} m" if push.height is not None
+             else f"{push.offset:g} m along link {push.link}")
+    what = (f"a pulse of {push.duration:g} s (p: its impulse F * duration [kg m/s])" if push.kind == "pulse"
+            else "an impulse [kg m/s]")
+    return f"{what} at {where}, direction {push.direction:g} rad from +x"
