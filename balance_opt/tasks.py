@@ -232,12 +232,17 @@ class _AtPose(Task):
     settings: dict
     criteria: dict
     strategy_digest: str | None = None
+    perturbation: dict | None = None  # a balance_opt.options.Push (None: the paper's impulse at the CoM)
+    lqr: dict | None = None  # a balance_opt.options.LQRDesign (None: the paper's weights)
 
     def simulator(self, locked: bool = False):
+        from .options import LQRDesign, Push
         from .simulate import Simulator
 
         return Simulator(self.model(), list(self.q), self.strategy, _settings(self.settings),
-                         _criteria(self.criteria), locked=locked)
+                         _criteria(self.criteria), locked=locked,
+                         push=None if self.perturbation is None else Push(**self.perturbation),
+                         lqr=None if self.lqr is None else LQRDesign(**self.lqr))
 
 
 @dataclass(frozen=True)

@@ -162,3 +162,40 @@ def test_a_whole_list_can_be_swept_and_gives_the_tasks_of_its_entries(swept, tmp
     assert [r["robot.rot"] for r in tables["bounds"]] == ["[-0.04,0.12]"] * 2 + ["[-0.04,0.18]"] * 2
     assert [(r["p_plus"], r["p_minus"]) for r in tables["bounds"]] == [(r["p_plus"], r["p_minus"])
                                                                        for r in before["bounds"]]
+
+
+@pytest.mark.slow
+def test_a_pulse_sweep_tends_to_the_impulsive_bound_as_its_duration_shrinks(tmp_path):
+    """perturbation: {kind: pulse} with its duration swept: the backward bound p- in impulse terms
+    (F * duration) of a 2 ms pulse is within 1 % of the impulsive bound of the same study, a 0.1 s
+    pulse's is further. (Forward, the force of a very short pulse, p / duration, lifts the heel or
+    drives the CoP out of the RoT during the pulse itself: p+ does not approach the impulsive bound
+    uniformly, so it is not compared here.)"""
+    impulsive = tmp_path / "impulse.yaml"
+    impulsive.write_text(BASE.replace("figures: [fig4d]\n", ""))
+    pulses = tmp_path / "pulse.yaml"
+    pulses.write_text(BASE.replace("figures: [fig4d]\n", "") + "perturbation: {kind: pulse, duration: 0.05}\n"
+                      "sweep:\n  perturbation.duration: [0.002, 0.1]\n")
+    for cfg in (impulsive, pulses):
+        run_config(load_config(cfg), out=tmp_path / cfg.stem, workers=0, progress=False, log=quiet)
+    _, ref = read_study(tmp_path / "impulse")
+    _, swept = read_study(tmp_path / "pulse")
+    for r in ref["bounds"]:
+        at = {b["perturbation.duration"]: b for b in swept["bounds"] if b["strategy"] == r["strategy"]}
+        short, long = abs(at[0.002]["p_minus"] - r["p_minus"]), abs(at[0.1]["p_minus"] - r["p_minus"])
+        assert short < 0.01 * abs(r["p_minus"]) and short < long, (r["strategy"], short, long)
+
+
+@pytest.mark.parametrize("extra, expected", [
+    ("perturbation: {kind: pulse, duration: 2.0}\n", "perturbation.duration: the pulse lasts 2 s, longer than the "
+                                                     "horizon 1.5 s"),
+    ("perturbation: {kind: pulse}\n", "perturbation: a pulse needs its duration"),
+    ("perturbation: {colour: 1}\n", "perturbation.colour: unknown key; allowed keys here: kind, height"),
+    ("lqr: {coordinates: absolute}\nposes: [robust-atr]\n", "lqr: robust and maximin poses (robust-atr) optimise"),
+])
+def test_the_perturbation_and_lqr_sections_are_checked_before_any_work(tmp_path, extra, expected):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(BASE.replace("figures: [fig4d]\n", "") + extra)
+    with pytest.raises(ConfigError) as err:
+        load_config(cfg)
+    assert expected in str(err.value), str(err.value)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import warnings
 
+from ..options import LQRDesign
 from .base import MAX_TASKS
 from .errors import ConfigError
 from .schema import StudyConfig
@@ -39,6 +40,27 @@ def check_plan(config, specs: list) -> None:
                           f"(fewer heights, poses, strategies or pushes)")
 
 
+def _push_and_lqr(cfg: StudyConfig) -> list[str]:
+    """What a push is (``perturbation``) and the LQR weights (``lqr``), when not the paper's, act on the
+    study's bounds and trajectories; robust poses (whose inner bounds are the paper's) and survival
+    maps do not take them. A pulse must end within the horizon."""
+    problems = []
+    changed = [k for k, paper in (("perturbation", cfg.perturbation.is_default), ("lqr", cfg.lqr == LQRDesign()))
+               if not paper]
+    robust = [p.label for p in cfg.poses if p.criterion != "effort"]
+    for key in changed:
+        if robust:
+            problems.append(f"{key}: robust and maximin poses ({', '.join(robust)}) optimise the bounds of the "
+                            f"paper's push and LQR; with {key} set, use effort poses (or remove {key})")
+        if cfg.maps:
+            problems.append(f"{key}: survival maps use the paper's push and LQR; remove maps or {key}")
+    duration, horizon = cfg.perturbation.duration, cfg.simulation.horizon
+    if duration is not None and duration > horizon:
+        problems.append(f"perturbation.duration: the pulse lasts {duration:g} s, longer than the horizon {horizon:g} s "
+                        f"(simulation.horizon); shorten it or lengthen the horizon")
+    return problems
+
+
 def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
@@ -51,6 +73,7 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
             problems.append(f"simulation.horizon: a trajectory of {steps:,} steps needs about {need / 2**30:.1f} GiB "
                             f"in its worker, more than half of this machine's {have / 2**30:.1f} GiB; "
                             f"shorten the horizon or enlarge dt")
+    problems += _push_and_lqr(cfg)
     errors, warns = _consistency(cfg)
     problems += [f"criteria.window: {e} (simulation.horizon)" for e in errors]
     for w in warns:

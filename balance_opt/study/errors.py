@@ -9,10 +9,12 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from ..exceptions import ConfigError
-from ..options import Criteria, Settings
+from ..options import Criteria, LQRDesign, Push, Settings
 from .base import Section
 
 __all__ = ["ConfigError", "messages", "raise_problems"]
+
+OPTION_SETS = (Settings, Criteria, Push, LQRDesign)  # sections that are option sets (pydantic dataclasses)
 
 
 _TYPE_WORDS = {
@@ -26,7 +28,7 @@ _TYPE_WORDS = {
 def _inner_section(annotation) -> type | None:
     """The Section class inside an annotation such as ``list[PoseSpec] | None``."""
 
-    if isinstance(annotation, type) and (issubclass(annotation, Section) or annotation in (Settings, Criteria)):
+    if isinstance(annotation, type) and (issubclass(annotation, Section) or annotation in OPTION_SETS):
         return annotation
     for arg in typing.get_args(annotation):
         if (found := _inner_section(arg)) is not None:

@@ -42,6 +42,9 @@ class _Planner:
         digests = {name: strategies.digest(strategies.get(name)) for name in strategies.names()}
         self.digests = {k: v for k, v in digests.items() if v}
         self.poses_by = {p.label: p for p in cfg.poses}
+        # what a push is and the LQR weights enter the tasks only when they differ from the paper's
+        self.perturbation = None if cfg.perturbation.is_default else asdict(cfg.perturbation)
+        self.lqr = None if cfg.lqr == type(cfg.lqr)() else asdict(cfg.lqr)
         self.specs: dict[str, Any] = {}
 
     def ref(self, name: str) -> str:
@@ -55,7 +58,7 @@ class _Planner:
     def at_pose(self, q, strategy: str) -> dict[str, Any]:
         """The inputs every task at a pose shares."""
         return {"robot": self.robot, "q": tuple(q), **self.strategy_inputs(strategy), "settings": self.settings,
-                "criteria": self.criteria}
+                "criteria": self.criteria, "perturbation": self.perturbation, "lqr": self.lqr}
 
     def add(self, sid: str, kind: str, build, deps: tuple, cost: str, meta: dict) -> str:
         from ..runner import Spec

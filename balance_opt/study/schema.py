@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..options import Criteria, Settings
+from ..options import Criteria, LQRDesign, Push, Settings
 from .base import (
     FIGURE_NAMES,
     NAME,
@@ -139,6 +139,9 @@ class StudyConfig(Section):
     simulation: SimulationSettings = Field(default_factory=SimulationSettings)
     criteria: FailureCriteria = Field(default_factory=FailureCriteria)
     optimiser: OptimiserSettings = Field(default_factory=OptimiserSettings)
+    # what a push p is (default: the paper's impulse at the CoM) and the default law's LQR weights
+    perturbation: Push = Field(default_factory=Push)
+    lqr: LQRDesign = Field(default_factory=LQRDesign)
     trajectories: list[TrajectorySpec] = []
     maps: list[MapSpec] = []
     animations: list[AnimationSpec] = []
