@@ -205,17 +205,27 @@ class PoseTask(Task):
     max_iter: int | None = None
     settings: dict | None = None
     criteria: dict | None = None
+    x_com: float | None = None  # [m] the least-effort pose with its CoM x fixed too (None: free)
 
     def run(self) -> dict:
         from .poses import optimise_pose
 
         model = self.model()
+        if self.x_com is not None:
+            from .com_pose import least_effort_pose_at
+
+            return self.result(model, least_effort_pose_at(model, self.x_com, self.y_com, starts=self.starts,
+                                                           seed=self.seed))
         kw: dict[str, Any] = {"starts": self.starts, "seed": self.seed}
         if self.criterion != "effort":
             kw |= {"scan": self.scan} if self.scan else {}
             kw |= {"refine": self.refine, "opt_tol": self.opt_tol, "max_iter": self.max_iter,
                    "settings": _settings(self.settings), "criteria": _criteria(self.criteria)}
-        res = optimise_pose(model, self.y_com, self.criterion, self.strategy, **kw)
+        return self.result(model, optimise_pose(model, self.y_com, self.criterion, self.strategy, **kw))
+
+    @staticmethod
+    def result(model, res) -> dict:
+        """A pose result as plain data, with the joint positions [m] and steady-state torques [N m]."""
         out = res.to_dict()
         out["joints"] = model.joint_positions(res.q).tolist()
         out["tau_ss"] = model.Phi(res.q).tolist()

@@ -199,3 +199,33 @@ def test_the_perturbation_and_lqr_sections_are_checked_before_any_work(tmp_path,
     with pytest.raises(ConfigError) as err:
         load_config(cfg)
     assert expected in str(err.value), str(err.value)
+
+
+@pytest.mark.slow
+def test_the_least_effort_pose_at_a_swept_com_x_sits_there_and_costs_no_less_than_the_free_one(tmp_path):
+    """poses: [{criterion: effort, x_com: X}] with X swept: each pose has its CoM at (X, y) and an
+    effort Phi^T Phi no lower than the free least-effort pose's (a constrained minimum of the same cost)."""
+    free = tmp_path / "free.yaml"
+    free.write_text(BASE.replace("figures: [fig4d]\n", ""))
+    at = tmp_path / "at.yaml"
+    at.write_text(BASE.replace("figures: [fig4d]\n", "").replace("poses: [effort]", "poses: [{criterion: effort, "
+                  "x_com: 0.0}]") + "sweep:\n  poses[0].x_com: [0.0, 0.06]\n")
+    for cfg in (free, at):
+        run_config(load_config(cfg), out=tmp_path / cfg.stem, workers=0, progress=False, log=quiet)
+    (ref,) = read_study(tmp_path / "free")[1]["poses"]
+    poses = read_study(tmp_path / "at")[1]["poses"]
+    assert [p["poses[0].x_com"] for p in poses] == [0.0, 0.06]
+    for p in poses:
+        assert p["task_status"] == "ok"
+        assert abs(p["x_com"] - p["poses[0].x_com"]) < 1e-8 and abs(p["y_com"] - 0.76) < 1e-8
+        assert p["effort"] >= ref["effort"] * (1 - 1e-9)
+
+
+def test_a_com_x_outside_the_rot_or_on_a_robust_pose_is_refused(tmp_path):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(BASE.replace("poses: [effort]", "poses: [{criterion: effort, x_com: 0.3}]"))
+    with pytest.raises(ConfigError, match=r"poses\[0\].x_com: 0.3 m is outside the RoT \[-0.04, 0.18\] m"):
+        load_config(cfg)
+    cfg.write_text(BASE.replace("poses: [effort]", "poses: [{criterion: robust, strategy: atr, x_com: 0.0}]"))
+    with pytest.raises(ConfigError, match=r"poses\[0\]: x_com fixes the CoM x of the least-effort pose"):
+        load_config(cfg)

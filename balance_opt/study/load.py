@@ -174,7 +174,7 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
     reach = (0.0, math.inf)
     if robot is not None:
         reach = _reach(robot)
-        problems += _unreachable(cfg, robot, reach)
+        problems += _unreachable(cfg, robot, reach) + _pose_points(cfg, robot)
     problems += semantic(cfg, robot.n if robot is not None else 3)
     if problems:
         raise_problems(path, problems)
@@ -194,6 +194,19 @@ def _unreachable(cfg: StudyConfig, robot, reach: tuple[float, float]) -> list[st
     return [f"{key}[{i}]: no pose of robot {robot.name!r} has its CoM at {h:g} m within the joint limits; its "
             f"reachable CoM heights are [{reach[0]:.4f}, {reach[1]:.4f}] m"
             for (key, i), h in heights.items() if not reach[0] - 1e-9 <= h <= reach[1] + 1e-9]
+
+
+def _pose_points(cfg: StudyConfig, robot) -> list[str]:
+    """A least-effort pose at a CoM x needs that x in the RoT (at rest the CoP is the CoM's x) and 2+ links."""
+    problems = []
+    lo, hi = robot.rot
+    for i, p in enumerate(cfg.poses):
+        if p.x_com is not None and not lo <= p.x_com <= hi:
+            problems.append(f"poses[{i}].x_com: {p.x_com:g} m is outside the RoT [{lo:g}, {hi:g}] m of robot "
+                            f"{robot.name!r}; at rest the CoP is the CoM's x, so choose it inside")
+        if p.x_com is not None and robot.n < 2:
+            problems.append(f"poses[{i}].x_com: a CoM point fixes the only pose of a one-link robot; remove x_com")
+    return problems
 
 
 def _sweep(study: LoadedStudy) -> None:

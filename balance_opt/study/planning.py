@@ -76,6 +76,8 @@ class _Planner:
         p, opt = self.poses_by[label], self.cfg.optimiser
         inputs: dict[str, Any] = {"robot": self.robot, "y_com": y, "criterion": p.criterion,
                                   **self.strategy_inputs(p.strategy), "starts": opt.starts, "seed": opt.seed}
+        if p.x_com is not None:
+            inputs["x_com"] = p.x_com
         if p.criterion != "effort":
             inputs |= {"scan": opt.scan, "refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
                        "settings": self.settings, "criteria": self.criteria}

@@ -29,10 +29,12 @@ from .entries import AnimationSpec, MapSpec, TrajectorySpec
 class PoseSpec(Section):
     """A pose criterion: ``effort`` (Eq. 15), or ``robust`` / ``maximin`` under a strategy.
 
-    Written as a mapping or as the string ``effort``, ``robust-atr``, ``maximin-utr``, ..."""
+    Written as a mapping or as the string ``effort``, ``robust-atr``, ``maximin-utr``, ...;
+    ``x_com`` [m] fixes the CoM x of the least-effort pose too (:mod:`balance_opt.com_pose`)."""
 
     criterion: Literal["effort", "robust", "maximin"]
     strategy: Strategy | None = None
+    x_com: float | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -52,6 +54,10 @@ class PoseSpec(Section):
             raise ValueError("the effort criterion (min Phi^T Phi) takes no strategy; remove 'strategy'")
         if self.criterion != "effort" and self.strategy is None:
             raise ValueError(f"criterion {self.criterion!r} needs a strategy, e.g. {self.criterion}-atr")
+        if self.x_com is not None and self.criterion != "effort":
+            raise ValueError("x_com fixes the CoM x of the least-effort pose; a robust or maximin pose chooses its own")
+        if self.x_com is not None and not math.isfinite(self.x_com):
+            raise ValueError(f"x_com must be a finite number of metres, got {self.x_com}")
         return self
 
     @property
