@@ -44,7 +44,8 @@ import numpy as np
 from .compiled import compile_functions
 from .dynamics import parameter_count
 from .plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action
-from .strategies import Strategy, law
+from .strategies import Strategy
+from .switching import law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields",
            "pack_theta", "unpack_theta", "NEVER"]

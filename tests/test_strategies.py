@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 
 import newton_euler as ne
 from balance_opt import LQR
-from balance_opt import strategies
+from balance_opt import strategies, switching
 from balance_opt.simulate import Criteria, Simulator
 from closed_loop_reference import ReferenceLoop, ne_cop
 from test_simulate import CASES, compare, model, reference, trajectory
@@ -58,7 +58,7 @@ def law_at(strategy: strategies.Strategy, case: str):
     robot, q_ref, _, _ = CASES[case]
     m = model(case)
     ctrl = LQR(m, q_ref)
-    f = strategies.law_function(strategy, m.n, m.signs)
+    f = switching.law_function(strategy, m.n, m.signs)
 
     def at(x):
         out = f(x[: m.n], x[m.n :], q_ref, ctrl.K, ctrl.tau_ref, np.asarray(robot.rot), m.P)
