@@ -185,7 +185,8 @@ class Task:
 class PoseTask(Task):
     """One pose optimisation (:func:`balance_opt.poses.optimise_pose`) at CoM height ``y_com`` [m]
     under ``criterion``; the robust criteria also take the strategy, the optimiser settings and
-    the simulation settings and criteria of their inner bounds."""
+    the simulation settings and criteria of their inner bounds; with ``x_com`` [m], the least-effort
+    pose with its CoM at (x_com, y_com) (:func:`balance_opt.com_pose.least_effort_pose_at`)."""
 
     kind: ClassVar[str] = "pose"
     result_schema: ClassVar[dict[str, str]] = {
