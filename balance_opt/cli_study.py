@@ -50,7 +50,9 @@ def cmd_study(args) -> int:
     if args.check:
         specs, _ = plan_config(config)
         count = task_counts(specs)
-        print(f"{args.config}: valid {config.kind} {config.name!r}; {len(specs)} tasks ({count['pose']} poses, "
+        points = sum(len(st.points) for st in config.studies)
+        swept = f" with {points} swept points" if points else ""
+        print(f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
               f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows)")
         return 0
     top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
