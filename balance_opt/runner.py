@@ -212,6 +212,8 @@ class _Run:
             return self.settle(spec, Record(spec, "blocked", reason=f"needs {bad.spec.id}, which {bad.status}"))
         try:
             task = spec.build({d: self.records[d].result for d in spec.deps})
+            if task.kind != spec.kind:
+                raise TypeError(f"the spec builds a {task.kind} task, not a {spec.kind} task")
             key = task.key()
         except Exception as exc:  # noqa: BLE001 - a bad dependency result
             return self.settle(spec, Record(spec, "failed", reason=f"cannot build inputs: {type(exc).__name__}: {exc}"))
