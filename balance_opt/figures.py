@@ -31,6 +31,7 @@ from .rows import rot as _rot
 from .rows import sorted_rows as _sorted
 from .rows import strategies as _strategies
 from .rows import trajectories as _trajectories
+from .study.columns import POSES
 
 from .exceptions import ConfigError
 
@@ -121,9 +122,10 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     all_rows = [r for lb in labels for r in _poses(tables, lb)]
     heights = sorted({r["y_target"] for r in all_rows})
     foot, (lo, hi) = _foot(manifest), _rot(manifest)
-    n_joints = sum(1 for k in all_rows[0] if k.startswith("joint") and k.endswith("_x"))
-    xs_all = [r[f"joint{j}_x"] for r in all_rows for j in range(n_joints)] + list(foot)
-    ys_all = [r[f"joint{j}_y"] for r in all_rows for j in range(n_joints)]
+    n = POSES.links("joint{}_x", all_rows[0])  # links: joints 0 (ankle) ... n (top of the last link)
+    x_cols, y_cols = POSES.names("joint{}_x", n), POSES.names("joint{}_y", n)
+    xs_all = [r[c] for r in all_rows for c in x_cols] + list(foot)
+    ys_all = [r[c] for r in all_rows for c in y_cols]
     left, right = min(xs_all) - 0.03, max(xs_all) + 0.03
     spacing = (right - left) * 1.15  # [m] between the ankles of neighbouring heights
     y_lim = (-0.14, max(ys_all) + 0.05)
@@ -134,8 +136,8 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         for ax, label in zip(axes[:, 0], labels):
             for r in _poses(tables, label):
                 dx = spacing * heights.index(r["y_target"])
-                xs = [r[f"joint{j}_x"] + dx for j in range(n_joints)]
-                ys = [r[f"joint{j}_y"] for j in range(n_joints)]
+                xs = [r[c] + dx for c in x_cols]
+                ys = [r[c] for c in y_cols]
                 ax.plot(xs, ys, "-", color="tab:blue", lw=1.4, solid_capstyle="round")
                 ax.plot(xs[1:-1], ys[1:-1], "o", color="tab:blue", ms=2.5)
                 ax.plot(r["x_com"] + dx, r["y_com"], "x", color="tab:red", ms=4)

@@ -10,6 +10,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .study.columns import TRAJECTORIES
+
 __all__ = ["pose_name", "strategy_order", "ok", "sorted_rows", "bounds", "strategies", "adapting", "poses", "labels",
            "rot", "foot", "trajectories"]
 
@@ -93,14 +95,15 @@ def trajectories(tables: dict) -> dict[tuple, SimpleNamespace]:
     out = {}
     for key, rows in groups.items():
         rows = sorted(rows, key=lambda r: r["t"])
-        n = sum(1 for k in rows[0] if k.startswith("tau") and k[3:].isdigit() and rows[0][k] is not None)
+        n = TRAJECTORIES.links("tau{}", rows[0])
+        tau_cols, q_cols = TRAJECTORIES.names("tau{}", n), TRAJECTORIES.names("q{}", n)
         o = outcomes.get(key, {})
         out[key] = SimpleNamespace(
             t=np.array([r["t"] for r in rows]),
-            tau=np.array([[r[f"tau{i + 1}"] for i in range(n)] for r in rows]),
+            tau=np.array([[r[c] for c in tau_cols] for r in rows]),
             cop=np.array([r["cop"] for r in rows]),
             com=np.array([[r["x_com"], r["y_com"]] for r in rows]),
-            q=np.array([[r.get(f"q{i + 1}", np.nan) for i in range(n)] for r in rows]),
+            q=np.array([[r.get(c, np.nan) for c in q_cols] for r in rows]),
             grf=np.array([[r.get("fx", np.nan), r.get("fy", np.nan)] for r in rows]),
             mode=np.array([r.get("mode", 0) for r in rows]),
             strategy=key[2],
