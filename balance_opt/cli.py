@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from typing import Sequence
 
@@ -12,7 +11,7 @@ import numpy as np
 
 from . import __version__
 from .exceptions import BalanceOptError, UsageError
-from .cli_options import add_option_arguments, add_push_and_lqr, options_from_args, push_and_lqr, push_text
+from .cli_options import join_negative_values, add_option_arguments, add_push_and_lqr, options_from_args, push_and_lqr, push_text
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
@@ -170,7 +169,7 @@ def cmd_simulate(args) -> None:
         f"(the deviation from the holding torque; it can exceed the total where tau opposes Phi)",
     ]
     if args.csv:
-        written = write_trajectory_csv(traj, args.csv)
+        written = traj.write_csv(_output_file(str(args.csv), "--csv"))
         lines.append(f"  trajectory:   {written} ({len(traj.t)} samples)")
         payload["csv"] = str(written)
     if args.plot:
@@ -206,26 +205,6 @@ def _plot_formats(args):
                              f"{args.plot_formats!r}")
     figure_paths(args.plot, formats)
     return formats
-
-
-def write_trajectory_csv(traj, path) -> str:
-    """The sampled trajectory as CSV: t [s], q_i [rad], dq_i [rad/s], tau_i and tau_default_i [N m],
-    cop and cop_default [m], fx and fy [N], x_com and y_com [m], mode (+1 toe, -1 heel, 0 default), alpha."""
-    import csv
-
-    path = _output_file(str(path), "--csv")
-    n = traj.q.shape[1]
-    cols = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"dq{i + 1}" for i in range(n)]
-            + [f"tau{i + 1}" for i in range(n)] + [f"tau_default{i + 1}" for i in range(n)]
-            + ["cop", "cop_default", "fx", "fy", "x_com", "y_com", "mode", "alpha"])
-    data = np.column_stack([traj.t, traj.q, traj.dq, traj.tau, traj.tau_default, traj.cop, traj.cop_default,
-                            traj.grf, traj.com, traj.mode, traj.alpha])
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for row in data:
-            w.writerow([repr(float(v)) for v in row])
-    return str(path)
 
 
 def _limit_text(label: str, limit, window: bool = False) -> str:
@@ -360,22 +339,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_study_commands(sub)
     return parser
-
-
-_NUMBERS = re.compile(r"^-(\d|\.\d)[\d.eE+-]*(,\s*-?(\d|\.\d)[\d.eE+-]*)*,?$")
-
-
-def join_negative_values(argv: Sequence[str]) -> list[str]:
-    """``--opt -0.3,0.4`` -> ``--opt=-0.3,0.4``: a value that starts with a minus sign and is a
-    number or a comma-separated list of numbers belongs to the option before it (argparse would
-    take it for an option itself)."""
-    out: list[str] = []
-    for tok in argv:
-        if out and out[-1].startswith("--") and "=" not in out[-1] and _NUMBERS.match(tok):
-            out[-1] = f"{out[-1]}={tok}"
-        else:
-            out.append(tok)
-    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,6 +13,9 @@ groups of their own with prefixed flags (``--push-duration``, ``--lqr-Q``; :func
 
 from __future__ import annotations
 
+import re
+from typing import Sequence
+
 import argparse
 import math
 import types
@@ -183,3 +186,19 @@ def push_text(push) -> str:
     what = (f"a pulse of {push.duration:g} s (p: its impulse F * duration [kg m/s])" if push.kind == "pulse"
             else "an impulse [kg m/s]")
     return f"{what} at {where}, direction {push.direction:g} rad from +x"
+
+
+_NUMBERS = re.compile(r"^-(\d|\.\d)[\d.eE+-]*(,\s*-?(\d|\.\d)[\d.eE+-]*)*,?$")
+
+
+def join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--opt -0.3,0.4`` -> ``--opt=-0.3,0.4``: a value that starts with a minus sign and is a
+    number or a comma-separated list of numbers belongs to the option before it (argparse would
+    take it for an option itself)."""
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NUMBERS.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out

@@ -63,3 +63,22 @@ class Trajectory:
     outcome: Outcome
     strategy: str
     q_ref: np.ndarray
+
+    def write_csv(self, path) -> str:
+        """Write the samples as CSV: t [s], q_i [rad], dq_i [rad/s], tau_i and tau_default_i [N m], cop and
+        cop_default [m], fx and fy [N], x_com and y_com [m], mode (+1 toe, -1 heel, 0 default), alpha;
+        every number with all its digits. Returns the path written."""
+        import csv
+
+        n = self.q.shape[1]
+        cols = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"dq{i + 1}" for i in range(n)]
+                + [f"tau{i + 1}" for i in range(n)] + [f"tau_default{i + 1}" for i in range(n)]
+                + ["cop", "cop_default", "fx", "fy", "x_com", "y_com", "mode", "alpha"])
+        data = np.column_stack([self.t, self.q, self.dq, self.tau, self.tau_default, self.cop, self.cop_default,
+                                self.grf, self.com, self.mode, self.alpha])
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for row in data:
+                w.writerow([repr(float(v)) for v in row])
+        return str(path)
