@@ -105,6 +105,7 @@ def test_a_rerun_of_a_sweep_reuses_every_task_and_plot_redraws_its_figures(swept
     ("out: [a]", "sweep.out: 'out' cannot be swept"),
     ("bounds.tol: [0.1, 0.1]", "sweep.bounds.tol: lists a value twice"),
     ("criteria..x: [1]", "sweep.criteria..x: 'criteria..x' is not a key path"),
+    ("criteria.torque_limit: [[150, .nan, null]]", "sweep.criteria.torque_limit[0][1]: must be a finite number, got nan"),
 ])
 def test_a_bad_sweep_key_or_value_is_one_line_naming_the_key(tmp_path, sweep, expected):
     cfg = tmp_path / "bad.yaml"
@@ -113,6 +114,14 @@ def test_a_bad_sweep_key_or_value_is_one_line_naming_the_key(tmp_path, sweep, ex
         load_config(cfg)
     msg = str(err.value)
     assert msg.startswith(f"{cfg}: ") and expected in msg and "\n" not in msg, msg
+
+
+def test_a_list_value_may_leave_entries_unset_with_null(tmp_path):
+    cfg = tmp_path / "limits.yaml"
+    cfg.write_text(BASE + "sweep:\n  criteria.torque_limit: [[150, null, null], [250, null, 400]]\n")
+    points = load_config(cfg).studies[0].points
+    limits = [p.study.config.criteria.torque_limit for p in points]
+    assert limits == [(150.0, None, None), (250.0, None, 400.0)]
 
 
 def test_a_grid_plans_every_combination_and_shares_equal_tasks(tmp_path):

@@ -84,9 +84,9 @@ def _scalar(v: Any) -> bool:
 
 def _finite(v: Any) -> bool:
     """A value a sweep may set: a finite number, true/false, a string, null, or a list of finite numbers
-    (nested lists for a matrix)."""
+    or nulls (nested lists for a matrix; a null entry, e.g. an unlimited joint of ``criteria.torque_limit``)."""
     if isinstance(v, list):
-        return bool(v) and all(isinstance(e, list) and _finite(e) or _number(e) for e in v)
+        return bool(v) and all(isinstance(e, list) and _finite(e) or _number(e) or e is None for e in v)
     return _scalar(v) and not (isinstance(v, float) and not math.isfinite(v))
 
 
@@ -118,7 +118,7 @@ def sweep_values(key: str, values: Any, base: dict) -> list:
     for i, v in enumerate(values):
         if not _finite(v):
             raise ValueError(f"[{i}] is {v!r}; each value must be a finite number, true/false, a string, null "
-                             f"or a list of finite numbers")
+                             f"or a list of finite numbers (or nulls)")
     if len({repr(v) for v in values}) != len(values):
         raise ValueError(f"lists a value twice: {values}")
     return values
