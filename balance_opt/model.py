@@ -27,7 +27,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import yaml
+
 from .exceptions import ModelError
+from .textfiles import read_text
 
 __all__ = ["Link", "LinearConstraint", "Robot", "RobotError"]
 
@@ -334,12 +336,7 @@ class Robot:
     def from_yaml(cls, path: str | Path) -> "Robot":
         """Read a robot from a YAML file (the layout of :meth:`to_yaml`)."""
         path = Path(path)
-        if path.is_dir():
-            raise RobotError(f"{path}: is a folder, not a robot YAML file")
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RobotError(f"{path}: cannot read this robot file ({type(exc).__name__})") from None
+        text = read_text(path, "is a folder, not a robot YAML file", "cannot read this robot file", RobotError)
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:  # the position only: the file's lines are not echoed

@@ -11,6 +11,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from ..textfiles import read_text
 from .checks import semantic
 from .errors import ConfigError, messages, raise_problems
 from .schema import StudyConfig, SuiteConfig
@@ -57,12 +58,7 @@ def _nonfinite_key(value: Any, where: str = "") -> str | None:
 def _read_yaml(path: Path) -> dict:
     if not path.exists():
         raise ConfigError(f"{path}: no such study file")
-    if not path.is_file():
-        raise ConfigError(f"{path}: is a folder, not a study file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read this study file ({type(exc).__name__})") from None
+    text = read_text(path, "is a folder, not a study file", "cannot read this study file", ConfigError)
     try:
         nodes = _expanded_nodes(yaml.compose(text, Loader=yaml.SafeLoader))
         if nodes > MAX_YAML_NODES:

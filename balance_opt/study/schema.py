@@ -77,6 +77,15 @@ def _resolvable(tol: float) -> float:
 
 
 
+def bound_tolerance(name: str, what: str):
+    """A field validator: ``name`` is a bound tolerance [kg m/s], finite and > 0, that a bisection can resolve."""
+    def check(cls, v: float) -> float:
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"must be > 0 kg m/s ({what}), got {v}")
+        return _resolvable(v)
+    return field_validator(name)(classmethod(check))
+
+
 class BoundSettings(Section):
     """Perturbation bounds found at every pose of the study."""
 
@@ -85,12 +94,7 @@ class BoundSettings(Section):
     tol: float = 0.01
     check: bool = True
 
-    @field_validator("tol")
-    @classmethod
-    def _tol(cls, v: float) -> float:
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"must be > 0 kg m/s (the bisection tolerance), got {v}")
-        return _resolvable(v)
+    _tol = bound_tolerance("tol", "the bisection tolerance")
 
     @field_validator("strategies", "locked")
     @classmethod
@@ -107,7 +111,7 @@ FailureCriteria = Criteria
 
 
 class OptimiserSettings(Section):
-    """IPOPT multistart settings of the pose optimisations."""
+    """Settings of the pose optimisations (least effort: IPOPT multistart; robust criteria: local searches)."""
 
     starts: int = 16
     seed: int = 0
@@ -122,13 +126,15 @@ class OptimiserSettings(Section):
     _max_iter = positive_int("max_iter")
     _scan = positive_int("scan", 0)
 
-    @field_validator("opt_tol")
-    @classmethod
-    def _opt_tol(cls, v: float) -> float:
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"must be > 0 kg m/s (the bound tolerance inside the optimisation), got {v}")
-        return _resolvable(v)
+    _opt_tol = bound_tolerance("opt_tol", "the bound tolerance inside the optimisation")
 
+
+
+def usable_name(v: str, why: str = "") -> str:
+    """A study or suite name: letters, digits, '_', '-', '.' (ValueError otherwise; ``why`` is added to it)."""
+    if not NAME.match(v):
+        raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.'{why}")
+    return v
 
 
 class StudyConfig(Section):
@@ -156,12 +162,7 @@ class StudyConfig(Section):
     sweep: dict[str, Any] | None = None
     out: str | None = None
 
-    @field_validator("study")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        if not NAME.match(v):
-            raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.' (it names a folder)")
-        return v
+    _name = field_validator("study")(classmethod(lambda cls, v: usable_name(v, " (it names a folder)")))
 
     _out = field_validator("out")(classmethod(lambda cls, v: confined_out(v)))
 
@@ -211,12 +212,7 @@ class SuiteConfig(Section):
     studies: list[str]
     out: str | None = None
 
-    @field_validator("suite")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        if not NAME.match(v):
-            raise ValueError(f"{v!r} is not a usable name; use letters, digits, '_', '-', '.'")
-        return v
+    _name = field_validator("suite")(classmethod(lambda cls, v: usable_name(v)))
 
     _out = field_validator("out")(classmethod(lambda cls, v: confined_out(v)))
 
