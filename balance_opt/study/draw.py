@@ -88,6 +88,8 @@ def _draw_view(folder: Path, sub: str, manifest: dict, tables: dict, log) -> lis
             written += drawer(tables, manifest, into)
         except Exception as exc:  # noqa: BLE001
             log(f"{drawer.__name__.replace('draw_', '')} of {where} could not be drawn: {type(exc).__name__}: {exc}")
+    if sub and not any(into.iterdir()):  # a point with nothing to draw leaves no empty folder
+        into.rmdir()
     return written
 
 
