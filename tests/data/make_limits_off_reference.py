@@ -1,6 +1,6 @@
 """Reference outcomes and bounds from the code before the limits (run with the old package on PYTHONPATH):
 
-    git archive ebdc5f8 balance_opt | tar -x -C /tmp/old
+    git archive 2bdca75 balance_opt | tar -x -C /tmp/old   # the code just before the limits
     PYTHONPATH=/tmp/old python tests/data/make_limits_off_reference.py tests/data/limits_off_reference.json
 """
 import json, sys
