@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import threading
 from functools import lru_cache
 
 __all__ = ["single_threaded", "openblas_libraries"]
@@ -45,15 +46,27 @@ def openblas_libraries() -> tuple:
     return tuple(out)
 
 
+_LOCK = threading.Lock()
+_DEPTH = [0]  # blocks open in this process (threads share the libraries' counts)
+_SAVED: list = []  # the counts before the outermost block
+
+
 @contextlib.contextmanager
 def single_threaded():
-    """Run the block with every loaded OpenBLAS on one thread."""
+    """Run the block with every loaded OpenBLAS on one thread. Nested or overlapping blocks (threads)
+    share one setting: the counts of before the first block are restored when the last one ends."""
     libs = openblas_libraries()
-    before = [get() for get, _ in libs]
-    for _, set_ in libs:
-        set_(1)
+    with _LOCK:
+        if _DEPTH[0] == 0:
+            _SAVED[:] = [get() for get, _ in libs]
+            for _, set_ in libs:
+                set_(1)
+        _DEPTH[0] += 1
     try:
         yield
     finally:
-        for (_, set_), k in zip(libs, before):
-            set_(k)
+        with _LOCK:
+            _DEPTH[0] -= 1
+            if _DEPTH[0] == 0:
+                for (_, set_), k in zip(libs, _SAVED):
+                    set_(k)

@@ -25,3 +25,30 @@ def test_the_lqr_gain_does_not_depend_on_the_thread_count():
     with single_threaded():
         K1 = LQR(model, q).K
     np.testing.assert_allclose(K1, K, rtol=1e-10, atol=1e-9)
+
+
+def test_overlapping_blocks_in_threads_restore_the_count_only_when_the_last_one_ends():
+    import threading
+
+    libs = openblas_libraries()
+    before = [get() for get, _ in libs]
+    first_in, second_out, first_out = threading.Event(), threading.Event(), threading.Event()
+    seen = []
+
+    def first():
+        with single_threaded():
+            first_in.set()
+            second_out.wait(5)
+            seen.append([get() for get, _ in libs])  # the second block ended: still one thread
+        first_out.set()
+
+    t = threading.Thread(target=first)
+    t.start()
+    first_in.wait(5)
+    with single_threaded():
+        pass
+    second_out.set()
+    first_out.wait(5)
+    t.join(5)
+    assert seen == [[1] * len(libs)]
+    assert [get() for get, _ in libs] == before

@@ -1,4 +1,4 @@
-"""The figures as a reviewer reads them: reproducible bytes, no overlapping poses, distinct
+"""The figures as a reader of a paper sees them: reproducible bytes, no overlapping poses, distinct
 line styles for any number of joints, legends and labels where they belong, bars on their ticks,
 and the reason that limits each bound drawn as a marker. Drawn from hand-made tables."""
 

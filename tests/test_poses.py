@@ -20,7 +20,7 @@ from balance_opt.poses import PoseError, feasible_poses, optimise_pose, reachabl
 
 ATLAS = Robot.atlas()
 ATLAS_HEIGHTS = (0.56, 0.66, 0.76, 0.86, 0.96)
-FEAS_TOL = 1e-8  # the constraint tolerance the issue asks of every returned pose
+FEAS_TOL = 1e-8  # [rad, m] the constraint tolerance every returned pose must meet
 
 
 @pytest.fixture(scope="module")
