@@ -32,23 +32,21 @@ def test_overlapping_blocks_in_threads_restore_the_count_only_when_the_last_one_
 
     libs = openblas_libraries()
     before = [get() for get, _ in libs]
-    first_in, second_out, first_out = threading.Event(), threading.Event(), threading.Event()
-    seen = []
+    first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
 
-    def first():
+    def first():  # enters first, leaves while the second block is still open
         with single_threaded():
             first_in.set()
-            second_out.wait(5)
-            seen.append([get() for get, _ in libs])  # the second block ended: still one thread
+            second_in.wait(5)
         first_out.set()
 
     t = threading.Thread(target=first)
     t.start()
     first_in.wait(5)
     with single_threaded():
-        pass
-    second_out.set()
-    first_out.wait(5)
+        second_in.set()
+        first_out.wait(5)
+        inside = [get() for get, _ in libs]  # the first block has ended; this one is still open
     t.join(5)
-    assert seen == [[1] * len(libs)]
+    assert inside == [1] * len(libs)
     assert [get() for get, _ in libs] == before
