@@ -46,7 +46,7 @@ def check_torque_limits(limits, tau_ref, joint_names=None) -> np.ndarray:
     n = tau_ref.size
     limits = np.array([np.inf if v is None else v for v in limits], dtype=float)
     if limits.size != n:
-        raise ConfigError(f"torque_limit has {limits.size} values but the model has {n} joints; give one per joint "
+        raise ConfigError(f"torque_limit has {limits.size} values but the model has {n} joint{'s' if n != 1 else ''}; give one per joint "
                           "(inf: unlimited)")
     for i in range(n):
         if limits[i] < abs(tau_ref[i]):

@@ -34,7 +34,8 @@ def push_point(model: Model, q, height: float) -> tuple[int, float]:
     joints = model.joint_positions(np.asarray(q, float))
     ys = joints[:, 1]
     if not np.isfinite(height) or not (0 < height <= ys.max() + 1e-12):
-        raise PushPointError(f"push height {float(height):g} m is not on the chain in this pose; "
+        lump = " (a one-link or joint-locked model is one link from the ankle to its CoM)" if model.n == 1 else ""
+        raise PushPointError(f"push height {float(height):g} m is not on the chain in this pose{lump}; "
                              f"give a height in (0, {ys.max():.4f}] m")
     for k in range(model.n):
         y0, y1 = ys[k], ys[k + 1]
