@@ -6,7 +6,8 @@ import sys
 
 import numpy as np
 
-from .cli import STRATEGY_HELP, _emit, _limit_text, _robot, _strategy, finite
+from .cli import STRATEGY_HELP, _emit, _limit_text, _robot, _settings_and_criteria, _strategy, finite
+from .cli_options import add_option_arguments
 from .exceptions import UsageError
 
 
@@ -21,11 +22,20 @@ def cmd_pose(args) -> None:
                             ("--sym-tol", args.sym_tol, args.sym_tol > 0), ("--fd-step", args.fd_step, args.fd_step > 0)):
         if not ok:
             raise UsageError(f"{flag} must be > 0, got {value}")
-    res = optimise_pose(model, args.y_com, args.criterion, strategy,
-                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
-                        scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
-                        max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step)
-    bounds = pose_bounds(model, res.q, tol=args.tol)
+    settings, criteria = _settings_and_criteria(args)
+    if args.x_com is not None:
+        if args.criterion != "effort":
+            raise UsageError("--x-com fixes the CoM x of the least-effort pose; it goes with --criterion effort only")
+        from .com_pose import least_effort_pose_at
+
+        res = least_effort_pose_at(model, args.x_com, args.y_com, starts=args.starts, seed=args.seed)
+    else:
+        res = optimise_pose(model, args.y_com, args.criterion, strategy,
+                            starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
+                            scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
+                            max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step,
+                            settings=settings, criteria=criteria)
+    bounds = pose_bounds(model, res.q, tol=args.tol, settings=settings, criteria=criteria)
     payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
                                                                                "limit_minus")}
                                           for k, b in bounds.items()}}
@@ -56,6 +66,8 @@ def add_commands(sub) -> None:
                                    "search on the height manifold) at a CoM height.")
     p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
     p.add_argument("--y-com", type=finite, required=True, help="CoM height [m]")
+    p.add_argument("--x-com", type=finite, help="with --criterion effort: also fix the CoM x [m] (inside the RoT): the "
+                                              "least-effort pose with its CoM at (x, y) [default: free]")
     p.add_argument("--criterion", default="effort", choices=("effort", "robust", "maximin"),
                    help="effort: min Phi^T Phi; robust: J = (p+ + p-)^2, tie-break max min(p+, -p-); "
                         "maximin: max min(p+, -p-) [default: effort]")
@@ -76,4 +88,5 @@ def add_commands(sub) -> None:
                    help="robust criteria: poses of a dense scan of the height manifold that the result must match "
                         "or beat, reported as a certificate [default: 0, no scan]")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    add_option_arguments(p)  # the simulation settings and failure criteria of the bounds (and robust searches)
     p.set_defaults(func=cmd_pose)

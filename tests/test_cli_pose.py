@@ -116,3 +116,20 @@ def test_unknown_criterion_is_a_usage_error():
     proc = run("pose", "--y-com", "0.76", "--criterion", "fastest")
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "invalid choice: 'fastest'" in proc.stderr
+
+
+def test_pose_takes_a_com_x_and_the_failure_criteria():
+    """--x-com puts the least-effort pose's CoM there (checked with Newton-Euler); a failure criterion
+    flag reaches the bounds (a fall angle of 0.3 rad ends UTR's forward recovery sooner)."""
+    proc = run("pose", "--y-com", "0.76", "--x-com", "0.0", "--strategy", "utr", "--json")
+    assert proc.returncode == 0, proc.stderr
+    free = json.loads(proc.stdout)
+    x, y = ne.com(ne.Chain.from_robot(Robot.atlas()), np.array(free["q"]))
+    assert abs(x) <= 1e-7 and abs(y - 0.76) <= 1e-7
+    proc = run("pose", "--y-com", "0.76", "--x-com", "0.0", "--fall-angle", "0.3", "--json")
+    assert proc.returncode == 0, proc.stderr
+    strict = json.loads(proc.stdout)
+    assert strict["q"] == pytest.approx(free["q"], abs=1e-9)
+    assert strict["bounds"]["utr"]["p_plus"] < free["bounds"]["utr"]["p_plus"] - 1.0
+    proc = run("pose", "--y-com", "0.76", "--x-com", "0.0", "--criterion", "maximin")
+    assert proc.returncode == 2 and "--x-com" in proc.stderr and "Traceback" not in proc.stderr
