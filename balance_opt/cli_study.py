@@ -59,7 +59,8 @@ def cmd_study(args) -> int:
                      figures=not args.no_figures)
     if top.get("failures"):
         print(f"balance-opt study: {len(top['failures'])} task(s) failed or were blocked; everything else is "
-              f"written. Run the same command again to retry them (exit code {EXIT_INCOMPLETE})", file=sys.stderr)
+              f"written. Run the same command again to retry them; a task that failed on its input (listed above) "
+              f"needs the study file changed first (exit code {EXIT_INCOMPLETE})", file=sys.stderr)
         return EXIT_INCOMPLETE
     return 0
 

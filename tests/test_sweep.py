@@ -238,3 +238,16 @@ def test_a_com_x_outside_the_rot_or_on_a_robust_pose_is_refused(tmp_path):
     cfg.write_text(BASE.replace("poses: [effort]", "poses: [{criterion: robust, strategy: atr, x_com: 0.0}]"))
     with pytest.raises(ConfigError, match=r"poses\[0\]: x_com fixes the CoM x of the least-effort pose"):
         load_config(cfg)
+
+
+def test_a_task_that_fails_on_its_input_is_reported_as_needing_the_file_changed(tmp_path):
+    """A torque limit below the setpoint's holding torque passes the file checks (the pose is not known
+    yet) and fails its bound tasks: the summary says a rerun repeats that failure."""
+    cfg = tmp_path / "low.yaml"
+    cfg.write_text(BASE.replace("figures: [fig4d]\n", "") + "criteria: {torque_limit: [10, null, null]}\n")
+    lines: list[str] = []
+    manifest = run_config(load_config(cfg), out=tmp_path / "out", workers=0, progress=False, log=lines.append)
+    assert manifest["failures"] and all("torque_limit" in f["reason"] for f in manifest["failures"]
+                                        if f.get("reason"))
+    summary = "\n".join(lines)
+    assert "failed on their input, which a rerun repeats until the study file changes" in summary, summary

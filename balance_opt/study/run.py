@@ -21,6 +21,22 @@ from .tables import write_tables
 KINDS = ("pose", "bound", "trajectory", "map_row")
 
 
+def input_error(reason: str | None) -> bool:
+    """Whether a failed task's reason is a deliberate error about its input (a bad value, a limit below
+    the setpoint's torque, ...): the same input fails again, so the study file must change."""
+    from ..exceptions import ConfigError, ModelError, UsageError
+
+    names = {cls.__name__ for base in (ConfigError, ModelError, UsageError) for cls in (base, *_subclasses(base))}
+    return bool(reason) and reason.split(":", 1)[0].strip() in names
+
+
+def _subclasses(cls) -> list:
+    out = []
+    for sub in cls.__subclasses__():
+        out += [sub, *_subclasses(sub)]
+    return out
+
+
 def plan_study(st: LoadedStudy, prefix: str = "") -> list:
     """The specs of one study (of every swept point of a swept study), ids prefixed by ``prefix``."""
     if not st.points:
@@ -141,7 +157,10 @@ def _print_summary(config: LoadedConfig, summary, out: Path, log, wall: float | 
                      f"{d['failed']} failed, {d['blocked']} blocked; {d['task_seconds']:.1f} s of task time")
     fails = summary.failures()
     if fails:
-        lines.append(f"  {len(fails)} task(s) did not finish (they are retried on the next run):")
+        bad_input = sum(1 for r in fails if input_error(r.reason))
+        why = (f"; {bad_input} of them failed on their input, which a rerun repeats until the study file changes"
+               if bad_input else "")
+        lines.append(f"  {len(fails)} task(s) did not finish (they are retried on the next run{why}):")
         for r in fails[:20]:
             lines.append(f"    {r.spec.id}: {r.status}: {r.reason}")
         if len(fails) > 20:
