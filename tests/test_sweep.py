@@ -201,6 +201,8 @@ def test_a_pulse_sweep_tends_to_the_impulsive_bound_as_its_duration_shrinks(tmp_
     ("perturbation: {kind: pulse}\n", "perturbation: a pulse needs its duration"),
     ("perturbation: {colour: 1}\n", "perturbation.colour: unknown key; allowed keys here: kind, height"),
     ("lqr: {coordinates: absolute}\nposes: [robust-atr]\n", "lqr: robust and maximin poses (robust-atr) optimise"),
+    ("lqr: {Q: [1, 1, 1]}\n", "lqr.Q: the robot has 3 links, so Q weighs its 6 states (q, dq): give 6 values"),
+    ("lqr: {R: [[1, 0], [0, 1]]}\n", "lqr.R: the robot has 3 links, so R weighs its 3 torques"),
 ])
 def test_the_perturbation_and_lqr_sections_are_checked_before_any_work(tmp_path, extra, expected):
     cfg = tmp_path / "bad.yaml"

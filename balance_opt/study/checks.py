@@ -61,6 +61,17 @@ def _push_and_lqr(cfg: StudyConfig) -> list[str]:
     return problems
 
 
+def _lqr_sizes(cfg: StudyConfig, n: int) -> list[str]:
+    """``lqr.Q`` weighs the 2n states and ``lqr.R`` the n torques of the study's n-link robot."""
+    problems = []
+    Q, R = cfg.lqr.matrices()
+    for key, W, size, what in (("Q", Q, 2 * n, "states (q, dq)"), ("R", R, n, "torques")):
+        if W is not None and W.shape != (size, size):
+            problems.append(f"lqr.{key}: the robot has {n} links, so {key} weighs its {size} {what}: give {size} "
+                            f"values (a diagonal) or a {size} x {size} matrix, got {W.shape[0]} x {W.shape[1]}")
+    return problems
+
+
 def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     """Checks across keys: trajectories refer to computed poses and bounds, figures have their data."""
     problems = []
@@ -73,7 +84,7 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
             problems.append(f"simulation.horizon: a trajectory of {steps:,} steps needs about {need / 2**30:.1f} GiB "
                             f"in its worker, more than half of this machine's {have / 2**30:.1f} GiB; "
                             f"shorten the horizon or enlarge dt")
-    problems += _push_and_lqr(cfg)
+    problems += _push_and_lqr(cfg) + _lqr_sizes(cfg, n)
     errors, warns = _consistency(cfg)
     problems += [f"criteria.window: {e} (simulation.horizon)" for e in errors]
     for w in warns:
