@@ -14,6 +14,11 @@ What each does, for every strategy alike (no built-in strategy adapts within the
 * ``joint_limits``: the run fails (``joint_limit``) at the first step with a joint outside the
   robot's ``[lower, upper]`` (:class:`~balance_opt.model.Link`).
 * ``delay`` [s]: the law acts on the state ``delay`` old, its torques held over each RK4 step.
+
+``mu`` and ``lift_off`` see the ground reaction of every RK4 step, not that of an impulsive push
+itself: the impulse's own (impulsive) ground reaction is not checked. For a forward impulse at the CoM of
+a forward-leaning pose it is a downward pull (about 0.053 p at Atlas's least-effort pose at 0.76 m);
+a force pulse (:class:`~balance_opt.options.Push`) exposes it to both criteria.
 """
 
 from __future__ import annotations
