@@ -258,7 +258,9 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     dz = dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
     dev = ca.mmax(ca.fabs(x[:n] - q_ref))
-    fallen = ca.logic_not(dev <= fall)  # a NaN dev counts as fallen; a NaN angle need not make dev NaN (mmax), so the Simulator refuses non-finite states itself
+    # a NaN dev counts as fallen; a NaN angle need not make dev NaN (mmax skips it), so the Simulator
+    # refuses non-finite states itself
+    fallen = ca.logic_not(dev <= fall)
     adapting = now.mode != 0
     cop_excess = ca.fmax(now.cop - hi, lo - now.cop)
     in_window = t >= window_start - 1e-12
