@@ -102,10 +102,19 @@ def cmd_animate(args) -> None:
     from .cli import _emit
     from .simulate import Simulator
 
+    from .cli_options import push_and_lqr, push_text
+    from .exceptions import UsageError
+
     model, settings, criteria, strategies, setpoint = _setup(args)
     q_ref = setpoint(args, model)
-    trajectories = [Simulator(model, q_ref, s, settings, criteria).trajectory(args.push) for s in strategies]
-    title = args.title or f"push {args.push:g} kg m/s at the CoM, {model.robot.name}"
+    push, lqr = push_and_lqr(args)
+    if push.duration is not None and push.duration > settings.horizon:
+        raise UsageError(f"--push-duration {push.duration:g} s is longer than the horizon {settings.horizon:g} s "
+                         f"(--horizon)")
+    trajectories = [Simulator(model, q_ref, s, settings, criteria, push=push, lqr=lqr).trajectory(args.push)
+                    for s in strategies]
+    title = args.title or (f"push {args.push:g} kg m/s at the CoM, {model.robot.name}" if push.is_default
+                           else f"push {args.push:g} kg m/s: {push_text(push)}, {model.robot.name}")
     out = animate(model, trajectories, args.out, fps=args.fps, duration=args.duration, title=title)
     written = [str(out)]
     if args.filmstrip:
@@ -134,6 +143,7 @@ def _command(sub, add_common, name: str, help: str, description: str, func, out:
 def add_commands(sub, add_common) -> None:
     """Register map, basin and animate on the sub-parser collection ``sub``."""
     from .cli import finite
+    from .cli_options import add_push_and_lqr
 
     figure = "figure file, in the format its suffix names (.pdf, .png, ...)"
     p = _command(sub, add_common, "map", "survival map: outcome of every (push, axis value) cell, bounds overlaid",
@@ -156,7 +166,9 @@ def add_commands(sub, add_common) -> None:
     p = _command(sub, add_common, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
                  "Simulate one push per strategy and write an animation (GIF with Pillow, MP4 with ffmpeg) and "
                  "optionally a filmstrip for papers.", cmd_animate, "push.gif", "animation file, .gif or .mp4")
-    p.add_argument("--push", type=finite, required=True, help="impulse along +x at the CoM [kg m/s]")
+    p.add_argument("--push", type=finite, required=True,
+                   help="the push p [kg m/s]: an impulse along +x at the CoM, or as --push-kind etc. say")
+    add_push_and_lqr(p)
     p.add_argument("--fps", type=finite, default=25.0, help="frames per second [default: 25]")
     p.add_argument("--duration", type=finite, default=None, help="animated time [s] [default: the horizon]")
     p.add_argument("--filmstrip", help="also write a filmstrip to this file (the format its suffix names)")

@@ -138,11 +138,31 @@ def test_cli_map_and_animate_write_their_files(tmp_path, q_sse):
     (["animate", "--y-com", "0.76", "--push", "3", "--out", "x.avi"], "unknown animation format '.avi'"),
     (["map", "--y-com", "0.76", "--values", "1:0:0.1"], "--values must be START:STOP:STEP"),
     (["map", "--y-com", "0.76", "--values", "3.0"], "push height 3 m is not on the chain"),
+    (["animate", "--y-com", "0.76", "--push", "3", "--push-kind", "pulse", "--push-duration", "5"],
+     "--push-duration 5 s is longer than the horizon 4 s"),
 ])
 @pytest.mark.slow
 def test_cli_map_and_animate_refuse_bad_input_in_one_line(args, message):
     r = _cli(*args)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_cli_animate_takes_the_perturbation(tmp_path, q_sse):
+    """A pulse animated from the CLI is the pulse the simulator runs (its outcome in the JSON)."""
+    from balance_opt import Model, Robot
+    from balance_opt.options import Push
+    from balance_opt.simulate import Settings, Simulator
+
+    r = _cli("animate", "--pose", ",".join(map(str, q_sse)), "--push", "30", "--strategy", "atr", "--horizon", "1",
+             "--fps", "5", "--push-kind", "pulse", "--push-duration", "0.1", "--out", str(tmp_path / "a.gif"),
+             "--json")
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)["outcomes"]["atr"]
+    pulse = Push(kind="pulse", duration=0.1)
+    want = Simulator(Model(Robot.atlas()), q_sse, "atr", Settings(horizon=1.0), push=pulse).outcomes([30.0])[0]
+    impulse = Simulator(Model(Robot.atlas()), q_sse, "atr", Settings(horizon=1.0)).outcomes([30.0])[0]
+    assert got["peak_tau"] == pytest.approx(list(want.peak_tau), rel=1e-12)
+    assert got["peak_tau"] != pytest.approx(list(impulse.peak_tau), rel=1e-3)
 
 
 def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch, q_sse):
