@@ -19,7 +19,7 @@ from balance_opt.options import Criteria, Settings, option_fields
 from balance_opt.rollout import SUMMARY, Fields, Layout, pack_theta, theta_fields, unpack_theta
 from balance_opt.study import StudyConfig
 
-COMMANDS_WITH_OPTIONS = ("simulate", "bounds", "map", "basin", "animate")
+COMMANDS_WITH_OPTIONS = ("simulate", "bounds", "pose", "map", "basin", "animate")
 
 
 def _parse(*argv):
@@ -46,7 +46,7 @@ def test_python_api_keeps_dataclass_behaviour():
 
 @pytest.mark.parametrize("command", COMMANDS_WITH_OPTIONS)
 def test_every_option_has_a_flag_with_the_definitions_default(command):
-    extra = {"simulate": ["--push", "1"], "animate": ["--push", "1"]}.get(command, [])
+    extra = {"simulate": ["--push", "1"], "animate": ["--push", "1"], "pose": ["--y-com", "0.76"]}.get(command, [])
     args = _parse(command, *extra)
     settings, criteria = options_from_args(args)
     assert settings == Settings() and criteria == Criteria()
