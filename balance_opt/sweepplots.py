@@ -15,7 +15,7 @@ from pathlib import Path
 
 __all__ = ["draw_sweeps"]
 
-MAX_PANELS = 12
+MAX_PANELS = 30
 
 
 def _panels(rows: list[dict], key: str, others: list[str]) -> dict[tuple, list[dict]]:
@@ -73,7 +73,17 @@ def _legend(fig, ax, reasons: set[str]) -> None:
                   title="bound limited by (filled p+, open p-)", title_fontsize=7)
 
 
-def _figure(key: str, rows: list[dict], values: list, others: list[str]):
+def bound_label(config: dict) -> str:
+    """The y label: what p is under the study's ``perturbation`` (the paper's impulse at the CoM by default)."""
+    push = (config or {}).get("perturbation") or {}
+    if push.get("kind") == "pulse":
+        return "pulse impulse F x duration [kg m/s]"
+    if push.get("height") is not None or push.get("link") is not None:
+        return "impulse at the push point [kg m/s]"
+    return "impulse at the CoM [kg m/s]"
+
+
+def _figure(key: str, rows: list[dict], values: list, others: list[str], ylabel: str = "impulse at the CoM [kg m/s]"):
     from .plots import strategy_order, subplots
 
     groups = _panels(rows, key, others)
@@ -91,9 +101,9 @@ def _figure(key: str, rows: list[dict], values: list, others: list[str]):
         extra = "".join(f", {k} = {v}" for k, v in zip(others, ctx[2:]))
         ax.set_title(f"{ctx[0]} pose, y_CoM = {ctx[1]:g} m{extra}", fontsize=8)
         ax.set_xlabel(key)
-        ax.set_ylabel("impulse at the CoM [kg m/s]")
-        if labels is not None:
-            ax.set_xticks(list(where.values()), labels)
+        ax.set_ylabel(ylabel)
+        if labels is not None:  # values that are not numbers (lists, names): one tick each, slanted
+            ax.set_xticks(list(where.values()), labels, rotation=25, ha="right", fontsize=7)
     for ax in axes[len(contexts):]:
         ax.set_visible(False)
     _legend(fig, axes[min(ncols, len(contexts)) - 1], reasons)
@@ -116,6 +126,6 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     written: list[Path] = []
     for key, values in sweep.items():
         with matplotlib.rc_context(STYLE):
-            fig = _figure(key, rows, values, [k for k in sweep if k != key])
+            fig = _figure(key, rows, values, [k for k in sweep if k != key], bound_label(manifest.get("config")))
             written += save(fig, folder / f"sweep_{re.sub(r'[^A-Za-z0-9_.=-]', '_', key)}")
     return written

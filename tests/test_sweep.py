@@ -253,3 +253,11 @@ def test_a_task_that_fails_on_its_input_is_reported_as_needing_the_file_changed(
                                         if f.get("reason"))
     summary = "\n".join(lines)
     assert "failed on their input, which a rerun repeats until the study file changes" in summary, summary
+
+
+def test_the_sweep_figure_says_what_a_push_is():
+    from balance_opt.sweepplots import bound_label
+
+    assert bound_label({}) == "impulse at the CoM [kg m/s]"
+    assert bound_label({"perturbation": {"kind": "pulse", "duration": 0.1}}).startswith("pulse impulse F x duration")
+    assert bound_label({"perturbation": {"kind": "impulse", "link": 3, "offset": 0.5}}).startswith("impulse at the push")
