@@ -103,14 +103,10 @@ def cmd_animate(args) -> None:
     from .simulate import Simulator
 
     from .cli_options import push_and_lqr, push_text
-    from .exceptions import UsageError
 
     model, settings, criteria, strategies, setpoint = _setup(args)
     q_ref = setpoint(args, model)
     push, lqr = push_and_lqr(args)
-    if push.duration is not None and push.duration > settings.horizon:
-        raise UsageError(f"--push-duration {push.duration:g} s is longer than the horizon {settings.horizon:g} s "
-                         f"(--horizon)")
     trajectories = [Simulator(model, q_ref, s, settings, criteria, push=push, lqr=lqr).trajectory(args.push)
                     for s in strategies]
     title = args.title or (f"push {args.push:g} kg m/s at the CoM, {model.robot.name}" if push.is_default

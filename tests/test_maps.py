@@ -139,7 +139,7 @@ def test_cli_map_and_animate_write_their_files(tmp_path, q_sse):
     (["map", "--y-com", "0.76", "--values", "1:0:0.1"], "--values must be START:STOP:STEP"),
     (["map", "--y-com", "0.76", "--values", "3.0"], "push height 3 m is not on the chain"),
     (["animate", "--y-com", "0.76", "--push", "3", "--push-kind", "pulse", "--push-duration", "5"],
-     "--push-duration 5 s is longer than the horizon 4 s"),
+     "the pulse lasts 5 s, longer than the horizon 4 s"),
 ])
 @pytest.mark.slow
 def test_cli_map_and_animate_refuse_bad_input_in_one_line(args, message):
