@@ -23,18 +23,13 @@ def cmd_pose(args) -> None:
         if not ok:
             raise UsageError(f"{flag} must be > 0, got {value}")
     settings, criteria = _settings_and_criteria(args)
-    if args.x_com is not None:
-        if args.criterion != "effort":
-            raise UsageError("--x-com fixes the CoM x of the least-effort pose; it goes with --criterion effort only")
-        from .com_pose import least_effort_pose_at
-
-        res = least_effort_pose_at(model, args.x_com, args.y_com, starts=args.starts, seed=args.seed)
-    else:
-        res = optimise_pose(model, args.y_com, args.criterion, strategy,
-                            starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
-                            scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
-                            max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step,
-                            settings=settings, criteria=criteria)
+    if args.x_com is not None and args.criterion != "effort":
+        raise UsageError("--x-com fixes the CoM x of the least-effort pose; it goes with --criterion effort only")
+    res = optimise_pose(model, args.y_com, args.criterion, strategy,
+                        starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
+                        scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
+                        max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step,
+                        settings=settings, criteria=criteria, x_com=args.x_com)
     bounds = pose_bounds(model, res.q, tol=args.tol, settings=settings, criteria=criteria)
     payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
                                                                                "limit_minus")}

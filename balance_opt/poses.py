@@ -168,9 +168,12 @@ def _violation(model: Model, pb: _Problem, q: np.ndarray, y_des: float) -> float
 
 
 def _starts(lower: np.ndarray, upper: np.ndarray, count: int, seed: int) -> np.ndarray:
-    """A seeded, space-filling (scrambled Sobol) set of points in the box [lower, upper]."""
+    """A seeded, space-filling (scrambled Sobol) set of points in the box [lower, upper] (an
+    infinite bound taken as -pi or pi)."""
     if count < 1:
         raise PoseError(f"the number of starts must be >= 1, got {count}")
+    lower = np.where(np.isfinite(lower), lower, -math.pi)
+    upper = np.where(np.isfinite(upper), upper, math.pi)
     sampler = qmc.Sobol(d=len(lower), scramble=True, seed=seed)
     m = max(1, math.ceil(math.log2(count)))
     pts = sampler.random_base2(m)[:count]
@@ -328,8 +331,7 @@ def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, star
     effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
     found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
                         opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
-                        max_iter=max_iter, progress=progress, scan=scan,
-                        feasible=lambda q: _violation(model, pb, q, y_des) < 1e-9, to_height=_to_height,
+                        max_iter=max_iter, progress=progress, scan=scan, to_height=_to_height,
                         effort_pose=effort0)
     if found is None:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
@@ -361,8 +363,11 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                   starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, sym_tol: float = 0.05,
                   fd_step: float = 5e-3,
                   settings: Settings | None = None, criteria: Criteria | None = None, max_iter: int = 25,
-                  progress: Callable[[str], None] | None = None, scan: int = 0) -> PoseResult:
-    """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
+                  progress: Callable[[str], None] | None = None, scan: int = 0,
+                  x_com: float | None = None) -> PoseResult:
+    """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``; with ``x_com`` [m]
+    (criterion ``effort`` only) the least-effort pose with its CoM at (x_com, y_com)
+    (:func:`balance_opt.com_pose.least_effort_pose_at`).
 
     ``effort`` needs no strategy; ``robust`` and ``maximin`` need one (a name or a user file, see :func:`balance_opt.strategies.get`).
     ``starts`` seeded space-filling starts (``seed``); for the robust criteria a local search
@@ -375,6 +380,12 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
     if not isinstance(starts, int) or starts < 1:
         raise PoseError(f"starts must be a whole number >= 1, got {starts!r}")
+    if x_com is not None:
+        if criterion != "effort":
+            raise PoseError(f"x_com fixes the CoM x of the least-effort pose; criterion {criterion!r} takes none")
+        from .com_pose import least_effort_pose_at
+
+        return least_effort_pose_at(model, x_com, y_com, starts=starts, seed=seed)
     _problem(model)  # validates the limits
     _check_height(model, y_com)
     if criterion == "effort":

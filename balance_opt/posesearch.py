@@ -33,7 +33,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.stats import qmc
+
+from .poses import _starts
 
 __all__ = ["project", "feasible", "manifold_scan", "tangent_basis", "trust_region_search", "SearchEnd",
            "CONVERGED", "ITERATION_LIMIT", "STALLED"]
@@ -92,14 +93,6 @@ def feasible(model, pb, Q, y_des: float) -> np.ndarray:
     return ok & np.all(np.isfinite(Q), axis=1)
 
 
-def _sobol(lower, upper, count: int, seed: int) -> np.ndarray:
-    lo = np.where(np.isfinite(lower), lower, -math.pi)
-    hi = np.where(np.isfinite(upper), upper, math.pi)
-    m = max(1, math.ceil(math.log2(max(count, 1))))
-    pts = qmc.Sobol(d=len(lo), scramble=True, seed=seed).random_base2(m)[:count]
-    return lo + pts * (hi - lo)
-
-
 def manifold_scan(model, pb, y_des: float, count: int, seed: int, face_count: int | None = None) -> np.ndarray:
     """Feasible poses (k, n) of the height manifold: ``count`` projected space-filling points and
     ``face_count`` (default max(6, count // 10)) on each face with a joint held on a finite limit."""
@@ -109,13 +102,13 @@ def manifold_scan(model, pb, y_des: float, count: int, seed: int, face_count: in
     margin = 0.05 * (hi - lo)  # the CoM x targets: the RoT less 5 % of its width at each edge
     out = []
     if count > 0:
-        pts = _sobol(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], count, seed)
+        pts = _starts(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], count, seed)
         out.append(project(model, pb, pts[:, :n], y_des, x_target=pts[:, n]))
     for j in range(n):
         for k, limit in enumerate((pb.lower[j], pb.upper[j])):
             if not np.isfinite(limit) or face_count <= 0:
                 continue
-            pts = _sobol(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], face_count, seed + 1 + 2 * j + k)
+            pts = _starts(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], face_count, seed + 1 + 2 * j + k)
             pts[:, j] = limit
             out.append(project(model, pb, pts[:, :n], y_des, fixed=np.arange(n) == j, x_target=pts[:, n]))
     if not out:

@@ -46,7 +46,7 @@ from .blas import single_threaded
 from .bounds import Bounds, bounds_of, coarse_settings
 from .control import ControlError
 from .interrupts import Remembered
-from .posesearch import CONVERGED, manifold_scan, trust_region_search
+from .posesearch import CONVERGED, feasible as on_manifold, manifold_scan, trust_region_search
 from .simulate import Settings, Simulator
 from . import strategies as _strategies
 
@@ -186,8 +186,7 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
     """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
     or None, status), or None where no feasible pose was evaluated; see the module docstring.
     Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
-    progress, scan``, and ``feasible(q)`` (whether a pose satisfies every constraint),
-    ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
+    progress, scan``, and ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
     :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
     swallowed the exception (:mod:`balance_opt.interrupts`)."""
     with Remembered() as interrupts:
@@ -196,8 +195,11 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
 
 def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
                  opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
-                 progress: Callable[[str], None] | None, scan: int, feasible: Callable, to_height: Callable,
+                 progress: Callable[[str], None] | None, scan: int, to_height: Callable,
                  effort_pose, interrupts: Remembered):
+    def feasible(q) -> bool:  # every constraint of the height manifold (posesearch.FEASIBLE_TOL)
+        return bool(on_manifold(model, pb, q, y_des)[0])
+
     settings = settings or Settings()
     step = coarse_settings(settings, SEARCH_DT) or settings
     fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height)

@@ -212,12 +212,7 @@ class PoseTask(Task):
         from .poses import optimise_pose
 
         model = self.model()
-        if self.x_com is not None:
-            from .com_pose import least_effort_pose_at
-
-            return self.result(model, least_effort_pose_at(model, self.x_com, self.y_com, starts=self.starts,
-                                                           seed=self.seed))
-        kw: dict[str, Any] = {"starts": self.starts, "seed": self.seed}
+        kw: dict[str, Any] = {"starts": self.starts, "seed": self.seed, "x_com": self.x_com}
         if self.criterion != "effort":
             kw |= {"scan": self.scan} if self.scan else {}
             kw |= {"refine": self.refine, "opt_tol": self.opt_tol, "max_iter": self.max_iter,

@@ -65,3 +65,14 @@ def test_bad_points_are_clear_errors():
     one = Model(Robot(links=(ATLAS.links[0],), name="one"))
     with pytest.raises(PoseError, match="one-link robot"):
         least_effort_pose_at(one, 0.0, 0.2)
+
+
+def test_optimise_pose_takes_the_com_x_and_refuses_it_with_a_robust_criterion():
+    model = Model(Robot.atlas())
+    via = optimise_pose(model, 0.76, x_com=0.01)
+    direct = least_effort_pose_at(model, 0.01, 0.76)
+    np.testing.assert_array_equal(via.q, direct.q)
+    x, y = ne.com(ne.Chain.from_robot(model.robot), via.q)
+    assert abs(x - 0.01) <= 1e-8 and abs(y - 0.76) <= 1e-8
+    with pytest.raises(PoseError, match="x_com fixes the CoM x"):
+        optimise_pose(model, 0.76, "maximin", "atr", x_com=0.01)
