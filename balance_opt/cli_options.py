@@ -114,58 +114,45 @@ def _kind(ann) -> dict:
     return {"type": _number(optional), "metavar": "X"}
 
 
+def _dest(prefix: str, name: str) -> str:
+    """The argparse destination (and, with dashes, the flag) of field ``name`` of a set under ``prefix``."""
+    return f"{prefix}_{name}" if prefix else name
+
+
 def add_option_arguments(p: argparse.ArgumentParser) -> None:
-    """One flag per field of every option set, in an argument group per set."""
+    """One flag per field of every option set (Settings, Criteria), in an argument group per set."""
     for cls in OPTION_SETS:
-        group = p.add_argument_group(_TITLES[cls])
-        for name, info in option_fields(cls).items():
-            group.add_argument(flag(name), dest=name, default=info.default,
-                               help=f"{info.description} [default: {_shown(info.default)}]".replace("%", "%%"),
-                               **_kind(info.annotation))
+        add_option_group(p, cls, _TITLES[cls])
 
 
-def add_option_group(p: argparse.ArgumentParser, cls: type, title: str, prefix: str) -> None:
-    """One flag ``--<prefix>-<field>`` (dest ``<prefix>_<field>``) per field of option set ``cls``."""
+def add_option_group(p: argparse.ArgumentParser, cls: type, title: str, prefix: str = "") -> None:
+    """One flag ``--<prefix>-<field>`` (dest ``<prefix>_<field>``; no prefix: ``--<field>``) per field of
+    option set ``cls``."""
     group = p.add_argument_group(title)
     for name, info in option_fields(cls).items():
-        group.add_argument(flag(f"{prefix}_{name}"), dest=f"{prefix}_{name}", default=info.default,
+        group.add_argument(flag(_dest(prefix, name)), dest=_dest(prefix, name), default=info.default,
                            help=f"{info.description} [default: {_shown(info.default)}]".replace("%", "%%"),
                            **_kind(info.annotation))
 
 
-def option_set_from_args(args: argparse.Namespace, cls: type, prefix: str):
+def option_set_from_args(args: argparse.Namespace, cls: type, prefix: str = ""):
     """Option set ``cls`` from the flags of :func:`add_option_group`; a bad value is a :class:`UsageError`
-    naming its flag."""
-    values = {name: getattr(args, f"{prefix}_{name}") for name in option_fields(cls)}
+    naming its flag (``dt: must be ...`` -> ``--dt: must be ...``)."""
+    values = {name: getattr(args, _dest(prefix, name)) for name in option_fields(cls)}
     try:
         return build(cls, **values)
     except ValueError as exc:
         parts = []
         for part in str(exc).split("; "):
             head, sep, rest = part.partition(": ")
-            parts.append(f"{flag(prefix + '_' + head)}: {rest}" if sep and head in values else part)
+            parts.append(f"{flag(_dest(prefix, head))}: {rest}" if sep and head in values else part)
         raise UsageError("; ".join(parts)) from None
 
 
 def options_from_args(args: argparse.Namespace) -> tuple[Settings, Criteria]:
     """(Settings, Criteria) from the parsed flags; a bad value is a :class:`UsageError` naming its flag."""
-    out = []
-    for cls in OPTION_SETS:
-        values = {name: getattr(args, name) for name in option_fields(cls)}
-        try:
-            out.append(build(cls, **values))
-        except ValueError as exc:
-            raise UsageError(_with_flags(str(exc), cls)) from None
-    return out[0], out[1]
-
-
-def _with_flags(message: str, cls: type) -> str:
-    """``dt: must be ...`` -> ``--dt: must be ...`` (field names at the start of a problem as flags)."""
-    parts = []
-    for part in message.split("; "):
-        head, sep, rest = part.partition(": ")
-        parts.append(f"{flag(head)}: {rest}" if sep and head in cls.__pydantic_fields__ else part)
-    return "; ".join(parts)
+    settings, criteria = (option_set_from_args(args, cls) for cls in OPTION_SETS)
+    return settings, criteria
 
 
 def add_push_and_lqr(p: argparse.ArgumentParser) -> None:
