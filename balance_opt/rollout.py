@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -136,7 +136,7 @@ class Layout:
     hold: bool
     physics: Physics = PAPER
 
-    @property
+    @cached_property
     def fields(self) -> Fields:
         n, ph = self.n, self.physics
         extra = [(field, 1) for attr, field, _ in EVENTS if event_active(ph, attr)]
@@ -156,8 +156,20 @@ class Layout:
     def nx(self) -> int:
         return 2 * self.n
 
+    @cached_property
+    def _starts(self) -> dict[str, int]:
+        starts, at = {}, 0
+        for name, k in self.fields.items:
+            starts[name] = at
+            at += k
+        return starts
+
     def index(self, name: str) -> int:
-        return self.fields.slice(name).start
+        """The row of ``name``'s (first) entry (a KeyError for an undeclared name)."""
+        try:
+            return self._starts[name]
+        except KeyError:
+            return self.fields.slice(name).start  # raises, naming the declared fields
 
     @property
     def peak_tau(self) -> slice:
@@ -167,7 +179,7 @@ class Layout:
     def held_tau(self) -> slice:
         return self.fields.slice("held_tau")
 
-    @property
+    @cached_property
     def size(self) -> int:
         return self.fields.size
 
@@ -175,16 +187,22 @@ class Layout:
     def theta_size(self) -> int:
         return theta_fields(self.n, self.physics).size
 
+    @cached_property
+    def _initial_column(self) -> np.ndarray:
+        """The augmented state's initial values but x (zeros there), (size, 1)."""
+        col = np.zeros((self.size, 1))
+        for name, value in _INIT.items():
+            col[self.index(name)] = value
+        for field, _ in self.events:
+            col[self.index(field)] = NEVER
+        return col
+
     def initial(self, x0: np.ndarray, pulse_force=None) -> np.ndarray:
         """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B); with a pulse,
         ``pulse_force`` [N] (B) is each run's force. A delay's buffer holds the rest state (q0, 0)."""
         B = x0.shape[0]
-        aug = np.zeros((self.size, B))
+        aug = np.repeat(self._initial_column, B, axis=1)
         aug[: self.nx] = x0.T
-        for name, value in _INIT.items():
-            aug[self.index(name)] = value
-        for field, _ in self.events:
-            aug[self.index(field)] = NEVER
         if self.physics.delay:
             rest = np.hstack([x0[:, : self.n], np.zeros((B, self.n))])
             aug[self.fields.slice("x_past")] = np.tile(rest, (1, self.physics.delay)).T

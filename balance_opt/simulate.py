@@ -176,6 +176,7 @@ class Simulator:
                                                physics=self.physics)[1]
                            for k in set(self.schedule)}
         self.layout = Layout(n, s.hold_every > 0, self.physics)
+        self._failure_index = self._failure_rows()
         self._trajectory_fn = None
 
     def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
@@ -215,18 +216,16 @@ class Simulator:
             return None
         return np.atleast_1d(np.asarray(pushes, dtype=float)) / self.push.duration
 
-    def _failed_early(self, aug: np.ndarray) -> np.ndarray:
+    def _failure_rows(self) -> np.ndarray:
+        """The rows of the augmented state holding the time of each failure event that counts."""
         L, c = self.layout, self.criteria
-        failed = aug[L.index("t_fall")] < NEVER
-        for field, _ in L.events:
-            failed |= aug[L.index(field)] < NEVER
-        if c.lift_off:
-            failed |= aug[L.index("t_liftoff")] < NEVER
-        if self.strategy in c.cop_in_rot:
-            failed |= aug[L.index("t_cop_exit")] < NEVER
-        if c.alpha_range:
-            failed |= aug[L.index("t_invalid")] < NEVER
-        return failed
+        names = ["t_fall", *(field for field, _ in L.events)]
+        names += ["t_liftoff"] * c.lift_off + ["t_cop_exit"] * (self.strategy in c.cop_in_rot)
+        names += ["t_invalid"] * c.alpha_range
+        return np.array([L.index(name) for name in names])
+
+    def _failed_early(self, aug: np.ndarray) -> np.ndarray:
+        return np.any(aug[self._failure_index] < NEVER, axis=0)
 
     def run(self, pushes) -> np.ndarray:
         """Final augmented states (size, B) of a batch of pushes; runs that have
