@@ -300,9 +300,10 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     p_max = float(p_max)
     with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
         coarse = _coarse(sim) if method == "fast" else None
-        if coarse is None:  # the reference path, or a simulator without a coarser step
-            return _reference(sim, tol, guess, p_max, check, spread, limits)
-        from .bounds_fast import fast_bounds
+        from .bounds_fast import fast_bounds, t0_applies
+
+        if coarse is None and not (method == "fast" and isinstance(sim, Simulator) and t0_applies(sim)):
+            return _reference(sim, tol, guess, p_max, check, spread, limits)  # or no coarser step
 
         return fast_bounds(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
 

@@ -13,7 +13,7 @@ from .bounds import (COARSE_FRACTION, FINE_CHUNK, PROBES, Bounds, Limit, _capped
                      _Side, _start, _steps, _unpushed_fails)
 from .simulate import Simulator
 
-__all__ = ["fast_bounds"]
+__all__ = ["fast_bounds", "t0_applies"]
 
 
 class _Recorded:
@@ -37,7 +37,9 @@ def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spr
     """The fast path of :func:`balance_opt.bounds.bounds_of` (see that module's docstring) with
     ``coarse`` the simulator of its predictions."""
     fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
-    used = (coarse, fine.sim)
+    if coarse is None:  # no coarser step: the t = 0+ crossings, then the search at the simulator's step
+        coarse = fine.sim
+    used = (coarse,) if coarse is fine.sim else (coarse, fine.sim)
     steps0 = sum(_steps(v) for v in used)
 
     def steps() -> int:
@@ -52,8 +54,11 @@ def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spr
     for s, d in zip(sides, shift or (None, None)):
         if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
             s.shift = float(d)
-    sims += _predict(coarse, fine, sides, tol, p_max)
-    sims += _confirm(fine, sides, tol, p_max)
+    if coarse is fine.sim:
+        sims += _predict_t0(fine, sides, tol, p_max)
+    else:
+        sims += _predict(coarse, fine, sides, tol, p_max)
+        sims += _confirm(fine, sides, tol, p_max)
     notes += [_capped_note(s, p_max) for s in sides if s.capped]
     sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
     if any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived at the reference step
@@ -134,7 +139,7 @@ def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tupl
     if not probes:
         return 0, []
     suspects = [p for p, ok in zip(probes, coarse.survives(probes)) if not ok]
-    if not suspects:
+    if not suspects or coarse is fine.sim:
         return len(probes), []
     return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
 
@@ -145,7 +150,7 @@ def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -
     is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
     ``c - tol/2`` survived and ``c + tol/2`` failed at the reference step and is then done;
     otherwise the side starts its prediction below c. Returns the number of simulations."""
-    if fine.law.adapts or fine.strategy not in fine.criteria.cop_in_rot:
+    if not t0_applies(fine):
         return 0
     roots = _cop0_crossings(fine)
     trials: list[tuple[_Side, float]] = []
@@ -165,6 +170,14 @@ def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -
         elif seen and not seen[0][1]:  # the bound is set later, below c
             s.trial, s.step = 0.75 * seen[0][0], 0.25 * seen[0][0]
     return len(trials)
+
+
+def t0_applies(sim: Simulator) -> bool:
+    """Whether the t = 0+ crossings can set a bound: a strategy that never adapts and fails where
+    its CoP leaves the RoT (LQR), hit by an impulse (a pulse acts over time) and acting on the
+    state without delay (a delayed law acts on the state before the push)."""
+    return (not sim.law.adapts and sim.strategy in sim.criteria.cop_in_rot and sim.push.kind == "impulse"
+            and not sim.settings.delay_steps)
 
 
 def _cop0_crossings(sim: Simulator) -> np.ndarray:

@@ -89,6 +89,11 @@ def _cases():
     for i in range(0, len(atlas), 11):
         for s in ("lqr", "atr", "utr"):
             cases.append((f"atlas{i}-{s}-locked", ATLAS, atlas[i][1], s, True, None, None))
+    coarse_only = Settings(dt=0.02)  # no coarser step: the t = 0+ crossings, then the search at 20 ms
+    for i in range(2, len(atlas), 5):
+        cases.append((f"atlas{i}-lqr-dt20ms", ATLAS, atlas[i][1], "lqr", False, coarse_only, None))
+    for i in range(3, len(atlas), 29):
+        cases.append((f"atlas{i}-lqr-delay5ms", ATLAS, atlas[i][1], "lqr", False, Settings(delay=0.005), None))
     held, window = Settings(control_period=0.005), Criteria(success="window")
     for i in range(1, len(atlas), 29):
         for s in ("lqr", "atr", "utr"):
@@ -100,7 +105,8 @@ def _cases():
 CASES = _cases()
 # a quick subset for everyday runs: every strategy once, locked, a two-link robot, a hold, a window
 QUICK = {"atlas0-lqr", "atlas0-atr", "atlas0-utr", "atlas0-mnp", "atlas0-test_blend", "atlas0-atr-locked",
-         "atlas0-lqr-locked", "two-link0-atr", "two-link0-lqr", "atlas1-utr-hold5ms", "atlas1-atr-window"}
+         "atlas0-lqr-locked", "two-link0-atr", "two-link0-lqr", "atlas1-utr-hold5ms", "atlas1-atr-window",
+         "atlas2-lqr-dt20ms", "atlas3-lqr-delay5ms"}
 
 
 def _params():
@@ -162,6 +168,16 @@ def test_coarse_settings_keep_the_horizon_and_the_hold():
 def test_a_simulator_without_a_coarser_step_takes_the_reference_path():
     sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr", Settings(dt=0.02))
     assert bounds_of(sim, tol=TOL).method == "reference"
+
+
+def test_without_a_coarser_step_lqr_still_takes_its_t0_crossings():
+    """At a step with no coarser one the fast path of LQR is the t = 0+ crossings confirmed at that
+    step, then the search there: it needs fewer runs than the reference path where a side is set at t = 0+."""
+    sim = Simulator(ATLAS, _atlas_poses()[0][1], "lqr", Settings(dt=0.02))
+    fast, ref = bounds_of(sim, tol=TOL), bounds_of(sim, tol=TOL, method="reference")
+    assert fast.method == "fast" and abs(fast.p_plus - ref.p_plus) < TOL and abs(fast.p_minus - ref.p_minus) < TOL
+    assert fast.limit_plus.reason == "cop_left_rot" and fast.limit_plus.t_fail == 0.0
+    assert fast.simulations < ref.simulations, (fast.simulations, ref.simulations)
 
 
 def test_fast_bounds_need_far_fewer_steps():
