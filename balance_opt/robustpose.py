@@ -17,16 +17,20 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
    ``status`` says whether the search that ended nearest the returned pose converged
    (``"Converged"``) or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``) or
    where no difference step stayed feasible (``"Stopped_No_Feasible_Difference"``);
-3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 5 ms (the largest
-   multiple of the simulator's dt up to it; measured to move a bound by about 1e-3 kg m/s or
-   less, the size of ``opt_tol``), a quarter of the steps; its ``CONFIRMED`` best poses are
-   evaluated again at the reference step (the simulator's own settings), and the best of those
-   by the reference bounds is returned, with those bounds;
+3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 20 ms (the largest
+   multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
+   heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
+   of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR). Its ``CONFIRMED`` best poses
+   are evaluated again at the reference step (the simulator's own settings), and the best of
+   those by the reference bounds is returned, with those bounds;
 4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
-   ``CONFIRMED`` best at the reference step. Where the scan's best pose beats the search's, the
-   local searches run again from it. The certificate reports the scan's best, the search's
-   score before the scan, the returned pose's and the gaps.
+   ``CONFIRMED`` best by min(p+, -p-) at the reference step (under both criteria: for ``robust``
+   the largest min(p+, -p-) of any pose, symmetric or not, is what a symmetric pose can at best
+   reach where the maximin optimum is symmetric). Where the scan's best min(p+, -p-) beats the
+   search's, the local searches run again from it. The certificate reports the scan's best, the
+   search's score before the scan, the returned pose's and the gaps in min(p+, -p-); the pose
+   matches or beats the scan where its gap is >= -opt_tol.
 
 The merit of the second, robust search (linearised by it) is the exact penalty
 ``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
@@ -54,7 +58,7 @@ __all__ = ["robust_pose", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP",
 
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
-SEARCH_DT = 0.005  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
+SEARCH_DT = 0.02  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
 
 
@@ -137,21 +141,26 @@ def merit(criterion: str, b: tuple[float, float], sym_tol: float) -> float:
     return smaller - PENALTY * max(0.0, abs(b[0] + b[1]) - sym_tol / 2)
 
 
-def _certificate(criterion, sym_tol, scan, b_before, q_best, b_best) -> dict:
-    """The dense scan's best beside the search's (``b_before``: the bounds of the search's best
-    pose before the scan)."""
+def _certificate(criterion, sym_tol, opt_tol, scan, b_before, q_best, b_best) -> dict:
+    """The dense scan's best by min(p+, -p-) beside the search's (``b_before``: the bounds of the
+    search's best pose before the scan). The scan's best is ranked by min(p+, -p-) under either
+    criterion: that is what Fig. 4c/6 divide by, and for ``robust`` the best min(p+, -p-) of any
+    scan pose, symmetric or not, bounds what a symmetric pose can reach wherever the maximin
+    optimum is symmetric (p+ = -p-), so a robust pose that matches it is certified in both senses."""
     q_scan, b_scan, count = scan
     s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
     before = score(criterion, b_before, sym_tol)
-    gap = min(b_best[0], -b_best[1]) - min(b_scan[0], -b_scan[1])
+    smaller = lambda b: min(b[0], -b[1])  # noqa: E731
+    gap = smaller(b_best) - smaller(b_scan)
     return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
             "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
             "search_score_before_scan": [float(v) for v in before],
-            # min(p+, -p-) of the returned pose minus the scan's best's [kg m/s] (robust: compare the
-            # scores too, |p+ + p-| first), and the same for the search alone before the scan
-            "gap": float(gap), "search_gap": float(min(b_before[0], -b_before[1]) - min(b_scan[0], -b_scan[1])),
-            "matches_or_beats_scan": bool(s_best <= s_scan),
-            "search_beats_scan": tuple(before) < tuple(s_scan)}
+            # min(p+, -p-) of the returned pose minus the scan's best's [kg m/s], and the same for
+            # the search alone before the scan
+            "gap": float(gap), "search_gap": float(smaller(b_before) - smaller(b_scan)),
+            # within the bounds' own tolerance of the scan's best min(p+, -p-), or better
+            "matches_or_beats_scan": bool(gap >= -opt_tol),
+            "search_beats_scan": bool(smaller(b_before) - smaller(b_scan) > 0)}
 
 
 def _distinct_best(evaluated, key, count: int, apart: float):
@@ -235,9 +244,9 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
     def searched():
         return [(q, b) for q, b in fn.cache.values() if feasible(q)]
 
-    def confirmed(pairs):
-        """The best few at the reference step: [(pose, reference bounds)]."""
-        return [(q, ref(q, hint=b)) for q, b in _top(pairs, criterion, sym_tol, CONFIRMED)]
+    def confirmed(pairs, by=criterion):
+        """The best few by ``by``'s score at the reference step: [(pose, reference bounds)]."""
+        return [(q, ref(q, hint=b)) for q, b in _top(pairs, by, sym_tol, CONFIRMED)]
 
     chosen = _starts(evaluated, refine)
     for rank, (q0, b0) in enumerate(chosen):
@@ -249,14 +258,14 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
     dense = None
     if scan:
         dense = _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress)
-        if dense is not None and score(criterion, dense[1], sym_tol) < score(criterion, b_before, sym_tol):
+        if dense is not None and min(dense[1][0], -dense[1][1]) > min(b_before[0], -b_before[1]):
             refine_from(dense[0], fn(dense[0]), "the scan's best pose")
             confirmed(searched())
     q_best, b_best = _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
     # the status of the search that ended nearest the returned pose (the best end point)
     chosen = min(ends, key=lambda e: float(np.max(np.abs(e.q - q_best)))) if ends else None
     status = chosen.status if chosen is not None else "starts only"
-    cert = None if dense is None else _certificate(criterion, sym_tol, dense, b_before, q_best, b_best)
+    cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
     evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
     return q_best, bounds, ends, evaluations, cert, status
@@ -275,7 +284,7 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     scanned = [(q, b) for q, b in scanned if feasible(q)]
     if not scanned:
         return None
-    q_s, b_s = _top(confirmed(scanned), criterion, sym_tol, 1)[0]
+    q_s, b_s = _top(confirmed(scanned, "maximin"), "maximin", sym_tol, 1)[0]
     if progress:
         progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
     return q_s, b_s, len(scanned)
