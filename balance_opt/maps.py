@@ -10,8 +10,8 @@ A **survival map** simulates every cell of a grid over two axes: the push magnit
 
 Each cell's outcome reason (survived or how it failed) is recorded. Every row is one
 batch of compiled rollouts (failed runs drop out early); rows run on all cores. The
-bisected bounds of each row are computed beside it (``bounds_of``, the reference path
-for point pushes) so that the map's boundary can be checked against them: along a row
+bisected bounds of each row are computed beside it (``bounds_of``, starting from the
+bracket the row's own outcomes give) so that the map's boundary can be checked against them: along a row
 the last survived cell before the first failure lies within one grid step of the bound
 wherever survival is monotone.
 
@@ -123,10 +123,34 @@ def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria
     if axis in _criteria_fields():
         criteria = replace(criteria, **{axis: float(value)})
     sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height)
-    reasons = [o.reason for o in sim.outcomes(pushes)]
-    method = "fast" if height is None else "reference"  # the closed-form LQR start assumes CoM pushes
-    b = bounds_of(sim, tol=tol, check=False, p_max=max(abs(pushes).max() * 4, 1.0), method=method)
-    return reasons, (b.p_plus, b.p_minus)
+    outcomes = sim.outcomes(pushes)
+    guess, spread = _row_start(pushes, np.array([o.survived for o in outcomes]))
+    b = bounds_of(sim, tol=tol, guess=guess, spread=spread, check=False, p_max=max(abs(pushes).max() * 4, 1.0))
+    return [o.reason for o in outcomes], (b.p_plus, b.p_minus)
+
+
+def _row_start(pushes: np.ndarray, survived: np.ndarray) -> tuple[tuple[float, float], float]:
+    """Where a row's bisection starts, from the row's own outcomes: each side's first failed cell
+    outward from 0 and the survived one before it bracket that side's bound (where survival is
+    monotone), so the guess is the bracket's middle and the step half its width; a side that
+    fails nowhere on the row starts at its largest cell. Returns (guess (p+, |p-|), spread)."""
+    guesses, widths = [], []
+    for sign in (+1, -1):
+        side = sign * pushes > 0
+        mags, ok = np.abs(pushes[side]), survived[side]
+        order = np.argsort(mags)
+        mags, ok = mags[order], ok[order]
+        if mags.size == 0:
+            guesses.append(40.0), widths.append(40.0)
+            continue
+        if ok.all():
+            guesses.append(float(mags[-1])), widths.append(float(mags[-1]))
+            continue
+        first = int(np.argmin(ok))
+        lo = float(mags[first - 1]) if first > 0 else 0.0
+        guesses.append(0.5 * (lo + float(mags[first]))), widths.append(float(mags[first]) - lo)
+    spread = max(min(0.5 * w / max(g, 1e-9) for w, g in zip(widths, guesses)), 1e-6)
+    return (guesses[0], guesses[1]), spread
 
 
 def _row(args) -> tuple[list[str], tuple[float, float]]:
