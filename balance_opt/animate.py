@@ -101,20 +101,22 @@ def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, 
     if not trajectories:
         raise AnimationError("no trajectory to animate")
     suffix = path.suffix.lower()
-    if suffix == ".gif":
-        writer = animation.PillowWriter(fps=fps)
-    elif suffix == ".mp4":
+    writer = None
+    if suffix == ".mp4":
         if shutil.which("ffmpeg") is None:
             raise AnimationError("writing MP4 needs ffmpeg on the PATH (e.g. apt-get install ffmpeg); "
                                  "write a .gif instead")
         writer = animation.FFMpegWriter(fps=fps)
-    else:
+    elif suffix != ".gif":
         raise AnimationError(f"unknown animation format {path.suffix!r}; name a .gif or .mp4 file")
     if not path.parent.exists():
         raise AnimationError(f"folder {path.parent} does not exist")
     frames = _frames(trajectories[0].t, fps, duration)
     with matplotlib.rc_context(STYLE):
         fig, panels = _figure(model, trajectories, title)
+        if suffix == ".gif":
+            _write_gif(fig, panels, frames, path, fps, dpi)
+            return path
 
         def update(i):
             return [a for p in panels for a in p.draw(int(frames[i]))]
@@ -122,6 +124,28 @@ def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, 
         anim = animation.FuncAnimation(fig, update, frames=len(frames), blit=False)
         anim.save(str(path), writer=writer, dpi=dpi)
     return path
+
+
+def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, path: Path, fps: float, dpi: int) -> None:
+    """The GIF frame by frame: the still parts (axes, foot, RoT, titles) are drawn once, and each
+    frame redraws only the moving artists over a copy of them (a full redraw per frame costs
+    about ten times as much)."""
+    from PIL import Image
+
+    fig.set_dpi(dpi)
+    moving = [a for p in panels for a in p.draw(int(frames[0]))]
+    for a in moving:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in frames:
+        canvas.restore_region(background)
+        for a in (a for p in panels for a in p.draw(int(k))):
+            fig.draw_artist(a)
+        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
 
 
 def filmstrip(model: Model, trajectories: Sequence[Trajectory], path: str | Path, *, times: Sequence[float],

@@ -131,6 +131,11 @@ def test_cli_map_and_animate_write_their_files(tmp_path, q_sse):
 
     with Image.open(gif) as im:
         assert im.n_frames == 11  # 0, 0.1, ..., 1.0 s
+        first = np.asarray(im.convert("RGB"), dtype=int)
+        im.seek(5)
+        middle = np.asarray(im.convert("RGB"), dtype=int)
+    moved = np.any(first != middle, axis=2)
+    assert 0 < moved.mean() < 0.2  # the stick figures move over the still axes, foot and titles
     assert (tmp_path / "f.pdf").exists()
 
 
