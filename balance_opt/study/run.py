@@ -83,7 +83,8 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         with store.lock():
             summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
             top = _write_results(config, out, store, per_study, summary, mf.common(config.path, machine_before,
-                                 started, time.strftime("%Y-%m-%dT%H:%M:%S%z")), figures, log)
+                                 started, time.strftime("%Y-%m-%dT%H:%M:%S%z")), figures, log,
+                                 workers if scheduler in (None, "local") else None)
             _print_summary(config, summary, out, log, time.perf_counter() - t0)
             return top
     except KeyboardInterrupt:
@@ -103,8 +104,9 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         raise runner.StoreError(exc.errno, why) from None
 
 
-def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, common: dict, figures: bool,
-                 log) -> dict:
+def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, common: dict,
+                 log) -> tuple[dict, dict]:
+    """A study's tables and numbers.json; returns its manifest (without the figures) and its tables."""
     tables = write_tables(folder, st.robot.n, records, st.sweep)
     manifest = {
         "format": 1, "kind": "study", "name": st.name, "config_file": str(st.path),
@@ -118,22 +120,51 @@ def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, c
         manifest["points"] = [{"tag": p.tag, "values": p.values, "config": p.study.config.model_dump(mode="json"),
                                "robot": p.study.robot.to_dict()} for p in st.points]
     mf.write_json(folder / "numbers.json", study_numbers(manifest, tables))
-    manifest["figures"] = figures_of(folder, manifest, tables, log) if figures else []
-    mf.write_json(folder / "manifest.json", manifest)
-    return manifest
+    return manifest, tables
+
+
+def _figures_job(folder: Path, manifest: dict, tables: dict) -> tuple[list[str], list[str], str | None]:
+    """One study's figures in a worker process: (files, messages, digest) (the log stays in the parent)."""
+    messages: list[str] = []
+    files = figures_of(folder, manifest, tables, messages.append)
+    return files, messages, manifest.get("figures_digest")
+
+
+def _draw_studies(views: list[tuple[Path, dict, dict]], workers: int | None, log) -> list[list[str]]:
+    """The figures of every study, drawn side by side in ``workers`` processes (default: all cores)
+    where there are several studies; each study's files, relative to its folder."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers <= 1 or len(views) <= 1:
+        return [figures_of(folder, m, t, log) for folder, m, t in views]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(min(workers, len(views))) as pool:
+        done = list(pool.map(_figures_job, *zip(*views)))
+    out = []
+    for (_, manifest, _), (files, messages, digest) in zip(views, done):
+        for msg in messages:
+            log(msg)
+        manifest["figures_digest"] = digest
+        out.append(files)
+    return out
 
 
 def _write_results(config: LoadedConfig, out: Path, store, per_study: dict, summary, common: dict, figures: bool,
-                   log) -> dict:
+                   log, workers: int | None = None) -> dict:
     from ..comparison import write_comparison
 
     log(f"writing tables{' and drawing figures' if figures else ''} of {len(config.studies)} stud"
         f"{'y' if len(config.studies) == 1 else 'ies'} ...")
-    manifests = {}
+    manifests, views = {}, []
     for st in config.studies:
         folder = out / st.name if config.kind == "suite" else out
         records = [summary.records[s.id] for s in per_study[st.name]]
-        manifests[st.name] = _write_study(folder, st, records, store, summary, common, figures, log)
+        manifests[st.name], tables = _write_study(folder, st, records, store, summary, common, log)
+        views.append((folder, manifests[st.name], tables))
+    drawn = _draw_studies(views, workers, log) if figures else [[] for _ in views]
+    for (folder, manifest, _), files in zip(views, drawn):
+        manifest["figures"] = files
+        mf.write_json(folder / "manifest.json", manifest)
     if config.kind != "suite":
         write_comparison(out, {config.name: json.loads((out / "numbers.json").read_text())})
         return manifests[config.name]
