@@ -25,7 +25,9 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
    those by the reference bounds is returned, with those bounds;
 4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
-   ``CONFIRMED`` best by min(p+, -p-) at the reference step (under both criteria: for ``robust``
+   ``CONFIRMED`` best by min(p+, -p-) at the reference step (every scan pose is bisected to
+   ``SCAN_TOL`` first, and only those that can still be the best, min(p+, -p-) within SCAN_TOL of
+   the largest, to ``opt_tol``: the same best as bisecting all of them to opt_tol; under both criteria: for ``robust``
    the largest min(p+, -p-) of any pose, symmetric or not, is what a symmetric pose can at best
    reach where the maximin optimum is symmetric). Where the scan's best min(p+, -p-) beats the
    search's, the local searches run again from it. The certificate reports the scan's best, the
@@ -59,6 +61,7 @@ __all__ = ["robust_pose", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP",
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
 SEARCH_DT = 0.02  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
+SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the best are then bisected to opt_tol)
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
 
 
@@ -76,14 +79,17 @@ class BoundsAt:
         self._values: list[tuple[float, float]] = []
         self._offsets: list = []
 
-    def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None) -> tuple[float, float]:
-        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from.
-        An interrupt that CasADi swallowed on the way (``self.interrupts``) is raised here."""
+    def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None,
+                 width: float | None = None) -> tuple[float, float]:
+        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from;
+        ``width`` [kg m/s]: the hint is each side's bound bisected to that tolerance (so the bound
+        lies within ``width`` above it). An interrupt that CasADi swallowed on the way
+        (``self.interrupts``) is raised here."""
         key = np.asarray(q, dtype=float).tobytes()
         if key not in self.cache:
             try:
                 pose = self.to_height(self.model, q, self.y_des)
-                value = self._bounds(pose, hint)
+                value = self._bounds(pose, hint, width)
             except Exception:
                 if self.interrupts is not None:
                     self.interrupts.check()
@@ -104,7 +110,7 @@ class BoundsAt:
             return None, 1.0, None
         return (b[0], -b[1]), (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
 
-    def _bounds(self, q: np.ndarray, hint=None) -> tuple[float, float]:
+    def _bounds(self, q: np.ndarray, hint=None, width=None) -> tuple[float, float]:
         self.evaluations += 1
         try:
             with single_threaded():  # the LQR design's small solves
@@ -114,6 +120,9 @@ class BoundsAt:
         guess, spread, shift = self._guess(q)
         if hint is not None and min(hint[0], -hint[1]) > 0:
             guess, spread = (hint[0], -hint[1]), 0.03
+            if width:  # the middle of each side's bracket, stepping by half its width
+                guess = (hint[0] + 0.5 * width, -hint[1] + 0.5 * width)
+                spread = 0.5 * width / max(guess)
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
                       limits=False, shift=shift)
         self._poses.append(np.asarray(q, dtype=float))
@@ -278,13 +287,23 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     if progress:
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
     poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
+    tol = max(SCAN_TOL, fn.tol)
+    rough = BoundsAt(fn.model, y_des, fn.strategy, tol, fn.settings, fn.criteria, fn.to_height)
+    rough.interrupts = fn.interrupts
+    poses = [q for q in poses if feasible(q)]  # the scan's poses lie on the height manifold already
     for q in poses:
-        fn(q)
-    scanned = [fn.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
+        rough(q)
+    scanned = [rough.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
     scanned = [(q, b) for q, b in scanned if feasible(q)]
     if not scanned:
         return None
-    q_s, b_s = _top(confirmed(scanned, "maximin"), "maximin", sym_tol, 1)[0]
+    # each side lies in [b, b + tol), so min(p+, -p-) in [m, m + tol) with m = min(b+, -b-): only
+    # poses whose m + tol exceeds the largest m can be the scan's best; those are bisected to opt_tol
+    smaller = [min(b[0], -b[1]) for _, b in scanned]
+    floor = max(smaller)
+    contenders = [(q, fn(q, hint=b, width=tol)) for (q, b), m in zip(scanned, smaller) if m + tol > floor]
+    q_s, b_s = _top(confirmed(contenders, "maximin"), "maximin", sym_tol, 1)[0]
     if progress:
-        progress(f"  scan of {len(scanned)} poses in {time.perf_counter() - t0:.1f} s")
+        progress(f"  scan of {len(scanned)} poses ({len(contenders)} bisected to {fn.tol:g} kg m/s) in "
+                 f"{time.perf_counter() - t0:.1f} s")
     return q_s, b_s, len(scanned)
