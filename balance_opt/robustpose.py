@@ -14,9 +14,10 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
    iterations each). For ``robust``, where that optimum is symmetric (|p+ + p-| <= sym_tol) it is
    also the robust optimum (no symmetric pose has a larger min(p+, -p-)); otherwise the search
    goes on from it with the penalised merit (below), which keeps |p+ + p-| within sym_tol / 2;
-   ``status`` says whether the search that ended nearest the returned pose converged
-   (``"Converged"``) or stopped at the iteration limit (``"Maximum_Iterations_Exceeded"``) or
-   where no difference step stayed feasible (``"Stopped_No_Feasible_Difference"``);
+   ``status`` is ``"Converged"`` where a search that converged ended within 2 ``fd_step`` of the
+   returned pose, else that of the search that ended nearest it: stopped at the iteration limit
+   (``"Maximum_Iterations_Exceeded"``) or where no difference step stayed feasible
+   (``"Stopped_No_Feasible_Difference"``) or converged farther away;
 3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 20 ms (the largest
    multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
    heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
@@ -271,13 +272,23 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
             refine_from(dense[0], fn(dense[0]), "the scan's best pose")
             confirmed(searched())
     q_best, b_best = _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
-    # the status of the search that ended nearest the returned pose (the best end point)
-    chosen = min(ends, key=lambda e: float(np.max(np.abs(e.q - q_best)))) if ends else None
-    status = chosen.status if chosen is not None else "starts only"
+    status = _status(ends, q_best, 2 * step_min)
     cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
     evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
     return q_best, bounds, ends, evaluations, cert, status
+
+
+def _status(ends, q_best: np.ndarray, near: float) -> str:
+    """Converged where a search that converged ended within ``near`` [rad] of the returned pose
+    (searches from several starts often end at the same optimum, some at their iteration limit);
+    else the status of the search that ended nearest it; "starts only" without a search."""
+    if not ends:
+        return "starts only"
+    dist = [float(np.max(np.abs(e.q - q_best))) for e in ends]
+    if any(e.status == CONVERGED and d <= near for e, d in zip(ends, dist)):
+        return CONVERGED
+    return ends[int(np.argmin(dist))].status
 
 
 def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress):

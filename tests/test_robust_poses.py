@@ -80,3 +80,19 @@ def test_a_one_link_robust_pose_is_the_one_pose_at_its_height():
     res = optimise_pose(Model(ONE), math.sqrt(0.8), "maximin", "lqr", starts=4)
     assert res.q[0] == pytest.approx(math.asin(1 / 9), abs=1e-8)
     assert res.status == "Converged" and res.bounds.p_plus > 0 > res.bounds.p_minus
+
+
+def test_the_status_is_converged_where_a_converged_search_ended_at_the_returned_pose():
+    """Searches from several starts often end at one optimum, some at their iteration limit: the pose
+    counts as converged where a converged search ended within the given distance of it, and only there."""
+    from balance_opt.posesearch import CONVERGED, ITERATION_LIMIT, SearchEnd
+    from balance_opt.robustpose import _status
+
+    q = np.array([0.79, 1.70, 1.13])
+    limit = SearchEnd(q + 1e-4, 20.0, ITERATION_LIMIT, 25, 57, 5e-3)
+    near = SearchEnd(q + 8e-3, 20.0, CONVERGED, 22, 48, 5e-3)
+    far = SearchEnd(q + 0.2, 18.0, CONVERGED, 10, 20, 5e-3)
+    assert _status([limit, near, far], q, 0.01) == CONVERGED
+    assert _status([limit, far], q, 0.01) == ITERATION_LIMIT  # the nearest end's status
+    assert _status([limit, near], q, 0.005) == ITERATION_LIMIT
+    assert _status([], q, 0.01) == "starts only"
