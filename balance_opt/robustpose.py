@@ -9,7 +9,8 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
 2. *local searches*: the trust-region search of :func:`balance_opt.posesearch.trust_region_search`
    maximising min(p+, -p-) from each of the best ``refine`` distinct starts and from the starts
    with the largest p+ and the largest -p- (they lie on either side of the ridge p+ = -p-; a
-   search from them finds optima the best-balanced starts miss) (first radius 0.04 rad;
+   search from them finds optima the best-balanced starts miss), and from the best start on a
+   joint-limit face where it is within ``FACE_SHARE`` of the best start (first radius 0.04 rad;
    forward differences and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter``
    iterations each). For ``robust``, where that optimum is symmetric (|p+ + p-| <= sym_tol) it is
    also the robust optimum (no symmetric pose has a larger min(p+, -p-)); otherwise the search
@@ -63,6 +64,9 @@ PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (cri
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
 SEARCH_DT = 0.02  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
 SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the best are then bisected to opt_tol)
+# a local search also starts from the best joint-limit-face start where its min(p+, -p-) is at least this
+# share of the best start's (Talos's MNP optimum at 0.716 m, knee straight, from a face start at 0.91 of it)
+FACE_SHARE = 0.85
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
 
 
@@ -184,13 +188,18 @@ def _distinct_best(evaluated, key, count: int, apart: float):
     return chosen
 
 
-def _starts(evaluated, refine: int):
+def _starts(evaluated, refine: int, faces=()):
     """The starts of the local searches: the best ``refine`` distinct by min(p+, -p-), then the
     best by p+ and the best by -p- where not already among them (the poses that do well in either
-    direction lie on both sides of the ridge p+ = -p-, where the optima are)."""
-    chosen = _distinct_best(evaluated, lambda e: -min(e[1][0], -e[1][1]), refine, 2 * FIRST_STEP)
-    for key in (lambda e: -e[1][0], lambda e: e[1][1]):
-        q, b = min(evaluated, key=key)
+    direction lie on both sides of the ridge p+ = -p-, where the optima are), and the best of the
+    ``faces`` (the starts on a joint-limit face: optima often lie on one, the knee straight) where
+    its min(p+, -p-) is at least FACE_SHARE of the best start's."""
+    smaller = lambda e: -min(e[1][0], -e[1][1])  # noqa: E731
+    chosen = _distinct_best(evaluated, smaller, refine, 2 * FIRST_STEP)
+    extra = [min(evaluated, key=lambda e: -e[1][0]), min(evaluated, key=lambda e: e[1][1])]
+    if faces and -smaller(min(faces, key=smaller)) >= -FACE_SHARE * smaller(chosen[0]):
+        extra.append(min(faces, key=smaller))
+    for q, b in extra:
         if all(np.max(np.abs(q - c[0])) > 2 * FIRST_STEP for c in chosen):
             chosen.append((q, b))
     return chosen
@@ -258,7 +267,7 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
         """The best few by ``by``'s score at the reference step: [(pose, reference bounds)]."""
         return [(q, ref(q, hint=b)) for q, b in _top(pairs, by, sym_tol, CONFIRMED)]
 
-    chosen = _starts(evaluated, refine)
+    chosen = _starts(evaluated, refine, evaluated[len(candidates) - len(faces):])
     for rank, (q0, b0) in enumerate(chosen):
         refine_from(q0, b0, f"start {rank + 1}/{len(chosen)}")
     mine = confirmed(searched())
