@@ -24,7 +24,10 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
    heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
    of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR). Its ``CONFIRMED`` best poses
    are evaluated again at the reference step (the simulator's own settings), and the best of
-   those by the reference bounds is returned, with those bounds;
+   those by the reference bounds is returned, with those bounds. For ``robust``, where that pose
+   is symmetric at the search step but not to sym_tol at the reference step, the penalised search
+   runs once more at the reference step from it (first radius ``POLISH_STEP``, at most
+   ``POLISH_ITER`` iterations);
 4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
    ``CONFIRMED`` best by min(p+, -p-) at the reference step (every scan pose is bisected to
@@ -67,6 +70,7 @@ SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the b
 # a local search also starts from the best joint-limit-face start where its min(p+, -p-) is at least this
 # share of the best start's (Talos's MNP optimum at 0.716 m, knee straight, from a face start at 0.91 of it)
 FACE_SHARE = 0.85
+POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search at the reference step (module docstring)
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
 
 
@@ -280,7 +284,18 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
         if dense is not None and min(dense[1][0], -dense[1][1]) > min(b_before[0], -b_before[1]):
             refine_from(dense[0], fn(dense[0]), "the scan's best pose")
             confirmed(searched())
-    q_best, b_best = _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
+    def best_confirmed():
+        return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
+
+    q_best, b_best = best_confirmed()
+    if criterion == "robust" and abs(b_best[0] + b_best[1]) > sym_tol:
+        # symmetric at the search step, not at the reference step: the penalised search once more, there
+        if progress:
+            progress(f"polish at the reference step: |p+ + p-| = {abs(b_best[0] + b_best[1]):.3f} > sym_tol")
+        ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
+                                        POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
+                                        penalty=PENALTY))
+        q_best, b_best = best_confirmed()
     status = _status(ends, q_best, 2 * step_min)
     cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)

@@ -102,7 +102,8 @@ def test_the_status_is_converged_where_a_converged_search_ended_at_the_returned_
 def test_an_optimum_on_a_joint_limit_face_is_found_from_a_face_start():
     """Talos's MNP-robust pose at 0.716 m has the knee straight, on its limit: the interior optimum the
     best starts lead to is 1.2 kg m/s worse (min(p+, -p-) 32.91). The local search from the best face
-    start finds it; its bounds are checked by a fresh bisection at the reference step."""
+    start finds it, and the polish at the reference step makes it symmetric; its bounds are checked by a
+    fresh bisection at the reference step."""
     from pathlib import Path
 
     from balance_opt.bounds import perturbation_bounds
@@ -110,5 +111,7 @@ def test_an_optimum_on_a_joint_limit_face_is_found_from_a_face_start():
     talos = Model(Robot.load(Path(__file__).parents[1] / "balance_opt" / "robots" / "talos.yaml"))
     res = optimise_pose(talos, 0.716, "robust", "mnp")
     assert res.q[1] == pytest.approx(0.0, abs=1e-9)  # the knee on its lower limit
+    # symmetric to sym_tol at the reference step (the 20 ms search step alone left |p+ + p-| = 0.19 here)
+    assert abs(res.bounds.p_plus + res.bounds.p_minus) <= 0.05
     b = perturbation_bounds(talos, res.q, "mnp", tol=0.01, check=False)
     assert min(b.p_plus, -b.p_minus) > 34.0 > 32.91 + 1.0
