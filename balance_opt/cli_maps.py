@@ -54,13 +54,17 @@ def cmd_map(args) -> None:
     pushes = parse_values(args.pushes, "--pushes")
     from tqdm import tqdm
 
+    from .cli_options import push_and_lqr
+
+    push, lqr = push_and_lqr(args)
     maps = []
     bar = tqdm(total=len(strategies) * len(values), desc="map rows", unit="row", file=sys.stderr,
                disable=args.json or not sys.stderr.isatty())
     for s in strategies:
         bar.set_postfix_str(s.name)
         maps.append(survival_map(model, q_ref, s, axis=args.axis, values=values, pushes=pushes, settings=settings,
-                                 criteria=criteria, workers=args.workers, progress=lambda i, total: bar.update(1)))
+                                 criteria=criteria, workers=args.workers, progress=lambda i, total: bar.update(1),
+                                 push=push, lqr=lqr))
     bar.close()
     written = plot_maps(maps, args.out, title=args.title)
     cells = sum(m.reasons.size for m in maps)
@@ -85,8 +89,11 @@ def cmd_basin(args) -> None:
     q_ref = setpoint(args, model)
     angles = parse_values(args.angles, "--angles")
     rates = parse_values(args.rates, "--rates")
-    slices = [basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings, criteria=criteria)
-              for s in strategies]
+    from .cli_options import push_and_lqr
+
+    push, lqr = push_and_lqr(args)
+    slices = [basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings, criteria=criteria,
+                          push=push, lqr=lqr) for s in strategies]
     written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
     payload = {"strategies": [b.strategy for b in slices], "survived_share": [float((b.reasons == 0).mean())
                                                                              for b in slices],
@@ -152,12 +159,14 @@ def add_commands(sub, add_common) -> None:
     p.add_argument("--pushes", default="-60:60:1.5", help="impulses [kg m/s]: START:STOP:STEP or a list "
                                                             "[default: -60:60:1.5]")
     p.add_argument("--workers", type=int, default=None, help="processes [default: all cores; 0: this process]")
+    add_push_and_lqr(p)  # on the height axis the push point is the axis
 
     p = _command(sub, add_common, "basin", "basin-of-attraction slice (theta_1, dtheta_1) with the push line",
                  "Simulate initial states on the (theta_1, dtheta_1) slice through the setpoint per strategy; draw "
                  "the push line and the LIPM capture-point region.", cmd_basin, "basin.pdf", figure)
     p.add_argument("--angles", default="-0.15:0.15:0.005", help="theta_1 - theta_1,ref [rad] [default: -0.15:0.15:0.005]")
     p.add_argument("--rates", default="-1.2:1.2:0.02", help="dtheta_1 [rad/s] [default: -1.2:1.2:0.02]")
+    add_push_and_lqr(p)  # the LQR weights; the push line is that of the (impulsive) push
 
     p = _command(sub, add_common, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
                  "Simulate one push per strategy and write an animation (GIF with Pillow, MP4 with ffmpeg) and "

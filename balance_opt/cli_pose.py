@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from .cli import STRATEGY_HELP, _emit, _limit_text, _robot, _settings_and_criteria, _strategy, finite
-from .cli_options import add_option_arguments
+from .cli_options import add_option_arguments, add_push_and_lqr, push_and_lqr
 from .exceptions import UsageError
 
 
@@ -23,14 +23,15 @@ def cmd_pose(args) -> None:
         if not ok:
             raise UsageError(f"{flag} must be > 0, got {value}")
     settings, criteria = _settings_and_criteria(args)
+    push, lqr = push_and_lqr(args)
     if args.x_com is not None and args.criterion != "effort":
         raise UsageError("--x-com fixes the CoM x of the least-effort pose; it goes with --criterion effort only")
     res = optimise_pose(model, args.y_com, args.criterion, strategy,
                         starts=args.starts, seed=args.seed, refine=args.refine, progress=progress,
                         scan=args.scan if args.criterion != "effort" else 0, opt_tol=args.opt_tol,
                         max_iter=args.max_iter, sym_tol=args.sym_tol, fd_step=args.fd_step,
-                        settings=settings, criteria=criteria, x_com=args.x_com)
-    bounds = pose_bounds(model, res.q, tol=args.tol, settings=settings, criteria=criteria)
+                        settings=settings, criteria=criteria, x_com=args.x_com, push=push, lqr=lqr)
+    bounds = pose_bounds(model, res.q, tol=args.tol, settings=settings, criteria=criteria, push=push, lqr=lqr)
     payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
                                                                                "limit_minus")}
                                           for k, b in bounds.items()}}
@@ -47,10 +48,11 @@ def cmd_pose(args) -> None:
          f"{_limit_text('p+', b.limit_plus)}; {_limit_text('p-', b.limit_minus)}" for k, b in bounds.items()]
     if res.certificate:
         c = res.certificate
+        scan_best = min(c["scan_bounds"][0], -c["scan_bounds"][1])
         lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} the best of a dense "
-                     f"scan of {c['scan_poses']} poses (score {c['score']} vs {c['scan_score']}; "
-                     f"scan best at q = {np.round(c['scan_q'], 4).tolist()}"
-                     f"{'' if c['search_beats_scan'] else '; the result is that scan pose'})")
+                     f"scan of {c['scan_poses']} poses: min(p+, -p-) {scan_best + c['gap']:.3f} vs the scan's "
+                     f"{scan_best:.3f} kg m/s (gap {c['gap']:+.3f}; scan best at q = {np.round(c['scan_q'], 4).tolist()}"
+                     f"{'' if c['search_beats_scan'] else '; the search alone did not beat it'})")
     _emit(args, payload, "\n".join(lines))
 
 
@@ -84,4 +86,5 @@ def add_commands(sub) -> None:
                         "or beat, reported as a certificate [default: 0, no scan]")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     add_option_arguments(p)  # the simulation settings and failure criteria of the bounds (and robust searches)
+    add_push_and_lqr(p)  # what a push is and the LQR weights, of the bounds (and robust searches)
     p.set_defaults(func=cmd_pose)

@@ -33,7 +33,7 @@ import numpy as np
 from .bounds import bounds_of
 from .dynamics import Model
 from .model import Robot
-from .options import number_fields
+from .options import LQRDesign, Push, number_fields
 from .simulate import Criteria, Settings, Simulator
 from .exceptions import ConfigError
 
@@ -98,13 +98,16 @@ def _criteria_fields() -> list[str]:
 
 
 def _simulator(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria,
-               height: float | None):
+               height: float | None, push: Push | None = None, lqr: LQRDesign | None = None):
+    """The row's simulator: ``push`` (default the paper's) at the push point ``height`` where given."""
     model = Model(Robot.from_dict(robot_dict, source="map"))
-    if height is None:
-        return Simulator(model, q_ref, strategy, settings, criteria)
-    from .perturbations import PointPushSimulator
+    push = push or Push()
+    if height is not None:
+        from .perturbations import push_point
 
-    return PointPushSimulator(model, q_ref, strategy, settings, criteria, height=height)
+        push_point(model, q_ref, height)  # a height off the chain: the message naming the reachable ones
+        push = replace(push, height=float(height), link=None, offset=0.0)
+    return Simulator(model, q_ref, strategy, settings, criteria, push=push, lqr=lqr)
 
 
 def _default_tol(pushes: np.ndarray) -> float:
@@ -113,16 +116,18 @@ def _default_tol(pushes: np.ndarray) -> float:
 
 
 def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria, axis: str,
-            value: float, pushes, tol: float | None = None) -> tuple[list[str], tuple[float, float]]:
+            value: float, pushes, tol: float | None = None, push: Push | None = None,
+            lqr: LQRDesign | None = None) -> tuple[list[str], tuple[float, float]]:
     """One row of a map: the outcome reason of every push [kg m/s] at ``value`` of ``axis`` (the
     push point height [m], a criteria field, or ``y_com``, whose row is simply the pose q_ref), and
-    the row's bisected bounds (p+, p-) to ``tol`` (default: a tenth of the push spacing)."""
+    the row's bisected bounds (p+, p-) to ``tol`` (default: a tenth of the push spacing). ``push``
+    and ``lqr``: what a push is (on a height axis, at that height) and the LQR weights (default: the paper's)."""
     pushes = np.asarray(pushes, float)
     tol = _default_tol(pushes) if tol is None else tol
     height = float(value) if axis == "height" else None
     if axis in _criteria_fields():
         criteria = replace(criteria, **{axis: float(value)})
-    sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height)
+    sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height, push, lqr)
     outcomes = sim.outcomes(pushes)
     guess, spread = _row_start(pushes, np.array([o.survived for o in outcomes]))
     b = bounds_of(sim, tol=tol, guess=guess, spread=spread, check=False, p_max=max(abs(pushes).max() * 4, 1.0))
@@ -153,19 +158,49 @@ def _row_start(pushes: np.ndarray, survived: np.ndarray) -> tuple[tuple[float, f
     return (guesses[0], guesses[1]), spread
 
 
+def _row_setpoints(model: Model, q_ref, axis: str, values: np.ndarray) -> tuple[list[np.ndarray], dict]:
+    """Each row's setpoint [rad] (q_ref, or on the ``y_com`` axis the least-effort pose of each
+    height) and the map's metadata; a clear error for an axis or a value the map cannot take."""
+    meta: dict = {"robot": model.robot.name}
+    if axis == "y_com":
+        from .poses import optimise_pose
+
+        poses = [optimise_pose(model, float(y)).q for y in values]
+        meta["poses"] = [q.tolist() for q in poses]
+        return poses, meta
+    if axis != "height" and axis not in _criteria_fields():
+        raise MapError(f"unknown map axis {axis!r}; choose height, y_com or a criteria field "
+                       f"({', '.join(_criteria_fields())})")
+    if q_ref is None:
+        raise MapError("a push-height map needs a setpoint q_ref" if axis == "height"
+                       else f"a map over criteria.{axis} needs a setpoint q_ref")
+    q_ref = np.asarray(q_ref, float)
+    meta["q_ref"] = q_ref.tolist()
+    if axis == "height":
+        from .perturbations import push_point
+
+        for h in values:
+            push_point(model, q_ref, h)  # every height is on the chain, or a clear error now
+        meta["com_height"] = float(model.com(q_ref)[1])
+    return [q_ref] * len(values), meta
+
+
 def _row(args) -> tuple[list[str], tuple[float, float]]:
     return map_row(*args)
 
 
 def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str = "height", values=None,
                  pushes=None, settings: Settings | None = None, criteria: Criteria | None = None,
-                 tol: float | None = None, workers: int | None = None, progress=None) -> SurvivalMap:
+                 tol: float | None = None, workers: int | None = None, progress=None,
+                 push: Push | None = None, lqr: LQRDesign | None = None) -> SurvivalMap:
     """The outcome of every (axis value, push) cell; see the module docstring for ``axis``.
 
     ``q_ref`` is the setpoint [rad] (not used for ``axis="y_com"``, whose rows are least-effort
     poses at each height); ``values`` the axis values; ``pushes`` the impulses [kg m/s]
     (default: 81 from -60 to 60); ``tol`` the bisection tolerance of the row bounds (default:
-    a tenth of the push spacing); ``workers`` processes (default: all cores, 0: in this process)."""
+    a tenth of the push spacing); ``workers`` processes (default: all cores, 0: in this process);
+    ``push`` what a push is (:class:`~balance_opt.options.Push`; on the ``height`` axis its point is
+    the axis, so it may not name one) and ``lqr`` the LQR weights (default: the paper's)."""
     import time
 
     from . import strategies
@@ -182,35 +217,13 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
         raise MapError(f"values of {axis!r} must be a list of finite numbers")
     tol = _default_tol(pushes) if tol is None else float(tol)
+    if axis == "height" and push is not None and not push.at_com:
+        raise MapError("the map's axis is the push point's height; give a push without a point "
+                       "(no height, link or offset), or map another axis")
     robot_dict = model.robot.to_dict()
-    jobs = []
-    meta: dict = {"robot": model.robot.name}
-    if axis == "height":
-        if q_ref is None:
-            raise MapError("a push-height map needs a setpoint q_ref")
-        from .perturbations import push_point
-
-        for h in values:
-            push_point(model, q_ref, h)  # every height is on the chain, or a clear error now
-        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings, criteria, axis, h, pushes, tol)
-                for h in values]
-        meta["q_ref"] = np.asarray(q_ref, float).tolist()
-        meta["com_height"] = float(model.com(np.asarray(q_ref, float))[1])
-    elif axis == "y_com":
-        from .poses import optimise_pose
-
-        poses = [optimise_pose(model, float(y)).q for y in values]
-        jobs = [(robot_dict, q, strategy, settings, criteria, axis, y, pushes, tol) for q, y in zip(poses, values)]
-        meta["poses"] = [q.tolist() for q in poses]
-    elif axis in _criteria_fields():
-        if q_ref is None:
-            raise MapError(f"a map over criteria.{axis} needs a setpoint q_ref")
-        jobs = [(robot_dict, np.asarray(q_ref, float), strategy, settings, criteria, axis, v, pushes, tol)
-                for v in values]
-        meta["q_ref"] = np.asarray(q_ref, float).tolist()
-    else:
-        raise MapError(f"unknown map axis {axis!r}; choose height, y_com or a criteria field "
-                       f"({', '.join(_criteria_fields())})")
+    setpoints, meta = _row_setpoints(model, q_ref, axis, values)
+    jobs = [(robot_dict, q, strategy, settings, criteria, axis, v, pushes, tol, push, lqr)
+            for q, v in zip(setpoints, values)]
     t0 = time.perf_counter()
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers == 0 or len(jobs) == 1:
@@ -237,7 +250,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
 class BasinSlice:
     """Outcomes of initial states (q_ref + e_1 dtheta, e_1 rate) on a grid: ``reasons[i, j]``
     for ``angles[j]`` [rad] (theta_1 - theta_1,ref) and ``rates[i]`` [rad/s] (dtheta_1);
-    ``push_line`` the states right after CoM pushes projected on the slice (pushes, 2) and
+    ``push_line`` the states right after the pushes (of the slice's ``push``) projected on it (pushes, 2) and
     ``capture`` the LIPM estimate: True where x_com + v_com / omega lies in the RoT."""
 
     strategy: str
@@ -249,14 +262,20 @@ class BasinSlice:
 
 
 def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rates=None,
-                settings: Settings | None = None, criteria: Criteria | None = None) -> BasinSlice:
-    """Survive/fail of initial states on the (theta_1, dtheta_1) slice through the setpoint."""
+                settings: Settings | None = None, criteria: Criteria | None = None,
+                push: Push | None = None, lqr: LQRDesign | None = None) -> BasinSlice:
+    """Survive/fail of initial states on the (theta_1, dtheta_1) slice through the setpoint, under
+    the LQR weights ``lqr`` (default: the paper's); the push line is that of the impulse ``push``
+    (default: at the CoM)."""
+    if push is not None and push.kind != "impulse":
+        raise MapError("a basin slice draws the states right after an impulse; a pulse has none (give an impulse)")
     from . import strategies
 
     q_ref = np.asarray(q_ref, float).reshape(model.n)
     angles = np.linspace(-0.15, 0.15, 41) if angles is None else np.asarray(angles, float)
     rates = np.linspace(-1.0, 1.0, 41) if rates is None else np.asarray(rates, float)
-    sim = Simulator(model, q_ref, strategies.get(strategy), settings or Settings(), criteria or Criteria())
+    sim = Simulator(model, q_ref, strategies.get(strategy), settings or Settings(), criteria or Criteria(),
+                    push=push, lqr=lqr)
     A, R = np.meshgrid(angles, rates)
     n = model.n
     x0 = np.zeros((A.size, 2 * n))
@@ -266,7 +285,7 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     aug = sim.run_states(x0)
     reasons = np.array([_reason_index(sim._outcome(math.nan, aug[:, j]).reason) for j in range(A.size)])
     ps = np.linspace(-80, 80, 161)
-    dq = model.push(np.tile(q_ref, (ps.size, 1)), ps)
+    dq = sim.initial_states(ps)[:, n:]
     line = np.column_stack([np.zeros(ps.size), dq[:, 0]])
     # LIPM capture point of each grid state: x + v / omega, omega = sqrt(g / y_com)
     q = x0[:, :n]

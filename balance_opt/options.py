@@ -26,7 +26,7 @@ from pydantic.fields import FieldInfo
 from .exceptions import OptionError
 
 __all__ = ["Settings", "Criteria", "Push", "LQRDesign", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields",
-           "number_fields", "describe_error"]
+           "number_fields", "describe_error", "push_and_lqr_of"]
 
 # The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
 MAX_STEPS = 10_000_000
@@ -293,3 +293,9 @@ def build(cls: type, **values: Any):
         return cls(**values)
     except ValidationError as exc:
         raise OptionError(describe_error(exc)) from None
+
+
+def push_and_lqr_of(perturbation: dict | None, lqr: dict | None) -> dict:
+    """``push`` and ``lqr`` keywords from plain data (a task's fields; None: the paper's)."""
+    return {"push": None if perturbation is None else Push(**perturbation),
+            "lqr": None if lqr is None else LQRDesign(**lqr)}

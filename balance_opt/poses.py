@@ -320,34 +320,6 @@ def _to_height(model: Model, q: np.ndarray, y_des: float, iterations: int = 4) -
     return q
 
 
-def _robust_pose(model: Model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
-                 opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None,
-                 criteria: Criteria | None, max_iter: int, progress: Callable[[str], None] | None,
-                 scan: int = 0) -> PoseResult:
-    from .robustpose import robust_pose
-
-    t0 = time.perf_counter()
-    pb = _problem(model)
-    effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
-    found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
-                        opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
-                        max_iter=max_iter, progress=progress, scan=scan, to_height=_to_height,
-                        effort_pose=effort0)
-    if found is None:
-        raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
-    q_best, bounds, ends, evaluations, cert, status = found
-    objective = bounds.smaller if criterion == "maximin" else -abs(bounds.p_plus + bounds.p_minus)
-    optima = [LocalOptimum(tuple(float(v) for v in e.q), tuple(model.com(e.q)), float(model.effort(e.q)), e.status,
-                           e.iterations, float(e.merit)) for e in ends]
-    optima = sorted(optima, key=lambda o: -o.objective)
-    failed = tuple(f"local search {i + 1}: {e.status} after {e.iterations} iterations "
-                   "(the best pose it evaluated is kept)" for i, e in enumerate(ends) if e.status != "Converged")
-    return PoseResult(criterion, bounds.strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
-                      float(model.effort(q_best)), status, sum(e.iterations for e in ends),
-                      _returned_first(model, _distinct(optima, 1e-3), q_best, objective), failed,
-                      time.perf_counter() - t0, bounds, evaluations, cert)
-
-
 # ---------------------------------------------------------------------- public
 def _returned_first(model: Model, optima: list[LocalOptimum], q: np.ndarray, objective: float
                     ) -> tuple[LocalOptimum, ...]:
@@ -364,7 +336,7 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                   fd_step: float = 5e-3,
                   settings: Settings | None = None, criteria: Criteria | None = None, max_iter: int = 25,
                   progress: Callable[[str], None] | None = None, scan: int = 0,
-                  x_com: float | None = None) -> PoseResult:
+                  x_com: float | None = None, push=None, lqr=None) -> PoseResult:
     """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``; with ``x_com`` [m]
     (criterion ``effort`` only) the least-effort pose with its CoM at (x_com, y_com)
     (:func:`balance_opt.com_pose.least_effort_pose_at`).
@@ -375,7 +347,9 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     ``max_iter`` iterations each (see the module docstring for ``opt_tol``, ``fd_step`` and
     ``scan``, the number of poses of a dense scan whose best the result must match or beat).
     ``PoseResult.status`` is ``"Converged"`` where the search that ended at the returned pose
-    converged, else why it stopped."""
+    converged, else why it stopped. ``push`` (:class:`~balance_opt.options.Push`) and ``lqr``
+    (:class:`~balance_opt.options.LQRDesign`) set what a push is and the LQR weights of the robust
+    criteria's bounds (default: the paper's; the least-effort pose depends on neither)."""
     if criterion not in CRITERIA:
         raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
     if not isinstance(starts, int) or starts < 1:
@@ -400,12 +374,16 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         raise PoseError(f"refine must be >= 1, got {refine}")
     if not isinstance(scan, int) or scan < 0:
         raise PoseError(f"scan must be a whole number >= 0 (poses of the certificate's dense scan), got {scan!r}")
-    return _robust_pose(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, sym_tol, fd_step,
-                        settings, criteria, max_iter, progress, scan)
+    from .robustpose import robust_pose_result
+
+    return robust_pose_result(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, sym_tol, fd_step,
+                              settings, criteria, max_iter, progress, scan, push, lqr)
 
 
 def pose_bounds(model: Model, q, strategies=None, tol: float = 0.01, settings: Settings | None = None,
-                criteria: Criteria | None = None, locked: bool = False) -> dict[str, Bounds]:
-    """Perturbation bounds of every strategy (default: every registered one) at pose q, by name."""
+                criteria: Criteria | None = None, locked: bool = False, push=None, lqr=None) -> dict[str, Bounds]:
+    """Perturbation bounds of every strategy (default: every registered one) at pose q, by name
+    (``push``, ``lqr``: what a push is and the LQR weights; default the paper's)."""
     strategies = _strategies.names() if strategies is None else strategies
-    return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked), tol=tol) for s in strategies}
+    return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked, push=push,
+                                                         lqr=lqr), tol=tol) for s in strategies}

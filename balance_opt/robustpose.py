@@ -61,7 +61,7 @@ from .posesearch import CONVERGED, feasible as on_manifold, manifold_scan, trust
 from .simulate import Settings, Simulator
 from . import strategies as _strategies
 
-__all__ = ["robust_pose", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
+__all__ = ["robust_pose", "robust_pose_result", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
 
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
@@ -78,9 +78,10 @@ class BoundsAt:
     """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
     manifold first), each bisection started from the bounds of the nearest pose evaluated."""
 
-    def __init__(self, model, y_des, strategy, tol, settings, criteria, to_height):
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, to_height, push=None, lqr=None):
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
         self.settings, self.criteria, self.to_height = settings, criteria, to_height
+        self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
         self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
         self.evaluations = 0
         self.interrupts = None  # a Remembered while a search runs
@@ -123,7 +124,8 @@ class BoundsAt:
         self.evaluations += 1
         try:
             with single_threaded():  # the LQR design's small solves
-                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True)
+                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True,
+                                push=self.push, lqr=self.lqr)
         except ControlError:
             return (0.0, 0.0)
         guess, spread, shift = self._guess(q)
@@ -218,7 +220,8 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
     """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
     or None, status), or None where no feasible pose was evaluated; see the module docstring.
     Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
-    progress, scan``, and ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
+    progress, scan``, ``push`` and ``lqr`` (:class:`~balance_opt.options.Push`,
+    :class:`~balance_opt.options.LQRDesign`; None: the paper's), and ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
     :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
     swallowed the exception (:mod:`balance_opt.interrupts`)."""
     with Remembered() as interrupts:
@@ -228,14 +231,14 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
 def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
                  opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
                  progress: Callable[[str], None] | None, scan: int, to_height: Callable,
-                 effort_pose, interrupts: Remembered):
+                 effort_pose, interrupts: Remembered, push=None, lqr=None):
     def feasible(q) -> bool:  # every constraint of the height manifold (posesearch.FEASIBLE_TOL)
         return bool(on_manifold(model, pb, q, y_des)[0])
 
     settings = settings or Settings()
     step = coarse_settings(settings, SEARCH_DT) or settings
-    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height)
-    ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height)
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height, push, lqr)
+    ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height, push, lqr)
     fn.interrupts = ref.interrupts = interrupts
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
     faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
@@ -284,23 +287,30 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
         if dense is not None and min(dense[1][0], -dense[1][1]) > min(b_before[0], -b_before[1]):
             refine_from(dense[0], fn(dense[0]), "the scan's best pose")
             confirmed(searched())
-    def best_confirmed():
-        return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
-
-    q_best, b_best = best_confirmed()
-    if criterion == "robust" and abs(b_best[0] + b_best[1]) > sym_tol:
-        # symmetric at the search step, not at the reference step: the penalised search once more, there
-        if progress:
-            progress(f"polish at the reference step: |p+ + p-| = {abs(b_best[0] + b_best[1]):.3f} > sym_tol")
-        ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
-                                        POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
-                                        penalty=PENALTY))
-        q_best, b_best = best_confirmed()
+    q_best, b_best = _returned(model, pb, y_des, criterion, sym_tol, step_min, ref, feasible, ends, progress)
     status = _status(ends, q_best, 2 * step_min)
     cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
     evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
     return q_best, bounds, ends, evaluations, cert, status
+
+
+def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, feasible, ends: list, progress):
+    """The returned (pose, reference bounds): the best at the reference step by the criterion's score;
+    for ``robust``, where that is not symmetric to sym_tol there (it was at the search step), after the
+    penalised search once more at the reference step (its end is added to ``ends``)."""
+    def best():
+        return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
+
+    q_best, b_best = best()
+    if criterion == "robust" and abs(b_best[0] + b_best[1]) > sym_tol:
+        if progress:
+            progress(f"polish at the reference step: |p+ + p-| = {abs(b_best[0] + b_best[1]):.3f} > sym_tol")
+        ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
+                                        POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
+                                        penalty=PENALTY))
+        q_best, b_best = best()
+    return q_best, b_best
 
 
 def _status(ends, q_best: np.ndarray, near: float) -> str:
@@ -323,7 +333,7 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
     poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
     tol = max(SCAN_TOL, fn.tol)
-    rough = BoundsAt(fn.model, y_des, fn.strategy, tol, fn.settings, fn.criteria, fn.to_height)
+    rough = BoundsAt(fn.model, y_des, fn.strategy, tol, fn.settings, fn.criteria, fn.to_height, fn.push, fn.lqr)
     rough.interrupts = fn.interrupts
     poses = [q for q in poses if feasible(q)]  # the scan's poses lie on the height manifold already
     for q in poses:
@@ -342,3 +352,32 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
         progress(f"  scan of {len(scanned)} poses ({len(contenders)} bisected to {fn.tol:g} kg m/s) in "
                  f"{time.perf_counter() - t0:.1f} s")
     return q_s, b_s, len(scanned)
+
+
+def robust_pose_result(model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
+                       opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None, criteria,
+                       max_iter: int, progress: Callable[[str], None] | None, scan: int = 0, push=None, lqr=None):
+    """The :class:`~balance_opt.poses.PoseResult` of :func:`balance_opt.poses.optimise_pose` for a
+    robust criterion (its inputs checked there)."""
+    from .poses import LocalOptimum, PoseError, PoseResult, _distinct, _effort_pose, _problem, _returned_first, _to_height
+
+    t0 = time.perf_counter()
+    pb = _problem(model)
+    effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
+    found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
+                        opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
+                        max_iter=max_iter, progress=progress, scan=scan, to_height=_to_height,
+                        effort_pose=effort0, push=push, lqr=lqr)
+    if found is None:
+        raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
+    q_best, bounds, ends, evaluations, cert, status = found
+    objective = bounds.smaller if criterion == "maximin" else -abs(bounds.p_plus + bounds.p_minus)
+    optima = [LocalOptimum(tuple(float(v) for v in e.q), tuple(model.com(e.q)), float(model.effort(e.q)), e.status,
+                           e.iterations, float(e.merit)) for e in ends]
+    optima = sorted(optima, key=lambda o: -o.objective)
+    failed = tuple(f"local search {i + 1}: {e.status} after {e.iterations} iterations "
+                   "(the best pose it evaluated is kept)" for i, e in enumerate(ends) if e.status != "Converged")
+    return PoseResult(criterion, bounds.strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
+                      float(model.effort(q_best)), status, sum(e.iterations for e in ends),
+                      _returned_first(model, _distinct(optima, 1e-3), q_best, objective), failed,
+                      time.perf_counter() - t0, bounds, evaluations, cert)

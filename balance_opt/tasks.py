@@ -207,8 +207,11 @@ class PoseTask(Task):
     settings: dict | None = None
     criteria: dict | None = None
     x_com: float | None = None  # [m] the least-effort pose with its CoM x fixed too (None: free)
+    perturbation: dict | None = None  # robust criteria: a balance_opt.options.Push (None: the paper's impulse)
+    lqr: dict | None = None  # robust criteria: a balance_opt.options.LQRDesign (None: the paper's weights)
 
     def run(self) -> dict:
+        from .options import push_and_lqr_of
         from .poses import optimise_pose
 
         model = self.model()
@@ -216,7 +219,8 @@ class PoseTask(Task):
         if self.criterion != "effort":
             kw |= {"scan": self.scan} if self.scan else {}
             kw |= {"refine": self.refine, "opt_tol": self.opt_tol, "max_iter": self.max_iter,
-                   "settings": _settings(self.settings), "criteria": _criteria(self.criteria)}
+                   "settings": _settings(self.settings), "criteria": _criteria(self.criteria),
+                   **push_and_lqr_of(self.perturbation, self.lqr)}
         return self.result(model, optimise_pose(model, self.y_com, self.criterion, self.strategy, **kw))
 
     @staticmethod
@@ -242,13 +246,11 @@ class _AtPose(Task):
     lqr: dict | None = None  # a balance_opt.options.LQRDesign (None: the paper's weights)
 
     def simulator(self, locked: bool = False):
-        from .options import LQRDesign, Push
+        from .options import push_and_lqr_of
         from .simulate import Simulator
 
         return Simulator(self.model(), list(self.q), self.strategy, _settings(self.settings),
-                         _criteria(self.criteria), locked=locked,
-                         push=None if self.perturbation is None else Push(**self.perturbation),
-                         lqr=None if self.lqr is None else LQRDesign(**self.lqr))
+                         _criteria(self.criteria), locked=locked, **push_and_lqr_of(self.perturbation, self.lqr))
 
 
 @dataclass(frozen=True)
@@ -329,10 +331,11 @@ class MapRowTask(_AtPose):
 
     def run(self) -> dict:
         from .maps import map_row
+        from .options import push_and_lqr_of
 
         reasons, (p_plus, p_minus) = map_row(self.robot, np.asarray(self.q, float), self.strategy,
                                              _settings(self.settings), _criteria(self.criteria), self.axis,
-                                             self.value, list(self.pushes))
+                                             self.value, list(self.pushes), **push_and_lqr_of(self.perturbation, self.lqr))
         return {"pushes": [float(p) for p in self.pushes], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
 
 

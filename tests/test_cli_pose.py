@@ -17,7 +17,7 @@ import pytest
 import newton_euler as ne
 from balance_opt import Model, Robot
 from balance_opt.poses import optimise_pose, reachable_heights
-from balance_opt.simulate import Simulator
+from balance_opt.simulate import Settings, Simulator
 
 
 def _command() -> list[str]:
@@ -133,3 +133,19 @@ def test_pose_takes_a_com_x_and_the_failure_criteria():
     assert strict["bounds"]["utr"]["p_plus"] < free["bounds"]["utr"]["p_plus"] - 1.0
     proc = run("pose", "--y-com", "0.76", "--x-com", "0.0", "--criterion", "maximin")
     assert proc.returncode == 2 and "--x-com" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_pose_bounds_take_the_lqr_flags():
+    """--lqr-coordinates reaches the pose's bounds: each LQR bound is survived under absolute-angle
+    weights and a push one tolerance beyond it fails there."""
+    from balance_opt.options import LQRDesign
+
+    proc = run("pose", "--y-com", "0.86", "--lqr-coordinates", "absolute", "--horizon", "2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    sim = Simulator(Model(Robot.atlas()), np.array(out["q"]), "lqr", Settings(horizon=2.0),
+                    lqr=LQRDesign(coordinates="absolute"))
+    p, m = out["bounds"]["lqr"]["p_plus"], out["bounds"]["lqr"]["p_minus"]
+    assert sim.survives([p, m]).tolist() == [True, True]
+    assert sim.survives([p + 0.01 + 1e-6, m - 0.01 - 1e-6]).tolist() == [False, False]

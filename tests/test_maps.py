@@ -21,7 +21,7 @@ import pytest
 from balance_opt import Model
 from balance_opt.maps import REASONS, MapError, basin_slice, survival_map
 from balance_opt.perturbations import PointPushSimulator, PushPointError, point_impulse, push_point
-from balance_opt.simulate import Settings, Simulator
+from balance_opt.simulate import Criteria, Settings, Simulator
 
 def _point_x(model: Model, q, k: int, d: float) -> float:
     joints = model.joint_positions(q)
@@ -229,3 +229,45 @@ def test_study_maps_refuse_bad_axes_and_unknown_poses(tmp_path):
     cfg.write_text("study: s\nheights: [0.76]\nanimations:\n  - {name: a, pose: robust-atr, push: 30}\n")
     with pytest.raises(ConfigError, match=r"animations\[0\].pose: 'robust-atr' is not among this study's poses"):
         load_config(cfg)
+
+
+def test_a_map_row_and_a_basin_take_the_lqr_weights_and_the_push(atlas, q_sse):
+    """map_row and basin_slice simulate under the given LQR design and push: a row's outcomes and bounds
+    are those of a Simulator built with them (and differ from the paper's weights'), and a basin's push
+    line is the states right after that push."""
+    from balance_opt.bounds import bounds_of
+    from balance_opt.maps import map_row
+    from balance_opt.options import LQRDesign, Push
+
+    short, lqr = Settings(horizon=1.5), LQRDesign(coordinates="absolute")
+    pushes = np.arange(-30.0, 30.1, 5.0)
+    robot = atlas.robot.to_dict()
+    reasons, (pp, pm) = map_row(robot, q_sse, "lqr", short, Criteria(), "height", 0.9, pushes, lqr=lqr)
+    sim = Simulator(atlas, q_sse, "lqr", short, push=Push(height=0.9), lqr=lqr)
+    assert reasons == [o.reason for o in sim.outcomes(pushes)]
+    b = bounds_of(sim, tol=0.5, check=False)
+    assert abs(pp - b.p_plus) < 0.5 and abs(pm - b.p_minus) < 0.5
+    _, paper = map_row(robot, q_sse, "lqr", short, Criteria(), "height", 0.9, pushes)
+    assert abs(paper[0] - pp) > 1.0  # the weights change the bound
+    push = Push(direction=0.3)
+    sl = basin_slice(atlas, q_sse, "lqr", angles=[0.0], rates=[0.0], settings=short, push=push, lqr=lqr)
+    unit = Simulator(atlas, q_sse, "lqr", short, push=push).initial_states([1.0])[0, atlas.n]
+    assert sl.push_line[-1, 1] == pytest.approx(80.0 * unit)
+    with pytest.raises(MapError, match="a pulse has none"):
+        basin_slice(atlas, q_sse, "lqr", angles=[0.0], rates=[0.0], push=Push(kind="pulse", duration=0.1))
+    with pytest.raises(MapError, match="the map's axis is the push point's height"):
+        survival_map(atlas, q_sse, "lqr", axis="height", values=[0.5], pushes=[-1.0, 1.0], push=Push(height=0.5))
+
+
+@pytest.mark.slow
+def test_cli_map_and_basin_take_the_push_and_lqr_flags(tmp_path, q_sse):
+    pose = ",".join(map(str, q_sse))
+    r = _cli("map", "--pose", pose, "--strategy", "lqr", "--values", "0.9", "--pushes=-20:20:10", "--horizon", "1",
+             "--workers", "0", "--lqr-coordinates", "absolute", "--out", str(tmp_path / "m.png"), "--json")
+    assert r.returncode == 0, r.stderr
+    r = _cli("map", "--pose", pose, "--strategy", "lqr", "--values", "0.9", "--pushes=-20:20:10", "--horizon", "1",
+             "--push-height", "0.5", "--out", str(tmp_path / "m.png"))
+    assert r.returncode == 2 and "the map's axis is the push point's height" in r.stderr and "Traceback" not in r.stderr
+    r = _cli("basin", "--pose", pose, "--strategy", "lqr", "--angles", "0", "--rates", "0", "--horizon", "1",
+             "--push-kind", "pulse", "--push-duration", "0.1", "--out", str(tmp_path / "b.png"))
+    assert r.returncode == 2 and "a pulse has none" in r.stderr

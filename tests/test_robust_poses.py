@@ -115,3 +115,31 @@ def test_an_optimum_on_a_joint_limit_face_is_found_from_a_face_start():
     assert abs(res.bounds.p_plus + res.bounds.p_minus) <= 0.05
     b = perturbation_bounds(talos, res.q, "mnp", tol=0.01, check=False)
     assert min(b.p_plus, -b.p_minus) > 34.0 > 32.91 + 1.0
+
+
+@pytest.mark.slow
+def test_a_robust_pose_optimises_the_bounds_of_the_given_lqr_weights():
+    """optimise_pose(lqr=...) searches with that design: the returned bounds are those of a fresh
+    bisection at the pose with it, and not those of the paper's weights there."""
+    from balance_opt.bounds import perturbation_bounds
+    from balance_opt.options import LQRDesign
+    from balance_opt.simulate import Settings
+
+    short, lqr, atlas = Settings(horizon=2.0), LQRDesign(coordinates="absolute"), Model(ATLAS)
+    res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=4, refine=1, max_iter=5, settings=short, lqr=lqr)
+    b = perturbation_bounds(atlas, res.q, "lqr", tol=1e-3, settings=short, lqr=lqr, check=False)
+    assert abs(b.p_plus - res.bounds.p_plus) < 2e-3 and abs(b.p_minus - res.bounds.p_minus) < 2e-3
+    paper = perturbation_bounds(atlas, res.q, "lqr", tol=1e-3, settings=short, check=False)
+    assert abs(paper.smaller - b.smaller) > 0.5
+
+
+def test_a_study_plans_its_robust_poses_with_its_lqr_weights_and_push(tmp_path):
+    from balance_opt.study import load_config
+    from balance_opt.study.run import plan_config
+
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("study: s\nheights: [0.76]\nposes: [robust-atr]\nbounds: {strategies: [atr]}\n"
+                   "lqr: {coordinates: absolute}\nperturbation: {direction: 0.2}\n")
+    specs, _ = plan_config(load_config(cfg))
+    pose = next(s for s in specs if s.kind == "pose").build({})
+    assert pose.lqr["coordinates"] == "absolute" and pose.perturbation["direction"] == 0.2

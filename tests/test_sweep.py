@@ -200,7 +200,8 @@ def test_a_pulse_sweep_tends_to_the_impulsive_bound_as_its_duration_shrinks(tmp_
                                                      "horizon 1.5 s"),
     ("perturbation: {kind: pulse}\n", "perturbation: a pulse needs its duration"),
     ("perturbation: {colour: 1}\n", "perturbation.colour: unknown key; allowed keys here: kind, height"),
-    ("lqr: {coordinates: absolute}\nposes: [robust-atr]\n", "lqr: robust and maximin poses (robust-atr) optimise"),
+    (("perturbation: {height: 0.5}\nmaps:\n  - {name: m, strategies: [lqr], axis: height, values: [0.3, 0.6], "
+      "pushes: [-10, 10]}\n"), "maps.m: its axis is the push point's height, and perturbation names a point too"),
     ("lqr: {Q: [1, 1, 1]}\n", "lqr.Q: the robot has 3 links, so Q weighs its 6 states (q, dq): give 6 values"),
     ("lqr: {R: [[1, 0], [0, 1]]}\n", "lqr.R: the robot has 3 links, so R weighs its 3 torques"),
 ])

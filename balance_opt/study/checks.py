@@ -7,7 +7,6 @@ from __future__ import annotations
 import os
 import warnings
 
-from ..options import LQRDesign
 from .base import MAX_TASKS
 from .errors import ConfigError
 from .schema import StudyConfig
@@ -41,19 +40,15 @@ def check_plan(config, specs: list) -> None:
 
 
 def _push_and_lqr(cfg: StudyConfig) -> list[str]:
-    """What a push is (``perturbation``) and the LQR weights (``lqr``), when not the paper's, act on the
-    study's bounds and trajectories; robust poses (whose inner bounds are the paper's) and survival
-    maps do not take them. A pulse must end within the horizon."""
+    """What a push is (``perturbation``) and the LQR weights (``lqr``) act on every task of the study
+    (robust poses, bounds, trajectories, maps). A map over the push height takes its point from its
+    axis, so the perturbation may not name one; a pulse must end within the horizon."""
     problems = []
-    changed = [k for k, paper in (("perturbation", cfg.perturbation.is_default), ("lqr", cfg.lqr == LQRDesign()))
-               if not paper]
-    robust = [p.label for p in cfg.poses if p.criterion != "effort"]
-    for key in changed:
-        if robust:
-            problems.append(f"{key}: robust and maximin poses ({', '.join(robust)}) optimise the bounds of the "
-                            f"paper's push and LQR; with {key} set, use effort poses (or remove {key})")
-        if cfg.maps:
-            problems.append(f"{key}: survival maps use the paper's push and LQR; remove maps or {key}")
+    if not cfg.perturbation.at_com:
+        for m in cfg.maps:
+            if m.axis == "height":
+                problems.append(f"maps.{m.name}: its axis is the push point's height, and perturbation names a "
+                                f"point too; remove perturbation.height/link/offset or map another axis")
     duration, horizon = cfg.perturbation.duration, cfg.simulation.horizon
     if duration is not None and duration > horizon:
         problems.append(f"perturbation.duration: the pulse lasts {duration:g} s, longer than the horizon {horizon:g} s "

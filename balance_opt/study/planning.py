@@ -80,7 +80,8 @@ class _Planner:
             inputs["x_com"] = p.x_com
         if p.criterion != "effort":
             inputs |= {"scan": opt.scan, "refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
-                       "settings": self.settings, "criteria": self.criteria}
+                       "settings": self.settings, "criteria": self.criteria, "perturbation": self.perturbation,
+                       "lqr": self.lqr}
         task = PoseTask(**inputs)
         return self.add(sid, "pose", lambda deps: task, (), "pose:effort" if p.criterion == "effort"
                         else f"pose:{p.criterion}",
