@@ -24,6 +24,10 @@ fewer RK4 steps:
    that rests on the unpushed robot surviving is checked at the reference step, as is the
    unpushed robot whenever the coarse step says it fails (then the reference path runs).
 
+Where the simulator has no coarser step (a 20 ms step, or a horizon whose steps no larger step
+divides), the fast path of LQR is the t = 0+ crossings confirmed at the simulator's own step, then
+the bracketing and bisection there; other strategies take the reference path.
+
 The outcomes of the reference step's runs are kept: a side's limit (below) is the outcome of
 its confirmed failing push, not a second run of it.
 

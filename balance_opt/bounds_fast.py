@@ -61,8 +61,8 @@ def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spr
         sims += _confirm(fine, sides, tol, p_max)
     notes += [_capped_note(s, p_max) for s in sides if s.capped]
     sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
-    if any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived at the reference step
-        sims += 1
+    if coarse is not fine.sim and any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived
+        sims += 1                                                        # at the reference step
         if not fine.survives([0.0])[0]:
             return _unpushed_fails(fine.sim, tol, sims - 1, "fast")
     result = {s.sign: s.lo or 0.0 for s in sides}
@@ -139,8 +139,10 @@ def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tupl
     if not probes:
         return 0, []
     suspects = [p for p, ok in zip(probes, coarse.survives(probes)) if not ok]
-    if not suspects or coarse is fine.sim:
+    if not suspects:
         return len(probes), []
+    if coarse is fine.sim:  # the probes ran at the reference step already
+        return len(probes), suspects
     return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
 
 
@@ -167,8 +169,8 @@ def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -
         seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
         if len(seen) == 2 and seen[0][1] and not seen[1][1]:
             s.lo, s.hi, s.done = seen[0][0], seen[1][0], True
-        elif seen and not seen[0][1]:  # the bound is set later, below c
-            s.trial, s.step = 0.75 * seen[0][0], 0.25 * seen[0][0]
+        elif seen and not seen[0][1]:  # the bound is set later, below c (and c - tol/2 fails)
+            s.hi, s.trial, s.step = seen[0][0], 0.75 * seen[0][0], 0.25 * seen[0][0]
     return len(trials)
 
 

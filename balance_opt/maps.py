@@ -137,8 +137,9 @@ def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria
 def _row_start(pushes: np.ndarray, survived: np.ndarray) -> tuple[tuple[float, float], float]:
     """Where a row's bisection starts, from the row's own outcomes: each side's first failed cell
     outward from 0 and the survived one before it bracket that side's bound (where survival is
-    monotone), so the guess is the bracket's middle and the step half its width; a side that
-    fails nowhere on the row starts at its largest cell. Returns (guess (p+, |p-|), spread)."""
+    monotone), so the guess is the bracket's middle and the step at most half its width (one
+    spread serves both sides: the smaller of their relative half-widths); a side that fails nowhere
+    on the row starts at its largest cell. Returns (guess (p+, |p-|), spread)."""
     guesses, widths = [], []
     for sign in (+1, -1):
         side = sign * pushes > 0

@@ -346,8 +346,8 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     runs from the best ``refine`` of them (and from the best in p+ and in -p-), at most
     ``max_iter`` iterations each (see the module docstring for ``opt_tol``, ``fd_step`` and
     ``scan``, the number of poses of a dense scan whose best the result must match or beat).
-    ``PoseResult.status`` is ``"Converged"`` where the search that ended at the returned pose
-    converged, else why it stopped. ``push`` (:class:`~balance_opt.options.Push`) and ``lqr``
+    ``PoseResult.status`` is ``"Converged"`` where a local search that converged ended within
+    2 ``fd_step`` of the returned pose, else why the nearest one stopped. ``push`` (:class:`~balance_opt.options.Push`) and ``lqr``
     (:class:`~balance_opt.options.LQRDesign`) set what a push is and the LQR weights of the robust
     criteria's bounds (default: the paper's; the least-effort pose depends on neither)."""
     if criterion not in CRITERIA:

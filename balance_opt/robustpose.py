@@ -22,7 +22,9 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
 3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 20 ms (the largest
    multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
    heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
-   of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR). Its ``CONFIRMED`` best poses
+   of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR), for impulses; for a pulse the
+   step is at most a quarter of its duration (a 20 ms step smears a 5 ms pulse: LQR's p+ at the
+   0.76 m least-effort pose is 26.10 kg m/s at 20 ms, 21.83 at 1 ms). Its ``CONFIRMED`` best poses
    are evaluated again at the reference step (the simulator's own settings), and the best of
    those by the reference bounds is returned, with those bounds. For ``robust``, where that pose
    is symmetric at the search step but not to sym_tol at the reference step, the penalised search
@@ -32,7 +34,8 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.posesear
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
    ``CONFIRMED`` best by min(p+, -p-) at the reference step (every scan pose is bisected to
    ``SCAN_TOL`` first, and only those that can still be the best, min(p+, -p-) within SCAN_TOL of
-   the largest, to ``opt_tol``: the same best as bisecting all of them to opt_tol; under both criteria: for ``robust``
+   the largest, to ``opt_tol``: the scan pose of the largest min(p+, -p-) at the search step is
+   among them, so the scan's best is within opt_tol of it; under both criteria: for ``robust``
    the largest min(p+, -p-) of any pose, symmetric or not, is what a symmetric pose can at best
    reach where the maximin optimum is symmetric). Where the scan's best min(p+, -p-) beats the
    search's, the local searches run again from it. The certificate reports the scan's best, the
@@ -236,7 +239,8 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
         return bool(on_manifold(model, pb, q, y_des)[0])
 
     settings = settings or Settings()
-    step = coarse_settings(settings, SEARCH_DT) or settings
+    pulse = push is not None and push.kind == "pulse"  # a step must resolve the pulse: at most a quarter of it
+    step = coarse_settings(settings, min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT) or settings
     fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height, push, lqr)
     ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height, push, lqr)
     fn.interrupts = ref.interrupts = interrupts
@@ -343,7 +347,8 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     if not scanned:
         return None
     # each side lies in [b, b + tol), so min(p+, -p-) in [m, m + tol) with m = min(b+, -b-): only
-    # poses whose m + tol exceeds the largest m can be the scan's best; those are bisected to opt_tol
+    # poses whose m + tol exceeds the largest m can have the largest min(p+, -p-); those are bisected
+    # to opt_tol (the scan's best is then within opt_tol of the true best of the scan)
     smaller = [min(b[0], -b[1]) for _, b in scanned]
     floor = max(smaller)
     contenders = [(q, fn(q, hint=b, width=tol)) for (q, b), m in zip(scanned, smaller) if m + tol > floor]

@@ -207,3 +207,20 @@ def test_a_shift_moves_only_where_the_confirmation_looks_not_the_answer(strategy
     good = bounds_of(sim, tol=TOL, check=False, shift=plain.offsets)
     assert good.simulations <= plain.simulations
     assert "offsets" not in plain.to_dict()
+
+
+def test_probes_at_the_reference_step_report_their_failures():
+    """Where the simulator has no coarser step the monotonicity probes run at the reference step
+    itself: each failed probe is a violation (survival set |p| < 5 with bounds of 10: the probes at
+    0.5 and 0.75 of each bound fail, the one at 0.25 survives)."""
+    from types import SimpleNamespace
+
+    from balance_opt.bounds_fast import _probe
+
+    class Oracle:
+        def survives(self, pushes):
+            return np.abs(np.asarray(pushes, float)) < 5.0
+
+    oracle = Oracle()
+    sims, violations = _probe(oracle, SimpleNamespace(sim=oracle, survives=oracle.survives), {+1: 10.0, -1: 10.0})
+    assert sims == 6 and sorted(violations) == [-7.5, -5.0, 5.0, 7.5]
