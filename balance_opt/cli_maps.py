@@ -32,13 +32,15 @@ def parse_values(text: str, what: str) -> np.ndarray:
 
 
 def _setup(args):
+    """(model, settings, criteria, strategies, setpoint function, push, LQR design) from the flags."""
     from .cli import _robot, _settings_and_criteria, _setpoint_from_args, _strategies
+    from .cli_options import push_and_lqr
     from .dynamics import Model
 
     model = Model(_robot(args.robot))
     settings, criteria = _settings_and_criteria(args)
     strategies = _strategies(args.strategy)
-    return model, settings, criteria, strategies, _setpoint_from_args
+    return (model, settings, criteria, strategies, _setpoint_from_args, *push_and_lqr(args))
 
 
 def cmd_map(args) -> None:
@@ -46,7 +48,7 @@ def cmd_map(args) -> None:
     from .mapplots import plot_maps
     from .maps import survival_map
 
-    model, settings, criteria, strategies, setpoint = _setup(args)
+    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
     q_ref = None if args.axis == "y_com" else setpoint(args, model)
     if args.values is None:
         raise UsageError("give --values for the map's axis (e.g. --values 0.3:1.2:0.05)")
@@ -54,9 +56,6 @@ def cmd_map(args) -> None:
     pushes = parse_values(args.pushes, "--pushes")
     from tqdm import tqdm
 
-    from .cli_options import push_and_lqr
-
-    push, lqr = push_and_lqr(args)
     maps = []
     bar = tqdm(total=len(strategies) * len(values), desc="map rows", unit="row", file=sys.stderr,
                disable=args.json or not sys.stderr.isatty())
@@ -85,13 +84,10 @@ def cmd_basin(args) -> None:
     from .mapplots import plot_basins
     from .maps import basin_slice
 
-    model, settings, criteria, strategies, setpoint = _setup(args)
+    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
     q_ref = setpoint(args, model)
     angles = parse_values(args.angles, "--angles")
     rates = parse_values(args.rates, "--rates")
-    from .cli_options import push_and_lqr
-
-    push, lqr = push_and_lqr(args)
     slices = [basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings, criteria=criteria,
                           push=push, lqr=lqr) for s in strategies]
     written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
@@ -109,11 +105,10 @@ def cmd_animate(args) -> None:
     from .cli import _emit
     from .simulate import Simulator
 
-    from .cli_options import push_and_lqr, push_text
+    from .cli_options import push_text
 
-    model, settings, criteria, strategies, setpoint = _setup(args)
+    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
     q_ref = setpoint(args, model)
-    push, lqr = push_and_lqr(args)
     trajectories = [Simulator(model, q_ref, s, settings, criteria, push=push, lqr=lqr).trajectory(args.push)
                     for s in strategies]
     title = args.title or (f"push {args.push:g} kg m/s at the CoM, {model.robot.name}" if push.is_default

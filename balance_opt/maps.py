@@ -99,13 +99,11 @@ def _criteria_fields() -> list[str]:
 
 def _simulator(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria,
                height: float | None, push: Push | None = None, lqr: LQRDesign | None = None):
-    """The row's simulator: ``push`` (default the paper's) at the push point ``height`` where given."""
+    """The row's simulator: ``push`` (default the paper's) at the push point ``height`` where given
+    (a height off the chain: the simulator's impulse names the reachable ones)."""
     model = Model(Robot.from_dict(robot_dict, source="map"))
     push = push or Push()
     if height is not None:
-        from .perturbations import push_point
-
-        push_point(model, q_ref, height)  # a height off the chain: the message naming the reachable ones
         push = replace(push, height=float(height), link=None, offset=0.0)
     return Simulator(model, q_ref, strategy, settings, criteria, push=push, lqr=lqr)
 

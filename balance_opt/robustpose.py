@@ -92,6 +92,14 @@ class BoundsAt:
         self._values: list[tuple[float, float]] = []
         self._offsets: list = []
 
+    def like(self, tol: float | None = None, settings=None) -> "BoundsAt":
+        """The same bounds with another tolerance or settings, memoised apart (the interrupts shared)."""
+        other = BoundsAt(self.model, self.y_des, self.strategy, self.tol if tol is None else tol,
+                         self.settings if settings is None else settings, self.criteria, self.to_height,
+                         self.push, self.lqr)
+        other.interrupts = self.interrupts
+        return other
+
     def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None,
                  width: float | None = None) -> tuple[float, float]:
         """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from;
@@ -242,8 +250,8 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
     pulse = push is not None and push.kind == "pulse"  # a step must resolve the pulse: at most a quarter of it
     step = coarse_settings(settings, min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT) or settings
     fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height, push, lqr)
-    ref = fn if step is settings else BoundsAt(model, y_des, strategy, opt_tol, settings, criteria, to_height, push, lqr)
-    fn.interrupts = ref.interrupts = interrupts
+    fn.interrupts = interrupts
+    ref = fn if step is settings else fn.like(settings=settings)
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
     faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
     candidates = np.vstack([effort_pose.q[None, :], interior, faces])
@@ -337,8 +345,7 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
     poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
     tol = max(SCAN_TOL, fn.tol)
-    rough = BoundsAt(fn.model, y_des, fn.strategy, tol, fn.settings, fn.criteria, fn.to_height, fn.push, fn.lqr)
-    rough.interrupts = fn.interrupts
+    rough = fn.like(tol=tol)
     poses = [q for q in poses if feasible(q)]  # the scan's poses lie on the height manifold already
     for q in poses:
         rough(q)
