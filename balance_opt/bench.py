@@ -21,7 +21,6 @@ Figures (median of repeats, wall time on this machine):
 
 from __future__ import annotations
 
-import os
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -31,6 +30,7 @@ import numpy as np
 from .blas import single_threaded
 from .bounds import METHODS, bounds_of
 from .dynamics import Model
+from .executors import default_workers
 from .model import Robot
 from .reference import NumpyChain, numpy_bounds, numpy_outcome
 from .simulate import Settings, Simulator
@@ -144,7 +144,7 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     out["bound_ratio"] = out["numpy_bound_ms"] / out["bound_ms"] if out["numpy_bound_ms"] else None
     out["bound_reference_ratio"] = out["numpy_bound_ms"] / main["reference"]["ms"] if out["numpy_bound_ms"] else None
 
-    workers = workers or os.cpu_count() or 1
+    workers = workers or default_workers()
     progress(f"batch throughput on {workers} worker process(es), {batch} simulations each ...")
     pushes = np.linspace(-2.0, 5.0, batch)
     with ProcessPoolExecutor(workers) as pool:

@@ -24,7 +24,6 @@ estimate x_com + v_com / omega inside the RoT, omega = sqrt(g / y_com), as a ref
 from __future__ import annotations
 
 import math
-import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -224,7 +223,9 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     jobs = [(robot_dict, q, strategy, settings, criteria, axis, v, pushes, tol, push, lqr)
             for q, v in zip(setpoints, values)]
     t0 = time.perf_counter()
-    workers = (os.cpu_count() or 1) if workers is None else workers
+    from .executors import default_workers
+
+    workers = default_workers() if workers is None else workers
     if workers == 0 or len(jobs) == 1:
         rows = []
         for i, j in enumerate(jobs):

@@ -133,7 +133,9 @@ def _figures_job(folder: Path, manifest: dict, tables: dict) -> tuple[list[str],
 def _draw_studies(views: list[tuple[Path, dict, dict]], workers: int | None, log) -> list[list[str]]:
     """The figures of every study, drawn side by side in ``workers`` processes (default: all cores)
     where there are several studies; each study's files, relative to its folder."""
-    workers = (os.cpu_count() or 1) if workers is None else workers
+    from ..executors import default_workers
+
+    workers = default_workers() if workers is None else workers
     if workers <= 1 or len(views) <= 1:
         return [figures_of(folder, m, t, log) for folder, m, t in views]
     from concurrent.futures import ProcessPoolExecutor
