@@ -9,16 +9,17 @@ bounds, pose optimisation, studies and figures.
 
 from importlib import import_module
 
-__version__ = "0.1.0"
+from balance_opt.version import __version__
 
 # Names exported lazily (PEP 562), so that `balance-opt --help` does not import CasADi.
 _EXPORTS = {
-    "Link": "model", "LinearConstraint": "model", "Robot": "model", "RobotError": "model",
-    "Model": "dynamics", "LQR": "control", "ControlError": "control",
-    "Settings": "simulate", "Criteria": "simulate", "Simulator": "simulate",
-    "perturbation_bounds": "bounds", "Bounds": "bounds", "optimise_pose": "poses",
-    "Strategy": "strategies", "Situation": "strategies", "Adaptation": "strategies",
-    "MinimumNormProjection": "strategies",
+    "Link": "robot.model", "LinearConstraint": "robot.model", "Robot": "robot.model", "RobotError": "robot.model",
+    "Model": "dynamics.model", "LQR": "dynamics.lqr", "ControlError": "dynamics.lqr",
+    "Settings": "options", "Criteria": "options", "Push": "options", "LQRDesign": "options",
+    "Simulator": "sim.simulator",
+    "perturbation_bounds": "bounds.search", "Bounds": "bounds.search", "optimise_pose": "poses.optimise",
+    "Strategy": "sim.strategies", "Situation": "sim.strategies", "Adaptation": "sim.strategies",
+    "MinimumNormProjection": "sim.strategies",
 }
 
 __all__ = [*_EXPORTS, "__version__"]

@@ -10,7 +10,7 @@ the YAML key, the CLI flag (``--field-name``) and the Python keyword. A field's
 
 A bad value raises a :class:`pydantic.ValidationError` (a :class:`ValueError`) whose
 message names the field and what to change; :func:`build` turns it into an
-:class:`~balance_opt.exceptions.OptionError` of one line.
+:class:`~balance_opt.errors.OptionError` of one line.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pydantic import BeforeValidator, ConfigDict, Field, StrictBool, ValidationE
 from pydantic.dataclasses import dataclass
 from pydantic.fields import FieldInfo
 
-from .exceptions import OptionError
+from balance_opt.errors import OptionError
 
 __all__ = ["Settings", "Criteria", "Push", "LQRDesign", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields",
            "number_fields", "describe_error", "push_and_lqr_of"]
@@ -52,7 +52,7 @@ def _positive(v: Any) -> float:
 
 def _strategy_names(v: Any) -> tuple[str, ...]:
     """Registered strategy names (or ``file.py:Name`` references), each as its registered name."""
-    from . import strategies
+    from balance_opt.sim import strategies
 
     if isinstance(v, str) or not isinstance(v, (list, tuple)):
         raise ValueError(f"must be a list of strategy names, e.g. [lqr], got {v!r}")
@@ -148,7 +148,7 @@ class Settings:
 
 @dataclass(frozen=True, config=_CONFIG)
 class Criteria:
-    """What counts as surviving a push (see :mod:`balance_opt.simulate`); angles [rad], rates [rad/s],
+    """What counts as surviving a push (see :mod:`balance_opt.sim.simulator`); angles [rad], rates [rad/s],
     times [s], lengths [m]."""
 
     cop_in_rot: Annotated[tuple[str, ...], BeforeValidator(_strategy_names)] = Field(
@@ -242,7 +242,7 @@ class LQRDesign:
     """The default law's LQR weights: ``Q`` on x = (q, dq) (2n) and ``R`` on the torques (n), each a
     diagonal or a full matrix (none: the paper's ``Q = diag(1 I, 0 I)``, ``R = 0.1 I``), weighing
     ``coordinates``: the relative joint angles of Eq. (1) or the absolute link angles (see
-    :class:`balance_opt.control.LQR`)."""
+    :class:`balance_opt.dynamics.lqr.LQR`)."""
 
     Q: Weights = Field(None, description="state weights on (q, dq): a diagonal of 2n values or a 2n x 2n matrix "
                                          "[-] (none: diag(1 I, 0 I))")

@@ -1,8 +1,8 @@
 """A plain numpy + scipy closed loop, independent of the CasADi rollout.
 
-The tests of :mod:`balance_opt.simulate` compare the compiled rollout against this.
-Nothing here imports CasADi, ``balance_opt.dynamics``, ``balance_opt.strategies``,
-``balance_opt.rollout`` or ``balance_opt.reference``: the physics comes from the
+The tests of :mod:`balance_opt.sim.simulator` compare the compiled rollout against this.
+Nothing here imports CasADi, ``balance_opt.dynamics.model``, ``balance_opt.sim.strategies``,
+``balance_opt.sim.rollout`` or ``balance_opt.analysis.numpy_reference``: the physics comes from the
 recursive Newton-Euler of ``tests/newton_euler.py`` and only the robot description
 (and, if the caller wants, the LQR gain K) is read from ``balance_opt``.
 

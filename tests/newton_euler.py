@@ -1,8 +1,8 @@
 """Plain-numpy reference for the planar n-link chain: recursive Newton-Euler.
 
-An independent route to the physics of ``balance_opt.dynamics`` (which uses
+An independent route to the physics of ``balance_opt.dynamics.model`` (which uses
 CasADi and the Lagrangian). Nothing here imports CasADi or
-``balance_opt.dynamics``; only the robot *description* is read.
+``balance_opt.dynamics.model``; only the robot *description* is read.
 
 Conventions (DESIGN.md):
 
@@ -190,7 +190,7 @@ def forward_dynamics(chain: Chain, q, dq, tau) -> np.ndarray:
 def random_robot(rng: np.random.Generator, n: int, signs=None, perp: bool = False):
     """A random, well-conditioned n-link robot with random joint signs (``perp``: with
     random perpendicular CoM offsets too, drawn after everything else)."""
-    from balance_opt.model import Link, Robot
+    from balance_opt.robot.model import Link, Robot
 
     links = []
     for i in range(n):

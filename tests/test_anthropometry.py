@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from balance_opt import Model, Robot
-from balance_opt.anthropometry import DE_LEVA_1996
+from balance_opt.robot.human import DE_LEVA_1996
 
 CASES = [(n, sex) for n in (2, 3, 4) for sex in ("male", "female")]
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from balance_opt import Model, Robot
-from balance_opt.blas import openblas_libraries, single_threaded
-from balance_opt.control import LQR
+from balance_opt._util.blas import openblas_libraries, single_threaded
+from balance_opt.dynamics.lqr import LQR
 
 
 def test_inside_the_block_every_openblas_runs_one_thread_and_the_count_is_restored():

@@ -9,9 +9,12 @@ import json
 import numpy as np
 import pytest
 
-from balance_opt.bounds import REASONS, bounds_of, perturbation_bounds
-from balance_opt.simulate import Settings, Simulator, simulate
-from balance_opt.study import load_config, read_csv, run_config
+from balance_opt.bounds.search import REASONS, bounds_of, perturbation_bounds
+from balance_opt.options import Settings
+from balance_opt.sim.simulator import Simulator, simulate
+from balance_opt.study.load import load_config
+from balance_opt.study.tables import read_csv
+from balance_opt.study.run import run_config
 from test_cli_sim import balance_opt
 
 TOL = 0.01

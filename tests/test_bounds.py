@@ -1,4 +1,4 @@
-"""Perturbation bounds (balance_opt.bounds): ATR/UTR against LQR, a one-link bound worked
+"""Perturbation bounds (balance_opt.bounds.search): ATR/UTR against LQR, a one-link bound worked
 by hand, the bisection's bracket, the monotonicity check and the p_max cap."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from scipy.optimize import brentq
 
 import newton_euler as ne
 from balance_opt import Link, Model, Robot
-from balance_opt.bounds import Bounds, bounds_of, perturbation_bounds
-from balance_opt.simulate import Simulator
+from balance_opt.bounds.search import Bounds, bounds_of, perturbation_bounds
+from balance_opt.sim.simulator import Simulator
 
 TOL = 0.01  # [kg m/s]
 ATLAS = Model(Robot.atlas())

@@ -13,10 +13,11 @@ import pytest
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.bounds import bounds_of, coarse_settings
-from balance_opt.poses import feasible_poses
-from balance_opt.simulate import Criteria, Settings, Simulator
-from balance_opt.strategies import Adaptation, Strategy, builtin_names
+from balance_opt.bounds.search import bounds_of, coarse_settings
+from balance_opt.poses.optimise import feasible_poses
+from balance_opt.options import Criteria, Settings
+from balance_opt.sim.simulator import Simulator
+from balance_opt.sim.strategies import Adaptation, Strategy, builtin_names
 
 TOL = 0.01  # [kg m/s]
 ATLAS = Model(Robot.atlas())
@@ -215,7 +216,7 @@ def test_probes_at_the_reference_step_report_their_failures():
     0.5 and 0.75 of each bound fail, the one at 0.25 survives)."""
     from types import SimpleNamespace
 
-    from balance_opt.bounds_fast import _probe
+    from balance_opt.bounds.fast import _probe
 
     class Oracle:
         def survives(self, pushes):

@@ -16,8 +16,9 @@ import pytest
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.poses import optimise_pose, reachable_heights
-from balance_opt.simulate import Settings, Simulator
+from balance_opt.poses.optimise import optimise_pose, reachable_heights
+from balance_opt.options import Settings
+from balance_opt.sim.simulator import Simulator
 
 
 def _command() -> list[str]:
@@ -27,7 +28,7 @@ def _command() -> list[str]:
     found = shutil.which("balance-opt")
     if found:
         return [found]
-    return [sys.executable, "-c", "from balance_opt.cli import main; import sys; sys.exit(main())"]
+    return [sys.executable, "-c", "from balance_opt.cli.main import main; import sys; sys.exit(main())"]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

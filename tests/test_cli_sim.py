@@ -19,7 +19,7 @@ def balance_opt(*args: str, timeout: float = 120) -> subprocess.CompletedProcess
     beside = Path(sys.executable).parent / "balance-opt"
     exe = str(beside) if beside.exists() else shutil.which("balance-opt")
     if exe is None:
-        cmd = [sys.executable, "-c", "from balance_opt.cli import main; import sys; sys.exit(main())"]
+        cmd = [sys.executable, "-c", "from balance_opt.cli.main import main; import sys; sys.exit(main())"]
     else:
         cmd = [exe]
     return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=timeout)

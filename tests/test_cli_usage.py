@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 from balance_opt import Model, Robot
-from balance_opt.cli import join_negative_values
-from balance_opt.study import ConfigError, load_config
+from balance_opt.cli.flags import join_negative_values
+from balance_opt.errors import ConfigError
+from balance_opt.study.load import load_config
 from test_cli_sim import POSE, balance_opt
 
 
@@ -106,7 +107,7 @@ def test_the_cli_and_a_study_refuse_the_same_window_and_warn_about_the_same_dt(t
 
 def test_help_imports_neither_casadi_nor_scipy_nor_matplotlib():
     """--help builds the whole parser (every subcommand, the study schema included) and nothing numerical."""
-    code = ("import sys, contextlib, io\nfrom balance_opt.cli import main\n"
+    code = ("import sys, contextlib, io\nfrom balance_opt.cli.main import main\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
             "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
             "print(sorted(m for m in ('casadi', 'scipy', 'matplotlib', 'control') if m in sys.modules))")

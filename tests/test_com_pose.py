@@ -1,4 +1,4 @@
-"""The least-effort pose at a CoM point (balance_opt.com_pose) against statics: its CoM (plain-numpy
+"""The least-effort pose at a CoM point (balance_opt.poses.effort_at) against statics: its CoM (plain-numpy
 Newton-Euler kinematics) is where asked, and no feasible pose with the CoM there found by a brute-force
 scan of the one-dimensional set of such poses has less effort (|Phi|^2 from Newton-Euler's gravity terms)."""
 
@@ -10,8 +10,8 @@ from scipy.optimize import fsolve
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.com_pose import least_effort_pose_at
-from balance_opt.poses import PoseError, optimise_pose
+from balance_opt.poses.effort_at import least_effort_pose_at
+from balance_opt.poses.optimise import PoseError, optimise_pose
 
 ATLAS = Robot.atlas()
 

@@ -12,7 +12,7 @@ from scipy.linalg import solve_continuous_are
 
 import newton_euler as ne
 from balance_opt import LQR, ControlError, Link, Model, Robot
-from balance_opt.control import linearise
+from balance_opt.dynamics.lqr import linearise
 
 ATLAS_POSES = [
     (0.05, 0.10, 0.05),  # nearly upright
@@ -248,7 +248,7 @@ def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles(atlas, 
     import control as ct
     import scipy.linalg
 
-    from balance_opt.control import LQR, link_angle_map, linearise
+    from balance_opt.dynamics.lqr import LQR, link_angle_map, linearise
 
     model, q = atlas, q_sse
     Q = np.diag([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
@@ -268,7 +268,7 @@ def test_lqr_weights_on_link_angles_equal_an_lqr_designed_in_link_angles(atlas, 
 # ------------------------------------------------------------- LQR design options
 def test_lqr_design_defaults_are_the_papers_weights(atlas, q_sse):
     from balance_opt.options import LQRDesign
-    from balance_opt.simulate import Simulator
+    from balance_opt.sim.simulator import Simulator
 
     sim = Simulator(atlas, q_sse, "lqr", lqr=LQRDesign())
     np.testing.assert_array_equal(sim.controller.K, LQR(atlas, q_sse).K)
@@ -276,9 +276,9 @@ def test_lqr_design_defaults_are_the_papers_weights(atlas, q_sse):
 
 @pytest.mark.parametrize("coordinates", ["relative", "absolute"])
 def test_lqr_design_weights_reach_the_gain_and_solve_the_riccati_equation(atlas, q_sse, coordinates):
-    from balance_opt.control import link_angle_map
+    from balance_opt.dynamics.lqr import link_angle_map
     from balance_opt.options import LQRDesign
-    from balance_opt.simulate import Simulator
+    from balance_opt.sim.simulator import Simulator
 
     design = LQRDesign(Q=[2.0, 1.0, 3.0, 0.1, 0.2, 0.1], R=[[0.5, 0.1, 0.0], [0.1, 0.4, 0.0], [0.0, 0.0, 0.3]],
                        coordinates=coordinates)
@@ -298,9 +298,9 @@ def test_lqr_design_weights_reach_the_gain_and_solve_the_riccati_equation(atlas,
 
 
 def test_lqr_design_from_the_command_line_and_bad_weights():
-    from balance_opt.cli import build_parser
-    from balance_opt.cli_options import option_set_from_args
-    from balance_opt.exceptions import OptionError, UsageError
+    from balance_opt.cli.main import build_parser
+    from balance_opt.cli.flags import option_set_from_args
+    from balance_opt.errors import OptionError, UsageError
     from balance_opt.options import LQRDesign, build
 
     args = build_parser().parse_args(["bounds", "--lqr-Q", "1,1,1,0,0,0", "--lqr-R", "1,0,0;0,2,0;0,0,3",

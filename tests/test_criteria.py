@@ -1,6 +1,6 @@
 """The failure criteria of the compiled rollout step, pinned on hand-made states, both sides of each.
 
-One RK4 step of :func:`balance_opt.rollout.rollout_function` (``steps=1``, with its per-step
+One RK4 step of :func:`balance_opt.sim.rollout.rollout_function` (``steps=1``, with its per-step
 diagnostics) is evaluated from a state at the start time ``t_k = k dt``. A failure that fires
 in that step records exactly ``t_k`` (the step's start); one that does not leaves ``NEVER``.
 The states are placed just on either side of each threshold with the independent plain-numpy
@@ -24,8 +24,9 @@ import pytest
 from scipy.optimize import brentq
 
 import newton_euler as ne
-from balance_opt import LQR, Link, Model, Robot, strategies
-from balance_opt.rollout import DIAGNOSTICS, NEVER, SUMMARY, pack_theta, rollout_function
+from balance_opt import LQR, Link, Model, Robot
+from balance_opt.sim import strategies
+from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, SUMMARY, pack_theta, rollout_function
 
 DT = 1e-3
 K_STEP = 7  # the hand-made states are at t = 7 dt

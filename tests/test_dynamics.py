@@ -1,4 +1,4 @@
-"""The symbolic model (balance_opt.dynamics) against independent routes:
+"""The symbolic model (balance_opt.dynamics.model) against independent routes:
 a plain-numpy recursive Newton-Euler, energy conservation, statics, and
 one-link formulas worked by hand."""
 

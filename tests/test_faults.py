@@ -94,10 +94,11 @@ def test_the_command_line_refuses_hopeless_numbers_and_paths_up_front(args, word
 
 
 def test_the_api_refuses_non_finite_settings_criteria_pushes_and_bound_inputs(q_sse):
-    from balance_opt.bounds import perturbation_bounds
-    from balance_opt.dynamics import Model
-    from balance_opt.model import Robot
-    from balance_opt.simulate import Criteria, Settings, simulate
+    from balance_opt.bounds.search import perturbation_bounds
+    from balance_opt.dynamics.model import Model
+    from balance_opt.robot.model import Robot
+    from balance_opt.options import Criteria, Settings
+    from balance_opt.sim.simulator import simulate
 
     for kw in ({"dt": math.inf}, {"horizon": math.nan}, {"control_period": math.inf}, {"horizon": 1e6}):
         with pytest.raises(ValueError, match=next(iter(kw))):
@@ -142,8 +143,8 @@ optimiser: {starts: 1}
 def _run_study(cfg: Path, out: Path, *extra: str, patch: str = "", timeout: float = 300):
     """``balance-opt study`` through its entry point, optionally with task functions patched first
     (possible with --workers 0, where the tasks run in that process)."""
-    code = ("import sys\nimport balance_opt.runner as runner\n" + patch +
-            "\nfrom balance_opt.cli import main\nsys.exit(main(sys.argv[1:]))\n")
+    code = ("import sys\nimport balance_opt.batch.runner as runner\n" + patch +
+            "\nfrom balance_opt.cli.main import main\nsys.exit(main(sys.argv[1:]))\n")
     return subprocess.run([sys.executable, "-c", code, "study", str(cfg), "--out", str(out), "--no-figures",
                            "--no-progress", *extra], capture_output=True, text=True, timeout=timeout)
 
@@ -167,7 +168,8 @@ def _copy(finished, tmp_path) -> tuple[Path, Path]:
 
 def test_every_requested_height_and_push_is_planned():
     """Heights 4e-5 m apart, 10,000 heights and pushes equal to 6 digits are all distinct tasks."""
-    from balance_opt.study import load_config, plan
+    from balance_opt.study.load import load_config
+    from balance_opt.study.planning import plan
 
     def planned(extra: str, heights: str):
         path = Path(os.environ.get("TMPDIR", "/tmp")) / f"plan_{os.getpid()}.yaml"
@@ -192,7 +194,7 @@ def test_every_requested_height_and_push_is_planned():
 
 
 FAIL_BOUND = """
-from balance_opt.tasks import BoundTask
+from balance_opt.batch.tasks import BoundTask
 def broken(task):
     raise RuntimeError("IPOPT said no")
 BoundTask.run = broken
@@ -257,7 +259,7 @@ def _records(out: Path, kind: str) -> list[Path]:
 def test_a_damaged_store_record_is_reported_and_computed_again(finished, tmp_path, damage):
     """A record edited with its key intact (p_plus = 999), an ok record without its result or with a
     field missing, a torn file: each is named on stderr, computed again, and the tables hold the truth."""
-    from balance_opt.study import read_csv
+    from balance_opt.study.tables import read_csv
 
     _, out = _copy(finished, tmp_path)
     cfg = tmp_path / "ok.yaml"
@@ -386,7 +388,7 @@ os.fsync = _fsync
 
 @pytest.mark.slow
 def test_a_full_disk_stops_the_study_cleanly_and_it_resumes_to_the_same_tables(finished, tmp_path):
-    from balance_opt.study import read_csv
+    from balance_opt.study.tables import read_csv
 
     _, ref = finished
     cfg = tmp_path / "ok.yaml"

@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from balance_opt import figures, plots
-from balance_opt.comparison import comparison_rows, headline_numbers, write_comparison
+from balance_opt.report import figures, plots
+from balance_opt.report.comparison import comparison_rows, headline_numbers, write_comparison
 
 HEIGHTS = (0.66, 0.76, 0.86)
 LQR = {"effort": (25.0, -12.0), "robust-lqr": (20.0, -20.0), "robust-atr": (22.0, -21.0), "robust-utr": (18.0, -19.0)}

@@ -28,7 +28,7 @@ names = [m.name for m in pkgutil.iter_modules(balance_opt.__path__) if m.name !=
 for name in names:
     importlib.import_module(f"balance_opt.{name}")
 after_import = raw()
-from balance_opt.plots import plot_trajectory
+from balance_opt.report.plots import plot_trajectory
 t = np.linspace(0.0, 1.0, 11)
 tr = SimpleNamespace(t=t, tau=np.c_[np.sin(t), np.cos(t)], cop=0.01 * t, com=np.c_[0.02 * t, 0.8 + 0 * t],
                      strategy="atr", outcome=SimpleNamespace(survived=True, reason="survived", t_fail=None))

@@ -10,7 +10,7 @@ import matplotlib
 import numpy as np
 import pytest
 
-from balance_opt import figures, plots
+from balance_opt.report import figures, plots
 from test_figures import HEIGHTS, MANIFEST, tables  # noqa: F401  (the fixture)
 
 

@@ -7,7 +7,7 @@ import signal
 
 import pytest
 
-from balance_opt.interrupts import Remembered
+from balance_opt._util.interrupts import Remembered
 
 
 def _swallowed_interrupt():

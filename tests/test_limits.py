@@ -25,13 +25,15 @@ import numpy as np
 import pytest
 
 import newton_euler as ne
-from balance_opt import LQR, Model, Robot, strategies
-from balance_opt.bounds import REASONS, bounds_of
-from balance_opt.exceptions import ConfigError
+from balance_opt import LQR, Model, Robot
+from balance_opt.sim import strategies
+from balance_opt.bounds.search import REASONS, bounds_of
+from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Settings, build
-from balance_opt.exceptions import OptionError
-from balance_opt.rollout import DIAGNOSTICS, NEVER, Physics, pack_theta, rollout_function
-from balance_opt.simulate import Simulator
+from balance_opt.errors import OptionError
+from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, pack_theta, rollout_function
+from balance_opt.sim.plant import Physics
+from balance_opt.sim.simulator import Simulator
 
 DT = 1e-3
 K_STEP = 7
@@ -316,7 +318,7 @@ def test_with_every_limit_off_outcomes_equal_those_before_the_limits():
 
 
 def test_with_every_limit_off_locked_and_point_push_outcomes_equal_those_before_the_limits():
-    from balance_opt.perturbations import PointPushSimulator
+    from balance_opt.sim.perturbations import PointPushSimulator
 
     ref = _reference()
     model = Model(ATLAS)

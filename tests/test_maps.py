@@ -19,9 +19,11 @@ import numpy as np
 import pytest
 
 from balance_opt import Model
-from balance_opt.maps import REASONS, MapError, basin_slice, survival_map
-from balance_opt.perturbations import PointPushSimulator, PushPointError, point_impulse, push_point
-from balance_opt.simulate import Criteria, Settings, Simulator
+from balance_opt.analysis.maps import REASONS, MapError, basin_slice, survival_map
+from balance_opt.sim.perturbations import PointPushSimulator, point_impulse
+from balance_opt.sim.pushes import PushPointError, push_point
+from balance_opt.options import Criteria, Settings
+from balance_opt.sim.simulator import Simulator
 
 def _point_x(model: Model, q, k: int, d: float) -> float:
     joints = model.joint_positions(q)
@@ -52,7 +54,7 @@ def test_points_off_the_chain_are_refused(atlas, q_sse):
 
 
 def test_a_point_push_simulator_survives_small_pushes_and_its_bounds_shrink_with_height(atlas, q_sse):
-    from balance_opt.bounds import bounds_of
+    from balance_opt.bounds.search import bounds_of
 
     low = PointPushSimulator(atlas, q_sse, "atr", height=0.4)
     high = PointPushSimulator(atlas, q_sse, "atr", height=1.1)
@@ -156,7 +158,8 @@ def test_cli_animate_takes_the_perturbation(tmp_path, q_sse):
     """A pulse animated from the CLI is the pulse the simulator runs (its outcome in the JSON)."""
     from balance_opt import Model, Robot
     from balance_opt.options import Push
-    from balance_opt.simulate import Settings, Simulator
+    from balance_opt.options import Settings
+    from balance_opt.sim.simulator import Simulator
 
     r = _cli("animate", "--pose", ",".join(map(str, q_sse)), "--push", "30", "--strategy", "atr", "--horizon", "1",
              "--fps", "5", "--push-kind", "pulse", "--push-duration", "0.1", "--out", str(tmp_path / "a.gif"),
@@ -173,7 +176,7 @@ def test_cli_animate_takes_the_perturbation(tmp_path, q_sse):
 def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch, q_sse):
     import shutil
 
-    from balance_opt.animate import AnimationError, animate
+    from balance_opt.report.animate import AnimationError, animate
 
     monkeypatch.setattr(shutil, "which", lambda name: None)
     tr = Simulator(atlas, q_sse, "lqr", Settings(horizon=0.2)).trajectory(1.0)
@@ -185,7 +188,9 @@ def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch, q_sse)
 def test_a_study_with_maps_and_animations_runs_resumes_and_draws(tmp_path, atlas):
     from PIL import Image
 
-    from balance_opt.study import load_config, read_study, run_config
+    from balance_opt.study.load import load_config
+    from balance_opt.study.tables import read_study
+    from balance_opt.study.run import run_config
 
     cfg = tmp_path / "s.yaml"
     cfg.write_text(
@@ -220,7 +225,8 @@ def _pose_of(tables) -> np.ndarray:
 
 
 def test_study_maps_refuse_bad_axes_and_unknown_poses(tmp_path):
-    from balance_opt.study import ConfigError, load_config
+    from balance_opt.errors import ConfigError
+    from balance_opt.study.load import load_config
 
     cfg = tmp_path / "s.yaml"
     cfg.write_text("study: s\nheights: [0.76]\nmaps:\n  - {name: m, axis: colour, values: [1], pushes: [1, 2]}\n")
@@ -235,8 +241,8 @@ def test_a_map_row_and_a_basin_take_the_lqr_weights_and_the_push(atlas, q_sse):
     """map_row and basin_slice simulate under the given LQR design and push: a row's outcomes and bounds
     are those of a Simulator built with them (and differ from the paper's weights'), and a basin's push
     line is the states right after that push."""
-    from balance_opt.bounds import bounds_of
-    from balance_opt.maps import map_row
+    from balance_opt.bounds.search import bounds_of
+    from balance_opt.analysis.maps import map_row
     from balance_opt.options import LQRDesign, Push
 
     short, lqr = Settings(horizon=1.5), LQRDesign(coordinates="absolute")

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from balance_opt import LQR, Model, Robot
-from balance_opt.cli import build_parser
-from balance_opt.cli_options import OPTION_SETS, flag, options_from_args
-from balance_opt.exceptions import BalanceOptError, ConfigError, ModelError, SolverError, UsageError
+from balance_opt.cli.main import build_parser
+from balance_opt.cli.flags import OPTION_SETS, flag, options_from_args
+from balance_opt.errors import BalanceOptError, ConfigError, ModelError, SolverError, UsageError
 from balance_opt.options import Criteria, Settings, option_fields
-from balance_opt.rollout import SUMMARY, Fields, Layout, pack_theta, theta_fields, unpack_theta
-from balance_opt.study import StudyConfig
+from balance_opt.sim.rollout import SUMMARY, Fields, Layout, pack_theta, theta_fields, unpack_theta
+from balance_opt.study.schema import StudyConfig
 
 COMMANDS_WITH_OPTIONS = ("simulate", "bounds", "pose", "map", "basin", "animate")
 
@@ -138,14 +138,14 @@ def test_augmented_state_layout_is_declared_once():
 
 # ------------------------------------------------------------------ errors
 def test_deliberate_errors_are_balance_opt_errors_and_value_errors():
-    from balance_opt.control import ControlError
-    from balance_opt.feasibility import InfeasibleSetpoint
-    from balance_opt.maps import MapError
-    from balance_opt.model import RobotError
-    from balance_opt.perturbations import PushPointError
-    from balance_opt.poses import PoseError
-    from balance_opt.strategies import StrategyError
-    from balance_opt.study import ConfigError as StudyConfigError
+    from balance_opt.dynamics.lqr import ControlError
+    from balance_opt.sim.feasibility import InfeasibleSetpoint
+    from balance_opt.analysis.maps import MapError
+    from balance_opt.robot.model import RobotError
+    from balance_opt.sim.pushes import PushPointError
+    from balance_opt.poses.optimise import PoseError
+    from balance_opt.sim.strategies import StrategyError
+    from balance_opt.errors import ConfigError as StudyConfigError
 
     assert StudyConfigError is ConfigError
     for cls, base in ((RobotError, ModelError), (InfeasibleSetpoint, ModelError), (PushPointError, ModelError),
@@ -158,7 +158,7 @@ def test_deliberate_errors_are_balance_opt_errors_and_value_errors():
 
 def test_the_cli_shows_a_traceback_for_an_error_that_is_not_deliberate(monkeypatch):
     """A numpy shape error inside a command is a bug: it must not become a one-line 'error:'."""
-    from balance_opt import cli
+    from balance_opt.cli import main as cli
 
     def broken(args):
         raise ValueError("operands could not be broadcast together")

@@ -1,4 +1,4 @@
-"""Perturbations beyond an impulse at the CoM (balance_opt.options.Push, balance_opt.pushes, the
+"""Perturbations beyond an impulse at the CoM (balance_opt.options.Push, balance_opt.sim.pushes, the
 rollout's force pulse): impulses at a point and in a direction against the impulse-momentum balance
 of the plain-numpy Newton-Euler chain; the pulse's step against an RK4 step of Newton-Euler with the
 external generalised force J^T F and the ground reaction from the momentum balance; the pulse's
@@ -12,15 +12,18 @@ import numpy as np
 import pytest
 
 import newton_euler as ne
-from balance_opt import LQR, Model, Robot, strategies
-from balance_opt.bounds import bounds_of
-from balance_opt.exceptions import ConfigError
+from balance_opt import LQR, Model, Robot
+from balance_opt.sim import strategies
+from balance_opt.bounds.search import bounds_of
+from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Push, Settings, build
-from balance_opt.exceptions import OptionError
-from balance_opt.perturbations import PointPushSimulator, PushPointError
-from balance_opt.pushes import unit_impulse
-from balance_opt.rollout import DIAGNOSTICS, Physics, pack_theta, rollout_function
-from balance_opt.simulate import Simulator
+from balance_opt.errors import OptionError
+from balance_opt.sim.perturbations import PointPushSimulator
+from balance_opt.sim.pushes import PushPointError
+from balance_opt.sim.pushes import unit_impulse
+from balance_opt.sim.rollout import DIAGNOSTICS, pack_theta, rollout_function
+from balance_opt.sim.plant import Physics
+from balance_opt.sim.simulator import Simulator
 
 ATLAS = Robot.atlas()
 Q_SSE = np.array([0.3546, 1.2473, 1.6096])
@@ -55,7 +58,7 @@ def test_impulse_at_a_point_satisfies_the_impulse_momentum_balance(push, record_
     if push.at_com:
         J = ne.com_jacobian(chain, Q_SSE)
     else:
-        from balance_opt.pushes import point_of
+        from balance_opt.sim.pushes import point_of
 
         J = _ne_jacobian(chain, Q_SSE, *point_of(model, Q_SSE, push))
     lhs = ne.mass_matrix(chain, Q_SSE) @ dq
@@ -69,7 +72,7 @@ def test_the_default_push_is_the_papers_and_a_height_push_is_a_point_push():
     sim = Simulator(model, Q_SSE, "atr", Settings(horizon=1.0), push=Push(height=1.1))
     old = PointPushSimulator(model, Q_SSE, "atr", Settings(horizon=1.0), height=1.1)
     assert sim.outcomes([20.0, -15.0]) == old.outcomes([20.0, -15.0])
-    from balance_opt.pushes import push_point
+    from balance_opt.sim.pushes import push_point
 
     k, d = push_point(model, Q_SSE, 1.1)
     by_link = Simulator(model, Q_SSE, "atr", Settings(horizon=1.0), push=Push(link=k + 1, offset=d))
@@ -220,7 +223,7 @@ def test_bad_perturbations_are_clear_errors():
 def test_cli_bounds_of_a_pulse_state_their_units(capsys):
     import json
 
-    from balance_opt import cli
+    from balance_opt.cli import main as cli
 
     argv = ["bounds", "--pose", "0.3546,1.2473,1.6096", "--strategy", "lqr", "--tol", "0.5", "--horizon", "1",
             "--push-kind", "pulse", "--push-duration", "0.05", "--push-height", "1.2", "--json"]
@@ -240,7 +243,7 @@ def test_cli_bounds_of_a_pulse_state_their_units(capsys):
 
 
 def test_simulate_takes_a_perturbation():
-    from balance_opt.simulate import simulate
+    from balance_opt.sim.simulator import simulate
 
     model = Model(ATLAS)
     push = Push(kind="pulse", duration=0.1, link=3, offset=0.6, direction=0.2)

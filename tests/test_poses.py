@@ -1,4 +1,4 @@
-"""Pose optimisation (balance_opt.poses, the paper's Section IV-A) against independent routes:
+"""Pose optimisation (balance_opt.poses.optimise, the paper's Section IV-A) against independent routes:
 the KKT conditions of Eq. (15) computed here from a plain-numpy Newton-Euler chain, a scipy
 SLSQP multistart, poses worked by hand for one- and two-link robots, a dense scan of the
 feasible curve of a two-link robot, and a dense sample of feasible poses for the robust
@@ -15,8 +15,8 @@ from scipy.optimize import minimize
 
 import newton_euler as ne
 from balance_opt import LinearConstraint, Link, Model, Robot, RobotError
-from balance_opt.bounds import perturbation_bounds
-from balance_opt.poses import PoseError, feasible_poses, optimise_pose, reachable_heights
+from balance_opt.bounds.search import perturbation_bounds
+from balance_opt.poses.optimise import PoseError, feasible_poses, optimise_pose, reachable_heights
 
 ATLAS = Robot.atlas()
 ATLAS_HEIGHTS = (0.56, 0.66, 0.76, 0.86, 0.96)
@@ -581,7 +581,7 @@ def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas
     """The certificate: every pose of the dense scan (interior and joint-limit faces) was
     evaluated with the same bounds, and the returned pose scores at least as well as the
     best of them (2 s horizon, short IPOPT)."""
-    from balance_opt.simulate import Settings
+    from balance_opt.options import Settings
 
     res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=4, refine=1, scan=24, settings=Settings(horizon=2.0),
                         max_iter=5)

@@ -11,8 +11,8 @@ from scipy.optimize import minimize
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.poses import _problem
-from balance_opt.posesearch import CONVERGED, manifold_scan, project, tangent_basis, trust_region_search
+from balance_opt.poses.optimise import _problem
+from balance_opt.poses.manifold import CONVERGED, manifold_scan, project, tangent_basis, trust_region_search
 
 ATLAS = Model(Robot.atlas())
 PB = _problem(ATLAS)

@@ -11,7 +11,7 @@ import pytest
 
 import newton_euler as ne
 from balance_opt import Link, Model, Robot
-from balance_opt.poses import optimise_pose
+from balance_opt.poses.optimise import optimise_pose
 from test_poses import ATLAS, FEAS_TOL, ONE, SLACK, lqr_bounds, smaller, violation
 
 
@@ -85,8 +85,8 @@ def test_a_one_link_robust_pose_is_the_one_pose_at_its_height():
 def test_the_status_is_converged_where_a_converged_search_ended_at_the_returned_pose():
     """Searches from several starts often end at one optimum, some at their iteration limit: the pose
     counts as converged where a converged search ended within the given distance of it, and only there."""
-    from balance_opt.posesearch import CONVERGED, ITERATION_LIMIT, SearchEnd
-    from balance_opt.robustpose import _status
+    from balance_opt.poses.manifold import CONVERGED, ITERATION_LIMIT, SearchEnd
+    from balance_opt.poses.robust import _status
 
     q = np.array([0.79, 1.70, 1.13])
     limit = SearchEnd(q + 1e-4, 20.0, ITERATION_LIMIT, 25, 57, 5e-3)
@@ -106,7 +106,7 @@ def test_an_optimum_on_a_joint_limit_face_is_found_from_a_face_start():
     fresh bisection at the reference step."""
     from pathlib import Path
 
-    from balance_opt.bounds import perturbation_bounds
+    from balance_opt.bounds.search import perturbation_bounds
 
     talos = Model(Robot.load(Path(__file__).parents[1] / "balance_opt" / "robots" / "talos.yaml"))
     res = optimise_pose(talos, 0.716, "robust", "mnp")
@@ -121,9 +121,9 @@ def test_an_optimum_on_a_joint_limit_face_is_found_from_a_face_start():
 def test_a_robust_pose_optimises_the_bounds_of_the_given_lqr_weights():
     """optimise_pose(lqr=...) searches with that design: the returned bounds are those of a fresh
     bisection at the pose with it, and not those of the paper's weights there."""
-    from balance_opt.bounds import perturbation_bounds
+    from balance_opt.bounds.search import perturbation_bounds
     from balance_opt.options import LQRDesign
-    from balance_opt.simulate import Settings
+    from balance_opt.options import Settings
 
     short, lqr, atlas = Settings(horizon=2.0), LQRDesign(coordinates="absolute"), Model(ATLAS)
     res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=4, refine=1, max_iter=5, settings=short, lqr=lqr)
@@ -134,7 +134,7 @@ def test_a_robust_pose_optimises_the_bounds_of_the_given_lqr_weights():
 
 
 def test_a_study_plans_its_robust_poses_with_its_lqr_weights_and_push(tmp_path):
-    from balance_opt.study import load_config
+    from balance_opt.study.load import load_config
     from balance_opt.study.run import plan_config
 
     cfg = tmp_path / "s.yaml"

@@ -10,8 +10,8 @@ from typing import ClassVar
 
 import pytest
 
-from balance_opt import runner, tasks
-from balance_opt.executors import LocalPool
+from balance_opt.batch import runner, tasks
+from balance_opt._util.executors import LocalPool
 
 
 @dataclass(frozen=True)

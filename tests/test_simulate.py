@@ -1,4 +1,4 @@
-"""Closed-loop push recovery (balance_opt.simulate) against an independent route.
+"""Closed-loop push recovery (balance_opt.sim.simulator) against an independent route.
 
 The oracle is ``tests/closed_loop_reference.py``: the same closed loop (default LQR law,
 the Fig. 3 switching law with ATR or UTR) built from the plain-numpy Newton-Euler of
@@ -21,12 +21,13 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-import balance_opt.compiled
-import balance_opt.rollout
+import balance_opt.dynamics.compiled
+import balance_opt.sim.rollout
 import newton_euler as ne
 from balance_opt import LQR, Link, Model, Robot
-from balance_opt.bounds import bounds_of
-from balance_opt.simulate import Criteria, Settings, Simulator, simulate
+from balance_opt.bounds.search import bounds_of
+from balance_opt.options import Criteria, Settings
+from balance_opt.sim.simulator import Simulator, simulate
 from closed_loop_reference import ReferenceLoop, check_adaptation, ne_cop
 
 DT = 1e-3
@@ -440,8 +441,8 @@ def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
     try:
         with monkeypatch.context() as mp:
             mp.setenv("BALANCE_OPT_COMPILE", "0")
-            assert balance_opt.compiled.compiler() is None
-            balance_opt.rollout.rollout_function.cache_clear()
+            assert balance_opt.dynamics.compiled.compiler() is None
+            balance_opt.sim.rollout.rollout_function.cache_clear()
             for s in ("lqr", "atr", "utr"):
                 interpreted = Simulator(model("atlas"), Q_SSE, s, settings).outcomes(pushes)
                 for a, b in zip(compiled[s], interpreted):
@@ -453,7 +454,7 @@ def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
             assert np.allclose(tr.q, compiled_traj.q, rtol=0, atol=1e-10)
             assert np.array_equal(tr.mode, compiled_traj.mode)
     finally:
-        balance_opt.rollout.rollout_function.cache_clear()  # later tests get compiled functions again
+        balance_opt.sim.rollout.rollout_function.cache_clear()  # later tests get compiled functions again
 
 
 @pytest.mark.parametrize("criteria", [Criteria(), Criteria(success="window"), Criteria(lift_off=False, alpha_range=False)],

@@ -1,4 +1,4 @@
-"""Strategies as plug-ins (balance_opt.strategies) against independent routes.
+"""Strategies as plug-ins (balance_opt.sim.strategies) against independent routes.
 
 Every strategy, built-in or user-defined, goes through the same checks on a compiled
 trajectory, with Newton-Euler (tests/newton_euler.py) as the oracle: while adapting
@@ -26,8 +26,9 @@ from scipy.optimize import minimize
 
 import newton_euler as ne
 from balance_opt import LQR
-from balance_opt import strategies, switching
-from balance_opt.simulate import Criteria, Simulator
+from balance_opt.sim import strategies, switching
+from balance_opt.options import Criteria
+from balance_opt.sim.simulator import Simulator
 from closed_loop_reference import ReferenceLoop, ne_cop
 from test_simulate import CASES, compare, model, reference, trajectory
 
@@ -265,7 +266,7 @@ def test_utr_survives_37_70_at_the_least_effort_pose_at_0_96(atlas):
     """Regression: at the least-effort pose at y_CoM = 0.96 m, f_y,d of the LQR torques passes
     through 0 during a 37.70 kg m/s push; with the CoP beyond the toe edge the UTR law adapts and
     the push is survived (before: bound 37.66)."""
-    from balance_opt.poses import optimise_pose
+    from balance_opt.poses.optimise import optimise_pose
 
     m = atlas
     q = optimise_pose(m, 0.96).q
@@ -302,7 +303,7 @@ def test_bad_user_files_say_what_to_change(tmp_path):
     f = tmp_path / "bad.py"
     f.write_text(textwrap.dedent("""
         import casadi as ca
-        from balance_opt.strategies import Strategy
+        from balance_opt.sim.strategies import Strategy
 
         class Wide(Strategy):
             name = "wide"
@@ -376,7 +377,9 @@ def test_cli_lists_the_strategies():
 
 
 def test_a_study_runs_a_user_strategy_and_tables_name_it(tmp_path, user_file):
-    from balance_opt.study import load_config, read_study, run_config
+    from balance_opt.study.load import load_config
+    from balance_opt.study.tables import read_study
+    from balance_opt.study.run import run_config
 
     (tmp_path / "plugins").mkdir()
     (tmp_path / "plugins" / "mine.py").write_text(user_file.read_text().replace('"ankle_hip"', '"ankle_hip_2"'))
@@ -402,7 +405,8 @@ def test_a_study_runs_a_user_strategy_and_tables_name_it(tmp_path, user_file):
 
 
 def test_a_study_naming_a_missing_user_file_is_refused(tmp_path):
-    from balance_opt.study import ConfigError, load_config
+    from balance_opt.errors import ConfigError
+    from balance_opt.study.load import load_config
 
     cfg = tmp_path / "s.yaml"
     cfg.write_text("study: s\nuser_strategies: [nope.py:X]\nheights: [0.76]\n")

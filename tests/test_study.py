@@ -13,9 +13,13 @@ from pathlib import Path
 
 import pytest
 
-from balance_opt import runner, tasks
-from balance_opt.cli import main
-from balance_opt.study import ConfigError, load_config, plan, read_csv, run_config
+from balance_opt.batch import runner, tasks
+from balance_opt.cli.main import main
+from balance_opt.errors import ConfigError
+from balance_opt.study.load import load_config
+from balance_opt.study.planning import plan
+from balance_opt.study.tables import read_csv
+from balance_opt.study.run import run_config
 
 TINY = """\
 study: tiny
@@ -449,7 +453,7 @@ def test_a_store_of_an_older_record_format_is_named_once_and_not_reused(tmp_path
 
 
 def test_tables_are_read_by_their_declared_column_types_never_guessed(tmp_path):
-    from balance_opt.study.columns import BOUNDS, TASKS
+    from balance_opt.report.columns import BOUNDS, TASKS
 
     header = TASKS.header(3)
     assert header == ["id", "kind", "class", "key", "status", "cached", "seconds", "reason"]

@@ -9,9 +9,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from balance_opt.cli import main
-from balance_opt.model import Robot
-from balance_opt.study import ConfigError, load_config, read_study, run_config
+from balance_opt.cli.main import main
+from balance_opt.robot.model import Robot
+from balance_opt.errors import ConfigError
+from balance_opt.study.load import load_config
+from balance_opt.study.tables import read_study
+from balance_opt.study.run import run_config
 
 BASE = """\
 study: sw
@@ -257,7 +260,7 @@ def test_a_task_that_fails_on_its_input_is_reported_as_needing_the_file_changed(
 
 
 def test_the_sweep_figure_says_what_a_push_is():
-    from balance_opt.sweepplots import bound_label
+    from balance_opt.report.sweepplots import bound_label
 
     assert bound_label({}) == "impulse at the CoM [kg m/s]"
     assert bound_label({"perturbation": {"kind": "pulse", "duration": 0.1}}).startswith("pulse impulse F x duration")

@@ -12,10 +12,11 @@ import yaml
 
 pin = pytest.importorskip("pinocchio", reason="the URDF tests need Pinocchio (pip install pin)")
 
-from balance_opt import Model, Robot  # noqa: E402
-from balance_opt.cli import main  # noqa: E402
-from balance_opt.urdf import UrdfError, robot_from_urdf, urdf_joint_angles  # noqa: E402
-from balance_opt.urdf_check import check_against_pinocchio  # noqa: E402
+from balance_opt import Model, Robot
+from balance_opt.cli.main import main
+from balance_opt.robot.urdf.read import UrdfError
+from balance_opt.robot.urdf.convert import robot_from_urdf, urdf_joint_angles
+from balance_opt.robot.urdf.check import check_against_pinocchio
 
 URDF = Path(__file__).parent / "data" / "planar3.urdf"
 BOTH_LEGS = [("left_ankle_pitch", "right_ankle_pitch"), ("left_knee", "right_knee"), ("left_hip_pitch", "right_hip_pitch")]

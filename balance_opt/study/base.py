@@ -16,7 +16,7 @@ NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 def _known_strategy(name: str) -> str:
     """A registered strategy name (built-in, or loaded through the study's user_strategies)."""
-    from .. import strategies
+    from balance_opt.sim import strategies
 
     if ":" in name:
         raise ValueError(f"{name!r}: load a user strategy with user_strategies: [{name}] and use its name here")
@@ -27,7 +27,7 @@ def _known_strategy(name: str) -> str:
 
 
 def builtin_strategies() -> list[str]:
-    from .. import strategies
+    from balance_opt.sim import strategies
 
     return list(strategies.builtin_names())
 

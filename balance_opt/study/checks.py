@@ -7,14 +7,14 @@ from __future__ import annotations
 import os
 import warnings
 
-from .base import MAX_TASKS
-from .errors import ConfigError
-from .schema import StudyConfig
+from balance_opt.study.base import MAX_TASKS
+from balance_opt.errors import ConfigError
+from balance_opt.study.schema import StudyConfig
 
 
 def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
     """The checks across settings and criteria that the CLI makes too (simulate.consistency)."""
-    from ..simulate import consistency
+    from balance_opt.sim.simulator import consistency
 
     return consistency(cfg.simulation, cfg.criteria)
 

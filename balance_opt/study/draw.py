@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 # The modules whose code draws a study's figures (their source enters the figures digest).
-DRAWING_MODULES = ("figures", "plots", "mapplots", "animate", "rows", "sweepplots")
+DRAWING_MODULES = ("report/figures", "report/plots", "report/mapplots", "report/animate", "report/rows", "report/sweepplots")
 
 
 def figures_digest(manifest: dict, tables: dict) -> str:
@@ -43,7 +43,7 @@ def figures_of(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
 def point_views(manifest: dict, tables: dict) -> list[tuple[str, dict, dict]]:
     """``(subfolder, manifest, tables)`` of every swept point of a study (its rows only, its config
     and robot), or the one view ``("", manifest, tables)`` of a study without a sweep."""
-    from .sweep import folder_name
+    from balance_opt.study.sweep import folder_name
 
     points = manifest.get("points")
     if not points:
@@ -58,7 +58,7 @@ def point_views(manifest: dict, tables: dict) -> list[tuple[str, dict, dict]]:
 
 def study_numbers(manifest: dict, tables: dict) -> dict:
     """The headline numbers of a study (``numbers.json``); of a swept study, those of every point."""
-    from ..comparison import headline_numbers
+    from balance_opt.report.comparison import headline_numbers
 
     if not manifest.get("points"):
         return headline_numbers(tables, manifest)
@@ -69,9 +69,9 @@ def study_numbers(manifest: dict, tables: dict) -> dict:
 
 def _draw_view(folder: Path, sub: str, manifest: dict, tables: dict, log) -> list[Path]:
     """The paper figures, maps and animations of one view into ``folder/figures/sub``."""
-    from ..animate import draw_animations
-    from ..figures import draw
-    from ..mapplots import draw_maps
+    from balance_opt.report.animate import draw_animations
+    from balance_opt.report.figures import draw
+    from balance_opt.report.mapplots import draw_maps
 
     into = folder / "figures" / sub if sub else folder / "figures"
     if sub:
@@ -95,7 +95,7 @@ def _draw_view(folder: Path, sub: str, manifest: dict, tables: dict, log) -> lis
 
 def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
     """Every figure of a study (per swept point, and the sweep figures); the files, relative to ``folder``."""
-    from ..sweepplots import draw_sweeps
+    from balance_opt.report.sweepplots import draw_sweeps
 
     written: list[Path] = []
     for sub, m, t in point_views(manifest, tables):

@@ -7,7 +7,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from .base import NAME, HeightRange, Section, Strategy, builtin_strategies, positive_int
+from balance_opt.study.base import NAME, HeightRange, Section, Strategy, builtin_strategies, positive_int
 
 
 class PushFrom(Section):
@@ -66,7 +66,7 @@ class TrajectorySpec(Section):
 
 
 class MapSpec(Section):
-    """A survival map (:mod:`balance_opt.maps`) at the poses of one criterion: push magnitudes
+    """A survival map (:mod:`balance_opt.analysis.maps`) at the poses of one criterion: push magnitudes
     ``pushes`` [kg m/s] x ``values`` of ``axis`` (``height``: the push point height [m], or a
     number field of the failure criteria), per strategy; each (height, strategy, value) row is a task."""
 
@@ -85,7 +85,7 @@ class MapSpec(Section):
 
     @model_validator(mode="after")
     def _check(self) -> "MapSpec":
-        from ..maps import map_axes
+        from balance_opt.analysis.maps import map_axes
 
         if self.axis not in map_axes(study=True):
             raise ValueError(f"axis {self.axis!r} is not a map axis; choose one of {', '.join(map_axes(study=True))}")

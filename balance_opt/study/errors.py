@@ -8,9 +8,9 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from ..exceptions import ConfigError
-from ..options import Criteria, LQRDesign, Push, Settings
-from .base import Section
+from balance_opt.errors import ConfigError
+from balance_opt.options import Criteria, LQRDesign, Push, Settings
+from balance_opt.study.base import Section
 
 __all__ = ["ConfigError", "messages", "raise_problems"]
 

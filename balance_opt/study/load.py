@@ -11,10 +11,11 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from ..textfiles import read_text
-from .checks import semantic
-from .errors import ConfigError, messages, raise_problems
-from .schema import StudyConfig, SuiteConfig
+from balance_opt._util.textfiles import read_text
+from balance_opt.study.checks import semantic
+from balance_opt.errors import ConfigError
+from balance_opt.study.errors import messages, raise_problems
+from balance_opt.study.schema import StudyConfig, SuiteConfig
 
 MAX_YAML_NODES = 100_000  # values in a study file once its aliases are expanded
 
@@ -137,7 +138,7 @@ def load_config(path: str | Path) -> LoadedConfig:
 def _load_user_strategies(path: Path, data: dict) -> list[str]:
     """Load the files named by ``user_strategies`` (relative to the study file), so that
     their strategies' names validate; returns the problems found."""
-    from .. import strategies
+    from balance_opt.sim import strategies
 
     specs = data.get("user_strategies") if isinstance(data, dict) else None
     if not isinstance(specs, list):
@@ -207,7 +208,7 @@ def _pose_points(cfg: StudyConfig, robot) -> list[str]:
 
 def _sweep(study: LoadedStudy) -> None:
     """The swept values and points of a study with ``sweep`` (each point validated as a study)."""
-    from .sweep import points, sweep_values
+    from balance_opt.study.sweep import points, sweep_values
 
     base = study.config.model_dump(mode="json", exclude={"sweep"})
     base["robot"] = study.robot.to_dict()
@@ -234,7 +235,7 @@ def _sweep(study: LoadedStudy) -> None:
 
 
 def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
-    from ..model import Robot, RobotError
+    from balance_opt.robot.model import Robot, RobotError
 
     try:
         if isinstance(cfg.robot, dict):
@@ -254,8 +255,8 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
 
 
 def _reach(robot) -> tuple[float, float]:
-    """The robot's reachable CoM heights [m] (cached by :func:`balance_opt.poses.reachable_heights`)."""
-    from ..dynamics import Model
-    from ..poses import reachable_heights
+    """The robot's reachable CoM heights [m] (cached by :func:`balance_opt.poses.optimise.reachable_heights`)."""
+    from balance_opt.dynamics.model import Model
+    from balance_opt.poses.optimise import reachable_heights
 
     return reachable_heights(Model(robot))

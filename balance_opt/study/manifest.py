@@ -9,7 +9,7 @@ import platform
 import subprocess
 from pathlib import Path
 
-from .. import __version__
+from balance_opt.version import __version__
 
 
 def versions() -> dict:
@@ -40,7 +40,7 @@ def git(folder: Path) -> dict:
 
 
 def machine() -> dict:
-    from ..runner import default_workers
+    from balance_opt._util.executors import default_workers
 
     out = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
            "cpus": os.cpu_count(), "usable_cpus": default_workers()}
@@ -52,7 +52,7 @@ def machine() -> dict:
 
 
 def timings(summary, records) -> dict:
-    from ..runner import RunSummary
+    from balance_opt.batch.runner import RunSummary
 
     part = RunSummary({r.spec.id: r for r in records}, summary.wall_s, summary.workers, summary.scheduler)
     by_kind = part.by_kind()
@@ -82,7 +82,7 @@ def write_json(path: Path, data: dict) -> None:
 
 def common(config_path: Path, machine_before: dict, started: str, finished: str) -> dict:
     """The manifest keys shared by every study of a run (and by the suite)."""
-    from ..runner import code_fingerprint
+    from balance_opt.batch.tasks import code_fingerprint
 
     return {"versions": versions(), "git": git(config_path.resolve().parent),
             "machine": machine_before | {"load_average_at_end": machine().get("load_average_1_5_15min")},

@@ -1,4 +1,4 @@
-"""The task plan of a study: one :class:`balance_opt.runner.Spec` per pose, bound, push and map row.
+"""The task plan of a study: one :class:`balance_opt.batch.runner.Spec` per pose, bound, push and map row.
 
 A spec's id names what it computes (``pose:effort@0.7600``, ``bound:effort@0.7600:atr:unlocked``,
 ``trajectory:...``, ``map:...``); its ``meta`` is what the result tables say about it. Task inputs
@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import asdict
 from typing import Any
 
-from .load import LoadedStudy
+from balance_opt.study.load import LoadedStudy
 
 
 def height_key(y: float) -> str:
@@ -30,7 +30,7 @@ class _Planner:
     """Builds the specs of one study (ids prefixed by ``prefix``; ``meta`` added to every spec's meta)."""
 
     def __init__(self, study: LoadedStudy, prefix: str, meta: dict):
-        from .. import strategies
+        from balance_opt.sim import strategies
 
         self.strategies = strategies
         self.cfg = cfg = study.config
@@ -61,14 +61,14 @@ class _Planner:
                 "criteria": self.criteria, "perturbation": self.perturbation, "lqr": self.lqr}
 
     def add(self, sid: str, kind: str, build, deps: tuple, cost: str, meta: dict) -> str:
-        from ..runner import Spec
+        from balance_opt.batch.runner import Spec
 
         self.specs[sid] = Spec(sid, kind, build, deps, cost, {**self.meta, **meta})
         return sid
 
     # -- specs
     def pose(self, label: str, y: float) -> str:
-        from ..tasks import PoseTask
+        from balance_opt.batch.tasks import PoseTask
 
         sid = f"{self.prefix}pose:{label}@{height_key(y)}"
         if sid in self.specs:
@@ -88,7 +88,7 @@ class _Planner:
                         {"pose": label, "criterion": p.criterion, "pose_strategy": p.strategy, "y_target": y})
 
     def bound(self, label: str, y: float, strategy: str, locked: bool) -> str:
-        from ..tasks import BoundTask
+        from balance_opt.batch.tasks import BoundTask
 
         pid = self.pose(label, y)
         sid = f"{self.prefix}bound:{label}@{height_key(y)}:{strategy}:{'locked' if locked else 'unlocked'}"
@@ -126,7 +126,7 @@ class _Planner:
                               "push_from": push_from, "pose_id": pid, "entry": t, "samples": tr.samples})
 
     def trajectory_build(self, tr, pid: str, strategy: str, push: float | None, bid: str | None):
-        from ..tasks import TrajectoryTask
+        from balance_opt.batch.tasks import TrajectoryTask
 
         def build(deps):
             impulse = push
@@ -139,7 +139,7 @@ class _Planner:
         return build
 
     def map_rows(self, mp, y: float) -> None:
-        from ..tasks import MapRowTask
+        from balance_opt.batch.tasks import MapRowTask
 
         pid = self.pose(mp.pose, y)
         pushes = tuple(float(p) for p in mp.pushes)
@@ -176,6 +176,6 @@ class _Planner:
 
 
 def plan(study: LoadedStudy, prefix: str = "", meta: dict | None = None) -> list:
-    """The study's task specs (see :class:`balance_opt.runner.Spec`), ids prefixed by ``prefix``,
+    """The study's task specs (see :class:`balance_opt.batch.runner.Spec`), ids prefixed by ``prefix``,
     ``meta`` (for example the swept values of a point) added to the meta of every spec."""
     return _Planner(study, prefix, meta or {}).all()

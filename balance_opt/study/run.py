@@ -1,4 +1,4 @@
-"""Running a validated study or suite: plan, run the tasks (:mod:`balance_opt.runner`), then write
+"""Running a validated study or suite: plan, run the tasks (:mod:`balance_opt.batch.runner`), then write
 per study ``tables/*.csv``, ``numbers.json``, ``manifest.json`` and the figures; stop cleanly and
 say how to resume when interrupted, when the disk is full or when a Dask scheduler is lost."""
 
@@ -10,13 +10,13 @@ import sys
 import time
 from pathlib import Path
 
-from . import manifest as mf
-from .checks import check_plan
-from .columns import TABLES
-from .draw import figures_of, study_numbers
-from .load import LoadedConfig, LoadedStudy
-from .planning import plan
-from .tables import write_tables
+from balance_opt.study import manifest as mf
+from balance_opt.study.checks import check_plan
+from balance_opt.report.columns import TABLES
+from balance_opt.study.draw import figures_of, study_numbers
+from balance_opt.study.load import LoadedConfig, LoadedStudy
+from balance_opt.study.planning import plan
+from balance_opt.study.tables import write_tables
 
 KINDS = ("pose", "bound", "trajectory", "map_row")
 
@@ -24,7 +24,7 @@ KINDS = ("pose", "bound", "trajectory", "map_row")
 def input_error(reason: str | None) -> bool:
     """Whether a failed task's reason is a deliberate error about its input (a bad value, a limit below
     the setpoint's torque, ...): the same input fails again, so the study file must change."""
-    from ..exceptions import ConfigError, ModelError, UsageError
+    from balance_opt.errors import ConfigError, ModelError, UsageError
 
     names = {cls.__name__ for base in (ConfigError, ModelError, UsageError) for cls in (base, *_subclasses(base))}
     return bool(reason) and reason.split(":", 1)[0].strip() in names
@@ -65,7 +65,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
                scheduler: str | None = None, progress: bool | None = None, figures: bool = True,
                log=None) -> dict:
     """Run a validated study or suite; write tables, manifests and figures. Returns the top manifest."""
-    from .. import runner
+    from balance_opt.batch import runner
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out or config.out or Path("out") / config.name)
@@ -133,7 +133,7 @@ def _figures_job(folder: Path, manifest: dict, tables: dict) -> tuple[list[str],
 def _draw_studies(views: list[tuple[Path, dict, dict]], workers: int | None, log) -> list[list[str]]:
     """The figures of every study, drawn side by side in ``workers`` processes (default: all cores)
     where there are several studies; each study's files, relative to its folder."""
-    from ..executors import default_workers
+    from balance_opt._util.executors import default_workers
 
     workers = default_workers() if workers is None else workers
     if workers <= 1 or len(views) <= 1:
@@ -153,7 +153,7 @@ def _draw_studies(views: list[tuple[Path, dict, dict]], workers: int | None, log
 
 def _write_results(config: LoadedConfig, out: Path, store, per_study: dict, summary, common: dict, figures: bool,
                    log, workers: int | None = None) -> dict:
-    from ..comparison import write_comparison
+    from balance_opt.report.comparison import write_comparison
 
     log(f"writing tables{' and drawing figures' if figures else ''} of {len(config.studies)} stud"
         f"{'y' if len(config.studies) == 1 else 'ies'} ...")

@@ -12,8 +12,8 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..options import Criteria, LQRDesign, Push, Settings
-from .base import (
+from balance_opt.options import Criteria, LQRDesign, Push, Settings
+from balance_opt.study.base import (
     FIGURE_NAMES,
     NAME,
     HeightRange,
@@ -23,14 +23,14 @@ from .base import (
     confined_out,
     positive_int,
 )
-from .entries import AnimationSpec, MapSpec, TrajectorySpec
+from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
 
 
 class PoseSpec(Section):
     """A pose criterion: ``effort`` (Eq. 15), or ``robust`` / ``maximin`` under a strategy.
 
     Written as a mapping or as the string ``effort``, ``robust-atr``, ``maximin-utr``, ...;
-    ``x_com`` [m] fixes the CoM x of the least-effort pose too (:mod:`balance_opt.com_pose`)."""
+    ``x_com`` [m] fixes the CoM x of the least-effort pose too (:mod:`balance_opt.poses.effort_at`)."""
 
     criterion: Literal["effort", "robust", "maximin"]
     strategy: Strategy | None = None
@@ -67,7 +67,7 @@ class PoseSpec(Section):
 
 def _resolvable(tol: float) -> float:
     """A bound tolerance the bisection can reach in double precision (pushes up to the default p_max)."""
-    from ..bounds import MIN_RELATIVE_TOL
+    from balance_opt.bounds.search import MIN_RELATIVE_TOL
 
     need = MIN_RELATIVE_TOL * 2000.0
     if tol < need:

@@ -20,8 +20,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from .base import HeightRange
-from .columns import cell
+from balance_opt.study.base import HeightRange
+from balance_opt.report.columns import cell
 
 # Keys a sweep may not vary: they name the study, its outputs or the sweep itself.
 FIXED = ("study", "description", "out", "sweep", "figures", "user_strategies")

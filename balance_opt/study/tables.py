@@ -1,5 +1,5 @@
 """The tidy result tables of a study (CSV), written and read by their declared columns
-(:mod:`balance_opt.study.columns`): one row per pose, bound, simulated push, trajectory sample,
+(:mod:`balance_opt.report.columns`): one row per pose, bound, simulated push, trajectory sample,
 map cell and task. Numbers are written as their shortest repr, booleans as true/false, a
 missing value as an empty cell."""
 
@@ -12,8 +12,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import ConfigError
-from .columns import (
+from balance_opt.errors import ConfigError
+from balance_opt.report.columns import (
     OUTCOMES,
     POSES,
     SCHEMAS,
@@ -101,7 +101,7 @@ def _pose_row(rec, n: int) -> dict:
 
 
 def _limit_columns(side: str, limit: dict | None) -> dict:
-    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.Limit`): reason, time
+    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.search.Limit`): reason, time
     of the failure [s], the failing push [kg m/s] and, for not_recovered, the residual at the horizon."""
     if not limit:
         return {}

@@ -7,8 +7,9 @@ import json, sys
 import numpy as np
 import balance_opt
 from balance_opt import Model, Robot
-from balance_opt.simulate import Simulator, Settings, Criteria
-from balance_opt.bounds import bounds_of
+from balance_opt.sim.simulator import Simulator
+from balance_opt.options import Settings, Criteria
+from balance_opt.bounds.search import bounds_of
 print(balance_opt.__file__, file=sys.stderr)
 model = Model(Robot.atlas())
 poses = {"sse_076": [0.3546, 1.2473, 1.6096], "crouch": [0.5, 1.4, 1.5]}
@@ -27,7 +28,7 @@ for pname, q in poses.items():
                                                           b.limit_plus.reason, b.limit_minus.reason,
                                                           b.limit_plus.t_fail, b.limit_minus.t_fail]
 # the joint-locked lump and impulses at a height of the chain (PointPushSimulator)
-from balance_opt.perturbations import PointPushSimulator
+from balance_opt.sim.perturbations import PointPushSimulator
 out["locked"], out["point"] = {}, {}
 for pname, q in poses.items():
     for strat in ("lqr", "atr", "utr"):

@@ -1,0 +1,202 @@
+"""Where tasks run: in this process, in a pool of local processes, or on a Dask cluster.
+
+Every backend is a :class:`Backend`: ``submit(fn, *args)`` returns a ``concurrent.futures``
+future; ``restart()`` replaces a pool whose worker died; ``close(terminate)`` ends it (with
+``terminate``, at once: what the workers were running is lost); ``alive()`` says whether a
+remote scheduler is still connected. Local pool workers report their process ids when they
+start, so that the pool can be ended at once without reaching into the executor's internals,
+and they end with the process that started them, however it ends.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from concurrent.futures.process import BrokenProcessPool
+
+from balance_opt.errors import UsageError
+
+__all__ = [
+    "Backend",
+    "BrokenProcessPool",
+    "DaskBackend",
+    "InlineBackend",
+    "LocalPool",
+    "default_workers",
+    "make_backend",
+]
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class Backend:
+    """A place to run tasks (see the module docstring)."""
+
+    workers: int = 1
+    description: str = ""
+
+    def submit(self, fn, *args) -> cf.Future:  # pragma: no cover - every backend defines it
+        raise NotImplementedError
+
+    def restart(self) -> None:
+        """Start afresh after a worker process died (local pools only)."""
+
+    def close(self, terminate: bool = False) -> None:
+        """End the backend; ``terminate``: now, abandoning what runs."""
+
+    def alive(self) -> bool:
+        return True
+
+
+class InlineBackend(Backend):
+    """Runs each task in this process at submission (``workers=0``)."""
+
+    description = "this process"
+
+    def submit(self, fn, *args) -> cf.Future:
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(*args))
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
+            fut.set_exception(exc)
+        return fut
+
+
+# ------------------------------------------------------------------ local pool
+def _worker_init(parent: int, pids) -> None:
+    """Start of a pool worker: report its pid, ignore Ctrl-C (the runner handles it and ends the
+    workers), and end with its parent."""
+    pids.put(os.getpid())
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _end_with_parent(parent)
+
+
+def _end_with_parent(parent: int) -> None:
+    """End this worker when the process that started it dies (even by SIGKILL, which runs no
+    clean-up there): on Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG); everywhere a daemon
+    thread also checks once a second that the parent is still there."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no libc
+            pass
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+class LocalPool(Backend):
+    """``workers`` local processes (spawned, so that CasADi and signals start clean)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.description = f"{workers} local process{'es' if workers != 1 else ''}"
+        self._ctx = multiprocessing.get_context("spawn")
+        self._start()
+
+    def _start(self) -> None:
+        self._pids = self._ctx.Queue()
+        self._known: set[int] = set()
+        self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_worker_init,
+                                            initargs=(os.getpid(), self._pids))
+
+    def submit(self, fn, *args) -> cf.Future:
+        return self._pool.submit(fn, *args)
+
+    def worker_pids(self) -> set[int]:
+        """The process ids of the workers this pool started (those that have reported so far)."""
+        import queue
+
+        while True:
+            try:
+                self._known.add(self._pids.get_nowait())
+            except (queue.Empty, OSError, ValueError):
+                return set(self._known)
+
+    def _kill_workers(self) -> None:
+        children = {p.pid for p in multiprocessing.active_children()}  # never a recycled pid
+        for pid in self.worker_pids() & children:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    def restart(self) -> None:
+        self.close(terminate=True)
+        self._start()
+
+    def close(self, terminate: bool = False) -> None:
+        if terminate:
+            self._kill_workers()  # with its workers gone the pool's manager thread ends
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            self._pool.shutdown(wait=True)
+        self._pids.close()
+        self._pids.join_thread()
+
+
+# ------------------------------------------------------------------------ dask
+class DaskBackend(Backend):
+    """A Dask distributed cluster (``pip install 'balance-opt[dask]'``): tasks become Dask futures."""
+
+    def __init__(self, address: str):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise UsageError("--scheduler needs Dask distributed: pip install 'balance-opt[dask]'") from None
+        try:
+            self.client = Client(address, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise UsageError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+        info = self.client.scheduler_info().get("workers", {})
+        self.workers = max(sum(w.get("nthreads", 1) for w in info.values()), 1)
+        self.description = f"dask {address}"
+        self._executor = self.client.get_executor(pure=False)
+
+    def submit(self, fn, *args) -> cf.Future:
+        return self._executor.submit(fn, *args)
+
+    def alive(self) -> bool:
+        return self.client.status == "running"
+
+    def close(self, terminate: bool = False) -> None:
+        try:
+            self._executor.shutdown(wait=False)
+            self.client.close(timeout=5)
+        except Exception:  # noqa: BLE001 - a scheduler that is gone cannot be told goodbye
+            pass
+
+
+def make_backend(workers: int | None = None, scheduler: str | None = None) -> Backend:
+    """A Dask backend for ``scheduler``, else ``workers`` local processes (default: every core;
+    0: this process). Raises UsageError with what to change for a bad choice."""
+    if scheduler:
+        return DaskBackend(scheduler)
+    if workers is None:
+        workers = default_workers()
+    if workers < 0:
+        raise UsageError(f"--workers must be >= 0 (0 runs the tasks in this process), got {workers}")
+    return InlineBackend() if workers == 0 else LocalPool(workers)

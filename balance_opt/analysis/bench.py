@@ -1,0 +1,190 @@
+"""`balance-opt bench`: timings of the compiled path beside the plain numpy + scipy path.
+
+Figures (median of repeats, wall time on this machine):
+
+* ``sim_ms``: one 4 s three-link simulation (a survived push, so the full horizon runs);
+* ``bounds``: per strategy, one bound pair (p+ and p-, tol 0.01 kg m/s, with the monotonicity
+  check) by the fast path and by the reference bisection: ``fast_ms``, ``reference_ms``, their
+  ``ratio``, the bounds, simulations per bound pair and RK4 steps per simulation of each;
+  ``bound_ms`` is the fast pair of the timed strategy;
+* ``setup_ms``: making a :class:`Simulator` for a new pose (LQR design included);
+* ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.analysis.numpy_reference`;
+* ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores;
+* ``poses`` (with ``poses=True``, seconds each): per strategy, one robust pose of Atlas at
+  y_CoM = 0.76 m with the paper's settings (16 starts, 2 local searches, opt_tol 1e-3): seconds
+  of the search, bound evaluations, whether it converged (the status), the bounds at the pose,
+  and its certificate (a second search with a dense scan of ``pose_scan`` poses, timed whole):
+  the scan's best min(p+, -p-), ``search_gap`` (the search's merit before the scan minus the
+  scan's best; < 0: the scan found a better pose) and ``gap`` (the returned pose's, >= 0);
+* ``api_us``: microseconds per call of each model function (M, H, Phi, ddq, grf, cop, atr, ...).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from balance_opt._util.blas import single_threaded
+from balance_opt.bounds.search import METHODS, bounds_of
+from balance_opt.dynamics.model import Model
+from balance_opt._util.executors import default_workers
+from balance_opt.robot.model import Robot
+from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
+from balance_opt.options import Settings
+from balance_opt.sim.simulator import Simulator
+from balance_opt.sim.strategies import builtin_names
+
+__all__ = ["run_bench", "BENCH_POSE"]
+
+# An upright-ish Atlas pose with the CoM over the middle of the RoT (x_com = 0.07 m).
+BENCH_POSE = (0.25, 0.30, 0.20)
+
+
+def _median_ms(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def api_call_costs(model: Model, q: np.ndarray, repeats: int = 2000) -> dict[str, float]:
+    """Microseconds per call of each compiled model function through its numpy wrapper (one state)."""
+    dq = model.push(q, 20.0)
+    tau = model.Phi(q)
+    calls = {
+        "M": lambda: model.M(q), "H": lambda: model.H(q, dq), "Phi": lambda: model.Phi(q),
+        "ddq": lambda: model.ddq(q, dq, tau), "com": lambda: model.com(q), "grf": lambda: model.grf(q, dq, tau),
+        "cop": lambda: model.cop(q, dq, tau), "atr": lambda: model.atr(q, dq, tau, 0.18),
+        "utr": lambda: model.utr(q, dq, tau, 0.18), "push": lambda: model.push(q, 20.0),
+    }
+    out = {}
+    for name, fn in calls.items():
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        out[name] = 1e6 * (time.perf_counter() - t0) / repeats
+    return out
+
+
+def _batch_worker(args) -> int:
+    strategy, pushes = args
+    model = Model(Robot.atlas())
+    sim = Simulator(model, np.array(BENCH_POSE), strategy)
+    sim.run(np.asarray(pushes))
+    return len(pushes)
+
+
+def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
+    """Median wall time [ms] of one bound pair by each method, its bounds and what it integrated."""
+    out = {}
+    for method in METHODS:
+        b = bounds_of(sim, tol=0.01, method=method)
+        ms = _median_ms(lambda: bounds_of(sim, tol=0.01, method=method), repeats)
+        out[method] = {"ms": ms, "p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
+                       "steps": b.steps, "steps_per_simulation": b.steps / max(b.simulations, 1)}
+    out["ratio"] = out["reference"]["ms"] / out["fast"]["ms"]
+    return out
+
+
+def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
+              batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None,
+              poses: bool = False, pose_scan: int = 100) -> dict:
+    """Run the benchmark and return its figures (see the module docstring); ``strategies``
+    (default: the built-ins) are those whose bound pairs are timed by both methods."""
+    strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
+    robot = Robot.atlas()
+    model = Model(robot)
+    q = np.array(BENCH_POSE)
+    settings = Settings()
+    sim = Simulator(model, q, strategy, settings)
+    lqr = sim.controller
+    push = 5.0  # survived by every strategy: the full 4 s horizon is integrated
+    sim.run([push])  # compile / load the library first
+    with single_threaded():  # as the bounds and pose searches make it
+        setup_ms = _median_ms(lambda: Simulator(model, q, strategy, settings), repeats)
+    out: dict = {"strategy": strategy, "pose": list(BENCH_POSE), "horizon_s": settings.horizon, "dt_s": settings.dt}
+    out["setup_ms"] = setup_ms
+    out["api_us"] = api_call_costs(model, q)
+    progress("model functions, one call each [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
+    progress(f"compiled simulation ({strategy}) ...")
+    out["sim_ms"] = _median_ms(lambda: sim.run([push]), repeats * 3)
+    progress(f"  one 4 s simulation: {out['sim_ms']:.2f} ms")
+    out["bounds"] = {}
+    for name in strategies:
+        row = bound_pair_costs(Simulator(model, q, name, settings, controller=lqr), repeats)
+        out["bounds"][name] = row
+        f, r = row["fast"], row["reference"]
+        progress(f"  {name} bound pair (tol 0.01): fast {f['ms']:.1f} ms, reference {r['ms']:.1f} ms, "
+                 f"ratio {row['ratio']:.1f}x; p+ = {f['p_plus']:.3f} / {r['p_plus']:.3f}, "
+                 f"p- = {f['p_minus']:.3f} / {r['p_minus']:.3f} kg m/s; {f['simulations']} / {r['simulations']} "
+                 f"simulations of {f['steps_per_simulation']:.0f} / {r['steps_per_simulation']:.0f} steps")
+    main = out["bounds"].get(strategy) or bound_pair_costs(sim, repeats)
+    out["bound_ms"] = main["fast"]["ms"]
+    out["bound"] = {k: main["fast"][k] for k in ("p_plus", "p_minus", "simulations")}
+
+    chain = NumpyChain(robot)
+    progress("plain numpy + scipy path ...")
+    args = (chain, q, lqr.K, lqr.tau_ref, robot.rot)
+    out["numpy_sim_ms"] = _median_ms(lambda: numpy_outcome(*args, push, strategy), 1)
+    progress(f"  one 4 s simulation: {out['numpy_sim_ms']:.0f} ms")
+    if numpy_bound:
+        t0 = time.perf_counter()
+        nb = numpy_bounds(*args, strategy, tol=0.01)
+        out["numpy_bound_ms"] = 1e3 * (time.perf_counter() - t0)
+        out["numpy_bound"] = {"p_plus": nb[0], "p_minus": nb[1]}
+        progress(f"  one bound: {out['numpy_bound_ms']:.0f} ms, p+ = {nb[0]:.3f}, p- = {nb[1]:.3f} kg m/s")
+    else:
+        out["numpy_bound_ms"] = None
+    out["sim_ratio"] = out["numpy_sim_ms"] / out["sim_ms"]
+    out["bound_ratio"] = out["numpy_bound_ms"] / out["bound_ms"] if out["numpy_bound_ms"] else None
+    out["bound_reference_ratio"] = out["numpy_bound_ms"] / main["reference"]["ms"] if out["numpy_bound_ms"] else None
+
+    workers = workers or default_workers()
+    progress(f"batch throughput on {workers} worker process(es), {batch} simulations each ...")
+    pushes = np.linspace(-2.0, 5.0, batch)
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_batch_worker, [(strategy, pushes[:2])] * workers))  # warm up: import, load library
+        t0 = time.perf_counter()
+        total = sum(pool.map(_batch_worker, [(strategy, pushes)] * (2 * workers)))
+        wall = time.perf_counter() - t0
+    out["workers"] = workers
+    out["batch_sims_per_s"] = total / wall
+    progress(f"  {out['batch_sims_per_s']:.0f} simulations/s")
+    if poses:
+        out["poses"] = {}
+        for name in strategies:
+            progress(f"robust pose ({name}) at y_CoM = {POSE_HEIGHT} m ...")
+            out["poses"][name] = robust_pose_cost(model, name, pose_scan)
+            r = out["poses"][name]
+            progress(f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}; with a scan of "
+                     f"{r['scan_poses']} poses {r['seconds_with_scan']:.1f} s, search gap {r['search_gap']:.3f} kg m/s")
+    return out
+
+
+POSE_HEIGHT = 0.76  # [m] the CoM height of the timed robust poses
+
+
+def robust_pose_cost(model: Model, strategy: str, scan: int = 100) -> dict:
+    """One robust pose search (the paper's settings) at POSE_HEIGHT: its wall time [s] without
+    and with a dense-scan certificate of ``scan`` poses, what it found and the certificate."""
+    from balance_opt.poses.optimise import optimise_pose
+
+    t0 = time.perf_counter()
+    res = optimise_pose(model, POSE_HEIGHT, "robust", strategy)
+    seconds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cert = optimise_pose(model, POSE_HEIGHT, "robust", strategy, scan=scan).certificate if scan else None
+    return {"seconds": seconds, "evaluations": res.evaluations, "status": res.status,
+            "converged": res.status == "Converged", "q": [float(v) for v in res.q],
+            "p_plus": res.bounds.p_plus, "p_minus": res.bounds.p_minus, "smaller": res.bounds.smaller,
+            "seconds_with_scan": time.perf_counter() - t0 if scan else None,
+            "scan_poses": cert["scan_poses"] if cert else 0,
+            "scan_smaller": min(cert["scan_bounds"][0], -cert["scan_bounds"][1]) if cert else None,
+            "gap": cert["gap"] if cert else None, "search_gap": cert["search_gap"] if cert else None,
+            "search_beats_scan": cert["search_beats_scan"] if cert else None}

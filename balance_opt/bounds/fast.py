@@ -1,0 +1,218 @@
+"""The fast path of :func:`balance_opt.bounds.search.bounds_of`: predictions at a coarse step, confirmed
+(and where needed repaired) at the reference step; the t = 0+ CoP crossings in closed form.
+The method and its guarantee are described in :mod:`balance_opt.bounds.search`."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+
+import numpy as np
+
+from balance_opt.bounds.search import (
+    COARSE_FRACTION,
+    FINE_CHUNK,
+    PROBES,
+    Bounds,
+    Limit,
+    _capped_note,
+    _limits,
+    _reference,
+    _search,
+    _Side,
+    _start,
+    _steps,
+    _unpushed_fails,
+)
+from balance_opt.sim.simulator import Simulator
+
+__all__ = ["fast_bounds", "t0_applies"]
+
+
+class _Recorded:
+    """A Simulator whose :meth:`survives` keeps the :class:`Outcome` of every push it runs
+    (``known``, by push), so that a limit need not run its push again."""
+
+    def __init__(self, sim: Simulator):
+        self.sim = sim
+        self.known: dict[float, object] = {}
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+    def survives(self, pushes) -> np.ndarray:
+        outcomes = self.sim.outcomes(pushes)
+        self.known |= {o.push: o for o in outcomes}
+        return np.array([o.survived for o in outcomes], dtype=bool)
+
+
+def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True, shift=None) -> Bounds:
+    """The fast path of :func:`balance_opt.bounds.search.bounds_of` (see that module's docstring) with
+    ``coarse`` the simulator of its predictions."""
+    fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
+    if coarse is None:  # no coarser step: the t = 0+ crossings, then the search at the simulator's step
+        coarse = fine.sim
+    used = (coarse,) if coarse is fine.sim else (coarse, fine.sim)
+    steps0 = sum(_steps(v) for v in used)
+
+    def steps() -> int:
+        return sum(_steps(v) for v in used) - steps0
+
+    notes: list[str] = []
+    sims = 1
+    if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
+        b = _reference(fine.sim, tol, guess, p_max, check, spread, limits)
+        return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
+    sides = _start(guess, tol, p_max, spread)
+    for s, d in zip(sides, shift or (None, None)):
+        if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
+            s.shift = float(d)
+    if coarse is fine.sim:
+        sims += _predict_t0(fine, sides, tol, p_max)
+    else:
+        sims += _predict(coarse, fine, sides, tol, p_max)
+        sims += _confirm(fine, sides, tol, p_max)
+    notes += [_capped_note(s, p_max) for s in sides if s.capped]
+    sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
+    if coarse is not fine.sim and any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived
+        sims += 1                                                        # at the reference step
+        if not fine.survives([0.0])[0]:
+            return _unpushed_fails(fine.sim, tol, sims - 1, "fast")
+    result = {s.sign: s.lo or 0.0 for s in sides}
+    monotone = True
+    if check:
+        sims_probe, violations = _probe(coarse, fine, result)
+        sims += sims_probe
+        monotone = not violations
+        notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
+    lim: dict[int, Limit | None] = {+1: None, -1: None}
+    if limits:
+        lim, extra = _limits(fine.sim, sides, fine.known)
+        sims += extra
+    offsets = tuple(None if s.centre is None or s.capped or s.hi is None else s.lo + 0.5 * tol - s.centre
+                    for s in sides)
+    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast",
+                  lim[+1], lim[-1], offsets)
+
+
+def _predict(coarse: Simulator, fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+    """Step 1 of the fast path: each side's bracket of width <= tol / COARSE_FRACTION at the
+    coarse step (or, from the t = 0+ crossing, done). Returns the number of simulations."""
+    sims = _predict_t0(fine, sides, tol, p_max)
+    sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
+    for s in sides:
+        s.zero_assumed = False  # p = 0 survives at the coarse step (checked before)
+    return sims
+
+
+def _confirm(sim: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+    """Re-run each side's bracket at ``sim``'s (finer) step and reset the side to what that
+    step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
+    about the centre c of its bracket. Returns the number of simulations."""
+    trials: list[tuple[_Side, float]] = []
+    for s in sides:
+        if s.done:
+            continue
+        if s.capped:
+            mags = [p_max]
+        else:
+            s.centre = 0.5 * (s.lo + s.hi)
+            lo = max(s.centre + s.shift - 0.5 * tol, 0.0)
+            mags = [lo, min(lo + tol, p_max)]
+        trials += [(s, m) for m in mags]
+    outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else []
+    for s in sides:
+        seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
+        if seen:
+            _reset(s, seen, tol, p_max)
+    return len(trials)
+
+
+def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
+    """Set a side's state from one step size's outcomes ``(magnitude, survived)`` alone; the
+    bracketing then goes on from there in steps of tol, doubling."""
+    survived = [m for m, ok in seen if ok]
+    s.lo = max(survived) if survived else None
+    failed = [m for m, ok in seen if not ok and (s.lo is None or m > s.lo)]
+    s.hi = min(failed) if failed else None
+    s.capped = s.hi is None and s.lo is not None and s.lo >= p_max
+    s.step = 2 * tol
+    if s.lo is None:
+        s.trial = s.hi - tol
+        if s.trial <= tol:
+            s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked where it matters)
+    elif s.hi is None and not s.capped:
+        s.trial = min(s.lo + tol, p_max)
+
+
+def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tuple[int, list[float]]:
+    """The monotonicity probes at the coarse step; a failure counts once the reference step
+    confirms it. Returns (simulations, pushes that fail below their bound)."""
+    probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
+    if not probes:
+        return 0, []
+    suspects = [p for p, ok in zip(probes, coarse.survives(probes)) if not ok]
+    if not suspects:
+        return len(probes), []
+    if coarse is fine.sim:  # the probes ran at the reference step already
+        return len(probes), suspects
+    return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
+
+
+def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+    """For a strategy that never adapts and fails where its CoP leaves the RoT (LQR): the push
+    at which the CoP right after it (t = 0+, the same at every step size) reaches the RoT edge
+    is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
+    ``c - tol/2`` survived and ``c + tol/2`` failed at the reference step and is then done;
+    otherwise the side starts its prediction below c. Returns the number of simulations."""
+    if not t0_applies(fine):
+        return 0
+    roots = _cop0_crossings(fine)
+    trials: list[tuple[_Side, float]] = []
+    for s in sides:
+        crossing = roots[(roots * s.sign > 0) & (np.abs(roots) <= p_max)]
+        if crossing.size:
+            c = float(np.min(np.abs(crossing)))
+            lo = max(c - 0.5 * tol, 0.0)
+            trials += [(s, lo), (s, min(lo + tol, p_max))]
+    if not trials:
+        return 0
+    outcomes = fine.survives([s.sign * m for s, m in trials])
+    for s in sides:
+        seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
+        if len(seen) == 2 and seen[0][1] and not seen[1][1]:
+            s.lo, s.hi, s.done = seen[0][0], seen[1][0], True
+        elif seen and not seen[0][1]:  # the bound is set later, below c (and c - tol/2 fails)
+            s.hi, s.trial, s.step = seen[0][0], 0.75 * seen[0][0], 0.25 * seen[0][0]
+    return len(trials)
+
+
+def t0_applies(sim: Simulator) -> bool:
+    """Whether the t = 0+ crossings can set a bound: a strategy that never adapts and fails where
+    its CoP leaves the RoT (LQR), hit by an impulse (a pulse acts over time) and acting on the
+    state without delay (a delayed law acts on the state before the push)."""
+    return (not sim.law.adapts and sim.strategy in sim.criteria.cop_in_rot and sim.push.kind == "impulse"
+            and not sim.settings.delay_steps)
+
+
+def _cop0_crossings(sim: Simulator) -> np.ndarray:
+    """Pushes [kg m/s] at which the default law's CoP right after the push reaches a RoT edge
+    (beyond it by cop_tol) or its f_y reaches 0: real roots, in closed form.
+
+    Right after a push p the state is (q_ref, p v) with v = push(q_ref, 1), so tau_d is affine
+    in p, and f_y (affine in tau, quadratic in dq) is a quadratic D(p); the CoP moment
+    N(p) = cop f_y is affine. cop(p) = e  <=>  N(p) - e D(p) = 0, a quadratic; both are
+    fitted exactly from three pushes."""
+    model, q, n = sim.model, sim.q_ref, sim.model.n
+    ps = np.array([-1.0, 0.0, 1.0])
+    Q = np.tile(q, (3, 1))
+    dq = sim.initial_states(ps)[:, n:]  # the simulator's own impulse model (linear in p)
+    tau = sim.controller.tau_ref - dq @ sim.controller.K[:, n:].T
+    fy = model.grf(Q, dq, tau)[:, 1]
+    D = np.polyfit(ps, fy, 2)
+    N = np.polyfit(ps, model.cop(Q, dq, tau) * fy, 2)
+    lo, hi = model.robot.rot
+    tol = sim.criteria.cop_tol
+    roots = [np.roots(D)] + [np.roots(N - e * D) for e in (hi + tol, lo - tol)]
+    r = np.concatenate(roots)
+    return r[np.abs(r.imag) < 1e-9 * np.maximum(1.0, np.abs(r.real))].real

@@ -1,0 +1,66 @@
+"""The ``balance-opt bench`` command: the benchmark's figures as text or JSON."""
+
+from __future__ import annotations
+
+import sys
+
+from balance_opt.cli.main import STRATEGY_HELP, _emit
+from balance_opt.errors import UsageError
+
+
+def cmd_bench(args) -> None:
+    from balance_opt.analysis.bench import run_bench
+
+    log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
+    for flag, value, ok in (("--repeats", args.repeats, args.repeats >= 1), ("--pose-scan", args.pose_scan, args.pose_scan >= 0)):
+        if not ok:
+            raise UsageError(f"{flag} must be {'>= 1' if flag == '--repeats' else '>= 0'}, got {value}")
+    out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
+                    workers=args.workers, progress=log, poses=not args.no_poses, pose_scan=args.pose_scan)
+    lines = [
+        "",
+        f"three-link Atlas, {out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
+        f"  one simulation:  {out['sim_ms']:8.2f} ms compiled   {out['numpy_sim_ms']:10.1f} ms numpy   "
+        f"ratio {out['sim_ratio']:7.0f}x",
+    ]
+    if out["numpy_bound_ms"]:
+        lines.append(f"  one bound pair:  {out['bound_ms']:8.2f} ms compiled   {out['numpy_bound_ms']:10.1f} ms numpy   "
+                     f"ratio {out['bound_ratio']:7.0f}x  (fast path; reference path {out['bound_reference_ratio']:.0f}x)")
+    lines.append(f"  simulator set-up for a new pose (LQR design): {out['setup_ms']:.1f} ms")
+    lines.append("  bound pairs (tol 0.01 kg m/s, monotonicity check), fast vs reference path:")
+    lines.append(f"    {'strategy':10s} {'fast ms':>8s} {'ref ms':>8s} {'ratio':>6s}  {'sims':>9s}  {'steps/sim':>11s}  "
+                 f"{'p+ fast / ref':>17s}  {'p- fast / ref':>17s}")
+    for name, row in out["bounds"].items():
+        f, r = row["fast"], row["reference"]
+        lines.append(f"    {name:10s} {f['ms']:8.2f} {r['ms']:8.2f} {row['ratio']:5.1f}x  {f['simulations']:4d}/{r['simulations']:<4d}  "
+                     f"{f['steps_per_simulation']:5.0f}/{r['steps_per_simulation']:<5.0f}  "
+                     f"{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  {f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
+    lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
+    if out.get("poses"):
+        lines.append("  robust poses (y_CoM 0.76 m, opt_tol 0.001): search, then with a dense-scan certificate:")
+        lines.append(f"    {'strategy':10s} {'s':>6s} {'evals':>6s}  {'status':27s} {'min(p+,-p-)':>11s}  {'scan':>5s} "
+                     f"{'s':>6s} {'scan best':>9s} {'search gap':>10s}")
+    for name, r in out.get("poses", {}).items():
+        scan = (f"{r['scan_poses']:5d} {r['seconds_with_scan']:6.1f} {r['scan_smaller']:9.3f} {r['search_gap']:10.3f}"
+                if r["scan_poses"] else "")
+        lines.append(f"    {name:10s} {r['seconds']:6.1f} {r['evaluations']:6d}  {r['status']:27s} {r['smaller']:11.3f}  {scan}")
+    lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
+    _emit(args, out, "\n".join(lines))
+
+
+def add_commands(sub) -> None:
+    """Add the command to the subcommands ``sub`` of ``balance-opt``."""
+    p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",
+                       description="Benchmark: one simulation, bound pairs per strategy by the fast and the reference "
+                                   "path, batch throughput, one robust pose per strategy with its dense-scan "
+                                   "certificate; compiled vs numpy.")
+    p.add_argument("--strategy", default="atr", help=f"strategy timed: {STRATEGY_HELP} [default: atr]")
+    p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
+    p.add_argument("--workers", type=int, default=None, help="processes for the throughput figure [default: all cores]")
+    p.add_argument("--no-numpy-bound", action="store_true", help="skip the slow numpy bound (about a minute)")
+    p.add_argument("--no-poses", action="store_true",
+                   help="skip the robust pose per strategy at y_CoM = 0.76 m (seconds each, with its certificate)")
+    p.add_argument("--pose-scan", type=int, default=100,
+                   help="poses of each robust pose's dense-scan certificate; 0: none [default: 100]")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
+    p.set_defaults(func=cmd_bench)

@@ -1,0 +1,176 @@
+"""The ``map``, ``basin`` and ``animate`` commands of ``balance-opt`` (see README, "Seeing the dynamics")."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+__all__ = ["add_commands", "parse_values"]
+
+
+def parse_values(text: str, what: str) -> np.ndarray:
+    """``a:b:step`` (inclusive of b) or a comma-separated list of numbers."""
+    from balance_opt.errors import UsageError
+
+    try:
+        if ":" in text:
+            a, b, step = (float(v) for v in text.split(":"))
+            if not (step > 0 and b >= a and np.isfinite([a, b, step]).all()):
+                raise ValueError
+            count = int(np.floor((b - a) / step + 1e-9)) + 1
+            if count > 100_000:
+                raise UsageError(f"{what} {text!r} makes {count} values; at most 100000")
+            return a + step * np.arange(count)
+        values = np.array([float(v) for v in text.split(",") if v.strip()])
+    except ValueError:
+        raise UsageError(f"{what} must be START:STOP:STEP (STEP > 0, STOP >= START) or a comma-separated list "
+                         f"of numbers; got {text!r}") from None
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        raise UsageError(f"{what} must hold finite numbers; got {text!r}")
+    return values
+
+
+def _setup(args):
+    """(model, settings, criteria, strategies, setpoint function, push, LQR design) from the flags."""
+    from balance_opt.cli.main import _robot, _settings_and_criteria, _setpoint_from_args, _strategies
+    from balance_opt.cli.flags import push_and_lqr
+    from balance_opt.dynamics.model import Model
+
+    model = Model(_robot(args.robot))
+    settings, criteria = _settings_and_criteria(args)
+    strategies = _strategies(args.strategy)
+    return (model, settings, criteria, strategies, _setpoint_from_args, *push_and_lqr(args))
+
+
+def cmd_map(args) -> None:
+    from balance_opt.errors import UsageError
+    from balance_opt.cli.main import _emit
+    from balance_opt.report.mapplots import plot_maps
+    from balance_opt.analysis.maps import survival_map
+
+    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    q_ref = None if args.axis == "y_com" else setpoint(args, model)
+    if args.values is None:
+        raise UsageError("give --values for the map's axis (e.g. --values 0.3:1.2:0.05)")
+    values = parse_values(args.values, "--values")
+    pushes = parse_values(args.pushes, "--pushes")
+    from tqdm import tqdm
+
+    maps = []
+    bar = tqdm(total=len(strategies) * len(values), desc="map rows", unit="row", file=sys.stderr,
+               disable=args.json or not sys.stderr.isatty())
+    for s in strategies:
+        bar.set_postfix_str(s.name)
+        maps.append(survival_map(model, q_ref, s, axis=args.axis, values=values, pushes=pushes, settings=settings,
+                                 criteria=criteria, workers=args.workers, progress=lambda i, total: bar.update(1),
+                                 push=push, lqr=lqr))
+    bar.close()
+    written = plot_maps(maps, args.out, title=args.title)
+    cells = sum(m.reasons.size for m in maps)
+    seconds = sum(m.seconds for m in maps)
+    payload = {"maps": [m.to_dict() for m in maps], "figures": [str(w) for w in written], "cells": cells,
+               "seconds": seconds}
+    lines = [f"survival map of {model.robot.name}: {len(values)} x {len(pushes)} cells per strategy, "
+             f"{cells} simulations in {seconds:.1f} s ({cells / max(seconds, 1e-9):.0f} per s)"]
+    for m in maps:
+        share = 100.0 * m.survived.mean()
+        lines.append(f"  {m.strategy.upper():5s} survived {share:5.1f} % of the cells")
+    lines.append(f"  figure: {', '.join(map(str, written))}")
+    _emit(args, payload, "\n".join(lines))
+
+
+def cmd_basin(args) -> None:
+    from balance_opt.cli.main import _emit
+    from balance_opt.report.mapplots import plot_basins
+    from balance_opt.analysis.maps import basin_slice
+
+    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    q_ref = setpoint(args, model)
+    angles = parse_values(args.angles, "--angles")
+    rates = parse_values(args.rates, "--rates")
+    slices = [basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings, criteria=criteria,
+                          push=push, lqr=lqr) for s in strategies]
+    written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
+    payload = {"strategies": [b.strategy for b in slices], "survived_share": [float((b.reasons == 0).mean())
+                                                                             for b in slices],
+               "figures": [str(w) for w in written]}
+    lines = [f"basin slices (theta_1, dtheta_1) of {model.robot.name} at {np.round(q_ref, 4).tolist()} rad"]
+    lines += [f"  {b.strategy.upper():5s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states" for b in slices]
+    lines.append(f"  figure: {', '.join(map(str, written))}")
+    _emit(args, payload, "\n".join(lines))
+
+
+def cmd_animate(args) -> None:
+    from balance_opt.report.animate import animate, filmstrip
+    from balance_opt.cli.main import _emit
+    from balance_opt.sim.simulator import Simulator
+
+    from balance_opt.cli.flags import push_text
+
+    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    q_ref = setpoint(args, model)
+    trajectories = [Simulator(model, q_ref, s, settings, criteria, push=push, lqr=lqr).trajectory(args.push)
+                    for s in strategies]
+    title = args.title or (f"push {args.push:g} kg m/s at the CoM, {model.robot.name}" if push.is_default
+                           else f"push {args.push:g} kg m/s: {push_text(push)}, {model.robot.name}")
+    out = animate(model, trajectories, args.out, fps=args.fps, duration=args.duration, title=title)
+    written = [str(out)]
+    if args.filmstrip:
+        times = parse_values(args.times, "--times")
+        written += [str(p) for p in filmstrip(model, trajectories, args.filmstrip, times=times, title=title)]
+    payload = {"files": written, "outcomes": {tr.strategy: tr.outcome.to_dict() for tr in trajectories}}
+    lines = [f"animation of a {args.push:g} kg m/s push: {', '.join(written)}"]
+    lines += [f"  {tr.strategy.upper():5s} {'recovers' if tr.outcome.survived else 'fails: ' + tr.outcome.reason}"
+              for tr in trajectories]
+    _emit(args, payload, "\n".join(lines))
+
+
+def _command(sub, add_common, name: str, help: str, description: str, func, out: str, out_help: str):
+    """A sub-command with the shared options: robot, setpoint, simulation, strategies, --out, --title."""
+    from balance_opt.cli.main import STRATEGY_HELP
+
+    p = sub.add_parser(name, help=help, description=description)
+    add_common(p)
+    p.add_argument("--strategy", default="all", help=f"comma-separated strategies, each {STRATEGY_HELP} [default: all]")
+    p.add_argument("--out", default=out, help=f"{out_help} [default: {out}]")
+    p.add_argument("--title", help="title")
+    p.set_defaults(func=func)
+    return p
+
+
+def add_commands(sub, add_common) -> None:
+    """Register map, basin and animate on the sub-parser collection ``sub``."""
+    from balance_opt.cli.main import finite
+    from balance_opt.cli.flags import add_push_and_lqr
+
+    figure = "figure file, in the format its suffix names (.pdf, .png, ...)"
+    p = _command(sub, add_common, "map", "survival map: outcome of every (push, axis value) cell, bounds overlaid",
+                 "Simulate a grid of pushes x one more axis (push height, CoM height or a criteria parameter) per "
+                 "strategy and draw the outcomes.", cmd_map, "map.pdf", figure)
+    p.add_argument("--axis", default="height",
+                   help="height (push point height [m]), y_com (CoM height of least-effort poses [m]) or a "
+                        "criteria field such as fall_angle [default: height]")
+    p.add_argument("--values", help="axis values: START:STOP:STEP or a comma list (e.g. 0.3:1.2:0.05)")
+    p.add_argument("--pushes", default="-60:60:1.5", help="impulses [kg m/s]: START:STOP:STEP or a list "
+                                                            "[default: -60:60:1.5]")
+    p.add_argument("--workers", type=int, default=None, help="processes [default: all cores; 0: this process]")
+    add_push_and_lqr(p)  # on the height axis the push point is the axis
+
+    p = _command(sub, add_common, "basin", "basin-of-attraction slice (theta_1, dtheta_1) with the push line",
+                 "Simulate initial states on the (theta_1, dtheta_1) slice through the setpoint per strategy; draw "
+                 "the push line and the LIPM capture-point region.", cmd_basin, "basin.pdf", figure)
+    p.add_argument("--angles", default="-0.15:0.15:0.005", help="theta_1 - theta_1,ref [rad] [default: -0.15:0.15:0.005]")
+    p.add_argument("--rates", default="-1.2:1.2:0.02", help="dtheta_1 [rad/s] [default: -1.2:1.2:0.02]")
+    add_push_and_lqr(p)  # the LQR weights; the push line is that of the (impulsive) push
+
+    p = _command(sub, add_common, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
+                 "Simulate one push per strategy and write an animation (GIF with Pillow, MP4 with ffmpeg) and "
+                 "optionally a filmstrip for papers.", cmd_animate, "push.gif", "animation file, .gif or .mp4")
+    p.add_argument("--push", type=finite, required=True,
+                   help="the push p [kg m/s]: an impulse along +x at the CoM, or as --push-kind etc. say")
+    add_push_and_lqr(p)
+    p.add_argument("--fps", type=finite, default=25.0, help="frames per second [default: 25]")
+    p.add_argument("--duration", type=finite, default=None, help="animated time [s] [default: the horizon]")
+    p.add_argument("--filmstrip", help="also write a filmstrip to this file (the format its suffix names)")
+    p.add_argument("--times", default="0,0.2,0.4,0.8,1.6", help="filmstrip times [s] [default: 0,0.2,0.4,0.8,1.6]")

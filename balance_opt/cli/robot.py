@@ -1,0 +1,109 @@
+"""The ``balance-opt robot`` commands: ``robot from-urdf`` writes the sagittal chain of a URDF humanoid as robot YAML."""
+
+from __future__ import annotations
+
+import argparse
+
+from balance_opt.cli.main import finite
+from balance_opt.errors import UsageError
+
+
+def cmd_robot_from_urdf(args) -> None:
+    """Convert a URDF's sagittal chain to a robot YAML file (Pinocchio; see balance_opt.robot.urdf.convert)."""
+    import shlex
+    from pathlib import Path
+
+    import yaml
+
+    from balance_opt.robot.model import LinearConstraint
+    from balance_opt.robot.urdf.convert import robot_from_urdf
+    from balance_opt.robot.urdf.check import check_against_pinocchio
+
+    chain = [tuple(j for j in entry.split("+") if j) for entry in args.joint]
+    pose = {}
+    for item in args.pose or []:
+        name, sep, value = item.partition("=")
+        try:
+            pose[name] = finite(value)
+        except (ValueError, argparse.ArgumentTypeError):
+            raise UsageError(f"--pose takes JOINT=ANGLE (radians), e.g. --pose waist_yaw=0.0; got {item!r}") from None
+        if not sep or not name:
+            raise UsageError(f"--pose takes JOINT=ANGLE (radians), e.g. --pose waist_yaw=0.0; got {item!r}")
+
+    def numbers(text, count, flag):
+        try:
+            values = [finite(v) for v in text.split(",")]
+        except (ValueError, argparse.ArgumentTypeError):
+            values = []
+        if len(values) != count:
+            raise UsageError(f"{flag} takes {count} comma-separated numbers, got {text!r}")
+        return values
+
+    signs = [int(v) for v in numbers(args.signs, len(chain), "--signs")] if args.signs else None
+    foot = numbers(args.foot, 2, "--foot") if args.foot else None
+    margin = (numbers(args.rot_margin, 2, "--rot-margin") if "," in args.rot_margin
+              else numbers(args.rot_margin, 1, "--rot-margin")[0])
+    names = [v.strip() for v in args.names.split(",")] if args.names else None
+    constraints = ()
+    if args.torso_forward:
+        if signs is None:
+            raise UsageError("--torso-forward needs --signs (the constraint is sum s_k theta_k >= 0)")
+        constraints = (LinearConstraint(tuple(float(s) for s in signs), 0.0),)
+    command = "balance-opt robot from-urdf " + " ".join(shlex.quote(a) for a in args.argv)
+    robot = robot_from_urdf(args.urdf, chain, pose, signs=signs, name=args.name, foot=foot, sole=args.sole,
+                            rot_margin=margin, forward=args.forward, top=args.top, names=names,
+                            constraints=constraints, source={"command": command})
+    check = check_against_pinocchio(robot, args.urdf, samples=args.samples)
+    robot.source["pinocchio_check"] = {
+        "samples": check.samples, "spread_rad": 0.5, "M": float(f"{check.M:.3e}"), "Phi": float(f"{check.Phi:.3e}"),
+        "com": float(f"{check.com:.3e}"), "other_foot": float(f"{check.other_foot:.3e}"),
+        "note": "largest |planar - Pinocchio| over random theta in [-0.5, 0.5] rad: M [kg m^2], Phi [N m], "
+                "CoM [m]; other_foot [m/rad]: motion of a mirrored foot (0: lumping exact)",
+    }
+    header = (f"# {robot.name}: the sagittal {robot.n}-link model of {robot.source['urdf']}, converted by\n"
+              f"# balance-opt robot from-urdf (Pinocchio {robot.source['pinocchio']}); 'source' records the joints, the\n"
+              f"# reference configuration of the locked joints, the approximations and the check against Pinocchio.\n")
+    out = Path(args.output)
+    out.write_text(header + yaml.safe_dump(robot.to_dict(), sort_keys=False))
+    lines = [f"{robot.name}: {robot.n} links, {robot.total_mass:.3f} kg moving "
+             f"(URDF {robot.source['urdf_mass']:.3f} kg, feet {robot.source['feet_mass']:.3f} kg) -> {out}"]
+    for link in robot.links:
+        lines.append(f"  {link.name:28s} m = {link.mass:8.3f} kg  l = {link.length:.4f} m  lc = {link.com:.4f} m  "
+                     f"lp = {link.com_perp:+.4f} m  J = {link.inertia:.4f} kg m^2")
+    lines.append(f"  foot {list(robot.foot)} m, RoT {list(robot.rot)} m, ankle height "
+                 f"{robot.source['ankle_height']} m")
+    lines.append(f"  vs Pinocchio (full model, other joints locked): |dM| {check.M:.1e}, |dPhi| {check.Phi:.1e}, "
+                 f"|dCoM| {check.com:.1e}, mirrored foot {check.other_foot:.1e}")
+    lines += [f"  approximation: {a}" for a in robot.source["approximations"]]
+    print("\n".join(lines))
+
+
+def add_commands(sub) -> None:
+    """Add the command to the subcommands ``sub`` of ``balance-opt``."""
+    p = sub.add_parser("robot", help="robot descriptions: robot from-urdf converts a URDF humanoid",
+                       description="Make robot YAML files.")
+    robot_sub = p.add_subparsers(dest="robot_command", metavar="ROBOT_COMMAND", required=True)
+    p = robot_sub.add_parser(
+        "from-urdf", help="the sagittal chain of a URDF humanoid as a robot YAML file (needs balance-opt[urdf])",
+        description="Lump a URDF's sagittal joints (ankle pitch, knee, hip pitch, ...) into a planar chain: masses, "
+                    "lengths, CoM offsets and pitch inertias from the URDF's inertials (Pinocchio), the other joints "
+                    "locked at a reference configuration, the foot from the sole's collision geometry.")
+    p.add_argument("urdf", help="the URDF file")
+    p.add_argument("--joint", action="append", required=True,
+                   help="a planar joint, ankle first, repeated upward; JOINT_L+JOINT_R lumps joints that move together")
+    p.add_argument("--pose", action="append", help="JOINT=ANGLE [rad]: reference of a locked joint (others at 0)")
+    p.add_argument("--signs", help="joint signs s_k, e.g. 1,-1,1 (the paper's: ankle lean, knee and hip flexion "
+                                   "positive for +y pitch axes) [default: theta grows with the URDF angle]")
+    p.add_argument("--sole", help="link whose collision geometry gives the support polygon")
+    p.add_argument("--foot", help="support polygon x_heel,x_toe [m] relative to the ankle (instead of --sole)")
+    p.add_argument("--rot-margin", default="0.01", help="RoT = polygon shrunk by this at each end [m], or heel,toe "
+                                                       "[default: 0.01]")
+    p.add_argument("--forward", default="x", choices=("x", "-x"), help="root-frame axis toward the toes [default: x]")
+    p.add_argument("--top", help="frame whose height along the top link sets its length [default: twice its CoM]")
+    p.add_argument("--names", help="comma-separated link names, ankle first")
+    p.add_argument("--name", help="robot name [default: the URDF's]")
+    p.add_argument("--torso-forward", action="store_true",
+                   help="add the constraint sum_k s_k theta_k >= 0 (top link upright or leaning forward, Eq. 15)")
+    p.add_argument("--samples", type=int, default=20, help="random poses of the Pinocchio check [default: 20]")
+    p.add_argument("-o", "--output", required=True, help="robot YAML file to write")
+    p.set_defaults(func=cmd_robot_from_urdf)

@@ -1,0 +1,120 @@
+"""The ``balance-opt study`` and ``balance-opt plot`` commands (argparse and their actions)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXIT_INCOMPLETE = 3  # a study that finished with failed or blocked tasks (everything else written)
+
+
+def add_commands(sub) -> None:
+    """Add the ``study`` and ``plot`` subcommands to an argparse subparsers object."""
+    p = sub.add_parser("study", help="run a study from a YAML file (poses, bounds, trajectories, figures)",
+                       description="Run every task of a YAML study in parallel, resumably, and draw its figures.")
+    add_study_arguments(p)
+    p = sub.add_parser("plot", help="redraw every figure of a study from its stored results",
+                       description="Redraw the figures of a finished (or partial) study without recomputing.")
+    add_plot_arguments(p)
+
+
+def add_study_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", help="study or suite YAML file (see README.md, 'Studies')")
+    p.add_argument("--out", help="output folder [default: the file's 'out' key, else out/<name>]")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None,
+                   help="local worker processes [default: all cores]; 0 runs the tasks in this process")
+    g.add_argument("--scheduler", help="run the tasks on a Dask distributed cluster, e.g. tcp://HOST:8786 "
+                                       "(pip install 'balance-opt[dask]'; workers must have balance_opt installed)")
+    p.add_argument("--no-figures", action="store_true", help="write the tables but draw no figures")
+    p.add_argument("--check", action="store_true", help="only validate the file and print the task counts")
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument("--progress", dest="progress", action="store_true", default=None,
+                     help="always show the progress bar [default: only on a terminal]")
+    bar.add_argument("--no-progress", dest="progress", action="store_false", help="never show the progress bar")
+    p.set_defaults(func=cmd_study)
+
+
+def add_plot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("results", help="output folder of a study or suite (holding manifest.json)")
+    p.set_defaults(func=cmd_plot)
+
+
+def cmd_study(args) -> int:
+    from balance_opt.study.load import load_config
+    from balance_opt.study.run import run_config
+    from balance_opt.study.run import plan_config, task_counts
+
+    config = load_config(args.config)
+    if args.check:
+        specs, _ = plan_config(config)
+        count = task_counts(specs)
+        points = sum(len(st.points) for st in config.studies)
+        swept = f" with {points} swept points" if points else ""
+        print(f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
+              f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows)")
+        return 0
+    top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
+                     figures=not args.no_figures)
+    if top.get("failures"):
+        print(f"balance-opt study: {len(top['failures'])} task(s) failed or were blocked; everything else is "
+              f"written. Run the same command again to retry them; a task that failed on its input (listed above) "
+              f"needs the study file changed first (exit code {EXIT_INCOMPLETE})", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    return 0
+
+
+def _study_folders(folder: Path) -> list[Path]:
+    """The study folders of a results folder (itself, or a suite's members), refusing a damaged manifest."""
+    from balance_opt.errors import ConfigError
+    from balance_opt.study.base import NAME
+    from balance_opt.report.columns import TABLES
+
+    folder = Path(folder)
+    path = folder / "manifest.json"
+    if not path.exists():
+        raise ConfigError(f"{folder}: no manifest.json here; give the output folder of a finished study "
+                         f"(balance-opt study FILE --out {folder})")
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: not a readable manifest ({type(exc).__name__}); run the study again "
+                         f"(balance-opt study FILE --out {folder})") from None
+    folders = [folder]
+    if isinstance(manifest, dict) and manifest.get("kind") == "suite":
+        names = manifest.get("studies")
+        if not isinstance(names, list) or not all(isinstance(n, str) and NAME.match(n) for n in names):
+            raise ConfigError(f"{path}: 'studies' must list the suite's study folders by name (letters, digits, "
+                             f"'_', '-', '.'; no paths): the manifest is damaged")
+        folders = [folder / n for n in names]
+    root = folder.resolve()
+    for f in folders:
+        if f.resolve() != root and root not in f.resolve().parents:
+            raise ConfigError(f"{path}: study folder {f.name!r} lies outside {folder}; the manifest is damaged")
+    missing = [f / "manifest.json" for f in folders if not (f / "manifest.json").is_file()]
+    missing += [f / "tables" / f"{n}.csv" for f in folders for n in TABLES if not (f / "tables" / f"{n}.csv").is_file()]
+    if missing:
+        config = manifest.get("config_file") if isinstance(manifest, dict) else None
+        raise ConfigError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "
+                         f"them (balance-opt study {config or 'FILE'} --out {folder}: finished tasks are reused)")
+    return folders
+
+
+def cmd_plot(args) -> int:
+    from balance_opt.report.comparison import write_comparison
+    from balance_opt.study.draw import draw_figures, study_numbers
+    from balance_opt.study.tables import read_study
+
+    folder = Path(args.results)
+    folders = _study_folders(folder)
+    numbers = {}
+    for f in folders:
+        m, tables = read_study(f)
+        written = draw_figures(f, m, tables, lambda msg: print(msg, file=sys.stderr))
+        numbers[m["name"]] = study_numbers(m, tables)
+        (f / "numbers.json").write_text(json.dumps(numbers[m["name"]], indent=2))
+        print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
+    write_comparison(folder, numbers)
+    return 0

@@ -1,0 +1,153 @@
+"""The default controller: LQR about a standing pose.
+
+State ordering everywhere: ``x = (q, dq)`` with q [rad] and dq [rad/s], length 2n.
+The default law is ``tau = Phi(q_ref) - K (x - x_ref)`` [N m] with ``x_ref = (q_ref, 0)``,
+K the LQR gain of the linearisation of Eq. (1) about ``(q_ref, 0, Phi(q_ref))``.
+The paper's weights: ``Q = diag(1 I_n, 0 I_n)``, ``R = 0.1 I_n``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from balance_opt.dynamics.model import Model, symbolic
+from balance_opt.errors import SolverError
+
+__all__ = ["LQR", "ControlError", "linearise", "lqr_gain", "link_angle_map"]
+
+
+class ControlError(SolverError):
+    """A controller that cannot be designed; the message says why and what to change."""
+
+
+@lru_cache(maxsize=None)
+def _linearisation(n: int, signs: tuple[int, ...]) -> ca.Function:
+    s = symbolic(n, signs)
+    x = ca.vertcat(s.q, s.dq)
+    f = ca.vertcat(s.dq, s.ddq)
+    return ca.Function(
+        "linearisation", [s.q, s.dq, s.tau, s.P], [ca.jacobian(f, x), ca.jacobian(f, s.tau)],
+        ["q", "dq", "tau", "P"], ["A", "B"],
+    )
+
+
+def linearise(model: Model, q_ref) -> tuple[np.ndarray, np.ndarray]:
+    """A, B of ``d/dt x = A (x - x_ref) + B (tau - Phi(q_ref))`` about the rest pose q_ref."""
+    q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
+    tau_ref = model.Phi(q_ref)
+    A, B = _linearisation(model.n, model.signs)(q_ref, np.zeros(model.n), tau_ref, model.P)
+    return np.asarray(A), np.asarray(B)
+
+
+def link_angle_map(signs) -> np.ndarray:
+    """L with phi = L q: the absolute link angles from the relative joint angles, L[i, k] = s_k for k <= i."""
+    n = len(signs)
+    return np.tril(np.ones((n, n))) * np.asarray(signs, dtype=float)[None, :]
+
+
+def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
+    """K = R^-1 B^T X and the closed-loop eigenvalues eig(A - B K) [1/s], X the stabilising
+    solution of the continuous algebraic Riccati equation A^T X + X A - X B R^-1 B^T X + Q = 0.
+
+    The same computation as python-control's ``lqr(A, B, Q, R, method="scipy")`` without its
+    import (about 1.8 s of CPU per process); raises ``ValueError`` or ``LinAlgError`` where
+    scipy finds no stabilising solution."""
+    X = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ X)
+    return K, np.linalg.eigvals(A - B @ K)
+
+
+@dataclass(frozen=True)
+class LQR:
+    """LQR default controller about the rest pose ``q_ref``.
+
+    Parameters
+    ----------
+    model : Model
+    q_ref : array (n,)
+        Setpoint pose [rad].
+    Q, R : arrays, optional
+        Weights (2n x 2n, n x n); default the paper's ``diag(1 I, 0 I)`` and ``0.1 I``.
+    coordinates : "relative" or "absolute"
+        What Q and R weigh: ``relative`` (the paper's Eq. (1)): the joint angles q, rates dq
+        and the torques tau conjugate to q; ``absolute``: the link angles phi = L q
+        (``phi_i = sum_{k<=i} s_k q_k``), their rates, and the torques conjugate to phi,
+        ``tau_phi = L^-T tau``, as models written in segment angles weigh them. The gain K
+        always acts on x = (q, dq) and gives tau.
+
+    Attributes
+    ----------
+    K : (n, 2n) gain [N m/rad, N m s/rad]; ``tau_ref = Phi(q_ref)`` [N m];
+    A, B : the linearisation; ``poles`` the closed-loop eigenvalues [1/s].
+    """
+
+    model: Model
+    q_ref: np.ndarray
+    Q: np.ndarray | None = None
+    R: np.ndarray | None = None
+    coordinates: str = "relative"
+    K: np.ndarray = field(init=False)
+    tau_ref: np.ndarray = field(init=False)
+    A: np.ndarray = field(init=False)
+    B: np.ndarray = field(init=False)
+    poles: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = self.model.n
+        q_ref = np.asarray(self.q_ref, dtype=float).reshape(n)
+        Q = np.diag(np.r_[np.ones(n), np.zeros(n)]) if self.Q is None else np.asarray(self.Q, dtype=float)
+        R = 0.1 * np.eye(n) if self.R is None else np.asarray(self.R, dtype=float)
+        if Q.shape != (2 * n, 2 * n) or R.shape != (n, n):
+            raise ControlError(f"Q must be {2*n}x{2*n} and R {n}x{n} for this {n}-link model; got {Q.shape} and {R.shape}")
+        if not (np.all(np.isfinite(Q)) and np.allclose(Q, Q.T)) or np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max()):
+            raise ControlError("Q must be a finite, symmetric positive semi-definite matrix; check the state weights")
+        if not (np.all(np.isfinite(R)) and np.allclose(R, R.T)) or np.linalg.eigvalsh(R).min() <= 0:
+            raise ControlError("R must be a finite, symmetric positive definite matrix (a positive weight on every torque)")
+        if self.coordinates not in ("relative", "absolute"):
+            raise ControlError(f"coordinates must be 'relative' (joint angles) or 'absolute' (link angles), "
+                               f"got {self.coordinates!r}")
+        if self.coordinates == "absolute":
+            # x_phi = T x with T = diag(L, L); tau = L^T tau_phi, so the same costs in x and tau are
+            # T^T Q T and L^-1 R L^-T
+            L = link_angle_map(self.model.signs)
+            T = scipy.linalg.block_diag(L, L)
+            Linv = np.linalg.inv(L)
+            Q_x, R_tau = T.T @ Q @ T, Linv @ R @ Linv.T
+        else:
+            Q_x, R_tau = Q, R
+        A, B = linearise(self.model, q_ref)
+        if not np.all(np.isfinite(A)) or not np.all(np.isfinite(B)):
+            raise ControlError(f"the linearisation at q_ref={q_ref.tolist()} is not finite; choose another pose")
+        try:
+            K, poles = lqr_gain(A, B, Q_x, 0.5 * (R_tau + R_tau.T))
+        except (ValueError, np.linalg.LinAlgError) as exc:  # scipy's "no stabilising solution" and friends
+            raise ControlError(
+                f"no LQR gain at q_ref={np.round(q_ref, 6).tolist()}: the linearisation is not stabilisable "
+                f"or Q is not detectable ({exc}); check the pose and the weights Q, R"
+            ) from None
+        K = np.asarray(K, dtype=float)
+        poles = np.asarray(poles)
+        if not np.all(poles.real < 0):
+            raise ControlError(f"the LQR closed loop at q_ref={q_ref.tolist()} is not stable (poles {poles}); check Q, R")
+        object.__setattr__(self, "q_ref", q_ref)
+        object.__setattr__(self, "Q", Q)
+        object.__setattr__(self, "R", R)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B)
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "poles", poles)
+        object.__setattr__(self, "tau_ref", np.asarray(self.model.Phi(q_ref), dtype=float).reshape(n))
+
+    @property
+    def x_ref(self) -> np.ndarray:
+        return np.r_[self.q_ref, np.zeros(self.model.n)]
+
+    def __call__(self, x) -> np.ndarray:
+        """Default torques [N m] for the state x = (q, dq) (shape (2n,) or (B, 2n))."""
+        x = np.asarray(x, dtype=float)
+        return self.tau_ref - (x - self.x_ref) @ self.K.T

@@ -1,0 +1,405 @@
+"""Robust poses (criteria ``maximin`` and ``robust`` of :func:`balance_opt.poses.optimise.optimise_pose`).
+
+The bounds come from bisected simulations, so they are piecewise constant on the scale of their
+tolerance ``opt_tol`` and have kinks (min(p+, -p-) changes side, the failure mode changes, a joint
+reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.manifold`):
+
+1. *starts*: the least-effort pose and ``starts`` space-filling poses of the height manifold
+   (and one on each joint-limit face), all evaluated;
+2. *local searches*: the trust-region search of :func:`balance_opt.poses.manifold.trust_region_search`
+   maximising min(p+, -p-) from each of the best ``refine`` distinct starts and from the starts
+   with the largest p+ and the largest -p- (they lie on either side of the ridge p+ = -p-; a
+   search from them finds optima the best-balanced starts miss), and from the best start on a
+   joint-limit face where it is within ``FACE_SHARE`` of the best start (first radius 0.04 rad;
+   forward differences and the smallest radius ``fd_step``, default 5e-3 rad; at most ``max_iter``
+   iterations each). For ``robust``, where that optimum is symmetric (|p+ + p-| <= sym_tol) it is
+   also the robust optimum (no symmetric pose has a larger min(p+, -p-)); otherwise the search
+   goes on from it with the penalised merit (below), which keeps |p+ + p-| within sym_tol / 2;
+   ``status`` is ``"Converged"`` where a search that converged ended within 2 ``fd_step`` of the
+   returned pose, else that of the search that ended nearest it: stopped at the iteration limit
+   (``"Maximum_Iterations_Exceeded"``) or where no difference step stayed feasible
+   (``"Stopped_No_Feasible_Difference"``) or converged farther away;
+3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 20 ms (the largest
+   multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
+   heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
+   of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR), for impulses; for a pulse the
+   step is at most a quarter of its duration (a 20 ms step smears a 5 ms pulse: LQR's p+ at the
+   0.76 m least-effort pose is 26.10 kg m/s at 20 ms, 21.83 at 1 ms). Its ``CONFIRMED`` best poses
+   are evaluated again at the reference step (the simulator's own settings), and the best of
+   those by the reference bounds is returned, with those bounds. For ``robust``, where that pose
+   is symmetric at the search step but not to sym_tol at the reference step, the penalised search
+   runs once more at the reference step from it (first radius ``POLISH_STEP``, at most
+   ``POLISH_ITER`` iterations);
+4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
+   N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
+   ``CONFIRMED`` best by min(p+, -p-) at the reference step (every scan pose is bisected to
+   ``SCAN_TOL`` first, and only those that can still be the best, min(p+, -p-) within SCAN_TOL of
+   the largest, to ``opt_tol``: the scan pose of the largest min(p+, -p-) at the search step is
+   among them, so the scan's best is within opt_tol of it; under both criteria: for ``robust``
+   the largest min(p+, -p-) of any pose, symmetric or not, is what a symmetric pose can at best
+   reach where the maximin optimum is symmetric). Where the scan's best min(p+, -p-) beats the
+   search's, the local searches run again from it. The certificate reports the scan's best, the
+   search's score before the scan, the returned pose's and the gaps in min(p+, -p-); the pose
+   matches or beats the scan where its gap is >= -opt_tol.
+
+The merit of the second, robust search (linearised by it) is the exact penalty
+``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
+evaluated at the reference step by the criterion's score (:func:`score`), so it matches or beats
+every start and scan pose confirmed there (and, up to the search step's effect on the bounds,
+every other).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from balance_opt._util.blas import single_threaded
+from balance_opt.bounds.search import Bounds, bounds_of, coarse_settings
+from balance_opt.dynamics.lqr import ControlError
+from balance_opt._util.interrupts import Remembered
+from balance_opt.poses.manifold import CONVERGED, feasible as on_manifold, manifold_scan, trust_region_search
+from balance_opt.options import Settings
+from balance_opt.sim.simulator import Simulator
+from balance_opt.sim import strategies as _strategies
+
+__all__ = ["robust_pose", "robust_pose_result", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
+
+PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
+FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
+SEARCH_DT = 0.02  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
+SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the best are then bisected to opt_tol)
+# a local search also starts from the best joint-limit-face start where its min(p+, -p-) is at least this
+# share of the best start's (Talos's MNP optimum at 0.716 m, knee straight, from a face start at 0.91 of it)
+FACE_SHARE = 0.85
+POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search at the reference step (module docstring)
+CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
+
+
+class BoundsAt:
+    """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
+    manifold first), each bisection started from the bounds of the nearest pose evaluated."""
+
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, to_height, push=None, lqr=None):
+        self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
+        self.settings, self.criteria, self.to_height = settings, criteria, to_height
+        self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
+        self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
+        self.evaluations = 0
+        self.interrupts = None  # a Remembered while a search runs
+        self._poses: list[np.ndarray] = []
+        self._values: list[tuple[float, float]] = []
+        self._offsets: list = []
+
+    def like(self, tol: float | None = None, settings=None) -> "BoundsAt":
+        """The same bounds with another tolerance or settings, memoised apart (the interrupts shared)."""
+        other = BoundsAt(self.model, self.y_des, self.strategy, self.tol if tol is None else tol,
+                         self.settings if settings is None else settings, self.criteria, self.to_height,
+                         self.push, self.lqr)
+        other.interrupts = self.interrupts
+        return other
+
+    def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None,
+                 width: float | None = None) -> tuple[float, float]:
+        """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from;
+        ``width`` [kg m/s]: the hint is each side's bound bisected to that tolerance (so the bound
+        lies within ``width`` above it). An interrupt that CasADi swallowed on the way
+        (``self.interrupts``) is raised here."""
+        key = np.asarray(q, dtype=float).tobytes()
+        if key not in self.cache:
+            try:
+                pose = self.to_height(self.model, q, self.y_des)
+                value = self._bounds(pose, hint, width)
+            except Exception:
+                if self.interrupts is not None:
+                    self.interrupts.check()
+                raise
+            if self.interrupts is not None:
+                self.interrupts.check()
+            self.cache[key] = (pose, value)
+        return self.cache[key][1]
+
+    def _guess(self, q: np.ndarray):
+        """(guess, spread, shift) for bounds_of from the nearest pose evaluated."""
+        if not self._poses:
+            return None, 1.0, None
+        d = np.max(np.abs(np.asarray(self._poses) - q), axis=1)
+        i = int(np.argmin(d))
+        b = self._values[i]
+        if min(b[0], -b[1]) <= 0:
+            return None, 1.0, None
+        return (b[0], -b[1]), (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
+
+    def _bounds(self, q: np.ndarray, hint=None, width=None) -> tuple[float, float]:
+        self.evaluations += 1
+        try:
+            with single_threaded():  # the LQR design's small solves
+                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True,
+                                push=self.push, lqr=self.lqr)
+        except ControlError:
+            return (0.0, 0.0)
+        guess, spread, shift = self._guess(q)
+        if hint is not None and min(hint[0], -hint[1]) > 0:
+            guess, spread = (hint[0], -hint[1]), 0.03
+            if width:  # the middle of each side's bracket, stepping by half its width
+                guess = (hint[0] + 0.5 * width, -hint[1] + 0.5 * width)
+                spread = 0.5 * width / max(guess)
+        b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
+                      limits=False, shift=shift)
+        self._poses.append(np.asarray(q, dtype=float))
+        self._values.append((b.p_plus, b.p_minus))
+        self._offsets.append(b.offsets)
+        return self._values[-1]
+
+
+def score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
+    """Sort key (smaller is better) of a pose's bounds under a robust criterion: maximin
+    ranks by min(p+, -p-); robust ranks by J, counting |p+ + p-| <= sym_tol as J = 0,
+    then by min(p+, -p-)."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return (-smaller,)
+    asym = abs(b[0] + b[1])
+    return (0.0 if asym <= sym_tol else asym, -smaller)
+
+
+def merit(criterion: str, b: tuple[float, float], sym_tol: float) -> float:
+    """The merit the local search maximises [kg m/s] (see the module docstring)."""
+    smaller = min(b[0], -b[1])
+    if criterion == "maximin":
+        return smaller
+    return smaller - PENALTY * max(0.0, abs(b[0] + b[1]) - sym_tol / 2)
+
+
+def _certificate(criterion, sym_tol, opt_tol, scan, b_before, q_best, b_best) -> dict:
+    """The dense scan's best by min(p+, -p-) beside the search's (``b_before``: the bounds of the
+    search's best pose before the scan). The scan's best is ranked by min(p+, -p-) under either
+    criterion: that is what Fig. 4c/6 divide by, and for ``robust`` the best min(p+, -p-) of any
+    scan pose, symmetric or not, bounds what a symmetric pose can reach wherever the maximin
+    optimum is symmetric (p+ = -p-), so a robust pose that matches it is certified in both senses."""
+    q_scan, b_scan, count = scan
+    s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
+    before = score(criterion, b_before, sym_tol)
+    smaller = lambda b: min(b[0], -b[1])  # noqa: E731
+    gap = smaller(b_best) - smaller(b_scan)
+    return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
+            "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
+            "search_score_before_scan": [float(v) for v in before],
+            # min(p+, -p-) of the returned pose minus the scan's best's [kg m/s], and the same for
+            # the search alone before the scan
+            "gap": float(gap), "search_gap": float(smaller(b_before) - smaller(b_scan)),
+            # within the bounds' own tolerance of the scan's best min(p+, -p-), or better
+            "matches_or_beats_scan": bool(gap >= -opt_tol),
+            "search_beats_scan": bool(smaller(b_before) - smaller(b_scan) > 0)}
+
+
+def _distinct_best(evaluated, key, count: int, apart: float):
+    """The ``count`` best (pose, bounds) by ``key`` that lie more than ``apart`` [rad] from each other."""
+    chosen = []
+    for q, b in sorted(evaluated, key=key):
+        if all(np.max(np.abs(q - c[0])) > apart for c in chosen):
+            chosen.append((q, b))
+        if len(chosen) == count:
+            break
+    return chosen
+
+
+def _starts(evaluated, refine: int, faces=()):
+    """The starts of the local searches: the best ``refine`` distinct by min(p+, -p-), then the
+    best by p+ and the best by -p- where not already among them (the poses that do well in either
+    direction lie on both sides of the ridge p+ = -p-, where the optima are), and the best of the
+    ``faces`` (the starts on a joint-limit face: optima often lie on one, the knee straight) where
+    its min(p+, -p-) is at least FACE_SHARE of the best start's."""
+    smaller = lambda e: -min(e[1][0], -e[1][1])  # noqa: E731
+    chosen = _distinct_best(evaluated, smaller, refine, 2 * FIRST_STEP)
+    extra = [min(evaluated, key=lambda e: -e[1][0]), min(evaluated, key=lambda e: e[1][1])]
+    if faces and -smaller(min(faces, key=smaller)) >= -FACE_SHARE * smaller(chosen[0]):
+        extra.append(min(faces, key=smaller))
+    for q, b in extra:
+        if all(np.max(np.abs(q - c[0])) > 2 * FIRST_STEP for c in chosen):
+            chosen.append((q, b))
+    return chosen
+
+
+def _top(pairs, criterion, sym_tol, count):
+    """The ``count`` best distinct (pose, bounds) by the criterion's score."""
+    return _distinct_best(pairs, lambda e: score(criterion, e[1], sym_tol), count, 1e-9)
+
+
+def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
+    """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
+    or None, status), or None where no feasible pose was evaluated; see the module docstring.
+    Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
+    progress, scan``, ``push`` and ``lqr`` (:class:`~balance_opt.options.Push`,
+    :class:`~balance_opt.options.LQRDesign`; None: the paper's), and ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
+    :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
+    swallowed the exception (:mod:`balance_opt._util.interrupts`)."""
+    with Remembered() as interrupts:
+        return _search_pose(model, pb, y_des, criterion, strategy, interrupts=interrupts, **kw)
+
+
+def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
+                 opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
+                 progress: Callable[[str], None] | None, scan: int, to_height: Callable,
+                 effort_pose, interrupts: Remembered, push=None, lqr=None):
+    def feasible(q) -> bool:  # every constraint of the height manifold (posesearch.FEASIBLE_TOL)
+        return bool(on_manifold(model, pb, q, y_des)[0])
+
+    settings = settings or Settings()
+    pulse = push is not None and push.kind == "pulse"  # a step must resolve the pulse: at most a quarter of it
+    step = coarse_settings(settings, min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT) or settings
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height, push, lqr)
+    fn.interrupts = interrupts
+    ref = fn if step is settings else fn.like(settings=settings)
+    interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
+    faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
+    candidates = np.vstack([effort_pose.q[None, :], interior, faces])
+    label = _strategies.get(strategy).label
+    if progress:
+        progress(f"starts: bounds ({label}, dt {step.dt:g} s) at {len(candidates)} feasible poses")
+    evaluated = [(q, fn(q)) for q in candidates]
+    ends = []
+
+    def search(q0, b0, name, kind):
+        if progress:
+            progress(f"local search ({kind}) from {name} (p+ {b0[0]:.2f}, p- {b0[1]:.2f} kg m/s)")
+        end = trust_region_search(fn, lambda b: merit(kind, b, sym_tol), model, pb, y_des, q0, FIRST_STEP, step_min,
+                                  step_min, max_iter, sym=None if kind == "maximin" else sym_tol / 2, penalty=PENALTY)
+        ends.append(end)
+        if progress:
+            progress(f"  {end.status} after {end.iterations} iterations, {end.evaluations} evaluations: "
+                     f"merit {end.merit:.3f} kg m/s")
+        return end
+
+    def refine_from(q0, b0, name):
+        """max min(p+, -p-) from q0; for robust, where that ends asymmetric, the penalised search from there."""
+        end = search(q0, b0, name, "maximin")
+        b = fn(end.q)
+        if criterion == "robust" and abs(b[0] + b[1]) > sym_tol:
+            search(end.q, b, "the end of that search", "robust")
+
+    def searched():
+        return [(q, b) for q, b in fn.cache.values() if feasible(q)]
+
+    def confirmed(pairs, by=criterion):
+        """The best few by ``by``'s score at the reference step: [(pose, reference bounds)]."""
+        return [(q, ref(q, hint=b)) for q, b in _top(pairs, by, sym_tol, CONFIRMED)]
+
+    chosen = _starts(evaluated, refine, evaluated[len(candidates) - len(faces):])
+    for rank, (q0, b0) in enumerate(chosen):
+        refine_from(q0, b0, f"start {rank + 1}/{len(chosen)}")
+    mine = confirmed(searched())
+    if not mine:
+        return None
+    b_before = _top(mine, criterion, sym_tol, 1)[0][1]
+    dense = None
+    if scan:
+        dense = _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress)
+        if dense is not None and min(dense[1][0], -dense[1][1]) > min(b_before[0], -b_before[1]):
+            refine_from(dense[0], fn(dense[0]), "the scan's best pose")
+            confirmed(searched())
+    q_best, b_best = _returned(model, pb, y_des, criterion, sym_tol, step_min, ref, feasible, ends, progress)
+    status = _status(ends, q_best, 2 * step_min)
+    cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
+    bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
+    evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
+    return q_best, bounds, ends, evaluations, cert, status
+
+
+def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, feasible, ends: list, progress):
+    """The returned (pose, reference bounds): the best at the reference step by the criterion's score;
+    for ``robust``, where that is not symmetric to sym_tol there (it was at the search step), after the
+    penalised search once more at the reference step (its end is added to ``ends``)."""
+    def best():
+        return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
+
+    q_best, b_best = best()
+    if criterion == "robust" and abs(b_best[0] + b_best[1]) > sym_tol:
+        if progress:
+            progress(f"polish at the reference step: |p+ + p-| = {abs(b_best[0] + b_best[1]):.3f} > sym_tol")
+        ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
+                                        POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
+                                        penalty=PENALTY))
+        q_best, b_best = best()
+    return q_best, b_best
+
+
+def _status(ends, q_best: np.ndarray, near: float) -> str:
+    """Converged where a search that converged ended within ``near`` [rad] of the returned pose
+    (searches from several starts often end at the same optimum, some at their iteration limit);
+    else the status of the search that ended nearest it; "starts only" without a search."""
+    if not ends:
+        return "starts only"
+    dist = [float(np.max(np.abs(e.q - q_best))) for e in ends]
+    if any(e.status == CONVERGED and d <= near for e, d in zip(ends, dist)):
+        return CONVERGED
+    return ends[int(np.argmin(dist))].status
+
+
+def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress):
+    """(pose, reference bounds, poses scanned) of the scan's best, or None: every scan pose at the
+    search step, the best CONFIRMED of them at the reference step."""
+    t0 = time.perf_counter()
+    if progress:
+        progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
+    poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
+    tol = max(SCAN_TOL, fn.tol)
+    rough = fn.like(tol=tol)
+    poses = [q for q in poses if feasible(q)]  # the scan's poses lie on the height manifold already
+    for q in poses:
+        rough(q)
+    scanned = [rough.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
+    scanned = [(q, b) for q, b in scanned if feasible(q)]
+    if not scanned:
+        return None
+    # each side lies in [b, b + tol), so min(p+, -p-) in [m, m + tol) with m = min(b+, -b-): only
+    # poses whose m + tol exceeds the largest m can have the largest min(p+, -p-); those are bisected
+    # to opt_tol (the scan's best is then within opt_tol of the true best of the scan)
+    smaller = [min(b[0], -b[1]) for _, b in scanned]
+    floor = max(smaller)
+    contenders = [(q, fn(q, hint=b, width=tol)) for (q, b), m in zip(scanned, smaller) if m + tol > floor]
+    q_s, b_s = _top(confirmed(contenders, "maximin"), "maximin", sym_tol, 1)[0]
+    if progress:
+        progress(f"  scan of {len(scanned)} poses ({len(contenders)} bisected to {fn.tol:g} kg m/s) in "
+                 f"{time.perf_counter() - t0:.1f} s")
+    return q_s, b_s, len(scanned)
+
+
+def robust_pose_result(model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
+                       opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None, criteria,
+                       max_iter: int, progress: Callable[[str], None] | None, scan: int = 0, push=None, lqr=None):
+    """The :class:`~balance_opt.poses.optimise.PoseResult` of :func:`balance_opt.poses.optimise.optimise_pose` for a
+    robust criterion (its inputs checked there)."""
+    from balance_opt.poses.optimise import (
+        LocalOptimum,
+        PoseError,
+        PoseResult,
+        _distinct,
+        _effort_pose,
+        _problem,
+        _returned_first,
+        _to_height,
+    )
+
+    t0 = time.perf_counter()
+    pb = _problem(model)
+    effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
+    found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
+                        opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
+                        max_iter=max_iter, progress=progress, scan=scan, to_height=_to_height,
+                        effort_pose=effort0, push=push, lqr=lqr)
+    if found is None:
+        raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
+    q_best, bounds, ends, evaluations, cert, status = found
+    objective = bounds.smaller if criterion == "maximin" else -abs(bounds.p_plus + bounds.p_minus)
+    optima = [LocalOptimum(tuple(float(v) for v in e.q), tuple(model.com(e.q)), float(model.effort(e.q)), e.status,
+                           e.iterations, float(e.merit)) for e in ends]
+    optima = sorted(optima, key=lambda o: -o.objective)
+    failed = tuple(f"local search {i + 1}: {e.status} after {e.iterations} iterations "
+                   "(the best pose it evaluated is kept)" for i, e in enumerate(ends) if e.status != "Converged")
+    return PoseResult(criterion, bounds.strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
+                      float(model.effort(q_best)), status, sum(e.iterations for e in ends),
+                      _returned_first(model, _distinct(optima, 1e-3), q_best, objective), failed,
+                      time.perf_counter() - t0, bounds, evaluations, cert)

@@ -1,0 +1,200 @@
+"""Animations and filmstrips of simulated pushes: the stick figure of the chain, the foot and
+its Region of Trust, the CoM, and the ground reaction force drawn at the CoP, per strategy
+side by side, with the time and the mode (default law or adapting onto an edge).
+
+GIF needs only Pillow (a matplotlib dependency); MP4 needs ``ffmpeg`` on the PATH.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+import numpy as np
+from matplotlib import animation
+
+from balance_opt.dynamics.model import Model
+from balance_opt.report.plots import STYLE, save, strategy_color, subplots
+from balance_opt.report.rows import pose_name, strategy_order
+from balance_opt.report.rows import trajectories as table_trajectories
+from balance_opt.sim.outcome import Trajectory
+
+from balance_opt.errors import ConfigError
+
+__all__ = ["AnimationError", "animate", "filmstrip", "draw_animations"]
+
+GRF_SCALE = 1e-3  # m per N of the drawn ground reaction force
+
+
+class AnimationError(ConfigError):
+    """An animation that cannot be written; the message says what to change."""
+
+
+def _frames(t: np.ndarray, fps: float, duration: float | None) -> np.ndarray:
+    end = t[-1] if duration is None else min(duration, t[-1])
+    if not (fps > 0) or not (end > 0):
+        raise AnimationError(f"fps and duration must be > 0 (got fps={fps}, duration={duration})")
+    times = np.arange(0.0, end + 1e-12, 1.0 / fps)
+    return np.searchsorted(t, times - 1e-12).clip(0, len(t) - 1)
+
+
+class _Panel:
+    """One strategy's stick figure on one axes, updated frame by frame."""
+
+    def __init__(self, ax, model: Model, tr: Trajectory, names: Sequence[str]):
+        self.model, self.tr = model, tr
+        robot = model.robot
+        joints = model.joint_positions(tr.q)  # (N, n+1, 2)
+        self.joints = joints
+        reach = np.abs(joints).max() * 1.1
+        ax.set_xlim(-0.6 * reach, 0.6 * reach)
+        ax.set_ylim(-0.1, 1.05 * joints[..., 1].max())
+        ax.set_aspect("equal")
+        ax.grid(False)
+        ax.plot(robot.foot, [0, 0], "k-", lw=4, solid_capstyle="butt")
+        ax.plot(robot.rot, [-0.015, -0.015], "-", color="tab:red", lw=2)
+        color = strategy_color(tr.strategy, names)
+        (self.links,) = ax.plot([], [], "-o", color=color, lw=2.5, ms=3)
+        (self.com,) = ax.plot([], [], "x", color="k", ms=7, mew=2)
+        self.grf = ax.annotate("", xy=(0, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="tab:green", lw=1.5))
+        self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=7)
+        o = tr.outcome
+        verdict = "recovers" if o.survived else f"fails: {o.reason} at {o.t_fail:.2f} s"
+        ax.set_title(f"{tr.strategy.upper()} ({verdict})", fontsize=8)
+
+    def draw(self, k: int):
+        tr = self.tr
+        j = self.joints[k]
+        self.links.set_data(j[:, 0], j[:, 1])
+        self.com.set_data([tr.com[k, 0]], [tr.com[k, 1]])
+        cop = float(np.clip(tr.cop[k], -10, 10)) if np.isfinite(tr.cop[k]) else 0.0
+        fx, fy = tr.grf[k]
+        self.grf.set_position((cop, 0.0))
+        self.grf.xy = (cop + GRF_SCALE * fx, GRF_SCALE * fy)
+        mode = {0: "default law", 1: "adapting: toe edge", -1: "adapting: heel edge"}.get(int(tr.mode[k]), "")
+        o = tr.outcome
+        failed = o.t_fail is not None and tr.t[k] >= o.t_fail
+        if failed:
+            mode = f"FAILED ({o.reason})"
+        self.links.set_alpha(0.35 if failed else 1.0)
+        self.text.set_text(f"t = {tr.t[k]:.2f} s\n{mode}")
+        return self.links, self.com, self.grf, self.text
+
+
+def _figure(model: Model, trajectories: Sequence[Trajectory], title: str | None):
+    names = [tr.strategy for tr in trajectories]
+    fig, axes = subplots(1, len(trajectories), figsize=(2.6 * len(trajectories) + 0.4, 3.4), squeeze=False)
+    panels = [_Panel(ax, model, tr, names) for ax, tr in zip(axes[0], trajectories)]
+    if title:
+        fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
+    return fig, panels
+
+
+def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, *, fps: float = 25.0,
+            duration: float | None = None, title: str | None = None, dpi: int = 80) -> Path:
+    """Write an animation of the trajectories (same push, one panel each) to ``path``: ``.gif``
+    (Pillow) or ``.mp4`` (ffmpeg). ``duration`` [s] cuts the horizon; returns the path."""
+    path = Path(path)
+    if not trajectories:
+        raise AnimationError("no trajectory to animate")
+    suffix = path.suffix.lower()
+    writer = None
+    if suffix == ".mp4":
+        if shutil.which("ffmpeg") is None:
+            raise AnimationError("writing MP4 needs ffmpeg on the PATH (e.g. apt-get install ffmpeg); "
+                                 "write a .gif instead")
+        writer = animation.FFMpegWriter(fps=fps)
+    elif suffix != ".gif":
+        raise AnimationError(f"unknown animation format {path.suffix!r}; name a .gif or .mp4 file")
+    if not path.parent.exists():
+        raise AnimationError(f"folder {path.parent} does not exist")
+    frames = _frames(trajectories[0].t, fps, duration)
+    with matplotlib.rc_context(STYLE):
+        fig, panels = _figure(model, trajectories, title)
+        if suffix == ".gif":
+            _write_gif(fig, panels, frames, path, fps, dpi)
+            return path
+
+        def update(i):
+            return [a for p in panels for a in p.draw(int(frames[i]))]
+
+        anim = animation.FuncAnimation(fig, update, frames=len(frames), blit=False)
+        anim.save(str(path), writer=writer, dpi=dpi)
+    return path
+
+
+def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, path: Path, fps: float, dpi: int) -> None:
+    """The GIF frame by frame: the still parts (axes, foot, RoT, titles) are drawn once, and each
+    frame redraws only the moving artists over a copy of them (a full redraw per frame costs
+    about ten times as much)."""
+    from PIL import Image
+
+    fig.set_dpi(dpi)
+    moving = [a for p in panels for a in p.draw(int(frames[0]))]
+    for a in moving:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in frames:
+        canvas.restore_region(background)
+        for a in (a for p in panels for a in p.draw(int(k))):
+            fig.draw_artist(a)
+        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
+
+
+def filmstrip(model: Model, trajectories: Sequence[Trajectory], path: str | Path, *, times: Sequence[float],
+              title: str | None = None) -> list[Path]:
+    """A still for papers: one row per strategy, one stick figure per time in ``times`` [s]."""
+    times = list(times)
+    if not times:
+        raise AnimationError("give at least one time for the filmstrip")
+    with matplotlib.rc_context(STYLE):
+        fig, axes = subplots(len(trajectories), len(times), figsize=(1.5 * len(times) + 0.4,
+                                 1.9 * len(trajectories)), squeeze=False)
+        names = [tr.strategy for tr in trajectories]
+        for r, tr in enumerate(trajectories):
+            for c, t in enumerate(times):
+                p = _Panel(axes[r][c], model, tr, names)
+                p.draw(int(np.searchsorted(tr.t, t - 1e-12).clip(0, len(tr.t) - 1)))
+                axes[r][c].set_title(f"{tr.strategy.upper()}, {t:g} s", fontsize=7)
+                axes[r][c].set_xticks([])
+                axes[r][c].set_yticks([])
+        if title:
+            fig.suptitle(title, fontsize=8)
+        fig.tight_layout()
+        return save(fig, path)
+
+
+def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """The study's ``animations``: one GIF/MP4 (and filmstrip) per (animation, height) from the
+    sampled trajectories; the robot from the manifest."""
+    specs = manifest["config"].get("animations", [])
+    if not specs:
+        return []
+    from balance_opt.robot.model import Robot
+
+    model = Model(Robot.from_dict(manifest["robot"], source="manifest"))
+    trajs = table_trajectories(tables)
+    order = strategy_order({k[2] for k in trajs})
+    written: list[Path] = []
+    for a in specs:
+        heights = sorted({k[1] for k in trajs if k[0] == a["pose"] and k[4] == a["push"] and not k[3]})
+        for y in heights:
+            items = [trajs[k] for k in sorted(trajs, key=lambda k: order.index(k[2]))
+                     if k[0] == a["pose"] and k[1] == y and k[4] == a["push"] and not k[3] and k[2] in a["strategies"]]
+            if not items:
+                continue
+            stem = a["name"] + (f"_y{y:g}" if len(heights) > 1 else "")
+            title = f"push {a['push']:g} kg m/s at the CoM, {pose_name(a['pose'])} pose at y_CoM = {y:g} m"
+            folder.mkdir(parents=True, exist_ok=True)
+            written.append(animate(model, items, folder / f"{stem}.{a.get('format', 'gif')}", fps=a.get("fps", 20.0),
+                                   duration=a.get("duration"), title=title))
+            if a.get("filmstrip"):
+                written += filmstrip(model, items, folder / f"{stem}_filmstrip", times=a["filmstrip"], title=title)
+    return written

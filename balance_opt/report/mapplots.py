@@ -1,0 +1,137 @@
+"""Figures of survival maps and basin slices (PDF and PNG, the style of :mod:`balance_opt.report.plots`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+import numpy as np
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from balance_opt.analysis.maps import REASONS, BasinSlice, SurvivalMap
+from balance_opt.report.plots import STYLE, save, subplots
+from balance_opt.report.rows import ok, pose_name, strategy_order
+
+__all__ = ["plot_maps", "plot_basins", "draw_maps", "REASON_COLORS"]
+
+REASON_COLORS = {"survived": "#a6dba0", "cop_left_rot": "#fdb863", "lift_off": "#b2abd2",
+                 "alpha_out_of_range": "#f4a582", "fall": "#d6604d", "not_recovered": "#92c5de",
+                 "torque_limit": "#8073ac", "slip": "#e08214", "joint_limit": "#4393c3", "other": "#bababa"}
+AXIS_LABELS = {"height": "push point height above the ankle [m]", "y_com": "CoM height y_CoM [m]"}
+_CMAP = ListedColormap([REASON_COLORS[r] for r in REASONS])
+_NORM = BoundaryNorm(np.arange(len(REASONS) + 1) - 0.5, len(REASONS))
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, float)
+    if v.size == 1:
+        return np.array([v[0] - 0.05, v[0] + 0.05])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.r_[v[0] - (mid[0] - v[0]), mid, v[-1] + (v[-1] - mid[-1])]
+
+
+def _legend(fig, used: set[int], bound: bool = True) -> None:
+    handles = [Patch(color=REASON_COLORS[REASONS[k]], label=REASONS[k].replace("_", " ")) for k in sorted(used)]
+    if bound:
+        handles.append(Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
+               bbox_to_anchor=(0.5, -0.02))
+
+
+def _panels(count: int):
+    """A row of ``count`` axes sharing y, one per strategy."""
+    return subplots(1, count, figsize=(3.2 * count + 0.6, 3.6), sharey=True, squeeze=False)
+
+
+def _cells(ax, x: np.ndarray, y: np.ndarray, reasons: np.ndarray) -> set[int]:
+    """Outcome cells coloured by reason; returns the reasons drawn."""
+    ax.pcolormesh(_edges(x), _edges(y), reasons, cmap=_CMAP, norm=_NORM, shading="flat")
+    return set(np.unique(reasons).tolist())
+
+
+def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None = None) -> list[Path]:
+    """Survival maps side by side (one panel per strategy): cells coloured by outcome, the
+    bisected bounds of each row as black ticks; for push-height maps the CoM height dashed."""
+    with matplotlib.rc_context(STYLE):
+        fig, axes = _panels(len(maps))
+        used: set[int] = set()
+        for ax, m in zip(axes[0], maps):
+            used |= _cells(ax, m.pushes, m.values, m.reasons)
+            for v, (bp, bm) in zip(m.values, m.bounds):
+                for b in (bp, bm):
+                    if m.pushes.min() <= b <= m.pushes.max():
+                        ax.plot([b], [v], "k|", ms=6, mew=1.2)
+            if m.axis == "height" and "com_height" in m.meta:
+                ax.axhline(m.meta["com_height"], color="k", ls="--", lw=0.8)
+                ax.text(m.pushes.min(), m.meta["com_height"], " CoM", va="bottom", fontsize=7)
+            ax.set_title(m.strategy.upper(), fontsize=9)
+            ax.set_xlabel("impulse [kg m/s]")
+            ax.grid(False)
+        axes[0][0].set_ylabel(AXIS_LABELS.get(maps[0].axis, f"criteria.{maps[0].axis}"))
+        _legend(fig, used)
+        if title:
+            fig.suptitle(title, fontsize=9)
+        fig.tight_layout(rect=(0, 0.08, 1, 1))
+        return save(fig, path)
+
+
+def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | None = None) -> list[Path]:
+    """Basin-of-attraction slices (theta_1 - theta_1,ref, dtheta_1) side by side: cells coloured by
+    outcome, the push line (states right after CoM pushes) and the LIPM capture-point region."""
+    with matplotlib.rc_context(STYLE):
+        fig, axes = _panels(len(slices))
+        used: set[int] = set()
+        for ax, b in zip(axes[0], slices):
+            used |= _cells(ax, b.angles, b.rates, b.reasons)
+            ax.contour(b.angles, b.rates, b.capture.astype(float), levels=[0.5], colors="k", linestyles=":",
+                       linewidths=1.0)
+            inside = (b.push_line[:, 1] >= b.rates.min()) & (b.push_line[:, 1] <= b.rates.max())
+            ax.plot(b.push_line[inside, 0], b.push_line[inside, 1], "k-", lw=2.0)
+            ax.set_xlim(b.angles.min(), b.angles.max())
+            ax.set_ylim(b.rates.min(), b.rates.max())
+            ax.set_title(b.strategy.upper(), fontsize=9)
+            ax.set_xlabel("theta_1 - theta_1,ref [rad]")
+            ax.grid(False)
+        axes[0][0].set_ylabel("dtheta_1 [rad/s] (other states at the setpoint)")
+        _legend(fig, used, bound=False)
+        if title:
+            fig.suptitle(title + "  (solid: push line; dotted: LIPM capture point at the RoT edges)", fontsize=8)
+        fig.tight_layout(rect=(0, 0.08, 1, 1))
+        return save(fig, path)
+
+
+def draw_maps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """One figure per (map, pose, height): the strategies' survival maps side by side (study ``maps``)."""
+    rows = tables.get("maps") or []
+    specs = {m["name"]: m for m in manifest["config"].get("maps", [])}
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["map"], r["pose"], r["y_target"]), []).append(r)
+    written: list[Path] = []
+    several = {k[0]: sum(1 for g in groups if g[0] == k[0]) > 1 for k in groups}
+    for (name, pose, y), cells in sorted(groups.items()):
+        maps = []
+        for s in strategy_order({c["strategy"] for c in cells}):
+            mine = [c for c in cells if c["strategy"] == s]
+            values = np.array(sorted({c["value"] for c in mine}))
+            pushes = np.array(sorted({c["push"] for c in mine}))
+            reasons = np.full((values.size, pushes.size), len(REASONS) - 1, dtype=int)
+            bounds = np.full((values.size, 2), np.nan)
+            for c in mine:
+                i, j = np.searchsorted(values, c["value"]), np.searchsorted(pushes, c["push"])
+                reasons[i, j] = REASONS.index(c["reason"]) if c["reason"] in REASONS else len(REASONS) - 1
+                bounds[i] = (c["p_plus"], c["p_minus"])
+            axis = mine[0]["axis"]
+            meta = {}
+            com = [p for p in ok(tables["poses"]) if p["pose"] == pose and p["y_target"] == y]
+            if axis == "height" and com:
+                meta["com_height"] = com[0]["y_com"]
+            maps.append(SurvivalMap(s, axis, values, pushes, reasons, bounds, 0.0, 0.0, meta))
+        stem = name + (f"_{pose}_y{y:g}" if several[name] else "")
+        title = (f"survival map '{name}': {pose_name(pose)} pose at y_CoM = {y:g} m"
+                 + (f" ({specs[name]['axis']})" if name in specs and specs[name]["axis"] != "height" else ""))
+        written += plot_maps(maps, folder / stem, title=title)
+    return written

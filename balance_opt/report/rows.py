@@ -1,0 +1,113 @@
+"""Queries on the result tables of a study (lists of row dicts, as
+:func:`balance_opt.study.read_study` returns them), shared by the figures and the
+paper comparison: the rows of one pose criterion, strategy or locking, in order of
+target CoM height ``y_target`` [m], and the sampled trajectories as arrays. No drawing.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from balance_opt.report.columns import TRAJECTORIES
+
+__all__ = ["pose_name", "strategy_order", "ok", "sorted_rows", "bounds", "strategies", "adapting", "poses", "labels",
+           "rot", "foot", "trajectories"]
+
+
+def pose_name(label: str) -> str:
+    """A legend name for a pose criterion label (``effort``, ``robust-atr``, ...)."""
+    if label == "effort":
+        return "least steady-state effort"
+    crit, _, strategy = label.partition("-")
+    return f"{strategy.upper()}-{'robust' if crit == 'robust' else crit}"
+
+
+def strategy_order(names) -> list[str]:
+    """Strategy names in drawing order: the built-ins in the registry's order, then the rest by name."""
+    from balance_opt.sim.strategies import builtin_names
+
+    first = builtin_names()
+    names = set(names)
+    return [s for s in first if s in names] + sorted(names - set(first))
+
+
+def ok(rows: list[dict]) -> list[dict]:
+    """The rows of the tasks that finished (``task_status`` ok)."""
+    return [r for r in rows if r.get("task_status") == "ok"]
+
+
+def sorted_rows(rows: list[dict], key: str = "y_target") -> list[dict]:
+    """``rows`` sorted by ``key`` (default: the target CoM height [m])."""
+    return sorted(rows, key=lambda r: r[key])
+
+
+def bounds(tables: dict, pose: str, strategy: str, locked: bool = False) -> list[dict]:
+    """The finished bounds of ``strategy`` at the poses of criterion ``pose`` (joint-locked or not), by height."""
+    return sorted_rows([r for r in ok(tables["bounds"])
+                        if r["pose"] == pose and r["strategy"] == strategy and bool(r["locked"]) == locked])
+
+
+def strategies(tables: dict, locked: bool | None = None) -> list[str]:
+    """The strategies with bounds in the tables (``locked``: only those with locked or unlocked bounds)."""
+    return strategy_order({r["strategy"] for r in ok(tables["bounds"])
+                           if locked is None or bool(r["locked"]) == locked})
+
+
+def adapting(tables: dict) -> list[str]:
+    """The strategies that adapt the torques (every one but the default law alone, lqr)."""
+    return [s for s in strategies(tables, False) if s != "lqr"]
+
+
+def poses(tables: dict, label: str) -> list[dict]:
+    """The finished poses of criterion ``label``, by height."""
+    return sorted_rows([r for r in ok(tables["poses"]) if r["pose"] == label])
+
+
+def labels(tables: dict) -> list[str]:
+    """The pose criteria of the poses table, in the order they first appear."""
+    seen: list[str] = []
+    for r in tables["poses"]:
+        if r["pose"] not in seen:
+            seen.append(r["pose"])
+    return seen
+
+
+def rot(manifest: dict) -> tuple[float, float]:
+    """The robot's Region of Trust (heel side, toe side) [m from the ankle, +x towards the toes]."""
+    return tuple(manifest["robot"]["rot"])
+
+
+def foot(manifest: dict) -> tuple[float, float]:
+    """The robot's foot (heel, toe) [m from the ankle, +x towards the toes]."""
+    return tuple(manifest["robot"]["foot"])
+
+
+def trajectories(tables: dict) -> dict[tuple, SimpleNamespace]:
+    """Sampled trajectories by (pose, y, strategy, locked, push), as objects
+    :func:`balance_opt.report.plots.plot_trajectory` and :func:`balance_opt.report.animate.animate` draw."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in tables["trajectories"]:
+        groups.setdefault((r["pose"], r["y_target"], r["strategy"], bool(r["locked"]), r["push"]), []).append(r)
+    outcomes = {(o["pose"], o["y_target"], o["strategy"], bool(o["locked"]), o["push"]): o
+                for o in ok(tables["outcomes"])}
+    out = {}
+    for key, rows in groups.items():
+        rows = sorted(rows, key=lambda r: r["t"])
+        n = TRAJECTORIES.links("tau{}", rows[0])
+        tau_cols, q_cols = TRAJECTORIES.names("tau{}", n), TRAJECTORIES.names("q{}", n)
+        o = outcomes.get(key, {})
+        out[key] = SimpleNamespace(
+            t=np.array([r["t"] for r in rows]),
+            tau=np.array([[r[c] for c in tau_cols] for r in rows]),
+            cop=np.array([r["cop"] for r in rows]),
+            com=np.array([[r["x_com"], r["y_com"]] for r in rows]),
+            q=np.array([[r.get(c, np.nan) for c in q_cols] for r in rows]),
+            grf=np.array([[r.get("fx", np.nan), r.get("fy", np.nan)] for r in rows]),
+            mode=np.array([r.get("mode", 0) for r in rows]),
+            strategy=key[2],
+            outcome=SimpleNamespace(survived=bool(o.get("survived")), reason=o.get("reason", "?"),
+                                    t_fail=o.get("t_fail"), last_switch_s=o.get("last_switch_s")),
+        )
+    return out

@@ -1,0 +1,142 @@
+"""Sagittal models of a person from an anthropometric table (de Leva 1996).
+
+Source of the table: P. de Leva, "Adjustments to Zatsiorsky-Seluyanov's segment
+inertia parameters", Journal of Biomechanics 29(9):1223-1230, 1996 (Table 4:
+segment mass in % of body mass, CoM position and sagittal radius of gyration in
+% of the segment length, for young adult males and females; Table 1: mean
+segment lengths of the sample, stature 1741 mm (M) and 1735 mm (F)). The
+numbers below are copied from those tables; lengths are scaled to the person's
+height by ``height / stature``.
+
+Not in de Leva's table, so taken from D. A. Winter, Biomechanics and Motor
+Control of Human Movement (4th ed., 2009, Fig. 4.1): the ankle height 0.039 H
+and the foot length 0.152 H. Assumed here: the ankle lies above the point
+``ankle_from_heel`` (default 0.25) of the foot length from the heel.
+
+Models (links from the ankle up, both legs lumped: leg masses and inertias doubled):
+
+* 2 segments: legs (shank + thigh, ankle to hip), HAT (trunk, head, arms);
+* 3 segments: shanks, thighs, HAT;
+* 4 segments: shanks, thighs, trunk with the arms, head (neck joint at the cervicale).
+
+The arms hang along the trunk from the cervicale height (the shoulder joint
+centre is put there: an approximation of a few cm). Each segment's CoM lies on
+the line of its joints (the table gives the CoM along the segment only); the
+inertia about the CoM is ``m (r_sag L)^2``; composites use the parallel-axis
+theorem in the upright pose. The feet are fixed to the ground and are not links
+of the model (their mass, 2 x 1.37 % (M), is reported in ``source``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from balance_opt.robot.model import Link, LinearConstraint, Robot, RobotError
+
+__all__ = ["DE_LEVA_1996", "STATURE_MM", "human"]
+
+# segment: (endpoints, length [mm] F, M, mass [% body] F, M, CoM [% length from the first endpoint] F, M,
+#           sagittal radius of gyration [% length] F, M)        de Leva (1996), Tables 1 and 4
+DE_LEVA_1996 = {
+    "head":      ("VERT-CERV", (243.7, 242.9), (6.68, 6.94), (48.41, 50.02), (27.1, 30.3)),
+    "trunk":     ("CERV-MIDH", (614.8, 603.3), (42.57, 43.46), (49.64, 51.38), (30.7, 32.8)),
+    "upper_arm": ("SJC-EJC", (275.1, 281.7), (2.55, 2.71), (57.54, 57.72), (27.8, 28.5)),
+    "forearm":   ("EJC-WJC", (264.3, 268.9), (1.38, 1.62), (45.59, 45.74), (26.1, 27.6)),
+    "hand":      ("WJC-MET3", (78.0, 86.2), (0.56, 0.61), (74.74, 79.00), (53.1, 62.8)),
+    "thigh":     ("HJC-KJC", (368.5, 422.2), (14.78, 14.16), (36.12, 40.95), (36.9, 32.9)),
+    "shank":     ("KJC-LMAL", (432.3, 434.0), (4.81, 4.33), (44.16, 44.59), (27.1, 25.5)),
+    "foot":      ("HEEL-TTIP", (228.3, 258.1), (1.29, 1.37), (40.14, 44.15), (29.9, 25.7)),
+}
+STATURE_MM = (1735.0, 1741.0)  # the samples' mean statures, F and M
+WINTER_ANKLE_HEIGHT = 0.039  # of the height
+WINTER_FOOT_LENGTH = 0.152  # of the height
+
+
+def _segment(name: str, sex: int, mass: float, scale: float):
+    _, L, m, c, r = DE_LEVA_1996[name]
+    length = L[sex] * scale
+    seg_mass = m[sex] / 100.0 * mass
+    return seg_mass, length, c[sex] / 100.0 * length, seg_mass * (r[sex] / 100.0 * length) ** 2
+
+
+def _composite(parts, base: float):
+    """parts: (mass, y of CoM from the link's lower joint, J about own CoM) stacked upright."""
+    m = sum(p[0] for p in parts)
+    y = sum(p[0] * p[1] for p in parts) / m
+    J = sum(p[2] + p[0] * (p[1] - y) ** 2 for p in parts)
+    return m, y, J
+
+
+def human(mass: float = 75.0, height: float = 1.78, sex: str = "male", segments: int = 3, *,
+          ankle_from_heel: float = 0.25, rot_margin: float = 0.02, name: str | None = None) -> Robot:
+    """A person as an n-link sagittal chain from de Leva (1996) (see the module docstring).
+
+    Parameters: ``mass`` [kg], ``height`` [m], ``sex`` ("male" or "female"),
+    ``segments`` (2, 3 or 4), ``ankle_from_heel`` (fraction of the foot length),
+    ``rot_margin`` [m] (the RoT is the foot shrunk by this at each end).
+    Signs s = (+1, -1, +1, ...) as the paper's Atlas: theta_1 leans the shanks forward,
+    theta_2 is knee flexion, theta_3 hip flexion; the 2-segment model has s = (+1, +1).
+    """
+    if sex not in ("male", "female"):
+        raise RobotError(f"human: sex must be 'male' or 'female' (the two columns of de Leva's table), got {sex!r}")
+    if segments not in (2, 3, 4):
+        raise RobotError(f"human: segments must be 2, 3 or 4, got {segments!r}")
+    if not (mass > 0 and 0.5 < height < 2.5):
+        raise RobotError(f"human: mass must be > 0 kg and height between 0.5 and 2.5 m, got {mass}, {height}")
+    s = 0 if sex == "female" else 1
+    scale = height * 1000.0 / STATURE_MM[s] / 1000.0  # mm in the table -> m for this person
+    seg = {k: _segment(k, s, mass, scale) for k in DE_LEVA_1996}
+    two = lambda k: (2 * seg[k][0], seg[k][1], 2 * seg[k][2], 2 * seg[k][3])  # both legs / arms
+    shank, thigh, trunk, head = two("shank"), two("thigh"), seg["trunk"], seg["head"]
+    # links from the ankle: (mass, length, CoM from the lower joint, J about the CoM)
+    leg_links = [(shank[0], shank[1], shank[1] - shank[2], shank[3]),  # the table measures the CoM from the knee
+                 (thigh[0], thigh[1], thigh[1] - thigh[2], thigh[3])]   # ... and from the hip
+    trunk_up = (trunk[0], trunk[1], trunk[1] - trunk[2], trunk[3])      # from MIDH up
+    head_up = (head[0], head[1], head[1] - head[2], head[3])            # from CERV up
+    arms = []
+    y_shoulder = trunk[1]  # arms hang from the cervicale height (see the module docstring)
+    y = y_shoulder
+    for k in ("upper_arm", "forearm", "hand"):
+        m_k, L_k, c_k, J_k = two(k)
+        arms.append((m_k, y - c_k, J_k))
+        y -= L_k
+    trunk_arms = _composite([(trunk_up[0], trunk_up[2], trunk_up[3])] + arms, 0.0)
+    hat = _composite([(trunk_up[0], trunk_up[2], trunk_up[3]), (head_up[0], trunk[1] + head_up[2], head_up[3])] + arms, 0.0)
+    if segments == 2:
+        legs = _composite([(shank[0], leg_links[0][2], shank[3]), (thigh[0], shank[1] + leg_links[1][2], thigh[3])], 0.0)
+        rows = [("legs", legs[0], shank[1] + thigh[1], legs[1], legs[2]),
+                ("HAT", hat[0], trunk[1] + head[1], hat[1], hat[2])]
+        signs = (1, 1)
+    else:
+        rows = [("shanks",) + (leg_links[0][0], leg_links[0][1], leg_links[0][2], leg_links[0][3]),
+                ("thighs",) + (leg_links[1][0], leg_links[1][1], leg_links[1][2], leg_links[1][3])]
+        if segments == 3:
+            rows.append(("HAT", hat[0], trunk[1] + head[1], hat[1], hat[2]))
+        else:
+            rows.append(("trunk and arms", trunk_arms[0], trunk[1], trunk_arms[1], trunk_arms[2]))
+            rows.append(("head", head_up[0], head_up[1], head_up[2], head_up[3]))
+        signs = (1, -1, 1, 1)[:segments]
+    pi = math.pi
+    limits = {"shanks": (-pi / 4, pi / 2), "thighs": (0.0, 0.8 * pi), "HAT": (-pi / 6, pi / 2),
+              "trunk and arms": (-pi / 6, pi / 2), "head": (-pi / 4, pi / 4), "legs": (-pi / 4, pi / 2)}
+    links = tuple(Link(mass=m, inertia=J, length=L, com=c, sign=sg, lower=limits[nm][0], upper=limits[nm][1], name=nm)
+                  for (nm, m, L, c, J), sg in zip(rows, signs))
+    foot_length = WINTER_FOOT_LENGTH * height
+    heel, toe = -ankle_from_heel * foot_length, (1 - ankle_from_heel) * foot_length
+    constraints = (LinearConstraint((1.0, -1.0, 1.0) + (0.0,) * (segments - 3), 0.0),) if segments >= 3 else ()
+    feet_mass = 2 * seg["foot"][0]
+    return Robot(
+        links=links, foot=(round(heel, 6), round(toe, 6)), rot=(round(heel + rot_margin, 6), round(toe - rot_margin, 6)),
+        constraints=constraints, name=name or f"human-{sex}-{mass:g}kg-{height:g}m-{segments}seg",
+        source={
+            "table": "de Leva (1996), J. Biomech. 29(9):1223-1230, Tables 1 and 4; ankle height and foot length: "
+                     "Winter (2009), Fig. 4.1",
+            "mass": float(mass), "height": float(height), "sex": sex, "segments": segments,
+            "feet_mass": round(feet_mass, 9), "ankle_height": round(WINTER_ANKLE_HEIGHT * height, 6),
+            "approximations": [
+                "the feet are fixed to the ground and not modelled",
+                "the arms hang from the cervicale height; every CoM is on its segment's joint line",
+                f"the ankle is above {ankle_from_heel:g} of the foot length from the heel (an assumption)",
+            ],
+        },
+    )

@@ -1,0 +1,350 @@
+"""The robot description: an n-link inverted pendulum on a flat, massless foot.
+
+Conventions (SI units throughout):
+
+* x points forward (toes at +x), y up; the ankle joint sits at the origin and
+  the foot is flat at height 0.
+* ``q = (theta_1, ..., theta_n)`` are relative joint angles [rad], all zero when
+  the robot stands fully upright.  The absolute angle of link i from the
+  vertical is ``phi_i = sum_{k<=i} s_k * theta_k`` with the per-joint sign
+  ``s_k`` (``Link.sign``).  A positive ``phi`` leans a link toward +x.
+* ``Link.com`` is the distance [m] from the proximal joint to the link's centre
+  of mass along the link and ``Link.com_perp`` [m] its offset perpendicular to
+  the link, positive toward +x when the link is upright: the CoM of link i sits
+  at ``p_{i-1} + com (sin phi_i, cos phi_i) + com_perp (cos phi_i, -sin phi_i)``.
+  ``Link.inertia`` [kg m^2] is about that centre of mass.
+* The support polygon (``foot``) and the Region of Trust (``rot``) are intervals
+  of the ground x axis [m]; the RoT lies inside the support polygon.
+* Joint limits: ``lower <= q <= upper`` per joint and linear inequalities
+  ``coeffs . q >= min`` (``LinearConstraint``), used by pose optimisation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+
+from balance_opt.errors import ModelError
+from balance_opt._util.textfiles import read_text
+
+__all__ = ["Link", "LinearConstraint", "Robot", "RobotError"]
+
+
+class RobotError(ModelError):
+    """A robot description that cannot be used; the message says what to fix."""
+
+
+@dataclass(frozen=True)
+class Link:
+    """One rigid link of the chain.
+
+    Parameters
+    ----------
+    mass : float
+        Mass m_i [kg], > 0.
+    inertia : float
+        Moment of inertia J_i about the link's centre of mass [kg m^2], >= 0.
+    length : float
+        Length l_i from joint i-1 to joint i [m], > 0.
+    com : float
+        Distance l_c,i from joint i-1 to the link's centre of mass [m], in [0, length].
+    sign : int
+        Sign s_i (+1 or -1) of the relative angle theta_i in the absolute angles.
+    lower, upper : float
+        Joint limits on theta_i [rad] used by pose optimisation.
+    name : str
+        Human-readable name ("shanks", ...).
+    com_perp : float
+        Offset [m] of the centre of mass perpendicular to the link, positive toward
+        +x when the link is upright (along ``(cos phi_i, -sin phi_i)``); 0 puts the
+        CoM on the joint-to-joint line (the paper's models). Converted URDF models
+        need it: a real link's CoM is rarely on the line between its joints.
+    """
+
+    mass: float
+    inertia: float
+    length: float
+    com: float
+    sign: int = 1
+    lower: float = -math.pi
+    upper: float = math.pi
+    name: str = ""
+    com_perp: float = 0.0
+
+
+@dataclass(frozen=True)
+class LinearConstraint:
+    """The pose constraint ``sum_k coeffs[k] * theta_k >= min`` [rad]."""
+
+    coeffs: tuple[float, ...]
+    min: float = 0.0
+
+
+@dataclass(frozen=True)
+class Robot:
+    """An n-link sagittal-plane humanoid model standing on a flat massless foot.
+
+    Parameters
+    ----------
+    links : tuple of Link
+        Links from the ankle upward (n >= 1).
+    foot : (float, float)
+        Support polygon [x_heel, x_toe] [m]; the ankle is at x = 0.
+    rot : (float, float)
+        Region of Trust [x_min, x_max] [m], inside the support polygon.
+    gravity : float
+        Gravitational acceleration g [m/s^2], > 0.
+    constraints : tuple of LinearConstraint
+        Linear pose constraints ``coeffs . q >= min``.
+    name : str
+        Name of the robot.
+    source : mapping or None
+        Where the numbers come from (a converted URDF: file, package version,
+        joints, reference configuration, approximations). Kept verbatim in
+        YAML under ``source:``; it never enters the dynamics.
+    """
+
+    links: tuple[Link, ...]
+    foot: tuple[float, float] = (-0.05, 0.20)
+    rot: tuple[float, float] = (-0.04, 0.18)
+    gravity: float = 9.81
+    constraints: tuple[LinearConstraint, ...] = ()
+    name: str = "robot"
+    source: Any = field(default=None, compare=False, hash=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "links", tuple(self.links))
+        object.__setattr__(self, "constraints", tuple(self.constraints))
+        for key in ("foot", "rot"):
+            value = getattr(self, key)
+            try:
+                pair = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise RobotError(
+                    f"robot {self.name!r}: {key} must be two numbers [x_min, x_max] in metres, got {value!r}"
+                ) from None
+            object.__setattr__(self, key, pair)
+        self._validate()
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def n(self) -> int:
+        """Number of links (= joints = generalised coordinates)."""
+        return len(self.links)
+
+    @property
+    def signs(self) -> tuple[int, ...]:
+        return tuple(int(link.sign) for link in self.links)
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(link.mass for link in self.links))
+
+    @property
+    def lower(self) -> tuple[float, ...]:
+        return tuple(float(link.lower) for link in self.links)
+
+    @property
+    def upper(self) -> tuple[float, ...]:
+        return tuple(float(link.upper) for link in self.links)
+
+    def parameters(self) -> list[float]:
+        """The numeric parameter vector the symbolic model takes:
+        ``[m_1..m_n, J_1..J_n, l_1..l_n, lc_1..lc_n, g, lp_1..lp_n]`` (lp = ``com_perp``)."""
+        out: list[float] = []
+        for attr in ("mass", "inertia", "length", "com"):
+            out.extend(float(getattr(link, attr)) for link in self.links)
+        out.append(float(self.gravity))
+        out.extend(float(link.com_perp) for link in self.links)
+        return out
+
+    def with_rot(self, rot: Sequence[float]) -> "Robot":
+        """A copy with another Region of Trust [m]."""
+        return replace(self, rot=tuple(rot))
+
+    # ------------------------------------------------------------ validation
+    @staticmethod
+    def _validate_link(where: str, i: int, link: "Link") -> None:
+        """The values of link i (1-based) of robot ``where``: finite, positive, CoM on the link, sign, limits."""
+        at = f"{where}, link {i}" + (f" ({link.name})" if link.name else "")
+        for attr in ("mass", "inertia", "length", "com", "com_perp", "lower", "upper"):
+            value = getattr(link, attr)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}")
+        if link.mass <= 0:
+            raise RobotError(f"{at}: mass must be > 0 kg, got {link.mass}")
+        if link.length <= 0:
+            raise RobotError(f"{at}: length must be > 0 m, got {link.length}")
+        if link.inertia < 0:
+            raise RobotError(f"{at}: inertia about the CoM must be >= 0 kg m^2, got {link.inertia}")
+        if not 0 <= link.com <= link.length:
+            raise RobotError(
+                f"{at}: CoM offset com={link.com} m lies outside the link; "
+                f"it must be between 0 and the length {link.length} m"
+            )
+        if link.sign not in (1, -1):
+            raise RobotError(f"{at}: sign must be +1 or -1, got {link.sign!r}")
+        if link.lower > link.upper:
+            raise RobotError(f"{at}: joint limits contradict: lower={link.lower} > upper={link.upper} rad")
+
+    def _validate(self) -> None:
+        where = f"robot {self.name!r}"
+        if self.n < 1:
+            raise RobotError(f"{where}: needs at least one link; 'links' is empty")
+        for i, link in enumerate(self.links, start=1):
+            self._validate_link(where, i, link)
+        if len(self.foot) != 2 or not self.foot[0] < 0 < self.foot[1]:
+            raise RobotError(
+                f"{where}: foot must be [x_heel, x_toe] with x_heel < 0 < x_toe (the ankle is at 0), got {list(self.foot)}"
+            )
+        if len(self.rot) != 2 or not self.rot[0] < self.rot[1]:
+            raise RobotError(f"{where}: rot must be [x_min, x_max] with x_min < x_max, got {list(self.rot)}")
+        if not (self.foot[0] <= self.rot[0] and self.rot[1] <= self.foot[1]):
+            raise RobotError(
+                f"{where}: the Region of Trust {list(self.rot)} must lie inside the support polygon "
+                f"(foot) {list(self.foot)}"
+            )
+        if not self.rot[0] < 0 < self.rot[1]:
+            raise RobotError(
+                f"{where}: the Region of Trust {list(self.rot)} must contain the ankle x = 0 so that a "
+                f"CoP on each of its edges can be commanded"
+            )
+        if not (isinstance(self.gravity, (int, float)) and self.gravity > 0):
+            raise RobotError(f"{where}: gravity must be > 0 m/s^2, got {self.gravity!r}")
+        for j, con in enumerate(self.constraints, start=1):
+            if len(con.coeffs) != self.n:
+                raise RobotError(
+                    f"{where}, constraint {j}: coeffs has {len(con.coeffs)} entries; it needs one per link ({self.n})"
+                )
+
+    # ------------------------------------------------------------- built-ins
+    @classmethod
+    def atlas(cls) -> "Robot":
+        """The paper's three-link Atlas model (Table I) with the joint limits of Eq. (15).
+
+        Signs s = (+1, -1, +1): theta_1 leans the shank forward, theta_2 is knee
+        flexion, theta_3 hip flexion; the torso angle is theta_1 - theta_2 + theta_3.
+        """
+        pi = math.pi
+        return cls(
+            name="atlas",
+            links=(
+                Link(8.934, 0.163, 0.422, 0.230, sign=1, lower=0.0, upper=pi / 2, name="shanks"),
+                Link(17.093, 0.311, 0.424, 0.199, sign=-1, lower=0.0, upper=pi, name="thighs"),
+                Link(61.990, 3.420, 0.752, 0.322, sign=1, lower=0.0, upper=pi, name="torso"),
+            ),
+            constraints=(LinearConstraint((1.0, -1.0, 1.0), 0.0),),
+        )
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, chain: Sequence[str | Sequence[str]], pose: dict | None = None,
+                  **options: Any) -> "Robot":
+        """The sagittal chain of a URDF humanoid (needs Pinocchio: ``pip install balance-opt[urdf]``).
+
+        ``chain`` names the planar joints from the ankle upward (a list of names for joints that
+        move together, e.g. both knees); ``pose`` [rad] locks the other joints. See
+        :func:`balance_opt.robot.urdf.convert.robot_from_urdf` for the options and what is exact."""
+        from balance_opt.robot.urdf.convert import robot_from_urdf
+
+        return robot_from_urdf(path, chain, pose, **options)
+
+    @classmethod
+    def human(cls, mass: float = 75.0, height: float = 1.78, sex: str = "male", segments: int = 3,
+              **options: Any) -> "Robot":
+        """A person [kg, m] as a 2-, 3- or 4-link chain from de Leva (1996), "Adjustments to
+        Zatsiorsky-Seluyanov's segment inertia parameters", J. Biomech. 29(9):1223-1230, both
+        legs lumped; see :func:`balance_opt.robot.human.human`."""
+        from balance_opt.robot.human import human
+
+        return human(mass, height, sex, segments, **options)
+
+    @classmethod
+    def builtin(cls, name: str) -> "Robot":
+        """A built-in robot by name (``atlas``)."""
+        builtins = {"atlas": cls.atlas}
+        if name not in builtins:
+            raise RobotError(f"unknown built-in robot {name!r}; choose one of {sorted(builtins)} or give a YAML file")
+        return builtins[name]()
+
+    @classmethod
+    def load(cls, spec: str | Path) -> "Robot":
+        """A built-in name (``atlas``) or the path of a YAML file."""
+        spec_s = str(spec)
+        if spec_s in ("atlas",):
+            return cls.builtin(spec_s)
+        path = Path(spec_s)
+        if not path.exists():
+            raise RobotError(f"robot {spec_s!r} is neither a built-in name ('atlas') nor an existing YAML file")
+        return cls.from_yaml(path)
+
+    # ------------------------------------------------------------------ YAML
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"source": self.source} if self.source is not None else {}
+        return out | {
+            "name": self.name,
+            "gravity": float(self.gravity),
+            "foot": list(self.foot),
+            "rot": list(self.rot),
+            "links": [
+                {
+                    "name": link.name,
+                    "mass": float(link.mass),
+                    "inertia": float(link.inertia),
+                    "length": float(link.length),
+                    "com": float(link.com),
+                    **({"com_perp": float(link.com_perp)} if link.com_perp else {}),
+                    "sign": int(link.sign),
+                    "lower": float(link.lower),
+                    "upper": float(link.upper),
+                }
+                for link in self.links
+            ],
+            "constraints": [{"coeffs": [float(c) for c in con.coeffs], "min": float(con.min)} for con in self.constraints],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "robot description") -> "Robot":
+        from balance_opt.robot import schema as robot_schema
+
+        try:  # the file's layout (keys, lists, pairs); the values are checked by Link and Robot
+            parsed = robot_schema.parse(data, Link)
+        except ValueError as exc:
+            raise RobotError(f"{source}: {exc}") from None
+        links = [Link(**(entry.model_dump() | {"name": str(entry.name)})) for entry in parsed.links]
+        constraints = []
+        for j, raw in enumerate(data.get("constraints") or [], start=1):
+            try:
+                constraints.append(LinearConstraint(tuple(float(c) for c in raw["coeffs"]), float(raw.get("min", 0.0))))
+            except (TypeError, ValueError):
+                raise RobotError(
+                    f"{source}: constraints[{j}]: coeffs must be a list of numbers (one per link) and min a number"
+                ) from None
+        kwargs: dict[str, Any] = {"links": tuple(links), "constraints": tuple(constraints)}
+        for key in ("name", "gravity", "foot", "rot", "source"):
+            if key in data:
+                kwargs[key] = data[key]
+        try:
+            return cls(**kwargs)
+        except RobotError as exc:
+            raise RobotError(f"{source}: {exc}") from None
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "Robot":
+        """Read a robot from a YAML file (the layout of :meth:`to_yaml`)."""
+        path = Path(path)
+        text = read_text(path, "is a folder, not a robot YAML file", "cannot read this robot file", RobotError)
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:  # the position only: the file's lines are not echoed
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            raise RobotError(f"{path}: not valid YAML{where}; not a robot file?") from None
+        return cls.from_dict(data, source=str(path))
+
+    def to_yaml(self, path: str | Path) -> None:
+        """Write the robot to a YAML file that :meth:`from_yaml` reads back."""
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))

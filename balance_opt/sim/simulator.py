@@ -1,0 +1,361 @@
+"""Closed-loop push recovery: settings, failure criteria, outcomes and trajectories.
+
+A simulation starts with the robot at rest at its setpoint ``q_ref``, applies an
+impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``; or another
+:class:`~balance_opt.options.Push`: at a point, in a direction, or a force pulse, :mod:`balance_opt.sim.pushes`) and
+integrates the closed loop under a strategy (``lqr``, ``atr``, ``utr``, ``mnp`` or a user's, see
+:mod:`balance_opt.sim.strategies`) for the
+horizon with the compiled RK4 rollout of :mod:`balance_opt.sim.rollout`.
+
+Failure criteria (:class:`Criteria`), all explicit and configurable:
+
+* ``cop_in_rot``: for the listed strategies (default only ``lqr``, the paper's
+  definition) the run fails as soon as the CoP leaves the Region of Trust;
+* ``fall_angle``: a fall when any ``|q_i - q_ref,i|`` exceeds it (default pi/2 rad);
+  the rollout freezes there;
+* ``lift_off``: failure when ``f_y <= 0`` (the foot would leave the ground);
+* ``alpha_range``: failure where the strategy's adaptation is not meaningful
+  (:attr:`Strategy.invalid_reason`; for UTR, ``alpha_out_of_range``: alpha outside [0, 1]);
+* the physical limits, each off by default (:mod:`balance_opt.sim.limits`): ``torque_limit``
+  (failure ``torque_limit``, or with ``torque_limit_action="saturate"`` clipped torques), ``mu``
+  (failure ``slip``), ``joint_limits`` (failure ``joint_limit``) and ``Settings.delay``;
+* success: ``"final"`` requires ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``
+  at the horizon; ``"window"`` requires, over the last ``window`` seconds, the default
+  law active throughout and ``max |q - q_ref| < q_tol``.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import casadi as ca
+import numpy as np
+
+from balance_opt.dynamics.lqr import LQR
+from balance_opt.dynamics.model import Model
+from balance_opt.sim.feasibility import check_setpoint
+from balance_opt.sim.limits import limit_parameters, physics_of
+from balance_opt.sim.outcome import Outcome, Trajectory
+from balance_opt.options import MAX_STEPS, Criteria, LQRDesign, Push, Settings
+from balance_opt.sim.pushes import pulse_parameters, unit_impulse
+from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
+from balance_opt.sim import strategies
+from balance_opt.errors import ConfigError, ModelError
+
+__all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint", "consistency",
+           "DT_ACCURACY_LIMIT"]
+
+# [s] Above this RK4 step a warning is given. Measured: the bounds (reference path, tol 0.01 kg m/s) of
+# LQR, ATR and UTR at Atlas's least-effort pose at y_CoM = 0.76 m are the same at dt = 0.5, 1, 2, 4 and
+# 5 ms; at 10 ms UTR's p+ moves by 0.009 kg m/s, about the tolerance.
+DT_ACCURACY_LIMIT = 5e-3
+
+# A batched run is integrated in chunks so that failed runs drop out early: a few short
+# chunks over the first second (where most failures happen), then the rest in one call.
+HEAD_STEPS = 200
+HEAD_CHUNKS = 5
+
+
+def chunk_schedule(steps: int, chunk: int | None = None) -> list[int]:
+    """Step counts of the successive calls that integrate ``steps`` steps: the default head
+    chunks and one long rest, or with ``chunk`` equal chunks of that many steps (and a remainder)."""
+    if chunk is not None:
+        if chunk < 1:
+            raise ConfigError(f"chunk must be >= 1 step, got {chunk}")
+        k, rest = divmod(steps, chunk)
+        return [chunk] * k + ([rest] if rest else [])
+    k = min(HEAD_CHUNKS, steps // HEAD_STEPS)
+    rest = steps - k * HEAD_STEPS
+    return [HEAD_STEPS] * k + ([rest] if rest else [])
+
+
+def consistency(settings: "Settings", criteria: "Criteria") -> tuple[list[str], list[str]]:
+    """Checks across integration settings and failure criteria, the same for the CLI and a study's
+    YAML: (errors, warnings). An error: a settling window (``success="window"``) not shorter than the
+    horizon. A warning: dt above :data:`DT_ACCURACY_LIMIT`."""
+    errors, warns = [], []
+    if criteria.success == "window" and criteria.window >= settings.horizon:
+        errors.append(f"the settling window ({criteria.window:g} s) must be shorter than the horizon "
+                      f"({settings.horizon:g} s)")
+    if settings.dt > DT_ACCURACY_LIMIT * (1 + 1e-9):
+        warns.append(f"dt = {settings.dt:g} s exceeds {DT_ACCURACY_LIMIT:g} s, the largest RK4 step at which the "
+                     f"bounds were measured to agree with dt = 0.5 ms to within 0.01 kg m/s; results may be inaccurate")
+    return errors, warns
+
+
+def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarray]:
+    """The model and setpoint to simulate: the chain itself, or its joint-locked lump."""
+    q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
+    if not np.all(np.isfinite(q_ref)):
+        raise ModelError(f"the setpoint q_ref must be finite joint angles [rad], got {q_ref.tolist()}")
+    if locked:
+        return model.locked(q_ref), model.locked_pose(q_ref)
+    return model, q_ref
+
+
+class Simulator:
+    """Pushes of a robot at rest at ``q_ref`` under one strategy, batched and compiled.
+
+    Parameters
+    ----------
+    model : Model
+    q_ref : array (n,)
+        Setpoint [rad].
+    strategy : str or Strategy
+        A registered name (``lqr``, ``atr``, ``utr``, ``mnp``), ``path/to/file.py:Name``,
+        or a :class:`~balance_opt.sim.strategies.Strategy` instance.
+    settings : Settings
+    criteria : Criteria
+    controller : LQR, optional
+        The default law; by default ``LQR(model, q_ref)`` with the weights of ``lqr``.
+    push : Push, optional
+        What a push p is (:class:`~balance_opt.options.Push`); by default an impulse along +x at the CoM.
+    lqr : LQRDesign, optional
+        The weights of the default LQR when no ``controller`` is given (default: the paper's).
+    locked : bool
+        Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
+    allow_infeasible : bool
+        Simulate a setpoint outside the joint limits, the linear constraints or with its CoM
+        outside the RoT (by default refused with
+        :class:`~balance_opt.sim.feasibility.InfeasibleSetpoint`; see :mod:`balance_opt.sim.feasibility`).
+    chunk : int, optional
+        Integrate in calls of ``chunk`` steps each, so that failed runs drop out within
+        ``chunk`` steps of their failure (default: a few short head chunks, then the rest).
+        The survival of a push does not depend on it; the summaries of *failed* runs
+        (peak CoP, effort, ...) stop at the end of the chunk in which they failed.
+
+    ``runs`` and ``steps_integrated`` count the simulations and the RK4 steps (summed over
+    the runs of a batch) this simulator has integrated so far.
+    """
+
+    def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
+                 settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
+                 locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False,
+                 push: Push | None = None, lqr: LQRDesign | None = None):
+        self.law = strategies.get(strategy)
+        self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
+        if not allow_infeasible:
+            check_setpoint(model, q_ref)
+        strategy = self.law.name
+        self.chain = model
+        self.locked = locked
+        self.strategy = strategy
+        self.settings = settings or Settings()
+        self.criteria = criteria or Criteria()
+        if controller is None:
+            design = lqr or LQRDesign()
+            Q, R = design.matrices()
+            controller = LQR(self.model, self.q_ref, Q, R, design.coordinates)
+        self.controller = controller
+        self.push = push or Push()
+        self._unit = None if self.push.is_default else unit_impulse(self.model, self.q_ref, self.push)
+        self.chunk = chunk
+        self.runs = 0
+        self.steps_integrated = 0
+        self._variants: dict = {}
+        self._compile()
+
+    def _compile(self) -> None:
+        """Parameters and chunk functions for the current settings and chunk size."""
+        s = self.settings
+        n = self.model.n
+        window_start = s.horizon - self.criteria.window
+        self.physics = physics_of(s, self.criteria, self.push)
+        extra = limit_parameters(self.model, self.controller.tau_ref, self.criteria,
+                                 self.chain.n if self.locked else 0)
+        if self.physics.pulse != "off":
+            extra |= pulse_parameters(self.model, self.q_ref, self.push, s)
+        self.theta = pack_theta(
+            q_ref=self.q_ref, K=self.controller.K, tau_ref=self.controller.tau_ref, rot=self.model.robot.rot,
+            P=self.model.P, dt=s.dt, fall=self.criteria.fall_angle, window_start=window_start,
+            cop_tol=self.criteria.cop_tol, physics=self.physics, **extra,
+        )
+        self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
+        self.schedule = chunk_schedule(s.steps, self.chunk)
+        self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every,
+                                               physics=self.physics)[1]
+                           for k in set(self.schedule)}
+        self.layout = Layout(n, s.hold_every > 0, self.physics)
+        self._failure_index = self._failure_rows()
+        self._trajectory_fn = None
+
+    def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
+        """The same robot, setpoint, strategy, criteria and controller (no new LQR design)
+        with other integration ``settings`` and ``chunk`` size, made once and kept (its
+        counters run on from one use to the next)."""
+        key = (settings or self.settings, chunk)
+        if key not in self._variants:
+            self._variants[key] = self._make_variant(*key)
+        return self._variants[key]
+
+    def _make_variant(self, settings: Settings, chunk: int | None) -> "Simulator":
+        other = copy.copy(self)
+        other._variants = {}
+        other.settings = settings
+        other.chunk = chunk
+        other.runs = 0
+        other.steps_integrated = 0
+        other._compile()
+        return other
+
+    # --------------------------------------------------------------- pushes
+    def initial_states(self, pushes: np.ndarray) -> np.ndarray:
+        """x0 = (q_ref, dq+) for each push, shape (B, 2n) (dq+ = 0 for a pulse: it acts in the rollout)."""
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        if not np.all(np.isfinite(pushes)):
+            raise ConfigError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
+        q = np.tile(self.q_ref, (len(pushes), 1))
+        if self.push.kind == "pulse":
+            return np.hstack([q, np.zeros_like(q)])
+        dq = self.model.push(q, pushes) if self._unit is None else np.outer(pushes, self._unit)
+        return np.hstack([q, dq])
+
+    def pulse_forces(self, pushes) -> np.ndarray | None:
+        """The force [N] of the pulse of each push (its impulse over the duration); None for an impulse."""
+        if self.push.kind != "pulse":
+            return None
+        return np.atleast_1d(np.asarray(pushes, dtype=float)) / self.push.duration
+
+    def _failure_rows(self) -> np.ndarray:
+        """The rows of the augmented state holding the time of each failure event that counts."""
+        L, c = self.layout, self.criteria
+        names = ["t_fall", *(field for field, _ in L.events)]
+        names += ["t_liftoff"] * c.lift_off + ["t_cop_exit"] * (self.strategy in c.cop_in_rot)
+        names += ["t_invalid"] * c.alpha_range
+        return np.array([L.index(name) for name in names])
+
+    def _failed_early(self, aug: np.ndarray) -> np.ndarray:
+        return np.any(aug[self._failure_index] < NEVER, axis=0)
+
+    def run(self, pushes) -> np.ndarray:
+        """Final augmented states (size, B) of a batch of pushes; runs that have
+        failed are not integrated further (their summaries stop there)."""
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        return self.run_states(self.initial_states(pushes), self.pulse_forces(pushes))
+
+    def run_states(self, x0, pulse_force=None) -> np.ndarray:
+        """Final augmented states (size, B) of runs from initial states x0 = (q, dq), shape (B, 2n)
+        (any states, not only right after a push; with a pulse, ``pulse_force`` [N] per run, default 0);
+        failed runs stop early as in :meth:`run`."""
+        x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+        if self.physics.pulse != "off" and pulse_force is None:
+            pulse_force = np.zeros(x0.shape[0])
+        aug = self.layout.initial(x0, pulse_force)
+        active = np.arange(x0.shape[0])
+        self.runs += x0.shape[0]
+        for steps in self.schedule:
+            self.steps_integrated += steps * active.size
+            if active.size == x0.shape[0]:
+                aug = np.asarray(self._chunk_fns[steps](aug, self._theta_dm))
+            else:
+                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self._theta_dm))
+            active = active[~self._failed_early(aug[:, active])]
+            if active.size == 0:
+                break
+        return aug
+
+    def outcomes(self, pushes) -> list[Outcome]:
+        """Outcomes of a batch of pushes [kg m/s]."""
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
+        aug = self.run(pushes)
+        return [self._outcome(float(p), aug[:, j]) for j, p in enumerate(pushes)]
+
+    def survives(self, pushes) -> np.ndarray:
+        """Boolean array: which pushes are survived (``Outcome.survived``, decided for the
+        whole batch at once from the final augmented states)."""
+        return self.survived(self.run(pushes))
+
+    def survived(self, aug: np.ndarray) -> np.ndarray:
+        """Which columns of final augmented states (size, B) are survived runs: no failure
+        event, a finite state, and the success test of the criteria (as :meth:`_outcome`)."""
+        L, c, n = self.layout, self.criteria, self.model.n
+        x = aug[: 2 * n]
+        ok = ~self._failed_early(aug) & np.all(np.isfinite(x), axis=0)
+        if c.success == "final":
+            ok &= np.max(np.abs(x[:n] - self.q_ref[:, None]), axis=0) < c.q_tol
+            ok &= np.max(np.abs(x[n:]), axis=0) < c.dq_tol
+        else:
+            ok &= (aug[L.index("window_dev_max")] < c.q_tol) & (aug[L.index("window_adapted")] < 0.5)
+        return ok
+
+    def _outcome(self, push: float, a: np.ndarray) -> Outcome:
+        L, c, n = self.layout, self.criteria, self.model.n
+        g = lambda name: float(a[L.index(name)])  # noqa: E731
+        events = {"fall": g("t_fall")}
+        events |= {reason: g(field) for field, reason in L.events}
+        if c.lift_off:
+            events["lift_off"] = g("t_liftoff")
+        if self.strategy in c.cop_in_rot:
+            events["cop_left_rot"] = g("t_cop_exit")
+        if c.alpha_range:
+            events[self.law.invalid_reason] = g("t_invalid")
+        x = a[: 2 * n]
+        if not np.all(np.isfinite(x)):
+            events["fall"] = min(events["fall"], self.settings.horizon)
+        reason, t_fail = min(events.items(), key=lambda kv: kv[1])
+        residual = None
+        if t_fail >= NEVER:
+            if c.success == "final":
+                dev, rate = float(np.max(np.abs(x[:n] - self.q_ref))), float(np.max(np.abs(x[n:])))
+                ok = dev < c.q_tol and rate < c.dq_tol
+            else:
+                dev, rate = g("window_dev_max"), float(g("window_adapted") >= 0.5)
+                ok = dev < c.q_tol and rate < 0.5
+            reason, t_fail = ("survived", None) if ok else ("not_recovered", self.settings.horizon)
+            residual = None if ok else (dev, rate)
+        cop_min, cop_max = g("cop_min"), g("cop_max")
+        last_switch = g("t_last_switch")
+        return Outcome(
+            push=push,
+            survived=reason == "survived",
+            reason=reason,
+            t_fail=t_fail,
+            peak_cop=cop_max if abs(cop_max) >= abs(cop_min) else cop_min,
+            cop_range=(cop_min, cop_max),
+            last_switch_s=None if last_switch < 0 else last_switch,
+            effort=g("effort"),
+            effort_rel=g("effort_rel"),
+            peak_tau=tuple(float(v) for v in a[L.peak_tau]),
+            alpha_range=(g("alpha_min"), g("alpha_max")),
+            min_fy=g("fy_min"),
+            residual=residual,
+        )
+
+    # ----------------------------------------------------------- trajectory
+    def trajectory(self, push: float) -> Trajectory:
+        """The full sampled trajectory of one push."""
+        s, n, L = self.settings, self.model.n, self.layout
+        if self._trajectory_fn is None:
+            self._trajectory_fn = rollout_function(n, self.model.signs, self.law, s.steps, s.hold_every,
+                                                   trajectory=True, physics=self.physics)[1]
+        aug0 = L.initial(self.initial_states([push]), self.pulse_forces([push]))
+        aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
+        aug = np.hstack([aug0, aug])  # samples 0..N
+        diag = np.hstack([diag, diag[:, -1:]])
+        x = aug[: 2 * n].T
+        t = np.arange(s.steps + 1) * s.dt
+        q, dq = x[:, :n], x[:, n:]
+        outcome = self._outcome(float(push), aug[:, -1])
+        row = {name: diag[i] for i, name in enumerate(DIAGNOSTICS)}
+        k = len(DIAGNOSTICS)
+        return Trajectory(
+            t=t, q=q, dq=dq,
+            tau=diag[k : k + n].T, tau_default=diag[k + n : k + 2 * n].T,
+            cop=row["cop"], cop_default=row["cop_default"], grf=np.stack([row["fx"], row["fy"]], axis=1),
+            com=self.model.com(q), mode=np.rint(row["mode"]).astype(int), alpha=row["alpha"],
+            outcome=outcome, strategy=self.strategy, q_ref=self.q_ref,
+        )
+
+
+def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *,
+             settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False,
+             allow_infeasible: bool = False, perturbation: Push | None = None,
+             lqr: LQRDesign | None = None) -> Trajectory:
+    """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
+
+    ``perturbation`` says what the push is (default: an impulse along +x at the CoM), ``lqr`` the
+    default law's weights. Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An
+    infeasible setpoint is refused unless ``allow_infeasible`` (see :class:`Simulator`)."""
+    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked, allow_infeasible=allow_infeasible,
+                    push=perturbation, lqr=lqr)
+    return sim.trajectory(push)

@@ -1,0 +1,336 @@
+"""Control strategies: the default law, the CoP switching law of the paper's Fig. 3,
+and the torque adaptations behind it, as CasADi expressions.
+
+At every evaluation the default torques ``tau_d = tau_ref - K (x - x_ref)`` and
+their CoP ``xi_d`` are computed. Inside the Region of Trust ``[lo, hi]`` they are
+applied. Outside, the strategy *adapts* them so that the CoP sits on the violated
+edge. The switching is shared by every strategy (:func:`balance_opt.sim.switching.law`); a strategy only says
+how it adapts (:meth:`Strategy.adapt`):
+
+* ``lqr``: never adapts (the default law alone);
+* ``atr``: Ankle Torque Reduction, tau_1 from Eq. (14), tau_2..tau_n unchanged;
+* ``utr``: Uniform Torque Reduction, ``tau = alpha * tau_d``;
+* ``mnp``: minimum-norm CoP projection, the torques closest to ``tau_d`` in a
+  weighted norm among all that put the CoP on the edge.
+
+Every formula comes from :mod:`balance_opt.dynamics.model`: the CoP moment, the affine
+``f_y = fy_free + fy_gain @ tau`` and the CoP condition ``cop_row @ tau = cop_rhs``.
+
+When ``f_y,d <= 0`` the default torques would lift the foot and their CoP
+``xi_d = -s1 tau_1 / f_y,d`` is meaningless (it passes through infinity and flips
+sign). It is defined to lie beyond the RoT on the side of the CoP moment
+``-s1 tau_1`` (toe for a moment >= 0, heel otherwise), so that the law adapts toward
+that edge.
+
+``mode`` is +1 while the toe edge ``hi`` is enforced, -1 for the heel edge ``lo``,
+0 while the default law acts (always 0 for ``lqr``).
+
+A strategy is a small frozen dataclass subclassing :class:`Strategy`; the registry
+(:func:`register`, :func:`get`, :func:`names`) maps names to strategies, and
+:func:`get` also loads a strategy from a user's Python file (``path/to/file.py:Name``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import casadi as ca
+
+from balance_opt.dynamics.model import Symbolic
+from balance_opt.errors import ConfigError
+
+__all__ = [
+    "Strategy", "Situation", "Adaptation", "StrategyError",
+    "DefaultLaw", "AnkleTorqueReduction", "UniformTorqueReduction", "MinimumNormProjection", "register", "get",
+    "names", "builtin_names",
+]
+
+
+class StrategyError(ConfigError):
+    """A strategy name, file or object that cannot be used; the message says what to change."""
+
+
+# --------------------------------------------------------------------- interface
+@dataclass(frozen=True)
+class Situation:
+    """What a strategy sees while the default CoP is outside the RoT (all CasADi SX).
+
+    ``q`` [rad], ``dq`` [rad/s], ``tau_default`` [N m] (n each); ``edge`` [m] the
+    violated RoT edge, ``side`` +1 (toe) or -1 (heel); ``fy_free`` [N] and
+    ``fy_gain`` [N/(N m)] (1 x n) with ``f_y = fy_free + fy_gain @ tau``;
+    ``cop_row`` (1 x n) and ``cop_rhs`` with ``cop(tau) = edge`` exactly when
+    ``cop_row @ tau = cop_rhs`` (and ``f_y > 0``); ``P`` the robot's parameter vector;
+    ``sym`` the chain's symbolic model (in its own symbols: use :meth:`evaluate`)."""
+
+    n: int
+    signs: tuple[int, ...]
+    q: ca.SX
+    dq: ca.SX
+    tau_default: ca.SX
+    edge: ca.SX
+    side: ca.SX
+    fy_free: ca.SX
+    fy_gain: ca.SX
+    cop_row: ca.SX
+    cop_rhs: ca.SX
+    P: ca.SX
+    sym: Symbolic
+
+    def evaluate(self, expression: ca.SX, tau=None) -> ca.SX:
+        """Any expression of the symbolic model (e.g. ``sym.M``, ``sym.Phi``, ``sym.grf``)
+        in this situation's state, with torques ``tau`` (default: the default torques)."""
+        s = self.sym
+        tau = self.tau_default if tau is None else tau
+        f = ca.Function("expr", [s.q, s.dq, s.tau, s.xi, s.P], [expression])
+        return f(self.q, self.dq, tau, self.edge, self.P)
+
+
+@dataclass(frozen=True)
+class Adaptation:
+    """What :meth:`Strategy.adapt` returns: the torques to apply [N m] (n), a reduction
+    factor ``alpha`` to report (1 where the strategy has none), and ``valid``: an
+    expression that is false (0) where the adaptation is not physically meaningful
+    (a failure ``Strategy.invalid_reason`` when the criteria check it)."""
+
+    tau: ca.SX
+    alpha: ca.SX | float = 1.0
+    valid: ca.SX | float = 1.0
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """Base class of a control strategy. Subclass it, set the class attribute ``name``
+    (lower-case letters, digits, ``_``; it names the strategy in tables and figures) and
+    implement :meth:`adapt`. Parameters, if any, are fields of a ``@dataclass(frozen=True)``
+    subclass (hashable: numbers, strings, tuples), so that each parameter set compiles
+    its own rollout::
+
+        class AnkleHip(Strategy):
+            name = "ankle_hip"
+
+            def adapt(self, s):
+                ...  # return the torques (n x 1 SX) that put the CoP on s.edge
+
+    ``adapts = False`` makes a strategy that never switches (the default law alone).
+    ``invalid_reason`` names the failure reported where ``Adaptation.valid`` is false."""
+
+    name: ClassVar[str] = ""
+    adapts: ClassVar[bool] = True
+    invalid_reason: ClassVar[str] = "invalid_adaptation"
+    #: set by the registry for strategies loaded from a file: "/abs/path.py:Object"
+    source: str | None = field(default=None, compare=False, repr=False, kw_only=True)
+
+    @property
+    def label(self) -> str:
+        """The name as figures print it (upper case)."""
+        return self.name.upper()
+
+    @property
+    def ref(self) -> str:
+        """What :func:`get` needs to find this strategy in another process."""
+        return self.source or self.name
+
+    def adapt(self, s: Situation) -> Adaptation | ca.SX:
+        """The torques that put the CoP on ``s.edge`` (an :class:`Adaptation`, or just
+        the torques as an n x 1 SX)."""
+        raise NotImplementedError(f"strategy {self.name!r} defines no adapt(situation)")
+
+
+# --------------------------------------------------------------------- built-ins
+@dataclass(frozen=True)
+class DefaultLaw(Strategy):
+    """The default law alone (LQR about the setpoint), never adapted."""
+
+    name = "lqr"
+    adapts = False
+
+    def adapt(self, s: Situation) -> Adaptation:
+        return Adaptation(s.tau_default)
+
+
+@dataclass(frozen=True)
+class AnkleTorqueReduction(Strategy):
+    """Ankle Torque Reduction (Eq. 14): tau_1 such that the CoP is on the edge."""
+
+    name = "atr"
+
+    def adapt(self, s: Situation) -> Adaptation:
+        return Adaptation(s.evaluate(s.sym.atr))
+
+
+@dataclass(frozen=True)
+class UniformTorqueReduction(Strategy):
+    """Uniform Torque Reduction: ``alpha * tau_d`` with the CoP on the edge; alpha
+    outside [0, 1] is reported as ``alpha_out_of_range``."""
+
+    name = "utr"
+    invalid_reason = "alpha_out_of_range"
+
+    def adapt(self, s: Situation) -> Adaptation:
+        alpha = s.evaluate(s.sym.utr)
+        valid = ca.logic_and(alpha >= -1e-12, alpha <= 1 + 1e-12)
+        return Adaptation(alpha * s.tau_default, alpha, valid)
+
+
+@dataclass(frozen=True)
+class MinimumNormProjection(Strategy):
+    """Minimum-norm CoP projection: the torques closest to tau_d in the W-norm whose CoP
+    is on the edge.
+
+    ``argmin (tau - tau_d)^T W (tau - tau_d)`` subject to ``cop(tau) = edge``. The CoP
+    condition is linear in tau, ``a @ tau = b``, so
+
+        tau = tau_d + W^-1 a^T (b - a tau_d) / (a W^-1 a^T).
+
+    ``weights`` are the diagonal of W (dimensionless, > 0; ``inf`` keeps a joint's
+    torque unchanged; None: identity). ``weights = (1, inf, ..., inf)`` is ATR. A variant
+    with other weights needs its own ``name`` (names are unique in the registry)."""
+
+    weights: tuple[float, ...] | None = None
+    name: str = "mnp"  # give a weighted variant its own name, e.g. "mnp_hip"
+
+    def __post_init__(self) -> None:
+        if self.weights is not None:
+            w = tuple(float(v) for v in self.weights)
+            if any(not (v > 0) for v in w) or all(math.isinf(v) for v in w):
+                raise StrategyError(f"mnp weights must be > 0 (inf keeps a torque fixed), not all inf; got {w}")
+            object.__setattr__(self, "weights", w)
+
+    def inverse_weights(self, n: int) -> ca.DM:
+        """diag(W^-1) as an n x 1 DM (0 for an infinite weight)."""
+        if self.weights is None:
+            return ca.DM.ones(n)
+        if len(self.weights) != n:
+            raise StrategyError(f"mnp has {len(self.weights)} weights but the robot has {n} joints; give one per joint")
+        return ca.DM([0.0 if math.isinf(w) else 1.0 / w for w in self.weights])
+
+    def adapt(self, s: Situation) -> Adaptation:
+        a = s.cop_row.T  # n x 1
+        winv_a = self.inverse_weights(s.n) * a
+        step = (s.cop_rhs - ca.mtimes(a.T, s.tau_default)) / ca.mtimes(a.T, winv_a)
+        return Adaptation(s.tau_default + winv_a * step)
+
+
+# ---------------------------------------------------------------------- registry
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_REGISTRY: dict[str, Strategy] = {}
+_BUILTINS = ("lqr", "atr", "utr", "mnp")
+
+
+def register(strategy: Strategy) -> Strategy:
+    """Add a strategy (an instance) to the registry under its name and return it."""
+    if not isinstance(strategy, Strategy):
+        raise StrategyError(f"{strategy!r} is not a Strategy; subclass balance_opt.sim.strategies.Strategy")
+    name = strategy.name
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise StrategyError(f"strategy name {name!r} must be lower-case letters, digits and '_', starting with a letter")
+    old = _REGISTRY.get(name)
+    if old is not None and old != strategy:
+        where = "built in" if name in _BUILTINS else f"from {old.source or 'Python'}"
+        raise StrategyError(f"a different strategy named {name!r} is already registered ({where}); "
+                            f"give {type(strategy).__name__} another name")
+    if old is not None and old.source and not strategy.source:
+        return old
+    _REGISTRY[name] = strategy
+    return strategy
+
+
+for _cls in (DefaultLaw, AnkleTorqueReduction, UniformTorqueReduction, MinimumNormProjection):
+    register(_cls())
+
+
+def builtin_names() -> tuple[str, ...]:
+    """The built-in strategies: lqr, atr, utr, mnp."""
+    return _BUILTINS
+
+
+def names() -> tuple[str, ...]:
+    """Every registered strategy: the built-ins, then user strategies in registration order."""
+    return tuple(_REGISTRY)
+
+
+def _load_file(path: Path) -> object:
+    key = "balance_opt_user_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, path)
+    if spec is None or spec.loader is None:
+        raise StrategyError(f"cannot load {path} as Python; name a .py file")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[key] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:
+        del sys.modules[key]
+        raise StrategyError(f"loading {path} failed: {type(exc).__name__}: {exc}") from exc
+    return module
+
+
+def get(spec: "str | Strategy") -> Strategy:
+    """The strategy a name (``"atr"``), a file reference (``"path/to/file.py:Name"``,
+    a Strategy subclass or instance defined in that file) or an instance stands for.
+
+    Loading a file runs its code (as an import does) and registers its strategy;
+    nothing else is imported from the path."""
+    if isinstance(spec, Strategy):
+        existing = _REGISTRY.get(spec.name)
+        return existing if existing is not None and existing == spec else register(spec)
+    if not isinstance(spec, str):
+        raise StrategyError(f"a strategy is a name or 'file.py:Name', got {spec!r}")
+    if spec in _REGISTRY:
+        return _REGISTRY[spec]
+    file, sep, attr = spec.rpartition(":")
+    if not sep or not file.endswith(".py"):
+        raise StrategyError(f"unknown strategy {spec!r}; choose one of {', '.join(names())} "
+                            "or name a user strategy as path/to/file.py:Name")
+    path = Path(file).expanduser().resolve()
+    if not path.is_file():
+        raise StrategyError(f"strategy file {file} does not exist (from {spec!r})")
+    module = _load_file(path)
+    obj = getattr(module, attr, None)
+    if obj is None:
+        raise StrategyError(f"{file} defines no {attr!r}; strategies there: "
+                            f"{', '.join(_strategies_in(module)) or 'none'}")
+    if isinstance(obj, type) and issubclass(obj, Strategy):
+        try:
+            obj = obj()
+        except TypeError as exc:
+            raise StrategyError(f"{attr} in {file} cannot be made without arguments ({exc}); "
+                                f"define an instance, e.g. My = {attr}(...), and name that") from exc
+    if not isinstance(obj, Strategy):
+        raise StrategyError(f"{attr} in {file} is not a Strategy (it is {type(obj).__name__}); "
+                            "subclass balance_opt.sim.strategies.Strategy")
+    obj = _with_source(obj, f"{path}:{attr}")
+    existing = _REGISTRY.get(obj.name)
+    if existing is not None and existing.source == obj.source:
+        return existing
+    return register(obj)
+
+
+def _with_source(obj: Strategy, source: str) -> Strategy:
+    import copy
+
+    out = copy.copy(obj)
+    object.__setattr__(out, "source", source)
+    return out
+
+
+def _strategies_in(module) -> list[str]:
+    return [k for k, v in vars(module).items()
+            if (isinstance(v, Strategy) or (isinstance(v, type) and issubclass(v, Strategy) and v is not Strategy))
+            and getattr(v, "__module__", module.__name__) == module.__name__]
+
+
+def digest(strategy: Strategy) -> str:
+    """A fingerprint of a user strategy's source file ('' for built-ins), for result keys."""
+    if not strategy.source:
+        return ""
+    file = strategy.source.rpartition(":")[0]
+    return hashlib.sha256(Path(file).read_bytes()).hexdigest()[:16]

@@ -1,0 +1,121 @@
+"""The CoP switching law of the paper's Fig. 3, shared by every strategy, as CasADi expressions.
+
+At every evaluation the default torques ``tau_d = tau_ref - K (x - x_ref)`` and their CoP
+``xi_d`` are computed (Eq. 3, from :mod:`balance_opt.dynamics.model`' CoP moment over the affine
+``f_y``). Inside the Region of Trust ``[lo, hi]`` they are applied; outside, the strategy's
+:meth:`~balance_opt.sim.strategies.Strategy.adapt` gives torques that put the CoP on the violated
+edge. Where ``f_y,d <= 0`` the default CoP is taken to lie beyond the edge the CoP moment points
+to (see :mod:`balance_opt.sim.strategies`). ``mode`` is +1 while the toe edge ``hi`` is enforced,
+-1 for the heel edge ``lo``, 0 while the default law acts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+
+from balance_opt.dynamics.model import parameter_count, symbolic
+from balance_opt.sim.strategies import Adaptation, Situation, Strategy, StrategyError
+
+__all__ = ["LawOutputs", "law", "law_function"]
+
+
+@dataclass(frozen=True)
+class LawOutputs:
+    """SX expressions of one evaluation of a strategy."""
+
+    tau: ca.SX  # applied torques [N m]
+    tau_default: ca.SX  # default-law torques [N m]
+    cop: ca.SX  # CoP of the applied torques [m]
+    cop_default: ca.SX  # CoP the default law would produce [m] (+-inf where f_y,d <= 0)
+    grf: ca.SX  # (f_x, f_y) of the applied torques [N]
+    ddq: ca.SX  # joint accelerations under the applied torques [rad/s^2]
+    mode: ca.SX  # +1 toe edge, -1 heel edge, 0 default
+    alpha: ca.SX  # reduction factor the strategy reports (1 unless adapting)
+    valid: ca.SX  # 0 where the strategy's adaptation is not meaningful
+
+
+@lru_cache(maxsize=None)
+def _pieces(n: int, signs: tuple[int, ...]) -> dict[str, ca.Function]:
+    s = symbolic(n, signs)
+    return {
+        "fy": ca.Function("fy", [s.q, s.dq, s.P], [s.fy_free, s.fy_gain]),
+        "moment": ca.Function("moment", [s.tau], [s.cop_moment]),
+        "condition": ca.Function("condition", [s.q, s.dq, s.xi, s.P], [s.cop_row, s.cop_rhs]),
+        "ddq": ca.Function("ddq", [s.q, s.dq, s.tau, s.P], [s.ddq]),
+        "grf": ca.Function("grf", [s.q, s.dq, s.tau, s.P], [s.grf]),
+        "cop": ca.Function("cop", [s.q, s.dq, s.tau, s.P], [s.cop]),
+    }
+
+
+def _as_adaptation(strategy: Strategy, out, n: int) -> Adaptation:
+    if not isinstance(out, Adaptation):
+        out = Adaptation(out)
+    tau = out.tau
+    if isinstance(tau, (list, tuple)):
+        tau = ca.vertcat(*tau)
+    if not isinstance(tau, (ca.SX, ca.DM)) or tau.shape != (n, 1):
+        shape = getattr(tau, "shape", type(tau).__name__)
+        raise StrategyError(f"strategy {strategy.name!r}: adapt() returned torques of shape {shape}; "
+                            f"return {n} torques as an ({n}, 1) casadi SX (e.g. casadi.vertcat(...))")
+    for what in ("alpha", "valid"):
+        v = getattr(out, what)
+        if isinstance(v, (ca.SX, ca.DM)) and v.shape != (1, 1):
+            raise StrategyError(f"strategy {strategy.name!r}: Adaptation.{what} must be a scalar, got shape {v.shape}")
+    return Adaptation(ca.SX(tau), out.alpha, out.valid)
+
+
+def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau_ref, lo, hi, P,
+        tau_default=None) -> LawOutputs:
+    """The switching law of Fig. 3 under ``strategy`` in state (q, dq), as SX expressions.
+
+    ``K`` is the (n x 2n) gain, ``tau_ref = Phi(q_ref)``, ``[lo, hi]`` the RoT [m],
+    ``P`` the robot's parameter vector. ``tau_default`` overrides the default law
+    (used for a zero-order hold of the default torques)."""
+    f = _pieces(n, signs)
+    if tau_default is None:
+        tau_d = tau_ref - ca.mtimes(K, ca.vertcat(q - q_ref, dq))
+    else:
+        tau_d = tau_default
+    fy_free, fy_gain = f["fy"](q, dq, P)
+    fy_d = fy_free + ca.mtimes(fy_gain, tau_d)
+    moment_d = f["moment"](tau_d)
+    beyond = ca.if_else(moment_d >= 0, ca.inf, -ca.inf)  # f_y,d <= 0: beyond the edge the moment points to
+    # Eq. (3) with dynamics' CoP moment and its affine f_y (no second solve of Eq. (1) for tau_d)
+    cop_d = ca.if_else(fy_d > 0, moment_d / fy_d, beyond)
+    if not strategy.adapts:
+        tau, mode, alpha, valid = tau_d, ca.SX(0), ca.SX(1), ca.SX(1)
+    else:
+        above = cop_d > hi
+        below = cop_d < lo
+        adapting = ca.logic_or(above, below)
+        edge = ca.if_else(above, hi, lo)
+        mode = above - below
+        cop_row, cop_rhs = f["condition"](q, dq, edge, P)
+        situation = Situation(n=n, signs=signs, q=q, dq=dq, tau_default=tau_d, edge=edge, side=mode,
+                              fy_free=fy_free, fy_gain=fy_gain, cop_row=cop_row, cop_rhs=cop_rhs, P=P,
+                              sym=symbolic(n, signs))
+        out = _as_adaptation(strategy, strategy.adapt(situation), n)
+        tau = ca.if_else(adapting, out.tau, tau_d)
+        alpha = ca.if_else(adapting, out.alpha, 1)
+        valid = ca.if_else(adapting, out.valid, 1)
+    grf = f["grf"](q, dq, tau, P)
+    return LawOutputs(tau=tau, tau_default=tau_d, cop=f["cop"](q, dq, tau, P), cop_default=cop_d, grf=grf,
+                      ddq=f["ddq"](q, dq, tau, P), mode=mode, alpha=alpha, valid=valid)
+
+
+@lru_cache(maxsize=None)
+def law_function(strategy: Strategy, n: int, signs: tuple[int, ...]) -> ca.Function:
+    """The switching law as a CasADi function, for evaluating a strategy at given states:
+    ``(q, dq, q_ref, K, tau_ref, rot, P) -> (tau, tau_default, cop, cop_default, grf, mode, alpha, valid)``
+    with ``K`` (n x 2n), ``rot = (lo, hi)`` [m] and ``P`` the robot's parameter vector."""
+    q, dq, q_ref, tau_ref = (ca.SX.sym(k, n) for k in ("q", "dq", "q_ref", "tau_ref"))
+    K = ca.SX.sym("K", n, 2 * n)
+    rot = ca.SX.sym("rot", 2)
+    P = ca.SX.sym("P", parameter_count(n))
+    out = law(strategy, n, signs, q, dq, q_ref, K, tau_ref, rot[0], rot[1], P)
+    names = ["tau", "tau_default", "cop", "cop_default", "grf", "mode", "alpha", "valid"]
+    return ca.Function(f"law_{strategy.name}", [q, dq, q_ref, K, tau_ref, rot, P],
+                       [getattr(out, k) for k in names], ["q", "dq", "q_ref", "K", "tau_ref", "rot", "P"], names)
