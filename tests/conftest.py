@@ -4,6 +4,8 @@ pytest's terminal summary."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,12 @@ import pytest
 Q_SSE = (0.3546, 1.2473, 1.6096)
 
 _DEVIATIONS: dict[str, float] = {}
+
+# The fast subset (-m "not slow") keeps tests that take at most this much CPU time [s] in this process
+# (with the subprocesses it waited for; fixtures' setup and teardown are not counted); a longer unmarked test is listed
+# at the end of the run so that it gets the marker.
+SLOW_CPU_S = 2.0
+_UNMARKED_SLOW: dict[str, float] = {}
 
 
 @pytest.fixture(scope="session")
@@ -55,7 +63,26 @@ def record_deviation():
     return record
 
 
+def _cpu() -> float:
+    """CPU time [s] of this process and of its children that ended (a command-line test's subprocess)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    start = _cpu()
+    yield
+    used = _cpu() - start
+    if used > SLOW_CPU_S and item.get_closest_marker("slow") is None:
+        _UNMARKED_SLOW[item.nodeid] = used
+
+
 def pytest_terminal_summary(terminalreporter):
+    if _UNMARKED_SLOW:
+        terminalreporter.section(f"tests over {SLOW_CPU_S:g} s CPU without the slow marker")
+        for nodeid, used in sorted(_UNMARKED_SLOW.items(), key=lambda kv: -kv[1]):
+            terminalreporter.write_line(f"{used:7.1f} s  {nodeid}")
     if not _DEVIATIONS:
         return
     terminalreporter.section("largest deviations against the independent references")
