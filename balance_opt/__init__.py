@@ -13,11 +13,11 @@ from balance_opt.version import __version__
 
 # Names exported lazily (PEP 562), so that `balance-opt --help` does not import CasADi.
 _EXPORTS = {
-    "Link": "robot.model", "LinearConstraint": "robot.model", "Robot": "robot.model", "RobotError": "robot.model",
-    "Model": "dynamics.model", "LQR": "dynamics.lqr", "ControlError": "dynamics.lqr",
+    "Link": "robot.model", "LinearConstraint": "robot.model", "Robot": "robot.model", "RobotError": "errors",
+    "Model": "dynamics.model", "LQR": "dynamics.lqr", "ControlError": "errors",
     "Settings": "options", "Criteria": "options", "Push": "options", "LQRDesign": "options",
     "Simulator": "sim.simulator",
-    "perturbation_bounds": "bounds.search", "Bounds": "bounds.search", "optimise_pose": "poses.optimise",
+    "perturbation_bounds": "bounds.search", "Bounds": "bounds.result", "optimise_pose": "poses.optimise",
     "Strategy": "sim.strategies", "Situation": "sim.strategies", "Adaptation": "sim.strategies",
     "MinimumNormProjection": "sim.strategies",
 }

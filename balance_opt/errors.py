@@ -1,19 +1,61 @@
-"""The errors balance_opt raises on purpose: bad input, impossible settings, failed solves.
+"""Every error balance_opt raises on purpose, with the exit status of the command line for each.
 
-Every deliberate, user-facing error is a :class:`BalanceOptError`; the command line
-turns exactly these into one-line ``error: ...`` messages (exit status 2). Any other
-exception is a bug and keeps its traceback. The subclasses that replace former
-``ValueError`` raises also subclass :class:`ValueError`, so ``except ValueError``
-keeps catching them.
+Every deliberate, user-facing error is a :class:`BalanceOptError`; the command line turns exactly
+these into one-line ``balance-opt COMMAND: error: ...`` messages and exits with the error's
+:attr:`~BalanceOptError.exit_code`. Any other exception is a bug and keeps its traceback. The
+subclasses that replace former ``ValueError`` raises also subclass :class:`ValueError`, so
+``except ValueError`` keeps catching them; for the same reason :class:`StoreError` is an
+:class:`OSError` and the other run errors subclass :class:`RuntimeError`.
+
+Exit codes of ``balance-opt`` (README, "Exit codes, bad input and damaged files"):
+
+====  ==========================================================================================
+code  meaning
+====  ==========================================================================================
+0     done
+2     bad input, refused before any work starts (:class:`BalanceOptError` and its kinds
+      :class:`ModelError`, :class:`ConfigError`, :class:`SolverError`, :class:`UsageError`;
+      also argparse's own usage errors)
+3     a study finished with failed or blocked tasks (:class:`TaskFailure`)
+4     results could not be written; finished tasks are kept (:class:`StoreError`)
+5     the Dask scheduler was lost during the run; finished tasks are kept (:class:`SchedulerLost`)
+130   interrupted (Ctrl-C or SIGTERM; :class:`KeyboardInterrupt`, not an error of this module)
+====  ==========================================================================================
 """
 
 from __future__ import annotations
 
-__all__ = ["BalanceOptError", "ModelError", "ConfigError", "SolverError", "UsageError", "OptionError"]
+from typing import ClassVar
+
+__all__ = [
+    "BalanceOptError", "ModelError", "ConfigError", "OptionError", "SolverError", "UsageError",
+    "RobotError", "UrdfError", "InfeasibleSetpoint", "PushPointError", "ControlError", "StrategyError",
+    "MapError", "AnimationError", "RunStopped", "StoreBusy", "StoreError", "SchedulerLost", "TaskFailure",
+]
 
 
+# ------------------------------------------------------------------ the kinds
 class BalanceOptError(Exception):
-    """Base of every deliberate error of balance_opt; the message says what to change."""
+    """Base of every deliberate error of balance_opt; the message says what to change.
+
+    Attributes
+    ----------
+    exit_code : int
+        Exit status of ``balance-opt`` when a command stops with this error (class attribute;
+        2: bad input, refused before any work starts).
+    """
+
+    exit_code: ClassVar[int] = 2
+
+    def summary(self) -> str:
+        """The one line the command line prints after ``balance-opt COMMAND: error:``.
+
+        Returns
+        -------
+        str
+            The message (subclasses may add to it, e.g. the exit code).
+        """
+        return str(self)
 
 
 class ModelError(BalanceOptError, ValueError):
@@ -32,5 +74,99 @@ class SolverError(BalanceOptError, ValueError):
     """A computation that cannot be carried out as asked (a controller design, a pose optimisation)."""
 
 
+class PoseError(SolverError):
+    """A pose problem that cannot be posed or solved; the message says what to change."""
+
+
 class UsageError(BalanceOptError, ValueError):
     """A command line that cannot be run as typed; the message says which flag to change."""
+
+
+# ------------------------------------------------------- robots and setpoints
+class RobotError(ModelError):
+    """A robot description that cannot be used; the message says what to fix."""
+
+
+class UrdfError(RobotError):
+    """A URDF or a joint selection that cannot be converted; the message says what to change."""
+
+
+class InfeasibleSetpoint(ModelError):
+    """A setpoint outside the joint limits, the linear constraints or with its CoM outside the RoT."""
+
+
+class PushPointError(ModelError):
+    """A push point that is not on the chain; the message gives the reachable heights."""
+
+
+# ------------------------------------------------------------- control laws
+class ControlError(SolverError):
+    """A controller that cannot be designed; the message says why and what to change."""
+
+
+class StrategyError(ConfigError):
+    """A strategy name, file or object that cannot be used; the message says what to change."""
+
+
+# ---------------------------------------------------------- maps and figures
+class MapError(ConfigError):
+    """A map request that cannot be run; the message says what to change."""
+
+
+class AnimationError(ConfigError):
+    """An animation that cannot be written; the message says what to change."""
+
+
+# -------------------------------------------------------------- batch runs
+class StoreBusy(BalanceOptError, RuntimeError):
+    """Another live process holds the task store (the same --out); refused before any work (exit 2)."""
+
+
+class RunStopped(BalanceOptError):
+    """A run that stopped part-way: finished tasks stay stored and the log gives the command that
+    resumes it; the command line's line names the exit code."""
+
+    def summary(self) -> str:
+        """The one line the command line prints after ``balance-opt COMMAND: error:``.
+
+        Returns
+        -------
+        str
+            The message and ``(exit code N)``.
+        """
+        return f"{self} (exit code {self.exit_code})"
+
+
+class StoreError(RunStopped, OSError):
+    """The task store cannot be written (a full disk, no permission): the run stops, finished tasks stay.
+
+    Raised as ``StoreError(errno, message)`` (an :class:`OSError`, so ``strerror`` is the message).
+    """
+
+    exit_code: ClassVar[int] = 4
+
+    def summary(self) -> str:
+        """The one line the command line prints after ``balance-opt COMMAND: error:``.
+
+        Returns
+        -------
+        str
+            The message without the ``[Errno N]`` prefix, and ``(exit code 4)``.
+        """
+        return f"{self.strerror or self} (exit code {self.exit_code})"
+
+
+class SchedulerLost(RunStopped, RuntimeError):
+    """The Dask scheduler went away during a run: the run stops; finished tasks stay stored."""
+
+    exit_code: ClassVar[int] = 5
+
+
+class TaskFailure(BalanceOptError, RuntimeError):
+    """A task that ran but produced no usable result (for example non-finite numbers).
+
+    A failed task is recorded, not raised out of a run; a study that finished with failed or
+    blocked tasks exits with this class's ``exit_code`` (3) after writing everything else.
+    """
+
+    exit_code: ClassVar[int] = 3

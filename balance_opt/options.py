@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BeforeValidator, ConfigDict, Field, StrictBool, ValidationError, model_validator
-from pydantic.dataclasses import dataclass
+from pydantic.dataclasses import dataclass, is_pydantic_dataclass
 from pydantic.fields import FieldInfo
 
 from balance_opt.errors import OptionError
@@ -51,17 +51,16 @@ def _positive(v: Any) -> float:
 
 
 def _strategy_names(v: Any) -> tuple[str, ...]:
-    """Registered strategy names (or ``file.py:Name`` references), each as its registered name."""
-    from balance_opt.sim import strategies
-
+    """Strategy references: registered names or ``path/to/file.py:Name``. Whether each names a strategy is
+    checked where the strategies are known (:func:`balance_opt.sim.strategies.resolve_criteria`, which every
+    simulator applies, and a study's checks)."""
     if isinstance(v, str) or not isinstance(v, (list, tuple)):
         raise ValueError(f"must be a list of strategy names, e.g. [lqr], got {v!r}")
     out = []
     for s in v:
-        try:
-            out.append(strategies.get(s).name)
-        except strategies.StrategyError as exc:
-            raise ValueError(str(exc)) from None
+        if not isinstance(s, str) or not s.strip():
+            raise ValueError(f"must be a list of strategy names, e.g. [lqr], got the entry {s!r}")
+        out.append(s.strip())
     return tuple(out)
 
 
@@ -79,7 +78,7 @@ def _torque_limits(v: Any) -> tuple[float | None, ...] | None:
         return None
     if isinstance(v, str) or not isinstance(v, (list, tuple, np.ndarray)) or len(v) == 0:
         raise ValueError(f"must be a list of per-joint torque limits [N m], e.g. [150, null, null], got {v!r}")
-    out = []
+    out: list[float | None] = []
     for i, x in enumerate(v, start=1):
         if x is None or (isinstance(x, (float, np.floating)) and x == math.inf):
             out.append(None)
@@ -102,12 +101,12 @@ class Settings:
     """Integration settings of one push: horizon [s], RK4 step dt [s], and an optional
     zero-order-hold control period [s] (a multiple of dt; None evaluates the law continuously)."""
 
-    horizon: Positive = Field(4.0, description="simulated time after the push [s]")
-    dt: Positive = Field(1e-3, description="RK4 step [s]")
+    horizon: Positive = Field(default=4.0, description="simulated time after the push [s]")
+    dt: Positive = Field(default=1e-3, description="RK4 step [s]")
     control_period: Positive | None = Field(
-        None, description="zero-order hold of the default torques [s], a multiple of dt (none: continuous)")
+        default=None, description="zero-order hold of the default torques [s], a multiple of dt (none: continuous)")
     delay: NonNegative = Field(
-        0.0, description="sensing/actuation delay: the law acts on the state this old [s], a multiple of dt "
+        default=0.0, description="sensing/actuation delay: the law acts on the state this old [s], a multiple of dt "
                          "(0: none)")
 
     @model_validator(mode="after")
@@ -152,27 +151,28 @@ class Criteria:
     times [s], lengths [m]."""
 
     cop_in_rot: Annotated[tuple[str, ...], BeforeValidator(_strategy_names)] = Field(
-        ("lqr",), description="strategies that fail as soon as the CoP leaves the Region of Trust")
-    fall_angle: Positive = Field(FALL_ANGLE, description="a fall: any |q_i - q_ref,i| above it [rad]")
-    lift_off: StrictBool = Field(True, description="fail when the ground reaction f_y <= 0 (the foot lifts)")
+        default=("lqr",), description="strategies that fail as soon as the CoP leaves the Region of Trust")
+    fall_angle: Positive = Field(default=FALL_ANGLE, description="a fall: any |q_i - q_ref,i| above it [rad]")
+    lift_off: StrictBool = Field(default=True, description="fail when the ground reaction f_y <= 0 (the foot lifts)")
     alpha_range: StrictBool = Field(
-        True, description="fail where the strategy's adaptation is not meaningful (UTR: alpha outside [0, 1])")
+        default=True, description="fail where the strategy's adaptation is not meaningful (UTR: alpha outside [0, 1])")
     success: Literal["final", "window"] = Field(
-        "final", description="final: at rest at the horizon; window: settled over the last `window` s")
-    q_tol: Positive = Field(1e-2, description="success: max |q - q_ref| below it [rad]")
-    dq_tol: Positive = Field(5e-2, description="success (final): max |dq| below it [rad/s]")
-    window: Positive = Field(1.0, description="success (window): the settling window before the horizon [s]")
-    cop_tol: Finite = Field(1e-9, description="the CoP may pass a RoT edge by this much before it counts [m]")
+        default="final", description="final: at rest at the horizon; window: settled over the last `window` s")
+    q_tol: Positive = Field(default=1e-2, description="success: max |q - q_ref| below it [rad]")
+    dq_tol: Positive = Field(default=5e-2, description="success (final): max |dq| below it [rad/s]")
+    window: Positive = Field(default=1.0, description="success (window): the settling window before the horizon [s]")
+    cop_tol: Finite = Field(default=1e-9, description="the CoP may pass a RoT edge by this much before it counts [m]")
     torque_limit: Annotated[tuple[float | None, ...] | None, BeforeValidator(_torque_limits)] = Field(
-        None, description="per-joint torque limits |tau_i| <= limit_i [N m], one per joint, none (or inf): that "
-                          "joint unlimited (none: no limits)")
+        default=None, description="per-joint torque limits |tau_i| <= limit_i [N m], one per joint, none (or inf): "
+                                  "that joint unlimited (none: no limits)")
     torque_limit_action: Literal["fail", "saturate"] = Field(
-        "fail", description="fail: a failure torque_limit once a strategy's torque exceeds a limit; saturate: the "
-                            "plant clips the torque to the limits and the dynamics decide")
+        default="fail", description="fail: a failure torque_limit once a strategy's torque exceeds a limit; saturate: "
+                                    "the plant clips the torque to the limits and the dynamics decide")
     mu: NonNegative | None = Field(
-        None, description="friction coefficient [-]: |f_x| > mu f_y is a failure slip (none: no friction limit)")
+        default=None,
+        description="friction coefficient [-]: |f_x| > mu f_y is a failure slip (none: no friction limit)")
     joint_limits: StrictBool = Field(
-        False, description="fail (joint_limit) when a joint leaves the robot's [lower, upper] during recovery")
+        default=False, description="fail (joint_limit) when a joint leaves the robot's [lower, upper] during recovery")
 
 
 def _matrix(v: Any) -> tuple | None:
@@ -204,15 +204,16 @@ class Push:
     [m] above the ankle in the setpoint, or at ``offset`` [m] along link ``link`` (1-based) from its lower
     joint; along ``u = (cos direction, sin direction)`` (``direction`` [rad] from +x toward +y; 0: +x)."""
 
-    kind: Literal["impulse", "pulse"] = Field("impulse", description="impulse (instantaneous) or pulse (a force "
-                                                                     "for duration s)")
-    height: Positive | None = Field(None, description="push point: height above the ankle in the setpoint [m] "
-                                                      "(none: the CoM, or link/offset)")
-    link: Annotated[int, Field(ge=1)] | None = Field(None, description="push point: link number, 1 = the lowest "
-                                                                       "(with offset; none: the CoM or height)")
-    offset: NonNegative = Field(0.0, description="push point: distance along the link from its lower joint [m]")
-    direction: Finite = Field(0.0, description="push direction from +x toward +y [rad] (0: horizontal, +x)")
-    duration: Positive | None = Field(None, description="pulse duration [s] (kind pulse only)")
+    kind: Literal["impulse", "pulse"] = Field(default="impulse", description="impulse (instantaneous) or pulse "
+                                                                             "(a force for duration s)")
+    height: Positive | None = Field(default=None, description="push point: height above the ankle in the setpoint "
+                                                              "[m] (none: the CoM, or link/offset)")
+    link: Annotated[int, Field(ge=1)] | None = Field(default=None, description="push point: link number, 1 = the "
+                                                                               "lowest (with offset; none: the CoM "
+                                                                               "or height)")
+    offset: NonNegative = Field(default=0.0, description="push point: distance along the link from its lower joint [m]")
+    direction: Finite = Field(default=0.0, description="push direction from +x toward +y [rad] (0: horizontal, +x)")
+    duration: Positive | None = Field(default=None, description="pulse duration [s] (kind pulse only)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Push":
@@ -244,12 +245,12 @@ class LQRDesign:
     ``coordinates``: the relative joint angles of Eq. (1) or the absolute link angles (see
     :class:`balance_opt.dynamics.lqr.LQR`)."""
 
-    Q: Weights = Field(None, description="state weights on (q, dq): a diagonal of 2n values or a 2n x 2n matrix "
-                                         "[-] (none: diag(1 I, 0 I))")
-    R: Weights = Field(None, description="torque weights: a diagonal of n values or an n x n matrix [-] "
-                                         "(none: 0.1 I)")
+    Q: Weights = Field(default=None, description="state weights on (q, dq): a diagonal of 2n values or a 2n x 2n "
+                                                 "matrix [-] (none: diag(1 I, 0 I))")
+    R: Weights = Field(default=None, description="torque weights: a diagonal of n values or an n x n matrix [-] "
+                                                 "(none: 0.1 I)")
     coordinates: Literal["relative", "absolute"] = Field(
-        "relative", description="what Q and R weigh: relative joint angles (Eq. 1) or absolute link angles")
+        default="relative", description="what Q and R weigh: relative joint angles (Eq. 1) or absolute link angles")
 
     def matrices(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         """(Q, R) as arrays (a diagonal made a matrix), None where the paper's default applies."""
@@ -264,17 +265,18 @@ class LQRDesign:
 def option_fields(cls: type) -> dict[str, FieldInfo]:
     """The fields of an option set in order: ``{name: FieldInfo}`` with ``.default``, ``.annotation``
     and ``.description`` (the meaning and unit)."""
+    assert is_pydantic_dataclass(cls), f"{cls!r} is not an option set (a pydantic dataclass)"
     return dict(cls.__pydantic_fields__)
 
 
 def number_fields(cls: type) -> list[str]:
     """The names of the real-number fields of an option set (e.g. the axes of a criteria map)."""
-    return [name for name, info in cls.__pydantic_fields__.items() if info.annotation is float]
+    return [name for name, info in option_fields(cls).items() if info.annotation is float]
 
 
 def description(cls: type, name: str) -> str:
     """The description (with unit) of field ``name`` of an option set."""
-    return cls.__pydantic_fields__[name].description or ""
+    return option_fields(cls)[name].description or ""
 
 
 def describe_error(exc: ValidationError) -> str:

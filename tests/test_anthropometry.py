@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from balance_opt import Model, Robot
-from balance_opt.robot.human import DE_LEVA_1996
+from balance_opt.robot.human import DE_LEVA_1996, human
 
 CASES = [(n, sex) for n in (2, 3, 4) for sex in ("male", "female")]
 
@@ -20,7 +20,7 @@ def test_the_tables_masses_sum_to_the_whole_body():
 
 @pytest.mark.parametrize("n,sex", CASES)
 def test_links_and_feet_carry_the_body_mass(n, sex):
-    robot = Robot.human(mass=75.0, height=1.78, sex=sex, segments=n)
+    robot = human(mass=75.0, height=1.78, sex=sex, segments=n)
     assert robot.n == n
     assert robot.total_mass + robot.source["feet_mass"] == pytest.approx(75.0, rel=2e-4)  # the table sums to 99.99 %
 
@@ -29,36 +29,36 @@ def test_links_and_feet_carry_the_body_mass(n, sex):
 def test_upright_chain_and_ankle_height_make_the_body_height(n, sex):
     """Straight segment lengths stacked overestimate the stature slightly (the head and trunk
     endpoints are not on one vertical): within 2.5 %."""
-    robot = Robot.human(mass=75.0, height=1.78, sex=sex, segments=n)
+    robot = human(mass=75.0, height=1.78, sex=sex, segments=n)
     top = Model(robot).joint_positions(np.zeros(n))[-1, 1] + robot.source["ankle_height"]
     assert top == pytest.approx(1.78, rel=0.025)
 
 
 @pytest.mark.parametrize("n,sex", CASES)
 def test_com_of_upright_stance_is_about_055_of_the_height(n, sex):
-    robot = Robot.human(mass=75.0, height=1.78, sex=sex, segments=n)
+    robot = human(mass=75.0, height=1.78, sex=sex, segments=n)
     y = Model(robot).com(np.zeros(n))[1] + robot.source["ankle_height"]
     assert 0.52 < y / 1.78 < 0.58
 
 
 def test_the_segment_count_does_not_change_the_upright_com():
-    coms = [Model(Robot.human(segments=n)).com(np.zeros(n)) for n in (2, 3, 4)]
+    coms = [Model(human(segments=n)).com(np.zeros(n)) for n in (2, 3, 4)]
     assert np.allclose(coms, coms[0], atol=1e-12)
 
 
 @pytest.mark.parametrize("n,sex", CASES)
 def test_static_pose_has_its_cop_under_its_com(n, sex):
-    model = Model(Robot.human(mass=75.0, height=1.78, sex=sex, segments=n))
+    model = Model(human(mass=75.0, height=1.78, sex=sex, segments=n))
     q = np.array([0.1, 0.3, 0.25, 0.1][:n])
     assert model.cop(q, np.zeros(n), model.Phi(q)) == pytest.approx(model.com(q)[0], abs=1e-12)
 
 
 def test_foot_and_rot_from_the_foot_length():
-    robot = Robot.human(height=1.78)
+    robot = human(height=1.78)
     assert robot.foot[1] - robot.foot[0] == pytest.approx(0.152 * 1.78, abs=1e-5)
     assert robot.foot[0] < robot.rot[0] < 0 < robot.rot[1] < robot.foot[1]
 
 
 def test_bad_sex_is_refused_with_the_choices():
     with pytest.raises(ValueError, match="'male' or 'female'"):
-        Robot.human(sex="x")
+        human(sex="x")

@@ -9,7 +9,8 @@ import json
 import numpy as np
 import pytest
 
-from balance_opt.bounds.search import REASONS, bounds_of, perturbation_bounds
+from balance_opt.bounds.result import REASONS
+from balance_opt.bounds.search import bounds_of, perturbation_bounds
 from balance_opt.options import Settings
 from balance_opt.sim.simulator import Simulator, simulate
 from balance_opt.study.load import load_config
@@ -103,6 +104,7 @@ def test_bounds_csv_has_the_limit_columns(tmp_path, atlas):
             assert r[f"limit_{side}_t"] == pytest.approx(o.t_fail, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_pose_reports_what_limits_the_bounds_at_its_pose():
     res = balance_opt("pose", "--y-com", "0.76", "--starts", "2", "--json")
     assert res.returncode == 0, res.stderr

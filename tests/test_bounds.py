@@ -12,7 +12,8 @@ from scipy.optimize import brentq
 
 import newton_euler as ne
 from balance_opt import Link, Model, Robot
-from balance_opt.bounds.search import Bounds, bounds_of, perturbation_bounds
+from balance_opt.bounds.result import Bounds
+from balance_opt.bounds.search import bounds_of, perturbation_bounds
 from balance_opt.sim.simulator import Simulator
 
 TOL = 0.01  # [kg m/s]

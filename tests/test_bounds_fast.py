@@ -13,8 +13,9 @@ import pytest
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.bounds.search import bounds_of, coarse_settings
-from balance_opt.poses.optimise import feasible_poses
+from balance_opt.bounds.search import bounds_of
+from balance_opt.bounds.fast import coarse_settings
+from balance_opt.poses.manifold import feasible_poses
 from balance_opt.options import Criteria, Settings
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import Adaptation, Strategy, builtin_names

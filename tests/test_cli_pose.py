@@ -16,7 +16,8 @@ import pytest
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.poses.optimise import optimise_pose, reachable_heights
+from balance_opt.poses.optimise import optimise_pose
+from balance_opt.poses.problem import reachable_heights
 from balance_opt.options import Settings
 from balance_opt.sim.simulator import Simulator
 
@@ -32,7 +33,7 @@ def _command() -> list[str]:
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(_command() + list(args), capture_output=True, text=True, timeout=120)
+    return subprocess.run(_command() + list(args), capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +86,7 @@ def test_pose_json_bounds_show_atr_and_utr_beating_lqr(effort_json):
         assert b[s]["p_plus"] > b["lqr"]["p_plus"] and b[s]["p_minus"] < b["lqr"]["p_minus"]
 
 
+@pytest.mark.slow
 def test_pose_text_output_names_the_pose_and_bounds():
     proc = run("pose", "--y-com", "0.86")
     assert proc.returncode == 0, proc.stderr
@@ -119,6 +121,7 @@ def test_unknown_criterion_is_a_usage_error():
     assert "Traceback" not in proc.stderr and "invalid choice: 'fastest'" in proc.stderr
 
 
+@pytest.mark.slow
 def test_pose_takes_a_com_x_and_the_failure_criteria():
     """--x-com puts the least-effort pose's CoM there (checked with Newton-Euler); a failure criterion
     flag reaches the bounds (a fall angle of 0.3 rad ends UTR's forward recovery sooner)."""

@@ -14,7 +14,7 @@ import pytest
 POSE = "0.3546,1.2473,1.6096"  # the least-effort pose of Atlas at y_CoM = 0.76 m
 
 
-def balance_opt(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+def balance_opt(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     """Run the installed console script (next to this interpreter, else on PATH, else main() itself)."""
     beside = Path(sys.executable).parent / "balance-opt"
     exe = str(beside) if beside.exists() else shutil.which("balance-opt")
@@ -63,6 +63,7 @@ def test_bounds_by_the_reference_method_agree_with_the_fast_default():
             assert abs(fast[name][side] - ref[name][side]) < 0.01
 
 
+@pytest.mark.slow
 def test_simulate_writes_a_plot(tmp_path):
     target = tmp_path / "fig5.png"
     res = balance_opt("simulate", "--pose", POSE, "--push", "40", "--strategy", "utr", "--plot", str(target))

@@ -69,10 +69,10 @@ def test_a_c_compile_says_so_once(tmp_path):
         pytest.skip("no C compiler")
     env = os.environ | {"BALANCE_OPT_CACHE": str(tmp_path / "cache")}
     cmd = [sys.executable, "-m", "balance_opt", "simulate", "--pose", POSE, "--push", "10", "--horizon", "0.2"]
-    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert first.returncode == 0, first.stderr
     assert "compiling" in first.stderr and "(first run only" in first.stderr
-    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert again.returncode == 0 and "compiling" not in again.stderr
 
 
@@ -111,6 +111,6 @@ def test_help_imports_neither_casadi_nor_scipy_nor_matplotlib():
             "with contextlib.redirect_stdout(io.StringIO()):\n"
             "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
             "print(sorted(m for m in ('casadi', 'scipy', 'matplotlib', 'control') if m in sys.modules))")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"

@@ -1,17 +1,18 @@
-"""The least-effort pose at a CoM point (balance_opt.poses.effort_at) against statics: its CoM (plain-numpy
+"""The least-effort pose at a CoM point (balance_opt.poses.effort) against statics: its CoM (plain-numpy
 Newton-Euler kinematics) is where asked, and no feasible pose with the CoM there found by a brute-force
 scan of the one-dimensional set of such poses has less effort (|Phi|^2 from Newton-Euler's gravity terms)."""
 
 from __future__ import annotations
 
+import newton_euler as ne
 import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.poses.effort_at import least_effort_pose_at
-from balance_opt.poses.optimise import PoseError, optimise_pose
+from balance_opt.errors import PoseError
+from balance_opt.poses.effort import least_effort_pose_at
+from balance_opt.poses.optimise import optimise_pose
 
 ATLAS = Robot.atlas()
 
@@ -31,6 +32,7 @@ def _scan(chain, lower, upper, x, y, count=600):
     return np.array(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("x", [0.0, 0.05, 0.12])
 def test_pose_has_its_com_there_and_the_least_effort_of_a_brute_force_scan(x):
     model = Model(ATLAS)

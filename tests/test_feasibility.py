@@ -10,7 +10,8 @@ import pytest
 
 from balance_opt import Link, Model, Robot
 from balance_opt.bounds.search import perturbation_bounds
-from balance_opt.sim.feasibility import InfeasibleSetpoint, setpoint_violations
+from balance_opt.errors import InfeasibleSetpoint
+from balance_opt.sim.feasibility import setpoint_violations
 from balance_opt.poses.optimise import optimise_pose
 from balance_opt.options import Settings
 from balance_opt.sim.simulator import Simulator, simulate
@@ -91,7 +92,7 @@ def test_a_robust_pose_is_feasible_is_the_first_of_its_optima_and_simulates(atla
 
 
 def test_the_returned_pose_comes_first_among_the_optima_even_if_ipopt_never_ended_there(atlas):
-    from balance_opt.poses.optimise import LocalOptimum, _returned_first
+    from balance_opt.poses.problem import LocalOptimum, returned_first as _returned_first
 
     ends = [LocalOptimum((0.3, 1.2, 1.6), (0.0, 0.76), 1.0, "Solve_Succeeded", 5, -20.0),
             LocalOptimum((0.35, 1.25, 1.61), (0.0, 0.76), 1.0, "Solve_Succeeded", 5, -21.0)]

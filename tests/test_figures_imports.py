@@ -24,7 +24,8 @@ def raw():  # rcParams as stored, without resolving the backend (reading it may 
 
 before = raw()
 import balance_opt
-names = [m.name for m in pkgutil.iter_modules(balance_opt.__path__) if m.name != "__main__"]
+names = [m.name.removeprefix("balance_opt.") for m in pkgutil.walk_packages(balance_opt.__path__, "balance_opt.")
+         if not m.name.endswith("__main__")]
 for name in names:
     importlib.import_module(f"balance_opt.{name}")
 after_import = raw()
@@ -57,7 +58,8 @@ def _probe(tmp_path, backend: str | None) -> dict:
 
 def test_importing_every_module_and_drawing_leaves_matplotlib_alone(tmp_path):
     out = _probe(tmp_path, None)
-    assert {"figures", "plots", "mapplots", "animate", "comparison", "study", "cli"} <= set(out["modules"])
+    assert {"report.figures", "report.plots", "report.mapplots", "report.animate", "report.comparison", "study.run",
+            "cli.main"} <= set(out["modules"])
     assert out["import_changed"] == [], "importing balance_opt changed these rcParams"
     assert out["draw_changed"] == [], "drawing a figure left these rcParams changed"
     assert not out["pyplot"], "matplotlib.pyplot was imported"

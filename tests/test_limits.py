@@ -11,7 +11,7 @@ in numpy (the LQR gain is a matrix), the ground reaction of the plain-numpy Newt
 (continuous, 4 ms hold) at two Atlas poses, of 3 pushes of the joint-locked lump and of impulses at
 1 m height, and the bounds (fast and reference) of each strategy,
 computed once by ``tests/data/make_limits_off_reference.py`` with the package as it was before the
-limits were added (commit ebdc5f8); they are compared exactly.
+limits were added (commit ebdc5f8); verdicts and reasons are compared exactly, numbers to 1e-7 relative.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ import pytest
 import newton_euler as ne
 from balance_opt import LQR, Model, Robot
 from balance_opt.sim import strategies
-from balance_opt.bounds.search import REASONS, bounds_of
+from balance_opt.bounds.result import REASONS
+from balance_opt.bounds.search import bounds_of
 from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Settings, build
 from balance_opt.errors import OptionError
@@ -306,6 +307,24 @@ def _reference():
     return json.loads(REFERENCE.read_text())
 
 
+def _assert_same_outcomes(got, expected, where):
+    """Verdicts, reasons and shapes exactly; numbers to 1e-7 relative (another BLAS or compiler moves the
+    last bits: up to 4.4e-10 relative was seen between two machines)."""
+    if isinstance(expected, dict):
+        assert isinstance(got, dict) and got.keys() == expected.keys(), where
+        for k in expected:
+            _assert_same_outcomes(got[k], expected[k], f"{where}.{k}")
+    elif isinstance(expected, list):
+        assert isinstance(got, list) and len(got) == len(expected), where
+        for i, (g, e) in enumerate(zip(got, expected)):
+            _assert_same_outcomes(g, e, f"{where}[{i}]")
+    elif isinstance(expected, float) and not isinstance(expected, bool):
+        assert isinstance(got, (int, float)) and got == pytest.approx(expected, rel=1e-7, abs=1e-9), where
+    else:
+        assert got == expected, where
+
+
+@pytest.mark.slow
 def test_with_every_limit_off_outcomes_equal_those_before_the_limits():
     ref = _reference()
     model = Model(ATLAS)
@@ -314,7 +333,7 @@ def test_with_every_limit_off_outcomes_equal_those_before_the_limits():
         settings = Settings(horizon=2.0, control_period=None if hold == "None" else float(hold))
         sim = Simulator(model, ref["poses"][pose], strategy, settings, Criteria())
         got = json.loads(json.dumps([o.to_dict() for o in sim.outcomes([-30.0, -10.0, 5.0, 20.0, 40.0])]))
-        assert got == expected, key
+        _assert_same_outcomes(got, expected, key)
 
 
 def test_with_every_limit_off_locked_and_point_push_outcomes_equal_those_before_the_limits():
@@ -329,7 +348,7 @@ def test_with_every_limit_off_locked_and_point_push_outcomes_equal_those_before_
                 "point": PointPushSimulator(model, q, strategy, Settings(horizon=2.0), Criteria(), height=1.0)}
         for kind, sim in sims.items():
             got = json.loads(json.dumps([o.to_dict() for o in sim.outcomes([-10.0, 5.0, 20.0])]))
-            assert got == ref[kind][key], (kind, key)
+            _assert_same_outcomes(got, ref[kind][key], f"{kind}/{key}")
 
 
 @pytest.mark.slow
@@ -339,9 +358,9 @@ def test_with_every_limit_off_bounds_equal_those_before_the_limits():
     for key, expected in ref["bounds"].items():
         pose, strategy, method = key.split("/")
         b = bounds_of(Simulator(model, ref["poses"][pose], strategy, Settings(), Criteria()), tol=0.01, method=method)
-        got = [repr(b.p_plus), repr(b.p_minus), b.limit_plus.reason, b.limit_minus.reason, b.limit_plus.t_fail,
+        got = [b.p_plus, b.p_minus, b.limit_plus.reason, b.limit_minus.reason, b.limit_plus.t_fail,
                b.limit_minus.t_fail]
-        assert got == expected, key
+        _assert_same_outcomes(got, [float(expected[0]), float(expected[1]), *expected[2:]], key)
 
 
 def test_the_locked_lump_takes_the_ankle_limit_of_the_chain():

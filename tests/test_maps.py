@@ -19,9 +19,10 @@ import numpy as np
 import pytest
 
 from balance_opt import Model
-from balance_opt.analysis.maps import REASONS, MapError, basin_slice, survival_map
+from balance_opt.analysis.maps import REASONS, basin_slice, survival_map
+from balance_opt.errors import MapError, PushPointError
 from balance_opt.sim.perturbations import PointPushSimulator, point_impulse
-from balance_opt.sim.pushes import PushPointError, push_point
+from balance_opt.sim.pushes import push_point
 from balance_opt.options import Criteria, Settings
 from balance_opt.sim.simulator import Simulator
 
@@ -176,7 +177,8 @@ def test_cli_animate_takes_the_perturbation(tmp_path, q_sse):
 def test_mp4_without_ffmpeg_says_what_to_do(atlas, tmp_path, monkeypatch, q_sse):
     import shutil
 
-    from balance_opt.report.animate import AnimationError, animate
+    from balance_opt.errors import AnimationError
+    from balance_opt.report.animate import animate
 
     monkeypatch.setattr(shutil, "which", lambda name: None)
     tr = Simulator(atlas, q_sse, "lqr", Settings(horizon=0.2)).trajectory(1.0)

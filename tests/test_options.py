@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from balance_opt import LQR, Model, Robot
-from balance_opt.cli.main import build_parser
 from balance_opt.cli.flags import OPTION_SETS, flag, options_from_args
+from balance_opt.cli.main import build_parser
 from balance_opt.errors import BalanceOptError, ConfigError, ModelError, SolverError, UsageError
 from balance_opt.options import Criteria, Settings, option_fields
 from balance_opt.sim.rollout import SUMMARY, Fields, Layout, pack_theta, theta_fields, unpack_theta
@@ -138,14 +138,16 @@ def test_augmented_state_layout_is_declared_once():
 
 # ------------------------------------------------------------------ errors
 def test_deliberate_errors_are_balance_opt_errors_and_value_errors():
-    from balance_opt.dynamics.lqr import ControlError
-    from balance_opt.sim.feasibility import InfeasibleSetpoint
-    from balance_opt.analysis.maps import MapError
-    from balance_opt.robot.model import RobotError
-    from balance_opt.sim.pushes import PushPointError
-    from balance_opt.poses.optimise import PoseError
-    from balance_opt.sim.strategies import StrategyError
     from balance_opt.errors import ConfigError as StudyConfigError
+    from balance_opt.errors import (
+        ControlError,
+        InfeasibleSetpoint,
+        MapError,
+        PoseError,
+        PushPointError,
+        RobotError,
+        StrategyError,
+    )
 
     assert StudyConfigError is ConfigError
     for cls, base in ((RobotError, ModelError), (InfeasibleSetpoint, ModelError), (PushPointError, ModelError),

@@ -17,9 +17,8 @@ from balance_opt.sim import strategies
 from balance_opt.bounds.search import bounds_of
 from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Push, Settings, build
-from balance_opt.errors import OptionError
+from balance_opt.errors import OptionError, PushPointError
 from balance_opt.sim.perturbations import PointPushSimulator
-from balance_opt.sim.pushes import PushPointError
 from balance_opt.sim.pushes import unit_impulse
 from balance_opt.sim.rollout import DIAGNOSTICS, pack_theta, rollout_function
 from balance_opt.sim.plant import Physics

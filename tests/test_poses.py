@@ -9,14 +9,17 @@ from __future__ import annotations
 import math
 import re
 
+import newton_euler as ne
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-import newton_euler as ne
 from balance_opt import LinearConstraint, Link, Model, Robot, RobotError
 from balance_opt.bounds.search import perturbation_bounds
-from balance_opt.poses.optimise import PoseError, feasible_poses, optimise_pose, reachable_heights
+from balance_opt.errors import PoseError
+from balance_opt.poses.manifold import feasible_poses
+from balance_opt.poses.optimise import optimise_pose
+from balance_opt.poses.problem import reachable_heights
 
 ATLAS = Robot.atlas()
 ATLAS_HEIGHTS = (0.56, 0.66, 0.76, 0.86, 0.96)

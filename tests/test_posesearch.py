@@ -11,8 +11,8 @@ from scipy.optimize import minimize
 
 import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.poses.optimise import _problem
 from balance_opt.poses.manifold import CONVERGED, manifold_scan, project, tangent_basis, trust_region_search
+from balance_opt.poses.problem import pose_problem as _problem
 
 ATLAS = Model(Robot.atlas())
 PB = _problem(ATLAS)
@@ -88,7 +88,7 @@ def _slsqp(y, f, sym=None):
 
 
 def _search(f, y, sym=None):
-    """As robustpose does: the maximin search from the best of 16 scanned poses, then (with a
+    """As the robust search (balance_opt.poses.robust) does: the maximin search from the best of 16 scanned poses, then (with a
     symmetry band ``sym``) the penalised search from its end."""
     poses = manifold_scan(ATLAS, PB, y, 16, seed=0)
     smaller = lambda b: min(b[0], -b[1])  # noqa: E731
@@ -100,6 +100,7 @@ def _search(f, y, sym=None):
     return trust_region_search(f, merit, ATLAS, PB, y, end.q, 0.04, 1e-4, 1e-4, 200, sym=sym, penalty=4.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("y", [0.76, 0.86])
 def test_the_search_finds_the_maximin_of_two_smooth_bounds(y):
     end = _search(_two, y)

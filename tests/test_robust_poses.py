@@ -20,6 +20,7 @@ def atlas():
     return Model(ATLAS)
 
 
+@pytest.mark.slow
 def test_the_lqr_robust_pose_at_0_96_m_is_at_least_as_robust_as_every_straight_knee_pose(atlas):
     """At y_CoM = 0.96 m the LQR optimum sits on the knee limit (straight knee), which interior
     samples never reach: the returned pose must match or beat a scan of that face (poses with

@@ -284,6 +284,7 @@ def test_lift_off_is_reported_when_the_vertical_grf_vanishes():
     assert o.reason == "fall" and t_fall is not None and o.t_fail == pytest.approx(t_fall, abs=1.5 * DT)
 
 
+@pytest.mark.slow
 def test_fall_is_reported_when_a_joint_leaves_the_fall_angle():
     """With fall_angle = 0.2 rad the 40 kg m/s ATR run (which otherwise recovers) falls at the first
     sample where the reference deviates more than 0.2 rad from the setpoint."""
@@ -355,7 +356,9 @@ def test_criteria_and_settings_reject_bad_values():
     with pytest.raises(ValueError, match="success"):
         Criteria(success="sometimes")
     with pytest.raises(ValueError, match="cop_in_rot"):
-        Criteria(cop_in_rot=("mpc",))
+        Criteria(cop_in_rot=("",))
+    with pytest.raises(ValueError, match="cop_in_rot: unknown strategy 'mpc'"):  # checked where strategies are known
+        simulator("atlas", "lqr", criteria=Criteria(cop_in_rot=("mpc",)))
     with pytest.raises(ValueError, match="whole number"):
         Settings(horizon=1.0, dt=3e-3)
     with pytest.raises(ValueError, match="control_period"):

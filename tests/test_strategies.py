@@ -26,6 +26,7 @@ from scipy.optimize import minimize
 
 import newton_euler as ne
 from balance_opt import LQR
+from balance_opt.errors import StrategyError
 from balance_opt.sim import strategies, switching
 from balance_opt.options import Criteria
 from balance_opt.sim.simulator import Simulator
@@ -73,6 +74,7 @@ def all_strategies(user_file: Path) -> list[strategies.Strategy]:
 
 
 # ------------------------------------------------ the same tests for every strategy
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_every_strategy_puts_the_cop_on_the_edge_and_applies_the_default_law_inside(case, user_file,
                                                                                    record_deviation):
@@ -197,17 +199,18 @@ def test_mnp_with_all_but_the_ankle_fixed_is_atr():
 
 
 def test_mnp_weights_are_checked():
-    with pytest.raises(strategies.StrategyError, match="weights must be > 0"):
+    with pytest.raises(StrategyError, match="weights must be > 0"):
         strategies.MinimumNormProjection(weights=(1.0, -1.0, 1.0))
-    with pytest.raises(strategies.StrategyError, match="not all inf"):
+    with pytest.raises(StrategyError, match="not all inf"):
         strategies.MinimumNormProjection(weights=(math.inf, math.inf))
     two = strategies.MinimumNormProjection(weights=(1.0, 2.0), name="mnp_two")
-    with pytest.raises(strategies.StrategyError, match="2 weights but the robot has 3 joints"):
+    with pytest.raises(StrategyError, match="2 weights but the robot has 3 joints"):
         Simulator(model("atlas"), CASES["atlas"][1], two)
-    with pytest.raises(strategies.StrategyError, match="different strategy named 'mnp' is already registered"):
+    with pytest.raises(StrategyError, match="different strategy named 'mnp' is already registered"):
         Simulator(model("atlas"), CASES["atlas"][1], strategies.MinimumNormProjection(weights=(1.0, 2.0, 3.0)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_mnp_closed_loop_matches_the_independent_newton_euler_loop(case, record_deviation):
     """q, dq, torques, CoP and GRF of the compiled mnp rollout equal the Newton-Euler closed loop
@@ -285,7 +288,7 @@ def test_builtins_are_registered_in_the_papers_order_and_cannot_be_replaced():
         def adapt(self, s):
             return s.tau_default
 
-    with pytest.raises(strategies.StrategyError, match="different strategy named 'atr' is already registered"):
+    with pytest.raises(StrategyError, match="different strategy named 'atr' is already registered"):
         strategies.register(Impostor())
 
 
@@ -295,7 +298,7 @@ def test_builtins_are_registered_in_the_papers_order_and_cannot_be_replaced():
     (3, "a strategy is a name or 'file.py:Name'"),
 ])
 def test_bad_strategy_names_say_what_to_change(spec, message):
-    with pytest.raises(strategies.StrategyError, match=message):
+    with pytest.raises(StrategyError, match=message):
         strategies.get(spec)
 
 
@@ -316,18 +319,18 @@ def test_bad_user_files_say_what_to_change(tmp_path):
 
         NOT_A_STRATEGY = 42
     """))
-    with pytest.raises(strategies.StrategyError, match="defines no 'Missing'; strategies there: Wide, NoName"):
+    with pytest.raises(StrategyError, match="defines no 'Missing'; strategies there: Wide, NoName"):
         strategies.get(f"{f}:Missing")
-    with pytest.raises(strategies.StrategyError, match="NOT_A_STRATEGY in .* is not a Strategy"):
+    with pytest.raises(StrategyError, match="NOT_A_STRATEGY in .* is not a Strategy"):
         strategies.get(f"{f}:NOT_A_STRATEGY")
-    with pytest.raises(strategies.StrategyError, match="strategy name '' must be lower-case"):
+    with pytest.raises(StrategyError, match="strategy name '' must be lower-case"):
         strategies.get(f"{f}:NoName")
     wide = strategies.get(f"{f}:Wide")
-    with pytest.raises(strategies.StrategyError, match=r"returned torques of shape \(4, 1\); return 3 torques"):
+    with pytest.raises(StrategyError, match=r"returned torques of shape \(4, 1\); return 3 torques"):
         Simulator(model("atlas"), CASES["atlas"][1], wide)
     broken = tmp_path / "broken.py"
     broken.write_text("raise RuntimeError('boom')\n")
-    with pytest.raises(strategies.StrategyError, match="loading .*broken.py failed: RuntimeError: boom"):
+    with pytest.raises(StrategyError, match="loading .*broken.py failed: RuntimeError: boom"):
         strategies.get(f"{broken}:X")
 
 
@@ -363,6 +366,7 @@ def test_cli_bounds_prints_every_builtin_and_a_user_strategy(user_file):
     ("pid", "unknown strategy 'pid'"),
     ("missing.py:X", "strategy file missing.py does not exist"),
 ])
+@pytest.mark.slow
 def test_cli_refuses_bad_strategies_in_one_line(spec, message):
     r = _cli("simulate", "--y-com", "0.76", "--push", "3", "--strategy", spec)
     assert r.returncode == 2

@@ -175,16 +175,17 @@ def test_a_task_key_changes_with_the_code_fingerprint(monkeypatch):
 def test_the_code_fingerprint_covers_every_module_the_tasks_import_and_no_other(tmp_path):
     import shutil
 
-    package = Path(tasks.__file__).resolve().parent
+    package = Path(tasks.__file__).resolve().parents[1]
     copy = tmp_path / "balance_opt"
     shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
     modules = tasks.package_modules(package=copy)
-    for name in ("runner", "tasks", "store", "executors", "bounds", "poses", "simulate", "rollout", "maps"):
+    for name in ("batch.runner", "batch.tasks", "batch.store", "_util.executors", "bounds.search", "bounds.fast",
+                 "poses.optimise", "poses.robust", "sim.simulator", "sim.rollout", "analysis.maps"):
         assert name in modules
-    assert "figures" not in modules and "cli" not in modules
+    assert not any(m.startswith(("report", "cli", "study")) for m in modules)
     before = tasks.code_fingerprint(copy)
     assert before == tasks.code_fingerprint(package)
-    for name, changed in (("runner.py", True), ("rollout.py", True), ("figures.py", False)):
+    for name, changed in (("batch/runner.py", True), ("sim/rollout.py", True), ("report/figures.py", False)):
         path = copy / name
         original = path.read_text()
         path.write_text(original + "\n# edited\n")
@@ -233,6 +234,7 @@ def test_a_study_runs_end_to_end_and_a_rerun_reuses_every_task(reference, tmp_pa
     assert tables_of(out) == before
 
 
+@pytest.mark.slow
 def test_a_failed_task_is_recorded_does_not_stop_the_study_and_is_retried(tmp_path, monkeypatch, capsys):
     cfg = write(tmp_path, TINY.replace("figures: [fig4a, fig4d, fig5, fig7a, fig7b]", "figures: [fig4d]"))
     real_bound, real_pose = tasks.BoundTask.run, tasks.PoseTask.run
@@ -379,6 +381,7 @@ def test_the_same_tasks_run_on_a_dask_cluster(reference, tmp_path):
     assert manifest["timings"]["scheduler"].startswith("dask ")
 
 
+@pytest.mark.slow
 def test_plot_redraws_every_figure_from_the_tables_alone(reference, tmp_path):
     import shutil
 

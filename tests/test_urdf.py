@@ -14,9 +14,9 @@ pin = pytest.importorskip("pinocchio", reason="the URDF tests need Pinocchio (pi
 
 from balance_opt import Model, Robot
 from balance_opt.cli.main import main
-from balance_opt.robot.urdf.read import UrdfError
-from balance_opt.robot.urdf.convert import robot_from_urdf, urdf_joint_angles
-from balance_opt.robot.urdf.check import check_against_pinocchio
+from balance_opt.errors import UrdfError
+from balance_opt.urdf.convert import robot_from_urdf, urdf_joint_angles
+from balance_opt.urdf.check import check_against_pinocchio
 
 URDF = Path(__file__).parent / "data" / "planar3.urdf"
 BOTH_LEGS = [("left_ankle_pitch", "right_ankle_pitch"), ("left_knee", "right_knee"), ("left_hip_pitch", "right_hip_pitch")]

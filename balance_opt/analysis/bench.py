@@ -24,16 +24,17 @@ from __future__ import annotations
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 
 from balance_opt._util.blas import single_threaded
+from balance_opt._util.executors import default_workers
+from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
 from balance_opt.bounds.search import METHODS, bounds_of
 from balance_opt.dynamics.model import Model
-from balance_opt._util.executors import default_workers
-from balance_opt.robot.model import Robot
-from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
 from balance_opt.options import Settings
+from balance_opt.robot.model import Robot
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import builtin_names
 
@@ -82,7 +83,7 @@ def _batch_worker(args) -> int:
 
 def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
     """Median wall time [ms] of one bound pair by each method, its bounds and what it integrated."""
-    out = {}
+    out: dict[str, Any] = {}
     for method in METHODS:
         b = bounds_of(sim, tol=0.01, method=method)
         ms = _median_ms(lambda: bounds_of(sim, tol=0.01, method=method), repeats)
@@ -178,6 +179,7 @@ def robust_pose_cost(model: Model, strategy: str, scan: int = 100) -> dict:
     t0 = time.perf_counter()
     res = optimise_pose(model, POSE_HEIGHT, "robust", strategy)
     seconds = time.perf_counter() - t0
+    assert res.bounds is not None  # a robust pose carries the bounds it was chosen by
     t0 = time.perf_counter()
     cert = optimise_pose(model, POSE_HEIGHT, "robust", strategy, scan=scan).certificate if scan else None
     return {"seconds": seconds, "evaluations": res.evaluations, "status": res.status,

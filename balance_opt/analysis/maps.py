@@ -26,26 +26,22 @@ from __future__ import annotations
 import math
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
+from balance_opt.errors import MapError
+from balance_opt.options import Criteria, LQRDesign, Push, Settings, number_fields
 from balance_opt.robot.model import Robot
-from balance_opt.options import LQRDesign, Push, number_fields
-from balance_opt.options import Criteria, Settings
 from balance_opt.sim.simulator import Simulator
-from balance_opt.errors import ConfigError
 
-__all__ = ["MapError", "SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
+__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
 
 #: outcome reasons in drawing order (a map's cell values index this tuple)
 REASONS = ("survived", "cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "torque_limit",
            "slip", "joint_limit", "other")
-
-
-class MapError(ConfigError):
-    """A map request that cannot be run; the message says what to change."""
 
 
 @dataclass(frozen=True)
@@ -124,7 +120,8 @@ def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria
     tol = _default_tol(pushes) if tol is None else tol
     height = float(value) if axis == "height" else None
     if axis in _criteria_fields():
-        criteria = replace(criteria, **{axis: float(value)})
+        changed: dict[str, Any] = {axis: float(value)}  # axis: one of the criteria's number fields
+        criteria = replace(criteria, **changed)
     sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height, push, lqr)
     outcomes = sim.outcomes(pushes)
     guess, spread = _row_start(pushes, np.array([o.survived for o in outcomes]))
@@ -145,14 +142,17 @@ def _row_start(pushes: np.ndarray, survived: np.ndarray) -> tuple[tuple[float, f
         order = np.argsort(mags)
         mags, ok = mags[order], ok[order]
         if mags.size == 0:
-            guesses.append(40.0), widths.append(40.0)
+            guesses.append(40.0)
+            widths.append(40.0)
             continue
         if ok.all():
-            guesses.append(float(mags[-1])), widths.append(float(mags[-1]))
+            guesses.append(float(mags[-1]))
+            widths.append(float(mags[-1]))
             continue
         first = int(np.argmin(ok))
         lo = float(mags[first - 1]) if first > 0 else 0.0
-        guesses.append(0.5 * (lo + float(mags[first]))), widths.append(float(mags[first]) - lo)
+        guesses.append(0.5 * (lo + float(mags[first])))
+        widths.append(float(mags[first]) - lo)
     spread = max(min(0.5 * w / max(g, 1e-9) for w, g in zip(widths, guesses)), 1e-6)
     return (guesses[0], guesses[1]), spread
 

@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from balance_opt.robot.model import Robot
 from balance_opt.errors import ConfigError
+from balance_opt.robot.model import Robot
 
 __all__ = ["NumpyChain", "numpy_outcome", "numpy_bounds"]
 

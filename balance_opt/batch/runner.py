@@ -27,24 +27,25 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
-from balance_opt.version import __version__
-from balance_opt._util.executors import Backend, BrokenProcessPool, default_workers, make_backend
+from balance_opt._util.executors import Backend, default_workers, make_backend
 from balance_opt._util.progress import Progress
-from balance_opt.batch.store import RECORD_FORMAT, StoreBusy, StoreError, TaskStore, canonical, checksum, plain
+from balance_opt.batch.store import RECORD_FORMAT, TaskStore, canonical, checksum, plain
 from balance_opt.batch.tasks import (
     TASKS,
     BoundTask,
     MapRowTask,
     PoseTask,
     Task,
-    TaskFailure,
     TrajectoryTask,
     code_fingerprint,
     execute,
     result_problem,
 )
+from balance_opt.errors import SchedulerLost, StoreError
+from balance_opt.version import __version__
 
 __all__ = [
     "RECORD_FORMAT",
@@ -54,12 +55,8 @@ __all__ = [
     "PoseTask",
     "Record",
     "RunSummary",
-    "SchedulerLost",
     "Spec",
-    "StoreBusy",
-    "StoreError",
     "Task",
-    "TaskFailure",
     "TaskStore",
     "TrajectoryTask",
     "canonical",
@@ -74,10 +71,6 @@ __all__ = [
 
 MAX_ATTEMPTS = 2  # a task in flight when a worker process dies is tried once more in the same run
 SCHEDULER_GRACE = 10.0  # [s] a Dask client that stays disconnected this long: the scheduler is lost
-
-
-class SchedulerLost(RuntimeError):
-    """The Dask scheduler went away during a run: the run stops; finished tasks stay stored."""
 
 
 # --------------------------------------------------------------------- specs
@@ -203,7 +196,12 @@ class _Run:
         if bad is not None:
             return self.settle(spec, Record(spec, "blocked", reason=f"needs {bad.spec.id}, which {bad.status}"))
         try:
-            task = spec.build({d: self.records[d].result for d in spec.deps})
+            results: dict[str, dict] = {}
+            for dep in spec.deps:
+                result = self.records[dep].result
+                assert result is not None, dep  # every dependency is ok (above) and an ok record has its result
+                results[dep] = result
+            task = spec.build(results)
             if task.kind != spec.kind:
                 raise TypeError(f"the spec builds a {task.kind} task, not a {spec.kind} task")
             key = task.key()

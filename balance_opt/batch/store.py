@@ -17,14 +17,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import filelock
 import numpy as np
 
-from balance_opt.errors import BalanceOptError
+from balance_opt.errors import StoreBusy, StoreError
 
 __all__ = [
     "RECORD_FORMAT",
-    "StoreBusy",
-    "StoreError",
     "StoreLock",
     "TaskStore",
     "canonical",
@@ -35,14 +34,6 @@ __all__ = [
 
 # 2: every record carries the checksum of its content; 3: typed tasks (inputs are a task's fields)
 RECORD_FORMAT = 3
-
-
-class StoreError(OSError):
-    """The task store cannot be written (a full disk, no permission): the run stops, finished tasks stay."""
-
-
-class StoreBusy(BalanceOptError, RuntimeError):
-    """Another live process holds the task store (the same --out)."""
 
 
 def plain(value: Any) -> Any:
@@ -91,21 +82,16 @@ def checksum(record: dict) -> str:
     return hashlib.sha256(canonical({k: v for k, v in record.items() if k != "checksum"}).encode()).hexdigest()
 
 
-def _default_check(kind: str, result: Any) -> str | None:
-    from balance_opt.batch.tasks import result_problem
-
-    return result_problem(kind, result)
-
-
 class TaskStore:
     """Task records as ``<root>/<kind>/<key>.json``, each written atomically with a checksum of
     its content. A record whose checksum or result does not hold is *damaged*: reported and
     computed again (then overwritten). ``check(kind, result)`` says why a stored result cannot be
-    used (default: the result schema of the task kind, :func:`balance_opt.batch.tasks.result_problem`)."""
+    used (a study passes the result schema of its task kinds, :func:`balance_opt.batch.tasks.result_problem`;
+    None: any result that passes the checksum is used)."""
 
     def __init__(self, root: str | Path, check: Callable[[str, Any], str | None] | None = None):
         self.root = Path(root)
-        self.check = check or _default_check
+        self.check = check or (lambda kind, result: None)
 
     def path(self, kind: str, key: str) -> Path:
         return self.root / kind / f"{key}.json"
@@ -187,35 +173,32 @@ class TaskStore:
 
 
 class StoreLock:
-    """An exclusive lock on a task store (``<root>/.lock``, ``flock``), held while a run writes it:
-    a second run on the same store is refused at once with the pid of the holder. The lock ends
-    with its process, however that ends (a killed run leaves no stale lock)."""
+    """An exclusive lock on a task store (``<root>/.lock``, held with filelock), held while a run writes it:
+    a second run on the same store is refused at once with the pid of the holder (``<root>/.lock.pid``).
+    The lock ends with its process, however that ends (a killed run leaves no stale lock)."""
 
     def __init__(self, root: Path):
         self.path = Path(root) / ".lock"
-        self.fh = None
+        self.pid_path = Path(root) / ".lock.pid"
+        self.lock: filelock.BaseFileLock | None = None
 
     def __enter__(self) -> StoreLock:
-        import fcntl
-
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(self.path, "a+")
+        lock = filelock.FileLock(self.path, timeout=0)
         try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            holder = fh.read().strip() or "unknown"
-            fh.close()
+            lock.acquire()
+        except filelock.Timeout:
+            try:
+                holder = self.pid_path.read_text().strip() or "unknown"
+            except OSError:
+                holder = "unknown"
             raise StoreBusy(f"{self.path.parent} is in use by another running study (pid {holder}); wait for it to "
                             f"finish (its results are then reused) or give another --out") from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{os.getpid()}\n")
-        fh.flush()
-        self.fh = fh
+        self.pid_path.write_text(f"{os.getpid()}\n")
+        self.lock = lock
         return self
 
     def __exit__(self, *exc) -> None:
-        if self.fh is not None:
-            self.fh.close()  # releases the flock
-            self.fh = None
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None

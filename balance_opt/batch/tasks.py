@@ -28,8 +28,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from balance_opt.version import __version__
 from balance_opt.batch.store import canonical, nonfinite, plain
+from balance_opt.errors import TaskFailure
+from balance_opt.version import __version__
 
 __all__ = [
     "TASKS",
@@ -38,7 +39,6 @@ __all__ = [
     "MapRowTask",
     "PoseTask",
     "Task",
-    "TaskFailure",
     "TrajectoryTask",
     "code_fingerprint",
     "execute",
@@ -52,10 +52,6 @@ TASKS_VERSION = 2
 PACKAGE = Path(__file__).resolve().parents[1]
 # The modules whose import graph the fingerprint follows: the tasks and the runner that executes them.
 ROOTS = ("batch.tasks", "batch.runner")
-
-
-class TaskFailure(RuntimeError):
-    """A task that ran but produced no usable result (for example non-finite numbers)."""
 
 
 # --------------------------------------------------------------- fingerprint
@@ -103,9 +99,12 @@ def package_modules(roots: tuple[str, ...] = ROOTS, package: Path = PACKAGE) -> 
         if mod in seen:
             continue
         seen.add(mod)
-        todo += sorted(_imports(package, mod, _module_file(package, mod)) - seen)
+        path = _module_file(package, mod)
+        assert path is not None  # todo holds only modules with a source file
+        todo += sorted(_imports(package, mod, path) - seen)
         parts = mod.split(".")
-        todo += [".".join(parts[:i]) for i in range(len(parts)) if ".".join(parts[:i]) not in seen]  # its packages
+        todo += [".".join(parts[:i]) for i in range(len(parts))  # its packages (a namespace package has no file)
+                 if ".".join(parts[:i]) not in seen and _module_file(package, ".".join(parts[:i])) is not None]
     return sorted(seen)
 
 
@@ -113,8 +112,10 @@ def package_modules(roots: tuple[str, ...] = ROOTS, package: Path = PACKAGE) -> 
 def _fingerprint(package: Path, roots: tuple[str, ...]) -> str:
     h = hashlib.sha256()
     for mod in package_modules(roots, package):
+        path = _module_file(package, mod)
+        assert path is not None  # package_modules lists only modules with a source file
         h.update(f"{mod}\0".encode())
-        h.update(_module_file(package, mod).read_bytes())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
@@ -135,19 +136,20 @@ def _model_of(robot_json: str):
     return Model(Robot.from_dict(json.loads(robot_json), source="task robot"))
 
 
-def _settings(d: dict):
-    """The integration settings of a task's inputs (keys of :class:`balance_opt.options.Settings`)."""
+def _settings(d: dict | None):
+    """The integration settings of a task's inputs (keys of :class:`balance_opt.options.Settings`;
+    None: the defaults, left to the callee)."""
     from balance_opt.options import Settings
 
-    return Settings(**d)
+    return None if d is None else Settings(**d)
 
 
-def _criteria(d: dict):
+def _criteria(d: dict | None):
     """The failure criteria of a task's inputs (keys of :class:`balance_opt.options.Criteria`;
-    ``cop_in_rot`` a list of strategy references)."""
+    ``cop_in_rot`` a list of strategy references; None: the defaults, left to the callee)."""
     from balance_opt.options import Criteria
 
-    return Criteria(**d)
+    return None if d is None else Criteria(**d)
 
 
 @dataclass(frozen=True)
@@ -186,7 +188,7 @@ class PoseTask(Task):
     """One pose optimisation (:func:`balance_opt.poses.optimise.optimise_pose`) at CoM height ``y_com`` [m]
     under ``criterion``; the robust criteria also take the strategy, the optimiser settings and
     the simulation settings and criteria of their inner bounds; with ``x_com`` [m], the least-effort
-    pose with its CoM at (x_com, y_com) (:func:`balance_opt.poses.effort_at.least_effort_pose_at`)."""
+    pose with its CoM at (x_com, y_com) (:func:`balance_opt.poses.effort.least_effort_pose_at`)."""
 
     kind: ClassVar[str] = "pose"
     result_schema: ClassVar[dict[str, str]] = {
@@ -335,7 +337,8 @@ class MapRowTask(_AtPose):
 
         reasons, (p_plus, p_minus) = map_row(self.robot, np.asarray(self.q, float), self.strategy,
                                              _settings(self.settings), _criteria(self.criteria), self.axis,
-                                             self.value, list(self.pushes), **push_and_lqr_of(self.perturbation, self.lqr))
+                                             self.value, list(self.pushes),
+                                             **push_and_lqr_of(self.perturbation, self.lqr))
         return {"pushes": [float(p) for p in self.pushes], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
 
 

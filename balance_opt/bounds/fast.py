@@ -4,29 +4,54 @@ The method and its guarantee are described in :mod:`balance_opt.bounds.search`."
 
 from __future__ import annotations
 
-from dataclasses import replace
 import math
+from dataclasses import replace
 
 import numpy as np
 
-from balance_opt.bounds.search import (
-    COARSE_FRACTION,
-    FINE_CHUNK,
+from balance_opt.bounds.bracket import (
     PROBES,
-    Bounds,
-    Limit,
-    _capped_note,
-    _limits,
-    _reference,
-    _search,
-    _Side,
-    _start,
-    _steps,
-    _unpushed_fails,
+    Side,
+    capped_note,
+    limits_of,
+    search,
+    start,
+    steps_of,
+    unpushed_fails,
 )
+from balance_opt.bounds.reference import reference_bounds
+from balance_opt.bounds.result import Bounds, Limit
+from balance_opt.options import Settings
+from balance_opt.sim.outcome import Outcome
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["fast_bounds", "t0_applies"]
+__all__ = ["COARSE_DT", "coarse_settings", "coarse_simulator", "fast_bounds", "t0_applies"]
+
+COARSE_DT = 0.02  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
+COARSE_CHUNK = 50  # steps per call at the coarse step (1 s at 20 ms)
+COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION at the coarse step
+FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
+
+
+def coarse_settings(settings: Settings, coarse_dt: float | None = None) -> Settings | None:
+    """The settings of the fast path's predictions: dt times the largest whole k with
+    k dt <= ``coarse_dt`` that divides the horizon's steps, the hold period and the delay; None if k = 1."""
+    hold, delay = settings.hold_every, settings.delay_steps
+    k = max(1, int((coarse_dt or COARSE_DT) / settings.dt + 1e-9))
+    while k > 1 and (settings.steps % k or (hold and hold % k) or (delay and delay % k)):
+        k -= 1
+    if k == 1:
+        return None
+    return Settings(horizon=settings.horizon, dt=settings.dt * k, control_period=settings.control_period,
+                    delay=settings.delay)
+
+
+def coarse_simulator(sim, coarse_dt: float | None = None) -> Simulator | None:
+    """The coarse variant of a Simulator, or None (another kind of oracle, or no coarser step)."""
+    if not isinstance(sim, Simulator):
+        return None
+    settings = coarse_settings(sim.settings, coarse_dt)
+    return None if settings is None else sim.variant(settings, COARSE_CHUNK)
 
 
 class _Recorded:
@@ -35,7 +60,7 @@ class _Recorded:
 
     def __init__(self, sim: Simulator):
         self.sim = sim
-        self.known: dict[float, object] = {}
+        self.known: dict[float, Outcome] = {}
 
     def __getattr__(self, name):
         return getattr(self.sim, name)
@@ -46,24 +71,25 @@ class _Recorded:
         return np.array([o.survived for o in outcomes], dtype=bool)
 
 
-def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spread, limits=True, shift=None) -> Bounds:
+def fast_bounds(sim: Simulator, coarse: Simulator | None, tol, guess, p_max, check, spread, limits=True,
+                shift=None) -> Bounds:
     """The fast path of :func:`balance_opt.bounds.search.bounds_of` (see that module's docstring) with
     ``coarse`` the simulator of its predictions."""
     fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
     if coarse is None:  # no coarser step: the t = 0+ crossings, then the search at the simulator's step
         coarse = fine.sim
     used = (coarse,) if coarse is fine.sim else (coarse, fine.sim)
-    steps0 = sum(_steps(v) for v in used)
+    steps0 = sum(steps_of(v) for v in used)
 
     def steps() -> int:
-        return sum(_steps(v) for v in used) - steps0
+        return sum(steps_of(v) for v in used) - steps0
 
     notes: list[str] = []
     sims = 1
     if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
-        b = _reference(fine.sim, tol, guess, p_max, check, spread, limits)
+        b = reference_bounds(fine.sim, tol, guess, p_max, check, spread, limits)
         return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
-    sides = _start(guess, tol, p_max, spread)
+    sides = start(guess, tol, p_max, spread)
     for s, d in zip(sides, shift or (None, None)):
         if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
             s.shift = float(d)
@@ -72,12 +98,12 @@ def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spr
     else:
         sims += _predict(coarse, fine, sides, tol, p_max)
         sims += _confirm(fine, sides, tol, p_max)
-    notes += [_capped_note(s, p_max) for s in sides if s.capped]
-    sims += _search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
+    notes += [capped_note(s, p_max) for s in sides if s.capped]
+    sims += search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
     if coarse is not fine.sim and any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived
         sims += 1                                                        # at the reference step
         if not fine.survives([0.0])[0]:
-            return _unpushed_fails(fine.sim, tol, sims - 1, "fast")
+            return unpushed_fails(fine.sim, tol, sims - 1, "fast")
     result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
     if check:
@@ -87,40 +113,42 @@ def fast_bounds(sim: Simulator, coarse: Simulator, tol, guess, p_max, check, spr
         notes += [f"not monotone: push {p:.4g} kg m/s below the bound fails" for p in violations]
     lim: dict[int, Limit | None] = {+1: None, -1: None}
     if limits:
-        lim, extra = _limits(fine.sim, sides, fine.known)
+        lim, extra = limits_of(fine.sim, sides, fine.known)
         sims += extra
-    offsets = tuple(None if s.centre is None or s.capped or s.hi is None else s.lo + 0.5 * tol - s.centre
-                    for s in sides)
+    plus, minus = (None if s.centre is None or s.capped or s.hi is None or s.lo is None
+                   else s.lo + 0.5 * tol - s.centre for s in sides)
+    offsets = (plus, minus)
     return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes), steps(), "fast",
                   lim[+1], lim[-1], offsets)
 
 
-def _predict(coarse: Simulator, fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+def _predict(coarse: Simulator, fine: _Recorded, sides: list[Side], tol: float, p_max: float) -> int:
     """Step 1 of the fast path: each side's bracket of width <= tol / COARSE_FRACTION at the
     coarse step (or, from the t = 0+ crossing, done). Returns the number of simulations."""
     sims = _predict_t0(fine, sides, tol, p_max)
-    sims += _search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
+    sims += search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
     for s in sides:
         s.zero_assumed = False  # p = 0 survives at the coarse step (checked before)
     return sims
 
 
-def _confirm(sim: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+def _confirm(sim: _Recorded, sides: list[Side], tol: float, p_max: float) -> int:
     """Re-run each side's bracket at ``sim``'s (finer) step and reset the side to what that
     step shows: a capped side tries p_max, an open one ``lo = c - tol/2`` and ``lo + tol``
     about the centre c of its bracket. Returns the number of simulations."""
-    trials: list[tuple[_Side, float]] = []
+    trials: list[tuple[Side, float]] = []
     for s in sides:
         if s.done:
             continue
         if s.capped:
             mags = [p_max]
         else:
+            assert s.lo is not None and s.hi is not None  # a bracket, predicted at the coarse step
             s.centre = 0.5 * (s.lo + s.hi)
             lo = max(s.centre + s.shift - 0.5 * tol, 0.0)
             mags = [lo, min(lo + tol, p_max)]
         trials += [(s, m) for m in mags]
-    outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else []
+    outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else np.zeros(0, dtype=bool)
     for s in sides:
         seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
         if seen:
@@ -128,7 +156,7 @@ def _confirm(sim: Simulator, sides: list[_Side], tol: float, p_max: float) -> in
     return len(trials)
 
 
-def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
+def _reset(s: Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -> None:
     """Set a side's state from one step size's outcomes ``(magnitude, survived)`` alone; the
     bracketing then goes on from there in steps of tol, doubling."""
     survived = [m for m, ok in seen if ok]
@@ -138,6 +166,7 @@ def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -
     s.capped = s.hi is None and s.lo is not None and s.lo >= p_max
     s.step = 2 * tol
     if s.lo is None:
+        assert s.hi is not None  # at least one of the two magnitudes was run
         s.trial = s.hi - tol
         if s.trial <= tol:
             s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked where it matters)
@@ -145,7 +174,7 @@ def _reset(s: _Side, seen: list[tuple[float, bool]], tol: float, p_max: float) -
         s.trial = min(s.lo + tol, p_max)
 
 
-def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tuple[int, list[float]]:
+def _probe(coarse: Simulator, fine: _Recorded, result: dict[int, float]) -> tuple[int, list[float]]:
     """The monotonicity probes at the coarse step; a failure counts once the reference step
     confirms it. Returns (simulations, pushes that fail below their bound)."""
     probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
@@ -159,7 +188,7 @@ def _probe(coarse: Simulator, fine: Simulator, result: dict[int, float]) -> tupl
     return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
 
 
-def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -> int:
+def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float) -> int:
     """For a strategy that never adapts and fails where its CoP leaves the RoT (LQR): the push
     at which the CoP right after it (t = 0+, the same at every step size) reaches the RoT edge
     is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
@@ -168,7 +197,7 @@ def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -
     if not t0_applies(fine):
         return 0
     roots = _cop0_crossings(fine)
-    trials: list[tuple[_Side, float]] = []
+    trials: list[tuple[Side, float]] = []
     for s in sides:
         crossing = roots[(roots * s.sign > 0) & (np.abs(roots) <= p_max)]
         if crossing.size:
@@ -187,7 +216,7 @@ def _predict_t0(fine: Simulator, sides: list[_Side], tol: float, p_max: float) -
     return len(trials)
 
 
-def t0_applies(sim: Simulator) -> bool:
+def t0_applies(sim: "Simulator | _Recorded") -> bool:
     """Whether the t = 0+ crossings can set a bound: a strategy that never adapts and fails where
     its CoP leaves the RoT (LQR), hit by an impulse (a pulse acts over time) and acting on the
     state without delay (a delayed law acts on the state before the push)."""
@@ -195,7 +224,7 @@ def t0_applies(sim: Simulator) -> bool:
             and not sim.settings.delay_steps)
 
 
-def _cop0_crossings(sim: Simulator) -> np.ndarray:
+def _cop0_crossings(sim: "Simulator | _Recorded") -> np.ndarray:
     """Pushes [kg m/s] at which the default law's CoP right after the push reaches a RoT edge
     (beyond it by cop_tol) or its f_y reaches 0: real roots, in closed form.
 

@@ -60,204 +60,27 @@ at the coarse step and reports a violation only once the reference step confirms
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, asdict, field
 
 import numpy as np
 
 from balance_opt._util.blas import single_threaded
+from balance_opt.bounds.fast import coarse_simulator, fast_bounds, t0_applies
+from balance_opt.bounds.reference import reference_bounds
+from balance_opt.bounds.result import Bounds
 from balance_opt.dynamics.model import Model
+from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Settings
 from balance_opt.sim.simulator import Simulator
-from balance_opt.errors import ConfigError
 
-__all__ = ["Bounds", "Limit", "perturbation_bounds", "bounds_of", "METHODS", "COARSE_DT", "REASONS"]
-
-# every reason a Limit can give (the failure reasons of an Outcome, and a side capped at p_max)
-REASONS = {
-    "cop_left_rot": "the CoP left the Region of Trust (a strategy listed in Criteria.cop_in_rot, LQR by default)",
-    "lift_off": "the vertical ground reaction force f_y reached 0 (the whole foot would leave the ground)",
-    "alpha_out_of_range": "UTR's scale alpha left [0, 1] (a strategy's invalid adaptation)",
-    "fall": "a joint left q_ref by more than Criteria.fall_angle (or the state diverged)",
-    "torque_limit": "a strategy's torque exceeded Criteria.torque_limit (torque_limit_action: fail)",
-    "slip": "the foot slipped: |f_x| > Criteria.mu f_y",
-    "joint_limit": "a joint left the robot's [lower, upper] (Criteria.joint_limits)",
-    "not_recovered": "no failure event, but the success test failed at the horizon (residual given)",
-    "p_max": "no failing push: the side survived p_max",
-}
+__all__ = ["METHODS", "MIN_RELATIVE_TOL", "bounds_of", "check_inputs", "perturbation_bounds"]
 
 METHODS = ("fast", "reference")
-COARSE_DT = 0.02  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
-COARSE_CHUNK = 50  # steps per call at the coarse step (1 s at 20 ms)
-COARSE_FRACTION = 4  # the prediction bisects to tol / COARSE_FRACTION at the coarse step
-FINE_CHUNK = 250  # steps per call at the reference step (0.25 s at 1 ms)
-PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
 
 
-@dataclass(frozen=True)
-class Limit:
-    """What ends the first failing push just beyond a bound: that push [kg m/s] (signed; None
-    when capped at p_max), the reason (see :data:`REASONS`), the time of the failure t_fail [s]
-    (the horizon for ``not_recovered``) and for ``not_recovered`` the residual at the horizon
-    (:attr:`Outcome.residual <balance_opt.sim.simulator.Outcome.residual>`, else None)."""
-
-    push: float | None
-    reason: str
-    t_fail: float | None = None
-    residual: tuple[float, float] | None = None
-
-    @classmethod
-    def of(cls, outcome) -> "Limit":
-        t = None if outcome.t_fail is None else round(float(outcome.t_fail), 9)  # the step sum's rounding off
-        # the residual to 6 significant digits: a diagnostic, the same from compiled and interpreted runs
-        return cls(float(outcome.push), outcome.reason, t,
-                   None if outcome.residual is None else tuple(float(f"{v:.6g}") for v in outcome.residual))
-
-
-@dataclass(frozen=True)
-class Bounds:
-    """p_plus >= 0 and p_minus <= 0 [kg m/s], the number of simulations used, and notes.
-
-    ``steps`` is the number of RK4 steps integrated over all those simulations (0 where
-    not counted) and ``method`` the path that found the bounds ("fast" or "reference").
-    ``limit_plus`` and ``limit_minus`` say what limits each side (:class:`Limit`; None where
-    not asked for, ``limits=False``)."""
-
-    strategy: str
-    p_plus: float
-    p_minus: float
-    tol: float
-    simulations: int
-    monotone: bool = True
-    notes: tuple[str, ...] = ()
-    steps: int = 0
-    method: str = "reference"
-    limit_plus: Limit | None = None
-    limit_minus: Limit | None = None
-    # fast path: per side (p+, p-) the reference-step bound's centre minus the coarse prediction's
-    # [kg m/s of |p|] (None where not predicted); pass it as ``shift`` at a nearby pose. Not stored.
-    offsets: tuple[float | None, float | None] | None = field(default=None, compare=False)
-
-    @property
-    def symmetric_cost(self) -> float:
-        """The paper's J = (p+ + p-)^2 [(kg m/s)^2]."""
-        return (self.p_plus + self.p_minus) ** 2
-
-    @property
-    def smaller(self) -> float:
-        """min(p+, -p-) [kg m/s], the smaller magnitude of both bounds (Fig. 6)."""
-        return min(self.p_plus, -self.p_minus)
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d.pop("offsets")
-        d["notes"] = list(self.notes)
-        return d
-
-
-# ------------------------------------------------------------- one side's search
-@dataclass
-class _Side:
-    """The search state of one side: sign +1 (p+) or -1 (p-), magnitudes [kg m/s].
-
-    ``lo`` is the largest magnitude known survived, ``hi`` the smallest known failed
-    (None: not yet); ``trial`` the next magnitude while bracketing, ``step`` the
-    bracketing step (doubled after each use)."""
-
-    sign: int
-    trial: float
-    step: float
-    lo: float | None = None
-    hi: float | None = None
-    capped: bool = False
-    done: bool = False  # found by other means (bracket confirmed at the reference step)
-    zero_assumed: bool = False  # lo = 0 was set without a run at p = 0 (the unpushed robot survives)
-    shift: float = 0.0  # expected reference-step bound minus coarse prediction [kg m/s of |p|]
-    centre: float | None = None  # the coarse prediction's centre, once confirmed
-
-    @property
-    def label(self) -> str:
-        return "p+" if self.sign > 0 else "p-"
-
-    def is_open(self, tol: float) -> bool:
-        return not (self.capped or self.done) and (self.lo is None or self.hi is None or self.hi - self.lo > tol)
-
-    def next_push(self) -> float:
-        if self.lo is not None and self.hi is not None:
-            self.trial = 0.5 * (self.lo + self.hi)
-        return self.sign * self.trial
-
-    def record(self, mag: float, survived: bool, tol: float, p_max: float, notes: list[str]) -> None:
-        """Update with the outcome of the push of magnitude ``mag``."""
-        if survived:
-            self.lo = mag
-            if self.hi is None:
-                if mag >= p_max:
-                    self.capped = True
-                    notes.append(_capped_note(self, p_max))
-                else:
-                    self.trial = min(mag + self.step, p_max)
-                    self.step *= 2
-        else:
-            self.hi = mag
-            if self.lo is None:
-                self.trial = mag - self.step
-                self.step *= 2
-                if self.trial <= tol:
-                    self.lo = 0.0  # the unpushed robot survives (checked before)
-                    self.zero_assumed = True
-
-
-def _search(survives, sides: list[_Side], tol: float, p_max: float, notes: list[str]) -> int:
-    """Bracket and bisect every side to ``tol`` with the batch oracle ``survives(pushes)``;
-    returns the number of simulations."""
-    sims = 0
-    while open_sides := [s for s in sides if s.is_open(tol)]:
-        pushes = [s.next_push() for s in open_sides]
-        for s, p, survived in zip(open_sides, pushes, survives(pushes)):
-            s.record(abs(p), bool(survived), tol, p_max, notes)
-        sims += len(pushes)
-    return sims
-
-
-def _start(guess, tol: float, p_max: float, spread: float) -> list[_Side]:
-    g_plus, g_minus = (guess, guess) if np.isscalar(guess) else guess
-    # never try beyond p_max: the cap is itself a trial, so a capped bound has p_max survived
-    mags = [min(max(abs(float(g)), 4 * tol), p_max) for g in (g_plus, g_minus)]
-    return [_Side(sign, m, spread * m) for sign, m in zip((+1, -1), mags)]
-
-
-def _unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:
-    outcome = sim.outcomes([0.0])[0]
-    limit = Limit.of(outcome)
-    return Bounds(sim.strategy, 0.0, 0.0, tol, sims + 1, True,
-                  (f"the unpushed robot already fails ({outcome.reason})",), method=method,
-                  limit_plus=limit, limit_minus=limit)
-
-
-def _limits(sim, sides: list[_Side], known: dict[float, object] | None = None) -> tuple[dict[int, Limit], int]:
-    """Each side's :class:`Limit`: the outcome of its smallest failed push at ``sim``'s step
-    (taken from ``known`` outcomes of that step where the push was run already, else one
-    batch), or reason "p_max" where none failed. Returns (limits by sign, simulations)."""
-    if not isinstance(sim, Simulator):  # another oracle: it need only say survived or not
-        return {+1: None, -1: None}, 0
-    known = known or {}
-    failing = [s for s in sides if s.hi is not None]
-    todo = [s for s in failing if s.sign * s.hi not in known]
-    outcomes = dict(zip([s.sign for s in todo], sim.outcomes([s.sign * s.hi for s in todo]) if todo else []))
-    limits = {s.sign: Limit(None, "p_max") for s in sides}
-    limits |= {s.sign: Limit.of(outcomes.get(s.sign) or known[s.sign * s.hi]) for s in failing}
-    return limits, len(todo)
-
-
-def _steps(sim) -> int:
-    return int(getattr(sim, "steps_integrated", 0))
-
-
-# ------------------------------------------------------------------ public API
 MIN_RELATIVE_TOL = 1e-12  # tol / p_max below this: the bisection would go below double resolution
 
 
-def _check_inputs(tol, guess, p_max, spread) -> None:
+def check_inputs(tol, guess, p_max, spread) -> None:
     """Refuse inputs the search cannot finish with: non-finite numbers, a tol below what double
     precision resolves at p_max (the bisection would never close)."""
     def number(name, v):
@@ -299,71 +122,17 @@ def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, flo
     ``shift`` (fast path): the expected offset of each side's bound at the reference step from
     its coarse prediction, e.g. ``Bounds.offsets`` of a nearby pose; the confirmation is then
     centred there (a good shift saves the repair runs; any shift gives the same bounds)."""
-    _check_inputs(tol, guess, p_max, spread)
+    check_inputs(tol, guess, p_max, spread)
     if method not in METHODS:
         raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     p_max = float(p_max)
     with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
-        coarse = _coarse(sim) if method == "fast" else None
-        from balance_opt.bounds.fast import fast_bounds, t0_applies
-
+        coarse = coarse_simulator(sim) if method == "fast" else None
         if coarse is None and not (method == "fast" and isinstance(sim, Simulator) and t0_applies(sim)):
-            return _reference(sim, tol, guess, p_max, check, spread, limits)  # or no coarser step
+            return reference_bounds(sim, tol, guess, p_max, check, spread, limits)  # or no coarser step
 
         return fast_bounds(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
 
-
-def _reference(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:
-    """Bracketing and bisection, every run at the simulator's own step."""
-    steps0 = _steps(sim)
-    notes: list[str] = []
-    sims = 1
-    if not sim.survives([0.0])[0]:
-        return _unpushed_fails(sim, tol, sims, "reference")
-    sides = _start(guess, tol, p_max, spread)
-    sims += _search(sim.survives, sides, tol, p_max, notes)
-    result = {s.sign: s.lo or 0.0 for s in sides}
-    monotone = True
-    if check:
-        probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
-        if probes:
-            for p, survived in zip(probes, sim.survives(probes)):
-                if not survived:
-                    monotone = False
-                    notes.append(f"not monotone: push {p:.4g} kg m/s below the bound fails")
-            sims += len(probes)
-    lim: dict[int, Limit | None] = {+1: None, -1: None}
-    if limits:
-        lim, extra = _limits(sim, sides)
-        sims += extra
-    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, monotone, tuple(notes),
-                  _steps(sim) - steps0, "reference", lim[+1], lim[-1])
-
-
-# ------------------------------------------------------------------- fast path
-def coarse_settings(settings: Settings, coarse_dt: float | None = None) -> Settings | None:
-    """The settings of the fast path's predictions: dt times the largest whole k with
-    k dt <= ``coarse_dt`` that divides the horizon's steps, the hold period and the delay; None if k = 1."""
-    hold, delay = settings.hold_every, settings.delay_steps
-    k = max(1, int((coarse_dt or COARSE_DT) / settings.dt + 1e-9))
-    while k > 1 and (settings.steps % k or (hold and hold % k) or (delay and delay % k)):
-        k -= 1
-    if k == 1:
-        return None
-    return Settings(horizon=settings.horizon, dt=settings.dt * k, control_period=settings.control_period,
-                    delay=settings.delay)
-
-
-def _coarse(sim, coarse_dt: float | None = None) -> Simulator | None:
-    """The coarse variant of a Simulator, or None (another kind of oracle, or no coarser step)."""
-    if not isinstance(sim, Simulator):
-        return None
-    settings = coarse_settings(sim.settings, coarse_dt)
-    return None if settings is None else sim.variant(settings, COARSE_CHUNK)
-
-
-def _capped_note(s: _Side, p_max: float) -> str:
-    return f"{s.label} reaches p_max = {p_max} kg m/s (survived there); reported as {s.lo:g}"
 
 
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float = 0.01, *,

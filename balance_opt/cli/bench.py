@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from balance_opt.cli.main import STRATEGY_HELP, _emit
+from balance_opt.cli.common import STRATEGY_HELP, emit
 from balance_opt.errors import UsageError
 
 
@@ -12,7 +12,8 @@ def cmd_bench(args) -> None:
     from balance_opt.analysis.bench import run_bench
 
     log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
-    for flag, value, ok in (("--repeats", args.repeats, args.repeats >= 1), ("--pose-scan", args.pose_scan, args.pose_scan >= 0)):
+    for flag, value, ok in (("--repeats", args.repeats, args.repeats >= 1),
+                            ("--pose-scan", args.pose_scan, args.pose_scan >= 0)):
         if not ok:
             raise UsageError(f"{flag} must be {'>= 1' if flag == '--repeats' else '>= 0'}, got {value}")
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
@@ -24,15 +25,17 @@ def cmd_bench(args) -> None:
         f"ratio {out['sim_ratio']:7.0f}x",
     ]
     if out["numpy_bound_ms"]:
-        lines.append(f"  one bound pair:  {out['bound_ms']:8.2f} ms compiled   {out['numpy_bound_ms']:10.1f} ms numpy   "
-                     f"ratio {out['bound_ratio']:7.0f}x  (fast path; reference path {out['bound_reference_ratio']:.0f}x)")
+        lines.append(f"  one bound pair:  {out['bound_ms']:8.2f} ms compiled   "
+                     f"{out['numpy_bound_ms']:10.1f} ms numpy   ratio {out['bound_ratio']:7.0f}x  "
+                     f"(fast path; reference path {out['bound_reference_ratio']:.0f}x)")
     lines.append(f"  simulator set-up for a new pose (LQR design): {out['setup_ms']:.1f} ms")
     lines.append("  bound pairs (tol 0.01 kg m/s, monotonicity check), fast vs reference path:")
-    lines.append(f"    {'strategy':10s} {'fast ms':>8s} {'ref ms':>8s} {'ratio':>6s}  {'sims':>9s}  {'steps/sim':>11s}  "
-                 f"{'p+ fast / ref':>17s}  {'p- fast / ref':>17s}")
+    lines.append(f"    {'strategy':10s} {'fast ms':>8s} {'ref ms':>8s} {'ratio':>6s}  {'sims':>9s}  "
+                 f"{'steps/sim':>11s}  {'p+ fast / ref':>17s}  {'p- fast / ref':>17s}")
     for name, row in out["bounds"].items():
         f, r = row["fast"], row["reference"]
-        lines.append(f"    {name:10s} {f['ms']:8.2f} {r['ms']:8.2f} {row['ratio']:5.1f}x  {f['simulations']:4d}/{r['simulations']:<4d}  "
+        lines.append(f"    {name:10s} {f['ms']:8.2f} {r['ms']:8.2f} {row['ratio']:5.1f}x  "
+                     f"{f['simulations']:4d}/{r['simulations']:<4d}  "
                      f"{f['steps_per_simulation']:5.0f}/{r['steps_per_simulation']:<5.0f}  "
                      f"{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  {f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
     lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
@@ -43,9 +46,10 @@ def cmd_bench(args) -> None:
     for name, r in out.get("poses", {}).items():
         scan = (f"{r['scan_poses']:5d} {r['seconds_with_scan']:6.1f} {r['scan_smaller']:9.3f} {r['search_gap']:10.3f}"
                 if r["scan_poses"] else "")
-        lines.append(f"    {name:10s} {r['seconds']:6.1f} {r['evaluations']:6d}  {r['status']:27s} {r['smaller']:11.3f}  {scan}")
+        lines.append(f"    {name:10s} {r['seconds']:6.1f} {r['evaluations']:6d}  {r['status']:27s} "
+                     f"{r['smaller']:11.3f}  {scan}")
     lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
-    _emit(args, out, "\n".join(lines))
+    emit(args, out, "\n".join(lines))
 
 
 def add_commands(sub) -> None:

@@ -13,14 +13,12 @@ groups of their own with prefixed flags (``--push-duration``, ``--lqr-Q``; :func
 
 from __future__ import annotations
 
-import re
-from typing import Sequence
-
 import argparse
 import math
+import re
 import types
 import typing
-from typing import Any
+from typing import Any, Sequence
 
 from balance_opt.errors import UsageError
 from balance_opt.options import Criteria, LQRDesign, Push, Settings, build, option_fields

@@ -6,13 +6,24 @@ import sys
 
 import numpy as np
 
+from balance_opt.cli.common import (
+    STRATEGY_HELP,
+    add_common,
+    emit,
+    finite,
+    load_robot,
+    parse_strategies,
+    setpoint_from_args,
+    settings_and_criteria,
+)
+from balance_opt.cli.flags import add_push_and_lqr, push_and_lqr, push_text
+from balance_opt.errors import UsageError
+
 __all__ = ["add_commands", "parse_values"]
 
 
 def parse_values(text: str, what: str) -> np.ndarray:
     """``a:b:step`` (inclusive of b) or a comma-separated list of numbers."""
-    from balance_opt.errors import UsageError
-
     try:
         if ":" in text:
             a, b, step = (float(v) for v in text.split(":"))
@@ -33,21 +44,17 @@ def parse_values(text: str, what: str) -> np.ndarray:
 
 def _setup(args):
     """(model, settings, criteria, strategies, setpoint function, push, LQR design) from the flags."""
-    from balance_opt.cli.main import _robot, _settings_and_criteria, _setpoint_from_args, _strategies
-    from balance_opt.cli.flags import push_and_lqr
     from balance_opt.dynamics.model import Model
 
-    model = Model(_robot(args.robot))
-    settings, criteria = _settings_and_criteria(args)
-    strategies = _strategies(args.strategy)
-    return (model, settings, criteria, strategies, _setpoint_from_args, *push_and_lqr(args))
+    model = Model(load_robot(args.robot))
+    settings, criteria = settings_and_criteria(args)
+    strategies = parse_strategies(args.strategy)
+    return (model, settings, criteria, strategies, setpoint_from_args, *push_and_lqr(args))
 
 
 def cmd_map(args) -> None:
-    from balance_opt.errors import UsageError
-    from balance_opt.cli.main import _emit
-    from balance_opt.report.mapplots import plot_maps
     from balance_opt.analysis.maps import survival_map
+    from balance_opt.report.mapplots import plot_maps
 
     model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
     q_ref = None if args.axis == "y_com" else setpoint(args, model)
@@ -77,13 +84,12 @@ def cmd_map(args) -> None:
         share = 100.0 * m.survived.mean()
         lines.append(f"  {m.strategy.upper():5s} survived {share:5.1f} % of the cells")
     lines.append(f"  figure: {', '.join(map(str, written))}")
-    _emit(args, payload, "\n".join(lines))
+    emit(args, payload, "\n".join(lines))
 
 
 def cmd_basin(args) -> None:
-    from balance_opt.cli.main import _emit
-    from balance_opt.report.mapplots import plot_basins
     from balance_opt.analysis.maps import basin_slice
+    from balance_opt.report.mapplots import plot_basins
 
     model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
     q_ref = setpoint(args, model)
@@ -96,17 +102,15 @@ def cmd_basin(args) -> None:
                                                                              for b in slices],
                "figures": [str(w) for w in written]}
     lines = [f"basin slices (theta_1, dtheta_1) of {model.robot.name} at {np.round(q_ref, 4).tolist()} rad"]
-    lines += [f"  {b.strategy.upper():5s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states" for b in slices]
+    lines += [f"  {b.strategy.upper():5s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states"
+              for b in slices]
     lines.append(f"  figure: {', '.join(map(str, written))}")
-    _emit(args, payload, "\n".join(lines))
+    emit(args, payload, "\n".join(lines))
 
 
 def cmd_animate(args) -> None:
     from balance_opt.report.animate import animate, filmstrip
-    from balance_opt.cli.main import _emit
     from balance_opt.sim.simulator import Simulator
-
-    from balance_opt.cli.flags import push_text
 
     model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
     q_ref = setpoint(args, model)
@@ -123,13 +127,11 @@ def cmd_animate(args) -> None:
     lines = [f"animation of a {args.push:g} kg m/s push: {', '.join(written)}"]
     lines += [f"  {tr.strategy.upper():5s} {'recovers' if tr.outcome.survived else 'fails: ' + tr.outcome.reason}"
               for tr in trajectories]
-    _emit(args, payload, "\n".join(lines))
+    emit(args, payload, "\n".join(lines))
 
 
-def _command(sub, add_common, name: str, help: str, description: str, func, out: str, out_help: str):
+def _command(sub, name: str, help: str, description: str, func, out: str, out_help: str):
     """A sub-command with the shared options: robot, setpoint, simulation, strategies, --out, --title."""
-    from balance_opt.cli.main import STRATEGY_HELP
-
     p = sub.add_parser(name, help=help, description=description)
     add_common(p)
     p.add_argument("--strategy", default="all", help=f"comma-separated strategies, each {STRATEGY_HELP} [default: all]")
@@ -139,13 +141,16 @@ def _command(sub, add_common, name: str, help: str, description: str, func, out:
     return p
 
 
-def add_commands(sub, add_common) -> None:
-    """Register map, basin and animate on the sub-parser collection ``sub``."""
-    from balance_opt.cli.main import finite
-    from balance_opt.cli.flags import add_push_and_lqr
+def add_commands(sub) -> None:
+    """Add ``map``, ``basin`` and ``animate`` to the subcommands of ``balance-opt``.
 
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers`` returned.
+    """
     figure = "figure file, in the format its suffix names (.pdf, .png, ...)"
-    p = _command(sub, add_common, "map", "survival map: outcome of every (push, axis value) cell, bounds overlaid",
+    p = _command(sub, "map", "survival map: outcome of every (push, axis value) cell, bounds overlaid",
                  "Simulate a grid of pushes x one more axis (push height, CoM height or a criteria parameter) per "
                  "strategy and draw the outcomes.", cmd_map, "map.pdf", figure)
     p.add_argument("--axis", default="height",
@@ -157,14 +162,15 @@ def add_commands(sub, add_common) -> None:
     p.add_argument("--workers", type=int, default=None, help="processes [default: all cores; 0: this process]")
     add_push_and_lqr(p)  # on the height axis the push point is the axis
 
-    p = _command(sub, add_common, "basin", "basin-of-attraction slice (theta_1, dtheta_1) with the push line",
+    p = _command(sub, "basin", "basin-of-attraction slice (theta_1, dtheta_1) with the push line",
                  "Simulate initial states on the (theta_1, dtheta_1) slice through the setpoint per strategy; draw "
                  "the push line and the LIPM capture-point region.", cmd_basin, "basin.pdf", figure)
-    p.add_argument("--angles", default="-0.15:0.15:0.005", help="theta_1 - theta_1,ref [rad] [default: -0.15:0.15:0.005]")
+    p.add_argument("--angles", default="-0.15:0.15:0.005",
+                   help="theta_1 - theta_1,ref [rad] [default: -0.15:0.15:0.005]")
     p.add_argument("--rates", default="-1.2:1.2:0.02", help="dtheta_1 [rad/s] [default: -1.2:1.2:0.02]")
     add_push_and_lqr(p)  # the LQR weights; the push line is that of the (impulsive) push
 
-    p = _command(sub, add_common, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
+    p = _command(sub, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
                  "Simulate one push per strategy and write an animation (GIF with Pillow, MP4 with ffmpeg) and "
                  "optionally a filmstrip for papers.", cmd_animate, "push.gif", "animation file, .gif or .mp4")
     p.add_argument("--push", type=finite, required=True,

@@ -6,14 +6,14 @@ import sys
 
 import numpy as np
 
-from balance_opt.cli.main import (
+from balance_opt.cli.common import (
     STRATEGY_HELP,
-    _emit,
-    _limit_text,
-    _robot,
-    _settings_and_criteria,
-    _strategy,
+    emit,
     finite,
+    limit_text,
+    load_robot,
+    parse_strategy,
+    settings_and_criteria,
 )
 from balance_opt.cli.flags import add_option_arguments, add_push_and_lqr, push_and_lqr
 from balance_opt.errors import UsageError
@@ -23,14 +23,16 @@ def cmd_pose(args) -> None:
     from balance_opt.dynamics.model import Model
     from balance_opt.poses.optimise import optimise_pose, pose_bounds
 
-    model = Model(_robot(args.robot))
+    model = Model(load_robot(args.robot))
     progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
-    strategy = None if args.criterion == "effort" else _strategy(args.strategy)
-    for flag, value, ok in (("--opt-tol", args.opt_tol, args.opt_tol > 0), ("--max-iter", args.max_iter, args.max_iter >= 1),
-                            ("--sym-tol", args.sym_tol, args.sym_tol > 0), ("--fd-step", args.fd_step, args.fd_step > 0)):
+    strategy = None if args.criterion == "effort" else parse_strategy(args.strategy)
+    for flag, value, ok in (("--opt-tol", args.opt_tol, args.opt_tol > 0),
+                            ("--max-iter", args.max_iter, args.max_iter >= 1),
+                            ("--sym-tol", args.sym_tol, args.sym_tol > 0),
+                            ("--fd-step", args.fd_step, args.fd_step > 0)):
         if not ok:
             raise UsageError(f"{flag} must be > 0, got {value}")
-    settings, criteria = _settings_and_criteria(args)
+    settings, criteria = settings_and_criteria(args)
     push, lqr = push_and_lqr(args)
     if args.x_com is not None and args.criterion != "effort":
         raise UsageError("--x-com fixes the CoM x of the least-effort pose; it goes with --criterion effort only")
@@ -43,7 +45,7 @@ def cmd_pose(args) -> None:
     payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
                                                                                "limit_minus")}
                                           for k, b in bounds.items()}}
-    what = args.criterion if args.criterion == "effort" else f"{args.criterion} ({strategy.label})"
+    what = args.criterion if strategy is None else f"{args.criterion} ({strategy.label})"
     lines = [
         f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m",
         f"  q:        {np.round(res.q, 5).tolist()} rad",
@@ -53,15 +55,16 @@ def cmd_pose(args) -> None:
         f"{len(res.failed_starts)} failed starts, {res.seconds:.1f} s",
         "  bounds at this pose (tol %g kg m/s):" % args.tol,
     ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s   limited by: "
-         f"{_limit_text('p+', b.limit_plus)}; {_limit_text('p-', b.limit_minus)}" for k, b in bounds.items()]
+         f"{limit_text('p+', b.limit_plus)}; {limit_text('p-', b.limit_minus)}" for k, b in bounds.items()]
     if res.certificate:
         c = res.certificate
         scan_best = min(c["scan_bounds"][0], -c["scan_bounds"][1])
-        lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} the best of a dense "
-                     f"scan of {c['scan_poses']} poses: min(p+, -p-) {scan_best + c['gap']:.3f} vs the scan's "
-                     f"{scan_best:.3f} kg m/s (gap {c['gap']:+.3f}; scan best at q = {np.round(c['scan_q'], 4).tolist()}"
+        lines.append(f"  certificate: {'matches or beats' if c['matches_or_beats_scan'] else 'BELOW'} "
+                     f"the best of a dense scan of {c['scan_poses']} poses: min(p+, -p-) "
+                     f"{scan_best + c['gap']:.3f} vs the scan's {scan_best:.3f} kg m/s (gap {c['gap']:+.3f}; "
+                     f"scan best at q = {np.round(c['scan_q'], 4).tolist()}"
                      f"{'' if c['search_beats_scan'] else '; the search alone did not beat it'})")
-    _emit(args, payload, "\n".join(lines))
+    emit(args, payload, "\n".join(lines))
 
 
 def add_commands(sub) -> None:
@@ -80,10 +83,12 @@ def add_commands(sub) -> None:
                    help=f"strategy whose bounds the robust criteria use: {STRATEGY_HELP} [default: atr]")
     p.add_argument("--starts", type=int, default=16, help="number of seeded space-filling starts [default: 16]")
     p.add_argument("--seed", type=int, default=0, help="seed of the starts [default: 0]")
-    p.add_argument("--refine", type=int, default=2, help="robust criteria: local searches from the best starts [default: 2]")
+    p.add_argument("--refine", type=int, default=2,
+                   help="robust criteria: local searches from the best starts [default: 2]")
     p.add_argument("--opt-tol", type=finite, default=1e-3,
                    help="robust criteria: bound tolerance inside the optimisation [kg m/s] [default: 0.001]")
-    p.add_argument("--max-iter", type=int, default=25, help="robust criteria: iterations per local search [default: 25]")
+    p.add_argument("--max-iter", type=int, default=25,
+                   help="robust criteria: iterations per local search [default: 25]")
     p.add_argument("--sym-tol", type=finite, default=0.05,
                    help="robust criterion: |p+ + p-| counted as symmetric [kg m/s] [default: 0.05]")
     p.add_argument("--fd-step", type=finite, default=5e-3,

@@ -1,23 +1,24 @@
-"""The ``balance-opt robot`` commands: ``robot from-urdf`` writes the sagittal chain of a URDF humanoid as robot YAML."""
+"""The ``balance-opt robot`` commands: ``robot from-urdf`` writes the sagittal chain of a URDF humanoid as
+robot YAML."""
 
 from __future__ import annotations
 
 import argparse
 
-from balance_opt.cli.main import finite
+from balance_opt.cli.common import finite
 from balance_opt.errors import UsageError
 
 
 def cmd_robot_from_urdf(args) -> None:
-    """Convert a URDF's sagittal chain to a robot YAML file (Pinocchio; see balance_opt.robot.urdf.convert)."""
+    """Convert a URDF's sagittal chain to a robot YAML file (Pinocchio; see balance_opt.urdf.convert)."""
     import shlex
     from pathlib import Path
 
     import yaml
 
     from balance_opt.robot.model import LinearConstraint
-    from balance_opt.robot.urdf.convert import robot_from_urdf
-    from balance_opt.robot.urdf.check import check_against_pinocchio
+    from balance_opt.urdf.check import check_against_pinocchio
+    from balance_opt.urdf.convert import robot_from_urdf
 
     chain = [tuple(j for j in entry.split("+") if j) for entry in args.joint]
     pose = {}
@@ -44,7 +45,7 @@ def cmd_robot_from_urdf(args) -> None:
     margin = (numbers(args.rot_margin, 2, "--rot-margin") if "," in args.rot_margin
               else numbers(args.rot_margin, 1, "--rot-margin")[0])
     names = [v.strip() for v in args.names.split(",")] if args.names else None
-    constraints = ()
+    constraints: tuple[LinearConstraint, ...] = ()
     if args.torso_forward:
         if signs is None:
             raise UsageError("--torso-forward needs --signs (the constraint is sum s_k theta_k >= 0)")
@@ -61,7 +62,8 @@ def cmd_robot_from_urdf(args) -> None:
                 "CoM [m]; other_foot [m/rad]: motion of a mirrored foot (0: lumping exact)",
     }
     header = (f"# {robot.name}: the sagittal {robot.n}-link model of {robot.source['urdf']}, converted by\n"
-              f"# balance-opt robot from-urdf (Pinocchio {robot.source['pinocchio']}); 'source' records the joints, the\n"
+              f"# balance-opt robot from-urdf (Pinocchio {robot.source['pinocchio']}); 'source' records the joints, "
+              f"the\n"
               f"# reference configuration of the locked joints, the approximations and the check against Pinocchio.\n")
     out = Path(args.output)
     out.write_text(header + yaml.safe_dump(robot.to_dict(), sort_keys=False))

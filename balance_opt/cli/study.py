@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-EXIT_INCOMPLETE = 3  # a study that finished with failed or blocked tasks (everything else written)
+from balance_opt.errors import ConfigError, TaskFailure
 
 
 def add_commands(sub) -> None:
@@ -44,8 +44,7 @@ def add_plot_arguments(p: argparse.ArgumentParser) -> None:
 
 def cmd_study(args) -> int:
     from balance_opt.study.load import load_config
-    from balance_opt.study.run import run_config
-    from balance_opt.study.run import plan_config, task_counts
+    from balance_opt.study.run import plan_config, run_config, task_counts
 
     config = load_config(args.config)
     if args.check:
@@ -61,16 +60,15 @@ def cmd_study(args) -> int:
     if top.get("failures"):
         print(f"balance-opt study: {len(top['failures'])} task(s) failed or were blocked; everything else is "
               f"written. Run the same command again to retry them; a task that failed on its input (listed above) "
-              f"needs the study file changed first (exit code {EXIT_INCOMPLETE})", file=sys.stderr)
-        return EXIT_INCOMPLETE
+              f"needs the study file changed first (exit code {TaskFailure.exit_code})", file=sys.stderr)
+        return TaskFailure.exit_code  # a study that finished with failed or blocked tasks (everything else written)
     return 0
 
 
 def _study_folders(folder: Path) -> list[Path]:
     """The study folders of a results folder (itself, or a suite's members), refusing a damaged manifest."""
-    from balance_opt.errors import ConfigError
-    from balance_opt.study.base import NAME
     from balance_opt.report.columns import TABLES
+    from balance_opt.study.base import NAME
 
     folder = Path(folder)
     path = folder / "manifest.json"

@@ -51,7 +51,8 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
     for f in functions:
         gen.add(f)
     source = gen.dump()
-    key = hashlib.sha256((source + ca.__version__ + " ".join(_FLAGS)).encode()).hexdigest()[:20]
+    version = ca.__version__  # type: ignore[attr-defined]  # casadi's stubs (__init__.pyi) omit __version__
+    key = hashlib.sha256((source + version + " ".join(_FLAGS)).encode()).hexdigest()[:20]
     folder = cache_dir()
     library = folder / f"{name}_{key}.so"
     if not _verified(library):

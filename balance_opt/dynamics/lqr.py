@@ -16,13 +16,9 @@ import numpy as np
 import scipy.linalg
 
 from balance_opt.dynamics.model import Model, symbolic
-from balance_opt.errors import SolverError
+from balance_opt.errors import ControlError
 
-__all__ = ["LQR", "ControlError", "linearise", "lqr_gain", "link_angle_map"]
-
-
-class ControlError(SolverError):
-    """A controller that cannot be designed; the message says why and what to change."""
+__all__ = ["LQR", "linearise", "lqr_gain", "link_angle_map"]
 
 
 @lru_cache(maxsize=None)
@@ -103,11 +99,14 @@ class LQR:
         Q = np.diag(np.r_[np.ones(n), np.zeros(n)]) if self.Q is None else np.asarray(self.Q, dtype=float)
         R = 0.1 * np.eye(n) if self.R is None else np.asarray(self.R, dtype=float)
         if Q.shape != (2 * n, 2 * n) or R.shape != (n, n):
-            raise ControlError(f"Q must be {2*n}x{2*n} and R {n}x{n} for this {n}-link model; got {Q.shape} and {R.shape}")
-        if not (np.all(np.isfinite(Q)) and np.allclose(Q, Q.T)) or np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max()):
+            raise ControlError(f"Q must be {2*n}x{2*n} and R {n}x{n} for this {n}-link model; "
+                               f"got {Q.shape} and {R.shape}")
+        if (not (np.all(np.isfinite(Q)) and np.allclose(Q, Q.T))
+                or np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max())):
             raise ControlError("Q must be a finite, symmetric positive semi-definite matrix; check the state weights")
         if not (np.all(np.isfinite(R)) and np.allclose(R, R.T)) or np.linalg.eigvalsh(R).min() <= 0:
-            raise ControlError("R must be a finite, symmetric positive definite matrix (a positive weight on every torque)")
+            raise ControlError("R must be a finite, symmetric positive definite matrix "
+                               "(a positive weight on every torque)")
         if self.coordinates not in ("relative", "absolute"):
             raise ControlError(f"coordinates must be 'relative' (joint angles) or 'absolute' (link angles), "
                                f"got {self.coordinates!r}")
@@ -133,7 +132,8 @@ class LQR:
         K = np.asarray(K, dtype=float)
         poles = np.asarray(poles)
         if not np.all(poles.real < 0):
-            raise ControlError(f"the LQR closed loop at q_ref={q_ref.tolist()} is not stable (poles {poles}); check Q, R")
+            raise ControlError(f"the LQR closed loop at q_ref={q_ref.tolist()} is not stable (poles {poles}); "
+                               "check Q, R")
         object.__setattr__(self, "q_ref", q_ref)
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "R", R)

@@ -90,16 +90,16 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     xi = ca.SX.sym("xi")
     p = ca.SX.sym("p")
     P = ca.SX.sym("P", parameter_count(n))
-    m, J, l, lc, g, lp = _split_parameters(P, n)
+    m, J, length, lc, g, lp = _split_parameters(P, n)
 
     phi = ca.vertcat(*[sum(signs[k] * q[k] for k in range(i + 1)) for i in range(n)])
-    joint_list = [ca.vertcat(0, 0)]
+    joint_list: list[ca.SX | ca.DM] = [ca.vertcat(0, 0)]  # the ankle (numeric), then the SX joints
     com_list = []
     for i in range(n):
         direction = ca.vertcat(ca.sin(phi[i]), ca.cos(phi[i]))
         normal = ca.vertcat(ca.cos(phi[i]), -ca.sin(phi[i]))  # perpendicular, toward +x when upright
         com_list.append(joint_list[-1] + lc[i] * direction + lp[i] * normal)
-        joint_list.append(joint_list[-1] + l[i] * direction)
+        joint_list.append(joint_list[-1] + length[i] * direction)
     joints = ca.horzcat(*joint_list)
     coms = ca.horzcat(*com_list)
     m_total = ca.sum1(m)
@@ -114,7 +114,7 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     # dphi_k^2 with mu_kj = sum_i m_i a_ik a_ij, and V = g sum_k (sum_i m_i a_ik) cos phi_k.
     # (The same T as summing 1/2 m_i |v_i|^2, written so that its derivatives stay compact.)
     def lever(i, k):
-        return l[k] if k < i else (lc[i] if k == i else 0)
+        return length[k] if k < i else (lc[i] if k == i else 0)
 
     # The perpendicular CoM offsets lp_i (along w(phi_i) = u'(phi_i), toward +x when upright) add
     # -lp_i u(phi_i) dphi_i to v_i; with w(phi_k).u(phi_i) = sin(phi_i - phi_k) (zero for k = i) they add
@@ -124,7 +124,7 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     sin_phi = [ca.sin(phi[k]) for k in range(n)]
     cos_phi = [ca.cos(phi[k]) for k in range(n)]
     kinetic = 0.5 * ca.sumsqr(ca.sqrt(J) * dphi)
-    potential = 0
+    potential = ca.SX(0)
     for k in range(n):
         potential += g * sum(m[i] * lever(i, k) for i in range(k, n)) * cos_phi[k]
         potential -= g * m[k] * lp[k] * sin_phi[k]
@@ -132,7 +132,7 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
         kinetic += 0.5 * mu_kk * dphi[k] ** 2
         for j in range(k + 1, n):
             mu = sum(m[i] * lever(i, k) * lever(i, j) for i in range(j, n))
-            nu = m[j] * lp[j] * l[k]
+            nu = m[j] * lp[j] * length[k]
             # mu cos(phi_k - phi_j) - nu sin(phi_j - phi_k), twice (the pairs kj and jk)
             kinetic += (cos_phi[k] * (mu * cos_phi[j] - nu * sin_phi[j])
                         + sin_phi[k] * (mu * sin_phi[j] + nu * cos_phi[j])) * dphi[k] * dphi[j]

@@ -11,6 +11,9 @@ min(p+, -p-) changes side or the failure mode changes, and optima can sit on a j
 * :func:`manifold_scan`: seeded space-filling (scrambled Sobol) points (q_s, x_s) of the joint box
   times the RoT, each projected onto the height with its CoM x at x_s, and more on each face
   where a joint is held on a finite limit; the feasible ones.
+* :func:`feasible_poses`: the same spread of poses by IPOPT: each point (q_s, x_s) projected to
+  the nearest pose of the height with its CoM x at x_s (or on the face of one joint held at a
+  value), and a line per projection that failed.
 * :func:`trust_region_search`: a local search that handles the kinks of min(p+, -p-) by working on
   the two bounds themselves, each smooth where the other is not: forward-difference gradients of
   p+ and -p- along the manifold's tangent directions (one projected pose per direction: the
@@ -28,16 +31,26 @@ min(p+, -p-) changes side or the failure mode changes, and optima can sit on a j
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable
 
+import casadi as ca
 import numpy as np
 
-from balance_opt.poses.optimise import _starts
+from balance_opt.dynamics.model import Model
+from balance_opt.poses.problem import (
+    IPOPT_QUIET,
+    multistart,
+    pose_constraints,
+    pose_problem,
+    sobol_starts,
+    violation,
+)
 
-__all__ = ["project", "feasible", "manifold_scan", "tangent_basis", "trust_region_search", "SearchEnd",
-           "CONVERGED", "ITERATION_LIMIT", "STALLED"]
+__all__ = ["project", "feasible", "manifold_scan", "feasible_poses", "tangent_basis", "trust_region_search",
+           "SearchEnd", "CONVERGED", "ITERATION_LIMIT", "STALLED"]
 
 CONVERGED = "Converged"
 ITERATION_LIMIT = "Maximum_Iterations_Exceeded"
@@ -102,13 +115,14 @@ def manifold_scan(model, pb, y_des: float, count: int, seed: int, face_count: in
     margin = 0.05 * (hi - lo)  # the CoM x targets: the RoT less 5 % of its width at each edge
     out = []
     if count > 0:
-        pts = _starts(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], count, seed)
+        pts = sobol_starts(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], count, seed)
         out.append(project(model, pb, pts[:, :n], y_des, x_target=pts[:, n]))
     for j in range(n):
         for k, limit in enumerate((pb.lower[j], pb.upper[j])):
             if not np.isfinite(limit) or face_count <= 0:
                 continue
-            pts = _starts(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], face_count, seed + 1 + 2 * j + k)
+            pts = sobol_starts(np.r_[pb.lower, lo + margin], np.r_[pb.upper, hi - margin], face_count,
+                               seed + 1 + 2 * j + k)
             pts[:, j] = limit
             out.append(project(model, pb, pts[:, :n], y_des, fixed=np.arange(n) == j, x_target=pts[:, n]))
     if not out:
@@ -116,6 +130,61 @@ def manifold_scan(model, pb, y_des: float, count: int, seed: int, face_count: in
     poses = np.vstack([Q[ok] for Q, ok in out])
     _, first = np.unique(np.round(poses, 12), axis=0, return_index=True)
     return poses[np.sort(first)]  # distinct, in the order sampled
+
+
+def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin: float = 0.05,
+                   pin: tuple[int, float] | None = None) -> tuple[np.ndarray, list[str]]:
+    """Poses at height ``y_des`` spread over the feasible set, by IPOPT projections.
+
+    Each seeded space-filling point (q_s, x_s) of the joint-limit box times the Region of
+    Trust (shrunk by ``margin`` of its width at each edge) is projected to the nearest pose
+    with ``y_com = y_des`` and ``x_com = x_s`` within the limits.
+
+    Parameters
+    ----------
+    model : Model
+    y_des : float
+        The CoM height [m].
+    count, seed : int
+        The number of points and their seed (:func:`balance_opt.poses.problem.sobol_starts`).
+    margin : float
+        The share of the RoT's width left out at each edge of the CoM x targets.
+    pin : (int, float), optional
+        ``(j, value)`` holds joint j at ``value`` [rad] (e.g. on a limit: poses on that face of the
+        feasible set) and drops the target x_s (the face is one dimension smaller: q_s alone
+        spreads the poses).
+
+    Returns
+    -------
+    poses : array (k, n)
+        The feasible projections [rad], k <= count.
+    failed : list of str
+        A line per projection that failed.
+    """
+    pb = pose_problem(model)
+    if pin is not None:
+        j, value = pin
+        lower, upper = pb.lower.copy(), pb.upper.copy()
+        lower[j] = upper[j] = value
+        pb = dataclasses.replace(pb, lower=lower, upper=upper)
+    g, lbg, ubg = pose_constraints(pb, y_des)
+    target = ca.SX.sym("target", model.n + 1)
+    g = ca.vertcat(g, pb.com[0] - target[-1])
+    solver = ca.nlpsol("project", "ipopt",
+                       {"x": pb.q, "p": target, "f": ca.sumsqr(pb.q - target[:-1]), "g": g},
+                       IPOPT_QUIET | {"ipopt.tol": 1e-10})
+    lo, hi = pb.rot
+    width = hi - lo
+    points = sobol_starts(np.r_[pb.lower, lo + margin * width], np.r_[pb.upper, hi - margin * width], count, seed)
+    free = [-math.inf, math.inf] if pin is not None else [0.0, 0.0]  # bounds of x_com - x_s
+    poses, failed = [], []
+    for s in multistart(solver, points[:, :-1], lambda q: violation(model, pb, q, y_des) < 1e-8,
+                        lbx=pb.lower, ubx=pb.upper, lbg=lbg + free[:1], ubg=ubg + free[1:], params=points):
+        if s.ok:
+            poses.append(s.q)
+        else:
+            failed.append(f"projection of start {s.index} (x_com {points[s.index, -1]:.3f} m): {s.status}")
+    return np.array(poses).reshape(-1, model.n), failed
 
 
 def tangent_basis(model, q: np.ndarray) -> np.ndarray:

@@ -57,13 +57,25 @@ from typing import Callable
 import numpy as np
 
 from balance_opt._util.blas import single_threaded
-from balance_opt.bounds.search import Bounds, bounds_of, coarse_settings
-from balance_opt.dynamics.lqr import ControlError
 from balance_opt._util.interrupts import Remembered
-from balance_opt.poses.manifold import CONVERGED, feasible as on_manifold, manifold_scan, trust_region_search
+from balance_opt.bounds.fast import coarse_settings
+from balance_opt.bounds.result import Bounds
+from balance_opt.bounds.search import bounds_of
+from balance_opt.errors import ControlError, PoseError
 from balance_opt.options import Settings
-from balance_opt.sim.simulator import Simulator
+from balance_opt.poses.effort import least_effort_pose
+from balance_opt.poses.manifold import CONVERGED, manifold_scan, trust_region_search
+from balance_opt.poses.manifold import feasible as on_manifold
+from balance_opt.poses.problem import (
+    LocalOptimum,
+    PoseResult,
+    distinct_optima,
+    pose_problem,
+    returned_first,
+    to_height,
+)
 from balance_opt.sim import strategies as _strategies
+from balance_opt.sim.simulator import Simulator
 
 __all__ = ["robust_pose", "robust_pose_result", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
 
@@ -82,9 +94,9 @@ class BoundsAt:
     """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
     manifold first), each bisection started from the bounds of the nearest pose evaluated."""
 
-    def __init__(self, model, y_des, strategy, tol, settings, criteria, to_height, push=None, lqr=None):
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None):
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
-        self.settings, self.criteria, self.to_height = settings, criteria, to_height
+        self.settings, self.criteria = settings, criteria
         self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
         self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
         self.evaluations = 0
@@ -96,8 +108,7 @@ class BoundsAt:
     def like(self, tol: float | None = None, settings=None) -> "BoundsAt":
         """The same bounds with another tolerance or settings, memoised apart (the interrupts shared)."""
         other = BoundsAt(self.model, self.y_des, self.strategy, self.tol if tol is None else tol,
-                         self.settings if settings is None else settings, self.criteria, self.to_height,
-                         self.push, self.lqr)
+                         self.settings if settings is None else settings, self.criteria, self.push, self.lqr)
         other.interrupts = self.interrupts
         return other
 
@@ -110,7 +121,7 @@ class BoundsAt:
         key = np.asarray(q, dtype=float).tobytes()
         if key not in self.cache:
             try:
-                pose = self.to_height(self.model, q, self.y_des)
+                pose = to_height(self.model, q, self.y_des)
                 value = self._bounds(pose, hint, width)
             except Exception:
                 if self.interrupts is not None:
@@ -197,7 +208,7 @@ def _certificate(criterion, sym_tol, opt_tol, scan, b_before, q_best, b_best) ->
 
 def _distinct_best(evaluated, key, count: int, apart: float):
     """The ``count`` best (pose, bounds) by ``key`` that lie more than ``apart`` [rad] from each other."""
-    chosen = []
+    chosen: list[tuple[np.ndarray, tuple[float, float]]] = []
     for q, b in sorted(evaluated, key=key):
         if all(np.max(np.abs(q - c[0])) > apart for c in chosen):
             chosen.append((q, b))
@@ -233,7 +244,7 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
     or None, status), or None where no feasible pose was evaluated; see the module docstring.
     Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
     progress, scan``, ``push`` and ``lqr`` (:class:`~balance_opt.options.Push`,
-    :class:`~balance_opt.options.LQRDesign`; None: the paper's), and ``to_height(model, q, y)`` (a pose moved onto the height), ``effort_pose`` (the least-effort
+    :class:`~balance_opt.options.LQRDesign`; None: the paper's), and ``effort_pose`` (the least-effort
     :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
     swallowed the exception (:mod:`balance_opt._util.interrupts`)."""
     with Remembered() as interrupts:
@@ -242,15 +253,15 @@ def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
 
 def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
                  opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
-                 progress: Callable[[str], None] | None, scan: int, to_height: Callable,
+                 progress: Callable[[str], None] | None, scan: int,
                  effort_pose, interrupts: Remembered, push=None, lqr=None):
-    def feasible(q) -> bool:  # every constraint of the height manifold (posesearch.FEASIBLE_TOL)
+    def feasible(q) -> bool:  # every constraint of the height manifold (manifold.FEASIBLE_TOL)
         return bool(on_manifold(model, pb, q, y_des)[0])
 
     settings = settings or Settings()
     pulse = push is not None and push.kind == "pulse"  # a step must resolve the pulse: at most a quarter of it
     step = coarse_settings(settings, min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT) or settings
-    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, to_height, push, lqr)
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, push, lqr)
     fn.interrupts = interrupts
     ref = fn if step is settings else fn.like(settings=settings)
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
@@ -344,10 +355,9 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     t0 = time.perf_counter()
     if progress:
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
-    poses = manifold_scan(model, pb, y_des, scan, seed + 7919)
     tol = max(SCAN_TOL, fn.tol)
     rough = fn.like(tol=tol)
-    poses = [q for q in poses if feasible(q)]  # the scan's poses lie on the height manifold already
+    poses = [q for q in manifold_scan(model, pb, y_des, scan, seed + 7919) if feasible(q)]  # the scan's poses lie on the height manifold already
     for q in poses:
         rough(q)
     scanned = [rough.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
@@ -370,25 +380,14 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
 def robust_pose_result(model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
                        opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None, criteria,
                        max_iter: int, progress: Callable[[str], None] | None, scan: int = 0, push=None, lqr=None):
-    """The :class:`~balance_opt.poses.optimise.PoseResult` of :func:`balance_opt.poses.optimise.optimise_pose` for a
+    """The :class:`~balance_opt.poses.problem.PoseResult` of :func:`balance_opt.poses.optimise.optimise_pose` for a
     robust criterion (its inputs checked there)."""
-    from balance_opt.poses.optimise import (
-        LocalOptimum,
-        PoseError,
-        PoseResult,
-        _distinct,
-        _effort_pose,
-        _problem,
-        _returned_first,
-        _to_height,
-    )
-
     t0 = time.perf_counter()
-    pb = _problem(model)
-    effort0 = _effort_pose(model, y_des, max(4, starts // 2), seed)
+    pb = pose_problem(model)
+    effort0 = least_effort_pose(model, y_des, starts=max(4, starts // 2), seed=seed)
     found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
                         opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
-                        max_iter=max_iter, progress=progress, scan=scan, to_height=_to_height,
+                        max_iter=max_iter, progress=progress, scan=scan,
                         effort_pose=effort0, push=push, lqr=lqr)
     if found is None:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
@@ -401,5 +400,5 @@ def robust_pose_result(model, y_des: float, criterion: str, strategy: str, start
                    "(the best pose it evaluated is kept)" for i, e in enumerate(ends) if e.status != "Converged")
     return PoseResult(criterion, bounds.strategy, y_des, np.array(q_best), tuple(model.com(q_best)),
                       float(model.effort(q_best)), status, sum(e.iterations for e in ends),
-                      _returned_first(model, _distinct(optima, 1e-3), q_best, objective), failed,
+                      returned_first(model, distinct_optima(optima, 1e-3), q_best, objective), failed,
                       time.perf_counter() - t0, bounds, evaluations, cert)

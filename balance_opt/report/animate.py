@@ -9,27 +9,25 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
-from typing import Sequence
+from types import SimpleNamespace
+from typing import Iterable, Sequence
 
 import matplotlib
 import numpy as np
 from matplotlib import animation
 
 from balance_opt.dynamics.model import Model
+from balance_opt.errors import AnimationError
 from balance_opt.report.plots import STYLE, save, strategy_color, subplots
 from balance_opt.report.rows import pose_name, strategy_order
 from balance_opt.report.rows import trajectories as table_trajectories
 from balance_opt.sim.outcome import Trajectory
 
-from balance_opt.errors import ConfigError
-
-__all__ = ["AnimationError", "animate", "filmstrip", "draw_animations"]
+__all__ = ["animate", "filmstrip", "draw_animations"]
 
 GRF_SCALE = 1e-3  # m per N of the drawn ground reaction force
-
-
-class AnimationError(ConfigError):
-    """An animation that cannot be written; the message says what to change."""
+# What is drawn: a simulated Trajectory, or one read back from a study's tables (balance_opt.report.rows.trajectories).
+Drawn = Trajectory | SimpleNamespace
 
 
 def _frames(t: np.ndarray, fps: float, duration: float | None) -> np.ndarray:
@@ -43,7 +41,7 @@ def _frames(t: np.ndarray, fps: float, duration: float | None) -> np.ndarray:
 class _Panel:
     """One strategy's stick figure on one axes, updated frame by frame."""
 
-    def __init__(self, ax, model: Model, tr: Trajectory, names: Sequence[str]):
+    def __init__(self, ax, model: Model, tr: Drawn, names: Sequence[str]):
         self.model, self.tr = model, tr
         robot = model.robot
         joints = model.joint_positions(tr.q)  # (N, n+1, 2)
@@ -58,7 +56,8 @@ class _Panel:
         color = strategy_color(tr.strategy, names)
         (self.links,) = ax.plot([], [], "-o", color=color, lw=2.5, ms=3)
         (self.com,) = ax.plot([], [], "x", color="k", ms=7, mew=2)
-        self.grf = ax.annotate("", xy=(0, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="tab:green", lw=1.5))
+        self.grf = ax.annotate("", xy=(0, 0), xytext=(0, 0),
+                               arrowprops=dict(arrowstyle="->", color="tab:green", lw=1.5))
         self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=7)
         o = tr.outcome
         verdict = "recovers" if o.survived else f"fails: {o.reason} at {o.t_fail:.2f} s"
@@ -83,7 +82,7 @@ class _Panel:
         return self.links, self.com, self.grf, self.text
 
 
-def _figure(model: Model, trajectories: Sequence[Trajectory], title: str | None):
+def _figure(model: Model, trajectories: Sequence[Drawn], title: str | None):
     names = [tr.strategy for tr in trajectories]
     fig, axes = subplots(1, len(trajectories), figsize=(2.6 * len(trajectories) + 0.4, 3.4), squeeze=False)
     panels = [_Panel(ax, model, tr, names) for ax, tr in zip(axes[0], trajectories)]
@@ -93,7 +92,7 @@ def _figure(model: Model, trajectories: Sequence[Trajectory], title: str | None)
     return fig, panels
 
 
-def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, *, fps: float = 25.0,
+def animate(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, fps: float = 25.0,
             duration: float | None = None, title: str | None = None, dpi: int = 80) -> Path:
     """Write an animation of the trajectories (same push, one panel each) to ``path``: ``.gif``
     (Pillow) or ``.mp4`` (ffmpeg). ``duration`` [s] cuts the horizon; returns the path."""
@@ -106,7 +105,8 @@ def animate(model: Model, trajectories: Sequence[Trajectory], path: str | Path, 
         if shutil.which("ffmpeg") is None:
             raise AnimationError("writing MP4 needs ffmpeg on the PATH (e.g. apt-get install ffmpeg); "
                                  "write a .gif instead")
-        writer = animation.FFMpegWriter(fps=fps)
+        # matplotlib's stubs say fps: int; the writer passes any rate to ffmpeg's -framerate as text
+        writer = animation.FFMpegWriter(fps=fps)  # type: ignore[arg-type]
     elif suffix != ".gif":
         raise AnimationError(f"unknown animation format {path.suffix!r}; name a .gif or .mp4 file")
     if not path.parent.exists():
@@ -148,7 +148,7 @@ def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, path: Path, fp
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
 
 
-def filmstrip(model: Model, trajectories: Sequence[Trajectory], path: str | Path, *, times: Sequence[float],
+def filmstrip(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, times: Iterable[float],
               title: str | None = None) -> list[Path]:
     """A still for papers: one row per strategy, one stick figure per time in ``times`` [s]."""
     times = list(times)

@@ -48,7 +48,7 @@ def _gains_over_lqr(tables: dict) -> dict:
         per = {}
         for s in _adapting(tables):
             rows = _bounds(tables, label, s)
-            vals = {"plus": [], "minus": []}
+            vals: dict[str, list[float | None]] = {"plus": [], "minus": []}
             for r in rows:
                 b = lqr.get(r["y_target"])
                 if b is not None:
@@ -71,7 +71,7 @@ def _own_pose_gains(tables: dict) -> dict:
     own = {}
     for s in _adapting(tables):
         rows = _bounds(tables, f"robust-{s}", s)
-        vals = {"smaller": [], "plus": [], "minus": []}
+        vals: dict[str, list[float | None]] = {"smaller": [], "plus": [], "minus": []}
         for r in rows:
             b = own_lqr.get(r["y_target"])
             if b is not None:
@@ -132,13 +132,13 @@ def _pushes(tables: dict) -> dict:
 
 def _com_x(tables: dict) -> dict:
     """The CoM x [m] of the poses per criterion, and ATR-robust minus LQR-robust (Fig. 4a)."""
-    out = {}
+    out: dict[str, dict | None] = {}
     com = {label: _range([r["x_com"] for r in _poses(tables, label)]) for label in _labels(tables)}
     if com:
         out["com_x"] = com
-    a, l = _by_height(_poses(tables, "robust-atr")), _by_height(_poses(tables, "robust-lqr"))
-    if a and l:
-        out["com_x_robust_atr_minus_lqr"] = _range([a[y]["x_com"] - l[y]["x_com"] for y in a if y in l])
+    atr, lqr = _by_height(_poses(tables, "robust-atr")), _by_height(_poses(tables, "robust-lqr"))
+    if atr and lqr:
+        out["com_x_robust_atr_minus_lqr"] = _range([atr[y]["x_com"] - lqr[y]["x_com"] for y in atr if y in lqr])
     return out
 
 
@@ -223,8 +223,9 @@ def _push_and_pose_rows(first: Callable) -> list[tuple[str, str, str]]:
     for p in sorted({r["push"] for r in pushes}, reverse=True):
         here = [r for r in pushes if r["push"] == p and not r["locked"]]
         order = strategy_order({r["strategy"] for r in here})
-        ours = ", ".join(f"{r['strategy'].upper()} {'recovers' if r['survived'] else 'fails (' + str(r['reason']) + ')'}"
-                         for r in sorted(here, key=lambda r: order.index(r["strategy"])))
+        ours = ", ".join(
+            f"{r['strategy'].upper()} {'recovers' if r['survived'] else 'fails (' + str(r['reason']) + ')'}"
+            for r in sorted(here, key=lambda r: order.index(r["strategy"])))
         paper = "LQR fails, ATR and UTR recover" if abs(p - 45) < 1e-9 else "(not in the paper)"
         rows.append((f"Fig. 5: push {p:g} kg m/s at y_CoM = {here[0]['y_target']:g} m, least-effort pose",
                      paper, ours))

@@ -4,37 +4,36 @@ Every function here takes the tables of a study (lists of row dicts, as
 :func:`balance_opt.study.read_study` returns them) and its manifest, never a model or
 a simulator: ``balance-opt plot`` redraws everything without recomputing. Figures
 are written as PDF (vector) and PNG with :func:`balance_opt.report.plots.save` (pinned metadata:
-redrawing unchanged tables gives the same bytes), in :data:`balance_opt.report.plots.STYLE`. Impulses are in kg m/s; p- is drawn negative.
-The numbers the paper states are in :mod:`balance_opt.report.comparison`; the survival maps and
-animations of a study in :func:`balance_opt.report.mapplots.draw_maps` and :func:`balance_opt.report.animate.draw_animations`.
+redrawing unchanged tables gives the same bytes), in :data:`balance_opt.report.plots.STYLE`. Impulses are in
+kg m/s; p- is drawn negative. The numbers the paper states are in :mod:`balance_opt.report.comparison`; the
+survival maps and animations of a study in :func:`balance_opt.report.mapplots.draw_maps` and
+:func:`balance_opt.report.animate.draw_animations`.
 Drawing uses matplotlib's object API only: importing this module chooses no backend.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from typing import AbstractSet, Callable
 
 import matplotlib
 import numpy as np
 from matplotlib.lines import Line2D
 
+from balance_opt.errors import ConfigError
+from balance_opt.report.columns import POSES
 from balance_opt.report.plots import STRATEGY_COLORS, STYLE, plot_trajectory, save, strategy_color, subplots
-from balance_opt.report.rows import strategy_order
 from balance_opt.report.rows import adapting as _adapting
 from balance_opt.report.rows import bounds as _bounds
 from balance_opt.report.rows import foot as _foot
 from balance_opt.report.rows import labels as _labels
 from balance_opt.report.rows import ok as _ok
-from balance_opt.report.rows import pose_name
+from balance_opt.report.rows import pose_name, strategy_order
 from balance_opt.report.rows import poses as _poses
 from balance_opt.report.rows import rot as _rot
 from balance_opt.report.rows import sorted_rows as _sorted
 from balance_opt.report.rows import strategies as _strategies
 from balance_opt.report.rows import trajectories as _trajectories
-from balance_opt.report.columns import POSES
-
-from balance_opt.errors import ConfigError
 
 __all__ = ["draw", "FIGURES", "pose_name"]
 
@@ -51,8 +50,9 @@ def _color(tables: dict, s: str) -> str:
 # What ends the first failing push just beyond a bound (bounds.csv's limit_*_reason), one marker each.
 REASON_MARKERS = {"cop_left_rot": "o", "lift_off": "^", "alpha_out_of_range": "D", "fall": "v",
                   "not_recovered": "X", "p_max": "*", "torque_limit": "s", "slip": "P", "joint_limit": "<"}
-REASON_NAMES = {"cop_left_rot": "CoP left RoT", "lift_off": "lift-off (f_y = 0)", "alpha_out_of_range": "alpha out of [0, 1]",
-                "fall": "fall", "not_recovered": "not recovered at horizon", "p_max": "capped at p_max",
+REASON_NAMES = {"cop_left_rot": "CoP left RoT", "lift_off": "lift-off (f_y = 0)",
+                "alpha_out_of_range": "alpha out of [0, 1]", "fall": "fall",
+                "not_recovered": "not recovered at horizon", "p_max": "capped at p_max",
                 "torque_limit": "torque limit", "slip": "slip (|f_x| > mu f_y)", "joint_limit": "joint limit"}
 
 
@@ -69,14 +69,15 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
         ax.plot(y, values, ls, color=color, lw=1.3, label=f"{label}: p{'+' if side == 'plus' else '-'}")
         for yi, v, r in zip(y, values, rows):
             reason = r.get(f"limit_{side}_reason")
-            m = REASON_MARKERS.get(reason, marker)
+            m = marker
             if reason in REASON_MARKERS:
+                m = REASON_MARKERS[reason]
                 seen.add(reason)
             ax.plot([yi], [v], m, color=color, ms=4.5, mfc=color if filled else "white", mew=1.0)
     return seen
 
 
-def _finish_bounds(ax, title: str, reasons: set[str] = frozenset()) -> None:
+def _finish_bounds(ax, title: str, reasons: AbstractSet[str] = frozenset()) -> None:
     """Axes labels, the curves' legend and, for the reasons drawn, a legend of the limit markers,
     both outside the axes (right) so that they never cover data."""
     ax.axhline(0.0, color="k", lw=0.6)
@@ -100,8 +101,9 @@ def fig4a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         for label in _labels(tables):
             rows = _poses(tables, label)
             if rows:
-                ax.plot([r["x_com"] for r in rows], [r["y_com"] for r in rows], "-", marker=POSE_MARKERS.get(label, "o"),
-                        color=POSE_COLORS.get(label), ms=4, lw=1.2, label=pose_name(label))
+                ax.plot([r["x_com"] for r in rows], [r["y_com"] for r in rows], "-",
+                        marker=POSE_MARKERS.get(label, "o"), color=POSE_COLORS.get(label), ms=4, lw=1.2,
+                        label=pose_name(label))
         lo, hi = _rot(manifest)
         for edge in (lo, hi):
             ax.axvline(edge, color="k", ls=":", lw=0.8)
@@ -164,7 +166,8 @@ def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         reasons: set[str] = set()
         for s in _strategies(tables, False):
             reasons |= _bound_lines(ax, _bounds(tables, f"robust-{s}", s), _color(tables, s),
-                                    f"{s.upper()} at {s.upper()}-robust poses", marker=POSE_MARKERS.get(f"robust-{s}", "o"))
+                                    f"{s.upper()} at {s.upper()}-robust poses",
+                                    marker=POSE_MARKERS.get(f"robust-{s}", "o"))
         _finish_bounds(ax, "(4c) bounds of each strategy at its own robust poses", reasons)
         return save(fig, folder / "fig4c")
 

@@ -7,6 +7,7 @@ from typing import Sequence
 
 import matplotlib
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -34,7 +35,8 @@ def _edges(v: np.ndarray) -> np.ndarray:
 
 
 def _legend(fig, used: set[int], bound: bool = True) -> None:
-    handles = [Patch(color=REASON_COLORS[REASONS[k]], label=REASONS[k].replace("_", " ")) for k in sorted(used)]
+    handles: list[Artist] = [Patch(color=REASON_COLORS[REASONS[k]], label=REASONS[k].replace("_", " "))
+                             for k in sorted(used)]
     if bound:
         handles.append(Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,

@@ -3,20 +3,23 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from balance_opt.report.rows import strategy_order
 from balance_opt.errors import ConfigError
+from balance_opt.report.rows import strategy_order
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 __all__ = ["STYLE", "STRATEGY_COLORS", "strategy_color", "strategy_order", "save", "figure_paths", "joint_style",
            "plot_trajectory", "subplots"]
 
-STYLE = {
+STYLE: dict[RcKeyType, Any] = {
     "figure.figsize": (6.4, 4.0),
     "font.size": 9,
     "axes.grid": True,

@@ -52,9 +52,11 @@ def _draw_panel(ax, rows: list[dict], key: str, where: dict, order: list[str]) -
             ax.plot(x, y, ls, color=color, lw=1.3, label=f"{s.upper()}: p{'+' if side == 'plus' else '-'}")
             for xi, yi, r in zip(x, y, mine):
                 reason = r.get(f"limit_{side}_reason")
-                seen |= {reason} if reason in REASON_MARKERS else set()
-                ax.plot([xi], [yi], REASON_MARKERS.get(reason, "o"), color=color, ms=4.5,
-                        mfc=color if filled else "white", mew=1.0)
+                marker = "o"
+                if reason in REASON_MARKERS:
+                    marker = REASON_MARKERS[reason]
+                    seen.add(reason)
+                ax.plot([xi], [yi], marker, color=color, ms=4.5, mfc=color if filled else "white", mew=1.0)
     ax.axhline(0.0, color="k", lw=0.6)
     return seen
 
@@ -73,7 +75,7 @@ def _legend(fig, ax, reasons: set[str]) -> None:
                   title="bound limited by (filled p+, open p-)", title_fontsize=7)
 
 
-def bound_label(config: dict) -> str:
+def bound_label(config: dict | None) -> str:
     """The y label: what p is under the study's ``perturbation`` (the paper's impulse at the CoM by default)."""
     push = (config or {}).get("perturbation") or {}
     if push.get("kind") == "pulse":
@@ -84,8 +86,8 @@ def bound_label(config: dict) -> str:
 
 
 def _figure(key: str, rows: list[dict], values: list, others: list[str], ylabel: str = "impulse at the CoM [kg m/s]"):
-    from balance_opt.report.rows import strategy_order
     from balance_opt.report.plots import subplots
+    from balance_opt.report.rows import strategy_order
 
     groups = _panels(rows, key, others)
     contexts = sorted(groups, key=repr)[:MAX_PANELS]

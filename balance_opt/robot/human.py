@@ -31,7 +31,8 @@ from __future__ import annotations
 
 import math
 
-from balance_opt.robot.model import Link, LinearConstraint, Robot, RobotError
+from balance_opt.errors import RobotError
+from balance_opt.robot.model import LinearConstraint, Link, Robot
 
 __all__ = ["DE_LEVA_1996", "STATURE_MM", "human"]
 
@@ -86,7 +87,10 @@ def human(mass: float = 75.0, height: float = 1.78, sex: str = "male", segments:
     s = 0 if sex == "female" else 1
     scale = height * 1000.0 / STATURE_MM[s] / 1000.0  # mm in the table -> m for this person
     seg = {k: _segment(k, s, mass, scale) for k in DE_LEVA_1996}
-    two = lambda k: (2 * seg[k][0], seg[k][1], 2 * seg[k][2], 2 * seg[k][3])  # both legs / arms
+
+    def two(k: str):  # both legs / arms
+        return (2 * seg[k][0], seg[k][1], 2 * seg[k][2], 2 * seg[k][3])
+
     shank, thigh, trunk, head = two("shank"), two("thigh"), seg["trunk"], seg["head"]
     # links from the ankle: (mass, length, CoM from the lower joint, J about the CoM)
     leg_links = [(shank[0], shank[1], shank[1] - shank[2], shank[3]),  # the table measures the CoM from the knee
@@ -101,12 +105,14 @@ def human(mass: float = 75.0, height: float = 1.78, sex: str = "male", segments:
         arms.append((m_k, y - c_k, J_k))
         y -= L_k
     trunk_arms = _composite([(trunk_up[0], trunk_up[2], trunk_up[3])] + arms, 0.0)
-    hat = _composite([(trunk_up[0], trunk_up[2], trunk_up[3]), (head_up[0], trunk[1] + head_up[2], head_up[3])] + arms, 0.0)
+    hat = _composite([(trunk_up[0], trunk_up[2], trunk_up[3]), (head_up[0], trunk[1] + head_up[2], head_up[3])]
+                     + arms, 0.0)
     if segments == 2:
-        legs = _composite([(shank[0], leg_links[0][2], shank[3]), (thigh[0], shank[1] + leg_links[1][2], thigh[3])], 0.0)
+        legs = _composite([(shank[0], leg_links[0][2], shank[3]), (thigh[0], shank[1] + leg_links[1][2], thigh[3])],
+                          0.0)
         rows = [("legs", legs[0], shank[1] + thigh[1], legs[1], legs[2]),
                 ("HAT", hat[0], trunk[1] + head[1], hat[1], hat[2])]
-        signs = (1, 1)
+        signs: tuple[int, ...] = (1, 1)
     else:
         rows = [("shanks",) + (leg_links[0][0], leg_links[0][1], leg_links[0][2], leg_links[0][3]),
                 ("thighs",) + (leg_links[1][0], leg_links[1][1], leg_links[1][2], leg_links[1][3])]
@@ -126,7 +132,8 @@ def human(mass: float = 75.0, height: float = 1.78, sex: str = "male", segments:
     constraints = (LinearConstraint((1.0, -1.0, 1.0) + (0.0,) * (segments - 3), 0.0),) if segments >= 3 else ()
     feet_mass = 2 * seg["foot"][0]
     return Robot(
-        links=links, foot=(round(heel, 6), round(toe, 6)), rot=(round(heel + rot_margin, 6), round(toe - rot_margin, 6)),
+        links=links, foot=(round(heel, 6), round(toe, 6)),
+        rot=(round(heel + rot_margin, 6), round(toe - rot_margin, 6)),
         constraints=constraints, name=name or f"human-{sex}-{mass:g}kg-{height:g}m-{segments}seg",
         source={
             "table": "de Leva (1996), J. Biomech. 29(9):1223-1230, Tables 1 and 4; ankle height and foot length: "

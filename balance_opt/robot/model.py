@@ -28,14 +28,11 @@ from typing import Any, Sequence
 
 import yaml
 
-from balance_opt.errors import ModelError
 from balance_opt._util.textfiles import read_text
+from balance_opt.errors import RobotError
+from balance_opt.robot import schema as robot_schema
 
-__all__ = ["Link", "LinearConstraint", "Robot", "RobotError"]
-
-
-class RobotError(ModelError):
-    """A robot description that cannot be used; the message says what to fix."""
+__all__ = ["Link", "LinearConstraint", "Robot"]
 
 
 @dataclass(frozen=True)
@@ -164,7 +161,10 @@ class Robot:
 
     def with_rot(self, rot: Sequence[float]) -> "Robot":
         """A copy with another Region of Trust [m]."""
-        return replace(self, rot=tuple(rot))
+        pair = tuple(rot)
+        if len(pair) != 2:
+            raise RobotError(f"robot {self.name!r}: rot must be [x_min, x_max] with x_min < x_max, got {list(pair)}")
+        return replace(self, rot=pair)
 
     # ------------------------------------------------------------ validation
     @staticmethod
@@ -199,7 +199,8 @@ class Robot:
             self._validate_link(where, i, link)
         if len(self.foot) != 2 or not self.foot[0] < 0 < self.foot[1]:
             raise RobotError(
-                f"{where}: foot must be [x_heel, x_toe] with x_heel < 0 < x_toe (the ankle is at 0), got {list(self.foot)}"
+                f"{where}: foot must be [x_heel, x_toe] with x_heel < 0 < x_toe (the ankle is at 0), "
+                f"got {list(self.foot)}"
             )
         if len(self.rot) != 2 or not self.rot[0] < self.rot[1]:
             raise RobotError(f"{where}: rot must be [x_min, x_max] with x_min < x_max, got {list(self.rot)}")
@@ -239,28 +240,6 @@ class Robot:
             ),
             constraints=(LinearConstraint((1.0, -1.0, 1.0), 0.0),),
         )
-
-    @classmethod
-    def from_urdf(cls, path: str | Path, chain: Sequence[str | Sequence[str]], pose: dict | None = None,
-                  **options: Any) -> "Robot":
-        """The sagittal chain of a URDF humanoid (needs Pinocchio: ``pip install balance-opt[urdf]``).
-
-        ``chain`` names the planar joints from the ankle upward (a list of names for joints that
-        move together, e.g. both knees); ``pose`` [rad] locks the other joints. See
-        :func:`balance_opt.robot.urdf.convert.robot_from_urdf` for the options and what is exact."""
-        from balance_opt.robot.urdf.convert import robot_from_urdf
-
-        return robot_from_urdf(path, chain, pose, **options)
-
-    @classmethod
-    def human(cls, mass: float = 75.0, height: float = 1.78, sex: str = "male", segments: int = 3,
-              **options: Any) -> "Robot":
-        """A person [kg, m] as a 2-, 3- or 4-link chain from de Leva (1996), "Adjustments to
-        Zatsiorsky-Seluyanov's segment inertia parameters", J. Biomech. 29(9):1223-1230, both
-        legs lumped; see :func:`balance_opt.robot.human.human`."""
-        from balance_opt.robot.human import human
-
-        return human(mass, height, sex, segments, **options)
 
     @classmethod
     def builtin(cls, name: str) -> "Robot":
@@ -303,13 +282,12 @@ class Robot:
                 }
                 for link in self.links
             ],
-            "constraints": [{"coeffs": [float(c) for c in con.coeffs], "min": float(con.min)} for con in self.constraints],
+            "constraints": [{"coeffs": [float(c) for c in con.coeffs], "min": float(con.min)}
+                            for con in self.constraints],
         }
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "robot description") -> "Robot":
-        from balance_opt.robot import schema as robot_schema
-
         try:  # the file's layout (keys, lists, pairs); the values are checked by Link and Robot
             parsed = robot_schema.parse(data, Link)
         except ValueError as exc:

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 from functools import lru_cache
-from typing import Any
+from typing import Any, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
+from pydantic_core import ErrorDetails
 
 __all__ = ["parse", "problem"]
 
@@ -41,7 +42,7 @@ class ConstraintEntry(_Strict):
 
 @lru_cache(maxsize=None)
 def _robot_file(link_cls: type) -> type[BaseModel]:
-    link = _link_entry(link_cls)
+    link: Any = _link_entry(link_cls)  # a class built at run time (Any: it parametrises list[...] below)
     return create_model(
         "RobotFile", __base__=_Strict,
         links=(list[link], Field(min_length=1)),
@@ -56,12 +57,13 @@ def robot_keys(schema: type[BaseModel]) -> list[str]:
 
 
 def link_keys(schema: type[BaseModel]) -> list[str]:
-    return sorted(schema.model_fields["links"].annotation.__args__[0].model_fields)
+    return sorted(get_args(schema.model_fields["links"].annotation)[0].model_fields)
 
 
-def parse(data: Any, link_cls: type) -> BaseModel:
+def parse(data: Any, link_cls: type) -> Any:
     """The validated layout of parsed YAML ``data`` (links of ``link_cls``); a :class:`ValueError`
-    whose message is the first problem in words (see :func:`problem`)."""
+    whose message is the first problem in words (see :func:`problem`). The result is an instance of
+    a pydantic model built at run time (its attributes: the robot file's keys), hence ``Any``."""
     schema = _robot_file(link_cls)
     try:
         return schema.model_validate(data)
@@ -69,9 +71,9 @@ def parse(data: Any, link_cls: type) -> BaseModel:
         raise ValueError(problem(exc, data, schema)) from None
 
 
-def _rank(err: dict) -> tuple:
+def _rank(err: ErrorDetails) -> tuple:
     loc = tuple(err["loc"])
-    order = {(): 0}
+    order: dict[tuple, int] = {(): 0}
     if err["type"] == "extra_forbidden" and len(loc) == 1:
         return (1, loc)
     return (order.get(loc, 2 if loc[:1] == ("links",) else 3 if loc[:1] == ("constraints",) else 4),
@@ -97,6 +99,7 @@ def problem(exc: ValidationError, data: Any, schema: type[BaseModel]) -> str:
             if kind == "missing":
                 return "missing key 'links' (a list of links from the ankle upward)"
             return "'links' must be a non-empty list of link mappings"
+        assert isinstance(loc[1], int)  # links[i]: a list index
         i = loc[1] + 1
         if len(loc) == 2:
             return f"links[{i}] must be a mapping with keys {lkeys}"
@@ -105,6 +108,7 @@ def problem(exc: ValidationError, data: Any, schema: type[BaseModel]) -> str:
             return f"links[{i}]: unknown key(s) {sorted(same)}; allowed are {lkeys}"
         return f"links[{i}]: missing key(s) {sorted(same)}"
     if head == "constraints" and len(loc) >= 2:
+        assert isinstance(loc[1], int)  # constraints[i]: a list index
         return f"constraints[{loc[1] + 1}] must be a mapping {{coeffs: [...], min: value}}"
     if head in ("foot", "rot"):
         return f"{head!r} must be a list of two numbers [x_min, x_max] in metres"

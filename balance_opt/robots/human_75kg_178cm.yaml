@@ -1,4 +1,4 @@
-# A 75 kg, 1.78 m man, 3 links: Robot.human(75, 1.78, "male", 3) (de Leva 1996; see source).
+# A 75 kg, 1.78 m man, 3 links: balance_opt.robot.human.human(75, 1.78, "male", 3) (de Leva 1996; see source).
 source:
   table: 'de Leva (1996), J. Biomech. 29(9):1223-1230, Tables 1 and 4; ankle height
     and foot length: Winter (2009), Fig. 4.1'

@@ -18,15 +18,12 @@ The simulator, the bounds and the CLI refuse an infeasible setpoint with
 from __future__ import annotations
 
 import numpy as np
-from balance_opt.errors import ModelError
 
-__all__ = ["InfeasibleSetpoint", "SETPOINT_TOL", "setpoint_violations", "check_setpoint"]
+from balance_opt.errors import InfeasibleSetpoint
+
+__all__ = ["SETPOINT_TOL", "setpoint_violations", "check_setpoint"]
 
 SETPOINT_TOL = 1e-8  # [rad] or [m]: the optimiser's own acceptance of a feasible pose
-
-
-class InfeasibleSetpoint(ModelError):
-    """A setpoint outside the joint limits, the linear constraints or with its CoM outside the RoT."""
 
 
 def setpoint_violations(model, q, tol: float = SETPOINT_TOL) -> list[str]:

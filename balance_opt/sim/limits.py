@@ -51,8 +51,8 @@ def check_torque_limits(limits, tau_ref, joint_names=None) -> np.ndarray:
     n = tau_ref.size
     limits = np.array([np.inf if v is None else v for v in limits], dtype=float)
     if limits.size != n:
-        raise ConfigError(f"torque_limit has {limits.size} values but the model has {n} joint{'s' if n != 1 else ''}; give one per joint "
-                          "(inf: unlimited)")
+        raise ConfigError(f"torque_limit has {limits.size} values but the model has {n} "
+                          f"joint{'s' if n != 1 else ''}; give one per joint (inf: unlimited)")
     for i in range(n):
         if limits[i] < abs(tau_ref[i]):
             name = f" ({joint_names[i]})" if joint_names else ""
@@ -66,7 +66,7 @@ def limit_parameters(model, tau_ref, criteria: Criteria, locked_from: int = 0) -
     """The call-time parameters of the limits that are on (:func:`~balance_opt.sim.rollout.theta_fields`).
     For the joint-locked lump of an n-link chain (``locked_from = n``) the torque limits may be the
     chain's n: the lump's only joint is the ankle, limited by the first."""
-    out = {}
+    out: dict[str, np.ndarray | float] = {}
     if criteria.torque_limit is not None:
         names = [link.name for link in model.robot.links]
         limits = criteria.torque_limit

@@ -17,10 +17,10 @@ import numpy as np
 
 from balance_opt.dynamics.model import Model
 from balance_opt.options import Push
-from balance_opt.sim.pushes import PushPointError, push_point, unit_impulse
+from balance_opt.sim.pushes import push_point, unit_impulse
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["PushPointError", "push_point", "point_impulse", "PointPushSimulator"]
+__all__ = ["push_point", "point_impulse", "PointPushSimulator"]
 
 
 def point_impulse(model: Model, q, pushes, height: float) -> np.ndarray:

@@ -17,15 +17,11 @@ import math
 import numpy as np
 
 from balance_opt.dynamics.model import Model
-from balance_opt.errors import ConfigError, ModelError
+from balance_opt.errors import ConfigError, PushPointError
 from balance_opt.options import Push, Settings
 from balance_opt.sim.plant import point_function
 
-__all__ = ["PushPointError", "push_point", "point_of", "unit_impulse", "pulse_parameters", "pulse_kind"]
-
-
-class PushPointError(ModelError):
-    """A push point that is not on the chain; the message gives the reachable heights."""
+__all__ = ["push_point", "point_of", "unit_impulse", "pulse_parameters", "pulse_kind"]
 
 
 def push_point(model: Model, q, height: float) -> tuple[int, float]:
@@ -51,6 +47,7 @@ def point_of(model: Model, q, push: Push) -> tuple[int, float] | None:
         return None
     if push.height is not None:
         return push_point(model, q, push.height)
+    assert push.link is not None  # neither the CoM nor a height: Push makes it a link (and offset)
     k = push.link - 1
     if k >= model.n:
         raise PushPointError(f"push link {push.link} does not exist: the robot has links 1..{model.n}")
@@ -86,6 +83,7 @@ def pulse_kind(push: Push) -> str:
 def pulse_parameters(model: Model, q, push: Push, settings: Settings) -> dict:
     """The call-time parameters of a pulse (``pulse_T``, ``pulse_u`` and at a point ``pulse_k``,
     ``pulse_d``); a pulse longer than the horizon is a :class:`ConfigError`."""
+    assert push.duration is not None, "pulse parameters of an impulse"  # Push gives every pulse its duration
     if push.duration > settings.horizon:
         raise ConfigError(f"the pulse lasts {push.duration:g} s, longer than the horizon {settings.horizon:g} s; "
                           "shorten the pulse or lengthen the horizon")

@@ -243,7 +243,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     get = {name: aug[L.index(name)] for name in SUMMARY} | {f: aug[L.index(f)] for f, _ in L.events}
     t = get["t"]
     past = aug[L.fields.slice("x_past")] if ph.delay else None
-    sensed = past[: 2 * n] if ph.delay else x  # the state the law acts on
+    sensed = past[: 2 * n] if past is not None else x  # the state the law acts on
     w_pulse = ca.fmin(ca.fmax((th["pulse_T"] - t) / dt, 0), 1) if ph.pulse != "off" else None
     act = plant_action(n, signs, ph, th, w_pulse, aug[L.index("pulse_F")] if ph.pulse != "off" else None)
 
@@ -303,7 +303,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     new |= limit_events(ph, th, x, now, t, get, NEVER)
 
     extra = [new[f] for f, _ in L.events]
-    if ph.delay:
+    if past is not None:  # ph.delay
         extra.append(ca.vertcat(past[2 * n :], x))  # drop the oldest sample, append x_k
     if ph.pulse != "off":
         extra.append(aug[L.index("pulse_F")])

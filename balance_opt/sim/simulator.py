@@ -30,17 +30,18 @@ import copy
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from balance_opt.dynamics.lqr import LQR
 from balance_opt.dynamics.model import Model
+from balance_opt.errors import ConfigError, ModelError
+from balance_opt.options import Criteria, LQRDesign, Push, Settings
+from balance_opt.sim import strategies
 from balance_opt.sim.feasibility import check_setpoint
 from balance_opt.sim.limits import limit_parameters, physics_of
 from balance_opt.sim.outcome import Outcome, Trajectory
-from balance_opt.options import MAX_STEPS, Criteria, LQRDesign, Push, Settings
 from balance_opt.sim.pushes import pulse_parameters, unit_impulse
 from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
-from balance_opt.sim import strategies
-from balance_opt.errors import ConfigError, ModelError
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint", "consistency",
            "DT_ACCURACY_LIMIT"]
@@ -117,7 +118,7 @@ class Simulator:
     allow_infeasible : bool
         Simulate a setpoint outside the joint limits, the linear constraints or with its CoM
         outside the RoT (by default refused with
-        :class:`~balance_opt.sim.feasibility.InfeasibleSetpoint`; see :mod:`balance_opt.sim.feasibility`).
+        :class:`~balance_opt.errors.InfeasibleSetpoint`; see :mod:`balance_opt.sim.feasibility`).
     chunk : int, optional
         Integrate in calls of ``chunk`` steps each, so that failed runs drop out within
         ``chunk`` steps of their failure (default: a few short head chunks, then the rest).
@@ -141,7 +142,7 @@ class Simulator:
         self.locked = locked
         self.strategy = strategy
         self.settings = settings or Settings()
-        self.criteria = criteria or Criteria()
+        self.criteria = strategies.resolve_criteria(criteria or Criteria())
         if controller is None:
             design = lqr or LQRDesign()
             Q, R = design.matrices()
@@ -177,7 +178,7 @@ class Simulator:
                            for k in set(self.schedule)}
         self.layout = Layout(n, s.hold_every > 0, self.physics)
         self._failure_index = self._failure_rows()
-        self._trajectory_fn = None
+        self._trajectory_fn: ca.Function | None = None
 
     def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
         """The same robot, setpoint, strategy, criteria and controller (no new LQR design)
@@ -199,7 +200,7 @@ class Simulator:
         return other
 
     # --------------------------------------------------------------- pushes
-    def initial_states(self, pushes: np.ndarray) -> np.ndarray:
+    def initial_states(self, pushes: ArrayLike) -> np.ndarray:
         """x0 = (q_ref, dq+) for each push, shape (B, 2n) (dq+ = 0 for a pulse: it acts in the rollout)."""
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         if not np.all(np.isfinite(pushes)):
@@ -292,6 +293,7 @@ class Simulator:
         x = a[: 2 * n]
         if not np.all(np.isfinite(x)):
             events["fall"] = min(events["fall"], self.settings.horizon)
+        t_fail: float | None
         reason, t_fail = min(events.items(), key=lambda kv: kv[1])
         residual = None
         if t_fail >= NEVER:
@@ -348,8 +350,8 @@ class Simulator:
 
 
 def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *,
-             settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None, locked: bool = False,
-             allow_infeasible: bool = False, perturbation: Push | None = None,
+             settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
+             locked: bool = False, allow_infeasible: bool = False, perturbation: Push | None = None,
              lqr: LQRDesign | None = None) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
 

@@ -32,6 +32,7 @@ A strategy is a small frozen dataclass subclassing :class:`Strategy`; the regist
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.util
 import math
@@ -44,17 +45,13 @@ from typing import ClassVar
 import casadi as ca
 
 from balance_opt.dynamics.model import Symbolic
-from balance_opt.errors import ConfigError
+from balance_opt.errors import StrategyError
 
 __all__ = [
-    "Strategy", "Situation", "Adaptation", "StrategyError",
+    "Strategy", "Situation", "Adaptation",
     "DefaultLaw", "AnkleTorqueReduction", "UniformTorqueReduction", "MinimumNormProjection", "register", "get",
-    "names", "builtin_names",
+    "names", "builtin_names", "resolve_criteria",
 ]
-
-
-class StrategyError(ConfigError):
-    """A strategy name, file or object that cannot be used; the message says what to change."""
 
 
 # --------------------------------------------------------------------- interface
@@ -121,7 +118,9 @@ class Strategy:
     ``adapts = False`` makes a strategy that never switches (the default law alone).
     ``invalid_reason`` names the failure reported where ``Adaptation.valid`` is false."""
 
-    name: ClassVar[str] = ""
+    # A class attribute, not a dataclass field (unannotated); a subclass may make it one, as
+    # MinimumNormProjection does so that each weighted variant has its own name.
+    name = ""
     adapts: ClassVar[bool] = True
     invalid_reason: ClassVar[str] = "invalid_adaptation"
     #: set by the registry for strategies loaded from a file: "/abs/path.py:Object"
@@ -230,7 +229,8 @@ def register(strategy: Strategy) -> Strategy:
         raise StrategyError(f"{strategy!r} is not a Strategy; subclass balance_opt.sim.strategies.Strategy")
     name = strategy.name
     if not isinstance(name, str) or not _NAME.match(name):
-        raise StrategyError(f"strategy name {name!r} must be lower-case letters, digits and '_', starting with a letter")
+        raise StrategyError(f"strategy name {name!r} must be lower-case letters, digits and '_', "
+                            "starting with a letter")
     old = _REGISTRY.get(name)
     if old is not None and old != strategy:
         where = "built in" if name in _BUILTINS else f"from {old.source or 'Python'}"
@@ -334,3 +334,19 @@ def digest(strategy: Strategy) -> str:
         return ""
     file = strategy.source.rpartition(":")[0]
     return hashlib.sha256(Path(file).read_bytes()).hexdigest()[:16]
+
+
+def resolve_criteria(criteria):
+    """``criteria`` (:class:`~balance_opt.options.Criteria`) with each ``cop_in_rot`` reference replaced by the
+    registered name of the strategy it names (a file reference loads its strategy).
+
+    Raises
+    ------
+    StrategyError
+        Where an entry names no strategy; the message starts with ``cop_in_rot``.
+    """
+    try:
+        names = tuple(get(s).name for s in criteria.cop_in_rot)
+    except StrategyError as exc:
+        raise StrategyError(f"cop_in_rot: {exc}") from None
+    return criteria if names == criteria.cop_in_rot else dataclasses.replace(criteria, cop_in_rot=names)

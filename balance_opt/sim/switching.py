@@ -17,7 +17,8 @@ from functools import lru_cache
 import casadi as ca
 
 from balance_opt.dynamics.model import parameter_count, symbolic
-from balance_opt.sim.strategies import Adaptation, Situation, Strategy, StrategyError
+from balance_opt.errors import StrategyError
+from balance_opt.sim.strategies import Adaptation, Situation, Strategy
 
 __all__ = ["LawOutputs", "law", "law_function"]
 

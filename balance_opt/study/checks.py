@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import os
 import warnings
+from typing import Sequence
 
-from balance_opt.study.base import MAX_TASKS
 from balance_opt.errors import ConfigError
+from balance_opt.study.base import MAX_TASKS
+from balance_opt.study.entries import AnimationSpec, MapSpec
 from balance_opt.study.schema import StudyConfig
 
 
@@ -96,14 +98,16 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     names = [m.name for m in cfg.maps] + [a.name for a in cfg.animations]
     if len(set(names)) != len(names):
         problems.append(f"maps, animations: names must differ (each names a figure file), got {names}")
-    for key, entries in (("maps", cfg.maps), ("animations", cfg.animations)):
+    named: tuple[tuple[str, Sequence[MapSpec | AnimationSpec]], ...] = (("maps", cfg.maps),
+                                                                        ("animations", cfg.animations))
+    for key, entries in named:
         for i, e in enumerate(entries):
             if e.pose not in labels:
                 problems.append(f"{key}[{i}].pose: {e.pose!r} is not among this study's poses {labels}")
     for name in cfg.figures:
-        need = _figure_needs(name, cfg, labels, bounds)
-        if need:
-            problems.append(f"figures: {name} needs {need}")
+        missing = _figure_needs(name, cfg, labels, bounds)
+        if missing:
+            problems.append(f"figures: {name} needs {missing}")
     return problems
 
 

@@ -9,7 +9,8 @@ import os
 from pathlib import Path
 
 # The modules whose code draws a study's figures (their source enters the figures digest).
-DRAWING_MODULES = ("report/figures", "report/plots", "report/mapplots", "report/animate", "report/rows", "report/sweepplots")
+DRAWING_MODULES = ("report/figures", "report/plots", "report/mapplots", "report/animate", "report/rows",
+                   "report/sweepplots")
 
 
 def figures_digest(manifest: dict, tables: dict) -> str:

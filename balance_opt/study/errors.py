@@ -9,10 +9,10 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from balance_opt.errors import ConfigError
-from balance_opt.options import Criteria, LQRDesign, Push, Settings
+from balance_opt.options import Criteria, LQRDesign, Push, Settings, option_fields
 from balance_opt.study.base import Section
 
-__all__ = ["ConfigError", "messages", "raise_problems"]
+__all__ = ["messages", "raise_problems"]
 
 OPTION_SETS = (Settings, Criteria, Push, LQRDesign)  # sections that are option sets (pydantic dataclasses)
 
@@ -38,11 +38,11 @@ def _inner_section(annotation) -> type | None:
 
 def _fields(cls: type) -> dict:
     """The fields of a section (a pydantic model or an option set's pydantic dataclass)."""
-    return cls.model_fields if hasattr(cls, "model_fields") else cls.__pydantic_fields__
+    return cls.model_fields if hasattr(cls, "model_fields") else option_fields(cls)
 
 
 def _section_at(root: type, loc: tuple) -> type | None:
-    cls = root
+    cls: type | None = root
     for part in loc:
         if isinstance(part, int) or cls is None:
             continue
@@ -54,7 +54,8 @@ def _section_at(root: type, loc: tuple) -> type | None:
 
 def _where(root: type, loc: tuple) -> str:
     """``bounds.tol``, ``poses[1]``: the key path of a pydantic error location (validator tags dropped)."""
-    out, cls = "", root
+    out = ""
+    cls: type | None = root
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"

@@ -6,14 +6,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import yaml
 from pydantic import ValidationError
 
 from balance_opt._util.textfiles import read_text
+from balance_opt.errors import ConfigError, RobotError, StrategyError
 from balance_opt.study.checks import semantic
-from balance_opt.errors import ConfigError
+from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
 from balance_opt.study.errors import messages, raise_problems
 from balance_opt.study.schema import StudyConfig, SuiteConfig
 
@@ -115,7 +116,8 @@ def load_config(path: str | Path) -> LoadedConfig:
             suite = SuiteConfig.model_validate(data)
         except ValidationError as exc:
             raise_problems(path, messages(exc, SuiteConfig))
-        members, problems, names = [], [], {}
+        members, problems = [], []
+        names: dict[str, str] = {}  # study name -> the member file that uses it
         for i, rel in enumerate(suite.studies):
             member = (path.parent / rel)
             try:
@@ -153,7 +155,7 @@ def _load_user_strategies(path: Path, data: dict) -> list[str]:
         full = Path(file) if Path(file).is_absolute() else path.parent / file
         try:
             strategies.get(f"{full}:{attr}")
-        except strategies.StrategyError as exc:
+        except StrategyError as exc:
             problems.append(f"user_strategies[{i}]: {exc}")
     return problems
 
@@ -184,7 +186,9 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
 def _unreachable(cfg: StudyConfig, robot, reach: tuple[float, float]) -> list[str]:
     """The CoM heights of the study that no pose of the robot reaches within its joint limits."""
     heights = {("heights", i): h for i, h in enumerate(cfg.heights)}
-    for key, entries in (("trajectories", cfg.trajectories), ("maps", cfg.maps), ("animations", cfg.animations)):
+    named: tuple[tuple[str, Sequence[TrajectorySpec | MapSpec | AnimationSpec]], ...] = (
+        ("trajectories", cfg.trajectories), ("maps", cfg.maps), ("animations", cfg.animations))
+    for key, entries in named:
         for t, e in enumerate(entries):
             for i, h in enumerate(e.heights or []):
                 heights[(f"{key}[{t}].heights", i)] = h
@@ -210,6 +214,7 @@ def _sweep(study: LoadedStudy) -> None:
     """The swept values and points of a study with ``sweep`` (each point validated as a study)."""
     from balance_opt.study.sweep import points, sweep_values
 
+    assert study.config.sweep is not None  # called for a study with a sweep only
     base = study.config.model_dump(mode="json", exclude={"sweep"})
     base["robot"] = study.robot.to_dict()
     problems, sweep = [], {}
@@ -235,7 +240,7 @@ def _sweep(study: LoadedStudy) -> None:
 
 
 def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
-    from balance_opt.robot.model import Robot, RobotError
+    from balance_opt.robot.model import Robot
 
     try:
         if isinstance(cfg.robot, dict):
@@ -255,8 +260,8 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
 
 
 def _reach(robot) -> tuple[float, float]:
-    """The robot's reachable CoM heights [m] (cached by :func:`balance_opt.poses.optimise.reachable_heights`)."""
+    """The robot's reachable CoM heights [m] (cached by :func:`balance_opt.poses.problem.reachable_heights`)."""
     from balance_opt.dynamics.model import Model
-    from balance_opt.poses.optimise import reachable_heights
+    from balance_opt.poses.problem import reachable_heights
 
     return reachable_heights(Model(robot))

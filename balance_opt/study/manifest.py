@@ -8,6 +8,7 @@ import os
 import platform
 import subprocess
 from pathlib import Path
+from typing import Any
 
 from balance_opt.version import __version__
 
@@ -42,8 +43,9 @@ def git(folder: Path) -> dict:
 def machine() -> dict:
     from balance_opt._util.executors import default_workers
 
-    out = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-           "cpus": os.cpu_count(), "usable_cpus": default_workers()}
+    out: dict[str, Any] = {"platform": platform.platform(),
+                           "processor": platform.processor() or platform.machine(),
+                           "cpus": os.cpu_count(), "usable_cpus": default_workers()}
     try:
         out["load_average_1_5_15min"] = [round(v, 2) for v in os.getloadavg()]
     except OSError:  # pragma: no cover - not available

@@ -106,12 +106,14 @@ class _Planner:
         """The pushes of trajectories entry ``t`` at height ``y``, per strategy."""
         pid = self.pose(tr.pose, y)
         pf = tr.push_from
+        pushes: list[tuple[str, float | None, str | None]]  # (tag, push or None, bound spec or None)
+        push_from: str | None
         if pf is None:
             pushes = [(push_key(p), p, None) for p in tr.pushes]
             push_from = None
         else:
-            bid = self.bound(tr.pose, y, pf.strategy, pf.locked)
-            pushes = [(f"{pf.fraction:g}x{pf.strategy}{'-locked' if pf.locked else ''}-p{pf.side}", None, bid)]
+            bound_id = self.bound(tr.pose, y, pf.strategy, pf.locked)
+            pushes = [(f"{pf.fraction:g}x{pf.strategy}{'-locked' if pf.locked else ''}-p{pf.side}", None, bound_id)]
             push_from = (("" if pf.fraction == 1 else f"{pf.fraction:g} x ")
                          + f"{'locked' if pf.locked else 'unlocked'} {self.strategies.get(pf.strategy).label} bound "
                          + ("p+" if pf.side == "plus" else "p-"))
@@ -133,6 +135,7 @@ class _Planner:
             if bid is not None:  # a fraction of the bound of the side push_from names
                 b = deps[bid]
                 impulse = tr.push_from.fraction * (b["p_plus"] if tr.push_from.side == "plus" else b["p_minus"])
+            assert impulse is not None  # a push of the entry's pushes, or a fraction of a bound (bid)
             return TrajectoryTask(**self.at_pose(deps[pid]["q"], strategy), locked=tr.locked, push=float(impulse),
                                   samples=tr.samples, sample_every=tr.sample_every)
 

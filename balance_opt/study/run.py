@@ -10,9 +10,10 @@ import sys
 import time
 from pathlib import Path
 
+from balance_opt.errors import ConfigError, ModelError, SchedulerLost, StoreBusy, StoreError, UsageError
+from balance_opt.report.columns import TABLES
 from balance_opt.study import manifest as mf
 from balance_opt.study.checks import check_plan
-from balance_opt.report.columns import TABLES
 from balance_opt.study.draw import figures_of, study_numbers
 from balance_opt.study.load import LoadedConfig, LoadedStudy
 from balance_opt.study.planning import plan
@@ -24,10 +25,10 @@ KINDS = ("pose", "bound", "trajectory", "map_row")
 def input_error(reason: str | None) -> bool:
     """Whether a failed task's reason is a deliberate error about its input (a bad value, a limit below
     the setpoint's torque, ...): the same input fails again, so the study file must change."""
-    from balance_opt.errors import ConfigError, ModelError, UsageError
-
     names = {cls.__name__ for base in (ConfigError, ModelError, UsageError) for cls in (base, *_subclasses(base))}
-    return bool(reason) and reason.split(":", 1)[0].strip() in names
+    if not reason:
+        return False
+    return reason.split(":", 1)[0].strip() in names
 
 
 def _subclasses(cls) -> list:
@@ -66,10 +67,12 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
                log=None) -> dict:
     """Run a validated study or suite; write tables, manifests and figures. Returns the top manifest."""
     from balance_opt.batch import runner
+    from balance_opt.batch.store import TaskStore
+    from balance_opt.batch.tasks import result_problem
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out or config.out or Path("out") / config.name)
-    store = runner.TaskStore(out / "tasks")
+    store = TaskStore(out / "tasks", check=result_problem)
     specs, per_study = plan_config(config)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     t0 = time.perf_counter()
@@ -91,17 +94,17 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
         log(f"interrupted; {store.count()} finished task(s) are stored in {store.root}. Run the same command again "
             f"to resume:\n  {cmd}")
         raise
-    except runner.StoreBusy:
+    except StoreBusy:
         raise
-    except runner.SchedulerLost as exc:
+    except SchedulerLost as exc:
         log(f"{exc}; {store.count()} finished task(s) are stored in {store.root}. Start the scheduler (and its "
             f"workers) again and run the same command to resume:\n  {cmd}")
         raise
     except OSError as exc:  # a full disk, no permission: what is stored stays, nothing half-written
-        why = exc.strerror if isinstance(exc, runner.StoreError) else f"{exc.strerror or exc} ({exc.filename})"
+        why = exc.strerror if isinstance(exc, StoreError) else f"{exc.strerror or exc} ({exc.filename})"
         log(f"cannot write the results: {why}; {store.count()} finished task(s) are kept in {store.root}. Free "
             f"space (or fix the permissions) and run the same command again to resume:\n  {cmd}")
-        raise runner.StoreError(exc.errno, why) from None
+        raise StoreError(exc.errno, why) from None
 
 
 def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, common: dict,

@@ -30,7 +30,7 @@ class PoseSpec(Section):
     """A pose criterion: ``effort`` (Eq. 15), or ``robust`` / ``maximin`` under a strategy.
 
     Written as a mapping or as the string ``effort``, ``robust-atr``, ``maximin-utr``, ...;
-    ``x_com`` [m] fixes the CoM x of the least-effort pose too (:mod:`balance_opt.poses.effort_at`)."""
+    ``x_com`` [m] fixes the CoM x of the least-effort pose too (:mod:`balance_opt.poses.effort`)."""
 
     criterion: Literal["effort", "robust", "maximin"]
     strategy: Strategy | None = None

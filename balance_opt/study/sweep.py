@@ -20,8 +20,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from balance_opt.study.base import HeightRange
 from balance_opt.report.columns import cell
+from balance_opt.study.base import HeightRange
 
 # Keys a sweep may not vary: they name the study, its outputs or the sweep itself.
 FIXED = ("study", "description", "out", "sweep", "figures", "user_strategies")
@@ -56,7 +56,8 @@ def parse_key(key: str) -> list[str | int]:
 
 def _lookup(data: Any, path: list[str | int], key: str) -> Any:
     """The value at ``path`` in nested mappings and lists; ValueError naming what exists there."""
-    node, where = data, []
+    node = data
+    where: list[str] = []  # the key path so far, as text
     for part in path:
         here = ".".join(str(p) for p in where) or "the study"
         if isinstance(part, int):

@@ -101,7 +101,7 @@ def _pose_row(rec, n: int) -> dict:
 
 
 def _limit_columns(side: str, limit: dict | None) -> dict:
-    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.search.Limit`): reason, time
+    """bounds.csv's columns of what limits one side (:class:`balance_opt.bounds.result.Limit`): reason, time
     of the failure [s], the failing push [kg m/s] and, for not_recovered, the residual at the horizon."""
     if not limit:
         return {}

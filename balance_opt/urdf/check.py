@@ -1,7 +1,7 @@
 """The planar model of a URDF robot checked against the full model in Pinocchio.
 
 :func:`check_against_pinocchio` samples joint angles and compares the planar chain's mass
-matrix, gravity torques and CoM (from :func:`balance_opt.robot.urdf.convert.robot_from_urdf`) with those of
+matrix, gravity torques and CoM (from :func:`balance_opt.urdf.convert.robot_from_urdf`) with those of
 the full URDF model with one foot fixed: an independent route to the conversion's exactness.
 """
 
@@ -14,9 +14,11 @@ from typing import Mapping
 
 import numpy as np
 
+from balance_opt.dynamics.model import Model
+from balance_opt.errors import UrdfError
 from balance_opt.robot.model import Robot
-from balance_opt.robot.urdf.convert import urdf_joint_angles
-from balance_opt.robot.urdf.read import UrdfError, _pinocchio
+from balance_opt.urdf.convert import urdf_joint_angles
+from balance_opt.urdf.read import pinocchio_module
 
 __all__ = ["PinocchioCheck", "check_against_pinocchio"]
 
@@ -46,9 +48,7 @@ def check_against_pinocchio(robot: Robot, path: str | Path, pose: Mapping[str, f
     ``S = d(base twist, joint rates)/d theta`` from the foot constraint ``J_foot v = 0``,
     ``M_ref = S^T M_full S`` (CRBA) and ``Phi_ref = S^T g_full`` (generalised gravity).
     """
-    from balance_opt.dynamics.model import Model
-
-    pin = _pinocchio()
+    pin = pinocchio_module()
     path = Path(path)
     src = robot.source or {}
     pose = dict(src.get("pose", {}) if pose is None else pose)

@@ -39,7 +39,7 @@ What is exact and what is not (recorded per robot under ``source:``):
 
 * exact: M(theta), the CoM and the gravity torques Phi(theta) of the planar
   chain equal those of the full Pinocchio model with the other joints locked
-  and the (primary) foot fixed (:func:`balance_opt.robot.urdf.check.check_against_pinocchio`; the
+  and the (primary) foot fixed (:func:`balance_opt.urdf.check.check_against_pinocchio`; the
   perpendicular CoM offset ``com_perp`` is what makes this exact, since a real
   link's CoM is rarely on its joint-to-joint line);
 * not modelled: the feet's mass (they do not move) and the ankle's height
@@ -59,21 +59,21 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from balance_opt.robot.model import Link, LinearConstraint, Robot
-from balance_opt.robot.urdf.read import (
-    UrdfError,
-    _Built,
-    _groups,
-    _joint_points,
-    _load,
-    _planar,
-    _segment_inertias,
-    _sole_extent,
+from balance_opt.errors import UrdfError
+from balance_opt.robot.model import LinearConstraint, Link, Robot
+from balance_opt.urdf.read import (
+    BuiltChain,
+    joint_groups,
+    joint_points,
+    load_chain,
+    planar,
+    segment_inertias,
+    sole_extent,
 )
 
-__all__ = ["UrdfError", "robot_from_urdf", "urdf_joint_angles"]
+__all__ = ["robot_from_urdf", "urdf_joint_angles"]
 
-def _planar_links(built: _Built, path: Path, groups, inertias, points, top: str | None):
+def _planar_links(built: BuiltChain, path: Path, groups, inertias, points, top: str | None):
     """Per planar link: mass [kg], pitch inertia [kg m^2], length [m], CoM along and across the link [m];
     and the link's direction beta [rad] from the vertical (positive toward +x) at the reference."""
     pin, model = built.pin, built.model
@@ -81,7 +81,7 @@ def _planar_links(built: _Built, path: Path, groups, inertias, points, top: str 
     links, betas = [], []
     for i in range(n):
         Y = inertias[i + 1]
-        com = _planar(Y.lever, built)
+        com = planar(Y.lever, built)
         d = com - points[i]
         if i < n - 1:
             r = points[i + 1] - points[i]
@@ -103,7 +103,7 @@ def _planar_links(built: _Built, path: Path, groups, inertias, points, top: str 
                 if fid >= len(model.frames):
                     raise UrdfError(f"{path.name}: no frame {top!r} for the top of the chain")
                 pin.updateFramePlacements(model, built.data)
-                length = float((_planar(built.data.oMf[fid].translation, built) - points[i]) @ u)
+                length = float((planar(built.data.oMf[fid].translation, built) - points[i]) @ u)
             if length is None or length < lc:
                 length = 2.0 * lc
         pitch = built.world.rotation @ np.array([0.0, 1.0, 0.0])  # the pitch axis in the world
@@ -113,7 +113,7 @@ def _planar_links(built: _Built, path: Path, groups, inertias, points, top: str 
     return links, betas
 
 
-def _joint_ranges(built: _Built, groups, betas, signs) -> tuple[list[tuple[float, float]], list[list[dict]]]:
+def _joint_ranges(built: BuiltChain, groups, betas, signs) -> tuple[list[tuple[float, float]], list[list[dict]]]:
     """Per model joint, the (lower, upper) range [rad] that keeps every lumped URDF joint in its limits,
     and the map q_urdf = zero + direction * theta of each member."""
     model = built.model
@@ -137,14 +137,16 @@ def _joint_ranges(built: _Built, groups, betas, signs) -> tuple[list[tuple[float
     return lower_upper, entries
 
 
-def _support(built: _Built, path: Path, foot, sole, rot_margin, package_dirs):
+def _support(built: BuiltChain, path: Path, foot, sole, rot_margin,
+             package_dirs) -> tuple[tuple[float, float], tuple[float, float], float | None]:
     """The support polygon and the Region of Trust (x_heel, x_toe) [m] relative to the ankle, and the
     ankle's height [m] above the sole when it was measured from the sole's geometry (else None)."""
-    ankle_height = None
+    ankle_height: float | None = None
     if foot is None:
         if sole is None:
-            raise UrdfError("give the support polygon: foot=(x_heel, x_toe) [m], or sole=<the foot link with collision geometry>")
-        heel, toe, z_sole = _sole_extent(built, path, sole, package_dirs)
+            raise UrdfError("give the support polygon: foot=(x_heel, x_toe) [m], "
+                            "or sole=<the foot link with collision geometry>")
+        heel, toe, z_sole = sole_extent(built, path, sole, package_dirs)
         ankle_height = -z_sole
         foot = (heel, toe)
     foot = (round(float(foot[0]), 6), round(float(foot[1]), 6))
@@ -216,13 +218,13 @@ def robot_from_urdf(
         not a pitch joint, a URDF without inertials, a chain out of order.
     """
     path = Path(path)
-    groups = _groups(chain)
+    groups = joint_groups(chain)
     pose = dict(pose or {})
-    built = _load(path, groups, pose, forward)
+    built = load_chain(path, groups, pose, forward)
     pin, model = built.pin, built.model
     n = len(groups)
-    inertias = _segment_inertias(built, n)
-    points, spread = _joint_points(built)
+    inertias = segment_inertias(built, n)
+    points, spread = joint_points(built)
     for k in range(1, n + 1):
         if inertias[k].mass <= 0:
             raise UrdfError(f"{path.name}: the planar link above {groups[k - 1]} has no mass; its URDF links need "
@@ -259,18 +261,20 @@ def robot_from_urdf(
         "pitch_axis_tilt": float(f"{built.tilt:.3e}"),
         "ankle_height": None if ankle_height is None else round(ankle_height, 6),
         "approximations": [
-            f"the feet ({feet_mass:.3f} kg of the URDF's {urdf_mass:.3f} kg) are fixed to the ground and not modelled",
+            f"the feet ({feet_mass:.3f} kg of the URDF's {urdf_mass:.3f} kg) are fixed to the ground and not "
+            "modelled",
             "the model's CoP is on the plane of the ankle" + (
                 f", {ankle_height:.4f} m above the sole" if ankle_height is not None else "")
             + ": the CoP on the sole is xi - h f_x / f_y (equal at rest)",
             f"lumped joints lie up to {spread:.2e} m apart in the sagittal plane (0: mirroring is exact)",
-            f"the chain's joint axes are up to {built.tilt:.2e} rad off the pitch axis (0: the chain is exactly planar)",
+            f"the chain's joint axes are up to {built.tilt:.2e} rad off the pitch axis (0: the chain is exactly "
+            "planar)",
         ],
     })
     robot = Robot(
         links=tuple(
-            Link(sign=signs[i], lower=lower_upper[i][0], upper=lower_upper[i][1], name=names[i] if names else _link_name(groups[i], i, n),
-                 **links[i])
+            Link(sign=signs[i], lower=lower_upper[i][0], upper=lower_upper[i][1],
+                 name=names[i] if names else _link_name(groups[i], i, n), **links[i])
             for i in range(n)
         ),
         foot=foot,
@@ -284,7 +288,8 @@ def robot_from_urdf(
 
 
 def _provenance(path: Path) -> dict[str, Any]:
-    """The URDF's path, relative to its package when it is a file of ``example-robot-data``, and that package's version."""
+    """The URDF's path, relative to its package when it is a file of ``example-robot-data``, and that
+    package's version."""
     resolved = str(path.resolve())
     marker = "/share/example-robot-data/"
     if marker in resolved:

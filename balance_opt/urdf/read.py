@@ -1,6 +1,6 @@
 """Reading a URDF into the planar chain's raw material: the Pinocchio model at the reference
 configuration, the chain's joints and their signs, and the per-link inertias, joint points and
-sole extent that :func:`balance_opt.robot.urdf.convert.robot_from_urdf` turns into a :class:`~balance_opt.robot.model.Robot`.
+sole extent that :func:`balance_opt.urdf.convert.robot_from_urdf` turns into a :class:`~balance_opt.robot.model.Robot`.
 """
 
 from __future__ import annotations
@@ -12,16 +12,12 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from balance_opt.robot.model import RobotError
+from balance_opt.errors import UrdfError
 
 _AXIS_TOL = 1e-3  # |axis x e_y| [rad] above which a joint is not a pitch joint (URDFs round their rpy)
 
 
-class UrdfError(RobotError):
-    """A URDF or a joint selection that cannot be converted; the message says what to change."""
-
-
-def _pinocchio():
+def pinocchio_module():
     try:
         import pinocchio
     except ImportError:  # pragma: no cover - exercised where pin is missing
@@ -31,7 +27,7 @@ def _pinocchio():
     return pinocchio
 
 
-def _groups(chain: Sequence[str | Sequence[str]]) -> list[tuple[str, ...]]:
+def joint_groups(chain: Sequence[str | Sequence[str]]) -> list[tuple[str, ...]]:
     out = []
     for entry in chain:
         group = (entry,) if isinstance(entry, str) else tuple(entry)
@@ -44,7 +40,7 @@ def _groups(chain: Sequence[str | Sequence[str]]) -> list[tuple[str, ...]]:
 
 
 @dataclass
-class _Built:
+class BuiltChain:
     """The Pinocchio model at the reference configuration and what the conversion derived from it."""
 
     pin: Any
@@ -67,7 +63,8 @@ def _read(pin, path: Path, groups, pose: Mapping[str, float], forward: str):
     try:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
     except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
-        raise UrdfError(f"{path}: Pinocchio cannot read this URDF: {str(exc).splitlines()[0] if str(exc) else exc}") from None
+        first = str(exc).splitlines()[0] if str(exc) else exc
+        raise UrdfError(f"{path}: Pinocchio cannot read this URDF: {first}") from None
     names = list(model.names)
     movable = [n for j, n in enumerate(names) if j > 1]
     for group in groups:
@@ -76,19 +73,21 @@ def _read(pin, path: Path, groups, pose: Mapping[str, float], forward: str):
                 raise UrdfError(f"{path.name}: no joint {name!r}; its movable joints are: {', '.join(movable)}")
     for name in pose:
         if name not in names or names.index(name) <= 1:
-            raise UrdfError(f"{path.name}: pose names {name!r}, not a movable joint; its movable joints are: {', '.join(movable)}")
+            raise UrdfError(f"{path.name}: pose names {name!r}, not a movable joint; its movable joints are: "
+                            f"{', '.join(movable)}")
     flat = [n for g in groups for n in g]
     if len(set(flat)) != len(flat):
         raise UrdfError(f"chain names a joint twice: {flat}")
     if forward not in ("x", "+x", "-x"):
         raise UrdfError(f"forward must be 'x' or '-x' (the root frame's axis that points to the toes), got {forward!r}")
     if sum(inertia.mass for inertia in model.inertias) <= 0:
-        raise UrdfError(f"{path.name}: no link has an <inertial> with a mass; the conversion needs the URDF's masses and inertias")
+        raise UrdfError(f"{path.name}: no link has an <inertial> with a mass; the conversion needs the URDF's "
+                        "masses and inertias")
     return model
 
 
-def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built:
-    pin = _pinocchio()
+def load_chain(path: Path, groups, pose: Mapping[str, float], forward: str) -> BuiltChain:
+    pin = pinocchio_module()
     model = _read(pin, path, groups, pose, forward)
     world = pin.SE3(pin.utils.rotate("z", math.pi) if forward == "-x" else np.eye(3), np.zeros(3))
     q = pin.neutral(model)
@@ -96,7 +95,8 @@ def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built
     for name, value in pose.items():
         j = model.getJointId(name)
         if model.joints[j].nq != 1:
-            raise UrdfError(f"{path.name}: pose gives one angle for joint {name!r}, which has {model.joints[j].nq} coordinates")
+            raise UrdfError(f"{path.name}: pose gives one angle for joint {name!r}, which has "
+                            f"{model.joints[j].nq} coordinates")
         q[model.joints[j].idx_q] = float(value)
     data = model.createData()
     pin.forwardKinematics(model, data, q)
@@ -110,9 +110,9 @@ def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built
     _check_order(path, groups, ids, leg_type, model)
 
     # planar link of every body: the least number of chain joints between a foot and the body
-    segment = {}
+    segment: dict[int, int] = {}
     for b in range(1, model.njoints):
-        best = None
+        best: int | None = None
         for leg, a in enumerate(ankles):
             count = 0
             for gids, legs in zip(ids, leg_type):
@@ -121,22 +121,24 @@ def _load(path: Path, groups, pose: Mapping[str, float], forward: str) -> _Built
                 inside = member in model.supports[b]  # body in the subtree of the joint
                 count += (not inside) if is_leg else inside
             best = count if best is None else min(best, count)
+        assert best is not None  # the ankles: the chain's first group, never empty (joint_groups)
         segment[b] = best
     ankle_world = data.oMi[ankles[0]].translation.copy()
-    return _Built(pin, model, data, q, groups, ids, c, segment, tilt, ankle_world, world)
+    return BuiltChain(pin, model, data, q, groups, ids, c, segment, tilt, ankle_world, world)
 
 
 def _relative_signs(pin, path: Path, model, data, world, groups, ids, leg_type) -> tuple[list[list[int]], float]:
     """Per chain joint, the sign of its rotation relative to the planar link (legs mirrored), and the
-    largest tilt [rad] of a chain joint's axis from the pitch axis; refuses joints that are not pitch joints."""
+    largest tilt [rad] of a chain joint's axis from the pitch axis; refuses joints that are not pitch
+    joints."""
     c: list[list[int]] = []
     tilt = 0.0
     for group, gids, legs in zip(groups, ids, leg_type):
         signs = []
         for name, j, leg in zip(group, gids, legs):
             if model.joints[j].nv != 1:
-                raise UrdfError(f"{path.name}: joint {name!r} is not a revolute joint (it has {model.joints[j].nv} DoF); "
-                                f"name a pitch joint")
+                raise UrdfError(f"{path.name}: joint {name!r} is not a revolute joint (it has "
+                                f"{model.joints[j].nv} DoF); name a pitch joint")
             col = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, model.joints[j].idx_v]
             axis = world.rotation.T @ col[3:]  # in the sagittal frame (x forward, y lateral, z up)
             if np.linalg.norm(col[:3]) > 1e-9 or abs(np.linalg.norm(axis) - 1) > 1e-9:
@@ -144,8 +146,8 @@ def _relative_signs(pin, path: Path, model, data, world, groups, ids, leg_type) 
             if np.linalg.norm(np.cross(axis, [0.0, 1.0, 0.0])) > _AXIS_TOL:
                 pitch = _pitch_joints(pin, model, data, world)
                 raise UrdfError(
-                    f"{path.name}: joint {name!r} rotates about ({axis[0]:.3f}, {axis[1]:.3f}, {axis[2]:.3f}) in the root frame "
-                    f"at the reference configuration, not about the pitch axis y; name pitch joints "
+                    f"{path.name}: joint {name!r} rotates about ({axis[0]:.3f}, {axis[1]:.3f}, {axis[2]:.3f}) in the "
+                    f"root frame at the reference configuration, not about the pitch axis y; name pitch joints "
                     f"(here: {', '.join(pitch)}) or change the pose of the joints above it"
                 )
             tilt = max(tilt, float(np.linalg.norm(np.cross(axis, [0.0, 1.0, 0.0]))))
@@ -186,13 +188,13 @@ def _check_order(path, groups, ids, leg_type, model) -> None:
                             f"(as many as ankle joints)")
 
 
-def _planar(v3: np.ndarray, built: _Built) -> np.ndarray:
+def planar(v3: np.ndarray, built: BuiltChain) -> np.ndarray:
     """Sagittal (x forward, y up) coordinates of a world point, relative to the ankle."""
     local = built.world.rotation.T @ (np.asarray(v3) - built.ankle_world)
     return np.array([local[0], local[2]])
 
 
-def _segment_inertias(built: _Built, n: int):
+def segment_inertias(built: BuiltChain, n: int):
     pin, model, data = built.pin, built.model, built.data
     total = [pin.Inertia.Zero() for _ in range(n + 1)]
     for b, k in built.segment.items():
@@ -200,28 +202,29 @@ def _segment_inertias(built: _Built, n: int):
     return total
 
 
-def _joint_points(built: _Built) -> tuple[list[np.ndarray], float]:
+def joint_points(built: BuiltChain) -> tuple[list[np.ndarray], float]:
     """Sagittal position of each chain joint (mean over a group) and the largest spread within a group [m]."""
     points, spread = [], 0.0
     for gids in built.ids:
-        pts = [_planar(built.data.oMi[j].translation, built) for j in gids]
+        pts = [planar(built.data.oMi[j].translation, built) for j in gids]
         mean = np.mean(pts, axis=0)
         spread = max(spread, max(float(np.linalg.norm(p - mean)) for p in pts))
         points.append(mean)
     return points, spread
 
 
-def _sole_extent(built: _Built, path: Path, sole: str, package_dirs) -> tuple[float, float, float]:
+def sole_extent(built: BuiltChain, path: Path, sole: str, package_dirs) -> tuple[float, float, float]:
     """(x_heel, x_toe, z_sole) of a link's collision geometry, sagittal frame, relative to the ankle [m]."""
     pin, model = built.pin, built.model
     dirs = [str(p) for p in (package_dirs or [])] + [str(p) for p in list(path.resolve().parents)[:6]]
     try:
         geom = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs)
     except Exception as exc:
-        raise UrdfError(f"{path.name}: cannot load the collision geometry ({exc}); give the foot as foot=(x_heel, x_toe)") from None
+        raise UrdfError(f"{path.name}: cannot load the collision geometry ({exc}); give the foot as "
+                        "foot=(x_heel, x_toe)") from None
     gdata = pin.GeometryData(geom)
     pin.updateGeometryPlacements(model, built.data, geom, gdata)
-    points = []
+    points: list[np.ndarray] = []  # the geometry's points, world frame
     for k, obj in enumerate(geom.geometryObjects):
         if model.frames[obj.parentFrame].name != sole:
             continue

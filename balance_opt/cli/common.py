@@ -1,0 +1,338 @@
+"""What the commands of ``balance-opt`` share: argparse types, the robot/setpoint/strategy flags and
+their parsing, the simulation options with their consistency check, and the text-or-JSON output.
+
+Heavy modules (CasADi, the simulator, the pose optimiser) are imported inside the functions that
+need them, so that ``balance-opt --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from balance_opt.cli.flags import add_option_arguments, options_from_args
+from balance_opt.errors import UsageError
+
+__all__ = [
+    "STRATEGY_HELP", "finite", "load_robot", "parse_pose", "parse_strategy", "parse_strategies",
+    "settings_and_criteria", "setpoint_from_args", "emit", "jsonable", "add_common", "limit_text",
+]
+
+STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
+                 "path/to/file.py:Name")
+
+
+# ------------------------------------------------------------------ argparse types
+def finite(text: str) -> float:
+    """An argparse type: a finite number (NaN and infinities are refused).
+
+    Parameters
+    ----------
+    text : str
+        The flag's value as typed.
+
+    Returns
+    -------
+    float
+        The number, in the unit of the flag that uses this type.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Where ``text`` is no number or not finite (argparse turns it into a usage error, exit 2).
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+# ------------------------------------------------------- robot, setpoint, strategies
+def load_robot(spec: str):
+    """The robot a ``--robot`` value names.
+
+    Parameters
+    ----------
+    spec : str
+        A built-in robot name (``atlas``, ...) or the path of a robot YAML file.
+
+    Returns
+    -------
+    balance_opt.robot.model.Robot
+        The robot description (lengths [m], masses [kg], inertias [kg m^2], limits [rad]).
+
+    Raises
+    ------
+    balance_opt.errors.RobotError
+        Where ``spec`` names no robot or the file cannot be used.
+    """
+    from balance_opt.robot.model import Robot
+
+    return Robot.load(spec)
+
+
+def parse_pose(text: str, n: int) -> np.ndarray:
+    """The setpoint of a ``--pose`` value.
+
+    Parameters
+    ----------
+    text : str
+        ``n`` comma-separated joint angles theta_1,...,theta_n [rad], e.g. ``0.2,0.4,0.3``.
+    n : int
+        Number of links of the robot.
+
+    Returns
+    -------
+    numpy.ndarray
+        The joint angles, shape (n,) [rad].
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where a value is no finite number or their count is not ``n``.
+    """
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v]
+        if not all(np.isfinite(values)):
+            raise ValueError
+    except ValueError:
+        raise UsageError(f"--pose must be {n} comma-separated angles in radians, e.g. 0.2,0.4,0.3; "
+                         f"got {text!r}") from None
+    if len(values) != n:
+        raise UsageError(f"--pose needs {n} angles (one per link) for this robot, got {len(values)}: {text!r}")
+    return np.array(values)
+
+
+def parse_strategy(text: str):
+    """The strategy one ``--strategy`` value names.
+
+    Parameters
+    ----------
+    text : str
+        A registered strategy name (``lqr``, ``atr``, ...) or ``path/to/file.py:Name``.
+
+    Returns
+    -------
+    balance_opt.sim.strategies.Strategy
+        The strategy.
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where ``text`` names no strategy (the message starts with ``--strategy:``).
+    """
+    from balance_opt.errors import StrategyError
+    from balance_opt.sim import strategies
+
+    try:
+        return strategies.get(text.strip())
+    except StrategyError as exc:
+        raise UsageError(f"--strategy: {exc}") from None
+
+
+def parse_strategies(text: str) -> list:
+    """The strategies a comma-separated ``--strategy`` value names.
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated strategies, each as :func:`parse_strategy` takes it; ``all``: every built-in one.
+
+    Returns
+    -------
+    list of balance_opt.sim.strategies.Strategy
+        The strategies, in the order given.
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where the list is empty, an entry names no strategy or a strategy is listed twice.
+    """
+    if text.strip() == "all":
+        from balance_opt.sim import strategies
+
+        text = ",".join(strategies.builtin_names())
+    specs = [s.strip() for s in text.split(",") if s.strip()]
+    if not specs:
+        raise UsageError(f"--strategy takes a comma-separated list of strategies; got {text!r}")
+    found = [parse_strategy(s) for s in specs]
+    twice = sorted({s.name for s in found if [t.name for t in found].count(s.name) > 1})
+    if twice:
+        raise UsageError(f"--strategy lists {', '.join(twice)} twice")
+    return found
+
+
+def settings_and_criteria(args: argparse.Namespace):
+    """The integration settings and failure criteria of the flags, checked against each other.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags of a command that has :func:`balance_opt.cli.flags.add_option_arguments`'s flags.
+
+    Returns
+    -------
+    settings : balance_opt.options.Settings
+        Integration settings (horizon [s], step dt [s], ...).
+    criteria : balance_opt.options.Criteria
+        Failure criteria (fall angle [rad], CoP tolerance [m], ...).
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where a value is out of range or the settings and criteria contradict each other; warnings
+        (a combination that works but is probably not meant) go to stderr.
+    """
+    from balance_opt.sim.simulator import consistency
+
+    settings, criteria = options_from_args(args)
+    errors, warns = consistency(settings, criteria)
+    if errors:
+        raise UsageError("; ".join(errors) + " (--horizon, --success, --dt)")
+    for w in warns:
+        print(f"balance-opt {args.command}: warning: {w}", file=sys.stderr)
+    return settings, criteria
+
+
+def setpoint_from_args(args: argparse.Namespace, model) -> np.ndarray:
+    """The setpoint of ``--pose`` or ``--y-com`` (exactly one of them).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags with ``pose`` (joint angles [rad] as text, or None) and ``y_com`` (CoM height [m], or None).
+    model : balance_opt.dynamics.model.Model
+        The model the setpoint is for.
+
+    Returns
+    -------
+    numpy.ndarray
+        Joint angles of the setpoint, shape (n,) [rad]: ``--pose`` as given, or the least-effort pose
+        with its CoM at height ``--y-com``.
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where both or neither flag is given, or ``--pose`` cannot be read.
+    """
+    if args.pose is not None and args.y_com is not None:
+        raise UsageError("give either --pose or --y-com, not both")
+    if args.pose is not None:
+        return parse_pose(args.pose, model.n)
+    if args.y_com is not None:
+        from balance_opt.poses.optimise import optimise_pose
+
+        return optimise_pose(model, args.y_com, criterion="effort").q
+    raise UsageError("give the setpoint: --pose Q1,Q2,... [rad] or --y-com Y [m] "
+                     "(the least-effort pose at that height)")
+
+
+# ------------------------------------------------------------------------ output
+def jsonable(value):
+    """A JSON-serialisable form of a numpy value (``json.dumps``' ``default``).
+
+    Parameters
+    ----------
+    value : object
+        What ``json`` cannot serialise by itself.
+
+    Returns
+    -------
+    list or float or int
+        A numpy array as a (nested) list, a numpy scalar as a Python number (units unchanged).
+
+    Raises
+    ------
+    TypeError
+        For anything else.
+    """
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def emit(args: argparse.Namespace, payload: dict, text: str) -> None:
+    """Print a command's result: one JSON object with ``--json``, else the text.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags with ``json`` (bool).
+    payload : dict
+        The result as data (numbers in the units the command documents; numpy values allowed).
+    text : str
+        The result for people.
+    """
+    if args.json:
+        print(json.dumps(payload, indent=2, default=jsonable))
+    else:
+        print(text)
+
+
+def limit_text(label: str, limit, window: bool = False) -> str:
+    """What limits one side of a bound, as one phrase.
+
+    Parameters
+    ----------
+    label : str
+        The side's name, ``p+`` or ``p-``.
+    limit : balance_opt.bounds.result.Limit or None
+        The outcome of the first failing push beyond the bound: its reason, the time of the failure
+        t_fail [s], the push [kg m/s] and, for ``not_recovered``, the residual.
+    window : bool
+        Whether success is judged over a window (criteria ``success = "window"``): the residual is
+        then max |q - q_ref| over the window [rad] and whether the adapted law acted in it; else
+        max |q - q_ref| [rad] and max |dq| [rad/s] at the horizon.
+
+    Returns
+    -------
+    str
+        E.g. ``p+ fall at 0.812 s (push +41.230)``; ``p+ -`` without a limit.
+    """
+    if limit is None:
+        return f"{label} -"
+    if limit.reason == "p_max":
+        return f"{label} p_max (no failing push)"
+    text = f"{label} {limit.reason} at {limit.t_fail:.3f} s (push {limit.push:+.3f})"
+    if limit.residual is not None:
+        dev, other = limit.residual
+        text += (f", max |q - q_ref| in the window {dev:.4f} rad{', adapted law active' if other else ''}" if window
+                 else f", residual |q - q_ref| {dev:.4f} rad, |dq| {other:.4f} rad/s")
+    return text
+
+
+# ------------------------------------------------------------------------- flags
+def add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
+    """Add the flags that simulate, bounds, map, basin and animate share.
+
+    ``--robot``, the setpoint (``--pose`` [rad] or ``--y-com`` [m]) and ``--allow-infeasible`` (with
+    ``pose``), ``--locked``, one flag per field of the integration settings and failure criteria,
+    and ``--json``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    pose : bool
+        Whether the command takes a setpoint.
+    """
+    p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
+    if pose:
+        p.add_argument("--pose", help="setpoint joint angles theta_1,...,theta_n [rad], e.g. 0.2,0.4,0.3")
+        p.add_argument("--y-com", type=finite,
+                       help="instead of --pose: use the least-effort pose with this CoM height [m]")
+    p.add_argument("--locked", action="store_true", help="use the joint-locked one-link lump of the robot in that pose")
+    if pose:
+        p.add_argument("--allow-infeasible", action="store_true",
+                       help="simulate a setpoint outside the joint limits or linear constraints, or with its CoM "
+                            "outside the Region of Trust (refused by default)")
+    add_option_arguments(p)  # --horizon, --dt, ..., --fall-angle, --cop-tol: every Settings and Criteria field
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")

@@ -1,0 +1,137 @@
+"""The ``balance-opt simulate`` command: push the robot once and simulate the closed loop."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from balance_opt.cli.common import (
+    STRATEGY_HELP,
+    add_common,
+    emit,
+    finite,
+    load_robot,
+    parse_strategy,
+    setpoint_from_args,
+    settings_and_criteria,
+)
+from balance_opt.cli.flags import add_push_and_lqr, push_and_lqr, push_text
+from balance_opt.errors import UsageError
+
+__all__ = ["add_commands", "cmd_simulate"]
+
+
+def cmd_simulate(args: argparse.Namespace) -> None:
+    """Simulate one push and print its outcome (and write the trajectory's CSV file and plot).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The flags of :func:`add_commands`' ``simulate``: the robot, the setpoint, the push
+        ``push`` [kg m/s], the strategy, the options, ``csv`` and ``plot`` (output files or None).
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where a flag cannot be used (an output folder that does not exist, a bad format, ...).
+    balance_opt.errors.BalanceOptError
+        Where the robot, setpoint or controller cannot be used.
+    """
+    from dataclasses import asdict
+
+    from balance_opt.dynamics.model import Model
+    from balance_opt.sim.simulator import Simulator
+
+    model = Model(load_robot(args.robot))
+    q_ref = setpoint_from_args(args, model)
+    settings, criteria = settings_and_criteria(args)
+    push, lqr = push_and_lqr(args)
+    strategy = parse_strategy(args.strategy)
+    formats = _plot_formats(args) if args.plot else None  # bad output paths fail before the simulation
+    if args.csv:
+        _output_file(args.csv, "--csv")
+    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
+                    allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
+    traj = sim.trajectory(args.push)
+    o = traj.outcome
+    payload = {
+        "survived": o.survived, "reason": o.reason, "t_fail": o.t_fail, "peak_cop": o.peak_cop,
+        "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": o.effort,
+        "effort_rel": o.effort_rel, "peak_tau": list(o.peak_tau), "push": args.push, "strategy": strategy.name,
+        "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
+        "perturbation": asdict(push), "lqr": asdict(lqr),
+    }
+    lines = [
+        f"{strategy.label}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
+        f"push {args.push:g} kg m/s" + ("" if push.is_default else f": {push_text(push)}"),
+        f"  outcome:      {'survived' if o.survived else 'FAILED: ' + o.reason}"
+        + (f" at t = {o.t_fail:.3f} s" if o.t_fail is not None else ""),
+        f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
+        f"  peak CoP:     {o.peak_cop:+.4f} m (range {o.cop_range[0]:+.4f} .. {o.cop_range[1]:+.4f}, "
+        f"RoT {list(sim.model.robot.rot)})",
+        f"  peak torques: {', '.join(f'{v:.1f}' for v in o.peak_tau)} N m",
+        f"  effort:       int |tau|^2 dt = {o.effort:.1f} N^2 m^2 s; int |tau - Phi(q_ref)|^2 dt = {o.effort_rel:.1f} "
+        f"(the deviation from the holding torque; it can exceed the total where tau opposes Phi)",
+    ]
+    if args.csv:
+        csv_file = traj.write_csv(_output_file(str(args.csv), "--csv"))
+        lines.append(f"  trajectory:   {csv_file} ({len(traj.t)} samples)")
+        payload["csv"] = str(csv_file)
+    if args.plot:
+        from balance_opt.report.plots import plot_trajectory
+
+        figures = plot_trajectory([traj], args.plot, rot=sim.model.robot.rot, foot=sim.model.robot.foot,
+                                  formats=formats)
+        lines.append(f"  plot:         {', '.join(map(str, figures))}")
+        payload["plot"] = [str(w) for w in figures]
+    emit(args, payload, "\n".join(lines))
+
+
+def _output_file(text: str, flag: str) -> Path:
+    """The path of an output file whose folder exists (no folder is ever created for it)."""
+    path = Path(text)
+    if not path.parent.is_dir():
+        raise UsageError(f"{flag}: the folder {str(path.parent)!r} of {text!r} does not exist; create it first")
+    return path
+
+
+def _plot_formats(args: argparse.Namespace) -> list[str] | None:
+    """The formats of ``--plot`` (``--plot-formats``, None: its suffix's), checked before any simulation."""
+    from balance_opt.report.plots import FORMATS, figure_paths
+
+    _output_file(args.plot, "--plot")
+    formats = None
+    if args.plot_formats:
+        formats = [f.strip().lower().lstrip(".") for f in args.plot_formats.split(",") if f.strip()]
+        bad = [f for f in formats if f not in FORMATS]
+        if bad or not formats:
+            raise UsageError(f"--plot-formats takes a comma-separated list of {', '.join(FORMATS)}; got "
+                             f"{args.plot_formats!r}")
+    figure_paths(args.plot, formats)
+    return formats
+
+
+def add_commands(sub) -> None:
+    """Add ``simulate`` to the subcommands of ``balance-opt``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers`` returned.
+    """
+    p = sub.add_parser("simulate", help="push the robot once and simulate the closed loop",
+                       description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
+    add_common(p)
+    add_push_and_lqr(p)
+    p.add_argument("--push", type=finite, required=True,
+                   help="the push p [kg m/s]: an impulse along +x at the CoM (negative: backward), or as "
+                        "--push-kind etc. say (a pulse: its impulse F * duration)")
+    p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
+    p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this file: "
+                                  "FILE.png or FILE.pdf (or .svg) writes that format; its folder must exist")
+    p.add_argument("--plot-formats", help="comma-separated formats of --plot instead of its suffix's, e.g. pdf,png")
+    p.add_argument("--csv", help="write the sampled trajectory (t, q, dq, tau, CoP, GRF, CoM, mode, alpha) to this "
+                                 "CSV file; its folder must exist")
+    p.set_defaults(func=cmd_simulate)
