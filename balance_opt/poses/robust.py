@@ -357,7 +357,8 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
     tol = max(SCAN_TOL, fn.tol)
     rough = fn.like(tol=tol)
-    poses = [q for q in manifold_scan(model, pb, y_des, scan, seed + 7919) if feasible(q)]  # the scan's poses lie on the height manifold already
+    # the scan's poses lie on the height manifold already
+    poses = [q for q in manifold_scan(model, pb, y_des, scan, seed + 7919) if feasible(q)]
     for q in poses:
         rough(q)
     scanned = [rough.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
