@@ -78,6 +78,8 @@ def test_a_bad_flag_value_names_the_flag():
         options_from_args(_parse("bounds", "--fall-angle", "-1"))
     with pytest.raises(UsageError, match="whole number of steps"):
         options_from_args(_parse("bounds", "--horizon", "1", "--dt", "0.003"))
+    with pytest.raises(UsageError, match="^--cop-in-rot: unknown strategy 'mpc'"):  # before any simulation is built
+        options_from_args(_parse("bounds", "--cop-in-rot", "lqr,mpc"))
 
 
 def test_yaml_takes_every_field_including_cop_tol():

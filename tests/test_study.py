@@ -97,6 +97,7 @@ def test_an_unknown_key_is_named_with_the_file_and_the_allowed_keys(tmp_path):
     ("heights: [0.7]\nsimulation: {horizon: 1.0005}", "must be a whole number of steps"),
     ("heights: [0.7]\noptimiser: {starts: 0}", "optimiser.starts: must be a whole number >= 1"),
     ("heights: [0.7]\ncriteria: {success: sometimes}", "criteria.success: must be one of 'final' or 'window'"),
+    ("heights: [0.7]\ncriteria: {cop_in_rot: [lqr, mpc]}", "criteria: cop_in_rot: unknown strategy 'mpc'; choose one of"),
     ("heights: [0.7]\ncriteria: {success: window, window: 5.0}", "settling window (5 s) must be shorter than the horizon (4 s)"),
     ("heights: [1.5]", "heights[0]: no pose of robot 'atlas' has its CoM at 1.5 m"),
     ("heights: [0.7]\nfigures: [fig4e]", "figures: fig4e needs the pose criterion 'robust-atr'"),

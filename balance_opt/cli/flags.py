@@ -20,7 +20,7 @@ import types
 import typing
 from typing import Any, Sequence
 
-from balance_opt.errors import UsageError
+from balance_opt.errors import StrategyError, UsageError
 from balance_opt.options import Criteria, LQRDesign, Push, Settings, build, option_fields
 
 __all__ = ["OPTION_SETS", "flag", "add_option_arguments", "options_from_args", "add_option_group",
@@ -149,7 +149,13 @@ def option_set_from_args(args: argparse.Namespace, cls: type, prefix: str = ""):
 
 def options_from_args(args: argparse.Namespace) -> tuple[Settings, Criteria]:
     """(Settings, Criteria) from the parsed flags; a bad value is a :class:`UsageError` naming its flag."""
+    from balance_opt.sim.strategies import resolve_criteria  # loads CasADi: not at `--help`
+
     settings, criteria = (option_set_from_args(args, cls) for cls in OPTION_SETS)
+    try:
+        criteria = resolve_criteria(criteria, "--cop-in-rot")  # refused before any work
+    except StrategyError as exc:
+        raise UsageError(str(exc)) from None
     return settings, criteria
 
 

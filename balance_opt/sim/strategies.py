@@ -336,17 +336,24 @@ def digest(strategy: Strategy) -> str:
     return hashlib.sha256(Path(file).read_bytes()).hexdigest()[:16]
 
 
-def resolve_criteria(criteria):
+def resolve_criteria(criteria, key: str = "cop_in_rot"):
     """``criteria`` (:class:`~balance_opt.options.Criteria`) with each ``cop_in_rot`` reference replaced by the
     registered name of the strategy it names (a file reference loads its strategy).
+
+    Parameters
+    ----------
+    criteria : Criteria
+        The failure criteria.
+    key : str
+        How the caller names the field in its messages (``--cop-in-rot`` on the command line).
 
     Raises
     ------
     StrategyError
-        Where an entry names no strategy; the message starts with ``cop_in_rot``.
+        Where an entry names no strategy; the message starts with ``key``.
     """
     try:
         names = tuple(get(s).name for s in criteria.cop_in_rot)
     except StrategyError as exc:
-        raise StrategyError(f"cop_in_rot: {exc}") from None
+        raise StrategyError(f"{key}: {exc}") from None
     return criteria if names == criteria.cop_in_rot else dataclasses.replace(criteria, cop_in_rot=names)

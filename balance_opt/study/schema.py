@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from balance_opt.errors import StrategyError
 from balance_opt.options import Criteria, LQRDesign, Push, Settings
 from balance_opt.study.base import (
     FIGURE_NAMES,
@@ -163,6 +164,17 @@ class StudyConfig(Section):
     out: str | None = None
 
     _name = field_validator("study")(classmethod(lambda cls, v: usable_name(v, " (it names a folder)")))
+
+    @field_validator("criteria")
+    @classmethod
+    def _cop_in_rot_names_strategies(cls, v: Criteria) -> Criteria:
+        """Each ``cop_in_rot`` entry names a strategy (the option set checks only its form)."""
+        from balance_opt.sim.strategies import resolve_criteria
+
+        try:
+            return resolve_criteria(v)
+        except StrategyError as exc:
+            raise ValueError(str(exc)) from None
 
     _out = field_validator("out")(classmethod(lambda cls, v: confined_out(v)))
 
