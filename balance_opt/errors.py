@@ -29,7 +29,7 @@ from typing import ClassVar
 
 __all__ = [
     "BalanceOptError", "ModelError", "ConfigError", "OptionError", "SolverError", "UsageError",
-    "RobotError", "UrdfError", "InfeasibleSetpoint", "PushPointError", "ControlError", "StrategyError",
+    "PoseError", "RobotError", "UrdfError", "InfeasibleSetpoint", "PushPointError", "ControlError", "StrategyError",
     "MapError", "AnimationError", "RunStopped", "StoreBusy", "StoreError", "SchedulerLost", "TaskFailure",
 ]
 

@@ -5,7 +5,7 @@ Every pose problem at a CoM height ``y_des`` [m] has the constraints of the pape
 ``coeffs . q >= min``, and the steady-state condition that the CoM x lies inside the Region of
 Trust (at rest the CoP is the CoM's x).
 
-* the results: :class:`PoseError`, :class:`LocalOptimum`, :class:`PoseResult`;
+* the results: :class:`LocalOptimum`, :class:`PoseResult` (failures raise :class:`~balance_opt.errors.PoseError`);
 * the symbolic problem (:class:`Problem`, :func:`pose_problem`), its constraints
   (:func:`pose_constraints`) and a pose's largest violation of them (:func:`violation`);
 * the seeded space-filling starts (:func:`sobol_starts`) and the one IPOPT multistart loop every
