@@ -22,15 +22,14 @@ import graphlib
 import heapq
 import itertools
 import math
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 from balance_opt._util.executors import Backend, default_workers, make_backend
+from balance_opt._util.interrupts import sigterm_as_interrupt
 from balance_opt._util.progress import Progress
 from balance_opt.batch.store import RECORD_FORMAT, TaskStore, canonical, checksum, plain
 from balance_opt.batch.tasks import (
@@ -337,10 +336,6 @@ class _Run:
         self.bar.refresh(len(self.records), [], [])
 
 
-def _on_term(signum, frame):
-    raise KeyboardInterrupt
-
-
 def run(specs: list[Spec], store: TaskStore, workers: int | None = None, scheduler: str | None = None,
         progress: bool | None = None, log: Callable[[str], None] | None = None) -> RunSummary:
     """Run every spec (reusing stored results), each as soon as its dependencies are done.
@@ -356,19 +351,14 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
     backend = make_backend(workers, scheduler)
     bar = Progress(len(specs), backend.workers, progress)
     state = _Run(specs, store, backend, bar, log, scheduler)
-    main = threading.current_thread() is threading.main_thread()
-    old_term = signal.getsignal(signal.SIGTERM)
     interrupted = False
     try:
-        if main:
-            signal.signal(signal.SIGTERM, _on_term)
-        state.loop()
+        with sigterm_as_interrupt():
+            state.loop()
     except (KeyboardInterrupt, StoreError, SchedulerLost):  # end the workers now: what they finish is not kept
         interrupted = True
         raise
     finally:
         bar.close()
         backend.close(interrupted)
-        if main:
-            signal.signal(signal.SIGTERM, old_term)
     return RunSummary(state.records, time.perf_counter() - t0, backend.workers, backend.description)

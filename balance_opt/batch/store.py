@@ -20,6 +20,7 @@ from typing import Any
 import filelock
 import numpy as np
 
+from balance_opt._util.atomic import atomic_write
 from balance_opt.errors import StoreBusy, StoreError
 
 __all__ = [
@@ -127,19 +128,12 @@ class TaskStore:
         path = self.path(record["kind"], record["key"])
         record = plain(record)
         record["checksum"] = checksum(record)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        try:
+        try:  # no partial file is left behind (a full disk, an interruption)
             path.parent.mkdir(parents=True, exist_ok=True)
-            with open(tmp, "w") as fh:
+            with atomic_write(path, fsync=True) as fh:
                 json.dump(record, fh, separators=(",", ":"), allow_nan=False)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException as exc:
-            tmp.unlink(missing_ok=True)  # no partial file left behind (a full disk, an interruption)
-            if isinstance(exc, OSError):
-                raise StoreError(exc.errno, f"cannot write the task record {path}: {exc.strerror or exc}") from exc
-            raise
+        except OSError as exc:
+            raise StoreError(exc.errno, f"cannot write the task record {path}: {exc.strerror or exc}") from exc
         return path
 
     def count(self) -> int:

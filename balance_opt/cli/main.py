@@ -8,10 +8,10 @@ the error's exit code (the table in :mod:`balance_opt.errors`), any other except
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from typing import Sequence
 
+from balance_opt._util.interrupts import sigterm_as_interrupt
 from balance_opt.cli import bench, bounds, maps, pose, robot, simulate, strategies, study
 from balance_opt.cli.flags import join_negative_values
 from balance_opt.errors import BalanceOptError
@@ -67,16 +67,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-
-    def on_term(signum, frame):  # SIGTERM ends a command as Ctrl-C does (nothing half-done is stored)
-        raise KeyboardInterrupt
-
     try:
-        old_term = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread
-        old_term = None
-    try:
-        code = args.func(args)
+        with sigterm_as_interrupt():  # SIGTERM ends a command as Ctrl-C does (nothing half-done is stored)
+            code = args.func(args)
     except BalanceOptError as exc:  # a deliberate error: one line; anything else is a bug (traceback)
         print(f"balance-opt {args.command}: error: {exc.summary()}", file=sys.stderr)
         return exc.exit_code
@@ -84,9 +77,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"balance-opt {args.command}: interrupted; nothing unfinished was stored (exit code {EXIT_INTERRUPTED})",
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
     return int(code or 0)
 
 

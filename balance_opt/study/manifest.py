@@ -10,6 +10,7 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from balance_opt._util.atomic import atomic_write
 from balance_opt.version import __version__
 
 
@@ -73,13 +74,8 @@ def timings(summary, records) -> dict:
 
 def write_json(path: Path, data: dict) -> None:
     """Write ``data`` to ``path`` atomically (a temporary file, then ``os.replace``)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(json.dumps(data, indent=2, default=str))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as fh:
+        fh.write(json.dumps(data, indent=2, default=str))
 
 
 def common(config_path: Path, machine_before: dict, started: str, finished: str) -> dict:

@@ -8,10 +8,10 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
+from balance_opt._util.atomic import atomic_write
 from balance_opt.errors import ConfigError
 from balance_opt.report.columns import (
     OUTCOMES,
@@ -38,17 +38,11 @@ def _fmt(v: Any) -> str:
 
 
 def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(columns)
-            for row in rows:
-                w.writerow([_fmt(row.get(c)) for c in columns])
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns)
+        for row in rows:
+            w.writerow([_fmt(row.get(c)) for c in columns])
 
 
 def read_csv(path: str | Path, table: Table | None = None, sweep: dict | None = None) -> list[dict]:
