@@ -95,6 +95,7 @@ def test_pose_text_output_names_the_pose_and_bounds():
         assert re.search(rf"{s}\s+p\+ =", proc.stdout)
 
 
+@pytest.mark.slow
 def test_height_out_of_reach_exits_2_with_the_reachable_range():
     proc = run("pose", "--y-com", "2.0", "--json")
     assert proc.returncode == 2

@@ -38,6 +38,7 @@ def _expectation(path: Path) -> tuple[str, str]:
     return kind, text.strip()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(BAD.glob("*.yaml")), ids=lambda p: p.stem)
 def test_every_bad_input_ends_in_a_clear_error_or_its_documented_result(case):
     """Each file of tests/bad_inputs says on its first line what it must produce: an error (exit 2,
@@ -117,6 +118,7 @@ def test_the_api_refuses_non_finite_settings_criteria_pushes_and_bound_inputs(q_
             perturbation_bounds(model, q_sse, "lqr", settings=short, **kw)
 
 
+@pytest.mark.slow
 def test_robot_errors_never_echo_the_content_of_a_file_that_is_not_a_robot(tmp_path):
     secret = tmp_path / "secret.txt"
     secret.write_text("root:SECRETHASH:20228:0:99999:7:::\nalice:OTHERSECRET:1:2:3\n")

@@ -56,6 +56,7 @@ def _probe(tmp_path, backend: str | None) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_importing_every_module_and_drawing_leaves_matplotlib_alone(tmp_path):
     out = _probe(tmp_path, None)
     assert {"report.figures", "report.plots", "report.mapplots", "report.animate", "report.comparison", "study.run",

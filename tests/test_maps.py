@@ -155,6 +155,7 @@ def test_cli_map_and_animate_refuse_bad_input_in_one_line(args, message):
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_cli_animate_takes_the_perturbation(tmp_path, q_sse):
     """A pulse animated from the CLI is the pulse the simulator runs (its outcome in the JSON)."""
     from balance_opt import Model, Robot

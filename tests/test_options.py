@@ -186,6 +186,7 @@ class _Fixed:
         self.parser.print_help()
 
 
+@pytest.mark.slow
 def test_the_cli_reports_a_deliberate_error_in_one_line():
     res = subprocess.run([sys.executable, "-m", "balance_opt", "bounds", "--y-com", "0.76", "--fall-angle", "0"],
                          capture_output=True, text=True, timeout=120)
