@@ -38,7 +38,6 @@ def _expectation(path: Path) -> tuple[str, str]:
     return kind, text.strip()
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(BAD.glob("*.yaml")), ids=lambda p: p.stem)
 def test_every_bad_input_ends_in_a_clear_error_or_its_documented_result(case):
     """Each file of tests/bad_inputs says on its first line what it must produce: an error (exit 2,
