@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from balance_opt import Model, Robot
+from balance_opt import Model
 from balance_opt.robot.human import DE_LEVA_1996, human
 
 CASES = [(n, sex) for n in (2, 3, 4) for sex in ("male", "female")]
@@ -35,10 +35,13 @@ def test_upright_chain_and_ankle_height_make_the_body_height(n, sex):
 
 
 @pytest.mark.parametrize("n,sex", CASES)
-def test_com_of_upright_stance_is_about_055_of_the_height(n, sex):
+def test_com_of_upright_stance_is_057_to_060_of_the_height(n, sex):
+    """Without the feet, from the table by hand: 0.593 H (male), 0.570 H (female); the window
+    excludes a model that doubles the paired segments' CoM distances with their masses
+    (0.546 H and 0.529 H). tests/test_human_deleva.py checks the values themselves."""
     robot = human(mass=75.0, height=1.78, sex=sex, segments=n)
     y = Model(robot).com(np.zeros(n))[1] + robot.source["ankle_height"]
-    assert 0.52 < y / 1.78 < 0.58
+    assert 0.565 < y / 1.78 < 0.60
 
 
 def test_the_segment_count_does_not_change_the_upright_com():

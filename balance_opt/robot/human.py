@@ -13,18 +13,21 @@ Control of Human Movement (4th ed., 2009, Fig. 4.1): the ankle height 0.039 H
 and the foot length 0.152 H. Assumed here: the ankle lies above the point
 ``ankle_from_heel`` (default 0.25) of the foot length from the heel.
 
-Models (links from the ankle up, both legs lumped: leg masses and inertias doubled):
+Models (links from the ankle up; the two legs, and the two arms, are lumped side by side: their
+masses and their inertias about their own CoMs double, their lengths and CoM positions do not):
 
-* 2 segments: legs (shank + thigh, ankle to hip), HAT (trunk, head, arms);
-* 3 segments: shanks, thighs, HAT;
-* 4 segments: shanks, thighs, trunk with the arms, head (neck joint at the cervicale).
+* 2 segments: legs (shanks + thighs, ankle to hip joint), HAT (trunk, head, arms; hip to vertex);
+* 3 segments: shanks (ankle to knee), thighs (knee to hip), HAT;
+* 4 segments: shanks, thighs, trunk with the arms (hip to cervicale), head (cervicale to vertex).
 
-The arms hang along the trunk from the cervicale height (the shoulder joint
-centre is put there: an approximation of a few cm). Each segment's CoM lies on
-the line of its joints (the table gives the CoM along the segment only); the
-inertia about the CoM is ``m (r_sag L)^2``; composites use the parallel-axis
-theorem in the upright pose. The feet are fixed to the ground and are not links
-of the model (their mass, 2 x 1.37 % (M), is reported in ``source``).
+The table gives each CoM from the segment's first endpoint (head from the vertex, trunk from the
+cervicale, limbs from their proximal joint), which is the upper one in upright stance; a link's CoM
+from its lower joint is therefore ``(1 - c) L``. The arms hang along the trunk from the cervicale
+height (the shoulder joint centre is put there: an approximation of a few cm), their CoMs ``c L``
+below their proximal joints. Each segment's CoM lies on the line of its joints (the table gives
+the CoM along the segment only); the inertia about the CoM is ``m (r_sag L)^2``; composites (legs,
+HAT, trunk with arms) use the parallel-axis theorem in the upright pose. The feet are fixed to
+the ground and are not links of the model (their mass, 2 x 1.37 % (M), is reported in ``source``).
 """
 
 from __future__ import annotations
@@ -53,15 +56,53 @@ WINTER_ANKLE_HEIGHT = 0.039  # of the height
 WINTER_FOOT_LENGTH = 0.152  # of the height
 
 
-def _segment(name: str, sex: int, mass: float, scale: float):
+def _segment(name: str, sex: int, mass: float, scale: float) -> tuple[float, float, float, float]:
+    """One segment of the table for this person.
+
+    Parameters
+    ----------
+    name : str
+        A key of ``DE_LEVA_1996``.
+    sex : int
+        The table's column: 0 female, 1 male.
+    mass : float
+        Body mass [kg].
+    scale : float
+        Table length [mm] to this person's length [m].
+
+    Returns
+    -------
+    tuple of float
+        Mass [kg], length [m], CoM distance from the segment's first endpoint in the table [m],
+        moment of inertia about the segment's CoM in the sagittal plane [kg m^2].
+    """
     _, L, m, c, r = DE_LEVA_1996[name]
     length = L[sex] * scale
     seg_mass = m[sex] / 100.0 * mass
     return seg_mass, length, c[sex] / 100.0 * length, seg_mass * (r[sex] / 100.0 * length) ** 2
 
 
-def _composite(parts, base: float):
-    """parts: (mass, y of CoM from the link's lower joint, J about own CoM) stacked upright."""
+def _pair(part: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """Both legs or both arms side by side: mass and inertia double, length and CoM position do not."""
+    m, length, c, J = part
+    return 2.0 * m, length, c, 2.0 * J
+
+
+def _composite(parts: list[tuple[float, float, float]]) -> tuple[float, float, float]:
+    """Bodies stacked upright on one line, lumped into one.
+
+    Parameters
+    ----------
+    parts : list of (float, float, float)
+        Each body's mass [kg], CoM height above the lumped link's lower joint [m] and moment of
+        inertia about its own CoM [kg m^2].
+
+    Returns
+    -------
+    tuple of float
+        Total mass [kg], CoM height above the lower joint [m], moment of inertia about that CoM
+        [kg m^2] (parallel-axis theorem).
+    """
     m = sum(p[0] for p in parts)
     y = sum(p[0] * p[1] for p in parts) / m
     J = sum(p[2] + p[0] * (p[1] - y) ** 2 for p in parts)
@@ -72,11 +113,31 @@ def human(mass: float = 75.0, height: float = 1.78, sex: str = "male", segments:
           ankle_from_heel: float = 0.25, rot_margin: float = 0.02, name: str | None = None) -> Robot:
     """A person as an n-link sagittal chain from de Leva (1996) (see the module docstring).
 
-    Parameters: ``mass`` [kg], ``height`` [m], ``sex`` ("male" or "female"),
-    ``segments`` (2, 3 or 4), ``ankle_from_heel`` (fraction of the foot length),
-    ``rot_margin`` [m] (the RoT is the foot shrunk by this at each end).
-    Signs s = (+1, -1, +1, ...) as the paper's Atlas: theta_1 leans the shanks forward,
-    theta_2 is knee flexion, theta_3 hip flexion; the 2-segment model has s = (+1, +1).
+    Parameters
+    ----------
+    mass : float
+        Body mass [kg], including the feet (which are not links: ``source["feet_mass"]``).
+    height : float
+        Stature [m]; the table's lengths are scaled by ``height`` / the sample's mean stature.
+    sex : {"male", "female"}
+        The column of the table.
+    segments : {2, 3, 4}
+        2: legs (ankle to hip), HAT; 3: shanks, thighs, HAT; 4: shanks, thighs, trunk with the
+        arms (hip to cervicale), head (cervicale to vertex).
+    ankle_from_heel : float
+        Where the ankle lies along the foot, as a fraction of the foot length from the heel.
+    rot_margin : float
+        The Region of Trust is the foot shrunk by this at each end [m].
+    name : str, optional
+        The robot's name; by default it says sex, mass, height and segments.
+
+    Returns
+    -------
+    Robot
+        Links from the ankle up. Signs s = (+1, -1, +1, +1) as the paper's Atlas: theta_1 > 0
+        leans the shanks forward, theta_2 > 0 flexes the knee, theta_3 > 0 flexes the hip
+        (leans the trunk forward), theta_4 > 0 bends the head forward; the 2-segment model has
+        s = (+1, +1) (theta_2 > 0 flexes the hip).
     """
     if sex not in ("male", "female"):
         raise RobotError(f"human: sex must be 'male' or 'female' (the two columns of de Leva's table), got {sex!r}")
@@ -85,42 +146,44 @@ def human(mass: float = 75.0, height: float = 1.78, sex: str = "male", segments:
     if not (mass > 0 and 0.5 < height < 2.5):
         raise RobotError(f"human: mass must be > 0 kg and height between 0.5 and 2.5 m, got {mass}, {height}")
     s = 0 if sex == "female" else 1
-    scale = height * 1000.0 / STATURE_MM[s] / 1000.0  # mm in the table -> m for this person
+    scale = height / STATURE_MM[s]  # mm in the table -> m for this person
     seg = {k: _segment(k, s, mass, scale) for k in DE_LEVA_1996}
 
-    def two(k: str):  # both legs / arms
-        return (2 * seg[k][0], seg[k][1], 2 * seg[k][2], 2 * seg[k][3])
+    # Every segment's first endpoint is its upper one when standing, so the CoM from the lower joint
+    # is (1 - c) L; e.g. the shank (KJC-LMAL, 44.59 % M / 44.16 % F from the knee) has its CoM at
+    # 55.41 % (M) / 55.84 % (F) of its length above the ankle, the thigh at 59.05 % / 63.88 % above
+    # the knee, the trunk at 48.62 % / 50.36 % above the mid-hip, the head at 49.98 % / 51.59 %
+    # above the cervicale.
+    def up(part: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        m, length, c, J = part
+        return m, length, length - c, J
 
-    shank, thigh, trunk, head = two("shank"), two("thigh"), seg["trunk"], seg["head"]
-    # links from the ankle: (mass, length, CoM from the lower joint, J about the CoM)
-    leg_links = [(shank[0], shank[1], shank[1] - shank[2], shank[3]),  # the table measures the CoM from the knee
-                 (thigh[0], thigh[1], thigh[1] - thigh[2], thigh[3])]   # ... and from the hip
-    trunk_up = (trunk[0], trunk[1], trunk[1] - trunk[2], trunk[3])      # from MIDH up
-    head_up = (head[0], head[1], head[1] - head[2], head[3])            # from CERV up
+    shank, thigh = up(_pair(seg["shank"])), up(_pair(seg["thigh"]))
+    trunk, head = up(seg["trunk"]), up(seg["head"])
+    # The arms hang from the cervicale height (the shoulder joint centre is put there, see the module
+    # docstring): each arm segment's CoM lies c below its proximal joint. As (mass, height above the
+    # mid-hip, J about own CoM):
     arms = []
-    y_shoulder = trunk[1]  # arms hang from the cervicale height (see the module docstring)
-    y = y_shoulder
+    y_joint = trunk[1]
     for k in ("upper_arm", "forearm", "hand"):
-        m_k, L_k, c_k, J_k = two(k)
-        arms.append((m_k, y - c_k, J_k))
-        y -= L_k
-    trunk_arms = _composite([(trunk_up[0], trunk_up[2], trunk_up[3])] + arms, 0.0)
-    hat = _composite([(trunk_up[0], trunk_up[2], trunk_up[3]), (head_up[0], trunk[1] + head_up[2], head_up[3])]
-                     + arms, 0.0)
+        m_k, L_k, c_k, J_k = _pair(seg[k])
+        arms.append((m_k, y_joint - c_k, J_k))
+        y_joint -= L_k
+    trunk_arms = _composite([(trunk[0], trunk[2], trunk[3])] + arms)
+    hat = _composite([(trunk[0], trunk[2], trunk[3]), (head[0], trunk[1] + head[2], head[3])] + arms)
+    # rows: (name, mass [kg], length [m], CoM from the lower joint [m], J about the CoM [kg m^2])
+    hat_row = ("HAT", hat[0], trunk[1] + head[1], hat[1], hat[2])
     if segments == 2:
-        legs = _composite([(shank[0], leg_links[0][2], shank[3]), (thigh[0], shank[1] + leg_links[1][2], thigh[3])],
-                          0.0)
-        rows = [("legs", legs[0], shank[1] + thigh[1], legs[1], legs[2]),
-                ("HAT", hat[0], trunk[1] + head[1], hat[1], hat[2])]
+        legs = _composite([(shank[0], shank[2], shank[3]), (thigh[0], shank[1] + thigh[2], thigh[3])])
+        rows = [("legs", legs[0], shank[1] + thigh[1], legs[1], legs[2]), hat_row]
         signs: tuple[int, ...] = (1, 1)
     else:
-        rows = [("shanks",) + (leg_links[0][0], leg_links[0][1], leg_links[0][2], leg_links[0][3]),
-                ("thighs",) + (leg_links[1][0], leg_links[1][1], leg_links[1][2], leg_links[1][3])]
+        rows = [("shanks",) + shank, ("thighs",) + thigh]
         if segments == 3:
-            rows.append(("HAT", hat[0], trunk[1] + head[1], hat[1], hat[2]))
+            rows.append(hat_row)
         else:
             rows.append(("trunk and arms", trunk_arms[0], trunk[1], trunk_arms[1], trunk_arms[2]))
-            rows.append(("head", head_up[0], head_up[1], head_up[2], head_up[3]))
+            rows.append(("head",) + head)
         signs = (1, -1, 1, 1)[:segments]
     pi = math.pi
     limits = {"shanks": (-pi / 4, pi / 2), "thighs": (0.0, 0.8 * pi), "HAT": (-pi / 6, pi / 2),

@@ -1,10 +1,10 @@
 # human-75kg-178cm: least-effort and robust poses and the bounds of every strategy at CoM heights of
-# 0.70, 0.80 and 0.90 of its upright CoM height (0.903 m), comparable across robots.
+# 0.70, 0.80 and 0.90 of its upright CoM height (0.986 m), comparable across robots.
 # Part of studies/beyond/robots.yaml (results in results/beyond/robots/).
 study: beyond-human
 description: human-75kg-178cm - poses and bounds of LQR, ATR, UTR and MNP at 0.70/0.80/0.90 of the upright CoM height.
 robot: ../../../balance_opt/robots/human_75kg_178cm.yaml
-heights: [0.632, 0.722, 0.813]
+heights: [0.690, 0.789, 0.888]
 poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
 bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}
 simulation: {horizon: 4.0, dt: 0.001, control_period: null}
