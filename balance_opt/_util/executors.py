@@ -5,7 +5,7 @@ future; ``restart()`` replaces a pool whose worker died; ``close(terminate)`` en
 ``terminate``, at once: what the workers were running is lost); ``alive()`` says whether a
 remote scheduler is still connected. Local pool workers report their process ids when they
 start, so that the pool can be ended at once without reaching into the executor's internals,
-and they end with the process that started them, however it ends.
+and they end with the process that started them, however it ends (:mod:`balance_opt._util.lifeline`).
 """
 
 from __future__ import annotations
@@ -14,11 +14,9 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
-import sys
-import threading
-import time
 from concurrent.futures.process import BrokenProcessPool
 
+from balance_opt._util.lifeline import tied_pool
 from balance_opt.errors import UsageError
 
 __all__ = [
@@ -76,36 +74,11 @@ class InlineBackend(Backend):
 
 
 # ------------------------------------------------------------------ local pool
-def _worker_init(parent: int, pids) -> None:
-    """Start of a pool worker: report its pid, ignore Ctrl-C (the runner handles it and ends the
-    workers), and end with its parent."""
+def _worker_init(pids) -> None:
+    """Start of a pool worker (already tied to its parent by :func:`~balance_opt._util.lifeline.tied_pool`):
+    report its pid and ignore Ctrl-C (the runner handles it and ends the workers)."""
     pids.put(os.getpid())
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _end_with_parent(parent)
-
-
-def _end_with_parent(parent: int) -> None:
-    """End this worker when the process that started it dies (even by SIGKILL, which runs no
-    clean-up there): on Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG); everywhere a daemon
-    thread also checks once a second that the parent is still there."""
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):  # pragma: no cover - no libc
-            pass
-    if os.getppid() != parent:  # the parent died before the line above
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            time.sleep(1.0)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 class LocalPool(Backend):
@@ -120,8 +93,7 @@ class LocalPool(Backend):
     def _start(self) -> None:
         self._pids = self._ctx.Queue()
         self._known: set[int] = set()
-        self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_worker_init,
-                                            initargs=(os.getpid(), self._pids))
+        self._pool = tied_pool(self.workers, context="spawn", initializer=_worker_init, initargs=(self._pids,))
 
     def submit(self, fn, *args) -> cf.Future:
         return self._pool.submit(fn, *args)

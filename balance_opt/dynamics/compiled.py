@@ -6,7 +6,8 @@ the shared library lives in ``$BALANCE_OPT_CACHE`` (default
 library is recorded next to it (``<library>.so.sha256``) when it is written; a library
 whose content no longer matches (zero bytes, truncated, changed) is rebuilt, never loaded. Where no C
 compiler is found, or ``BALANCE_OPT_COMPILE=0`` is set, or compilation fails,
-the CasADi virtual machine evaluates the same functions (slower, same results).
+the CasADi virtual machine evaluates the same functions (slower, same results). The compiler
+ends with the process that started it, and a compile cut short leaves no folder in the cache.
 """
 
 from __future__ import annotations
@@ -16,12 +17,13 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Sequence
 
 import casadi as ca
+
+from balance_opt._util.lifeline import run_tied, scratch_dir, sweep_scratch
 
 __all__ = ["compile_functions", "cache_dir", "compiler"]
 
@@ -91,17 +93,25 @@ def _verified(library: Path) -> bool:
 
 def _build(cc: str, name: str, source: str, folder: Path, library: Path) -> None:
     """Compile ``source`` into ``library`` and record its content hash next to it, each file
-    moved into place atomically (concurrent processes see all or nothing)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        c_file = Path(tmp) / f"{name}.c"
+    moved into place atomically (concurrent processes see all or nothing).
+
+    The compiler works in a scratch folder of the cache named with this process's id (its own
+    temporary files too); it ends with this process however that ends, and a folder left by a
+    process that died anyway is removed by the next build (:mod:`balance_opt._util.lifeline`)."""
+    sweep_scratch(folder)
+    tmp = scratch_dir(folder)
+    try:
+        c_file = tmp / f"{name}.c"
         c_file.write_text(source)
-        so_tmp = Path(tmp) / f"{name}.so"
-        subprocess.run([cc, *_FLAGS, str(c_file), "-o", str(so_tmp), "-lm"], check=True, capture_output=True)
-        digest_tmp = Path(tmp) / "digest"
+        so_tmp = tmp / f"{name}.so"
+        run_tied([cc, *_FLAGS, str(c_file), "-o", str(so_tmp), "-lm"], cleanup=[tmp],
+                 env={**os.environ, "TMPDIR": str(tmp)})
+        digest_tmp = tmp / "digest"
         digest_tmp.write_text(_digest(so_tmp) + "\n")
         os.replace(so_tmp, library)
         os.replace(digest_tmp, _sidecar(library))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _fallback(name: str, cc: str, exc: Exception, functions) -> dict[str, ca.Function]:

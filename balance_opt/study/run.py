@@ -141,9 +141,9 @@ def _draw_studies(views: list[tuple[Path, dict, dict]], workers: int | None, log
     workers = default_workers() if workers is None else workers
     if workers <= 1 or len(views) <= 1:
         return [figures_of(folder, m, t, log) for folder, m, t in views]
-    from concurrent.futures import ProcessPoolExecutor
+    from balance_opt._util.lifeline import tied_pool
 
-    with ProcessPoolExecutor(min(workers, len(views))) as pool:
+    with tied_pool(min(workers, len(views))) as pool:  # its workers end with this process
         done = list(pool.map(_figures_job, *zip(*views)))
     out = []
     for (_, manifest, _), (files, messages, digest) in zip(views, done):
