@@ -10,6 +10,7 @@ import matplotlib
 import numpy as np
 import pytest
 
+from balance_opt import reasons
 from balance_opt.report import figures, plots
 from test_figures import HEIGHTS, MANIFEST, tables  # noqa: F401  (the fixture)
 
@@ -120,6 +121,7 @@ def test_the_bound_figures_mark_what_limits_each_bound(tables, tmp_path, monkeyp
     figures.draw("fig4d", tables, MANIFEST, tmp_path)
     ax = drawn[0].axes[0]
     markers = {ln.get_marker() for ln in ax.lines if len(ln.get_xdata()) == 1}
-    assert markers == {figures.REASON_MARKERS[r] for r in ("cop_left_rot", "lift_off", "not_recovered")}
+    used = ("cop_left_rot", "lift_off", "not_recovered")
+    assert markers == {reasons.marker(r) for r in used}
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert {"CoP left RoT", "lift-off (f_y = 0)", "not recovered at horizon"} <= set(texts)
+    assert {reasons.label(r) for r in used} <= set(texts)

@@ -27,10 +27,10 @@ import pytest
 import newton_euler as ne
 from balance_opt import LQR, Model, Robot
 from balance_opt.sim import strategies
-from balance_opt.bounds.result import REASONS
 from balance_opt.bounds.search import bounds_of
 from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Settings, build
+from balance_opt.reasons import names as reason_names
 from balance_opt.errors import OptionError
 from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, pack_theta, rollout_function
 from balance_opt.sim.plant import Physics
@@ -270,8 +270,8 @@ def test_a_bound_says_when_a_torque_limit_limits_it():
     b = bounds_of(sim, tol=0.05)
     free = bounds_of(Simulator(model, Q_SSE, "atr", Settings(horizon=2.0), Criteria()), tol=0.05)
     assert b.p_plus < free.p_plus - 1.0
-    assert b.limit_plus.reason == "torque_limit" and "torque_limit" in REASONS
-    assert {"slip", "joint_limit"} <= set(REASONS)
+    assert b.limit_plus.reason == "torque_limit" and "torque_limit" in reason_names("failure")
+    assert {"slip", "joint_limit"} <= set(reason_names("failure"))
 
 
 # ----------------------------------------------------------------- bad values

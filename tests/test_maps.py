@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 from balance_opt import Model
-from balance_opt.analysis.maps import REASONS, basin_slice, survival_map
+from balance_opt.analysis.maps import basin_slice, survival_map
+from balance_opt.reasons import REASONS
 from balance_opt.errors import MapError, PushPointError
 from balance_opt.sim.perturbations import PointPushSimulator, point_impulse
 from balance_opt.sim.pushes import push_point
@@ -214,7 +215,7 @@ def test_a_study_with_maps_and_animations_runs_resumes_and_draws(tmp_path, atlas
     # the map's cells are the API's
     m = survival_map(atlas, _pose_of(tables), "atr", axis="height",
                      values=[0.4, 0.7, 1.0], pushes=np.arange(-30, 31, 10.0), settings=Settings(horizon=1.0), workers=0)
-    api = {(v, p): REASONS[m.reasons[i, j]] for i, v in enumerate(m.values) for j, p in enumerate(m.pushes)}
+    api = {(v, p): REASONS[m.reasons[i, j]].name for i, v in enumerate(m.values) for j, p in enumerate(m.pushes)}
     assert all(api[(c["value"], c["push"])] == c["reason"] for c in cells if c["strategy"] == "atr")
     # a rerun reuses every task
     log.clear()

@@ -23,17 +23,17 @@ from __future__ import annotations
 
 import statistics
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
 
 from balance_opt._util.blas import single_threaded
 from balance_opt._util.executors import default_workers
+from balance_opt._util.lifeline import tied_pool
 from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
-from balance_opt.bounds.search import METHODS, bounds_of
+from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
-from balance_opt.options import Settings
+from balance_opt.options import METHODS, Settings
 from balance_opt.robot.model import Robot
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import builtin_names
@@ -149,7 +149,7 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     workers = workers or default_workers()
     progress(f"batch throughput on {workers} worker process(es), {batch} simulations each ...")
     pushes = np.linspace(-2.0, 5.0, batch)
-    with ProcessPoolExecutor(workers) as pool:
+    with tied_pool(workers) as pool:  # its workers end with this process
         list(pool.map(_batch_worker, [(strategy, pushes[:2])] * workers))  # warm up: import, load library
         t0 = time.perf_counter()
         total = sum(pool.map(_batch_worker, [(strategy, pushes)] * (2 * workers)))

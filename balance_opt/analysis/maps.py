@@ -24,7 +24,6 @@ estimate x_com + v_com / omega inside the RoT, omega = sqrt(g / y_com), as a ref
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -34,19 +33,18 @@ from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import MapError
 from balance_opt.options import Criteria, LQRDesign, Push, Settings, number_fields
+from balance_opt.reasons import REASONS
+from balance_opt.reasons import index as reason_index
 from balance_opt.robot.model import Robot
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "REASONS"]
-
-#: outcome reasons in drawing order (a map's cell values index this tuple)
-REASONS = ("survived", "cop_left_rot", "lift_off", "alpha_out_of_range", "fall", "not_recovered", "torque_limit",
-           "slip", "joint_limit", "other")
+__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice"]
 
 
 @dataclass(frozen=True)
 class SurvivalMap:
-    """Outcomes on a grid: ``reasons[i, j]`` indexes :data:`REASONS` for ``axis`` value
+    """Outcomes on a grid: ``reasons[i, j]`` indexes :data:`balance_opt.reasons.REASONS` (0: survived;
+    a reason the table does not hold: ``other``) for ``axis`` value
     ``values[i]`` and push ``pushes[j]`` [kg m/s]; ``bounds[i] = (p+, p-)`` bisected for row i."""
 
     strategy: str
@@ -81,12 +79,8 @@ class SurvivalMap:
 
     def to_dict(self) -> dict:
         return {"strategy": self.strategy, "axis": self.axis, "values": self.values.tolist(),
-                "pushes": self.pushes.tolist(), "reasons": [[REASONS[k] for k in row] for row in self.reasons],
+                "pushes": self.pushes.tolist(), "reasons": [[REASONS[k].name for k in row] for row in self.reasons],
                 "bounds": self.bounds.tolist(), "tol": self.tol, "seconds": self.seconds, "meta": self.meta}
-
-
-def _reason_index(reason: str) -> int:
-    return REASONS.index(reason) if reason in REASONS else len(REASONS) - 1
 
 
 def _criteria_fields() -> list[str]:
@@ -225,6 +219,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
             for q, v in zip(setpoints, values)]
     t0 = time.perf_counter()
     from balance_opt._util.executors import default_workers
+    from balance_opt._util.lifeline import tied_pool
 
     workers = default_workers() if workers is None else workers
     if workers == 0 or len(jobs) == 1:
@@ -234,13 +229,13 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
             if progress:
                 progress(i + 1, len(jobs))
     else:
-        with ProcessPoolExecutor(min(workers, len(jobs))) as pool:
+        with tied_pool(min(workers, len(jobs))) as pool:  # its workers end with this process
             rows = []
             for i, r in enumerate(pool.map(_row, jobs)):
                 rows.append(r)
                 if progress:
                     progress(i + 1, len(jobs))
-    reasons = np.array([[_reason_index(k) for k in r[0]] for r in rows], dtype=int)
+    reasons = np.array([[reason_index(k) for k in r[0]] for r in rows], dtype=int)
     bounds = np.array([r[1] for r in rows], dtype=float)
     return SurvivalMap(strategies.get(strategy).name, axis, values, pushes, reasons, bounds, tol,
                        time.perf_counter() - t0, meta)
@@ -284,7 +279,7 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     x0[:, 0] += A.ravel()
     x0[:, n] = R.ravel()
     aug = sim.run_states(x0)
-    reasons = np.array([_reason_index(sim._outcome(math.nan, aug[:, j]).reason) for j in range(A.size)])
+    reasons = np.array([reason_index(sim._outcome(math.nan, aug[:, j]).reason) for j in range(A.size)])
     ps = np.linspace(-80, 80, 161)
     dq = sim.initial_states(ps)[:, n:]
     line = np.column_stack([np.zeros(ps.size), dq[:, 0]])

@@ -21,6 +21,9 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from balance_opt.errors import ConfigError
+from balance_opt.reasons import label as reason_label
+from balance_opt.reasons import marker as reason_marker
+from balance_opt.reasons import ordered as ordered_reasons
 from balance_opt.report.columns import POSES
 from balance_opt.report.plots import STRATEGY_COLORS, STYLE, plot_trajectory, save, strategy_color, subplots
 from balance_opt.report.rows import adapting as _adapting
@@ -35,7 +38,7 @@ from balance_opt.report.rows import sorted_rows as _sorted
 from balance_opt.report.rows import strategies as _strategies
 from balance_opt.report.rows import trajectories as _trajectories
 
-__all__ = ["draw", "FIGURES", "pose_name"]
+__all__ = ["draw", "FIGURES", "pose_name", "limit_handles"]
 
 POSE_MARKERS = {"effort": "o", "robust-lqr": "s", "robust-atr": "^", "robust-utr": "v", "robust-mnp": "D"}
 POSE_COLORS = {"effort": "tab:green", "robust-lqr": "tab:gray", "robust-atr": "tab:blue", "robust-utr": "tab:orange",
@@ -47,19 +50,10 @@ def _color(tables: dict, s: str) -> str:
     return strategy_color(s, _strategies(tables))
 
 
-# What ends the first failing push just beyond a bound (bounds.csv's limit_*_reason), one marker each.
-REASON_MARKERS = {"cop_left_rot": "o", "lift_off": "^", "alpha_out_of_range": "D", "fall": "v",
-                  "not_recovered": "X", "p_max": "*", "torque_limit": "s", "slip": "P", "joint_limit": "<"}
-REASON_NAMES = {"cop_left_rot": "CoP left RoT", "lift_off": "lift-off (f_y = 0)",
-                "alpha_out_of_range": "alpha out of [0, 1]", "fall": "fall",
-                "not_recovered": "not recovered at horizon", "p_max": "capped at p_max",
-                "torque_limit": "torque limit", "slip": "slip (|f_x| > mu f_y)", "joint_limit": "joint limit"}
-
-
 def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus="--", marker="o") -> set[str]:
     """p+ (solid, filled markers) and p- (dashed, open markers) over y_CoM. Where bounds.csv says
     what limits a bound (``limit_plus_reason``), its point is drawn with that reason's marker
-    (:data:`REASON_MARKERS`), else with ``marker``. Returns the reasons drawn."""
+    (:func:`balance_opt.reasons.marker`), else with ``marker``. Returns the reasons drawn."""
     if not rows:
         return set()
     y = [r["y_target"] for r in rows]
@@ -70,11 +64,29 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
         for yi, v, r in zip(y, values, rows):
             reason = r.get(f"limit_{side}_reason")
             m = marker
-            if reason in REASON_MARKERS:
-                m = REASON_MARKERS[reason]
+            if isinstance(reason, str) and reason:  # none where the bound was found without its limits
+                m = reason_marker(reason)
                 seen.add(reason)
             ax.plot([yi], [v], m, color=color, ms=4.5, mfc=color if filled else "white", mew=1.0)
     return seen
+
+
+def limit_handles(reasons: AbstractSet[str]) -> list[Line2D]:
+    """Legend entries for the reasons that limit the bounds drawn.
+
+    Parameters
+    ----------
+    reasons : set of str
+        Reason names (bounds.csv's ``limit_*_reason``); a name :mod:`balance_opt.reasons` does not
+        hold gets its fallback marker and its name in words.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One marker-only entry per reason, in the table's order, labelled with the table's label.
+    """
+    return [Line2D([], [], ls="", marker=reason_marker(r), color="k", mfc="0.6", ms=5, label=reason_label(r))
+            for r in ordered_reasons(reasons)]
 
 
 def _finish_bounds(ax, title: str, reasons: AbstractSet[str] = frozenset()) -> None:
@@ -86,10 +98,8 @@ def _finish_bounds(ax, title: str, reasons: AbstractSet[str] = frozenset()) -> N
     ax.set_title(title)
     first = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     if reasons:
-        handles = [Line2D([], [], ls="", marker=REASON_MARKERS[r], color="k", mfc="0.6", ms=5,
-                                           label=REASON_NAMES[r]) for r in REASON_MARKERS if r in reasons]
         ax.add_artist(first)
-        ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
+        ax.legend(handles=limit_handles(reasons), fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
                   title="bound limited by (filled p+, open p-)", title_fontsize=7)
 
 

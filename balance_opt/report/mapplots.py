@@ -12,17 +12,17 @@ from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from balance_opt.analysis.maps import REASONS, BasinSlice, SurvivalMap
+from balance_opt.analysis.maps import BasinSlice, SurvivalMap
+from balance_opt.reasons import OTHER, REASONS
+from balance_opt.reasons import index as reason_index
 from balance_opt.report.plots import STYLE, save, subplots
 from balance_opt.report.rows import ok, pose_name, strategy_order
 
-__all__ = ["plot_maps", "plot_basins", "draw_maps", "REASON_COLORS"]
+__all__ = ["plot_maps", "plot_basins", "draw_maps"]
 
-REASON_COLORS = {"survived": "#a6dba0", "cop_left_rot": "#fdb863", "lift_off": "#b2abd2",
-                 "alpha_out_of_range": "#f4a582", "fall": "#d6604d", "not_recovered": "#92c5de",
-                 "torque_limit": "#8073ac", "slip": "#e08214", "joint_limit": "#4393c3", "other": "#bababa"}
 AXIS_LABELS = {"height": "push point height above the ankle [m]", "y_com": "CoM height y_CoM [m]"}
-_CMAP = ListedColormap([REASON_COLORS[r] for r in REASONS])
+# a cell's value is its reason's position in the table, so the table's colours in its order map it
+_CMAP = ListedColormap([r.colour for r in REASONS])
 _NORM = BoundaryNorm(np.arange(len(REASONS) + 1) - 0.5, len(REASONS))
 
 
@@ -35,8 +35,7 @@ def _edges(v: np.ndarray) -> np.ndarray:
 
 
 def _legend(fig, used: set[int], bound: bool = True) -> None:
-    handles: list[Artist] = [Patch(color=REASON_COLORS[REASONS[k]], label=REASONS[k].replace("_", " "))
-                             for k in sorted(used)]
+    handles: list[Artist] = [Patch(color=REASONS[k].colour, label=REASONS[k].label) for k in sorted(used)]
     if bound:
         handles.append(Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
@@ -120,11 +119,11 @@ def draw_maps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
             mine = [c for c in cells if c["strategy"] == s]
             values = np.array(sorted({c["value"] for c in mine}))
             pushes = np.array(sorted({c["push"] for c in mine}))
-            reasons = np.full((values.size, pushes.size), len(REASONS) - 1, dtype=int)
+            reasons = np.full((values.size, pushes.size), reason_index(OTHER.name), dtype=int)
             bounds = np.full((values.size, 2), np.nan)
             for c in mine:
                 i, j = np.searchsorted(values, c["value"]), np.searchsorted(pushes, c["push"])
-                reasons[i, j] = REASONS.index(c["reason"]) if c["reason"] in REASONS else len(REASONS) - 1
+                reasons[i, j] = reason_index(c["reason"])
                 bounds[i] = (c["p_plus"], c["p_minus"])
             axis = mine[0]["axis"]
             meta = {}

@@ -37,7 +37,7 @@ def _positions(values: list) -> tuple[dict, list | None]:
 
 
 def _draw_panel(ax, rows: list[dict], key: str, where: dict, order: list[str]) -> set[str]:
-    from balance_opt.report.figures import REASON_MARKERS
+    from balance_opt.reasons import marker as reason_marker
     from balance_opt.report.plots import strategy_color
 
     seen: set[str] = set()
@@ -53,8 +53,8 @@ def _draw_panel(ax, rows: list[dict], key: str, where: dict, order: list[str]) -
             for xi, yi, r in zip(x, y, mine):
                 reason = r.get(f"limit_{side}_reason")
                 marker = "o"
-                if reason in REASON_MARKERS:
-                    marker = REASON_MARKERS[reason]
+                if isinstance(reason, str) and reason:  # none where the bound was found without its limits
+                    marker = reason_marker(reason)
                     seen.add(reason)
                 ax.plot([xi], [yi], marker, color=color, ms=4.5, mfc=color if filled else "white", mew=1.0)
     ax.axhline(0.0, color="k", lw=0.6)
@@ -62,16 +62,12 @@ def _draw_panel(ax, rows: list[dict], key: str, where: dict, order: list[str]) -
 
 
 def _legend(fig, ax, reasons: set[str]) -> None:
-    from matplotlib.lines import Line2D
-
-    from balance_opt.report.figures import REASON_MARKERS, REASON_NAMES
+    from balance_opt.report.figures import limit_handles
 
     first = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     if reasons:
-        handles = [Line2D([], [], ls="", marker=REASON_MARKERS[r], color="k", mfc="0.6", ms=5, label=REASON_NAMES[r])
-                   for r in REASON_MARKERS if r in reasons]
         ax.add_artist(first)
-        ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
+        ax.legend(handles=limit_handles(reasons), fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
                   title="bound limited by (filled p+, open p-)", title_fontsize=7)
 
 

@@ -15,7 +15,8 @@ class Outcome:
 
     ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
     the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, the limits'
-    ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"``; ``t_fail`` its time [s]
+    ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"`` (their meanings and
+    figure labels: :data:`balance_opt.reasons.REASONS`); ``t_fail`` its time [s]
     (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
     largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
     last change between default and adapted torques (None if never); ``effort`` the

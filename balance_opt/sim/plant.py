@@ -105,7 +105,8 @@ class Physics:
 
 PAPER = Physics()  # the paper's model: no limits, no delay, no pulse
 
-# The failure events the limits add: (Physics attribute, summary field, failure reason)
+# The failure events the limits add: (Physics attribute, summary field, failure reason); each reason is
+# an entry of balance_opt.reasons.REASONS, which says what it means and how figures draw it
 EVENTS = (("torque", "t_torque", "torque_limit"), ("slip", "t_slip", "slip"), ("joints", "t_joint", "joint_limit"))
 
 

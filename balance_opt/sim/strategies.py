@@ -46,6 +46,8 @@ import casadi as ca
 
 from balance_opt.dynamics.model import Symbolic
 from balance_opt.errors import StrategyError
+from balance_opt.reasons import names as reason_names
+from balance_opt.reasons import reason
 
 __all__ = [
     "Strategy", "Situation", "Adaptation",
@@ -116,7 +118,10 @@ class Strategy:
                 ...  # return the torques (n x 1 SX) that put the CoP on s.edge
 
     ``adapts = False`` makes a strategy that never switches (the default law alone).
-    ``invalid_reason`` names the failure reported where ``Adaptation.valid`` is false."""
+    ``invalid_reason`` names the failure reported where ``Adaptation.valid`` is false: by default
+    ``invalid_adaptation``; a strategy may name its own (lower-case letters, digits, ``_``), which
+    figures draw with the fallback marker of :mod:`balance_opt.reasons` and its name in words, but
+    not the name of another reason of that table (``fall``, ``survived``, ...)."""
 
     # A class attribute, not a dataclass field (unannotated); a subclass may make it one, as
     # MinimumNormProjection does so that each weighted variant has its own name.
@@ -231,6 +236,7 @@ def register(strategy: Strategy) -> Strategy:
     if not isinstance(name, str) or not _NAME.match(name):
         raise StrategyError(f"strategy name {name!r} must be lower-case letters, digits and '_', "
                             "starting with a letter")
+    _check_invalid_reason(strategy)
     old = _REGISTRY.get(name)
     if old is not None and old != strategy:
         where = "built in" if name in _BUILTINS else f"from {old.source or 'Python'}"
@@ -240,6 +246,18 @@ def register(strategy: Strategy) -> Strategy:
         return old
     _REGISTRY[name] = strategy
     return strategy
+
+
+def _check_invalid_reason(strategy: Strategy) -> None:
+    """Refuse an ``invalid_reason`` that is not a name, or that another reason of
+    :data:`balance_opt.reasons.REASONS` already means (``survived`` would even count the failure as survival)."""
+    why = strategy.invalid_reason
+    if not isinstance(why, str) or not _NAME.match(why):
+        raise StrategyError(f"strategy {strategy.name!r}: invalid_reason {why!r} must be lower-case letters, "
+                            "digits and '_', starting with a letter")
+    if why in reason_names() and reason(why).kind != "adaptation":
+        raise StrategyError(f"strategy {strategy.name!r}: invalid_reason {why!r} already names another failure "
+                            f"({reason(why).meaning}); keep the default 'invalid_adaptation' or choose a new name")
 
 
 for _cls in (DefaultLaw, AnkleTorqueReduction, UniformTorqueReduction, MinimumNormProjection):
