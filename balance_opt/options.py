@@ -1,11 +1,12 @@
-"""The option sets of a simulation, defined once: integration :class:`Settings`, failure :class:`Criteria`
-(the physical limits among them), the perturbation :class:`Push` and the default law's :class:`LQRDesign`.
+"""The option sets, defined once: of a simulation, integration :class:`Settings`, failure :class:`Criteria`
+(the physical limits among them), the perturbation :class:`Push` and the default law's :class:`LQRDesign`;
+of the searches, the bisection of the bounds :class:`BoundSearch` and the pose optimisation :class:`PoseSearch`.
 
 Each is a frozen pydantic dataclass: the Python API (``Settings(horizon=2.0)``,
 ``dataclasses.replace``, ``asdict``, hashing), the study YAML (``simulation:`` and
-``criteria:``) and the command line (one flag per field, see :func:`option_fields`)
-all use these definitions, their defaults and their checks. Adding a field here adds
-the YAML key, the CLI flag (``--field-name``) and the Python keyword. A field's
+``criteria:``; ``bounds:`` and ``optimiser:`` for the searches) and the command line (one flag per
+field, see :func:`option_fields`) all use these definitions, their defaults and their checks. Adding a
+field here adds the YAML key, the CLI flag (``--field-name``) and the Python keyword. A field's
 ``description`` gives its unit; it is the text of its ``--help`` line.
 
 A bad value raises a :class:`pydantic.ValidationError` (a :class:`ValueError`) whose
@@ -25,22 +26,47 @@ from pydantic.fields import FieldInfo
 
 from balance_opt.errors import OptionError
 
-__all__ = ["Settings", "Criteria", "Push", "LQRDesign", "MAX_STEPS", "FALL_ANGLE", "build", "option_fields",
-           "number_fields", "describe_error", "push_and_lqr_of"]
+__all__ = ["Settings", "Criteria", "Push", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
+           "MIN_RELATIVE_TOL", "METHODS", "build", "finite_number", "option_fields", "number_fields", "describe_error",
+           "push_and_lqr_of"]
 
 # The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
 MAX_STEPS = 10_000_000
 FALL_ANGLE = math.pi / 2  # [rad] default fall angle
+MIN_RELATIVE_TOL = 1e-12  # a bound's tol / p_max below this: the bisection would go below double resolution
+METHODS = ("fast", "reference")  # the paths of the bound search (balance_opt.bounds.search)
 _CONFIG = ConfigDict(extra="forbid")  # numbers and names are checked by their validators; booleans are Strict
 
 
-def _finite(v: Any) -> float:
-    """A finite real number (numpy scalars included, booleans and strings refused) as a float."""
+def finite_number(v: Any, text: bool = False) -> float:
+    """A finite real number as a float: the one check of every real-valued input (option fields,
+    command-line numbers, task inputs, robot and pose numbers).
+
+    Parameters
+    ----------
+    v : int, float, numpy scalar (or str, with ``text``)
+        The value; booleans are refused.
+    text : bool
+        Parse a string (``"0.5"``, ``"1e-3"``: a command-line value); else a string is refused.
+
+    Raises
+    ------
+    ValueError
+        ``must be a finite number, got ...`` for anything else (``nan``, ``inf``, ``"x"``, ``True``).
+    """
+    if isinstance(v, str) and text:
+        try:
+            v = float(v)
+        except ValueError:
+            raise ValueError(f"must be a finite number, got {v!r}") from None
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise ValueError(f"must be a finite number, got {v!r}")
     if not math.isfinite(float(v)):
         raise ValueError(f"must be a finite number, got {v!r}")
     return float(v)
+
+
+_finite = finite_number  # the option fields' check: strings refused
 
 
 def _positive(v: Any) -> float:
@@ -262,6 +288,93 @@ class LQRDesign:
         return full(self.Q), full(self.R)
 
 
+def _whole(minimum: int):
+    """A validator: a whole number (int or numpy integer; not a bool, a float or a string) >= ``minimum``."""
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise ValueError(f"must be a whole number >= {minimum}, got {v!r}")
+        if v < minimum:
+            raise ValueError(f"must be a whole number >= {minimum}, got {v}")
+        return int(v)
+    return BeforeValidator(check)
+
+
+def _guess(v: Any) -> float | tuple[float, float]:
+    """Where a bound's bracketing starts [kg m/s]: one magnitude for both sides, or (p+, |p-|)."""
+    if isinstance(v, (list, tuple, np.ndarray)) and not isinstance(v, str):
+        if len(v) == 1:
+            return _positive(v[0])
+        if len(v) != 2:
+            raise ValueError(f"must be one magnitude or two, (p+, |p-|) [kg m/s], got {v!r}")
+        return (_positive(v[0]), _positive(v[1]))
+    return _positive(v)
+
+
+@dataclass(frozen=True, config=_CONFIG)
+class BoundSearch:
+    """How the perturbation bounds are searched (:func:`balance_opt.bounds.search.bounds_of`): the
+    bisection tolerance, the search path, where the bracketing starts and the largest push tried."""
+
+    tol: Positive = Field(default=0.01, description="bisection tolerance of each bound [kg m/s]")
+    check: StrictBool = Field(default=True, description="test survival at 0.25, 0.5 and 0.75 of each bound "
+                                                        "(monotonicity; a violation is noted)")
+    method: Literal["fast", "reference"] = Field(
+        default="fast", description="fast: coarse-step prediction confirmed at the reference step; reference: "
+                                    "bisection at the reference step (the same bounds to within tol)")
+    guess: Annotated[float | tuple[float, float], BeforeValidator(_guess)] = Field(
+        default=40.0, description="where each side's bracketing starts: one magnitude, or p+,|p-| [kg m/s]")
+    spread: Positive = Field(default=1.0, description="the first bracketing step as a multiple of the guess [-]")
+    p_max: Positive = Field(default=2000.0, description="no larger push is tried; a side that survives it is "
+                                                        "reported as p_max [kg m/s]")
+
+    @model_validator(mode="after")
+    def _resolvable(self) -> "BoundSearch":
+        if self.tol < MIN_RELATIVE_TOL * self.p_max:
+            raise ValueError(f"tol = {self.tol:g} kg m/s is below what double precision resolves for pushes up to "
+                             f"p_max = {self.p_max:g} kg m/s; it needs tol >= {MIN_RELATIVE_TOL * self.p_max:g} kg m/s")
+        return self
+
+    @property
+    def magnitudes(self) -> tuple[float, float]:
+        """The guess as (p+, |p-|) [kg m/s]."""
+        return self.guess if isinstance(self.guess, tuple) else (self.guess, self.guess)
+
+
+@dataclass(frozen=True, config=_CONFIG)
+class PoseSearch:
+    """How a pose is optimised (:func:`balance_opt.poses.optimise.optimise_pose`): the multistart, and for
+    the robust criteria the local searches on the height manifold and their inner bounds."""
+
+    starts: Annotated[int, _whole(1)] = Field(default=16, description="seeded space-filling starts")
+    seed: Annotated[int, _whole(0)] = Field(default=0, description="seed of the starts")
+    refine: Annotated[int, _whole(1)] = Field(
+        default=2, description="robust criteria: local searches from the best starts")
+    opt_tol: Positive = Field(default=1e-3, description="robust criteria: bound tolerance inside the optimisation "
+                                                        "[kg m/s]")
+    sym_tol: Positive = Field(default=0.05, description="robust criterion: |p+ + p-| counted as symmetric [kg m/s]")
+    fd_step: Positive = Field(default=5e-3, description="robust criteria: finite-difference step of the bound "
+                                                        "gradients, also the smallest trust radius [rad]")
+    max_iter: Annotated[int, _whole(1)] = Field(default=25, description="robust criteria: iterations per local "
+                                                                        "search")
+    scan: Annotated[int, _whole(0)] = Field(
+        default=0, description="robust criteria: poses of a dense scan of the height manifold that the result must "
+                               "match or beat, reported as a certificate (0: no scan)")
+
+    @model_validator(mode="after")
+    def _resolvable(self) -> "PoseSearch":
+        p_max = BoundSearch().p_max  # the inner bounds search pushes up to the default p_max
+        if self.opt_tol < MIN_RELATIVE_TOL * p_max:
+            raise ValueError(f"opt_tol = {self.opt_tol:g} kg m/s is below what double precision resolves for pushes "
+                             f"up to {p_max:g} kg m/s; it needs opt_tol >= {MIN_RELATIVE_TOL * p_max:g} kg m/s")
+        return self
+
+    @property
+    def effort_part(self) -> "PoseSearch":
+        """The fields a least-effort pose depends on (starts, seed), the others at their defaults: what
+        the store key of a least-effort pose hashes."""
+        return PoseSearch(starts=self.starts, seed=self.seed)
+
+
 def option_fields(cls: type) -> dict[str, FieldInfo]:
     """The fields of an option set in order: ``{name: FieldInfo}`` with ``.default``, ``.annotation``
     and ``.description`` (the meaning and unit)."""
@@ -289,12 +402,21 @@ def describe_error(exc: ValidationError) -> str:
     return "; ".join(parts)
 
 
-def build(cls: type, **values: Any):
-    """``cls(**values)`` with a bad value reported as a one-line :class:`OptionError`."""
+def build(cls: type, base: Any = None, **values: Any):
+    """``cls(**values)`` (with ``base``, an instance of ``cls``: ``base`` with ``values`` replaced), a bad
+    value or an unknown name reported as a one-line :class:`OptionError`."""
+    if base is not None:
+        unknown = sorted(set(values) - set(option_fields(cls)))
+        if unknown:
+            raise OptionError(f"{', '.join(unknown)}: not an option of {cls.__name__}; the options are "
+                              f"{', '.join(option_fields(cls))}")
+        values = {name: getattr(base, name) for name in option_fields(cls)} | values
     try:
         return cls(**values)
     except ValidationError as exc:
         raise OptionError(describe_error(exc)) from None
+    except TypeError as exc:  # an unknown keyword
+        raise OptionError(f"{cls.__name__}: {exc}") from None
 
 
 def push_and_lqr_of(perturbation: dict | None, lqr: dict | None) -> dict:

@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from balance_opt.bounds.result import REASONS
 from balance_opt.bounds.search import bounds_of, perturbation_bounds
 from balance_opt.options import Settings
+from balance_opt.reasons import names as reason_names
 from balance_opt.sim.simulator import Simulator, simulate
 from balance_opt.study.load import load_config
 from balance_opt.study.tables import read_csv
@@ -24,7 +24,7 @@ TOL = 0.01
 def _check_side(atlas, pose, b, side: int, strategy: str, settings: Settings):
     bound = b.p_plus if side > 0 else b.p_minus
     limit = b.limit_plus if side > 0 else b.limit_minus
-    assert limit.reason in REASONS and limit.reason != "p_max"
+    assert limit.reason in reason_names("failure", "adaptation")
     assert 0 < side * (limit.push - bound) <= TOL + 1e-12  # just beyond the bound
     # the same push through the full-trajectory function (another compiled function)
     o = simulate(atlas, pose, limit.push, strategy, settings=settings).outcome
@@ -37,7 +37,7 @@ def _check_side(atlas, pose, b, side: int, strategy: str, settings: Settings):
 @pytest.mark.parametrize("strategy", ["lqr", "atr", "utr"])
 def test_each_side_names_the_failure_of_the_first_push_beyond_it(method, strategy, atlas, q_sse):
     settings = Settings(horizon=2.0)
-    b = perturbation_bounds(atlas, q_sse, strategy, TOL, settings=settings, method=method)
+    b = perturbation_bounds(atlas, q_sse, strategy, tol=TOL, settings=settings, method=method)
     for side in (+1, -1):
         _check_side(atlas, q_sse, b, side, strategy, settings)
     if strategy == "lqr":  # the LQR bound is set where its CoP leaves the RoT right after the push
@@ -47,7 +47,7 @@ def test_each_side_names_the_failure_of_the_first_push_beyond_it(method, strateg
 def test_a_bound_set_by_the_settling_test_gives_its_residual_at_the_horizon(atlas, q_sse):
     """A 1.5 s horizon: just beyond p+ the robot is still 0.01 rad off its setpoint at 1.5 s."""
     settings = Settings(horizon=1.5)
-    b = perturbation_bounds(atlas, q_sse, "atr", TOL, settings=settings)
+    b = perturbation_bounds(atlas, q_sse, "atr", tol=TOL, settings=settings)
     limit, _ = _check_side(atlas, q_sse, b, +1, "atr", settings)
     assert limit.reason == "not_recovered" and limit.t_fail == 1.5
     tr = simulate(atlas, q_sse, limit.push, "atr", settings=settings)
@@ -58,9 +58,9 @@ def test_a_bound_set_by_the_settling_test_gives_its_residual_at_the_horizon(atla
 
 def test_a_capped_side_and_an_unpushed_failure_say_so(one_link):
     one = one_link
-    b = perturbation_bounds(one, [0.0], "atr", TOL, settings=Settings(horizon=0.5), p_max=1.0)
+    b = perturbation_bounds(one, [0.0], "atr", tol=TOL, settings=Settings(horizon=0.5), p_max=1.0)
     assert b.p_plus == 1.0 and b.limit_plus.reason == "p_max" and b.limit_plus.push is None
-    b = perturbation_bounds(one, [0.25], "lqr", TOL, allow_infeasible=True)  # CoM beyond the RoT
+    b = perturbation_bounds(one, [0.25], "lqr", tol=TOL, allow_infeasible=True)  # CoM beyond the RoT
     assert b.limit_plus.reason == b.limit_minus.reason == "cop_left_rot"
     assert b.limit_plus.push == 0.0 and b.limit_plus.t_fail == 0.0
 
@@ -110,4 +110,5 @@ def test_pose_reports_what_limits_the_bounds_at_its_pose():
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["bounds"]["lqr"]["limit_plus"]["reason"] == "cop_left_rot"
-    assert all(b["limit_minus"]["reason"] in REASONS for b in out["bounds"].values())
+    limits = reason_names("failure", "adaptation", "cap")
+    assert all(b["limit_minus"]["reason"] in limits for b in out["bounds"].values())

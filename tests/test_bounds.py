@@ -32,7 +32,7 @@ ONE_LINK = Robot(links=(Link(mass=60.0, inertia=5.0, length=1.0, com=0.9, name="
 @pytest.mark.parametrize("q_ref", POSES, ids=lambda q: ",".join(f"{v:g}" for v in q))
 def test_atr_and_utr_bounds_are_never_below_lqr(q_ref):
     """The paper's Fig. 4d-f: both torque-reduction strategies survive at least what LQR survives."""
-    b = {s: perturbation_bounds(ATLAS, q_ref, s, TOL) for s in ("lqr", "atr", "utr")}
+    b = {s: perturbation_bounds(ATLAS, q_ref, s, tol=TOL) for s in ("lqr", "atr", "utr")}
     assert b["lqr"].p_plus > 0 > b["lqr"].p_minus
     for s in ("atr", "utr"):
         assert b[s].p_plus >= b["lqr"].p_plus - TOL, (s, b[s], b["lqr"])
@@ -41,8 +41,8 @@ def test_atr_and_utr_bounds_are_never_below_lqr(q_ref):
 
 
 def test_locked_atr_bound_is_never_below_locked_lqr():
-    lqr = perturbation_bounds(ATLAS, Q_SSE, "lqr", TOL, locked=True)
-    atr = perturbation_bounds(ATLAS, Q_SSE, "atr", TOL, locked=True)
+    lqr = perturbation_bounds(ATLAS, Q_SSE, "lqr", tol=TOL, locked=True)
+    atr = perturbation_bounds(ATLAS, Q_SSE, "atr", tol=TOL, locked=True)
     assert atr.p_plus >= lqr.p_plus - TOL and atr.p_minus <= lqr.p_minus + TOL
 
 
@@ -104,7 +104,7 @@ def test_one_link_lqr_bound_is_the_push_that_puts_the_cop_on_the_rot_edge(model,
     RoT edge; the bisected bound brackets the hand calculation, and just beyond it the run fails at t = 0."""
     rot = model.robot.rot
     hand = one_link_lqr_bound(*nums, rot)
-    b = perturbation_bounds(model, q_ref, "lqr", TOL, locked=locked)
+    b = perturbation_bounds(model, q_ref, "lqr", tol=TOL, locked=locked)
     print(f"\n{model.robot.name} {'locked ' if locked else ''}LQR: hand p+ = {hand[0]:.4f}, p- = {hand[1]:.4f}; "
           f"bisection p+ = {b.p_plus:.4f}, p- = {b.p_minus:.4f}")
     record_deviation("one-link LQR bound: |bisection - hand| [kg m/s]", max(abs(b.p_plus - hand[0]), abs(b.p_minus - hand[1])))
@@ -137,7 +137,7 @@ def test_tolerance_must_be_positive():
 def test_an_unpushed_robot_that_already_fails_has_zero_bounds_and_a_note():
     """A one-link robot leaning so far that its CoM (0.9 sin 0.25 = 0.22 m) is beyond the RoT's toe edge:
     the LQR CoP at rest is outside the RoT."""
-    b = perturbation_bounds(Model(ONE_LINK), [0.25], "lqr", TOL, allow_infeasible=True)
+    b = perturbation_bounds(Model(ONE_LINK), [0.25], "lqr", tol=TOL, allow_infeasible=True)
     assert (b.p_plus, b.p_minus) == (0.0, 0.0)
     assert any("unpushed" in note and "cop_left_rot" in note for note in b.notes)
 
@@ -169,12 +169,12 @@ def test_monotonicity_check_reports_a_non_monotone_survival_set():
 
 
 def test_monotonicity_check_is_quiet_on_a_real_case():
-    b = perturbation_bounds(ATLAS, Q_SSE, "atr", TOL, check=True)
+    b = perturbation_bounds(ATLAS, Q_SSE, "atr", tol=TOL, check=True)
     assert b.monotone and b.notes == ()
 
 
 def test_p_max_caps_a_bound_with_a_note():
-    b = perturbation_bounds(ATLAS, Q_SSE, "atr", TOL, p_max=30.0)
+    b = perturbation_bounds(ATLAS, Q_SSE, "atr", tol=TOL, p_max=30.0)
     assert b.p_plus == 30.0
     assert any(note.startswith("p+") and "p_max" in note for note in b.notes)
     assert not any(note.startswith("p-") for note in b.notes)  # p- (about -21) is below the cap

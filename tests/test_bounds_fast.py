@@ -189,7 +189,7 @@ def test_fast_bounds_need_far_fewer_steps():
 
 
 def test_method_must_be_known():
-    with pytest.raises(ValueError, match="method must be one of fast, reference"):
+    with pytest.raises(ValueError, match="method: Input should be 'fast' or 'reference'"):
         bounds_of(Simulator(ATLAS, _atlas_poses()[0][1], "lqr"), method="quick")
 
 

@@ -113,7 +113,7 @@ def test_no_starts_exits_2_with_a_clear_message(starts):
     proc = run("pose", "--y-com", "0.76", "--starts", starts)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
-    assert f"starts must be a whole number >= 1, got {starts}" in proc.stderr
+    assert f"--starts: must be a whole number >= 1, got {starts}" in proc.stderr
 
 
 def test_unknown_criterion_is_a_usage_error():

@@ -87,7 +87,7 @@ def test_a_robust_pose_is_feasible_is_the_first_of_its_optima_and_simulates(atla
     res = optimise_pose(atlas, 0.86, "maximin", "lqr", starts=2, refine=1, max_iter=2, opt_tol=0.01, seed=5)
     assert setpoint_violations(atlas, res.q, tol=1e-9) == []
     assert np.array_equal(np.asarray(res.optima[0].q), res.q)  # the returned pose is among its optima
-    b = perturbation_bounds(atlas, res.q, "lqr", 0.01, settings=SHORT)
+    b = perturbation_bounds(atlas, res.q, "lqr", tol=0.01, settings=SHORT)
     assert b.p_plus > 0 > b.p_minus
 
 

@@ -16,7 +16,8 @@ from scipy.optimize import minimize
 
 from balance_opt import LinearConstraint, Link, Model, Robot, RobotError
 from balance_opt.bounds.search import perturbation_bounds
-from balance_opt.errors import PoseError
+from balance_opt.errors import OptionError, PoseError
+from balance_opt.options import PoseSearch
 from balance_opt.poses.manifold import feasible_poses
 from balance_opt.poses.optimise import optimise_pose
 from balance_opt.poses.problem import reachable_heights
@@ -481,9 +482,16 @@ def test_empty_feasible_set_from_a_linear_constraint_is_a_pose_error():
 
 
 @pytest.mark.parametrize("starts", [0, -1])
-def test_no_starts_is_a_pose_error(atlas, starts):
-    with pytest.raises(PoseError, match="starts must be a whole number >= 1"):
+def test_no_starts_is_an_option_error_naming_the_option(atlas, starts):
+    with pytest.raises(OptionError, match="starts: must be a whole number >= 1"):
         optimise_pose(atlas, 0.76, "effort", starts=starts)
+    with pytest.raises(ValueError, match="must be a whole number >= 1"):
+        PoseSearch(starts=starts)
+
+
+def test_a_misspelt_search_option_is_named(atlas):
+    with pytest.raises(OptionError, match="strats: not an option of PoseSearch; the options are starts, seed"):
+        optimise_pose(atlas, 0.76, "effort", strats=4)
 
 
 def test_unknown_criterion_lists_the_choices(atlas):
@@ -501,7 +509,7 @@ def test_robust_criteria_need_a_strategy(atlas, criterion, strategy):
 
 
 def test_robust_criteria_need_refine_at_least_one(atlas):
-    with pytest.raises(PoseError, match="refine must be >= 1"):
+    with pytest.raises(OptionError, match="refine: must be a whole number >= 1"):
         optimise_pose(atlas, 0.76, "maximin", "lqr", refine=0)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from balance_opt import Model, Robot
-from balance_opt.options import Criteria, Settings
+from balance_opt.options import Criteria, PoseSearch, Settings
 from balance_opt.poses import robust
 from balance_opt.poses.manifold import feasible as on_manifold
 from balance_opt.poses.manifold import manifold_scan
@@ -58,9 +58,9 @@ def run_search(monkeypatch, shift: float, messages: list[str]):
     class EffortPose:  # the least-effort pose is only a start of the search here
         q = start
 
-    found = robust.robust_pose(ATLAS, PB, Y, "robust", "lqr", starts=6, seed=0, refine=1, opt_tol=1e-3,
-                               sym_tol=SYM_TOL, step_min=5e-3, settings=REFERENCE, criteria=Criteria(),
-                               max_iter=30, progress=messages.append, scan=0, effort_pose=EffortPose())
+    search = PoseSearch(starts=6, seed=0, refine=1, opt_tol=1e-3, sym_tol=SYM_TOL, fd_step=5e-3, max_iter=30, scan=0)
+    found = robust.robust_pose(ATLAS, PB, Y, "robust", "lqr", search, settings=REFERENCE, criteria=Criteria(),
+                               progress=messages.append, effort_pose=EffortPose())
     assert found is not None
     q, bounds, ends, _evaluations, _cert, _status = found
     assert bool(on_manifold(ATLAS, PB, q, Y)[0])

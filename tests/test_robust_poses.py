@@ -143,4 +143,4 @@ def test_a_study_plans_its_robust_poses_with_its_lqr_weights_and_push(tmp_path):
                    "lqr: {coordinates: absolute}\nperturbation: {direction: 0.2}\n")
     specs, _ = plan_config(load_config(cfg))
     pose = next(s for s in specs if s.kind == "pose").build({})
-    assert pose.lqr["coordinates"] == "absolute" and pose.perturbation["direction"] == 0.2
+    assert pose.lqr.coordinates == "absolute" and pose.perturbation.direction == 0.2

@@ -16,6 +16,8 @@ import pytest
 from balance_opt.batch import runner, tasks
 from balance_opt.cli.main import main
 from balance_opt.errors import ConfigError
+from balance_opt.options import BoundSearch, Settings
+from balance_opt.robot.model import Robot
 from balance_opt.study.load import load_config
 from balance_opt.study.planning import plan
 from balance_opt.study.tables import read_csv
@@ -90,7 +92,7 @@ def test_an_unknown_key_is_named_with_the_file_and_the_allowed_keys(tmp_path):
 
 @pytest.mark.parametrize("text, expected", [
     ("heights: [0.7, '0.8']", "heights[1]: must be a number (got '0.8')"),
-    ("heights: [0.7]\nbounds: {tol: -1}", "bounds.tol: must be > 0 kg m/s"),
+    ("heights: [0.7]\nbounds: {tol: -1}", "bounds.tol: must be > 0, got -1"),
     ("heights: [0.7]\nbounds: {strategies: [lqr, pid]}", "bounds.strategies[1]: unknown strategy 'pid'; choose one of lqr, atr, utr, mnp"),
     ("heights: [0.7]\nposes: [robust]", "poses[0]: 'robust' is not a pose criterion"),
     ("heights: [0.7]\nposes: [{criterion: effort, strategy: atr}]", "takes no strategy"),
@@ -152,15 +154,18 @@ def test_the_shipped_studies_are_valid():
 
 # ------------------------------------------------------------------ the store
 def _bound(**change) -> tasks.BoundTask:
-    base = dict(robot={"name": "r"}, q=(0.1, 0.2), strategy="atr", settings={"horizon": 1.0},
-                criteria={"fall_angle": 1.5}, tol=0.01)
+    base = dict(robot=Robot.builtin("atlas").to_dict(), q=(0.1, 0.2, 0.3), strategy="atr",
+                settings={"horizon": 1.0}, criteria={"fall_angle": 1.5}, search={"tol": 0.01})
     return tasks.BoundTask(**(base | change))
 
 
 def test_a_task_key_hashes_its_canonical_inputs_and_the_toolkit_version(monkeypatch):
     a = _bound().key()
-    assert a == _bound(q=[0.1, 0.2], settings={"horizon": 1.0}).key()  # a list or a tuple: the same inputs
-    assert a != _bound(tol=0.02).key()
+    assert a == _bound(q=[0.1, 0.2, 0.3], settings={"horizon": 1.0}).key()  # a list or a tuple: the same inputs
+    # an option set or its mapping, a default given or left out: one canonical form, one key
+    assert a == _bound(settings=Settings(horizon=1.0, dt=1e-3), search=BoundSearch()).key()
+    assert a == _bound(robot=Robot.builtin("atlas"), strategy="ATR".lower()).key()
+    assert a != _bound(search={"tol": 0.02}).key()
     assert a != tasks.TrajectoryTask(**{k: getattr(_bound(), k) for k in ("robot", "q", "strategy", "settings",
                                                                          "criteria")}).key()
     monkeypatch.setattr(tasks, "__version__", "99.0")

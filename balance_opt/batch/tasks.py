@@ -1,12 +1,18 @@
 """The tasks of a study: one pose optimisation, one pair of bounds, one push, one survival-map row.
 
-Each task is a frozen dataclass whose fields are its typed inputs (plain data: the robot as
-:meth:`Robot.to_dict`, poses as lists, settings and criteria as mappings), so that it runs in
-any process and a misspelt input fails where the task is built, not inside a worker. A task
-has its own store ``key`` (:meth:`Task.key`), its own ``run`` (the numbers) and the schema of
-its result (:attr:`Task.result_schema`, what the tables and dependent tasks read).
+Each task is a frozen dataclass whose fields are its typed inputs: the
+:class:`~balance_opt.robot.model.Robot`, the option sets (:class:`~balance_opt.options.Settings`,
+:class:`~balance_opt.options.Criteria`, :class:`~balance_opt.options.Push`,
+:class:`~balance_opt.options.LQRDesign`, :class:`~balance_opt.options.BoundSearch`,
+:class:`~balance_opt.options.PoseSearch`), a strategy reference that names a strategy, poses as
+tuples. A mapping is accepted in place of a robot or an option set and checked as it is converted,
+so a misspelt input fails where the task is built (:class:`~balance_opt.errors.ConfigError` naming
+the field), not inside a worker. A task has its own store ``key`` (:meth:`Task.key`), its own
+``run`` (the numbers) and the schema of its result (:attr:`Task.result_schema`, what the tables and
+dependent tasks read).
 
-The key is the sha256 of the canonical JSON of the task's kind and fields, the toolkit version
+The key is the sha256 of the canonical JSON of the task's kind and fields (each in its canonical
+form: every option of a set written out, defaults included; a strategy by its reference), the toolkit version
 and :func:`code_fingerprint`: a digest of the source of every module of the package that the
 task modules import, followed through the package's import graph (so an edited solver, or an
 edited runner, never serves stale results; an edited figure does not invalidate a task).
@@ -22,14 +28,17 @@ import os
 import socket
 import time
 import traceback
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
+from pydantic.dataclasses import is_pydantic_dataclass
 
 from balance_opt.batch.store import canonical, nonfinite, plain
-from balance_opt.errors import TaskFailure
+from balance_opt.errors import ConfigError, StrategyError, TaskFailure
+from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings, build, finite_number
+from balance_opt.robot.model import Robot
 from balance_opt.version import __version__
 
 __all__ = [
@@ -126,30 +135,65 @@ def code_fingerprint(package: Path = PACKAGE, roots: tuple[str, ...] = ROOTS) ->
 
 # --------------------------------------------------------------------- tasks
 @functools.lru_cache(maxsize=16)
-def _model_of(robot_json: str):
-    """The Model of a robot description (canonical JSON), built once per process."""
-    import json
-
+def _model_of(robot: Robot):
+    """The Model of a robot, built once per process."""
     from balance_opt.dynamics.model import Model
-    from balance_opt.robot.model import Robot
 
-    return Model(Robot.from_dict(json.loads(robot_json), source="task robot"))
-
-
-def _settings(d: dict | None):
-    """The integration settings of a task's inputs (keys of :class:`balance_opt.options.Settings`;
-    None: the defaults, left to the callee)."""
-    from balance_opt.options import Settings
-
-    return None if d is None else Settings(**d)
+    return Model(robot)
 
 
-def _criteria(d: dict | None):
-    """The failure criteria of a task's inputs (keys of :class:`balance_opt.options.Criteria`;
-    ``cop_in_rot`` a list of strategy references; None: the defaults, left to the callee)."""
-    from balance_opt.options import Criteria
+def _typed(task: str, name: str, value: Any, cls: type, optional: bool = False) -> Any:
+    """``value`` as an instance of ``cls`` (a Robot or an option set): kept if it is one, converted
+    (and so checked) from a mapping; anything else, or a bad mapping, is a ConfigError naming the field."""
+    where = f"{task}.{name}"
+    if value is None and optional:
+        return None
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, Mapping):
+        try:
+            if cls is Robot:
+                return Robot.from_dict(dict(value), source=where)
+            return build(cls, **value)
+        except ValueError as exc:  # RobotError and OptionError are ValueErrors
+            raise ConfigError(f"{where}: {exc}") from None
+    raise ConfigError(f"{where} must be a {cls.__name__} (or a mapping of its fields), got {type(value).__name__}")
 
-    return None if d is None else Criteria(**d)
+
+def _strategy_ref(task: str, name: str, value: Any) -> str:
+    """The reference of the strategy ``value`` names (a registered name or ``path/to/file.py:Name``)."""
+    from balance_opt.sim import strategies
+
+    if not isinstance(value, str):
+        raise ConfigError(f"{task}.{name} must be a strategy name, got {value!r}")
+    try:
+        return strategies.get(value).ref
+    except StrategyError as exc:
+        raise ConfigError(f"{task}.{name}: {exc}") from None
+
+
+def _digest(ref: str | None) -> str | None:
+    """The digest of a user strategy's file (None for a built-in), part of the key: editing the file
+    invalidates the stored results."""
+    from balance_opt.sim import strategies
+
+    return None if ref is None else (strategies.digest(strategies.get(ref)) or None)
+
+
+def _finite(task: str, name: str, value: Any) -> float:
+    try:
+        return finite_number(value)
+    except ValueError as exc:
+        raise ConfigError(f"{task}.{name}: {exc}") from None
+
+
+def _canonical(value: Any) -> Any:
+    """A field as plain data: a robot by :meth:`Robot.to_dict`, an option set by its fields."""
+    if isinstance(value, Robot):
+        return value.to_dict()
+    if is_pydantic_dataclass(type(value)):
+        return asdict(value)
+    return value
 
 
 @dataclass(frozen=True)
@@ -162,8 +206,11 @@ class Task:
     result_schema: ClassVar[dict[str, str]] = {}
 
     def inputs(self) -> dict:
-        """The task's fields as plain JSON data (what its key hashes and its record stores)."""
-        return plain({f.name: getattr(self, f.name) for f in fields(self)})
+        """The task's fields as plain JSON data in canonical form (what its key hashes and its record stores)."""
+        return plain({f.name: _canonical(getattr(self, f.name)) for f in fields(self)})
+
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)  # a frozen dataclass's field, normalised as it is built
 
     def key(self) -> str:
         """The store key: sha256 of the kind, the inputs, the toolkit version and the code fingerprint."""
@@ -175,7 +222,8 @@ class Task:
         raise NotImplementedError
 
     def model(self):
-        return _model_of(canonical(self.robot))  # type: ignore[attr-defined]
+        """The task's robot as a :class:`~balance_opt.dynamics.model.Model` (built once per process)."""
+        return _model_of(self.robot)  # type: ignore[attr-defined]
 
     @classmethod
     def result_problem(cls, result: Any) -> str | None:
@@ -195,35 +243,55 @@ class PoseTask(Task):
         "q": "vec", "com": "vec", "effort": "num", "tau_ss": "vec", "status": "str", "iterations": "int",
         "optima": "list", "failed_starts": "list", "evaluations": "int", "joints": "list", "bounds": "dict?"}
 
-    robot: dict
+    robot: Robot
     y_com: float
     criterion: str
-    strategy: str | None
-    starts: int
-    seed: int
-    strategy_digest: str | None = None
-    scan: int = 0
-    refine: int | None = None
-    opt_tol: float | None = None
-    max_iter: int | None = None
-    settings: dict | None = None
-    criteria: dict | None = None
+    strategy: str | None = None
+    search: PoseSearch = PoseSearch()
+    settings: Settings | None = None
+    criteria: Criteria | None = None
     x_com: float | None = None  # [m] the least-effort pose with its CoM x fixed too (None: free)
-    perturbation: dict | None = None  # robust criteria: a balance_opt.options.Push (None: the paper's impulse)
-    lqr: dict | None = None  # robust criteria: a balance_opt.options.LQRDesign (None: the paper's weights)
+    perturbation: Push | None = None  # robust criteria: what a push is (None: the paper's impulse)
+    lqr: LQRDesign | None = None  # robust criteria: the LQR weights (None: the paper's)
+    strategy_digest: str | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        from balance_opt.poses.optimise import CRITERIA
+
+        t = type(self).__name__
+        self._set("robot", _typed(t, "robot", self.robot, Robot))
+        self._set("y_com", _finite(t, "y_com", self.y_com))
+        if self.x_com is not None:
+            self._set("x_com", _finite(t, "x_com", self.x_com))
+        if self.criterion not in CRITERIA:
+            raise ConfigError(f"{t}.criterion: {self.criterion!r} is not one of {', '.join(CRITERIA)}")
+        search = _typed(t, "search", self.search, PoseSearch)
+        if self.criterion == "effort":  # a least-effort pose depends on the starts alone
+            if self.strategy is not None:
+                raise ConfigError(f"{t}.strategy: the effort criterion takes none, got {self.strategy!r}")
+            self._set("search", search.effort_part)
+            for name in ("settings", "criteria", "perturbation", "lqr"):
+                self._set(name, None)
+            return
+        if self.strategy is None:
+            raise ConfigError(f"{t}.strategy: criterion {self.criterion!r} needs a strategy")
+        self._set("strategy", _strategy_ref(t, "strategy", self.strategy))
+        self._set("strategy_digest", _digest(self.strategy))
+        self._set("search", search)
+        for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
+                          ("lqr", LQRDesign)):  # None: the default, written out (one canonical form)
+            value = getattr(self, name)
+            self._set(name, cls() if value is None else _typed(t, name, value, cls))
+        assert self.criteria is not None  # written out above
+        self._set("criteria", _cop_in_rot_refs(t, self.criteria))
 
     def run(self) -> dict:
-        from balance_opt.options import push_and_lqr_of
         from balance_opt.poses.optimise import optimise_pose
 
         model = self.model()
-        kw: dict[str, Any] = {"starts": self.starts, "seed": self.seed, "x_com": self.x_com}
-        if self.criterion != "effort":
-            kw |= {"scan": self.scan} if self.scan else {}
-            kw |= {"refine": self.refine, "opt_tol": self.opt_tol, "max_iter": self.max_iter,
-                   "settings": _settings(self.settings), "criteria": _criteria(self.criteria),
-                   **push_and_lqr_of(self.perturbation, self.lqr)}
-        return self.result(model, optimise_pose(model, self.y_com, self.criterion, self.strategy, **kw))
+        res = optimise_pose(model, self.y_com, self.criterion, self.strategy, self.search, settings=self.settings,
+                            criteria=self.criteria, x_com=self.x_com, push=self.perturbation, lqr=self.lqr)
+        return self.result(model, res)
 
     @staticmethod
     def result(model, res) -> dict:
@@ -238,27 +306,44 @@ class PoseTask(Task):
 class _AtPose(Task):
     """A task at a pose ``q`` [rad] of a robot, under a strategy, settings and criteria."""
 
-    robot: dict
+    robot: Robot
     q: tuple[float, ...]
     strategy: str
-    settings: dict
-    criteria: dict
-    strategy_digest: str | None = None
-    perturbation: dict | None = None  # a balance_opt.options.Push (None: the paper's impulse at the CoM)
-    lqr: dict | None = None  # a balance_opt.options.LQRDesign (None: the paper's weights)
+    settings: Settings = Settings()
+    criteria: Criteria = Criteria()
+    perturbation: Push = Push()  # what a push is (default: the paper's impulse at the CoM)
+    lqr: LQRDesign = LQRDesign()  # the default law's weights (default: the paper's)
+    strategy_digest: str | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        t = type(self).__name__
+        self._set("robot", _typed(t, "robot", self.robot, Robot))
+        try:
+            q = tuple(finite_number(v) for v in self.q)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{t}.q must be joint angles [rad], finite numbers, got {self.q!r}") from None
+        if len(q) != len(self.robot.links):
+            raise ConfigError(f"{t}.q has {len(q)} angles; robot {self.robot.name!r} has {len(self.robot.links)} "
+                              "joints")
+        self._set("q", q)
+        self._set("strategy", _strategy_ref(t, "strategy", self.strategy))
+        self._set("strategy_digest", _digest(self.strategy))
+        for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
+                          ("lqr", LQRDesign)):
+            self._set(name, _typed(t, name, getattr(self, name), cls))
+        self._set("criteria", _cop_in_rot_refs(t, self.criteria))
 
     def simulator(self, locked: bool = False):
-        from balance_opt.options import push_and_lqr_of
         from balance_opt.sim.simulator import Simulator
 
-        return Simulator(self.model(), list(self.q), self.strategy, _settings(self.settings),
-                         _criteria(self.criteria), locked=locked, **push_and_lqr_of(self.perturbation, self.lqr))
+        return Simulator(self.model(), list(self.q), self.strategy, self.settings, self.criteria, locked=locked,
+                         push=self.perturbation, lqr=self.lqr)
 
 
 @dataclass(frozen=True)
 class BoundTask(_AtPose):
     """One pair of perturbation bounds (p+ >= 0 >= p-) [kg m/s] of a strategy at a pose, found by
-    bisection to ``tol`` (optionally joint-locked; ``check``: scan below the bound for monotonicity)."""
+    bisection as ``search`` says (optionally joint-locked)."""
 
     kind: ClassVar[str] = "bound"
     result_schema: ClassVar[dict[str, str]] = {
@@ -266,13 +351,16 @@ class BoundTask(_AtPose):
         "monotone": "bool", "notes": "list"}
 
     locked: bool = False
-    tol: float = 0.01
-    check: bool = True
+    search: BoundSearch = BoundSearch()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._set("search", _typed(type(self).__name__, "search", self.search, BoundSearch))
 
     def run(self) -> dict:
         from balance_opt.bounds.search import bounds_of
 
-        b = bounds_of(self.simulator(self.locked), tol=self.tol, check=self.check)
+        b = bounds_of(self.simulator(self.locked), self.search)
         return b.to_dict() | {"smaller": b.smaller, "J": b.symmetric_cost}
 
     @classmethod
@@ -301,6 +389,14 @@ class TrajectoryTask(_AtPose):
     push: float = 0.0
     samples: bool = True
     sample_every: int = 1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        t = type(self).__name__
+        self._set("push", _finite(t, "push", self.push))
+        if isinstance(self.sample_every, bool) or not isinstance(self.sample_every, (int, np.integer)) \
+                or self.sample_every < 1:
+            raise ConfigError(f"{t}.sample_every must be a whole number of steps >= 1, got {self.sample_every!r}")
 
     def run(self) -> dict:
         sim = self.simulator(self.locked)
@@ -331,18 +427,31 @@ class MapRowTask(_AtPose):
     value: float = 0.0
     pushes: tuple[float, ...] = ()
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        t = type(self).__name__
+        self._set("value", _finite(t, "value", self.value))
+        self._set("pushes", tuple(_finite(t, "pushes", p) for p in self.pushes))
+        if not self.pushes:
+            raise ConfigError(f"{t}.pushes: a map row needs at least one push [kg m/s]")
+
     def run(self) -> dict:
         from balance_opt.analysis.maps import map_row
-        from balance_opt.options import push_and_lqr_of
 
-        reasons, (p_plus, p_minus) = map_row(self.robot, np.asarray(self.q, float), self.strategy,
-                                             _settings(self.settings), _criteria(self.criteria), self.axis,
-                                             self.value, list(self.pushes),
-                                             **push_and_lqr_of(self.perturbation, self.lqr))
+        reasons, (p_plus, p_minus) = map_row(self.robot.to_dict(), np.asarray(self.q, float), self.strategy,
+                                             self.settings, self.criteria, self.axis, self.value,
+                                             list(self.pushes), push=self.perturbation, lqr=self.lqr)
         return {"pushes": [float(p) for p in self.pushes], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
 
 
 TASKS: dict[str, type[Task]] = {t.kind: t for t in (PoseTask, BoundTask, TrajectoryTask, MapRowTask)}
+
+
+def _cop_in_rot_refs(task: str, criteria: Criteria) -> Criteria:
+    """``criteria`` with each ``cop_in_rot`` entry the reference of the strategy it names (a worker
+    process finds a user strategy by its file)."""
+    refs = tuple(_strategy_ref(task, "criteria.cop_in_rot", s) for s in criteria.cop_in_rot)
+    return criteria if refs == criteria.cop_in_rot else replace(criteria, cop_in_rot=refs)
 
 
 # ------------------------------------------------------------ result schema

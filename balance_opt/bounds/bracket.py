@@ -9,9 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from balance_opt.bounds.result import Bounds, Limit
+from balance_opt.options import BoundSearch
 from balance_opt.sim.outcome import Outcome
 from balance_opt.sim.simulator import Simulator
 
@@ -84,11 +83,11 @@ def search(survives, sides: list[Side], tol: float, p_max: float, notes: list[st
     return sims
 
 
-def start(guess, tol: float, p_max: float, spread: float) -> list[Side]:
-    g_plus, g_minus = (guess, guess) if np.isscalar(guess) else guess
+def start(search: BoundSearch) -> list[Side]:
+    """The two sides (+1, -1) of a search, each at its guess (at least 4 tol) stepping by ``spread`` times it."""
     # never try beyond p_max: the cap is itself a trial, so a capped bound has p_max survived
-    mags = [min(max(abs(float(g)), 4 * tol), p_max) for g in (g_plus, g_minus)]  # type: ignore[arg-type]
-    return [Side(sign, m, spread * m) for sign, m in zip((+1, -1), mags)]
+    mags = [min(max(g, 4 * search.tol), search.p_max) for g in search.magnitudes]
+    return [Side(sign, m, search.spread * m) for sign, m in zip((+1, -1), mags)]
 
 
 def unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:

@@ -21,7 +21,7 @@ from balance_opt.bounds.bracket import (
 )
 from balance_opt.bounds.reference import reference_bounds
 from balance_opt.bounds.result import Bounds, Limit
-from balance_opt.options import Settings
+from balance_opt.options import BoundSearch, Settings
 from balance_opt.sim.outcome import Outcome
 from balance_opt.sim.simulator import Simulator
 
@@ -71,10 +71,11 @@ class _Recorded:
         return np.array([o.survived for o in outcomes], dtype=bool)
 
 
-def fast_bounds(sim: Simulator, coarse: Simulator | None, tol, guess, p_max, check, spread, limits=True,
-                shift=None) -> Bounds:
+def fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, limits: bool = True,
+                shift: tuple[float | None, float | None] | None = None) -> Bounds:
     """The fast path of :func:`balance_opt.bounds.search.bounds_of` (see that module's docstring) with
-    ``coarse`` the simulator of its predictions."""
+    ``coarse`` the simulator of its predictions (None: the simulator has no coarser step)."""
+    tol, p_max = options.tol, options.p_max
     fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
     if coarse is None:  # no coarser step: the t = 0+ crossings, then the search at the simulator's step
         coarse = fine.sim
@@ -87,9 +88,9 @@ def fast_bounds(sim: Simulator, coarse: Simulator | None, tol, guess, p_max, che
     notes: list[str] = []
     sims = 1
     if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
-        b = reference_bounds(fine.sim, tol, guess, p_max, check, spread, limits)
+        b = reference_bounds(fine.sim, options, limits)
         return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
-    sides = start(guess, tol, p_max, spread)
+    sides = start(options)
     for s, d in zip(sides, shift or (None, None)):
         if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
             s.shift = float(d)
@@ -106,7 +107,7 @@ def fast_bounds(sim: Simulator, coarse: Simulator | None, tol, guess, p_max, che
             return unpushed_fails(fine.sim, tol, sims - 1, "fast")
     result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
-    if check:
+    if options.check:
         sims_probe, violations = _probe(coarse, fine, result)
         sims += sims_probe
         monotone = not violations

@@ -4,22 +4,25 @@ from __future__ import annotations
 
 from balance_opt.bounds.bracket import PROBES, limits_of, search, start, steps_of, unpushed_fails
 from balance_opt.bounds.result import Bounds, Limit
+from balance_opt.options import BoundSearch
 
 __all__ = ["reference_bounds"]
 
 
-def reference_bounds(sim, tol, guess, p_max, check, spread, limits=True) -> Bounds:
-    """Bracketing and bisection, every run at the simulator's own step."""
+def reference_bounds(sim, options: BoundSearch, limits: bool = True) -> Bounds:
+    """Bracketing and bisection as ``options`` say (its ``method`` aside), every run at the simulator's
+    own step; ``limits``: say what limits each side (two more runs)."""
+    tol, p_max = options.tol, options.p_max
     steps0 = steps_of(sim)
     notes: list[str] = []
     sims = 1
     if not sim.survives([0.0])[0]:
         return unpushed_fails(sim, tol, sims, "reference")
-    sides = start(guess, tol, p_max, spread)
+    sides = start(options)
     sims += search(sim.survives, sides, tol, p_max, notes)
     result = {s.sign: s.lo or 0.0 for s in sides}
     monotone = True
-    if check:
+    if options.check:
         probes = [s * f * result[s] for s in (+1, -1) for f in PROBES if result[s] > 0]
         if probes:
             for p, survived in zip(probes, sim.survives(probes)):

@@ -1,30 +1,42 @@
-"""The result of a bound search: :class:`Bounds` (p+, p-) and what limits each side (:class:`Limit`)."""
+"""The result of a bound search: :class:`Bounds` (p+, p-) and what limits each side (:class:`Limit`);
+:class:`BoundPair`, the two signed bounds alone."""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
-__all__ = ["Bounds", "Limit", "REASONS"]
+__all__ = ["BoundPair", "Bounds", "Limit"]
 
-# every reason a Limit can give (the failure reasons of an Outcome, and a side capped at p_max)
-REASONS = {
-    "cop_left_rot": "the CoP left the Region of Trust (a strategy listed in Criteria.cop_in_rot, LQR by default)",
-    "lift_off": "the vertical ground reaction force f_y reached 0 (the whole foot would leave the ground)",
-    "alpha_out_of_range": "UTR's scale alpha left [0, 1] (a strategy's invalid adaptation)",
-    "fall": "a joint left q_ref by more than Criteria.fall_angle (or the state diverged)",
-    "torque_limit": "a strategy's torque exceeded Criteria.torque_limit (torque_limit_action: fail)",
-    "slip": "the foot slipped: |f_x| > Criteria.mu f_y",
-    "joint_limit": "a joint left the robot's [lower, upper] (Criteria.joint_limits)",
-    "not_recovered": "no failure event, but the success test failed at the horizon (residual given)",
-    "p_max": "no failing push: the side survived p_max",
-}
 
+class BoundPair(NamedTuple):
+    """The two signed bounds [kg m/s]: ``p_plus >= 0`` (toward the toes) and ``p_minus <= 0``. A tuple
+    ``(p+, p-)``; its properties name what is derived from it, so that no caller negates p- by hand."""
+
+    p_plus: float
+    p_minus: float
+
+    @property
+    def magnitudes(self) -> tuple[float, float]:
+        """(p+, |p-|) [kg m/s], e.g. a bracketing guess."""
+        return (self.p_plus, -self.p_minus)
+
+    @property
+    def smaller(self) -> float:
+        """min(p+, -p-) [kg m/s], the smaller magnitude (Fig. 6)."""
+        return min(self.p_plus, -self.p_minus)
+
+    @property
+    def asymmetry(self) -> float:
+        """p+ + p- [kg m/s]: 0 for symmetric bounds; the paper's J is its square."""
+        return self.p_plus + self.p_minus
 
 
 @dataclass(frozen=True)
 class Limit:
     """What ends the first failing push just beyond a bound: that push [kg m/s] (signed; None
-    when capped at p_max), the reason (see :data:`REASONS`), the time of the failure t_fail [s]
+    when capped at p_max), the reason (a name of :data:`balance_opt.reasons.REASONS`: a failure or
+    invalid adaptation of that push, or ``p_max``), the time of the failure t_fail [s]
     (the horizon for ``not_recovered``) and for ``not_recovered`` the residual at the horizon
     (:attr:`Outcome.residual <balance_opt.sim.simulator.Outcome.residual>`, else None)."""
 
@@ -65,6 +77,11 @@ class Bounds:
     # fast path: per side (p+, p-) the reference-step bound's centre minus the coarse prediction's
     # [kg m/s of |p|] (None where not predicted); pass it as ``shift`` at a nearby pose. Not stored.
     offsets: tuple[float | None, float | None] | None = field(default=None, compare=False)
+
+    @property
+    def pair(self) -> BoundPair:
+        """(p+, p-) as a :class:`BoundPair`."""
+        return BoundPair(self.p_plus, self.p_minus)
 
     @property
     def symmetric_cost(self) -> float:

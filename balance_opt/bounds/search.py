@@ -4,6 +4,9 @@ Survival is assumed monotone in |p| (a push that is survived implies every small
 one of the same sign is). "Survived" is always judged by the simulator's own
 settings (by default fixed-step RK4 at dt = 1 ms over 4 s), the *reference step*.
 
+The search's options are a :class:`~balance_opt.options.BoundSearch` (tolerance, path, first guess,
+spread, largest push), the same for the Python API, the command line and a study's ``bounds:``.
+
 ``method="reference"``: each side is bracketed by growing steps away from a first
 guess, then the bracket is shrunk by bisection to ``tol``; both sides run together
 in one batch per round, every run at the reference step.
@@ -59,98 +62,80 @@ at the coarse step and reports a violation only once the reference step confirms
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
+from typing import Any
 
 from balance_opt._util.blas import single_threaded
 from balance_opt.bounds.fast import coarse_simulator, fast_bounds, t0_applies
 from balance_opt.bounds.reference import reference_bounds
 from balance_opt.bounds.result import Bounds
 from balance_opt.dynamics.model import Model
-from balance_opt.errors import ConfigError
-from balance_opt.options import Criteria, Settings
+from balance_opt.options import BoundSearch, Criteria, Settings, build
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["METHODS", "MIN_RELATIVE_TOL", "bounds_of", "check_inputs", "perturbation_bounds"]
-
-METHODS = ("fast", "reference")
+__all__ = ["bounds_of", "perturbation_bounds"]
 
 
-MIN_RELATIVE_TOL = 1e-12  # tol / p_max below this: the bisection would go below double resolution
-
-
-def check_inputs(tol, guess, p_max, spread) -> None:
-    """Refuse inputs the search cannot finish with: non-finite numbers, a tol below what double
-    precision resolves at p_max (the bisection would never close)."""
-    def number(name, v):
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{name} must be a number, got {v!r}") from None
-        if not math.isfinite(f):
-            raise ConfigError(f"{name} must be a finite number, got {v!r}")
-        return f
-
-    tol, p_max, spread = number("tol", tol), number("p_max", p_max), number("spread", spread)
-    guesses = [guess] if np.isscalar(guess) else list(guess)
-    for g in guesses:
-        number("guess", g)
-    if not tol > 0:
-        raise ConfigError(f"tol must be > 0 kg m/s, got {tol}")
-    if not p_max > 0:
-        raise ConfigError(f"p_max must be > 0 kg m/s, got {p_max}")
-    if not spread > 0:
-        raise ConfigError(f"spread must be > 0, got {spread}")
-    if tol < MIN_RELATIVE_TOL * p_max:
-        raise ConfigError(f"tol = {tol:g} kg m/s is below what double precision resolves for pushes up to p_max = "
-                         f"{p_max:g} kg m/s; it needs tol >= {MIN_RELATIVE_TOL * p_max:g} kg m/s")
-
-
-def bounds_of(sim: Simulator, tol: float = 0.01, guess: float | tuple[float, float] = 40.0,
-              p_max: float = 2000.0, check: bool = True, spread: float = 1.0, method: str = "fast",
-              limits: bool = True, shift: tuple[float | None, float | None] | None = None) -> Bounds:
+def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool = True,
+              shift: tuple[float | None, float | None] | None = None, **options: Any) -> Bounds:
     """Perturbation bounds of a prepared :class:`Simulator` (see :func:`perturbation_bounds`
-    and the module docstring for ``method``).
+    and the module docstring for the search paths).
 
-    Each side starts at its ``guess`` and steps away from it by ``spread * guess``, the step
-    doubling each time, until survival and failure are bracketed; then it bisects. A small
-    ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose optimisation).
-    No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is reported as
-    ``p_max`` with a note. ``limits`` runs the first failing push beyond each bound once more
-    (two simulations) to say what limits it (``Bounds.limit_plus`` / ``limit_minus``).
-    ``shift`` (fast path): the expected offset of each side's bound at the reference step from
-    its coarse prediction, e.g. ``Bounds.offsets`` of a nearby pose; the confirmation is then
-    centred there (a good shift saves the repair runs; any shift gives the same bounds)."""
-    check_inputs(tol, guess, p_max, spread)
-    if method not in METHODS:
-        raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    p_max = float(p_max)
+    Parameters
+    ----------
+    sim : Simulator
+        The robot, setpoint, strategy and options whose pushes are bisected.
+    search : BoundSearch, optional
+        How: each side starts at its ``guess`` [kg m/s] and steps away from it by ``spread * guess``,
+        the step doubling each time, until survival and failure are bracketed; then it bisects to
+        ``tol``. A small ``spread`` (say 0.02) pays off when the guess is a nearby bound (pose
+        optimisation). No push beyond ``p_max`` is tried: a side that survives ``p_max`` itself is
+        reported as ``p_max`` with a note. Default: ``BoundSearch()``.
+    limits : bool
+        Run the first failing push beyond each bound once more (two simulations) to say what limits
+        it (``Bounds.limit_plus`` / ``limit_minus``).
+    shift : (float or None, float or None), optional
+        Fast path: the expected offset of each side's bound at the reference step from its coarse
+        prediction [kg m/s], e.g. ``Bounds.offsets`` of a nearby pose; the confirmation is then
+        centred there (a good shift saves the repair runs; any shift gives the same bounds).
+    **options
+        Fields of :class:`~balance_opt.options.BoundSearch` replacing those of ``search``
+        (``bounds_of(sim, tol=1e-3)``).
+
+    Returns
+    -------
+    Bounds
+        p+ >= 0 and p- <= 0 [kg m/s] with what limits each side.
+
+    Raises
+    ------
+    balance_opt.errors.OptionError
+        A bad option (tol <= 0, a tol double precision cannot resolve at p_max, an unknown name).
+    """
+    search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
     with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
-        coarse = coarse_simulator(sim) if method == "fast" else None
-        if coarse is None and not (method == "fast" and isinstance(sim, Simulator) and t0_applies(sim)):
-            return reference_bounds(sim, tol, guess, p_max, check, spread, limits)  # or no coarser step
-
-        return fast_bounds(sim, coarse, tol, guess, p_max, check, spread, limits, shift)
-
+        coarse = coarse_simulator(sim) if search.method == "fast" else None
+        if coarse is None and not (search.method == "fast" and isinstance(sim, Simulator) and t0_applies(sim)):
+            return reference_bounds(sim, search, limits)  # or no coarser step
+        return fast_bounds(sim, coarse, search, limits, shift)
 
 
-def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", tol: float = 0.01, *,
+def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: BoundSearch | None = None, *,
                         settings: Settings | None = None, criteria: Criteria | None = None,
-                        locked: bool = False, guess: float | tuple[float, float] = 40.0,
-                        p_max: float = 2000.0, check: bool = True, spread: float = 1.0,
-                        method: str = "fast", allow_infeasible: bool = False, push=None, lqr=None) -> Bounds:
+                        locked: bool = False, allow_infeasible: bool = False, push=None, lqr=None,
+                        **options: Any) -> Bounds:
     """The largest positive and most negative pushes [kg m/s] at the CoM that the robot at rest at
-    ``q_ref`` survives under ``strategy``, to ``tol`` kg m/s.
+    ``q_ref`` survives under ``strategy``, searched as ``search`` (and ``options``, its fields) says.
 
-    ``guess`` (one magnitude, or (p+, |p-|)) is where the bracketing starts; ``locked`` uses the
-    joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what counts as survived.
-    ``method`` is ``"fast"`` (default) or ``"reference"`` (see the module docstring): both give
-    the same bounds to within tol. An infeasible setpoint (outside the joint limits or linear
-    constraints, or its CoM outside the RoT) is refused unless ``allow_infeasible``. ``push``
-    (:class:`~balance_opt.options.Push`) makes the pushes another perturbation (bounds of a pulse are
-    its impulse F * duration [kg m/s]); ``lqr`` (:class:`~balance_opt.options.LQRDesign`) sets the weights."""
+    ``locked`` uses the joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what
+    counts as survived. Both search paths (``method`` ``"fast"``, the default, or ``"reference"``;
+    see the module docstring) give the same bounds to within tol. An infeasible setpoint (outside
+    the joint limits or linear constraints, or its CoM outside the RoT) is refused unless
+    ``allow_infeasible``. ``push`` (:class:`~balance_opt.options.Push`) makes the pushes another
+    perturbation (bounds of a pulse are its impulse F * duration [kg m/s]); ``lqr``
+    (:class:`~balance_opt.options.LQRDesign`) sets the weights. ``perturbation_bounds(model, q, "atr",
+    tol=1e-3)`` is ``perturbation_bounds(model, q, "atr", BoundSearch(tol=1e-3))``."""
+    search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
     with single_threaded():  # the LQR design's small solves
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible,
                         push=push, lqr=lqr)
-    return bounds_of(sim, tol=tol, guess=guess, p_max=p_max, check=check, spread=spread, method=method)
+    return bounds_of(sim, search)

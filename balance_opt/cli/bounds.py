@@ -10,15 +10,13 @@ from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
     emit,
-    finite,
     limit_text,
     load_robot,
     parse_strategies,
     setpoint_from_args,
     settings_and_criteria,
 )
-from balance_opt.cli.flags import add_push_and_lqr, push_and_lqr, push_text
-from balance_opt.errors import UsageError
+from balance_opt.cli.flags import add_bound_search, add_push_and_lqr, bound_search, push_and_lqr, push_text
 
 __all__ = ["add_commands", "cmd_bounds"]
 
@@ -41,26 +39,26 @@ def cmd_bounds(args: argparse.Namespace) -> None:
     """
     from dataclasses import asdict
 
-    from balance_opt.bounds.result import REASONS
     from balance_opt.bounds.search import bounds_of
     from balance_opt.dynamics.model import Model
+    from balance_opt.reasons import names, reason
     from balance_opt.sim.simulator import Simulator
 
-    if not args.tol > 0:
-        raise UsageError(f"--tol must be > 0 kg m/s, got {args.tol}")
+    search = bound_search(args)
     model = Model(load_robot(args.robot))
     q_ref = setpoint_from_args(args, model)
     settings, criteria = settings_and_criteria(args)
     push, lqr = push_and_lqr(args)
     result: dict = {}
     lines = [f"perturbation bounds at pose {np.round(q_ref, 4).tolist()} rad"
-             f"{' (joint-locked)' if args.locked else ''}, tol {args.tol} kg m/s"]
+             f"{' (joint-locked)' if args.locked else ''}, tol {search.tol:g} kg m/s"]
     if not push.is_default:
         lines.append(f"  p+ and p- are the magnitudes of {push_text(push)}")
-    for strategy in parse_strategies(args.strategy):
+    chosen = parse_strategies(args.strategy)
+    for strategy in chosen:
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
                         allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
-        b = bounds_of(sim, tol=args.tol, method=args.method)
+        b = bounds_of(sim, search)
         d = b.to_dict()
         result[strategy.name] = {k: d[k] for k in ("p_plus", "p_minus", "simulations", "monotone", "notes", "method",
                                                    "limit_plus", "limit_minus")}
@@ -71,11 +69,14 @@ def cmd_bounds(args: argparse.Namespace) -> None:
                      f"{limit_text('p-', b.limit_minus, window)}")
     payload = {
         "robot": model.robot.name, "pose": q_ref.tolist(), "com": model.com(q_ref).tolist(), "locked": args.locked,
-        "tol": args.tol, "method": args.method, "settings": asdict(settings), "criteria": asdict(criteria),
+        "tol": search.tol, "method": search.method, "search": asdict(search),
+        "settings": asdict(settings), "criteria": asdict(criteria),
         "perturbation": asdict(push), "bound_units": ("impulse F * duration [kg m/s]" if push.kind == "pulse"
                                                       else "impulse [kg m/s]"),
         "lqr": asdict(lqr), "bounds": result,
-        "reasons": dict(REASONS),
+        # every reason a side's limit can give, with its meaning; a user strategy's own invalid_reason too
+        "reasons": {n: reason(n).meaning for n in dict.fromkeys(
+            names("failure", "adaptation", "cap") + tuple(s.invalid_reason for s in chosen))},
     }
     lines.append("  (limited by: the outcome of the first failing push just beyond each bound)")
     emit(args, payload, "\n".join(lines))
@@ -95,8 +96,5 @@ def add_commands(sub) -> None:
     add_push_and_lqr(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
-    p.add_argument("--tol", type=finite, default=0.01, help="bound tolerance [kg m/s] [default: 0.01]")
-    p.add_argument("--method", default="fast", choices=("fast", "reference"),
-                   help="fast: coarse-step prediction confirmed at the reference step; reference: bisection "
-                        "at the reference step (the same bounds to within tol) [default: fast]")
+    add_bound_search(p)
     p.set_defaults(func=cmd_bounds)

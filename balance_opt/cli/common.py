@@ -44,13 +44,12 @@ def finite(text: str) -> float:
     argparse.ArgumentTypeError
         Where ``text`` is no number or not finite (argparse turns it into a usage error, exit 2).
     """
+    from balance_opt.options import finite_number  # pydantic: not at `--help`
+
     try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return value
+        return finite_number(text, text=True)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 # ------------------------------------------------------- robot, setpoint, strategies

@@ -14,17 +14,27 @@ groups of their own with prefixed flags (``--push-duration``, ``--lqr-Q``; :func
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import types
 import typing
 from typing import Any, Sequence
 
 from balance_opt.errors import StrategyError, UsageError
-from balance_opt.options import Criteria, LQRDesign, Push, Settings, build, option_fields
+from balance_opt.options import (
+    BoundSearch,
+    Criteria,
+    LQRDesign,
+    PoseSearch,
+    Push,
+    Settings,
+    build,
+    finite_number,
+    option_fields,
+)
 
 __all__ = ["OPTION_SETS", "flag", "add_option_arguments", "options_from_args", "add_option_group",
-           "option_set_from_args", "add_push_and_lqr", "push_and_lqr", "push_text"]
+           "option_set_from_args", "add_push_and_lqr", "push_and_lqr", "push_text", "add_bound_search",
+           "bound_search", "add_pose_search", "pose_search"]
 
 OPTION_SETS = (Settings, Criteria)
 _TITLES = {Settings: "integration settings", Criteria: "failure criteria"}
@@ -40,13 +50,10 @@ def _number(optional: bool):
         if optional and text.strip().lower() in ("none", "null"):
             return None
         try:
-            value = float(text)
+            return finite_number(text, text=True)
         except ValueError:
-            what = "a number or none" if optional else "a number"
+            what = "a finite number or none" if optional else "a finite number"
             raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-        return value
 
     return parse
 
@@ -102,11 +109,12 @@ def _kind(ann) -> dict:
     optional = type(None) in args
     core = [a for a in args if a is not type(None)] if typing.get_origin(ann) in (typing.Union, types.UnionType) \
         else [ann]
-    core = core[0] if len(core) == 1 else ann
-    if core is tuple or typing.get_origin(core) is tuple:
-        if typing.get_args(core)[:1] == (str,):
+    tuples = [a for a in core if a is tuple or typing.get_origin(a) is tuple]
+    if tuples:  # a tuple, or a number or a tuple (one value or several)
+        if typing.get_args(tuples[0])[:1] == (str,):
             return {"type": _names, "metavar": "NAME,..."}
         return {"type": _numbers, "metavar": "X,..."}
+    core = core[0] if len(core) == 1 else ann
     if core is int:
         return {"type": _integer, "metavar": "N"}
     return {"type": _number(optional), "metavar": "X"}
@@ -168,6 +176,26 @@ def add_push_and_lqr(p: argparse.ArgumentParser) -> None:
 def push_and_lqr(args) -> tuple[Push, LQRDesign]:
     """The perturbation and the LQR weights from the flags of :func:`add_push_and_lqr`."""
     return option_set_from_args(args, Push, "push"), option_set_from_args(args, LQRDesign, "lqr")
+
+
+def add_bound_search(p: argparse.ArgumentParser, title: str = "bound search (the bisection of p+ and p-)") -> None:
+    """The flags of :class:`~balance_opt.options.BoundSearch` (``--tol``, ``--method``, ``--guess``, ...)."""
+    add_option_group(p, BoundSearch, title)
+
+
+def bound_search(args: argparse.Namespace) -> BoundSearch:
+    """The :class:`~balance_opt.options.BoundSearch` of the flags of :func:`add_bound_search`."""
+    return option_set_from_args(args, BoundSearch)
+
+
+def add_pose_search(p: argparse.ArgumentParser) -> None:
+    """The flags of :class:`~balance_opt.options.PoseSearch` (``--starts``, ``--seed``, ``--opt-tol``, ...)."""
+    add_option_group(p, PoseSearch, "pose search (multistart; robust criteria: local searches)")
+
+
+def pose_search(args: argparse.Namespace) -> PoseSearch:
+    """The :class:`~balance_opt.options.PoseSearch` of the flags of :func:`add_pose_search`."""
+    return option_set_from_args(args, PoseSearch)
 
 
 def push_text(push) -> str:

@@ -16,7 +16,6 @@ distinct local optimum is returned, the best first.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import PoseError
+from balance_opt.options import finite_number
 from balance_opt.poses.problem import (
     IPOPT_QUIET,
     SOLVED,
@@ -111,8 +111,10 @@ def least_effort_pose(model: Model, y_com: float, x_com: float | None = None, *,
 
 def _check_point(model: Model, x_com: float, y_com: float) -> None:
     for name, v in (("x_com", x_com), ("y_com", y_com)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
-            raise PoseError(f"{name} must be a finite number of metres, got {v!r}")
+        try:
+            finite_number(v)
+        except ValueError:
+            raise PoseError(f"{name} must be a finite number of metres, got {v!r}") from None
     lo, hi = model.robot.rot
     if not lo <= x_com <= hi:
         raise PoseError(f"x_com = {x_com:g} m is outside the Region of Trust [{lo:g}, {hi:g}] m; at rest the CoP "

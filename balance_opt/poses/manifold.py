@@ -39,6 +39,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from balance_opt.bounds.result import BoundPair
 from balance_opt.dynamics.model import Model
 from balance_opt.poses.problem import (
     IPOPT_QUIET,
@@ -219,9 +220,9 @@ def _gradients(bounds, model, pb, y_des, q, b, T, h):
         for sign in (1.0, -1.0):
             Q, ok = project(model, pb, q[None, :] + sign * h * T[:, k][None, :], y_des)
             if ok[0] and np.max(np.abs(Q[0] - q)) > 0.1 * h:
-                bk = bounds(Q[0])
+                bk = BoundPair(*bounds(Q[0]))
                 D.append((Q[0] - q) @ T)
-                F.append((bk[0] - b[0], -bk[1] + b[1]))
+                F.append(np.subtract(bk.magnitudes, BoundPair(*b).magnitudes))
                 break
         else:
             return None, k
@@ -292,7 +293,7 @@ def trust_region_search(bounds: Callable[[np.ndarray], tuple[float, float]], mer
                 evaluations += used
         if G is None:
             return SearchEnd(q, value, STALLED, iterations, evaluations, radius)
-        d, predicted = _lp_step(model, (b[0], -b[1]), G, radius, q, T, pb, sym, penalty)
+        d, predicted = _lp_step(model, BoundPair(*b).magnitudes, G, radius, q, T, pb, sym, penalty)
         Q, ok = project(model, pb, q[None, :] + (T @ d)[None, :], y_des)
         if not ok[0] or np.max(np.abs(Q[0] - q)) < 1e-9 or predicted <= value:
             radius /= 2

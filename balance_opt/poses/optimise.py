@@ -30,13 +30,13 @@ is the best evaluated anywhere, so it matches or beats every scan pose.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Any, Callable
 
 from balance_opt.bounds.result import Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import PoseError, StrategyError
-from balance_opt.options import Criteria, Settings
+from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings, build
 from balance_opt.poses.effort import least_effort_pose, least_effort_pose_at
 from balance_opt.poses.problem import PoseResult, check_height, pose_problem
 from balance_opt.poses.robust import robust_pose_result
@@ -48,57 +48,85 @@ __all__ = ["optimise_pose", "pose_bounds", "CRITERIA"]
 CRITERIA = ("effort", "robust", "maximin")
 
 
-def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strategy: str | None = None, *,
-                  starts: int = 16, seed: int = 0, refine: int = 2, opt_tol: float = 1e-3, sym_tol: float = 0.05,
-                  fd_step: float = 5e-3,
-                  settings: Settings | None = None, criteria: Criteria | None = None, max_iter: int = 25,
-                  progress: Callable[[str], None] | None = None, scan: int = 0,
-                  x_com: float | None = None, push=None, lqr=None) -> PoseResult:
-    """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``; with ``x_com`` [m]
-    (criterion ``effort`` only) the least-effort pose with its CoM at (x_com, y_com)
-    (:func:`balance_opt.poses.effort.least_effort_pose_at`).
+def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strategy: str | None = None,
+                  search: PoseSearch | None = None, *, settings: Settings | None = None,
+                  criteria: Criteria | None = None, progress: Callable[[str], None] | None = None,
+                  x_com: float | None = None, push: Push | None = None, lqr: LQRDesign | None = None,
+                  **options: Any) -> PoseResult:
+    """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
 
-    ``effort`` needs no strategy; ``robust`` and ``maximin`` need one (a name or a user file, see
-    :func:`balance_opt.sim.strategies.get`).
-    ``starts`` seeded space-filling starts (``seed``); for the robust criteria a local search
-    runs from the best ``refine`` of them (and from the best in p+ and in -p-), at most
-    ``max_iter`` iterations each (see the module docstring for ``opt_tol``, ``fd_step`` and
-    ``scan``, the number of poses of a dense scan whose best the result must match or beat).
-    ``PoseResult.status`` is ``"Converged"`` where a local search that converged ended within
-    2 ``fd_step`` of the returned pose, else why the nearest one stopped. ``push``
-    (:class:`~balance_opt.options.Push`) and ``lqr`` (:class:`~balance_opt.options.LQRDesign`) set
-    what a push is and the LQR weights of the robust
-    criteria's bounds (default: the paper's; the least-effort pose depends on neither)."""
+    Parameters
+    ----------
+    model : Model
+        The robot.
+    y_com : float
+        The CoM height [m] above the ankle.
+    criterion : {"effort", "robust", "maximin"}
+        See the module docstring. ``effort`` needs no strategy; ``robust`` and ``maximin`` need one.
+    strategy : str, optional
+        The strategy whose bounds the robust criteria use: a name or a user file (see
+        :func:`balance_opt.sim.strategies.get`).
+    search : PoseSearch, optional
+        How: ``starts`` seeded space-filling starts (``seed``); for the robust criteria a local search
+        runs from the best ``refine`` of them (and from the best in p+ and in -p-), at most
+        ``max_iter`` iterations each (see the module docstring for ``opt_tol``, ``sym_tol``,
+        ``fd_step`` and ``scan``, the number of poses of a dense scan whose best the result must match
+        or beat). Default: ``PoseSearch()``.
+    settings, criteria, push, lqr : optional
+        The simulation options of the robust criteria's bounds (:class:`~balance_opt.options.Settings`,
+        :class:`~balance_opt.options.Criteria`, :class:`~balance_opt.options.Push`,
+        :class:`~balance_opt.options.LQRDesign`; default: the paper's). The least-effort pose depends on
+        none of them.
+    progress : callable, optional
+        Called with one line of text per stage of a robust search.
+    x_com : float, optional
+        Criterion ``effort`` only: the least-effort pose with its CoM at (x_com, y_com) [m]
+        (:func:`balance_opt.poses.effort.least_effort_pose_at`).
+    **options
+        Fields of :class:`~balance_opt.options.PoseSearch` replacing those of ``search``
+        (``optimise_pose(model, 0.76, starts=8)``).
+
+    Returns
+    -------
+    PoseResult
+        ``status`` is ``"Converged"`` where a local search that converged ended within 2 ``fd_step``
+        of the returned pose, else why the nearest one stopped.
+
+    Raises
+    ------
+    balance_opt.errors.PoseError
+        An unknown criterion, a missing strategy, x_com with a robust criterion, a height out of reach.
+    balance_opt.errors.OptionError
+        A bad search option.
+    """
+    search = build(PoseSearch, search or PoseSearch(), **options) if options or search is None else search
     if criterion not in CRITERIA:
         raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
-    if not isinstance(starts, int) or starts < 1:
-        raise PoseError(f"starts must be a whole number >= 1, got {starts!r}")
     if x_com is not None:
         if criterion != "effort":
             raise PoseError(f"x_com fixes the CoM x of the least-effort pose; criterion {criterion!r} takes none")
-        return least_effort_pose_at(model, x_com, y_com, starts=starts, seed=seed)
+        return least_effort_pose_at(model, x_com, y_com, starts=search.starts, seed=search.seed)
     pose_problem(model)  # validates the limits
     check_height(model, y_com)
     if criterion == "effort":
-        return least_effort_pose(model, float(y_com), starts=starts, seed=seed, progress=progress)
+        return least_effort_pose(model, float(y_com), starts=search.starts, seed=search.seed, progress=progress)
     if strategy is None:
         raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(_strategies.names())}")
     try:
         strategy = _strategies.get(strategy).ref
     except StrategyError as exc:
         raise PoseError(str(exc)) from None
-    if refine < 1:
-        raise PoseError(f"refine must be >= 1, got {refine}")
-    if not isinstance(scan, int) or scan < 0:
-        raise PoseError(f"scan must be a whole number >= 0 (poses of the certificate's dense scan), got {scan!r}")
-    return robust_pose_result(model, float(y_com), criterion, strategy, starts, seed, refine, opt_tol, sym_tol, fd_step,
-                              settings, criteria, max_iter, progress, scan, push, lqr)
+    return robust_pose_result(model, float(y_com), criterion, strategy, search, settings=settings, criteria=criteria,
+                              push=push, lqr=lqr, progress=progress)
 
 
-def pose_bounds(model: Model, q, strategies=None, tol: float = 0.01, settings: Settings | None = None,
-                criteria: Criteria | None = None, locked: bool = False, push=None, lqr=None) -> dict[str, Bounds]:
-    """Perturbation bounds of every strategy (default: every registered one) at pose q, by name
-    (``push``, ``lqr``: what a push is and the LQR weights; default the paper's)."""
+def pose_bounds(model: Model, q, strategies=None, search: BoundSearch | None = None, *,
+                settings: Settings | None = None, criteria: Criteria | None = None, locked: bool = False,
+                push: Push | None = None, lqr: LQRDesign | None = None, **options: Any) -> dict[str, Bounds]:
+    """Perturbation bounds of every strategy (default: every registered one) at pose q [rad], by name,
+    searched as ``search`` (and ``options``, its fields: ``tol=...``) says (``push``, ``lqr``: what a
+    push is and the LQR weights; default the paper's)."""
+    search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
     strategies = _strategies.names() if strategies is None else strategies
     return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked, push=push,
-                                                         lqr=lqr), tol=tol) for s in strategies}
+                                                         lqr=lqr), search) for s in strategies}

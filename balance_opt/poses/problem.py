@@ -31,6 +31,7 @@ from scipy.stats import qmc
 from balance_opt.bounds.result import Bounds
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import PoseError
+from balance_opt.options import finite_number
 
 __all__ = ["LocalOptimum", "PoseResult", "Problem", "pose_problem", "pose_constraints", "violation",
            "sobol_starts", "solver_status", "SOLVED", "IPOPT_QUIET", "Solve", "multistart", "distinct_optima",
@@ -365,9 +366,10 @@ def _reachable(model: Model, starts: int, seed: int) -> tuple[float, float]:
 def check_height(model: Model, y_des: float) -> None:
     """Raise a :class:`PoseError` unless ``y_des`` is a finite number of metres within
     :func:`reachable_heights` (to 1e-9 m); the message names the reachable range."""
-    number = isinstance(y_des, (int, float, np.integer, np.floating)) and not isinstance(y_des, bool)
-    if not (number and math.isfinite(y_des)):
-        raise PoseError(f"the CoM height must be a finite number of metres, got {y_des!r}")
+    try:
+        finite_number(y_des)
+    except ValueError:
+        raise PoseError(f"the CoM height must be a finite number of metres, got {y_des!r}") from None
     lo, hi = reachable_heights(model)
     if not lo - 1e-9 <= y_des <= hi + 1e-9:
         raise PoseError(f"no pose of {model.robot.name!r} has its CoM at y = {y_des:g} m within the limits; "

@@ -52,17 +52,17 @@ every other).
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from balance_opt._util.blas import single_threaded
 from balance_opt._util.interrupts import Remembered
 from balance_opt.bounds.fast import coarse_settings
-from balance_opt.bounds.result import Bounds
+from balance_opt.bounds.result import BoundPair, Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.errors import ControlError, PoseError
-from balance_opt.options import Settings
+from balance_opt.options import Criteria, LQRDesign, PoseSearch, Push, Settings
 from balance_opt.poses.effort import least_effort_pose
 from balance_opt.poses.manifold import CONVERGED, manifold_scan, trust_region_search
 from balance_opt.poses.manifold import feasible as on_manifold
@@ -77,7 +77,8 @@ from balance_opt.poses.problem import (
 from balance_opt.sim import strategies as _strategies
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["robust_pose", "robust_pose_result", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP", "CONVERGED"]
+__all__ = ["Found", "robust_pose", "robust_pose_result", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP",
+           "CONVERGED"]
 
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
@@ -98,11 +99,11 @@ class BoundsAt:
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
         self.settings, self.criteria = settings, criteria
         self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
-        self.cache: dict[bytes, tuple[np.ndarray, tuple[float, float]]] = {}
+        self.cache: dict[bytes, tuple[np.ndarray, BoundPair]] = {}
         self.evaluations = 0
         self.interrupts = None  # a Remembered while a search runs
         self._poses: list[np.ndarray] = []
-        self._values: list[tuple[float, float]] = []
+        self._values: list[BoundPair] = []
         self._offsets: list = []
 
     def like(self, tol: float | None = None, settings=None) -> "BoundsAt":
@@ -113,7 +114,7 @@ class BoundsAt:
         return other
 
     def __call__(self, q: np.ndarray, hint: tuple[float, float] | None = None,
-                 width: float | None = None) -> tuple[float, float]:
+                 width: float | None = None) -> BoundPair:
         """(p+, p-) at q; ``hint``: bounds expected there (e.g. at another step), to start from;
         ``width`` [kg m/s]: the hint is each side's bound bisected to that tolerance (so the bound
         lies within ``width`` above it). An interrupt that CasADi swallowed on the way
@@ -139,28 +140,29 @@ class BoundsAt:
         d = np.max(np.abs(np.asarray(self._poses) - q), axis=1)
         i = int(np.argmin(d))
         b = self._values[i]
-        if min(b[0], -b[1]) <= 0:
+        if b.smaller <= 0:
             return None, 1.0, None
-        return (b[0], -b[1]), (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
+        return b.magnitudes, (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
 
-    def _bounds(self, q: np.ndarray, hint=None, width=None) -> tuple[float, float]:
+    def _bounds(self, q: np.ndarray, hint=None, width=None) -> BoundPair:
         self.evaluations += 1
         try:
             with single_threaded():  # the LQR design's small solves
                 sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True,
                                 push=self.push, lqr=self.lqr)
         except ControlError:
-            return (0.0, 0.0)
+            return BoundPair(0.0, 0.0)
         guess, spread, shift = self._guess(q)
-        if hint is not None and min(hint[0], -hint[1]) > 0:
-            guess, spread = (hint[0], -hint[1]), 0.03
+        hint = None if hint is None else BoundPair(*hint)
+        if hint is not None and hint.smaller > 0:
+            guess, spread = hint.magnitudes, 0.03
             if width:  # the middle of each side's bracket, stepping by half its width
-                guess = (hint[0] + 0.5 * width, -hint[1] + 0.5 * width)
+                guess = (hint.magnitudes[0] + 0.5 * width, hint.magnitudes[1] + 0.5 * width)
                 spread = 0.5 * width / max(guess)
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
                       limits=False, shift=shift)
         self._poses.append(np.asarray(q, dtype=float))
-        self._values.append((b.p_plus, b.p_minus))
+        self._values.append(b.pair)
         self._offsets.append(b.offsets)
         return self._values[-1]
 
@@ -169,19 +171,19 @@ def score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
     """Sort key (smaller is better) of a pose's bounds under a robust criterion: maximin
     ranks by min(p+, -p-); robust ranks by J, counting |p+ + p-| <= sym_tol as J = 0,
     then by min(p+, -p-)."""
-    smaller = min(b[0], -b[1])
+    b = BoundPair(*b)
     if criterion == "maximin":
-        return (-smaller,)
-    asym = abs(b[0] + b[1])
-    return (0.0 if asym <= sym_tol else asym, -smaller)
+        return (-b.smaller,)
+    asym = abs(b.asymmetry)
+    return (0.0 if asym <= sym_tol else asym, -b.smaller)
 
 
 def merit(criterion: str, b: tuple[float, float], sym_tol: float) -> float:
     """The merit the local search maximises [kg m/s] (see the module docstring)."""
-    smaller = min(b[0], -b[1])
+    b = BoundPair(*b)
     if criterion == "maximin":
-        return smaller
-    return smaller - PENALTY * max(0.0, abs(b[0] + b[1]) - sym_tol / 2)
+        return b.smaller
+    return b.smaller - PENALTY * max(0.0, abs(b.asymmetry) - sym_tol / 2)
 
 
 def _certificate(criterion, sym_tol, opt_tol, scan, b_before, q_best, b_best) -> dict:
@@ -193,7 +195,7 @@ def _certificate(criterion, sym_tol, opt_tol, scan, b_before, q_best, b_best) ->
     q_scan, b_scan, count = scan
     s_scan, s_best = score(criterion, b_scan, sym_tol), score(criterion, b_best, sym_tol)
     before = score(criterion, b_before, sym_tol)
-    smaller = lambda b: min(b[0], -b[1])  # noqa: E731
+    smaller = lambda b: BoundPair(*b).smaller  # noqa: E731
     gap = smaller(b_best) - smaller(b_scan)
     return {"scan_poses": count, "scan_q": [float(v) for v in q_scan], "scan_bounds": [float(v) for v in b_scan],
             "scan_score": [float(v) for v in s_scan], "score": [float(v) for v in s_best],
@@ -223,9 +225,10 @@ def _starts(evaluated, refine: int, faces=()):
     direction lie on both sides of the ridge p+ = -p-, where the optima are), and the best of the
     ``faces`` (the starts on a joint-limit face: optima often lie on one, the knee straight) where
     its min(p+, -p-) is at least FACE_SHARE of the best start's."""
-    smaller = lambda e: -min(e[1][0], -e[1][1])  # noqa: E731
+    smaller = lambda e: -BoundPair(*e[1]).smaller  # noqa: E731
     chosen = _distinct_best(evaluated, smaller, refine, 2 * FIRST_STEP)
-    extra = [min(evaluated, key=lambda e: -e[1][0]), min(evaluated, key=lambda e: e[1][1])]
+    extra = [min(evaluated, key=lambda e: -BoundPair(*e[1]).p_plus),
+             min(evaluated, key=lambda e: BoundPair(*e[1]).p_minus)]
     if faces and -smaller(min(faces, key=smaller)) >= -FACE_SHARE * smaller(chosen[0]):
         extra.append(min(faces, key=smaller))
     for q, b in extra:
@@ -239,22 +242,38 @@ def _top(pairs, criterion, sym_tol, count):
     return _distinct_best(pairs, lambda e: score(criterion, e[1], sym_tol), count, 1e-9)
 
 
-def robust_pose(model, pb, y_des: float, criterion: str, strategy, **kw):
-    """(best pose, its :class:`Bounds`, the local searches' ends, bound evaluations, certificate
-    or None, status), or None where no feasible pose was evaluated; see the module docstring.
-    Keywords: ``starts, seed, refine, opt_tol, sym_tol, step_min, settings, criteria, max_iter,
-    progress, scan``, ``push`` and ``lqr`` (:class:`~balance_opt.options.Push`,
-    :class:`~balance_opt.options.LQRDesign`; None: the paper's), and ``effort_pose`` (the least-effort
-    :class:`PoseResult`). A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where CasADi
-    swallowed the exception (:mod:`balance_opt._util.interrupts`)."""
+class Found(NamedTuple):
+    """What the robust search returns: the best pose [rad], its reference :class:`Bounds`, the local
+    searches' ends, the bound evaluations made, the certificate (None without a scan) and the status."""
+
+    q: np.ndarray
+    bounds: Bounds
+    ends: list
+    evaluations: int
+    certificate: dict | None
+    status: str
+
+
+def robust_pose(model, pb, y_des: float, criterion: str, strategy: str, search: PoseSearch, *,
+                effort_pose: PoseResult, settings: Settings | None = None, criteria: Criteria | None = None,
+                push: Push | None = None, lqr: LQRDesign | None = None,
+                progress: Callable[[str], None] | None = None) -> Found | None:
+    """The robust search (see the module docstring) at height ``y_des`` [m] under ``criterion``
+    (``robust`` or ``maximin``) and ``strategy``, as ``search`` says, from the least-effort pose
+    ``effort_pose`` and the others of :meth:`PoseSearch`; the inner bounds under ``settings``,
+    ``criteria``, ``push`` and ``lqr`` (None: the defaults, the paper's push and weights). None where
+    no feasible pose was evaluated. A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where
+    CasADi swallowed the exception (:mod:`balance_opt._util.interrupts`)."""
     with Remembered() as interrupts:
-        return _search_pose(model, pb, y_des, criterion, strategy, interrupts=interrupts, **kw)
+        return _search_pose(model, pb, y_des, criterion, strategy, search, settings=settings, criteria=criteria,
+                            push=push, lqr=lqr, progress=progress, effort_pose=effort_pose, interrupts=interrupts)
 
 
-def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: int, seed: int, refine: int,
-                 opt_tol: float, sym_tol: float, step_min: float, settings, criteria, max_iter: int,
-                 progress: Callable[[str], None] | None, scan: int,
-                 effort_pose, interrupts: Remembered, push=None, lqr=None):
+def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: PoseSearch, *, settings, criteria,
+                 push, lqr, progress: Callable[[str], None] | None, effort_pose, interrupts: Remembered):
+    starts, seed, refine, max_iter, scan = options.starts, options.seed, options.refine, options.max_iter, options.scan
+    opt_tol, sym_tol, step_min = options.opt_tol, options.sym_tol, options.fd_step
+
     def feasible(q) -> bool:  # every constraint of the height manifold (manifold.FEASIBLE_TOL)
         return bool(on_manifold(model, pb, q, y_des)[0])
 
@@ -288,7 +307,7 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
         """max min(p+, -p-) from q0; for robust, where that ends asymmetric, the penalised search from there."""
         end = search(q0, b0, name, "maximin")
         b = fn(end.q)
-        if criterion == "robust" and abs(b[0] + b[1]) > sym_tol:
+        if criterion == "robust" and abs(BoundPair(*b).asymmetry) > sym_tol:
             search(end.q, b, "the end of that search", "robust")
 
     def searched():
@@ -308,7 +327,7 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
     dense = None
     if scan:
         dense = _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress)
-        if dense is not None and min(dense[1][0], -dense[1][1]) > min(b_before[0], -b_before[1]):
+        if dense is not None and BoundPair(*dense[1]).smaller > BoundPair(*b_before).smaller:
             refine_from(dense[0], fn(dense[0]), "the scan's best pose")
             confirmed(searched())
     q_best, b_best = _returned(model, pb, y_des, criterion, sym_tol, step_min, ref, feasible, ends, progress)
@@ -316,7 +335,7 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, *, starts: i
     cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
     evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
-    return q_best, bounds, ends, evaluations, cert, status
+    return Found(q_best, bounds, ends, evaluations, cert, status)
 
 
 def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, feasible, ends: list, progress):
@@ -327,9 +346,9 @@ def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, fea
         return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
 
     q_best, b_best = best()
-    if criterion == "robust" and abs(b_best[0] + b_best[1]) > sym_tol:
+    if criterion == "robust" and abs(BoundPair(*b_best).asymmetry) > sym_tol:
         if progress:
-            progress(f"polish at the reference step: |p+ + p-| = {abs(b_best[0] + b_best[1]):.3f} > sym_tol")
+            progress(f"polish at the reference step: |p+ + p-| = {abs(BoundPair(*b_best).asymmetry):.3f} > sym_tol")
         ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
                                         POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
                                         penalty=PENALTY))
@@ -368,7 +387,7 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     # each side lies in [b, b + tol), so min(p+, -p-) in [m, m + tol) with m = min(b+, -b-): only
     # poses whose m + tol exceeds the largest m can have the largest min(p+, -p-); those are bisected
     # to opt_tol (the scan's best is then within opt_tol of the true best of the scan)
-    smaller = [min(b[0], -b[1]) for _, b in scanned]
+    smaller = [BoundPair(*b).smaller for _, b in scanned]
     floor = max(smaller)
     contenders = [(q, fn(q, hint=b, width=tol)) for (q, b), m in zip(scanned, smaller) if m + tol > floor]
     q_s, b_s = _top(confirmed(contenders, "maximin"), "maximin", sym_tol, 1)[0]
@@ -378,18 +397,16 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     return q_s, b_s, len(scanned)
 
 
-def robust_pose_result(model, y_des: float, criterion: str, strategy: str, starts: int, seed: int, refine: int,
-                       opt_tol: float, sym_tol: float, fd_step: float, settings: Settings | None, criteria,
-                       max_iter: int, progress: Callable[[str], None] | None, scan: int = 0, push=None, lqr=None):
+def robust_pose_result(model, y_des: float, criterion: str, strategy: str, search: PoseSearch, *,
+                       settings: Settings | None = None, criteria: Criteria | None = None, push: Push | None = None,
+                       lqr: LQRDesign | None = None, progress: Callable[[str], None] | None = None) -> PoseResult:
     """The :class:`~balance_opt.poses.problem.PoseResult` of :func:`balance_opt.poses.optimise.optimise_pose` for a
-    robust criterion (its inputs checked there)."""
+    robust criterion (its inputs checked there; the keywords as for :func:`robust_pose`)."""
     t0 = time.perf_counter()
     pb = pose_problem(model)
-    effort0 = least_effort_pose(model, y_des, starts=max(4, starts // 2), seed=seed)
-    found = robust_pose(model, pb, y_des, criterion, strategy, starts=starts, seed=seed, refine=refine,
-                        opt_tol=opt_tol, sym_tol=sym_tol, step_min=fd_step, settings=settings, criteria=criteria,
-                        max_iter=max_iter, progress=progress, scan=scan,
-                        effort_pose=effort0, push=push, lqr=lqr)
+    effort0 = least_effort_pose(model, y_des, starts=max(4, search.starts // 2), seed=search.seed)
+    found = robust_pose(model, pb, y_des, criterion, strategy, search, effort_pose=effort0, settings=settings,
+                        criteria=criteria, push=push, lqr=lqr, progress=progress)
     if found is None:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
     q_best, bounds, ends, evaluations, cert, status = found

@@ -30,6 +30,7 @@ import yaml
 
 from balance_opt._util.textfiles import read_text
 from balance_opt.errors import RobotError
+from balance_opt.options import finite_number
 from balance_opt.robot import schema as robot_schema
 
 __all__ = ["Link", "LinearConstraint", "Robot"]
@@ -173,8 +174,10 @@ class Robot:
         at = f"{where}, link {i}" + (f" ({link.name})" if link.name else "")
         for attr in ("mass", "inertia", "length", "com", "com_perp", "lower", "upper"):
             value = getattr(link, attr)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}")
+            try:
+                finite_number(value)
+            except ValueError:
+                raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}") from None
         if link.mass <= 0:
             raise RobotError(f"{at}: mass must be > 0 kg, got {link.mass}")
         if link.length <= 0:

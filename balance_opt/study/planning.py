@@ -1,14 +1,14 @@
 """The task plan of a study: one :class:`balance_opt.batch.runner.Spec` per pose, bound, push and map row.
 
 A spec's id names what it computes (``pose:effort@0.7600``, ``bound:effort@0.7600:atr:unlocked``,
-``trajectory:...``, ``map:...``); its ``meta`` is what the result tables say about it. Task inputs
-name strategies so that a worker process can find them (a user file's path, with a digest of the
-file so that editing it invalidates stored results).
+``trajectory:...``, ``map:...``); its ``meta`` is what the result tables say about it. The tasks
+take the study's robot and option sets as they are; each task names its strategies by reference so
+that a worker process can find them (a user file's path, with a digest of the file so that editing
+it invalidates stored results).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 from balance_opt.study.load import LoadedStudy
@@ -35,30 +35,15 @@ class _Planner:
         self.strategies = strategies
         self.cfg = cfg = study.config
         self.prefix, self.meta = prefix, meta
-        self.robot = study.robot.to_dict()
-        self.settings = asdict(cfg.simulation)
-        self.criteria = asdict(cfg.criteria)
-        self.criteria["cop_in_rot"] = [self.ref(s) for s in self.criteria["cop_in_rot"]]
-        digests = {name: strategies.digest(strategies.get(name)) for name in strategies.names()}
-        self.digests = {k: v for k, v in digests.items() if v}
+        self.robot = study.robot
         self.poses_by = {p.label: p for p in cfg.poses}
-        # what a push is and the LQR weights enter the tasks only when they differ from the paper's
-        self.perturbation = None if cfg.perturbation.is_default else asdict(cfg.perturbation)
-        self.lqr = None if cfg.lqr == type(cfg.lqr)() else asdict(cfg.lqr)
         self.specs: dict[str, Any] = {}
-
-    def ref(self, name: str) -> str:
-        return self.strategies.get(name).ref
-
-    def strategy_inputs(self, name: str | None) -> dict[str, Any]:
-        if name is None:
-            return {"strategy": None}
-        return {"strategy": self.ref(name), "strategy_digest": self.digests.get(name)}
 
     def at_pose(self, q, strategy: str) -> dict[str, Any]:
         """The inputs every task at a pose shares."""
-        return {"robot": self.robot, "q": tuple(q), **self.strategy_inputs(strategy), "settings": self.settings,
-                "criteria": self.criteria, "perturbation": self.perturbation, "lqr": self.lqr}
+        cfg = self.cfg
+        return {"robot": self.robot, "q": tuple(q), "strategy": strategy, "settings": cfg.simulation,
+                "criteria": cfg.criteria, "perturbation": cfg.perturbation, "lqr": cfg.lqr}
 
     def add(self, sid: str, kind: str, build, deps: tuple, cost: str, meta: dict) -> str:
         from balance_opt.batch.runner import Spec
@@ -73,16 +58,9 @@ class _Planner:
         sid = f"{self.prefix}pose:{label}@{height_key(y)}"
         if sid in self.specs:
             return sid
-        p, opt = self.poses_by[label], self.cfg.optimiser
-        inputs: dict[str, Any] = {"robot": self.robot, "y_com": y, "criterion": p.criterion,
-                                  **self.strategy_inputs(p.strategy), "starts": opt.starts, "seed": opt.seed}
-        if p.x_com is not None:
-            inputs["x_com"] = p.x_com
-        if p.criterion != "effort":
-            inputs |= {"scan": opt.scan, "refine": opt.refine, "opt_tol": opt.opt_tol, "max_iter": opt.max_iter,
-                       "settings": self.settings, "criteria": self.criteria, "perturbation": self.perturbation,
-                       "lqr": self.lqr}
-        task = PoseTask(**inputs)
+        p, cfg = self.poses_by[label], self.cfg
+        task = PoseTask(self.robot, y, p.criterion, p.strategy, cfg.optimiser, settings=cfg.simulation,
+                        criteria=cfg.criteria, x_com=p.x_com, perturbation=cfg.perturbation, lqr=cfg.lqr)
         return self.add(sid, "pose", lambda deps: task, (), "pose:effort" if p.criterion == "effort"
                         else f"pose:{p.criterion}",
                         {"pose": label, "criterion": p.criterion, "pose_strategy": p.strategy, "y_target": y})
@@ -97,7 +75,7 @@ class _Planner:
         b = self.cfg.bounds
 
         def build(deps):
-            return BoundTask(**self.at_pose(deps[pid]["q"], strategy), locked=locked, tol=b.tol, check=b.check)
+            return BoundTask(**self.at_pose(deps[pid]["q"], strategy), locked=locked, search=b.search)
 
         return self.add(sid, "bound", build, (pid,), "bound",
                         {"pose": label, "y_target": y, "strategy": strategy, "locked": locked, "pose_id": pid})

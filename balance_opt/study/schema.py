@@ -10,10 +10,19 @@ import math
 import re
 from typing import Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationError, create_model, field_validator, model_validator
 
 from balance_opt.errors import StrategyError
-from balance_opt.options import Criteria, LQRDesign, Push, Settings
+from balance_opt.options import (
+    BoundSearch,
+    Criteria,
+    LQRDesign,
+    PoseSearch,
+    Push,
+    Settings,
+    describe_error,
+    option_fields,
+)
 from balance_opt.study.base import (
     FIGURE_NAMES,
     NAME,
@@ -22,7 +31,6 @@ from balance_opt.study.base import (
     Strategy,
     builtin_strategies,
     confined_out,
-    positive_int,
 )
 from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
 
@@ -66,36 +74,17 @@ class PoseSpec(Section):
         return "effort" if self.criterion == "effort" else f"{self.criterion}-{self.strategy}"
 
 
-def _resolvable(tol: float) -> float:
-    """A bound tolerance the bisection can reach in double precision (pushes up to the default p_max)."""
-    from balance_opt.bounds.search import MIN_RELATIVE_TOL
-
-    need = MIN_RELATIVE_TOL * 2000.0
-    if tol < need:
-        raise ValueError(f"{tol:g} kg m/s is below what double precision resolves for pushes up to 2000 kg m/s; "
-                         f"it must be >= {need:g} kg m/s")
-    return tol
+# The keys of the bound search in a study's ``bounds:`` are the fields of balance_opt.options.BoundSearch:
+# one definition for the Python API, the CLI and a study (the same keys, defaults and checks).
+_BoundSearchKeys: Any = create_model(  # type: ignore[call-overload]
+    "BoundSearchKeys", __base__=Section,
+    strategies=(list[Strategy], Field(default_factory=builtin_strategies)), locked=(list[Strategy], []),
+    **{name: (info.annotation, info) for name, info in option_fields(BoundSearch).items()})
 
 
-
-def bound_tolerance(name: str, what: str):
-    """A field validator: ``name`` is a bound tolerance [kg m/s], finite and > 0, that a bisection can resolve."""
-    def check(cls, v: float) -> float:
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"must be > 0 kg m/s ({what}), got {v}")
-        return _resolvable(v)
-    return field_validator(name)(classmethod(check))
-
-
-class BoundSettings(Section):
-    """Perturbation bounds found at every pose of the study."""
-
-    strategies: list[Strategy] = Field(default_factory=builtin_strategies)
-    locked: list[Strategy] = []
-    tol: float = 0.01
-    check: bool = True
-
-    _tol = bound_tolerance("tol", "the bisection tolerance")
+class BoundSettings(_BoundSearchKeys):
+    """Perturbation bounds found at every pose of the study: the strategies (unlocked and joint-locked)
+    and the keys of the bound search (:class:`~balance_opt.options.BoundSearch`)."""
 
     @field_validator("strategies", "locked")
     @classmethod
@@ -104,31 +93,25 @@ class BoundSettings(Section):
             raise ValueError(f"lists a strategy twice: {v}")
         return v
 
+    @model_validator(mode="after")
+    def _consistent(self) -> "BoundSettings":
+        try:
+            self.search
+        except ValidationError as exc:
+            raise ValueError(describe_error(exc)) from None
+        return self
 
-# The integration settings and failure criteria of a study are the option sets of the Python API and
-# the CLI (balance_opt.options), with the same keys, defaults and checks.
+    @property
+    def search(self) -> BoundSearch:
+        """The section's :class:`~balance_opt.options.BoundSearch` (its keys other than the strategies)."""
+        return BoundSearch(**{name: getattr(self, name) for name in option_fields(BoundSearch)})
+
+
+# The integration settings, failure criteria and pose search of a study are the option sets of the
+# Python API and the CLI (balance_opt.options), with the same keys, defaults and checks.
 SimulationSettings = Settings
 FailureCriteria = Criteria
-
-
-class OptimiserSettings(Section):
-    """Settings of the pose optimisations (least effort: IPOPT multistart; robust criteria: local searches)."""
-
-    starts: int = 16
-    seed: int = 0
-    refine: int = 2
-    opt_tol: float = 1e-3
-    max_iter: int = 25
-    scan: int = 0  # robust criteria: poses of a dense scan the result must match or beat (0: none)
-
-    _starts = positive_int("starts")
-    _seed = positive_int("seed", 0)
-    _refine = positive_int("refine")
-    _max_iter = positive_int("max_iter")
-    _scan = positive_int("scan", 0)
-
-    _opt_tol = bound_tolerance("opt_tol", "the bound tolerance inside the optimisation")
-
+OptimiserSettings = PoseSearch
 
 
 def usable_name(v: str, why: str = "") -> str:
