@@ -57,7 +57,7 @@ __all__ = [
 
 # Bumped whenever a task's run changes what it computes or returns (the code fingerprint
 # already covers any edit of the source; this marks a deliberate change of meaning).
-TASKS_VERSION = 2
+TASKS_VERSION = 3  # 3: typed inputs (option sets written out in full, BoundSearch and PoseSearch)
 PACKAGE = Path(__file__).resolve().parents[1]
 # The modules whose import graph the fingerprint follows: the tasks and the runner that executes them.
 ROOTS = ("batch.tasks", "batch.runner")
