@@ -12,7 +12,7 @@ import sys
 from typing import Sequence
 
 from balance_opt._util.interrupts import sigterm_as_interrupt
-from balance_opt.cli import bench, bounds, maps, pose, robot, simulate, strategies, study
+from balance_opt.cli import bench, bounds, maps, pose, report, robot, simulate, strategies, study
 from balance_opt.cli.flags import join_negative_values
 from balance_opt.errors import BalanceOptError
 from balance_opt.version import __version__
@@ -22,7 +22,7 @@ __all__ = ["EXIT_INTERRUPTED", "build_parser", "main"]
 EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM (128 + SIGINT); nothing unfinished is stored
 
 # the command modules, in the order of `balance-opt --help`
-COMMANDS = (simulate, bounds, strategies, bench, pose, robot, maps, study)
+COMMANDS = (simulate, bounds, strategies, bench, pose, robot, maps, study, report)
 
 
 def build_parser() -> argparse.ArgumentParser:
