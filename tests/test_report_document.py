@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from balance_opt.cli.main import main
-from balance_opt.study.document import ReportError, Results, bare_numbers, render, span, template_text
+from balance_opt.study.document import Results, bare_numbers, render, span, template_text
+from balance_opt.study.queries import ReportError
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 
@@ -44,6 +45,7 @@ def _numbers(text: str) -> list[re.Match]:
             if not any(a <= m.start() < b for a, b in code)]
 
 
+@pytest.mark.slow  # four renders of the whole report
 def test_an_edited_number_of_the_report_fails_the_check(tmp_path, capsys):
     root = _copy(tmp_path)
     text = (root / "REPORT.md").read_text()
@@ -60,6 +62,7 @@ def test_an_edited_number_of_the_report_fails_the_check(tmp_path, capsys):
     assert main(["report", str(root), "--check"]) == 0
 
 
+@pytest.mark.slow  # two renders
 def test_report_writes_what_the_check_compares(tmp_path, capsys):
     root = _copy(tmp_path)
     (root / "REPORT.md").write_text("stale\n")

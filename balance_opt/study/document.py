@@ -25,30 +25,14 @@ import re
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from balance_opt.errors import ConfigError
 from balance_opt.study import quantities
-from balance_opt.study.quantities import gain
+from balance_opt.study.queries import ReportError, equal, gain, values, where
 
 __all__ = ["TEMPLATE", "OUTPUT", "Folder", "Results", "FILTERS", "FUNCTIONS", "render", "differences",
-           "bare_numbers", "template_text", "ReportError"]
+           "bare_numbers", "template_text"]
 
 TEMPLATE = "REPORT.md.j2"  # in the results root
 OUTPUT = "REPORT.md"
-HEIGHT_TOL = 1e-9  # [m] two heights (or any query value) closer than this are the same
-
-
-class ReportError(ConfigError):
-    """A template names a folder, a table or a row the results do not hold (the message says which)."""
-
-
-def _equal(a: Any, b: Any) -> bool:
-    if isinstance(a, bool) or isinstance(b, bool) or a is None or b is None:
-        return a == b
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-        return abs(a - b) <= HEIGHT_TOL * max(1.0, abs(a), abs(b))
-    return a == b
-
-
 class Folder:
     """One study folder: its manifest and tables, read once, and queries over them.
 
@@ -62,27 +46,21 @@ class Folder:
 
     def __init__(self, path: Path, name: str):
         self.path, self.name = Path(path), name
-        self._read: tuple[dict, dict[str, list[dict]]] | None = None
-
-    def _data(self) -> tuple[dict, dict[str, list[dict]]]:
-        if self._read is None:
-            from balance_opt.study.tables import read_study
-
-            if not (self.path / "manifest.json").is_file():
-                raise ReportError(f"report: {self.name!r} is no results folder ({self.path / 'manifest.json'} "
-                                  "is missing)")
-            self._read = read_study(self.path)
-        return self._read
+        self._manifest: dict | None = None
+        self._answers: dict[tuple, list[dict]] = {}
+        self.tables = _Tables(self)
 
     @property
     def manifest(self) -> dict:
         """The folder's ``manifest.json`` (resolved config, robot, versions, machine, timings)."""
-        return self._data()[0]
+        if self._manifest is None:
+            import json
 
-    @property
-    def tables(self) -> dict[str, list[dict]]:
-        """Every table by name (``poses``, ``bounds``, ``outcomes``, ``trajectories``, ``maps``, ``tasks``)."""
-        return self._data()[1]
+            path = self.path / "manifest.json"
+            if not path.is_file():
+                raise ReportError(f"report: {self.name!r} is no results folder ({path} is missing)")
+            self._manifest = json.loads(path.read_text())
+        return self._manifest
 
     @property
     def config(self) -> dict:
@@ -96,13 +74,18 @@ class Folder:
 
     def rows(self, table: str, **where: Any) -> list[dict]:
         """The rows of ``table`` whose columns equal ``where`` (numbers to :data:`HEIGHT_TOL`)."""
-        if table not in self.tables:
-            raise ReportError(f"report: {self.name} has no table {table!r}; it has {', '.join(self.tables)}")
         rows = self.tables[table]
         for key in where:
             if rows and key not in rows[0]:
                 raise ReportError(f"report: {self.name}/{table} has no column {key!r}")
-        return [row for row in rows if all(_equal(row.get(k), v) for k, v in where.items())]
+        try:  # a report asks the same questions many times: answer each once
+            asked = (table, tuple(sorted(where.items())))
+            hash(asked)
+        except TypeError:
+            return [row for row in rows if all(equal(row.get(k), v) for k, v in where.items())]
+        if asked not in self._answers:
+            self._answers[asked] = [row for row in rows if all(equal(row.get(k), v) for k, v in where.items())]
+        return list(self._answers[asked])
 
     def one(self, table: str, **where: Any) -> dict:
         """The one row of ``table`` whose columns equal ``where``; a :class:`ReportError` where there is
@@ -129,6 +112,31 @@ class Folder:
     def heights(self) -> list[float]:
         """The study's CoM heights [m], ascending."""
         return sorted({row["y_target"] for row in self.tables["poses"]})
+
+
+class _Tables(dict):
+    """A folder's tables by name (``poses``, ``bounds``, ``outcomes``, ``trajectories``, ``maps``, ``tasks``),
+    each read when first asked for (a report reads a few of a folder's tables; the maps are large)."""
+
+    def __init__(self, folder: Folder):
+        super().__init__()
+        self.folder = folder
+
+    def __missing__(self, name: str) -> list[dict]:
+        from balance_opt.report.columns import SCHEMAS, TABLES
+        from balance_opt.study.tables import read_csv
+
+        if name not in TABLES:
+            raise ReportError(f"report: {self.folder.name} has no table {name!r}; the tables are {', '.join(TABLES)}")
+        path = self.folder.path / "tables" / f"{name}.csv"
+        sweep = self.folder.manifest.get("sweep")
+        self[name] = read_csv(path, SCHEMAS[name], sweep) if path.is_file() else []
+        return self[name]
+
+    def __contains__(self, name: object) -> bool:
+        from balance_opt.report.columns import TABLES
+
+        return name in TABLES
 
 
 class Results:
@@ -190,16 +198,6 @@ def span(values: Iterable[float], digits: int = 2, scale: float = 1.0, sep: str 
 def kofn(k: int, n: int) -> str:
     """``k of n``."""
     return f"{int(k)} of {int(n)}"
-
-
-def where(rows: Iterable[dict], **match: Any) -> list[dict]:
-    """The rows whose columns equal ``match`` (numbers to :data:`HEIGHT_TOL`)."""
-    return [row for row in rows if all(_equal(row.get(k), v) for k, v in match.items())]
-
-
-def values(rows: Iterable[dict], name: str) -> list:
-    """Column ``name`` of ``rows`` (None left out)."""
-    return [row[name] for row in rows if row.get(name) is not None]
 
 
 FILTERS: dict[str, Callable] = {"num": num, "pct": pct, "sig": sig, "count": count}

@@ -1,0 +1,712 @@
+"""Named quantities of a report (:mod:`balance_opt.study.document`): what a template expression would not
+say clearly, computed from a results folder's tables. Each takes a results folder (a
+:class:`~balance_opt.study.document.Folder`: the template passes ``r.fig4``, ...) and returns numbers or
+rows; the template formats them."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+from balance_opt.study.queries import ReportError, gain, where
+
+__all__ = ["gains_over", "limit_reasons", "side_value",
+           "why_paper", "why_unsettled", "why_gains", "why_where", "why_sign_order", "why_own", "why_effort",
+           "why_variant", "why_switches", "why_lowest", "maps_cells", "maps_reasons", "maps_beyond_grid",
+           "paper_setup", "paper_lqr_weights", "paper_search_constants", "paper_certificate", "paper_clean_heights",
+           "paper_side_gaps", "paper_task_times", "paper_robust_times",
+           "beyond_row", "beyond_rows", "beyond_robot", "beyond_person", "beyond_claim", "beyond_spread",
+           "beyond_foot_edges", "beyond_foot_side", "beyond_torque_limits", "beyond_torque_onset",
+           "beyond_minus_moved", "beyond_moved", "beyond_reasons", "beyond_weight", "beyond_com_pull",
+           "beyond_durations", "beyond_push_points"]
+
+Folder = Any  # a balance_opt.study.document.Folder (that module imports this one)
+
+
+def side_value(row: dict, side: str) -> float:
+    """The bound of ``side`` (``plus``: p+, ``minus``: p-) of a bounds row [kg m/s]."""
+    return float(row["p_plus"] if side == "plus" else row["p_minus"])
+
+
+def gains_over(folder: Folder, pose: str, strategy: str, side: str, reference: str = "lqr",
+               locked: bool = False) -> list[float]:
+    """Per height, the gain |p_strategy| / |p_reference| - 1 of one side at the poses of criterion ``pose``
+    (``locked``: the strategy on the joint-locked model, the reference unlocked), ascending in height."""
+    out = []
+    for y in folder.heights:
+        mine = folder.bound(pose, y, strategy, locked)
+        base = folder.bound(pose, y, reference)
+        out.append(gain(side_value(mine, side), side_value(base, side)))
+    return out
+
+
+def limit_reasons(folder: Folder, strategy: str, side: str | None = None, locked: bool = False,
+                  pose: str | None = None) -> Counter:
+    """How often each reason limits the bounds of ``strategy`` (one side, or both), over every pose of the
+    folder (or of criterion ``pose``): a Counter of reason names."""
+    rows = folder.rows("bounds", strategy=strategy, locked=locked, **({} if pose is None else {"pose": pose}))
+    sides = ("plus", "minus") if side is None else (side,)
+    return Counter(row[f"limit_{s}_reason"] for row in rows for s in sides if row.get(f"limit_{s}_reason"))
+
+
+# ----------------------------------------------- why the numbers differ (why_*) and the maps (maps_*)
+def why_paper() -> dict:
+    """The numbers the paper states (Giftthaler & Byl), beside which the report puts ours: not computed,
+    quoted, each from where the paper says it.
+
+    Returns
+    -------
+    dict
+        ``gains`` (smallest, largest relative gain of ATR/UTR over LQR over Figs. 4d-f: abstract and
+        Section V), ``gains_4d`` and ``gains_4e`` (the same per figure), ``gain_4f`` (largest gain, Fig. 4f),
+        ``own_utr`` and ``own_atr`` (range of each strategy's gain at its own robust poses, Fig. 4c),
+        ``locked`` (smallest gain of joint-locked ATR over unlocked LQR, Fig. 7a), ``switch_earlier``
+        (how much earlier UTR switches back than ATR in Fig. 5b [s]), ``peak_ankle_torque`` (the largest
+        ankle torque of all its simulations, "close to" [N m]) and ``utr_exception`` (the y_CoM interval
+        [m] where, by the paper, UTR is not more robust than ATR to positive pushes). Gains are ratios
+        (0.10 is 10 %).
+    """
+    return {"gains": (0.10, 1.49), "gains_4d": (0.10, 0.77), "gains_4e": (0.10, 0.77), "gain_4f": 1.49,
+            "own_utr": (0.39, 0.57), "own_atr": (0.51, 0.74), "locked": 0.46, "switch_earlier": 0.05,
+            "peak_ankle_torque": 200.0, "utr_exception": (0.90, 0.96)}
+
+
+def why_unsettled(folder: Folder, strategy: str = "lqr", locked: bool = False) -> list[tuple[str, float]]:
+    """The (pose criterion, height [m]) pairs at which a bound of ``strategy`` ends because the push just
+    beyond it does not settle by the horizon (``not_recovered``, either side): for LQR, the poses where
+    the success test rather than the RoT decides the bounds (defect 1 of the report)."""
+    pairs = {(row["pose"], row["y_target"]) for row in folder.rows("bounds", strategy=strategy, locked=locked)
+             if "not_recovered" in (row.get("limit_plus_reason"), row.get("limit_minus_reason"))}
+    return sorted(pairs, key=lambda p: (p[1], p[0]))
+
+
+def why_gains(folder: Folder, poses: tuple = ("effort", "robust-atr", "robust-utr"),
+              strategies: tuple = ("atr", "utr"), sides: tuple = ("plus", "minus"), reference: str = "lqr",
+              skip: tuple | list = ()) -> list[dict]:
+    """Every relative gain |p_strategy| / |p_reference| - 1 of one side at one pose (Figs. 4d-f).
+
+    Parameters
+    ----------
+    poses, strategies, sides
+        The pose criteria, strategies and sides (``plus``, ``minus``) to take.
+    skip
+        (pose criterion, height [m]) pairs left out (e.g. :func:`why_unsettled`).
+
+    Returns
+    -------
+    list of dict
+        ``pose``, ``y`` [m], ``strategy``, ``side``, ``gain`` (ratio), ``p`` and ``p_ref`` [kg m/s], in
+        ascending order of gain.
+    """
+    skipped = {(p, round(float(y), 9)) for p, y in skip}
+    out = []
+    for pose in poses:
+        for y in folder.heights:
+            if (pose, round(float(y), 9)) in skipped:
+                continue
+            base = folder.bound(pose, y, reference)
+            for strategy in strategies:
+                mine = folder.bound(pose, y, strategy)
+                for side in sides:
+                    a, b = side_value(mine, side), side_value(base, side)
+                    out.append({"pose": pose, "y": y, "strategy": strategy, "side": side, "gain": gain(a, b),
+                                "p": a, "p_ref": b})
+    return sorted(out, key=lambda g: g["gain"])
+
+
+def why_where(folder: Folder, strategy: str, reason: str, side: str | None = None,
+              locked: bool = False) -> list[dict]:
+    """Where the first failing push just beyond a bound of ``strategy`` ends by ``reason``: one dict
+    (``pose``, ``y`` [m], ``side``) per such bound, over every pose of the folder."""
+    sides = ("plus", "minus") if side is None else (side,)
+    return [{"pose": row["pose"], "y": row["y_target"], "side": s}
+            for row in folder.rows("bounds", strategy=strategy, locked=locked) for s in sides
+            if row.get(f"limit_{s}_reason") == reason]
+
+
+def why_sign_order(folder: Folder, pose: str, side: str, a: str = "atr", b: str = "utr") -> dict:
+    """Per height, which of two strategies takes the larger push of one side at the poses of criterion
+    ``pose``: ``{"a": [heights], "b": [heights], "tie": [heights], "n": number of heights}``; a tie where
+    the two bounds differ by no more than the bisection tolerance ``tol`` [kg m/s] of the rows."""
+    out: dict = {"a": [], "b": [], "tie": [], "n": 0}
+    for y in folder.heights:
+        ra, rb = folder.bound(pose, y, a), folder.bound(pose, y, b)
+        pa, pb = abs(side_value(ra, side)), abs(side_value(rb, side))
+        tol = max(float(ra.get("tol") or 0.0), float(rb.get("tol") or 0.0))
+        out["tie" if abs(pa - pb) <= tol else ("a" if pa > pb else "b")].append(y)
+        out["n"] += 1
+    return out
+
+
+def why_own(folder: Folder, strategy: str, reference: str = "lqr") -> list[dict]:
+    """Each height's bounds of ``strategy`` at its own robust pose against ``reference`` at its own (Fig. 4c).
+
+    Returns
+    -------
+    list of dict
+        ``y`` [m], ``smaller`` and ``smaller_ref`` (min(p+, -p-) [kg m/s]), ``gain`` (ratio
+        smaller / smaller_ref - 1), ``asymmetry`` (|p+ + p-| of the strategy's own pose [kg m/s]),
+        ``p_plus``, ``p_minus`` [kg m/s], ascending in height.
+    """
+    out = []
+    for y in folder.heights:
+        mine = folder.bound(f"robust-{strategy}", y, strategy)
+        base = folder.bound(f"robust-{reference}", y, reference)
+        out.append({"y": y, "smaller": float(mine["smaller"]), "smaller_ref": float(base["smaller"]),
+                    "gain": gain(mine["smaller"], base["smaller"]),
+                    "asymmetry": abs(float(mine["p_plus"]) + float(mine["p_minus"])),
+                    "p_plus": float(mine["p_plus"]), "p_minus": float(mine["p_minus"])})
+    return out
+
+
+def why_effort(folder: Folder, strategy: str = "atr", reference: str = "lqr") -> list[dict]:
+    """Recovery effort of the locked ``strategy`` over the unlocked ``reference`` (Fig. 7b), per height,
+    from the outcomes of the pushes taken from a bound (rows with ``push_from``).
+
+    Returns
+    -------
+    list of dict
+        ``y`` [m], ``push`` [kg m/s], ``effort`` (ratio of the integrals of squared torques) and
+        ``effort_rel`` (the same ratio above steady state, of the integrals of |tau - Phi(q_ref)|^2),
+        ascending in height.
+    """
+    out = []
+    for y in folder.heights:
+        mine = [r for r in folder.rows("outcomes", y_target=y, strategy=strategy, locked=True) if r.get("push_from")]
+        base = [r for r in folder.rows("outcomes", y_target=y, strategy=reference, locked=False)
+                if r.get("push_from")]
+        if mine and base:
+            out.append({"y": y, "push": float(base[0]["push"]),
+                        "effort": float(mine[0]["effort"]) / float(base[0]["effort"]),
+                        "effort_rel": float(mine[0]["effort_rel"]) / float(base[0]["effort_rel"])})
+    return out
+
+
+def why_variant(folder: Folder, value: Any, strategy: str, table: str = "outcomes") -> dict:
+    """The row of ``table`` of ``strategy`` in a one-key sweep folder (``beyond/fig5_claim/*``) at the
+    swept key's ``value`` (numbers to the report's tolerance)."""
+    key = next(iter(folder.config["sweep"]))
+    found = where(folder.rows(table, strategy=strategy), **{key: value})
+    if len(found) != 1:
+        raise ReportError(f"report: {folder.name}/{table} has {len(found)} rows of {strategy} with {key}={value!r}")
+    return found[0]
+
+
+def why_switches(folder: Folder, strategy: str, push: float, locked: bool = False) -> list[dict]:
+    """The samples of a recorded trajectory (Fig. 5) where the control mode changes: ``t`` [s] and the
+    new ``mode`` (1: the strategy holds the CoP on the RoT edge, 0: the default law), in time order."""
+    rows = sorted(folder.rows("trajectories", strategy=strategy, push=push, locked=locked), key=lambda r: r["t"])
+    return [{"t": float(b["t"]), "mode": int(b["mode"])} for a, b in zip(rows, rows[1:]) if a["mode"] != b["mode"]]
+
+
+def why_lowest(folder: Folder, strategy: str, push: float, locked: bool = False) -> dict:
+    """The sample of a recorded trajectory with the lowest CoM (``y_com`` [m], ``t`` [s], ...)."""
+    return min(folder.rows("trajectories", strategy=strategy, push=push, locked=locked), key=lambda r: r["y_com"])
+
+
+def maps_cells(folder: Folder, strategy: str) -> int:
+    """How many cells (push, push point height) the survival map of ``strategy`` has."""
+    return len(folder.rows("maps", strategy=strategy))
+
+
+def maps_reasons(folder: Folder, strategy: str, sign: int) -> Counter:
+    """How the failed cells of the survival map of ``strategy`` end, for pushes of one sign (+1 forward,
+    -1 backward): a Counter of reason names (``survived`` left out)."""
+    return Counter(row["reason"] for row in folder.rows("maps", strategy=strategy)
+                   if row["reason"] != "survived" and float(row["push"]) * sign > 0)
+
+
+def maps_beyond_grid(folder: Folder, strategy: str, side: str = "plus") -> float | None:
+    """The highest push point height [m] at which the bisected bound of ``side`` of the map row of
+    ``strategy`` lies beyond the grid's largest push of that sign (every push of the row survived), or
+    None where no row's does."""
+    rows = folder.rows("maps", strategy=strategy)
+    if not rows:
+        return None
+    sign = 1.0 if side == "plus" else -1.0
+    edge = max(sign * float(r["push"]) for r in rows)
+    heights = [float(r["value"]) for r in rows
+               if r.get(f"p_{side}") is not None and sign * float(r[f"p_{side}"]) > edge]
+    return max(heights) if heights else None
+
+
+# ------------------------------------- the report's first sections and the paper's table (paper_*)
+def paper_setup() -> dict:
+    """The paper's numbers of its set-up that the report quotes beside the study's (not computed:
+    quoted from Giftthaler & Byl; :func:`why_paper` holds its results).
+
+    Returns
+    -------
+    dict
+        ``heights`` (lowest, highest y_CoM [m] of its poses, Section IV-A), ``lqr`` (its LQR weights,
+        Section II: ``state`` on each joint angle, ``rate`` on each joint rate, ``torque`` on each
+        torque [-]), ``fig5_push`` (the push of Fig. 5 [kg m/s]) and ``fig5_height`` (its y_CoM [m]).
+    """
+    return {"heights": (0.56, 0.96), "lqr": {"state": 1.0, "rate": 0.0, "torque": 0.1},
+            "fig5_push": 45.0, "fig5_height": 0.76}
+
+
+def paper_lqr_weights(folder: Folder) -> dict:
+    """The diagonals of the LQR weights a study used: its ``lqr.Q`` and ``lqr.R`` where it sets them,
+    else the paper's (:func:`paper_setup`; what :class:`balance_opt.options.LQRDesign` takes for none).
+
+    Returns
+    -------
+    dict
+        ``Q`` (2n values on (q, dq)), ``R`` (n values on the torques) [-], ``coordinates`` (what they
+        weigh) and ``paper`` (True where the study took the paper's).
+    """
+    import numpy as np
+
+    n = len(folder.manifest["robot"]["links"])
+    lqr = folder.config.get("lqr") or {}
+    paper = paper_setup()["lqr"]
+
+    def diagonal(w, default):
+        if w is None:
+            return list(default)
+        a = np.asarray(w, dtype=float)
+        return [float(v) for v in (np.diag(a) if a.ndim == 2 else a)]
+
+    return {"Q": diagonal(lqr.get("Q"), [paper["state"]] * n + [paper["rate"]] * n),
+            "R": diagonal(lqr.get("R"), [paper["torque"]] * n), "coordinates": lqr.get("coordinates", "relative"),
+            "paper": lqr.get("Q") is None and lqr.get("R") is None}
+
+
+def paper_search_constants() -> dict:
+    """The fixed settings of the robust pose search (:mod:`balance_opt.poses.robust`), which the study's
+    ``optimiser:`` keys do not set: the code's own constants (the code of the manifests' fingerprint).
+
+    Returns
+    -------
+    dict
+        ``search_dt`` (the RK4 step of the bounds the search compares [s]), ``scan_tol`` (the scan's
+        first bisection [kg m/s]), ``confirmed`` (how many best poses of the search and of the scan are
+        re-evaluated at the reference step), ``face_share`` (a local search also starts from the best
+        joint-limit-face start whose min(p+, -p-) is at least this share of the best start's),
+        ``first_step`` (the first trust-region radius [rad]) and ``penalty`` (the exact penalty's weight).
+    """
+    from balance_opt.poses import robust
+
+    return {"search_dt": float(robust.SEARCH_DT), "scan_tol": float(robust.SCAN_TOL),
+            "confirmed": int(robust.CONFIRMED),
+            "face_share": float(robust.FACE_SHARE), "first_step": float(robust.FIRST_STEP),
+            "penalty": float(robust.PENALTY)}
+
+
+def paper_certificate(folder: Folder) -> list[dict]:
+    """The dense-scan certificate of every robust pose (``poses.csv``) beside its reported bounds.
+
+    Returns
+    -------
+    list of dict
+        Per robust pose, ascending in height then in strategy order of the table: ``pose``,
+        ``strategy``, ``y`` [m], ``returned`` (min(p+, -p-) of the returned pose by the search's own
+        bounds ``opt_p_plus``, ``opt_p_minus``), ``scan`` (the scan's best min(p+, -p-)), ``gap``
+        (returned - scan) and ``asymmetry`` (|p+ + p-| by the search's bounds), all [kg m/s];
+        ``status`` (the search's), ``beats`` (``search_beats_scan``), ``scan_poses``; and, from
+        ``bounds.csv`` (the strategy at its own pose, bisected to the study's ``tol``), ``reported``
+        (min(p+, -p-)), ``d_plus`` and ``d_minus`` (reported minus the search's, each side), ``d_max``
+        (the larger of |d_plus|, |d_minus|) and ``reported_asymmetry`` [kg m/s].
+    """
+    out = []
+    for row in folder.rows("poses", criterion="robust"):
+        returned = min(float(row["opt_p_plus"]), -float(row["opt_p_minus"]))
+        scan = min(float(row["scan_p_plus"]), -float(row["scan_p_minus"]))
+        b = folder.bound(row["pose"], row["y_target"], row["strategy"])
+        out.append({"pose": row["pose"], "strategy": row["strategy"], "y": float(row["y_target"]),
+                    "returned": returned, "scan": scan, "gap": returned - scan,
+                    "asymmetry": abs(float(row["opt_p_plus"]) + float(row["opt_p_minus"])),
+                    "status": row["solver_status"], "beats": bool(row["search_beats_scan"]),
+                    "scan_poses": row["scan_poses"], "reported": float(b["smaller"]),
+                    "d_plus": float(b["p_plus"]) - float(row["opt_p_plus"]),
+                    "d_minus": float(b["p_minus"]) - float(row["opt_p_minus"]),
+                    "d_max": max(abs(float(b["p_plus"]) - float(row["opt_p_plus"])),
+                                 abs(float(b["p_minus"]) - float(row["opt_p_minus"]))),
+                    "reported_asymmetry": abs(float(b["p_plus"]) + float(b["p_minus"]))})
+    return sorted(out, key=lambda c: c["y"])
+
+
+def paper_clean_heights(folder: Folder, pose: str = "effort", reference: str = "lqr") -> list[float]:
+    """The heights [m], ascending, at which neither bound of ``reference`` at the poses of criterion
+    ``pose`` ends in ``not_recovered`` (where the RoT, not the settling test, sets LQR's bounds: the
+    heights :func:`why_unsettled` does not name)."""
+    bad = {round(float(y), 9) for p, y in why_unsettled(folder, reference) if p == pose}
+    return [y for y in folder.heights if round(float(y), 9) not in bad]
+
+
+def paper_side_gaps(folder: Folder, pose: str, a: str, b: str, side: str,
+                    heights: list | None = None) -> list[dict]:
+    """Per height (or at ``heights`` [m]), one side's bounds of two strategies at the poses of criterion
+    ``pose``: ``y`` [m], ``a`` and ``b`` (the bounds [kg m/s]) and ``gap`` (|a - b| [kg m/s]),
+    ascending in height."""
+    out = []
+    for y in folder.heights if heights is None else heights:
+        pa, pb = side_value(folder.bound(pose, y, a), side), side_value(folder.bound(pose, y, b), side)
+        out.append({"y": float(y), "a": pa, "b": pb, "gap": abs(pa - pb)})
+    return out
+
+
+def _paper_tasks(results) -> list[dict]:
+    """Every distinct task (by key) of the suite's studies' ``tasks.csv``, the first row of each."""
+    seen: dict[str, dict] = {}
+    for name in results.suite["studies"]:
+        for row in results[name].rows("tasks"):
+            seen.setdefault(row["key"], row)
+    return list(seen.values())
+
+
+def _paper_stats(seconds: list[float]) -> dict:
+    return {"tasks": len(seconds), "seconds": sum(seconds), "mean": sum(seconds) / len(seconds),
+            "min": min(seconds), "max": max(seconds)}
+
+
+def paper_task_times(results) -> dict:
+    """The task times of the suite's run by task class (``pose:robust``, ``pose:effort``, ``map_row``,
+    ``bound``, ``trajectory``), from the studies' ``tasks.csv``, each distinct task (a task shared by
+    several studies is one) counted once. Takes the :class:`~balance_opt.study.document.Results` (``r``).
+
+    Returns
+    -------
+    dict
+        Per class: ``tasks`` (distinct tasks), ``seconds`` (their task time [s]), ``mean``, ``min`` and
+        ``max`` [s] per task, ``cached`` (how many came from the task store) and ``failed`` (how many
+        did not end ``ok``).
+    """
+    by: dict[str, list[dict]] = {}
+    for row in _paper_tasks(results):
+        by.setdefault(row["class"], []).append(row)
+    out = {}
+    for cls, rows in by.items():
+        out[cls] = _paper_stats([float(r["seconds"] or 0.0) for r in rows]) | {
+            "cached": sum(1 for r in rows if r["cached"]), "failed": sum(1 for r in rows if r["status"] != "ok")}
+    return out
+
+
+def paper_robust_times(results) -> dict:
+    """The task time of the robust pose searches (class ``pose:robust``) per strategy, as
+    :func:`paper_task_times` counts them (takes ``r``).
+
+    Returns
+    -------
+    dict
+        ``by_strategy``: per strategy (in the order of the tasks) ``tasks``, ``seconds``, ``mean``,
+        ``min``, ``max`` [s]; ``rows``: every search (``strategy``, ``y`` [m], ``seconds``), slowest first.
+    """
+    import re
+
+    rows = []
+    for row in _paper_tasks(results):
+        if row["class"] != "pose:robust":
+            continue
+        m = re.search(r"robust-([A-Za-z0-9_]+)@([0-9.]+)", row["id"])
+        if m:
+            rows.append({"strategy": m.group(1), "y": float(m.group(2)), "seconds": float(row["seconds"] or 0.0)})
+    seconds = lambda r: float(r["seconds"])  # noqa: E731
+    order = list(dict.fromkeys(r["strategy"] for r in rows))
+    rows.sort(key=lambda r: -seconds(r))
+    return {"by_strategy": {s: _paper_stats([seconds(r) for r in rows if r["strategy"] == s]) for s in order},
+            "rows": rows}
+
+
+# --------------------------------------------- the "Beyond the paper" sections (beyond_*)
+def beyond_row(folder: Folder, table: str, swept: dict, **where: Any) -> dict:
+    """The one row of ``table`` of a swept study whose swept columns equal ``swept`` (column name ->
+    value, e.g. ``{"robot.rot[1]": 0.3}``; numbers to the report's tolerance) and whose other columns
+    equal ``where``; a ReportError (of :meth:`Folder.one`) where there is none or more than one."""
+    return folder.one(table, **swept, **where)
+
+
+def beyond_rows(folder: Folder, table: str, swept: dict, **where: Any) -> list[dict]:
+    """The rows of ``table`` of a swept study whose swept columns equal ``swept`` and whose other
+    columns equal ``where`` (see :func:`beyond_row`)."""
+    return folder.rows(table, **swept, **where)
+
+
+def beyond_robot(folder: Folder, pose: str = "effort") -> dict:
+    """A robot's row of the robots table (``results/beyond/robots/<robot>``): its bounds at the poses of
+    criterion ``pose`` and at its own robust poses.
+
+    Returns
+    -------
+    dict
+        ``name``; ``mass`` (of the moving links [kg]); ``upright`` (the CoM height of the upright pose
+        above the ankle [m], from the links of the manifest's robot); ``heights`` [m] and ``fractions``
+        (of ``upright``), ascending; ``unsettled`` (the heights [m] where LQR's bounds at ``pose`` end
+        because the push just beyond does not settle, ``not_recovered``: the settling test, not the
+        RoT, sets them) and ``clean`` (the others); ``p_plus`` and ``p_minus`` (per strategy, its bounds
+        at ``pose`` over the ``clean`` heights [kg m/s]); ``gains`` (per strategy other than LQR and side
+        ``plus``/``minus``, the gains
+        |p_s| / |p_LQR| - 1 over the ``clean`` heights, ratios); ``x_com`` (the CoM x of the poses
+        at every height [m]); ``middle`` (the middle height [m]) and ``own`` (per strategy,
+        min(p+, -p-) at its own robust pose at the middle height [kg m/s]); ``foot`` and ``rot`` (heel, toe [m]
+        from the ankle) and
+        ``rot_margin`` (heel, toe: how far the RoT lies inside the foot [m]).
+    """
+    robot = folder.manifest["robot"]
+    links = robot["links"]
+    mass = sum(float(link["mass"]) for link in links)
+    base, moment = 0.0, 0.0
+    for link in links:  # upright: every link vertical, its CoM ``com`` above its lower joint
+        moment += float(link["mass"]) * (base + float(link["com"]))
+        base += float(link["length"])
+    upright = moment / mass
+    heights = folder.heights
+    unsettled = [y for p, y in why_unsettled(folder, "lqr") if p == pose]
+    clean = [y for y in heights if not any(abs(y - u) < 1e-9 for u in unsettled)]
+    strategies = [s for s in ("lqr", "atr", "utr", "mnp") if folder.rows("bounds", strategy=s, locked=False)]
+
+    def side(s, name, ys):
+        return [float(folder.bound(pose, y, s)[name]) for y in ys]
+
+    middle = heights[len(heights) // 2]
+    return {
+        "name": robot.get("name"), "mass": mass, "upright": upright, "heights": heights,
+        "fractions": [y / upright for y in heights], "unsettled": unsettled, "clean": clean,
+        "p_plus": {s: side(s, "p_plus", clean) for s in strategies},
+        "p_minus": {s: side(s, "p_minus", clean) for s in strategies},
+        "gains": {s: {k: [gain(a, b) for a, b in zip(side(s, f"p_{k}", clean), side("lqr", f"p_{k}", clean))]
+                      for k in ("plus", "minus")} for s in strategies if s != "lqr"},
+        "x_com": [float(folder.pose(pose, y)["x_com"]) for y in heights],
+        "middle": middle,
+        "own": {s: float(folder.bound(f"robust-{s}", middle, s)["smaller"]) for s in strategies},
+        "foot": [float(v) for v in robot["foot"]], "rot": [float(v) for v in robot["rot"]],
+        "rot_margin": [float(robot["rot"][0]) - float(robot["foot"][0]),
+                       float(robot["foot"][1]) - float(robot["rot"][1])],
+    }
+
+
+def beyond_person(folder: Folder) -> dict:
+    """The person's model (``results/beyond/robots/beyond-human``) as its manifest records it.
+
+    Returns
+    -------
+    dict
+        ``mass`` [kg] and ``height`` [m] of the person (``source``), ``sex``, ``segments`` (links);
+        ``com_fraction`` (per link, its CoM above its lower joint as a fraction of its length: the
+        shanks' above the ankle, the thighs' above the knee, ...), ``names`` (the links');
+        ``upright`` (the CoM of the upright pose above the ankle [m], feet excluded),
+        ``ankle_height`` [m] and ``stature_fraction`` ((upright + ankle height) / height).
+    """
+    robot = folder.manifest["robot"]
+    src = robot["source"]
+    row = beyond_robot(folder)
+    return {"mass": float(src["mass"]), "height": float(src["height"]), "sex": src["sex"],
+            "segments": int(src["segments"]), "names": [link["name"] for link in robot["links"]],
+            "com_fraction": [float(link["com"]) / float(link["length"]) for link in robot["links"]],
+            "upright": row["upright"], "ankle_height": float(src["ankle_height"]),
+            "stature_fraction": (row["upright"] + float(src["ankle_height"])) / float(src["height"])}
+
+
+def beyond_claim(folder: Folder) -> list:
+    """The values of the swept key of a one-key sweep (``beyond/fig5_claim/*``) at which the recorded push
+    (``outcomes.csv``) defeats LQR while ATR and UTR recover (Fig. 5's claim), in sweep order."""
+    key = next(iter(folder.config["sweep"]))
+    out = []
+    for value in folder.config["sweep"][key]:
+        ok = {s: bool(why_variant(folder, value, s).get("survived")) for s in ("lqr", "atr", "utr")}
+        if not ok["lqr"] and ok["atr"] and ok["utr"]:
+            out.append(value)
+    return out
+
+
+def beyond_spread(folder: Folder, table: str = "bounds", columns: tuple = ("p_plus", "p_minus")) -> float:
+    """The largest change [kg m/s] of any bound of ``table`` of a one-key sweep across the swept values
+    (the same pose height, strategy and lock): how little the swept key moves the bounds."""
+    groups: dict = {}
+    for row in folder.rows(table):
+        for c in columns:
+            if row.get(c) is not None:
+                group = (row["pose"], row["y_target"], row["strategy"], row["locked"], c)
+                groups.setdefault(group, []).append(float(row[c]))
+    return max((max(v) - min(v) for v in groups.values()), default=0.0)
+
+
+def beyond_foot_edges(folder: Folder) -> dict:
+    """How the bounds of the foot study (``beyond/foot``: the RoT's heel edge ``robot.rot[0]`` and toe edge
+    ``robot.rot[1]`` swept together) depend on the two edges.
+
+    Returns
+    -------
+    dict
+        ``heels``, ``toes`` (the swept edges [m] from the ankle, as the sweep lists them);
+        ``plus_by_heel`` (the largest change of any p+ [kg m/s] across the heel edges, the toe edge,
+        height and strategy fixed) and ``minus_by_toe`` (the largest change of any p- across the toe
+        edges); ``points`` (how many RoTs), ``tol`` (the bisection tolerance [kg m/s]).
+    """
+    sweep = folder.config["sweep"]
+    heels, toes = list(sweep["robot.rot[0]"]), list(sweep["robot.rot[1]"])
+    rows = folder.rows("bounds")
+    plus: dict = {}
+    minus: dict = {}
+    for row in rows:
+        plus.setdefault((row["robot.rot[1]"], row["y_target"], row["strategy"]), []).append(float(row["p_plus"]))
+        minus.setdefault((row["robot.rot[0]"], row["y_target"], row["strategy"]), []).append(float(row["p_minus"]))
+    return {"heels": heels, "toes": toes, "points": len(heels) * len(toes),
+            "plus_by_heel": max(max(v) - min(v) for v in plus.values()),
+            "minus_by_toe": max(max(v) - min(v) for v in minus.values()),
+            "tol": float(folder.config["bounds"]["tol"])}
+
+
+def beyond_foot_side(folder: Folder, y: float, side: str, strategies: tuple = ("atr", "utr", "mnp"),
+                     other: float | None = None) -> list[dict]:
+    """One side's bounds of the foot study at height ``y`` [m] along its own edge (``plus``: the toe edge,
+    at the heel edge ``other``; ``minus``: the heel edge, at the toe edge ``other``; by default the
+    paper's RoT edge of the study's robot).
+
+    Returns
+    -------
+    list of dict
+        Per edge, in the sweep's order: ``edge`` [m] and, per strategy, its bound [kg m/s].
+    """
+    own, fixed, index = ("robot.rot[1]", "robot.rot[0]", 0) if side == "plus" else ("robot.rot[0]", "robot.rot[1]", 1)
+    if other is None:
+        other = float(folder.manifest["robot"]["rot"][index])
+    out = []
+    for edge in folder.config["sweep"][own]:
+        entry = {"edge": float(edge)}
+        for s in strategies:
+            row = beyond_row(folder, "bounds", {own: edge, fixed: other}, y_target=y, strategy=s)
+            entry[s] = float(row[f"p_{side}"])
+        out.append(entry)
+    return out
+
+
+def beyond_torque_limits(folder: Folder, y: float, reference: Folder, tol_factor: float = 1.0) -> list[dict]:
+    """The bounds of the ankle torque limit study (``beyond/limits/ankle_torque``: the swept
+    ``criteria.torque_limit_action`` and ``criteria.torque_limit``) at the least-effort pose at ``y`` [m],
+    beside the unlimited bounds of ``reference`` (a folder with the same pose, e.g. ``r.fig4``).
+
+    Returns
+    -------
+    list of dict
+        Per swept point, ``fail`` before ``saturate``, each in descending ankle limit: ``action``,
+        ``limit`` (the ankle's [N m]), ``rows`` (per strategy its bounds row), ``moved`` (True where any
+        bound differs from the reference's by more than ``tol_factor`` times the bisection tolerance)
+        and ``drop`` (per strategy: p+ minus the reference's [kg m/s]).
+    """
+    import json
+
+    def limits(cell: Any) -> list:  # a swept cell: a JSON list of per-joint limits [N m], null: none
+        return json.loads(cell) if isinstance(cell, str) else list(cell)
+
+    sweep = folder.config["sweep"]
+    out = []
+    for action in sweep["criteria.torque_limit_action"]:
+        for limit in sorted(sweep["criteria.torque_limit"], key=lambda v: -float(v[0])):
+            rows = {}
+            for row in folder.rows("bounds", pose="effort", y_target=y, locked=False):
+                if (row["criteria.torque_limit_action"] == action
+                        and limits(row["criteria.torque_limit"]) == list(limit)):
+                    rows[row["strategy"]] = row
+            moved, drop = False, {}
+            for s, row in rows.items():
+                ref = reference.bound("effort", y, s)
+                tol = tol_factor * max(float(row["tol"]), float(ref["tol"]))
+                drop[s] = float(row["p_plus"]) - float(ref["p_plus"])
+                if abs(drop[s]) > tol or abs(float(row["p_minus"]) - float(ref["p_minus"])) > tol:
+                    moved = True
+            out.append({"action": action, "limit": float(limit[0]), "rows": rows, "moved": moved, "drop": drop})
+    return out
+
+
+def beyond_torque_onset(folder: Folder, y: float, reference: Folder, action: str = "fail") -> dict:
+    """Per strategy, the largest ankle torque limit [N m] of the study at which its p+ at the least-effort
+    pose at ``y`` [m] lies below the unlimited one of ``reference`` by more than the bisection tolerance
+    (None where no limit lowers it)."""
+    out: dict = {}
+    for point in beyond_torque_limits(folder, y, reference):
+        if point["action"] != action:
+            continue
+        for s, row in point["rows"].items():
+            if point["drop"][s] < -float(row["tol"]) and out.get(s) is None:
+                out[s] = point["limit"]
+            out.setdefault(s, None)
+    return out
+
+
+def beyond_minus_moved(folder: Folder, reference: Folder) -> float:
+    """The largest change [kg m/s] of any backward bound p- of a limits study (every swept point, height
+    and strategy) from the unlimited one of ``reference`` at the same least-effort pose."""
+    return max(abs(float(row["p_minus"])
+                   - float(reference.bound("effort", row["y_target"], row["strategy"])["p_minus"]))
+               for row in folder.rows("bounds", pose="effort", locked=False))
+
+
+def beyond_moved(folder: Folder, reference: Folder) -> float:
+    """The largest change [kg m/s] of any bound (p+ or p-) of a study (every swept point, height and
+    strategy) from the one of ``reference`` at the same least-effort pose (0: every value equal)."""
+    out = 0.0
+    for row in folder.rows("bounds", pose="effort", locked=False):
+        ref = reference.bound("effort", row["y_target"], row["strategy"])
+        out = max(out, abs(float(row["p_plus"]) - float(ref["p_plus"])),
+                  abs(float(row["p_minus"]) - float(ref["p_minus"])))
+    return out
+
+
+def beyond_reasons(folder: Folder, strategy: str, side: str = "plus") -> Counter:
+    """How the push just beyond one side's bound of ``strategy`` ends, over every row of a study's
+    ``bounds.csv`` (every swept point and height): a Counter of reason names."""
+    return Counter(row[f"limit_{side}_reason"] for row in folder.rows("bounds", strategy=strategy, locked=False)
+                   if row.get(f"limit_{side}_reason"))
+
+
+def beyond_weight(folder: Folder) -> float:
+    """The weight m g [N] of the moving links of a study's robot (its manifest)."""
+    robot = folder.manifest["robot"]
+    return sum(float(link["mass"]) for link in robot["links"]) * float(robot["gravity"])
+
+
+def beyond_com_pull(folder: Folder, y: float, pose: str = "effort") -> dict:
+    """The vertical ground reaction hidden in the paper's impulse at the CoM, at the pose of criterion
+    ``pose`` at height ``y`` [m] of a study (its robot from the manifest, its joint angles from
+    ``poses.csv``): a horizontal impulse p along +x at the CoM of the robot at rest, with the foot on the
+    ground, changes the joint rates by M^-1 J^T p (``Model.push``), and so the CoM's velocity by
+    J M^-1 J^T p; its vertical part needs a vertical ground impulse.
+
+    Returns
+    -------
+    dict
+        ``vy`` (the CoM's vertical velocity per unit impulse [m/s per kg m/s]), ``pull`` (the ground's
+        vertical impulse per unit impulse, m vy: negative where the ground must pull [-]) and
+        ``weight`` (m g [N]); a pulse of impulse p and duration d needs the mean vertical force
+        pull p / d, beyond the weight for d < |pull| p / (m g).
+    """
+    import numpy as np
+
+    from balance_opt.dynamics.model import Model
+    from balance_opt.robot.model import Robot
+
+    robot = Robot.from_dict(folder.manifest["robot"])
+    model = Model(robot)
+    row = next(r for r in folder.rows("poses", pose=pose) if abs(float(r["y_target"]) - y) < 1e-9)
+    q = np.array([float(row[f"q{i + 1}"]) for i in range(model.n)])
+    vy = float((model.com_jacobian(q) @ model.push(q, 1.0))[1])
+    mass = sum(link.mass for link in robot.links)
+    return {"vy": vy, "pull": mass * vy, "weight": mass * float(robot.gravity)}
+
+
+def beyond_durations(folder: Folder, y: float) -> list[dict]:
+    """The bounds of the push duration study (``beyond/pushes/duration``, the swept
+    ``perturbation.duration`` [s] of a force pulse at the CoM) at the least-effort pose at ``y`` [m]:
+    per duration, ascending, ``duration`` [s] and ``rows`` (per strategy its bounds row; the bounds are
+    the pulse's impulse F * duration [kg m/s])."""
+    key = "perturbation.duration"
+    out = []
+    for d in sorted(folder.config["sweep"][key]):
+        rows = {s: beyond_row(folder, "bounds", {key: d}, pose="effort", y_target=y, strategy=s, locked=False)
+                for s in ("lqr", "atr", "utr", "mnp")}
+        out.append({"duration": float(d), "rows": rows})
+    return out
+
+
+def beyond_push_points(folder: Folder, y: float) -> list[dict]:
+    """The bounds of the push point study (``beyond/pushes/point``: impulses at the swept distance
+    ``perturbation.offset`` [m] along the link ``perturbation.link`` from its lower joint) at the
+    least-effort pose at ``y`` [m]: per offset, ascending, ``offset`` [m] and ``rows`` (per strategy its
+    bounds row)."""
+    key = "perturbation.offset"
+    return [{"offset": float(o),
+             "rows": {s: beyond_row(folder, "bounds", {key: o}, pose="effort", y_target=y, strategy=s, locked=False)
+                      for s in ("lqr", "atr", "utr", "mnp")}}
+            for o in sorted(folder.config["sweep"][key])]
