@@ -84,7 +84,26 @@ class UsageError(BalanceOptError, ValueError):
 
 # ------------------------------------------------------- robots and setpoints
 class RobotError(ModelError):
-    """A robot description that cannot be used; the message says what to fix."""
+    """A robot description that cannot be used; the message says what to fix.
+
+    Raised by :class:`~balance_opt.robot.model.Robot` and its readers for a value out of range, a
+    malformed robot file or an unknown built-in name. It is a :class:`ValueError`; the command line
+    prints its one line and exits with status 2.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what to change: the robot, the link, the field, the unit and the rule.
+
+    Examples
+    --------
+    >>> from balance_opt import Link, Robot, RobotError
+    >>> try:
+    ...     Robot(links=(Link(mass=-1.0, inertia=0.1, length=1.0, com=0.5),))
+    ... except RobotError as exc:
+    ...     print(exc)
+    robot 'robot', link 1: mass must be > 0 kg, got -1.0
+    """
 
 
 class UrdfError(RobotError):
@@ -101,7 +120,28 @@ class PushPointError(ModelError):
 
 # ------------------------------------------------------------- control laws
 class ControlError(SolverError):
-    """A controller that cannot be designed; the message says why and what to change."""
+    """A controller that cannot be designed; the message says why and what to change.
+
+    Raised by :class:`~balance_opt.dynamics.lqr.LQR` for weights of the wrong size or not (semi-)definite,
+    a linearisation that is not stabilisable, or a closed loop that is not stable. It is a
+    :class:`ValueError`; the command line prints its one line and exits with status 2.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what to change (the pose, the weights ``Q`` and ``R``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from balance_opt import LQR, ControlError, Model, Robot
+    >>> model = Model(Robot.atlas())
+    >>> try:
+    ...     LQR(model, [0.3546, 1.2473, 1.6096], R=np.eye(2))
+    ... except ControlError as exc:
+    ...     print(exc)
+    Q must be 6x6 and R 3x3 for this 3-link model; got (6, 6) and (2, 2)
+    """
 
 
 class StrategyError(ConfigError):

@@ -18,7 +18,7 @@ class BoundPair(NamedTuple):
 
     @property
     def magnitudes(self) -> tuple[float, float]:
-        """(p+, |p-|) [kg m/s], e.g. a bracketing guess."""
+        """``(p+, |p-|)`` [kg m/s], e.g. a bracketing guess."""
         return (self.p_plus, -self.p_minus)
 
     @property
@@ -56,12 +56,44 @@ class Limit:
 
 @dataclass(frozen=True)
 class Bounds:
-    """p_plus >= 0 and p_minus <= 0 [kg m/s], the number of simulations used, and notes.
+    """The result of a bound search: p+ and p-, what limits each, and what the search cost.
 
-    ``steps`` is the number of RK4 steps integrated over all those simulations (0 where
-    not counted) and ``method`` the path that found the bounds ("fast" or "reference").
-    ``limit_plus`` and ``limit_minus`` say what limits each side (:class:`Limit`; None where
-    not asked for, ``limits=False``)."""
+    Parameters
+    ----------
+    strategy : str
+        The strategy's name.
+    p_plus : float
+        The largest push toward the toes known to be survived [kg m/s], >= 0.
+    p_minus : float
+        The most negative push (toward the heel) known to be survived [kg m/s], <= 0.
+    tol : float
+        The bisection tolerance [kg m/s]: a push ``tol`` beyond each bound failed.
+    simulations : int
+        The simulations the search ran.
+    monotone : bool
+        False where the ``check`` probes below a bound found a failure (see ``notes``).
+    notes : tuple of str
+        What the search noticed (a monotonicity violation, a side capped at ``p_max``, ...).
+    steps : int
+        The RK4 steps integrated over all those simulations (0 where not counted).
+    method : str
+        The path that found the bounds, ``"fast"`` or ``"reference"``.
+    limit_plus, limit_minus : Limit or None
+        What limits each side (:class:`Limit`: the reason and time of the failure of the first failing
+        push just beyond the bound); None where not asked for (``limits=False``).
+    offsets : (float or None, float or None), or None
+        Fast path: per side the reference-step bound's centre minus the coarse prediction's [kg m/s]
+        (None where not predicted); pass it as ``shift`` at a nearby pose. Not compared, not stored.
+
+    Examples
+    --------
+    >>> from balance_opt import Bounds
+    >>> b = Bounds(strategy="atr", p_plus=44.17, p_minus=-20.87, tol=0.01, simulations=43)
+    >>> b.smaller, b.pair.magnitudes
+    (20.87, (44.17, 20.87))
+    >>> round(b.symmetric_cost, 2)  # the paper's J = (p+ + p-)^2 [(kg m/s)^2]
+    542.89
+    """
 
     strategy: str
     p_plus: float
@@ -94,6 +126,19 @@ class Bounds:
         return min(self.p_plus, -self.p_minus)
 
     def to_dict(self) -> dict:
+        """The bounds as plain data (JSON), as the task store and ``balance-opt bounds --json`` write them.
+
+        Returns
+        -------
+        dict
+            Every field but ``offsets``; ``notes`` a list, ``limit_plus`` and ``limit_minus`` dicts (or None).
+
+        Examples
+        --------
+        >>> from balance_opt import Bounds
+        >>> Bounds("lqr", 25.22, -12.12, 0.01, 20).to_dict()["p_minus"]
+        -12.12
+        """
         d = asdict(self)
         d.pop("offsets")
         d["notes"] = list(self.notes)

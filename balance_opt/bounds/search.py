@@ -1,6 +1,6 @@
 """Perturbation bounds: the largest survivable pushes p+ > 0 and p- < 0 [kg m/s].
 
-Survival is assumed monotone in |p| (a push that is survived implies every smaller
+Survival is assumed monotone in ``|p|`` (a push that is survived implies every smaller
 one of the same sign is). "Survived" is always judged by the simulator's own
 settings (by default fixed-step RK4 at dt = 1 ms over 4 s), the *reference step*.
 
@@ -123,17 +123,76 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
                         settings: Settings | None = None, criteria: Criteria | None = None,
                         locked: bool = False, allow_infeasible: bool = False, push=None, lqr=None,
                         **options: Any) -> Bounds:
-    """The largest positive and most negative pushes [kg m/s] at the CoM that the robot at rest at
-    ``q_ref`` survives under ``strategy``, searched as ``search`` (and ``options``, its fields) says.
+    """The largest pushes p+ > 0 and p- < 0 that the robot at rest at ``q_ref`` survives under ``strategy``.
 
-    ``locked`` uses the joint-locked lump of the robot in pose q_ref. See :class:`Criteria` for what
-    counts as survived. Both search paths (``method`` ``"fast"``, the default, or ``"reference"``;
-    see the module docstring) give the same bounds to within tol. An infeasible setpoint (outside
-    the joint limits or linear constraints, or its CoM outside the RoT) is refused unless
-    ``allow_infeasible``. ``push`` (:class:`~balance_opt.options.Push`) makes the pushes another
-    perturbation (bounds of a pulse are its impulse F * duration [kg m/s]); ``lqr``
-    (:class:`~balance_opt.options.LQRDesign`) sets the weights. ``perturbation_bounds(model, q, "atr",
-    tol=1e-3)`` is ``perturbation_bounds(model, q, "atr", BoundSearch(tol=1e-3))``."""
+    The pushes are impulses at the CoM by default [kg m/s], searched as ``search`` (and ``options``, its
+    fields) says. See :class:`~balance_opt.options.Criteria` for what counts as survived. Both search
+    paths (``method`` ``"fast"``, the default, or ``"reference"``; see the module docstring) give the
+    same bounds to within tol, with the guarantee ``p_plus <= true bound < p_plus + tol`` (and the same
+    for p-) where survival is monotone in the push. ``perturbation_bounds(model, q, "atr", tol=1e-3)``
+    is ``perturbation_bounds(model, q, "atr", BoundSearch(tol=1e-3))``.
+
+    Parameters
+    ----------
+    model : Model
+        The robot's dynamics.
+    q_ref : array_like
+        The setpoint [rad], shape (n,).
+    strategy : str or Strategy
+        A strategy name (``lqr``, ``atr``, ``utr``, ``mnp``), ``path/to/file.py:Name`` or an instance.
+    search : BoundSearch, optional
+        The search's options (default: ``BoundSearch()``: tol 0.01 kg m/s, the fast path).
+    settings : Settings, optional
+        Horizon, RK4 step, control period and delay (default: the paper's, 4 s at 1 ms).
+    criteria : Criteria, optional
+        What counts as surviving (default: ``Criteria()``).
+    locked : bool
+        Use the joint-locked one-link lump of the robot in pose q_ref (Fig. 7a).
+    allow_infeasible : bool
+        Search at a setpoint outside the joint limits or linear constraints, or with its CoM outside the
+        RoT (refused by default).
+    push : Push, optional
+        What a push is (:class:`~balance_opt.options.Push`); the bounds of a pulse are its impulse
+        F * duration [kg m/s]. Default: an impulse along +x at the CoM.
+    lqr : LQRDesign, optional
+        The default law's LQR weights (default: the paper's).
+    **options
+        Fields of :class:`~balance_opt.options.BoundSearch` replacing those of ``search`` (``tol=1e-3``).
+
+    Returns
+    -------
+    Bounds
+        p+ >= 0 and p- <= 0 [kg m/s], the simulations they took, and what limits each side
+        (``limit_plus``, ``limit_minus``: the failure of the first failing push just beyond it).
+
+    Raises
+    ------
+    balance_opt.errors.OptionError
+        A bad search option (tol <= 0, an unknown name, ...).
+    balance_opt.errors.InfeasibleSetpoint
+        An infeasible setpoint without ``allow_infeasible``.
+    balance_opt.errors.StrategyError
+        A strategy that cannot be found or loaded.
+
+    See Also
+    --------
+    bounds_of : the bounds of a prepared :class:`~balance_opt.sim.simulator.Simulator`.
+
+    Examples
+    --------
+    At Atlas's least-effort pose at y_CoM = 0.76 m, ATR survives far larger pushes than LQR alone:
+
+    >>> import numpy as np
+    >>> from balance_opt import Model, Robot, perturbation_bounds
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> lqr = perturbation_bounds(model, q, "lqr")
+    >>> round(lqr.p_plus), round(lqr.p_minus), lqr.limit_plus.reason
+    (25, -12, 'cop_left_rot')
+    >>> atr = perturbation_bounds(model, q, "atr", tol=0.1)
+    >>> round(atr.p_plus), round(atr.p_minus), atr.limit_plus.reason
+    (44, -21, 'lift_off')
+    """
     search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
     with single_threaded():  # the LQR design's small solves
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible,

@@ -60,16 +60,21 @@ def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class LQR:
-    """LQR default controller about the rest pose ``q_ref``.
+    """The default controller: LQR about the rest pose ``q_ref``.
+
+    ``tau = Phi(q_ref) - K (x - x_ref)`` [N m] for the state ``x = (q, dq)``, K the LQR gain of the
+    linearisation of Eq. (1) about ``(q_ref, 0, Phi(q_ref))``. Calling the controller gives the torques.
 
     Parameters
     ----------
     model : Model
-    q_ref : array (n,)
-        Setpoint pose [rad].
-    Q, R : arrays, optional
-        Weights (2n x 2n, n x n); default the paper's ``diag(1 I, 0 I)`` and ``0.1 I``.
-    coordinates : "relative" or "absolute"
+        The robot's dynamics.
+    q_ref : array_like
+        Setpoint pose [rad], shape (n,).
+    Q, R : ndarray, optional
+        State and torque weights [-], shapes (2n, 2n) and (n, n): Q symmetric positive semi-definite,
+        R symmetric positive definite; default the paper's ``diag(1 I, 0 I)`` and ``0.1 I``.
+    coordinates : {"relative", "absolute"}
         What Q and R weigh: ``relative`` (the paper's Eq. (1)): the joint angles q, rates dq
         and the torques tau conjugate to q; ``absolute``: the link angles phi = L q
         (``phi_i = sum_{k<=i} s_k q_k``), their rates, and the torques conjugate to phi,
@@ -78,8 +83,33 @@ class LQR:
 
     Attributes
     ----------
-    K : (n, 2n) gain [N m/rad, N m s/rad]; ``tau_ref = Phi(q_ref)`` [N m];
-    A, B : the linearisation; ``poles`` the closed-loop eigenvalues [1/s].
+    K : ndarray
+        The gain, shape (n, 2n) [N m/rad | N m s/rad].
+    tau_ref : ndarray
+        The steady torque ``Phi(q_ref)`` [N m], shape (n,).
+    A, B : ndarray
+        The linearisation ``d/dt x = A (x - x_ref) + B (tau - tau_ref)``, shapes (2n, 2n) and (2n, n),
+        in the SI units of x (rad, rad/s) and tau (N m).
+    poles : ndarray
+        The closed-loop eigenvalues, eig(A - B K) [1/s], shape (2n,), all with negative real parts.
+
+    Raises
+    ------
+    ControlError
+        Weights of the wrong shape or not (semi-)definite, an unknown ``coordinates``, a linearisation
+        that is not stabilisable, or a closed loop that is not stable.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from balance_opt import LQR, Model, Robot
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> law = LQR(model, q)
+    >>> law.K.shape, bool(np.all(law.poles.real < 0))
+    ((3, 6), True)
+    >>> bool(np.allclose(law(np.r_[q, 0, 0, 0]), model.Phi(q)))  # at the setpoint: the steady torque
+    True
     """
 
     model: Model
@@ -145,9 +175,30 @@ class LQR:
 
     @property
     def x_ref(self) -> np.ndarray:
+        """The setpoint state ``(q_ref, 0)``: [rad] and [rad/s], shape (2n,)."""
         return np.r_[self.q_ref, np.zeros(self.model.n)]
 
     def __call__(self, x) -> np.ndarray:
-        """Default torques [N m] for the state x = (q, dq) (shape (2n,) or (B, 2n))."""
+        """The default torques for the state x = (q, dq).
+
+        Parameters
+        ----------
+        x : array_like
+            The state: q [rad] then dq [rad/s], shape (2n,) or a batch (B, 2n).
+
+        Returns
+        -------
+        ndarray
+            ``tau_ref - K (x - x_ref)`` [N m], shape (n,) (batched: (B, n)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import LQR, Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+        >>> LQR(model, q)(np.r_[q, model.push(q, 30.0)]).shape
+        (3,)
+        """
         x = np.asarray(x, dtype=float)
         return self.tau_ref - (x - self.x_ref) @ self.K.T

@@ -30,9 +30,14 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from balance_opt._util.limits import LARGE_ROBOT_LINKS
 from balance_opt.robot.model import Link, Robot
 
-__all__ = ["Model", "Symbolic", "parameter_count", "symbolic"]
+__all__ = ["Model", "Symbolic", "parameter_count", "symbolic", "compile_notice", "C_BYTES_PER_LINK2"]
+
+# The C source of one compiled simulation grows about as n^2 (measured: 0.05 MB at 3 links, 0.94 MB at 12,
+# 3.2 MB at 20), its generation and compilation faster (a 0.2 MB source: 3 s with gcc -O3).
+C_BYTES_PER_LINK2 = 7000
 
 
 @dataclass(frozen=True)
@@ -70,6 +75,28 @@ class Symbolic:
     impulse: ca.SX  # 1: the impulse symbol of ``push``
     kinetic: ca.SX
     potential: ca.SX
+
+
+def compile_notice(n: int) -> str | None:
+    """The notice for a robot whose simulations take minutes to generate and compile the first time.
+
+    Parameters
+    ----------
+    n : int
+        The robot's links.
+
+    Returns
+    -------
+    str or None
+        ``"<n> links (...): ... may take minutes ..."`` (with the estimated size of the C source), to
+        follow "the robot has", for more than ``LARGE_ROBOT_LINKS`` (:mod:`balance_opt._util.limits`)
+        links; None for a smaller robot.
+    """
+    if n <= LARGE_ROBOT_LINKS:
+        return None
+    size = C_BYTES_PER_LINK2 * n * n / 1e6
+    return (f"{n} links (more than {LARGE_ROBOT_LINKS}): generating and compiling its simulations (about {size:.0f} MB "
+            f"of C each) may take minutes the first time; the compiled libraries are cached afterwards")
 
 
 def parameter_count(n: int) -> int:
@@ -228,10 +255,43 @@ class Model:
 
     Every method takes numpy arrays: a state of shape ``(n,)`` or a batch of shape
     ``(B, n)`` (scalars: a number or shape ``(B,)``), and returns numpy arrays of
-    the matching shape. All are thin calls of compiled ``casadi.Function``s.
+    the matching shape. All are thin calls of compiled CasADi functions (``casadi.Function``).
 
     Units: q [rad], dq [rad/s], tau [N m] (generalised forces conjugate to q),
     xi [m] (ground x), p [kg m/s] (impulse along +x).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot whose dynamics are built (symbolically once per number of links and joint signs;
+        the robot's numbers enter as a parameter vector, :meth:`Robot.parameters`).
+
+    Attributes
+    ----------
+    robot : Robot
+        The robot.
+    n : int
+        Its number of links (= joints = generalised coordinates).
+    signs : tuple of int
+        Its joint signs.
+    P : ndarray
+        Its parameter vector, shape (5n + 1,) (:meth:`Robot.parameters`).
+    sym : Symbolic
+        The symbolic expressions (CasADi SX) of the chain layout.
+    functions : dict of casadi.Function
+        The functions behind the methods, by name (``"M"``, ``"cop"``, ``"atr"``, ...).
+
+    Examples
+    --------
+    In static equilibrium the CoP lies under the overall CoM:
+
+    >>> import numpy as np
+    >>> from balance_opt import Model, Robot
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> tau = model.steady_torque(q)  # Phi(q) [N m]
+    >>> bool(np.isclose(model.cop(q, np.zeros(3), tau), model.com(q)[0]))
+    True
     """
 
     def __init__(self, robot: Robot):
@@ -273,7 +333,27 @@ class Model:
 
     # ------------------------------------------------------------- Eq. (1)
     def M(self, q) -> np.ndarray:
-        """Inertia matrix M(q) [kg m^2], shape (n, n) (batched: (B, n, n))."""
+        """The inertia matrix M(q) of Eq. (1).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            M(q) [kg m^2], symmetric positive definite, shape (n, n) (batched: (B, n, n)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.M(q).shape
+        (3, 3)
+        """
         a, batched = _columns(q, self.n, "q")
         out = self.functions["M"](a, self.P)
         out = np.asarray(out)
@@ -282,28 +362,158 @@ class Model:
         return out.reshape(self.n, -1, self.n).transpose(1, 0, 2)
 
     def H(self, q, dq) -> np.ndarray:
-        """Coriolis and centrifugal terms H(q, dq) [N m]."""
+        """The Coriolis and centrifugal terms H(q, dq) of Eq. (1).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+
+        Returns
+        -------
+        ndarray
+            H(q, dq) [N m], shape (n,) (batched: (B, n)); zero at rest.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.H(q, np.zeros(3))
+        array([0., 0., 0.])
+        """
         return self._eval("H", [(q, "v", "q"), (dq, "v", "dq")])
 
     def Phi(self, q) -> np.ndarray:
-        """Gravity terms Phi(q) = dV/dq [N m]; also the steady-state torque."""
+        """The gravity terms Phi(q) = dV/dq of Eq. (1), also the torque that holds the pose at rest.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            Phi(q) [N m], shape (n,) (batched: (B, n)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> bool(np.allclose(model.Phi(np.zeros(3)), 0))  # upright: no gravity torque
+        True
+        >>> model.Phi(q).round(1)  # leaning forward: the ankle torque holds the body back
+        array([ -22.5,  -98.1, -128.7])
+        """
         return self._eval("Phi", [(q, "v", "q")])
 
     def ddq(self, q, dq, tau) -> np.ndarray:
-        """Forward dynamics: joint accelerations [rad/s^2] of Eq. (1)."""
+        """Forward dynamics: the joint accelerations of Eq. (1), ``M^-1 (tau - H - Phi)``.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+        tau : array_like
+            Generalised forces conjugate to q [N m], shape (n,) or (B, n).
+
+        Returns
+        -------
+        ndarray
+            ddq [rad/s^2], shape (n,) (batched: (B, n)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> bool(np.allclose(model.ddq(q, np.zeros(3), model.Phi(q)), 0))  # at rest it stays at rest
+        True
+        """
         return self._eval("ddq", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau")])
 
     def steady_torque(self, q) -> np.ndarray:
-        """Torque that holds pose q at rest: tau_ss = Phi(q) [N m]."""
+        """The torque that holds pose q at rest: tau_ss = Phi(q).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            tau_ss [N m], shape (n,) (batched: (B, n)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.steady_torque(q).round(1)
+        array([ -22.5,  -98.1, -128.7])
+        """
         return self.Phi(q)
 
     def effort(self, q):
-        """Steady-state effort Phi(q)^T Phi(q) [N^2 m^2] (Eq. 15's cost)."""
+        """The steady-state effort Phi(q)^T Phi(q), the cost of Eq. (15).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        float or ndarray
+            The effort [N^2 m^2]: a number (batched: shape (B,)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> round(float(model.effort(q)))
+        26691
+        """
         phi = np.asarray(self.Phi(q))
         return np.sum(phi**2, axis=-1)
 
     def energy(self, q, dq):
-        """Total mechanical energy T + V [J] (V = 0 at the ankle height)."""
+        """The total mechanical energy T + V (V = 0 at the ankle height).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+
+        Returns
+        -------
+        float or ndarray
+            T + V [J]: a number (batched: shape (B,)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> bool(model.energy(q, np.zeros(3)) < model.energy(np.zeros(3), np.zeros(3)))  # lower than upright
+        True
+        """
         T, V = self._eval("energy", [(q, "v", "q"), (dq, "v", "dq")], scalar=True)
         return T + V
 
@@ -314,58 +524,292 @@ class Model:
         return joints, coms, com, J_com, batched, a.shape[1]
 
     def joint_positions(self, q) -> np.ndarray:
-        """Positions [m] of the ankle and joints 1..n (the last is the top of link n): (n+1, 2)."""
+        """The positions of the ankle and of joints 1..n (the last is the top of link n).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            (x, y) [m] per point, ankle first, shape (n+1, 2) (batched: (B, n+1, 2)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.joint_positions(np.zeros(3))[-1]  # upright: the top of the torso
+        array([0.   , 1.598])
+        """
         joints, _, _, _, batched, B = self._kin(q)
         out = joints.reshape(2, B, self.n + 1).transpose(1, 2, 0)
         return out if batched else out[0]
 
     def link_coms(self, q) -> np.ndarray:
-        """Centre of mass [m] of each link: (n, 2)."""
+        """The centre of mass of each link.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            (x, y) [m] per link, shape (n, 2) (batched: (B, n, 2)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.link_coms(np.zeros(3))[0]  # the shanks' CoM, 0.230 m above the ankle
+        array([0.  , 0.23])
+        """
         _, coms, _, _, batched, B = self._kin(q)
         out = coms.reshape(2, B, self.n).transpose(1, 2, 0)
         return out if batched else out[0]
 
     def com(self, q) -> np.ndarray:
-        """Overall CoM (x, y) [m]."""
+        """The overall centre of mass (CoM).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            (x, y) [m], shape (2,) (batched: (B, 2)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.com(q).round(3)
+        array([0.026, 0.76 ])
+        """
         _, _, com, _, batched, _ = self._kin(q)
         return com.T if batched else com[:, 0]
 
     def com_jacobian(self, q) -> np.ndarray:
-        """d com / d q [m/rad], shape (2, n)."""
+        """The Jacobian of the overall CoM with respect to the joint angles, d com / d q.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+
+        Returns
+        -------
+        ndarray
+            [m/rad], shape (2, n) (batched: (B, 2, n)); row 0 is x, row 1 is y.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.com_jacobian(q).shape
+        (2, 3)
+        """
         _, _, _, J, batched, B = self._kin(q)
         out = J.reshape(2, B, self.n).transpose(1, 0, 2)
         return out if batched else out[0]
 
     # --------------------------------------------------------- Eqs. (2)-(3)
     def grf(self, q, dq, tau) -> np.ndarray:
-        """Ground reaction force (f_x, f_y) [N] on the foot from the ground."""
+        """The ground reaction force on the foot from the ground, Eq. (2).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+        tau : array_like
+            Generalised forces conjugate to q [N m], shape (n,) or (B, n).
+
+        Returns
+        -------
+        ndarray
+            (f_x, f_y) [N], shape (2,) (batched: (B, 2)); at rest f_y is the weight.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> round(float(model.grf(q, np.zeros(3), model.Phi(q))[1]), 1)  # f_y: 88.017 kg * 9.81 m/s^2
+        863.4
+        """
         return self._eval("grf", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau")])
 
     def cop(self, q, dq, tau):
-        """Center of Pressure xi_x [m] that torques tau produce in state (q, dq)."""
+        """The Center of Pressure that torques tau produce in state (q, dq), Eq. (3).
+
+        ``xi = -s_1 tau_1 / f_y`` (with the generalised-force convention of ``tau``; the paper's Eq. (3)
+        has the opposite sign of tau_1). Where ``f_y <= 0`` the foot would lift and the value means nothing.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+        tau : array_like
+            Generalised forces conjugate to q [N m], shape (n,) or (B, n).
+
+        Returns
+        -------
+        float or ndarray
+            xi_x on the ground x axis [m]: a number (batched: shape (B,)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> round(float(model.cop(q, np.zeros(3), model.Phi(q))), 4)  # at rest: under the CoM
+        0.0261
+        """
         return self._eval("cop", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau")], scalar=True)
 
     # ------------------------------------------------------ ATR, UTR (III)
     def atr(self, q, dq, tau, xi) -> np.ndarray:
-        """Ankle Torque Reduction (Eq. 14): ``tau`` with tau_1 replaced so that the CoP is at ``xi`` [m]."""
+        """Ankle Torque Reduction (Eq. 14): ``tau`` with tau_1 replaced so that the CoP is at ``xi``.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+        tau : array_like
+            Generalised forces conjugate to q [N m], shape (n,) or (B, n).
+        xi : float or array_like
+            The CoP to put the torques at, on the ground x axis [m]: a number or shape (B,).
+
+        Returns
+        -------
+        ndarray
+            The torques [N m], shape (n,) (batched: (B, n)): tau_2..tau_n unchanged.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> dq = model.push(q, 30.0)  # right after a 30 kg m/s push
+        >>> tau = model.atr(q, dq, model.Phi(q), 0.18)
+        >>> round(float(model.cop(q, dq, tau)), 6)
+        0.18
+        """
         return self._eval("atr", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau"), (xi, "s", "xi")])
 
     def utr(self, q, dq, tau, xi):
-        """Uniform Torque Reduction: the factor alpha with ``cop(q, dq, alpha * tau) == xi``."""
+        """Uniform Torque Reduction: the factor alpha with ``cop(q, dq, alpha * tau) == xi``.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        dq : array_like
+            Joint rates [rad/s], shape (n,) or (B, n).
+        tau : array_like
+            Generalised forces conjugate to q [N m], shape (n,) or (B, n).
+        xi : float or array_like
+            The CoP to put the torques at, on the ground x axis [m]: a number or shape (B,).
+
+        Returns
+        -------
+        float or ndarray
+            alpha [-]: a number (batched: shape (B,)); meaningful (a reduction) within [0, 1].
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> tau = model.Phi(q)
+        >>> alpha = model.utr(q, np.zeros(3), tau, 0.02)  # the CoP from 0.026 m back to 0.02 m
+        >>> round(float(alpha), 3), round(float(model.cop(q, np.zeros(3), alpha * tau)), 6)
+        (0.348, 0.02)
+        """
         return self._eval("utr", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau"), (xi, "s", "xi")], scalar=True)
 
     # --------------------------------------------------------------- pushes
     def push(self, q, p) -> np.ndarray:
-        """Joint velocities [rad/s] right after an impulse p [kg m/s] along +x at the CoM of the robot at rest."""
+        """The joint rates right after an impulse p along +x at the CoM of the robot at rest.
+
+        ``dq+ = M(q)^-1 J_com,x(q)^T p`` (the paper's push; other pushes: :class:`~balance_opt.options.Push`).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,) or a batch (B, n).
+        p : float or array_like
+            The impulse [kg m/s], > 0 toward the toes: a number or shape (B,).
+
+        Returns
+        -------
+        ndarray
+            dq+ [rad/s], shape (n,) (batched: (B, n)).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+        >>> model.push(q, 30.0).round(3)
+        array([ 0.712,  0.424, -0.328])
+        >>> model.push(q, [30.0, -30.0]).shape  # a batch of two pushes
+        (2, 3)
+        """
         return self._eval("push", [(q, "v", "q"), (p, "s", "p")])
 
     # ------------------------------------------------------- locked joints
     def locked(self, q) -> "Model":
-        """The joint-locked one-link model of this robot in pose q: same total mass,
-        same CoM, inertia about the ankle equal to the chain's ``M(q)[0, 0]``.
+        """The joint-locked one-link model of this robot in pose q (the paper's Fig. 1, right).
 
+        The same total mass and CoM, and an inertia about the ankle equal to the chain's ``M(q)[0, 0]``.
         Its single angle is the lean of the CoM from the vertical; the pose of the
-        robot at rest is :meth:`locked_pose` (q)."""
+        robot at rest is :meth:`locked_pose` (q).
+
+        Parameters
+        ----------
+        q : array_like
+            The pose the joints are locked in [rad], shape (n,).
+
+        Returns
+        -------
+        Model
+            The model of the one-link robot ``<name>-locked`` (same foot, RoT and gravity).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+        >>> lump = model.locked(q)
+        >>> lump.n, bool(np.allclose(lump.com(model.locked_pose(q)), model.com(q)))
+        (1, True)
+        """
         q = np.asarray(q, dtype=float)
         x, y = self.com(q)
         lc = math.hypot(x, y)
@@ -388,6 +832,23 @@ class Model:
         return Model(robot)
 
     def locked_pose(self, q) -> np.ndarray:
-        """The angle [rad] of the joint-locked model for pose q: atan2(x_com, y_com), shape (1,)."""
+        """The angle of the joint-locked model for pose q: the lean of the CoM, atan2(x_com, y_com).
+
+        Parameters
+        ----------
+        q : array_like
+            The pose of the chain [rad], shape (n,).
+
+        Returns
+        -------
+        ndarray
+            The locked model's angle [rad], shape (1,).
+
+        Examples
+        --------
+        >>> from balance_opt import Model, Robot
+        >>> Model(Robot.atlas()).locked_pose([0.3546, 1.2473, 1.6096]).round(4)
+        array([0.0343])
+        """
         x, y = self.com(np.asarray(q, dtype=float))
         return np.array([math.atan2(x, y)])

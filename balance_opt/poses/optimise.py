@@ -53,14 +53,17 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                   criteria: Criteria | None = None, progress: Callable[[str], None] | None = None,
                   x_com: float | None = None, push: Push | None = None, lqr: LQRDesign | None = None,
                   **options: Any) -> PoseResult:
-    """The optimal standing pose at CoM height ``y_com`` [m] under ``criterion``.
+    """The optimal standing pose at CoM height ``y_com`` under ``criterion`` (the paper's Section IV-A).
+
+    Every pose keeps its CoM at the height, the joint limits and linear constraints, and its CoM x inside
+    the Region of Trust (Eq. 15's constraints).
 
     Parameters
     ----------
     model : Model
         The robot.
     y_com : float
-        The CoM height [m] above the ankle.
+        The CoM height [m] above the ankle, within the robot's reach.
     criterion : {"effort", "robust", "maximin"}
         See the module docstring. ``effort`` needs no strategy; ``robust`` and ``maximin`` need one.
     strategy : str, optional
@@ -98,6 +101,18 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         An unknown criterion, a missing strategy, x_com with a robust criterion, a height out of reach.
     balance_opt.errors.OptionError
         A bad search option.
+
+    Examples
+    --------
+    The least-effort pose of Atlas at 0.76 m (Eq. 15), by IPOPT from 4 seeded starts:
+
+    >>> from balance_opt import Model, Robot, optimise_pose
+    >>> model = Model(Robot.atlas())
+    >>> pose = optimise_pose(model, 0.76, starts=4)
+    >>> pose.q.round(3), pose.status  # [rad]
+    (array([0.355, 1.247, 1.61 ]), 'Solve_Succeeded')
+    >>> round(float(pose.com[1]), 6), round(float(pose.effort))  # [m], [N^2 m^2]
+    (0.76, 26691)
     """
     search = build(PoseSearch, search or PoseSearch(), **options) if options or search is None else search
     if criterion not in CRITERIA:

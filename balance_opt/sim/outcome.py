@@ -13,18 +13,41 @@ __all__ = ["Outcome", "Trajectory"]
 class Outcome:
     """Result of one push: survived or not, why, and what the run cost.
 
-    ``reason`` is ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
-    the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, the limits'
-    ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"`` (their meanings and
-    figure labels: :data:`balance_opt.reasons.REASONS`); ``t_fail`` its time [s]
-    (the horizon for ``not_recovered``, None when survived). ``peak_cop`` is the CoP of
-    largest magnitude [m]; ``cop_range`` = (min, max) [m]; ``last_switch_s`` the time of the
-    last change between default and adapted torques (None if never); ``effort`` the
-    integral of |tau|^2 [N^2 m^2 s]; ``effort_rel`` that of |tau - Phi(q_ref)|^2;
-    ``peak_tau`` max |tau_i| [N m]. ``residual`` is, for ``not_recovered`` only (else None),
-    how far the run is from the success test at the horizon: (max |q - q_ref| [rad],
-    max |dq| [rad/s]) for ``success="final"``, (max |q - q_ref| over the window [rad],
-    1.0 if the adapted law acted inside the window else 0.0) for ``success="window"``."""
+    Attributes
+    ----------
+    push : float
+        The push p [kg m/s].
+    survived : bool
+        Whether the run survived (no failure event, and the success test held).
+    reason : str
+        ``"survived"`` or the earliest failure: ``"cop_left_rot"``, ``"lift_off"``,
+        the strategy's ``invalid_reason`` (UTR: ``"alpha_out_of_range"``), ``"fall"``, the limits'
+        ``"torque_limit"``, ``"slip"``, ``"joint_limit"``, or ``"not_recovered"`` (their meanings and
+        figure labels: :data:`balance_opt.reasons.REASONS`).
+    t_fail : float or None
+        The failure's time [s] (the horizon for ``not_recovered``, None when survived).
+    peak_cop : float
+        The CoP of largest magnitude [m].
+    cop_range : (float, float)
+        The CoP's (min, max) [m].
+    last_switch_s : float or None
+        The time of the last change between default and adapted torques [s] (None if never).
+    effort : float
+        The integral of ``|tau|^2`` [N^2 m^2 s].
+    effort_rel : float
+        The integral of ``|tau - Phi(q_ref)|^2`` [N^2 m^2 s].
+    peak_tau : tuple of float
+        ``max |tau_i|`` per joint [N m].
+    alpha_range : (float, float)
+        The (min, max) of the strategy's reported reduction factor alpha [-] (1 where it has none).
+    min_fy : float
+        The smallest vertical ground reaction f_y [N].
+    residual : (float, float) or None
+        For ``not_recovered`` only (else None), how far the run is from the success test at the
+        horizon: (``max |q - q_ref|`` [rad], ``max |dq|`` [rad/s]) for ``success="final"``,
+        (``max |q - q_ref|`` over the window [rad], 1.0 if the adapted law acted inside the window
+        else 0.0) for ``success="window"``.
+    """
 
     push: float
     survived: bool

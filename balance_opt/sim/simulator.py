@@ -97,16 +97,24 @@ def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarr
 class Simulator:
     """Pushes of a robot at rest at ``q_ref`` under one strategy, batched and compiled.
 
+    The closed loop (the default law, the CoP switching of Fig. 3 and the strategy's adaptation,
+    integrated by RK4) is generated as C and compiled once per chain layout, strategy and chunk length
+    (cached on disk; the first run says so on stderr), then run for whole batches of pushes.
+
     Parameters
     ----------
     model : Model
-    q_ref : array (n,)
-        Setpoint [rad].
+        The robot's dynamics.
+    q_ref : array_like
+        Setpoint [rad], shape (n,); refused (:class:`~balance_opt.errors.InfeasibleSetpoint`) outside the
+        joint limits or the linear constraints, or with its CoM outside the RoT, unless ``allow_infeasible``.
     strategy : str or Strategy
         A registered name (``lqr``, ``atr``, ``utr``, ``mnp``), ``path/to/file.py:Name``,
         or a :class:`~balance_opt.sim.strategies.Strategy` instance.
-    settings : Settings
-    criteria : Criteria
+    settings : Settings, optional
+        Horizon, RK4 step, control period and delay (default: ``Settings()``, 4 s at 1 ms).
+    criteria : Criteria, optional
+        What counts as surviving (default: ``Criteria()``, the paper's).
     controller : LQR, optional
         The default law; by default ``LQR(model, q_ref)`` with the weights of ``lqr``.
     push : Push, optional
@@ -125,8 +133,33 @@ class Simulator:
         The survival of a push does not depend on it; the summaries of *failed* runs
         (peak CoP, effort, ...) stop at the end of the chunk in which they failed.
 
-    ``runs`` and ``steps_integrated`` count the simulations and the RK4 steps (summed over
-    the runs of a batch) this simulator has integrated so far.
+    Attributes
+    ----------
+    runs : int
+        The simulations this simulator has integrated so far.
+    steps_integrated : int
+        The RK4 steps it has integrated so far, summed over the runs of each batch.
+
+    Raises
+    ------
+    InfeasibleSetpoint
+        An infeasible setpoint (see ``allow_infeasible``).
+    StrategyError
+        A strategy name or file that names no strategy.
+    ControlError
+        No LQR design at this setpoint with these weights.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from balance_opt import Model, Robot, Simulator
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # the least-effort pose at y_CoM = 0.76 m [rad]
+    >>> sim = Simulator(model, q, "atr")
+    >>> [(o.push, o.reason) for o in sim.outcomes([30.0, 50.0, -30.0])]
+    [(30.0, 'survived'), (50.0, 'lift_off'), (-30.0, 'lift_off')]
+    >>> sim.survives([10.0, -10.0, -25.0])
+    array([ True,  True, False])
     """
 
     def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
@@ -181,9 +214,33 @@ class Simulator:
         self._trajectory_fn: ca.Function | None = None
 
     def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
-        """The same robot, setpoint, strategy, criteria and controller (no new LQR design)
-        with other integration ``settings`` and ``chunk`` size, made once and kept (its
-        counters run on from one use to the next)."""
+        """The same simulator with other integration settings or chunk size, made once and kept.
+
+        The robot, setpoint, strategy, criteria and controller are shared (no new LQR design); the
+        variant's counters run on from one use to the next.
+
+        Parameters
+        ----------
+        settings : Settings, optional
+            The variant's integration settings (default: this simulator's).
+        chunk : int, optional
+            Its chunk size in RK4 steps (default: the head chunks, then the rest).
+
+        Returns
+        -------
+        Simulator
+            The variant (the same object for the same arguments).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot, Simulator
+        >>> model = Model(Robot.atlas())
+        >>> sim = Simulator(model, [0.3546, 1.2473, 1.6096], "atr")
+        >>> from balance_opt import Settings
+        >>> sim.variant(Settings(dt=0.02)).settings.steps  # a coarse step, 200 of them over 4 s
+        200
+        """
         key = (settings or self.settings, chunk)
         if key not in self._variants:
             self._variants[key] = self._make_variant(*key)
@@ -201,7 +258,32 @@ class Simulator:
 
     # --------------------------------------------------------------- pushes
     def initial_states(self, pushes: ArrayLike) -> np.ndarray:
-        """x0 = (q_ref, dq+) for each push, shape (B, 2n) (dq+ = 0 for a pulse: it acts in the rollout)."""
+        """The initial states x0 = (q_ref, dq+) right after each push.
+
+        Parameters
+        ----------
+        pushes : float or array_like
+            Push magnitudes p [kg m/s] (signed: > 0 toward the toes), a number or shape (B,).
+
+        Returns
+        -------
+        ndarray
+            x0: q [rad] then dq [rad/s], shape (B, 2n); dq+ = 0 for a pulse (it acts in the rollout).
+
+        Raises
+        ------
+        ConfigError
+            A push that is not finite.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot, Simulator
+        >>> model = Model(Robot.atlas())
+        >>> sim = Simulator(model, [0.3546, 1.2473, 1.6096], "atr")
+        >>> sim.initial_states([30.0]).round(3)
+        array([[ 0.355,  1.247,  1.61 ,  0.712,  0.424, -0.328]])
+        """
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         if not np.all(np.isfinite(pushes)):
             raise ConfigError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
@@ -212,7 +294,18 @@ class Simulator:
         return np.hstack([q, dq])
 
     def pulse_forces(self, pushes) -> np.ndarray | None:
-        """The force [N] of the pulse of each push (its impulse over the duration); None for an impulse."""
+        """The force of the pulse of each push: its impulse over the duration.
+
+        Parameters
+        ----------
+        pushes : float or array_like
+            Push magnitudes p [kg m/s] (signed: > 0 toward the toes), a number or shape (B,).
+
+        Returns
+        -------
+        ndarray or None
+            The forces [N], shape (B,); None where a push is an impulse.
+        """
         if self.push.kind != "pulse":
             return None
         return np.atleast_1d(np.asarray(pushes, dtype=float)) / self.push.duration
@@ -229,15 +322,38 @@ class Simulator:
         return np.any(aug[self._failure_index] < NEVER, axis=0)
 
     def run(self, pushes) -> np.ndarray:
-        """Final augmented states (size, B) of a batch of pushes; runs that have
-        failed are not integrated further (their summaries stop there)."""
+        """The final augmented states of a batch of pushes; failed runs are not integrated further.
+
+        Parameters
+        ----------
+        pushes : float or array_like
+            Push magnitudes p [kg m/s] (signed: > 0 toward the toes), a number or shape (B,).
+
+        Returns
+        -------
+        ndarray
+            The augmented states (the state x, then the failure times and the running summaries of
+            :class:`~balance_opt.sim.rollout.Layout`), shape (size, B); a failed run's summaries stop there.
+        """
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         return self.run_states(self.initial_states(pushes), self.pulse_forces(pushes))
 
     def run_states(self, x0, pulse_force=None) -> np.ndarray:
-        """Final augmented states (size, B) of runs from initial states x0 = (q, dq), shape (B, 2n)
-        (any states, not only right after a push; with a pulse, ``pulse_force`` [N] per run, default 0);
-        failed runs stop early as in :meth:`run`."""
+        """The final augmented states of runs from any initial states; failed runs stop early, as in :meth:`run`.
+
+        Parameters
+        ----------
+        x0 : array_like
+            Initial states (q [rad], dq [rad/s]), shape (B, 2n) (or (2n,)): any states, not only right after
+            a push.
+        pulse_force : array_like, optional
+            With a pulse, its force per run [N], shape (B,) (default 0).
+
+        Returns
+        -------
+        ndarray
+            The augmented states, shape (size, B) (see :meth:`run`).
+        """
         x0 = np.atleast_2d(np.asarray(x0, dtype=float))
         if self.physics.pulse != "off" and pulse_force is None:
             pulse_force = np.zeros(x0.shape[0])
@@ -256,19 +372,71 @@ class Simulator:
         return aug
 
     def outcomes(self, pushes) -> list[Outcome]:
-        """Outcomes of a batch of pushes [kg m/s]."""
+        """The outcome of each push of a batch: survived or the earliest failure, its time and summaries.
+
+        Parameters
+        ----------
+        pushes : float or array_like
+            Push magnitudes p [kg m/s] (signed: > 0 toward the toes), a number or shape (B,).
+
+        Returns
+        -------
+        list of Outcome
+            One :class:`~balance_opt.sim.outcome.Outcome` per push, in order.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot, Simulator
+        >>> model = Model(Robot.atlas())
+        >>> sim = Simulator(model, [0.3546, 1.2473, 1.6096], "atr")
+        >>> o = sim.outcomes([30.0])[0]
+        >>> o.survived, o.reason, round(o.peak_cop, 6)  # ATR held the CoP on the toe edge, 0.18 m
+        (True, 'survived', 0.18)
+        """
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         aug = self.run(pushes)
         return [self._outcome(float(p), aug[:, j]) for j, p in enumerate(pushes)]
 
     def survives(self, pushes) -> np.ndarray:
-        """Boolean array: which pushes are survived (``Outcome.survived``, decided for the
-        whole batch at once from the final augmented states)."""
+        """Which pushes are survived, decided for the whole batch at once (as ``Outcome.survived``).
+
+        Parameters
+        ----------
+        pushes : float or array_like
+            Push magnitudes p [kg m/s] (signed: > 0 toward the toes), a number or shape (B,).
+
+        Returns
+        -------
+        ndarray of bool
+            Shape (B,).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot, Simulator
+        >>> model = Model(Robot.atlas())
+        >>> sim = Simulator(model, [0.3546, 1.2473, 1.6096], "atr")
+        >>> sim.survives([30.0, 50.0])
+        array([ True, False])
+        """
         return self.survived(self.run(pushes))
 
     def survived(self, aug: np.ndarray) -> np.ndarray:
-        """Which columns of final augmented states (size, B) are survived runs: no failure
-        event, a finite state, and the success test of the criteria (as :meth:`_outcome`)."""
+        """Which columns of final augmented states are survived runs.
+
+        A survived run has no failure event, a finite state, and passes the success test of the criteria.
+
+        Parameters
+        ----------
+        aug : ndarray
+            Final augmented states [SI units per row], shape (size, B), as :meth:`run` returns them.
+
+        Returns
+        -------
+        ndarray of bool
+            Shape (B,).
+        """
         L, c, n = self.layout, self.criteria, self.model.n
         x = aug[: 2 * n]
         ok = ~self._failed_early(aug) & np.all(np.isfinite(x), axis=0)
@@ -325,7 +493,29 @@ class Simulator:
 
     # ----------------------------------------------------------- trajectory
     def trajectory(self, push: float) -> Trajectory:
-        """The full sampled trajectory of one push."""
+        """The full sampled trajectory of one push: every RK4 step from t = 0 to the horizon.
+
+        Parameters
+        ----------
+        push : float
+            The push magnitude p [kg m/s] (signed: > 0 toward the toes).
+
+        Returns
+        -------
+        Trajectory
+            t, q, dq, tau, tau_default, cop, grf, com, mode and alpha per sample, and the
+            :class:`~balance_opt.sim.outcome.Outcome` (a failed run is integrated to the horizon here).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot, Simulator
+        >>> model = Model(Robot.atlas())
+        >>> sim = Simulator(model, [0.3546, 1.2473, 1.6096], "atr")
+        >>> tr = sim.trajectory(30.0)
+        >>> tr.t.shape, tr.q.shape, tr.outcome.reason
+        ((4001,), (4001, 3), 'survived')
+        """
         s, n, L = self.settings, self.model.n, self.layout
         if self._trajectory_fn is None:
             self._trajectory_fn = rollout_function(n, self.model.signs, self.law, s.steps, s.hold_every,

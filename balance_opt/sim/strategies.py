@@ -61,12 +61,53 @@ __all__ = [
 class Situation:
     """What a strategy sees while the default CoP is outside the RoT (all CasADi SX).
 
-    ``q`` [rad], ``dq`` [rad/s], ``tau_default`` [N m] (n each); ``edge`` [m] the
-    violated RoT edge, ``side`` +1 (toe) or -1 (heel); ``fy_free`` [N] and
-    ``fy_gain`` [N/(N m)] (1 x n) with ``f_y = fy_free + fy_gain @ tau``;
-    ``cop_row`` (1 x n) and ``cop_rhs`` with ``cop(tau) = edge`` exactly when
-    ``cop_row @ tau = cop_rhs`` (and ``f_y > 0``); ``P`` the robot's parameter vector;
-    ``sym`` the chain's symbolic model (in its own symbols: use :meth:`evaluate`)."""
+    The switching law builds one when it asks a strategy to adapt (:meth:`Strategy.adapt`); the fields are
+    symbolic expressions of the state, so that the strategy's formula is compiled into the rollout.
+
+    Parameters
+    ----------
+    n : int
+        The number of joints.
+    signs : tuple of int
+        The joint signs s_k (+1 or -1).
+    q : casadi.SX
+        Joint angles [rad], n x 1.
+    dq : casadi.SX
+        Joint rates [rad/s], n x 1.
+    tau_default : casadi.SX
+        The default law's torques tau_d [N m], n x 1.
+    edge : casadi.SX
+        The violated RoT edge [m] (the CoP to put the torques at).
+    side : casadi.SX
+        +1 for the toe edge, -1 for the heel edge [-].
+    fy_free : casadi.SX
+        The vertical ground reaction with zero torques [N]: ``f_y = fy_free + fy_gain @ tau``.
+    fy_gain : casadi.SX
+        ``d f_y / d tau`` [N/(N m)], 1 x n.
+    cop_row : casadi.SX
+        The CoP condition's row [-], 1 x n: ``cop(tau) = edge`` exactly when ``cop_row @ tau = cop_rhs``
+        (and ``f_y > 0``).
+    cop_rhs : casadi.SX
+        The CoP condition's right-hand side [N m].
+    P : casadi.SX
+        The robot's parameter vector (:meth:`~balance_opt.robot.model.Robot.parameters`).
+    sym : Symbolic
+        The chain's symbolic model, in its own symbols (use :meth:`evaluate` for its expressions here).
+
+    Examples
+    --------
+    A strategy that prints what it sees and acts as ATR; the law is built (and ``adapt`` called) once:
+
+    >>> from balance_opt import Strategy
+    >>> from balance_opt.sim.switching import law_function
+    >>> class Shapes(Strategy):
+    ...     name = "shapes"
+    ...     def adapt(self, s):
+    ...         print(s.n, s.tau_default.shape, s.cop_row.shape, s.fy_gain.shape)
+    ...         return s.evaluate(s.sym.atr)  # ATR's torques, in this situation's state
+    >>> f = law_function(Shapes(), 3, (1, -1, 1))
+    3 (3, 1) (1, 3) (1, 3)
+    """
 
     n: int
     signs: tuple[int, ...]
@@ -83,8 +124,21 @@ class Situation:
     sym: Symbolic
 
     def evaluate(self, expression: ca.SX, tau=None) -> ca.SX:
-        """Any expression of the symbolic model (e.g. ``sym.M``, ``sym.Phi``, ``sym.grf``)
-        in this situation's state, with torques ``tau`` (default: the default torques)."""
+        """Any expression of the symbolic model in this situation's state and edge.
+
+        Parameters
+        ----------
+        expression : casadi.SX
+            An expression of ``self.sym`` (e.g. ``sym.M``, ``sym.Phi``, ``sym.grf``, ``sym.atr``), in its
+            symbols ``q``, ``dq``, ``tau``, ``xi`` and ``P``.
+        tau : casadi.SX, optional
+            The torques to put in for ``sym.tau`` [N m], n x 1 (default: the default torques).
+
+        Returns
+        -------
+        casadi.SX
+            The expression with this situation's q, dq, tau, edge (for ``xi``) and P put in.
+        """
         s = self.sym
         tau = self.tau_default if tau is None else tau
         f = ca.Function("expr", [s.q, s.dq, s.tau, s.xi, s.P], [expression])
@@ -93,10 +147,42 @@ class Situation:
 
 @dataclass(frozen=True)
 class Adaptation:
-    """What :meth:`Strategy.adapt` returns: the torques to apply [N m] (n), a reduction
-    factor ``alpha`` to report (1 where the strategy has none), and ``valid``: an
-    expression that is false (0) where the adaptation is not physically meaningful
-    (a failure ``Strategy.invalid_reason`` when the criteria check it)."""
+    """What :meth:`Strategy.adapt` returns: the torques, a reduction factor and where they are valid.
+
+    Parameters
+    ----------
+    tau : casadi.SX
+        The torques to apply [N m], n x 1.
+    alpha : casadi.SX or float
+        A reduction factor to report [-] (``Outcome.alpha_range``, the trajectories' ``alpha``); 1 where
+        the strategy has none.
+    valid : casadi.SX or float
+        A truth value [-], false (0) where the adaptation is not physically meaningful: a failure
+        ``Strategy.invalid_reason`` when ``Criteria.alpha_range`` is on.
+
+    Examples
+    --------
+    UTR written as a user strategy (the built-in ``utr`` does the same):
+
+    >>> import casadi as ca
+    >>> from balance_opt import Adaptation, Strategy
+    >>> class Uniform(Strategy):
+    ...     name = "uniform"
+    ...     invalid_reason = "alpha_out_of_range"
+    ...     def adapt(self, s):
+    ...         alpha = s.evaluate(s.sym.utr)
+    ...         return Adaptation(alpha * s.tau_default, alpha, ca.logic_and(alpha >= 0, alpha <= 1))
+    >>> import numpy as np
+    >>> from balance_opt import LQR, Model, Robot
+    >>> from balance_opt.sim.switching import law_function
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> law, dq = LQR(model, q), model.push(q, 30.0)  # right after a 30 kg m/s push
+    >>> state = dict(q=q, dq=dq, q_ref=q, K=law.K, tau_ref=law.tau_ref, rot=model.robot.rot, P=model.P)
+    >>> out = law_function(Uniform(), 3, model.signs)(**state)
+    >>> round(float(out["cop"]), 6), round(float(out["alpha"]), 3), bool(out["valid"])
+    (0.18, 0.497, True)
+    """
 
     tau: ca.SX
     alpha: ca.SX | float = 1.0
@@ -105,23 +191,55 @@ class Adaptation:
 
 @dataclass(frozen=True)
 class Strategy:
-    """Base class of a control strategy. Subclass it, set the class attribute ``name``
+    """Base class of a control strategy: what to do while the default law's CoP is outside the RoT.
+
+    Subclass it, set the class attribute ``name``
     (lower-case letters, digits, ``_``; it names the strategy in tables and figures) and
     implement :meth:`adapt`. Parameters, if any, are fields of a ``@dataclass(frozen=True)``
     subclass (hashable: numbers, strings, tuples), so that each parameter set compiles
-    its own rollout::
-
-        class AnkleHip(Strategy):
-            name = "ankle_hip"
-
-            def adapt(self, s):
-                ...  # return the torques (n x 1 SX) that put the CoP on s.edge
+    its own rollout.
 
     ``adapts = False`` makes a strategy that never switches (the default law alone).
     ``invalid_reason`` names the failure reported where ``Adaptation.valid`` is false: by default
     ``invalid_adaptation``; a strategy may name its own (lower-case letters, digits, ``_``), which
     figures draw with the fallback marker of :mod:`balance_opt.reasons` and its name in words, but
-    not the name of another reason of that table (``fall``, ``survived``, ...)."""
+    not the name of another reason of that table (``fall``, ``survived``, ...).
+
+    A strategy is used by name once registered (:func:`register`, or by naming its file:
+    ``"path/to/file.py:Name"``), or as an instance: ``Simulator(model, q, AnkleHip())``.
+
+    Parameters
+    ----------
+    source : str or None
+        Keyword only, set by the registry for a strategy loaded from a file (``"/abs/path.py:Name"``);
+        leave it None.
+
+    Examples
+    --------
+    Move the ankle and hip torques by the same amount so that the CoP sits on the violated edge:
+
+    >>> import casadi as ca
+    >>> from balance_opt import Strategy
+    >>> class AnkleHip(Strategy):
+    ...     name = "ankle_hip"
+    ...     def adapt(self, s):
+    ...         d = ca.DM.zeros(s.n, 1)
+    ...         d[0] = d[-1] = 1.0  # the direction in which the torques change
+    ...         step = (s.cop_rhs - s.cop_row @ s.tau_default) / (s.cop_row @ d)
+    ...         return s.tau_default + step * d  # continuous: step = 0 on the edge
+    >>> import numpy as np
+    >>> from balance_opt import LQR, Model, Robot
+    >>> from balance_opt.sim.switching import law_function
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> law, dq = LQR(model, q), model.push(q, 30.0)  # right after a 30 kg m/s push
+    >>> state = dict(q=q, dq=dq, q_ref=q, K=law.K, tau_ref=law.tau_ref, rot=model.robot.rot, P=model.P)
+    >>> out = law_function(AnkleHip(), 3, model.signs)(**state)
+    >>> round(float(out["cop_default"]), 4), round(float(out["cop"]), 6)  # LQR's CoP, and the adapted one
+    (0.2121, 0.18)
+    >>> AnkleHip().label
+    'ANKLE_HIP'
+    """
 
     # A class attribute, not a dataclass field (unannotated); a subclass may make it one, as
     # MinimumNormProjection does so that each weighted variant has its own name.
@@ -142,8 +260,27 @@ class Strategy:
         return self.source or self.name
 
     def adapt(self, s: Situation) -> Adaptation | ca.SX:
-        """The torques that put the CoP on ``s.edge`` (an :class:`Adaptation`, or just
-        the torques as an n x 1 SX)."""
+        """The torques that put the CoP on ``s.edge``: the strategy's law while it adapts.
+
+        Called once, symbolically, when the closed loop is built; the result is compiled into the rollout.
+        The switching law applies it only while the default CoP is outside the RoT, so it should be
+        continuous there (equal to ``s.tau_default`` when the default CoP is on the edge).
+
+        Parameters
+        ----------
+        s : Situation
+            The state, the default torques, the violated edge and the CoP condition (CasADi SX).
+
+        Returns
+        -------
+        Adaptation or casadi.SX
+            An :class:`Adaptation`, or just the torques [N m] as an n x 1 SX.
+
+        Raises
+        ------
+        NotImplementedError
+            In the base class: a strategy must define it.
+        """
         raise NotImplementedError(f"strategy {self.name!r} defines no adapt(situation)")
 
 
@@ -185,17 +322,48 @@ class UniformTorqueReduction(Strategy):
 
 @dataclass(frozen=True)
 class MinimumNormProjection(Strategy):
-    """Minimum-norm CoP projection: the torques closest to tau_d in the W-norm whose CoP
-    is on the edge.
+    """Minimum-norm CoP projection: the torques closest to tau_d in the W-norm whose CoP is on the edge.
 
     ``argmin (tau - tau_d)^T W (tau - tau_d)`` subject to ``cop(tau) = edge``. The CoP
     condition is linear in tau, ``a @ tau = b``, so
+    ``tau = tau_d + W^-1 a^T (b - a tau_d) / (a W^-1 a^T)``.
+    The built-in ``mnp`` is the unweighted projection (W = identity).
 
-        tau = tau_d + W^-1 a^T (b - a tau_d) / (a W^-1 a^T).
+    Parameters
+    ----------
+    weights : tuple of float, or None
+        The diagonal of W [-], one per joint, each > 0 (``inf`` keeps a joint's torque unchanged, not
+        all inf); None: the identity. ``weights = (1, inf, ..., inf)`` is ATR.
+    name : str
+        The strategy's name; a variant with other weights needs its own (names are unique in the
+        registry), e.g. ``"mnp_hip"``.
+    source : str or None
+        Keyword only, set by the registry for a strategy loaded from a file; leave it None.
 
-    ``weights`` are the diagonal of W (dimensionless, > 0; ``inf`` keeps a joint's
-    torque unchanged; None: identity). ``weights = (1, inf, ..., inf)`` is ATR. A variant
-    with other weights needs its own ``name`` (names are unique in the registry)."""
+    Raises
+    ------
+    StrategyError
+        A weight that is not > 0, or all weights infinite.
+
+    Examples
+    --------
+    With every weight but the ankle's infinite, the projection moves only tau_1: it is ATR.
+
+    >>> import math
+    >>> from balance_opt import MinimumNormProjection
+    >>> from balance_opt.sim.strategies import get
+    >>> ankle_only = MinimumNormProjection(weights=(1, math.inf, math.inf), name="mnp_ankle")
+    >>> import numpy as np
+    >>> from balance_opt import LQR, Model, Robot
+    >>> from balance_opt.sim.switching import law_function
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> law, dq = LQR(model, q), model.push(q, 30.0)  # right after a 30 kg m/s push
+    >>> state = dict(q=q, dq=dq, q_ref=q, K=law.K, tau_ref=law.tau_ref, rot=model.robot.rot, P=model.P)
+    >>> tau = law_function(ankle_only, 3, model.signs)(**state)["tau"].full()
+    >>> bool(np.allclose(tau, law_function(get("atr"), 3, model.signs)(**state)["tau"].full()))
+    True
+    """
 
     weights: tuple[float, ...] | None = None
     name: str = "mnp"  # give a weighted variant its own name, e.g. "mnp_hip"
@@ -208,7 +376,23 @@ class MinimumNormProjection(Strategy):
             object.__setattr__(self, "weights", w)
 
     def inverse_weights(self, n: int) -> ca.DM:
-        """diag(W^-1) as an n x 1 DM (0 for an infinite weight)."""
+        """The inverse weights diag(W^-1) for n joints.
+
+        Parameters
+        ----------
+        n : int
+            The number of joints.
+
+        Returns
+        -------
+        casadi.DM
+            diag(W^-1) [-], n x 1 (0 for an infinite weight; ones for ``weights=None``).
+
+        Raises
+        ------
+        StrategyError
+            ``weights`` that are not one per joint.
+        """
         if self.weights is None:
             return ca.DM.ones(n)
         if len(self.weights) != n:
@@ -216,6 +400,18 @@ class MinimumNormProjection(Strategy):
         return ca.DM([0.0 if math.isinf(w) else 1.0 / w for w in self.weights])
 
     def adapt(self, s: Situation) -> Adaptation:
+        """The W-norm projection of the default torques onto the CoP condition.
+
+        Parameters
+        ----------
+        s : Situation
+            The state, the default torques and the CoP condition ``cop_row @ tau = cop_rhs``.
+
+        Returns
+        -------
+        Adaptation
+            ``tau = tau_d + W^-1 a^T (b - a tau_d) / (a W^-1 a^T)`` [N m], with ``a = cop_row``, ``b = cop_rhs``.
+        """
         a = s.cop_row.T  # n x 1
         winv_a = self.inverse_weights(s.n) * a
         step = (s.cop_rhs - ca.mtimes(a.T, s.tau_default)) / ca.mtimes(a.T, winv_a)
