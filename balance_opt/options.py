@@ -24,17 +24,25 @@ from pydantic import BeforeValidator, ConfigDict, Field, StrictBool, ValidationE
 from pydantic.dataclasses import dataclass, is_pydantic_dataclass
 from pydantic.fields import FieldInfo
 
+from balance_opt._util.limits import MAX_STARTS
 from balance_opt.errors import OptionError
 
 __all__ = ["Settings", "Criteria", "Push", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
-           "MIN_RELATIVE_TOL", "METHODS", "build", "finite_number", "option_fields", "number_fields", "describe_error",
-           "push_and_lqr_of"]
+           "MIN_RELATIVE_TOL", "METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL", "build",
+           "finite_number", "option_fields", "number_fields", "describe_error", "push_and_lqr_of"]
 
 # The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
 MAX_STEPS = 10_000_000
 FALL_ANGLE = math.pi / 2  # [rad] default fall angle
 MIN_RELATIVE_TOL = 1e-12  # a bound's tol / p_max below this: the bisection would go below double resolution
 METHODS = ("fast", "reference")  # the paths of the bound search (balance_opt.bounds.search)
+# The plausible ranges of the inputs with no natural bound: a push (an impulse or a pulse's F * duration) beyond
+# MAX_PUSH overflows the state to inf and nan in the first step; a joint angle beyond MAX_ANGLE or a push direction
+# beyond MAX_DIRECTION is no angle anyone means (cos and sin of 1e300 are rounding noise).
+MAX_PUSH = 1e6  # [kg m/s]
+MAX_ANGLE = 4 * math.pi  # [rad] |q_i| of a pose
+MAX_DIRECTION = 2 * math.pi  # [rad] |direction| of a push
+MAX_COP_TOL = 1.0  # [m] a CoP tolerance beyond a foot's length (not counting RoT exits at all: cop_in_rot [])
 _CONFIG = ConfigDict(extra="forbid")  # numbers and names are checked by their validators; booleans are Strict
 
 
@@ -117,6 +125,43 @@ def _torque_limits(v: Any) -> tuple[float | None, ...] | None:
     return tuple(out)
 
 
+def _whole(minimum: int, maximum: int | None = None):
+    """A validator: a whole number (int or numpy integer; not a bool, a float or a string) >= ``minimum``
+    (and <= ``maximum``: a size of work, see :mod:`balance_opt._util.limits`)."""
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise ValueError(f"must be a whole number >= {minimum}, got {v!r}")
+        if v < minimum:
+            raise ValueError(f"must be a whole number >= {minimum}, got {v}")
+        if maximum is not None and v > maximum:
+            raise ValueError(f"must be a whole number <= {maximum:,} (the work limit), got {int(v):,}")
+        return int(v)
+    return BeforeValidator(check)
+
+
+def _direction(v: Any) -> float:
+    v = _finite(v)
+    if not abs(v) <= MAX_DIRECTION:
+        raise ValueError(f"must be an angle within [-2 pi, 2 pi] rad (|direction| <= {MAX_DIRECTION:.4f}), got {v:g}")
+    return v
+
+
+def _cop_tol(v: Any) -> float:
+    v = _non_negative(v)
+    if not v <= MAX_COP_TOL:
+        raise ValueError(f"must be at most {MAX_COP_TOL:g} m (beyond any foot; to not count RoT exits at all, give "
+                         f"cop_in_rot an empty list), got {v:g}")
+    return v
+
+
+def _push_size(v: Any) -> float:
+    """A push magnitude [kg m/s]: > 0 and at most MAX_PUSH."""
+    v = _positive(v)
+    if not v <= MAX_PUSH:
+        raise ValueError(f"must be at most {MAX_PUSH:g} kg m/s (a plausible push), got {v:g}")
+    return v
+
+
 Positive = Annotated[float, BeforeValidator(_positive)]
 Finite = Annotated[float, BeforeValidator(_finite)]
 NonNegative = Annotated[float, BeforeValidator(_non_negative)]
@@ -124,8 +169,39 @@ NonNegative = Annotated[float, BeforeValidator(_non_negative)]
 
 @dataclass(frozen=True, config=_CONFIG)
 class Settings:
-    """Integration settings of one push: horizon [s], RK4 step dt [s], and an optional
-    zero-order-hold control period [s] (a multiple of dt; None evaluates the law continuously)."""
+    """Integration settings of one push: the horizon, the RK4 step, the control period and a delay.
+
+    The same fields are the study YAML's ``simulation:`` keys and the command line's ``--horizon``,
+    ``--dt``, ``--control-period`` and ``--delay``.
+
+    Parameters
+    ----------
+    horizon : float
+        Simulated time after the push [s], > 0, a whole number of steps ``dt`` (at most 1e7 steps).
+    dt : float
+        The fixed RK4 step [s], > 0. Above 5 ms the command line and a study warn (the bounds were
+        measured to agree with a 0.5 ms step to within 0.01 kg m/s up to 5 ms).
+    control_period : float or None
+        Zero-order hold of the default torques [s], a positive multiple of ``dt``; None evaluates the
+        law at every RK4 stage (continuously).
+    delay : float
+        Sensing/actuation delay [s], a whole multiple of ``dt`` shorter than the horizon: the law acts
+        on the state this old (0: none).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of range or inconsistent (a horizon that is not a whole number of steps, ...); the
+        message names the field. It is a :class:`ValueError`.
+
+    Examples
+    --------
+    >>> from balance_opt import Settings
+    >>> Settings(horizon=2.0).steps
+    2000
+    >>> Settings(dt=0.002, control_period=0.01).hold_every
+    5
+    """
 
     horizon: Positive = Field(default=4.0, description="simulated time after the push [s]")
     dt: Positive = Field(default=1e-3, description="RK4 step [s]")
@@ -138,21 +214,25 @@ class Settings:
     @model_validator(mode="after")
     def _consistent(self) -> "Settings":
         steps = self.horizon / self.dt
-        if abs(steps - round(steps)) > 1e-6 * steps:
+        too_many = not steps <= MAX_STEPS  # also an infinite ratio (horizon 1e308), which cannot be rounded
+        if too_many or abs(steps - round(steps)) > 1e-6 * steps:
+            if too_many:
+                raise ValueError(f"horizon/dt = {self.horizon:g}/{self.dt:g} = {steps:.3g} RK4 steps per push; at "
+                                 f"most {MAX_STEPS:.0e} are allowed (a shorter horizon or a larger dt)")
             raise ValueError(f"horizon {self.horizon} s must be a whole number of steps dt={self.dt} s")
         if self.control_period is not None:
             k = self.control_period / self.dt
+            if not k <= MAX_STEPS:  # longer than any horizon (and possibly too large to round)
+                raise ValueError(f"control_period {self.control_period:g} s is {k:.3g} steps dt={self.dt:g} s; at "
+                                 f"most {MAX_STEPS:.0e} are allowed (a shorter period, or none: continuous)")
             if abs(k - round(k)) > 1e-6 * max(k, 1) or round(k) < 1:
                 raise ValueError(
                     f"control_period {self.control_period} s must be a positive multiple of dt={self.dt} s")
+        if self.delay >= self.horizon:  # before the multiple of dt: a huge delay cannot be rounded
+            raise ValueError(f"delay {self.delay} s must be shorter than the horizon {self.horizon} s")
         k = self.delay / self.dt
         if abs(k - round(k)) > 1e-6 * max(k, 1):
             raise ValueError(f"delay {self.delay} s must be a whole multiple of dt={self.dt} s (0: none)")
-        if self.delay >= self.horizon:
-            raise ValueError(f"delay {self.delay} s must be shorter than the horizon {self.horizon} s")
-        if steps > MAX_STEPS:
-            raise ValueError(f"horizon/dt = {self.horizon:g}/{self.dt:g} = {steps:.3g} RK4 steps per push; at most "
-                             f"{MAX_STEPS:.0e} are allowed (a shorter horizon or a larger dt)")
         return self
 
     @property
@@ -173,8 +253,60 @@ class Settings:
 
 @dataclass(frozen=True, config=_CONFIG)
 class Criteria:
-    """What counts as surviving a push (see :mod:`balance_opt.sim.simulator`); angles [rad], rates [rad/s],
-    times [s], lengths [m]."""
+    """What counts as surviving a push: the failure criteria, the physical limits and the success test.
+
+    A run fails at the earliest failure event that these criteria count; a run without one survives
+    if it passes the success test. The physical limits (``torque_limit``, ``mu``, ``joint_limits``) are
+    off by default. The same fields are the study YAML's ``criteria:`` keys and the command line's
+    ``--cop-in-rot``, ``--fall-angle``, ... (see :mod:`balance_opt.sim.simulator` and the concepts page).
+
+    Parameters
+    ----------
+    cop_in_rot : tuple of str
+        The strategies that fail (``cop_left_rot``) as soon as their CoP leaves the Region of Trust:
+        names or ``path/file.py:Name`` references (default ``("lqr",)``, the paper's definition).
+    fall_angle : float
+        A fall: any ``|q_i - q_ref,i|`` above it [rad], > 0 (default pi/2); the rollout freezes there.
+    lift_off : bool
+        Fail (``lift_off``) when the ground reaction ``f_y <= 0``: the foot would leave the ground.
+    alpha_range : bool
+        Fail where a strategy's adaptation is not meaningful (its ``invalid_reason``; UTR:
+        ``alpha_out_of_range`` for alpha outside [0, 1]).
+    success : {"final", "window"}
+        ``final``: at the horizon ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``; ``window``: over
+        the last ``window`` seconds the default law active throughout and ``max |q - q_ref| < q_tol``.
+    q_tol : float
+        Success: the largest joint deviation from the setpoint [rad], > 0.
+    dq_tol : float
+        Success (``final``): the largest joint rate at the horizon [rad/s], > 0.
+    window : float
+        Success (``window``): the settling window before the horizon [s], shorter than the horizon.
+    cop_tol : float
+        How far the CoP may pass a RoT edge before ``cop_in_rot`` counts it [m], >= 0.
+    torque_limit : tuple of (float or None), or None
+        Per-joint torque limits ``|tau_i| <= limit_i`` [N m], one per joint, None (or inf) for an
+        unlimited joint; None: no limits. A limit below the setpoint's steady torque is refused.
+    torque_limit_action : {"fail", "saturate"}
+        ``fail``: a failure ``torque_limit`` once a strategy's torque exceeds a limit; ``saturate``: the
+        plant clips the torques to the limits and the dynamics decide.
+    mu : float or None
+        Friction coefficient [-], >= 0: ``|f_x| > mu f_y`` is a failure ``slip`` (None: no friction limit).
+    joint_limits : bool
+        Fail (``joint_limit``) when a joint leaves the robot's ``[lower, upper]`` during recovery.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of range; the message names the field. It is a :class:`ValueError`.
+
+    Examples
+    --------
+    >>> from balance_opt import Criteria
+    >>> Criteria().cop_in_rot, Criteria().success
+    (('lqr',), 'final')
+    >>> Criteria(mu=0.6, torque_limit=[150, None, None]).torque_limit
+    (150.0, None, None)
+    """
 
     cop_in_rot: Annotated[tuple[str, ...], BeforeValidator(_strategy_names)] = Field(
         default=("lqr",), description="strategies that fail as soon as the CoP leaves the Region of Trust")
@@ -187,7 +319,8 @@ class Criteria:
     q_tol: Positive = Field(default=1e-2, description="success: max |q - q_ref| below it [rad]")
     dq_tol: Positive = Field(default=5e-2, description="success (final): max |dq| below it [rad/s]")
     window: Positive = Field(default=1.0, description="success (window): the settling window before the horizon [s]")
-    cop_tol: Finite = Field(default=1e-9, description="the CoP may pass a RoT edge by this much before it counts [m]")
+    cop_tol: Annotated[float, BeforeValidator(_cop_tol)] = Field(
+        default=1e-9, description="the CoP may pass a RoT edge by this much before it counts [m], 0 to 1")
     torque_limit: Annotated[tuple[float | None, ...] | None, BeforeValidator(_torque_limits)] = Field(
         default=None, description="per-joint torque limits |tau_i| <= limit_i [N m], one per joint, none (or inf): "
                                   "that joint unlimited (none: no limits)")
@@ -228,17 +361,51 @@ class Push:
     for ``duration`` [s] from t = 0, so p is the pulse's impulse F * duration [kg m/s] and bounds are in
     those terms. It acts at the overall CoM (no ``height`` or ``link``), at the chain's point at ``height``
     [m] above the ankle in the setpoint, or at ``offset`` [m] along link ``link`` (1-based) from its lower
-    joint; along ``u = (cos direction, sin direction)`` (``direction`` [rad] from +x toward +y; 0: +x)."""
+    joint; along ``u = (cos direction, sin direction)`` (``direction`` [rad] from +x toward +y; 0: +x).
+    The default, ``Push()``, is the paper's push: an impulse along +x at the CoM. The same fields are a
+    study's ``perturbation:`` keys and the command line's ``--push-*`` flags.
+
+    Parameters
+    ----------
+    kind : {"impulse", "pulse"}
+        An instantaneous impulse, or a constant force for ``duration`` seconds.
+    height : float or None
+        The push point's height above the ankle in the setpoint [m], > 0 (None: the CoM, or ``link``).
+    link : int or None
+        The link the push point is on, 1 = the lowest (with ``offset``; None: the CoM, or ``height``).
+    offset : float
+        The push point's distance along ``link`` from its lower joint [m], >= 0.
+    direction : float
+        The push direction from +x toward +y [rad], within [-2 pi, 2 pi] (0: horizontal, toward the toes).
+    duration : float or None
+        The pulse's duration [s] (``kind="pulse"`` only; it must end within the horizon).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of range, a pulse without a duration, a point given both by height and by link;
+        the message names the field. It is a :class:`ValueError`.
+
+    Examples
+    --------
+    >>> from balance_opt import Push
+    >>> Push().is_default, Push().at_com
+    (True, True)
+    >>> shove = Push(kind="pulse", duration=0.1, height=1.2)  # 0.1 s at 1.2 m: p = F * 0.1 s
+    >>> shove.at_com, shove.is_default
+    (False, False)
+    """
 
     kind: Literal["impulse", "pulse"] = Field(default="impulse", description="impulse (instantaneous) or pulse "
                                                                              "(a force for duration s)")
     height: Positive | None = Field(default=None, description="push point: height above the ankle in the setpoint "
                                                               "[m] (none: the CoM, or link/offset)")
-    link: Annotated[int, Field(ge=1)] | None = Field(default=None, description="push point: link number, 1 = the "
+    link: Annotated[int, _whole(1)] | None = Field(default=None, description="push point: link number, 1 = the "
                                                                                "lowest (with offset; none: the CoM "
                                                                                "or height)")
     offset: NonNegative = Field(default=0.0, description="push point: distance along the link from its lower joint [m]")
-    direction: Finite = Field(default=0.0, description="push direction from +x toward +y [rad] (0: horizontal, +x)")
+    direction: Annotated[float, BeforeValidator(_direction)] = Field(
+        default=0.0, description="push direction from +x toward +y [rad], within [-2 pi, 2 pi] (0: horizontal, +x)")
     duration: Positive | None = Field(default=None, description="pulse duration [s] (kind pulse only)")
 
     @model_validator(mode="after")
@@ -266,10 +433,36 @@ class Push:
 
 @dataclass(frozen=True, config=_CONFIG)
 class LQRDesign:
-    """The default law's LQR weights: ``Q`` on x = (q, dq) (2n) and ``R`` on the torques (n), each a
-    diagonal or a full matrix (none: the paper's ``Q = diag(1 I, 0 I)``, ``R = 0.1 I``), weighing
-    ``coordinates``: the relative joint angles of Eq. (1) or the absolute link angles (see
-    :class:`balance_opt.dynamics.lqr.LQR`)."""
+    """The default law's LQR weights, as plain data (a study's ``lqr:``, the ``--lqr-*`` flags).
+
+    ``Q`` weighs x = (q, dq) (2n) and ``R`` the torques (n), each a diagonal or a full matrix (None:
+    the paper's ``Q = diag(1 I, 0 I)``, ``R = 0.1 I``), in ``coordinates``: the relative joint angles of
+    Eq. (1) or the absolute link angles (see :class:`balance_opt.dynamics.lqr.LQR`).
+
+    Parameters
+    ----------
+    Q : sequence of float, sequence of sequences of float, or None
+        State weights on (q, dq) [-]: a diagonal of 2n values or a 2n x 2n matrix (None: diag(1 I, 0 I)).
+    R : sequence of float, sequence of sequences of float, or None
+        Torque weights [-]: a diagonal of n values or an n x n matrix (None: 0.1 I).
+    coordinates : {"relative", "absolute"}
+        What Q and R weigh: the relative joint angles (Eq. 1) or the absolute link angles.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A weight that is not finite, a matrix that is not square; the message names the field. (Whether
+        the sizes fit the robot and the matrices are definite is checked by :class:`~balance_opt.dynamics.lqr.LQR`.)
+
+    Examples
+    --------
+    >>> from balance_opt import LQRDesign
+    >>> Q, R = LQRDesign(Q=[1, 1, 1, 0, 0, 0], R=[0.1, 0.1, 0.1]).matrices()
+    >>> Q.shape, R.shape
+    ((6, 6), (3, 3))
+    >>> LQRDesign().matrices()  # the paper's weights
+    (None, None)
+    """
 
     Q: Weights = Field(default=None, description="state weights on (q, dq): a diagonal of 2n values or a 2n x 2n "
                                                  "matrix [-] (none: diag(1 I, 0 I))")
@@ -279,7 +472,13 @@ class LQRDesign:
         default="relative", description="what Q and R weigh: relative joint angles (Eq. 1) or absolute link angles")
 
     def matrices(self) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """(Q, R) as arrays (a diagonal made a matrix), None where the paper's default applies."""
+        """The weights as arrays (a diagonal made a matrix).
+
+        Returns
+        -------
+        Q, R : ndarray or None
+            Q [-], shape (2n, 2n), and R [-], shape (n, n); None where the paper's default applies.
+        """
         def full(w):
             if w is None:
                 return None
@@ -288,32 +487,56 @@ class LQRDesign:
         return full(self.Q), full(self.R)
 
 
-def _whole(minimum: int):
-    """A validator: a whole number (int or numpy integer; not a bool, a float or a string) >= ``minimum``."""
-    def check(v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ValueError(f"must be a whole number >= {minimum}, got {v!r}")
-        if v < minimum:
-            raise ValueError(f"must be a whole number >= {minimum}, got {v}")
-        return int(v)
-    return BeforeValidator(check)
-
-
 def _guess(v: Any) -> float | tuple[float, float]:
     """Where a bound's bracketing starts [kg m/s]: one magnitude for both sides, or (p+, |p-|)."""
     if isinstance(v, (list, tuple, np.ndarray)) and not isinstance(v, str):
         if len(v) == 1:
-            return _positive(v[0])
+            return _push_size(v[0])
         if len(v) != 2:
             raise ValueError(f"must be one magnitude or two, (p+, |p-|) [kg m/s], got {v!r}")
-        return (_positive(v[0]), _positive(v[1]))
-    return _positive(v)
+        return (_push_size(v[0]), _push_size(v[1]))
+    return _push_size(v)
 
 
 @dataclass(frozen=True, config=_CONFIG)
 class BoundSearch:
-    """How the perturbation bounds are searched (:func:`balance_opt.bounds.search.bounds_of`): the
-    bisection tolerance, the search path, where the bracketing starts and the largest push tried."""
+    """How the perturbation bounds are searched: the tolerance, the path, the bracketing and the cap.
+
+    The options of :func:`balance_opt.bounds.search.bounds_of` and
+    :func:`~balance_opt.bounds.search.perturbation_bounds`, a study's ``bounds:`` keys and the ``bounds``
+    command's ``--tol``, ``--check``, ``--method``, ``--guess``, ``--spread``, ``--p-max``.
+
+    Parameters
+    ----------
+    tol : float
+        The bisection tolerance of each bound [kg m/s], > 0: ``p_plus <= true bound < p_plus + tol``.
+    check : bool
+        Test survival at 0.25, 0.5 and 0.75 of each bound (monotonicity; a violation is noted in
+        ``Bounds.notes``).
+    method : {"fast", "reference"}
+        ``fast``: a coarse-step prediction confirmed at the reference step; ``reference``: bisection at
+        the reference step. Both give the same bounds to within ``tol``.
+    guess : float or (float, float)
+        Where each side's bracketing starts [kg m/s]: one magnitude, or ``(p+, |p-|)``.
+    spread : float
+        The first bracketing step as a multiple of the guess [-], > 0.
+    p_max : float
+        No larger push is tried [kg m/s], at most 1e6; a side that survives it is reported as ``p_max``.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of range, or a ``tol`` that double precision cannot resolve at ``p_max``; the message
+        names the field. It is a :class:`ValueError`.
+
+    Examples
+    --------
+    >>> from balance_opt import BoundSearch
+    >>> BoundSearch().tol, BoundSearch().method
+    (0.01, 'fast')
+    >>> BoundSearch(guess=(45.0, 20.0)).magnitudes
+    (45.0, 20.0)
+    """
 
     tol: Positive = Field(default=0.01, description="bisection tolerance of each bound [kg m/s]")
     check: StrictBool = Field(default=True, description="test survival at 0.25, 0.5 and 0.75 of each bound "
@@ -324,8 +547,9 @@ class BoundSearch:
     guess: Annotated[float | tuple[float, float], BeforeValidator(_guess)] = Field(
         default=40.0, description="where each side's bracketing starts: one magnitude, or p+,|p-| [kg m/s]")
     spread: Positive = Field(default=1.0, description="the first bracketing step as a multiple of the guess [-]")
-    p_max: Positive = Field(default=2000.0, description="no larger push is tried; a side that survives it is "
-                                                        "reported as p_max [kg m/s]")
+    p_max: Annotated[float, BeforeValidator(_push_size)] = Field(
+        default=2000.0, description="no larger push is tried; a side that survives it is reported as p_max [kg m/s], "
+                                    "at most 1e6")
 
     @model_validator(mode="after")
     def _resolvable(self) -> "BoundSearch":
@@ -336,16 +560,54 @@ class BoundSearch:
 
     @property
     def magnitudes(self) -> tuple[float, float]:
-        """The guess as (p+, |p-|) [kg m/s]."""
+        """The guess as ``(p+, |p-|)`` [kg m/s]."""
         return self.guess if isinstance(self.guess, tuple) else (self.guess, self.guess)
 
 
 @dataclass(frozen=True, config=_CONFIG)
 class PoseSearch:
-    """How a pose is optimised (:func:`balance_opt.poses.optimise.optimise_pose`): the multistart, and for
-    the robust criteria the local searches on the height manifold and their inner bounds."""
+    """How a pose is optimised: the multistart, and the robust criteria's local searches and bounds.
 
-    starts: Annotated[int, _whole(1)] = Field(default=16, description="seeded space-filling starts")
+    The options of :func:`balance_opt.poses.optimise.optimise_pose`, a study's ``optimiser:`` keys and the
+    ``pose`` command's ``--starts``, ``--seed``, ``--refine``, ``--opt-tol``, ``--sym-tol``, ``--fd-step``,
+    ``--max-iter`` and ``--scan``.
+
+    Parameters
+    ----------
+    starts : int
+        Seeded space-filling starts (least effort: IPOPT multistart; robust criteria: the poses the
+        local searches start from), at least 1 and at most 100000.
+    seed : int
+        The seed of the starts, >= 0.
+    refine : int
+        Robust criteria: local searches from the best starts, >= 1.
+    opt_tol : float
+        Robust criteria: the bound tolerance inside the optimisation [kg m/s], > 0.
+    sym_tol : float
+        Robust criterion: ``|p+ + p-|`` counted as symmetric [kg m/s], > 0.
+    fd_step : float
+        Robust criteria: the finite-difference step of the bound gradients, also the smallest trust
+        radius [rad], > 0.
+    max_iter : int
+        Robust criteria: iterations per local search, >= 1.
+    scan : int
+        Robust criteria: poses of a dense scan of the height manifold that the result must match or beat,
+        reported as a certificate (0: no scan; at most 100000).
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of range; the message names the field. It is a :class:`ValueError`.
+
+    Examples
+    --------
+    >>> from balance_opt import PoseSearch
+    >>> PoseSearch().starts, PoseSearch(starts=4, scan=200).effort_part == PoseSearch(starts=4)
+    (16, True)
+    """
+
+    starts: Annotated[int, _whole(1, MAX_STARTS)] = Field(default=16, description="seeded space-filling starts "
+                                                                                  "(at most 100000)")
     seed: Annotated[int, _whole(0)] = Field(default=0, description="seed of the starts")
     refine: Annotated[int, _whole(1)] = Field(
         default=2, description="robust criteria: local searches from the best starts")
@@ -356,9 +618,9 @@ class PoseSearch:
                                                         "gradients, also the smallest trust radius [rad]")
     max_iter: Annotated[int, _whole(1)] = Field(default=25, description="robust criteria: iterations per local "
                                                                         "search")
-    scan: Annotated[int, _whole(0)] = Field(
+    scan: Annotated[int, _whole(0, MAX_STARTS)] = Field(
         default=0, description="robust criteria: poses of a dense scan of the height manifold that the result must "
-                               "match or beat, reported as a certificate (0: no scan)")
+                               "match or beat, reported as a certificate (0: no scan; at most 100000)")
 
     @model_validator(mode="after")
     def _resolvable(self) -> "PoseSearch":
@@ -370,8 +632,10 @@ class PoseSearch:
 
     @property
     def effort_part(self) -> "PoseSearch":
-        """The fields a least-effort pose depends on (starts, seed), the others at their defaults: what
-        the store key of a least-effort pose hashes."""
+        """The fields a least-effort pose depends on (starts, seed), the others at their defaults.
+
+        What the store key of a least-effort pose hashes.
+        """
         return PoseSearch(starts=self.starts, seed=self.seed)
 
 

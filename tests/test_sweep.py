@@ -246,14 +246,30 @@ def test_a_com_x_outside_the_rot_or_on_a_robust_pose_is_refused(tmp_path):
         load_config(cfg)
 
 
-def test_a_task_that_fails_on_its_input_is_reported_as_needing_the_file_changed(tmp_path):
-    """A torque limit below the setpoint's holding torque passes the file checks (the pose is not known
-    yet) and fails its bound tasks: the summary says a rerun repeats that failure."""
+def test_a_torque_limit_below_the_holding_torque_is_refused_with_the_file(tmp_path):
+    """The file checks compute the least-effort poses and refuse the limit before any task runs."""
     cfg = tmp_path / "low.yaml"
     cfg.write_text(BASE.replace("figures: [fig4d]\n", "") + "criteria: {torque_limit: [10, null, null]}\n")
+    with pytest.raises(ConfigError, match="criteria.torque_limit"):
+        run_config(load_config(cfg), out=tmp_path / "out", workers=0, progress=False, log=lambda msg: None)
+    assert not (tmp_path / "out" / "tasks").exists() or not any((tmp_path / "out" / "tasks").rglob("*.json"))
+
+
+def test_a_task_that_fails_on_its_input_is_reported_as_needing_the_file_changed(tmp_path, monkeypatch):
+    """A bound task that fails with an error about its input (here an infeasible setpoint, forced): the
+    summary says a rerun repeats that failure until the file changes."""
+    from balance_opt.batch import tasks
+    from balance_opt.errors import InfeasibleSetpoint
+
+    def refuse(self):
+        raise InfeasibleSetpoint("setpoint outside the joint limits")
+
+    monkeypatch.setattr(tasks.BoundTask, "run", refuse)
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text(BASE.replace("figures: [fig4d]\n", ""))
     lines: list[str] = []
     manifest = run_config(load_config(cfg), out=tmp_path / "out", workers=0, progress=False, log=lines.append)
-    assert manifest["failures"] and all("torque_limit" in f["reason"] for f in manifest["failures"]
+    assert manifest["failures"] and all("InfeasibleSetpoint" in f["reason"] for f in manifest["failures"]
                                         if f.get("reason"))
     summary = "\n".join(lines)
     assert "failed on their input, which a rerun repeats until the study file changes" in summary, summary

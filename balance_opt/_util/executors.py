@@ -17,6 +17,7 @@ import signal
 from concurrent.futures.process import BrokenProcessPool
 
 from balance_opt._util.lifeline import tied_pool
+from balance_opt._util.limits import MAX_WORKERS, MAX_WORKERS_PER_CORE, max_workers
 from balance_opt.errors import UsageError
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "DaskBackend",
     "InlineBackend",
     "LocalPool",
+    "check_workers",
     "default_workers",
     "make_backend",
 ]
@@ -36,6 +38,35 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+def check_workers(workers: int | None, flag: str = "--workers") -> None:
+    """Refuse a number of worker processes this machine cannot use: below 0, or above
+    :func:`~balance_opt._util.limits.max_workers` of the cores this process may use (4 per core, at
+    most 256; each process holds its own CasADi and compiled simulations).
+
+    Parameters
+    ----------
+    workers : int or None
+        The processes asked for (None: the default, one per core; 0: this process).
+    flag : str
+        The option that set it, named in the message.
+
+    Raises
+    ------
+    UsageError
+        With the number and the allowed range.
+    """
+    if workers is None:
+        return
+    if workers < 0:
+        raise UsageError(f"{flag} must be >= 0 (0 runs the tasks in this process), got {workers}")
+    cores = default_workers()
+    most = max_workers(cores)
+    if workers > most:
+        raise UsageError(f"{flag} {workers:,} is more processes than this machine can use: at most {most} "
+                         f"({MAX_WORKERS_PER_CORE} per core on the {cores} core{'s' if cores != 1 else ''} this "
+                         f"process may use, never more than {MAX_WORKERS}); leave it out for one per core")
 
 
 class Backend:
@@ -164,11 +195,11 @@ class DaskBackend(Backend):
 
 def make_backend(workers: int | None = None, scheduler: str | None = None) -> Backend:
     """A Dask backend for ``scheduler``, else ``workers`` local processes (default: every core;
-    0: this process). Raises UsageError with what to change for a bad choice."""
+    0: this process; at most :func:`check_workers` allows). Raises UsageError with what to change for a
+    bad choice."""
     if scheduler:
         return DaskBackend(scheduler)
+    check_workers(workers)
     if workers is None:
         workers = default_workers()
-    if workers < 0:
-        raise UsageError(f"--workers must be >= 0 (0 runs the tasks in this process), got {workers}")
     return InlineBackend() if workers == 0 else LocalPool(workers)

@@ -2,17 +2,21 @@
 by its overload dispatch (which then tries another overload and returns a symbolic result or
 raises something else). :class:`Remembered` records every SIGINT / SIGTERM whose handler raises
 KeyboardInterrupt while it is active, so that the caller can re-raise it where the exception got
-lost (:meth:`Remembered.check`). Signals ignored or left to their default (pool workers) and
-calls outside the main thread are not touched."""
+lost (:meth:`Remembered.check`); :func:`uninterrupted` makes one call under it (every solver call of
+the package goes through it, see :func:`balance_opt.poses.problem.ipopt_solver`). Signals ignored or
+left to their default (pool workers) and calls outside the main thread are not touched."""
 
 from __future__ import annotations
 
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import TypeVar
 
-__all__ = ["Remembered", "sigterm_as_interrupt"]
+__all__ = ["Remembered", "sigterm_as_interrupt", "uninterrupted"]
+
+T = TypeVar("T")
 
 
 def _raise_interrupt(signum, frame):
@@ -65,3 +69,32 @@ class Remembered:
     def check(self) -> None:
         if self.interrupted:
             raise KeyboardInterrupt
+
+
+def uninterrupted(fn: Callable[..., T], /, *args, **kwargs) -> T:
+    """``fn(*args, **kwargs)``, unless a Ctrl-C or SIGTERM arrives during it.
+
+    Parameters
+    ----------
+    fn : callable
+        The call to guard (e.g. a CasADi ``nlpsol``, which catches the KeyboardInterrupt its signal
+        check raises, logs ``KeyboardInterruptException`` and returns IPOPT's status
+        ``NonIpopt_Exception_Thrown`` as if the solve had merely failed).
+    *args, **kwargs
+        Its arguments.
+
+    Returns
+    -------
+    object
+        What ``fn`` returned, where no interrupt arrived during it.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Where an interrupt arrived during the call, whether ``fn`` passed it on, swallowed it or
+        raised something else instead: nothing an interrupted call computed reaches the caller.
+    """
+    with Remembered() as interrupts:
+        out = fn(*args, **kwargs)
+        interrupts.check()
+    return out

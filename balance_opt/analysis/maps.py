@@ -29,16 +29,18 @@ from typing import Any
 
 import numpy as np
 
+from balance_opt._util.executors import check_workers
+from balance_opt._util.limits import MAX_MAP_CELLS, refusal
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import MapError
-from balance_opt.options import Criteria, LQRDesign, Push, Settings, number_fields
+from balance_opt.options import MAX_ANGLE, MAX_PUSH, Criteria, LQRDesign, Push, Settings, number_fields
 from balance_opt.reasons import REASONS
 from balance_opt.reasons import index as reason_index
 from balance_opt.robot.model import Robot
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice"]
+__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "check_map_size"]
 
 
 @dataclass(frozen=True)
@@ -209,6 +211,8 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     values = np.asarray(values, float)
     if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
         raise MapError(f"values of {axis!r} must be a list of finite numbers")
+    check_map_size(values.size, pushes, "values")
+    check_workers(workers, "workers")
     tol = _default_tol(pushes) if tol is None else float(tol)
     if axis == "height" and push is not None and not push.at_com:
         raise MapError("the map's axis is the push point's height; give a push without a point "
@@ -270,6 +274,13 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     q_ref = np.asarray(q_ref, float).reshape(model.n)
     angles = np.linspace(-0.15, 0.15, 41) if angles is None else np.asarray(angles, float)
     rates = np.linspace(-1.0, 1.0, 41) if rates is None else np.asarray(rates, float)
+    problem = refusal(angles.size * rates.size, MAX_MAP_CELLS, f"states in the basin slice ({angles.size} angles x "
+                      f"{rates.size} rates)", "fewer angles or rates")
+    if problem:
+        raise MapError(problem)
+    if not (np.all(np.isfinite(angles)) and np.all(np.abs(angles) <= MAX_ANGLE) and np.all(np.isfinite(rates))):
+        raise MapError(f"angles must be finite offsets within [-4 pi, 4 pi] rad (|angle| <= {MAX_ANGLE:.4f}) and rates "
+                       "finite numbers [rad/s]")
     sim = Simulator(model, q_ref, strategies.get(strategy), settings or Settings(), criteria or Criteria(),
                     push=push, lqr=lqr)
     A, R = np.meshgrid(angles, rates)
@@ -293,6 +304,37 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     lo, hi = model.robot.rot
     capture = ((cp >= lo) & (cp <= hi)).reshape(A.shape)
     return BasinSlice(sim.strategy, angles, rates, reasons.reshape(A.shape), line, capture)
+
+
+def check_map_size(rows: int, pushes, what: str = "values", strategies: int = 1, pushes_key: str = "pushes") -> None:
+    """Refuse a map of more than ``MAX_MAP_CELLS`` cells (:mod:`balance_opt._util.limits`) or with a push
+    beyond the plausible ``|p| <= MAX_PUSH`` (:data:`balance_opt.options.MAX_PUSH`), before any simulation.
+
+    Parameters
+    ----------
+    rows : int
+        The axis values (the map's rows).
+    pushes : array
+        The pushes [kg m/s] of each row.
+    what, pushes_key : str
+        The options (or keys) that hold the axis values and the pushes, named in the message.
+    strategies : int
+        The strategies mapped (each its own map of rows x pushes).
+
+    Raises
+    ------
+    MapError
+        Naming the cells and what to change.
+    """
+    pushes = np.asarray(pushes, float)
+    problem = refusal(strategies * rows * pushes.size, MAX_MAP_CELLS,
+                      f"map cells ({strategies} strateg{'y' if strategies == 1 else 'ies'} x {rows} {what} x "
+                      f"{pushes.size} {pushes_key})", f"fewer {what} or {pushes_key}, or a larger step")
+    if problem:
+        raise MapError(problem)
+    if pushes.size and not np.max(np.abs(pushes)) <= MAX_PUSH:
+        raise MapError(f"{pushes_key}: {np.max(np.abs(pushes)):g} kg m/s is beyond any plausible push; each must lie "
+                       f"within [-{MAX_PUSH:g}, {MAX_PUSH:g}] kg m/s")
 
 
 def map_axes(study: bool = False) -> tuple[str, ...]:

@@ -211,7 +211,8 @@ class _Run:
             return self.settle(spec, Record(spec, d.status, key, d.result, d.reason, d.seconds, d.cached))
         if key in self.pending:  # the same task is already waiting or running
             return self.pending[key].specs.append(spec)
-        stored, damage = self.store.lookup(task.kind, key)
+        # served only to the task it was computed for (its stored inputs), with the shapes this task fixes
+        stored, damage = self.store.lookup(task.kind, key, inputs=task.inputs(), check=task.stored_problem)
         if damage is not None:
             self.log(f"damaged task record {self.store.path(task.kind, key)}: {damage}; computing {spec.id} again")
         if stored is not None and stored.get("status") == "ok":

@@ -3,8 +3,11 @@
 A record lives at ``<root>/<kind>/<key>.json``. It is written to a temporary file, synced
 and renamed (``os.replace``), so that a reader sees either the whole record or none; it
 carries the sha256 of its own content, so that an edited or damaged record is recognised
-(and computed again) rather than served. ``<root>/FORMAT`` names the record format; a store
-written by an older format is reported once and its records are not reused.
+(and computed again) rather than served, and the inputs of its task, so that a record is served
+only to the task it was computed for. ``<root>/FORMAT`` names the record format; a store marked
+with another format is reported once, and a record whose own ``format`` is not this version's is
+never reused. No write follows a symbolic link inside the results folder that holds the store
+(:mod:`balance_opt._util.confined`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ import filelock
 import numpy as np
 
 from balance_opt._util.atomic import atomic_write
-from balance_opt.errors import StoreBusy, StoreError
+from balance_opt._util.confined import check_path, make_dirs
+from balance_opt._util.textfiles import read_bytes
+from balance_opt.errors import StoreBusy
 
 __all__ = [
     "RECORD_FORMAT",
@@ -83,16 +88,24 @@ def checksum(record: dict) -> str:
     return hashlib.sha256(canonical({k: v for k, v in record.items() if k != "checksum"}).encode()).hexdigest()
 
 
+MAX_RECORD_BYTES = 2**31  # [bytes] a record file larger than this is damaged (trajectories are the largest)
+
+
 class TaskStore:
     """Task records as ``<root>/<kind>/<key>.json``, each written atomically with a checksum of
     its content. A record whose checksum or result does not hold is *damaged*: reported and
     computed again (then overwritten). ``check(kind, result)`` says why a stored result cannot be
     used (a study passes the result schema of its task kinds, :func:`balance_opt.batch.tasks.result_problem`;
-    None: any result that passes the checksum is used)."""
+    None: any result that passes the checksum is used).
 
-    def __init__(self, root: str | Path, check: Callable[[str, Any], str | None] | None = None):
+    ``within`` is the results folder the store lies in [default: the folder that holds ``root``]: no
+    write of the store follows a symbolic link below it (the store's own folder included)."""
+
+    def __init__(self, root: str | Path, check: Callable[[str, Any], str | None] | None = None,
+                 within: str | Path | None = None):
         self.root = Path(root)
         self.check = check or (lambda kind, result: None)
+        self.within = Path(within) if within is not None else self.root.parent
 
     def path(self, kind: str, key: str) -> Path:
         return self.root / kind / f"{key}.json"
@@ -101,16 +114,37 @@ class TaskStore:
         """The stored record of a task, or None (absent, unreadable or damaged)."""
         return self.lookup(kind, key)[0]
 
-    def lookup(self, kind: str, key: str) -> tuple[dict | None, str | None]:
+    def lookup(self, kind: str, key: str, inputs: Any = None,
+               check: Callable[[Any], str | None] | None = None) -> tuple[dict | None, str | None]:
         """``(record, None)`` for a sound record, ``(None, None)`` when there is none, and
-        ``(None, why)`` for a damaged one (unreadable, wrong key, checksum, result schema)."""
+        ``(None, why)`` for a damaged one (unreadable, wrong key, checksum, another record format,
+        inputs of another task, result schema).
+
+        Parameters
+        ----------
+        kind, key : str
+            The task's kind and store key.
+        inputs : Any, optional
+            The task's canonical inputs (:meth:`balance_opt.batch.tasks.Task.inputs`): a record is
+            served only if its stored ``inputs`` are these (None: not compared).
+        check : callable, optional
+            ``check(result)``: why an ``ok`` result cannot be this task's (shapes the task fixes), or
+            None; called after the store's own ``check(kind, result)``.
+
+        Returns
+        -------
+        tuple
+            ``(record or None, why it is damaged or None)``.
+        """
         path = self.path(kind, key)
         try:
-            text = path.read_text()
-        except FileNotFoundError:
-            return None, None
+            if not os.path.lexists(path):
+                return None, None
+            data = read_bytes(path, MAX_RECORD_BYTES, "task record", OSError)
+            text = data.decode("utf-8")
         except (OSError, UnicodeDecodeError) as exc:
-            return None, f"unreadable ({type(exc).__name__})"
+            said = str(exc).removeprefix(f"{path}: ") if isinstance(exc, OSError) else type(exc).__name__
+            return None, f"unreadable ({said})"
         try:
             record = json.loads(text)
         except ValueError:
@@ -119,8 +153,18 @@ class TaskStore:
             return None, "its kind or key does not match its file name"
         if record.get("checksum") != checksum(record):
             return None, "its checksum does not match its content (edited or damaged)"
-        if record.get("status") == "ok" and (why := self.check(kind, record.get("result"))) is not None:
-            return None, why
+        if "format" in record and record["format"] != RECORD_FORMAT:
+            return None, (f"it is of record format {record['format']!r:.20}; this version reuses format "
+                          f"{RECORD_FORMAT} only")
+        if inputs is not None and canonical(record.get("inputs")) != canonical(inputs):
+            return None, "its stored inputs are not this task's (a record of another task, renamed?)"
+        if record.get("status") == "ok":
+            result = record.get("result")
+            why = self.check(kind, result)
+            if why is None and check is not None:
+                why = check(result)
+            if why is not None:
+                return None, why
         return record, None
 
     def put(self, record: dict) -> Path:
@@ -128,12 +172,9 @@ class TaskStore:
         path = self.path(record["kind"], record["key"])
         record = plain(record)
         record["checksum"] = checksum(record)
-        try:  # no partial file is left behind (a full disk, an interruption)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with atomic_write(path, fsync=True) as fh:
-                json.dump(record, fh, separators=(",", ":"), allow_nan=False)
-        except OSError as exc:
-            raise StoreError(exc.errno, f"cannot write the task record {path}: {exc.strerror or exc}") from exc
+        # no partial file is left behind (a full disk, an interruption), no link followed (StoreError)
+        with atomic_write(path, fsync=True, root=self.within) as fh:
+            json.dump(record, fh, separators=(",", ":"), allow_nan=False)
         return path
 
     def count(self) -> int:
@@ -141,29 +182,29 @@ class TaskStore:
         return sum(1 for _ in self.root.glob("*/*.json")) if self.root.exists() else 0
 
     def format_notice(self) -> str | None:
-        """A one-line notice when the store holds records of an older format (not reused), else None;
-        marks the store with the current format."""
+        """A one-line notice when the store is marked with another record format, else None; marks the
+        store with the current format. What the notice says is what :meth:`lookup` does: each record
+        names its own format, and one of another format is not reused (it is computed again)."""
         marker = self.root / "FORMAT"
         try:
-            found = marker.read_text().strip()
+            found: str | None = read_bytes(marker, 1000, "format marker", OSError).decode("utf-8", "replace").strip()
         except OSError:
             found = None
         notice = None
         if found != str(RECORD_FORMAT) and self.count():
-            old = f"format {found}" if found else "an older format"
-            notice = (f"{self.root} holds task records of {old}; this version (record format {RECORD_FORMAT}) does "
-                      f"not reuse them: every task is computed again (delete {self.root} to free the space)")
+            old = f"format {found[:20]!r}" if found else "an older format"
+            notice = (f"{self.root} is marked as holding task records of {old}; this version (record format "
+                      f"{RECORD_FORMAT}) reuses only the records that are of format {RECORD_FORMAT} themselves (each "
+                      f"record names its format): those of another format are computed again (delete {self.root} "
+                      f"to free their space)")
         if found != str(RECORD_FORMAT):
-            try:
-                self.root.mkdir(parents=True, exist_ok=True)
-                marker.write_text(f"{RECORD_FORMAT}\n")
-            except OSError as exc:
-                raise StoreError(exc.errno, f"cannot write {marker}: {exc.strerror or exc}") from exc
+            with atomic_write(marker, root=self.within) as fh:
+                fh.write(f"{RECORD_FORMAT}\n")
         return notice
 
     def lock(self) -> StoreLock:
         """Hold the store for this process (see :class:`StoreLock`)."""
-        return StoreLock(self.root)
+        return StoreLock(self.root, self.within)
 
 
 class StoreLock:
@@ -171,24 +212,32 @@ class StoreLock:
     a second run on the same store is refused at once with the pid of the holder (``<root>/.lock.pid``).
     The lock ends with its process, however that ends (a killed run leaves no stale lock)."""
 
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, within: Path | None = None):
         self.path = Path(root) / ".lock"
         self.pid_path = Path(root) / ".lock.pid"
+        self.within = Path(within) if within is not None else Path(root).parent
         self.lock: filelock.BaseFileLock | None = None
 
     def __enter__(self) -> StoreLock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        make_dirs(self.path.parent, self.within)
+        check_path(self.path, self.within)  # filelock opens the lock file by its name (O_TRUNC): no link there
         lock = filelock.FileLock(self.path, timeout=0)
         try:
             lock.acquire()
         except filelock.Timeout:
             try:
-                holder = self.pid_path.read_text().strip() or "unknown"
+                holder = read_bytes(self.pid_path, 100, "pid file", OSError).decode("ascii", "replace").strip() \
+                    or "unknown"
             except OSError:
                 holder = "unknown"
             raise StoreBusy(f"{self.path.parent} is in use by another running study (pid {holder}); wait for it to "
                             f"finish (its results are then reused) or give another --out") from None
-        self.pid_path.write_text(f"{os.getpid()}\n")
+        try:
+            with atomic_write(self.pid_path, root=self.within) as fh:
+                fh.write(f"{os.getpid()}\n")
+        except BaseException:
+            lock.release()
+            raise
         self.lock = lock
         return self
 

@@ -230,6 +230,38 @@ class Task:
         """Why a stored result of this kind cannot be used (missing or mistyped fields), or None."""
         return _fields_problem(result, cls.result_schema, "result")
 
+    def shape_problem(self, result: Any) -> str | None:
+        """Why a result that passes :meth:`result_problem` cannot be this task's: a length this task
+        fixes (n joint angles for a robot of n links, ...) that it does not have; or None.
+
+        Parameters
+        ----------
+        result : Any
+            A stored result that passes the kind's schema.
+
+        Returns
+        -------
+        str or None
+            The problem in words, or None.
+        """
+        return None
+
+    def stored_problem(self, result: Any) -> str | None:
+        """Why a stored result cannot be served as this task's: the kind's schema
+        (:meth:`result_problem`), then the shapes this task fixes (:meth:`shape_problem`); or None.
+
+        Parameters
+        ----------
+        result : Any
+            The ``result`` of a stored record of this task's key.
+
+        Returns
+        -------
+        str or None
+            The problem in words, or None.
+        """
+        return type(self).result_problem(result) or self.shape_problem(result)
+
 
 @dataclass(frozen=True)
 class PoseTask(Task):
@@ -292,6 +324,11 @@ class PoseTask(Task):
         res = optimise_pose(model, self.y_com, self.criterion, self.strategy, self.search, settings=self.settings,
                             criteria=self.criteria, x_com=self.x_com, push=self.perturbation, lqr=self.lqr)
         return self.result(model, res)
+
+    def shape_problem(self, result: Any) -> str | None:
+        n = len(self.robot.links)
+        return _lengths_problem(result, {"q": n, "tau_ss": n, "com": 2, "joints": n + 1}) or _rows_problem(
+            result["joints"], 2, "result.joints")
 
     @staticmethod
     def result(model, res) -> dict:
@@ -414,6 +451,30 @@ class TrajectoryTask(_AtPose):
         problem = super().result_problem(result)
         return problem if problem is not None else _fields_problem(result["outcome"], OUTCOME_SCHEMA, "result.outcome")
 
+    def shape_problem(self, result: Any) -> str | None:
+        n = 1 if self.locked else len(self.robot.links)  # a joint-locked push simulates the one-link model
+        if result["n"] != n:
+            model = "joint-locked model" if self.locked else "robot"
+            return f"result.n is {result['n']}, not {n} (the links of the {model})"
+        problem = _lengths_problem(result, {"q_ref": n}) or _lengths_problem(
+            result["outcome"], {"peak_tau": n, "cop_range": 2, "alpha_range": 2}, "result.outcome")
+        if problem is not None or not self.samples:
+            return problem
+        samples = result.get("samples")
+        if not isinstance(samples, dict):
+            return "result lacks 'samples' (the task samples its trajectory)"
+        steps = samples.get("t")
+        if not isinstance(steps, list) or not steps:
+            return "result.samples.t is not a non-empty list"
+        widths = {"q": n, "dq": n, "tau": n, "tau_default": n, "grf": 2, "com": 2}
+        for name in SAMPLED:
+            rows = samples.get(name)
+            if not isinstance(rows, list) or len(rows) != len(steps):
+                return f"result.samples.{name} is not a list of {len(steps)} samples"
+            if name in widths and (bad := _rows_problem(rows, widths[name], f"result.samples.{name}")):
+                return bad
+        return None
+
 
 @dataclass(frozen=True)
 class MapRowTask(_AtPose):
@@ -442,6 +503,11 @@ class MapRowTask(_AtPose):
                                              self.settings, self.criteria, self.axis, self.value,
                                              list(self.pushes), push=self.perturbation, lqr=self.lqr)
         return {"pushes": [float(p) for p in self.pushes], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
+
+    def shape_problem(self, result: Any) -> str | None:
+        if result["pushes"] != [float(p) for p in self.pushes]:
+            return f"result.pushes are not this row's {len(self.pushes)} pushes"
+        return _lengths_problem(result, {"reasons": len(self.pushes)})
 
 
 TASKS: dict[str, type[Task]] = {t.kind: t for t in (PoseTask, BoundTask, TrajectoryTask, MapRowTask)}
@@ -481,6 +547,22 @@ def _fields_problem(data: Any, schema: dict[str, str], where: str) -> str | None
             return f"{where} lacks {key!r}"
         if not _type_ok(data[key], kind):
             return f"{where}.{key} is {data[key]!r:.60}, not {kind.rstrip('?')}"
+    return None
+
+
+def _lengths_problem(data: dict, lengths: dict[str, int], where: str = "result") -> str | None:
+    """Why a list of ``data`` (whose types passed the schema) does not have its length, or None."""
+    for key, length in lengths.items():
+        if len(data[key]) != length:
+            return f"{where}.{key} has {len(data[key])} entries, not {length}"
+    return None
+
+
+def _rows_problem(rows: list, width: int, where: str) -> str | None:
+    """Why ``rows`` is not a list of lists of ``width`` finite numbers, or None."""
+    for i, row in enumerate(rows):
+        if not _type_ok(row, "vec") or len(row) != width:
+            return f"{where}[{i}] is not {width} finite numbers"
     return None
 
 

@@ -17,7 +17,7 @@ from balance_opt.cli.flags import add_option_arguments, options_from_args
 from balance_opt.errors import UsageError
 
 __all__ = [
-    "STRATEGY_HELP", "finite", "load_robot", "parse_pose", "parse_strategy", "parse_strategies",
+    "STRATEGY_HELP", "finite", "push_value", "load_robot", "parse_pose", "parse_strategy", "parse_strategies",
     "settings_and_criteria", "setpoint_from_args", "emit", "jsonable", "add_common", "limit_text",
 ]
 
@@ -52,6 +52,34 @@ def finite(text: str) -> float:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def push_value(text: str) -> float:
+    """An argparse type: a push p [kg m/s], finite and within the plausible range ``|p| <= MAX_PUSH``
+    (:data:`balance_opt.options.MAX_PUSH`, 1e6 kg m/s: beyond it the state overflows to inf and nan in the
+    first step).
+
+    Parameters
+    ----------
+    text : str
+        The flag's value as typed.
+
+    Returns
+    -------
+    float
+        The push [kg m/s].
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Where ``text`` is no finite number or beyond the range (a usage error, exit 2).
+    """
+    from balance_opt.options import MAX_PUSH
+
+    p = finite(text)
+    if not abs(p) <= MAX_PUSH:
+        raise argparse.ArgumentTypeError(f"a push is at most {MAX_PUSH:g} kg m/s in magnitude, got {p:g}")
+    return p
+
+
 # ------------------------------------------------------- robot, setpoint, strategies
 def load_robot(spec: str):
     """The robot a ``--robot`` value names.
@@ -70,10 +98,20 @@ def load_robot(spec: str):
     ------
     balance_opt.errors.RobotError
         Where ``spec`` names no robot or the file cannot be used.
+
+    Notes
+    -----
+    A robot of more than 12 links gets a notice on stderr: its simulations take minutes to generate
+    and compile the first time (:func:`balance_opt.dynamics.model.compile_notice`).
     """
+    from balance_opt.dynamics.model import compile_notice
     from balance_opt.robot.model import Robot
 
-    return Robot.load(spec)
+    robot = Robot.load(spec)
+    notice = compile_notice(robot.n)
+    if notice:
+        print(f"balance-opt: notice: robot {robot.name!r} has {notice}", file=sys.stderr, flush=True)
+    return robot
 
 
 def parse_pose(text: str, n: int) -> np.ndarray:
@@ -94,8 +132,11 @@ def parse_pose(text: str, n: int) -> np.ndarray:
     Raises
     ------
     balance_opt.errors.UsageError
-        Where a value is no finite number or their count is not ``n``.
+        Where a value is no finite number, beyond the plausible range ``|theta_i| <= MAX_ANGLE`` (4 pi,
+        :data:`balance_opt.options.MAX_ANGLE`), or their count is not ``n``.
     """
+    from balance_opt.options import MAX_ANGLE
+
     try:
         values = [float(v) for v in text.replace(" ", "").split(",") if v]
         if not all(np.isfinite(values)):
@@ -105,6 +146,10 @@ def parse_pose(text: str, n: int) -> np.ndarray:
                          f"got {text!r}") from None
     if len(values) != n:
         raise UsageError(f"--pose needs {n} angles (one per link) for this robot, got {len(values)}: {text!r}")
+    wild = [f"theta_{i + 1} = {v:g}" for i, v in enumerate(values) if not abs(v) <= MAX_ANGLE]
+    if wild:
+        raise UsageError(f"--pose: {', '.join(wild)} rad is beyond any joint angle; each must lie within "
+                         f"[-4 pi, 4 pi] rad (|theta| <= {MAX_ANGLE:.4f})")
     return np.array(values)
 
 

@@ -13,6 +13,7 @@ from balance_opt.cli.common import (
     finite,
     load_robot,
     parse_strategies,
+    push_value,
     setpoint_from_args,
     settings_and_criteria,
 )
@@ -53,15 +54,19 @@ def _setup(args):
 
 
 def cmd_map(args) -> None:
-    from balance_opt.analysis.maps import survival_map
+    from balance_opt._util.executors import check_workers
+    from balance_opt.analysis.maps import check_map_size, survival_map
     from balance_opt.report.mapplots import plot_maps
 
     model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
-    q_ref = None if args.axis == "y_com" else setpoint(args, model)
     if args.values is None:
         raise UsageError("give --values for the map's axis (e.g. --values 0.3:1.2:0.05)")
     values = parse_values(args.values, "--values")
     pushes = parse_values(args.pushes, "--pushes")
+    # the work, before the setpoint (a pose optimisation on the y_com axis) or any simulation
+    check_map_size(len(values), pushes, "--values", len(strategies), "--pushes")
+    check_workers(args.workers)
+    q_ref = None if args.axis == "y_com" else setpoint(args, model)
     from tqdm import tqdm
 
     maps = []
@@ -88,13 +93,23 @@ def cmd_map(args) -> None:
 
 
 def cmd_basin(args) -> None:
+    from balance_opt._util.limits import MAX_MAP_CELLS, refusal
     from balance_opt.analysis.maps import basin_slice
+    from balance_opt.options import MAX_ANGLE
     from balance_opt.report.mapplots import plot_basins
 
     model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
-    q_ref = setpoint(args, model)
     angles = parse_values(args.angles, "--angles")
     rates = parse_values(args.rates, "--rates")
+    problem = refusal(len(strategies) * len(angles) * len(rates), MAX_MAP_CELLS,
+                      f"simulated states ({len(strategies)} strateg{'y' if len(strategies) == 1 else 'ies'} x "
+                      f"{len(angles)} --angles x {len(rates)} --rates)", "fewer --angles or --rates, or a larger step")
+    if problem:
+        raise UsageError(problem)
+    if not np.max(np.abs(angles)) <= MAX_ANGLE:
+        raise UsageError(f"--angles: {np.max(np.abs(angles)):g} rad is beyond any joint angle; each offset must lie "
+                         f"within [-4 pi, 4 pi] rad (|angle| <= {MAX_ANGLE:.4f})")
+    q_ref = setpoint(args, model)
     slices = [basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings, criteria=criteria,
                           push=push, lqr=lqr) for s in strategies]
     written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
@@ -109,10 +124,14 @@ def cmd_basin(args) -> None:
 
 
 def cmd_animate(args) -> None:
-    from balance_opt.report.animate import animate, filmstrip
+    from balance_opt.report.animate import animate, check_animation, filmstrip
     from balance_opt.sim.simulator import Simulator
 
     model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    times = parse_values(args.times, "--times") if args.filmstrip else np.array([])
+    # the frames and stills, before the setpoint or any simulation
+    check_animation(args.fps, args.duration, settings.horizon, len(times) * len(strategies), fps_key="--fps",
+                    duration_key="--duration", times_key="--times")
     q_ref = setpoint(args, model)
     trajectories = [Simulator(model, q_ref, s, settings, criteria, push=push, lqr=lqr).trajectory(args.push)
                     for s in strategies]
@@ -121,7 +140,6 @@ def cmd_animate(args) -> None:
     out = animate(model, trajectories, args.out, fps=args.fps, duration=args.duration, title=title)
     written = [str(out)]
     if args.filmstrip:
-        times = parse_values(args.times, "--times")
         written += [str(p) for p in filmstrip(model, trajectories, args.filmstrip, times=times, title=title)]
     payload = {"files": written, "outcomes": {tr.strategy: tr.outcome.to_dict() for tr in trajectories}}
     lines = [f"animation of a {args.push:g} kg m/s push: {', '.join(written)}"]
@@ -173,10 +191,11 @@ def add_commands(sub) -> None:
     p = _command(sub, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
                  "Simulate one push per strategy and write an animation (GIF with Pillow, MP4 with ffmpeg) and "
                  "optionally a filmstrip for papers.", cmd_animate, "push.gif", "animation file, .gif or .mp4")
-    p.add_argument("--push", type=finite, required=True,
-                   help="the push p [kg m/s]: an impulse along +x at the CoM, or as --push-kind etc. say")
+    p.add_argument("--push", type=push_value, required=True,
+                   help="the push p [kg m/s]: an impulse along +x at the CoM, or as --push-kind etc. say; |p| <= 1e6")
     add_push_and_lqr(p)
-    p.add_argument("--fps", type=finite, default=25.0, help="frames per second [default: 25]")
+    p.add_argument("--fps", type=finite, default=25.0, help="frames per second, at most 10000 frames in all "
+                                                            "[default: 25]")
     p.add_argument("--duration", type=finite, default=None, help="animated time [s] [default: the horizon]")
     p.add_argument("--filmstrip", help="also write a filmstrip to this file (the format its suffix names)")
     p.add_argument("--times", default="0,0.2,0.4,0.8,1.6", help="filmstrip times [s] [default: 0,0.2,0.4,0.8,1.6]")

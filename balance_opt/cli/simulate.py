@@ -11,9 +11,9 @@ from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
     emit,
-    finite,
     load_robot,
     parse_strategy,
+    push_value,
     setpoint_from_args,
     settings_and_criteria,
 )
@@ -71,10 +71,14 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
         f"  peak CoP:     {o.peak_cop:+.4f} m (range {o.cop_range[0]:+.4f} .. {o.cop_range[1]:+.4f}, "
         f"RoT {list(sim.model.robot.rot)})",
-        f"  peak torques: {', '.join(f'{v:.1f}' for v in o.peak_tau)} N m",
-        f"  effort:       int |tau|^2 dt = {o.effort:.1f} N^2 m^2 s; int |tau - Phi(q_ref)|^2 dt = {o.effort_rel:.1f} "
-        f"(the deviation from the holding torque; it can exceed the total where tau opposes Phi)",
+        f"  peak torques: {', '.join(_shown(v) for v in o.peak_tau)} N m",
+        f"  effort:       int |tau|^2 dt = {_shown(o.effort)} N^2 m^2 s; int |tau - Phi(q_ref)|^2 dt = "
+        f"{_shown(o.effort_rel)} (the deviation from the holding torque; it can exceed the total where tau opposes "
+        f"Phi)",
     ]
+    if not all(np.isfinite([o.effort, o.effort_rel, *o.peak_tau])):
+        lines.append("  note:         the simulation overflowed (numbers beyond double precision are shown as "
+                     "'overflow'); a smaller push or step dt keeps them finite")
     if args.csv:
         csv_file = traj.write_csv(_output_file(str(args.csv), "--csv"))
         lines.append(f"  trajectory:   {csv_file} ({len(traj.t)} samples)")
@@ -87,6 +91,11 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         lines.append(f"  plot:         {', '.join(map(str, figures))}")
         payload["plot"] = [str(w) for w in figures]
     emit(args, payload, "\n".join(lines))
+
+
+def _shown(value: float) -> str:
+    """A number of the outcome with one decimal; ``overflow`` where it is not finite (never ``nan``)."""
+    return f"{value:.1f}" if np.isfinite(value) else "overflow"
 
 
 def _output_file(text: str, flag: str) -> Path:
@@ -125,9 +134,9 @@ def add_commands(sub) -> None:
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     add_common(p)
     add_push_and_lqr(p)
-    p.add_argument("--push", type=finite, required=True,
+    p.add_argument("--push", type=push_value, required=True,
                    help="the push p [kg m/s]: an impulse along +x at the CoM (negative: backward), or as "
-                        "--push-kind etc. say (a pulse: its impulse F * duration)")
+                        "--push-kind etc. say (a pulse: its impulse F * duration); |p| <= 1e6")
     p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
     p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this file: "
                                   "FILE.png or FILE.pdf (or .svg) writes that format; its folder must exist")

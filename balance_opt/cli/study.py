@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from balance_opt.errors import ConfigError, TaskFailure
+from balance_opt.errors import ConfigError, StoreError, TaskFailure
 
 
 def add_commands(sub) -> None:
@@ -29,7 +29,10 @@ def add_study_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scheduler", help="run the tasks on a Dask distributed cluster, e.g. tcp://HOST:8786 "
                                        "(pip install 'balance-opt[dask]'; workers must have balance_opt installed)")
     p.add_argument("--no-figures", action="store_true", help="write the tables but draw no figures")
-    p.add_argument("--check", action="store_true", help="only validate the file and print the task counts")
+    p.add_argument("--check", action="store_true", help="only validate the file and print the task counts "
+                                                        "(runs no user_strategies code)")
+    p.add_argument("--allow-outside-code", action="store_true",
+                   help="let user_strategies load Python files outside the study file's folder")
     bar = p.add_mutually_exclusive_group()
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,
                      help="always show the progress bar [default: only on a terminal]")
@@ -46,14 +49,25 @@ def cmd_study(args) -> int:
     from balance_opt.study.load import load_config
     from balance_opt.study.run import plan_config, run_config, task_counts
 
-    config = load_config(args.config)
+    config = load_config(args.config, run_code=not args.check,
+                         allow_outside_code=getattr(args, "allow_outside_code", False))
     if args.check:
-        specs, _ = plan_config(config)
+        unchecked = (f"; not checked: the user strategy names {', '.join(sorted(config.unchecked))} (--check runs "
+                     f"no user_strategies code; not loaded: {', '.join(map(str, config.unloaded))})"
+                     if config.unchecked else "")
+        try:
+            specs, _ = plan_config(config)
+        except ConfigError:
+            if not config.unchecked:
+                raise
+            print(f"{args.config}: valid {config.kind} {config.name!r} as far as --check can tell{unchecked}; "
+                  f"counting its tasks needs that code (run it without --check)")
+            return 0
         count = task_counts(specs)
         points = sum(len(st.points) for st in config.studies)
         swept = f" with {points} swept points" if points else ""
         print(f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
-              f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows)")
+              f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows){unchecked}")
         return 0
     top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
                      figures=not args.no_figures)
@@ -101,18 +115,27 @@ def _study_folders(folder: Path) -> list[Path]:
 
 
 def cmd_plot(args) -> int:
+    from balance_opt._util.confined import check_path
     from balance_opt.report.comparison import write_comparison
     from balance_opt.study.draw import draw_figures, study_numbers
+    from balance_opt.study.manifest import write_json
     from balance_opt.study.tables import read_study
 
     folder = Path(args.results)
     folders = _study_folders(folder)
     numbers = {}
-    for f in folders:
-        m, tables = read_study(f)
-        written = draw_figures(f, m, tables, lambda msg: print(msg, file=sys.stderr))
-        numbers[m["name"]] = study_numbers(m, tables)
-        (f / "numbers.json").write_text(json.dumps(numbers[m["name"]], indent=2))
-        print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
-    write_comparison(folder, numbers)
+    try:  # every write stays inside the folder (no link followed) and fails in one line (StoreError, exit 4)
+        for f in folders:
+            m, tables = read_study(f)
+            written = draw_figures(f, m, tables, lambda msg: print(msg, file=sys.stderr))
+            numbers[m["name"]] = study_numbers(m, tables)
+            write_json(f / "numbers.json", numbers[m["name"]], root=folder)
+            print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
+        check_path(folder / "comparison.md", folder)
+        write_comparison(folder, numbers)
+    except StoreError:
+        raise
+    except OSError as exc:
+        raise StoreError(exc.errno or 0, f"cannot plot {folder}: {exc.strerror or exc}"
+                         + (f" ({exc.filename})" if exc.filename else "")) from None
     return 0

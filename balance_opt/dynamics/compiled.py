@@ -28,6 +28,7 @@ from balance_opt._util.lifeline import run_tied, scratch_dir, sweep_scratch
 __all__ = ["compile_functions", "cache_dir", "compiler"]
 
 _FLAGS = ["-O3", "-fPIC", "-shared"]
+LARGE_SOURCE_MB = 1.0  # [MB] a generated source larger than this (a robot of more than about 12 links) takes minutes
 
 
 def cache_dir() -> Path:
@@ -59,7 +60,9 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
     library = folder / f"{name}_{key}.so"
     if not _verified(library):
         try:
-            print(f"balance-opt: compiling {name} to C with {cc} (first run only; cached in {folder})",
+            size = len(source) / 1e6  # [MB]; a 0.2 MB source takes about 3 s at -O3, a larger one more than linearly
+            slow = f"; {size:.1f} MB of C: this may take minutes" if size > LARGE_SOURCE_MB else ""
+            print(f"balance-opt: compiling {name} to C with {cc} (first run only; cached in {folder}{slow})",
                   file=sys.stderr, flush=True)
             _build(cc, name, source, folder, library)
         except (OSError, subprocess.CalledProcessError) as exc:

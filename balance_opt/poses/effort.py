@@ -11,7 +11,9 @@ point fixes its angle *and* its CoM distance).
 
 IPOPT with exact derivatives from the seeded space-filling starts of
 :func:`balance_opt.poses.problem.sobol_starts` (:func:`balance_opt.poses.problem.multistart`); every
-distinct local optimum is returned, the best first.
+distinct local optimum is returned, the best first. A Ctrl-C or SIGTERM during a solve ends the
+multistart with KeyboardInterrupt (:func:`balance_opt.poses.problem.ipopt_solver`): an interrupted
+start is never recorded as a failed one.
 """
 
 from __future__ import annotations
@@ -26,11 +28,11 @@ from balance_opt.dynamics.model import Model
 from balance_opt.errors import PoseError
 from balance_opt.options import finite_number
 from balance_opt.poses.problem import (
-    IPOPT_QUIET,
     SOLVED,
     LocalOptimum,
     PoseResult,
     distinct_optima,
+    ipopt_solver,
     multistart,
     pose_constraints,
     pose_problem,
@@ -78,8 +80,8 @@ def least_effort_pose(model: Model, y_com: float, x_com: float | None = None, *,
     if x_com is not None:  # the one more constraint: x_com(q) = x_des
         g = ca.vertcat(g, pb.com[0] - float(x_com))
         lbg, ubg = [*lbg, 0.0], [*ubg, 0.0]
-    solver = ca.nlpsol(criterion, "ipopt", {"x": pb.q, "f": pb.effort, "g": g},
-                       IPOPT_QUIET | {"ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-10})
+    solver = ipopt_solver(criterion, {"x": pb.q, "f": pb.effort, "g": g},
+                          {"ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-10})
 
     def feasible(q) -> bool:
         off = violation(model, pb, q, y_com)

@@ -42,7 +42,7 @@ import numpy as np
 from balance_opt.bounds.result import BoundPair
 from balance_opt.dynamics.model import Model
 from balance_opt.poses.problem import (
-    IPOPT_QUIET,
+    ipopt_solver,
     multistart,
     pose_constraints,
     pose_problem,
@@ -171,9 +171,8 @@ def feasible_poses(model: Model, y_des: float, count: int, seed: int = 0, margin
     g, lbg, ubg = pose_constraints(pb, y_des)
     target = ca.SX.sym("target", model.n + 1)
     g = ca.vertcat(g, pb.com[0] - target[-1])
-    solver = ca.nlpsol("project", "ipopt",
-                       {"x": pb.q, "p": target, "f": ca.sumsqr(pb.q - target[:-1]), "g": g},
-                       IPOPT_QUIET | {"ipopt.tol": 1e-10})
+    solver = ipopt_solver("project", {"x": pb.q, "p": target, "f": ca.sumsqr(pb.q - target[:-1]), "g": g},
+                          {"ipopt.tol": 1e-10})
     lo, hi = pb.rot
     width = hi - lo
     points = sobol_starts(np.r_[pb.lower, lo + margin * width], np.r_[pb.upper, hi - margin * width], count, seed)

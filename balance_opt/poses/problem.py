@@ -8,9 +8,12 @@ Trust (at rest the CoP is the CoM's x).
 * the results: :class:`LocalOptimum`, :class:`PoseResult` (failures raise :class:`~balance_opt.errors.PoseError`);
 * the symbolic problem (:class:`Problem`, :func:`pose_problem`), its constraints
   (:func:`pose_constraints`) and a pose's largest violation of them (:func:`violation`);
-* the seeded space-filling starts (:func:`sobol_starts`) and the one IPOPT multistart loop every
-  solver of the package runs (:func:`multistart`, one :class:`Solve` per start; :func:`solver_status`,
-  ``SOLVED``, ``IPOPT_QUIET``), and the distinct local optima of a multistart (:func:`distinct_optima`);
+* the one way the package builds an NLP solver (:func:`ipopt_solver`: every call of it ends with
+  KeyboardInterrupt where a Ctrl-C or SIGTERM arrived during it, so no interrupted solve is returned,
+  recorded or stored), the seeded space-filling starts (:func:`sobol_starts`) and the one IPOPT
+  multistart loop every solver of the package runs (:func:`multistart`, one :class:`Solve` per start;
+  :func:`solver_status`, ``SOLVED``, ``IPOPT_QUIET``), and the distinct local optima of a multistart
+  (:func:`distinct_optima`);
 * the reachable CoM heights (:func:`reachable_heights`, cached per robot) and the check of a height
   against them (:func:`check_height`);
 * a pose moved onto the height (:func:`to_height`) and the optima with the returned pose first
@@ -28,14 +31,15 @@ import casadi as ca
 import numpy as np
 from scipy.stats import qmc
 
+from balance_opt._util.interrupts import uninterrupted
 from balance_opt.bounds.result import Bounds
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import PoseError
 from balance_opt.options import finite_number
 
 __all__ = ["LocalOptimum", "PoseResult", "Problem", "pose_problem", "pose_constraints", "violation",
-           "sobol_starts", "solver_status", "SOLVED", "IPOPT_QUIET", "Solve", "multistart", "distinct_optima",
-           "reachable_heights", "check_height", "to_height", "returned_first"]
+           "IpoptSolver", "ipopt_solver", "sobol_starts", "solver_status", "SOLVED", "IPOPT_QUIET", "Solve",
+           "multistart", "distinct_optima", "reachable_heights", "check_height", "to_height", "returned_first"]
 
 # the CasADi options of a silent IPOPT
 IPOPT_QUIET: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
@@ -65,7 +69,7 @@ class PoseResult:
     ``failed_starts`` the starts whose solve failed (effort: IPOPT's status; robust: the local
     searches that did not converge, and why); ``certificate`` (robust criteria with a scan) the
     dense scan's size, its best pose, bounds and score (min(p+, -p-) [kg m/s] for maximin;
-    |p+ + p-| counted 0 within sym_tol and min(p+, -p-) for robust), the returned pose's score
+    ``|p+ + p-|`` counted 0 within sym_tol and min(p+, -p-) for robust), the returned pose's score
     and the search's before the scan, the gaps in min(p+, -p-) (``gap`` of the returned pose,
     ``search_gap`` of the search alone; < 0: the scan found the better pose), whether the result
     matches or beats the scan (always, by construction) and whether the search itself beat it."""
@@ -206,6 +210,64 @@ def violation(model: Model, pb: Problem, q: np.ndarray, y_des: float) -> float:
     return float(max(0.0, max(v)))
 
 
+# ------------------------------------------------------------------ solvers
+class IpoptSolver:
+    """A CasADi IPOPT ``nlpsol`` whose every call is guarded against interrupts (:func:`ipopt_solver`).
+
+    CasADi checks for signals during a solve; a Ctrl-C or SIGTERM there raises KeyboardInterrupt
+    inside IPOPT, which CasADi catches, logs (``KeyboardInterruptException``) and reports as the
+    status ``NonIpopt_Exception_Thrown``: a multistart would record a failed start and go on. A call
+    of this solver raises KeyboardInterrupt instead (:func:`balance_opt._util.interrupts.uninterrupted`).
+
+    Parameters
+    ----------
+    solver : casadi.Function
+        The ``nlpsol``.
+    """
+
+    def __init__(self, solver: ca.Function):
+        self.function = solver
+
+    def __call__(self, **inputs) -> dict:
+        """One solve (``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg``, ``p``, as for the ``nlpsol``).
+
+        Returns
+        -------
+        dict
+            The solution (``x``, ``f``, ``g``, ...) as CasADi returns it.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            Where a Ctrl-C or SIGTERM arrived during the solve.
+        """
+        return uninterrupted(self.function, **inputs)
+
+    def stats(self) -> dict:
+        """The statistics of the last solve (``return_status``, ``iter_count``, ...)."""
+        return self.function.stats()
+
+
+def ipopt_solver(name: str, nlp: dict, options: dict[str, Any] | None = None) -> IpoptSolver:
+    """The IPOPT solver of an NLP, silent, guarded against interrupts: the one place the package
+    calls ``casadi.nlpsol``.
+
+    Parameters
+    ----------
+    name : str
+        The solver's name.
+    nlp : dict
+        ``{"x": ..., "f": ..., "g": ..., "p": ...}`` as for ``casadi.nlpsol``.
+    options : dict, optional
+        CasADi and IPOPT options, added to ``IPOPT_QUIET``.
+
+    Returns
+    -------
+    IpoptSolver
+    """
+    return IpoptSolver(ca.nlpsol(name, "ipopt", nlp, IPOPT_QUIET | (options or {})))
+
+
 # ------------------------------------------------------------------ multistart
 def sobol_starts(lower: np.ndarray, upper: np.ndarray, count: int, seed: int) -> np.ndarray:
     """A seeded, space-filling (scrambled Sobol) set of points in a box.
@@ -235,7 +297,7 @@ def sobol_starts(lower: np.ndarray, upper: np.ndarray, count: int, seed: int) ->
 
 
 def solver_status(solver) -> tuple[str, int]:
-    """(IPOPT's return status, iterations) of the last solve of a CasADi ``nlpsol``."""
+    """(IPOPT's return status, iterations) of the last solve of an :class:`IpoptSolver` (or a CasADi ``nlpsol``)."""
     st = solver.stats()
     return str(st.get("return_status", "unknown")), int(st.get("iter_count", -1))
 
@@ -272,12 +334,13 @@ class Solve:
 
 def multistart(solver, x0s: Iterable[np.ndarray], feasible: Callable[[np.ndarray], bool], *, lbx, ubx, lbg, ubg,
                params: Iterable[np.ndarray] | None = None) -> Iterator[Solve]:
-    """The solves of a CasADi ``nlpsol`` from each start, one at a time.
+    """The solves of an NLP from each start, one at a time.
 
     Parameters
     ----------
-    solver : casadi.Function
-        An IPOPT ``nlpsol``.
+    solver : IpoptSolver
+        The NLP's solver (:func:`ipopt_solver`): an interrupt during a solve ends the loop with
+        KeyboardInterrupt, never as a failed start.
     x0s : iterable of arrays (n,)
         The starts [rad] (e.g. :func:`sobol_starts`).
     feasible : callable
@@ -347,8 +410,7 @@ def _reachable(model: Model, starts: int, seed: int) -> tuple[float, float]:
     g, lbg, ubg = pose_constraints(pb, 0.0, with_height=False)
     out = []
     for sign in (+1, -1):
-        solver = ca.nlpsol("reach", "ipopt", {"x": pb.q, "f": sign * pb.com[1], "g": g},
-                           IPOPT_QUIET)
+        solver = ipopt_solver("reach", {"x": pb.q, "f": sign * pb.com[1], "g": g})
         best = None
         for s in multistart(solver, sobol_starts(pb.lower, pb.upper, starts, seed),
                             lambda q: violation(model, pb, q, model.com(q)[1]) < 1e-7,

@@ -8,14 +8,18 @@ GIF needs only Pillow (a matplotlib dependency); MP4 needs ``ffmpeg`` on the PAT
 from __future__ import annotations
 
 import shutil
+import tempfile
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Iterable, Sequence
+from typing import IO, Iterable, Sequence
 
 import matplotlib
 import numpy as np
 from matplotlib import animation
 
+from balance_opt._util.atomic import atomic_write
+from balance_opt._util.confined import make_dirs
+from balance_opt._util.limits import MAX_FRAMES, MAX_STILLS, animation_frames, refusal
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import AnimationError
 from balance_opt.report.plots import STYLE, save, strategy_color, subplots
@@ -23,17 +27,51 @@ from balance_opt.report.rows import pose_name, strategy_order
 from balance_opt.report.rows import trajectories as table_trajectories
 from balance_opt.sim.outcome import Trajectory
 
-__all__ = ["animate", "filmstrip", "draw_animations"]
+__all__ = ["animate", "filmstrip", "draw_animations", "check_animation"]
 
 GRF_SCALE = 1e-3  # m per N of the drawn ground reaction force
 # What is drawn: a simulated Trajectory, or one read back from a study's tables (balance_opt.report.rows.trajectories).
 Drawn = Trajectory | SimpleNamespace
 
 
+def check_animation(fps: float, duration: float | None, horizon: float, stills: int = 0, *,
+                    fps_key: str = "fps", duration_key: str = "duration", times_key: str = "times") -> None:
+    """Refuse an animation before anything is simulated: ``fps`` and ``duration`` must be finite and > 0,
+    at most ``MAX_FRAMES`` frames, and a filmstrip of at most ``MAX_STILLS`` stick figures
+    (:mod:`balance_opt._util.limits`).
+
+    Parameters
+    ----------
+    fps, duration, horizon : float
+        Frames per second, the animated time [s] (None: the horizon) and the simulated horizon [s].
+    stills : int
+        The filmstrip's stick figures (times x strategies; 0: none).
+    fps_key, duration_key, times_key : str
+        The option names (a flag or a study key) the message names.
+
+    Raises
+    ------
+    AnimationError
+        Naming the option and the limit.
+    """
+    if not (np.isfinite(fps) and fps > 0):
+        raise AnimationError(f"{fps_key} must be > 0 frames per second, got {fps}")
+    if duration is not None and not (np.isfinite(duration) and duration > 0):
+        raise AnimationError(f"{duration_key} must be > 0 s, got {duration}")
+    problem = (refusal(animation_frames(fps, duration, horizon), MAX_FRAMES, f"animation frames ({fps_key} {fps:g} x "
+                       f"{horizon if duration is None else min(duration, horizon):g} s)",
+                       f"a smaller {fps_key} or a shorter {duration_key}")
+               or refusal(stills, MAX_STILLS, "stick figures in the filmstrip (times x strategies)",
+                          f"fewer {times_key} or strategies"))
+    if problem:
+        raise AnimationError(problem)
+
+
 def _frames(t: np.ndarray, fps: float, duration: float | None) -> np.ndarray:
     end = t[-1] if duration is None else min(duration, t[-1])
     if not (fps > 0) or not (end > 0):
         raise AnimationError(f"fps and duration must be > 0 (got fps={fps}, duration={duration})")
+    check_animation(fps, duration, float(t[-1]))
     times = np.arange(0.0, end + 1e-12, 1.0 / fps)
     return np.searchsorted(t, times - 1e-12).clip(0, len(t) - 1)
 
@@ -115,18 +153,24 @@ def animate(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, fp
     with matplotlib.rc_context(STYLE):
         fig, panels = _figure(model, trajectories, title)
         if suffix == ".gif":
-            _write_gif(fig, panels, frames, path, fps, dpi)
+            with atomic_write(path, binary=True) as fh:  # a temporary file renamed onto path; no link followed
+                _write_gif(fig, panels, frames, fh, fps, dpi)
             return path
 
         def update(i):
             return [a for p in panels for a in p.draw(int(frames[i]))]
 
         anim = animation.FuncAnimation(fig, update, frames=len(frames), blit=False)
-        anim.save(str(path), writer=writer, dpi=dpi)
+        # ffmpeg writes a file by its name: into a private folder, then copied in without following a link
+        with tempfile.TemporaryDirectory(prefix="balance_opt_mp4_") as tmp:
+            movie = Path(tmp) / "movie.mp4"
+            anim.save(str(movie), writer=writer, dpi=dpi)
+            with atomic_write(path, binary=True) as fh, open(movie, "rb") as src:
+                shutil.copyfileobj(src, fh)
     return path
 
 
-def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, path: Path, fps: float, dpi: int) -> None:
+def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, out: IO[bytes], fps: float, dpi: int) -> None:
     """The GIF frame by frame: the still parts (axes, foot, RoT, titles) are drawn once, and each
     frame redraws only the moving artists over a copy of them (a full redraw per frame costs
     about ten times as much)."""
@@ -145,7 +189,8 @@ def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, path: Path, fp
         for a in (a for p in panels for a in p.draw(int(k))):
             fig.draw_artist(a)
         images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0)
+    images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(round(1000 / fps)),
+                   loop=0)
 
 
 def filmstrip(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, times: Iterable[float],
@@ -154,6 +199,10 @@ def filmstrip(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, 
     times = list(times)
     if not times:
         raise AnimationError("give at least one time for the filmstrip")
+    problem = refusal(len(times) * len(trajectories), MAX_STILLS, "stick figures in the filmstrip (times x "
+                      "strategies)", "fewer times or strategies")
+    if problem:
+        raise AnimationError(problem)
     with matplotlib.rc_context(STYLE):
         fig, axes = subplots(len(trajectories), len(times), figsize=(1.5 * len(times) + 0.4,
                                  1.9 * len(trajectories)), squeeze=False)
@@ -192,7 +241,7 @@ def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                 continue
             stem = a["name"] + (f"_y{y:g}" if len(heights) > 1 else "")
             title = f"push {a['push']:g} kg m/s at the CoM, {pose_name(a['pose'])} pose at y_CoM = {y:g} m"
-            folder.mkdir(parents=True, exist_ok=True)
+            make_dirs(folder, folder.parent)  # no link followed
             written.append(animate(model, items, folder / f"{stem}.{a.get('format', 'gif')}", fps=a.get("fps", 20.0),
                                    duration=a.get("duration"), title=title))
             if a.get("filmstrip"):

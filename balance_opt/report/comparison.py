@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from balance_opt._util.atomic import atomic_write
 from balance_opt.report.columns import POSES
 from balance_opt.report.rows import adapting as _adapting
 from balance_opt.report.rows import bounds as _bounds
@@ -1290,5 +1291,6 @@ def write_comparison(folder: str | Path, numbers: dict[str, dict]) -> Path:
         if extra:
             lines += ["", "Not claims of the paper (ours only):", "", *extra]
     path = folder / "comparison.md"
-    path.write_text("\n".join(lines) + "\n")
+    with atomic_write(path, root=folder) as fh:  # no symbolic link under the folder is followed
+        fh.write("\n".join(lines) + "\n")
     return path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -10,6 +11,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from balance_opt._util.atomic import atomic_write
+from balance_opt._util.confined import make_dirs
 from balance_opt.errors import ConfigError
 from balance_opt.report.rows import strategy_order
 
@@ -79,16 +82,43 @@ def figure_paths(path: str | Path, formats: Sequence[str] | None = None) -> list
 def save(fig, path: str | Path, formats: Sequence[str] | None = None) -> list[Path]:
     """Write ``fig`` to the files of :func:`figure_paths` (``path``, ``formats``), with pinned
     metadata (the same figure gives the same bytes). Only the folder that holds ``path`` may be
-    created, never its parents: a missing grandparent is an error."""
+    created, never its parents: a missing grandparent is an error.
+
+    Each file is drawn into a temporary file beside it and renamed onto its name
+    (:func:`balance_opt._util.atomic.atomic_write`): a name that is a symbolic link is refused, never
+    written through, and a failed draw leaves the old file.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or Path
+        The file, or its stem (see :func:`figure_paths`).
+    formats : sequence of str, optional
+        The formats (see :func:`figure_paths`).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    ConfigError
+        Where the folder above the one that holds ``path`` does not exist.
+    balance_opt.errors.StoreError
+        Where a name is a symbolic link, or a file cannot be written.
+    """
     outs = figure_paths(path, formats)
     parent = Path(path).parent
-    if not parent.exists():
+    if not os.path.lexists(parent):
         if not parent.parent.exists():
             raise ConfigError(f"cannot write {path}: the folder {parent.parent} does not exist")
-        parent.mkdir()
+        make_dirs(parent, parent.parent)
     for out in outs:
         fmt = out.suffix.lstrip(".")
-        fig.savefig(out, format=fmt, metadata=METADATA[fmt])
+        with atomic_write(out, binary=True) as fh:
+            fig.savefig(fh, format=fmt, metadata=METADATA[fmt])
     return outs
 
 

@@ -114,6 +114,7 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """The sweep figures of a study (none without ``sweep``): one per swept key, see the module docstring."""
     import matplotlib
 
+    from balance_opt._util.confined import make_dirs
     from balance_opt.report.plots import STYLE, save
 
     sweep = manifest.get("sweep") or {}
@@ -121,7 +122,7 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     if not sweep or not rows:
         return []
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    make_dirs(folder, folder.parent)  # no link followed
     written: list[Path] = []
     for key, values in sweep.items():
         with matplotlib.rc_context(STYLE):

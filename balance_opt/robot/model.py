@@ -28,7 +28,8 @@ from typing import Any, Sequence
 
 import yaml
 
-from balance_opt._util.textfiles import read_text
+from balance_opt._util.textfiles import MAX_YAML_BYTES, read_text
+from balance_opt._util.yamlfile import parse_yaml
 from balance_opt.errors import RobotError
 from balance_opt.options import finite_number
 from balance_opt.robot import schema as robot_schema
@@ -38,7 +39,10 @@ __all__ = ["Link", "LinearConstraint", "Robot"]
 
 @dataclass(frozen=True)
 class Link:
-    """One rigid link of the chain.
+    """One rigid link of the chain, from joint i-1 (its lower end; joint 0 is the ankle) to joint i.
+
+    The values are checked where the link enters a :class:`Robot` (a :class:`~balance_opt.errors.RobotError`
+    names the robot, the link, the field and the rule).
 
     Parameters
     ----------
@@ -49,18 +53,28 @@ class Link:
     length : float
         Length l_i from joint i-1 to joint i [m], > 0.
     com : float
-        Distance l_c,i from joint i-1 to the link's centre of mass [m], in [0, length].
+        Distance l_c,i from joint i-1 to the link's centre of mass along the link [m], in [0, length].
     sign : int
-        Sign s_i (+1 or -1) of the relative angle theta_i in the absolute angles.
+        Sign s_i (+1 or -1) of the relative angle theta_i in the absolute angles
+        ``phi_i = sum_{k<=i} s_k theta_k``.
     lower, upper : float
-        Joint limits on theta_i [rad] used by pose optimisation.
+        Joint limits on theta_i [rad], used by pose optimisation (and by ``Criteria.joint_limits``).
     name : str
         Human-readable name ("shanks", ...).
     com_perp : float
-        Offset [m] of the centre of mass perpendicular to the link, positive toward
+        Offset of the centre of mass perpendicular to the link [m], positive toward
         +x when the link is upright (along ``(cos phi_i, -sin phi_i)``); 0 puts the
         CoM on the joint-to-joint line (the paper's models). Converted URDF models
         need it: a real link's CoM is rarely on the line between its joints.
+
+    Examples
+    --------
+    The shanks of the paper's Table I:
+
+    >>> from balance_opt import Link
+    >>> shanks = Link(mass=8.934, inertia=0.163, length=0.422, com=0.230, lower=0.0, upper=1.5708, name="shanks")
+    >>> round(shanks.com / shanks.length, 3)
+    0.545
     """
 
     mass: float
@@ -76,7 +90,28 @@ class Link:
 
 @dataclass(frozen=True)
 class LinearConstraint:
-    """The pose constraint ``sum_k coeffs[k] * theta_k >= min`` [rad]."""
+    """The linear pose constraint ``sum_k coeffs[k] * theta_k >= min`` on the joint angles.
+
+    Pose optimisation keeps every setpoint inside it; a :class:`~balance_opt.sim.simulator.Simulator`
+    refuses a setpoint that breaks it (unless ``allow_infeasible``).
+
+    Parameters
+    ----------
+    coeffs : tuple of float
+        One coefficient per joint [-].
+    min : float
+        The smallest value of the combination [rad].
+
+    Examples
+    --------
+    Atlas's torso may not lean back beyond upright, ``theta_1 - theta_2 + theta_3 >= 0``:
+
+    >>> from balance_opt import LinearConstraint
+    >>> torso = LinearConstraint(coeffs=(1.0, -1.0, 1.0), min=0.0)
+    >>> q = (0.3546, 1.2473, 1.6096)  # [rad]
+    >>> sum(c * t for c, t in zip(torso.coeffs, q)) >= torso.min
+    True
+    """
 
     coeffs: tuple[float, ...]
     min: float = 0.0
@@ -86,24 +121,49 @@ class LinearConstraint:
 class Robot:
     """An n-link sagittal-plane humanoid model standing on a flat massless foot.
 
+    The ankle joint is at the origin, x points forward (toes at +x), y up; the foot is flat at
+    height 0. The robot is a frozen dataclass: ``dataclasses.replace`` makes variants (re-validated).
+
     Parameters
     ----------
     links : tuple of Link
         Links from the ankle upward (n >= 1).
     foot : (float, float)
-        Support polygon [x_heel, x_toe] [m]; the ankle is at x = 0.
+        Support polygon [x_heel, x_toe] [m], x_heel < 0 < x_toe; the ankle is at x = 0.
     rot : (float, float)
-        Region of Trust [x_min, x_max] [m], inside the support polygon.
+        Region of Trust [x_min, x_max] [m], inside the support polygon, with x_min < 0 < x_max.
     gravity : float
         Gravitational acceleration g [m/s^2], > 0.
     constraints : tuple of LinearConstraint
-        Linear pose constraints ``coeffs . q >= min``.
+        Linear pose constraints ``coeffs . q >= min``, each with one coefficient per link.
     name : str
         Name of the robot.
     source : mapping or None
         Where the numbers come from (a converted URDF: file, package version,
         joints, reference configuration, approximations). Kept verbatim in
         YAML under ``source:``; it never enters the dynamics.
+
+    Raises
+    ------
+    RobotError
+        A value that cannot be used (a mass <= 0, a CoM off its link, a RoT outside the foot, ...); the
+        message names the robot, the link, the field, the unit and the rule.
+
+    See Also
+    --------
+    balance_opt.dynamics.model.Model : the equations of motion of a robot.
+
+    Examples
+    --------
+    A one-link inverted pendulum, and the paper's Atlas:
+
+    >>> from balance_opt import Link, Robot
+    >>> body = Link(mass=60.0, inertia=5.0, length=1.0, com=0.9, name="body")
+    >>> pendulum = Robot(links=(body,), name="one-link")
+    >>> pendulum.n, pendulum.total_mass, pendulum.rot
+    (1, 60.0, (-0.04, 0.18))
+    >>> Robot.atlas().signs
+    (1, -1, 1)
     """
 
     links: tuple[Link, ...]
@@ -136,23 +196,40 @@ class Robot:
 
     @property
     def signs(self) -> tuple[int, ...]:
+        """The per-joint signs s_k (+1 or -1), ankle first."""
         return tuple(int(link.sign) for link in self.links)
 
     @property
     def total_mass(self) -> float:
+        """The mass of all links [kg] (the massless foot adds none)."""
         return float(sum(link.mass for link in self.links))
 
     @property
     def lower(self) -> tuple[float, ...]:
+        """The lower joint limits [rad], one per joint."""
         return tuple(float(link.lower) for link in self.links)
 
     @property
     def upper(self) -> tuple[float, ...]:
+        """The upper joint limits [rad], one per joint."""
         return tuple(float(link.upper) for link in self.links)
 
     def parameters(self) -> list[float]:
-        """The numeric parameter vector the symbolic model takes:
-        ``[m_1..m_n, J_1..J_n, l_1..l_n, lc_1..lc_n, g, lp_1..lp_n]`` (lp = ``com_perp``)."""
+        """The numeric parameter vector the symbolic model takes.
+
+        Returns
+        -------
+        list of float
+            ``[m_1..m_n, J_1..J_n, l_1..l_n, lc_1..lc_n, g, lp_1..lp_n]`` (5n + 1 numbers; lp = ``com_perp``)
+            in [kg], [kg m^2], [m], [m], [m/s^2] and [m].
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> p = Robot.atlas().parameters()
+        >>> len(p), p[0], p[12]
+        (16, 8.934, 9.81)
+        """
         out: list[float] = []
         for attr in ("mass", "inertia", "length", "com"):
             out.extend(float(getattr(link, attr)) for link in self.links)
@@ -161,7 +238,29 @@ class Robot:
         return out
 
     def with_rot(self, rot: Sequence[float]) -> "Robot":
-        """A copy with another Region of Trust [m]."""
+        """A copy of the robot with another Region of Trust.
+
+        Parameters
+        ----------
+        rot : sequence of float
+            The new RoT [x_min, x_max] [m], inside the support polygon, with x_min < 0 < x_max.
+
+        Returns
+        -------
+        Robot
+            The same robot with ``rot`` replaced.
+
+        Raises
+        ------
+        RobotError
+            A RoT that is not two numbers x_min < x_max inside the foot around the ankle.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> Robot.atlas().with_rot((-0.04, 0.15)).rot
+        (-0.04, 0.15)
+        """
         pair = tuple(rot)
         if len(pair) != 2:
             raise RobotError(f"robot {self.name!r}: rot must be [x_min, x_max] with x_min < x_max, got {list(pair)}")
@@ -232,6 +331,20 @@ class Robot:
 
         Signs s = (+1, -1, +1): theta_1 leans the shank forward, theta_2 is knee
         flexion, theta_3 hip flexion; the torso angle is theta_1 - theta_2 + theta_3.
+        The foot is [-0.05, 0.20] m, the Region of Trust [-0.04, 0.18] m, g = 9.81 m/s^2.
+
+        Returns
+        -------
+        Robot
+            Shanks, thighs and torso (88.017 kg in all), the joint limits theta_1 in [0, pi/2] and
+            theta_2, theta_3 in [0, pi] rad, and the constraint theta_1 - theta_2 + theta_3 >= 0.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> atlas = Robot.atlas()
+        >>> [link.name for link in atlas.links], round(atlas.total_mass, 3)
+        (['shanks', 'thighs', 'torso'], 88.017)
         """
         pi = math.pi
         return cls(
@@ -246,7 +359,29 @@ class Robot:
 
     @classmethod
     def builtin(cls, name: str) -> "Robot":
-        """A built-in robot by name (``atlas``)."""
+        """A built-in robot by name.
+
+        Parameters
+        ----------
+        name : str
+            ``atlas`` (the only built-in; robot files are read by :meth:`load` and :meth:`from_yaml`).
+
+        Returns
+        -------
+        Robot
+            The robot of that name.
+
+        Raises
+        ------
+        RobotError
+            An unknown name; the message lists the built-ins.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> Robot.builtin("atlas") == Robot.atlas()
+        True
+        """
         builtins = {"atlas": cls.atlas}
         if name not in builtins:
             raise RobotError(f"unknown built-in robot {name!r}; choose one of {sorted(builtins)} or give a YAML file")
@@ -254,7 +389,29 @@ class Robot:
 
     @classmethod
     def load(cls, spec: str | Path) -> "Robot":
-        """A built-in name (``atlas``) or the path of a YAML file."""
+        """A robot from a built-in name (``atlas``) or the path of a robot YAML file.
+
+        Parameters
+        ----------
+        spec : str or Path
+            ``atlas``, or a YAML file in the layout of :meth:`to_yaml` (what ``--robot`` takes).
+
+        Returns
+        -------
+        Robot
+            The built-in robot, or the one the file describes.
+
+        Raises
+        ------
+        RobotError
+            Neither a built-in name nor an existing file, or a file that is not a valid robot.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> Robot.load("atlas").name
+        'atlas'
+        """
         spec_s = str(spec)
         if spec_s in ("atlas",):
             return cls.builtin(spec_s)
@@ -265,6 +422,22 @@ class Robot:
 
     # ------------------------------------------------------------------ YAML
     def to_dict(self) -> dict[str, Any]:
+        """The robot as plain data: the layout of a robot YAML file (:meth:`from_dict` reads it back).
+
+        Returns
+        -------
+        dict
+            ``name``, ``gravity`` [m/s^2], ``foot`` and ``rot`` [m], ``links`` (each ``name``, ``mass`` [kg],
+            ``inertia`` [kg m^2], ``length``, ``com`` and a nonzero ``com_perp`` [m], ``sign``, ``lower`` and
+            ``upper`` [rad]), ``constraints`` (``coeffs``, ``min`` [rad]), and ``source`` where given.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> d = Robot.atlas().to_dict()
+        >>> d["foot"], d["links"][0]["mass"]
+        ([-0.05, 0.2], 8.934)
+        """
         out: dict[str, Any] = {"source": self.source} if self.source is not None else {}
         return out | {
             "name": self.name,
@@ -291,6 +464,33 @@ class Robot:
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "robot description") -> "Robot":
+        """A robot from plain data in the layout of :meth:`to_dict` (a parsed robot YAML file).
+
+        Parameters
+        ----------
+        data : mapping
+            ``links`` (required), and optionally ``name``, ``gravity``, ``foot``, ``rot``, ``constraints``,
+            ``source``; the keys and units of :meth:`to_dict`.
+        source : str
+            What the messages call the data (a file name).
+
+        Returns
+        -------
+        Robot
+            The robot the data describes.
+
+        Raises
+        ------
+        RobotError
+            A missing or unknown key, a value of the wrong type or out of range; the message starts with
+            ``source``.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> Robot.from_dict(Robot.atlas().to_dict()) == Robot.atlas()
+        True
+        """
         try:  # the file's layout (keys, lists, pairs); the values are checked by Link and Robot
             parsed = robot_schema.parse(data, Link)
         except ValueError as exc:
@@ -315,17 +515,51 @@ class Robot:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Robot":
-        """Read a robot from a YAML file (the layout of :meth:`to_yaml`)."""
+        """Read a robot from a YAML file (the layout of :meth:`to_yaml`).
+
+        The file is at most 10 MB of a regular file (``/dev/zero`` or a pipe is refused unread), read
+        by the toolkit's YAML loader (:func:`balance_opt._util.yamlfile.parse_yaml`: a key given twice,
+        deep nesting or alias bombs are refused).
+
+        Parameters
+        ----------
+        path : str or Path
+            The robot YAML file.
+
+        Returns
+        -------
+        Robot
+            The robot it describes.
+
+        Raises
+        ------
+        RobotError
+            One line naming the file and the problem.
+        """
         path = Path(path)
-        text = read_text(path, "is a folder, not a robot YAML file", "cannot read this robot file", RobotError)
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:  # the position only: the file's lines are not echoed
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-            raise RobotError(f"{path}: not valid YAML{where}; not a robot file?") from None
+        text = read_text(path, "is a folder, not a robot YAML file", "cannot read this robot file", RobotError,
+                         MAX_YAML_BYTES, "robot YAML file")
+        try:  # the position only for a syntax error: the file's lines are not echoed
+            data = parse_yaml(text, str(path), RobotError, echo_problem=False)
+        except RobotError as exc:
+            raise RobotError(f"{exc}; not a robot file?" if ": not valid YAML" in str(exc) else str(exc)) from None
         return cls.from_dict(data, source=str(path))
 
     def to_yaml(self, path: str | Path) -> None:
-        """Write the robot to a YAML file that :meth:`from_yaml` reads back."""
+        """Write the robot to a YAML file that :meth:`from_yaml` reads back.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (replaced if it exists).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from balance_opt import Robot
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "atlas.yaml"
+        >>> Robot.atlas().to_yaml(path)
+        >>> Robot.from_yaml(path) == Robot.atlas()
+        True
+        """
         Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))

@@ -7,19 +7,34 @@ import re
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationInfo, field_validator
 
 MAX_TASKS = 100_000  # tasks one study or suite may plan
 FIGURE_NAMES = ("fig4a", "fig4b", "fig4c", "fig4d", "fig4e", "fig4f", "fig5", "fig6", "fig7a", "fig7b")
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
-def _known_strategy(name: str) -> str:
-    """A registered strategy name (built-in, or loaded through the study's user_strategies)."""
+UNCHECKED = "unchecked_strategies"  # validation context: the set that collects names accepted unchecked
+
+
+def unchecked_names(info: ValidationInfo) -> set[str] | None:
+    """The set that collects the strategy names a validation accepts without checking them (a study
+    whose user_strategies files were not loaded: ``balance-opt study --check`` runs no code), or None."""
+    context = info.context if isinstance(info.context, dict) else {}
+    found = context.get(UNCHECKED)
+    return found if isinstance(found, set) else None
+
+
+def _known_strategy(name: str, info: ValidationInfo) -> str:
+    """A registered strategy name (built-in, or loaded through the study's user_strategies); with the
+    validation context of :func:`unchecked_names`, any other name too (collected there)."""
     from balance_opt.sim import strategies
 
     if ":" in name:
         raise ValueError(f"{name!r}: load a user strategy with user_strategies: [{name}] and use its name here")
+    if name not in strategies.names() and (unchecked := unchecked_names(info)) is not None:
+        unchecked.add(name)
+        return name
     if name not in strategies.names():
         raise ValueError(f"unknown strategy {name!r}; choose one of {', '.join(strategies.names())} "
                          "(a user strategy: list its file in user_strategies)")
@@ -40,6 +55,8 @@ def confined_out(v: str | None) -> str | None:
     a folder elsewhere is chosen only by typing --out."""
     if v is None:
         return v
+    if "\0" in v:
+        raise ValueError(f"{v!r} holds a NUL character (\\0), which no folder name can hold; remove it")
     p = Path(v)
     if p.is_absolute() or ".." in p.parts or not v.strip():
         raise ValueError(f"{v!r} must be a relative folder inside the working directory (no '..', not "

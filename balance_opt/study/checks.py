@@ -1,16 +1,25 @@
 """Checks across the keys of a validated study: settings against criteria, memory of a trajectory,
 trajectories and maps that refer to this study's poses and bounds, figures that have their data,
-and the size of the plan."""
+plausible pushes, the size of the plan and of its work (map cells, animation frames: the limits of
+:mod:`balance_opt._util.limits`, the same as the command line's), and torque limits that every planned
+pose can be held within (:func:`check_plan`). ``balance-opt study FILE --check`` applies every one of
+them, as a run does before any task starts."""
 
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 from typing import Sequence
 
-from balance_opt.errors import ConfigError
+import numpy as np
+
+from balance_opt._util.limits import MAX_FRAMES, MAX_MAP_CELLS, MAX_STILLS, animation_frames, count_text, refusal
+from balance_opt.errors import BalanceOptError, ConfigError
+from balance_opt.options import MAX_PUSH
 from balance_opt.study.base import MAX_TASKS
 from balance_opt.study.entries import AnimationSpec, MapSpec
+from balance_opt.study.errors import raise_problems
 from balance_opt.study.schema import StudyConfig
 
 
@@ -35,10 +44,200 @@ def _physical_memory() -> int | None:
 
 
 def check_plan(config, specs: list) -> None:
-    """Refuse a plan of more than MAX_TASKS tasks before any work starts."""
+    """Refuse, before any work starts, a plan of more than MAX_TASKS tasks, a study whose maps hold more
+    than MAX_MAP_CELLS cells, and a torque limit below the holding torque of a pose the plan computes; a
+    robot of many links gets a notice on stderr (its simulations take minutes to compile the first time).
+
+    Parameters
+    ----------
+    config : balance_opt.study.load.LoadedConfig
+        The validated study or suite.
+    specs : list of balance_opt.batch.runner.Spec
+        Its plan.
+
+    Raises
+    ------
+    ConfigError
+        One line per problem, naming the key and what to change.
+    """
     if len(specs) > MAX_TASKS:
         raise ConfigError(f"{config.path}: plans {len(specs):,} tasks; at most {MAX_TASKS:,} are allowed "
                           f"(fewer heights, poses, strategies or pushes)")
+    problems = []
+    for st in config.studies:
+        where = f"{st.name}: " if config.kind == "suite" else ""
+        problems += [where + p for p in _map_work(st)]
+    if not problems:  # the poses are computed only for a plan of a size that can run
+        for st in config.studies:
+            where = f"{st.name}: " if config.kind == "suite" else ""
+            problems += [where + p for p in _holding_torques(st)]
+    if problems:
+        raise_problems(config.path, problems)
+    _compile_notices(config)
+
+
+# ------------------------------------------------------------------ work estimates
+def members(study) -> list:
+    """The studies a study plans: its swept points' (each a study with its values written in), or itself."""
+    return [p.study for p in study.points] or [study]
+
+
+def map_cells(study) -> dict[str, int]:
+    """The simulated cells of each map entry (``"maps[i] (name)"``): heights x strategies x values x pushes,
+    summed over the swept points; the work estimate the study checks compare with their limit."""
+    cells: dict[str, int] = {}
+    for member in members(study):
+        cfg = member.config
+        for i, m in enumerate(cfg.maps):
+            key = f"maps[{i}] ({m.name})"
+            cells[key] = cells.get(key, 0) + len(m.heights or cfg.heights) * len(m.strategies) * len(m.values) * len(
+                m.pushes)
+    return cells
+
+
+def pose_points(study) -> list[tuple]:
+    """Every pose the plan computes, as (study or swept point, pose label, CoM height [m]): the study's
+    heights for every pose criterion, and the heights of its trajectories, animations and maps."""
+    found: dict[tuple[int, str, float], tuple] = {}
+    for k, member in enumerate(members(study)):
+        cfg = member.config
+        uses = [(label, y) for y in cfg.heights for label in cfg.pose_labels]
+        for e in [*cfg.trajectories, *cfg.animations, *cfg.maps]:
+            uses += [(e.pose, y) for y in e.heights or cfg.heights]
+        for label, y in uses:
+            found.setdefault((k, label, float(y)), (member, label, float(y)))
+    return list(found.values())
+
+
+def _map_work(st) -> list[str]:
+    """The cells of a study's maps (every height, strategy and swept point) against MAX_MAP_CELLS."""
+    cells = map_cells(st)
+    if not cells:
+        return []
+    largest = max(cells, key=lambda k: cells[k])
+    points = len(st.points)
+    problem = refusal(sum(cells.values()), MAX_MAP_CELLS,
+                      "simulated map cells (heights x strategies x values x pushes"
+                      + (f", over {points} swept points)" if points else ")"),
+                      f"fewer values or pushes, or larger steps: {largest} has {count_text(cells[largest])}")
+    return [f"maps: {problem}"] if problem else []
+
+
+def _holding_torques(st) -> list[str]:
+    """``criteria.torque_limit`` against the steady-state torque of every pose the plan computes: the
+    least-effort pose at each height (also where a robust search starts), as the run computes it
+    (the same starts and seed). A limit below it makes every task at that pose fail on its input."""
+    from balance_opt.dynamics.model import Model
+    from balance_opt.poses.optimise import optimise_pose
+
+    problems: list[str] = []
+    poses: dict[tuple, tuple] = {}
+    reported: set[int] = set()
+    points = {id(p.study): p.tag for p in st.points}
+    for member, label, y in pose_points(st):
+        cfg, robot = member.config, member.robot
+        limits = cfg.criteria.torque_limit
+        spec = next((p for p in cfg.poses if p.label == label), None)
+        if limits is None or robot is None or spec is None or len(limits) != robot.n or id(member) in reported:
+            continue
+        x_com = spec.x_com if spec.criterion == "effort" else None
+        search = cfg.optimiser.effort_part
+        key = (robot, y, x_com, search)
+        if key not in poses:
+            model = Model(robot)
+            try:
+                poses[key] = (model, optimise_pose(model, y, "effort", search=search, x_com=x_com).q)
+            except BalanceOptError:  # no pose there: the pose task reports it
+                poses[key] = (model, None)
+        model, q = poses[key]
+        if q is None:
+            continue
+        tau = np.abs(model.steady_torque(q))
+        low = [i for i, v in enumerate(limits) if v is not None and v < tau[i]]
+        if low:
+            i = low[0]
+            reported.add(id(member))
+            sweep = f"sweep at {points[id(member)]}: " if id(member) in points else ""
+            pose = (f"the least-effort pose at y = {y:g} m" + ("" if x_com is None else f", x = {x_com:g} m")
+                    + ("" if spec.criterion == "effort" else f" (where the {label} search starts)"))
+            problems.append(f"{sweep}criteria.torque_limit: joint {i + 1} ({robot.links[i].name}) is limited to "
+                            f"{limits[i]:g} N m, below the {tau[i]:.4g} N m that holds {pose} at rest; every task "
+                            f"at that pose would fail; raise it (null: unlimited)")
+    return problems
+
+
+def _compile_notices(config) -> None:
+    """A notice on stderr for each robot of many links (:func:`balance_opt.dynamics.model.compile_notice`)."""
+    from balance_opt.dynamics.model import compile_notice
+
+    seen = set()
+    for st in config.studies:
+        for member in members(st):
+            robot = member.robot
+            if robot is None or (robot.name, robot.n) in seen:
+                continue
+            seen.add((robot.name, robot.n))
+            notice = compile_notice(robot.n)
+            if notice:
+                print(f"balance-opt: notice: {st.name}: robot {robot.name!r} has {notice}", file=sys.stderr,
+                      flush=True)
+
+
+def _plausible_pushes(cfg: StudyConfig) -> list[str]:
+    """Every push the study simulates lies within ``|p| <= MAX_PUSH`` (beyond it the state overflows)."""
+    problems = []
+
+    def wild(values) -> list[float]:
+        return [float(v) for v in values if not abs(v) <= MAX_PUSH]
+
+    limit = f"each must lie within [-{MAX_PUSH:g}, {MAX_PUSH:g}] kg m/s"
+    named: list[tuple[str, list[float]]] = [(f"trajectories[{t}].pushes", list(tr.pushes or []))
+                                            for t, tr in enumerate(cfg.trajectories)]
+    named += [(f"maps[{i}].pushes", list(m.pushes)) for i, m in enumerate(cfg.maps)]
+    named += [(f"animations[{i}].push", [a.push]) for i, a in enumerate(cfg.animations)]
+    for key, values in named:
+        if wild(values):
+            problems.append(f"{key}: {wild(values)[0]:g} kg m/s is beyond any plausible push; {limit}")
+    p_max = cfg.bounds.p_max
+    for t, tr in enumerate(cfg.trajectories):
+        pf = tr.push_from
+        if pf is not None and not pf.fraction * p_max <= MAX_PUSH:
+            problems.append(f"trajectories[{t}].push_from.fraction: {pf.fraction:g} x a bound (up to bounds.p_max = "
+                            f"{p_max:g} kg m/s) can be beyond any plausible push; at most {MAX_PUSH / p_max:g}")
+    return problems
+
+
+def _animation_work(cfg: StudyConfig) -> list[str]:
+    """The frames of each animation (fps x animated time) and the stick figures of its filmstrip."""
+    problems = []
+    horizon = cfg.simulation.horizon
+    for i, a in enumerate(cfg.animations):
+        end = horizon if a.duration is None else min(a.duration, horizon)
+        frames = refusal(animation_frames(a.fps, a.duration, horizon), MAX_FRAMES,
+                         f"frames (fps {a.fps:g} x {end:g} s)", f"a smaller animations[{i}].fps or a shorter "
+                         f"animations[{i}].duration")
+        if frames:
+            problems.append(f"animations[{i}].fps: {frames}")
+        stills = refusal(len(a.filmstrip or []) * len(a.strategies), MAX_STILLS,
+                         "stick figures in the filmstrip (times x strategies)", f"fewer animations[{i}].filmstrip "
+                         "times or strategies")
+        if stills:
+            problems.append(f"animations[{i}].filmstrip: {stills}")
+    return problems
+
+
+def _torque_limit_size(cfg: StudyConfig, n: int) -> list[str]:
+    """``criteria.torque_limit`` gives one limit per joint of the n-link robot (the joint-locked lump alone,
+    with only locked tasks, may take the ankle's alone)."""
+    limits = cfg.criteria.torque_limit
+    if limits is None or len(limits) == n:
+        return []
+    unlocked = bool(cfg.bounds.strategies or cfg.maps or cfg.animations
+                    or any(not tr.locked for tr in cfg.trajectories) or any(p.criterion != "effort" for p in cfg.poses))
+    if len(limits) == 1 and not unlocked:
+        return []
+    return [f"criteria.torque_limit: gives {len(limits)} limit{'s' if len(limits) != 1 else ''} but the robot has "
+            f"{n} joints; give one per joint, ankle first (null: unlimited)"]
 
 
 def _push_and_lqr(cfg: StudyConfig) -> list[str]:
@@ -81,7 +280,8 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
             problems.append(f"simulation.horizon: a trajectory of {steps:,} steps needs about {need / 2**30:.1f} GiB "
                             f"in its worker, more than half of this machine's {have / 2**30:.1f} GiB; "
                             f"shorten the horizon or enlarge dt")
-    problems += _push_and_lqr(cfg) + _lqr_sizes(cfg, n)
+    problems += (_push_and_lqr(cfg) + _lqr_sizes(cfg, n) + _plausible_pushes(cfg) + _animation_work(cfg)
+                 + _torque_limit_size(cfg, n))
     errors, warns = _consistency(cfg)
     problems += [f"criteria.window: {e} (simulation.horizon)" for e in errors]
     for w in warns:

@@ -8,6 +8,9 @@ import json
 import os
 from pathlib import Path
 
+from balance_opt._util.confined import check_path, make_dirs
+from balance_opt.errors import StoreError
+
 # The modules whose code draws a study's figures (their source enters the figures digest).
 DRAWING_MODULES = ("report/figures", "report/plots", "report/mapplots", "report/animate", "report/rows",
                    "report/sweepplots")
@@ -76,17 +79,23 @@ def _draw_view(folder: Path, sub: str, manifest: dict, tables: dict, log) -> lis
 
     into = folder / "figures" / sub if sub else folder / "figures"
     if sub:
-        into.mkdir(parents=True, exist_ok=True)
+        make_dirs(into, folder)  # no link below the study's folder followed (StoreError naming it)
+    else:
+        check_path(into, folder)
     where = f"{manifest['name']}{f' at {sub}' if sub else ''}"
     written: list[Path] = []
     for name in manifest["config"].get("figures", []):
         try:
             written += draw(name, tables, manifest, into)
+        except StoreError:  # a file that cannot be written (a link, no permission) stops the command (exit 4)
+            raise
         except Exception as exc:  # noqa: BLE001 - one bad figure must not hide the others
             log(f"figure {name} of {where} could not be drawn: {type(exc).__name__}: {exc}")
     for drawer in (draw_maps, draw_animations):
         try:
             written += drawer(tables, manifest, into)
+        except StoreError:
+            raise
         except Exception as exc:  # noqa: BLE001
             log(f"{drawer.__name__.replace('draw_', '')} of {where} could not be drawn: {type(exc).__name__}: {exc}")
     if sub and not any(into.iterdir()):  # a point with nothing to draw leaves no empty folder
@@ -101,8 +110,11 @@ def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
     written: list[Path] = []
     for sub, m, t in point_views(manifest, tables):
         written += _draw_view(folder, sub, m, t, log)
+    check_path(folder / "figures", folder)
     try:
         written += draw_sweeps(tables, manifest, folder / "figures")
+    except StoreError:
+        raise
     except Exception as exc:  # noqa: BLE001
         log(f"the sweep figures of {manifest['name']} could not be drawn: {type(exc).__name__}: {exc}")
     return [os.path.relpath(p, folder) for p in written]

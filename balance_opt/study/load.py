@@ -1,45 +1,47 @@
 """Loading a study or suite file: safe YAML, the schema, user strategies, the robot and its reach,
-and the checks across keys (:mod:`balance_opt.study.checks`), all before any work starts."""
+and the checks across keys (:mod:`balance_opt.study.checks`), all before any work starts.
+
+A study's ``user_strategies`` run Python code. Their files must lie inside the study file's folder (a
+relative path that does not leave it, links resolved) unless the caller allows code from elsewhere
+(``balance-opt study --allow-outside-code``); :func:`load_config` says on one line which files it
+loads before it loads them, and with ``run_code=False`` (``balance-opt study --check``) it loads none:
+it checks that each file exists, and accepts the strategy names the study uses without checking them.
+"""
 
 from __future__ import annotations
 
 import math
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-import yaml
 from pydantic import ValidationError
 
-from balance_opt._util.textfiles import read_text
+from balance_opt._util.textfiles import MAX_YAML_BYTES, read_text, regular_file_problem
+from balance_opt._util.yamlfile import MAX_NODES, parse_yaml
 from balance_opt.errors import ConfigError, RobotError, StrategyError
+from balance_opt.study.base import UNCHECKED
 from balance_opt.study.checks import semantic
 from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
 from balance_opt.study.errors import messages, raise_problems
 from balance_opt.study.schema import StudyConfig, SuiteConfig
 
-MAX_YAML_NODES = 100_000  # values in a study file once its aliases are expanded
+MAX_YAML_NODES = MAX_NODES  # values in a study file once its aliases are expanded
+MAX_CODE_BYTES = 10_000_000  # [bytes] a user strategy file
 
 
-def _expanded_nodes(root) -> int:
-    """How many values a YAML node graph holds once every alias is expanded (shared nodes counted
-    each time they are used), computed without expanding it."""
-    memo: dict[int, int] = {}
+@dataclass
+class _Loading:
+    """How one :func:`load_config` treats the user code its studies name, and what it did with it."""
 
-    def size(node) -> int:
-        if id(node) in memo:
-            return memo[id(node)]
-        memo[id(node)] = 1  # a recursive alias counts once here (safe_load rejects none, pydantic does)
-        if isinstance(node, yaml.MappingNode):
-            n = 1 + sum(size(k) + size(v) for k, v in node.value)
-        elif isinstance(node, yaml.SequenceNode):
-            n = 1 + sum(size(v) for v in node.value)
-        else:
-            n = 1
-        memo[id(node)] = n
-        return n
-
-    return size(root) if root is not None else 0
+    run_code: bool
+    allow_outside_code: bool
+    log: Callable[[str], None]
+    announced: set[Path] = field(default_factory=set)  # files named in a notice (and loaded)
+    unloaded: list[Path] = field(default_factory=list)  # files checked but not loaded (run_code=False)
+    unchecked: set[str] = field(default_factory=set)  # strategy names accepted without their code
 
 
 def _nonfinite_key(value: Any, where: str = "") -> str | None:
@@ -58,20 +60,14 @@ def _nonfinite_key(value: Any, where: str = "") -> str | None:
 
 
 def _read_yaml(path: Path) -> dict:
+    """A study or suite file's data: at most 10 MB of a regular file, read by the toolkit's YAML loader
+    (:func:`balance_opt._util.yamlfile.parse_yaml`: no duplicate key, YAML 1.2 floats, limited nesting
+    and aliases), without NaN or infinities."""
     if not path.exists():
         raise ConfigError(f"{path}: no such study file")
-    text = read_text(path, "is a folder, not a study file", "cannot read this study file", ConfigError)
-    try:
-        nodes = _expanded_nodes(yaml.compose(text, Loader=yaml.SafeLoader))
-        if nodes > MAX_YAML_NODES:
-            raise ConfigError(f"{path}: its aliases expand to {nodes:.3g} values; at most {MAX_YAML_NODES} are "
-                              f"allowed (write the values out, or use a heights range)")
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or ""
-        raise ConfigError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
+    text = read_text(path, "is a folder, not a study file", "cannot read this study file", ConfigError,
+                     MAX_YAML_BYTES, "study file")
+    data = parse_yaml(text, str(path), ConfigError)
     if isinstance(data, dict) and (bad := _nonfinite_key(data)) is not None:
         raise ConfigError(f"{path}: {bad}")
     if not isinstance(data, dict):
@@ -99,17 +95,54 @@ class LoadedStudy:
 
 @dataclass
 class LoadedConfig:
+    """A validated study or suite: its file, kind, name, studies, ``out`` key and raw data; the user
+    strategy files it did not load (``run_code=False``) and the strategy names it left unchecked."""
+
     path: Path
     kind: str  # "study" | "suite"
     name: str
     studies: list[LoadedStudy]
     out: str | None
     raw: dict
+    unloaded: list[Path] = field(default_factory=list)
+    unchecked: set[str] = field(default_factory=set)
 
 
-def load_config(path: str | Path) -> LoadedConfig:
-    """Read and validate a study or suite file (every member of a suite) before any work starts."""
+def load_config(path: str | Path, run_code: bool = True, allow_outside_code: bool = False,
+                log: Callable[[str], None] | None = None) -> LoadedConfig:
+    """Read and validate a study or suite file (every member of a suite) before any work starts.
+
+    Parameters
+    ----------
+    path : str or Path
+        The study or suite file.
+    run_code : bool
+        Load the files of ``user_strategies`` (their code runs in this process), after a notice naming
+        them; False (``balance-opt study --check``): load none, check only that each exists, and accept
+        the strategy names of a study with user strategies unchecked (``LoadedConfig.unchecked``).
+    allow_outside_code : bool
+        Allow ``user_strategies`` files outside the study file's folder (absolute paths, ``..``).
+    log : callable, optional
+        Where the notice goes [default: one line on stderr].
+
+    Returns
+    -------
+    LoadedConfig
+        The validated study or suite.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and every problem found.
+    """
     path = Path(path)
+    loading = _Loading(run_code, allow_outside_code, log or (lambda msg: print(msg, file=sys.stderr)))
+    config = _load_config(path, loading)
+    config.unloaded, config.unchecked = loading.unloaded, loading.unchecked
+    return config
+
+
+def _load_config(path: Path, loading: _Loading) -> LoadedConfig:
     data = _read_yaml(path)
     if "suite" in data or "studies" in data:
         try:
@@ -121,7 +154,7 @@ def load_config(path: str | Path) -> LoadedConfig:
         for i, rel in enumerate(suite.studies):
             member = (path.parent / rel)
             try:
-                st = _load_study(member, _read_yaml(member))
+                st = _load_study(member, _read_yaml(member), loading)
             except ConfigError as exc:
                 problems.append(f"studies[{i}]: " + str(exc).replace("\n  ", "\n    "))
                 continue
@@ -133,26 +166,72 @@ def load_config(path: str | Path) -> LoadedConfig:
         if problems:
             raise_problems(path, problems)
         return LoadedConfig(path, "suite", suite.suite, members, suite.out, data)
-    st = _load_study(path, data)
+    st = _load_study(path, data, loading)
     return LoadedConfig(path, "study", st.name, [st], st.config.out, data)
 
 
-def _load_user_strategies(path: Path, data: dict) -> list[str]:
-    """Load the files named by ``user_strategies`` (relative to the study file), so that
-    their strategies' names validate; returns the problems found."""
+def _inside(file: Path, folder: Path) -> bool:
+    """Whether ``file`` (links resolved) lies inside ``folder`` (links resolved)."""
+    try:
+        file.resolve().relative_to(folder.resolve())
+    except (ValueError, OSError, RuntimeError):
+        return False
+    return True
+
+
+def _user_files(path: Path, specs: list, loading: _Loading) -> tuple[list[tuple[int, Path, str]], list[str]]:
+    """The ``(index, file, name)`` of each ``user_strategies`` entry, checked without reading the file,
+    and the problems found."""
+    found, problems = [], []
+    for i, spec in enumerate(specs):
+        where = f"user_strategies[{i}]"
+        if not isinstance(spec, str) or ":" not in spec or "\0" in spec:
+            problems.append(f"{where}: {spec!r:.80} must be 'path/to/file.py:Name' (a path relative to the study "
+                            "file's folder)")
+            continue
+        file, _, attr = spec.rpartition(":")
+        if not file.endswith(".py") or not attr.isidentifier():
+            problems.append(f"{where}: {spec!r:.80} must be 'path/to/file.py:Name' (a .py file, then the Python "
+                            "name of a Strategy in it)")
+            continue
+        rel = Path(file).expanduser()
+        full = rel if rel.is_absolute() else path.parent / rel
+        if not loading.allow_outside_code and (rel.is_absolute() or not _inside(full, path.parent)):
+            problems.append(f"{where}: {file} lies outside the study file's folder {path.parent.resolve()}; a "
+                            f"study runs code only from its own folder (a relative path that stays inside it) "
+                            f"unless told otherwise (balance-opt study --allow-outside-code)")
+            continue
+        why = regular_file_problem(full, MAX_CODE_BYTES, "Python file")
+        if why == "no such file":
+            problems.append(f"{where}: strategy file {full} does not exist")
+        elif why is not None:
+            problems.append(f"{where}: strategy file {full}: {why}")
+        else:
+            found.append((i, full, attr))
+    return found, problems
+
+
+def _load_user_strategies(path: Path, data: dict, loading: _Loading) -> list[str]:
+    """Check the files named by ``user_strategies`` (relative to the study file) and, when ``loading``
+    runs code, load them after a notice naming them, so that their strategies' names validate;
+    returns the problems found."""
     from balance_opt.sim import strategies
 
     specs = data.get("user_strategies") if isinstance(data, dict) else None
-    if not isinstance(specs, list):
+    if not isinstance(specs, list) or not specs:
         return []
-    problems = []
-    for i, spec in enumerate(specs):
-        if not isinstance(spec, str) or ":" not in spec:
-            problems.append(f"user_strategies[{i}]: {spec!r} must be 'path/to/file.py:Name' (a path relative to "
-                            "the study file's folder)")
-            continue
-        file, _, attr = spec.rpartition(":")
-        full = Path(file) if Path(file).is_absolute() else path.parent / file
+    found, problems = _user_files(path, specs, loading)
+    if problems:
+        return problems
+    if not loading.run_code:
+        loading.unloaded += [f for _, f, _ in found if f not in loading.unloaded]
+        return []
+    new = list(dict.fromkeys(f.resolve() for _, f, _ in found if f.resolve() not in loading.announced))
+    if new:
+        loading.log(f"{path}: user_strategies runs the Python code of {', '.join(map(str, new))} in this process "
+                    f"(and in every worker)")
+        loading.announced.update(new)
+    for i, full, attr in found:
         try:
             strategies.get(f"{full}:{attr}")
         except StrategyError as exc:
@@ -160,12 +239,13 @@ def _load_user_strategies(path: Path, data: dict) -> list[str]:
     return problems
 
 
-def _load_study(path: Path, data: dict) -> LoadedStudy:
-    loading = _load_user_strategies(path, data)
-    if loading:
-        raise_problems(path, loading)
-    try:
-        cfg = StudyConfig.model_validate(data)
+def _load_study(path: Path, data: dict, loading: _Loading) -> LoadedStudy:
+    code_problems = _load_user_strategies(path, data, loading)
+    if code_problems:
+        raise_problems(path, code_problems)
+    unloaded = not loading.run_code and bool(isinstance(data, dict) and data.get("user_strategies"))
+    try:  # names of strategies whose code was not loaded are accepted (and collected) unchecked
+        cfg = StudyConfig.model_validate(data, context={UNCHECKED: loading.unchecked} if unloaded else None)
     except ValidationError as exc:
         raise_problems(path, messages(exc, StudyConfig))
     problems: list[str] = []
@@ -179,7 +259,7 @@ def _load_study(path: Path, data: dict) -> LoadedStudy:
         raise_problems(path, problems)
     study = LoadedStudy(path, cfg, robot, reach)
     if cfg.sweep:
-        _sweep(study)
+        _sweep(study, loading)
     return study
 
 
@@ -210,7 +290,7 @@ def _pose_points(cfg: StudyConfig, robot) -> list[str]:
     return problems
 
 
-def _sweep(study: LoadedStudy) -> None:
+def _sweep(study: LoadedStudy, loading: _Loading) -> None:
     """The swept values and points of a study with ``sweep`` (each point validated as a study)."""
     from balance_opt.study.sweep import points, sweep_values
 
@@ -231,7 +311,7 @@ def _sweep(study: LoadedStudy) -> None:
     prefix = f"{study.path}: "
     for p in study.points:
         try:
-            p.study = _load_study(study.path, p.data)
+            p.study = _load_study(study.path, p.data, loading)
         except ConfigError as exc:
             problems.append(f"sweep at {p.tag}: {str(exc).removeprefix(prefix)}")
     if problems:

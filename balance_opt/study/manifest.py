@@ -72,9 +72,10 @@ def timings(summary, records) -> dict:
 
 
 
-def write_json(path: Path, data: dict) -> None:
-    """Write ``data`` to ``path`` atomically (a temporary file, then ``os.replace``)."""
-    with atomic_write(path) as fh:
+def write_json(path: Path, data: dict, root: Path | None = None) -> None:
+    """Write ``data`` to ``path`` atomically (a temporary file, then ``os.replace``), following no
+    symbolic link below ``root`` [default: the folder that holds ``path``]."""
+    with atomic_write(path, root=root) as fh:
         fh.write(json.dumps(data, indent=2, default=str))
 
 

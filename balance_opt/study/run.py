@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -13,7 +14,7 @@ from pathlib import Path
 from balance_opt.errors import ConfigError, ModelError, SchedulerLost, StoreBusy, StoreError, UsageError
 from balance_opt.report.columns import TABLES
 from balance_opt.study import manifest as mf
-from balance_opt.study.checks import check_plan
+from balance_opt.study.checks import check_plan, map_cells
 from balance_opt.study.draw import figures_of, study_numbers
 from balance_opt.study.load import LoadedConfig, LoadedStudy
 from balance_opt.study.planning import plan
@@ -62,6 +63,34 @@ def task_counts(specs: list) -> dict[str, int]:
     return {k: sum(s.kind == k for s in specs) for k in KINDS}
 
 
+def resume_command(path, out, workers: int | None = None, scheduler: str | None = None,
+                   figures: bool = True) -> str:
+    """The command that resumes a run: the same file, output folder and backend (``--workers N``,
+    ``--scheduler ADDRESS``; ``--workers 0`` included) and ``--no-figures`` where it was given."""
+    cmd = f"balance-opt study {shlex.quote(str(path))} --out {shlex.quote(str(out))}"
+    if scheduler:
+        cmd += f" --scheduler {shlex.quote(scheduler)}"
+    elif workers is not None:
+        cmd += f" --workers {workers}"
+    return cmd + ("" if figures else " --no-figures")
+
+
+def _written_file(exc: OSError) -> str | None:
+    """The file an OS error arose on: its ``filename``, else the path being written where it was raised (a
+    write on an open file, e.g. ``File too large`` past the file-size limit, names none)."""
+    if exc.filename is not None:
+        return str(exc.filename)
+    tb, found = exc.__traceback__, None
+    while tb is not None:  # the innermost frame that holds a path wins
+        local = tb.tb_frame.f_locals
+        for name in ("path", "fname", "filename", "file", "target"):
+            if isinstance(local.get(name), (str, Path)):
+                found = str(local[name])
+                break
+        tb = tb.tb_next
+    return found
+
+
 def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int | None = None,
                scheduler: str | None = None, progress: bool | None = None, figures: bool = True,
                log=None) -> dict:
@@ -74,14 +103,20 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
     out = Path(out or config.out or Path("out") / config.name)
     store = TaskStore(out / "tasks", check=result_problem)
     specs, per_study = plan_config(config)
+    if not scheduler:  # a number of workers this machine cannot use: refused before the store is touched
+        from balance_opt._util.executors import check_workers
+
+        check_workers(workers)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     t0 = time.perf_counter()
     machine_before = mf.machine()
     count = task_counts(specs)
+    cells = sum(sum(map_cells(st).values()) for st in config.studies)
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
-        f"{count['trajectory']} trajectories" + (f", {count['map_row']} map rows" if count["map_row"] else "")
+        f"{count['trajectory']} trajectories" + (f", {count['map_row']} map rows of {cells:,} cells in all"
+                                                 if count["map_row"] else "")
         + f") -> {out}")
-    cmd = f"balance-opt study {config.path} --out {out}"
+    cmd = resume_command(config.path, out, workers, scheduler, figures)
     try:
         with store.lock():
             summary = runner.run(specs, store, workers=workers, scheduler=scheduler, progress=progress, log=log)
@@ -101,7 +136,9 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
             f"workers) again and run the same command to resume:\n  {cmd}")
         raise
     except OSError as exc:  # a full disk, no permission: what is stored stays, nothing half-written
-        why = exc.strerror if isinstance(exc, StoreError) else f"{exc.strerror or exc} ({exc.filename})"
+        where = None if isinstance(exc, StoreError) else _written_file(exc)
+        why = (exc.strerror if isinstance(exc, StoreError)
+               else f"{exc.strerror or exc} ({where or f'a file in {out}'})")
         log(f"cannot write the results: {why}; {store.count()} finished task(s) are kept in {store.root}. Free "
             f"space (or fix the permissions) and run the same command again to resume:\n  {cmd}")
         raise StoreError(exc.errno, why) from None

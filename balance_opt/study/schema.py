@@ -10,7 +10,7 @@ import math
 import re
 from typing import Any, Literal
 
-from pydantic import Field, ValidationError, create_model, field_validator, model_validator
+from pydantic import Field, ValidationError, ValidationInfo, create_model, field_validator, model_validator
 
 from balance_opt.errors import StrategyError
 from balance_opt.options import (
@@ -31,6 +31,7 @@ from balance_opt.study.base import (
     Strategy,
     builtin_strategies,
     confined_out,
+    unchecked_names,
 )
 from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
 
@@ -150,10 +151,20 @@ class StudyConfig(Section):
 
     @field_validator("criteria")
     @classmethod
-    def _cop_in_rot_names_strategies(cls, v: Criteria) -> Criteria:
-        """Each ``cop_in_rot`` entry names a strategy (the option set checks only its form)."""
-        from balance_opt.sim.strategies import resolve_criteria
+    def _cop_in_rot_names_strategies(cls, v: Criteria, info: ValidationInfo) -> Criteria:
+        """Each ``cop_in_rot`` entry names a strategy (the option set checks only its form); a file
+        reference is refused (a study loads code through user_strategies alone); a name left unchecked
+        where the study's user_strategies were not loaded (:func:`~balance_opt.study.base.unchecked_names`)."""
+        from balance_opt.sim.strategies import names, resolve_criteria
 
+        refs = [s for s in v.cop_in_rot if ":" in s]
+        if refs:
+            raise ValueError(f"cop_in_rot: {refs[0]!r}: load a user strategy with user_strategies: [{refs[0]}] "
+                             f"and use its name here")
+        unchecked = unchecked_names(info)
+        if unchecked is not None and (unknown := [s for s in v.cop_in_rot if s not in names()]):
+            unchecked.update(unknown)
+            return v
         try:
             return resolve_criteria(v)
         except StrategyError as exc:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from balance_opt._util.atomic import atomic_write
+from balance_opt._util.confined import make_dirs
 from balance_opt.errors import ConfigError
 from balance_opt.report.columns import (
     OUTCOMES,
@@ -37,8 +38,8 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
-    with atomic_write(path, newline="") as fh:
+def _write_csv(path: Path, rows: list[dict], columns: list[str], root: Path | None = None) -> None:
+    with atomic_write(path, newline="", root=root) as fh:  # no link below root followed
         w = csv.writer(fh)
         w.writerow(columns)
         for row in rows:
@@ -197,13 +198,14 @@ def _rows(records: list, n: int) -> dict[str, list[dict]]:
 
 def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None) -> dict[str, list[dict]]:
     """Write the tidy tables (CSV) of a study of a robot of ``n`` links to ``folder/tables``; returns
-    them as lists of rows. ``sweep``: the study's swept keys (key -> values), columns of every table."""
+    them as lists of rows. ``sweep``: the study's swept keys (key -> values), columns of every table.
+    No symbolic link below ``folder`` is followed (:class:`~balance_opt.errors.StoreError` naming it)."""
     tables_dir = Path(folder) / "tables"
-    tables_dir.mkdir(parents=True, exist_ok=True)
+    make_dirs(tables_dir, Path(folder))
     extra = sweep_columns(sweep)
     rows = _rows(records, n)
     for name, table in SCHEMAS.items():
-        _write_csv(tables_dir / f"{name}.csv", rows[name], table.header(n, extra))
+        _write_csv(tables_dir / f"{name}.csv", rows[name], table.header(n, extra), Path(folder))
     return rows
 
 

@@ -6,12 +6,14 @@ sole extent that :func:`balance_opt.urdf.convert.robot_from_urdf` turns into a :
 from __future__ import annotations
 
 import math
+import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from balance_opt._util.textfiles import MAX_URDF_BYTES, read_bytes
 from balance_opt.errors import UrdfError
 
 _AXIS_TOL = 1e-3  # |axis x e_y| [rad] above which a joint is not a pitch joint (URDFs round their rpy)
@@ -54,14 +56,63 @@ class BuiltChain:
     tilt: float  # largest angle [rad] between a chain joint's axis and the pitch axis
     ankle_world: np.ndarray  # 3D position of the primary ankle
     world: Any  # SE3 placement of the root
+    xml: str = ""  # the URDF's text, as read and checked once (:func:`read_urdf`)
 
 
-def _read(pin, path: Path, groups, pose: Mapping[str, float], forward: str):
-    """The Pinocchio model of the URDF (free-flyer root), after checking the names the caller gave."""
+class _Refused(Exception):
+    """A URDF that declares a DTD (entities are never expanded)."""
+
+
+def _no_dtd(*_args) -> None:
+    raise _Refused
+
+
+def read_urdf(path: Path) -> str:
+    """The text of a URDF, read once: at most 50 MB of a regular file, well-formed XML without a DTD.
+
+    A ``<!DOCTYPE ...>`` or ``<!ENTITY ...>`` declaration is refused before anything of it is used
+    (an entity bomb or an external entity: a URDF needs neither), so that no entity is expanded.
+
+    Parameters
+    ----------
+    path : Path
+        The URDF file.
+
+    Returns
+    -------
+    str
+        Its text (UTF-8), the one that is then parsed.
+
+    Raises
+    ------
+    UrdfError
+        One line naming the file: no such file, not a regular file, too large, not XML, or a DTD.
+    """
     if not path.exists():
         raise UrdfError(f"URDF file {str(path)!r} does not exist")
+    data = read_bytes(path, MAX_URDF_BYTES, "URDF file", UrdfError)
+    parser = xml.parsers.expat.ParserCreate()
+    parser.StartDoctypeDeclHandler = _no_dtd
+    parser.EntityDeclHandler = _no_dtd
+    parser.ExternalEntityRefHandler = _no_dtd  # type: ignore[assignment]
     try:
-        model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+        parser.Parse(data, True)
+    except _Refused:
+        raise UrdfError(f"{path}: declares a DTD (<!DOCTYPE ...> or <!ENTITY ...>); a URDF needs none and its "
+                        f"entities are never expanded: remove the declaration") from None
+    except xml.parsers.expat.ExpatError as exc:
+        raise UrdfError(f"{path}: not well-formed XML at line {exc.lineno}, column {exc.offset + 1}: "
+                        f"{xml.parsers.expat.errors.messages.get(exc.code, 'unreadable')}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise UrdfError(f"{path}: not UTF-8 text; a URDF is read as UTF-8") from None
+
+
+def _read(pin, path: Path, groups, pose: Mapping[str, float], forward: str, text: str):
+    """The Pinocchio model of the URDF's ``text`` (free-flyer root), after checking the names the caller gave."""
+    try:
+        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
     except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
         first = str(exc).splitlines()[0] if str(exc) else exc
         raise UrdfError(f"{path}: Pinocchio cannot read this URDF: {first}") from None
@@ -88,7 +139,8 @@ def _read(pin, path: Path, groups, pose: Mapping[str, float], forward: str):
 
 def load_chain(path: Path, groups, pose: Mapping[str, float], forward: str) -> BuiltChain:
     pin = pinocchio_module()
-    model = _read(pin, path, groups, pose, forward)
+    text = read_urdf(path)
+    model = _read(pin, path, groups, pose, forward, text)
     world = pin.SE3(pin.utils.rotate("z", math.pi) if forward == "-x" else np.eye(3), np.zeros(3))
     q = pin.neutral(model)
     q[:7] = pin.SE3ToXYZQUAT(world)
@@ -124,7 +176,7 @@ def load_chain(path: Path, groups, pose: Mapping[str, float], forward: str) -> B
         assert best is not None  # the ankles: the chain's first group, never empty (joint_groups)
         segment[b] = best
     ankle_world = data.oMi[ankles[0]].translation.copy()
-    return BuiltChain(pin, model, data, q, groups, ids, c, segment, tilt, ankle_world, world)
+    return BuiltChain(pin, model, data, q, groups, ids, c, segment, tilt, ankle_world, world, text)
 
 
 def _relative_signs(pin, path: Path, model, data, world, groups, ids, leg_type) -> tuple[list[list[int]], float]:
@@ -218,7 +270,10 @@ def sole_extent(built: BuiltChain, path: Path, sole: str, package_dirs) -> tuple
     pin, model = built.pin, built.model
     dirs = [str(p) for p in (package_dirs or [])] + [str(p) for p in list(path.resolve().parents)[:6]]
     try:
-        geom = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs)
+        if built.xml:  # the text read and checked once (read_urdf), not the file again
+            geom = pin.buildGeomFromUrdfString(model, built.xml, pin.GeometryType.COLLISION, package_dirs=dirs)
+        else:
+            geom = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs)
     except Exception as exc:
         raise UrdfError(f"{path.name}: cannot load the collision geometry ({exc}); give the foot as "
                         "foot=(x_heel, x_toe)") from None
