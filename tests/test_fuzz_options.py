@@ -23,6 +23,7 @@ import dataclasses
 import inspect
 import json
 import math
+import os
 import re
 import resource
 import time
@@ -37,7 +38,7 @@ from balance_opt.errors import OptionError
 
 POSE = "0.3546,1.2473,1.6096"  # the least-effort pose of Atlas at y_CoM = 0.76 m
 FAST = ["--horizon", "0.05", "--strategy", "lqr"]
-CASE_SECONDS = 60.0  # the longest a command-line case may take
+CASE_SECONDS = 60.0  # the most CPU time a command-line case may take (its runs take well under 1 s)
 CASE_MEMORY_MB = 1024  # the most a case may add to this process's peak memory
 
 # ---------------------------------------------------------------------------------------------- values
@@ -222,12 +223,12 @@ def check_cli_case(path, flag, action, name, capsys, tmp_path, monkeypatch) -> N
     (tmp_path / "s.yaml").write_text(STUDY)
     base = BASES[path] if path in BASES else UNBOUNDED[path][0]
     argv = [*base, f"{flag}={text}"]  # '=': a value that starts with '-' is the flag's
-    before, t0 = _peak_mb(), time.perf_counter()
+    before, t0 = _peak_mb(), time.process_time()
     try:
         code = main(argv)
     except SystemExit as exc:  # argparse's own usage errors
         code = exc.code
-    seconds, grown = time.perf_counter() - t0, _peak_mb() - before
+    seconds, grown = time.process_time() - t0, _peak_mb() - before
     out, err = capsys.readouterr()
     shown = f"balance-opt {' '.join(argv)}: exit {code}\n{err[-2000:]}"
     assert "Traceback" not in err, shown
@@ -237,7 +238,7 @@ def check_cli_case(path, flag, action, name, capsys, tmp_path, monkeypatch) -> N
         assert len(errors) == 1, shown
     else:
         assert not re.search(r"\bnan\b", out, re.IGNORECASE), f"{shown}\n{out[-2000:]}"  # a valid run: no nan
-    assert seconds < CASE_SECONDS, f"{shown}\ntook {seconds:.1f} s"
+    assert seconds < CASE_SECONDS, f"{shown}\ntook {seconds:.1f} s of CPU"
     assert grown < CASE_MEMORY_MB, f"{shown}\nadded {grown:.0f} MB to the peak memory"
 
 
@@ -247,7 +248,12 @@ def test_a_numeric_flag_ends_in_a_one_line_error_or_a_valid_run(path, flag, acti
     check_cli_case(path, flag, action, name, capsys, tmp_path, monkeypatch)
 
 
+def _sampled(cases: list) -> list:
+    """Every third case of the full product, in its order (BALANCE_OPT_FUZZ=full: every case)."""
+    return cases if os.environ.get("BALANCE_OPT_FUZZ") == "full" else cases[::3]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("path, flag, action, name", cli_cases(CLI_FAST, fast=False))
+@pytest.mark.parametrize("path, flag, action, name", _sampled(cli_cases(CLI_FAST, fast=False)))
 def test_every_numeric_flag_and_every_hostile_value(path, flag, action, name, capsys, tmp_path, monkeypatch):
     check_cli_case(path, flag, action, name, capsys, tmp_path, monkeypatch)

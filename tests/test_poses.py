@@ -606,6 +606,6 @@ def test_a_robust_search_with_a_scan_matches_or_beats_the_scan_and_says_so(atlas
                          max_iter=1).certificate is None
     on_limit = [q for q in feasible_poses(atlas, 0.96, 6, seed=3, pin=(1, 0.0))[0]]
     assert on_limit and all(q[1] == 0.0 for q in on_limit)  # the knee held straight, on its limit
-    with pytest.raises(PoseError, match="scan must be a whole number >= 0"):
+    with pytest.raises(OptionError, match="scan: must be a whole number >= 0"):
         optimise_pose(atlas, 0.86, "maximin", "lqr", scan=-1)
 
