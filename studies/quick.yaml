@@ -1,4 +1,4 @@
-# A small version of the paper's study that runs in about 20 s on two cores (README, Quick start):
+# A small version of the paper's study that runs in about 25 s on two cores (README, Quick start):
 # two CoM heights, every pose criterion with 2 optimiser starts, a 3 s horizon,
 # and one figure of each family.  `balance-opt study studies/quick.yaml --out out/quick`
 study: quick

@@ -70,9 +70,9 @@ STUDY = "study: s\nheights: [0.76]\nposes: [effort]\nbounds: {strategies: []}\no
 # line, and why; only the values their flags' own types refuse are run, the others are skipped with the reason.
 UNBOUNDED: dict[tuple[str, ...], tuple[list[str], str]] = {
     ("bench",): (["bench", "--no-numpy-bound", "--no-poses"],
-                 "a benchmark: its valid runs take minutes, and --repeats/--pose-scan have no upper limit"),
+                 "a benchmark: its valid runs take minutes (--repeats and --pose-scan are bounded)"),
     ("robot", "from-urdf"): (["robot", "from-urdf", "x.urdf", "--joint", "j", "-o", "o.yaml"],
-                             "needs a URDF and Pinocchio; --samples has no upper limit"),
+                             "needs a URDF and Pinocchio (--samples is bounded)"),
 }
 
 

@@ -37,6 +37,8 @@ MAX_STILLS = 200
 MAX_STARTS = 100_000
 MAX_WORKERS_PER_CORE = 4
 MAX_WORKERS = 256
+MAX_REPEATS = 1_000  # bench: repeats of each timed measurement
+MAX_SAMPLES = 100_000  # robot from-urdf: random poses of the Pinocchio check
 LARGE_ROBOT_LINKS = 12  # more links than this: generating and compiling the equations takes minutes
 
 

@@ -1,5 +1,5 @@
-"""Reading a user's file (a robot, study or suite YAML file, a URDF) with a size cap and one-line errors
-that name the file.
+"""Reading a user's file (a robot, study or suite YAML file, a URDF, a results folder's manifests and
+tables, a strategy file) with a size cap and one-line errors that name the file.
 
 A file is read only if it is a regular file (a device such as ``/dev/zero``, a pipe or a socket is
 refused before a byte is read: such a "file" may never end) and at most ``limit`` bytes long; the cap
@@ -13,10 +13,13 @@ import os
 import stat
 from pathlib import Path
 
-__all__ = ["MAX_URDF_BYTES", "MAX_YAML_BYTES", "read_bytes", "read_text", "regular_file_problem"]
+__all__ = ["MAX_URDF_BYTES", "MAX_YAML_BYTES", "MAX_JSON_BYTES", "MAX_TABLE_BYTES", "read_bytes", "read_text",
+           "read_json", "regular_file_problem"]
 
 MAX_YAML_BYTES = 10_000_000  # [bytes] a robot, study or suite YAML file
 MAX_URDF_BYTES = 50_000_000  # [bytes] a URDF
+MAX_JSON_BYTES = 100_000_000  # [bytes] a results folder's manifest.json or numbers.json
+MAX_TABLE_BYTES = 2_000_000_000  # [bytes] one result table (CSV); a study's trajectories can be large
 
 
 def _megabytes(n: int) -> str:
@@ -153,3 +156,31 @@ def read_text(path: Path, folder_message: str, unreadable_message: str, error: t
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise error(f"{path}: {unreadable_message} ({type(exc).__name__})") from None
+
+
+def read_json(path: Path, kind: str, error: type[Exception], limit: int = MAX_JSON_BYTES):
+    """The JSON value in the regular file ``path`` (at most ``limit`` bytes; see :func:`read_bytes`).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    kind : str
+        What the file is, in words (``"manifest"``), for the messages.
+    error : type of Exception
+        The error raised (one line, starting with ``path``) for a file that cannot be read or is no JSON.
+    limit : int
+        The largest size allowed [bytes].
+
+    Returns
+    -------
+    object
+        The parsed value.
+    """
+    import json
+
+    data = read_bytes(Path(path), limit, kind, error)
+    try:
+        return json.loads(data)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise error(f"{path}: is not a readable {kind} ({type(exc).__name__})") from None

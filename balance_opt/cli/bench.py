@@ -12,10 +12,14 @@ def cmd_bench(args) -> None:
     from balance_opt.analysis.bench import run_bench
 
     log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
-    for flag, value, ok in (("--repeats", args.repeats, args.repeats >= 1),
-                            ("--pose-scan", args.pose_scan, args.pose_scan >= 0)):
-        if not ok:
-            raise UsageError(f"{flag} must be {'>= 1' if flag == '--repeats' else '>= 0'}, got {value}")
+    from balance_opt._util.executors import check_workers
+    from balance_opt._util.limits import MAX_REPEATS, MAX_STARTS
+
+    for flag, value, lo, hi in (("--repeats", args.repeats, 1, MAX_REPEATS),
+                                ("--pose-scan", args.pose_scan, 0, MAX_STARTS)):
+        if not lo <= value <= hi:
+            raise UsageError(f"{flag} must be a whole number from {lo} to {hi:,}, got {value}")
+    check_workers(args.workers)
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
                     workers=args.workers, progress=log, poses=not args.no_poses, pose_scan=args.pose_scan)
     lines = [

@@ -16,10 +16,13 @@ def cmd_robot_from_urdf(args) -> None:
 
     import yaml
 
+    from balance_opt._util.limits import MAX_SAMPLES
     from balance_opt.robot.model import LinearConstraint
     from balance_opt.urdf.check import check_against_pinocchio
     from balance_opt.urdf.convert import robot_from_urdf
 
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise UsageError(f"--samples must be a whole number from 1 to {MAX_SAMPLES:,}, got {args.samples}")
     chain = [tuple(j for j in entry.split("+") if j) for entry in args.joint]
     pose = {}
     for item in args.pose or []:

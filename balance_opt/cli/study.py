@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from balance_opt._util.textfiles import read_json
 from balance_opt.errors import ConfigError, StoreError, TaskFailure
 
 
@@ -46,9 +46,11 @@ def add_plot_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_study(args) -> int:
+    from balance_opt._util.executors import check_workers
     from balance_opt.study.load import load_config
     from balance_opt.study.run import plan_config, run_config, task_counts
 
+    check_workers(args.workers)  # --check refuses what a run would
     config = load_config(args.config, run_code=not args.check,
                          allow_outside_code=getattr(args, "allow_outside_code", False))
     if args.check:
@@ -90,10 +92,9 @@ def _study_folders(folder: Path) -> list[Path]:
         raise ConfigError(f"{folder}: no manifest.json here; give the output folder of a finished study "
                          f"(balance-opt study FILE --out {folder})")
     try:
-        manifest = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"{path}: not a readable manifest ({type(exc).__name__}); run the study again "
-                         f"(balance-opt study FILE --out {folder})") from None
+        manifest = read_json(path, "manifest", ConfigError)
+    except ConfigError as exc:
+        raise ConfigError(f"{exc}; run the study again (balance-opt study FILE --out {folder})") from None
     folders = [folder]
     if isinstance(manifest, dict) and manifest.get("kind") == "suite":
         names = manifest.get("studies")

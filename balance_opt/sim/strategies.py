@@ -44,6 +44,7 @@ from typing import ClassVar
 
 import casadi as ca
 
+from balance_opt._util.textfiles import MAX_YAML_BYTES, regular_file_problem
 from balance_opt.dynamics.model import Symbolic
 from balance_opt.errors import StrategyError
 from balance_opt.reasons import names as reason_names
@@ -474,6 +475,9 @@ def _load_file(path: Path) -> object:
     key = "balance_opt_user_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
     if key in sys.modules:
         return sys.modules[key]
+    problem = regular_file_problem(Path(path), MAX_YAML_BYTES, "user strategy file (Python)")
+    if problem is not None:  # a device or a huge file never reaches the importer
+        raise StrategyError(f"{path}: {problem}")
     spec = importlib.util.spec_from_file_location(key, path)
     if spec is None or spec.loader is None:
         raise StrategyError(f"cannot load {path} as Python; name a .py file")
@@ -505,7 +509,7 @@ def get(spec: "str | Strategy") -> Strategy:
         raise StrategyError(f"unknown strategy {spec!r}; choose one of {', '.join(names())} "
                             "or name a user strategy as path/to/file.py:Name")
     path = Path(file).expanduser().resolve()
-    if not path.is_file():
+    if not path.exists():
         raise StrategyError(f"strategy file {file} does not exist (from {spec!r})")
     module = _load_file(path)
     obj = getattr(module, attr, None)

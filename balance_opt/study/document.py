@@ -25,6 +25,7 @@ import re
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from balance_opt._util.textfiles import read_json
 from balance_opt.study import quantities
 from balance_opt.study.queries import ReportError, equal, gain, values, where
 
@@ -54,12 +55,11 @@ class Folder:
     def manifest(self) -> dict:
         """The folder's ``manifest.json`` (resolved config, robot, versions, machine, timings)."""
         if self._manifest is None:
-            import json
 
             path = self.path / "manifest.json"
             if not path.is_file():
                 raise ReportError(f"report: {self.name!r} is no results folder ({path} is missing)")
-            self._manifest = json.loads(path.read_text())
+            self._manifest = read_json(path, "manifest", ReportError)
         return self._manifest
 
     @property
@@ -130,7 +130,7 @@ class _Tables(dict):
             raise ReportError(f"report: {self.folder.name} has no table {name!r}; the tables are {', '.join(TABLES)}")
         path = self.folder.path / "tables" / f"{name}.csv"
         sweep = self.folder.manifest.get("sweep")
-        self[name] = read_csv(path, SCHEMAS[name], sweep) if path.is_file() else []
+        self[name] = read_csv(path, SCHEMAS[name], sweep) if path.exists() else []  # a device: refused there
         return self[name]
 
     def __contains__(self, name: object) -> bool:
@@ -159,9 +159,8 @@ class Results:
     @property
     def suite(self) -> dict:
         """The root's own ``manifest.json`` (a suite's: config, machine, timings)."""
-        import json
 
-        return json.loads((self.root / "manifest.json").read_text())
+        return read_json(self.root / "manifest.json", "manifest", ReportError)
 
 
 # --------------------------------------------------------------------- formatting

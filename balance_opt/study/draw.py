@@ -9,7 +9,8 @@ import os
 from pathlib import Path
 
 from balance_opt._util.confined import check_path, make_dirs
-from balance_opt.errors import StoreError
+from balance_opt._util.textfiles import read_json
+from balance_opt.errors import ConfigError, StoreError
 
 # The modules whose code draws a study's figures (their source enters the figures digest).
 DRAWING_MODULES = ("report/figures", "report/plots", "report/mapplots", "report/animate", "report/rows",
@@ -34,7 +35,7 @@ def figures_of(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
     digest = figures_digest(manifest, tables)
     manifest["figures_digest"] = digest
     try:
-        old = json.loads((folder / "manifest.json").read_text())
+        old = read_json(folder / "manifest.json", "manifest", ConfigError)
     except (OSError, ValueError):
         old = {}
     kept = old.get("figures") if isinstance(old, dict) and old.get("figures_digest") == digest else None

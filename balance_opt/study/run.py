@@ -4,13 +4,13 @@ say how to resume when interrupted, when the disk is full or when a Dask schedul
 
 from __future__ import annotations
 
-import json
 import os
 import shlex
 import sys
 import time
 from pathlib import Path
 
+from balance_opt._util.textfiles import read_json
 from balance_opt.errors import ConfigError, ModelError, SchedulerLost, StoreBusy, StoreError, UsageError
 from balance_opt.report.columns import TABLES
 from balance_opt.study import manifest as mf
@@ -208,13 +208,13 @@ def _write_results(config: LoadedConfig, out: Path, store, per_study: dict, summ
         manifest["figures"] = files
         mf.write_json(folder / "manifest.json", manifest)
     if config.kind != "suite":
-        write_comparison(out, {config.name: json.loads((out / "numbers.json").read_text())})
+        write_comparison(out, {config.name: read_json(out / "numbers.json", "numbers.json", ConfigError)})
         return manifests[config.name]
     top = {"format": 1, "kind": "suite", "name": config.name, "config_file": str(config.path),
            "config": config.raw, "studies": [st.name for st in config.studies], **common,
            "timings": mf.timings(summary, list(summary.records.values())),
            "failures": mf.failures(summary.failures())}
-    write_comparison(out, {n: json.loads((out / n / "numbers.json").read_text()) for n in top["studies"]})
+    write_comparison(out, {n: read_json(out / n / "numbers.json", "numbers.json", ConfigError) for n in top["studies"]})
     mf.write_json(out / "manifest.json", top)
     return top
 

@@ -6,13 +6,14 @@ missing value as an empty cell."""
 from __future__ import annotations
 
 import csv
-import json
+import io
 import math
 from pathlib import Path
 from typing import Any
 
 from balance_opt._util.atomic import atomic_write
 from balance_opt._util.confined import make_dirs
+from balance_opt._util.textfiles import MAX_TABLE_BYTES, read_bytes, read_json
 from balance_opt.errors import ConfigError
 from balance_opt.report.columns import (
     OUTCOMES,
@@ -54,7 +55,13 @@ def read_csv(path: str | Path, table: Table | None = None, sweep: dict | None = 
     path = Path(path)
     table = table or SCHEMAS[path.stem]
     extra = sweep_columns(sweep)
-    with open(path, newline="") as fh:
+    # a regular file of bounded size (a link planted in a results folder to /dev/zero is refused)
+    data = read_bytes(path, MAX_TABLE_BYTES, "result table", ConfigError)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: is not a readable result table (not UTF-8 text)") from None
+    with io.StringIO(text, newline="") as fh:
         reader = csv.DictReader(fh)
         try:
             kinds = {name: table.kind_of(name, extra) for name in reader.fieldnames or []}
@@ -212,7 +219,7 @@ def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None)
 def read_study(folder: str | Path) -> tuple[dict, dict[str, list[dict]]]:
     """The manifest and tables of a study folder."""
     folder = Path(folder)
-    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest = read_json(folder / "manifest.json", "manifest", ConfigError)
     sweep = manifest.get("sweep") if isinstance(manifest, dict) else None
     tables = {}
     for name in TABLES:
