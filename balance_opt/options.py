@@ -29,7 +29,7 @@ from balance_opt.errors import OptionError
 
 __all__ = ["Settings", "Criteria", "Push", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
            "MIN_RELATIVE_TOL", "METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL", "build",
-           "finite_number", "option_fields", "number_fields", "describe_error", "push_and_lqr_of"]
+           "finite_number", "option_fields", "number_fields", "describe_error"]
 
 # The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
 MAX_STEPS = 10_000_000
@@ -74,11 +74,10 @@ def finite_number(v: Any, text: bool = False) -> float:
     return float(v)
 
 
-_finite = finite_number  # the option fields' check: strings refused
 
 
 def _positive(v: Any) -> float:
-    v = _finite(v)
+    v = finite_number(v)
     if not v > 0:
         raise ValueError(f"must be > 0, got {v:g}")
     return v
@@ -99,7 +98,7 @@ def _strategy_names(v: Any) -> tuple[str, ...]:
 
 
 def _non_negative(v: Any) -> float:
-    v = _finite(v)
+    v = finite_number(v)
     if not v >= 0:
         raise ValueError(f"must be >= 0, got {v:g}")
     return v
@@ -140,7 +139,7 @@ def _whole(minimum: int, maximum: int | None = None):
 
 
 def _direction(v: Any) -> float:
-    v = _finite(v)
+    v = finite_number(v)
     if not abs(v) <= MAX_DIRECTION:
         raise ValueError(f"must be an angle within [-2 pi, 2 pi] rad (|direction| <= {MAX_DIRECTION:.4f}), got {v:g}")
     return v
@@ -163,7 +162,7 @@ def _push_size(v: Any) -> float:
 
 
 Positive = Annotated[float, BeforeValidator(_positive)]
-Finite = Annotated[float, BeforeValidator(_finite)]
+Finite = Annotated[float, BeforeValidator(finite_number)]
 NonNegative = Annotated[float, BeforeValidator(_non_negative)]
 
 
@@ -343,11 +342,11 @@ def _matrix(v: Any) -> tuple | None:
     if isinstance(v, str) or not isinstance(v, (list, tuple)) or len(v) == 0:
         raise ValueError(f"must be a diagonal [w1, w2, ...] or a matrix [[...], [...]], got {v!r}")
     if all(isinstance(row, (list, tuple, np.ndarray)) for row in v):
-        rows = tuple(tuple(_finite(x) for x in row) for row in v)
+        rows = tuple(tuple(finite_number(x) for x in row) for row in v)
         if any(len(row) != len(rows) for row in rows):
             raise ValueError(f"a full weight matrix must be square, got rows of lengths {[len(r) for r in rows]}")
         return rows
-    return tuple(_finite(x) for x in v)
+    return tuple(finite_number(x) for x in v)
 
 
 Weights = Annotated[tuple | None, BeforeValidator(_matrix)]
@@ -667,23 +666,18 @@ def describe_error(exc: ValidationError) -> str:
 
 
 def build(cls: type, base: Any = None, **values: Any):
-    """``cls(**values)`` (with ``base``, an instance of ``cls``: ``base`` with ``values`` replaced), a bad
-    value or an unknown name reported as a one-line :class:`OptionError`."""
+    """Option set ``cls`` with ``values``: ``base`` (an instance of ``cls``; None: the defaults) with those
+    fields replaced, or ``base`` itself where nothing is replaced. A bad value or an unknown name is a
+    one-line :class:`OptionError` (the unknown name with the options there are)."""
+    if base is not None and not values:
+        return base
+    unknown = sorted(set(values) - set(option_fields(cls)))
+    if unknown:
+        raise OptionError(f"{', '.join(unknown)}: not an option of {cls.__name__}; the options are "
+                          f"{', '.join(option_fields(cls))}")
     if base is not None:
-        unknown = sorted(set(values) - set(option_fields(cls)))
-        if unknown:
-            raise OptionError(f"{', '.join(unknown)}: not an option of {cls.__name__}; the options are "
-                              f"{', '.join(option_fields(cls))}")
         values = {name: getattr(base, name) for name in option_fields(cls)} | values
     try:
         return cls(**values)
     except ValidationError as exc:
         raise OptionError(describe_error(exc)) from None
-    except TypeError as exc:  # an unknown keyword
-        raise OptionError(f"{cls.__name__}: {exc}") from None
-
-
-def push_and_lqr_of(perturbation: dict | None, lqr: dict | None) -> dict:
-    """``push`` and ``lqr`` keywords from plain data (a task's fields; None: the paper's)."""
-    return {"push": None if perturbation is None else Push(**perturbation),
-            "lqr": None if lqr is None else LQRDesign(**lqr)}

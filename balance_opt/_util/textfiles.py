@@ -52,8 +52,14 @@ def regular_file_problem(path: Path, limit: int, kind: str) -> str | None:
         return "no such file"
     except OSError as exc:
         return f"cannot read it ({exc.strerror or type(exc).__name__})"
+    return _status_problem(st, limit, kind)
+
+
+def _status_problem(st: os.stat_result, limit: int, kind: str, folder_message: str | None = None) -> str | None:
+    """Why a file of status ``st`` cannot be read as a ``kind`` (a folder, not a regular file, larger than
+    ``limit`` bytes), or None."""
     if stat.S_ISDIR(st.st_mode):
-        return f"is a folder, not a {kind}"
+        return folder_message or f"is a folder, not a {kind}"
     if not stat.S_ISREG(st.st_mode):
         return f"is not a regular file (a device, a pipe or a socket); give a {kind}"
     if st.st_size > limit:
@@ -102,13 +108,9 @@ def read_bytes(path: Path, limit: int, kind: str, error: type[Exception], folder
     except OSError as exc:
         raise error(f"{path}: {unreadable} ({type(exc).__name__})") from None
     try:
-        st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise error(f"{path}: {folder_message or f'is a folder, not a {kind}'}")
-        if not stat.S_ISREG(st.st_mode):
-            raise error(f"{path}: is not a regular file (a device, a pipe or a socket); give a {kind}")
-        if st.st_size > limit:
-            raise error(f"{path}: is {_megabytes(st.st_size)}; a {kind} may be at most {_megabytes(limit)}")
+        problem = _status_problem(os.fstat(fd), limit, kind, folder_message)
+        if problem is not None:
+            raise error(f"{path}: {problem}")
         chunks, size = [], 0
         while size <= limit:  # a file that grows while it is read stops one byte past the cap
             chunk = os.read(fd, min(1 << 20, limit + 1 - size))

@@ -111,7 +111,7 @@ def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool
     balance_opt.errors.OptionError
         A bad option (tol <= 0, a tol double precision cannot resolve at p_max, an unknown name).
     """
-    search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
+    search = build(BoundSearch, search, **options)
     with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
         coarse = coarse_simulator(sim) if search.method == "fast" else None
         if coarse is None and not (search.method == "fast" and isinstance(sim, Simulator) and t0_applies(sim)):
@@ -193,7 +193,7 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
     >>> round(atr.p_plus), round(atr.p_minus), atr.limit_plus.reason
     (44, -21, 'lift_off')
     """
-    search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
+    search = build(BoundSearch, search, **options)
     with single_threaded():  # the LQR design's small solves
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible,
                         push=push, lqr=lqr)

@@ -114,7 +114,7 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     >>> round(float(pose.com[1]), 6), round(float(pose.effort))  # [m], [N^2 m^2]
     (0.76, 26691)
     """
-    search = build(PoseSearch, search or PoseSearch(), **options) if options or search is None else search
+    search = build(PoseSearch, search, **options)
     if criterion not in CRITERIA:
         raise PoseError(f"unknown criterion {criterion!r}; choose one of {', '.join(CRITERIA)}")
     if x_com is not None:
@@ -141,7 +141,7 @@ def pose_bounds(model: Model, q, strategies=None, search: BoundSearch | None = N
     """Perturbation bounds of every strategy (default: every registered one) at pose q [rad], by name,
     searched as ``search`` (and ``options``, its fields: ``tol=...``) says (``push``, ``lqr``: what a
     push is and the LQR weights; default the paper's)."""
-    search = build(BoundSearch, search or BoundSearch(), **options) if options or search is None else search
+    search = build(BoundSearch, search, **options)
     strategies = _strategies.names() if strategies is None else strategies
     return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked, push=push,
                                                          lqr=lqr), search) for s in strategies}
