@@ -413,4 +413,4 @@ def test_a_compile_sweeps_what_killed_compiles_left_and_leaves_only_its_library(
     fn = compile_functions("orphans_square", [ca.Function("orphans_square", [x], [x * x])])["orphans_square"]
     assert float(fn(3.0)) == 9.0
     assert not stale.exists()
-    assert sorted(p.suffix for p in tmp_path.iterdir() if p.name != "probe") == [".sha256", ".so"]
+    assert sorted(p.suffix for p in tmp_path.iterdir() if p.name not in ("probe", "locks")) == [".sha256", ".so"]

@@ -1,4 +1,6 @@
-"""The progress bar of a run: task counts and a time-left estimate weighted by task class."""
+"""Progress bars on stderr: a study run's (task counts, a time-left estimate weighted by task class) and
+any long loop's (:func:`bar`, tqdm's own time-left estimate), hidden where stderr is no terminal or
+output is quieted (:func:`set_quiet`, the command line's ``--quiet``)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,47 @@ DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "
                 "map_row": 1.0}
 
 
+_QUIET = [False]  # set by the command line's --quiet
+
+
+def set_quiet(quiet: bool) -> None:
+    """Hide every progress bar whose caller did not ask for it explicitly (``--quiet``)."""
+    _QUIET[0] = bool(quiet)
+
+
+def shown(enabled: bool | None = None) -> bool:
+    """Whether a bar is drawn: ``enabled`` where given, else only on a terminal and not quieted."""
+    if enabled is not None:
+        return bool(enabled)
+    return not _QUIET[0] and sys.stderr.isatty()
+
+
+def bar(total: int, desc: str, unit: str, enabled: bool | None = None):
+    """A tqdm bar on stderr over ``total`` steps (``unit``), with elapsed time and time left.
+
+    Parameters
+    ----------
+    total : int
+        The number of steps.
+    desc : str
+        What is counted, shown before the bar.
+    unit : str
+        The name of one step (``row``, ``frame``, ...).
+    enabled : bool, optional
+        Draw it (True) or not (False); None: only on a terminal and unless quieted.
+
+    Returns
+    -------
+    tqdm.tqdm
+        Call ``update(k)`` after k steps and ``close()`` at the end (or use it as a context manager).
+    """
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not shown(enabled), dynamic_ncols=True,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} {unit}s "
+                           "[{elapsed} elapsed, {remaining} left{postfix}]")
+
+
 class Progress:
     """A tqdm bar over task counts with a time-left estimate weighted by task class."""
 
@@ -21,7 +64,7 @@ class Progress:
         self.workers = max(workers, 1)
         self.times: dict[str, list[float]] = {}
         self.failed = 0
-        disable = (not sys.stderr.isatty()) if enabled is None else not enabled
+        disable = not shown(enabled)
         self.bar = tqdm(total=total, unit="task", file=sys.stderr, disable=disable, dynamic_ncols=True,
                         bar_format="{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} tasks "
                                    "[{elapsed} elapsed{postfix}]")

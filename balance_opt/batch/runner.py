@@ -21,8 +21,9 @@ import concurrent.futures as cf
 import graphlib
 import heapq
 import itertools
+import logging
 import math
-import sys
+import os
 import time
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
@@ -43,6 +44,7 @@ from balance_opt.batch.tasks import (
     execute,
     result_problem,
 )
+from balance_opt.dynamics.compiled import Compiled, compile_summary
 from balance_opt.errors import SchedulerLost, StoreError
 from balance_opt.version import __version__
 
@@ -67,6 +69,8 @@ __all__ = [
     "result_problem",
     "run",
 ]
+
+logger = logging.getLogger(__name__)
 
 MAX_ATTEMPTS = 2  # a task in flight when a worker process dies is tried once more in the same run
 SCHEDULER_GRACE = 10.0  # [s] a Dask client that stays disconnected this long: the scheduler is lost
@@ -179,6 +183,8 @@ class _Run:
         self.inflight: dict[cf.Future, str] = {}
         self.order = itertools.count()
         self.lost_since: float | None = None
+        self.compiled: list[Compiled] = []  # libraries the worker processes compiled
+        self.compilers: set[tuple] = set()  # (host, pid) of each process that compiled some
 
     # -- specs
     def settle(self, spec: Spec, rec: Record) -> None:
@@ -249,6 +255,11 @@ class _Run:
 
     def complete(self, key: str, outcome: dict) -> None:
         p = self.pending.pop(key)
+        outcome = dict(outcome)
+        if outcome.get("pid") != os.getpid():  # what this process compiled, the command itself reports
+            self.compiled += [Compiled(**c) for c in outcome.get("compiled") or []]
+            self.compilers.add((outcome.get("host"), outcome.get("pid")))
+        outcome.pop("compiled", None)
         spec0 = p.specs[0]
         record = {"format": RECORD_FORMAT, "kind": p.task.kind, "key": key, "version": __version__,
                   "code": code_fingerprint(), "inputs": p.task.inputs(), "cost": spec0.cost,
@@ -345,7 +356,7 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
     Dask scheduler address instead. ``progress``: show the bar (None: only on a terminal).
     Raises KeyboardInterrupt after ending the workers if interrupted; finished tasks stay stored."""
     t0 = time.perf_counter()
-    log = log or (lambda msg: print(msg, file=sys.stderr))
+    log = log or logger.info
     _check_plan(specs)
     if (notice := store.format_notice()) is not None:
         log(notice)
@@ -362,4 +373,6 @@ def run(specs: list[Spec], store: TaskStore, workers: int | None = None, schedul
     finally:
         bar.close()
         backend.close(interrupted)
+        if (line := compile_summary(state.compiled, len(state.compilers))) is not None:
+            log(line)
     return RunSummary(state.records, time.perf_counter() - t0, backend.workers, backend.description)

@@ -21,6 +21,7 @@ edited runner, never serves stale results; an edited figure does not invalidate 
 from __future__ import annotations
 
 import ast
+import dataclasses
 import functools
 import hashlib
 import math
@@ -575,16 +576,20 @@ def result_problem(kind: str, result: Any) -> str | None:
 # ------------------------------------------------------------------ execute
 def execute(task: Task) -> dict:
     """Run one task; never raises: returns ``{"status": "ok", "result": ...}`` or a failure with its reason."""
+    from balance_opt.dynamics.compiled import compiles
+
     t0 = time.perf_counter()
+    mark = len(compiles())
     info = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
         result = task.run()
         bad = nonfinite(result)
         if bad is not None:
             raise TaskFailure(f"non-finite value at {bad} (a diverging simulation?)")
-        return {"status": "ok", "result": plain(result), "reason": None,
-                "seconds": time.perf_counter() - t0} | info
+        outcome = {"status": "ok", "result": plain(result), "reason": None, "seconds": time.perf_counter() - t0}
     except Exception as exc:  # noqa: BLE001 - recorded, reported and retried on the next run
         tb = traceback.format_exception(type(exc), exc, exc.__traceback__)
-        return {"status": "failed", "result": None, "reason": f"{type(exc).__name__}: {exc}".strip(),
-                "traceback": "".join(tb[-6:]), "seconds": time.perf_counter() - t0} | info
+        outcome = {"status": "failed", "result": None, "reason": f"{type(exc).__name__}: {exc}".strip(),
+                   "traceback": "".join(tb[-6:]), "seconds": time.perf_counter() - t0}
+    # the libraries this task compiled, for the run's one summary line (not stored with the result)
+    return outcome | info | {"compiled": [dataclasses.asdict(c) for c in compiles(mark)]}

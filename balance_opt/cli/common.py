@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
+import logging
 
 import numpy as np
 
@@ -20,6 +20,8 @@ __all__ = [
     "STRATEGY_HELP", "finite", "push_value", "load_robot", "parse_pose", "parse_strategy", "parse_strategies",
     "settings_and_criteria", "setpoint_from_args", "emit", "jsonable", "add_common", "limit_text",
 ]
+
+logger = logging.getLogger("balance_opt.cli")
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
@@ -110,7 +112,7 @@ def load_robot(spec: str):
     robot = Robot.load(spec)
     notice = compile_notice(robot.n)
     if notice:
-        print(f"balance-opt: notice: robot {robot.name!r} has {notice}", file=sys.stderr, flush=True)
+        logger.info("notice: robot %r has %s", robot.name, notice)
     return robot
 
 
@@ -240,7 +242,7 @@ def settings_and_criteria(args: argparse.Namespace):
     if errors:
         raise UsageError("; ".join(errors) + " (--horizon, --success, --dt)")
     for w in warns:
-        print(f"balance-opt {args.command}: warning: {w}", file=sys.stderr)
+        logger.warning("%s", w)
     return settings, criteria
 
 

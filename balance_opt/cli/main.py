@@ -8,12 +8,14 @@ the error's exit code (the table in :mod:`balance_opt.errors`), any other except
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from typing import Sequence
 
 from balance_opt._util.interrupts import sigterm_as_interrupt
 from balance_opt.cli import bench, bounds, maps, pose, report, robot, simulate, strategies, study
 from balance_opt.cli.flags import join_negative_values
+from balance_opt.cli.output import add_verbosity, configure, verbosity_of
 from balance_opt.errors import BalanceOptError
 from balance_opt.version import __version__
 
@@ -39,10 +41,22 @@ def build_parser() -> argparse.ArgumentParser:
                     "perturbation bounds, pose optimisation, studies and figures.",
     )
     parser.add_argument("--version", action="version", version=f"balance-opt {__version__}")
+    add_verbosity(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command in COMMANDS:
         command.add_commands(sub)
+    for leaf in _commands(sub):  # --quiet / --verbose after the command too: balance-opt study FILE -q
+        add_verbosity(leaf)
     return parser
+
+
+def _commands(sub) -> list[argparse.ArgumentParser]:
+    """The parsers that run a command: each of ``sub``'s, or those of its own sub-commands (``robot from-urdf``)."""
+    leaves = []
+    for parser in dict.fromkeys(sub.choices.values()):  # an alias names the same parser twice
+        nested = [a for a in parser._actions if isinstance(a, type(sub))]
+        leaves += [leaf for a in nested for leaf in _commands(a)] if nested else [parser]
+    return leaves
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -63,13 +77,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
-    args.argv = argv[2:]  # the arguments after "robot from-urdf"
+    at = argv.index(args.command) if args.command in argv else 0
+    args.argv = argv[at + 2:]  # the arguments after "robot from-urdf" (flags before the command skipped)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    configure(verbosity_of(args))
+    from balance_opt.dynamics.compiled import compile_summary, compiles  # casadi, once a command runs
+
+    mark = len(compiles())
     try:
         with sigterm_as_interrupt():  # SIGTERM ends a command as Ctrl-C does (nothing half-done is stored)
             code = args.func(args)
+        if (line := compile_summary(compiles(mark))) is not None:
+            logging.getLogger("balance_opt.cli").info(line)
     except BalanceOptError as exc:  # a deliberate error: one line; anything else is a bug (traceback)
         print(f"balance-opt {args.command}: error: {exc.summary()}", file=sys.stderr)
         return exc.exit_code

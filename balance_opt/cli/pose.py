@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import sys
+import logging
 
 import numpy as np
 
@@ -26,13 +26,15 @@ from balance_opt.cli.flags import (
 )
 from balance_opt.errors import UsageError
 
+logger = logging.getLogger("balance_opt.cli")
+
 
 def cmd_pose(args) -> None:
     from balance_opt.dynamics.model import Model
     from balance_opt.poses.optimise import optimise_pose, pose_bounds
 
     model = Model(load_robot(args.robot))
-    progress = None if args.json else (lambda msg: print(f"  {msg}", file=sys.stderr))
+    progress = logger.info
     strategy = None if args.criterion == "effort" else parse_strategy(args.strategy)
     search, reported = pose_search(args), bound_search(args)
     settings, criteria = settings_and_criteria(args)

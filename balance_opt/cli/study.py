@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
 from balance_opt._util.textfiles import read_json
 from balance_opt.errors import ConfigError, StoreError, TaskFailure
+
+logger = logging.getLogger("balance_opt.cli")
 
 
 def add_commands(sub) -> None:
@@ -128,7 +131,7 @@ def cmd_plot(args) -> int:
     try:  # every write stays inside the folder (no link followed) and fails in one line (StoreError, exit 4)
         for f in folders:
             m, tables = read_study(f)
-            written = draw_figures(f, m, tables, lambda msg: print(msg, file=sys.stderr))
+            written = draw_figures(f, m, tables, logger.info)
             numbers[m["name"]] = study_numbers(m, tables)
             write_json(f / "numbers.json", numbers[m["name"]], root=folder)
             print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")

@@ -8,30 +8,92 @@ whose content no longer matches (zero bytes, truncated, changed) is rebuilt, nev
 compiler is found, or ``BALANCE_OPT_COMPILE=0`` is set, or compilation fails,
 the CasADi virtual machine evaluates the same functions (slower, same results). The compiler
 ends with the process that started it, and a compile cut short leaves no folder in the cache.
+
+Processes that need the same library at once (the workers of a study) compile it once: each
+build holds a lock file (in ``locks/`` of the cache), and a process that waited for the lock loads what
+the other wrote. Compiles are logged on the ``balance_opt`` logger: the first of a process at
+INFO (what is happening and why it waits), every one at DEBUG; :func:`compiles` lists what this
+process compiled, for one summary line per batch (:func:`compile_summary`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
-import sys
+import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import casadi as ca
+from filelock import FileLock
 
 from balance_opt._util.lifeline import run_tied, scratch_dir, sweep_scratch
 
-__all__ = ["compile_functions", "cache_dir", "compiler"]
+__all__ = ["Compiled", "compile_functions", "cache_dir", "compiler", "compiles", "compile_summary"]
+
+logger = logging.getLogger(__name__)
 
 _FLAGS = ["-O3", "-fPIC", "-shared"]
 LARGE_SOURCE_MB = 1.0  # [MB] a generated source larger than this (a robot of more than about 12 links) takes minutes
 
 
+@dataclass(frozen=True)
+class Compiled:
+    """One library this process compiled: its ``name``, the ``seconds`` the compiler took [s] and the
+    size of its generated C source ``source_mb`` [MB]."""
+
+    name: str
+    seconds: float
+    source_mb: float
+
+
+_COMPILED: list[Compiled] = []  # what this process compiled, in order
+
+
+def compiles(since: int = 0) -> list[Compiled]:
+    """The libraries this process compiled, from the ``since``-th on (``len(compiles())`` marks a start).
+
+    Parameters
+    ----------
+    since : int
+        How many earlier compiles to skip [default: 0, all of them].
+
+    Returns
+    -------
+    list of Compiled
+    """
+    return list(_COMPILED[since:])
+
+
+def compile_summary(done: Sequence[Compiled], workers: int = 1) -> str | None:
+    """One line about a batch of compiles (None for none): how many, the compiler time, where cached.
+
+    Parameters
+    ----------
+    done : sequence of Compiled
+        The batch (from :func:`compiles`, or gathered from worker processes).
+    workers : int
+        Processes that compiled them (said when more than one).
+
+    Returns
+    -------
+    str or None
+    """
+    if not done:
+        return None
+    seconds = sum(c.seconds for c in done)
+    where = f" in {workers} processes" if workers > 1 else ""
+    return (f"compiled {len(done)} simulation librar{'y' if len(done) == 1 else 'ies'} to C{where} "
+            f"({seconds:.1f} s of compiler time); cached in {cache_dir()}, later runs load them")
+
+
 def cache_dir() -> Path:
+    """The folder of compiled libraries: ``$BALANCE_OPT_CACHE``, default ``~/.cache/balance_opt``."""
     return Path(os.environ.get("BALANCE_OPT_CACHE", Path.home() / ".cache" / "balance_opt"))
 
 
@@ -60,11 +122,7 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
     library = folder / f"{name}_{key}.so"
     if not _verified(library):
         try:
-            size = len(source) / 1e6  # [MB]; a 0.2 MB source takes about 3 s at -O3, a larger one more than linearly
-            slow = f"; {size:.1f} MB of C: this may take minutes" if size > LARGE_SOURCE_MB else ""
-            print(f"balance-opt: compiling {name} to C with {cc} (first run only; cached in {folder}{slow})",
-                  file=sys.stderr, flush=True)
-            _build(cc, name, source, folder, library)
+            _build_once(cc, name, source, folder, library)
         except (OSError, subprocess.CalledProcessError) as exc:
             return _fallback(name, cc, exc, functions)
     try:
@@ -75,6 +133,26 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
             return {f.name(): ca.external(f.name(), str(library)) for f in functions}
         except (OSError, RuntimeError, subprocess.CalledProcessError) as exc2:
             return _fallback(name, cc, exc2 or exc, functions)
+
+
+def _build_once(cc: str, name: str, source: str, folder: Path, library: Path) -> None:
+    """Build ``library`` unless another process did while this one waited for its lock (``locks/`` of the cache)."""
+    locks = folder / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+    # the lock is released by the operating system when its holder dies, so a killed build blocks no one
+    with FileLock(str(locks / (library.name + ".lock"))):
+        if _verified(library):  # built by the process that held the lock
+            logger.debug("loaded %s, compiled meanwhile by another process", library.name)
+            return
+        size = len(source) / 1e6  # [MB]; a 0.2 MB source takes about 3 s at -O3, a larger one more than linearly
+        slow = f"; {size:.1f} MB of C: this may take minutes" if size > LARGE_SOURCE_MB else ""
+        level = logging.INFO if not _COMPILED else logging.DEBUG
+        logger.log(level, "compiling the simulations to C with %s (first run only; cached in %s%s)%s", cc, folder,
+                   slow, "" if level == logging.DEBUG else " ...")
+        logger.debug("compiling %s (%.2f MB of C)", name, size)
+        t0 = time.perf_counter()
+        _build(cc, name, source, folder, library)
+        _COMPILED.append(Compiled(name, time.perf_counter() - t0, size))
 
 
 def _digest(path: Path) -> str:

@@ -7,8 +7,8 @@ them, as a run does before any task starts."""
 
 from __future__ import annotations
 
+import logging
 import os
-import sys
 import warnings
 from typing import Sequence
 
@@ -21,6 +21,8 @@ from balance_opt.study.base import MAX_TASKS
 from balance_opt.study.entries import AnimationSpec, MapSpec
 from balance_opt.study.errors import raise_problems
 from balance_opt.study.schema import StudyConfig
+
+logger = logging.getLogger(__name__)
 
 
 def _consistency(cfg: StudyConfig) -> tuple[list[str], list[str]]:
@@ -179,8 +181,7 @@ def _compile_notices(config) -> None:
             seen.add((robot.name, robot.n))
             notice = compile_notice(robot.n)
             if notice:
-                print(f"balance-opt: notice: {st.name}: robot {robot.name!r} has {notice}", file=sys.stderr,
-                      flush=True)
+                logger.info("notice: %s: robot %r has %s", st.name, robot.name, notice)
 
 
 def _plausible_pushes(cfg: StudyConfig) -> list[str]:

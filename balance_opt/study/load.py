@@ -10,8 +10,8 @@ it checks that each file exists, and accepts the strategy names the study uses w
 
 from __future__ import annotations
 
+import logging
 import math
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +27,8 @@ from balance_opt.study.checks import semantic
 from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
 from balance_opt.study.errors import messages, raise_problems
 from balance_opt.study.schema import StudyConfig, SuiteConfig
+
+logger = logging.getLogger(__name__)
 
 MAX_YAML_NODES = MAX_NODES  # values in a study file once its aliases are expanded
 MAX_CODE_BYTES = 10_000_000  # [bytes] a user strategy file
@@ -136,7 +138,7 @@ def load_config(path: str | Path, run_code: bool = True, allow_outside_code: boo
         Naming the file and every problem found.
     """
     path = Path(path)
-    loading = _Loading(run_code, allow_outside_code, log or (lambda msg: print(msg, file=sys.stderr)))
+    loading = _Loading(run_code, allow_outside_code, log or logger.info)
     config = _load_config(path, loading)
     config.unloaded, config.unchecked = loading.unloaded, loading.unchecked
     return config

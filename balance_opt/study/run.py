@@ -4,9 +4,9 @@ say how to resume when interrupted, when the disk is full or when a Dask schedul
 
 from __future__ import annotations
 
+import logging
 import os
 import shlex
-import sys
 import time
 from pathlib import Path
 
@@ -19,6 +19,8 @@ from balance_opt.study.draw import figures_of, study_numbers
 from balance_opt.study.load import LoadedConfig, LoadedStudy
 from balance_opt.study.planning import plan
 from balance_opt.study.tables import write_tables
+
+logger = logging.getLogger(__name__)
 
 KINDS = ("pose", "bound", "trajectory", "map_row")
 
@@ -99,7 +101,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
     from balance_opt.batch.store import TaskStore
     from balance_opt.batch.tasks import result_problem
 
-    log = log or (lambda msg: print(msg, file=sys.stderr))
+    log = log or logger.info
     out = Path(out or config.out or Path("out") / config.name)
     store = TaskStore(out / "tasks", check=result_problem)
     specs, per_study = plan_config(config)

@@ -1,0 +1,105 @@
+"""What the command line writes to stderr: one line per message and per warning, --quiet and --verbose,
+and a compiled library built once however many processes need it at the same time."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import shutil
+import warnings
+
+import pytest
+
+from balance_opt.cli import output
+from balance_opt.cli.main import build_parser, main
+
+needs_cc = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler")
+
+
+@pytest.fixture(autouse=True)
+def _default_output():
+    yield
+    output.configure(0)
+
+
+def test_a_warning_is_one_line_naming_its_key(capsys):
+    output.configure(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.warn("simulation.dt: 0.02 s is coarse;\n  the bounds may be off", UserWarning)
+    err = capsys.readouterr().err
+    assert err == "balance-opt: warning: simulation.dt: 0.02 s is coarse; the bounds may be off\n"
+
+
+@pytest.mark.parametrize("flags, shown", [([], {"info", "warning"}), (["-q"], {"warning"}),
+                                          (["--verbose"], {"debug", "info", "warning"})])
+def test_quiet_and_verbose_choose_what_is_shown(capsys, flags, shown):
+    args = build_parser().parse_args([*flags, "strategies"])
+    output.configure(output.verbosity_of(args))
+    log = logging.getLogger("balance_opt.study.run")
+    log.debug("debug")
+    log.info("info")
+    log.warning("warning")
+    lines = capsys.readouterr().err.splitlines()
+    assert {ln.rsplit(" ", 1)[-1] for ln in lines} == shown
+    assert all(ln.startswith("balance-opt: ") for ln in lines)
+
+
+def test_the_flags_work_before_and_after_the_command_and_on_nested_commands():
+    parser = build_parser()
+    assert parser.parse_args(["-q", "study", "x.yaml"]).verbosity == -1
+    assert parser.parse_args(["study", "x.yaml", "-v"]).verbosity == 1
+    assert parser.parse_args(["study", "x.yaml"]).verbosity == 0
+    assert parser.parse_args(["robot", "from-urdf", "a.urdf", "--joint", "j", "-o", "b.yaml", "--quiet"]).verbosity == -1
+    with pytest.raises(SystemExit):
+        parser.parse_args(["study", "x.yaml", "-q", "-v"])  # one or the other
+
+
+@pytest.mark.slow
+def test_quiet_silences_a_command_but_not_its_result(capsys):
+    assert main(["-q", "pose", "--y-com", "0.76", "--starts", "1"]) == 0
+    quiet = capsys.readouterr()
+    assert main(["pose", "--y-com", "0.76", "--starts", "1"]) == 0
+    loud = capsys.readouterr()
+    assert quiet.err == "" and "start 1/1" in loud.err
+    assert quiet.out == loud.out and "0.76" in quiet.out
+
+
+def _compile_in_a_new_process(cache: str, barrier) -> tuple[int, float]:
+    import os
+
+    os.environ["BALANCE_OPT_CACHE"] = cache
+    os.environ["BALANCE_OPT_COMPILE"] = "1"
+    import casadi as ca
+
+    from balance_opt.dynamics.compiled import compile_functions, compiles
+
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("lock_probe", [x], [ca.sin(x) * ca.sum1(x)])
+    barrier.wait()  # both ask for the library at the same moment
+    fn = compile_functions("lock_probe", [f])["lock_probe"]
+    return len(compiles()), float(fn([0.1, 0.2, 0.3])[0])
+
+
+@needs_cc
+def test_two_processes_needing_one_library_compile_it_once(tmp_path):
+    import math
+
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Manager() as manager:
+        barrier = manager.Barrier(2)
+        with ctx.Pool(2) as pool:
+            got = pool.starmap(_compile_in_a_new_process, [(str(tmp_path), barrier)] * 2)
+    assert sorted(c for c, _ in got) == [0, 1]  # one built it, the other loaded what it wrote
+    for _, value in got:
+        assert value == pytest.approx(math.sin(0.1) * 0.6, rel=1e-12)
+    assert len(list(tmp_path.glob("lock_probe_*.so"))) == 1
+
+
+def test_the_summary_of_a_batch_counts_its_libraries():
+    from balance_opt.dynamics.compiled import Compiled, compile_summary
+
+    assert compile_summary([]) is None
+    line = compile_summary([Compiled("a", 1.25, 0.1), Compiled("b", 2.0, 0.2)], workers=2)
+    assert line is not None and line.startswith("compiled 2 simulation libraries to C in 2 processes (3.2 s")
+    assert "\n" not in line
