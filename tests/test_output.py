@@ -50,7 +50,8 @@ def test_the_flags_work_before_and_after_the_command_and_on_nested_commands():
     assert parser.parse_args(["-q", "study", "x.yaml"]).verbosity == -1
     assert parser.parse_args(["study", "x.yaml", "-v"]).verbosity == 1
     assert parser.parse_args(["study", "x.yaml"]).verbosity == 0
-    assert parser.parse_args(["robot", "from-urdf", "a.urdf", "--joint", "j", "-o", "b.yaml", "--quiet"]).verbosity == -1
+    nested = ["robot", "from-urdf", "a.urdf", "--joint", "j", "-o", "b.yaml", "--quiet"]
+    assert parser.parse_args(nested).verbosity == -1
     with pytest.raises(SystemExit):
         parser.parse_args(["study", "x.yaml", "-q", "-v"])  # one or the other
 
@@ -103,3 +104,25 @@ def test_the_summary_of_a_batch_counts_its_libraries():
     line = compile_summary([Compiled("a", 1.25, 0.1), Compiled("b", 2.0, 0.2)], workers=2)
     assert line is not None and line.startswith("compiled 2 simulation libraries to C in 2 processes (3.2 s")
     assert "\n" not in line
+
+
+def test_every_command_that_gives_results_prints_them_as_json_on_request():
+    from balance_opt.cli.main import _commands
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    leaves = _commands(sub)
+    assert len(leaves) >= 12
+    missing = [p.prog for p in leaves if "--json" not in p._option_string_actions]
+    assert missing == []
+
+
+def test_study_check_and_report_check_as_json(capsys):
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    assert main(["study", str(root / "studies" / "quick.yaml"), "--check", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["valid"] is True and got["name"] == "quick"
+    assert got["tasks"] == sum(got["by_kind"].values()) and got["by_kind"]["bound"] > 0

@@ -25,6 +25,8 @@ def add_commands(sub) -> None:
     p.add_argument("results", nargs="?", default="results", help="the results folder [default: results]")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if REPORT.md is not what the tables give (printing the difference)")
+    p.add_argument("--json", action="store_true", help="print the outcome as one JSON object (file, lines, "
+                                                      "differences, numbers typed into the template)")
     p.set_defaults(func=cmd_report)
 
 
@@ -43,21 +45,28 @@ def cmd_report(args: argparse.Namespace) -> int:
         Where the template names a folder, table or row the results do not hold (exit 2).
     """
     from balance_opt._util.atomic import atomic_write
+    from balance_opt.cli.common import emit
     from balance_opt.study.document import OUTPUT, bare_numbers, differences, render, template_text
 
     root = Path(args.results)
     bare = [(name, line, number) for name, text in template_text(root).items() for line, number in
             bare_numbers(text)]
+    typed = [{"template": name, "line": line, "number": number} for name, line, number in bare]
     if not args.check:
         text = render(root)
         with atomic_write(root / OUTPUT) as fh:
             fh.write(text)
-        print(f"{root / OUTPUT}: written from the tables ({len(text.splitlines())} lines)")
+        emit(args, {"report": str(root / OUTPUT), "written": True, "lines": len(text.splitlines()), "typed": typed},
+             f"{root / OUTPUT}: written from the tables ({len(text.splitlines())} lines)")
         if bare:
             print(f"note: the template types {len(bare)} numbers into its prose (first: {bare[0][0]} line "
                   f"{bare[0][1]}: {bare[0][2]}); they are not checked against the tables", file=sys.stderr)
         return 0
     diff = differences(root)
+    if args.json:
+        emit(args, {"report": str(root / OUTPUT), "written": False, "as_the_tables_give": not diff,
+                    "differences": diff, "typed": typed}, "")
+        return 1 if diff or bare else 0
     for text_line in diff[:200]:
         print(text_line)
     for name, line_no, number in bare[:50]:

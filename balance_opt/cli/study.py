@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from pathlib import Path
 
 from balance_opt._util.textfiles import read_json
+from balance_opt.cli.common import emit, jsonable
 from balance_opt.errors import ConfigError, StoreError, TaskFailure
 
 logger = logging.getLogger("balance_opt.cli")
@@ -40,11 +42,14 @@ def add_study_arguments(p: argparse.ArgumentParser) -> None:
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,
                      help="always show the progress bar [default: only on a terminal]")
     bar.add_argument("--no-progress", dest="progress", action="store_false", help="never show the progress bar")
+    p.add_argument("--json", action="store_true",
+                   help="print the outcome as one JSON object on stdout (folder, task counts, timings, failures)")
     p.set_defaults(func=cmd_study)
 
 
 def add_plot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("results", help="output folder of a study or suite (holding manifest.json)")
+    p.add_argument("--json", action="store_true", help="print the figure files written as one JSON object")
     p.set_defaults(func=cmd_plot)
 
 
@@ -65,17 +70,27 @@ def cmd_study(args) -> int:
         except ConfigError:
             if not config.unchecked:
                 raise
-            print(f"{args.config}: valid {config.kind} {config.name!r} as far as --check can tell{unchecked}; "
-                  f"counting its tasks needs that code (run it without --check)")
+            emit(args, {"config": str(args.config), "valid": True, "kind": config.kind, "name": config.name,
+                        "tasks": None, "unchecked": sorted(config.unchecked)},
+                 f"{args.config}: valid {config.kind} {config.name!r} as far as --check can tell{unchecked}; "
+                 f"counting its tasks needs that code (run it without --check)")
             return 0
         count = task_counts(specs)
         points = sum(len(st.points) for st in config.studies)
         swept = f" with {points} swept points" if points else ""
-        print(f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
-              f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows){unchecked}")
+        emit(args, {"config": str(args.config), "valid": True, "kind": config.kind, "name": config.name,
+                    "points": points, "tasks": len(specs), "by_kind": count, "unchecked": sorted(config.unchecked)},
+             f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
+             f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows){unchecked}")
         return 0
     top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
                      figures=not args.no_figures)
+    if args.json:
+        out = Path(args.out or config.out or Path("out") / config.name)
+        print(json.dumps({"kind": top.get("kind"), "name": top.get("name"), "out": str(out),
+                          "studies": top.get("studies", [top.get("name")]), "timings": top.get("timings"),
+                          "failures": top.get("failures", []), "figures": top.get("figures", [])},
+                         indent=2, default=jsonable))
     if top.get("failures"):
         print(f"balance-opt study: {len(top['failures'])} task(s) failed or were blocked; everything else is "
               f"written. Run the same command again to retry them; a task that failed on its input (listed above) "
@@ -127,16 +142,18 @@ def cmd_plot(args) -> int:
 
     folder = Path(args.results)
     folders = _study_folders(folder)
-    numbers = {}
+    numbers, drawn, lines = {}, {}, []
     try:  # every write stays inside the folder (no link followed) and fails in one line (StoreError, exit 4)
         for f in folders:
             m, tables = read_study(f)
             written = draw_figures(f, m, tables, logger.info)
             numbers[m["name"]] = study_numbers(m, tables)
             write_json(f / "numbers.json", numbers[m["name"]], root=folder)
-            print(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
+            drawn[m["name"]] = [str(w) for w in written]
+            lines.append(f"{m['name']}: {len(written)} figure files in {f / 'figures'}")
         check_path(folder / "comparison.md", folder)
         write_comparison(folder, numbers)
+        emit(args, {"figures": drawn, "comparison": str(folder / "comparison.md")}, "\n".join(lines))
     except StoreError:
         raise
     except OSError as exc:
