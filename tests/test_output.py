@@ -126,3 +126,32 @@ def test_study_check_and_report_check_as_json(capsys):
     got = json.loads(capsys.readouterr().out)
     assert got["valid"] is True and got["name"] == "quick"
     assert got["tasks"] == sum(got["by_kind"].values()) and got["by_kind"]["bound"] > 0
+
+
+def test_a_pose_result_reads_as_one_line():
+    from balance_opt import Model, Robot, optimise_pose
+
+    res = optimise_pose(Model(Robot.atlas()), 0.76)
+    text = repr(res)
+    assert "np.float64" not in text and "\n" not in text and "y_com = 0.7600 m" in text
+    assert f"{res.q[0]:.4f}" in text and "N^2 m^2" in text
+
+
+def test_strategies_print_plain_text_in_aligned_columns(capsys):
+    assert main(["strategies"]) == 0
+    out = capsys.readouterr().out
+    assert "``" not in out and ":class:" not in out and "alpha * tau_d" in out
+    rows = [ln for ln in out.splitlines() if ln.startswith("  ") and not ln.startswith("   ")]
+    starts = {ln.index(ln.split()[1], len(ln.split()[0]) + 2) for ln in rows}
+    assert len(rows) >= 4 and len(starts) == 1  # every description starts in the same column
+
+
+def test_a_long_strategy_name_keeps_the_bounds_table_aligned(capsys):
+    from pathlib import Path
+
+    user = Path(__file__).resolve().parents[1] / "docs" / "examples" / "plot_5_user_strategy.py"
+    assert main(["bounds", "--pose", "0.3546,1.2473,1.6096", "--strategy", f"lqr,{user}:AnkleHip", "--tol", "0.5",
+                 "--horizon", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    cols = [ln.index("p+ =") for ln in lines if ln.split()[:1] in (["LQR"], ["ANKLE_HIP"])]
+    assert len(cols) == 2 and len(set(cols)) == 1

@@ -55,6 +55,7 @@ def cmd_bounds(args: argparse.Namespace) -> None:
     if not push.is_default:
         lines.append(f"  p+ and p- are the magnitudes of {push_text(push)}")
     chosen = parse_strategies(args.strategy)
+    width = max([4, *(len(s.label) for s in chosen)])  # a long user strategy name keeps the columns aligned
     for strategy in chosen:
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
                         allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
@@ -62,10 +63,10 @@ def cmd_bounds(args: argparse.Namespace) -> None:
         d = b.to_dict()
         result[strategy.name] = {k: d[k] for k in ("p_plus", "p_minus", "simulations", "monotone", "notes", "method",
                                                    "limit_plus", "limit_minus")}
-        lines.append(f"  {strategy.label:4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
+        lines.append(f"  {strategy.label:{width}s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s"
                      + (f"   ({'; '.join(b.notes)})" if b.notes else ""))
         window = criteria.success == "window"
-        lines.append(f"       limited by: {limit_text('p+', b.limit_plus, window)}; "
+        lines.append(f"  {'':{width}s} limited by: {limit_text('p+', b.limit_plus, window)}; "
                      f"{limit_text('p-', b.limit_minus, window)}")
     payload = {
         "robot": model.robot.name, "pose": q_ref.tolist(), "com": model.com(q_ref).tolist(), "locked": args.locked,

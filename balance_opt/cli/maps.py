@@ -85,9 +85,10 @@ def cmd_map(args) -> None:
                "seconds": seconds}
     lines = [f"survival map of {model.robot.name}: {len(values)} x {len(pushes)} cells per strategy, "
              f"{cells} simulations in {seconds:.1f} s ({cells / max(seconds, 1e-9):.0f} per s)"]
+    width = max([5, *(len(m.strategy) for m in maps)])  # a long user strategy name keeps the columns aligned
     for m in maps:
         share = 100.0 * m.survived.mean()
-        lines.append(f"  {m.strategy.upper():5s} survived {share:5.1f} % of the cells")
+        lines.append(f"  {m.strategy.upper():{width}s} survived {share:5.1f} % of the cells")
     lines.append(f"  figure: {', '.join(map(str, written))}")
     emit(args, payload, "\n".join(lines))
 
@@ -117,7 +118,8 @@ def cmd_basin(args) -> None:
                                                                              for b in slices],
                "figures": [str(w) for w in written]}
     lines = [f"basin slices (theta_1, dtheta_1) of {model.robot.name} at {np.round(q_ref, 4).tolist()} rad"]
-    lines += [f"  {b.strategy.upper():5s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states"
+    width = max([5, *(len(b.strategy) for b in slices)])
+    lines += [f"  {b.strategy.upper():{width}s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states"
               for b in slices]
     lines.append(f"  figure: {', '.join(map(str, written))}")
     emit(args, payload, "\n".join(lines))
@@ -143,7 +145,8 @@ def cmd_animate(args) -> None:
         written += [str(p) for p in filmstrip(model, trajectories, args.filmstrip, times=times, title=title)]
     payload = {"files": written, "outcomes": {tr.strategy: tr.outcome.to_dict() for tr in trajectories}}
     lines = [f"animation of a {args.push:g} kg m/s push: {', '.join(written)}"]
-    lines += [f"  {tr.strategy.upper():5s} {'recovers' if tr.outcome.survived else 'fails: ' + tr.outcome.reason}"
+    width = max([5, *(len(tr.strategy) for tr in trajectories)])
+    lines += [f"  {tr.strategy.upper():{width}s} {'recovers' if tr.outcome.survived else 'fails: ' + tr.outcome.reason}"
               for tr in trajectories]
     emit(args, payload, "\n".join(lines))
 

@@ -49,6 +49,7 @@ def cmd_pose(args) -> None:
     payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
                                                                                "limit_minus")}
                                           for k, b in bounds.items()}}
+    width = max([4, *map(len, bounds)])  # a long user strategy name keeps the columns aligned
     what = args.criterion if strategy is None else f"{args.criterion} ({strategy.label})"
     lines = [
         f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m",
@@ -58,7 +59,7 @@ def cmd_pose(args) -> None:
         f"  solver:   {res.status}, {res.iterations} iterations, {len(res.optima)} distinct local optima, "
         f"{len(res.failed_starts)} failed starts, {res.seconds:.1f} s",
         "  bounds at this pose (tol %g kg m/s):" % reported.tol,
-    ] + [f"    {k.upper():4s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s   limited by: "
+    ] + [f"    {k.upper():{width}s} p+ = {b.p_plus:8.3f}   p- = {b.p_minus:8.3f} kg m/s   limited by: "
          f"{limit_text('p+', b.limit_plus)}; {limit_text('p-', b.limit_minus)}" for k, b in bounds.items()]
     if res.certificate:
         c = res.certificate

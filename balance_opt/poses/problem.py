@@ -89,6 +89,16 @@ class PoseResult:
     evaluations: int = 0
     certificate: dict | None = None
 
+    def __repr__(self) -> str:
+        """One readable line: the criterion, the height [m], q [rad], the effort and how it was found."""
+        what = self.criterion if self.strategy is None else f"{self.criterion}, {self.strategy}"
+        q = ", ".join(f"{float(v):.4f}" for v in self.q)
+        bounds = ("" if self.bounds is None else
+                  f", p+ = {float(self.bounds.p_plus):.3f}, p- = {float(self.bounds.p_minus):.3f} kg m/s")
+        return (f"PoseResult({what}, y_com = {float(self.y_com):.4f} m, q = [{q}] rad, "
+                f"effort = {float(self.effort):.2f} N^2 m^2{bounds}; {self.status}, {len(self.optima)} optima, "
+                f"{float(self.seconds):.2f} s)")
+
     def to_dict(self) -> dict:
         return {
             "criterion": self.criterion, "strategy": self.strategy, "y_com": self.y_com, "q": list(map(float, self.q)),
