@@ -155,3 +155,24 @@ def test_a_long_strategy_name_keeps_the_bounds_table_aligned(capsys):
     lines = capsys.readouterr().out.splitlines()
     cols = [ln.index("p+ =") for ln in lines if ln.split()[:1] in (["LQR"], ["ANKLE_HIP"])]
     assert len(cols) == 2 and len(set(cols)) == 1
+
+
+def test_a_basin_slice_reports_progress_and_its_batches_change_nothing():
+    import numpy as np
+
+    from balance_opt import Model, Robot
+    from balance_opt.analysis.maps import basin_slice
+    from balance_opt.options import Settings
+
+    model = Model(Robot.atlas())
+    q = np.array([0.3546, 1.2473, 1.6096])
+    angles, rates = np.linspace(-0.1, 0.1, 25), np.linspace(-0.8, 0.8, 17)
+    seen: list[tuple[int, int]] = []
+    done = basin_slice(model, q, "atr", angles=angles, rates=rates, settings=Settings(horizon=1.0),
+                       progress=lambda k, total: seen.append((k, total)))
+    assert sum(k for k, _ in seen) == angles.size * rates.size and {t for _, t in seen} == {angles.size * rates.size}
+    assert len(seen) == 2  # 425 states: two batches
+    # the same states one at a time: every outcome the same (batches are columns simulated on their own)
+    one = basin_slice(model, q, "atr", angles=angles[::6], rates=rates[::4], settings=Settings(horizon=1.0))
+    np.testing.assert_array_equal(one.reasons, done.reasons[::4, ::6])
+    assert 0 < (done.reasons == 0).mean() < 1  # the slice holds both outcomes

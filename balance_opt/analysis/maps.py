@@ -263,10 +263,11 @@ class BasinSlice:
 
 def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rates=None,
                 settings: Settings | None = None, criteria: Criteria | None = None,
-                push: Push | None = None, lqr: LQRDesign | None = None) -> BasinSlice:
+                push: Push | None = None, lqr: LQRDesign | None = None, progress=None) -> BasinSlice:
     """Survive/fail of initial states on the (theta_1, dtheta_1) slice through the setpoint, under
     the LQR weights ``lqr`` (default: the paper's); the push line is that of the impulse ``push``
-    (default: at the CoM)."""
+    (default: at the CoM). ``progress(k, total)``, where given, is called after each batch of k
+    states is simulated (total: the slice's states)."""
     if push is not None and push.kind != "impulse":
         raise MapError("a basin slice draws the states right after an impulse; a pulse has none (give an impulse)")
     from balance_opt.sim import strategies
@@ -289,7 +290,14 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     x0[:, :n] = q_ref
     x0[:, 0] += A.ravel()
     x0[:, n] = R.ravel()
-    aug = sim.run_states(x0)
+    # batches of states, so that progress can be shown; each column is simulated on its own either way
+    batches = np.array_split(np.arange(A.size), max(1, min(50, A.size // 200)))
+    parts = []
+    for idx in batches:
+        parts.append(sim.run_states(x0[idx]))
+        if progress:
+            progress(idx.size, A.size)
+    aug = np.concatenate(parts, axis=1)
     reasons = np.array([reason_index(sim._outcome(math.nan, aug[:, j]).reason) for j in range(A.size)])
     ps = np.linspace(-80, 80, 161)
     dq = sim.initial_states(ps)[:, n:]

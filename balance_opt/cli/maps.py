@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
+from balance_opt._util import progress
 from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
@@ -67,11 +66,8 @@ def cmd_map(args) -> None:
     check_map_size(len(values), pushes, "--values", len(strategies), "--pushes")
     check_workers(args.workers)
     q_ref = None if args.axis == "y_com" else setpoint(args, model)
-    from tqdm import tqdm
-
     maps = []
-    bar = tqdm(total=len(strategies) * len(values), desc="map rows", unit="row", file=sys.stderr,
-               disable=args.json or not sys.stderr.isatty())
+    bar = progress.bar(len(strategies) * len(values), "map rows", "row")
     for s in strategies:
         bar.set_postfix_str(s.name)
         maps.append(survival_map(model, q_ref, s, axis=args.axis, values=values, pushes=pushes, settings=settings,
@@ -111,8 +107,12 @@ def cmd_basin(args) -> None:
         raise UsageError(f"--angles: {np.max(np.abs(angles)):g} rad is beyond any joint angle; each offset must lie "
                          f"within [-4 pi, 4 pi] rad (|angle| <= {MAX_ANGLE:.4f})")
     q_ref = setpoint(args, model)
-    slices = [basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings, criteria=criteria,
-                          push=push, lqr=lqr) for s in strategies]
+    slices = []
+    with progress.bar(len(strategies) * len(angles) * len(rates), "basin states", "state") as bar:
+        for s in strategies:
+            bar.set_postfix_str(s.name)
+            slices.append(basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings,
+                                      criteria=criteria, push=push, lqr=lqr, progress=lambda k, total: bar.update(k)))
     written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
     payload = {"strategies": [b.strategy for b in slices], "survived_share": [float((b.reasons == 0).mean())
                                                                              for b in slices],
