@@ -18,6 +18,7 @@ from balance_opt.errors import ConfigError
 __all__ = ["Column", "PerIndex", "Table", "TABLES", "SCHEMAS", "parse_cell", "sweep_columns"]
 
 TYPES = ("float", "int", "bool", "str")
+FIELD_TYPES = {"float": "number", "int": "integer", "bool": "boolean", "str": "string"}  # Table Schema's names
 
 
 def parse_cell(text: str, kind: str):
@@ -86,6 +87,15 @@ class Table:
                 return col.kind
         raise ConfigError(f"table {self.name}: column {name!r} is not declared (written by another version? run "
                           f"the study again to rewrite its tables)")
+
+    def fields(self, n: int, sweep: tuple[Column, ...] = ()) -> list[dict]:
+        """The columns for a robot of ``n`` links as Table Schema fields (https://specs.frictionlessdata.io):
+        ``name``, ``type`` (number, integer, boolean, string) and ``unit`` ('' for none)."""
+        out = []
+        for col in (*sweep, *self.columns):
+            for name in col.names(n):
+                out.append({"name": name, "type": FIELD_TYPES[col.kind], "unit": col.unit})
+        return out
 
     def family(self, fmt: str) -> PerIndex:
         return next(c for c in self.columns if isinstance(c, PerIndex) and fmt in c.fmts)

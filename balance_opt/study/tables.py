@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -21,12 +22,13 @@ from balance_opt.report.columns import (
     SCHEMAS,
     TABLES,
     TRAJECTORIES,
+    Column,
     Table,
     parse_cell,
     sweep_columns,
 )
 
-__all__ = ["TABLES", "write_tables", "read_csv", "read_study"]
+__all__ = ["TABLES", "DESCRIPTOR", "data_package", "write_tables", "read_csv", "read_study"]
 
 
 def _fmt(v: Any) -> str:
@@ -213,7 +215,36 @@ def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None)
     rows = _rows(records, n)
     for name, table in SCHEMAS.items():
         _write_csv(tables_dir / f"{name}.csv", rows[name], table.header(n, extra), Path(folder))
+    with atomic_write(tables_dir / DESCRIPTOR, root=Path(folder)) as fh:
+        fh.write(json.dumps(data_package(n, extra), indent=1))
     return rows
+
+
+DESCRIPTOR = "datapackage.json"  # the tables' columns, types and units, beside them
+
+
+def data_package(n: int, sweep: tuple[Column, ...] = ()) -> dict:
+    """The descriptor of a study's tables (a Frictionless Tabular Data Package): per table its CSV file and
+    every column's name, type and unit (``unit`` '' for none, a swept key's too), empty cells missing.
+
+    Parameters
+    ----------
+    n : int
+        The number of links of the study's robot (the per-link columns ``q1`` ... ``qn``).
+    sweep : tuple of Column
+        The swept keys' columns, which lead every table.
+
+    Returns
+    -------
+    dict
+        The descriptor, as written to ``tables/datapackage.json``.
+    """
+    return {"profile": "tabular-data-package", "resources": [
+        {"name": name, "path": f"{name}.csv", "profile": "tabular-data-resource", "format": "csv",
+         "encoding": "utf-8",
+         "schema": {"fields": table.fields(n, sweep), "missingValues": [""],
+                    "trueValues": ["true"], "falseValues": ["false"]}}
+        for name, table in SCHEMAS.items()]}
 
 
 def read_study(folder: str | Path) -> tuple[dict, dict[str, list[dict]]]:
