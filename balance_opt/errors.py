@@ -7,7 +7,7 @@ subclasses that replace former ``ValueError`` raises also subclass :class:`Value
 ``except ValueError`` keeps catching them; for the same reason :class:`StoreError` is an
 :class:`OSError` and the other run errors subclass :class:`RuntimeError`.
 
-Exit codes of ``balance-opt`` (README, "Exit codes, bad input and damaged files"):
+Exit codes of ``balance-opt`` (the user guide, docs/guide/studies.md, "Exit codes, bad input and damaged files"):
 
 ====  ==========================================================================================
 code  meaning

@@ -2,7 +2,7 @@
 
 Each test reads the package's source (every ``import`` anywhere in a module, also inside functions;
 imports under ``if TYPE_CHECKING:`` count too, since they state a dependency) and checks one rule
-of the layering described in README.md:
+of the layering described in docs/development.md:
 
 * the units (``errors``, ``options``, ``robot/``, ``sim/``, ...) stand in the order of ``LAYERS``; a unit
   imports only units below it;

@@ -34,23 +34,23 @@ from closed_loop_reference import ReferenceLoop, ne_cop
 from test_simulate import CASES, compare, model, reference, trajectory
 
 EDGE_TOL = 1e-12  # [m]: the CoP on the edge, up to round-off
-README = Path(__file__).resolve().parents[1] / "README.md"
+GUIDE = Path(__file__).resolve().parents[1] / "docs" / "guide" / "strategies.md"
 
 
-def readme_strategy_source() -> str:
-    """The user-strategy file printed in the README (the Python block that starts with '# my_strategy.py')."""
+def guide_strategy_source() -> str:
+    """The user-strategy file printed in the user guide (the Python block that starts with '# my_strategy.py')."""
     import re
 
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    blocks = re.findall(r"```python\n(.*?)```", GUIDE.read_text(), flags=re.S)
     mine = [b for b in blocks if b.startswith("# my_strategy.py")]
-    assert mine, "the README shows a user strategy file"
+    assert mine, "the user guide shows a user strategy file"
     return mine[0]
 
 
 @pytest.fixture(scope="module")
 def user_file(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("user") / "my_strategy.py"
-    path.write_text(readme_strategy_source())
+    path.write_text(guide_strategy_source())
     return path
 
 

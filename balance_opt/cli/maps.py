@@ -1,4 +1,4 @@
-"""The ``map``, ``basin`` and ``animate`` commands of ``balance-opt`` (see README, "Seeing the dynamics")."""
+"""The ``map``, ``basin`` and ``animate`` commands of ``balance-opt`` (the user guide: docs/guide/maps.md)."""
 
 from __future__ import annotations
 

@@ -26,7 +26,7 @@ def add_commands(sub) -> None:
 
 
 def add_study_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", help="study or suite YAML file (see README.md, 'Studies')")
+    p.add_argument("config", help="study or suite YAML file (every key: docs/guide/studies.md)")
     p.add_argument("--out", help="output folder [default: the file's 'out' key, else out/<name>]")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None,
