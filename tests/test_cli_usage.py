@@ -99,7 +99,7 @@ def test_the_cli_and_a_study_refuse_the_same_window_and_warn_about_the_same_dt(t
     with pytest.raises(ConfigError, match=r"settling window \(1 s\) must be shorter than the horizon \(0.5 s\)"):
         load_config(cfg)
     res = balance_opt("simulate", "--pose", POSE, "--push", "10", "--horizon", "0.5", "--dt", "0.01")
-    assert res.returncode == 0 and "warning: dt = 0.01 s exceeds 0.005 s" in res.stderr
+    assert res.returncode == 0 and "balance-opt: warning: --dt: dt = 0.01 s exceeds 0.005 s" in res.stderr
     cfg.write_text("study: s\nheights: [0.76]\nposes: [effort]\nsimulation: {horizon: 0.5, dt: 0.01}\nfigures: []\n")
     with pytest.warns(UserWarning, match=r"dt = 0.01 s exceeds 0.005 s"):
         load_config(cfg)

@@ -176,3 +176,11 @@ def test_a_basin_slice_reports_progress_and_its_batches_change_nothing():
     one = basin_slice(model, q, "atr", angles=angles[::6], rates=rates[::4], settings=Settings(horizon=1.0))
     np.testing.assert_array_equal(one.reasons, done.reasons[::4, ::6])
     assert 0 < (done.reasons == 0).mean() < 1  # the slice holds both outcomes
+
+
+def test_a_study_warning_is_one_line_naming_its_key(capsys, tmp_path):
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("study: s\nheights: [0.76]\nposes: [effort]\nsimulation: {horizon: 0.5, dt: 0.01}\nfigures: []\n")
+    assert main(["study", str(cfg), "--check"]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("balance-opt: warning: simulation.dt: dt = 0.01 s exceeds"), err

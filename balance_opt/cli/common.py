@@ -241,8 +241,8 @@ def settings_and_criteria(args: argparse.Namespace):
     errors, warns = consistency(settings, criteria)
     if errors:
         raise UsageError("; ".join(errors) + " (--horizon, --success, --dt)")
-    for w in warns:
-        logger.warning("%s", w)
+    for w in warns:  # the one warning consistency gives is about the step (as a study says simulation.dt)
+        logger.warning("--dt: %s", w)
     return settings, criteria
 
 
