@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
 from balance_opt.report.columns import SCHEMAS, sweep_columns
 from balance_opt.study.tables import DESCRIPTOR, data_package, read_csv, write_tables
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 
 
 @pytest.mark.parametrize("n", [1, 3, 5])
@@ -35,9 +38,7 @@ def test_the_descriptor_names_each_csv_column_in_order_with_its_unit(tmp_path, n
 
 
 def test_a_table_read_back_holds_what_the_descriptor_types_say(tmp_path):
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1] / "results" / "fig5" / "tables"
+    root = RESULTS / "fig5" / "tables"
     rows = read_csv(root / "bounds.csv")
     package = data_package(3)
     types = {f["name"]: f["type"] for f in package["resources"][list(SCHEMAS).index("bounds")]["schema"]["fields"]}
@@ -45,3 +46,50 @@ def test_a_table_read_back_holds_what_the_descriptor_types_say(tmp_path):
     for row in rows:
         for name, value in row.items():
             assert value is None or isinstance(value, py[types[name]]), name
+
+
+def _fig5_rows():
+    from balance_opt.study.tables import read_study
+
+    return read_study(RESULTS / "fig5")
+
+
+def test_a_large_table_as_parquet_reads_back_as_its_csv_does(tmp_path):
+    pytest.importorskip("pyarrow")
+    from balance_opt.study.tables import read_study, table_file, write_rows
+
+    manifest, tables = _fig5_rows()
+    n = len(manifest["robot"]["links"])
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    write_rows(tmp_path, n, tables, parquet_rows=1000)  # trajectories (8 x 4001 rows) as Parquet, the rest CSV
+    assert table_file(tmp_path, "trajectories").suffix == ".parquet"
+    assert table_file(tmp_path, "bounds").suffix == ".csv"
+    package = json.loads((tmp_path / "tables" / DESCRIPTOR).read_text())
+    formats = {r["name"]: r["format"] for r in package["resources"]}
+    assert formats["trajectories"] == "parquet" and formats["bounds"] == "csv"
+    _, back = read_study(tmp_path)
+    for name in SCHEMAS:
+        assert back[name] == tables[name], name  # every value, type and missing cell the same
+    size = (tmp_path / "tables" / "trajectories.parquet").stat().st_size
+    csv_size = (RESULTS / "fig5" / "tables" / "trajectories.csv").stat().st_size
+    assert size < csv_size / 2
+    # units travel with the Parquet columns too
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(tmp_path / "tables" / "trajectories.parquet")
+    assert schema.field("q1").metadata[b"unit"] == b"rad" and str(schema.field("mode").type) == "int64"
+    # written again as CSV: the Parquet file goes, so no reader sees a stale table
+    write_rows(tmp_path, n, tables)
+    assert table_file(tmp_path, "trajectories").suffix == ".csv"
+    assert not (tmp_path / "tables" / "trajectories.parquet").exists()
+
+
+def test_a_damaged_parquet_table_is_refused_in_one_line(tmp_path):
+    pytest.importorskip("pyarrow")
+    from balance_opt.errors import ConfigError
+    from balance_opt.study.tables import read_table
+
+    bad = tmp_path / "bounds.parquet"
+    bad.write_bytes(b"PAR1 not really")
+    with pytest.raises(ConfigError, match=r"bounds.parquet: is not a readable Parquet table"):
+        read_table(bad)

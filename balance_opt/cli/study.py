@@ -125,7 +125,8 @@ def _study_folders(folder: Path) -> list[Path]:
         if f.resolve() != root and root not in f.resolve().parents:
             raise ConfigError(f"{path}: study folder {f.name!r} lies outside {folder}; the manifest is damaged")
     missing = [f / "manifest.json" for f in folders if not (f / "manifest.json").is_file()]
-    missing += [f / "tables" / f"{n}.csv" for f in folders for n in TABLES if not (f / "tables" / f"{n}.csv").is_file()]
+    missing += [f / "tables" / f"{n}.csv" for f in folders for n in TABLES
+                if not any((f / "tables" / f"{n}.{kind}").is_file() for kind in ("csv", "parquet"))]
     if missing:
         config = manifest.get("config_file") if isinstance(manifest, dict) else None
         raise ConfigError(f"{folder}: missing {', '.join(str(m) for m in missing)}; run the study again to write "

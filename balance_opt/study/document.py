@@ -124,13 +124,13 @@ class _Tables(dict):
 
     def __missing__(self, name: str) -> list[dict]:
         from balance_opt.report.columns import SCHEMAS, TABLES
-        from balance_opt.study.tables import read_csv
+        from balance_opt.study.tables import read_table, table_file
 
         if name not in TABLES:
             raise ReportError(f"report: {self.folder.name} has no table {name!r}; the tables are {', '.join(TABLES)}")
-        path = self.folder.path / "tables" / f"{name}.csv"
+        path = table_file(self.folder.path, name)
         sweep = self.folder.manifest.get("sweep")
-        self[name] = read_csv(path, SCHEMAS[name], sweep) if path.exists() else []  # a device: refused there
+        self[name] = read_table(path, SCHEMAS[name], sweep) if path is not None else []  # a device: refused there
         return self[name]
 
     def __contains__(self, name: object) -> bool:

@@ -18,7 +18,7 @@ from balance_opt.study.checks import check_plan, map_cells
 from balance_opt.study.draw import figures_of, study_numbers
 from balance_opt.study.load import LoadedConfig, LoadedStudy
 from balance_opt.study.planning import plan
-from balance_opt.study.tables import write_tables
+from balance_opt.study.tables import table_file, write_tables
 
 logger = logging.getLogger(__name__)
 
@@ -154,7 +154,8 @@ def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, c
         "format": 1, "kind": "study", "name": st.name, "config_file": str(st.path),
         "config": st.config.model_dump(mode="json"), "robot": st.robot.to_dict(),
         "reachable_heights": list(st.reach), "tasks_folder": os.path.relpath(store.root, folder),
-        "tables": [f"tables/{n}.csv" for n in TABLES], **common, "timings": mf.timings(summary, records),
+        "tables": [f"tables/{path.name}" for path in filter(None, (table_file(folder, n) for n in TABLES))],
+        **common, "timings": mf.timings(summary, records),
         "failures": mf.failures(records),
     }
     if st.points:

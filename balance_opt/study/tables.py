@@ -1,4 +1,4 @@
-"""The tidy result tables of a study (CSV), written and read by their declared columns
+"""The tidy result tables of a study (CSV, or Parquet for large ones), written and read by their declared columns
 (:mod:`balance_opt.report.columns`): one row per pose, bound, simulated push, trajectory sample,
 map cell and task. Numbers are written as their shortest repr, booleans as true/false, a
 missing value as an empty cell."""
@@ -28,7 +28,8 @@ from balance_opt.report.columns import (
     sweep_columns,
 )
 
-__all__ = ["TABLES", "DESCRIPTOR", "data_package", "write_tables", "read_csv", "read_study"]
+__all__ = ["TABLES", "DESCRIPTOR", "data_package", "write_tables", "write_rows", "read_csv", "read_parquet", "read_table",
+           "table_file", "read_study"]
 
 
 def _fmt(v: Any) -> str:
@@ -205,25 +206,179 @@ def _rows(records: list, n: int) -> dict[str, list[dict]]:
     return out
 
 
-def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None) -> dict[str, list[dict]]:
-    """Write the tidy tables (CSV) of a study of a robot of ``n`` links to ``folder/tables``; returns
-    them as lists of rows. ``sweep``: the study's swept keys (key -> values), columns of every table.
-    No symbolic link below ``folder`` is followed (:class:`~balance_opt.errors.StoreError` naming it)."""
+def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None,
+                 parquet_rows: int | None = None) -> dict[str, list[dict]]:
+    """Write the tidy tables of a study of a robot of ``n`` links to ``folder/tables`` and their descriptor
+    (:data:`DESCRIPTOR`); returns them as lists of rows.
+
+    Parameters
+    ----------
+    folder : Path
+        The study's folder. No symbolic link below it is followed (:class:`~balance_opt.errors.StoreError`
+        naming it).
+    n : int
+        The number of links of the study's robot.
+    records : list
+        The runner's records of the study's specs.
+    sweep : dict, optional
+        The study's swept keys (key -> values), columns of every table.
+    parquet_rows : int, optional
+        A table of more rows than this is written as Parquet (``<name>.parquet``, needs pyarrow), the others
+        as CSV; None [default]: every table as CSV. The other format's file of a table is removed.
+
+    Returns
+    -------
+    dict
+        Table name -> rows (dicts of column -> value).
+    """
+    rows = _rows(records, n)
+    write_rows(folder, n, rows, sweep, parquet_rows)
+    return rows
+
+
+def write_rows(folder: Path, n: int, rows: dict[str, list[dict]], sweep: dict | None = None,
+               parquet_rows: int | None = None) -> None:
+    """Write tables given as rows (table name -> list of dicts) to ``folder/tables``, with their descriptor.
+
+    Parameters
+    ----------
+    folder, n, sweep, parquet_rows
+        As for :func:`write_tables`.
+    rows : dict
+        Every table's rows (a table missing here is written empty).
+    """
     tables_dir = Path(folder) / "tables"
     make_dirs(tables_dir, Path(folder))
     extra = sweep_columns(sweep)
-    rows = _rows(records, n)
+    rows = {name: rows.get(name, []) for name in SCHEMAS}
+    formats = {}
     for name, table in SCHEMAS.items():
-        _write_csv(tables_dir / f"{name}.csv", rows[name], table.header(n, extra), Path(folder))
+        big = parquet_rows is not None and len(rows[name]) > parquet_rows
+        formats[name] = "parquet" if big else "csv"
+        if big:
+            _write_parquet(tables_dir / f"{name}.parquet", rows[name], table.fields(n, extra), Path(folder))
+        else:
+            _write_csv(tables_dir / f"{name}.csv", rows[name], table.header(n, extra), Path(folder))
+        stale = tables_dir / f"{name}.{'csv' if big else 'parquet'}"
+        if stale.is_file() and not stale.is_symlink():  # the table's earlier file in the other format
+            stale.unlink()
     with atomic_write(tables_dir / DESCRIPTOR, root=Path(folder)) as fh:
-        fh.write(json.dumps(data_package(n, extra), indent=1))
-    return rows
+        fh.write(json.dumps(data_package(n, extra, formats), indent=1))
+
+
+ARROW_TYPES = {"number": "float64", "integer": "int64", "boolean": "bool_", "string": "string"}
+
+
+def _arrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ConfigError("Parquet tables need pyarrow: pip install 'balance-opt[parquet]' (or write CSV: remove "
+                          "tables.parquet_rows from the study)") from None
+    return pa, pq
+
+
+def _write_parquet(path: Path, rows: list[dict], fields: list[dict], root: Path) -> None:
+    """One table as Parquet: a column per field, typed as declared, its unit in the field's metadata."""
+    pa, pq = _arrow()
+    schema = pa.schema([pa.field(f["name"], getattr(pa, ARROW_TYPES[f["type"]])(), nullable=True,
+                                 metadata={"unit": f["unit"]}) for f in fields])
+    columns = {}
+    for f in fields:
+        values = [row.get(f["name"]) for row in rows]
+        if f["type"] == "number":
+            values = [None if v is None or (isinstance(v, float) and not math.isfinite(v)) else float(v)
+                      for v in values]
+        elif f["type"] == "string":
+            values = [None if v is None else str(v) for v in values]
+        columns[f["name"]] = values
+    table = pa.Table.from_pydict(columns, schema=schema)
+    with atomic_write(path, root=root, binary=True) as fh:
+        pq.write_table(table, fh)
+
+
+def read_parquet(path: str | Path, table: Table | None = None, sweep: dict | None = None) -> list[dict]:
+    """Rows of a table written as Parquet by this module, as :func:`read_csv` gives them (missing: None).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``tables/<name>.parquet`` file.
+    table : Table, optional
+        Its schema [default: the one its file name names].
+    sweep : dict, optional
+        The study's swept keys (key -> values), whose columns lead the table.
+
+    Returns
+    -------
+    list of dict
+    """
+    path = Path(path)
+    table = table or SCHEMAS[path.stem]
+    extra = sweep_columns(sweep)
+    _, pq = _arrow()
+    data = read_bytes(path, MAX_TABLE_BYTES, "result table", ConfigError)  # a regular file of bounded size
+    try:
+        columns = pq.read_table(io.BytesIO(data)).to_pydict()
+    except Exception as exc:  # noqa: BLE001 - pyarrow's errors for a damaged file are of several kinds
+        raise ConfigError(f"{path}: is not a readable Parquet table ({type(exc).__name__}); run the study again "
+                          f"to rewrite its tables") from None
+    for name in columns:
+        try:
+            table.kind_of(name, extra)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+    names = list(columns)
+    count = len(columns[names[0]]) if names else 0
+    return [{k: columns[k][i] for k in names} for i in range(count)]
+
+
+def table_file(folder: str | Path, name: str) -> Path | None:
+    """The file of table ``name`` in a study folder: ``tables/<name>.parquet`` or ``.csv``; None if neither.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The study's folder.
+    name : str
+        The table (``bounds``, ``trajectories``, ...).
+
+    Returns
+    -------
+    Path or None
+    """
+    for suffix in ("parquet", "csv"):
+        path = Path(folder) / "tables" / f"{name}.{suffix}"
+        if path.exists():
+            return path
+    return None
+
+
+def read_table(path: str | Path, table: Table | None = None, sweep: dict | None = None) -> list[dict]:
+    """Rows of a table file, CSV or Parquet by its suffix (:func:`read_csv`, :func:`read_parquet`).
+
+    Parameters
+    ----------
+    path : str or Path
+        ``tables/<name>.csv`` or ``tables/<name>.parquet``.
+    table : Table, optional
+        Its schema [default: the one its file name names].
+    sweep : dict, optional
+        The study's swept keys (key -> values).
+
+    Returns
+    -------
+    list of dict
+    """
+    reader = read_parquet if Path(path).suffix == ".parquet" else read_csv
+    return reader(path, table, sweep)
 
 
 DESCRIPTOR = "datapackage.json"  # the tables' columns, types and units, beside them
 
 
-def data_package(n: int, sweep: tuple[Column, ...] = ()) -> dict:
+def data_package(n: int, sweep: tuple[Column, ...] = (), formats: dict[str, str] | None = None) -> dict:
     """The descriptor of a study's tables (a Frictionless Tabular Data Package): per table its CSV file and
     every column's name, type and unit (``unit`` '' for none, a swept key's too), empty cells missing.
 
@@ -233,18 +388,27 @@ def data_package(n: int, sweep: tuple[Column, ...] = ()) -> dict:
         The number of links of the study's robot (the per-link columns ``q1`` ... ``qn``).
     sweep : tuple of Column
         The swept keys' columns, which lead every table.
+    formats : dict, optional
+        Table name -> ``csv`` or ``parquet``, the format it is written in [default: every table CSV].
 
     Returns
     -------
     dict
         The descriptor, as written to ``tables/datapackage.json``.
     """
-    return {"profile": "tabular-data-package", "resources": [
-        {"name": name, "path": f"{name}.csv", "profile": "tabular-data-resource", "format": "csv",
-         "encoding": "utf-8",
-         "schema": {"fields": table.fields(n, sweep), "missingValues": [""],
-                    "trueValues": ["true"], "falseValues": ["false"]}}
-        for name, table in SCHEMAS.items()]}
+    formats = formats or {}
+
+    def resource(name: str, table: Table) -> dict:
+        kind = formats.get(name, "csv")
+        schema: dict[str, Any] = {"fields": table.fields(n, sweep), "missingValues": [""]}
+        res: dict[str, Any] = {"name": name, "path": f"{name}.{kind}", "profile": "tabular-data-resource",
+                               "format": kind}
+        if kind == "csv":
+            res["encoding"] = "utf-8"
+            schema |= {"trueValues": ["true"], "falseValues": ["false"]}
+        return res | {"schema": schema}
+
+    return {"profile": "tabular-data-package", "resources": [resource(name, t) for name, t in SCHEMAS.items()]}
 
 
 def read_study(folder: str | Path) -> tuple[dict, dict[str, list[dict]]]:
@@ -254,6 +418,6 @@ def read_study(folder: str | Path) -> tuple[dict, dict[str, list[dict]]]:
     sweep = manifest.get("sweep") if isinstance(manifest, dict) else None
     tables = {}
     for name in TABLES:
-        path = folder / "tables" / f"{name}.csv"
-        tables[name] = read_csv(path, SCHEMAS[name], sweep) if path.exists() else []
+        path = table_file(folder, name)
+        tables[name] = read_table(path, SCHEMAS[name], sweep) if path is not None else []
     return manifest, tables
