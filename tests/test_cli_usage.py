@@ -26,6 +26,11 @@ def test_a_value_with_a_leading_minus_belongs_to_the_option_before_it():
         "simulate", "--pose=-0.3,0.4,0.3", "--push=-1e1", "--json"]
     assert join_negative_values(["--pose", "-.3, -0.4,0.3"]) == ["--pose=-.3, -0.4,0.3"]
     assert join_negative_values(["--pose", "--json"]) == ["--pose", "--json"]
+    # ranges and matrix rows too: --pushes -60:60:1, --angles -0.1:0.1:0.05, --lqr-Q -1,0;0,1
+    assert join_negative_values(["map", "--pushes", "-60:60:1", "--values", "0.2:1"]) == [
+        "map", "--pushes=-60:60:1", "--values", "0.2:1"]
+    assert join_negative_values(["--lqr-Q", "-1,0;0,1"]) == ["--lqr-Q=-1,0;0,1"]
+    assert join_negative_values(["--pushes", "-60:x"]) == ["--pushes", "-60:x"]  # not numbers: left to argparse
 
 
 def test_the_cli_reads_a_pose_with_negative_angles():

@@ -207,13 +207,13 @@ def push_text(push) -> str:
     return f"{what} at {where}, direction {push.direction:g} rad from +x"
 
 
-_NUMBERS = re.compile(r"^-(\d|\.\d)[\d.eE+-]*(,\s*-?(\d|\.\d)[\d.eE+-]*)*,?$")
+_NUMBERS = re.compile(r"^-(\d|\.\d)[\d.eE+-]*([,:;]\s*-?(\d|\.\d)[\d.eE+-]*)*,?$")  # -0.3,0.4  -60:60:1  -1,0;0,1
 
 
 def join_negative_values(argv: Sequence[str]) -> list[str]:
     """``--opt -0.3,0.4`` -> ``--opt=-0.3,0.4``: a value that starts with a minus sign and is a
-    number or a comma-separated list of numbers belongs to the option before it (argparse would
-    take it for an option itself)."""
+    number, a list of numbers (``-0.3,0.4``), a range (``-60:60:1``) or matrix rows (``-1,0;0,1``)
+    belongs to the option before it (argparse would take it for an option itself)."""
     out: list[str] = []
     for tok in argv:
         if out and out[-1].startswith("--") and "=" not in out[-1] and _NUMBERS.match(tok):

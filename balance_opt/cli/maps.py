@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from balance_opt._util import progress
@@ -20,6 +22,8 @@ from balance_opt.cli.flags import add_push_and_lqr, push_and_lqr, push_text
 from balance_opt.errors import UsageError
 
 __all__ = ["add_commands", "parse_values"]
+
+logger = logging.getLogger("balance_opt.cli")
 
 
 def parse_values(text: str, what: str) -> np.ndarray:
@@ -67,6 +71,9 @@ def cmd_map(args) -> None:
     check_workers(args.workers)
     q_ref = None if args.axis == "y_com" else setpoint(args, model)
     maps = []
+    logger.info("map of %s: %d strateg%s x %d rows of %d pushes (%d simulations, and each row's bounds)",
+                model.robot.name, len(strategies), "y" if len(strategies) == 1 else "ies", len(values), len(pushes),
+                len(strategies) * len(values) * len(pushes))
     bar = progress.bar(len(strategies) * len(values), "map rows", "row")
     for s in strategies:
         bar.set_postfix_str(s.name)
@@ -108,6 +115,8 @@ def cmd_basin(args) -> None:
                          f"within [-4 pi, 4 pi] rad (|angle| <= {MAX_ANGLE:.4f})")
     q_ref = setpoint(args, model)
     slices = []
+    logger.info("basin slices of %s: %d strateg%s x %d states", model.robot.name, len(strategies),
+                "y" if len(strategies) == 1 else "ies", len(angles) * len(rates))
     with progress.bar(len(strategies) * len(angles) * len(rates), "basin states", "state") as bar:
         for s in strategies:
             bar.set_postfix_str(s.name)
