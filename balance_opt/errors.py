@@ -102,7 +102,7 @@ class RobotError(ModelError):
     ...     Robot(links=(Link(mass=-1.0, inertia=0.1, length=1.0, com=0.5),))
     ... except RobotError as exc:
     ...     print(exc)
-    robot 'robot', link 1: mass must be > 0 kg, got -1.0
+    robot 'robot', links[0]: mass must be > 0 kg, got -1.0
     """
 
 

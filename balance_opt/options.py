@@ -28,14 +28,15 @@ from balance_opt._util.limits import MAX_STARTS
 from balance_opt.errors import OptionError
 
 __all__ = ["Settings", "Criteria", "Push", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
-           "MIN_RELATIVE_TOL", "METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL", "build",
+           "MIN_RELATIVE_TOL", "METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL", "MAX_HORIZON",
+           "MAX_DT", "MAX_FALL_ANGLE", "MAX_HEIGHT", "build",
            "finite_number", "option_fields", "number_fields", "describe_error"]
 
-# The most RK4 steps one push may take (1e4 s at dt = 1 ms): beyond it a trajectory alone needs gigabytes.
+# The most RK4 steps one push may take (the 60 s horizon at dt = 6 us): beyond it a trajectory alone needs gigabytes.
 MAX_STEPS = 10_000_000
 FALL_ANGLE = math.pi / 2  # [rad] default fall angle
 MIN_RELATIVE_TOL = 1e-12  # a bound's tol / p_max below this: the bisection would go below double resolution
-METHODS = ("fast", "reference")  # the paths of the bound search (balance_opt.bounds.search)
+METHODS = ("continuous", "fixed", "fast", "reference")  # the paths of the bound search (balance_opt.bounds.search)
 # The plausible ranges of the inputs with no natural bound: a push (an impulse or a pulse's F * duration) beyond
 # MAX_PUSH overflows the state to inf and nan in the first step; a joint angle beyond MAX_ANGLE or a push direction
 # beyond MAX_DIRECTION is no angle anyone means (cos and sin of 1e300 are rounding noise).
@@ -43,6 +44,12 @@ MAX_PUSH = 1e6  # [kg m/s]
 MAX_ANGLE = 4 * math.pi  # [rad] |q_i| of a pose
 MAX_DIRECTION = 2 * math.pi  # [rad] |direction| of a push
 MAX_COP_TOL = 1.0  # [m] a CoP tolerance beyond a foot's length (not counting RoT exits at all: cop_in_rot [])
+# Beyond these a value is in another unit (ms for s, degrees for rad, cm for m), never a setting anyone means
+# for a humanoid's push recovery (which is over within seconds); each is refused with the conversion.
+MAX_HORIZON = 60.0  # [s] the simulated time after a push
+MAX_DT = 0.05  # [s] the RK4 step (above DT_ACCURACY_LIMIT, 5 ms, a warning says results may be inaccurate)
+MAX_FALL_ANGLE = math.pi  # [rad] a joint turned further from its setpoint has fallen whatever the threshold
+MAX_HEIGHT = 5.0  # [m] a height above the ankle (of a push point, of the CoM)
 _CONFIG = ConfigDict(extra="forbid")  # numbers and names are checked by their validators; booleans are Strict
 
 
@@ -112,14 +119,14 @@ def _torque_limits(v: Any) -> tuple[float | None, ...] | None:
     if isinstance(v, str) or not isinstance(v, (list, tuple, np.ndarray)) or len(v) == 0:
         raise ValueError(f"must be a list of per-joint torque limits [N m], e.g. [150, null, null], got {v!r}")
     out: list[float | None] = []
-    for i, x in enumerate(v, start=1):
+    for i, x in enumerate(v):  # [i]: 0-based, as the sweep keys
         if x is None or (isinstance(x, (float, np.floating)) and x == math.inf):
             out.append(None)
             continue
         if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or math.isnan(float(x)):
-            raise ValueError(f"joint {i}: must be a number [N m] (null: unlimited), got {x!r}")
+            raise ValueError(f"entry [{i}] must be a number [N m] (null: unlimited), got {x!r}")
         if not float(x) > 0:
-            raise ValueError(f"joint {i}: a torque limit must be > 0 N m (null: unlimited), got {float(x):g}")
+            raise ValueError(f"entry [{i}]: a torque limit must be > 0 N m (null: unlimited), got {float(x):g}")
         out.append(float(x))
     return tuple(out)
 
@@ -161,6 +168,29 @@ def _push_size(v: Any) -> float:
     return v
 
 
+def _at_most(limit: float, unit: str, hint, limit_text: str = ""):
+    """A validator: a number > 0 and at most ``limit`` [``unit``] (``limit_text``: the limit in words); beyond
+    it the message suggests the unit (``hint(value)``: the value read in the unit the user probably meant)."""
+    def check(v: Any) -> float:
+        v = _positive(v)
+        if not v <= limit:
+            raise ValueError(f"{v:g} {unit} is over {limit_text or f'{limit:g} {unit}'}; {hint(v)}")
+        return v
+    return BeforeValidator(check)
+
+
+def _seconds_hint(v: float) -> str:
+    return "it is in seconds" + (f" ({v:g} ms = {v / 1000:g} s)" if v / 1000 <= MAX_HORIZON else "")
+
+
+def _radians_hint(v: float) -> str:
+    return "it is in radians" + (f" ({v:g} deg = {math.radians(v):.4f} rad)" if abs(v) <= 360 else "")
+
+
+def _metres_hint(v: float) -> str:
+    return "it is in metres" + (f" ({v:g} cm = {v / 100:g} m)" if v / 100 <= MAX_HEIGHT else "")
+
+
 Positive = Annotated[float, BeforeValidator(_positive)]
 Finite = Annotated[float, BeforeValidator(finite_number)]
 NonNegative = Annotated[float, BeforeValidator(_non_negative)]
@@ -176,10 +206,11 @@ class Settings:
     Parameters
     ----------
     horizon : float
-        Simulated time after the push [s], > 0, a whole number of steps ``dt`` (at most 1e7 steps).
+        Simulated time after the push [s], > 0 and at most 60 (a longer one is in ms, not s), a whole
+        number of steps ``dt`` (at most 1e7 steps).
     dt : float
-        The fixed RK4 step [s], > 0. Above 5 ms the command line and a study warn (the bounds were
-        measured to agree with a 0.5 ms step to within 0.01 kg m/s up to 5 ms).
+        The fixed RK4 step [s], > 0 and at most 0.05. Above 5 ms the command line and a study warn (the
+        bounds were measured to agree with a 0.5 ms step to within 0.01 kg m/s up to 5 ms).
     control_period : float or None
         Zero-order hold of the default torques [s], a positive multiple of ``dt``; None evaluates the
         law at every RK4 stage (continuously).
@@ -190,8 +221,9 @@ class Settings:
     Raises
     ------
     pydantic.ValidationError
-        A value out of range or inconsistent (a horizon that is not a whole number of steps, ...); the
-        message names the field. It is a :class:`ValueError`.
+        A value out of range or inconsistent (a horizon that is not a whole number of steps, a horizon
+        over 60 s or a step over 0.05 s, which suggest milliseconds, ...); the message names the field. It
+        is a :class:`ValueError`.
 
     Examples
     --------
@@ -202,8 +234,10 @@ class Settings:
     5
     """
 
-    horizon: Positive = Field(default=4.0, description="simulated time after the push [s]")
-    dt: Positive = Field(default=1e-3, description="RK4 step [s]")
+    horizon: Annotated[float, _at_most(MAX_HORIZON, "s", _seconds_hint)] = Field(
+        default=4.0, description="simulated time after the push [s], at most 60")
+    dt: Annotated[float, _at_most(MAX_DT, "s", _seconds_hint)] = Field(
+        default=1e-3, description="RK4 step [s], at most 0.05")
     control_period: Positive | None = Field(
         default=None, description="zero-order hold of the default torques [s], a multiple of dt (none: continuous)")
     delay: NonNegative = Field(
@@ -265,7 +299,8 @@ class Criteria:
         The strategies that fail (``cop_left_rot``) as soon as their CoP leaves the Region of Trust:
         names or ``path/file.py:Name`` references (default ``("lqr",)``, the paper's definition).
     fall_angle : float
-        A fall: any ``|q_i - q_ref,i|`` above it [rad], > 0 (default pi/2); the rollout freezes there.
+        A fall: any ``|q_i - q_ref,i|`` above it [rad], in (0, pi] (default pi/2; a larger value is in
+        degrees, not radians); the rollout freezes there.
     lift_off : bool
         Fail (``lift_off``) when the ground reaction ``f_y <= 0``: the foot would leave the ground.
     alpha_range : bool
@@ -275,7 +310,7 @@ class Criteria:
         ``final``: at the horizon ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``; ``window``: over
         the last ``window`` seconds the default law active throughout and ``max |q - q_ref| < q_tol``.
     q_tol : float
-        Success: the largest joint deviation from the setpoint [rad], > 0.
+        Success: the largest joint deviation from the setpoint [rad], in (0, pi].
     dq_tol : float
         Success (``final``): the largest joint rate at the horizon [rad/s], > 0.
     window : float
@@ -309,13 +344,15 @@ class Criteria:
 
     cop_in_rot: Annotated[tuple[str, ...], BeforeValidator(_strategy_names)] = Field(
         default=("lqr",), description="strategies that fail as soon as the CoP leaves the Region of Trust")
-    fall_angle: Positive = Field(default=FALL_ANGLE, description="a fall: any |q_i - q_ref,i| above it [rad]")
+    fall_angle: Annotated[float, _at_most(MAX_FALL_ANGLE, "rad", _radians_hint, "pi rad (3.1416)")] = Field(
+        default=FALL_ANGLE, description="a fall: any |q_i - q_ref,i| above it [rad], at most pi")
     lift_off: StrictBool = Field(default=True, description="fail when the ground reaction f_y <= 0 (the foot lifts)")
     alpha_range: StrictBool = Field(
         default=True, description="fail where the strategy's adaptation is not meaningful (UTR: alpha outside [0, 1])")
     success: Literal["final", "window"] = Field(
         default="final", description="final: at rest at the horizon; window: settled over the last `window` s")
-    q_tol: Positive = Field(default=1e-2, description="success: max |q - q_ref| below it [rad]")
+    q_tol: Annotated[float, _at_most(MAX_FALL_ANGLE, "rad", _radians_hint, "pi rad (3.1416)")] = Field(
+        default=1e-2, description="success: max |q - q_ref| below it [rad], at most pi")
     dq_tol: Positive = Field(default=5e-2, description="success (final): max |dq| below it [rad/s]")
     window: Positive = Field(default=1.0, description="success (window): the settling window before the horizon [s]")
     cop_tol: Annotated[float, BeforeValidator(_cop_tol)] = Field(
@@ -369,7 +406,7 @@ class Push:
     kind : {"impulse", "pulse"}
         An instantaneous impulse, or a constant force for ``duration`` seconds.
     height : float or None
-        The push point's height above the ankle in the setpoint [m], > 0 (None: the CoM, or ``link``).
+        The push point's height above the ankle in the setpoint [m], in (0, 5] (None: the CoM, or ``link``).
     link : int or None
         The link the push point is on, 1 = the lowest (with ``offset``; None: the CoM, or ``height``).
     offset : float
@@ -397,8 +434,9 @@ class Push:
 
     kind: Literal["impulse", "pulse"] = Field(default="impulse", description="impulse (instantaneous) or pulse "
                                                                              "(a force for duration s)")
-    height: Positive | None = Field(default=None, description="push point: height above the ankle in the setpoint "
-                                                              "[m] (none: the CoM, or link/offset)")
+    height: Annotated[float, _at_most(MAX_HEIGHT, "m", _metres_hint)] | None = Field(
+        default=None, description="push point: height above the ankle in the setpoint [m] (none: the CoM, or "
+                                  "link/offset)")
     link: Annotated[int, _whole(1)] | None = Field(default=None, description="push point: link number, 1 = the "
                                                                                "lowest (with offset; none: the CoM "
                                                                                "or height)")
@@ -512,9 +550,11 @@ class BoundSearch:
     check : bool
         Test survival at 0.25, 0.5 and 0.75 of each bound (monotonicity; a violation is noted in
         ``Bounds.notes``).
-    method : {"fast", "reference"}
-        ``fast``: a coarse-step prediction confirmed at the reference step; ``reference``: bisection at
-        the reference step. Both give the same bounds to within ``tol``.
+    method : {"fast", "continuous", "fixed", "reference"}
+        ``continuous``: the bounds of the continuous-time model (error-controlled integration, failures
+        located in time); ``fixed`` (or ``fast``, its former name): the bounds at the fixed RK4 step
+        ``Settings.dt``, a coarse-step prediction confirmed at that step; ``reference``: bisection at that
+        step. All give the same bounds to within ``tol`` (see :mod:`balance_opt.bounds.search`).
     guess : float or (float, float)
         Where each side's bracketing starts [kg m/s]: one magnitude, or ``(p+, |p-|)``.
     spread : float
@@ -540,9 +580,10 @@ class BoundSearch:
     tol: Positive = Field(default=0.01, description="bisection tolerance of each bound [kg m/s]")
     check: StrictBool = Field(default=True, description="test survival at 0.25, 0.5 and 0.75 of each bound "
                                                         "(monotonicity; a violation is noted)")
-    method: Literal["fast", "reference"] = Field(
-        default="fast", description="fast: coarse-step prediction confirmed at the reference step; reference: "
-                                    "bisection at the reference step (the same bounds to within tol)")
+    method: Literal["fast", "continuous", "fixed", "reference"] = Field(
+        default="fast", description="continuous: the continuous-time model's bounds (error-controlled steps, "
+                                    "located failures); fixed (or fast): coarse-step prediction confirmed at the "
+                                    "fixed RK4 step; reference: bisection at that step (the same bounds to within tol)")
     guess: Annotated[float | tuple[float, float], BeforeValidator(_guess)] = Field(
         default=40.0, description="where each side's bracketing starts: one magnitude, or p+,|p-| [kg m/s]")
     spread: Positive = Field(default=1.0, description="the first bracketing step as a multiple of the guess [-]")

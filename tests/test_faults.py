@@ -83,7 +83,8 @@ def test_the_command_line_refuses_non_finite_numbers_by_name(args, option):
 
 @pytest.mark.parametrize("args, words", [
     (("bounds", "--pose", POSE, "--strategy", "lqr", "--tol", "1e-20"), "double precision"),
-    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "1e6"), "RK4 steps per push"),
+    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "60", "--dt", "1e-6"), "RK4 steps per push"),
+    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "1e6"), "is over 60 s; it is in seconds"),
     (("simulate", "--robot", "/", "--pose", POSE, "--push", "10"), "is a folder"),
 ])
 def test_the_command_line_refuses_hopeless_numbers_and_paths_up_front(args, words):

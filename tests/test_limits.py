@@ -288,7 +288,7 @@ def test_an_unlimited_joint_is_stored_as_none_so_the_criteria_stay_json():
 
 
 def test_bad_limit_values_are_clear_errors():
-    with pytest.raises(OptionError, match="torque_limit: joint 2: a torque limit must be > 0 N m"):
+    with pytest.raises(OptionError, match=r"torque_limit: entry \[1\]: a torque limit must be > 0 N m"):
         build(Criteria, torque_limit=[100.0, -5.0, 100.0])
     with pytest.raises(OptionError, match="mu: must be >= 0"):
         build(Criteria, mu=-0.2)

@@ -92,9 +92,9 @@ def test_load_by_builtin_name():
 
 
 def test_load_unknown_name_or_missing_file(tmp_path):
-    with pytest.raises(RobotError, match="neither a built-in name"):
+    with pytest.raises(RobotError, match="neither a robot name"):
         Robot.load(tmp_path / "nope.yaml")
-    with pytest.raises(RobotError, match="unknown built-in robot 'hubo'"):
+    with pytest.raises(RobotError, match="unknown robot name 'hubo'; the shipped robots are atlas, "):
         Robot.builtin("hubo")
 
 
@@ -116,7 +116,7 @@ def _link(**changes):
 
 
 @pytest.mark.parametrize("changes, message", [
-    (dict(mass=0.0), r"link 1: mass must be > 0 kg, got 0.0"),
+    (dict(mass=0.0), r"links\[0\]: mass must be > 0 kg, got 0.0"),
     (dict(mass=-2.0), r"mass must be > 0 kg, got -2.0"),
     (dict(length=0.0), r"length must be > 0 m, got 0.0"),
     (dict(length=-0.1, com=0.0), r"length must be > 0 m"),
@@ -136,7 +136,7 @@ def test_invalid_link_is_rejected_with_a_message(changes, message):
 
 
 def test_error_names_the_offending_link():
-    with pytest.raises(RobotError, match=r"robot 'biped', link 2 \(thigh\): mass must be > 0 kg"):
+    with pytest.raises(RobotError, match=r"robot 'biped', links\[1\] \(thigh\): mass must be > 0 kg"):
         Robot(links=(_link(), _link(mass=-1.0, name="thigh")), name="biped")
 
 
@@ -151,10 +151,10 @@ def test_error_names_the_offending_link():
     (dict(foot=(-0.05, "toe")), r"foot must be two numbers \[x_min, x_max\] in metres"),
     (dict(rot=0.1), r"rot must be two numbers"),
     (dict(gravity=0.0), r"gravity must be > 0 m/s\^2, got 0.0"),
-    (dict(gravity="9.81"), r"gravity must be > 0 m/s\^2"),
+    (dict(gravity="9.81"), r"gravity must be a finite number \[m/s\^2\], got '9.81'"),
     (dict(links=()), r"needs at least one link; 'links' is empty"),
     (dict(constraints=(LinearConstraint((1.0, -1.0), 0.0),)),
-     r"constraint 1: coeffs has 2 entries; it needs one per link \(1\)"),
+     r"constraints\[0\]: coeffs has 2 entries; it needs one per link \(1\)"),
 ])
 def test_invalid_robot_is_rejected_with_a_message(kwargs, message):
     kwargs = {"links": (_link(),), **kwargs}
@@ -179,15 +179,15 @@ def _set_link(i, key, value):
 
 @pytest.mark.parametrize("mutate, message", [
     (lambda d: d.update(colour="red"), r"unknown key\(s\) \['colour'\]; allowed keys are"),
-    (lambda d: d["links"][1].update(stiffness=3.0), r"links\[2\]: unknown key\(s\) \['stiffness'\]; allowed are"),
+    (lambda d: d["links"][1].update(stiffness=3.0), r"links\[1\]: unknown key\(s\) \['stiffness'\]; allowed are"),
     (lambda d: d.pop("links"), r"missing key 'links'"),
     (lambda d: d.update(links=[]), r"'links' must be a non-empty list of link mappings"),
     (lambda d: d.update(links={"mass": 1.0}), r"'links' must be a non-empty list"),
-    (lambda d: d["links"].append(3.0), r"links\[4\] must be a mapping"),
-    (lambda d: d["links"][0].pop("inertia"), r"links\[1\]: missing key\(s\) \['inertia'\]"),
-    (_set_link(0, "mass", -8.9), r"robot.yaml: robot 'atlas', link 1 \(shanks\): mass must be > 0 kg"),
-    (_set_link(1, "length", 0), r"link 2 \(thighs\): length must be > 0 m"),
-    (_set_link(2, "com", 0.9), r"link 3 \(torso\): CoM offset com=0.9 m lies outside the link"),
+    (lambda d: d["links"].append(3.0), r"links\[3\] must be a mapping"),
+    (lambda d: d["links"][0].pop("inertia"), r"links\[0\]: missing key\(s\) \['inertia'\]"),
+    (_set_link(0, "mass", -8.9), r"robot.yaml: robot 'atlas', links\[0\] \(shanks\): mass must be > 0 kg"),
+    (_set_link(1, "length", 0), r"links\[1\] \(thighs\): length must be > 0 m"),
+    (_set_link(2, "com", 0.9), r"links\[2\] \(torso\): CoM offset com=0.9 m lies outside the link"),
     (_set_link(2, "inertia", -3.42), r"inertia about the CoM must be >= 0"),
     (_set_link(1, "sign", 3), r"sign must be \+1 or -1, got 3"),
     (_set_link(0, "lower", 2.0), r"joint limits contradict: lower=2.0 > upper=1.57"),
@@ -195,10 +195,10 @@ def _set_link(i, key, value):
     (lambda d: d.update(foot=[-0.05, 0.1, 0.2]), r"'foot' must be a list of two numbers \[x_min, x_max\] in metres"),
     (lambda d: d.update(rot=0.18), r"'rot' must be a list of two numbers"),
     (lambda d: d.update(rot=[-0.04, "edge"]), r"rot must be two numbers \[x_min, x_max\] in metres"),
-    (lambda d: d["constraints"][0].update(coeffs=[1.0, -1.0]), r"constraint 1: coeffs has 2 entries; it needs one per link \(3\)"),
-    (lambda d: d["constraints"][0].update(coeffs=[1.0, "x", 1.0]), r"constraints\[1\]: coeffs must be a list of numbers"),
-    (lambda d: d["constraints"][0].update(weight=2.0), r"constraints\[1\] must be a mapping \{coeffs: \[...\], min: value\}"),
-    (lambda d: d.update(constraints=[[1.0, -1.0, 1.0]]), r"constraints\[1\] must be a mapping"),
+    (lambda d: d["constraints"][0].update(coeffs=[1.0, -1.0]), r"constraints\[0\]: coeffs has 2 entries; it needs one per link \(3\)"),
+    (lambda d: d["constraints"][0].update(coeffs=[1.0, "x", 1.0]), r"constraints\[0\]: coeffs must be a list of numbers"),
+    (lambda d: d["constraints"][0].update(weight=2.0), r"constraints\[0\] must be a mapping \{coeffs: \[...\], min: value\}"),
+    (lambda d: d.update(constraints=[[1.0, -1.0, 1.0]]), r"constraints\[0\] must be a mapping"),
 ])
 def test_invalid_yaml_is_rejected_with_a_message(mutate, message, tmp_path):
     path = tmp_path / "robot.yaml"

@@ -107,7 +107,7 @@ def test_an_unknown_key_is_named_with_the_file_and_the_allowed_keys(tmp_path):
     ("heights: [0.7]\ntrajectories: [{pose: effort, push_from: {strategy: lqr, locked: true}}]",
      "add lqr to bounds.locked"),
     ("heights: [0.7]\ntrajectories: [{pose: effort}]", "give exactly one of 'pushes'"),
-    ("heights: [0.7]\nrobot: nowhere.yaml", "robot: 'nowhere.yaml' is neither a built-in robot"),
+    ("heights: [0.7]\nrobot: nowhere.yaml", "robot: 'nowhere.yaml' is neither a robot name (atlas, g1"),
 ])
 def test_wrong_types_and_impossible_values_are_refused(tmp_path, text, expected):
     cfg = write(tmp_path, "study: s\n" + text + "\n")

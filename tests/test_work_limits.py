@@ -70,7 +70,8 @@ def refused(capsys, *argv: str, within: float = 20.0) -> str:
     (("simulate", "--pose", POSE, "--push", "10", "--push-direction", "1e300", *FAST), ["--push-direction",
                                                                                         "2 pi"]),
     (("bounds", "--pose", POSE, "--p-max", "1e308", "--strategy", "lqr", *FAST), ["--p-max", "1e+06"]),
-    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "1e308"), ["RK4 steps per push"]),
+    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "1e308"), ["--horizon", "is over 60 s", "seconds"]),
+    (("simulate", "--pose", POSE, "--push", "10", "--horizon", "60", "--dt", "1e-6"), ["RK4 steps per push"]),
 ], ids=lambda v: "-".join(v[:1]) if isinstance(v, tuple) else None)
 def test_the_command_line_refuses_unbounded_work_and_nonsense_up_front(capsys, tmp_path, monkeypatch, argv, words):
     monkeypatch.chdir(tmp_path)

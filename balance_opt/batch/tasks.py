@@ -152,11 +152,14 @@ def _typed(task: str, name: str, value: Any, cls: type, optional: bool = False) 
     if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
-        try:
-            if cls is Robot:
+        if cls is Robot:  # its messages start with ``where`` already
+            try:
                 return Robot.from_dict(dict(value), source=where)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
+        try:
             return build(cls, **value)
-        except ValueError as exc:  # RobotError and OptionError are ValueErrors
+        except ValueError as exc:  # OptionError is a ValueError
             raise ConfigError(f"{where}: {exc}") from None
     raise ConfigError(f"{where} must be a {cls.__name__} (or a mapping of its fields), got {type(value).__name__}")
 

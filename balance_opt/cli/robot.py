@@ -1,16 +1,119 @@
-"""The ``balance-opt robot`` commands: ``robot from-urdf`` writes the sagittal chain of a URDF humanoid as
-robot YAML."""
+"""The robot commands: ``balance-opt robots`` lists the robots a name reaches (``--robot talos``, ``robot:
+talos`` in a study); ``balance-opt robot from-urdf`` writes the sagittal chain of a URDF humanoid as robot YAML."""
 
 from __future__ import annotations
 
 import argparse
 
-from balance_opt.cli.common import finite
+from balance_opt.cli.common import emit, finite
 from balance_opt.errors import UsageError
+
+__all__ = ["add_commands", "cmd_robots", "cmd_robot_from_urdf", "robot_entry", "source_summary", "upright_com_height"]
+
+
+def upright_com_height(robot) -> float:
+    """The height of a robot's overall CoM above the ankle when it stands fully upright (q = 0).
+
+    Parameters
+    ----------
+    robot : balance_opt.robot.model.Robot
+        The robot.
+
+    Returns
+    -------
+    float
+        ``sum_i m_i (l_1 + ... + l_{i-1} + lc_i) / M`` [m]: every link vertical, the CoM offsets
+        across the links (``com_perp``) moving it along x only.
+    """
+    base, moment = 0.0, 0.0
+    for link in robot.links:
+        moment += link.mass * (base + link.com)
+        base += link.length
+    return moment / robot.total_mass
+
+
+def source_summary(name: str, source) -> str:
+    """Where a shipped robot's numbers come from, in one line.
+
+    Parameters
+    ----------
+    name : str
+        The shipped robot's name (its file ``balance_opt/robots/NAME.yaml``).
+    source : mapping or None
+        The robot's ``source:`` mapping (a converted URDF: ``urdf``, ``package``; a person: ``table``).
+
+    Returns
+    -------
+    str
+        The URDF and its package, the anthropometric table, or else the first line of the file's leading
+        comment.
+    """
+    from balance_opt.robot import shipped
+
+    if isinstance(source, dict) and source.get("urdf"):
+        return f"{source['urdf']}" + (f" ({source['package']})" if source.get("package") else "")
+    if isinstance(source, dict) and source.get("table"):
+        return str(source["table"])
+    head = shipped.header(name)
+    return head.splitlines()[0].rstrip(".") if head else ""
+
+
+def robot_entry(name: str) -> dict:
+    """One shipped robot as data: what ``balance-opt robots --json`` prints for it.
+
+    Parameters
+    ----------
+    name : str
+        The shipped robot's name (one of :func:`balance_opt.robot.model.Robot.names`).
+
+    Returns
+    -------
+    dict
+        ``name`` (what ``--robot`` takes), ``robot`` (the robot's own name), ``file`` (inside the package),
+        ``links`` (their number), ``link_names``, ``mass`` [kg], ``upright_com_height`` [m], ``foot`` and
+        ``rot`` [m], ``source`` (one line) and ``provenance`` (the file's ``source:`` mapping, or None).
+    """
+    from balance_opt.robot import shipped
+    from balance_opt.robot.model import Robot
+
+    robot = Robot.load(name)
+    return {"name": name, "robot": robot.name, "file": shipped.location(name), "links": robot.n,
+            "link_names": [link.name for link in robot.links], "mass": round(robot.total_mass, 6),
+            "upright_com_height": round(upright_com_height(robot), 6), "foot": list(robot.foot),
+            "rot": list(robot.rot), "source": source_summary(name, robot.source), "provenance": robot.source}
+
+
+def cmd_robots(args: argparse.Namespace) -> None:
+    """Print the shipped robots: the name ``--robot`` takes, the links, the mass, the source.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The flags of :func:`add_commands`' ``robots``: ``json`` (bool).
+    """
+    from balance_opt.robot.model import Robot
+
+    entries = [robot_entry(name) for name in Robot.names()]
+    width = max(len(e["name"]) for e in entries) + 2
+    lines = ["shipped robots (--robot NAME on the command line, robot: NAME in a study; the files are "
+             "balance_opt/robots/NAME.yaml):",
+             f"  {'name':{width}s}{'links':32s}{'mass [kg]':>10s}{'CoM [m]':>9s}  source"]
+    for e in entries:
+        links = f"{e['links']}: {', '.join(e['link_names'])}"
+        lines.append(f"  {e['name']:{width}s}{links:32s}{e['mass']:10.3f}{e['upright_com_height']:9.3f}  {e['source']}")
+    lines.append("CoM: the upright CoM's height above the ankle; a robot of your own: --robot path/to/robot.yaml")
+    emit(args, {"robots": entries}, "\n".join(lines))
 
 
 def cmd_robot_from_urdf(args) -> None:
-    """Convert a URDF's sagittal chain to a robot YAML file (Pinocchio; see balance_opt.urdf.convert)."""
+    """Convert a URDF's sagittal chain to a robot YAML file (Pinocchio; see balance_opt.urdf.convert).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The flags of :func:`add_commands`' ``robot from-urdf`` (``json``: print the robot written, its
+        Pinocchio check and the file as one JSON object).
+    """
     import shlex
     from pathlib import Path
 
@@ -80,11 +183,25 @@ def cmd_robot_from_urdf(args) -> None:
     lines.append(f"  vs Pinocchio (full model, other joints locked): |dM| {check.M:.1e}, |dPhi| {check.Phi:.1e}, "
                  f"|dCoM| {check.com:.1e}, mirrored foot {check.other_foot:.1e}")
     lines += [f"  approximation: {a}" for a in robot.source["approximations"]]
-    print("\n".join(lines))
+    payload = {"output": str(out), "name": robot.name, "links": robot.n, "mass": robot.total_mass,
+               "pinocchio_check": robot.source["pinocchio_check"], "robot": robot.to_dict()}
+    emit(args, payload, "\n".join(lines))
 
 
 def add_commands(sub) -> None:
-    """Add the command to the subcommands ``sub`` of ``balance-opt``."""
+    """Add the commands ``robots`` and ``robot from-urdf`` to the subcommands ``sub`` of ``balance-opt``.
+
+    Parameters
+    ----------
+    sub : argparse subparsers action
+        The subcommands of ``balance-opt``.
+    """
+    p = sub.add_parser("robots", help="the shipped robots by name (--robot NAME), with their links and source",
+                       description="List the robots that ship with balance-opt: the name --robot and a study's "
+                                   "robot: key take, the links, the moving mass [kg], the upright CoM height [m] "
+                                   "and where the numbers come from.")
+    p.add_argument("--json", action="store_true", help="print one JSON object {robots: [...]}")
+    p.set_defaults(func=cmd_robots)
     p = sub.add_parser("robot", help="robot descriptions: robot from-urdf converts a URDF humanoid",
                        description="Make robot YAML files.")
     robot_sub = p.add_subparsers(dest="robot_command", metavar="ROBOT_COMMAND", required=True)
@@ -111,4 +228,7 @@ def add_commands(sub) -> None:
                    help="add the constraint sum_k s_k theta_k >= 0 (top link upright or leaning forward, Eq. 15)")
     p.add_argument("--samples", type=int, default=20, help="random poses of the Pinocchio check [default: 20]")
     p.add_argument("-o", "--output", required=True, help="robot YAML file to write")
+    p.add_argument("--json", action="store_true", help="print one JSON object: the file written, the robot (masses "
+                                                       "[kg], lengths [m], inertias [kg m^2], limits [rad]) and "
+                                                       "its check against Pinocchio")
     p.set_defaults(func=cmd_robot_from_urdf)

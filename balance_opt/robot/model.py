@@ -33,8 +33,30 @@ from balance_opt._util.yamlfile import parse_yaml
 from balance_opt.errors import RobotError
 from balance_opt.options import finite_number
 from balance_opt.robot import schema as robot_schema
+from balance_opt.robot import shipped
 
-__all__ = ["Link", "LinearConstraint", "Robot"]
+__all__ = ["Link", "LinearConstraint", "Robot", "MAX_JOINT_ANGLE", "MAX_LINK_LENGTH", "MAX_LINK_MASS", "MAX_FOOT",
+           "MAX_GRAVITY"]
+
+# The plausible range of a humanoid's numbers: beyond these a value is in another unit (degrees, cm, mm,
+# grams, cm/s^2), never a robot anyone means; each is refused with the conversion it suggests.
+MAX_JOINT_ANGLE = 2 * math.pi  # [rad] |lower|, |upper| of a joint, |min| of a linear constraint
+MAX_LINK_LENGTH = 5.0  # [m] a link's length, CoM offsets and radius of gyration sqrt(inertia / mass)
+MAX_LINK_MASS = 500.0  # [kg] one link
+MAX_FOOT = 1.0  # [m] how far the heel and the toe may reach from the ankle
+MAX_GRAVITY = 100.0  # [m/s^2] (the Earth's 9.81; the Sun's surface 274)
+
+
+def _angle_hint(value: float, what: str = "angles") -> str:
+    """The unit of an angle, with the value read in degrees where that is an angle (|value| <= 360)."""
+    return f"{what} are in radians" + (f" ({value:g} deg = {math.radians(value):.4f} rad)" if abs(value) <= 360 else "")
+
+
+def _length_hint(value: float) -> str:
+    """The unit of a length, with the value read in cm and mm where those give a humanoid's length."""
+    reads = [f"{value:g} {unit} = {value / scale:g} m" for unit, scale in (("cm", 100), ("mm", 1000))
+             if abs(value) / scale <= MAX_LINK_LENGTH]
+    return "lengths are in metres" + (f" ({', '.join(reads)})" if reads else "")
 
 
 @dataclass(frozen=True)
@@ -47,18 +69,21 @@ class Link:
     Parameters
     ----------
     mass : float
-        Mass m_i [kg], > 0.
+        Mass m_i [kg], > 0 and at most 500 (:data:`MAX_LINK_MASS`; more is grams, not kilograms).
     inertia : float
-        Moment of inertia J_i about the link's centre of mass [kg m^2], >= 0.
+        Moment of inertia J_i about the link's centre of mass [kg m^2], >= 0, with a radius of gyration
+        ``sqrt(inertia / mass)`` of at most 5 m.
     length : float
-        Length l_i from joint i-1 to joint i [m], > 0.
+        Length l_i from joint i-1 to joint i [m], > 0 and at most 5 (:data:`MAX_LINK_LENGTH`; more is cm
+        or mm, not metres).
     com : float
         Distance l_c,i from joint i-1 to the link's centre of mass along the link [m], in [0, length].
     sign : int
         Sign s_i (+1 or -1) of the relative angle theta_i in the absolute angles
         ``phi_i = sum_{k<=i} s_k theta_k``.
     lower, upper : float
-        Joint limits on theta_i [rad], used by pose optimisation (and by ``Criteria.joint_limits``).
+        Joint limits on theta_i [rad], within [-2 pi, 2 pi] (:data:`MAX_JOINT_ANGLE`; a larger value is in
+        degrees), used by pose optimisation (and by ``Criteria.joint_limits``).
     name : str
         Human-readable name ("shanks", ...).
     com_perp : float
@@ -100,7 +125,7 @@ class LinearConstraint:
     coeffs : tuple of float
         One coefficient per joint [-].
     min : float
-        The smallest value of the combination [rad].
+        The smallest value of the combination [rad], within [-2 pi, 2 pi].
 
     Examples
     --------
@@ -129,11 +154,12 @@ class Robot:
     links : tuple of Link
         Links from the ankle upward (n >= 1).
     foot : (float, float)
-        Support polygon [x_heel, x_toe] [m], x_heel < 0 < x_toe; the ankle is at x = 0.
+        Support polygon [x_heel, x_toe] [m], -1 <= x_heel < 0 < x_toe <= 1 (:data:`MAX_FOOT`); the ankle is
+        at x = 0.
     rot : (float, float)
         Region of Trust [x_min, x_max] [m], inside the support polygon, with x_min < 0 < x_max.
     gravity : float
-        Gravitational acceleration g [m/s^2], > 0.
+        Gravitational acceleration g [m/s^2], > 0 and at most 100 (:data:`MAX_GRAVITY`).
     constraints : tuple of LinearConstraint
         Linear pose constraints ``coeffs . q >= min``, each with one coefficient per link.
     name : str
@@ -146,8 +172,11 @@ class Robot:
     Raises
     ------
     RobotError
-        A value that cannot be used (a mass <= 0, a CoM off its link, a RoT outside the foot, ...); the
-        message names the robot, the link, the field, the unit and the rule.
+        A value that cannot be used (a mass <= 0, a CoM off its link, a RoT outside the foot, ...) or one
+        outside a humanoid's range that another unit explains (a joint limit beyond 2 pi rad: degrees; a
+        link over 5 m: cm or mm; a link over 500 kg: grams); the message names the robot, the link as
+        ``links[i]`` (0-based, as the sweep keys ``robot.links[0].mass``), the field, the unit and the rule
+        (and the conversion it suggests).
 
     See Also
     --------
@@ -269,8 +298,9 @@ class Robot:
     # ------------------------------------------------------------ validation
     @staticmethod
     def _validate_link(where: str, i: int, link: "Link") -> None:
-        """The values of link i (1-based) of robot ``where``: finite, positive, CoM on the link, sign, limits."""
-        at = f"{where}, link {i}" + (f" ({link.name})" if link.name else "")
+        """The values of ``links[i]`` (0-based) of robot ``where``: finite, positive, in a humanoid's range,
+        the CoM on the link, the sign, the limits in radians."""
+        at = f"{where}, links[{i}]" + (f" ({link.name})" if link.name else "")
         for attr in ("mass", "inertia", "length", "com", "com_perp", "lower", "upper"):
             value = getattr(link, attr)
             try:
@@ -279,10 +309,26 @@ class Robot:
                 raise RobotError(f"{at}: {attr} must be a finite number, got {value!r}") from None
         if link.mass <= 0:
             raise RobotError(f"{at}: mass must be > 0 kg, got {link.mass}")
+        if link.mass > MAX_LINK_MASS:
+            grams = f" ({link.mass:g} g = {link.mass / 1000:g} kg)" if link.mass / 1000 <= MAX_LINK_MASS else ""
+            raise RobotError(f"{at}: mass = {link.mass:g} kg is over {MAX_LINK_MASS:g} kg, more than any humanoid's "
+                             f"link; masses are in kilograms{grams}")
         if link.length <= 0:
             raise RobotError(f"{at}: length must be > 0 m, got {link.length}")
+        for attr in ("length", "com", "com_perp"):
+            value = abs(getattr(link, attr))
+            if value > MAX_LINK_LENGTH:
+                raise RobotError(f"{at}: {attr} = {getattr(link, attr):g} m is over {MAX_LINK_LENGTH:g} m, longer than "
+                                 f"any humanoid's link; {_length_hint(getattr(link, attr))}")
         if link.inertia < 0:
             raise RobotError(f"{at}: inertia about the CoM must be >= 0 kg m^2, got {link.inertia}")
+        gyration = math.sqrt(link.inertia / link.mass)
+        if gyration > MAX_LINK_LENGTH:
+            cm2 = (f" ({link.inertia:g} kg cm^2 = {link.inertia * 1e-4:g} kg m^2)"
+                   if gyration / 100 <= MAX_LINK_LENGTH else "")
+            raise RobotError(f"{at}: inertia = {link.inertia:g} kg m^2 gives a radius of gyration "
+                             f"sqrt(inertia / mass) = {gyration:.3g} m, over {MAX_LINK_LENGTH:g} m; inertias are in "
+                             f"kg m^2{cm2}")
         if not 0 <= link.com <= link.length:
             raise RobotError(
                 f"{at}: CoM offset com={link.com} m lies outside the link; "
@@ -290,6 +336,11 @@ class Robot:
             )
         if link.sign not in (1, -1):
             raise RobotError(f"{at}: sign must be +1 or -1, got {link.sign!r}")
+        for attr in ("lower", "upper"):
+            value = getattr(link, attr)
+            if abs(value) > MAX_JOINT_ANGLE:
+                raise RobotError(f"{at}: {attr} = {value:g} rad is beyond 2 pi rad ({MAX_JOINT_ANGLE:.4f}); "
+                                 f"{_angle_hint(value, 'joint limits')}")
         if link.lower > link.upper:
             raise RobotError(f"{at}: joint limits contradict: lower={link.lower} > upper={link.upper} rad")
 
@@ -297,7 +348,7 @@ class Robot:
         where = f"robot {self.name!r}"
         if self.n < 1:
             raise RobotError(f"{where}: needs at least one link; 'links' is empty")
-        for i, link in enumerate(self.links, start=1):
+        for i, link in enumerate(self.links):
             self._validate_link(where, i, link)
         if len(self.foot) != 2 or not self.foot[0] < 0 < self.foot[1]:
             raise RobotError(
@@ -306,6 +357,10 @@ class Robot:
             )
         if len(self.rot) != 2 or not self.rot[0] < self.rot[1]:
             raise RobotError(f"{where}: rot must be [x_min, x_max] with x_min < x_max, got {list(self.rot)}")
+        if not max(-self.foot[0], self.foot[1]) <= MAX_FOOT:
+            far = self.foot[0] if -self.foot[0] > self.foot[1] else self.foot[1]
+            raise RobotError(f"{where}: foot {list(self.foot)} m reaches {abs(far):g} m from the ankle, over "
+                             f"{MAX_FOOT:g} m, more than any humanoid's foot; {_length_hint(far)}")
         if not (self.foot[0] <= self.rot[0] and self.rot[1] <= self.foot[1]):
             raise RobotError(
                 f"{where}: the Region of Trust {list(self.rot)} must lie inside the support polygon "
@@ -316,13 +371,24 @@ class Robot:
                 f"{where}: the Region of Trust {list(self.rot)} must contain the ankle x = 0 so that a "
                 f"CoP on each of its edges can be commanded"
             )
-        if not (isinstance(self.gravity, (int, float)) and self.gravity > 0):
+        try:
+            gravity = finite_number(self.gravity)
+        except ValueError:
+            raise RobotError(f"{where}: gravity must be a finite number [m/s^2], got {self.gravity!r}") from None
+        if not gravity > 0:
             raise RobotError(f"{where}: gravity must be > 0 m/s^2, got {self.gravity!r}")
-        for j, con in enumerate(self.constraints, start=1):
+        if gravity > MAX_GRAVITY:
+            cm = f" ({gravity:g} cm/s^2 = {gravity / 100:g} m/s^2)" if gravity / 100 <= MAX_GRAVITY else ""
+            raise RobotError(f"{where}: gravity = {gravity:g} m/s^2 is over {MAX_GRAVITY:g} m/s^2; gravity is in "
+                             f"m/s^2{cm}")
+        for j, con in enumerate(self.constraints):
             if len(con.coeffs) != self.n:
                 raise RobotError(
-                    f"{where}, constraint {j}: coeffs has {len(con.coeffs)} entries; it needs one per link ({self.n})"
+                    f"{where}, constraints[{j}]: coeffs has {len(con.coeffs)} entries; it needs one per link ({self.n})"
                 )
+            if not abs(con.min) <= MAX_JOINT_ANGLE:
+                raise RobotError(f"{where}, constraints[{j}]: min = {con.min:g} rad is beyond 2 pi rad "
+                                 f"({MAX_JOINT_ANGLE:.4f}); {_angle_hint(con.min)}")
 
     # ------------------------------------------------------------- built-ins
     @classmethod
@@ -359,65 +425,104 @@ class Robot:
 
     @classmethod
     def builtin(cls, name: str) -> "Robot":
-        """A built-in robot by name.
+        """A robot by name: ``atlas`` (:meth:`atlas`) or a shipped robot file (:mod:`balance_opt.robot.shipped`).
 
         Parameters
         ----------
         name : str
-            ``atlas`` (the only built-in; robot files are read by :meth:`load` and :meth:`from_yaml`).
+            ``atlas``, or the name of a file ``balance_opt/robots/NAME.yaml`` (``talos``, ``g1``, ``romeo``,
+            ``human_75kg_178cm``; ``balance-opt robots`` lists them).
 
         Returns
         -------
         Robot
-            The robot of that name.
+            The robot of that name, read from the package's resources (as installed, not from a source
+            folder).
 
         Raises
         ------
         RobotError
-            An unknown name; the message lists the built-ins.
+            An unknown name; the message lists the names there are.
 
         Examples
         --------
         >>> from balance_opt import Robot
         >>> Robot.builtin("atlas") == Robot.atlas()
         True
+        >>> Robot.builtin("talos").n, Robot.builtin("talos").name
+        (3, 'talos')
         """
-        builtins = {"atlas": cls.atlas}
-        if name not in builtins:
-            raise RobotError(f"unknown built-in robot {name!r}; choose one of {sorted(builtins)} or give a YAML file")
-        return builtins[name]()
+        if name == "atlas":
+            return cls.atlas()
+        if name not in shipped.names():
+            raise RobotError(f"unknown robot name {name!r}; the shipped robots are {', '.join(cls.names())} "
+                             f"(or give a robot YAML file)")
+        where = shipped.location(name)
+        data = parse_yaml(shipped.text(name), where, RobotError, echo_problem=False)
+        return cls.from_dict(data, source=where)
 
-    @classmethod
-    def load(cls, spec: str | Path) -> "Robot":
-        """A robot from a built-in name (``atlas``) or the path of a robot YAML file.
-
-        Parameters
-        ----------
-        spec : str or Path
-            ``atlas``, or a YAML file in the layout of :meth:`to_yaml` (what ``--robot`` takes).
+    @staticmethod
+    def names() -> tuple[str, ...]:
+        """The names :meth:`builtin` and :meth:`load` know: ``atlas`` and every shipped robot file, sorted.
 
         Returns
         -------
-        Robot
-            The built-in robot, or the one the file describes.
-
-        Raises
-        ------
-        RobotError
-            Neither a built-in name nor an existing file, or a file that is not a valid robot.
+        tuple of str
+            The names (``("atlas", "g1", "human_75kg_178cm", "romeo", "talos")``).
 
         Examples
         --------
         >>> from balance_opt import Robot
-        >>> Robot.load("atlas").name
-        'atlas'
+        >>> "talos" in Robot.names()
+        True
+        """
+        return tuple(sorted({"atlas", *shipped.names()}))
+
+    @classmethod
+    def load(cls, spec: str | Path, folder: str | Path | None = None) -> "Robot":
+        """A robot from a name (``atlas``, ``talos``, ...) or the path of a robot YAML file.
+
+        A bare name (``talos``) always names a shipped robot. A bare file name (``talos.yaml``) is the
+        file where one exists (relative to ``folder``), else the shipped robot of that name; a path with
+        a folder in it (``./talos.yaml``, ``robots/talos.yaml``) is always a file.
+
+        Parameters
+        ----------
+        spec : str or Path
+            A name of :meth:`names`, ``NAME.yaml``, or a YAML file in the layout of :meth:`to_yaml` (what
+            ``--robot`` and a study's ``robot:`` take).
+        folder : str or Path, optional
+            The folder a relative path is taken from [default: the working directory]; a study passes its
+            own folder.
+
+        Returns
+        -------
+        Robot
+            The named robot, or the one the file describes.
+
+        Raises
+        ------
+        RobotError
+            Neither a name nor an existing file (the message lists the names), or a file that is not a
+            valid robot.
+
+        Examples
+        --------
+        >>> from balance_opt import Robot
+        >>> Robot.load("atlas").name, Robot.load("talos.yaml") == Robot.load("talos")
+        ('atlas', True)
         """
         spec_s = str(spec)
-        if spec_s in ("atlas",):
-            return cls.builtin(spec_s)
         path = Path(spec_s)
+        if folder is not None and not path.is_absolute():
+            path = Path(folder) / path
+        name = "atlas" if spec_s == "atlas" else shipped.name_of(spec_s)
+        if name is not None and not (spec_s.endswith(".yaml") and path.exists()):
+            return cls.builtin(name)
         if not path.exists():
-            raise RobotError(f"robot {spec_s!r} is neither a built-in name ('atlas') nor an existing YAML file")
+            looked = "" if str(path) == spec_s else f"; looked for {path}"
+            raise RobotError(f"{spec_s!r} is neither a robot name ({', '.join(cls.names())}; balance-opt robots "
+                             f"lists them) nor an existing robot YAML file{looked}")
         return cls.from_yaml(path)
 
     # ------------------------------------------------------------------ YAML
@@ -497,7 +602,7 @@ class Robot:
             raise RobotError(f"{source}: {exc}") from None
         links = [Link(**(entry.model_dump() | {"name": str(entry.name)})) for entry in parsed.links]
         constraints = []
-        for j, raw in enumerate(data.get("constraints") or [], start=1):
+        for j, raw in enumerate(data.get("constraints") or []):
             try:
                 constraints.append(LinearConstraint(tuple(float(c) for c in raw["coeffs"]), float(raw.get("min", 0.0))))
             except (TypeError, ValueError):

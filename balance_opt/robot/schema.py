@@ -100,7 +100,7 @@ def problem(exc: ValidationError, data: Any, schema: type[BaseModel]) -> str:
                 return "missing key 'links' (a list of links from the ankle upward)"
             return "'links' must be a non-empty list of link mappings"
         assert isinstance(loc[1], int)  # links[i]: a list index
-        i = loc[1] + 1
+        i = loc[1]  # 0-based, as the sweep keys (robot.links[0].mass)
         if len(loc) == 2:
             return f"links[{i}] must be a mapping with keys {lkeys}"
         same = [str(e["loc"][2]) for e in errors if e["type"] == kind and tuple(e["loc"][:2]) == loc[:2]]
@@ -109,7 +109,7 @@ def problem(exc: ValidationError, data: Any, schema: type[BaseModel]) -> str:
         return f"links[{i}]: missing key(s) {sorted(same)}"
     if head == "constraints" and len(loc) >= 2:
         assert isinstance(loc[1], int)  # constraints[i]: a list index
-        return f"constraints[{loc[1] + 1}] must be a mapping {{coeffs: [...], min: value}}"
+        return f"constraints[{loc[1]}] must be a mapping {{coeffs: [...], min: value}}"
     if head in ("foot", "rot"):
         return f"{head!r} must be a list of two numbers [x_min, x_max] in metres"
     return f"{'.'.join(str(p) for p in loc)}: {err['msg']}"

@@ -324,20 +324,12 @@ def _sweep(study: LoadedStudy, loading: _Loading) -> None:
 def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
     from balance_opt.robot.model import Robot
 
-    try:
+    try:  # a name (atlas, talos, ...: the shipped robots), a file relative to the study's folder, or the mapping
         if isinstance(cfg.robot, dict):
             return Robot.from_dict(cfg.robot, source="robot")
-        if cfg.robot in ("atlas",):
-            return Robot.builtin(cfg.robot)
-        file = Path(cfg.robot)
-        file = file if file.is_absolute() else path.parent / file
-        if not file.is_file():
-            problems.append(f"robot: {cfg.robot!r} is neither a built-in robot (atlas) nor a robot YAML file "
-                            f"(looked for {file}; a relative path is taken from the study file's folder)")
-            return None
-        return Robot.from_yaml(file)
-    except RobotError as exc:
-        problems.append(f"robot: {exc}")
+        return Robot.load(cfg.robot, folder=path.parent)
+    except RobotError as exc:  # from_dict's messages start with "robot: " already
+        problems.append(str(exc) if isinstance(cfg.robot, dict) else f"robot: {exc}")
         return None
 
 

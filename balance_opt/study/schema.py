@@ -14,6 +14,7 @@ from pydantic import Field, ValidationError, ValidationInfo, create_model, field
 
 from balance_opt.errors import StrategyError
 from balance_opt.options import (
+    MAX_HEIGHT,
     BoundSearch,
     Criteria,
     LQRDesign,
@@ -127,6 +128,8 @@ class StudyConfig(Section):
 
     study: str
     description: str = ""
+    # a name (atlas, talos, ...: balance-opt robots), a robot YAML file relative to the study's folder, or the
+    # mapping itself; resolved by Robot.load (balance_opt.robot.model) when the study is loaded
     robot: str | dict = "atlas"
     user_strategies: list[str] = []
     heights: list[float]
@@ -188,6 +191,10 @@ class StudyConfig(Section):
             raise ValueError("needs at least one CoM height [m]")
         if not all(math.isfinite(h) and h > 0 for h in v):
             raise ValueError(f"CoM heights must be positive finite numbers of metres, got {v}")
+        for i, h in enumerate(v):
+            if h > MAX_HEIGHT:
+                raise ValueError(f"entry [{i}] = {h:g} m is over {MAX_HEIGHT:g} m, higher than any humanoid's CoM; "
+                                 f"CoM heights are in metres ({h:g} cm = {h / 100:g} m)")
         seen: dict[float, int] = {}
         for i, h in enumerate(v):
             r = round(float(h), 10)  # heights are kept to 1e-10 m

@@ -4,4 +4,4 @@ heights: [0.76]
 poses: [effort]
 bounds: {strategies: [lqr], tol: 0.05, check: false}
 optimiser: {starts: 1}
-simulation: {horizon: 1.0e+6}
+simulation: {horizon: 60, dt: 1.0e-6}

@@ -1,4 +1,4 @@
-# expect: robot: '.' is neither a built-in robot
+# expect: is a folder, not a robot YAML file
 study: case
 robot: .
 heights: [0.76]

@@ -3,7 +3,7 @@
 # Part of studies/beyond/robots.yaml (results in results/beyond/robots/).
 study: beyond-g1
 description: g1 - poses and bounds of LQR, ATR, UTR and MNP at 0.70/0.80/0.90 of the upright CoM height.
-robot: ../../../balance_opt/robots/g1.yaml
+robot: g1
 heights: [0.476, 0.544, 0.612]
 poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
 bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}

@@ -3,7 +3,7 @@
 # Part of studies/beyond/robots.yaml (results in results/beyond/robots/).
 study: beyond-human
 description: human-75kg-178cm - poses and bounds of LQR, ATR, UTR and MNP at 0.70/0.80/0.90 of the upright CoM height.
-robot: ../../../balance_opt/robots/human_75kg_178cm.yaml
+robot: human_75kg_178cm
 heights: [0.690, 0.789, 0.888]
 poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
 bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}

@@ -3,7 +3,7 @@
 # Part of studies/beyond/robots.yaml (results in results/beyond/robots/).
 study: beyond-romeo
 description: romeo - poses and bounds of LQR, ATR, UTR and MNP at 0.70/0.80/0.90 of the upright CoM height.
-robot: ../../../balance_opt/robots/romeo.yaml
+robot: romeo
 heights: [0.485, 0.555, 0.624]
 poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
 bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}

@@ -3,7 +3,7 @@
 # Part of studies/beyond/robots.yaml (results in results/beyond/robots/).
 study: beyond-talos
 description: talos - poses and bounds of LQR, ATR, UTR and MNP at 0.70/0.80/0.90 of the upright CoM height.
-robot: ../../../balance_opt/robots/talos.yaml
+robot: talos
 heights: [0.626, 0.716, 0.805]
 poses: [effort, robust-lqr, robust-atr, robust-utr, robust-mnp]
 bounds: {strategies: [lqr, atr, utr, mnp], tol: 0.01}
