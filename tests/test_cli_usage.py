@@ -85,7 +85,7 @@ def test_a_c_compile_says_so_once(tmp_path):
 def test_pose_reports_each_start_and_takes_every_optimiser_option():
     res = balance_opt("pose", "--y-com", "0.76", "--starts", "3")
     assert res.returncode == 0, res.stderr
-    assert [ln.split(":")[0].strip() for ln in res.stderr.splitlines() if "start " in ln] == [
+    assert [ln.removeprefix("balance-opt: ").split(":")[0] for ln in res.stderr.splitlines() if "start " in ln] == [
         "start 1/3", "start 2/3", "start 3/3"]
     helptext = balance_opt("pose", "--help").stdout
     for flag in ("--starts", "--seed", "--refine", "--opt-tol", "--max-iter", "--sym-tol", "--fd-step", "--scan"):

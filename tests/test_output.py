@@ -146,6 +146,7 @@ def test_strategies_print_plain_text_in_aligned_columns(capsys):
     assert len(rows) >= 4 and len(starts) == 1  # every description starts in the same column
 
 
+@pytest.mark.slow
 def test_a_long_strategy_name_keeps_the_bounds_table_aligned(capsys):
     from pathlib import Path
 
@@ -184,3 +185,14 @@ def test_a_study_warning_is_one_line_naming_its_key(capsys, tmp_path):
     assert main(["study", str(cfg), "--check"]) == 0
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and err[0].startswith("balance-opt: warning: simulation.dt: dt = 0.01 s exceeds"), err
+
+
+def test_json_into_a_closed_pipe_ends_quietly():
+    import subprocess
+    import sys
+
+    # stdout a pipe whose reader is gone (balance-opt ... --json | head, head done): the write fails
+    code = ("import os, sys\nr, w = os.pipe()\nos.close(r)\nos.dup2(w, 1)\n"
+            "from balance_opt.cli.main import main\nsys.exit(main(['strategies', '--json']))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stderr == "", res.stderr

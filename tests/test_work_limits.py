@@ -143,10 +143,10 @@ def check(capsys, tmp_path, text: str) -> str:
     ("perturbation: {direction: 1.0e300}\n", ["perturbation.direction", "2 pi"]),
     ("criteria: {cop_tol: -1}\n", ["criteria.cop_tol", ">= 0"]),
     ("criteria: {torque_limit: [10, null]}\n", ["criteria.torque_limit", "3 joints"]),
-    ("criteria: {torque_limit: [10, null, null]}\n", ["criteria.torque_limit", "joint 1 (shanks)", "10 N m",
+    ("criteria: {torque_limit: [10, null, null]}\n", ["criteria.torque_limit[0] (joint 0, shanks)", "10 N m",
                                                       "y = 0.76 m"]),
     ("sweep: {criteria.torque_limit: [[10, null, null], [300, null, null]]}\n",
-     ["sweep at criteria.torque_limit=[10,null,null]", "joint 1 (shanks)"]),
+     ["sweep at criteria.torque_limit=[10,null,null]", "joint 0, shanks"]),
 ])
 def test_study_check_refuses_what_a_run_would_refuse_in_one_line_naming_the_key(capsys, tmp_path, extra, words):
     line = check(capsys, tmp_path, STUDY + extra)

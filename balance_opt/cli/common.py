@@ -370,7 +370,9 @@ def add_common(p: argparse.ArgumentParser, pose: bool = True) -> None:
     pose : bool
         Whether the command takes a setpoint.
     """
-    p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
+    p.add_argument("--robot", default="atlas",
+                   help="a shipped robot's name (atlas, talos, g1, ...: balance-opt robots lists them) or a "
+                        "robot YAML file [default: atlas]")
     if pose:
         p.add_argument("--pose", help="setpoint joint angles theta_1,...,theta_n [rad], e.g. 0.2,0.4,0.3")
         p.add_argument("--y-com", type=finite,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from typing import Sequence
 
@@ -94,6 +95,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BalanceOptError as exc:  # a deliberate error: one line; anything else is a bug (traceback)
         print(f"balance-opt {args.command}: error: {exc.summary()}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # stdout closed early (balance-opt ... --json | head): not an error of the command
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - so that the interpreter's final flush stays quiet
+        return 0
     except KeyboardInterrupt:
         print(f"balance-opt {args.command}: interrupted; nothing unfinished was stored (exit code {EXIT_INTERRUPTED})",
               file=sys.stderr)

@@ -77,7 +77,9 @@ def add_commands(sub) -> None:
     p = sub.add_parser("pose", help="optimise the standing pose at a CoM height",
                        description="Least-effort (Eq. 15, IPOPT multistart) or robustness-optimal pose (trust-region "
                                    "search on the height manifold) at a CoM height.")
-    p.add_argument("--robot", default="atlas", help="built-in robot name (atlas) or a robot YAML file [default: atlas]")
+    p.add_argument("--robot", default="atlas",
+                   help="a shipped robot's name (atlas, talos, g1, ...: balance-opt robots lists them) or a "
+                        "robot YAML file [default: atlas]")
     p.add_argument("--y-com", type=finite, required=True, help="CoM height [m]")
     p.add_argument("--x-com", type=finite, help="with --criterion effort: also fix the CoM x [m] (inside the RoT): the "
                                               "least-effort pose with its CoM at (x, y) [default: free]")

@@ -162,7 +162,7 @@ def _holding_torques(st) -> list[str]:
             sweep = f"sweep at {points[id(member)]}: " if id(member) in points else ""
             pose = (f"the least-effort pose at y = {y:g} m" + ("" if x_com is None else f", x = {x_com:g} m")
                     + ("" if spec.criterion == "effort" else f" (where the {label} search starts)"))
-            problems.append(f"{sweep}criteria.torque_limit: joint {i + 1} ({robot.links[i].name}) is limited to "
+            problems.append(f"{sweep}criteria.torque_limit[{i}] (joint {i}, {robot.links[i].name}) is limited to "
                             f"{limits[i]:g} N m, below the {tau[i]:.4g} N m that holds {pose} at rest; every task "
                             f"at that pose would fail; raise it (null: unlimited)")
     return problems
