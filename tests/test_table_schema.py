@@ -93,3 +93,31 @@ def test_a_damaged_parquet_table_is_refused_in_one_line(tmp_path):
     bad.write_bytes(b"PAR1 not really")
     with pytest.raises(ConfigError, match=r"bounds.parquet: is not a readable Parquet table"):
         read_table(bad)
+
+
+@pytest.mark.slow
+def test_a_study_writes_its_large_tables_as_parquet_and_plots_from_them(tmp_path, capsys):
+    pytest.importorskip("pyarrow")
+    from balance_opt.cli.main import main
+    from balance_opt.study.tables import read_study, table_file
+
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("study: s\nheights: [0.76]\nposes: [effort]\nsimulation: {horizon: 1.0}\n"
+                   "trajectories: [{strategies: [atr], pushes: [10]}]\nfigures: [fig5]\ntables: {parquet_rows: 100}\n")
+    assert main(["study", str(cfg), "--out", str(tmp_path / "out"), "--workers", "0"]) == 0
+    out = tmp_path / "out"
+    assert table_file(out, "trajectories").suffix == ".parquet" and table_file(out, "poses").suffix == ".csv"
+    manifest, tables = read_study(out)
+    assert "tables/trajectories.parquet" in manifest["tables"]
+    assert len(tables["trajectories"]) > 100 and tables["trajectories"][0]["t"] == 0.0  # sampled every 5 ms
+    assert main(["plot", str(out)]) == 0
+    assert any(p.name.startswith("fig5") for p in (out / "figures").iterdir())
+
+
+def test_parquet_rows_must_be_a_row_count(tmp_path, capsys):
+    from balance_opt.cli.main import main
+
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("study: s\nheights: [0.76]\nposes: [effort]\ntables: {parquet_rows: -1}\n")
+    assert main(["study", str(cfg), "--check"]) == 2
+    assert "tables.parquet_rows" in capsys.readouterr().err

@@ -1,6 +1,6 @@
 """The schema of a study file and of a suite file (pydantic): every key, its type, default and check.
 
-See README.md, "Studies", for every key; the entries that simulate single pushes, maps and
+The user guide (docs/guide/studies.md) lists every key; the entries that simulate single pushes, maps and
 animations are in :mod:`balance_opt.study.entries`.
 """
 
@@ -123,8 +123,33 @@ def usable_name(v: str, why: str = "") -> str:
     return v
 
 
+class TableSettings(Section):
+    """How a study's result tables are written (``tables:``).
+
+    ``parquet_rows``: a table of more rows than this is written as Parquet (``tables/<name>.parquet``, typed
+    columns with their units; needs pyarrow, ``pip install 'balance-opt[parquet]'``), the others as CSV;
+    null [default]: every table as CSV.
+    """
+
+    parquet_rows: int | None = None
+
+    @field_validator("parquet_rows")
+    @classmethod
+    def _parquet_available(cls, v: int | None) -> int | None:
+        if v is None:
+            return v
+        if v < 0:
+            raise ValueError(f"must be a whole number >= 0 (rows), or null for CSV only; got {v}")
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ValueError("Parquet tables need pyarrow: pip install 'balance-opt[parquet]' (or null: CSV only)"
+                             ) from None
+        return v
+
+
 class StudyConfig(Section):
-    """One study (see README.md, "Studies")."""
+    """One study (every key: docs/guide/studies.md)."""
 
     study: str
     description: str = ""
@@ -146,6 +171,7 @@ class StudyConfig(Section):
     maps: list[MapSpec] = []
     animations: list[AnimationSpec] = []
     figures: list[Literal[FIGURE_NAMES]] = []  # type: ignore[valid-type]
+    tables: TableSettings = Field(default_factory=TableSettings)
     # dotted key path -> values (a list or {start, stop, step}); several keys: every combination
     sweep: dict[str, Any] | None = None
     out: str | None = None
