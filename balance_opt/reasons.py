@@ -40,7 +40,7 @@ class Reason:
     meaning : str
         One line saying when it is reported (for documentation and help texts).
     label : str
-        The figure legends' words for it.
+        The figure legends' words for it (symbols in matplotlib mathtext, e.g. ``$f_y$``).
     marker : str
         The matplotlib marker of a bound limited by it (bound figures); distinct per reason.
     colour : str
@@ -67,9 +67,9 @@ REASONS: tuple[Reason, ...] = (
     Reason("cop_left_rot", "the CoP left the Region of Trust (a strategy listed in Criteria.cop_in_rot, LQR by "
            "default)", "CoP left the RoT", "o", "#fdb863", "failure"),
     Reason("lift_off", "the vertical ground reaction force f_y reached 0 N (the whole foot would leave the ground; "
-           "Criteria.lift_off)", "foot lifted off (f_y = 0)", "^", "#b2abd2", "failure"),
+           "Criteria.lift_off)", "foot lifted off ($f_y$ = 0)", "^", "#b2abd2", "failure"),
     Reason("alpha_out_of_range", "UTR's torque scale alpha left [0, 1] (its invalid adaptation; "
-           "Criteria.alpha_range)", "torque scale alpha outside [0, 1]", "D", "#f4a582", "adaptation"),
+           "Criteria.alpha_range)", "torque scale $\\alpha$ outside [0, 1]", "D", "#f4a582", "adaptation"),
     Reason("invalid_adaptation", "a strategy's adaptation was not valid (Adaptation.valid false; a strategy "
            "without its own invalid_reason; Criteria.alpha_range)", "strategy's adaptation invalid", "d",
            "#fddbc7", "adaptation"),
@@ -79,11 +79,11 @@ REASONS: tuple[Reason, ...] = (
            "not recovered at the horizon", "X", "#92c5de", "failure"),
     Reason("torque_limit", "a strategy's torque exceeded Criteria.torque_limit (torque_limit_action: fail)",
            "torque over its limit", "s", "#8073ac", "failure"),
-    Reason("slip", "the foot slipped: |f_x| > Criteria.mu f_y", "foot slipped (|f_x| > mu f_y)", "P", "#e08214",
+    Reason("slip", "the foot slipped: |f_x| > Criteria.mu f_y", "foot slipped ($|f_x| > \\mu f_y$)", "P", "#e08214",
            "failure"),
     Reason("joint_limit", "a joint left the robot's [lower, upper] (Criteria.joint_limits)",
            "joint outside its range", "<", "#4393c3", "failure"),
-    Reason("p_max", "no failing push: the side of the bound survived p_max [kg m/s]", "no failure up to p_max", "*",
+    Reason("p_max", "no failing push: the side of the bound survived p_max [kg m/s]", "no failure up to $p_\\max$", "*",
            "#1b7837", "cap"),
     OTHER,
 )

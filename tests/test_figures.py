@@ -109,9 +109,9 @@ def test_the_bounds_figures_draw_p_minus_below_zero(tables, tmp_path, monkeypatc
     figures.draw("fig4d", tables, MANIFEST, tmp_path)
     ax = drawn[0].axes[0]
     lines = {line.get_label(): line for line in ax.lines}
-    assert set(lines) >= {"LQR: p+", "LQR: p-", "ATR: p+", "ATR: p-", "UTR: p+", "UTR: p-"}
-    assert all(v > 0 for v in lines["ATR: p+"].get_ydata()) and all(v < 0 for v in lines["ATR: p-"].get_ydata())
-    assert list(lines["LQR: p+"].get_xdata()) == list(HEIGHTS)
+    assert set(lines) >= {f"{s}: {p}" for s in ("LQR", "ATR", "UTR") for p in ("$p^+$", "$p^-$")}
+    assert all(v > 0 for v in lines["ATR: $p^+$"].get_ydata()) and all(v < 0 for v in lines["ATR: $p^-$"].get_ydata())
+    assert list(lines["LQR: $p^+$"].get_xdata()) == list(HEIGHTS)
 
 
 def test_stick_figures_are_drawn_from_the_stored_joint_positions(tables, tmp_path, monkeypatch):
@@ -130,9 +130,9 @@ def test_a_failing_strategy_is_shown_with_its_failure_in_fig5(tables, tmp_path, 
     drawn = []
     monkeypatch.setattr(plots, "save", lambda fig, path: drawn.append(fig) or [path])
     figures.draw("fig5", tables, MANIFEST, tmp_path)
-    labels = [ln.get_label() for ax in drawn[0].axes for ln in ax.lines]
-    assert any(lb.startswith("LQR (fails: cop_left_rot at 0.00 s)") for lb in labels)
-    assert any(lb.startswith("ATR (recovers)") for lb in labels)
+    labels = [t.get_text() for ax in drawn[0].axes for t in ax.get_legend().get_texts()]
+    assert "LQR: fails at 0.00 s: CoP left the RoT" in labels  # the reason in the words of the reasons table
+    assert any(lb.startswith("ATR: recovers") for lb in labels)
 
 
 def test_relative_gains_are_magnitude_ratios_minus_one(tables):

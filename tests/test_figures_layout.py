@@ -9,10 +9,10 @@ from types import SimpleNamespace
 import matplotlib
 import numpy as np
 import pytest
+from test_figures import HEIGHTS, MANIFEST, tables  # noqa: F401  (the fixture)
 
 from balance_opt import reasons
 from balance_opt.report import figures, plots
-from test_figures import HEIGHTS, MANIFEST, tables  # noqa: F401  (the fixture)
 
 
 def _keep(monkeypatch):
@@ -69,10 +69,12 @@ def test_fig5_five_joints_have_distinct_styles_and_the_edge_cop_is_visible(monke
     plots.plot_trajectory([_five_link(True, "atr"), _five_link(False, "utr")], tmp_path / "f", rot=(-0.04, 0.18),
                           foot=(-0.05, 0.20))
     ax_tau, ax_cop = drawn[0].axes
-    atr = [ln for ln in ax_tau.lines if ln.get_label().startswith("ATR")]
+    blue = matplotlib.colors.to_rgba(plots.strategy_color("atr"))
+    atr = [ln for ln in ax_tau.lines if matplotlib.colors.to_rgba(ln.get_color()) == blue and len(ln.get_xdata()) > 1
+           and ln.get_gid() != "clipped"]
     styles = [(ln.get_linestyle(), tuple(ln._dash_pattern[1] or ())) for ln in atr]
     assert len(atr) == 5 and len(set(styles)) == 5  # tau_1 .. tau_5 all different
-    after = [ln for ln in ax_tau.lines if ln.get_label().startswith("_") and ln.get_alpha() == 0.3]
+    after = [ln for ln in ax_tau.lines if ln.get_alpha() == 0.3]
     assert after and all(ln.get_linewidth() < 1 for ln in after)  # after a failure: faint, not a line style
     # the RoT is a shaded band, not a line on which a CoP held at its edge would vanish
     assert not [ln for ln in ax_cop.lines if set(np.round(ln.get_ydata(), 9)) == {0.18} and ln.get_label() == "_nolegend_"]
@@ -84,12 +86,18 @@ def test_fig5_five_joints_have_distinct_styles_and_the_edge_cop_is_visible(monke
         assert ax.get_legend().get_bbox_to_anchor().x0 >= ax.get_window_extent().x1
 
 
-def test_fig6_labels_every_point_with_its_height(tables, tmp_path, monkeypatch):  # noqa: F811
+def test_fig6_labels_every_point_with_its_height_without_piling_labels(tables, tmp_path, monkeypatch):  # noqa: F811
     drawn = _keep(monkeypatch)
     figures.draw("fig6", tables, MANIFEST, tmp_path)
-    ax = drawn[0].axes[0]
-    points = sum(len(ln.get_xdata()) for ln in ax.lines)
-    assert len(ax.texts) == points and {t.get_text() for t in ax.texts} == {f"{y:g}" for y in HEIGHTS}
+    fig = drawn[0]
+    panels = [ax for ax in fig.axes if ax.lines]
+    assert [ax.get_title() for ax in panels] == ["ATR strategy", "UTR strategy"]  # one panel per adapting strategy
+    renderer = fig.canvas.get_renderer()
+    for ax in panels:
+        points = sum(len(ln.get_xdata()) for ln in ax.lines)
+        assert len(ax.texts) == points and {t.get_text() for t in ax.texts} == {f"{y:g}" for y in HEIGHTS}
+        boxes = [t.get_window_extent(renderer) for t in ax.texts]
+        assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:]), "labels pile up"
 
 
 def test_fig7b_leads_with_the_effort_above_steady_state_and_centres_bars_on_their_ticks(tables, tmp_path,  # noqa: F811
@@ -97,7 +105,7 @@ def test_fig7b_leads_with_the_effort_above_steady_state_and_centres_bars_on_thei
     drawn = _keep(monkeypatch)
     figures.draw("fig7b", tables, MANIFEST, tmp_path)
     ax1, ax2 = drawn[0].axes
-    assert "above steady state" in ax1.get_title() and "(tau - Phi)" in ax1.get_ylabel()
+    assert "above steady state" in ax1.get_title() and r"(\tau - \Phi)" in ax1.get_ylabel()
     ticks = list(ax1.get_xticks())
     assert [t.get_text() for t in ax1.get_xticklabels()] == [f"{y:g}" for y in HEIGHTS]
     centres = sorted(b.get_x() + b.get_width() / 2 for b in ax1.patches)
@@ -124,4 +132,4 @@ def test_the_bound_figures_mark_what_limits_each_bound(tables, tmp_path, monkeyp
     used = ("cop_left_rot", "lift_off", "not_recovered")
     assert markers == {reasons.marker(r) for r in used}
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert {reasons.label(r) for r in used} <= set(texts)
+    assert {plots.mathtext(reasons.label(r)) for r in used} <= set(texts)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import textwrap
 from pathlib import Path
 from types import SimpleNamespace
 from typing import IO, Iterable, Sequence
@@ -20,9 +21,11 @@ from matplotlib import animation
 from balance_opt._util.atomic import atomic_write
 from balance_opt._util.confined import make_dirs
 from balance_opt._util.limits import MAX_FRAMES, MAX_STILLS, animation_frames, refusal
+from balance_opt._util.progress import bar
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import AnimationError
-from balance_opt.report.plots import STYLE, save, strategy_color, subplots
+from balance_opt.reasons import label as reason_label
+from balance_opt.report.plots import STYLE, figure_title, mathtext, save, strategy_color, subplots
 from balance_opt.report.rows import pose_name, strategy_order
 from balance_opt.report.rows import trajectories as table_trajectories
 from balance_opt.sim.outcome import Trajectory
@@ -96,26 +99,47 @@ class _Panel:
         (self.com,) = ax.plot([], [], "x", color="k", ms=7, mew=2)
         self.grf = ax.annotate("", xy=(0, 0), xytext=(0, 0),
                                arrowprops=dict(arrowstyle="->", color="tab:green", lw=1.5))
-        self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=7)
+        self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=6)
         o = tr.outcome
-        verdict = "recovers" if o.survived else f"fails: {o.reason} at {o.t_fail:.2f} s"
+        self.why = mathtext(reason_label(str(o.reason)))
+        self.ended = self._end(tr)
+        verdict = "recovers" if o.survived else (f"fails at {o.t_fail:.2f} s" if o.t_fail is not None else "fails")
         ax.set_title(f"{tr.strategy.upper()} ({verdict})", fontsize=8)
 
+    def _end(self, tr: Drawn) -> int | None:
+        """The last sample of the run that is drawn: that of its failure (at lift-off, a fall or any
+        other failure the body is not drawn on), or the last one a joint stays above the floor;
+        None where the whole run is drawn."""
+        o = tr.outcome
+        last = len(tr.t)
+        if o.t_fail is not None and not o.survived:
+            last = min(max(int(np.searchsorted(tr.t, o.t_fail + 1e-12, side="right")) - 1, 0), len(tr.t) - 1) + 1
+        below = np.flatnonzero(np.any(self.joints[:last, 1:, 1] < -1e-6, axis=1))
+        if below.size:
+            last = max(int(below[0]), 1)
+        return None if last >= len(tr.t) else last - 1
+
     def draw(self, k: int):
+        """Draw sample ``k``: the chain, its CoM, the GRF at the CoP and the time and mode; after
+        the run's end (:meth:`_end`) the chain at its end, faint, and why the run ended."""
         tr = self.tr
-        j = self.joints[k]
+        ended = self.ended is not None and k > self.ended
+        at = self.ended if ended and self.ended is not None else k
+        j = self.joints[at]
         self.links.set_data(j[:, 0], j[:, 1])
-        self.com.set_data([tr.com[k, 0]], [tr.com[k, 1]])
-        cop = float(np.clip(tr.cop[k], -10, 10)) if np.isfinite(tr.cop[k]) else 0.0
-        fx, fy = tr.grf[k]
+        self.com.set_data([tr.com[at, 0]], [tr.com[at, 1]])
+        cop = float(np.clip(tr.cop[at], -10, 10)) if np.isfinite(tr.cop[at]) else 0.0
+        fx, fy = tr.grf[at]
         self.grf.set_position((cop, 0.0))
         self.grf.xy = (cop + GRF_SCALE * fx, GRF_SCALE * fy)
+        self.grf.set_visible(not ended)
+        self.com.set_alpha(0.3 if ended else 1.0)
         mode = {0: "default law", 1: "adapting: toe edge", -1: "adapting: heel edge"}.get(int(tr.mode[k]), "")
-        o = tr.outcome
-        failed = o.t_fail is not None and tr.t[k] >= o.t_fail
-        if failed:
-            mode = f"FAILED ({o.reason})"
-        self.links.set_alpha(0.35 if failed else 1.0)
+        if ended:
+            o = tr.outcome
+            when = tr.t[self.ended] if o.t_fail is None or o.survived else o.t_fail
+            mode = f"ended at {when:.2f} s:\n" + "\n".join(textwrap.wrap(self.why, 30)) + "\nfaint: its pose then"
+        self.links.set_alpha(0.25 if ended else 1.0)
         self.text.set_text(f"t = {tr.t[k]:.2f} s\n{mode}")
         return self.links, self.com, self.grf, self.text
 
@@ -164,7 +188,9 @@ def animate(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, fp
         # ffmpeg writes a file by its name: into a private folder, then copied in without following a link
         with tempfile.TemporaryDirectory(prefix="balance_opt_mp4_") as tmp:
             movie = Path(tmp) / "movie.mp4"
-            anim.save(str(movie), writer=writer, dpi=dpi)
+            with bar(len(frames), "animation", "frame") as progress:
+                anim.save(str(movie), writer=writer, dpi=dpi,
+                          progress_callback=lambda i, total: progress.update(1))
             with atomic_write(path, binary=True) as fh, open(movie, "rb") as src:
                 shutil.copyfileobj(src, fh)
     return path
@@ -184,11 +210,13 @@ def _write_gif(fig, panels: Sequence[_Panel], frames: np.ndarray, out: IO[bytes]
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     images = []
-    for k in frames:
-        canvas.restore_region(background)
-        for a in (a for p in panels for a in p.draw(int(k))):
-            fig.draw_artist(a)
-        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+    with bar(len(frames), "animation", "frame") as progress:
+        for k in frames:
+            canvas.restore_region(background)
+            for a in (a for p in panels for a in p.draw(int(k))):
+                fig.draw_artist(a)
+            images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+            progress.update(1)
     images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(round(1000 / fps)),
                    loop=0)
 
@@ -211,7 +239,10 @@ def filmstrip(model: Model, trajectories: Sequence[Drawn], path: str | Path, *, 
             for c, t in enumerate(times):
                 p = _Panel(axes[r][c], model, tr, names)
                 p.draw(int(np.searchsorted(tr.t, t - 1e-12).clip(0, len(tr.t) - 1)))
-                axes[r][c].set_title(f"{tr.strategy.upper()}, {t:g} s", fontsize=7)
+                o = tr.outcome
+                verdict = "" if c or o.survived else (f" (fails at {o.t_fail:.2f} s)" if o.t_fail is not None
+                                                      else " (fails)")
+                axes[r][c].set_title(f"{tr.strategy.upper()}, {t:g} s{verdict}", fontsize=7)
                 axes[r][c].set_xticks([])
                 axes[r][c].set_yticks([])
         if title:
@@ -240,7 +271,8 @@ def draw_animations(tables: dict, manifest: dict, folder: Path) -> list[Path]:
             if not items:
                 continue
             stem = a["name"] + (f"_y{y:g}" if len(heights) > 1 else "")
-            title = f"push {a['push']:g} kg m/s at the CoM, {pose_name(a['pose'])} pose at y_CoM = {y:g} m"
+            title = figure_title(manifest, "", f"push {a['push']:g} kg m/s at the CoM, {pose_name(a['pose'])} pose at "
+                                 f"$y_\\mathrm{{CoM}}$ = {y:g} m", tables)
             make_dirs(folder, folder.parent)  # no link followed
             written.append(animate(model, items, folder / f"{stem}.{a.get('format', 'gif')}", fps=a.get("fps", 20.0),
                                    duration=a.get("duration"), title=title))

@@ -18,14 +18,26 @@ from typing import AbstractSet, Callable
 
 import matplotlib
 import numpy as np
-from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from balance_opt.errors import ConfigError
-from balance_opt.reasons import label as reason_label
 from balance_opt.reasons import marker as reason_marker
-from balance_opt.reasons import ordered as ordered_reasons
 from balance_opt.report.columns import POSES
-from balance_opt.report.plots import STRATEGY_COLORS, STYLE, plot_trajectory, save, strategy_color, subplots
+from balance_opt.report.plots import (
+    STRATEGY_COLORS,
+    STYLE,
+    add_notes,
+    figure_title,
+    limit_handles,
+    limit_notes,
+    mathtext,
+    place_labels,
+    plot_trajectory,
+    save,
+    say_hidden,
+    strategy_color,
+    subplots,
+)
 from balance_opt.report.rows import adapting as _adapting
 from balance_opt.report.rows import bounds as _bounds
 from balance_opt.report.rows import foot as _foot
@@ -38,12 +50,14 @@ from balance_opt.report.rows import sorted_rows as _sorted
 from balance_opt.report.rows import strategies as _strategies
 from balance_opt.report.rows import trajectories as _trajectories
 
-__all__ = ["draw", "FIGURES", "pose_name", "limit_handles"]
+__all__ = ["draw", "FIGURES", "POSE_MARKERS", "POSE_COLORS"]
 
 POSE_MARKERS = {"effort": "o", "robust-lqr": "s", "robust-atr": "^", "robust-utr": "v", "robust-mnp": "D"}
 POSE_COLORS = {"effort": "tab:green", "robust-lqr": "tab:gray", "robust-atr": "tab:blue", "robust-utr": "tab:orange",
                "robust-mnp": "tab:purple"}
 IMPULSE = "impulse at the CoM [kg m/s]"
+Y_COM = r"CoM height $y_\mathrm{CoM}$ [m]"
+P_PLUS, P_MINUS = "$p^+$", "$p^-$"
 
 
 def _color(tables: dict, s: str) -> str:
@@ -60,7 +74,7 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
     seen: set[str] = set()
     for side, ls, filled in (("plus", ls_plus, True), ("minus", ls_minus, False)):
         values = [r[f"p_{side}"] for r in rows]
-        ax.plot(y, values, ls, color=color, lw=1.3, label=f"{label}: p{'+' if side == 'plus' else '-'}")
+        ax.plot(y, values, ls, color=color, lw=1.3, label=f"{label}: {P_PLUS if side == 'plus' else P_MINUS}")
         for yi, v, r in zip(y, values, rows):
             reason = r.get(f"limit_{side}_reason")
             m = marker
@@ -71,36 +85,22 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
     return seen
 
 
-def limit_handles(reasons: AbstractSet[str]) -> list[Line2D]:
-    """Legend entries for the reasons that limit the bounds drawn.
-
-    Parameters
-    ----------
-    reasons : set of str
-        Reason names (bounds.csv's ``limit_*_reason``); a name :mod:`balance_opt.reasons` does not
-        hold gets its fallback marker and its name in words.
-
-    Returns
-    -------
-    list of matplotlib.lines.Line2D
-        One marker-only entry per reason, in the table's order, labelled with the table's label.
-    """
-    return [Line2D([], [], ls="", marker=reason_marker(r), color="k", mfc="0.6", ms=5, label=reason_label(r))
-            for r in ordered_reasons(reasons)]
-
-
-def _finish_bounds(ax, title: str, reasons: AbstractSet[str] = frozenset()) -> None:
-    """Axes labels, the curves' legend and, for the reasons drawn, a legend of the limit markers,
-    both outside the axes (right) so that they never cover data."""
+def _finish_bounds(fig, ax, title: str, reasons: AbstractSet[str] = frozenset(), rows: list[dict] | None = None,
+                   manifest: dict | None = None) -> None:
+    """Axes labels, the curves' legend (saying which curve lies under which) and, for the reasons
+    drawn, a legend of the limit markers, both outside the axes (right) so that they never cover
+    data; under the axes a note where a bound is set by the settling test or the search's cap."""
     ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel("CoM height y_CoM [m]")
+    ax.set_xlabel(Y_COM)
     ax.set_ylabel(IMPULSE)
-    ax.set_title(title)
+    ax.set_title(title, fontsize=9)
+    say_hidden(ax)
     first = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     if reasons:
         ax.add_artist(first)
         ax.legend(handles=limit_handles(reasons), fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
-                  title="bound limited by (filled p+, open p-)", title_fontsize=7)
+                  title="bound limited by (filled $p^+$, open $p^-$)", title_fontsize=7)
+    add_notes(fig, limit_notes(rows or [], manifest or {}))
 
 
 # --------------------------------------------------------------------- Fig. 4
@@ -108,27 +108,30 @@ def fig4a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """CoM locations (x_CoM, y_CoM) of the optimal poses per pose criterion."""
     with matplotlib.rc_context(STYLE):
         fig, ax = subplots(figsize=(5.0, 4.2))
+        lo, hi = _rot(manifest)
+        ax.axvspan(lo, hi, color="tab:red", alpha=0.07, lw=0, zorder=0, label=f"Region of Trust [{lo:g}, {hi:g}] m")
         for label in _labels(tables):
             rows = _poses(tables, label)
             if rows:
                 ax.plot([r["x_com"] for r in rows], [r["y_com"] for r in rows], "-",
                         marker=POSE_MARKERS.get(label, "o"), color=POSE_COLORS.get(label), ms=4, lw=1.2,
                         label=pose_name(label))
-        lo, hi = _rot(manifest)
         for edge in (lo, hi):
             ax.axvline(edge, color="k", ls=":", lw=0.8)
         ax.axvline(0.0, color="k", lw=0.5, alpha=0.5)
-        ax.text(hi, ax.get_ylim()[0], " RoT edge", rotation=90, va="bottom", ha="right", fontsize=7)
-        ax.set_xlabel("CoM x_CoM [m] (ankle at 0, toes at +x)")
-        ax.set_ylabel("CoM height y_CoM [m]")
-        ax.set_title("(4a) CoM location of the optimal poses")
-        ax.legend(fontsize=7)
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.set_xlabel(r"CoM $x_\mathrm{CoM}$ [m] (ankle at 0, toes at $+x$)")
+        ax.set_ylabel(Y_COM)
+        ax.set_title(figure_title(manifest, "4a", "CoM location of the optimal poses", tables), fontsize=9)
+        say_hidden(ax)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         return save(fig, folder / "fig4a")
 
 
 def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """Stick figures of the optimal poses: one row per criterion, the heights side by side (each
-    on its own foot, shifted along x, labelled with its CoM height), for any number of links."""
+    on its own foot, shifted along x, labelled with its CoM height), for any number of links. The
+    figure's height follows from the poses' aspect, so that no band is left empty."""
     labels = [lb for lb in _labels(tables) if _poses(tables, lb)]
     if not labels:
         raise ConfigError("no pose was optimised successfully")
@@ -143,9 +146,11 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     spacing = (right - left) * 1.15  # [m] between the ankles of neighbouring heights
     y_lim = (-0.14, max(ys_all) + 0.05)
     width = spacing * len(heights)
+    fig_w = min(2.0 + 1.6 * len(heights), 14.0)
+    axes_h = (fig_w - 0.9) * (y_lim[1] - y_lim[0]) / width  # [inch] of one row at equal aspect
     with matplotlib.rc_context(STYLE):
-        fig, axes = subplots(len(labels), 1, figsize=(min(2.0 + 1.6 * len(heights), 14.0), 2.6 * len(labels) + 0.6),
-                                 sharex=True, squeeze=False)
+        fig, axes = subplots(len(labels), 1, figsize=(fig_w, len(labels) * (axes_h + 0.45) + 0.9),
+                             sharex=True, squeeze=False)
         for ax, label in zip(axes[:, 0], labels):
             for r in _poses(tables, label):
                 dx = spacing * heights.index(r["y_target"])
@@ -162,10 +167,12 @@ def fig4b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
             ax.set_ylim(y_lim)
             ax.set_aspect("equal", adjustable="box")
             ax.set_title(pose_name(label), fontsize=8)
-            ax.set_ylabel("y [m]")
-        axes[-1, 0].set_xlabel("x [m] (each pose shifted by a multiple of "
-                               f"{spacing:.2f} m; labels: target CoM height y_CoM)")
-        fig.suptitle("(4b) optimal poses (x: CoM; black: foot; red: Region of Trust)", fontsize=9)
+            ax.set_ylabel("$y$ [m]")
+        axes[-1, 0].set_xlabel(f"$x$ [m] (each pose shifted by a multiple of {spacing:.2f} m; labels: target CoM "
+                               r"height $y_\mathrm{CoM}$)")
+        fig.suptitle(figure_title(manifest, "4b", "optimal poses (x: CoM; black: foot; red: Region of Trust)", tables),
+                     fontsize=9)
+        fig.set_layout_engine("constrained")
         return save(fig, folder / "fig4b")
 
 
@@ -174,11 +181,14 @@ def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     with matplotlib.rc_context(STYLE):
         fig, ax = subplots()
         reasons: set[str] = set()
+        drawn: list[dict] = []
         for s in _strategies(tables, False):
-            reasons |= _bound_lines(ax, _bounds(tables, f"robust-{s}", s), _color(tables, s),
-                                    f"{s.upper()} at {s.upper()}-robust poses",
+            rows = _bounds(tables, f"robust-{s}", s)
+            drawn += rows
+            reasons |= _bound_lines(ax, rows, _color(tables, s), f"{s.upper()} at {s.upper()}-robust poses",
                                     marker=POSE_MARKERS.get(f"robust-{s}", "o"))
-        _finish_bounds(ax, "(4c) bounds of each strategy at its own robust poses", reasons)
+        _finish_bounds(fig, ax, figure_title(manifest, "4c", "bounds of each strategy at its own robust poses",
+                                             tables), reasons, drawn, manifest)
         return save(fig, folder / "fig4c")
 
 
@@ -187,9 +197,13 @@ def _bounds_at(pose: str, tag: str, title: str) -> Callable:
         with matplotlib.rc_context(STYLE):
             fig, ax = subplots()
             reasons: set[str] = set()
+            drawn: list[dict] = []
             for s in _strategies(tables, False):
-                reasons |= _bound_lines(ax, _bounds(tables, pose, s), _color(tables, s), s.upper())
-            _finish_bounds(ax, f"({tag}) bounds at the {title} poses", reasons)
+                rows = _bounds(tables, pose, s)
+                drawn += rows
+                reasons |= _bound_lines(ax, rows, _color(tables, s), s.upper())
+            _finish_bounds(fig, ax, figure_title(manifest, tag, f"bounds at the {title} poses", tables), reasons,
+                           drawn, manifest)
             return save(fig, folder / f"fig{tag}")
 
     figure.__name__ = f"fig{tag}"
@@ -217,36 +231,62 @@ def fig5(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         items = [trajs[k] for k in sorted(trajs, key=lambda k: order.index(k[2]))
                  if k[0] == pose and k[1] == y and k[4] == push and not k[3]]
         name = f"fig5_p{push:g}" + (f"_{pose}_y{y:g}" if several_heights else "")
-        title = (f"(5a) joint torques, push {push:g} kg m/s at y_CoM = {y:g} m "
-                 f"({pose_name(pose)} pose)")
+        title = figure_title(manifest, "5", f"push {push:g} kg m/s at the CoM, " + r"$y_\mathrm{CoM}$"
+                             f" = {y:g} m ({pose_name(pose)} pose)", tables)
         written += plot_trajectory(items, folder / name, rot=_rot(manifest), title=title, foot=_foot(manifest))
     return written
 
 
 # --------------------------------------------------------------------- Fig. 6
 def fig6(tables: dict, manifest: dict, folder: Path) -> list[Path]:
-    """min(p+, -p-) over the steady-state effort Phi^T Phi of the poses, per strategy and pose
-    criterion; each point labelled with its CoM height (the curves are joined in height order)."""
+    """min(p+, -p-) over the steady-state effort Phi^T Phi of the poses: one panel per strategy, one
+    curve per pose criterion, joined in order of CoM height; each curve's ends, and every other point
+    where its label finds a free place, labelled with the CoM height [m]."""
+    strategies = _adapting(tables) or ["lqr"]
+    labels = [lb for lb in _labels(tables) if any(_bounds(tables, lb, s) for s in strategies)]
+    if not labels:
+        raise ConfigError("no bound at any pose in the results")
     with matplotlib.rc_context(STYLE):
-        fig, ax = subplots()
-        strategies = _adapting(tables) or ["lqr"]
-        for label in _labels(tables):
-            for s in strategies:
+        ncols = len(strategies)
+        fig, axes = subplots(1, ncols, figsize=(3.3 * ncols + 1.8, 3.9), sharex=True, sharey=True, squeeze=False)
+        for ax, s in zip(axes[0], strategies):
+            for label in labels:
                 rows = _bounds(tables, label, s)  # joined in order of CoM height
-                if not rows:
-                    continue
-                color = _color(tables, s)
-                ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-", color=color,
-                        marker=POSE_MARKERS.get(label, "o"), ms=4.5, lw=1.0,
-                        label=f"{s.upper()} str., {pose_name(label)} poses")
-                for r in rows:
-                    ax.annotate(f"{r['y_target']:g}", (r["effort"], r["smaller"]), textcoords="offset points",
-                                xytext=(3, 3), fontsize=5.5, color=color)
-        ax.set_xscale("log")
-        ax.set_xlabel("steady-state effort Phi^T Phi [N^2 m^2] (labels: y_CoM [m]; joined in order of y_CoM)")
-        ax.set_ylabel("min(p+, -p-) [kg m/s]")
-        ax.set_title("(6) smaller admissible impulse over steady-state effort")
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+                if rows:
+                    ax.plot([r["effort"] for r in rows], [r["smaller"] for r in rows], "-",
+                            color=POSE_COLORS.get(label, "k"), marker=POSE_MARKERS.get(label, "o"), ms=4, lw=1.0,
+                            label=f"{pose_name(label)} poses")
+            ax.set_xscale("log")
+            ax.set_title(f"{s.upper()} strategy", fontsize=9)
+            ax.set_xlabel(r"steady-state effort $\Phi^\mathsf{T}\Phi$ [N$^2$ m$^2$]")
+        axes[0][0].set_ylabel(r"$\min(p^+, -p^-)$ [kg m/s]")
+        for ax in axes[0]:
+            ax.autoscale_view()
+        lo, hi = axes[0][0].get_ylim()
+        axes[0][0].set_ylim(lo, hi + 0.06 * (hi - lo))  # room for the labels of the top points
+        fig.suptitle(figure_title(manifest, "6", "smaller admissible impulse over steady-state effort", tables),
+                     fontsize=9)
+        fig.tight_layout(rect=(0, 0, (3.3 * ncols + 0.2) / (3.3 * ncols + 1.8), 1))
+        left_out = 0
+        for ax, s in zip(axes[0], strategies):
+            ends: list[tuple] = []  # the ends of every curve first, then the points in between
+            middles: list[tuple] = []
+            for label in labels:
+                rows = _bounds(tables, label, s)
+                for k, r in enumerate(rows):
+                    item = ((r["effort"], r["smaller"]), f"{r['y_target']:g}", POSE_COLORS.get(label, "k"))
+                    (ends if k in (0, len(rows) - 1) else middles).append(item)
+            items = ends + middles
+            left_out += len(place_labels(ax, [i[0] for i in items], [i[1] for i in items], [i[2] for i in items],
+                                         fontsize=5.5))
+        for ax in axes[0]:
+            say_hidden(ax)
+        axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        note = [r"labels: the CoM height $y_\mathrm{CoM}$ [m] of the pose; each curve joined in order of "
+                r"$y_\mathrm{CoM}$" + (f"; {left_out} labels left out where they would cover others"
+                                         if left_out else "")]
+        add_notes(fig, note + limit_notes([r for lb in labels for s in strategies for r in _bounds(tables, lb, s)],
+                                          manifest))
         return save(fig, folder / "fig6")
 
 
@@ -264,19 +304,24 @@ def fig7a(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     markers = {"lqr": "s", "atr": "^", "utr": "v", "mnp": "D"}
     with matplotlib.rc_context(STYLE):
         fig, ax = subplots()
-        reasons = _bound_lines(ax, _bounds(tables, pose, "lqr"), STRATEGY_COLORS["lqr"], "LQR, unlocked")
+        drawn = _bounds(tables, pose, "lqr")
+        reasons = _bound_lines(ax, drawn, STRATEGY_COLORS["lqr"], "LQR, unlocked")
         for s in _strategies(tables, True):
             color = STRATEGY_COLORS["locked"] if s == "lqr" else _color(tables, s)
-            reasons |= _bound_lines(ax, _bounds(tables, pose, s, True), color, f"{s.upper()}, locked",
-                                    marker=markers.get(s, "o"))
-        _finish_bounds(ax, f"(7a) joint-locked vs unlocked bounds ({pose_name(pose)} poses)", reasons)
+            rows = _bounds(tables, pose, s, True)
+            drawn = drawn + rows
+            reasons |= _bound_lines(ax, rows, color, f"{s.upper()}, locked", marker=markers.get(s, "o"))
+        _finish_bounds(fig, ax, figure_title(manifest, "7a", f"joint-locked vs unlocked bounds ({pose_name(pose)} "
+                                             "poses)", tables), reasons, drawn, manifest)
         return save(fig, folder / "fig7a")
 
 
 def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """Recovery effort for pushes equal to a bound, per strategy/locking: the headline (left) is the
     effort above steady state, int (tau - Phi)^T (tau - Phi) dt, which holding torque does not
-    inflate; the total int tau^T tau dt is on the right. Bars grouped around one tick per height."""
+    inflate; the total int tau^T tau dt is on the right. Bars grouped around one tick per height.
+    A note says what is counted: for a joint-locked run the ankle torque alone (the locks hold the
+    knee and hip; their holding torque is not counted)."""
     rows = [r for r in _ok(tables["outcomes"]) if r.get("push_from")]
     if not rows:
         raise ConfigError("no push_from outcome in the results")
@@ -288,6 +333,7 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         fig, (ax1, ax2) = subplots(1, 2, figsize=(9.0, 3.8))
         keys = sorted(series, key=lambda k: (not k[1], k[0]))
         width = 0.8 / max(len(keys), 1)  # in tick units: one tick per height
+        failed = False
         for i, key in enumerate(keys):
             s, locked, pose = key
             rs = _sorted(series[key])
@@ -301,20 +347,27 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                        label=label)
                 for xi, r in zip(x, rs):
                     if not r["survived"]:
+                        failed = True
                         ax.text(xi, 0, "x", ha="center", va="bottom", color="tab:red", fontsize=8)
         push_from = rows[0]["push_from"]
-        ax1.set_ylabel("int (tau - Phi)^T (tau - Phi) dt [N^2 m^2 s]")
-        ax2.set_ylabel("int tau^T tau dt [N^2 m^2 s]")
+        ax1.set_ylabel(r"$\int (\tau - \Phi)^\mathsf{T} (\tau - \Phi)\,dt$ [N$^2$ m$^2$ s]")
+        ax2.set_ylabel(r"$\int \tau^\mathsf{T} \tau\,dt$ [N$^2$ m$^2$ s]")
         ax1.set_title("recovery effort above steady state", fontsize=9)
-        ax2.set_title("total effort (includes the holding torque)", fontsize=9)
+        ax2.set_title("total effort (with the holding torque of the actuated joints)", fontsize=9)
         for ax in (ax1, ax2):
             ax.set_xticks(range(len(heights)), [f"{y:g}" for y in heights])
             ax.set_xlim(-0.6, len(heights) - 0.4)
-            ax.set_xlabel("CoM height y_CoM [m]")
+            ax.set_xlabel(Y_COM)
             ax.set_ylim(0, ax.get_ylim()[1] * 1.15)
         ax2.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        fig.suptitle(f"(7b) recovery effort for pushes equal to the {push_from} (x: not recovered)", fontsize=9)
+        text = f"recovery effort for pushes equal to the {mathtext(push_from)}"
+        text += " (x: not recovered)" if failed else ""
+        fig.suptitle(figure_title(manifest, "7b", text, tables), fontsize=9)
         fig.tight_layout()
+        notes = [r"$\tau$ counts the actuated joints only: a joint-locked run's knee and hip torques (held by the "
+                 "locks) are not counted; its effort is the ankle torque's"]
+        if any(bool(k[1]) for k in keys):
+            add_notes(fig, notes)
         return save(fig, folder / "fig7b")
 
 

@@ -15,12 +15,12 @@ from matplotlib.patches import Patch
 from balance_opt.analysis.maps import BasinSlice, SurvivalMap
 from balance_opt.reasons import OTHER, REASONS
 from balance_opt.reasons import index as reason_index
-from balance_opt.report.plots import STYLE, save, subplots
+from balance_opt.report.plots import STYLE, figure_title, mathtext, quantity, save, subplots
 from balance_opt.report.rows import ok, pose_name, strategy_order
 
 __all__ = ["plot_maps", "plot_basins", "draw_maps"]
 
-AXIS_LABELS = {"height": "push point height above the ankle [m]", "y_com": "CoM height y_CoM [m]"}
+AXIS_LABELS = {"height": "push point height above the ankle [m]", "y_com": r"CoM height $y_\mathrm{CoM}$ [m]"}
 # a cell's value is its reason's position in the table, so the table's colours in its order map it
 _CMAP = ListedColormap([r.colour for r in REASONS])
 _NORM = BoundaryNorm(np.arange(len(REASONS) + 1) - 0.5, len(REASONS))
@@ -35,11 +35,17 @@ def _edges(v: np.ndarray) -> np.ndarray:
 
 
 def _legend(fig, used: set[int], bound: bool = True) -> None:
-    handles: list[Artist] = [Patch(color=REASONS[k].colour, label=REASONS[k].label) for k in sorted(used)]
+    handles: list[Artist] = [Patch(color=REASONS[k].colour, label=mathtext(REASONS[k].label)) for k in sorted(used)]
     if bound:
         handles.append(Line2D([], [], color="k", marker="|", ls="none", ms=8, label="bisected bound"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
                bbox_to_anchor=(0.5, -0.02))
+
+
+def _axis_label(axis: str) -> str:
+    """The y label of a map over a criterion (``fall_angle``, ``q_tol``, ...): the quantity and its unit."""
+    what, unit = quantity(f"criteria.{axis}")
+    return f"{what} [{unit}]" if unit else what
 
 
 def _panels(count: int):
@@ -71,7 +77,7 @@ def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None =
             ax.set_title(m.strategy.upper(), fontsize=9)
             ax.set_xlabel("impulse [kg m/s]")
             ax.grid(False)
-        axes[0][0].set_ylabel(AXIS_LABELS.get(maps[0].axis, f"criteria.{maps[0].axis}"))
+        axes[0][0].set_ylabel(AXIS_LABELS.get(maps[0].axis) or _axis_label(maps[0].axis))
         _legend(fig, used)
         if title:
             fig.suptitle(title, fontsize=9)
@@ -94,9 +100,9 @@ def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | Non
             ax.set_xlim(b.angles.min(), b.angles.max())
             ax.set_ylim(b.rates.min(), b.rates.max())
             ax.set_title(b.strategy.upper(), fontsize=9)
-            ax.set_xlabel("theta_1 - theta_1,ref [rad]")
+            ax.set_xlabel(r"$\theta_1 - \theta_{1,\mathrm{ref}}$ [rad]")
             ax.grid(False)
-        axes[0][0].set_ylabel("dtheta_1 [rad/s] (other states at the setpoint)")
+        axes[0][0].set_ylabel(r"$\dot\theta_1$ [rad/s] (other states at the setpoint)")
         _legend(fig, used, bound=False)
         if title:
             fig.suptitle(title + "  (solid: push line; dotted: LIPM capture point at the RoT edges)", fontsize=8)
@@ -132,7 +138,9 @@ def draw_maps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                 meta["com_height"] = com[0]["y_com"]
             maps.append(SurvivalMap(s, axis, values, pushes, reasons, bounds, 0.0, 0.0, meta))
         stem = name + (f"_{pose}_y{y:g}" if several[name] else "")
-        title = (f"survival map '{name}': {pose_name(pose)} pose at y_CoM = {y:g} m"
-                 + (f" ({specs[name]['axis']})" if name in specs and specs[name]["axis"] != "height" else ""))
+        title = figure_title(manifest, "", f"survival map {name}: {pose_name(pose)} pose at "
+                             f"$y_\\mathrm{{CoM}}$ = {y:g} m", tables)
+        if name in specs and specs[name]["axis"] != "height":
+            title += f" (over the {quantity('criteria.' + specs[name]['axis'])[0]})"
         written += plot_maps(maps, folder / stem, title=title)
     return written
