@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from balance_opt import reasons
-from balance_opt.report import animate, figures, mapplots, plots, sweepplots
+from balance_opt.report import animate, figures, mapplots, plots, sweepplots, words
 
 LINKS = (1, 2, 3, 5)
 HEIGHTS = (0.66, 0.76, 0.86)
@@ -128,6 +128,7 @@ def _reads_as_words(fig, name: str, study: str = "my-robot", x_unit: bool = True
             assert re.search(r"\[[^\]]+\]", labels), (name, "y", labels)
 
 
+@pytest.mark.slow  # every paper figure drawn: about 3 s a robot
 @pytest.mark.parametrize("n", LINKS)
 def test_every_paper_figure_reads_as_words_with_units_for_any_number_of_links(n, tmp_path, monkeypatch):
     drawn = _keep(monkeypatch)
@@ -304,6 +305,6 @@ def test_the_filmstrip_draws_no_body_after_lift_off_and_says_why(n, tmp_path, mo
         assert min(chain.get_ydata()) >= -1e-9, ax.get_title()  # never below the floor
     late = fig.axes[2]
     text = " ".join(t.get_text() for t in late.texts)
-    assert "ended at 0.50 s" in text and plots.mathtext(reasons.label("lift_off")).split(" (")[0] in text
+    assert "ended at 0.50 s" in text and words.mathtext(reasons.label("lift_off")).split(" (")[0] in text
     early = " ".join(t.get_text() for t in fig.axes[1].texts)
     assert "ended" not in early

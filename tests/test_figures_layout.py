@@ -12,7 +12,7 @@ import pytest
 from test_figures import HEIGHTS, MANIFEST, tables  # noqa: F401  (the fixture)
 
 from balance_opt import reasons
-from balance_opt.report import figures, plots
+from balance_opt.report import figures, plots, words
 
 
 def _keep(monkeypatch):
@@ -132,4 +132,4 @@ def test_the_bound_figures_mark_what_limits_each_bound(tables, tmp_path, monkeyp
     used = ("cop_left_rot", "lift_off", "not_recovered")
     assert markers == {reasons.marker(r) for r in used}
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert {plots.mathtext(reasons.label(r)) for r in used} <= set(texts)
+    assert {words.mathtext(reasons.label(r)) for r in used} <= set(texts)

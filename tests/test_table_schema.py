@@ -33,7 +33,7 @@ def test_the_descriptor_names_each_csv_column_in_order_with_its_unit(tmp_path, n
     assert fields["trajectories"][f"q{n}"]["unit"] == "rad" and fields["trajectories"][f"dq{n}"]["unit"] == "rad/s"
     assert fields["poses"][f"joint{n}_x"]["unit"] == "m" and f"joint{n + 1}_x" not in fields["poses"]
     assert fields["outcomes"]["survived"]["type"] == "boolean"
-    assert fields["bounds"]["robot.rot[1]"]["type"] == "number"
+    assert fields["bounds"]["robot.rot[1]"]["type"] == "number" and fields["bounds"]["robot.rot[1]"]["unit"] == "m"
     assert fields["bounds"]["criteria.torque_limit"]["type"] == "string"  # a list, written as its JSON text
 
 

@@ -25,9 +25,10 @@ from balance_opt._util.progress import bar
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import AnimationError
 from balance_opt.reasons import label as reason_label
-from balance_opt.report.plots import STYLE, figure_title, mathtext, save, strategy_color, subplots
+from balance_opt.report.plots import STYLE, figure_title, save, strategy_color, subplots
 from balance_opt.report.rows import pose_name, strategy_order
 from balance_opt.report.rows import trajectories as table_trajectories
+from balance_opt.report.words import mathtext
 from balance_opt.sim.outcome import Trajectory
 
 __all__ = ["animate", "filmstrip", "draw_animations", "check_animation"]

@@ -14,6 +14,7 @@ import re
 from dataclasses import dataclass
 
 from balance_opt.errors import ConfigError
+from balance_opt.report.words import plain_unit, quantity
 
 __all__ = ["Column", "PerIndex", "Table", "TABLES", "SCHEMAS", "parse_cell", "sweep_columns"]
 
@@ -170,7 +171,8 @@ def cell(value):
 
 
 def sweep_columns(sweep: dict | None) -> tuple[Column, ...]:
-    """The columns of a study's swept keys (its ``sweep`` mapping, key -> values), typed by their values."""
+    """The columns of a study's swept keys (its ``sweep`` mapping, key -> values), typed by their values;
+    a number's unit is its key's (:func:`balance_opt.report.words.quantity`: ``robot.rot[1]`` in m)."""
     cols = []
     for key, values in (sweep or {}).items():
         values = [cell(v) for v in values]
@@ -182,5 +184,6 @@ def sweep_columns(sweep: dict | None) -> tuple[Column, ...]:
             kind = "float"
         else:
             kind = "str"
-        cols.append(Column(key, kind))
+        unit = plain_unit(quantity(key)[1]) if kind in ("int", "float") else ""
+        cols.append(Column(key, kind, "" if unit == "-" else unit))
     return tuple(cols)

@@ -30,7 +30,6 @@ from balance_opt.report.plots import (
     figure_title,
     limit_handles,
     limit_notes,
-    mathtext,
     place_labels,
     plot_trajectory,
     save,
@@ -49,6 +48,7 @@ from balance_opt.report.rows import rot as _rot
 from balance_opt.report.rows import sorted_rows as _sorted
 from balance_opt.report.rows import strategies as _strategies
 from balance_opt.report.rows import trajectories as _trajectories
+from balance_opt.report.words import mathtext
 
 __all__ = ["draw", "FIGURES", "POSE_MARKERS", "POSE_COLORS"]
 

@@ -15,8 +15,9 @@ from matplotlib.patches import Patch
 from balance_opt.analysis.maps import BasinSlice, SurvivalMap
 from balance_opt.reasons import OTHER, REASONS
 from balance_opt.reasons import index as reason_index
-from balance_opt.report.plots import STYLE, figure_title, mathtext, quantity, save, subplots
+from balance_opt.report.plots import STYLE, figure_title, save, subplots
 from balance_opt.report.rows import ok, pose_name, strategy_order
+from balance_opt.report.words import mathtext, quantity
 
 __all__ = ["plot_maps", "plot_basins", "draw_maps"]
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 from pathlib import Path
 from typing import TYPE_CHECKING, AbstractSet, Any, Iterable, Sequence
 
@@ -22,12 +21,13 @@ from balance_opt.reasons import label as reason_label
 from balance_opt.reasons import marker as reason_marker
 from balance_opt.reasons import ordered as ordered_reasons
 from balance_opt.report.rows import strategy_order
+from balance_opt.report.words import math_parts, mathtext, quantity
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
 
 __all__ = ["STYLE", "STRATEGY_COLORS", "PAPER_STUDIES", "strategy_color", "save", "figure_paths", "joint_style",
-           "plot_trajectory", "subplots", "mathtext", "figure_title", "swept_point", "quantity", "quantity_text",
+           "plot_trajectory", "subplots", "figure_title", "swept_point", "quantity_text",
            "hidden_pairs", "say_hidden", "mark_clipped", "CLIPPED", "limit_handles", "limit_notes", "add_notes",
            "place_labels"]
 
@@ -132,97 +132,8 @@ def save(fig, path: str | Path, formats: Sequence[str] | None = None) -> list[Pa
 
 
 # ----------------------------------------------------------------------------------------- words
-# Plain-text symbols as they appear in labels (the reasons table, option names) and their mathtext;
-# the longer patterns first, so that a symbol is replaced once.
-_MATH = ((r"\|f_x\| > mu f_y", r"$|f_x| > \\mu f_y$"), (r"\bp_max\b", r"$p_\\max$"), (r"\balpha\b", r"$\\alpha$"),
-         (r"\bmu\b", r"$\\mu$"), (r"\by_CoM\b", r"$y_\\mathrm{CoM}$"), (r"\bx_CoM\b", r"$x_\\mathrm{CoM}$"),
-         (r"\bq_ref\b", r"$q_\\mathrm{ref}$"), (r"\bf_y\b", r"$f_y$"), (r"\bf_x\b", r"$f_x$"),
-         (r"\bp\+", r"$p^+$"), (r"\bp-(?=\W|$)", r"$p^-$"))
-_IN_MATH = re.compile(r"(\$[^$]*\$)")
-
-
-def mathtext(text: str) -> str:
-    """``text`` with the plain-text symbols of the vocabulary (``f_y``, ``mu``, ``alpha``, ``p_max``,
-    ``y_CoM``, ...) written as matplotlib mathtext, and any other underscore as a space.
-
-    Parameters
-    ----------
-    text : str
-        A label in words, e.g. a reason's label from :mod:`balance_opt.reasons`.
-
-    Returns
-    -------
-    str
-        The label as a figure draws it: ``"foot lifted off (f_y = 0)"`` gives
-        ``"foot lifted off ($f_y$ = 0)"``; text already holding ``$`` is returned as it is.
-    """
-    if "$" in text:
-        return text
-    for pattern, tex in _MATH:  # each replacement only outside the math written so far
-        text = "".join(part if part.startswith("$") else re.sub(pattern, tex, part) for part in _IN_MATH.split(text))
-    return "".join(part if part.startswith("$") else part.replace("_", " ") for part in _IN_MATH.split(text))
-
-
 #: the studies that reproduce the paper: their figures carry the paper's numbering (``Fig. 4a``)
 PAPER_STUDIES = frozenset({"paper", "fig4", "fig5", "fig6", "fig7"})
-
-# A swept key -> (the quantity in words, its unit; "" for a choice without a unit).
-_QUANTITIES = {
-    "robot.rot[0]": ("Region of Trust, heel edge", "m"), "robot.rot[1]": ("Region of Trust, toe edge", "m"),
-    "robot.foot[0]": ("foot, heel edge", "m"), "robot.foot[1]": ("foot, toe edge", "m"),
-    "robot.gravity": ("gravity $g$", "m/s$^2$"),
-    "criteria.torque_limit": ("torque limit", "N m"),
-    "criteria.torque_limit_action": ("action at the torque limit", ""),
-    "criteria.mu": (r"friction coefficient $\mu$", "-"), "criteria.fall_angle": ("fall angle", "rad"),
-    "criteria.q_tol": (r"settling test $|q - q_\mathrm{ref}|$ tolerance", "rad"),
-    "criteria.dq_tol": (r"settling test $|\dot q|$ tolerance", "rad/s"),
-    "criteria.window": ("settling window", "s"), "criteria.cop_tol": ("CoP tolerance at a RoT edge", "m"),
-    "criteria.success": ("success test", ""), "criteria.lift_off": ("lift-off is a failure", ""),
-    "criteria.cop_in_rot": ("strategies held to the RoT", ""),
-    "simulation.horizon": ("horizon", "s"), "simulation.dt": ("RK4 step", "s"), "simulation.delay": ("delay", "s"),
-    "simulation.control_period": ("control period", "s"),
-    "perturbation.height": ("push point height above the ankle", "m"),
-    "perturbation.offset": ("push point along its link from the lower joint", "m"),
-    "perturbation.direction": ("push direction from $+x$ toward $+y$", "rad"),
-    "perturbation.duration": ("pulse duration", "s"), "perturbation.link": ("pushed link", ""),
-    "perturbation.kind": ("push kind", ""),
-    "lqr.coordinates": ("coordinates of the LQR weights", ""), "lqr.Q": ("LQR state weights $Q$", "-"),
-    "lqr.R": ("LQR torque weights $R$", "-"),
-    "bounds.tol": ("bisection tolerance", "kg m/s"), "bounds.p_max": (r"search cap $p_\max$", "kg m/s"),
-    "heights": (r"CoM height $y_\mathrm{CoM}$", "m"),
-}
-_LINK_FIELDS = {"mass": ("mass", "kg"), "length": ("length", "m"), "com": ("CoM distance from its lower joint", "m"),
-                "lc": ("CoM distance from its lower joint", "m"), "inertia": ("inertia about its CoM", "kg m$^2$")}
-_POSE_FIELDS = {"x_com": ("CoM $x$ of the pose", "m"), "y_com": (r"CoM height $y_\mathrm{CoM}$ of the pose", "m")}
-
-
-def quantity(key: str) -> tuple[str, str]:
-    """The quantity a swept study key stands for, in words, and its unit.
-
-    Parameters
-    ----------
-    key : str
-        A ``sweep:`` key path, e.g. ``robot.rot[1]``, ``criteria.mu`` or ``robot.links[0].mass``.
-
-    Returns
-    -------
-    (str, str)
-        The quantity (mathtext where it holds a symbol) and its unit (``"-"`` for a number
-        without one, ``""`` for a choice such as ``fail``/``saturate``); a key this table does not
-        know gives its last part in words and the unit ``""``.
-    """
-    if key in _QUANTITIES:
-        return _QUANTITIES[key]
-    m = re.fullmatch(r"robot\.links\[(\d+)\]\.(\w+)", key)
-    if m and m.group(2) in _LINK_FIELDS:
-        what, unit = _LINK_FIELDS[m.group(2)]
-        return f"link {int(m.group(1))} {what}", unit
-    m = re.fullmatch(r"poses\[(\d+)\]\.(\w+)", key)
-    if m and m.group(2) in _POSE_FIELDS:
-        return _POSE_FIELDS[m.group(2)]
-    last = re.sub(r"\[(\d+)\]", r" \1", key.rsplit(".", 1)[-1])
-    return mathtext(last), ""
-
 
 def _parsed(value):
     """A swept value as it was written in the study (a list from its JSON text in a table)."""
@@ -547,7 +458,7 @@ def add_notes(fig, notes: Sequence[str], fontsize: float = 7.0, width: int = 140
 def _wrapped(text: str, width: int) -> list[str]:
     """``text`` in lines of about ``width`` characters, broken at spaces outside mathtext."""
     words: list[str] = []
-    for part in _IN_MATH.split(text):
+    for part in math_parts(text):
         if part.startswith("$"):
             if words and not part[:1].isspace():
                 words[-1] += part

@@ -28,7 +28,6 @@ from balance_opt.report.plots import (
     figure_title,
     limit_handles,
     limit_notes,
-    quantity,
     quantity_text,
     save,
     say_hidden,
@@ -36,6 +35,7 @@ from balance_opt.report.plots import (
     subplots,
 )
 from balance_opt.report.rows import pose_name, strategy_order
+from balance_opt.report.words import quantity
 
 __all__ = ["draw_sweeps", "bound_label", "sweep_axis"]
 
