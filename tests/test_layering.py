@@ -32,6 +32,7 @@ LAYERS = [
     ("sim",),
     ("bounds",),
     ("poses",),
+    ("viability",),  # optimal-control bounds, certified by the simulator's plant and criteria
     ("analysis",),
     ("batch",),
     ("report",),

@@ -1,0 +1,452 @@
+"""The transcription of a viability bound: direct multiple shooting with RK4 on the symbolic model.
+
+For a robot at rest at its setpoint ``q_ref`` [rad], a push of signed magnitude p [kg m/s] (any
+:class:`~balance_opt.options.Push`: an impulse gives the initial rates ``dq(0) = p * e``, e the rates of a
+unit impulse; a pulse applies the force ``(p / duration) u`` [N] during ``[0, duration)``), the problem is
+
+    maximise ``side * p`` over p and the torques tau(t) [N m], piecewise constant on the mesh
+    ``t_k = k * mesh`` (k = 0..N-1, ``N = recovery / mesh``), subject to
+
+    * the dynamics of Eq. (1) (with the pulse's generalised force ``J_r^T F``), integrated over each
+      interval by ``substeps`` RK4 steps; the state at each node is a variable (multiple shooting)
+      and continuity an equality constraint;
+    * at both ends of every interval: ``f_y >= f_min`` and the CoP in the Region of Trust narrowed by
+      ``cop_margin``, written without division as ``(lo + margin) f_y <= -s_1 tau_1 <= (hi - margin) f_y``
+      (Eq. 3); with a friction coefficient ``mu`` of the criteria ``|f_x| <= mu f_y``;
+    * ``|tau_i| <= torque_limit_i`` where the criteria set a limit;
+    * at every node: ``|q_i - q_ref,i| <= fall_angle - angle_margin``, ``|dq_i| <= max_rate`` and, with
+      ``robot_limits`` (or the criteria's ``joint_limits``), the robot's joint limits and linear
+      constraints (Eq. 15);
+    * rest at the setpoint at T: ``x(T) = (q_ref, 0)``.
+
+``side = +1`` gives p+, ``side = -1`` p- (then ``side * p`` is ``|p|``). A small penalty on the torque
+increments (``smoothing``) keeps the optimal torques trackable. The same NLP with p fixed (its bounds
+equal) and the objective the torque increments and the deviation from the steady torque gives a
+recovery at a chosen push (:meth:`Transcription.recover`), what the certificate's bisection tracks.
+
+Variables are scaled: the push by ``m v`` (v = 0.5 m/s), the torques by ``m g y_com`` (the robot's weight
+times its CoM height); the ground-reaction constraints are divided by the weight and the foot length.
+Every solve goes through :func:`balance_opt.poses.problem.ipopt_solver` (silent, interruptible).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from balance_opt.dynamics.model import Model
+from balance_opt.errors import ConfigError
+from balance_opt.options import Criteria, Push, Settings
+from balance_opt.poses.problem import SOLVED, ipopt_solver, solver_status
+from balance_opt.sim.limits import check_torque_limits
+from balance_opt.sim.plant import com_jacobian_function, plant_function, point_function
+from balance_opt.sim.pushes import point_of, unit_impulse
+from balance_opt.viability.options import ViabilitySearch
+
+__all__ = ["Recovery", "Transcription", "UNLIMITED_TORQUE", "PUSH_SPEED"]
+
+UNLIMITED_TORQUE = 10.0  # [-] the torque box where no limit is set, in units of weight x CoM height
+PUSH_SPEED = 0.5  # [m/s] the push's scale is the robot's mass times this
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """One solve of the transcription: a push and the torque history that recovers from it.
+
+    Attributes
+    ----------
+    side : int
+        +1 for a push toward the toes (p+), -1 toward the heel (p-).
+    push : float
+        The push p [kg m/s] (signed).
+    t : ndarray
+        The mesh nodes [s], shape (N+1,), from 0 to the recovery horizon.
+    x : ndarray
+        The state at each node, q [rad] then dq [rad/s], shape (N+1, 2n); ``x[0]`` is the state right after
+        an impulse (at rest for a pulse), ``x[-1]`` the setpoint at rest.
+    tau : ndarray
+        The torques on each interval [N m], shape (N, n) (generalised forces conjugate to q).
+    status : str
+        IPOPT's return status.
+    iterations : int
+        IPOPT's iterations.
+    seconds : float
+        The solve's wall time [s].
+    start : str
+        What the solve started from (a strategy's rollout, ``perturbed-<k>``, ``warm``, ...).
+    ok : bool
+        Whether IPOPT solved it (a status of :data:`balance_opt.poses.problem.SOLVED`) and the
+        continuity defect is below 1e-6.
+    """
+
+    side: int
+    push: float
+    t: np.ndarray
+    x: np.ndarray
+    tau: np.ndarray
+    status: str
+    iterations: int
+    seconds: float
+    start: str
+    ok: bool
+
+    def summary(self) -> dict:
+        """The solve without its trajectory, as plain data.
+
+        Returns
+        -------
+        dict
+            ``push`` [kg m/s], ``status``, ``iterations``, ``seconds`` [s], ``start`` and ``ok``.
+        """
+        return {"push": self.push, "status": self.status, "iterations": self.iterations,
+                "seconds": self.seconds, "start": self.start, "ok": self.ok}
+
+
+class Transcription:
+    """The multiple-shooting NLP of the viability bounds of one robot, setpoint, push and criteria.
+
+    Built once (symbolically, then IPOPT's solver); each :meth:`maximise` or :meth:`recover` is one
+    solve from a guess (module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        The robot's dynamics.
+    q_ref : array_like
+        The setpoint [rad], shape (n,).
+    push : Push, optional
+        What a push p is (default: an impulse along +x at the CoM).
+    criteria : Criteria, optional
+        The limits in force: ``torque_limit``, ``mu``, ``joint_limits`` and ``fall_angle`` (default:
+        ``Criteria()``).
+    settings : Settings, optional
+        The simulation whose step the mesh must be a multiple of, and whose horizon the recovery must
+        fit in (default: ``Settings()``).
+    options : ViabilitySearch, optional
+        The transcription's options (default: ``ViabilitySearch()``).
+
+    Attributes
+    ----------
+    n : int
+        Links.
+    N : int
+        Mesh intervals.
+    t : ndarray
+        The mesh nodes [s], shape (N+1,).
+    unit : ndarray or None
+        The rates right after a unit impulse [rad/s per kg m/s], shape (n,); None for a pulse.
+    tau_ref : ndarray
+        The setpoint's steady torque Phi(q_ref) [N m], shape (n,).
+    tau_max : ndarray
+        The torque limits [N m], shape (n,) (inf where none).
+    duration : float
+        The pulse's duration [s] (0 for an impulse).
+
+    Raises
+    ------
+    ConfigError
+        A recovery horizon longer than the simulation's, a mesh that is not a whole multiple of its
+        step, a torque limit below the setpoint's steady torque, a pulse longer than the recovery.
+    """
+
+    def __init__(self, model: Model, q_ref, *, push: Push | None = None, criteria: Criteria | None = None,
+                 settings: Settings | None = None, options: ViabilitySearch | None = None):
+        self.model = model
+        self.q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
+        self.push = push or Push()
+        self.criteria = criteria or Criteria()
+        self.settings = settings or Settings()
+        self.options = options or ViabilitySearch()
+        o, s, c = self.options, self.settings, self.criteria
+        n = self.n = model.n
+        if o.recovery > s.horizon + 1e-12:
+            raise ConfigError(f"the recovery horizon {o.recovery:g} s is longer than the simulation horizon "
+                              f"{s.horizon:g} s; shorten the recovery or lengthen the horizon")
+        ratio = o.mesh / s.dt
+        if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
+            raise ConfigError(f"the mesh interval {o.mesh:g} s must be a whole multiple of the step dt = {s.dt:g} s")
+        if self.push.kind == "pulse" and (self.push.duration or 0.0) > o.recovery:
+            raise ConfigError(f"the pulse lasts {self.push.duration:g} s, longer than the recovery horizon "
+                              f"{o.recovery:g} s; lengthen the recovery")
+        self.N = o.intervals
+        self.t = np.arange(self.N + 1) * o.mesh
+        self.tau_ref = np.asarray(model.Phi(self.q_ref), dtype=float).reshape(n)
+        self.tau_max = (np.full(n, np.inf) if c.torque_limit is None
+                        else check_torque_limits(c.torque_limit, self.tau_ref, [k.name for k in model.robot.links]))
+        robot = model.robot
+        self.weight = robot.total_mass * robot.gravity  # [N]
+        height = float(model.com(self.q_ref)[1])
+        self.tau_scale = self.weight * max(height, 0.05)  # [N m]
+        self.p_scale = robot.total_mass * PUSH_SPEED  # [kg m/s]
+        self.unit = None if self.push.kind == "pulse" else unit_impulse(model, self.q_ref, self.push)
+        self.duration = float(self.push.duration or 0.0)  # [s] the pulse's (0 for an impulse)
+        self._build()
+
+    # ------------------------------------------------------------------ the NLP
+    def force_weights(self, t0: float, h: float, steps: int) -> np.ndarray:
+        """The fraction of each of ``steps`` RK4 steps of ``h`` [s] from ``t0`` [s] inside the pulse.
+
+        Parameters
+        ----------
+        t0 : float
+            The first step's start [s].
+        h : float
+            The step [s].
+        steps : int
+            Steps.
+
+        Returns
+        -------
+        ndarray
+            ``clip((duration - t) / h, 0, 1)`` at each step's start t, shape (steps,) (zeros for an impulse):
+            the pulse's force is ``(p / duration) u`` times it, so the integrated impulse is p at any step.
+        """
+        if self.push.kind != "pulse":
+            return np.zeros(steps)
+        t = t0 + h * np.arange(steps)
+        assert self.push.duration is not None
+        return np.clip((self.push.duration - t) / h, 0.0, 1.0)
+
+    def external(self, q, force):
+        """The pulse's generalised force ``J_r(q)^T F`` [N m] (n) of the force ``F`` [N] (2), symbolic."""
+        n, signs, P = self.n, self.model.signs, ca.DM(self.model.P)
+        where = point_of(self.model, self.q_ref, self.push)
+        if where is None:
+            J = com_jacobian_function(n, signs)(q, P)
+        else:
+            J = point_function(n, signs)(q, P, where[0], where[1])[1]
+        return ca.mtimes(J.T, force)
+
+    def _build(self) -> None:
+        o, c, n = self.options, self.criteria, self.n
+        model = self.model
+        plant = plant_function(n, model.signs)
+        P = ca.DM(model.P)
+        h = o.mesh / o.substeps
+        direction = ca.DM([math.cos(self.push.direction), math.sin(self.push.direction)])
+        lo, hi = model.robot.rot
+        if not o.cop_margin < (hi - lo) / 2:
+            raise ConfigError(f"cop_margin {o.cop_margin:g} m leaves no Region of Trust of [{lo:g}, {hi:g}] m")
+        foot = float(np.ptp(model.robot.foot)) if np.ptp(model.robot.foot) > 0 else 0.25
+        x = ca.SX.sym("x", 2 * n)
+        tau = ca.SX.sym("tau", n)
+        fmag = ca.SX.sym("F")  # [N] the pulse's force magnitude
+        w = ca.SX.sym("w", o.substeps)  # the pulse's fraction of each substep
+
+        def flow(xs, weight):
+            force = fmag * weight * direction
+            q, dq = xs[:n], xs[n:]
+            q_ext = self.external(q, force) if self.push.kind == "pulse" else ca.SX.zeros(n)
+            ddq, grf, _ = plant(q, dq, tau, P, q_ext, force)
+            return ca.vertcat(dq, ddq), grf
+
+        f_least = ca.SX.sym("f_least")  # [N] the least f_y
+        margin = ca.SX.sym("margin")  # [m] the CoP's distance from the RoT edges
+
+        def ground(xs, weight):
+            """The ground-reaction constraints, each >= 0, scaled by the weight (and the foot)."""
+            _, grf = flow(xs, weight)
+            moment = -model.signs[0] * tau[0]  # xi f_y = -s1 tau_1 (Eq. 3)
+            rows = [(grf[1] - f_least) / self.weight, (moment - (lo + margin) * grf[1]) / (self.weight * foot),
+                    ((hi - margin) * grf[1] - moment) / (self.weight * foot)]
+            if c.mu is not None:
+                rows += [(c.mu * grf[1] - grf[0]) / self.weight, (c.mu * grf[1] + grf[0]) / self.weight]
+            return ca.vertcat(*rows)
+
+        xe = x
+        for k in range(o.substeps):
+            k1 = flow(xe, w[k])[0]
+            k2 = flow(xe + h / 2 * k1, w[k])[0]
+            k3 = flow(xe + h / 2 * k2, w[k])[0]
+            k4 = flow(xe + h * k3, w[k])[0]
+            xe = xe + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        path = ca.vertcat(ground(x, w[0]), ground(xe, w[-1]))
+        interval = ca.Function("interval", [x, tau, fmag, w, f_least, margin], [xe, path],
+                               ["x", "tau", "F", "w", "f_least", "margin"], ["x_end", "path"])
+        self.interval = interval
+        self.rows = int(path.shape[0])
+
+        N = self.N
+        zp = ca.MX.sym("zp")
+        Z = ca.MX.sym("Z", 2 * n, N)  # nodes 1..N
+        U = ca.MX.sym("U", n, N)  # scaled torques
+        # the objective's weights of p, of the increments and of the deviation from Phi; f_min [N]; cop margin [m]
+        par = ca.MX.sym("par", 5)
+        p = zp * self.p_scale
+        x0: ca.MX | ca.DM
+        if self.unit is None:
+            x0 = ca.vertcat(ca.DM(self.q_ref), ca.DM.zeros(n))
+            F = p / self.duration
+        else:
+            x0 = ca.vertcat(ca.DM(self.q_ref), ca.DM(self.unit) * p)
+            F = ca.MX(0)
+        W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(N)]).reshape(o.substeps, N)
+        starts = ca.horzcat(x0, Z[:, : N - 1])
+        ends, paths = interval.map(N)(starts, U * self.tau_scale, ca.repmat(F, 1, N), ca.DM(W), par[3], par[4])
+        g = [ca.vec(ends - Z), ca.vec(paths)]
+        lbg = [np.zeros(2 * n * N), np.zeros(self.rows * N)]
+        ubg = [np.zeros(2 * n * N), np.full(self.rows * N, np.inf)]
+        robot = model.robot
+        if (o.robot_limits or c.joint_limits) and robot.constraints:
+            A = np.array([con.coeffs for con in robot.constraints], dtype=float).reshape(-1, n)
+            b = np.array([con.min for con in robot.constraints], dtype=float)
+            g.append(ca.vec(ca.mtimes(ca.DM(A), Z[:n, :]) - ca.repmat(ca.DM(b), 1, N)))
+            lbg.append(np.zeros(A.shape[0] * N))
+            ubg.append(np.full(A.shape[0] * N, np.inf))
+        u_ss = ca.DM(self.tau_ref / self.tau_scale)
+        increments = ca.sumsqr(U[:, 1:] - U[:, : N - 1])
+        deviation = ca.sumsqr(U - ca.repmat(u_ss, 1, N)) / N
+        f = par[0] * zp + par[1] * increments + par[2] * deviation
+        self._w = ca.vertcat(zp, ca.vec(Z), ca.vec(U))
+        nlp = {"x": self._w, "f": f, "g": ca.vertcat(*g), "p": par}
+        self.solver = ipopt_solver("viability", nlp, {
+            "ipopt.max_iter": o.max_iter, "ipopt.tol": o.tol, "ipopt.acceptable_tol": 1e-6,
+            "ipopt.acceptable_iter": 10,
+        })
+        self.lbg = np.concatenate(lbg)
+        self.ubg = np.concatenate(ubg)
+        # the boxes of the nodes (the last one: the setpoint at rest) and of the torques
+        reach = max(c.fall_angle - o.angle_margin, 0.5 * c.fall_angle)
+        q_lo, q_hi = self.q_ref - reach, self.q_ref + reach
+        if o.robot_limits or c.joint_limits:
+            inset = o.angle_margin if c.joint_limits else 0.0  # counted limits: kept clear of them
+            q_lo = np.maximum(q_lo, np.minimum(np.asarray(robot.lower, dtype=float) + inset, self.q_ref))
+            q_hi = np.minimum(q_hi, np.maximum(np.asarray(robot.upper, dtype=float) - inset, self.q_ref))
+        z_lo = np.tile(np.r_[q_lo, -np.full(n, o.max_rate)], (N, 1))
+        z_hi = np.tile(np.r_[q_hi, np.full(n, o.max_rate)], (N, 1))
+        z_lo[-1] = z_hi[-1] = np.r_[self.q_ref, np.zeros(n)]
+        u_box = np.where(np.isfinite(self.tau_max), self.tau_max / self.tau_scale, UNLIMITED_TORQUE)
+        self._z_box = (z_lo.ravel(), z_hi.ravel())  # column-major vec of Z: node after node
+        self._u_box = (np.tile(-u_box, N), np.tile(u_box, N))
+
+    # ------------------------------------------------------------------ guesses
+    def guess_from_samples(self, push: float, t, x, tau) -> np.ndarray:
+        """The NLP's variables from a sampled trajectory (a strategy's rollout, or another solve).
+
+        Parameters
+        ----------
+        push : float
+            The push p [kg m/s] of the trajectory.
+        t : array_like
+            Sample times [s], shape (K,), increasing from 0.
+        x : array_like
+            States (q [rad], dq [rad/s]) at the samples, shape (K, 2n).
+        tau : array_like
+            Torques [N m] at the samples, shape (K, n).
+
+        Returns
+        -------
+        ndarray
+            The scaled variables (push, nodes 1..N, torques), the last node put at the setpoint at rest.
+        """
+        t, x, tau = np.asarray(t, float), np.asarray(x, float), np.asarray(tau, float)
+        nodes = np.column_stack([np.interp(self.t[1:], t, x[:, i]) for i in range(2 * self.n)])
+        mid = self.t[:-1] + 0.5 * self.options.mesh
+        torques = np.column_stack([np.interp(mid, t, tau[:, i]) for i in range(self.n)])
+        return self.pack(push, nodes, torques)
+
+    def pack(self, push: float, nodes, torques) -> np.ndarray:
+        """The scaled NLP variables of a push [kg m/s], nodes 1..N (N, 2n) and torques [N m] (N, n),
+        clipped into their boxes (the last node: the setpoint at rest)."""
+        nodes = np.array(nodes, dtype=float).reshape(self.N, 2 * self.n)
+        nodes[-1] = np.r_[self.q_ref, np.zeros(self.n)]
+        z = np.clip(nodes.ravel(), *self._z_box)
+        u = np.clip(np.asarray(torques, float).reshape(self.N, self.n).ravel() / self.tau_scale, *self._u_box)
+        return np.r_[push / self.p_scale, z, u]
+
+    def unpack(self, w) -> tuple[float, np.ndarray, np.ndarray]:
+        """(push [kg m/s], states at the nodes 0..N (N+1, 2n), torques [N m] (N, n)) of the NLP's variables."""
+        w = np.asarray(w, float).ravel()
+        n, N = self.n, self.N
+        p = float(w[0] * self.p_scale)
+        nodes = w[1 : 1 + 2 * n * N].reshape(N, 2 * n)
+        tau = w[1 + 2 * n * N :].reshape(N, n) * self.tau_scale
+        x0 = np.r_[self.q_ref, np.zeros(n) if self.unit is None else self.unit * p]
+        return p, np.vstack([x0, nodes]), tau
+
+    def initial_state(self, push: float) -> np.ndarray:
+        """The state right after an impulse p [kg m/s] (at rest before a pulse): q [rad], dq [rad/s], (2n,)."""
+        return np.r_[self.q_ref, np.zeros(self.n) if self.unit is None else self.unit * push]
+
+    def defect(self, push: float, x, tau) -> float:
+        """The largest continuity defect of a recovery [rad or rad/s]: each interval integrated from its
+        node versus the next node."""
+        F = push / self.duration if self.push.kind == "pulse" else 0.0
+        o = self.options
+        h = o.mesh / o.substeps
+        W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(self.N)])
+        ends, _ = self.interval.map(self.N)(np.asarray(x[:-1]).T, np.asarray(tau).T, np.full((1, self.N), F), W, 0, 0)
+        return float(np.max(np.abs(np.asarray(ends) - np.asarray(x[1:]).T)))
+
+    # ------------------------------------------------------------------ solves
+    def _solve(self, side: int, w0, fixed: float | None, start: str, margins: tuple[float, float] | None) -> Recovery:
+        p_lo, p_hi = (0.0, 1e6) if side > 0 else (-1e6, 0.0)
+        o = self.options
+        f_least, margin = (o.f_min, o.cop_margin) if margins is None else margins
+        if fixed is not None:
+            p_lo = p_hi = fixed
+            par = [0.0, 1.0, 1e-2, f_least, margin]
+        else:
+            par = [-float(side), o.smoothing, 0.0, f_least, margin]
+        lbx = np.r_[p_lo / self.p_scale, self._z_box[0], self._u_box[0]]
+        ubx = np.r_[p_hi / self.p_scale, self._z_box[1], self._u_box[1]]
+        w0 = np.clip(np.asarray(w0, float), lbx, ubx)
+        t0 = time.perf_counter()
+        sol = self.solver(x0=w0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, p=par)
+        seconds = time.perf_counter() - t0
+        status, iterations = solver_status(self.solver)
+        p, x, tau = self.unpack(sol["x"])
+        ok = status in SOLVED and np.all(np.isfinite(x)) and self.defect(p, x, tau) < 1e-6
+        return Recovery(side, p, self.t, x, tau, status, iterations, seconds, start, bool(ok))
+
+    def maximise(self, side: int, w0, start: str = "guess", margins: tuple[float, float] | None = None) -> Recovery:
+        """The largest push of one side (``side * p`` maximised) from the guess ``w0``.
+
+        Parameters
+        ----------
+        side : {+1, -1}
+            +1: p+ (toward the toes); -1: p- (toward the heel).
+        w0 : array_like
+            The scaled variables to start from (:meth:`guess_from_samples`, :meth:`pack`).
+        start : str
+            A label of the start, kept in the result.
+        margins : (float, float), optional
+            The least f_y [N] and the CoP's distance from the RoT edges [m] (default: the options'
+            ``f_min`` and ``cop_margin``).
+
+        Returns
+        -------
+        Recovery
+            The solve (``ok`` says whether it succeeded).
+        """
+        return self._solve(side, w0, None, start, margins)
+
+    def recover(self, push: float, w0, start: str = "fixed", margins: tuple[float, float] | None = None) -> Recovery:
+        """A smooth recovery from the push ``push`` [kg m/s] (fixed), from the guess ``w0``.
+
+        Parameters
+        ----------
+        push : float
+            The push p [kg m/s] (signed).
+        w0 : array_like
+            The scaled variables to start from.
+        start : str
+            A label of the start.
+        margins : (float, float), optional
+            The least f_y [N] and the CoP's distance from the RoT edges [m] (default: the options').
+
+        Returns
+        -------
+        Recovery
+            The solve: the least torque increments (and deviation from the steady torque) among the
+            admissible recoveries from that push; ``ok`` False where IPOPT found none.
+        """
+        return self._solve(1 if push >= 0 else -1, w0, float(push), start, margins)
+
+    def warm(self, recovery: Recovery, push: float | None = None) -> np.ndarray:
+        """The scaled variables of a solve (optionally at another push [kg m/s]), to start another from."""
+        return self.pack(recovery.push if push is None else push, recovery.x[1:], recovery.tau)

@@ -1,0 +1,141 @@
+"""Viability bounds against independent routes: a closed form, and the built-in strategies' own bounds.
+
+* A one-link robot on a foot wide enough that the CoP never binds, with an ankle torque limit u, is
+  recoverable exactly from the pushes whose kinetic energy the limited torque can absorb before gravity
+  overcomes it: ``1/2 I w0^2 = integral_{theta_0}^{asin(u / (m g l))} (u - m g l sin theta) dtheta``
+  (the supremum as the recovery horizon grows). The certified bound is within 1 % of it at the default
+  horizon, closer at a longer one, and never above it.
+* Over random poses of random 1-3-link robots the certified optimal-control bound alone (the tracking
+  law's, without counting the strategies' own bounds) is at least the best built-in strategy's bound
+  minus the certificate's tolerance: the optimiser finds at least what a switching law does.
+* Every reported bound is certified: the tracking law's run at it survives in the simulation, and the
+  run's states satisfy the CoP and ground-force conditions by the Newton-Euler reference.
+"""
+
+from __future__ import annotations
+
+import math
+
+import newton_euler as ne
+import numpy as np
+import pytest
+
+from balance_opt import Criteria, Model, Robot, Settings
+from balance_opt.robot.model import Link
+from balance_opt.viability.options import ViabilitySearch
+from balance_opt.viability.search import viability_bounds
+
+MASS, INERTIA, LENGTH, G = 60.0, 5.0, 1.0, 9.81  # [kg], [kg m^2] about the CoM, [m], [m/s^2]
+THETA0 = 0.05  # [rad] the setpoint's lean
+U = 0.6 * MASS * G * LENGTH  # [N m] the ankle torque limit
+
+
+def stick() -> Robot:
+    link = Link(mass=MASS, inertia=INERTIA, length=LENGTH, com=LENGTH, lower=-1.5, upper=1.5)
+    return Robot(links=(link,), foot=(-1.0, 1.0), rot=(-0.95, 0.95), gravity=G, name="stick")
+
+
+def energy_bound() -> float:
+    """The closed-form supremum [kg m/s] of the one-link robot's recoverable forward push."""
+    inertia = INERTIA + MASS * LENGTH**2  # about the ankle
+    mgl = MASS * G * LENGTH
+    top = math.asin(U / mgl)
+    absorbed = U * (top - THETA0) + mgl * (math.cos(top) - math.cos(THETA0))  # the integral [J]
+    w0 = math.sqrt(2 * absorbed / inertia)
+    return inertia * w0 / (LENGTH * math.cos(THETA0))  # an impulse p at the CoM gives w0 = p l cos(theta0) / I
+
+
+CRITERIA = Criteria(torque_limit=[U], torque_limit_action="saturate")
+
+
+def test_the_energy_bound_is_met_within_one_percent_at_the_default_horizon():
+    exact = energy_bound()
+    b = viability_bounds(Model(stick()), np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    assert b.plus.tracked is not None
+    assert b.plus.tracked == pytest.approx(exact, rel=0.01)
+    assert b.plus.tracked <= exact * (1 + 1e-4)  # a certified push is recoverable, so within the supremum
+    assert b.plus.nlp <= exact * (1 + 1e-4)
+    assert b.plus.bound >= b.strategies["lqr"].p_plus  # the reported bound: never below a strategy's
+
+
+@pytest.mark.slow
+def test_the_bound_converges_to_the_energy_bound_as_the_horizon_grows():
+    exact = energy_bound()
+    gaps = []
+    for recovery in (ViabilitySearch().recovery, 2 * ViabilitySearch().recovery):
+        b = viability_bounds(Model(stick()), np.array([THETA0]), settings=Settings(horizon=6.0), criteria=CRITERIA,
+                             strategies=("lqr",), sides=(1,), recovery=recovery)
+        gaps.append(exact - b.plus.tracked)
+    assert -1e-4 * exact <= gaps[1] < gaps[0]
+    assert gaps[1] < 1e-3 * exact
+
+
+def _random_cases(count: int, seed: int):
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        n = int(rng.integers(1, 4))
+        model = Model(ne.random_robot(rng, n))
+        lo, hi = model.robot.rot
+        for _ in range(200):
+            q = rng.uniform(-0.3, 0.3, n)
+            if lo + 0.25 * (hi - lo) < model.com(q)[0] < hi - 0.25 * (hi - lo):
+                out.append(pytest.param(model, q, id=f"n{n}-{len(out)}"))
+                break
+    return out
+
+
+def _check_certified(model, q, b):
+    for s in (b.plus, b.minus):
+        best = max(abs(x.p_plus if s.side > 0 else x.p_minus) for x in b.strategies.values())
+        assert s.tracked is not None, s
+        assert abs(s.tracked) >= best - s.tol - 0.01, s  # 0.01: the strategies' own bisection tolerance
+        assert abs(s.bound) >= best - 1e-12
+        assert s.outcome is not None and s.outcome.survived
+
+
+@pytest.mark.slow
+def test_the_certified_bound_is_at_least_the_best_strategys_on_a_two_link_robot():
+    (case,) = _random_cases(1, seed=7)
+    model, q = case.values
+    b = viability_bounds(model, q, settings=Settings(horizon=3.0), strategies=("lqr", "atr"))
+    _check_certified(model, q, b)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model, q", _random_cases(8, seed=11))
+def test_the_certified_bound_is_at_least_the_best_strategys(model, q):
+    b = viability_bounds(model, q, settings=Settings(horizon=3.0))
+    _check_certified(model, q, b)
+
+
+def test_a_certified_run_meets_the_ground_conditions_by_newton_euler():
+    """The tracking law's run at the certified p+ of the stick, checked sample by sample with the
+    Newton-Euler reference: f_y > 0 and the CoP inside the RoT, from the run's states and torques."""
+    from balance_opt.viability.search import Certifier
+
+    model = Model(stick())
+    b = viability_bounds(model, np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    cert = Certifier(model, np.array([THETA0]), ViabilitySearch(), criteria=CRITERIA)
+    o = cert.options
+    ref = cert.tracker.recovery_reference(cert.transcription, b.plus.recovery, (o.track_q, o.track_dq, o.track_r))
+    traj = cert.tracker.trajectory(b.plus.tracked, ref)
+    assert traj.outcome.survived
+    chain = ne.Chain.from_robot(model.robot)
+    lo, hi = model.robot.rot
+    for k in range(0, len(traj.t) - 1, 7):
+        ddq = ne.forward_dynamics(chain, traj.q[k], traj.dq[k], traj.tau[k])
+        r = ne.inverse_dynamics(chain, traj.q[k], traj.dq[k], ddq)
+        assert r.grf[1] > 0
+        assert lo - 1e-9 <= r.cop <= hi + 1e-9
+        assert abs(traj.tau[k][0]) <= U * (1 + 1e-12)
+
+
+def test_the_command_line_builds_the_options_from_its_flags():
+    from balance_opt.cli.flags import option_set_from_args
+    from balance_opt.cli.main import build_parser
+
+    args = build_parser().parse_args(["viability", "--y-com", "0.76", "--viability-mesh", "0.01",
+                                      "--viability-projection", "atr", "--side", "plus"])
+    o = option_set_from_args(args, ViabilitySearch, "viability")
+    assert (o.mesh, o.projection, o.intervals, args.side) == (0.01, "atr", 250, "plus")
