@@ -30,12 +30,12 @@ def test_a_setpoint_beyond_a_joint_limit_is_refused_naming_the_joint_and_the_lim
     call = {"Simulator": lambda: Simulator(atlas, q, "atr", SHORT),
             "simulate": lambda: simulate(atlas, q, 10.0, "atr", settings=SHORT),
             "perturbation_bounds": lambda: perturbation_bounds(atlas, q, "atr", settings=SHORT)}[entry]
-    with pytest.raises(InfeasibleSetpoint, match=r"joint 1 \(shanks\).*above its upper limit 1\.5708"):
+    with pytest.raises(InfeasibleSetpoint, match=r"links\[0\] \(shanks\).*above its upper limit 1\.5708"):
         call()
 
 
 def test_a_setpoint_breaking_the_torso_constraint_is_refused_naming_it(atlas):
-    with pytest.raises(InfeasibleSetpoint, match=r"constraint 1: theta_1 - theta_2 \+ theta_3 = -1\.6 rad violates >= 0"):
+    with pytest.raises(InfeasibleSetpoint, match=r"constraints\[0\]: theta_1 - theta_2 \+ theta_3 = -1\.6 rad violates >= 0"):
         Simulator(atlas, [0.1, 2.0, 0.3], "lqr", SHORT)
 
 
@@ -75,9 +75,9 @@ def test_least_effort_poses_are_feasible_and_simulate_chain_and_locked(y_com, at
 def test_the_cli_refuses_an_infeasible_pose_and_allows_it_on_request():
     res = balance_opt("simulate", "--pose", "2.0,0.4,0.3", "--push", "10")
     assert res.returncode == 2
-    assert "joint 1 (shanks)" in res.stderr and "1.5708" in res.stderr and "--allow-infeasible" in res.stderr
+    assert "links[0] (shanks)" in res.stderr and "1.5708" in res.stderr and "--allow-infeasible" in res.stderr
     res = balance_opt("bounds", "--pose", "0.1,2.0,0.3", "--strategy", "lqr")
-    assert res.returncode == 2 and "constraint 1" in res.stderr and "x_com" in res.stderr
+    assert res.returncode == 2 and "constraints[0]" in res.stderr and "x_com" in res.stderr
     res = balance_opt("simulate", "--pose", "2.0,0.4,0.3", "--push", "10", "--horizon", "0.5", "--allow-infeasible")
     assert res.returncode == 0, res.stderr
     assert "FAILED" in res.stdout

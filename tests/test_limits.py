@@ -296,7 +296,7 @@ def test_bad_limit_values_are_clear_errors():
         build(Settings, delay=0.0015)
     model = Model(ATLAS)
     need = abs(model.Phi(Q_SSE)[2])
-    with pytest.raises(ConfigError, match=rf"torque_limit of joint 3 \(torso\) is 10 N m, below the {need:.4g} N m"):
+    with pytest.raises(ConfigError, match=rf"torque_limit\[2\] \(torso\) is 10 N m, below the {need:.4g} N m"):
         Simulator(model, Q_SSE, "lqr", criteria=Criteria(torque_limit=(1e3, 1e3, 10.0)))
     with pytest.raises(ConfigError, match="torque_limit has 2 values but the model has 3 joints"):
         Simulator(model, Q_SSE, "lqr", criteria=Criteria(torque_limit=(1e3, 1e3)))

@@ -33,20 +33,22 @@ def setpoint_violations(model, q, tol: float = SETPOINT_TOL) -> list[str]:
     robot = model.robot
     q = np.asarray(q, dtype=float).reshape(robot.n)
     out: list[str] = []
-    for i, (link, v) in enumerate(zip(robot.links, q), start=1):
-        name = f"joint {i}" + (f" ({link.name})" if link.name else "")
+    # positions in the robot's lists count from 0 (links[0], constraints[0]), as the robot file's messages and
+    # the sweep keys do; the joint angles keep the paper's symbols theta_1 ... theta_n
+    for i, (link, v) in enumerate(zip(robot.links, q)):
+        name = f"links[{i}]" + (f" ({link.name})" if link.name else "")
         if v < link.lower - tol:
-            out.append(f"{name}: theta_{i} = {v:.6g} rad is below its lower limit {link.lower:.6g} rad")
+            out.append(f"{name}: theta_{i + 1} = {v:.6g} rad is below its lower limit {link.lower:.6g} rad")
         elif v > link.upper + tol:
-            out.append(f"{name}: theta_{i} = {v:.6g} rad is above its upper limit {link.upper:.6g} rad")
-    for j, con in enumerate(robot.constraints, start=1):
+            out.append(f"{name}: theta_{i + 1} = {v:.6g} rad is above its upper limit {link.upper:.6g} rad")
+    for j, con in enumerate(robot.constraints):
         value = float(np.dot(con.coeffs, q))
         if value < con.min - tol:
             terms = " ".join(f"{'-' if c < 0 else '+'} {abs(c):g}*theta_{k}" if abs(c) != 1
                              else f"{'-' if c < 0 else '+'} theta_{k}"
                              for k, c in enumerate(con.coeffs, start=1) if c)
             terms = terms[2:] if terms.startswith("+ ") else "-" + terms[2:]
-            out.append(f"constraint {j}: {terms} = {value:.6g} rad violates >= {con.min:g} rad")
+            out.append(f"constraints[{j}]: {terms} = {value:.6g} rad violates >= {con.min:g} rad")
     x = float(model.com(q)[0])
     lo, hi = robot.rot
     if not lo - tol <= x <= hi + tol:

@@ -56,7 +56,7 @@ def check_torque_limits(limits, tau_ref, joint_names=None) -> np.ndarray:
     for i in range(n):
         if limits[i] < abs(tau_ref[i]):
             name = f" ({joint_names[i]})" if joint_names else ""
-            raise ConfigError(f"torque_limit of joint {i + 1}{name} is {limits[i]:g} N m, below the "
+            raise ConfigError(f"torque_limit[{i}]{name} is {limits[i]:g} N m, below the "
                               f"{abs(tau_ref[i]):.4g} N m it needs to hold the setpoint; raise it or choose "
                               "another pose")
     return limits
