@@ -550,11 +550,13 @@ class BoundSearch:
     check : bool
         Test survival at 0.25, 0.5 and 0.75 of each bound (monotonicity; a violation is noted in
         ``Bounds.notes``).
-    method : {"fast", "continuous", "fixed", "reference"}
-        ``continuous``: the bounds of the continuous-time model (error-controlled integration, failures
-        located in time); ``fixed`` (or ``fast``, its former name): the bounds at the fixed RK4 step
-        ``Settings.dt``, a coarse-step prediction confirmed at that step; ``reference``: bisection at that
-        step. All give the same bounds to within ``tol`` (see :mod:`balance_opt.bounds.search`).
+    method : {"continuous", "fixed", "fast", "reference"}
+        ``fast`` (the default; ``fixed`` is the same path): the bounds at the fixed RK4 step
+        ``Settings.dt``, a coarse-step prediction confirmed at that step; ``continuous``: the bounds of
+        the continuous-time model (error-controlled integration, failures located in time);
+        ``reference``: bisection at the fixed step. ``fixed`` and ``reference`` give the same bounds to within
+        ``tol``, and ``continuous`` too where the fixed step resolves the criteria (see
+        :mod:`balance_opt.bounds.search`).
     guess : float or (float, float)
         Where each side's bracketing starts [kg m/s]: one magnitude, or ``(p+, |p-|)``.
     spread : float
@@ -580,7 +582,7 @@ class BoundSearch:
     tol: Positive = Field(default=0.01, description="bisection tolerance of each bound [kg m/s]")
     check: StrictBool = Field(default=True, description="test survival at 0.25, 0.5 and 0.75 of each bound "
                                                         "(monotonicity; a violation is noted)")
-    method: Literal["fast", "continuous", "fixed", "reference"] = Field(
+    method: Literal["fast", "fixed", "continuous", "reference"] = Field(
         default="fast", description="continuous: the continuous-time model's bounds (error-controlled steps, "
                                     "located failures); fixed (or fast): coarse-step prediction confirmed at the "
                                     "fixed RK4 step; reference: bisection at that step (the same bounds to within tol)")

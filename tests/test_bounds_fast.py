@@ -8,15 +8,15 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import newton_euler as ne
 import numpy as np
 import pytest
 
-import newton_euler as ne
 from balance_opt import Model, Robot
-from balance_opt.bounds.search import bounds_of
 from balance_opt.bounds.fast import coarse_settings
-from balance_opt.poses.manifold import feasible_poses
+from balance_opt.bounds.search import bounds_of
 from balance_opt.options import Criteria, Settings
+from balance_opt.poses.manifold import feasible_poses
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import Adaptation, Strategy, builtin_names
 
@@ -140,7 +140,7 @@ def test_fast_bounds_are_the_reference_bounds(model, q_ref, strategy, locked, se
     answer survives while a push between the two fails, so both are boundaries; it is counted."""
     sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked)
     ref = bounds_of(sim, tol=TOL, method="reference")
-    fast = bounds_of(sim, tol=TOL)
+    fast = bounds_of(sim, tol=TOL, method="fast")
     assert fast.method == "fast"
     assert [n for n in fast.notes if "p_max" in n] == [n for n in ref.notes if "p_max" in n]
     for sign, f, r in ((+1, fast.p_plus, ref.p_plus), (-1, -fast.p_minus, -ref.p_minus)):
@@ -169,14 +169,14 @@ def test_coarse_settings_keep_the_horizon_and_the_hold():
 
 def test_a_simulator_without_a_coarser_step_takes_the_reference_path():
     sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr", Settings(dt=0.02))
-    assert bounds_of(sim, tol=TOL).method == "reference"
+    assert bounds_of(sim, tol=TOL, method="fast").method == "reference"
 
 
 def test_without_a_coarser_step_lqr_still_takes_its_t0_crossings():
     """At a step with no coarser one the fast path of LQR is the t = 0+ crossings confirmed at that
     step, then the search there: it needs fewer runs than the reference path where a side is set at t = 0+."""
     sim = Simulator(ATLAS, _atlas_poses()[0][1], "lqr", Settings(dt=0.02))
-    fast, ref = bounds_of(sim, tol=TOL), bounds_of(sim, tol=TOL, method="reference")
+    fast, ref = bounds_of(sim, tol=TOL, method="fast"), bounds_of(sim, tol=TOL, method="reference")
     assert fast.method == "fast" and abs(fast.p_plus - ref.p_plus) < TOL and abs(fast.p_minus - ref.p_minus) < TOL
     assert fast.limit_plus.reason == "cop_left_rot" and fast.limit_plus.t_fail == 0.0
     assert fast.simulations < ref.simulations, (fast.simulations, ref.simulations)
@@ -184,12 +184,12 @@ def test_without_a_coarser_step_lqr_still_takes_its_t0_crossings():
 
 def test_fast_bounds_need_far_fewer_steps():
     sim = Simulator(ATLAS, _atlas_poses()[0][1], "atr")
-    ref, fast = bounds_of(sim, tol=TOL, method="reference"), bounds_of(sim, tol=TOL)
+    ref, fast = bounds_of(sim, tol=TOL, method="reference"), bounds_of(sim, tol=TOL, method="fast")
     assert fast.steps < ref.steps / 2.5, (fast.steps, ref.steps)
 
 
 def test_method_must_be_known():
-    with pytest.raises(ValueError, match="method: Input should be 'fast' or 'reference'"):
+    with pytest.raises(ValueError, match="method: Input should be 'fast', 'fixed', 'continuous' or 'reference'"):
         bounds_of(Simulator(ATLAS, _atlas_poses()[0][1], "lqr"), method="quick")
 
 
@@ -200,13 +200,13 @@ def test_a_shift_moves_only_where_the_confirmation_looks_not_the_answer(strategy
     reference step. Bounds.offsets is the offset this pose would pass on."""
     sim = Simulator(ATLAS, _atlas_poses()[1][1], strategy, SHORT)
     ref = bounds_of(sim, tol=TOL, method="reference", check=False)
-    plain = bounds_of(sim, tol=TOL, check=False)
+    plain = bounds_of(sim, tol=TOL, check=False, method="fast")
     for shift in ((0.05, -0.05), plain.offsets):
-        b = bounds_of(sim, tol=TOL, check=False, shift=shift)
+        b = bounds_of(sim, tol=TOL, check=False, shift=shift, method="fast")
         for sign, f, r in ((+1, b.p_plus, ref.p_plus), (-1, -b.p_minus, -ref.p_minus)):
             assert abs(f - r) < TOL
             assert list(sim.survives([sign * f, sign * (f + TOL)])) == [True, False] or f == 0.0
-    good = bounds_of(sim, tol=TOL, check=False, shift=plain.offsets)
+    good = bounds_of(sim, tol=TOL, check=False, shift=plain.offsets, method="fast")
     assert good.simulations <= plain.simulations
     assert "offsets" not in plain.to_dict()
 

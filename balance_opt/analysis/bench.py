@@ -4,9 +4,13 @@ Figures (median of repeats, wall time on this machine):
 
 * ``sim_ms``: one 4 s three-link simulation (a survived push, so the full horizon runs);
 * ``bounds``: per strategy, one bound pair (p+ and p-, tol 0.01 kg m/s, with the monotonicity
-  check) by the fast path and by the reference bisection: ``fast_ms``, ``reference_ms``, their
-  ``ratio``, the bounds, simulations per bound pair and RK4 steps per simulation of each;
-  ``bound_ms`` is the fast pair of the timed strategy;
+  check) by each method of :data:`BENCH_METHODS`: the continuous-time model (``continuous``), the
+  fixed-step fast path (``fixed``) and the fixed-step bisection (``reference``); for each its wall time
+  ``ms``, the bounds, simulations per bound pair and steps per simulation (RK4 steps, or the
+  continuous integrator's trial steps), and ``ratio`` (reference over continuous) and ``fixed_ratio``
+  (fixed over continuous); ``bound_ms`` is the continuous pair of the timed strategy;
+* ``scaling`` (with ``scaling=True``): the same three figures of LQR and ATR for a chain of n = 1..6
+  equal links (:func:`chain_robot`) at rest with its CoM over the middle of the RoT;
 * ``setup_ms``: making a :class:`Simulator` for a new pose (LQR design included);
 * ``numpy_sim_ms``, ``numpy_bound_ms``: the same by :mod:`balance_opt.analysis.numpy_reference`;
 * ``batch_sims_per_s``: simulations per second with a batch per worker process on all cores;
@@ -33,12 +37,12 @@ from balance_opt._util.lifeline import tied_pool
 from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
-from balance_opt.options import METHODS, Settings
-from balance_opt.robot.model import Robot
+from balance_opt.options import Settings
+from balance_opt.robot.model import Link, Robot
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import builtin_names
 
-__all__ = ["run_bench", "BENCH_POSE"]
+__all__ = ["run_bench", "BENCH_POSE", "BENCH_METHODS", "bound_pair_costs", "chain_robot", "scaling_costs"]
 
 # An upright-ish Atlas pose with the CoM over the middle of the RoT (x_com = 0.07 m).
 BENCH_POSE = (0.25, 0.30, 0.20)
@@ -81,23 +85,56 @@ def _batch_worker(args) -> int:
     return len(pushes)
 
 
+BENCH_METHODS = ("continuous", "fixed", "reference")  # the bound methods timed side by side
+
+
 def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
-    """Median wall time [ms] of one bound pair by each method, its bounds and what it integrated."""
+    """Median wall time [ms] of one bound pair by each method of :data:`BENCH_METHODS`, its bounds and
+    what it integrated (``steps_per_simulation``: RK4 steps, or the continuous integrator's trial steps)."""
     out: dict[str, Any] = {}
-    for method in METHODS:
+    for method in BENCH_METHODS:
         b = bounds_of(sim, tol=0.01, method=method)
         ms = _median_ms(lambda: bounds_of(sim, tol=0.01, method=method), repeats)
         out[method] = {"ms": ms, "p_plus": b.p_plus, "p_minus": b.p_minus, "simulations": b.simulations,
                        "steps": b.steps, "steps_per_simulation": b.steps / max(b.simulations, 1)}
-    out["ratio"] = out["reference"]["ms"] / out["fast"]["ms"]
+    out["ratio"] = out["reference"]["ms"] / out["continuous"]["ms"]
+    out["fixed_ratio"] = out["fixed"]["ms"] / out["continuous"]["ms"]
+    return out
+
+
+def chain_robot(n: int) -> tuple[Robot, np.ndarray]:
+    """A chain of n equal links (80 kg and 1.6 m in all, joint signs +1) and its pose leaning every link
+    by the same angle so that the CoM is over x = 0.07 m (the middle of the RoT): (robot, q_ref [rad])."""
+    mass, height = 80.0 / n, 1.6 / n
+    links = tuple(Link(mass=mass, inertia=mass * height ** 2 / 12, length=height, com=0.5 * height,
+                       lower=-1.5, upper=1.5, name=f"link{i + 1}") for i in range(n))
+    q = np.zeros(n)
+    q[0] = float(np.arcsin(0.07 / 0.8))  # every link at phi = q_1; the CoM at half the chain's height
+    return Robot(links=links, name=f"chain{n}"), q
+
+
+def scaling_costs(repeats: int, sizes=range(1, 7), strategies=("lqr", "atr"), progress=print) -> dict:
+    """Bound pair costs (:func:`bound_pair_costs`) per chain size n of :func:`chain_robot` and strategy."""
+    out: dict = {}
+    for n in sizes:
+        robot, q = chain_robot(n)
+        model = Model(robot)
+        out[n] = {}
+        for name in strategies:
+            row = bound_pair_costs(Simulator(model, q, name, allow_infeasible=True), repeats)
+            out[n][name] = row
+            c, f, r = row["continuous"], row["fixed"], row["reference"]
+            progress(f"  n = {n} {name}: continuous {c['ms']:.1f} ms, fixed {f['ms']:.1f} ms, reference "
+                     f"{r['ms']:.1f} ms; steps/sim {c['steps_per_simulation']:.0f} / {f['steps_per_simulation']:.0f}"
+                     f" / {r['steps_per_simulation']:.0f}")
     return out
 
 
 def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
               batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None,
-              poses: bool = False, pose_scan: int = 100) -> dict:
+              poses: bool = False, pose_scan: int = 100, scaling: bool = False) -> dict:
     """Run the benchmark and return its figures (see the module docstring); ``strategies``
-    (default: the built-ins) are those whose bound pairs are timed by both methods."""
+    (default: the built-ins) are those whose bound pairs are timed by every method."""
     strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
     robot = Robot.atlas()
     model = Model(robot)
@@ -120,14 +157,18 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     for name in strategies:
         row = bound_pair_costs(Simulator(model, q, name, settings, controller=lqr), repeats)
         out["bounds"][name] = row
-        f, r = row["fast"], row["reference"]
-        progress(f"  {name} bound pair (tol 0.01): fast {f['ms']:.1f} ms, reference {r['ms']:.1f} ms, "
-                 f"ratio {row['ratio']:.1f}x; p+ = {f['p_plus']:.3f} / {r['p_plus']:.3f}, "
-                 f"p- = {f['p_minus']:.3f} / {r['p_minus']:.3f} kg m/s; {f['simulations']} / {r['simulations']} "
-                 f"simulations of {f['steps_per_simulation']:.0f} / {r['steps_per_simulation']:.0f} steps")
+        c, f, r = row["continuous"], row["fixed"], row["reference"]
+        progress(f"  {name} bound pair (tol 0.01): continuous {c['ms']:.1f} ms, fixed {f['ms']:.1f} ms, reference "
+                 f"{r['ms']:.1f} ms ({row['ratio']:.1f}x); p+ = {c['p_plus']:.3f} / {f['p_plus']:.3f} / "
+                 f"{r['p_plus']:.3f}, p- = {c['p_minus']:.3f} / {f['p_minus']:.3f} / {r['p_minus']:.3f} kg m/s; "
+                 f"steps/sim {c['steps_per_simulation']:.0f} / {f['steps_per_simulation']:.0f} / "
+                 f"{r['steps_per_simulation']:.0f}")
     main = out["bounds"].get(strategy) or bound_pair_costs(sim, repeats)
-    out["bound_ms"] = main["fast"]["ms"]
-    out["bound"] = {k: main["fast"][k] for k in ("p_plus", "p_minus", "simulations")}
+    out["bound_ms"] = main["continuous"]["ms"]
+    out["bound"] = {k: main["continuous"][k] for k in ("p_plus", "p_minus", "simulations")}
+    if scaling:
+        progress("bound pairs of chains of n = 1..6 links ...")
+        out["scaling"] = scaling_costs(repeats, progress=progress)
 
     chain = NumpyChain(robot)
     progress("plain numpy + scipy path ...")

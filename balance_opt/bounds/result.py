@@ -75,9 +75,11 @@ class Bounds:
     notes : tuple of str
         What the search noticed (a monotonicity violation, a side capped at ``p_max``, ...).
     steps : int
-        The RK4 steps integrated over all those simulations (0 where not counted).
+        The steps integrated over all those simulations (RK4 steps, or for ``"continuous"`` trial steps,
+        accepted and rejected; 0 where not counted).
     method : str
-        The path that found the bounds, ``"fast"`` or ``"reference"``.
+        The path that found the bounds: ``"continuous"`` (the continuous-time model), ``"fixed"`` or
+        ``"fast"`` (its former name; the fixed-step fast path), or ``"reference"``.
     limit_plus, limit_minus : Limit or None
         What limits each side (:class:`Limit`: the reason and time of the failure of the first failing
         push just beyond the bound); None where not asked for (``limits=False``).

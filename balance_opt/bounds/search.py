@@ -1,8 +1,20 @@
 """Perturbation bounds: the largest survivable pushes p+ > 0 and p- < 0 [kg m/s].
 
 Survival is assumed monotone in ``|p|`` (a push that is survived implies every smaller
-one of the same sign is). "Survived" is always judged by the simulator's own
-settings (by default fixed-step RK4 at dt = 1 ms over 4 s), the *reference step*.
+one of the same sign is). "Survived" is judged by one integration of the closed loop: the
+continuous-time model (``method="continuous"``) or fixed-step RK4 at the simulator's step (by default
+dt = 1 ms over 4 s), the *reference step* (the other methods).
+
+``method="continuous"`` (:mod:`balance_opt.bounds.continuous`): every run by the error-controlled,
+event-locating Dormand-Prince 5(4) integration of :mod:`balance_opt.sim.continuous`; the search is the
+fast path below with predictions at loose tolerances (rtol = atol = 1e-5) in place of the coarse step and
+the confirmation at the simulator's tolerances (1e-8): the bound is a push survived by the continuous-time
+model with a push at most ``tol`` larger failed. A delayed law is sampled at the simulator's step; its
+bounds are the fixed-step ones (noted). Measured over 781 cases (``tests/test_continuous_bounds.py``) the
+continuous bound is within tol of the 1 ms and the 0.25 ms RK4 bounds, but where the fixed step misses the
+peak of a criterion: the CoP at the end of a force pulse (the force stops within a step, the criteria
+are checked at step starts), at the end of a hold period, or at a saturation's kink; there the RK4
+bound is off by up to 0.23 kg m/s at 1 ms and converges to the continuous bound as dt -> 0.
 
 The search's options are a :class:`~balance_opt.options.BoundSearch` (tolerance, path, first guess,
 spread, largest push), the same for the Python API, the command line and a study's ``bounds:``.
@@ -11,8 +23,8 @@ spread, largest push), the same for the Python API, the command line and a study
 guess, then the bracket is shrunk by bisection to ``tol``; both sides run together
 in one batch per round, every run at the reference step.
 
-``method="fast"`` (the default; :mod:`balance_opt.bounds.fast`) reaches the same guarantee with far
-fewer RK4 steps:
+``method="fast"`` (the default; ``"fixed"`` names the same path; :mod:`balance_opt.bounds.fast`)
+reaches the same guarantee as the reference path with far fewer RK4 steps:
 
 1. *predict*: the same bracketing and bisection, to ``tol / 4``, with runs at a coarse
    step (``COARSE_DT`` = 20 ms, the largest whole multiple of dt up to it that fits the
@@ -62,9 +74,11 @@ at the coarse step and reports a violation only once the reference step confirms
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from balance_opt._util.blas import single_threaded
+from balance_opt.bounds.continuous import continuous_bounds
 from balance_opt.bounds.fast import coarse_simulator, fast_bounds, t0_applies
 from balance_opt.bounds.reference import reference_bounds
 from balance_opt.bounds.result import Bounds
@@ -113,10 +127,16 @@ def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool
     """
     search = build(BoundSearch, search, **options)
     with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
-        coarse = coarse_simulator(sim) if search.method == "fast" else None
-        if coarse is None and not (search.method == "fast" and isinstance(sim, Simulator) and t0_applies(sim)):
+        if search.method == "continuous":
+            return continuous_bounds(sim, search, limits, shift)
+        if isinstance(sim, Simulator) and sim.integrator != "fixed":
+            sim = sim.variant(integrator="fixed")
+        fast = search.method in ("fast", "fixed")
+        coarse = coarse_simulator(sim) if fast else None
+        if coarse is None and not (fast and isinstance(sim, Simulator) and t0_applies(sim)):
             return reference_bounds(sim, search, limits)  # or no coarser step
-        return fast_bounds(sim, coarse, search, limits, shift)
+        b = fast_bounds(sim, coarse, search, limits, shift)
+        return b if search.method == "fast" else replace(b, method="fixed")
 
 
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: BoundSearch | None = None, *,
@@ -127,9 +147,11 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
 
     The pushes are impulses at the CoM by default [kg m/s], searched as ``search`` (and ``options``, its
     fields) says. See :class:`~balance_opt.options.Criteria` for what counts as survived. Both search
-    paths (``method`` ``"fast"``, the default, or ``"reference"``; see the module docstring) give the
+    paths (``method`` ``"fast"``, the default, ``"fixed"``, ``"continuous"`` or ``"reference"``; see the module
+    docstring) give the
     same bounds to within tol, with the guarantee ``p_plus <= true bound < p_plus + tol`` (and the same
-    for p-) where survival is monotone in the push. ``perturbation_bounds(model, q, "atr", tol=1e-3)``
+    for p-) where survival is monotone in the push; ``"continuous"`` gives the bounds of the continuous-time
+    model, ``"fixed"`` is ``"fast"``. ``perturbation_bounds(model, q, "atr", tol=1e-3)``
     is ``perturbation_bounds(model, q, "atr", BoundSearch(tol=1e-3))``.
 
     Parameters

@@ -21,7 +21,8 @@ def cmd_bench(args) -> None:
             raise UsageError(f"{flag} must be a whole number from {lo} to {hi:,}, got {value}")
     check_workers(args.workers)
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
-                    workers=args.workers, progress=log, poses=not args.no_poses, pose_scan=args.pose_scan)
+                    workers=args.workers, progress=log, poses=not args.no_poses, pose_scan=args.pose_scan,
+                    scaling=not args.no_scaling)
     lines = [
         "",
         f"three-link Atlas, {out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
@@ -31,17 +32,13 @@ def cmd_bench(args) -> None:
     if out["numpy_bound_ms"]:
         lines.append(f"  one bound pair:  {out['bound_ms']:8.2f} ms compiled   "
                      f"{out['numpy_bound_ms']:10.1f} ms numpy   ratio {out['bound_ratio']:7.0f}x  "
-                     f"(fast path; reference path {out['bound_reference_ratio']:.0f}x)")
+                     f"(continuous-time bounds; fixed-step reference path {out['bound_reference_ratio']:.0f}x)")
     lines.append(f"  simulator set-up for a new pose (LQR design): {out['setup_ms']:.1f} ms")
-    lines.append("  bound pairs (tol 0.01 kg m/s, monotonicity check), fast vs reference path:")
-    lines.append(f"    {'strategy':10s} {'fast ms':>8s} {'ref ms':>8s} {'ratio':>6s}  {'sims':>9s}  "
-                 f"{'steps/sim':>11s}  {'p+ fast / ref':>17s}  {'p- fast / ref':>17s}")
-    for name, row in out["bounds"].items():
-        f, r = row["fast"], row["reference"]
-        lines.append(f"    {name:10s} {f['ms']:8.2f} {r['ms']:8.2f} {row['ratio']:5.1f}x  "
-                     f"{f['simulations']:4d}/{r['simulations']:<4d}  "
-                     f"{f['steps_per_simulation']:5.0f}/{r['steps_per_simulation']:<5.0f}  "
-                     f"{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  {f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
+    lines.append("  bound pairs (tol 0.01 kg m/s, monotonicity check), continuous / fixed / reference:")
+    lines += _bound_table(out["bounds"], "strategy")
+    for n, rows in out.get("scaling", {}).items():
+        lines.append(f"  chain of {n} link{'s' if n > 1 else ''} (bench.chain_robot):")
+        lines += _bound_table(rows, "strategy")[1:]
     lines.append(f"  batch throughput: {out['batch_sims_per_s']:.0f} simulations/s on {out['workers']} processes")
     if out.get("poses"):
         lines.append("  robust poses (y_CoM 0.76 m, opt_tol 0.001): search, then with a dense-scan certificate:")
@@ -56,11 +53,26 @@ def cmd_bench(args) -> None:
     emit(args, out, "\n".join(lines))
 
 
+def _bound_table(rows: dict, key: str) -> list[str]:
+    """The lines of a table of bound pairs by method (a header, then one line per row)."""
+    lines = [f"    {key:10s} {'ms: cont / fixed / ref':>24s} {'ref/cont':>8s}  {'sims':>14s}  "
+             f"{'steps/sim':>16s}  {'p+ cont / fixed / ref':>26s}  {'p- cont / fixed / ref':>26s}"]
+    for name, row in rows.items():
+        c, f, r = row["continuous"], row["fixed"], row["reference"]
+        lines.append(f"    {str(name):10s} {c['ms']:7.2f}/{f['ms']:7.2f}/{r['ms']:<8.2f} {row['ratio']:7.1f}x  "
+                     f"{c['simulations']:4d}/{f['simulations']:4d}/{r['simulations']:<4d}  "
+                     f"{c['steps_per_simulation']:5.0f}/{f['steps_per_simulation']:5.0f}/"
+                     f"{r['steps_per_simulation']:<5.0f}  {c['p_plus']:8.3f}/{f['p_plus']:8.3f}/{r['p_plus']:<8.3f}  "
+                     f"{c['p_minus']:8.3f}/{f['p_minus']:8.3f}/{r['p_minus']:<8.3f}")
+    return lines
+
+
 def add_commands(sub) -> None:
     """Add the command to the subcommands ``sub`` of ``balance-opt``."""
     p = sub.add_parser("bench", help="time the compiled path against plain numpy + scipy",
-                       description="Benchmark: one simulation, bound pairs per strategy by the fast and the reference "
-                                   "path, batch throughput, one robust pose per strategy with its dense-scan "
+                       description="Benchmark: one simulation, bound pairs per strategy by the continuous-time, the "
+                                   "fixed-step and the reference path (and for chains of 1..6 links), "
+                                   "batch throughput, one robust pose per strategy with its dense-scan "
                                    "certificate; compiled vs numpy.")
     p.add_argument("--strategy", default="atr", help=f"strategy timed: {STRATEGY_HELP} [default: atr]")
     p.add_argument("--repeats", type=int, default=7, help="repeats for the medians [default: 7]")
@@ -70,5 +82,7 @@ def add_commands(sub) -> None:
                    help="skip the robust pose per strategy at y_CoM = 0.76 m (seconds each, with its certificate)")
     p.add_argument("--pose-scan", type=int, default=100,
                    help="poses of each robust pose's dense-scan certificate; 0: none [default: 100]")
+    p.add_argument("--no-scaling", action="store_true",
+                   help="skip the bound pairs of chains of n = 1..6 links (their first run compiles each size)")
     p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     p.set_defaults(func=cmd_bench)

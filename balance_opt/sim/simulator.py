@@ -37,6 +37,15 @@ from balance_opt.dynamics.model import Model
 from balance_opt.errors import ConfigError, ModelError
 from balance_opt.options import Criteria, LQRDesign, Push, Settings
 from balance_opt.sim import strategies
+from balance_opt.sim.continuous import (
+    CRITERIA,
+    TRIALS_PER_CALL,
+    ContinuousLayout,
+    Tolerances,
+    continuous_function,
+    control_fields,
+    locate_function,
+)
 from balance_opt.sim.feasibility import check_setpoint
 from balance_opt.sim.limits import limit_parameters, physics_of
 from balance_opt.sim.outcome import Outcome, Trajectory
@@ -44,7 +53,9 @@ from balance_opt.sim.pushes import pulse_parameters, unit_impulse
 from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint", "consistency",
-           "DT_ACCURACY_LIMIT"]
+           "DT_ACCURACY_LIMIT", "INTEGRATORS"]
+
+INTEGRATORS = ("fixed", "continuous")  # fixed-step RK4 (rollout), error-controlled Dormand-Prince 5(4) (continuous)
 
 # [s] Above this RK4 step a warning is given. Measured: the bounds (reference path, tol 0.01 kg m/s) of
 # LQR, ATR and UTR at Atlas's least-effort pose at y_CoM = 0.76 m are the same at dt = 0.5, 1, 2, 4 and
@@ -132,13 +143,21 @@ class Simulator:
         ``chunk`` steps of their failure (default: a few short head chunks, then the rest).
         The survival of a push does not depend on it; the summaries of *failed* runs
         (peak CoP, effort, ...) stop at the end of the chunk in which they failed.
+    integrator : {"fixed", "continuous"}
+        ``fixed``: RK4 at the step ``settings.dt`` (:mod:`balance_opt.sim.rollout`); ``continuous``: the
+        continuous-time model, error-controlled Dormand-Prince 5(4) steps with every failure located on the
+        dense output (:mod:`balance_opt.sim.continuous`; ``settings.dt`` only sets the hold period's and
+        the pulse's grid; a delay is refused). :meth:`trajectory` is always sampled at the fixed step.
+    tolerances : Tolerances, optional
+        The continuous integrator's error control (default: ``Tolerances()``).
 
     Attributes
     ----------
     runs : int
         The simulations this simulator has integrated so far.
     steps_integrated : int
-        The RK4 steps it has integrated so far, summed over the runs of each batch.
+        The steps it has integrated so far, summed over the runs of each batch (RK4 steps, or the
+        continuous integrator's trial steps, accepted and rejected).
 
     Raises
     ------
@@ -148,6 +167,8 @@ class Simulator:
         A strategy name or file that names no strategy.
     ControlError
         No LQR design at this setpoint with these weights.
+    ConfigError
+        An unknown ``integrator``, or ``continuous`` with a delay.
 
     Examples
     --------
@@ -165,7 +186,12 @@ class Simulator:
     def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
                  settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
                  locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False,
-                 push: Push | None = None, lqr: LQRDesign | None = None):
+                 push: Push | None = None, lqr: LQRDesign | None = None, integrator: str = "fixed",
+                 tolerances: Tolerances | None = None):
+        if integrator not in INTEGRATORS:
+            raise ConfigError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+        self.integrator = integrator
+        self.tolerances = tolerances or Tolerances()
         self.law = strategies.get(strategy)
         self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
         if not allow_infeasible:
@@ -182,7 +208,9 @@ class Simulator:
             controller = LQR(self.model, self.q_ref, Q, R, design.coordinates)
         self.controller = controller
         self.push = push or Push()
-        self._unit = None if self.push.is_default else unit_impulse(self.model, self.q_ref, self.push)
+        # dq+ of a unit push [rad/s per kg m/s]: a push's dq+ is linear in its size
+        self._unit = (np.ravel(self.model.push(self.q_ref, 1.0)) if self.push.is_default
+                      else unit_impulse(self.model, self.q_ref, self.push))
         self.chunk = chunk
         self.runs = 0
         self.steps_integrated = 0
@@ -212,9 +240,31 @@ class Simulator:
         self.layout = Layout(n, s.hold_every > 0, self.physics)
         self._failure_index = self._failure_rows()
         self._trajectory_fn: ca.Function | None = None
+        if self.integrator == "continuous":
+            self._compile_continuous()
 
-    def variant(self, settings: Settings | None = None, chunk: int | None = None) -> "Simulator":
-        """The same simulator with other integration settings or chunk size, made once and kept.
+    def _compile_continuous(self) -> None:
+        """The continuous integrator's functions and call-time control vector."""
+        s, c = self.settings, self.criteria
+        if self.physics.delay:
+            raise ConfigError("the continuous integrator has no delayed law yet (Settings.delay > 0); use the "
+                              "fixed-step integrator (integrator='fixed', a bound method 'fixed' or 'reference')")
+        hold = s.hold_every > 0
+        n, signs = self.model.n, self.model.signs
+        self._continuous_fn = continuous_function(n, signs, self.law, hold, self.physics)[1]
+        self._locate_fn = locate_function(n, signs, self.law, hold, self.physics)
+        self.continuous_layout = ContinuousLayout(n, hold, self.physics)
+        counted = {"t_fall": True, "t_cop_exit": self.strategy in c.cop_in_rot, "t_liftoff": c.lift_off,
+                   "t_invalid": c.alpha_range} | {field: True for field, _ in self.layout.events}
+        tol = self.tolerances
+        self._ctrl_dm = ca.DM(control_fields().pack({
+            "rtol": tol.rtol, "atol": tol.atol, "h_max": tol.h_max, "h0": tol.h0, "h_switch": tol.h_switch,
+            "h_min": tol.h_min, "horizon": s.horizon,
+            "period": s.hold_every * s.dt, "counts": [float(counted.get(field, False)) for field, _ in CRITERIA]}))
+
+    def variant(self, settings: Settings | None = None, chunk: int | None = None, integrator: str | None = None,
+                tolerances: Tolerances | None = None) -> "Simulator":
+        """The same simulator with other integration settings, chunk size or integrator, made once and kept.
 
         The robot, setpoint, strategy, criteria and controller are shared (no new LQR design); the
         variant's counters run on from one use to the next.
@@ -225,6 +275,10 @@ class Simulator:
             The variant's integration settings (default: this simulator's).
         chunk : int, optional
             Its chunk size in RK4 steps (default: the head chunks, then the rest).
+        integrator : {"fixed", "continuous"}, optional
+            Its integrator (default: this simulator's).
+        tolerances : Tolerances, optional
+            The continuous integrator's error control (default: this simulator's).
 
         Returns
         -------
@@ -241,16 +295,21 @@ class Simulator:
         >>> sim.variant(Settings(dt=0.02)).settings.steps  # a coarse step, 200 of them over 4 s
         200
         """
-        key = (settings or self.settings, chunk)
+        key = (settings or self.settings, chunk, integrator or self.integrator, tolerances or self.tolerances)
         if key not in self._variants:
+            if integrator is not None and integrator not in INTEGRATORS:
+                raise ConfigError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
             self._variants[key] = self._make_variant(*key)
         return self._variants[key]
 
-    def _make_variant(self, settings: Settings, chunk: int | None) -> "Simulator":
+    def _make_variant(self, settings: Settings, chunk: int | None, integrator: str,
+                      tolerances: Tolerances) -> "Simulator":
         other = copy.copy(self)
         other._variants = {}
         other.settings = settings
         other.chunk = chunk
+        other.integrator = integrator
+        other.tolerances = tolerances
         other.runs = 0
         other.steps_integrated = 0
         other._compile()
@@ -290,7 +349,7 @@ class Simulator:
         q = np.tile(self.q_ref, (len(pushes), 1))
         if self.push.kind == "pulse":
             return np.hstack([q, np.zeros_like(q)])
-        dq = self.model.push(q, pushes) if self._unit is None else np.outer(pushes, self._unit)
+        dq = np.outer(pushes, self._unit)
         return np.hstack([q, dq])
 
     def pulse_forces(self, pushes) -> np.ndarray | None:
@@ -357,6 +416,8 @@ class Simulator:
         x0 = np.atleast_2d(np.asarray(x0, dtype=float))
         if self.physics.pulse != "off" and pulse_force is None:
             pulse_force = np.zeros(x0.shape[0])
+        if self.integrator == "continuous":
+            return self._run_continuous(x0, pulse_force)
         aug = self.layout.initial(x0, pulse_force)
         active = np.arange(x0.shape[0])
         self.runs += x0.shape[0]
@@ -370,6 +431,31 @@ class Simulator:
             if active.size == 0:
                 break
         return aug
+
+    def _run_continuous(self, x0: np.ndarray, pulse_force) -> np.ndarray:
+        """:meth:`run_states` by the continuous integrator: chunks of trial steps until every run is done,
+        then each failure located; the augmented states of :attr:`layout`."""
+        C = self.continuous_layout
+        aug = C.initial(x0, self.tolerances.h0, pulse_force)
+        done_row, trials = C.index("done"), [C.index("accepted"), C.index("rejected")]
+        self.runs += x0.shape[0]
+        active = np.arange(x0.shape[0])
+        before = aug[trials].sum()
+        calls = 2 * int(self.settings.horizon / self.tolerances.h_min / TRIALS_PER_CALL) + 10  # h_min all along
+        for _ in range(calls):
+            out = np.asarray(self._continuous_fn(aug[:, active], self._theta_dm, self._ctrl_dm))
+            aug[:, active] = out
+            active = active[out[done_row] < 0.5]
+            if active.size == 0:
+                break
+        else:
+            raise ModelError(f"the continuous integration of {active.size} run(s) did not reach the horizon in "
+                             f"{calls} calls; loosen Tolerances or use integrator='fixed'")
+        self.steps_integrated += int(aug[trials].sum() - before)
+        failed = np.flatnonzero(aug[C.index("h_ev")] > 0)  # the step of a failure that counts
+        if failed.size:
+            aug[:, failed] = np.asarray(self._locate_fn(aug[:, failed], self._theta_dm, self._ctrl_dm))
+        return aug[: self.layout.size]
 
     def outcomes(self, pushes) -> list[Outcome]:
         """The outcome of each push of a batch: survived or the earliest failure, its time and summaries.

@@ -28,8 +28,8 @@ from balance_opt.report.columns import (
     sweep_columns,
 )
 
-__all__ = ["TABLES", "DESCRIPTOR", "data_package", "write_tables", "write_rows", "read_csv", "read_parquet", "read_table",
-           "table_file", "read_study"]
+__all__ = ["TABLES", "DESCRIPTOR", "data_package", "write_tables", "write_rows", "read_csv", "read_parquet",
+           "read_table", "table_file", "read_study"]
 
 
 def _fmt(v: Any) -> str:
