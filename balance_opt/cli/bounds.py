@@ -28,7 +28,7 @@ def cmd_bounds(args: argparse.Namespace) -> None:
     ----------
     args : argparse.Namespace
         The flags of :func:`add_commands`' ``bounds``: the robot, the setpoint, the strategies, the
-        options, the bound tolerance ``tol`` [kg m/s] and the search ``method`` (fast or reference).
+        options, the bound tolerance ``tol`` [kg m/s] and the search ``method`` (fast, fixed, continuous or reference).
 
     Raises
     ------
