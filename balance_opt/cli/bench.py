@@ -25,7 +25,8 @@ def cmd_bench(args) -> None:
                     scaling=not args.no_scaling)
     lines = [
         "",
-        f"three-link Atlas, {out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
+        f"three-link Atlas at the bench pose q = {[round(v, 4) for v in out['pose']]} rad (bench.BENCH_POSE), "
+        f"{out['strategy'].upper()}, {out['horizon_s']:g} s horizon, dt {out['dt_s']:g} s",
         f"  one simulation:  {out['sim_ms']:8.2f} ms compiled   {out['numpy_sim_ms']:10.1f} ms numpy   "
         f"ratio {out['sim_ratio']:7.0f}x",
     ]
@@ -34,7 +35,8 @@ def cmd_bench(args) -> None:
                      f"{out['numpy_bound_ms']:10.1f} ms numpy   ratio {out['bound_ratio']:7.0f}x  "
                      f"(continuous-time bounds; fixed-step reference path {out['bound_reference_ratio']:.0f}x)")
     lines.append(f"  simulator set-up for a new pose (LQR design): {out['setup_ms']:.1f} ms")
-    lines.append("  bound pairs (tol 0.01 kg m/s, monotonicity check), continuous / fixed / reference:")
+    lines.append("  bound pairs at the bench pose (tol 0.01 kg m/s, monotonicity check), continuous / fixed / "
+                 "reference:")
     lines += _bound_table(out["bounds"], "strategy")
     for n, rows in out.get("scaling", {}).items():
         lines.append(f"  chain of {n} link{'s' if n > 1 else ''} (bench.chain_robot):")
