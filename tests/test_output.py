@@ -196,3 +196,27 @@ def test_json_into_a_closed_pipe_ends_quietly():
             "from balance_opt.cli.main import main\nsys.exit(main(['strategies', '--json']))\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and res.stderr == "", res.stderr
+
+
+def test_simulate_reports_a_failed_run_up_to_its_failure(capsys):
+    import json
+
+    import numpy as np
+    from scipy.integrate import trapezoid
+
+    from balance_opt import Model, Robot, Simulator
+
+    pose = "0.3546,1.2473,1.6096"
+    assert main(["simulate", "--pose", pose, "--push", "45", "--strategy", "atr", "--json"]) == 0
+    failed = json.loads(capsys.readouterr().out)
+    assert not failed["survived"] and failed["reason"] == "lift_off"
+    sim = Simulator(Model(Robot.atlas()), np.array([float(v) for v in pose.split(",")]), "atr")
+    traj = sim.trajectory(45.0)
+    before = traj.t <= failed["t_fail"] + 1e-12
+    np.testing.assert_allclose(failed["peak_tau"], np.abs(traj.tau[before]).max(axis=0), rtol=1e-12)
+    assert max(failed["peak_tau"]) < max(traj.outcome.peak_tau) / 5  # not the blow-up after the lift-off
+    assert failed["effort"] < traj.outcome.effort
+    # the trapezoid rule over the samples against the rollout's own quadrature, on a survived run
+    ok = sim.trajectory(20.0)
+    assert ok.outcome.survived
+    assert trapezoid(np.sum(ok.tau ** 2, axis=1), ok.t) == pytest.approx(ok.outcome.effort, rel=1e-3)

@@ -56,10 +56,24 @@ def cmd_simulate(args: argparse.Namespace) -> None:
                     allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
     traj = sim.trajectory(args.push)
     o = traj.outcome
+    # a failed run is integrated on to the horizon, where the model no longer means anything (after a
+    # lift-off, say): its peak torques are those up to the failure
+    before = traj.t <= (o.t_fail if o.t_fail is not None else np.inf) + 1e-12
+    peak_tau = np.max(np.abs(traj.tau[before]), axis=0) if before.any() else np.asarray(o.peak_tau)
+    until = "" if o.survived or o.t_fail is None else f" (up to the failure at {o.t_fail:.3f} s)"
+    effort, effort_rel = o.effort, o.effort_rel
+    if until and before.sum() >= 2:  # the integrals up to the failure, by the trapezoid rule over the samples
+        from scipy.integrate import trapezoid
+
+        t, tau = traj.t[before], traj.tau[before]
+        held = sim.model.Phi(q_ref)
+        effort = float(trapezoid(np.sum(tau ** 2, axis=1), t))
+        effort_rel = float(trapezoid(np.sum((tau - held) ** 2, axis=1), t))
     payload = {
         "survived": o.survived, "reason": o.reason, "t_fail": o.t_fail, "peak_cop": o.peak_cop,
-        "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": o.effort,
-        "effort_rel": o.effort_rel, "peak_tau": list(o.peak_tau), "push": args.push, "strategy": strategy.name,
+        "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": effort,
+        "effort_rel": effort_rel, "peak_tau": [float(v) for v in peak_tau], "push": args.push,
+        "strategy": strategy.name,
         "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
         "perturbation": asdict(push), "lqr": asdict(lqr),
     }
@@ -71,12 +85,12 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         f"  last switch:  {'never' if o.last_switch_s is None else f'{o.last_switch_s:.3f} s'}",
         f"  peak CoP:     {o.peak_cop:+.4f} m (range {o.cop_range[0]:+.4f} .. {o.cop_range[1]:+.4f}, "
         f"RoT {list(sim.model.robot.rot)})",
-        f"  peak torques: {', '.join(_shown(v) for v in o.peak_tau)} N m",
-        f"  effort:       int |tau|^2 dt = {_shown(o.effort)} N^2 m^2 s; int |tau - Phi(q_ref)|^2 dt = "
-        f"{_shown(o.effort_rel)} (the deviation from the holding torque; it can exceed the total where tau opposes "
-        f"Phi)",
+        f"  peak torques: {', '.join(_shown(v) for v in peak_tau)} N m{until}",
+        f"  effort:       int |tau|^2 dt = {_shown(effort)} N^2 m^2 s; int |tau - Phi(q_ref)|^2 dt = "
+        f"{_shown(effort_rel)}{until} (the deviation from the holding torque; it can exceed the total where tau "
+        f"opposes Phi)",
     ]
-    if not all(np.isfinite([o.effort, o.effort_rel, *o.peak_tau])):
+    if not all(np.isfinite([effort, effort_rel, *peak_tau])):
         lines.append("  note:         the simulation overflowed (numbers beyond double precision are shown as "
                      "'overflow'); a smaller push or step dt keeps them finite")
     if args.csv:
