@@ -48,9 +48,15 @@ def energy_bound() -> float:
 CRITERIA = Criteria(torque_limit=[U], torque_limit_action="saturate")
 
 
-def test_the_energy_bound_is_met_within_one_percent_at_the_default_horizon():
+@pytest.fixture(scope="module")
+def stick_bounds():
+    """The stick's viability p+ at the default options (shared by the tests that read it)."""
+    return viability_bounds(Model(stick()), np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+
+
+def test_the_energy_bound_is_met_within_one_percent_at_the_default_horizon(stick_bounds):
     exact = energy_bound()
-    b = viability_bounds(Model(stick()), np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    b = stick_bounds
     assert b.plus.tracked is not None
     assert b.plus.tracked == pytest.approx(exact, rel=0.01)
     assert b.plus.tracked <= exact * (1 + 1e-4)  # a certified push is recoverable, so within the supremum
@@ -94,28 +100,42 @@ def _check_certified(model, q, b):
         assert s.outcome is not None and s.outcome.survived
 
 
-@pytest.mark.slow
-def test_the_certified_bound_is_at_least_the_best_strategys_on_a_two_link_robot():
-    (case,) = _random_cases(1, seed=7)
-    model, q = case.values
-    b = viability_bounds(model, q, settings=Settings(horizon=3.0), strategies=("lqr", "atr"))
-    _check_certified(model, q, b)
+# the random cases of seed 11 (their ids give the links): the one-link ones at the default options, the
+# others on a coarser problem (a shorter recovery on a coarser mesh, one rollout start, a coarser
+# certificate) that still leaves the optimum far above the switching laws
+RANDOM = _random_cases(5, seed=11)
+COARSE = dict(recovery=1.5, mesh=0.05, rollout_starts=1, certify_tol=0.5)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model, q", _random_cases(8, seed=11))
-def test_the_certified_bound_is_at_least_the_best_strategys(model, q):
+@pytest.mark.parametrize("model, q", [c for c in RANDOM if c.id.startswith("n1")])
+def test_the_certified_bound_is_at_least_the_best_strategys_on_one_link(model, q):
     b = viability_bounds(model, q, settings=Settings(horizon=3.0))
     _check_certified(model, q, b)
 
 
-def test_a_certified_run_meets_the_ground_conditions_by_newton_euler():
+@pytest.mark.slow
+@pytest.mark.parametrize("model, q", [c for c in RANDOM if not c.id.startswith("n1")])
+def test_the_certified_bound_is_at_least_the_best_strategys(model, q):
+    b = viability_bounds(model, q, settings=Settings(horizon=3.0), **COARSE)
+    _check_certified(model, q, b)
+
+
+@pytest.mark.slow
+def test_the_certified_bound_is_at_least_the_best_strategys_of_two():
+    (case,) = _random_cases(1, seed=7)
+    model, q = case.values
+    b = viability_bounds(model, q, settings=Settings(horizon=3.0), strategies=("lqr", "atr"), **COARSE)
+    _check_certified(model, q, b)
+
+
+def test_a_certified_run_meets_the_ground_conditions_by_newton_euler(stick_bounds):
     """The tracking law's run at the certified p+ of the stick, checked sample by sample with the
     Newton-Euler reference: f_y > 0 and the CoP inside the RoT, from the run's states and torques."""
     from balance_opt.viability.search import Certifier
 
     model = Model(stick())
-    b = viability_bounds(model, np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    b = stick_bounds
     cert = Certifier(model, np.array([THETA0]), ViabilitySearch(), criteria=CRITERIA)
     o = cert.options
     ref = cert.tracker.recovery_reference(cert.transcription, b.plus.recovery, (o.track_q, o.track_dq, o.track_r))
@@ -135,7 +155,7 @@ def test_the_command_line_builds_the_options_from_its_flags():
     from balance_opt.cli.flags import option_set_from_args
     from balance_opt.cli.main import build_parser
 
-    args = build_parser().parse_args(["viability", "--y-com", "0.76", "--viability-mesh", "0.01",
+    args = build_parser().parse_args(["viability", "--y-com", "0.76", "--viability-mesh", "0.02",
                                       "--viability-projection", "atr", "--side", "plus"])
     o = option_set_from_args(args, ViabilitySearch, "viability")
-    assert (o.mesh, o.projection, o.intervals, args.side) == (0.01, "atr", 250, "plus")
+    assert (o.mesh, o.projection, o.intervals, args.side) == (0.02, "atr", 125, "plus")

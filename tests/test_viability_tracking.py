@@ -61,19 +61,24 @@ def test_the_setpoint_reference_reproduces_the_simulator_with_options(case):
 
 @pytest.mark.slow
 def test_a_recovery_reintegrated_at_the_step_meets_its_nodes():
-    """The reference at 1 ms from each node meets the next node within the RK4 error of the mesh's substeps,
-    which falls about 16-fold (fourth order) as the substeps halve."""
+    """The reference at 1 ms from each node, under the first-order hold of the node torques, meets the next
+    node within the RK4 error of the mesh's substeps, which falls about 16-fold (fourth order) as the
+    substeps halve; its torques are the node torques at the nodes and continuous between steps."""
     model = Model(Robot.atlas())
     sim = Simulator(model, Q_ATLAS, "atr", SHORT)
     traj = sim.trajectory(30.0)
     gaps = []
     for substeps in (2, 4):
-        tr = Transcription(model, Q_ATLAS, settings=SHORT, options=ViabilitySearch(recovery=1.0, substeps=substeps))
-        r = tr.maximise(1, tr.guess_from_samples(30.0, traj.t, np.hstack([traj.q, traj.dq]), traj.tau))
+        tr = Transcription(model, Q_ATLAS, settings=SHORT, options=ViabilitySearch(recovery=1.0, mesh=0.04,
+                                                                                   substeps=substeps))
+        r = tr.recover(30.0, tr.guess_from_samples(30.0, traj.t, np.hstack([traj.q, traj.dq]), traj.tau))
         assert r.ok
         x_a, x_b, tau, _ = reference(tr, r)
         m = int(round(tr.options.mesh / SHORT.dt))
         assert np.array_equal(x_a[::m], r.x[:-1])  # each interval starts at its node
+        assert np.allclose(tau[::m, 0], r.tau[:-1], rtol=0, atol=1e-9)  # the node torques at the nodes
+        assert np.allclose(tau[m - 1 :: m, 1], r.tau[1:], rtol=0, atol=1e-9)  # ... and at each interval's end
+        assert np.allclose(tau[1:, 0], tau[:-1, 1], rtol=0, atol=1e-9)  # continuous from step to step
         gaps.append(np.max(np.abs(x_b[m - 1 :: m] - r.x[1:])))
     assert gaps[1] < gaps[0] / 8
-    assert gaps[1] < 1e-4
+    assert gaps[1] < 1e-6

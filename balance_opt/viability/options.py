@@ -59,8 +59,8 @@ class ViabilitySearch:
 
     The optimal-control problem (:mod:`balance_opt.viability.problem`) maximises the push p (or
     minimises it, for p-) over the torques on a mesh of ``recovery / mesh`` intervals, each integrated by
-    ``substeps`` RK4 steps, subject to the CoP in the Region of Trust and ``f_y >= f_min`` at both ends of
-    every interval, the criteria's torque and friction limits, the fall angle, the robot's joint limits
+    ``substeps`` RK4 steps, subject to the CoP in the Region of Trust and ``f_y >= f_min`` at every node
+    and every interval's midpoint, the criteria's torque and friction limits, the fall angle, the robot's joint limits
     and linear constraints (``robot_limits``) and rest at the setpoint at ``recovery``. The certificate
     (:mod:`balance_opt.viability.tracking`) tracks the optimal trajectory with a time-varying LQR of
     weights ``track_q``, ``track_dq``, ``track_r`` and then holds the setpoint with the default LQR,
@@ -72,8 +72,8 @@ class ViabilitySearch:
         The recovery horizon T [s]: the robot is at rest at its setpoint at T (at most the simulation
         horizon, a whole number of mesh intervals).
     mesh : float
-        The mesh interval [s]: the torques are constant over each, a whole multiple of the simulation
-        step ``Settings.dt``.
+        The mesh interval [s]: the torques are linear over each, between their values at its ends (a
+        first-order hold), a whole multiple of the simulation step ``Settings.dt``.
     substeps : int
         RK4 steps per mesh interval in the transcription, 1 to 50.
     f_min : float
@@ -94,10 +94,14 @@ class ViabilitySearch:
     max_rate : float
         The largest joint rate along the trajectory [rad/s], > 0 (a box for the solver).
     smoothing : float
-        The weight of the squared torque increments between intervals in the objective
-        [(kg m/s) / (N m)^2 per increment, relative to the push], >= 0 (0: none).
+        The weight of the squared torque increments between nodes in the objective, per increment over
+        20 ms (scaled to the mesh, so the problem does not change with it) [-: the push in units of
+        mass x 0.5 m/s, the torques in units of weight x CoM height], >= 0 (0: none).
     strategies : tuple of str
         The built-in strategies whose bounds floor the result and whose rollouts start the solver.
+    rollout_starts : int
+        How many of the strategies' rollouts start the solver, the best strategy's first, 1 to 20 (all of
+        ``strategies`` by default); the others still floor the result.
     starts : int
         Further seeded starts (the best strategy's rollout with random torque perturbations), 0 to 50.
     seed : int
@@ -112,6 +116,8 @@ class ViabilitySearch:
         IPOPT's iterations per solve, 10 to 10000.
     tol : float
         IPOPT's tolerance [-], > 0.
+    expand : bool
+        Expand the NLP to CasADi's scalar graph before solving (faster solves, a longer build).
 
     Raises
     ------
@@ -122,13 +128,14 @@ class ViabilitySearch:
     --------
     >>> from balance_opt.viability.options import ViabilitySearch
     >>> ViabilitySearch().intervals
-    125
-    >>> ViabilitySearch(mesh=0.01).intervals
     250
+    >>> ViabilitySearch(mesh=0.02).intervals
+    125
     """
 
     recovery: Positive = Field(default=2.5, description="recovery horizon: at rest at the setpoint by then [s]")
-    mesh: Positive = Field(default=0.02, description="mesh interval of the torques [s], a multiple of dt")
+    mesh: Positive = Field(default=0.01, description="mesh interval of the (piecewise linear) torques [s], "
+                                                     "a multiple of dt")
     substeps: Annotated[int, _count(1, 50)] = Field(default=4, description="RK4 steps per mesh interval")
     f_min: Positive = Field(default=1.0, description="least vertical ground reaction along the trajectory [N]")
     cop_margin: NonNegative = Field(default=0.0, description="CoP kept this far inside the RoT edges [m]")
@@ -144,9 +151,11 @@ class ViabilitySearch:
                                                                "constraints along the trajectory")
     max_rate: Positive = Field(default=30.0, description="largest joint rate along the trajectory [rad/s]")
     smoothing: NonNegative = Field(default=1e-3, description="weight of the squared torque increments "
-                                                             "[kg m/s per (N m)^2 / (weight x height)^2]")
+                                                             "per 20 ms, scaled [-]")
     strategies: Annotated[tuple[str, ...], BeforeValidator(_names)] = Field(
         default=BUILTIN_STARTS, description="built-in strategies whose bounds floor the result and start the solver")
+    rollout_starts: Annotated[int, _count(1, 20)] = Field(default=len(BUILTIN_STARTS), description="how many of "
+                                                          "the strategies' rollouts (best first) start the solver")
     starts: Annotated[int, _count(0, 50)] = Field(default=0, description="further seeded starts (perturbed)")
     seed: Annotated[int, _count(0, 2**31 - 1)] = Field(default=0, description="seed of the further starts")
     certify_tol: Positive = Field(default=0.05, description="bisection tolerance of the certified bound [kg m/s]")
@@ -157,6 +166,8 @@ class ViabilitySearch:
                                                         "[1/(N m)^2]")
     max_iter: Annotated[int, _count(10, 10000)] = Field(default=1000, description="IPOPT iterations per solve")
     tol: Positive = Field(default=1e-8, description="IPOPT tolerance [-]")
+    expand: StrictBool = Field(default=False, description="expand the NLP to a scalar graph (faster solves, "
+                                                          "a much longer build)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "ViabilitySearch":

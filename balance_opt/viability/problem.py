@@ -4,23 +4,27 @@ For a robot at rest at its setpoint ``q_ref`` [rad], a push of signed magnitude 
 :class:`~balance_opt.options.Push`: an impulse gives the initial rates ``dq(0) = p * e``, e the rates of a
 unit impulse; a pulse applies the force ``(p / duration) u`` [N] during ``[0, duration)``), the problem is
 
-    maximise ``side * p`` over p and the torques tau(t) [N m], piecewise constant on the mesh
-    ``t_k = k * mesh`` (k = 0..N-1, ``N = recovery / mesh``), subject to
+    maximise ``side * p`` over p and the torques tau(t) [N m], piecewise linear on the mesh
+    ``t_k = k * mesh`` (k = 0..N, ``N = recovery / mesh``): a first-order hold between the node torques
+    ``tau_k``, ``tau(t) = tau_k + (t - t_k) / mesh (tau_{k+1} - tau_k)`` on ``[t_k, t_{k+1}]``, subject to
 
     * the dynamics of Eq. (1) (with the pulse's generalised force ``J_r^T F``), integrated over each
-      interval by ``substeps`` RK4 steps; the state at each node is a variable (multiple shooting)
-      and continuity an equality constraint;
-    * at both ends of every interval: ``f_y >= f_min`` and the CoP in the Region of Trust narrowed by
-      ``cop_margin``, written without division as ``(lo + margin) f_y <= -s_1 tau_1 <= (hi - margin) f_y``
-      (Eq. 3); with a friction coefficient ``mu`` of the criteria ``|f_x| <= mu f_y``;
-    * ``|tau_i| <= torque_limit_i`` where the criteria set a limit;
+      interval by ``substeps`` RK4 steps, the torques interpolated at every RK4 stage time; the state at
+      each node is a variable (multiple shooting) and continuity an equality constraint;
+    * at every node and at every interval's midpoint (after ``substeps // 2`` substeps; none with one
+      substep): ``f_y >= f_min`` and the CoP in the Region of Trust narrowed by ``cop_margin``, written
+      without division as ``(lo + margin) f_y <= -s_1 tau_1 <= (hi - margin) f_y`` (Eq. 3); with a
+      friction coefficient ``mu`` of the criteria ``|f_x| <= mu f_y`` (the last node, at rest at the
+      setpoint, meets them as the setpoint does);
+    * ``|tau_k,i| <= torque_limit_i`` at every node where the criteria set a limit (so everywhere between);
     * at every node: ``|q_i - q_ref,i| <= fall_angle - angle_margin``, ``|dq_i| <= max_rate`` and, with
       ``robot_limits`` (or the criteria's ``joint_limits``), the robot's joint limits and linear
       constraints (Eq. 15);
-    * rest at the setpoint at T: ``x(T) = (q_ref, 0)``.
+    * rest at the setpoint at T: ``x(T) = (q_ref, 0)`` and ``tau_N = Phi(q_ref)``, the steady torque.
 
 ``side = +1`` gives p+, ``side = -1`` p- (then ``side * p`` is ``|p|``). A small penalty on the torque
-increments (``smoothing``) keeps the optimal torques trackable. The same NLP with p fixed (its bounds
+increments (``smoothing``, per :data:`SMOOTHING_MESH` of time, so that the problem does not change with the
+mesh) keeps the optimal torques trackable. The same NLP with p fixed (its bounds
 equal) and the objective the torque increments and the deviation from the steady torque gives a
 recovery at a chosen push (:meth:`Transcription.recover`), what the certificate's bisection tracks.
 
@@ -47,10 +51,11 @@ from balance_opt.sim.plant import com_jacobian_function, plant_function, point_f
 from balance_opt.sim.pushes import point_of, unit_impulse
 from balance_opt.viability.options import ViabilitySearch
 
-__all__ = ["Recovery", "Transcription", "UNLIMITED_TORQUE", "PUSH_SPEED"]
+__all__ = ["Recovery", "Transcription", "UNLIMITED_TORQUE", "PUSH_SPEED", "SMOOTHING_MESH"]
 
 UNLIMITED_TORQUE = 10.0  # [-] the torque box where no limit is set, in units of weight x CoM height
 PUSH_SPEED = 0.5  # [m/s] the push's scale is the robot's mass times this
+SMOOTHING_MESH = 0.02  # [s] the smoothing weight is per torque increment over this time (scaled to the mesh)
 
 
 @dataclass(frozen=True)
@@ -69,7 +74,8 @@ class Recovery:
         The state at each node, q [rad] then dq [rad/s], shape (N+1, 2n); ``x[0]`` is the state right after
         an impulse (at rest for a pulse), ``x[-1]`` the setpoint at rest.
     tau : ndarray
-        The torques on each interval [N m], shape (N, n) (generalised forces conjugate to q).
+        The torques at each node [N m], shape (N+1, n) (generalised forces conjugate to q), linear in t
+        between the nodes; ``tau[-1]`` is the setpoint's steady torque.
     status : str
         IPOPT's return status.
     iterations : int
@@ -233,11 +239,16 @@ class Transcription:
             raise ConfigError(f"cop_margin {o.cop_margin:g} m leaves no Region of Trust of [{lo:g}, {hi:g}] m")
         foot = float(np.ptp(model.robot.foot)) if np.ptp(model.robot.foot) > 0 else 0.25
         x = ca.SX.sym("x", 2 * n)
-        tau = ca.SX.sym("tau", n)
+        tau_a = ca.SX.sym("tau_a", n)  # [N m] the torques at the interval's start node
+        tau_b = ca.SX.sym("tau_b", n)  # [N m] ... and at its end node
         fmag = ca.SX.sym("F")  # [N] the pulse's force magnitude
         w = ca.SX.sym("w", o.substeps)  # the pulse's fraction of each substep
 
-        def flow(xs, weight):
+        def torque(s):
+            """The first-order hold at the fraction ``s`` of the interval [N m]."""
+            return tau_a + s * (tau_b - tau_a)
+
+        def flow(xs, tau, weight):
             force = fmag * weight * direction
             q, dq = xs[:n], xs[n:]
             q_ext = self.external(q, force) if self.push.kind == "pulse" else ca.SX.zeros(n)
@@ -247,9 +258,9 @@ class Transcription:
         f_least = ca.SX.sym("f_least")  # [N] the least f_y
         margin = ca.SX.sym("margin")  # [m] the CoP's distance from the RoT edges
 
-        def ground(xs, weight):
+        def ground(xs, tau, weight):
             """The ground-reaction constraints, each >= 0, scaled by the weight (and the foot)."""
-            _, grf = flow(xs, weight)
+            _, grf = flow(xs, tau, weight)
             moment = -model.signs[0] * tau[0]  # xi f_y = -s1 tau_1 (Eq. 3)
             rows = [(grf[1] - f_least) / self.weight, (moment - (lo + margin) * grf[1]) / (self.weight * foot),
                     ((hi - margin) * grf[1] - moment) / (self.weight * foot)]
@@ -258,22 +269,27 @@ class Transcription:
             return ca.vertcat(*rows)
 
         xe = x
+        checks = [ground(x, tau_a, w[0])]
+        half = o.substeps // 2  # the interior check: after this many substeps (none with one substep)
         for k in range(o.substeps):
-            k1 = flow(xe, w[k])[0]
-            k2 = flow(xe + h / 2 * k1, w[k])[0]
-            k3 = flow(xe + h / 2 * k2, w[k])[0]
-            k4 = flow(xe + h * k3, w[k])[0]
+            if k == half and k > 0:
+                checks.append(ground(xe, torque(k / o.substeps), w[k]))
+            s0, s1, s2 = k / o.substeps, (k + 0.5) / o.substeps, (k + 1) / o.substeps
+            k1 = flow(xe, torque(s0), w[k])[0]
+            k2 = flow(xe + h / 2 * k1, torque(s1), w[k])[0]
+            k3 = flow(xe + h / 2 * k2, torque(s1), w[k])[0]
+            k4 = flow(xe + h * k3, torque(s2), w[k])[0]
             xe = xe + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        path = ca.vertcat(ground(x, w[0]), ground(xe, w[-1]))
-        interval = ca.Function("interval", [x, tau, fmag, w, f_least, margin], [xe, path],
-                               ["x", "tau", "F", "w", "f_least", "margin"], ["x_end", "path"])
+        path = ca.vertcat(*checks)
+        interval = ca.Function("interval", [x, tau_a, tau_b, fmag, w, f_least, margin], [xe, path],
+                               ["x", "tau_a", "tau_b", "F", "w", "f_least", "margin"], ["x_end", "path"])
         self.interval = interval
         self.rows = int(path.shape[0])
 
         N = self.N
         zp = ca.MX.sym("zp")
         Z = ca.MX.sym("Z", 2 * n, N)  # nodes 1..N
-        U = ca.MX.sym("U", n, N)  # scaled torques
+        U = ca.MX.sym("U", n, N + 1)  # scaled torques at nodes 0..N
         # the objective's weights of p, of the increments and of the deviation from Phi; f_min [N]; cop margin [m]
         par = ca.MX.sym("par", 5)
         p = zp * self.p_scale
@@ -286,7 +302,8 @@ class Transcription:
             F = ca.MX(0)
         W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(N)]).reshape(o.substeps, N)
         starts = ca.horzcat(x0, Z[:, : N - 1])
-        ends, paths = interval.map(N)(starts, U * self.tau_scale, ca.repmat(F, 1, N), ca.DM(W), par[3], par[4])
+        ends, paths = interval.map(N)(starts, U[:, :N] * self.tau_scale, U[:, 1:] * self.tau_scale,
+                                      ca.repmat(F, 1, N), ca.DM(W), par[3], par[4])
         g = [ca.vec(ends - Z), ca.vec(paths)]
         lbg = [np.zeros(2 * n * N), np.zeros(self.rows * N)]
         ubg = [np.zeros(2 * n * N), np.full(self.rows * N, np.inf)]
@@ -298,14 +315,14 @@ class Transcription:
             lbg.append(np.zeros(A.shape[0] * N))
             ubg.append(np.full(A.shape[0] * N, np.inf))
         u_ss = ca.DM(self.tau_ref / self.tau_scale)
-        increments = ca.sumsqr(U[:, 1:] - U[:, : N - 1])
-        deviation = ca.sumsqr(U - ca.repmat(u_ss, 1, N)) / N
+        increments = ca.sumsqr(U[:, 1:] - U[:, :N]) * (SMOOTHING_MESH / o.mesh)
+        deviation = ca.sumsqr(U - ca.repmat(u_ss, 1, N + 1)) / (N + 1)
         f = par[0] * zp + par[1] * increments + par[2] * deviation
         self._w = ca.vertcat(zp, ca.vec(Z), ca.vec(U))
         nlp = {"x": self._w, "f": f, "g": ca.vertcat(*g), "p": par}
         self.solver = ipopt_solver("viability", nlp, {
             "ipopt.max_iter": o.max_iter, "ipopt.tol": o.tol, "ipopt.acceptable_tol": 1e-6,
-            "ipopt.acceptable_iter": 10,
+            "ipopt.acceptable_iter": 10, "expand": o.expand,
         })
         self.lbg = np.concatenate(lbg)
         self.ubg = np.concatenate(ubg)
@@ -320,8 +337,10 @@ class Transcription:
         z_hi = np.tile(np.r_[q_hi, np.full(n, o.max_rate)], (N, 1))
         z_lo[-1] = z_hi[-1] = np.r_[self.q_ref, np.zeros(n)]
         u_box = np.where(np.isfinite(self.tau_max), self.tau_max / self.tau_scale, UNLIMITED_TORQUE)
+        u_lo, u_hi = np.tile(-u_box, (N + 1, 1)), np.tile(u_box, (N + 1, 1))
+        u_lo[-1] = u_hi[-1] = self.tau_ref / self.tau_scale  # at rest at T: the steady torque
         self._z_box = (z_lo.ravel(), z_hi.ravel())  # column-major vec of Z: node after node
-        self._u_box = (np.tile(-u_box, N), np.tile(u_box, N))
+        self._u_box = (u_lo.ravel(), u_hi.ravel())  # node after node
 
     # ------------------------------------------------------------------ guesses
     def guess_from_samples(self, push: float, t, x, tau) -> np.ndarray:
@@ -341,30 +360,31 @@ class Transcription:
         Returns
         -------
         ndarray
-            The scaled variables (push, nodes 1..N, torques), the last node put at the setpoint at rest.
+            The scaled variables (push, nodes 1..N, torques at nodes 0..N), the last node put at the
+            setpoint at rest with its steady torque.
         """
         t, x, tau = np.asarray(t, float), np.asarray(x, float), np.asarray(tau, float)
         nodes = np.column_stack([np.interp(self.t[1:], t, x[:, i]) for i in range(2 * self.n)])
-        mid = self.t[:-1] + 0.5 * self.options.mesh
-        torques = np.column_stack([np.interp(mid, t, tau[:, i]) for i in range(self.n)])
+        torques = np.column_stack([np.interp(self.t, t, tau[:, i]) for i in range(self.n)])
         return self.pack(push, nodes, torques)
 
     def pack(self, push: float, nodes, torques) -> np.ndarray:
-        """The scaled NLP variables of a push [kg m/s], nodes 1..N (N, 2n) and torques [N m] (N, n),
-        clipped into their boxes (the last node: the setpoint at rest)."""
+        """The scaled NLP variables of a push [kg m/s], nodes 1..N (N, 2n) and the torques at nodes 0..N
+        [N m] (N+1, n), clipped into their boxes (the last node: the setpoint at rest, its steady torque)."""
         nodes = np.array(nodes, dtype=float).reshape(self.N, 2 * self.n)
         nodes[-1] = np.r_[self.q_ref, np.zeros(self.n)]
         z = np.clip(nodes.ravel(), *self._z_box)
-        u = np.clip(np.asarray(torques, float).reshape(self.N, self.n).ravel() / self.tau_scale, *self._u_box)
+        u = np.clip(np.asarray(torques, float).reshape(self.N + 1, self.n).ravel() / self.tau_scale, *self._u_box)
         return np.r_[push / self.p_scale, z, u]
 
     def unpack(self, w) -> tuple[float, np.ndarray, np.ndarray]:
-        """(push [kg m/s], states at the nodes 0..N (N+1, 2n), torques [N m] (N, n)) of the NLP's variables."""
+        """(push [kg m/s], states at the nodes 0..N (N+1, 2n), torques at the nodes 0..N [N m] (N+1, n)) of the
+        NLP's variables."""
         w = np.asarray(w, float).ravel()
         n, N = self.n, self.N
         p = float(w[0] * self.p_scale)
         nodes = w[1 : 1 + 2 * n * N].reshape(N, 2 * n)
-        tau = w[1 + 2 * n * N :].reshape(N, n) * self.tau_scale
+        tau = w[1 + 2 * n * N :].reshape(N + 1, n) * self.tau_scale
         x0 = np.r_[self.q_ref, np.zeros(n) if self.unit is None else self.unit * p]
         return p, np.vstack([x0, nodes]), tau
 
@@ -374,12 +394,29 @@ class Transcription:
 
     def defect(self, push: float, x, tau) -> float:
         """The largest continuity defect of a recovery [rad or rad/s]: each interval integrated from its
-        node versus the next node."""
+        node under the first-order hold of its end torques, versus the next node.
+
+        Parameters
+        ----------
+        push : float
+            The push p [kg m/s].
+        x : array_like
+            The states at the nodes 0..N, shape (N+1, 2n).
+        tau : array_like
+            The torques at the nodes 0..N [N m], shape (N+1, n).
+
+        Returns
+        -------
+        float
+            The largest defect [rad or rad/s].
+        """
         F = push / self.duration if self.push.kind == "pulse" else 0.0
         o = self.options
         h = o.mesh / o.substeps
         W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(self.N)])
-        ends, _ = self.interval.map(self.N)(np.asarray(x[:-1]).T, np.asarray(tau).T, np.full((1, self.N), F), W, 0, 0)
+        tau = np.asarray(tau, dtype=float)
+        ends, _ = self.interval.map(self.N)(np.asarray(x[:-1]).T, tau[:-1].T, tau[1:].T, np.full((1, self.N), F), W,
+                                            0, 0)
         return float(np.max(np.abs(np.asarray(ends) - np.asarray(x[1:]).T)))
 
     # ------------------------------------------------------------------ solves

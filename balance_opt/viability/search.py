@@ -4,17 +4,18 @@ For each side (p+ toward the toes, p- toward the heel) :func:`viability_bounds`
 
 1. computes the bounds of the built-in strategies (``ViabilitySearch.strategies``) under the same
    settings, criteria and push (:func:`balance_opt.bounds.search.bounds_of`): the floor of the result;
-2. solves the transcription (:mod:`balance_opt.viability.problem`) from each strategy's rollout at its
-   own bound (sampled on the mesh, the last node moved to rest), from ``starts`` seeded perturbations of
-   the best one and from a neighbour's recovery (``warm``): a multistart whose local optima are all
-   reported (``ViabilitySide.optima``); the best is the NLP optimum;
+2. solves the transcription (:mod:`balance_opt.viability.problem`) from the rollouts of the
+   ``rollout_starts`` best strategies, each at its own bound (sampled on the mesh, the last node moved to
+   rest), from ``starts`` seeded perturbations of the best one and from a neighbour's recovery
+   (``warm``): a multistart whose local optima are all reported (``ViabilitySide.optima``); the best is the NLP optimum;
 3. certifies: the optimum's recovery is tracked (:mod:`balance_opt.viability.tracking`) in the simulation
    at the simulator's step over its whole horizon, under the same failure criteria. Where that run
    fails, the NLP is solved again with the certificate's margins (``certify_f_min`` of the weight for
    f_y, ``certify_cop_margin`` inside the RoT) and tracked; then the push is bisected between the
    largest push tracked to survival (or the strategies' floor) and the smallest that was not, each
    candidate a recovery at that push (:meth:`~balance_opt.viability.problem.Transcription.recover`, with
-   the margins, or without them where none exists), to ``certify_tol``.
+   the margins where the push is within the margins' optimum, else or where none exists without them),
+   to ``certify_tol``.
 
 The reported bound of a side is the largest push with a certificate: the tracked one, or the best
 strategy's own bound where that is larger (``certified_by`` says which). So it is never below the best
@@ -147,6 +148,8 @@ class Certifier:
             else:
                 hi = best.push
                 rm = tr.maximise(side, tr.warm(best), "margins", margins=self.margins)
+                # the largest push with a recovery inside the margins (beyond it, a recovery drops them)
+                reach = rm.push if rm.ok else None
                 out = attempt(rm, rm.push, "margins")
                 if out is not None and out.survived and side * rm.push > 0:
                     lo, lo_outcome = rm, out
@@ -157,8 +160,9 @@ class Certifier:
                 while hi is not None and side * (hi - base) > o.certify_tol:
                     mid = 0.5 * (base + hi)
                     near = lo if lo is not None else best
-                    r = tr.recover(mid, tr.warm(near, mid), "fixed", margins=self.margins)
-                    if not r.ok:
+                    within = reach is None or side * mid <= side * reach  # a recovery inside the margins may exist
+                    r = tr.recover(mid, tr.warm(near, mid), "fixed", margins=self.margins if within else None)
+                    if within and not r.ok:
                         r = tr.recover(mid, tr.warm(near, mid), "fixed")
                     out = attempt(r, mid, "fixed")
                     if out is not None and out.survived:
@@ -284,13 +288,13 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
         strategy = max(values, key=lambda k: side * values[k]) if values else "none"
         p_floor = values.get(strategy, 0.0)
         guesses = []
-        for name, p in sorted(values.items(), key=lambda kv: -side * kv[1]):
+        for name, p in sorted(values.items(), key=lambda kv: -side * kv[1])[: o.rollout_starts]:
             p0 = p if side * p > 0 else side * 0.1 * tr.p_scale
             traj = rollouts[name].trajectory(p0)
             guesses.append((name, tr.guess_from_samples(p0, traj.t, np.hstack([traj.q, traj.dq]), traj.tau)))
         if not guesses:
             rest = tr.pack(side * 0.1 * tr.p_scale, np.tile(np.r_[tr.q_ref, np.zeros(tr.n)], (tr.N, 1)),
-                           np.tile(tr.tau_ref, (tr.N, 1)))
+                           np.tile(tr.tau_ref, (tr.N + 1, 1)))
             guesses.append(("rest", rest))
         guesses += _perturbed(tr, guesses[0][1], o.starts, o.seed + (0 if side > 0 else 1))
         near = None if warm is None else (warm.plus if side > 0 else warm.minus)

@@ -5,9 +5,11 @@ laws are:
 
 * during the recovery horizon T, a time-varying LQR about the reference: ``tau = tau_ff(t) - K(t) (x -
   x_ff(t))`` [N m], the reference ``(x_ff, tau_ff)`` the optimal trajectory re-integrated at the
-  simulation step from each mesh node (:func:`reference`), linear in t within each step; ``K(t)``
-  from the backward Riccati recursion of the RK4 step's linearisation along it (weights
-  ``track_q``, ``track_dq``, ``track_r``), ending in the stabilising solution at the setpoint;
+  simulation step from each mesh node (:func:`reference`) under the transcription's first-order hold
+  of the torques, both linear in t within each step (``tau_ff`` exactly the transcription's torques at
+  every RK4 stage time); ``K(t)`` from the backward Riccati recursion of the RK4 step's linearisation
+  along it (weights ``track_q``, ``track_dq``, ``track_r``), ending in the stabilising solution at the
+  setpoint;
 * from T on, the default law ``tau = Phi(q_ref) - K (x - x_ref)`` (the reference is the setpoint);
 * where torque limits are set, the law's torques clipped to them; then the CoP switching of the
   paper's Fig. 3 with a strategy's adaptation (default MNP) wherever those torques' CoP leaves the
@@ -57,9 +59,9 @@ __all__ = ["Reference", "reference", "tracking_gains", "tracking_function", "ref
 
 
 def reference_rows(n: int) -> int:
-    """Rows of one step's column of the reference input: ``x_a`` (2n), ``x_b`` (2n), ``tau_ff`` (n), ``K``
-    (n x 2n, column-major) and the tracking flag (1)."""
-    return 4 * n + n + 2 * n * n + 1
+    """Rows of one step's column of the reference input: ``x_a`` (2n), ``x_b`` (2n), ``tau_a`` (n),
+    ``tau_b`` (n), ``K`` (n x 2n, column-major) and the tracking flag (1)."""
+    return 4 * n + 2 * n + 2 * n * n + 1
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,8 @@ class Reference:
         The reference state at each step's start and end, shape (steps, 2, 2n): ``x[k, 0]`` at ``t_k``,
         ``x[k, 1]`` at ``t_k + dt`` (q [rad], dq [rad/s]); the law interpolates linearly between them.
     tau : ndarray
-        The feedforward torques of each step [N m], shape (steps, n).
+        The feedforward torques at each step's start and end [N m], shape (steps, 2, n); the law
+        interpolates linearly between them.
     K : ndarray
         The gain of each step [N m/rad | N m s/rad], shape (steps, n, 2n).
     tracking : ndarray
@@ -86,24 +89,29 @@ class Reference:
 
     def columns(self) -> np.ndarray:
         """The rollout's reference input, one column per step: shape (:func:`reference_rows`, steps)."""
-        steps, n = self.tau.shape
+        steps, _, n = self.tau.shape
         K = np.transpose(self.K, (0, 2, 1)).reshape(steps, 2 * n * n)  # column-major per step
-        return np.hstack([self.x[:, 0], self.x[:, 1], self.tau, K, self.tracking[:, None]]).T
+        return np.hstack([self.x[:, 0], self.x[:, 1], self.tau[:, 0], self.tau[:, 1], K, self.tracking[:, None]]).T
 
 
 @lru_cache(maxsize=None)
 def _step_function(n: int, signs: tuple[int, ...], external: str) -> ca.Function:
-    """One RK4 step of Eq. (1) under constant torques and a constant external force, with its Jacobians:
-    ``(x, tau, F, J_args, P, dt) -> (x_next, A, B)``; ``external`` is ``"none"``, ``"com"`` or ``"point"``."""
+    """One RK4 step of Eq. (1) under torques linear in t from ``tau_a`` to ``tau_b`` (evaluated at each stage
+    time) and a constant external force, with its Jacobians in the state and in a constant torque offset:
+    ``(x, tau_a, tau_b, F, kd, P, dt) -> (x_next, A, B)``; ``external`` is ``"none"``, ``"com"`` or
+    ``"point"``."""
     x = ca.SX.sym("x", 2 * n)
-    tau = ca.SX.sym("tau", n)
+    tau_a = ca.SX.sym("tau_a", n)
+    tau_b = ca.SX.sym("tau_b", n)
+    offset = ca.SX.sym("offset", n)  # a constant torque deviation: what the feedback adds (B is along it)
     F = ca.SX.sym("F", 2)
     kd = ca.SX.sym("kd", 2)  # the point's link (0-based) and distance [m] for "point"
     P = ca.SX.sym("P", 5 * n + 1)
     dt = ca.SX.sym("dt")
     plant = plant_function(n, signs)
 
-    def f(xs):
+    def f(xs, s):
+        tau = tau_a + s * (tau_b - tau_a) + offset
         q, dq = xs[:n], xs[n:]
         if external == "none":
             q_ext = ca.SX.zeros(n)
@@ -113,13 +121,15 @@ def _step_function(n: int, signs: tuple[int, ...], external: str) -> ca.Function
             q_ext = ca.mtimes(point_function(n, signs)(q, P, kd[0], kd[1])[1].T, F)
         return ca.vertcat(dq, plant(q, dq, tau, P, q_ext, F)[0])
 
-    k1 = f(x)
-    k2 = f(x + dt / 2 * k1)
-    k3 = f(x + dt / 2 * k2)
-    k4 = f(x + dt * k3)
+    k1 = f(x, 0.0)
+    k2 = f(x + dt / 2 * k1, 0.5)
+    k3 = f(x + dt / 2 * k2, 0.5)
+    k4 = f(x + dt * k3, 1.0)
     xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("tracking_step", [x, tau, F, kd, P, dt], [xn, ca.jacobian(xn, x), ca.jacobian(xn, tau)],
-                       ["x", "tau", "F", "kd", "P", "dt"], ["x_next", "A", "B"])
+    zero = ca.SX.zeros(n)
+    outs = [ca.substitute(e, offset, zero) for e in (xn, ca.jacobian(xn, x), ca.jacobian(xn, offset))]
+    return ca.Function("tracking_step", [x, tau_a, tau_b, F, kd, P, dt], outs,
+                       ["x", "tau_a", "tau_b", "F", "kd", "P", "dt"], ["x_next", "A", "B"])
 
 
 def _external(transcription: Transcription) -> tuple[str, np.ndarray]:
@@ -132,7 +142,8 @@ def _external(transcription: Transcription) -> tuple[str, np.ndarray]:
 
 def reference(transcription: Transcription, recovery: Recovery) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                                           np.ndarray]:
-    """The optimal recovery re-integrated at the simulation step, interval by interval from its nodes.
+    """The optimal recovery re-integrated at the simulation step, interval by interval from its nodes,
+    under the transcription's first-order hold of the node torques.
 
     Parameters
     ----------
@@ -147,7 +158,8 @@ def reference(transcription: Transcription, recovery: Recovery) -> tuple[np.ndar
         The reference state at the start and the end of each step of the recovery horizon, shape
         (steps_T, 2n) each (q [rad], dq [rad/s]); ``x_a`` of an interval's first step is its node.
     tau : ndarray
-        The torques of each step [N m], shape (steps_T, n).
+        The torques at each step's start and end [N m], shape (steps_T, 2, n): the first-order hold of the
+        node torques, so ``tau[k, 1]`` is ``tau[k + 1, 0]`` and at a node the node's torque.
     F : ndarray
         The pulse's force during each step [N], shape (steps_T, 2) (zeros for an impulse).
     """
@@ -161,7 +173,10 @@ def reference(transcription: Transcription, recovery: Recovery) -> tuple[np.ndar
     w = tr.force_weights(0.0, dt, steps)
     direction = np.array([np.cos(tr.push.direction), np.sin(tr.push.direction)])
     F = (recovery.push / tr.duration if tr.push.kind == "pulse" else 0.0) * w[:, None] * direction
-    tau = np.repeat(recovery.tau, m, axis=0)
+    node_tau = np.asarray(recovery.tau, dtype=float)
+    frac = np.arange(m + 1) / m  # the fractions of an interval at the steps' ends
+    ramp = node_tau[:-1, None, :] + frac[None, :, None] * (node_tau[1:] - node_tau[:-1])[:, None, :]  # (N, m+1, n)
+    tau = np.stack([ramp[:, :-1].reshape(steps, n), ramp[:, 1:].reshape(steps, n)], axis=1)
     x_a = np.empty((steps, 2 * n))
     x_b = np.empty((steps, 2 * n))
     # the m steps of all intervals at once: step j of every interval, from its node
@@ -169,7 +184,7 @@ def reference(transcription: Transcription, recovery: Recovery) -> tuple[np.ndar
     batch = step.map(N)
     idx = np.arange(N) * m
     for j in range(m):
-        nxt = np.asarray(batch(cur, tau[idx + j].T, F[idx + j].T, np.tile(kd[:, None], (1, N)),
+        nxt = np.asarray(batch(cur, tau[idx + j, 0].T, tau[idx + j, 1].T, F[idx + j].T, np.tile(kd[:, None], (1, N)),
                                np.tile(tr.model.P[:, None], (1, N)), dt)[0])
         x_a[idx + j] = cur.T
         x_b[idx + j] = nxt.T
@@ -182,7 +197,8 @@ def tracking_gains(transcription: Transcription, x_a, tau, F, Q, R, S_final) -> 
 
     ``K_k = (R + B_k^T S_{k+1} B_k)^-1 B_k^T S_{k+1} A_k`` and
     ``S_k = Q + A_k^T S_{k+1} (A_k - B_k K_k)`` from ``S_final``, with ``A_k``, ``B_k`` the Jacobians of
-    the RK4 step of ``dt`` under constant torques at ``(x_a[k], tau[k])`` (and the pulse's force).
+    the RK4 step of ``dt`` at ``(x_a[k], tau[k])`` (torques linear within the step, and the pulse's force)
+    in the state and in a torque deviation held over the step.
 
     Parameters
     ----------
@@ -191,7 +207,7 @@ def tracking_gains(transcription: Transcription, x_a, tau, F, Q, R, S_final) -> 
     x_a : ndarray
         The reference states at each step's start, shape (steps, 2n).
     tau : ndarray
-        The reference torques [N m], shape (steps, n).
+        The reference torques at each step's start and end [N m], shape (steps, 2, n).
     F : ndarray
         The pulse's force [N] during each step, shape (steps, 2).
     Q, R : ndarray
@@ -208,8 +224,8 @@ def tracking_gains(transcription: Transcription, x_a, tau, F, Q, R, S_final) -> 
     n, steps = tr.n, x_a.shape[0]
     kind, kd = _external(tr)
     fn = _step_function(n, tr.model.signs, kind).map(steps)
-    _, A, B = fn(x_a.T, tau.T, F.T, np.tile(kd[:, None], (1, steps)), np.tile(tr.model.P[:, None], (1, steps)),
-                 tr.settings.dt)
+    _, A, B = fn(x_a.T, tau[:, 0].T, tau[:, 1].T, F.T, np.tile(kd[:, None], (1, steps)),
+                 np.tile(tr.model.P[:, None], (1, steps)), tr.settings.dt)
     A = np.asarray(A).reshape(2 * n, steps, 2 * n).transpose(1, 0, 2)
     B = np.asarray(B).reshape(2 * n, steps, n).transpose(1, 0, 2)
     K = np.empty((steps, n, 2 * n))
@@ -234,9 +250,9 @@ def _tracking_expressions(n: int, signs: tuple[int, ...], strategy: strategies.S
     q_ref, K, tau_ref, lo, hi, P = (th[k] for k in ("q_ref", "K", "tau_ref", "lo", "hi", "P"))
     dt, fall, window_start, cop_tol = (th[k] for k in ("dt", "fall", "window_start", "cop_tol"))
     x_a, x_b = ref[: 2 * n], ref[2 * n : 4 * n]
-    tau_ff = ref[4 * n : 5 * n]
-    K_t = ca.reshape(ref[5 * n : 5 * n + 2 * n * n], n, 2 * n)
-    tracking = ref[5 * n + 2 * n * n]
+    tau_a, tau_b = ref[4 * n : 5 * n], ref[5 * n : 6 * n]
+    K_t = ca.reshape(ref[6 * n : 6 * n + 2 * n * n], n, 2 * n)
+    tracking = ref[6 * n + 2 * n * n]
     x = aug[: 2 * n]
     get = {name: aug[L.index(name)] for name in SUMMARY} | {f: aug[L.index(f)] for f, _ in L.events}
     t = get["t"]
@@ -245,7 +261,7 @@ def _tracking_expressions(n: int, signs: tuple[int, ...], strategy: strategies.S
 
     def evaluate(xs, s):
         xr = x_a + s * (x_b - x_a)
-        tau_d = tau_ff - ca.mtimes(K_t, xs - xr)
+        tau_d = tau_a + s * (tau_b - tau_a) - ca.mtimes(K_t, xs - xr)
         if clip:
             tau_d = saturate(tau_d, th["tau_max"])
         return act(xs, law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_d))
@@ -410,7 +426,7 @@ class Tracker:
         n, steps = self.model.n, self.steps
         x_ref = np.r_[self.q_ref, np.zeros(n)]
         return Reference(x=np.broadcast_to(x_ref, (steps, 2, 2 * n)).copy(),
-                         tau=np.tile(self.default.tau_ref, (steps, 1)),
+                         tau=np.broadcast_to(self.default.tau_ref, (steps, 2, n)).copy(),
                          K=np.broadcast_to(self.default.K, (steps, n, 2 * n)).copy(), tracking=np.zeros(steps))
 
     def weights(self, q: float, dq: float, r: float) -> tuple[np.ndarray, np.ndarray]:
