@@ -64,6 +64,8 @@ BASES: dict[tuple[str, ...], list[str]] = {
     ("basin",): ["basin", "--pose", POSE, "--angles=-0.01,0.01", "--rates=-0.1,0.1", "--out", "b.png", *FAST],
     ("animate",): ["animate", "--pose", POSE, "--push", "10", "--fps", "20", "--out", "a.gif", *FAST],
     ("study",): ["study", "s.yaml", "--out", "out", "--no-figures", "--no-progress"],
+    ("viability",): ["viability", "--pose", POSE, "--side", "plus", "--strategy", "lqr", "--horizon", "0.05",
+                     "--viability-recovery", "0.04"],
 }
 STUDY = "study: s\nheights: [0.76]\nposes: [effort]\nbounds: {strategies: []}\noptimiser: {starts: 2}\n"
 # Commands whose valid runs this test cannot bound (a benchmark, a URDF conversion with Pinocchio): their command
