@@ -3,7 +3,7 @@
 n-link inverted pendulum models on a flat massless foot, their exact nonlinear
 dynamics, ground reaction force and Center of Pressure (CasADi), the Ankle and
 Uniform Torque Reduction laws and the minimum-norm CoP projection with the
-CoP-based switching law (strategies are plug-ins), perturbation
+CoP-based switching law (strategies and default-law controllers are plug-ins), perturbation
 bounds, pose optimisation, studies and figures.
 """
 
@@ -20,7 +20,7 @@ _EXPORTS = {
     "Simulator": "sim.simulator",
     "perturbation_bounds": "bounds.search", "Bounds": "bounds.result", "optimise_pose": "poses.optimise",
     "Strategy": "sim.strategies", "Situation": "sim.strategies", "Adaptation": "sim.strategies",
-    "MinimumNormProjection": "sim.strategies",
+    "MinimumNormProjection": "sim.strategies", "Controller": "sim.controllers",
 }
 
 __all__ = [*_EXPORTS, "__version__"]

@@ -30,6 +30,7 @@ from typing import ClassVar
 __all__ = [
     "BalanceOptError", "ModelError", "ConfigError", "OptionError", "SolverError", "UsageError",
     "PoseError", "RobotError", "UrdfError", "InfeasibleSetpoint", "PushPointError", "ControlError", "StrategyError",
+    "ControllerError",
     "MapError", "AnimationError", "RunStopped", "StoreBusy", "StoreError", "SchedulerLost", "TaskFailure",
 ]
 
@@ -149,6 +150,11 @@ class StrategyError(ConfigError):
 
 
 # ---------------------------------------------------------- maps and figures
+class ControllerError(ConfigError):
+    """A default-law controller name, file, object or parameter that cannot be used; the message says what
+    to change (:mod:`balance_opt.sim.controllers`)."""
+
+
 class MapError(ConfigError):
     """A map request that cannot be run; the message says what to change."""
 

@@ -142,7 +142,7 @@ def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: BoundSearch | None = None, *,
                         settings: Settings | None = None, criteria: Criteria | None = None,
                         locked: bool = False, allow_infeasible: bool = False, push=None, lqr=None,
-                        **options: Any) -> Bounds:
+                        controller=None, **options: Any) -> Bounds:
     """The largest pushes p+ > 0 and p- < 0 that the robot at rest at ``q_ref`` survives under ``strategy``.
 
     The pushes are impulses at the CoM by default [kg m/s], searched as ``search`` (and ``options``, its
@@ -178,6 +178,9 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
         F * duration [kg m/s]. Default: an impulse along +x at the CoM.
     lqr : LQRDesign, optional
         The default law's LQR weights (default: the paper's).
+    controller : str or Controller, optional
+        The default law (``lqr``, ``pd``, ``dcm``, ``path/to/file.py:Name``; :mod:`balance_opt.sim.controllers`);
+        default ``lqr``.
     **options
         Fields of :class:`~balance_opt.options.BoundSearch` replacing those of ``search`` (``tol=1e-3``).
 
@@ -195,6 +198,8 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
         An infeasible setpoint without ``allow_infeasible``.
     balance_opt.errors.StrategyError
         A strategy that cannot be found or loaded.
+    balance_opt.errors.ControllerError
+        A controller that cannot be found or loaded.
 
     See Also
     --------
@@ -218,5 +223,5 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
     search = build(BoundSearch, search, **options)
     with single_threaded():  # the LQR design's small solves
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible,
-                        push=push, lqr=lqr)
+                        push=push, lqr=lqr, controller=controller)
     return bounds_of(sim, search)

@@ -9,9 +9,11 @@ import numpy as np
 from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
+    add_controller,
     emit,
     limit_text,
     load_robot,
+    parse_controller,
     parse_strategies,
     setpoint_from_args,
     settings_and_criteria,
@@ -55,9 +57,12 @@ def cmd_bounds(args: argparse.Namespace) -> None:
     if not push.is_default:
         lines.append(f"  p+ and p- are the magnitudes of {push_text(push)}")
     chosen = parse_strategies(args.strategy)
+    controller = parse_controller(args.controller)
+    if controller.name != "lqr":
+        lines.append(f"  default law: {controller.label} (--controller {controller.name})")
     width = max([4, *(len(s.label) for s in chosen)])  # a long user strategy name keeps the columns aligned
     for strategy in chosen:
-        sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
+        sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked=args.locked,
                         allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
         b = bounds_of(sim, search)
         d = b.to_dict()
@@ -74,7 +79,7 @@ def cmd_bounds(args: argparse.Namespace) -> None:
         "settings": asdict(settings), "criteria": asdict(criteria),
         "perturbation": asdict(push), "bound_units": ("impulse F * duration [kg m/s]" if push.kind == "pulse"
                                                       else "impulse [kg m/s]"),
-        "lqr": asdict(lqr), "bounds": result,
+        "lqr": asdict(lqr), "controller": controller.name, "bounds": result,
         # every reason a side's limit can give, with its meaning; a user strategy's own invalid_reason too
         "reasons": {n: reason(n).meaning for n in dict.fromkeys(
             names("failure", "adaptation", "cap") + tuple(s.invalid_reason for s in chosen))},
@@ -97,5 +102,6 @@ def add_commands(sub) -> None:
     add_push_and_lqr(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
+    add_controller(p)
     add_bound_search(p)
     p.set_defaults(func=cmd_bounds)

@@ -19,12 +19,15 @@ from balance_opt.errors import UsageError
 __all__ = [
     "STRATEGY_HELP", "finite", "push_value", "load_robot", "parse_pose", "parse_strategy", "parse_strategies",
     "settings_and_criteria", "setpoint_from_args", "emit", "jsonable", "add_common", "limit_text",
+    "CONTROLLER_HELP", "parse_controller", "add_controller",
 ]
 
 logger = logging.getLogger("balance_opt.cli")
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
+CONTROLLER_HELP = ("the default law applied inside the Region of Trust: a controller name (lqr, pd, dcm: see "
+                   "'balance-opt controllers') or a user controller path/to/file.py:Name")
 
 
 # ------------------------------------------------------------------ argparse types
@@ -180,6 +183,44 @@ def parse_strategy(text: str):
         return strategies.get(text.strip())
     except StrategyError as exc:
         raise UsageError(f"--strategy: {exc}") from None
+
+
+def parse_controller(text: str | None):
+    """The controller one ``--controller`` value names.
+
+    Parameters
+    ----------
+    text : str or None
+        A registered controller name (``lqr``, ``pd``, ``dcm``) or ``path/to/file.py:Name``; None: ``lqr``.
+
+    Returns
+    -------
+    balance_opt.sim.controllers.Controller
+        The controller.
+
+    Raises
+    ------
+    balance_opt.errors.UsageError
+        Where ``text`` names no controller (the message starts with ``--controller:``).
+    """
+    from balance_opt.errors import ControllerError
+    from balance_opt.sim import controllers
+
+    try:
+        return controllers.get(None if text is None else text.strip())
+    except ControllerError as exc:
+        raise UsageError(f"--controller: {exc}") from None
+
+
+def add_controller(p: argparse.ArgumentParser) -> None:
+    """Add ``--controller NAME`` (the default law; :func:`parse_controller` reads it) to a command.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    """
+    p.add_argument("--controller", default="lqr", metavar="NAME", help=f"{CONTROLLER_HELP} [default: lqr]")
 
 
 def parse_strategies(text: str) -> list:

@@ -14,7 +14,19 @@ import sys
 from typing import Sequence
 
 from balance_opt._util.interrupts import sigterm_as_interrupt
-from balance_opt.cli import bench, bounds, maps, pose, report, robot, simulate, strategies, study, viability
+from balance_opt.cli import (
+    bench,
+    bounds,
+    controllers,
+    maps,
+    pose,
+    report,
+    robot,
+    simulate,
+    strategies,
+    study,
+    viability,
+)
 from balance_opt.cli.flags import join_negative_values
 from balance_opt.cli.output import add_verbosity, configure, verbosity_of
 from balance_opt.errors import BalanceOptError
@@ -25,7 +37,7 @@ __all__ = ["EXIT_INTERRUPTED", "build_parser", "main"]
 EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM (128 + SIGINT); nothing unfinished is stored
 
 # the command modules, in the order of `balance-opt --help`
-COMMANDS = (simulate, bounds, strategies, bench, pose, robot, maps, study, report, viability)
+COMMANDS = (simulate, bounds, strategies, controllers, bench, pose, robot, maps, study, report, viability)
 
 
 def build_parser() -> argparse.ArgumentParser:

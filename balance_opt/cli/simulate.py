@@ -10,8 +10,10 @@ import numpy as np
 from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
+    add_controller,
     emit,
     load_robot,
+    parse_controller,
     parse_strategy,
     push_value,
     setpoint_from_args,
@@ -49,10 +51,11 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     settings, criteria = settings_and_criteria(args)
     push, lqr = push_and_lqr(args)
     strategy = parse_strategy(args.strategy)
+    controller = parse_controller(args.controller)
     formats = _plot_formats(args) if args.plot else None  # bad output paths fail before the simulation
     if args.csv:
         _output_file(args.csv, "--csv")
-    sim = Simulator(model, q_ref, strategy, settings, criteria, locked=args.locked,
+    sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked=args.locked,
                     allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
     traj = sim.trajectory(args.push)
     o = traj.outcome
@@ -73,12 +76,13 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         "survived": o.survived, "reason": o.reason, "t_fail": o.t_fail, "peak_cop": o.peak_cop,
         "cop_range": list(o.cop_range), "last_switch_s": o.last_switch_s, "effort": effort,
         "effort_rel": effort_rel, "peak_tau": [float(v) for v in peak_tau], "push": args.push,
-        "strategy": strategy.name,
+        "strategy": strategy.name, "controller": controller.name,
         "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
         "perturbation": asdict(push), "lqr": asdict(lqr),
     }
     lines = [
-        f"{strategy.label}{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
+        f"{strategy.label}{'' if controller.name == 'lqr' else ' on ' + controller.label}"
+        f"{' (joint-locked)' if args.locked else ''} at pose {np.round(q_ref, 4).tolist()} rad, "
         f"push {args.push:g} kg m/s" + ("" if push.is_default else f": {push_text(push)}"),
         f"  outcome:      {'survived' if o.survived else 'FAILED: ' + o.reason}"
         + (f" at t = {o.t_fail:.3f} s" if o.t_fail is not None else ""),
@@ -152,6 +156,7 @@ def add_commands(sub) -> None:
                    help="the push p [kg m/s]: an impulse along +x at the CoM (negative: backward), or as "
                         "--push-kind etc. say (a pulse: its impulse F * duration); |p| <= 1e6")
     p.add_argument("--strategy", default="atr", help=f"{STRATEGY_HELP} [default: atr]")
+    add_controller(p)
     p.add_argument("--plot", help="write torques, CoP and CoM x over time (as the paper's Fig. 5) to this file: "
                                   "FILE.png or FILE.pdf (or .svg) writes that format; its folder must exist")
     p.add_argument("--plot-formats", help="comma-separated formats of --plot instead of its suffix's, e.g. pdf,png")

@@ -57,10 +57,11 @@ import casadi as ca
 import numpy as np
 
 from balance_opt.dynamics.compiled import compile_functions
+from balance_opt.sim.controllers import DEFAULT, Controller
 from balance_opt.sim.plant import PAPER, Physics, plant_action
-from balance_opt.sim.rollout import NEVER, Fields, Layout, unpack_theta
+from balance_opt.sim.rollout import NEVER, Fields, Layout, controller_tag, unpack_theta
 from balance_opt.sim.strategies import Strategy
-from balance_opt.sim.switching import law
+from balance_opt.sim.switching import default_torques, law
 
 __all__ = ["Tolerances", "ContinuousLayout", "CRITERIA", "control_fields", "continuous_function",
            "locate_function", "TRIALS_PER_CALL", "BISECTIONS"]
@@ -183,10 +184,12 @@ def _dense(x, h, ks, theta: float | ca.SX):
 class _Builder:
     """The SX pieces shared by the trial step and the locator of one chain layout, strategy and physics."""
 
-    def __init__(self, n: int, signs: tuple[int, ...], strategy: Strategy, hold: bool, ph: Physics):
+    def __init__(self, n: int, signs: tuple[int, ...], strategy: Strategy, hold: bool, ph: Physics,
+                 controller: Controller = DEFAULT):
         if ph.delay:
             raise ValueError("the continuous-time integration has no delayed law")
         self.n, self.signs, self.strategy, self.hold, self.ph = n, signs, strategy, hold, ph
+        self.controller = controller
         self.L = ContinuousLayout(n, hold, ph)
         self.aug = ca.SX.sym("aug", self.L.size)
         self.theta = ca.SX.sym("theta", self.L.base.theta_size)
@@ -203,7 +206,8 @@ class _Builder:
         if self.hold:
             period = self.c["period"]
             refresh = ca.fabs(t / period - ca.floor(t / period + 0.5)) < 1e-9
-            tau_d = th["tau_ref"] - ca.mtimes(th["K"], ca.vertcat(x[: self.n] - th["q_ref"], x[self.n :]))
+            tau_d = default_torques(self.controller, self.n, self.signs, x[: self.n], x[self.n :], th["q_ref"],
+                                    th["K"], th["tau_ref"], th["lo"], th["hi"], th["P"])
             held = ca.if_else(refresh, tau_d, held)
         w = None
         if self.ph.pulse != "off":
@@ -216,7 +220,7 @@ class _Builder:
         """(rhs of x and the two effort integrands, law outputs as the plant turns them) in state xs."""
         n, th = self.n, self.th
         out = law(self.strategy, n, self.signs, xs[:n], xs[n:], th["q_ref"], th["K"], th["tau_ref"], th["lo"],
-                  th["hi"], th["P"], held if self.hold else None)
+                  th["hi"], th["P"], held if self.hold else None, self.controller)
         out = act(xs, out)
         rhs = ca.vertcat(xs[n:], out.ddq, ca.sumsqr(out.tau), ca.sumsqr(out.tau - th["tau_ref"]))
         return rhs, out
@@ -334,8 +338,8 @@ def _summaries(B: "_Builder", new: dict, samples: list, t, h_eff):
     return peak_tau
 
 
-def _trial_expressions(n, signs, strategy, hold, ph):
-    B = _Builder(n, signs, strategy, hold, ph)
+def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
+    B = _Builder(n, signs, strategy, hold, ph, controller)
     L, c, get = B.L, B.c, B.get
     aug = B.aug
     x = aug[: 2 * n]
@@ -415,8 +419,8 @@ def _trial_expressions(n, signs, strategy, hold, ph):
     return B, ca.cse(nxt)
 
 
-def _locate_expressions(n, signs, strategy, hold, ph):
-    B = _Builder(n, signs, strategy, hold, ph)
+def _locate_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
+    B = _Builder(n, signs, strategy, hold, ph, controller)
     L, c, get = B.L, B.c, B.get
     aug = B.aug
     x = aug[L.fields.slice("x_ev")]
@@ -454,8 +458,9 @@ def _locate_expressions(n, signs, strategy, hold, ph):
     return B, ca.cse(out)
 
 
-def _tag(kind: str, n: int, signs, strategy: Strategy, hold: bool, ph: Physics, trials: int = 0) -> str:
-    params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8]
+def _tag(kind: str, n: int, signs, strategy: Strategy, hold: bool, ph: Physics, trials: int = 0,
+         controller: Controller = DEFAULT) -> str:
+    params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8] + controller_tag(controller)
     tag = f"{kind}_{strategy.name}_{params}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_h{int(hold)}"
     if trials:
         tag += f"_{trials}"
@@ -464,7 +469,7 @@ def _tag(kind: str, n: int, signs, strategy: Strategy, hold: bool, ph: Physics, 
 
 @lru_cache(maxsize=None)
 def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bool = False,
-                        physics: Physics = PAPER, trials: int = TRIALS_PER_CALL):
+                        physics: Physics = PAPER, trials: int = TRIALS_PER_CALL, controller: Controller = DEFAULT):
     """(ContinuousLayout, compiled ``(aug, theta, ctrl) -> aug``) running ``trials`` trial steps.
 
     Parameters
@@ -481,6 +486,8 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
         Limits and pulse (no delay).
     trials : int
         Trial steps per call.
+    controller : Controller
+        The default law (default ``lqr``).
 
     Returns
     -------
@@ -488,7 +495,7 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
         ``aug`` (size, B), ``theta`` (:func:`~balance_opt.sim.rollout.theta_fields`), ``ctrl``
         (:func:`control_fields`).
     """
-    B, nxt = _trial_expressions(n, signs, strategy, hold, physics)
+    B, nxt = _trial_expressions(n, signs, strategy, hold, physics, controller)
     step = ca.Function("trial_step", [B.aug, B.theta, B.ctrl], [nxt])
     aug0 = ca.MX.sym("aug0", B.L.size)
     theta0 = ca.MX.sym("theta", B.theta.numel())
@@ -498,7 +505,7 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
     branch = ca.Function.conditional("trial_or_frozen", [step], frozen)
     done = aug0[B.L.index("done")]
     guarded = ca.Function("guarded_trial", [aug0, theta0, ctrl0], [branch(done > 0.5, aug0, theta0, ctrl0)])
-    name = _tag("dp54", n, signs, strategy, hold, physics, trials)
+    name = _tag("dp54", n, signs, strategy, hold, physics, trials, controller)
     fn = ca.Function(name, [aug0, theta0, ctrl0], [guarded.fold(trials)(aug0, theta0, ctrl0)],
                      ["aug", "theta", "ctrl"], ["aug_next"])
     return B.L, compile_functions(name, [fn])[name]
@@ -506,7 +513,7 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
 
 @lru_cache(maxsize=None)
 def locate_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bool = False,
-                    physics: Physics = PAPER) -> ca.Function:
+                    physics: Physics = PAPER, controller: Controller = DEFAULT) -> ca.Function:
     """The compiled ``(aug, theta, ctrl) -> aug`` that locates the failure of a run that ended with one:
     each counted failure true at the first failing instant of its step (bisection of the dense output)
     gets that instant as its time [s].
@@ -523,14 +530,16 @@ def locate_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bo
         Whether the default torques are held.
     physics : Physics
         Limits and pulse (no delay).
+    controller : Controller
+        The default law (default ``lqr``).
 
     Returns
     -------
     casadi.Function
         Columns of :class:`ContinuousLayout` states in, the same with located event times out.
     """
-    B, out = _locate_expressions(n, signs, strategy, hold, physics)
-    name = _tag("dp54locate", n, signs, strategy, hold, physics)
+    B, out = _locate_expressions(n, signs, strategy, hold, physics, controller)
+    name = _tag("dp54locate", n, signs, strategy, hold, physics, controller=controller)
     fn = ca.Function(name, [B.aug, B.theta, B.ctrl], [out], ["aug", "theta", "ctrl"], ["aug_located"])
     return compile_functions(name, [fn])[name]
 

@@ -43,12 +43,13 @@ import numpy as np
 
 from balance_opt.dynamics.compiled import compile_functions
 from balance_opt.dynamics.model import parameter_count
+from balance_opt.sim.controllers import DEFAULT, Controller
 from balance_opt.sim.plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action
 from balance_opt.sim.strategies import Strategy
 from balance_opt.sim.switching import law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields",
-           "pack_theta", "unpack_theta", "NEVER"]
+           "pack_theta", "unpack_theta", "NEVER", "controller_tag"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
@@ -231,7 +232,7 @@ def unpack_theta(theta, n: int, physics: Physics = PAPER) -> dict:
 
 
 def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int,
-                      ph: Physics = PAPER):
+                      ph: Physics = PAPER, controller: Controller = DEFAULT):
     """SX step function aug -> (aug_next, diagnostics at the step's start)."""
     L = Layout(n, hold_every > 0, ph)
     aug = ca.SX.sym("aug", L.size)
@@ -248,7 +249,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     act = plant_action(n, signs, ph, th, w_pulse, aug[L.index("pulse_F")] if ph.pulse != "off" else None)
 
     def evaluate(xs, tau_default=None):
-        return law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default)
+        return law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default, controller)
 
     ordered = evaluate(sensed)
     if L.hold:
@@ -327,16 +328,26 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     return aug, theta, both[: L.size], both[L.size :]
 
 
+def controller_tag(controller: Controller) -> str:
+    """The part of a compiled function's name that tells its controller: '' for the default (LQR), so that
+    the default's functions keep their names; else ``_c<name>_<hash of its parameters>``."""
+    if controller == DEFAULT:
+        return ""
+    return f"_c{controller.name}_{hashlib.sha256(repr(controller).encode()).hexdigest()[:8]}"
+
+
 @lru_cache(maxsize=None)
 def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: int, hold_every: int = 0,
-                     trajectory: bool = False, physics: Physics = PAPER):
+                     trajectory: bool = False, physics: Physics = PAPER, controller: Controller = DEFAULT):
     """(Layout, compiled function) integrating ``steps`` steps: ``summary(aug0, theta) -> aug_N``,
     or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``. Each is generated
-    and compiled only when first asked for; ``physics`` adds limits, a delay or a pulse."""
+    and compiled only when first asked for; ``physics`` adds limits, a delay or a pulse; ``controller``
+    gives the default torques (one function per strategy and controller)."""
     L = Layout(n, hold_every > 0, physics)
-    aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every, physics)
+    aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every, physics, controller)
     params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8]
-    tag = f"{strategy.name}_{params}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}_{steps}_h{hold_every}"
+    tag = f"{strategy.name}_{params}{controller_tag(controller)}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}"
+    tag += f"_{steps}_h{hold_every}"
     if physics.tag:
         tag += f"_{physics.tag}"
     aug0 = ca.MX.sym("aug0", L.size)

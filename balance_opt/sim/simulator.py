@@ -4,7 +4,8 @@ A simulation starts with the robot at rest at its setpoint ``q_ref``, applies an
 impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``; or another
 :class:`~balance_opt.options.Push`: at a point, in a direction, or a force pulse, :mod:`balance_opt.sim.pushes`) and
 integrates the closed loop under a strategy (``lqr``, ``atr``, ``utr``, ``mnp`` or a user's, see
-:mod:`balance_opt.sim.strategies`) for the
+:mod:`balance_opt.sim.strategies`) on top of a default-law controller (``lqr``, the default, ``pd``, ``dcm``
+or a user's, see :mod:`balance_opt.sim.controllers`) for the
 horizon with the compiled RK4 rollout of :mod:`balance_opt.sim.rollout`.
 
 Failure criteria (:class:`Criteria`), all explicit and configurable:
@@ -27,6 +28,7 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -36,7 +38,7 @@ from balance_opt.dynamics.lqr import LQR
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import ConfigError, ModelError
 from balance_opt.options import Criteria, LQRDesign, Push, Settings
-from balance_opt.sim import strategies
+from balance_opt.sim import controllers, strategies
 from balance_opt.sim.continuous import (
     CRITERIA,
     TRIALS_PER_CALL,
@@ -106,10 +108,11 @@ def setpoint(model: Model, q_ref, locked: bool = False) -> tuple[Model, np.ndarr
 
 
 class Simulator:
-    """Pushes of a robot at rest at ``q_ref`` under one strategy, batched and compiled.
+    """Pushes of a robot at rest at ``q_ref`` under one strategy and one default law, batched and compiled.
 
-    The closed loop (the default law, the CoP switching of Fig. 3 and the strategy's adaptation,
-    integrated by RK4) is generated as C and compiled once per chain layout, strategy and chunk length
+    The closed loop (the default law of the controller, the CoP switching of Fig. 3 and the strategy's
+    adaptation, integrated by RK4) is generated as C and compiled once per chain layout, strategy,
+    controller and chunk length
     (cached on disk; the first run says so on stderr), then run for whole batches of pushes.
 
     Parameters
@@ -126,12 +129,16 @@ class Simulator:
         Horizon, RK4 step, control period and delay (default: ``Settings()``, 4 s at 1 ms).
     criteria : Criteria, optional
         What counts as surviving (default: ``Criteria()``, the paper's).
-    controller : LQR, optional
-        The default law; by default ``LQR(model, q_ref)`` with the weights of ``lqr``.
+    controller : str, Controller or LQR, optional
+        The default law applied inside the RoT: a registered controller name (``lqr``, ``pd``, ``dcm``;
+        :mod:`balance_opt.sim.controllers`), ``path/to/file.py:Name``, a
+        :class:`~balance_opt.sim.controllers.Controller` instance, or a designed
+        :class:`~balance_opt.dynamics.lqr.LQR` (any object with ``K`` and ``tau_ref``, used as the linear
+        law ``tau_ref - K (x - x_ref)``); by default ``lqr``, ``LQR(model, q_ref)`` with the weights of ``lqr``.
     push : Push, optional
         What a push p is (:class:`~balance_opt.options.Push`); by default an impulse along +x at the CoM.
     lqr : LQRDesign, optional
-        The weights of the default LQR when no ``controller`` is given (default: the paper's).
+        The weights of the LQR design of the ``lqr`` controller (default: the paper's).
     locked : bool
         Simulate the joint-locked one-link lump of the robot in pose q_ref instead.
     allow_infeasible : bool
@@ -153,6 +160,12 @@ class Simulator:
 
     Attributes
     ----------
+    control_law : Controller
+        The default-law controller (``lqr`` unless ``controller`` names another).
+    controller : object
+        Its design at the setpoint: ``K`` (n x 2n) and ``tau_ref`` (n) [N m] (an
+        :class:`~balance_opt.dynamics.lqr.LQR` for ``lqr``, a :class:`~balance_opt.sim.controllers.Feedback`
+        for ``pd``).
     runs : int
         The simulations this simulator has integrated so far.
     steps_integrated : int
@@ -165,8 +178,10 @@ class Simulator:
         An infeasible setpoint (see ``allow_infeasible``).
     StrategyError
         A strategy name or file that names no strategy.
+    ControllerError
+        A controller name or file that names no controller.
     ControlError
-        No LQR design at this setpoint with these weights.
+        No design of the controller at this setpoint (no LQR gain with these weights, an unstable PD law).
     ConfigError
         An unknown ``integrator``, or ``continuous`` with a delay.
 
@@ -184,7 +199,8 @@ class Simulator:
     """
 
     def __init__(self, model: Model, q_ref, strategy: "str | strategies.Strategy" = "lqr",
-                 settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
+                 settings: Settings | None = None, criteria: Criteria | None = None,
+                 controller: "str | controllers.Controller | LQR | None" = None,
                  locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False,
                  push: Push | None = None, lqr: LQRDesign | None = None, integrator: str = "fixed",
                  tolerances: Tolerances | None = None):
@@ -193,6 +209,10 @@ class Simulator:
         self.integrator = integrator
         self.tolerances = tolerances or Tolerances()
         self.law = strategies.get(strategy)
+        named = controller is None or isinstance(controller, (str, controllers.Controller))
+        designed: Any = None if named else controller
+        self.control_law = controllers.get(controller if isinstance(controller, (str, controllers.Controller))
+                                           else None)
         self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
         if not allow_infeasible:
             check_setpoint(model, q_ref)
@@ -202,11 +222,9 @@ class Simulator:
         self.strategy = strategy
         self.settings = settings or Settings()
         self.criteria = strategies.resolve_criteria(criteria or Criteria())
-        if controller is None:
-            design = lqr or LQRDesign()
-            Q, R = design.matrices()
-            controller = LQR(self.model, self.q_ref, Q, R, design.coordinates)
-        self.controller = controller
+        if designed is None:
+            designed = self.control_law.design(self.model, self.q_ref, lqr or LQRDesign())
+        self.controller = designed
         self.push = push or Push()
         # dq+ of a unit push [rad/s per kg m/s]: a push's dq+ is linear in its size
         self._unit = (np.ravel(self.model.push(self.q_ref, 1.0)) if self.push.is_default
@@ -235,7 +253,7 @@ class Simulator:
         self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
         self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every,
-                                               physics=self.physics)[1]
+                                               physics=self.physics, controller=self.control_law)[1]
                            for k in set(self.schedule)}
         self.layout = Layout(n, s.hold_every > 0, self.physics)
         self._failure_index = self._failure_rows()
@@ -251,8 +269,9 @@ class Simulator:
                               "fixed-step integrator (integrator='fixed', a bound method 'fixed' or 'reference')")
         hold = s.hold_every > 0
         n, signs = self.model.n, self.model.signs
-        self._continuous_fn = continuous_function(n, signs, self.law, hold, self.physics)[1]
-        self._locate_fn = locate_function(n, signs, self.law, hold, self.physics)
+        self._continuous_fn = continuous_function(n, signs, self.law, hold, self.physics,
+                                                  controller=self.control_law)[1]
+        self._locate_fn = locate_function(n, signs, self.law, hold, self.physics, controller=self.control_law)
         self.continuous_layout = ContinuousLayout(n, hold, self.physics)
         counted = {"t_fall": True, "t_cop_exit": self.strategy in c.cop_in_rot, "t_liftoff": c.lift_off,
                    "t_invalid": c.alpha_range} | {field: True for field, _ in self.layout.events}
@@ -605,7 +624,8 @@ class Simulator:
         s, n, L = self.settings, self.model.n, self.layout
         if self._trajectory_fn is None:
             self._trajectory_fn = rollout_function(n, self.model.signs, self.law, s.steps, s.hold_every,
-                                                   trajectory=True, physics=self.physics)[1]
+                                                   trajectory=True, physics=self.physics,
+                                                   controller=self.control_law)[1]
         aug0 = L.initial(self.initial_states([push]), self.pulse_forces([push]))
         aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
         aug = np.hstack([aug0, aug])  # samples 0..N
@@ -626,14 +646,16 @@ class Simulator:
 
 
 def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strategy" = "lqr", *,
-             settings: Settings | None = None, criteria: Criteria | None = None, controller: LQR | None = None,
+             settings: Settings | None = None, criteria: Criteria | None = None,
+             controller: "str | controllers.Controller | LQR | None" = None,
              locked: bool = False, allow_infeasible: bool = False, perturbation: Push | None = None,
              lqr: LQRDesign | None = None) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
 
-    ``perturbation`` says what the push is (default: an impulse along +x at the CoM), ``lqr`` the
-    default law's weights. Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An
-    infeasible setpoint is refused unless ``allow_infeasible`` (see :class:`Simulator`)."""
+    ``perturbation`` says what the push is (default: an impulse along +x at the CoM), ``controller`` the
+    default law (a name, a Controller or a designed LQR; default ``lqr``), ``lqr`` its LQR weights.
+    Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An infeasible setpoint is refused
+    unless ``allow_infeasible`` (see :class:`Simulator`)."""
     sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked, allow_infeasible=allow_infeasible,
                     push=perturbation, lqr=lqr)
     return sim.trajectory(push)

@@ -33,22 +33,17 @@ A strategy is a small frozen dataclass subclassing :class:`Strategy`; the regist
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import importlib.util
 import math
-import re
-import sys
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import ClassVar
 
 import casadi as ca
 
-from balance_opt._util.textfiles import MAX_YAML_BYTES, regular_file_problem
 from balance_opt.dynamics.model import Symbolic
 from balance_opt.errors import StrategyError
 from balance_opt.reasons import names as reason_names
 from balance_opt.reasons import reason
+from balance_opt.sim.plugins import NAME, Registry, file_digest
 
 __all__ = [
     "Strategy", "Situation", "Adaptation",
@@ -420,41 +415,28 @@ class MinimumNormProjection(Strategy):
 
 
 # ---------------------------------------------------------------------- registry
-_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
-_REGISTRY: dict[str, Strategy] = {}
 _BUILTINS = ("lqr", "atr", "utr", "mnp")
-
-
-def register(strategy: Strategy) -> Strategy:
-    """Add a strategy (an instance) to the registry under its name and return it."""
-    if not isinstance(strategy, Strategy):
-        raise StrategyError(f"{strategy!r} is not a Strategy; subclass balance_opt.sim.strategies.Strategy")
-    name = strategy.name
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise StrategyError(f"strategy name {name!r} must be lower-case letters, digits and '_', "
-                            "starting with a letter")
-    _check_invalid_reason(strategy)
-    old = _REGISTRY.get(name)
-    if old is not None and old != strategy:
-        where = "built in" if name in _BUILTINS else f"from {old.source or 'Python'}"
-        raise StrategyError(f"a different strategy named {name!r} is already registered ({where}); "
-                            f"give {type(strategy).__name__} another name")
-    if old is not None and old.source and not strategy.source:
-        return old
-    _REGISTRY[name] = strategy
-    return strategy
 
 
 def _check_invalid_reason(strategy: Strategy) -> None:
     """Refuse an ``invalid_reason`` that is not a name, or that another reason of
     :data:`balance_opt.reasons.REASONS` already means (``survived`` would even count the failure as survival)."""
     why = strategy.invalid_reason
-    if not isinstance(why, str) or not _NAME.match(why):
+    if not isinstance(why, str) or not NAME.match(why):
         raise StrategyError(f"strategy {strategy.name!r}: invalid_reason {why!r} must be lower-case letters, "
                             "digits and '_', starting with a letter")
     if why in reason_names() and reason(why).kind != "adaptation":
         raise StrategyError(f"strategy {strategy.name!r}: invalid_reason {why!r} already names another failure "
                             f"({reason(why).meaning}); keep the default 'invalid_adaptation' or choose a new name")
+
+
+_REGISTRY: Registry[Strategy] = Registry("strategy", "strategies", Strategy, "balance_opt.sim.strategies.Strategy",
+                                         StrategyError, _BUILTINS, _check_invalid_reason)
+
+
+def register(strategy: Strategy) -> Strategy:
+    """Add a strategy (an instance) to the registry under its name and return it."""
+    return _REGISTRY.register(strategy)
 
 
 for _cls in (DefaultLaw, AnkleTorqueReduction, UniformTorqueReduction, MinimumNormProjection):
@@ -468,27 +450,7 @@ def builtin_names() -> tuple[str, ...]:
 
 def names() -> tuple[str, ...]:
     """Every registered strategy: the built-ins, then user strategies in registration order."""
-    return tuple(_REGISTRY)
-
-
-def _load_file(path: Path) -> object:
-    key = "balance_opt_user_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
-    if key in sys.modules:
-        return sys.modules[key]
-    problem = regular_file_problem(Path(path), MAX_YAML_BYTES, "user strategy file (Python)")
-    if problem is not None:  # a device or a huge file never reaches the importer
-        raise StrategyError(f"{path}: {problem}")
-    spec = importlib.util.spec_from_file_location(key, path)
-    if spec is None or spec.loader is None:
-        raise StrategyError(f"cannot load {path} as Python; name a .py file")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[key] = module
-    try:
-        spec.loader.exec_module(module)
-    except Exception as exc:
-        del sys.modules[key]
-        raise StrategyError(f"loading {path} failed: {type(exc).__name__}: {exc}") from exc
-    return module
+    return _REGISTRY.names()
 
 
 def get(spec: "str | Strategy") -> Strategy:
@@ -497,61 +459,12 @@ def get(spec: "str | Strategy") -> Strategy:
 
     Loading a file runs its code (as an import does) and registers its strategy;
     nothing else is imported from the path."""
-    if isinstance(spec, Strategy):
-        existing = _REGISTRY.get(spec.name)
-        return existing if existing is not None and existing == spec else register(spec)
-    if not isinstance(spec, str):
-        raise StrategyError(f"a strategy is a name or 'file.py:Name', got {spec!r}")
-    if spec in _REGISTRY:
-        return _REGISTRY[spec]
-    file, sep, attr = spec.rpartition(":")
-    if not sep or not file.endswith(".py"):
-        raise StrategyError(f"unknown strategy {spec!r}; choose one of {', '.join(names())} "
-                            "or name a user strategy as path/to/file.py:Name")
-    path = Path(file).expanduser().resolve()
-    if not path.exists():
-        raise StrategyError(f"strategy file {file} does not exist (from {spec!r})")
-    module = _load_file(path)
-    obj = getattr(module, attr, None)
-    if obj is None:
-        raise StrategyError(f"{file} defines no {attr!r}; strategies there: "
-                            f"{', '.join(_strategies_in(module)) or 'none'}")
-    if isinstance(obj, type) and issubclass(obj, Strategy):
-        try:
-            obj = obj()
-        except TypeError as exc:
-            raise StrategyError(f"{attr} in {file} cannot be made without arguments ({exc}); "
-                                f"define an instance, e.g. My = {attr}(...), and name that") from exc
-    if not isinstance(obj, Strategy):
-        raise StrategyError(f"{attr} in {file} is not a Strategy (it is {type(obj).__name__}); "
-                            "subclass balance_opt.sim.strategies.Strategy")
-    obj = _with_source(obj, f"{path}:{attr}")
-    existing = _REGISTRY.get(obj.name)
-    if existing is not None and existing.source == obj.source:
-        return existing
-    return register(obj)
-
-
-def _with_source(obj: Strategy, source: str) -> Strategy:
-    import copy
-
-    out = copy.copy(obj)
-    object.__setattr__(out, "source", source)
-    return out
-
-
-def _strategies_in(module) -> list[str]:
-    return [k for k, v in vars(module).items()
-            if (isinstance(v, Strategy) or (isinstance(v, type) and issubclass(v, Strategy) and v is not Strategy))
-            and getattr(v, "__module__", module.__name__) == module.__name__]
+    return _REGISTRY.get(spec)
 
 
 def digest(strategy: Strategy) -> str:
     """A fingerprint of a user strategy's source file ('' for built-ins), for result keys."""
-    if not strategy.source:
-        return ""
-    file = strategy.source.rpartition(":")[0]
-    return hashlib.sha256(Path(file).read_bytes()).hexdigest()[:16]
+    return file_digest(strategy.source)
 
 
 def resolve_criteria(criteria, key: str = "cop_in_rot"):

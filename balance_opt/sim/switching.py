@@ -17,10 +17,11 @@ from functools import lru_cache
 import casadi as ca
 
 from balance_opt.dynamics.model import parameter_count, symbolic
-from balance_opt.errors import StrategyError
+from balance_opt.errors import ControllerError, StrategyError
+from balance_opt.sim.controllers import DEFAULT, ControlInput, Controller
 from balance_opt.sim.strategies import Adaptation, Situation, Strategy
 
-__all__ = ["LawOutputs", "law", "law_function"]
+__all__ = ["LawOutputs", "law", "law_function", "default_torques"]
 
 
 @dataclass(frozen=True)
@@ -68,16 +69,38 @@ def _as_adaptation(strategy: Strategy, out, n: int) -> Adaptation:
     return Adaptation(ca.SX(tau), out.alpha, out.valid)
 
 
+def default_torques(controller: Controller, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau_ref, lo, hi,
+                    P) -> ca.SX:
+    """The default law's torques ``tau_d`` [N m] under ``controller`` in state (q, dq), an n x 1 SX.
+
+    ``K`` (n x 2n) and ``tau_ref`` are the controller's design (:meth:`Controller.design`), ``[lo, hi]``
+    the RoT [m], ``P`` the robot's parameter vector. The default controller (``lqr``) gives exactly
+    ``tau_ref - K (x - x_ref)``."""
+    if controller == DEFAULT:
+        return tau_ref - ca.mtimes(K, ca.vertcat(q - q_ref, dq))
+    c = ControlInput(n=n, signs=signs, q=q, dq=dq, q_ref=q_ref, K=K, tau_ref=tau_ref, lo=lo, hi=hi, P=P,
+                     sym=symbolic(n, signs))
+    tau = controller.torques(c)
+    if isinstance(tau, (list, tuple)):
+        tau = ca.vertcat(*tau)
+    if not isinstance(tau, (ca.SX, ca.DM)) or tau.shape != (n, 1):
+        shape = getattr(tau, "shape", type(tau).__name__)
+        raise ControllerError(f"controller {controller.name!r}: torques() returned shape {shape}; "
+                              f"return {n} torques as an ({n}, 1) casadi SX (e.g. casadi.vertcat(...))")
+    return ca.SX(tau)
+
+
 def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau_ref, lo, hi, P,
-        tau_default=None) -> LawOutputs:
+        tau_default=None, controller: Controller = DEFAULT) -> LawOutputs:
     """The switching law of Fig. 3 under ``strategy`` in state (q, dq), as SX expressions.
 
     ``K`` is the (n x 2n) gain, ``tau_ref = Phi(q_ref)``, ``[lo, hi]`` the RoT [m],
     ``P`` the robot's parameter vector. ``tau_default`` overrides the default law
-    (used for a zero-order hold of the default torques)."""
+    (used for a zero-order hold of the default torques); else ``controller`` gives it
+    (:func:`default_torques`; default the LQR law)."""
     f = _pieces(n, signs)
     if tau_default is None:
-        tau_d = tau_ref - ca.mtimes(K, ca.vertcat(q - q_ref, dq))
+        tau_d = default_torques(controller, n, signs, q, dq, q_ref, K, tau_ref, lo, hi, P)
     else:
         tau_d = tau_default
     fy_free, fy_gain = f["fy"](q, dq, P)
@@ -108,15 +131,16 @@ def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau
 
 
 @lru_cache(maxsize=None)
-def law_function(strategy: Strategy, n: int, signs: tuple[int, ...]) -> ca.Function:
+def law_function(strategy: Strategy, n: int, signs: tuple[int, ...], controller: Controller = DEFAULT) -> ca.Function:
     """The switching law as a CasADi function, for evaluating a strategy at given states:
     ``(q, dq, q_ref, K, tau_ref, rot, P) -> (tau, tau_default, cop, cop_default, grf, mode, alpha, valid)``
-    with ``K`` (n x 2n), ``rot = (lo, hi)`` [m] and ``P`` the robot's parameter vector."""
+    with ``K`` (n x 2n), ``rot = (lo, hi)`` [m] and ``P`` the robot's parameter vector; ``controller``
+    gives the default torques (K and tau_ref are its design)."""
     q, dq, q_ref, tau_ref = (ca.SX.sym(k, n) for k in ("q", "dq", "q_ref", "tau_ref"))
     K = ca.SX.sym("K", n, 2 * n)
     rot = ca.SX.sym("rot", 2)
     P = ca.SX.sym("P", parameter_count(n))
-    out = law(strategy, n, signs, q, dq, q_ref, K, tau_ref, rot[0], rot[1], P)
+    out = law(strategy, n, signs, q, dq, q_ref, K, tau_ref, rot[0], rot[1], P, controller=controller)
     names = ["tau", "tau_default", "cop", "cop_default", "grf", "mode", "alpha", "valid"]
     return ca.Function(f"law_{strategy.name}", [q, dq, q_ref, K, tau_ref, rot, P],
                        [getattr(out, k) for k in names], ["q", "dq", "q_ref", "K", "tau_ref", "rot", "P"], names)
