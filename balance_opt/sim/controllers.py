@@ -311,7 +311,7 @@ class JointPD(Controller):
     kd : float or tuple of float, optional
         Derivative gains [N m s/rad], one per joint (or one for all); default from ``damping``.
     stiffness : float
-        Kp over the gravity stiffness |G_ii| [-] where ``kp`` is None, > 0; default 5.
+        Kp over the gravity stiffness ``|G_ii|`` [-] where ``kp`` is None, > 0; default 5.
     damping : float
         The damping ratio of each joint [-] where ``kd`` is None, >= 0; default 1 (critical).
     name : str
