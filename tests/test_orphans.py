@@ -190,8 +190,9 @@ def compiling(cpu: float):
 
 
 def scratch_left(cache: Path) -> list[Path]:
-    """Folders in the cache (a finished compile leaves only libraries and their digests)."""
-    return [p for p in cache.iterdir() if p.is_dir()] if cache.exists() else []
+    """Folders in the cache but its ``locks/`` (a finished compile leaves only libraries, their digests and
+    its lock file, which the next compile of that library reuses)."""
+    return [p for p in cache.iterdir() if p.is_dir() and p.name != "locks"] if cache.exists() else []
 
 
 def fresh_cache_env(tmp_path: Path) -> tuple[dict, Path]:

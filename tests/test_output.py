@@ -147,14 +147,19 @@ def test_strategies_print_plain_text_in_aligned_columns(capsys):
 
 
 @pytest.mark.slow
-def test_a_long_strategy_name_keeps_the_bounds_table_aligned(capsys):
+def test_a_long_strategy_name_keeps_the_bounds_table_aligned(capsys, tmp_path):
     from pathlib import Path
 
-    user = Path(__file__).resolve().parents[1] / "docs" / "examples" / "plot_5_user_strategy.py"
+    # a strategy of its own name (the registry is per process: a name another test registers is not reused)
+    guide = Path(__file__).resolve().parents[1] / "docs" / "guide" / "strategies.md"
+    source = next(b for b in guide.read_text().split("```python\n") if b.startswith("# my_strategy.py"))
+    source = source.split("```")[0].replace('name = "ankle_hip"', 'name = "a_long_strategy_name"')
+    user = tmp_path / "long_name.py"
+    user.write_text(source)
     assert main(["bounds", "--pose", "0.3546,1.2473,1.6096", "--strategy", f"lqr,{user}:AnkleHip", "--tol", "0.5",
                  "--horizon", "1"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    cols = [ln.index("p+ =") for ln in lines if ln.split()[:1] in (["LQR"], ["ANKLE_HIP"])]
+    cols = [ln.index("p+ =") for ln in lines if ln.split()[:1] in (["LQR"], ["A_LONG_STRATEGY_NAME"])]
     assert len(cols) == 2 and len(set(cols)) == 1
 
 
