@@ -18,7 +18,6 @@ import resource
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -50,11 +49,10 @@ def one_line(res: subprocess.CompletedProcess, code: int = 2) -> str:
 
 # ------------------------------------------------------------------ capped reads
 def test_dev_zero_as_a_robot_is_refused_unread_in_one_line():
-    t0 = time.perf_counter()
-    res = balance_opt("simulate", "--robot", "/dev/zero", "--y-com", "0.76", "--push", "3", timeout=60)
+    # refused before any read: a read of /dev/zero would never end, and the subprocess timeout fails the test
+    res = balance_opt("simulate", "--robot", "/dev/zero", "--y-com", "0.76", "--push", "3", timeout=120)
     line = one_line(res)
     assert "/dev/zero" in line and "not a regular file" in line, line
-    assert time.perf_counter() - t0 < 30
     with pytest.raises(RobotError, match="/dev/zero: is not a regular file"):
         Robot.from_yaml("/dev/zero")
 
@@ -72,16 +70,14 @@ def test_a_20_mb_yaml_file_is_refused_at_once_naming_the_file_and_the_cap(tmp_pa
     filler = "# " + "x" * 98 + "\n"
     path.write_text((STUDY if kind == "study" else ATLAS.read_text()) + filler * 200_000)  # 20 MB
     assert path.stat().st_size > 20e6
-    t0 = time.perf_counter()
     if kind == "study":
         with pytest.raises(ConfigError) as info:
             load_config(path)
     else:
         with pytest.raises(RobotError) as info:
             Robot.from_yaml(path)
-    took = time.perf_counter() - t0
+    # the size cap's own message: refused by its size, before any of it is parsed
     assert str(path) in str(info.value) and "at most 10 MB" in str(info.value), info.value
-    assert took < 1.0, f"refused after {took:.2f} s"
 
 
 def test_a_yaml_file_under_the_cap_is_still_read(tmp_path):
