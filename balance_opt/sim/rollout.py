@@ -49,7 +49,7 @@ from balance_opt.sim.strategies import Strategy
 from balance_opt.sim.switching import law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields",
-           "pack_theta", "unpack_theta", "NEVER", "controller_tag"]
+           "pack_theta", "unpack_theta", "NEVER", "controller_tag", "summaries_after"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
@@ -284,24 +284,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     cop_excess = ca.fmax(now.cop - hi, lo - now.cop)
     in_window = t >= window_start - 1e-12
 
-    new = dict(get)
-    new["t"] = t + dt
-    new["effort"] = get["effort"] + dz[2 * n]
-    new["effort_rel"] = get["effort_rel"] + dz[2 * n + 1]
-    new["fy_min"] = ca.fmin(get["fy_min"], now.grf[1])
-    new["alpha_min"] = ca.fmin(get["alpha_min"], now.alpha)
-    new["alpha_max"] = ca.fmax(get["alpha_max"], now.alpha)
-    new["t_last_switch"] = ca.if_else(now.mode != get["mode_prev"], t, get["t_last_switch"])
-    new["mode_prev"] = now.mode
-    new["window_dev_max"] = ca.if_else(in_window, ca.fmax(get["window_dev_max"], dev), get["window_dev_max"])
-    new["window_adapted"] = ca.if_else(ca.logic_and(in_window, adapting), 1, get["window_adapted"])
-    new["cop_max"] = ca.fmax(get["cop_max"], now.cop)
-    new["cop_min"] = ca.fmin(get["cop_min"], now.cop)
-    new["t_cop_exit"] = ca.fmin(get["t_cop_exit"], ca.if_else(cop_excess > cop_tol, t, NEVER))
-    new["t_liftoff"] = ca.fmin(get["t_liftoff"], ca.if_else(now.grf[1] <= 0, t, NEVER))
-    new["t_invalid"] = ca.fmin(get["t_invalid"], ca.if_else(now.valid, NEVER, t))
-    new["t_fall"] = get["t_fall"]
-    new |= limit_events(ph, th, x, now, t, get, NEVER)
+    new = summaries_after(get, now, t, dt, dz, dev, adapting, in_window, cop_excess, cop_tol, ph, th, x)
 
     extra = [new[f] for f, _ in L.events]
     if past is not None:  # ph.delay
@@ -361,3 +344,53 @@ def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: 
         fn = ca.Function(f"summary_{tag}", [aug0, theta0], [step.fold(steps)(aug0, theta0)], ["aug0", "theta"],
                          ["augN"])
     return L, compile_functions(fn.name(), [fn])[fn.name()]
+
+
+def summaries_after(get: dict, now, t, dt, dz, dev, adapting, in_window, cop_excess, cop_tol, ph, th, x) -> dict:
+    """The running summaries after one RK4 step (symbolic): the augmented state's fields by name.
+
+    Parameters
+    ----------
+    get : dict
+        The fields before the step (name -> CasADi expression: ``t`` [s], ``effort`` [N^2 m^2 s], ...).
+    now
+        The law's outputs at the step's start (``tau``, ``grf`` [N], ``cop`` [m], ``mode``, ``alpha``, ``valid``).
+    t, dt
+        The step's start and length [s].
+    dz
+        The step's increment of (x, int |tau|^2, int |tau - tau_ref|^2): its entries 2n and 2n + 1 the efforts.
+    dev
+        max |q - q_ref| at the step's start [rad].
+    adapting, in_window
+        Whether the law adapts (or otherwise counts as not the default law) and whether t lies in the
+        settling window.
+    cop_excess, cop_tol
+        How far the CoP lies outside the RoT [m] (> 0 outside) and the tolerance of that event [m].
+    ph, th, x
+        The physics, the parameters and the state, for the limit events (:func:`limit_events`).
+
+    Returns
+    -------
+    dict
+        Every field after the step; ``t_fall`` is left as it was (the caller freezes a fall).
+    """
+    n = x.shape[0] // 2
+    new = dict(get)
+    new["t"] = t + dt
+    new["effort"] = get["effort"] + dz[2 * n]
+    new["effort_rel"] = get["effort_rel"] + dz[2 * n + 1]
+    new["fy_min"] = ca.fmin(get["fy_min"], now.grf[1])
+    new["alpha_min"] = ca.fmin(get["alpha_min"], now.alpha)
+    new["alpha_max"] = ca.fmax(get["alpha_max"], now.alpha)
+    new["t_last_switch"] = ca.if_else(now.mode != get["mode_prev"], t, get["t_last_switch"])
+    new["mode_prev"] = now.mode
+    new["window_dev_max"] = ca.if_else(in_window, ca.fmax(get["window_dev_max"], dev), get["window_dev_max"])
+    new["window_adapted"] = ca.if_else(ca.logic_and(in_window, adapting), 1, get["window_adapted"])
+    new["cop_max"] = ca.fmax(get["cop_max"], now.cop)
+    new["cop_min"] = ca.fmin(get["cop_min"], now.cop)
+    new["t_cop_exit"] = ca.fmin(get["t_cop_exit"], ca.if_else(cop_excess > cop_tol, t, NEVER))
+    new["t_liftoff"] = ca.fmin(get["t_liftoff"], ca.if_else(now.grf[1] <= 0, t, NEVER))
+    new["t_invalid"] = ca.fmin(get["t_invalid"], ca.if_else(now.valid, NEVER, t))
+    new["t_fall"] = get["t_fall"]
+    new |= limit_events(ph, th, x, now, t, get, NEVER)
+    return new

@@ -43,14 +43,13 @@ from balance_opt.sim.plant import (
     PAPER,
     Physics,
     com_jacobian_function,
-    limit_events,
     plant_action,
     plant_function,
     point_function,
     saturate,
 )
 from balance_opt.sim.pushes import point_of
-from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, SUMMARY, Layout, unpack_theta
+from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, SUMMARY, Layout, summaries_after, unpack_theta
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.switching import law
 from balance_opt.viability.problem import Recovery, Transcription
@@ -286,24 +285,7 @@ def _tracking_expressions(n: int, signs: tuple[int, ...], strategy: strategies.S
     adapting = ca.logic_or(now.mode != 0, tracking > 0.5)  # the default law alone acts neither adapted nor tracking
     cop_excess = ca.fmax(now.cop - hi, lo - now.cop)
     in_window = t >= window_start - 1e-12
-    new = dict(get)
-    new["t"] = t + dt
-    new["effort"] = get["effort"] + dz[2 * n]
-    new["effort_rel"] = get["effort_rel"] + dz[2 * n + 1]
-    new["fy_min"] = ca.fmin(get["fy_min"], now.grf[1])
-    new["alpha_min"] = ca.fmin(get["alpha_min"], now.alpha)
-    new["alpha_max"] = ca.fmax(get["alpha_max"], now.alpha)
-    new["t_last_switch"] = ca.if_else(now.mode != get["mode_prev"], t, get["t_last_switch"])
-    new["mode_prev"] = now.mode
-    new["window_dev_max"] = ca.if_else(in_window, ca.fmax(get["window_dev_max"], dev), get["window_dev_max"])
-    new["window_adapted"] = ca.if_else(ca.logic_and(in_window, adapting), 1, get["window_adapted"])
-    new["cop_max"] = ca.fmax(get["cop_max"], now.cop)
-    new["cop_min"] = ca.fmin(get["cop_min"], now.cop)
-    new["t_cop_exit"] = ca.fmin(get["t_cop_exit"], ca.if_else(cop_excess > cop_tol, t, NEVER))
-    new["t_liftoff"] = ca.fmin(get["t_liftoff"], ca.if_else(now.grf[1] <= 0, t, NEVER))
-    new["t_invalid"] = ca.fmin(get["t_invalid"], ca.if_else(now.valid, NEVER, t))
-    new["t_fall"] = get["t_fall"]
-    new |= limit_events(ph, th, x, now, t, get, NEVER)
+    new = summaries_after(get, now, t, dt, dz, dev, adapting, in_window, cop_excess, cop_tol, ph, th, x)
     extra = [new[f] for f, _ in L.events]
     if ph.pulse != "off":
         extra.append(aug[L.index("pulse_F")])
