@@ -20,7 +20,7 @@ def test_readme_python_example_runs(capsys):
 def test_readme_quick_start_commands_are_the_ci_ones():
     text = README.read_text()
     ci = (Path(__file__).resolve().parents[1] / ".ci" / "run").read_text()
-    test_cmd = "pip install -c constraints.txt '.[test]' && python -m pytest -q"
+    test_cmd = "pip install -c constraints.txt '.[test]' && python -m pytest -q -n auto"
     assert test_cmd in text and test_cmd in ci
 
 

@@ -44,8 +44,8 @@ EOF
 timed "balance-opt bench" balance-opt bench
 sed -n '1,40p' "$tmp/last.log"
 if [ "${1:-}" != "--no-tests" ]; then  # the tests with the user's own compile cache, as a developer runs them
-  timed "fast test subset (-m 'not slow')" env -u BALANCE_OPT_CACHE python -m pytest -q -m "not slow" -p no:cacheprovider
+  timed "fast test subset (-m 'not slow')" env -u BALANCE_OPT_CACHE python -m pytest -q -n auto -m "not slow" -p no:cacheprovider
   tail -1 "$tmp/last.log"
-  timed "whole test suite" env -u BALANCE_OPT_CACHE python -m pytest -q -p no:cacheprovider
+  timed "whole test suite" env -u BALANCE_OPT_CACHE python -m pytest -q -n auto -p no:cacheprovider
   tail -1 "$tmp/last.log"
 fi
