@@ -11,7 +11,7 @@ import numpy as np
 
 # Expected seconds per task class before any has been timed (for the time-left estimate).
 DEFAULT_COST = {"pose:effort": 0.2, "pose:robust": 20.0, "pose:maximin": 20.0, "bound": 0.5, "trajectory": 0.5,
-                "map_row": 1.0}
+                "map_row": 1.0, "viability": 40.0}
 
 
 _QUIET = [False]  # set by the command line's --quiet

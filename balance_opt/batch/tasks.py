@@ -41,6 +41,7 @@ from balance_opt.errors import ConfigError, StrategyError, TaskFailure
 from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings, build, finite_number
 from balance_opt.robot.model import Robot
 from balance_opt.version import __version__
+from balance_opt.viability.options import ViabilitySearch
 
 __all__ = [
     "TASKS",
@@ -514,7 +515,73 @@ class MapRowTask(_AtPose):
         return _lengths_problem(result, {"reasons": len(self.pushes)})
 
 
-TASKS: dict[str, type[Task]] = {t.kind: t for t in (PoseTask, BoundTask, TrajectoryTask, MapRowTask)}
+VIABILITY_SIDE_SCHEMA = {"bound": "num", "certified_by": "str", "tracked": "num?", "nlp": "num?", "gap": "num?",
+                         "strategy": "str", "strategy_bound": "num", "optima": "list", "attempts": "list", "tol": "num"}
+
+
+@dataclass(frozen=True)
+class ViabilityTask(Task):
+    """Certified viability bounds at a pose ``q`` [rad] (:func:`balance_opt.viability.search.viability_bounds`)
+    under the settings, criteria, push and LQR weights, with the transcription's and certificate's ``search``;
+    the result holds both sides, the strategies' bounds under the same criteria, and each side's certified
+    recovery (``recoveries``: the mesh times [s], states and torques [N m] of the tracked optimal trajectory)."""
+
+    kind: ClassVar[str] = "viability"
+    result_schema: ClassVar[dict[str, str]] = {"q_ref": "vec", "p_plus": "num", "p_minus": "num", "plus": "dict",
+                                               "minus": "dict", "strategies": "dict", "recoveries": "dict"}
+
+    robot: Robot
+    q: tuple[float, ...]
+    settings: Settings = Settings()
+    criteria: Criteria = Criteria()
+    perturbation: Push = Push()
+    lqr: LQRDesign = LQRDesign()
+    search: ViabilitySearch = ViabilitySearch()
+
+    def __post_init__(self) -> None:
+        t = type(self).__name__
+        self._set("robot", _typed(t, "robot", self.robot, Robot))
+        try:
+            q = tuple(finite_number(v) for v in self.q)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{t}.q must be joint angles [rad], finite numbers, got {self.q!r}") from None
+        if len(q) != len(self.robot.links):
+            raise ConfigError(f"{t}.q has {len(q)} angles; robot {self.robot.name!r} has {len(self.robot.links)} "
+                              "joints")
+        self._set("q", q)
+        for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
+                          ("lqr", LQRDesign), ("search", ViabilitySearch)):
+            self._set(name, _typed(t, name, getattr(self, name), cls))
+        self._set("criteria", _cop_in_rot_refs(t, self.criteria))
+
+    def run(self) -> dict:
+        from balance_opt.viability.search import viability_bounds
+
+        b = viability_bounds(self.model(), np.asarray(self.q, float), self.search, settings=self.settings,
+                             criteria=self.criteria, push=self.perturbation, lqr=self.lqr)
+        out = b.to_dict()
+        out["recoveries"] = {}
+        for name, side in (("plus", b.plus), ("minus", b.minus)):
+            r = None if side is None else side.recovery
+            if r is not None:
+                out["recoveries"][name] = {"push": r.push, "t": r.t, "x": r.x, "tau": r.tau}
+        return out
+
+    @classmethod
+    def result_problem(cls, result: Any) -> str | None:
+        problem = super().result_problem(result)
+        for side in ("plus", "minus"):
+            if problem is None:
+                problem = _fields_problem(result[side], VIABILITY_SIDE_SCHEMA, f"result.{side}")
+        if problem is None and not (result["p_plus"] >= 0 >= result["p_minus"]):
+            problem = "result has p_plus < 0 or p_minus > 0"
+        return problem
+
+    def shape_problem(self, result: Any) -> str | None:
+        return _lengths_problem(result, {"q_ref": len(self.robot.links)})
+
+
+TASKS: dict[str, type[Task]] = {t.kind: t for t in (PoseTask, BoundTask, TrajectoryTask, MapRowTask, ViabilityTask)}
 
 
 def _cop_in_rot_refs(task: str, criteria: Criteria) -> Criteria:

@@ -81,7 +81,8 @@ def cmd_study(args) -> int:
         emit(args, {"config": str(args.config), "valid": True, "kind": config.kind, "name": config.name,
                     "points": points, "tasks": len(specs), "by_kind": count, "unchecked": sorted(config.unchecked)},
              f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
-             f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows){unchecked}")
+             f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows"
+             f"{', ' + str(count['viability']) + ' viability bounds' if count.get('viability') else ''}){unchecked}")
         return 0
     top = run_config(config, out=args.out, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
                      figures=not args.no_figures)

@@ -155,11 +155,18 @@ MAPS = Table("maps", (
     *_cols("map", "pose", kind="str"), Column("y_target", unit="m"), *_cols("strategy", "axis", kind="str"),
     Column("value"), Column("push", unit="kg m/s"), Column("reason", "str"),
     *_cols("p_plus", "p_minus", unit="kg m/s")))
+# one row per viability entry, pose and height and per law: "viability" (the certified bound), "optimum" (the
+# uncertified NLP optimum) and each strategy (its bound under the entry's criteria); share = p / p_viability
+VIABILITY = Table("viability", (
+    *_cols("viability", "pose", kind="str"), Column("y_target", unit="m"), *_cols("x_com", "y_com", unit="m"),
+    Column("law", "str"), *_cols("p_plus", "p_minus", unit="kg m/s"), *_cols("share_plus", "share_minus"),
+    *_cols("certified_by_plus", "certified_by_minus", kind="str"), *_cols("gap_plus", "gap_minus", unit="kg m/s"),
+    *_cols("spread_plus", "spread_minus", unit="kg m/s"), Column("seconds", unit="s"), *TASK_STATUS))
 TASKS = Table("tasks", (
     *_cols("id", "kind", "class", "key", "status", kind="str"), Column("cached", "bool"),
     Column("seconds", unit="s"), Column("reason", "str")))
 
-SCHEMAS: dict[str, Table] = {t.name: t for t in (POSES, BOUNDS, OUTCOMES, TRAJECTORIES, MAPS, TASKS)}
+SCHEMAS: dict[str, Table] = {t.name: t for t in (POSES, BOUNDS, OUTCOMES, TRAJECTORIES, MAPS, VIABILITY, TASKS)}
 TABLES = tuple(SCHEMAS)
 
 

@@ -48,6 +48,8 @@ from balance_opt.report.rows import rot as _rot
 from balance_opt.report.rows import sorted_rows as _sorted
 from balance_opt.report.rows import strategies as _strategies
 from balance_opt.report.rows import trajectories as _trajectories
+from balance_opt.report.rows import viability as _viability
+from balance_opt.report.rows import viability_entries as _viability_entries
 from balance_opt.report.words import mathtext
 
 __all__ = ["draw", "FIGURES", "POSE_MARKERS", "POSE_COLORS"]
@@ -83,6 +85,25 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
                 seen.add(reason)
             ax.plot([yi], [v], m, color=color, ms=4.5, mfc=color if filled else "white", mew=1.0)
     return seen
+
+
+VIABILITY_STYLES = ("-", "-.", ":")  # one line style per viability entry (p- drawn thinner)
+
+
+def _viability_lines(ax, tables: dict, pose: str, color="k", label: str = "") -> None:
+    """The certified viability bounds of every viability entry at the poses of ``pose``: the reference the
+    strategies' bounds are measured against (thin, with crosses; one line style per entry)."""
+    for k, entry in enumerate(_viability_entries(tables)):
+        rows = _viability(tables, pose, entry)
+        if not rows:
+            continue
+        y = [r["y_target"] for r in rows]
+        ls = VIABILITY_STYLES[k % len(VIABILITY_STYLES)]
+        name = f"viability ({entry}){label}"
+        ax.plot(y, [r["p_plus"] for r in rows], ls, color=color, lw=0.9, marker="x", ms=4,
+                label=f"{name}: {P_PLUS}")
+        ax.plot(y, [r["p_minus"] for r in rows], ls, color=color, lw=0.6, marker="x", ms=3.5,
+                label=f"{name}: {P_MINUS}")
 
 
 def _finish_bounds(fig, ax, title: str, reasons: AbstractSet[str] = frozenset(), rows: list[dict] | None = None,
@@ -187,6 +208,7 @@ def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
             drawn += rows
             reasons |= _bound_lines(ax, rows, _color(tables, s), f"{s.upper()} at {s.upper()}-robust poses",
                                     marker=POSE_MARKERS.get(f"robust-{s}", "o"))
+            _viability_lines(ax, tables, f"robust-{s}", _color(tables, s), f" at {s.upper()}-robust poses")
         _finish_bounds(fig, ax, figure_title(manifest, "4c", "bounds of each strategy at its own robust poses",
                                              tables), reasons, drawn, manifest)
         return save(fig, folder / "fig4c")
@@ -202,6 +224,7 @@ def _bounds_at(pose: str, tag: str, title: str) -> Callable:
                 rows = _bounds(tables, pose, s)
                 drawn += rows
                 reasons |= _bound_lines(ax, rows, _color(tables, s), s.upper())
+            _viability_lines(ax, tables, pose)
             _finish_bounds(fig, ax, figure_title(manifest, tag, f"bounds at the {title} poses", tables), reasons,
                            drawn, manifest)
             return save(fig, folder / f"fig{tag}")
@@ -371,8 +394,51 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         return save(fig, folder / "fig7b")
 
 
+# --------------------------------------------------------------------- viability
+def viability_share(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """Each strategy's share of the certified viability bound, ``p / p_viability`` (p+ solid, p- dashed), over
+    y_CoM: one panel per pose criterion, one figure per viability entry (``viability_share`` for the first,
+    ``viability_share_<name>`` for the others). The uncertified NLP optimum is drawn grey: where it lies
+    above 1 the certificate is below the optimum."""
+    entries = _viability_entries(tables)
+    if not entries:
+        raise ConfigError("no viability bound was computed successfully")
+    out: list[Path] = []
+    for k, entry in enumerate(entries):
+        labels = [lb for lb in _labels(tables) if _viability(tables, lb, entry)]
+        laws = strategy_order({r["law"] for r in tables["viability"] if r["viability"] == entry}
+                              - {"viability", "optimum"})
+        with matplotlib.rc_context(STYLE):
+            fig, axes = subplots(1, len(labels), figsize=(2.6 * len(labels) + 1.6, 3.4), sharey=True, squeeze=False)
+            for ax, label in zip(axes[0], labels):
+                for law in [*laws, "optimum"]:
+                    rows = [r for r in _viability(tables, label, entry, law) if r["share_plus"] is not None]
+                    if not rows:
+                        continue
+                    color = "0.55" if law == "optimum" else _color(tables, law)
+                    name = "NLP optimum" if law == "optimum" else law.upper()
+                    y = [r["y_target"] for r in rows]
+                    ax.plot(y, [r["share_plus"] for r in rows], "-", color=color, lw=1.2, marker="o", ms=3,
+                            label=f"{name}: {P_PLUS}")
+                    ax.plot(y, [r["share_minus"] for r in rows], "--", color=color, lw=1.2, marker="o", ms=3,
+                            mfc="white", label=f"{name}: {P_MINUS}")
+                ax.axhline(1.0, color="k", lw=0.8)
+                ax.set_title(pose_name(label), fontsize=8)
+                ax.set_xlabel(Y_COM)
+                ax.set_ylim(0.0, 1.1)
+            axes[0, 0].set_ylabel(r"share of the viability bound $p / p_\mathrm{viability}$ [-]")
+            say_hidden(axes[0, -1])
+            axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+            fig.suptitle(figure_title(manifest, "", f"each strategy's share of the certified viability bound "
+                                                    f"({entry})", tables), fontsize=9)
+            fig.set_layout_engine("constrained")
+            out += save(fig, folder / ("viability_share" if k == 0 else f"viability_share_{entry}"))
+    return out
+
+
 FIGURES: dict[str, Callable] = {"fig4a": fig4a, "fig4b": fig4b, "fig4c": fig4c, "fig4d": fig4d, "fig4e": fig4e,
-                                "fig4f": fig4f, "fig5": fig5, "fig6": fig6, "fig7a": fig7a, "fig7b": fig7b}
+                                "fig4f": fig4f, "fig5": fig5, "fig6": fig6, "fig7a": fig7a, "fig7b": fig7b,
+                                "viability_share": viability_share}
 
 
 def draw(name: str, tables: dict, manifest: dict, folder: str | Path) -> list[Path]:

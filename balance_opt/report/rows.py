@@ -13,7 +13,7 @@ import numpy as np
 from balance_opt.report.columns import TRAJECTORIES
 
 __all__ = ["pose_name", "strategy_order", "ok", "sorted_rows", "bounds", "strategies", "adapting", "poses", "labels",
-           "rot", "foot", "trajectories"]
+           "rot", "foot", "trajectories", "viability", "viability_entries"]
 
 
 def pose_name(label: str) -> str:
@@ -58,6 +58,23 @@ def strategies(tables: dict, locked: bool | None = None) -> list[str]:
 def adapting(tables: dict) -> list[str]:
     """The strategies that adapt the torques (every one but the default law alone, lqr)."""
     return [s for s in strategies(tables, False) if s != "lqr"]
+
+
+def viability(tables: dict, pose: str, entry: str, law: str = "viability") -> list[dict]:
+    """The finished viability rows of entry ``entry`` at the poses of criterion ``pose`` for one ``law``
+    (``viability``: the certified bound; ``optimum``: the NLP's; a strategy: its bound there), by height."""
+    done = {(r["viability"], r["pose"], r["y_target"]) for r in ok(tables.get("viability", []))}
+    return sorted_rows([r for r in tables.get("viability", []) if r["viability"] == entry and r["pose"] == pose
+                        and r["law"] == law and (entry, pose, r["y_target"]) in done])
+
+
+def viability_entries(tables: dict) -> list[str]:
+    """The viability entries of the tables with at least one finished row, in the order they first appear."""
+    seen: list[str] = []
+    for r in ok(tables.get("viability", [])):
+        if r["viability"] not in seen:
+            seen.append(r["viability"])
+    return seen
 
 
 def poses(tables: dict, label: str) -> list[dict]:

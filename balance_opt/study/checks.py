@@ -305,10 +305,40 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
         for i, e in enumerate(entries):
             if e.pose not in labels:
                 problems.append(f"{key}[{i}].pose: {e.pose!r} is not among this study's poses {labels}")
+    problems += _viability_entries(cfg, labels)
     for name in cfg.figures:
         missing = _figure_needs(name, cfg, labels, bounds)
         if missing:
             problems.append(f"figures: {name} needs {missing}")
+    return problems
+
+
+def _viability_entries(cfg: StudyConfig, labels: list[str]) -> list[str]:
+    """Each viability entry names this study's poses, a unique name, and criteria keys that make valid criteria."""
+    from pydantic import ValidationError
+
+    from balance_opt.options import build, describe_error
+
+    problems = []
+    names = [v.name for v in cfg.viability]
+    if len(set(names)) != len(names):
+        problems.append(f"viability: names must differ (each names its rows), got {names}")
+    for i, v in enumerate(cfg.viability):
+        for label in v.poses or []:
+            if label not in labels:
+                problems.append(f"viability[{i}].poses: {label!r} is not among this study's poses {labels}")
+        from balance_opt.sim.strategies import names as strategy_names
+
+        unknown = [s for s in v.options().strategies if s not in strategy_names()]
+        if unknown:
+            problems.append(f"viability[{i}].search.strategies: {', '.join(unknown)}: not a strategy; choose from "
+                            f"{', '.join(strategy_names())}")
+        try:
+            build(type(cfg.criteria), cfg.criteria, **v.criteria)
+        except ValidationError as exc:
+            problems.append(f"viability[{i}].criteria: {describe_error(exc)}")
+        except (ConfigError, TypeError, ValueError) as exc:
+            problems.append(f"viability[{i}].criteria: {exc}")
     return problems
 
 
@@ -336,5 +366,7 @@ def _figure_needs(name: str, cfg: StudyConfig, labels: list[str], bounds: set) -
     if name == "fig7b":
         ok = any(tr.push_from is not None for tr in cfg.trajectories)
         return None if ok else "a trajectories entry with push_from (pushes equal to a bound)"
+    if name == "viability_share":
+        return None if cfg.viability else "a viability entry (viability: [{name: ...}])"
     return None
 

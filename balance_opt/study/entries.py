@@ -133,3 +133,51 @@ class AnimationSpec(Section):
         return TrajectorySpec(pose=self.pose, heights=self.heights, strategies=self.strategies, pushes=[self.push],
                               samples=True, sample_every=self.sample_every)
 
+
+
+class ViabilitySpec(Section):
+    """Certified viability bounds (:func:`balance_opt.viability.search.viability_bounds`) at the poses of
+    the criteria ``poses`` (default: every pose of the study) and ``heights`` (default: the study's), one
+    task per pose and height. ``criteria`` replaces keys of the study's failure criteria for this entry
+    alone (e.g. ``{torque_limit: [300, 300, 300], torque_limit_action: saturate}``): the entry's bounds,
+    and the strategies' bounds it is compared with, are found under them. ``search`` holds keys of
+    :class:`~balance_opt.viability.options.ViabilitySearch` (``recovery``, ``mesh``, ``starts``, ...)."""
+
+    name: str
+    poses: list[str] | None = None
+    heights: list[float] | None = None
+    criteria: dict[str, Any] = {}
+    search: dict[str, Any] = {}
+
+    @field_validator("heights", mode="before")
+    @classmethod
+    def _ranges(cls, v: Any) -> Any:
+        return HeightRange.model_validate(v).values() if isinstance(v, dict) else v
+
+    @model_validator(mode="after")
+    def _check(self) -> "ViabilitySpec":
+        from pydantic import ValidationError
+
+        from balance_opt.options import describe_error, option_fields
+        from balance_opt.viability.options import ViabilitySearch
+
+        if not NAME.match(self.name):
+            raise ValueError(f"name {self.name!r}: use letters, digits, '_', '-', '.' (it names rows and files)")
+        if self.heights is not None and (not self.heights or not all(math.isfinite(h) and h > 0
+                                                                     for h in self.heights)):
+            raise ValueError("heights must be a non-empty list of positive finite CoM heights [m]")
+        unknown = sorted(set(self.search) - set(option_fields(ViabilitySearch)))
+        if unknown:
+            raise ValueError(f"search: {', '.join(map(str, unknown))}: not a key of the viability search; the keys are "
+                             f"{', '.join(option_fields(ViabilitySearch))}")
+        try:
+            ViabilitySearch(**self.search)
+        except ValidationError as exc:
+            raise ValueError(f"search: {describe_error(exc)}") from None
+        return self
+
+    def options(self):
+        """The entry's :class:`~balance_opt.viability.options.ViabilitySearch`."""
+        from balance_opt.viability.options import ViabilitySearch
+
+        return ViabilitySearch(**self.search)

@@ -24,7 +24,7 @@ from balance_opt._util.yamlfile import MAX_NODES, parse_yaml
 from balance_opt.errors import ConfigError, RobotError, StrategyError
 from balance_opt.study.base import UNCHECKED
 from balance_opt.study.checks import semantic
-from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
+from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec, ViabilitySpec
 from balance_opt.study.errors import messages, raise_problems
 from balance_opt.study.schema import StudyConfig, SuiteConfig
 
@@ -268,8 +268,9 @@ def _load_study(path: Path, data: dict, loading: _Loading) -> LoadedStudy:
 def _unreachable(cfg: StudyConfig, robot, reach: tuple[float, float]) -> list[str]:
     """The CoM heights of the study that no pose of the robot reaches within its joint limits."""
     heights = {("heights", i): h for i, h in enumerate(cfg.heights)}
-    named: tuple[tuple[str, Sequence[TrajectorySpec | MapSpec | AnimationSpec]], ...] = (
-        ("trajectories", cfg.trajectories), ("maps", cfg.maps), ("animations", cfg.animations))
+    named: tuple[tuple[str, Sequence[TrajectorySpec | MapSpec | AnimationSpec | ViabilitySpec]], ...] = (
+        ("trajectories", cfg.trajectories), ("maps", cfg.maps), ("animations", cfg.animations),
+        ("viability", cfg.viability))
     for key, entries in named:
         for t, e in enumerate(entries):
             for i, h in enumerate(e.heights or []):

@@ -1,7 +1,7 @@
 """The task plan of a study: one :class:`balance_opt.batch.runner.Spec` per pose, bound, push and map row.
 
 A spec's id names what it computes (``pose:effort@0.7600``, ``bound:effort@0.7600:atr:unlocked``,
-``trajectory:...``, ``map:...``); its ``meta`` is what the result tables say about it. The tasks
+``trajectory:...``, ``map:...``, ``viability:...``); its ``meta`` is what the result tables say about it. The tasks
 take the study's robot and option sets as they are; each task names its strategies by reference so
 that a worker process can find them (a user file's path, with a digest of the file so that editing
 it invalidates stored results).
@@ -135,6 +135,24 @@ class _Planner:
                          {"map": mp.name, "pose": mp.pose, "y_target": y, "strategy": s, "axis": mp.axis,
                           "value": float(v), "pose_id": pid})
 
+    def viability(self, entry, label: str, y: float) -> None:
+        """The viability bounds of entry ``entry`` at the pose of ``label`` at height ``y``."""
+        from balance_opt.batch.tasks import ViabilityTask
+        from balance_opt.options import build
+
+        pid = self.pose(label, y)
+        sid = f"{self.prefix}viability:{entry.name}:{label}@{height_key(y)}"
+        cfg = self.cfg
+        criteria = build(type(cfg.criteria), cfg.criteria, **entry.criteria)
+        search = entry.options()
+
+        def build_task(deps):
+            return ViabilityTask(self.robot, tuple(deps[pid]["q"]), cfg.simulation, criteria, cfg.perturbation,
+                                 cfg.lqr, search)
+
+        self.add(sid, "viability", build_task, (pid,), "viability",
+                 {"viability": entry.name, "pose": label, "y_target": y, "pose_id": pid})
+
     def all(self) -> list:
         cfg = self.cfg
         for y in cfg.heights:
@@ -153,6 +171,10 @@ class _Planner:
         for mp in cfg.maps:
             for y in mp.heights or cfg.heights:
                 self.map_rows(mp, y)
+        for entry in cfg.viability:
+            for y in entry.heights or cfg.heights:
+                for label in entry.poses or cfg.pose_labels:
+                    self.viability(entry, label, y)
         return list(self.specs.values())
 
 

@@ -22,7 +22,7 @@ from balance_opt.study.tables import table_file, write_tables
 
 logger = logging.getLogger(__name__)
 
-KINDS = ("pose", "bound", "trajectory", "map_row")
+KINDS = ("pose", "bound", "trajectory", "map_row", "viability")
 
 
 def input_error(reason: str | None) -> bool:
@@ -117,7 +117,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
     log(f"{config.kind} {config.name}: {len(specs)} tasks ({count['pose']} poses, {count['bound']} bounds, "
         f"{count['trajectory']} trajectories" + (f", {count['map_row']} map rows of {cells:,} cells in all"
                                                  if count["map_row"] else "")
-        + f") -> {out}")
+        + (f", {count['viability']} viability bounds" if count.get("viability") else "") + f") -> {out}")
     cmd = resume_command(config.path, out, workers, scheduler, figures)
     try:
         with store.lock():

@@ -34,7 +34,7 @@ from balance_opt.study.base import (
     confined_out,
     unchecked_names,
 )
-from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec
+from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec, ViabilitySpec
 
 
 class PoseSpec(Section):
@@ -170,6 +170,7 @@ class StudyConfig(Section):
     trajectories: list[TrajectorySpec] = []
     maps: list[MapSpec] = []
     animations: list[AnimationSpec] = []
+    viability: list[ViabilitySpec] = []
     figures: list[Literal[FIGURE_NAMES]] = []  # type: ignore[valid-type]
     tables: TableSettings = Field(default_factory=TableSettings)
     # dotted key path -> values (a list or {start, stop, step}); several keys: every combination

@@ -176,6 +176,37 @@ def _map_rows(rec) -> list[dict]:
     return [base | {"push": p, "reason": reason} for p, reason in zip(r["pushes"], r["reasons"])]
 
 
+def _share(p: float | None, of: float | None) -> float | None:
+    return None if p is None or not of else p / of
+
+
+def _viability_rows(rec, pose) -> list[dict]:
+    """The rows of one viability task: the certified bound, the NLP optimum and each strategy's bound."""
+    m, r = rec.spec.meta, rec.result
+    base = {"viability": m["viability"], "pose": m["pose"], "y_target": m["y_target"]}
+    if pose:
+        base |= {"x_com": pose["com"][0], "y_com": pose["com"][1]}
+    if rec.status != "ok" or not r:
+        return [base | {"law": "viability", "task_status": rec.status, "task_reason": rec.reason}]
+    plus, minus = r["plus"], r["minus"]
+    vp, vm = r["p_plus"], r["p_minus"]
+
+    def spread(side):
+        s = side.get("spread")
+        return None if not s else s[1] - s[0]
+
+    rows = [base | {"law": "viability", "p_plus": vp, "p_minus": vm, "share_plus": 1.0, "share_minus": 1.0,
+                    "certified_by_plus": plus["certified_by"], "certified_by_minus": minus["certified_by"],
+                    "gap_plus": plus["gap"], "gap_minus": minus["gap"], "spread_plus": spread(plus),
+                    "spread_minus": spread(minus), "seconds": rec.seconds, "task_status": rec.status}]
+    rows.append(base | {"law": "optimum", "p_plus": plus["nlp"], "p_minus": minus["nlp"],
+                        "share_plus": _share(plus["nlp"], vp), "share_minus": _share(minus["nlp"], vm)})
+    for name, b in r["strategies"].items():
+        rows.append(base | {"law": name, "p_plus": b["p_plus"], "p_minus": b["p_minus"],
+                            "share_plus": _share(b["p_plus"], vp), "share_minus": _share(b["p_minus"], vm)})
+    return rows
+
+
 def _task_row(rec) -> dict:
     return {"id": rec.spec.id, "kind": rec.spec.kind, "class": rec.spec.cost, "key": rec.key, "status": rec.status,
             "cached": rec.cached, "seconds": rec.seconds, "reason": rec.reason}
@@ -202,6 +233,8 @@ def _rows(records: list, n: int) -> dict[str, list[dict]]:
             out["trajectories"] += [sweep | row for row in _sample_rows(rec, n)]
         elif kind == "map_row":
             out["maps"] += [sweep | row for row in _map_rows(rec)]
+        elif kind == "viability":
+            out["viability"] += [sweep | row for row in _viability_rows(rec, pose_of(rec))]
         out["tasks"].append(sweep | _task_row(rec))
     return out
 
