@@ -7,6 +7,7 @@ from typing import Sequence
 
 import matplotlib
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.artist import Artist
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
@@ -86,9 +87,12 @@ def plot_maps(maps: Sequence[SurvivalMap], path: str | Path, title: str | None =
         return save(fig, path)
 
 
-def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | None = None) -> list[Path]:
+def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | None = None,
+                viability=None) -> list[Path]:
     """Basin-of-attraction slices (theta_1 - theta_1,ref, dtheta_1) side by side: cells coloured by
-    outcome, the push line (states right after CoM pushes) and the LIPM capture-point region."""
+    outcome, the push line (states right after CoM pushes) and the LIPM capture-point region; with
+    ``viability`` (a :class:`balance_opt.viability.region.ViabilitySlice`), the certified viability region's
+    edges (white-edged black line with crosses) and the NLP's (grey, dashed) on every panel."""
     with matplotlib.rc_context(STYLE):
         fig, axes = _panels(len(slices))
         used: set[int] = set()
@@ -98,6 +102,11 @@ def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | Non
                        linewidths=1.0)
             inside = (b.push_line[:, 1] >= b.rates.min()) & (b.push_line[:, 1] <= b.rates.max())
             ax.plot(b.push_line[inside, 0], b.push_line[inside, 1], "k-", lw=2.0)
+            if viability is not None:
+                for j in (0, 1):
+                    ax.plot(viability.angles, viability.nlp[:, j], "--", color="0.45", lw=1.0)
+                    ax.plot(viability.angles, viability.certified[:, j], "-", color="k", lw=1.4, marker="x", ms=4,
+                            path_effects=[patheffects.withStroke(linewidth=3.0, foreground="white")])
             ax.set_xlim(b.angles.min(), b.angles.max())
             ax.set_ylim(b.rates.min(), b.rates.max())
             ax.set_title(b.strategy.upper(), fontsize=9)
@@ -106,7 +115,10 @@ def plot_basins(slices: Sequence[BasinSlice], path: str | Path, title: str | Non
         axes[0][0].set_ylabel(r"$\dot\theta_1$ [rad/s] (other states at the setpoint)")
         _legend(fig, used, bound=False)
         if title:
-            fig.suptitle(title + "  (solid: push line; dotted: LIPM capture point at the RoT edges)", fontsize=8)
+            say = "solid: push line; dotted: LIPM capture point at the RoT edges"
+            if viability is not None:
+                say += ";\ncrosses: certified viability region's edges; dashed grey: the NLP's"
+            fig.suptitle(f"{title}  ({say})", fontsize=8)
         fig.tight_layout(rect=(0, 0.08, 1, 1))
         return save(fig, path)
 

@@ -134,6 +134,12 @@ class Transcription:
         fit in (default: ``Settings()``).
     options : ViabilitySearch, optional
         The transcription's options (default: ``ViabilitySearch()``).
+    start : (array_like, array_like), optional
+        Instead of a push, an initial state off the push line: ``(offset, direction)``, each shape (n,), so
+        that the state at t = 0 is ``q = q_ref + offset`` [rad], ``dq = p * direction`` [rad/s] with p a
+        rate [rad/s per unit of direction], of either sign on either side (what a basin slice asks:
+        :func:`balance_opt.viability.region.viability_slice`). ``push`` must then be an impulse (its kind
+        is not used).
 
     Attributes
     ----------
@@ -160,7 +166,8 @@ class Transcription:
     """
 
     def __init__(self, model: Model, q_ref, *, push: Push | None = None, criteria: Criteria | None = None,
-                 settings: Settings | None = None, options: ViabilitySearch | None = None):
+                 settings: Settings | None = None, options: ViabilitySearch | None = None,
+                 start: tuple | None = None):
         self.model = model
         self.q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
         self.push = push or Push()
@@ -189,6 +196,14 @@ class Transcription:
         self.tau_scale = self.weight * max(height, 0.05)  # [N m]
         self.p_scale = robot.total_mass * PUSH_SPEED  # [kg m/s]
         self.unit = None if self.push.kind == "pulse" else unit_impulse(model, self.q_ref, self.push)
+        self.offset = np.zeros(n)  # [rad] the angles at t = 0 minus the setpoint's
+        self.signed = start is None  # a push's side fixes its sign; a rate off the push line has either sign
+        if start is not None:
+            if self.push.kind == "pulse":
+                raise ConfigError("an initial state off the push line (start) needs an impulse, not a pulse")
+            self.offset = np.asarray(start[0], dtype=float).reshape(n)
+            self.unit = np.asarray(start[1], dtype=float).reshape(n)
+            self.p_scale = 1.0  # [rad/s]
         self.duration = float(self.push.duration or 0.0)  # [s] the pulse's (0 for an impulse)
         self._build()
 
@@ -298,7 +313,7 @@ class Transcription:
             x0 = ca.vertcat(ca.DM(self.q_ref), ca.DM.zeros(n))
             F = p / self.duration
         else:
-            x0 = ca.vertcat(ca.DM(self.q_ref), ca.DM(self.unit) * p)
+            x0 = ca.vertcat(ca.DM(self.q_ref + self.offset), ca.DM(self.unit) * p)
             F = ca.MX(0)
         W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(N)]).reshape(o.substeps, N)
         starts = ca.horzcat(x0, Z[:, : N - 1])
@@ -385,12 +400,12 @@ class Transcription:
         p = float(w[0] * self.p_scale)
         nodes = w[1 : 1 + 2 * n * N].reshape(N, 2 * n)
         tau = w[1 + 2 * n * N :].reshape(N + 1, n) * self.tau_scale
-        x0 = np.r_[self.q_ref, np.zeros(n) if self.unit is None else self.unit * p]
+        x0 = np.r_[self.q_ref + self.offset, np.zeros(n) if self.unit is None else self.unit * p]
         return p, np.vstack([x0, nodes]), tau
 
     def initial_state(self, push: float) -> np.ndarray:
         """The state right after an impulse p [kg m/s] (at rest before a pulse): q [rad], dq [rad/s], (2n,)."""
-        return np.r_[self.q_ref, np.zeros(self.n) if self.unit is None else self.unit * push]
+        return np.r_[self.q_ref + self.offset, np.zeros(self.n) if self.unit is None else self.unit * push]
 
     def defect(self, push: float, x, tau) -> float:
         """The largest continuity defect of a recovery [rad or rad/s]: each interval integrated from its
@@ -421,7 +436,7 @@ class Transcription:
 
     # ------------------------------------------------------------------ solves
     def _solve(self, side: int, w0, fixed: float | None, start: str, margins: tuple[float, float] | None) -> Recovery:
-        p_lo, p_hi = (0.0, 1e6) if side > 0 else (-1e6, 0.0)
+        p_lo, p_hi = ((0.0, 1e6) if side > 0 else (-1e6, 0.0)) if self.signed else (-1e6, 1e6)
         o = self.options
         f_least, margin = (o.f_min, o.cop_margin) if margins is None else margins
         if fixed is not None:

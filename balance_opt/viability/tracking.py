@@ -455,8 +455,9 @@ class Tracker:
         return Reference(x=x, tau=tau_all, K=K_all, tracking=flag)
 
     # ------------------------------------------------------------ the closed loop
-    def run(self, push: float, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
-        """The closed loop from the push ``push`` [kg m/s] under the reference ``ref``.
+    def run(self, push: float, ref: Reference, x0=None) -> tuple[np.ndarray, np.ndarray]:
+        """The closed loop from the push ``push`` [kg m/s] (or from the state ``x0``: q [rad], dq [rad/s],
+        shape (2n,), at rest for a pulse) under the reference ``ref``.
 
         Returns
         -------
@@ -465,13 +466,19 @@ class Tracker:
         diag : ndarray
             The diagnostics at each step's start, shape (rows, steps).
         """
-        x0 = self.sim.initial_states([push])
-        aug0 = self.layout.initial(x0, self.sim.pulse_forces([push]))
+        if x0 is None:
+            x0 = self.sim.initial_states([push])
+            forces = self.sim.pulse_forces([push])
+        else:
+            x0 = np.asarray(x0, dtype=float).reshape(1, -1)
+            forces = self.sim.pulse_forces([0.0])
+        aug0 = self.layout.initial(x0, forces)
         aug, diag = self._fn(aug0, self.sim.theta, ref.columns())
         return np.hstack([aug0, np.asarray(aug)]), np.asarray(diag)
 
-    def outcome(self, push: float, ref: Reference) -> Outcome:
-        """The outcome of the push ``push`` [kg m/s] under the law of ``ref``, by the simulator's criteria.
+    def outcome(self, push: float, ref: Reference, x0=None) -> Outcome:
+        """The outcome of the push ``push`` [kg m/s] (or of the state ``x0``, :meth:`run`) under the law of
+        ``ref``, by the simulator's criteria.
 
         Returns
         -------
@@ -479,7 +486,7 @@ class Tracker:
             Survived, or the earliest failure that the criteria count (``cop_left_rot`` as ``count_cop``
             says), with the run's summaries.
         """
-        aug, _ = self.run(push, ref)
+        aug, _ = self.run(push, ref, x0)
         return self.judge(float(push), aug[:, -1])
 
     def trajectory(self, push: float, ref: Reference) -> Trajectory:
