@@ -47,7 +47,8 @@ __all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "check_ma
 class SurvivalMap:
     """Outcomes on a grid: ``reasons[i, j]`` indexes :data:`balance_opt.reasons.REASONS` (0: survived;
     a reason the table does not hold: ``other``) for ``axis`` value
-    ``values[i]`` and push ``pushes[j]`` [kg m/s]; ``bounds[i] = (p+, p-)`` bisected for row i."""
+    ``values[i]`` and push ``pushes[j]`` [kg m/s]; ``bounds[i] = (p+, p-)`` bisected for row i; ``controller``
+    the name of the default law the strategy adapts (``lqr``: the paper's)."""
 
     strategy: str
     axis: str
@@ -58,6 +59,7 @@ class SurvivalMap:
     tol: float
     seconds: float = 0.0
     meta: dict = field(default_factory=dict)
+    controller: str = "lqr"
 
     @property
     def survived(self) -> np.ndarray:
@@ -80,7 +82,8 @@ class SurvivalMap:
         return out
 
     def to_dict(self) -> dict:
-        return {"strategy": self.strategy, "axis": self.axis, "values": self.values.tolist(),
+        return {"strategy": self.strategy, "controller": self.controller, "axis": self.axis,
+                "values": self.values.tolist(),
                 "pushes": self.pushes.tolist(), "reasons": [[REASONS[k].name for k in row] for row in self.reasons],
                 "bounds": self.bounds.tolist(), "tol": self.tol, "seconds": self.seconds, "meta": self.meta}
 
@@ -90,14 +93,15 @@ def _criteria_fields() -> list[str]:
 
 
 def _simulator(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria,
-               height: float | None, push: Push | None = None, lqr: LQRDesign | None = None):
+               height: float | None, push: Push | None = None, lqr: LQRDesign | None = None, controller=None):
     """The row's simulator: ``push`` (default the paper's) at the push point ``height`` where given
-    (a height off the chain: the simulator's impulse names the reachable ones)."""
+    (a height off the chain: the simulator's impulse names the reachable ones), under the default law
+    ``controller`` (None: lqr)."""
     model = Model(Robot.from_dict(robot_dict, source="map"))
     push = push or Push()
     if height is not None:
         push = replace(push, height=float(height), link=None, offset=0.0)
-    return Simulator(model, q_ref, strategy, settings, criteria, push=push, lqr=lqr)
+    return Simulator(model, q_ref, strategy, settings, criteria, controller, push=push, lqr=lqr)
 
 
 def _default_tol(pushes: np.ndarray) -> float:
@@ -107,18 +111,20 @@ def _default_tol(pushes: np.ndarray) -> float:
 
 def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria, axis: str,
             value: float, pushes, tol: float | None = None, push: Push | None = None,
-            lqr: LQRDesign | None = None) -> tuple[list[str], tuple[float, float]]:
+            lqr: LQRDesign | None = None, controller=None) -> tuple[list[str], tuple[float, float]]:
     """One row of a map: the outcome reason of every push [kg m/s] at ``value`` of ``axis`` (the
     push point height [m], a criteria field, or ``y_com``, whose row is simply the pose q_ref), and
     the row's bisected bounds (p+, p-) to ``tol`` (default: a tenth of the push spacing). ``push``
-    and ``lqr``: what a push is (on a height axis, at that height) and the LQR weights (default: the paper's)."""
+    and ``lqr``: what a push is (on a height axis, at that height) and the LQR weights (default: the paper's);
+    ``controller``: the default law the strategy adapts (a name, ``path/to/file.py:Name`` or a Controller;
+    default: lqr)."""
     pushes = np.asarray(pushes, float)
     tol = _default_tol(pushes) if tol is None else tol
     height = float(value) if axis == "height" else None
     if axis in _criteria_fields():
         changed: dict[str, Any] = {axis: float(value)}  # axis: one of the criteria's number fields
         criteria = replace(criteria, **changed)
-    sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height, push, lqr)
+    sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height, push, lqr, controller)
     outcomes = sim.outcomes(pushes)
     guess, spread = _row_start(pushes, np.array([o.survived for o in outcomes]))
     b = bounds_of(sim, tol=tol, guess=guess, spread=spread, check=False, p_max=max(abs(pushes).max() * 4, 1.0))
@@ -187,7 +193,7 @@ def _row(args) -> tuple[list[str], tuple[float, float]]:
 def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str = "height", values=None,
                  pushes=None, settings: Settings | None = None, criteria: Criteria | None = None,
                  tol: float | None = None, workers: int | None = None, progress=None,
-                 push: Push | None = None, lqr: LQRDesign | None = None) -> SurvivalMap:
+                 push: Push | None = None, lqr: LQRDesign | None = None, controller=None) -> SurvivalMap:
     """The outcome of every (axis value, push) cell; see the module docstring for ``axis``.
 
     ``q_ref`` is the setpoint [rad] (not used for ``axis="y_com"``, whose rows are least-effort
@@ -195,12 +201,16 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     (default: 81 from -60 to 60); ``tol`` the bisection tolerance of the row bounds (default:
     a tenth of the push spacing); ``workers`` processes (default: all cores, 0: in this process);
     ``push`` what a push is (:class:`~balance_opt.options.Push`; on the ``height`` axis its point is
-    the axis, so it may not name one) and ``lqr`` the LQR weights (default: the paper's)."""
+    the axis, so it may not name one), ``lqr`` the LQR weights (default: the paper's) and ``controller``
+    the default law the strategy adapts (a name, ``path/to/file.py:Name`` or a Controller; default: lqr; the
+    rows' processes find it by its reference, as they find the strategy)."""
     import time
 
-    from balance_opt.sim import strategies
+    from balance_opt.sim import controllers, strategies
 
     strategy = strategies.get(strategy).ref
+    law = controllers.get(controller)
+    ref = None if controller is None else law.ref  # None: exactly the default path
     settings = settings or Settings()
     criteria = criteria or Criteria()
     pushes = np.linspace(-60.0, 60.0, 81) if pushes is None else np.asarray(pushes, float)
@@ -219,7 +229,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
                        "(no height, link or offset), or map another axis")
     robot_dict = model.robot.to_dict()
     setpoints, meta = _row_setpoints(model, q_ref, axis, values)
-    jobs = [(robot_dict, q, strategy, settings, criteria, axis, v, pushes, tol, push, lqr)
+    jobs = [(robot_dict, q, strategy, settings, criteria, axis, v, pushes, tol, push, lqr, ref)
             for q, v in zip(setpoints, values)]
     t0 = time.perf_counter()
     from balance_opt._util.executors import default_workers
@@ -242,7 +252,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     reasons = np.array([[reason_index(k) for k in r[0]] for r in rows], dtype=int)
     bounds = np.array([r[1] for r in rows], dtype=float)
     return SurvivalMap(strategies.get(strategy).name, axis, values, pushes, reasons, bounds, tol,
-                       time.perf_counter() - t0, meta)
+                       time.perf_counter() - t0, meta, law.name)
 
 
 # ---------------------------------------------------------------------------------- basins
@@ -251,7 +261,8 @@ class BasinSlice:
     """Outcomes of initial states (q_ref + e_1 dtheta, e_1 rate) on a grid: ``reasons[i, j]``
     for ``angles[j]`` [rad] (theta_1 - theta_1,ref) and ``rates[i]`` [rad/s] (dtheta_1);
     ``push_line`` the states right after the pushes (of the slice's ``push``) projected on it (pushes, 2) and
-    ``capture`` the LIPM estimate: True where x_com + v_com / omega lies in the RoT."""
+    ``capture`` the LIPM estimate: True where x_com + v_com / omega lies in the RoT; ``controller`` the name of
+    the default law the strategy adapts (``lqr``: the paper's)."""
 
     strategy: str
     angles: np.ndarray
@@ -259,13 +270,16 @@ class BasinSlice:
     reasons: np.ndarray
     push_line: np.ndarray
     capture: np.ndarray
+    controller: str = "lqr"
 
 
 def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rates=None,
                 settings: Settings | None = None, criteria: Criteria | None = None,
-                push: Push | None = None, lqr: LQRDesign | None = None, progress=None) -> BasinSlice:
+                push: Push | None = None, lqr: LQRDesign | None = None, progress=None,
+                controller=None) -> BasinSlice:
     """Survive/fail of initial states on the (theta_1, dtheta_1) slice through the setpoint, under
-    the LQR weights ``lqr`` (default: the paper's); the push line is that of the impulse ``push``
+    the default law ``controller`` (a name, ``path/to/file.py:Name`` or a Controller; default: lqr) with the
+    LQR weights ``lqr`` (default: the paper's); the push line is that of the impulse ``push``
     (default: at the CoM). ``progress(k, total)``, where given, is called after each batch of k
     states is simulated (total: the slice's states)."""
     if push is not None and push.kind != "impulse":
@@ -283,7 +297,7 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
         raise MapError(f"angles must be finite offsets within [-4 pi, 4 pi] rad (|angle| <= {MAX_ANGLE:.4f}) and rates "
                        "finite numbers [rad/s]")
     sim = Simulator(model, q_ref, strategies.get(strategy), settings or Settings(), criteria or Criteria(),
-                    push=push, lqr=lqr)
+                    controller, push=push, lqr=lqr)
     A, R = np.meshgrid(angles, rates)
     n = model.n
     x0 = np.zeros((A.size, 2 * n))
@@ -311,7 +325,7 @@ def basin_slice(model: Model, q_ref, strategy: str = "lqr", *, angles=None, rate
     cp = com[:, 0] + v / omega
     lo, hi = model.robot.rot
     capture = ((cp >= lo) & (cp <= hi)).reshape(A.shape)
-    return BasinSlice(sim.strategy, angles, rates, reasons.reshape(A.shape), line, capture)
+    return BasinSlice(sim.strategy, angles, rates, reasons.reshape(A.shape), line, capture, sim.control_law.name)
 
 
 def check_map_size(rows: int, pushes, what: str = "values", strategies: int = 1, pushes_key: str = "pushes") -> None:

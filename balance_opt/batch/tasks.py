@@ -4,15 +4,17 @@ Each task is a frozen dataclass whose fields are its typed inputs: the
 :class:`~balance_opt.robot.model.Robot`, the option sets (:class:`~balance_opt.options.Settings`,
 :class:`~balance_opt.options.Criteria`, :class:`~balance_opt.options.Push`,
 :class:`~balance_opt.options.LQRDesign`, :class:`~balance_opt.options.BoundSearch`,
-:class:`~balance_opt.options.PoseSearch`), a strategy reference that names a strategy, poses as
-tuples. A mapping is accepted in place of a robot or an option set and checked as it is converted,
-so a misspelt input fails where the task is built (:class:`~balance_opt.errors.ConfigError` naming
+:class:`~balance_opt.options.PoseSearch`), a strategy reference that names a strategy, a controller
+reference that names the default law it adapts (``lqr`` by default), poses as tuples. A mapping is
+accepted in place of a robot or an option set and checked as it is converted, so a misspelt input fails
+where the task is built (:class:`~balance_opt.errors.ConfigError` naming
 the field), not inside a worker. A task has its own store ``key`` (:meth:`Task.key`), its own
 ``run`` (the numbers) and the schema of its result (:attr:`Task.result_schema`, what the tables and
 dependent tasks read).
 
 The key is the sha256 of the canonical JSON of the task's kind and fields (each in its canonical
-form: every option of a set written out, defaults included; a strategy by its reference), the toolkit version
+form: every option of a set written out, defaults included; a strategy and a controller by their reference,
+a user's with a digest of its file), the toolkit version
 and :func:`code_fingerprint`: a digest of the source of every module of the package that the
 task modules import, followed through the package's import graph (so an edited solver, or an
 edited runner, never serves stale results; an edited figure does not invalidate a task).
@@ -37,7 +39,7 @@ import numpy as np
 from pydantic.dataclasses import is_pydantic_dataclass
 
 from balance_opt.batch.store import canonical, nonfinite, plain
-from balance_opt.errors import ConfigError, StrategyError, TaskFailure
+from balance_opt.errors import ConfigError, ControllerError, StrategyError, TaskFailure
 from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings, build, finite_number
 from balance_opt.robot.model import Robot
 from balance_opt.version import __version__
@@ -59,7 +61,9 @@ __all__ = [
 
 # Bumped whenever a task's run changes what it computes or returns (the code fingerprint
 # already covers any edit of the source; this marks a deliberate change of meaning).
-TASKS_VERSION = 3  # 3: typed inputs (option sets written out in full, BoundSearch and PoseSearch)
+# 3: typed inputs (option sets written out in full, BoundSearch and PoseSearch);
+# 4: the default-law controller among the inputs (controller and controller_digest)
+TASKS_VERSION = 4
 PACKAGE = Path(__file__).resolve().parents[1]
 # The modules whose import graph the fingerprint follows: the tasks and the runner that executes them.
 ROOTS = ("batch.tasks", "batch.runner")
@@ -185,6 +189,26 @@ def _digest(ref: str | None) -> str | None:
     return None if ref is None else (strategies.digest(strategies.get(ref)) or None)
 
 
+def _controller_ref(task: str, name: str, value: Any) -> str:
+    """The reference of the controller ``value`` names (a registered name or ``path/to/file.py:Name``)."""
+    from balance_opt.sim import controllers
+
+    if not isinstance(value, str):
+        raise ConfigError(f"{task}.{name} must be a controller name, got {value!r}")
+    try:
+        return controllers.get(value).ref
+    except ControllerError as exc:
+        raise ConfigError(f"{task}.{name}: {exc}") from None
+
+
+def _controller_digest(ref: str | None) -> str | None:
+    """The digest of a user controller's file (None for a built-in), part of the key: editing the file
+    invalidates the stored results."""
+    from balance_opt.sim import controllers
+
+    return None if ref is None else (controllers.digest(controllers.get(ref)) or None)
+
+
 def _finite(task: str, name: str, value: Any) -> float:
     try:
         return finite_number(value)
@@ -271,9 +295,11 @@ class Task:
 @dataclass(frozen=True)
 class PoseTask(Task):
     """One pose optimisation (:func:`balance_opt.poses.optimise.optimise_pose`) at CoM height ``y_com`` [m]
-    under ``criterion``; the robust criteria also take the strategy, the optimiser settings and
-    the simulation settings and criteria of their inner bounds; with ``x_com`` [m], the least-effort
-    pose with its CoM at (x_com, y_com) (:func:`balance_opt.poses.effort.least_effort_pose_at`)."""
+    under ``criterion``; the robust criteria also take the strategy, the optimiser settings, the
+    simulation settings and criteria of their inner bounds and the default law ``controller`` the strategy
+    adapts (a registered name or ``path/to/file.py:Name``; None: ``lqr``, written out), all of which the
+    effort criterion takes none of; with ``x_com`` [m], the least-effort pose with its CoM at (x_com, y_com)
+    (:func:`balance_opt.poses.effort.least_effort_pose_at`)."""
 
     kind: ClassVar[str] = "pose"
     result_schema: ClassVar[dict[str, str]] = {
@@ -290,7 +316,9 @@ class PoseTask(Task):
     x_com: float | None = None  # [m] the least-effort pose with its CoM x fixed too (None: free)
     perturbation: Push | None = None  # robust criteria: what a push is (None: the paper's impulse)
     lqr: LQRDesign | None = None  # robust criteria: the LQR weights (None: the paper's)
+    controller: str | None = None  # robust criteria: the default law (None: lqr)
     strategy_digest: str | None = field(default=None, init=False)
+    controller_digest: str | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         from balance_opt.poses.optimise import CRITERIA
@@ -306,6 +334,9 @@ class PoseTask(Task):
         if self.criterion == "effort":  # a least-effort pose depends on the starts alone
             if self.strategy is not None:
                 raise ConfigError(f"{t}.strategy: the effort criterion takes none, got {self.strategy!r}")
+            if self.controller is not None:
+                raise ConfigError(f"{t}.controller: the effort criterion takes none (a least-effort pose is "
+                                  f"static), got {self.controller!r}")
             self._set("search", search.effort_part)
             for name in ("settings", "criteria", "perturbation", "lqr"):
                 self._set(name, None)
@@ -314,6 +345,9 @@ class PoseTask(Task):
             raise ConfigError(f"{t}.strategy: criterion {self.criterion!r} needs a strategy")
         self._set("strategy", _strategy_ref(t, "strategy", self.strategy))
         self._set("strategy_digest", _digest(self.strategy))
+        self._set("controller", _controller_ref(t, "controller", "lqr" if self.controller is None
+                                                else self.controller))
+        self._set("controller_digest", _controller_digest(self.controller))
         self._set("search", search)
         for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
                           ("lqr", LQRDesign)):  # None: the default, written out (one canonical form)
@@ -327,7 +361,8 @@ class PoseTask(Task):
 
         model = self.model()
         res = optimise_pose(model, self.y_com, self.criterion, self.strategy, self.search, settings=self.settings,
-                            criteria=self.criteria, x_com=self.x_com, push=self.perturbation, lqr=self.lqr)
+                            criteria=self.criteria, x_com=self.x_com, push=self.perturbation, lqr=self.lqr,
+                            controller=self.controller)
         return self.result(model, res)
 
     def shape_problem(self, result: Any) -> str | None:
@@ -346,7 +381,8 @@ class PoseTask(Task):
 
 @dataclass(frozen=True)
 class _AtPose(Task):
-    """A task at a pose ``q`` [rad] of a robot, under a strategy, settings and criteria."""
+    """A task at a pose ``q`` [rad] of a robot, under a strategy, settings and criteria, on the default law
+    ``controller`` the strategy adapts (a registered name or ``path/to/file.py:Name``; default ``lqr``)."""
 
     robot: Robot
     q: tuple[float, ...]
@@ -355,7 +391,9 @@ class _AtPose(Task):
     criteria: Criteria = Criteria()
     perturbation: Push = Push()  # what a push is (default: the paper's impulse at the CoM)
     lqr: LQRDesign = LQRDesign()  # the default law's weights (default: the paper's)
+    controller: str = "lqr"  # the default law the strategy adapts (default: the paper's LQR)
     strategy_digest: str | None = field(default=None, init=False)
+    controller_digest: str | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         t = type(self).__name__
@@ -370,6 +408,8 @@ class _AtPose(Task):
         self._set("q", q)
         self._set("strategy", _strategy_ref(t, "strategy", self.strategy))
         self._set("strategy_digest", _digest(self.strategy))
+        self._set("controller", _controller_ref(t, "controller", self.controller))
+        self._set("controller_digest", _controller_digest(self.controller))
         for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
                           ("lqr", LQRDesign)):
             self._set(name, _typed(t, name, getattr(self, name), cls))
@@ -378,8 +418,8 @@ class _AtPose(Task):
     def simulator(self, locked: bool = False):
         from balance_opt.sim.simulator import Simulator
 
-        return Simulator(self.model(), list(self.q), self.strategy, self.settings, self.criteria, locked=locked,
-                         push=self.perturbation, lqr=self.lqr)
+        return Simulator(self.model(), list(self.q), self.strategy, self.settings, self.criteria, self.controller,
+                         locked=locked, push=self.perturbation, lqr=self.lqr)
 
 
 @dataclass(frozen=True)
@@ -506,7 +546,8 @@ class MapRowTask(_AtPose):
 
         reasons, (p_plus, p_minus) = map_row(self.robot.to_dict(), np.asarray(self.q, float), self.strategy,
                                              self.settings, self.criteria, self.axis, self.value,
-                                             list(self.pushes), push=self.perturbation, lqr=self.lqr)
+                                             list(self.pushes), push=self.perturbation, lqr=self.lqr,
+                                             controller=self.controller)
         return {"pushes": [float(p) for p in self.pushes], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
 
     def shape_problem(self, result: Any) -> str | None:
@@ -523,8 +564,10 @@ VIABILITY_SIDE_SCHEMA = {"bound": "num", "certified_by": "str", "tracked": "num?
 class ViabilityTask(Task):
     """Certified viability bounds at a pose ``q`` [rad] (:func:`balance_opt.viability.search.viability_bounds`)
     under the settings, criteria, push and LQR weights, with the transcription's and certificate's ``search``;
-    the result holds both sides, the strategies' bounds under the same criteria, and each side's certified
-    recovery (``recoveries``: the mesh times [s], states and torques [N m] of the tracked optimal trajectory)."""
+    the strategies' floor adapts the default law ``controller`` (a registered name or ``path/to/file.py:Name``;
+    default ``lqr``; the certificate's tracking law is its own); the result holds both sides, the strategies'
+    bounds under the same criteria, and each side's certified recovery (``recoveries``: the mesh times [s],
+    states and torques [N m] of the tracked optimal trajectory)."""
 
     kind: ClassVar[str] = "viability"
     result_schema: ClassVar[dict[str, str]] = {"q_ref": "vec", "p_plus": "num", "p_minus": "num", "plus": "dict",
@@ -537,6 +580,8 @@ class ViabilityTask(Task):
     perturbation: Push = Push()
     lqr: LQRDesign = LQRDesign()
     search: ViabilitySearch = ViabilitySearch()
+    controller: str = "lqr"  # the default law of the strategies' floor (default: the paper's LQR)
+    controller_digest: str | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         t = type(self).__name__
@@ -553,12 +598,14 @@ class ViabilityTask(Task):
                           ("lqr", LQRDesign), ("search", ViabilitySearch)):
             self._set(name, _typed(t, name, getattr(self, name), cls))
         self._set("criteria", _cop_in_rot_refs(t, self.criteria))
+        self._set("controller", _controller_ref(t, "controller", self.controller))
+        self._set("controller_digest", _controller_digest(self.controller))
 
     def run(self) -> dict:
         from balance_opt.viability.search import viability_bounds
 
         b = viability_bounds(self.model(), np.asarray(self.q, float), self.search, settings=self.settings,
-                             criteria=self.criteria, push=self.perturbation, lqr=self.lqr)
+                             criteria=self.criteria, push=self.perturbation, lqr=self.lqr, controller=self.controller)
         out = b.to_dict()
         out["recoveries"] = {}
         for name, side in (("plus", b.plus), ("minus", b.minus)):

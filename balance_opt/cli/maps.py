@@ -10,9 +10,11 @@ from balance_opt._util import progress
 from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
+    add_controller,
     emit,
     finite,
     load_robot,
+    parse_controller,
     parse_strategies,
     push_value,
     setpoint_from_args,
@@ -47,13 +49,19 @@ def parse_values(text: str, what: str) -> np.ndarray:
 
 
 def _setup(args):
-    """(model, settings, criteria, strategies, setpoint function, push, LQR design) from the flags."""
+    """(model, settings, criteria, strategies, setpoint function, push, LQR design, controller) from the flags."""
     from balance_opt.dynamics.model import Model
 
     model = Model(load_robot(args.robot))
     settings, criteria = settings_and_criteria(args)
     strategies = parse_strategies(args.strategy)
-    return (model, settings, criteria, strategies, setpoint_from_args, *push_and_lqr(args))
+    return (model, settings, criteria, strategies, setpoint_from_args, *push_and_lqr(args),
+            parse_controller(args.controller))
+
+
+def _law_line(controller) -> list[str]:
+    """The line that names the default law where it is not the paper's LQR (none where it is)."""
+    return [] if controller.name == "lqr" else [f"  default law: {controller.label} (--controller {controller.name})"]
 
 
 def cmd_map(args) -> None:
@@ -61,7 +69,7 @@ def cmd_map(args) -> None:
     from balance_opt.analysis.maps import check_map_size, survival_map
     from balance_opt.report.mapplots import plot_maps
 
-    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    model, settings, criteria, strategies, setpoint, push, lqr, controller = _setup(args)
     if args.values is None:
         raise UsageError("give --values for the map's axis (e.g. --values 0.3:1.2:0.05)")
     values = parse_values(args.values, "--values")
@@ -79,15 +87,15 @@ def cmd_map(args) -> None:
         bar.set_postfix_str(s.name)
         maps.append(survival_map(model, q_ref, s, axis=args.axis, values=values, pushes=pushes, settings=settings,
                                  criteria=criteria, workers=args.workers, progress=lambda i, total: bar.update(1),
-                                 push=push, lqr=lqr))
+                                 push=push, lqr=lqr, controller=controller))
     bar.close()
     written = plot_maps(maps, args.out, title=args.title)
     cells = sum(m.reasons.size for m in maps)
     seconds = sum(m.seconds for m in maps)
     payload = {"maps": [m.to_dict() for m in maps], "figures": [str(w) for w in written], "cells": cells,
-               "seconds": seconds}
+               "seconds": seconds, "controller": controller.name}
     lines = [f"survival map of {model.robot.name}: {len(values)} x {len(pushes)} cells per strategy, "
-             f"{cells} simulations in {seconds:.1f} s ({cells / max(seconds, 1e-9):.0f} per s)"]
+             f"{cells} simulations in {seconds:.1f} s ({cells / max(seconds, 1e-9):.0f} per s)", *_law_line(controller)]
     width = max([5, *(len(m.strategy) for m in maps)])  # a long user strategy name keeps the columns aligned
     for m in maps:
         share = 100.0 * m.survived.mean()
@@ -102,7 +110,7 @@ def cmd_basin(args) -> None:
     from balance_opt.options import MAX_ANGLE
     from balance_opt.report.mapplots import plot_basins
 
-    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    model, settings, criteria, strategies, setpoint, push, lqr, controller = _setup(args)
     angles = parse_values(args.angles, "--angles")
     rates = parse_values(args.rates, "--rates")
     problem = refusal(len(strategies) * len(angles) * len(rates), MAX_MAP_CELLS,
@@ -121,12 +129,14 @@ def cmd_basin(args) -> None:
         for s in strategies:
             bar.set_postfix_str(s.name)
             slices.append(basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings,
-                                      criteria=criteria, push=push, lqr=lqr, progress=lambda k, total: bar.update(k)))
+                                      criteria=criteria, push=push, lqr=lqr, controller=controller,
+                                      progress=lambda k, total: bar.update(k)))
     written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
     payload = {"strategies": [b.strategy for b in slices], "survived_share": [float((b.reasons == 0).mean())
                                                                              for b in slices],
-               "figures": [str(w) for w in written]}
-    lines = [f"basin slices (theta_1, dtheta_1) of {model.robot.name} at {np.round(q_ref, 4).tolist()} rad"]
+               "figures": [str(w) for w in written], "controller": controller.name}
+    lines = [f"basin slices (theta_1, dtheta_1) of {model.robot.name} at {np.round(q_ref, 4).tolist()} rad",
+             *_law_line(controller)]
     width = max([5, *(len(b.strategy) for b in slices)])
     lines += [f"  {b.strategy.upper():{width}s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states"
               for b in slices]
@@ -138,22 +148,23 @@ def cmd_animate(args) -> None:
     from balance_opt.report.animate import animate, check_animation, filmstrip
     from balance_opt.sim.simulator import Simulator
 
-    model, settings, criteria, strategies, setpoint, push, lqr = _setup(args)
+    model, settings, criteria, strategies, setpoint, push, lqr, controller = _setup(args)
     times = parse_values(args.times, "--times") if args.filmstrip else np.array([])
     # the frames and stills, before the setpoint or any simulation
     check_animation(args.fps, args.duration, settings.horizon, len(times) * len(strategies), fps_key="--fps",
                     duration_key="--duration", times_key="--times")
     q_ref = setpoint(args, model)
-    trajectories = [Simulator(model, q_ref, s, settings, criteria, push=push, lqr=lqr).trajectory(args.push)
-                    for s in strategies]
+    trajectories = [Simulator(model, q_ref, s, settings, criteria, controller, push=push,
+                              lqr=lqr).trajectory(args.push) for s in strategies]
     title = args.title or (f"push {args.push:g} kg m/s at the CoM, {model.robot.name}" if push.is_default
                            else f"push {args.push:g} kg m/s: {push_text(push)}, {model.robot.name}")
     out = animate(model, trajectories, args.out, fps=args.fps, duration=args.duration, title=title)
     written = [str(out)]
     if args.filmstrip:
         written += [str(p) for p in filmstrip(model, trajectories, args.filmstrip, times=times, title=title)]
-    payload = {"files": written, "outcomes": {tr.strategy: tr.outcome.to_dict() for tr in trajectories}}
-    lines = [f"animation of a {args.push:g} kg m/s push: {', '.join(written)}"]
+    payload = {"files": written, "outcomes": {tr.strategy: tr.outcome.to_dict() for tr in trajectories},
+               "controller": controller.name}
+    lines = [f"animation of a {args.push:g} kg m/s push: {', '.join(written)}", *_law_line(controller)]
     width = max([5, *(len(tr.strategy) for tr in trajectories)])
     lines += [f"  {tr.strategy.upper():{width}s} {'recovers' if tr.outcome.survived else 'fails: ' + tr.outcome.reason}"
               for tr in trajectories]
@@ -165,6 +176,7 @@ def _command(sub, name: str, help: str, description: str, func, out: str, out_he
     p = sub.add_parser(name, help=help, description=description)
     add_common(p)
     p.add_argument("--strategy", default="all", help=f"comma-separated strategies, each {STRATEGY_HELP} [default: all]")
+    add_controller(p)
     p.add_argument("--out", default=out, help=f"{out_help} [default: {out}]")
     p.add_argument("--title", help="title")
     p.set_defaults(func=func)

@@ -8,10 +8,12 @@ import numpy as np
 
 from balance_opt.cli.common import (
     STRATEGY_HELP,
+    add_controller,
     emit,
     finite,
     limit_text,
     load_robot,
+    parse_controller,
     parse_strategy,
     settings_and_criteria,
 )
@@ -36,6 +38,7 @@ def cmd_pose(args) -> None:
     model = Model(load_robot(args.robot))
     progress = logger.info
     strategy = None if args.criterion == "effort" else parse_strategy(args.strategy)
+    controller = parse_controller(args.controller)
     search, reported = pose_search(args), bound_search(args)
     settings, criteria = settings_and_criteria(args)
     push, lqr = push_and_lqr(args)
@@ -44,15 +47,21 @@ def cmd_pose(args) -> None:
     if args.criterion == "effort":
         search = search.effort_part  # no scan, no local searches
     res = optimise_pose(model, args.y_com, args.criterion, strategy, search, progress=progress,
-                        settings=settings, criteria=criteria, x_com=args.x_com, push=push, lqr=lqr)
-    bounds = pose_bounds(model, res.q, None, reported, settings=settings, criteria=criteria, push=push, lqr=lqr)
-    payload = res.to_dict() | {"bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
+                        settings=settings, criteria=criteria, x_com=args.x_com, push=push, lqr=lqr,
+                        controller=controller)
+    bounds = pose_bounds(model, res.q, None, reported, settings=settings, criteria=criteria, push=push, lqr=lqr,
+                         controller=controller)
+    payload = res.to_dict() | {"controller": controller.name,
+                               "bounds": {k: {key: b.to_dict()[key] for key in ("p_plus", "p_minus", "limit_plus",
                                                                                "limit_minus")}
                                           for k, b in bounds.items()}}
     width = max([4, *map(len, bounds)])  # a long user strategy name keeps the columns aligned
     what = args.criterion if strategy is None else f"{args.criterion} ({strategy.label})"
+    law = [] if controller.name == "lqr" else [
+        f"  default law: {controller.label} (--controller {controller.name}), of the bounds"
+        + ("" if strategy is None else " and the robust search")]
     lines = [
-        f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m",
+        f"{what} pose of {model.robot.name} at y_CoM = {args.y_com:g} m", *law,
         f"  q:        {np.round(res.q, 5).tolist()} rad",
         f"  CoM:      x = {res.com[0]:.4f} m, y = {res.com[1]:.4f} m",
         f"  effort:   {res.effort:.2f} N^2 m^2 (Phi^T Phi)",
@@ -93,4 +102,5 @@ def add_commands(sub) -> None:
     add_bound_search(p, "bounds at the returned pose (their bisection)")
     add_option_arguments(p)  # the simulation settings and failure criteria of the bounds (and robust searches)
     add_push_and_lqr(p)  # what a push is and the LQR weights, of the bounds (and robust searches)
+    add_controller(p)  # the default law of the bounds (and robust searches); the least-effort pose has none
     p.set_defaults(func=cmd_pose)

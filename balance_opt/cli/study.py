@@ -35,9 +35,10 @@ def add_study_arguments(p: argparse.ArgumentParser) -> None:
                                        "(pip install 'balance-opt[dask]'; workers must have balance_opt installed)")
     p.add_argument("--no-figures", action="store_true", help="write the tables but draw no figures")
     p.add_argument("--check", action="store_true", help="only validate the file and print the task counts "
-                                                        "(runs no user_strategies code)")
+                                                        "(runs no user_strategies or user_controllers code)")
     p.add_argument("--allow-outside-code", action="store_true",
-                   help="let user_strategies load Python files outside the study file's folder")
+                   help="let user_strategies and user_controllers load Python files outside the study file's "
+                        "folder")
     bar = p.add_mutually_exclusive_group()
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,
                      help="always show the progress bar [default: only on a terminal]")
@@ -62,16 +63,19 @@ def cmd_study(args) -> int:
     config = load_config(args.config, run_code=not args.check,
                          allow_outside_code=getattr(args, "allow_outside_code", False))
     if args.check:
-        unchecked = (f"; not checked: the user strategy names {', '.join(sorted(config.unchecked))} (--check runs "
-                     f"no user_strategies code; not loaded: {', '.join(map(str, config.unloaded))})"
-                     if config.unchecked else "")
+        names = [f"the user strategy names {', '.join(sorted(config.unchecked))}"] if config.unchecked else []
+        if config.unchecked_controllers:
+            names.append(f"the user controller names {', '.join(sorted(config.unchecked_controllers))}")
+        unchecked = (f"; not checked: {' and '.join(names)} (--check runs no user_strategies or user_controllers "
+                     f"code; not loaded: {', '.join(map(str, config.unloaded))})" if names else "")
         try:
             specs, _ = plan_config(config)
         except ConfigError:
-            if not config.unchecked:
+            if not names:
                 raise
             emit(args, {"config": str(args.config), "valid": True, "kind": config.kind, "name": config.name,
-                        "tasks": None, "unchecked": sorted(config.unchecked)},
+                        "tasks": None, "unchecked": sorted(config.unchecked),
+                        "unchecked_controllers": sorted(config.unchecked_controllers)},
                  f"{args.config}: valid {config.kind} {config.name!r} as far as --check can tell{unchecked}; "
                  f"counting its tasks needs that code (run it without --check)")
             return 0
@@ -79,7 +83,8 @@ def cmd_study(args) -> int:
         points = sum(len(st.points) for st in config.studies)
         swept = f" with {points} swept points" if points else ""
         emit(args, {"config": str(args.config), "valid": True, "kind": config.kind, "name": config.name,
-                    "points": points, "tasks": len(specs), "by_kind": count, "unchecked": sorted(config.unchecked)},
+                    "points": points, "tasks": len(specs), "by_kind": count, "unchecked": sorted(config.unchecked),
+                    "unchecked_controllers": sorted(config.unchecked_controllers)},
              f"{args.config}: valid {config.kind} {config.name!r}{swept}; {len(specs)} tasks ({count['pose']} poses, "
              f"{count['bound']} bounds, {count['trajectory']} trajectories, {count['map_row']} map rows"
              f"{', ' + str(count['viability']) + ' viability bounds' if count.get('viability') else ''}){unchecked}")

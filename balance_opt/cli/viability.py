@@ -6,7 +6,15 @@ import argparse
 
 import numpy as np
 
-from balance_opt.cli.common import add_common, emit, load_robot, setpoint_from_args, settings_and_criteria
+from balance_opt.cli.common import (
+    add_common,
+    add_controller,
+    emit,
+    load_robot,
+    parse_controller,
+    setpoint_from_args,
+    settings_and_criteria,
+)
 from balance_opt.cli.flags import (
     add_bound_search,
     add_option_group,
@@ -34,7 +42,8 @@ def cmd_viability(args: argparse.Namespace) -> None:
     ----------
     args : argparse.Namespace
         The flags of :func:`add_commands`' ``viability``: the robot, the setpoint, the simulation options,
-        the push, the strategies' bound search and the ``--viability-*`` options of
+        the push, the default law the strategies adapt (``--controller``), the strategies' bound search and
+        the ``--viability-*`` options of
         :class:`~balance_opt.viability.options.ViabilitySearch`.
 
     Raises
@@ -61,6 +70,7 @@ def cmd_viability(args: argparse.Namespace) -> None:
     model, q_ref = setpoint(chain, q_chain, args.locked)
     settings, criteria = settings_and_criteria(args)
     push, lqr = push_and_lqr(args)
+    controller = parse_controller(args.controller)
     sides = SIDES[args.side]
     total = len(search.strategies) + len(sides) * (len(search.strategies) + search.starts + 1)
     with bar(total, "viability", "step") as progress:
@@ -69,12 +79,16 @@ def cmd_viability(args: argparse.Namespace) -> None:
             progress.update(1)
 
         b = viability_bounds(model, q_ref, search, settings=settings, criteria=criteria, push=push, lqr=lqr,
-                             bound_search=bsearch, sides=sides, progress=step, allow_infeasible=True)
+                             controller=controller, bound_search=bsearch, sides=sides, progress=step,
+                             allow_infeasible=True)
     lines = [f"viability bounds at pose {np.round(q_chain, 4).tolist()} rad"
              f"{' (joint-locked)' if args.locked else ''}: recovery {search.recovery:g} s, mesh {search.mesh:g} s, "
              f"certified to {search.certify_tol:g} kg m/s"]
     if not push.is_default:
         lines.append(f"  p+ and p- are the magnitudes of {push_text(push)}")
+    if controller.name != "lqr":
+        lines.append(f"  default law of the strategies: {controller.label} (--controller {controller.name}); the "
+                     f"certificate's tracking law is its own")
     for s in (b.plus, b.minus):
         if s is None:
             continue
@@ -89,7 +103,7 @@ def cmd_viability(args: argparse.Namespace) -> None:
     payload = {
         "robot": chain.robot.name, "pose": q_chain.tolist(), "locked": args.locked, "viability": asdict(search),
         "settings": asdict(settings), "criteria": asdict(criteria), "perturbation": asdict(push), "lqr": asdict(lqr),
-        "bound_search": asdict(bsearch), "bounds": b.to_dict(),
+        "bound_search": asdict(bsearch), "controller": controller.name, "bounds": b.to_dict(),
     }
     emit(args, payload, "\n".join(lines))
 
@@ -108,6 +122,7 @@ def add_commands(sub) -> None:
                                    "built-in strategies' bounds.")
     add_common(p)
     add_push_and_lqr(p)
+    add_controller(p)  # the default law of the strategies' bounds (the floor); the tracking law is the certificate's
     p.add_argument("--side", choices=tuple(SIDES), default="both", help="which bounds [default: both]")
     add_bound_search(p, "the strategies' bound search")
     add_option_group(p, ViabilitySearch, "viability (the transcription, multistart and certificate)", "viability")

@@ -35,12 +35,14 @@ from typing import Any, Callable
 from balance_opt.bounds.result import Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
-from balance_opt.errors import PoseError, StrategyError
+from balance_opt.errors import ControllerError, PoseError, StrategyError
 from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings, build
 from balance_opt.poses.effort import least_effort_pose, least_effort_pose_at
 from balance_opt.poses.problem import PoseResult, check_height, pose_problem
 from balance_opt.poses.robust import robust_pose_result
+from balance_opt.sim import controllers as _controllers
 from balance_opt.sim import strategies as _strategies
+from balance_opt.sim.controllers import Controller
 from balance_opt.sim.simulator import Simulator
 
 __all__ = ["optimise_pose", "pose_bounds", "CRITERIA"]
@@ -52,7 +54,7 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
                   search: PoseSearch | None = None, *, settings: Settings | None = None,
                   criteria: Criteria | None = None, progress: Callable[[str], None] | None = None,
                   x_com: float | None = None, push: Push | None = None, lqr: LQRDesign | None = None,
-                  **options: Any) -> PoseResult:
+                  controller: "str | Controller | None" = None, **options: Any) -> PoseResult:
     """The optimal standing pose at CoM height ``y_com`` under ``criterion`` (the paper's Section IV-A).
 
     Every pose keeps its CoM at the height, the joint limits and linear constraints, and its CoM x inside
@@ -80,6 +82,12 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         :class:`~balance_opt.options.Criteria`, :class:`~balance_opt.options.Push`,
         :class:`~balance_opt.options.LQRDesign`; default: the paper's). The least-effort pose depends on
         none of them.
+    controller : str or Controller, optional
+        The default law of the robust criteria's bounds (applied inside the RoT, adapted by the strategy
+        outside it): a registered controller name (``lqr``, ``pd``, ``dcm``, ...), a user controller
+        ``path/to/file.py:Name`` or a :class:`~balance_opt.sim.controllers.Controller` (see
+        :func:`balance_opt.sim.controllers.get`); None: ``lqr``, the paper's. The least-effort pose does not
+        depend on it.
     progress : callable, optional
         Called with one line of text per stage of a robust search.
     x_com : float, optional
@@ -98,7 +106,8 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
     Raises
     ------
     balance_opt.errors.PoseError
-        An unknown criterion, a missing strategy, x_com with a robust criterion, a height out of reach.
+        An unknown criterion, a missing strategy, an unknown controller, x_com with a robust criterion, a
+        height out of reach.
     balance_opt.errors.OptionError
         A bad search option.
 
@@ -129,19 +138,23 @@ def optimise_pose(model: Model, y_com: float, criterion: str = "effort", strateg
         raise PoseError(f"criterion {criterion!r} needs a strategy: one of {', '.join(_strategies.names())}")
     try:
         strategy = _strategies.get(strategy).ref
-    except StrategyError as exc:
+        law = _controllers.get(controller)
+    except (StrategyError, ControllerError) as exc:
         raise PoseError(str(exc)) from None
     return robust_pose_result(model, float(y_com), criterion, strategy, search, settings=settings, criteria=criteria,
-                              push=push, lqr=lqr, progress=progress)
+                              push=push, lqr=lqr, controller=None if controller is None else law,
+                              progress=progress)
 
 
 def pose_bounds(model: Model, q, strategies=None, search: BoundSearch | None = None, *,
                 settings: Settings | None = None, criteria: Criteria | None = None, locked: bool = False,
-                push: Push | None = None, lqr: LQRDesign | None = None, **options: Any) -> dict[str, Bounds]:
+                push: Push | None = None, lqr: LQRDesign | None = None,
+                controller: "str | Controller | None" = None, **options: Any) -> dict[str, Bounds]:
     """Perturbation bounds of every strategy (default: every registered one) at pose q [rad], by name,
     searched as ``search`` (and ``options``, its fields: ``tol=...``) says (``push``, ``lqr``: what a
-    push is and the LQR weights; default the paper's)."""
+    push is and the LQR weights; default the paper's; ``controller``: the default law every strategy
+    adapts, a name, a file reference or a Controller, None: ``lqr``)."""
     search = build(BoundSearch, search, **options)
     strategies = _strategies.names() if strategies is None else strategies
-    return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, locked=locked, push=push,
-                                                         lqr=lqr), search) for s in strategies}
+    return {_strategies.get(s).name: bounds_of(Simulator(model, q, s, settings, criteria, controller, locked=locked,
+                                                         push=push, lqr=lqr), search) for s in strategies}

@@ -24,7 +24,10 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
    heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
    of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR), for impulses; for a pulse the
    step is at most a quarter of its duration (a 20 ms step smears a 5 ms pulse: LQR's p+ at the
-   0.76 m least-effort pose is 26.10 kg m/s at 20 ms, 21.83 at 1 ms). Its ``CONFIRMED`` best poses
+   0.76 m least-effort pose is 26.10 kg m/s at 20 ms, 21.83 at 1 ms); for a default law other than the
+   paper's LQR (``controller``) the step is also at most ``POLE_STEP`` over the fastest closed-loop pole
+   of its design at the least-effort pose (LQR's poles are below 10 1/s, 0.2 at 20 ms; the built-in PD's
+   reach 240 1/s there, where RK4 at 20 ms diverges and every bound would be 0). Its ``CONFIRMED`` best poses
    are evaluated again at the reference step (the simulator's own settings), and the best of
    those by the reference bounds is returned, with those bounds. For ``robust``, where that pose
    is symmetric at the search step but not to sym_tol at the reference step, the penalised search
@@ -51,6 +54,7 @@ every other).
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable, NamedTuple
 
@@ -61,6 +65,7 @@ from balance_opt._util.interrupts import Remembered
 from balance_opt.bounds.fast import coarse_settings
 from balance_opt.bounds.result import BoundPair, Bounds
 from balance_opt.bounds.search import bounds_of
+from balance_opt.dynamics.lqr import linearise
 from balance_opt.errors import ControlError, PoseError
 from balance_opt.options import Criteria, LQRDesign, PoseSearch, Push, Settings
 from balance_opt.poses.effort import least_effort_pose
@@ -74,6 +79,7 @@ from balance_opt.poses.problem import (
     returned_first,
     to_height,
 )
+from balance_opt.sim import controllers as _controllers
 from balance_opt.sim import strategies as _strategies
 from balance_opt.sim.simulator import Simulator
 
@@ -83,6 +89,9 @@ __all__ = ["Found", "robust_pose", "robust_pose_result", "score", "merit", "Boun
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
 SEARCH_DT = 0.02  # [s] the RK4 step of the bounds the search compares (the largest multiple of dt up to it)
+# |lambda| dt at most this for the fastest closed-loop pole lambda [1/s] of a default law other than the paper's LQR
+# at the least-effort pose (RK4 is stable to 2.78; the least-effort pose's poles move by up to 2x over the manifold)
+POLE_STEP = 0.5
 SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the best are then bisected to opt_tol)
 # a local search also starts from the best joint-limit-face start where its min(p+, -p-) is at least this
 # share of the best start's (Talos's MNP optimum at 0.716 m, knee straight, from a face start at 0.91 of it)
@@ -95,10 +104,11 @@ class BoundsAt:
     """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
     manifold first), each bisection started from the bounds of the nearest pose evaluated."""
 
-    def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None):
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None, controller=None):
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
         self.settings, self.criteria = settings, criteria
         self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
+        self.controller = controller  # the default law (a name, a file reference or a Controller; None: lqr)
         self.cache: dict[bytes, tuple[np.ndarray, BoundPair]] = {}
         self.evaluations = 0
         self.interrupts = None  # a Remembered while a search runs
@@ -109,7 +119,8 @@ class BoundsAt:
     def like(self, tol: float | None = None, settings=None) -> "BoundsAt":
         """The same bounds with another tolerance or settings, memoised apart (the interrupts shared)."""
         other = BoundsAt(self.model, self.y_des, self.strategy, self.tol if tol is None else tol,
-                         self.settings if settings is None else settings, self.criteria, self.push, self.lqr)
+                         self.settings if settings is None else settings, self.criteria, self.push, self.lqr,
+                         self.controller)
         other.interrupts = self.interrupts
         return other
 
@@ -148,8 +159,8 @@ class BoundsAt:
         self.evaluations += 1
         try:
             with single_threaded():  # the LQR design's small solves
-                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, allow_infeasible=True,
-                                push=self.push, lqr=self.lqr)
+                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, self.controller,
+                                allow_infeasible=True, push=self.push, lqr=self.lqr)
         except ControlError:
             return BoundPair(0.0, 0.0)
         guess, spread, shift = self._guess(q)
@@ -256,21 +267,24 @@ class Found(NamedTuple):
 
 def robust_pose(model, pb, y_des: float, criterion: str, strategy: str, search: PoseSearch, *,
                 effort_pose: PoseResult, settings: Settings | None = None, criteria: Criteria | None = None,
-                push: Push | None = None, lqr: LQRDesign | None = None,
+                push: Push | None = None, lqr: LQRDesign | None = None, controller=None,
                 progress: Callable[[str], None] | None = None) -> Found | None:
     """The robust search (see the module docstring) at height ``y_des`` [m] under ``criterion``
     (``robust`` or ``maximin``) and ``strategy``, as ``search`` says, from the least-effort pose
     ``effort_pose`` and the others of :meth:`PoseSearch`; the inner bounds under ``settings``,
-    ``criteria``, ``push`` and ``lqr`` (None: the defaults, the paper's push and weights). None where
-    no feasible pose was evaluated. A Ctrl-C or SIGTERM stops it with KeyboardInterrupt, also where
-    CasADi swallowed the exception (:mod:`balance_opt._util.interrupts`)."""
+    ``criteria``, ``push``, ``lqr`` and the default law ``controller`` (a name, a file reference or a
+    :class:`~balance_opt.sim.controllers.Controller`; None: the defaults, the paper's push, weights and
+    LQR law). None where no feasible pose was evaluated. A Ctrl-C or SIGTERM stops it with
+    KeyboardInterrupt, also where CasADi swallowed the exception (:mod:`balance_opt._util.interrupts`)."""
     with Remembered() as interrupts:
         return _search_pose(model, pb, y_des, criterion, strategy, search, settings=settings, criteria=criteria,
-                            push=push, lqr=lqr, progress=progress, effort_pose=effort_pose, interrupts=interrupts)
+                            push=push, lqr=lqr, controller=controller, progress=progress, effort_pose=effort_pose,
+                            interrupts=interrupts)
 
 
 def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: PoseSearch, *, settings, criteria,
-                 push, lqr, progress: Callable[[str], None] | None, effort_pose, interrupts: Remembered):
+                 push, lqr, controller, progress: Callable[[str], None] | None, effort_pose,
+                 interrupts: Remembered):
     starts, seed, refine, max_iter, scan = options.starts, options.seed, options.refine, options.max_iter, options.scan
     opt_tol, sym_tol, step_min = options.opt_tol, options.sym_tol, options.fd_step
 
@@ -279,14 +293,18 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: Pos
 
     settings = settings or Settings()
     pulse = push is not None and push.kind == "pulse"  # a step must resolve the pulse: at most a quarter of it
-    step = coarse_settings(settings, min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT) or settings
-    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, push, lqr)
+    coarse = min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT
+    coarse = min(coarse, _law_step(model, effort_pose.q, controller, lqr))
+    step = coarse_settings(settings, coarse) or settings
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, push, lqr, controller)
     fn.interrupts = interrupts
     ref = fn if step is settings else fn.like(settings=settings)
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
     faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
     candidates = np.vstack([effort_pose.q[None, :], interior, faces])
     label = _strategies.get(strategy).label
+    law = _controllers.get(controller)
+    label += "" if law.name == "lqr" else f" on {law.label}"
     if progress:
         progress(f"starts: bounds ({label}, dt {step.dt:g} s) at {len(candidates)} feasible poses")
     evaluated = [(q, fn(q)) for q in candidates]
@@ -336,6 +354,25 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: Pos
     bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
     evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
     return Found(q_best, bounds, ends, evaluations, cert, status)
+
+
+def _law_step(model, q, controller, lqr) -> float:
+    """The largest search step [s] the default law ``controller`` allows: inf for the paper's LQR (its step,
+    SEARCH_DT, was measured), else ``POLE_STEP`` over the fastest pole [1/s] of the linearised closed loop
+    under its design at ``q`` (inf where it has no design there: every bound is then 0 anyway)."""
+    law = _controllers.get(controller)
+    if law == _controllers.DEFAULT:
+        return math.inf
+    try:
+        design = law.design(model, q, lqr or LQRDesign())
+    except ControlError:
+        return math.inf
+    poles = getattr(design, "poles", None)
+    if poles is None:  # a user design with only K and tau_ref
+        A, B = linearise(model, q)
+        poles = np.linalg.eigvals(A - B @ np.asarray(design.K, dtype=float))
+    fastest = float(np.max(np.abs(poles)))
+    return POLE_STEP / fastest if fastest > 0 and math.isfinite(fastest) else math.inf
 
 
 def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, feasible, ends: list, progress):
@@ -399,14 +436,16 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
 
 def robust_pose_result(model, y_des: float, criterion: str, strategy: str, search: PoseSearch, *,
                        settings: Settings | None = None, criteria: Criteria | None = None, push: Push | None = None,
-                       lqr: LQRDesign | None = None, progress: Callable[[str], None] | None = None) -> PoseResult:
+                       lqr: LQRDesign | None = None, controller=None,
+                       progress: Callable[[str], None] | None = None) -> PoseResult:
     """The :class:`~balance_opt.poses.problem.PoseResult` of :func:`balance_opt.poses.optimise.optimise_pose` for a
-    robust criterion (its inputs checked there; the keywords as for :func:`robust_pose`)."""
+    robust criterion (its inputs checked there; the keywords, ``controller`` the default law of the inner
+    bounds, as for :func:`robust_pose`)."""
     t0 = time.perf_counter()
     pb = pose_problem(model)
     effort0 = least_effort_pose(model, y_des, starts=max(4, search.starts // 2), seed=search.seed)
     found = robust_pose(model, pb, y_des, criterion, strategy, search, effort_pose=effort0, settings=settings,
-                        criteria=criteria, push=push, lqr=lqr, progress=progress)
+                        criteria=criteria, push=push, lqr=lqr, controller=controller, progress=progress)
     if found is None:
         raise PoseError(f"no feasible pose evaluated at y = {y_des:g} m; try more starts")
     q_best, bounds, ends, evaluations, cert, status = found

@@ -16,13 +16,16 @@ NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
 UNCHECKED = "unchecked_strategies"  # validation context: the set that collects names accepted unchecked
+UNCHECKED_CONTROLLERS = "unchecked_controllers"  # the same for controller names (user_controllers not loaded)
 
 
-def unchecked_names(info: ValidationInfo) -> set[str] | None:
-    """The set that collects the strategy names a validation accepts without checking them (a study
-    whose user_strategies files were not loaded: ``balance-opt study --check`` runs no code), or None."""
+def unchecked_names(info: ValidationInfo, key: str = UNCHECKED) -> set[str] | None:
+    """The set that collects the strategy names (``key`` :data:`UNCHECKED`) or controller names
+    (:data:`UNCHECKED_CONTROLLERS`) a validation accepts without checking them (a study whose
+    user_strategies or user_controllers files were not loaded: ``balance-opt study --check`` runs no
+    code), or None."""
     context = info.context if isinstance(info.context, dict) else {}
-    found = context.get(UNCHECKED)
+    found = context.get(key)
     return found if isinstance(found, set) else None
 
 
@@ -39,6 +42,23 @@ def _known_strategy(name: str, info: ValidationInfo) -> str:
     if name not in strategies.names():
         raise ValueError(f"unknown strategy {name!r}; choose one of {', '.join(strategies.names())} "
                          "(a user strategy: list its file in user_strategies)")
+    return name
+
+
+def known_controller(name: str, info: ValidationInfo) -> str:
+    """A registered controller name (built-in, or loaded through the study's user_controllers); with the
+    validation context of :func:`unchecked_names` (key :data:`UNCHECKED_CONTROLLERS`), any other name too
+    (collected there)."""
+    from balance_opt.sim import controllers
+
+    if ":" in name:
+        raise ValueError(f"{name!r}: load a user controller with user_controllers: [{name}] and use its name here")
+    if name not in controllers.names() and (unchecked := unchecked_names(info, UNCHECKED_CONTROLLERS)) is not None:
+        unchecked.add(name)
+        return name
+    if name not in controllers.names():
+        raise ValueError(f"{name!r} is not a controller; choose one of {', '.join(controllers.names())} "
+                         "(a user controller: list its file in user_controllers)")
     return name
 
 

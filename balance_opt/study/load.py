@@ -1,11 +1,12 @@
 """Loading a study or suite file: safe YAML, the schema, user strategies, the robot and its reach,
 and the checks across keys (:mod:`balance_opt.study.checks`), all before any work starts.
 
-A study's ``user_strategies`` run Python code. Their files must lie inside the study file's folder (a
-relative path that does not leave it, links resolved) unless the caller allows code from elsewhere
-(``balance-opt study --allow-outside-code``); :func:`load_config` says on one line which files it
-loads before it loads them, and with ``run_code=False`` (``balance-opt study --check``) it loads none:
-it checks that each file exists, and accepts the strategy names the study uses without checking them.
+A study's ``user_strategies`` and ``user_controllers`` run Python code. Their files must lie inside the
+study file's folder (a relative path that does not leave it, links resolved) unless the caller allows code
+from elsewhere (``balance-opt study --allow-outside-code``); :func:`load_config` says on one line which
+files it loads before it loads them, and with ``run_code=False`` (``balance-opt study --check``) it loads
+none: it checks that each file exists, and accepts the strategy and controller names the study uses without
+checking them.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from pydantic import ValidationError
 
 from balance_opt._util.textfiles import MAX_YAML_BYTES, read_text, regular_file_problem
 from balance_opt._util.yamlfile import MAX_NODES, parse_yaml
-from balance_opt.errors import ConfigError, RobotError, StrategyError
-from balance_opt.study.base import UNCHECKED
+from balance_opt.errors import ConfigError, ControllerError, RobotError, StrategyError
+from balance_opt.study.base import UNCHECKED, UNCHECKED_CONTROLLERS
 from balance_opt.study.checks import semantic
 from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec, ViabilitySpec
 from balance_opt.study.errors import messages, raise_problems
@@ -31,7 +32,10 @@ from balance_opt.study.schema import StudyConfig, SuiteConfig
 logger = logging.getLogger(__name__)
 
 MAX_YAML_NODES = MAX_NODES  # values in a study file once its aliases are expanded
-MAX_CODE_BYTES = 10_000_000  # [bytes] a user strategy file
+MAX_CODE_BYTES = 10_000_000  # [bytes] a user strategy or controller file
+
+# The keys that load user code: key -> (what one names, the base class its Name must be).
+USER_CODE = {"user_strategies": ("strategy", "Strategy"), "user_controllers": ("controller", "Controller")}
 
 
 @dataclass
@@ -44,6 +48,7 @@ class _Loading:
     announced: set[Path] = field(default_factory=set)  # files named in a notice (and loaded)
     unloaded: list[Path] = field(default_factory=list)  # files checked but not loaded (run_code=False)
     unchecked: set[str] = field(default_factory=set)  # strategy names accepted without their code
+    unchecked_controllers: set[str] = field(default_factory=set)  # controller names accepted without their code
 
 
 def _nonfinite_key(value: Any, where: str = "") -> str | None:
@@ -98,7 +103,8 @@ class LoadedStudy:
 @dataclass
 class LoadedConfig:
     """A validated study or suite: its file, kind, name, studies, ``out`` key and raw data; the user
-    strategy files it did not load (``run_code=False``) and the strategy names it left unchecked."""
+    strategy and controller files it did not load (``run_code=False``) and the strategy and controller names
+    it left unchecked."""
 
     path: Path
     kind: str  # "study" | "suite"
@@ -108,6 +114,7 @@ class LoadedConfig:
     raw: dict
     unloaded: list[Path] = field(default_factory=list)
     unchecked: set[str] = field(default_factory=set)
+    unchecked_controllers: set[str] = field(default_factory=set)
 
 
 def load_config(path: str | Path, run_code: bool = True, allow_outside_code: bool = False,
@@ -119,11 +126,14 @@ def load_config(path: str | Path, run_code: bool = True, allow_outside_code: boo
     path : str or Path
         The study or suite file.
     run_code : bool
-        Load the files of ``user_strategies`` (their code runs in this process), after a notice naming
-        them; False (``balance-opt study --check``): load none, check only that each exists, and accept
-        the strategy names of a study with user strategies unchecked (``LoadedConfig.unchecked``).
+        Load the files of ``user_strategies`` and ``user_controllers`` (their code runs in this process),
+        after a notice naming them; False (``balance-opt study --check``): load none, check only that each
+        exists, and accept the strategy names of a study with user strategies unchecked
+        (``LoadedConfig.unchecked``), and its controller name where it has user controllers
+        (``LoadedConfig.unchecked_controllers``).
     allow_outside_code : bool
-        Allow ``user_strategies`` files outside the study file's folder (absolute paths, ``..``).
+        Allow ``user_strategies`` and ``user_controllers`` files outside the study file's folder (absolute
+        paths, ``..``).
     log : callable, optional
         Where the notice goes [default: one line on stderr].
 
@@ -141,6 +151,7 @@ def load_config(path: str | Path, run_code: bool = True, allow_outside_code: boo
     loading = _Loading(run_code, allow_outside_code, log or logger.info)
     config = _load_config(path, loading)
     config.unloaded, config.unchecked = loading.unloaded, loading.unchecked
+    config.unchecked_controllers = loading.unchecked_controllers
     return config
 
 
@@ -181,12 +192,14 @@ def _inside(file: Path, folder: Path) -> bool:
     return True
 
 
-def _user_files(path: Path, specs: list, loading: _Loading) -> tuple[list[tuple[int, Path, str]], list[str]]:
-    """The ``(index, file, name)`` of each ``user_strategies`` entry, checked without reading the file,
-    and the problems found."""
+def _user_files(path: Path, specs: list, loading: _Loading,
+                key: str = "user_strategies") -> tuple[list[tuple[int, Path, str]], list[str]]:
+    """The ``(index, file, name)`` of each entry of ``key`` (``user_strategies`` or ``user_controllers``),
+    checked without reading the file, and the problems found."""
+    kind, base = USER_CODE[key]
     found, problems = [], []
     for i, spec in enumerate(specs):
-        where = f"user_strategies[{i}]"
+        where = f"{key}[{i}]"
         if not isinstance(spec, str) or ":" not in spec or "\0" in spec:
             problems.append(f"{where}: {spec!r:.80} must be 'path/to/file.py:Name' (a path relative to the study "
                             "file's folder)")
@@ -194,7 +207,7 @@ def _user_files(path: Path, specs: list, loading: _Loading) -> tuple[list[tuple[
         file, _, attr = spec.rpartition(":")
         if not file.endswith(".py") or not attr.isidentifier():
             problems.append(f"{where}: {spec!r:.80} must be 'path/to/file.py:Name' (a .py file, then the Python "
-                            "name of a Strategy in it)")
+                            f"name of a {base} in it)")
             continue
         rel = Path(file).expanduser()
         full = rel if rel.is_absolute() else path.parent / rel
@@ -205,24 +218,24 @@ def _user_files(path: Path, specs: list, loading: _Loading) -> tuple[list[tuple[
             continue
         why = regular_file_problem(full, MAX_CODE_BYTES, "Python file")
         if why == "no such file":
-            problems.append(f"{where}: strategy file {full} does not exist")
+            problems.append(f"{where}: {kind} file {full} does not exist")
         elif why is not None:
-            problems.append(f"{where}: strategy file {full}: {why}")
+            problems.append(f"{where}: {kind} file {full}: {why}")
         else:
             found.append((i, full, attr))
     return found, problems
 
 
-def _load_user_strategies(path: Path, data: dict, loading: _Loading) -> list[str]:
-    """Check the files named by ``user_strategies`` (relative to the study file) and, when ``loading``
-    runs code, load them after a notice naming them, so that their strategies' names validate;
-    returns the problems found."""
-    from balance_opt.sim import strategies
+def _load_user_code(path: Path, data: dict, loading: _Loading, key: str = "user_strategies") -> list[str]:
+    """Check the files named by ``key`` (``user_strategies`` or ``user_controllers``, relative to the study
+    file) and, when ``loading`` runs code, load them after a notice naming them, so that their strategies'
+    or controllers' names validate; returns the problems found."""
+    from balance_opt.sim import controllers, strategies
 
-    specs = data.get("user_strategies") if isinstance(data, dict) else None
+    specs = data.get(key) if isinstance(data, dict) else None
     if not isinstance(specs, list) or not specs:
         return []
-    found, problems = _user_files(path, specs, loading)
+    found, problems = _user_files(path, specs, loading, key)
     if problems:
         return problems
     if not loading.run_code:
@@ -230,24 +243,34 @@ def _load_user_strategies(path: Path, data: dict, loading: _Loading) -> list[str
         return []
     new = list(dict.fromkeys(f.resolve() for _, f, _ in found if f.resolve() not in loading.announced))
     if new:
-        loading.log(f"{path}: user_strategies runs the Python code of {', '.join(map(str, new))} in this process "
+        loading.log(f"{path}: {key} runs the Python code of {', '.join(map(str, new))} in this process "
                     f"(and in every worker)")
         loading.announced.update(new)
+    registry, error = (strategies, StrategyError) if key == "user_strategies" else (controllers, ControllerError)
     for i, full, attr in found:
         try:
-            strategies.get(f"{full}:{attr}")
-        except StrategyError as exc:
-            problems.append(f"user_strategies[{i}]: {exc}")
+            registry.get(f"{full}:{attr}")
+        except error as exc:
+            problems.append(f"{key}[{i}]: {exc}")
     return problems
 
 
+def _unloaded(data: dict, loading: _Loading, key: str) -> bool:
+    """Whether the study names files under ``key`` whose code this loading does not run."""
+    return not loading.run_code and bool(isinstance(data, dict) and data.get(key))
+
+
 def _load_study(path: Path, data: dict, loading: _Loading) -> LoadedStudy:
-    code_problems = _load_user_strategies(path, data, loading)
+    code_problems = [p for key in USER_CODE for p in _load_user_code(path, data, loading, key)]
     if code_problems:
         raise_problems(path, code_problems)
-    unloaded = not loading.run_code and bool(isinstance(data, dict) and data.get("user_strategies"))
-    try:  # names of strategies whose code was not loaded are accepted (and collected) unchecked
-        cfg = StudyConfig.model_validate(data, context={UNCHECKED: loading.unchecked} if unloaded else None)
+    context: dict[str, set[str]] = {}  # names of strategies and controllers whose code was not loaded
+    if _unloaded(data, loading, "user_strategies"):
+        context[UNCHECKED] = loading.unchecked
+    if _unloaded(data, loading, "user_controllers"):
+        context[UNCHECKED_CONTROLLERS] = loading.unchecked_controllers
+    try:  # those names are accepted (and collected) unchecked
+        cfg = StudyConfig.model_validate(data, context=context or None)
     except ValidationError as exc:
         raise_problems(path, messages(exc, StudyConfig))
     problems: list[str] = []

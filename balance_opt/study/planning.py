@@ -2,9 +2,10 @@
 
 A spec's id names what it computes (``pose:effort@0.7600``, ``bound:effort@0.7600:atr:unlocked``,
 ``trajectory:...``, ``map:...``, ``viability:...``); its ``meta`` is what the result tables say about it. The tasks
-take the study's robot and option sets as they are; each task names its strategies by reference so
-that a worker process can find them (a user file's path, with a digest of the file so that editing
-it invalidates stored results).
+take the study's robot and option sets as they are, and the study's default law (``controller``); each
+task names its strategies and its controller by reference so that a worker process can find them (a user
+file's path, with a digest of the file so that editing it invalidates stored results). A least-effort pose
+takes no controller (it is static).
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ class _Planner:
         """The inputs every task at a pose shares."""
         cfg = self.cfg
         return {"robot": self.robot, "q": tuple(q), "strategy": strategy, "settings": cfg.simulation,
-                "criteria": cfg.criteria, "perturbation": cfg.perturbation, "lqr": cfg.lqr}
+                "criteria": cfg.criteria, "perturbation": cfg.perturbation, "lqr": cfg.lqr,
+                "controller": cfg.controller}
 
     def add(self, sid: str, kind: str, build, deps: tuple, cost: str, meta: dict) -> str:
         from balance_opt.batch.runner import Spec
@@ -60,7 +62,8 @@ class _Planner:
             return sid
         p, cfg = self.poses_by[label], self.cfg
         task = PoseTask(self.robot, y, p.criterion, p.strategy, cfg.optimiser, settings=cfg.simulation,
-                        criteria=cfg.criteria, x_com=p.x_com, perturbation=cfg.perturbation, lqr=cfg.lqr)
+                        criteria=cfg.criteria, x_com=p.x_com, perturbation=cfg.perturbation, lqr=cfg.lqr,
+                        controller=None if p.criterion == "effort" else cfg.controller)
         return self.add(sid, "pose", lambda deps: task, (), "pose:effort" if p.criterion == "effort"
                         else f"pose:{p.criterion}",
                         {"pose": label, "criterion": p.criterion, "pose_strategy": p.strategy, "y_target": y})
@@ -148,7 +151,7 @@ class _Planner:
 
         def build_task(deps):
             return ViabilityTask(self.robot, tuple(deps[pid]["q"]), cfg.simulation, criteria, cfg.perturbation,
-                                 cfg.lqr, search)
+                                 cfg.lqr, search, controller=cfg.controller)
 
         self.add(sid, "viability", build_task, (pid,), "viability",
                  {"viability": entry.name, "pose": label, "y_target": y, "pose_id": pid})

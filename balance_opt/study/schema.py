@@ -32,6 +32,7 @@ from balance_opt.study.base import (
     Strategy,
     builtin_strategies,
     confined_out,
+    known_controller,
     unchecked_names,
 )
 from balance_opt.study.entries import AnimationSpec, MapSpec, TrajectorySpec, ViabilitySpec
@@ -157,6 +158,9 @@ class StudyConfig(Section):
     # mapping itself; resolved by Robot.load (balance_opt.robot.model) when the study is loaded
     robot: str | dict = "atlas"
     user_strategies: list[str] = []
+    user_controllers: list[str] = []
+    # the default law every strategy adapts (a built-in controller or one of user_controllers)
+    controller: str = "lqr"
     heights: list[float]
     # default factories: built when a file is read, not at import (``balance-opt --help`` stays light)
     poses: list[PoseSpec] = Field(default_factory=lambda: [PoseSpec(criterion="effort")])
@@ -201,6 +205,13 @@ class StudyConfig(Section):
             raise ValueError(str(exc)) from None
 
     _out = field_validator("out")(classmethod(lambda cls, v: confined_out(v)))
+
+    @field_validator("controller")
+    @classmethod
+    def _known_controller(cls, v: str, info: ValidationInfo) -> str:
+        """A built-in controller or one of user_controllers (a file reference is refused: a study loads code
+        through user_controllers alone); left unchecked where they were not loaded (``--check``)."""
+        return known_controller(v, info)
 
     @field_validator("heights", mode="before")
     @classmethod

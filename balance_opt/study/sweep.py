@@ -24,7 +24,7 @@ from balance_opt.report.columns import cell
 from balance_opt.study.base import HeightRange
 
 # Keys a sweep may not vary: they name the study, its outputs or the sweep itself.
-FIXED = ("study", "description", "out", "sweep", "figures", "user_strategies", "tables")
+FIXED = ("study", "description", "out", "sweep", "figures", "user_strategies", "user_controllers", "tables")
 MAX_POINTS = 1000
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
