@@ -2,7 +2,7 @@
 # torque history recovers, found by optimal control and certified by a tracking law in the 1 ms simulation)
 # at the least-effort and every robust pose of Fig. 4, without torque limits and with |tau_i| <= 300 N m,
 # beside the strategies' bounds under the same criteria. Fig. 5's pose is the least-effort pose at 0.76 m.
-#   balance-opt study studies/viability.yaml        (about 40 min on 2 cores)
+#   balance-opt study studies/viability.yaml        (about an hour on 2 cores)
 study: viability
 description: Certified viability bounds by optimal control at the poses of Fig. 4, with and without torque limits.
 heights: {start: 0.56, stop: 0.96, step: 0.05}
@@ -19,9 +19,11 @@ criteria:                     # the paper's failure criteria, as in fig4.yaml
   q_tol: 0.01
   dq_tol: 0.05
 optimiser: {starts: 16, seed: 0, refine: 2, opt_tol: 0.001, max_iter: 25}
-viability:
+viability:                    # at three of Fig. 4's heights (each pose's two sides take 2-5 minutes)
   - name: free                # no torque limit (the paper's setting)
+    heights: [0.56, 0.76, 0.96]
   - name: limited             # every joint limited to 300 N m; the strategies saturate there
+    heights: [0.56, 0.76, 0.96]
     criteria: {torque_limit: [300, 300, 300], torque_limit_action: saturate}
 figures: [fig4c, fig4d, fig4e, fig4f, viability_share]
 out: results/viability

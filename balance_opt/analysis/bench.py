@@ -132,7 +132,7 @@ def scaling_costs(repeats: int, sizes=range(1, 7), strategies=("lqr", "atr"), pr
 
 def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
               batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None,
-              poses: bool = False, pose_scan: int = 100, scaling: bool = False) -> dict:
+              poses: bool = False, pose_scan: int = 100, scaling: bool = False, viability: bool = False) -> dict:
     """Run the benchmark and return its figures (see the module docstring); ``strategies``
     (default: the built-ins) are those whose bound pairs are timed by every method."""
     strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
@@ -206,10 +206,49 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
             r = out["poses"][name]
             progress(f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}; with a scan of "
                      f"{r['scan_poses']} poses {r['seconds_with_scan']:.1f} s, search gap {r['search_gap']:.3f} kg m/s")
+    if viability:
+        out["viability"] = viability_costs(model, progress)
     return out
 
 
 POSE_HEIGHT = 0.76  # [m] the CoM height of the timed robust poses
+NEIGHBOUR_HEIGHT = 0.75  # [m] the neighbouring pose a warm-started viability side starts from
+
+
+def viability_costs(model: Model, progress=print) -> dict:
+    """One certified viability side (p+) at the least-effort pose at ``POSE_HEIGHT`` (the Fig. 5 pose):
+    cold (from the best strategy's rollout) and warm-started from the certified side at the least-effort
+    pose at ``NEIGHBOUR_HEIGHT`` (:func:`balance_opt.viability.search.viability_bounds`, default options).
+
+    Returns
+    -------
+    dict
+        ``cold`` and ``warm``: ``seconds`` (the side's wall time: solves, tracking and bisection, without the
+        strategies' bounds), ``solve_s`` (the first solve), ``bound`` and ``nlp`` [kg m/s], ``attempts``;
+        ``neighbour_s`` (the neighbour's side, cold).
+    """
+    from balance_opt.poses.effort import least_effort_pose
+    from balance_opt.viability.search import viability_bounds
+
+    out: dict = {}
+    q = least_effort_pose(model, POSE_HEIGHT).q
+    q_near = least_effort_pose(model, NEIGHBOUR_HEIGHT).q
+
+    def side(b) -> dict:
+        s = b.plus
+        return {"seconds": s.seconds, "solve_s": s.optima[0]["seconds"], "bound": s.bound, "nlp": s.nlp,
+                "attempts": len(s.attempts), "certified_by": s.certified_by}
+
+    progress(f"viability p+ at the least-effort pose at {POSE_HEIGHT} m, cold ...")
+    out["cold"] = side(viability_bounds(model, q, sides=(1,)))
+    progress(f"  {out['cold']['seconds']:.1f} s, p+ {out['cold']['bound']:.3f} kg m/s")
+    near = viability_bounds(model, q_near, sides=(1,))
+    assert near.plus is not None  # the side asked for
+    out["neighbour_s"] = near.plus.seconds
+    progress(f"viability p+ warm-started from the pose at {NEIGHBOUR_HEIGHT} m ...")
+    out["warm"] = side(viability_bounds(model, q, sides=(1,), warm=near))
+    progress(f"  {out['warm']['seconds']:.1f} s, p+ {out['warm']['bound']:.3f} kg m/s")
+    return out
 
 
 def robust_pose_cost(model: Model, strategy: str, scan: int = 100) -> dict:

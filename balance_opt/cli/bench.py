@@ -22,7 +22,7 @@ def cmd_bench(args) -> None:
     check_workers(args.workers)
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
                     workers=args.workers, progress=log, poses=not args.no_poses, pose_scan=args.pose_scan,
-                    scaling=not args.no_scaling)
+                    scaling=not args.no_scaling, viability=args.viability)
     lines = [
         "",
         f"three-link Atlas at the bench pose q = {[round(v, 4) for v in out['pose']]} rad (bench.BENCH_POSE), "
@@ -51,6 +51,13 @@ def cmd_bench(args) -> None:
                 if r["scan_poses"] else "")
         lines.append(f"    {name:10s} {r['seconds']:6.1f} {r['evaluations']:6d}  {r['status']:27s} "
                      f"{r['smaller']:11.3f}  {scan}")
+    v = out.get("viability")
+    if v:
+        lines.append(f"  one certified viability side (p+, least-effort pose at 0.76 m): cold "
+                     f"{v['cold']['seconds']:.1f} s "
+                     f"(first solve {v['cold']['solve_s']:.1f} s, {v['cold']['attempts']} tracked), warm-started from "
+                     f"0.75 m {v['warm']['seconds']:.1f} s (first solve {v['warm']['solve_s']:.1f} s); p+ "
+                     f"{v['cold']['bound']:.3f} / {v['warm']['bound']:.3f} kg m/s")
     lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     emit(args, out, "\n".join(lines))
 
@@ -86,5 +93,8 @@ def add_commands(sub) -> None:
                    help="poses of each robust pose's dense-scan certificate; 0: none [default: 100]")
     p.add_argument("--no-scaling", action="store_true",
                    help="skip the bound pairs of chains of n = 1..6 links (their first run compiles each size)")
+    p.add_argument("--viability", action="store_true",
+                   help="also time one certified viability side at the Fig. 5 pose, cold and warm-started from "
+                        "the 0.75 m pose (about a minute)")
     p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     p.set_defaults(func=cmd_bench)

@@ -3,13 +3,16 @@
 For each side (p+ toward the toes, p- toward the heel) :func:`viability_bounds`
 
 1. computes the bounds of the built-in strategies (``ViabilitySearch.strategies``) under the same
-   settings, criteria and push (:func:`balance_opt.bounds.search.bounds_of`): the floor of the result;
+   settings, criteria and push (:func:`balance_opt.bounds.search.bounds_of`), each adapting the default law
+   ``controller`` (``lqr`` unless given): the floor of the result;
 2. solves the transcription (:mod:`balance_opt.viability.problem`) from the rollouts of the
    ``rollout_starts`` best strategies, each at its own bound (sampled on the mesh, the last node moved to
-   rest), from ``starts`` seeded perturbations of the best one and from a neighbour's recovery
-   (``warm``): a multistart whose local optima are all reported (``ViabilitySide.optima``); the best is the NLP optimum;
+   rest), or from a neighbour's optimum and recovery (``warm``) instead, and from ``starts`` seeded
+   perturbations of the first: a multistart whose local optima are all reported (``ViabilitySide.optima``);
+   the best is the NLP optimum;
 3. certifies: the optimum's recovery is tracked (:mod:`balance_opt.viability.tracking`) in the simulation
-   at the simulator's step over its whole horizon, under the same failure criteria. Where that run
+   at the simulator's step over its whole horizon, under the same failure criteria (the tracking law is the
+   certificate's own, whatever the strategies' default law). Where that run
    fails, the NLP is solved again with the certificate's margins (``certify_f_min`` of the weight for
    f_y, ``certify_cop_margin`` inside the RoT) and tracked; then the push is bisected between the
    largest push tracked to survival (or the strategies' floor) and the smallest that was not, each
@@ -34,6 +37,7 @@ from balance_opt.bounds.result import Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
 from balance_opt.options import BoundSearch, Criteria, LQRDesign, Push, Settings, build
+from balance_opt.sim.controllers import Controller
 from balance_opt.sim.simulator import Simulator
 from balance_opt.viability.options import ViabilitySearch
 from balance_opt.viability.problem import Recovery, Transcription
@@ -56,6 +60,11 @@ class Certifier:
         The transcription's and certificate's options.
     settings, criteria, push, lqr : optional
         As for :class:`~balance_opt.sim.simulator.Simulator`.
+    controller : str or Controller, optional
+        The default law of the strategies' simulators (:meth:`simulator`): a name, ``path/to/file.py:Name``
+        or a :class:`~balance_opt.sim.controllers.Controller`; None: ``lqr``. The tracking law of the
+        certificate (:class:`~balance_opt.viability.tracking.Tracker`) stays as it is: its feedback about the
+        recovery reference does not change with the strategies' default law.
     allow_infeasible : bool
         As for the simulator.
 
@@ -67,13 +76,14 @@ class Certifier:
 
     def __init__(self, model: Model, q_ref, options: ViabilitySearch, *, settings: Settings | None = None,
                  criteria: Criteria | None = None, push: Push | None = None, lqr: LQRDesign | None = None,
-                 allow_infeasible: bool = False):
+                 controller: "str | Controller | None" = None, allow_infeasible: bool = False):
         self.model = model
         self.options = options
         self.settings = settings or Settings()
         self.criteria = criteria or Criteria()
         self.push = push or Push()
         self.lqr = lqr or LQRDesign()
+        self.controller = controller
         self.allow_infeasible = allow_infeasible
         self.tracker = Tracker(model, q_ref, options.projection, settings=self.settings, criteria=self.criteria,
                                push=self.push, allow_infeasible=allow_infeasible)
@@ -82,9 +92,9 @@ class Certifier:
                                            settings=self.settings, options=options)
 
     def simulator(self, strategy: str) -> Simulator:
-        """The simulator of a built-in strategy at this setpoint, with these options."""
-        return Simulator(self.model, self.q_ref, strategy, self.settings, self.criteria, push=self.push,
-                         lqr=self.lqr, allow_infeasible=self.allow_infeasible)
+        """The simulator of a built-in strategy at this setpoint, with these options and default law."""
+        return Simulator(self.model, self.q_ref, strategy, self.settings, self.criteria, self.controller,
+                         push=self.push, lqr=self.lqr, allow_infeasible=self.allow_infeasible)
 
     def track(self, recovery: Recovery):
         """The outcome of the tracking law of ``recovery`` from its push (:meth:`Tracker.outcome`)."""
@@ -199,6 +209,7 @@ def _perturbed(tr: Transcription, w0: np.ndarray, count: int, seed: int) -> list
 
 def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None, *, settings: Settings | None = None,
                      criteria: Criteria | None = None, push: Push | None = None, lqr: LQRDesign | None = None,
+                     controller: "str | Controller | None" = None,
                      bound_search: BoundSearch | None = None, sides: tuple[int, ...] = (1, -1),
                      warm: ViabilityBounds | None = None, progress: Callable[[str], None] | None = None,
                      allow_infeasible: bool = False, **options: Any) -> ViabilityBounds:
@@ -221,13 +232,20 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
         What a push is (default: an impulse along +x at the CoM).
     lqr : LQRDesign, optional
         The default law's weights (default: the paper's).
+    controller : str or Controller, optional
+        The default law the strategies adapt, so that their floor is that of the same law as their
+        bounds elsewhere: a name (``lqr``, ``pd``, ``dcm``, ...), ``path/to/file.py:Name`` or a
+        :class:`~balance_opt.sim.controllers.Controller`; None: ``lqr``. The certificate's tracking law
+        (:mod:`balance_opt.viability.tracking`) is not affected: it tracks the recovery with its own
+        feedback.
     bound_search : BoundSearch, optional
         The strategies' bound search (default: ``BoundSearch()``, tol 0.01 kg m/s).
     sides : tuple of int
         The sides to compute: +1 (p+), -1 (p-), or both (default).
     warm : ViabilityBounds, optional
-        The bounds of a neighbouring setpoint (or other options) of the same robot: their recoveries
-        are one more start each.
+        The bounds of a neighbouring setpoint (or other options) of the same robot and mesh: each side's
+        optimum (else its certified recovery) is that side's start, instead of the strategies' rollouts
+        (which still floor the result); where the mesh differs, the rollouts are.
     progress : callable, optional
         Called with a short message after each solve and each certificate step.
     allow_infeasible : bool
@@ -270,7 +288,7 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
     t0 = time.perf_counter()
     o = build(ViabilitySearch, search, **options)
     cert = Certifier(model, q_ref, o, settings=settings, criteria=criteria, push=push, lqr=lqr,
-                     allow_infeasible=allow_infeasible)
+                     controller=controller, allow_infeasible=allow_infeasible)
     tr = cert.transcription
     found: dict[str, Bounds] = {}
     rollouts: dict[str, Simulator] = {}
@@ -287,20 +305,22 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
         values = {name: (b.p_plus if side > 0 else b.p_minus) for name, b in found.items()}
         strategy = max(values, key=lambda k: side * values[k]) if values else "none"
         p_floor = values.get(strategy, 0.0)
+        near = None if warm is None else (warm.plus if side > 0 else warm.minus)
+        # the neighbour's optimum (else its certified recovery): one start near this side's optimum
+        nearby = [r for r in (() if near is None else (near.optimum, near.recovery))
+                  if r is not None and r.x.shape == (tr.N + 1, 2 * tr.n)]
+        warm_starts = [("warm", tr.warm(nearby[0]))] if nearby else []
         guesses = []
-        for name, p in sorted(values.items(), key=lambda kv: -side * kv[1])[: o.rollout_starts]:
+        for name, p in sorted(values.items(), key=lambda kv: -side * kv[1])[: 0 if warm_starts else o.rollout_starts]:
             p0 = p if side * p > 0 else side * 0.1 * tr.p_scale
             traj = rollouts[name].trajectory(p0)
             guesses.append((name, tr.guess_from_samples(p0, traj.t, np.hstack([traj.q, traj.dq]), traj.tau)))
-        if not guesses:
+        if not guesses and not warm_starts:
             rest = tr.pack(side * 0.1 * tr.p_scale, np.tile(np.r_[tr.q_ref, np.zeros(tr.n)], (tr.N, 1)),
                            np.tile(tr.tau_ref, (tr.N + 1, 1)))
             guesses.append(("rest", rest))
+        guesses += warm_starts
         guesses += _perturbed(tr, guesses[0][1], o.starts, o.seed + (0 if side > 0 else 1))
-        near = None if warm is None else (warm.plus if side > 0 else warm.minus)
-        for r in (None if near is None else near.optimum, None if near is None else near.recovery):
-            if r is not None and r.x.shape == (tr.N + 1, 2 * tr.n):
-                guesses.append(("warm", tr.warm(r)))
         result[side] = cert.side(side, (strategy, p_floor), guesses, progress)
     return ViabilityBounds(robot=model.robot.name, q_ref=cert.q_ref, plus=result.get(1), minus=result.get(-1),
                            strategies=found, seconds=time.perf_counter() - t0)
