@@ -70,3 +70,38 @@ def test_a_bad_tolerance_or_offset_is_refused():
         viability_slice(model, np.array([THETA0]), [0.0], tol=0.0)
     with pytest.raises(ValueError, match="finite"):
         viability_slice(model, np.array([THETA0]), [float("nan")])
+
+
+@pytest.mark.slow
+def test_the_basin_command_overlays_the_region_and_reports_it(tmp_path, capsys):
+    """``balance-opt basin --viability``: the JSON holds the certified and NLP rates at each offset, the
+    same as the Python API's, and the figure is written."""
+    import json
+
+    from balance_opt.cli.main import main
+
+    (tmp_path / "stick.yaml").write_text(
+        f"name: stick\nfoot: [-1.0, 1.0]\nrot: [-0.95, 0.95]\ngravity: {G}\n"
+        f"links: [{{mass: {MASS}, inertia: {INERTIA}, length: {LENGTH}, com: {LENGTH}, lower: -1.5, upper: 1.5}}]\n")
+    out = tmp_path / "b.png"
+    code = main(["basin", "--robot", str(tmp_path / "stick.yaml"), "--pose", str(THETA0), "--strategy", "lqr",
+                 "--angles=-0.05:0.05:0.05", "--rates=-2.5:2.5:0.5", "--torque-limit", repr(U),
+                 "--torque-limit-action", "saturate", "--horizon", "3", "--viability", "--viability-angles", "3",
+                 "--out", str(out), "--json", "-q"])
+    assert code in (0, None)
+    payload = json.loads(capsys.readouterr().out)
+    v = payload["viability"]
+    assert v["angles"] == pytest.approx(list(OFFSETS))
+    for a, (lo, hi) in zip(v["angles"], v["certified"]):
+        assert edge(THETA0 + a, -1) * (1 + 1e-9) <= lo <= 0.985 * edge(THETA0 + a, -1)
+        assert 0.985 * edge(THETA0 + a, 1) <= hi <= edge(THETA0 + a, 1) * (1 + 1e-9)
+    assert out.exists()
+
+
+def test_the_basin_command_refuses_a_bad_offset_count(capsys):
+    from balance_opt.cli.main import main
+
+    with pytest.raises(SystemExit) as err:
+        main(["basin", "--viability", "--viability-angles", "1"])
+    assert err.value.code == 2
+    assert "--viability-angles" in capsys.readouterr().err

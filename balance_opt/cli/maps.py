@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 
 import numpy as np
@@ -104,6 +105,17 @@ def cmd_map(args) -> None:
     emit(args, payload, "\n".join(lines))
 
 
+def _offset_count(text: str) -> int:
+    """A --viability-angles value: a whole number from 2 to 101."""
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number from 2 to 101, got {text!r}") from None
+    if not 2 <= k <= 101:
+        raise argparse.ArgumentTypeError(f"must be a whole number from 2 to 101, got {k}")
+    return k
+
+
 def cmd_basin(args) -> None:
     from balance_opt._util.limits import MAX_MAP_CELLS, refusal
     from balance_opt.analysis.maps import basin_slice
@@ -131,15 +143,34 @@ def cmd_basin(args) -> None:
             slices.append(basin_slice(model, q_ref, s, angles=angles, rates=rates, settings=settings,
                                       criteria=criteria, push=push, lqr=lqr, controller=controller,
                                       progress=lambda k, total: bar.update(k)))
-    written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}")
+    region = None
+    if args.viability:
+        from balance_opt.viability.region import viability_slice
+
+        offsets = np.linspace(float(angles.min()), float(angles.max()), args.viability_angles)
+        logger.info("viability region at %d ankle offsets (two optimal-control solves and their certificates "
+                    "each; seconds to a minute per offset)", offsets.size)
+        with progress.bar(offsets.size, "viability offsets", "offset") as vbar:
+            def done(message: str) -> None:
+                vbar.update(1)
+                logger.debug(message)
+
+            region = viability_slice(model, q_ref, offsets, settings=settings, criteria=criteria, progress=done)
+    written = plot_basins(slices, args.out, title=args.title or f"basin slices of {model.robot.name}",
+                          viability=region)
     payload = {"strategies": [b.strategy for b in slices], "survived_share": [float((b.reasons == 0).mean())
                                                                              for b in slices],
-               "figures": [str(w) for w in written], "controller": controller.name}
+               "figures": [str(w) for w in written], "controller": controller.name,
+               "viability": None if region is None else region.to_dict()}
     lines = [f"basin slices (theta_1, dtheta_1) of {model.robot.name} at {np.round(q_ref, 4).tolist()} rad",
              *_law_line(controller)]
     width = max([5, *(len(b.strategy) for b in slices)])
     lines += [f"  {b.strategy.upper():{width}s} survived {100 * (b.reasons == 0).mean():5.1f} % of the states"
               for b in slices]
+    if region is not None:
+        lines.append("  viability region (certified rates [rad/s] at each ankle offset [rad]; NLP's in brackets):")
+        lines += [f"    {a:+.3f}: [{lo:.3f}, {hi:.3f}]  ([{nlo:.3f}, {nhi:.3f}])"
+                  for a, (lo, hi), (nlo, nhi) in zip(region.angles, region.certified, region.nlp)]
     lines.append(f"  figure: {', '.join(map(str, written))}")
     emit(args, payload, "\n".join(lines))
 
@@ -210,6 +241,11 @@ def add_commands(sub) -> None:
     p.add_argument("--angles", default="-0.15:0.15:0.005",
                    help="theta_1 - theta_1,ref [rad] [default: -0.15:0.15:0.005]")
     p.add_argument("--rates", default="-1.2:1.2:0.02", help="dtheta_1 [rad/s] [default: -1.2:1.2:0.02]")
+    p.add_argument("--viability", action="store_true",
+                   help="overlay the certified viability region (optimal control at --viability-angles offsets "
+                        "across --angles; seconds to a minute per offset)")
+    p.add_argument("--viability-angles", type=_offset_count, default=7, metavar="K",
+                   help="ankle offsets of the viability region, 2 to 101 [default: 7]")
     add_push_and_lqr(p)  # the LQR weights; the push line is that of the (impulsive) push
 
     p = _command(sub, "animate", "animate a push: stick figures per strategy, GIF or MP4, and a filmstrip",
