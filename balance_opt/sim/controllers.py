@@ -19,7 +19,14 @@ Built-ins:
   (:class:`~balance_opt.dynamics.lqr.LQR`); the default, exactly today's law;
 * ``pd``: joint-space PD with gravity compensation at the setpoint (:class:`JointPD`),
   ``tau_d = Phi(q_ref) - Kp (q - q_ref) - Kd dq`` with diagonal ``Kp`` [N m/rad] and ``Kd`` [N m s/rad];
-* ``dcm``: capture-point (DCM) control of the CoP (:class:`CapturePoint`).
+* ``dcm``: capture-point (DCM) control of the CoP (:class:`CapturePoint`);
+* ``qp``: a CoP-constrained balance QP (:class:`BalanceQP`), the per-step whole-body QP of momentum-based
+  controllers: the torques whose accelerations are nearest to the LQR law's, with the CoP in the RoT, a least
+  vertical load and optionally friction and torque bounds, solved exactly in the rollout
+  (:mod:`balance_opt.sim.qp`);
+* ``hip``: the hip strategy of the centroidal moment pivot (:class:`HipCMP`): the ``dcm`` law, and where its
+  CoP saturates at the RoT edge, a hip torque whose centroidal angular momentum puts the CMP where the DCM law
+  wants it.
 
 ``linear = True`` (the base class's) says the torques are exactly ``tau_ref - K (x - x_ref)`` with the
 designed K, which the bound search's closed-form t = 0+ crossings rely on
@@ -45,9 +52,10 @@ from balance_opt.dynamics.model import Model, Symbolic
 from balance_opt.errors import ControlError, ControllerError
 from balance_opt.options import LQRDesign
 from balance_opt.sim.plugins import Registry, file_digest
+from balance_opt.sim.qp import least_distance
 
-__all__ = ["Controller", "ControlInput", "Feedback", "LQRControl", "JointPD", "CapturePoint", "register", "get",
-           "names", "builtin_names", "digest", "DEFAULT"]
+__all__ = ["Controller", "ControlInput", "Feedback", "LQRControl", "JointPD", "CapturePoint", "BalanceQP", "HipCMP",
+           "register", "get", "names", "builtin_names", "digest", "DEFAULT"]
 
 
 @dataclass(frozen=True)
@@ -281,14 +289,14 @@ class LQRControl(Controller):
         return LQR(model, q_ref, Q, R, lqr.coordinates)
 
 
-def _gains(values, n: int, what: str, unit: str) -> np.ndarray | None:
+def _gains(values, n: int, what: str, unit: str, who: str = "pd") -> np.ndarray | None:
     if values is None:
         return None
     v = np.atleast_1d(np.asarray(values, dtype=float))
     if v.size == 1:
         v = np.full(n, float(v[0]))
     if v.shape != (n,):
-        raise ControllerError(f"pd {what} has {v.size} values but the robot has {n} joints; give one per joint "
+        raise ControllerError(f"{who} {what} has {v.size} values but the robot has {n} joints; give one per joint "
                               f"(or one for all) [{unit}]")
     return v
 
@@ -499,6 +507,58 @@ class CapturePoint(Controller):
         kp, kd = JointPD().gains(model, q_ref)
         return JointPD.feedback(model, q_ref, np.hstack([np.diag(kp), np.diag(kd)]))
 
+    def demand(self, c: ControlInput) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The posture torques, the DCM law's CoP target and that target saturated to the RoT.
+
+        Parameters
+        ----------
+        c : ControlInput
+            The state, the design and the RoT.
+
+        Returns
+        -------
+        tuple of casadi.SX
+            ``posture = tau_ref - K (x - x_ref)`` [N m] (n x 1), ``cop_des = xi_ref + k (xi - xi_ref)`` [m] and
+            ``cop_c = min(max(cop_des, lo), hi)`` [m].
+        """
+        s, n = c.sym, c.n
+        posture = c.tau_ref - ca.mtimes(c.K, ca.vertcat(c.q - c.q_ref, c.dq))
+        com = c.evaluate(s.com)  # (x, y) [m]
+        v = ca.mtimes(c.evaluate(s.J_com), c.dq)  # CoM velocity [m/s]
+        g = c.P[4 * n]  # gravity [m/s^2]: P = [m, J, l, lc, g, lp]
+        omega = ca.sqrt(g / com[1])
+        xi = com[0] + v[0] / omega
+        xi_ref = c.evaluate(s.com, q=c.q_ref)[0]
+        cop_des = xi_ref + self.gain * (xi - xi_ref)
+        return posture, cop_des, ca.fmin(ca.fmax(cop_des, c.lo), c.hi)
+
+    @staticmethod
+    def ankle(c: ControlInput, posture: ca.SX, cop: ca.SX) -> ca.SX:
+        """The posture torques with tau_1 replaced so that the CoP is at ``cop`` (the CoP condition, as ATR).
+
+        Parameters
+        ----------
+        c : ControlInput
+            The state, the design and the RoT.
+        posture : casadi.SX
+            The torques of joints 2..n to keep [N m], n x 1 (its first entry is ignored).
+        cop : casadi.SX
+            The CoP to make [m].
+
+        Returns
+        -------
+        casadi.SX
+            ``tau`` [N m], n x 1, with ``cop_row(cop) @ tau = cop_rhs(cop)``.
+        """
+        s, n = c.sym, c.n
+        f = ca.Function("condition", [s.q, s.dq, s.xi, s.P], [s.cop_row, s.cop_rhs])
+        row, rhs = f(c.q, c.dq, cop, c.P)
+        # cop_row @ tau = cop_rhs, solved for tau_1 with tau_2..n the posture torques
+        if n == 1:  # (casadi's [1:] of a 1 x 1 is not empty)
+            return rhs / row[0]
+        tau1 = (rhs - ca.mtimes(row[:, 1:n], posture[1:n])) / row[0]
+        return ca.vertcat(tau1, posture[1:n])
+
     def torques(self, c: ControlInput) -> ca.SX:
         """The capture-point law's torques (class docstring), as a CasADi expression.
 
@@ -512,28 +572,388 @@ class CapturePoint(Controller):
         casadi.SX
             ``tau_d`` [N m], n x 1.
         """
+        posture, _, cop_c = self.demand(c)
+        return self.ankle(c, posture, cop_c)
+
+
+@dataclass(frozen=True)
+class HipCMP(CapturePoint):
+    """Hip strategy by the centroidal moment pivot (CMP): the ``dcm`` law, and where its CoP saturates at the
+    RoT edge, a hip torque whose centroidal angular momentum puts the CMP where the DCM law wants it.
+
+    Sources: M. B. Popovic, A. Goswami, H. Herr, "Ground Reference Points in Legged Locomotion: Definitions,
+    Biological Trajectories and Control Implications", IJRR 24(12), 2005 (the CMP: where the line through the
+    CoM parallel to the ground reaction meets the ground; it equals the CoP exactly when the rate of the
+    centroidal angular momentum is zero); A. Hofmann, M. Popovic, H. Herr, "Exploiting angular momentum to
+    enhance bipedal center-of-mass control", ICRA 2009 (the desired CMP from CoM feedback, the CoP kept in the
+    support, the remainder made by angular momentum about the CoM); B. Stephens, "Humanoid push recovery",
+    Humanoids 2007 (the ankle strategy while the CoP demand fits the foot, the hip strategy beyond).
+
+    With the CoM at ``(x, y)`` [m] and the ground reaction ``(f_x, f_y)`` [N] at the CoP, the CMP is
+    ``cmp = x - y f_x / f_y`` and the centroidal angular momentum rate (positive counter-clockwise, x forward,
+    y up) is ``dL/dt = (cop - x) f_y + y f_x = f_y (cop - cmp)`` [N m]. The horizontal CoM motion sees the CMP,
+    not the CoP (``m ddx = f_x = f_y (x - cmp) / y``), so the capture-point law of ``dcm`` is a law for the CMP:
+
+    * ``cmp_des = xi_ref + k (xi - xi_ref)``, ``xi = x + v / omega`` (as :class:`CapturePoint`, ``k = gain``);
+    * the CoP ``cop_c = min(max(cmp_des, lo), hi)``, made by the ankle (the ``dcm`` torques ``tau_dcm``: posture
+      PD on joints 2..n, tau_1 from the CoP condition);
+    * the excess ``e = cmp_des - cop_c`` (zero unless the ankle saturates) is made by the hip: the torques
+      ``tau = tau_dcm + Delta``, ``Delta`` on the ankle, the hip and (``hold``, n >= 3) the knee, solve the
+      conditions, each linear in the torques (f_x and f_y are affine in tau),
+
+          ``cop(tau) = cop_c``                     (``cop_row(cop_c) @ tau = cop_rhs(cop_c)``: the CoP stays),
+          ``cmp(tau) = cmp(tau_dcm) + e``          (``(x - c*) f_y(tau) - y f_x(tau) = 0``, ``c*`` that CMP),
+          ``f_y(tau) = f_y(tau_dcm)``              (``hold``: the knee keeps the vertical load),
+
+      i.e. the hip adds ``-f_y e`` of centroidal angular momentum rate to the dcm law's and so moves the CMP
+      by the part of the demand the CoP cannot follow, while the CoP stays on the edge and the vertical load
+      is the dcm law's (a hip torque alone also changes f_y, and the lift-off it causes then limits the
+      recovery: on Atlas at q = (0.3546, 1.2473, 1.6096) rad the bounds are 43.7 and -15.4 kg m/s without
+      ``hold``, 55.9 and -24.3 with it, dcm's 53.8 and -22.9). The dcm torques meet the CoP and load
+      conditions already, so the right-hand sides are ``(0, e f_y(tau_dcm), 0)`` (no division) and ``Delta`` is
+      linear in ``e``: the law is continuous where the saturation starts and ends, and equals ``dcm`` wherever
+      ``e = 0``;
+    * the upper body returns to its setpoint by the posture PD (the ``pd`` gains) whenever the CoP is not
+      saturated (and acts beneath the hip correction while it is). Its excursion is not bounded by the law
+      (about 0.5 rad of torso pitch at a 55 kg m/s push on Atlas); joint limits are the failure criteria's.
+
+    For a single link (n = 1) there is no hip: the law is exactly ``dcm``. For two links there is no knee
+    (``hold`` has no effect). At the setpoint at rest the torques are ``Phi(q_ref)``.
+
+    Parameters
+    ----------
+    gain : float
+        The DCM feedback gain k [-], > 1; default 3 (as ``dcm``).
+    name : str
+        The controller's name; a variant needs its own, e.g. ``"hip_soft"``.
+    hip : int or None
+        The hip joint (1-based, 2..n) whose torque makes the angular momentum; None: the last joint n (the
+        hip of the paper's three-link humanoid, whose link is the torso).
+    hold : bool
+        Where n >= 3, let the knee (joint 2, or joint 3 if the hip is joint 2) keep f_y at the dcm law's
+        (default True).
+    source : str or None
+        Keyword only, set by the registry for a controller loaded from a file; leave it None.
+
+    Raises
+    ------
+    ControllerError
+        A gain that is not > 1, a hip joint that is not an integer >= 2 (or, when the loop is built, > n).
+    """
+
+    name: str = "hip"
+    hip: int | None = None
+    hold: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.hip is not None and (isinstance(self.hip, bool) or not isinstance(self.hip, int) or self.hip < 2):
+            raise ControllerError(f"hip joint must be a joint number >= 2 (1-based; joint 1 is the ankle), got "
+                                  f"{self.hip!r}")
+
+    def joint(self, n: int) -> int | None:
+        """The hip joint's 0-based index for an n-joint chain (None for one link: no hip).
+
+        Parameters
+        ----------
+        n : int
+            The number of joints.
+
+        Returns
+        -------
+        int or None
+            ``hip - 1`` (default n - 1), or None for n = 1.
+
+        Raises
+        ------
+        ControllerError
+            A hip joint beyond n.
+        """
+        if n == 1:
+            return None
+        h = n if self.hip is None else self.hip
+        if h > n:
+            raise ControllerError(f"{self.name} hip joint {h} does not exist: the robot has {n} joints (give 2..{n})")
+        return h - 1
+
+    def torques(self, c: ControlInput) -> ca.SX:
+        """The hip-strategy law's torques (class docstring), as a CasADi expression.
+
+        Parameters
+        ----------
+        c : ControlInput
+            The state, the design and the RoT.
+
+        Returns
+        -------
+        casadi.SX
+            ``tau_d`` [N m], n x 1.
+        """
+        posture, cmp_des, cop_c = self.demand(c)
+        tau_dcm = self.ankle(c, posture, cop_c)
+        h = self.joint(c.n)
+        if h is None:
+            return tau_dcm
         s, n = c.sym, c.n
-        posture = c.tau_ref - ca.mtimes(c.K, ca.vertcat(c.q - c.q_ref, c.dq))
-        com = c.evaluate(s.com)  # (x, y) [m]
-        v = ca.mtimes(c.evaluate(s.J_com), c.dq)  # CoM velocity [m/s]
-        g = c.P[4 * n]  # gravity [m/s^2]: P = [m, J, l, lc, g, lp]
-        omega = ca.sqrt(g / com[1])
-        xi = com[0] + v[0] / omega
-        xi_ref = c.evaluate(s.com, q=c.q_ref)[0]
-        cop_des = xi_ref + self.gain * (xi - xi_ref)
-        cop_c = ca.fmin(ca.fmax(cop_des, c.lo), c.hi)
-        f = ca.Function("condition", [s.q, s.dq, s.xi, s.P], [s.cop_row, s.cop_rhs])
-        row, rhs = f(c.q, c.dq, cop_c, c.P)
-        # cop_row @ tau = cop_rhs, solved for tau_1 with tau_2..n the posture torques
-        if n == 1:  # (casadi's [1:] of a 1 x 1 is not empty)
-            return rhs / row[0]
-        tau1 = (rhs - ca.mtimes(row[:, 1:n], posture[1:n])) / row[0]
-        return ca.vertcat(tau1, posture[1:n])
+        e = cmp_des - cop_c  # [m] the CMP demand the CoP cannot follow
+        x, y = (c.evaluate(s.com)[k] for k in (0, 1))
+        grf_free = c.evaluate(s.grf)  # (f_x, f_y) at tau = 0 [N]
+        grf_gain = c.evaluate(ca.jacobian(s.grf, s.tau))  # 2 x n [N/(N m)]: the GRF is affine in tau
+        f_d = grf_free + ca.mtimes(grf_gain, tau_dcm)  # the dcm law's GRF
+        row_cop = ca.Function("condition", [s.q, s.dq, s.xi, s.P], [s.cop_row])(c.q, c.dq, cop_c, c.P)
+        # the CMP condition (x - c*) f_y - y f_x = 0, c* = cmp(tau_dcm) + e, so x - c* = y f_x,d / f_y,d - e
+        row_cmp = (y * f_d[0] / f_d[1] - e) * grf_gain[1, :] - y * grf_gain[0, :]
+        # rows @ Delta = (0, e f_y,d[, 0]): the dcm torques meet the CoP (and load) conditions already
+        joints = [0, h]
+        rows = [row_cop, row_cmp]
+        if self.hold and n >= 3:
+            joints.append(next(j for j in range(1, n) if j != h))  # the knee
+            rows.append(grf_gain[1, :])
+        A = ca.vertcat(*[ca.horzcat(*[r[j] for j in joints]) for r in rows])
+        b = ca.SX.zeros(len(rows), 1)
+        b[1] = e * f_d[1]
+        solved = ca.solve(A, b)
+        step = ca.SX.zeros(n, 1)
+        for k, j in enumerate(joints):
+            step[j] = solved[k]
+        return ca.if_else(e == 0, tau_dcm, tau_dcm + step)
+
+
+@dataclass(frozen=True)
+class BalanceQP(Controller):
+    """A CoP-constrained balance QP: the torques whose joint accelerations are nearest to the LQR law's, with
+    the CoP in the RoT, a least vertical load and optional friction and torque limits; solved exactly.
+
+    The per-step QP of momentum-based whole-body controllers (Koolen et al., "Design of a momentum-based
+    control framework and application to the humanoid robot Atlas", IJHR 13(1), 2016; A. Del Prete, F. Nori,
+    G. Metta, L. Natale, "Prioritized motion-force control of constrained fully-actuated robots: Task Space
+    Inverse Dynamics", RAS 63, 2015, and the TSID library of Del Prete, Mansard et al.; Wensing & Orin,
+    "Generation of dynamic humanoid behaviors through task-space control with conic optimization", ICRA 2013),
+    here with the exact planar dynamics and the paper's CoP. At every evaluation, with the state (q, dq) fixed,
+    over the torques tau [N m]:
+
+        minimise    ``|ddq(tau) - ddq_des|_W^2 + eps |tau - tau_0|^2``
+        subject to  ``lo f_y(tau) <= -s_1 tau_1 <= hi f_y(tau)``     (the CoP in the RoT, Eq. 3)
+                    ``f_y(tau) >= fy_min m g``                       (a least vertical load)
+                    ``|f_x(tau)| <= mu f_y(tau)``                    (friction, where ``mu`` is set)
+                    ``|tau_i| <= tau_max_i``                         (torque limits, where ``tau_max`` is set)
+
+    * ``ddq(tau) = M^-1 (tau - H - Phi)`` and ``f = (f_x, f_y)`` are the model's exact expressions, affine in
+      tau (:mod:`balance_opt.dynamics.model`);
+    * ``ddq_des = M^-1 (tau_fb - H - Phi)``, the acceleration of the LQR law ``tau_fb = Phi(q_ref) - K (x -
+      x_ref)`` (``K`` of the LQR design, the weights of ``--lqr-Q/-R``): the desired accelerations are those of
+      the paper's default law in the full nonlinear dynamics, so that the QP's unconstrained optimum is exactly
+      the LQR torques and, wherever they respect the constraints, the law *is* the LQR law (the PD
+      ``ddq_des = -Kp (q - q_ref) - Kd dq`` of TSID examples would need gains of its own and differ from the
+      paper's law even inside the RoT);
+    * ``W = diag(w_i M_ii(q)^2)``: each joint's acceleration error counted as the torque it takes at the joint's
+      own inertia, so that the weights ``w`` and ``eps`` are dimensionless [-] and the law scale-free across
+      robots; ``tau_0 = tau_fb`` (``target="feedback"``, the default) or ``Phi(q_ref)`` (``"steady"``).
+
+    With ``tau_0 = tau_fb`` the cost is ``(tau - tau_fb)^T G (tau - tau_fb)``, ``G = M^-1 W M^-1 + eps I``, and the
+    QP is the G-norm projection of the LQR torques onto the constraint polytope; with only the violated CoP row
+    active and ``G = I`` that is the ``mnp`` strategy. The QP is solved inside the compiled rollout by
+    :func:`balance_opt.sim.qp.least_distance` (enumeration of the candidate active sets, each in closed form,
+    exact to round-off). Where the constraints have no common point (the state asks for more than they allow:
+    the load cannot reach ``fy_min`` at any CoP, or the torque limits are too tight) it returns the candidate of
+    the least largest constraint violation, and the strategy (ATR, ...) and the failure criteria see that.
+
+    Parameters
+    ----------
+    weights : float or tuple of float, optional
+        The acceleration weights w_i [-], one per joint (or one for all), >= 0; default 1.
+    eps : float
+        The torque regularisation [-], >= 0 (> 0 where a weight is 0); default 1e-3.
+    fy_min : float
+        The least vertical ground reaction as a fraction of the robot's weight m g [-], in (0, 1); default 0.05.
+    mu : float or None
+        The friction coefficient [-], > 0; None (default): no friction constraint.
+    tau_max : float or tuple of float, optional
+        The torque limits [N m], one per joint (or one for all), > 0; None (default): none.
+    target : str
+        The regularisation target tau_0: ``"feedback"`` (the LQR torques, default) or ``"steady"`` (Phi(q_ref)).
+    name : str
+        The controller's name; a variant with other parameters needs its own, e.g. ``"qp_friction"``.
+    source : str or None
+        Keyword only, set by the registry for a controller loaded from a file; leave it None.
+
+    Raises
+    ------
+    ControllerError
+        A parameter outside its range (or, when the loop is built, not one weight or limit per joint).
+
+    Examples
+    --------
+    Inside its constraints the QP's torques are the LQR law's:
+
+    >>> import numpy as np
+    >>> from balance_opt import Model, Robot
+    >>> from balance_opt.options import LQRDesign
+    >>> from balance_opt.sim import strategies, switching
+    >>> model = Model(Robot.atlas())
+    >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+    >>> qp = BalanceQP()
+    >>> law = qp.design(model, q, LQRDesign())
+    >>> f = switching.law_function(strategies.get("lqr"), 3, model.signs, qp)
+    >>> x = np.r_[q + 0.01, 0.1, -0.1, 0.0]  # a small deviation: CoP well inside the RoT
+    >>> tau = np.asarray(f(x[:3], x[3:], q, law.K, law.tau_ref, model.robot.rot, model.P)[1]).ravel()
+    >>> bool(np.allclose(tau, law(x)))
+    True
+    """
+
+    weights: tuple[float, ...] | float | None = None
+    eps: float = 1e-3
+    fy_min: float = 0.05
+    mu: float | None = None
+    tau_max: tuple[float, ...] | float | None = None
+    target: str = "feedback"
+    name: str = "qp"
+    linear: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        for what, lowest in (("weights", 0.0), ("tau_max", None)):
+            v = getattr(self, what)
+            if v is None:
+                continue
+            t = tuple(float(x) for x in np.atleast_1d(np.asarray(v, dtype=float)))
+            ok = all(math.isfinite(x) and (x >= 0 if lowest is not None else x > 0) for x in t)
+            if not ok or not t:
+                rule = "finite and >= 0" if lowest is not None else "finite and > 0 [N m]"
+                raise ControllerError(f"qp {what} must be {rule}, got {t}")
+            object.__setattr__(self, what, t)
+        if not (math.isfinite(self.eps) and self.eps >= 0):
+            raise ControllerError(f"qp eps (the torque regularisation) must be >= 0, got {self.eps}")
+        if self.eps == 0 and isinstance(self.weights, tuple) and min(self.weights) == 0:
+            raise ControllerError("qp eps must be > 0 where an acceleration weight is 0 (else the QP is not strictly "
+                                  "convex)")
+        if not (math.isfinite(self.fy_min) and 0 < self.fy_min < 1):
+            raise ControllerError(f"qp fy_min (the least vertical load over the weight) must be in (0, 1), got "
+                                  f"{self.fy_min}")
+        if self.mu is not None and not (math.isfinite(self.mu) and self.mu > 0):
+            raise ControllerError(f"qp mu (the friction coefficient) must be > 0 or None, got {self.mu}")
+        if self.target not in ("feedback", "steady"):
+            raise ControllerError(f"qp target must be 'feedback' or 'steady', got {self.target!r}")
+
+    def per_joint(self, n: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """The acceleration weights and torque limits for n joints.
+
+        Parameters
+        ----------
+        n : int
+            The number of joints.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``w`` [-] (n,) and ``tau_max`` [N m] (n,) or None.
+
+        Raises
+        ------
+        ControllerError
+            Not one value per joint (or one for all).
+        """
+        w = _gains(self.weights, n, "weights", "-", "qp")
+        return (np.ones(n) if w is None else w), _gains(self.tau_max, n, "tau_max", "N m", "qp")
+
+    def design(self, model: Model, q_ref, lqr: LQRDesign) -> LQR:
+        """The LQR design at the setpoint (``ddq_des`` is the LQR law's acceleration).
+
+        Parameters
+        ----------
+        model : Model
+            The robot's dynamics.
+        q_ref : ndarray
+            The setpoint [rad], shape (n,).
+        lqr : LQRDesign
+            The weights Q, R of the LQR design.
+
+        Returns
+        -------
+        LQR
+            The design (``K``, ``tau_ref = Phi(q_ref)``, the LQR law's ``poles``).
+
+        Raises
+        ------
+        ControllerError
+            Weights or limits that are not one per joint.
+        """
+        self.per_joint(model.n)
+        return LQRControl().design(model, q_ref, lqr)
+
+    def problem(self, c: ControlInput) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, list[tuple[int, ...]]]:
+        """The QP in least-distance form, ``min 1/2 (tau - tau_u)^T G (tau - tau_u)`` s.t. ``C tau <= d``.
+
+        Parameters
+        ----------
+        c : ControlInput
+            The state, the design and the RoT.
+
+        Returns
+        -------
+        tuple
+            ``tau_u`` [N m] (n x 1, the unconstrained minimiser), ``C`` (m x n), ``d`` (m x 1), ``G^-1`` (n x n) and
+            the groups of mutually exclusive rows; the rows in order: toe, heel (the CoP), f_y, then friction
+            (``f_x <= mu f_y``, ``-f_x <= mu f_y``) and the torque limits (``tau_i <= tau_max_i``,
+            ``-tau_i <= tau_max_i`` per joint) where set.
+        """
+        s, n = c.sym, c.n
+        w, tau_max = self.per_joint(n)
+        tau_fb = c.tau_ref - ca.mtimes(c.K, ca.vertcat(c.q - c.q_ref, c.dq))  # the LQR law [N m]
+        M = c.evaluate(s.M)
+        Mdiag = ca.diag(M)
+        D2 = ca.diag(ca.DM(w) * Mdiag * Mdiag)  # W = diag(w_i M_ii^2)
+        # G = M^-1 W M^-1 + eps I  =>  G^-1 = M (W + eps M M)^-1 M
+        G_inv = ca.mtimes(M, ca.solve(D2 + self.eps * ca.mtimes(M, M), M))
+        G_inv = 0.5 * (G_inv + G_inv.T)
+        tau_u = tau_fb
+        if self.target == "steady" and self.eps > 0:
+            # G tau_u = M^-1 W M^-1 tau_fb + eps tau_ref  =>  tau_u = tau_fb + eps G^-1 (tau_ref - tau_fb)
+            tau_u = tau_fb + self.eps * ca.mtimes(G_inv, c.tau_ref - tau_fb)
+        grf_free = c.evaluate(s.grf)  # (f_x, f_y) with tau = 0 [N]
+        grf_gain = c.evaluate(ca.jacobian(s.grf, s.tau))  # 2 x n: the GRF is affine in tau
+        fx0, fy0, fx1, fy1 = grf_free[0], grf_free[1], grf_gain[0, :], grf_gain[1, :]
+        e1 = ca.DM.zeros(1, n)
+        e1[0] = c.signs[0]
+        weight = ca.sum1(c.P[0:n]) * c.P[4 * n]  # m g [N]
+        rows: list[tuple[ca.SX | ca.DM, ca.SX]] = [
+            (-e1 - c.hi * fy1, c.hi * fy0),  # toe: -s1 tau_1 - hi f_y <= 0
+            (e1 + c.lo * fy1, -c.lo * fy0),  # heel: lo f_y + s1 tau_1 <= 0
+            (-fy1, fy0 - self.fy_min * weight),  # f_y >= fy_min m g
+        ]
+        groups: list[tuple[int, ...]] = [(0, 1), (2,)]
+        if self.mu is not None:
+            rows += [(fx1 - self.mu * fy1, self.mu * fy0 - fx0), (-fx1 - self.mu * fy1, fx0 + self.mu * fy0)]
+            groups.append((3, 4))
+        if tau_max is not None:
+            for i in range(n):
+                e = ca.DM.zeros(1, n)
+                e[i] = 1.0
+                rows += [(e, ca.SX(tau_max[i])), (-e, ca.SX(tau_max[i]))]
+                groups.append((len(rows) - 2, len(rows) - 1))
+        C = ca.vertcat(*[r for r, _ in rows])
+        d = ca.vertcat(*[b for _, b in rows])
+        return tau_u, C, d, G_inv, groups
+
+    def torques(self, c: ControlInput) -> ca.SX:
+        """The balance QP's minimiser (class docstring), as a CasADi expression.
+
+        Parameters
+        ----------
+        c : ControlInput
+            The state, the design and the RoT.
+
+        Returns
+        -------
+        casadi.SX
+            ``tau_d`` [N m], n x 1.
+        """
+        tau_u, C, d, G_inv, groups = self.problem(c)
+        return least_distance(tau_u, C, d, G_inv, groups).x
 
 
 DEFAULT = LQRControl()  # the paper's default law
 
-_BUILTINS = ("lqr", "pd", "dcm")
+_BUILTINS = ("lqr", "pd", "dcm", "qp", "hip")
 _REGISTRY: Registry[Controller] = Registry("controller", "controllers", Controller,
                                            "balance_opt.sim.controllers.Controller", ControllerError, _BUILTINS)
 
@@ -559,7 +979,7 @@ def register(controller: Controller) -> Controller:
     return _REGISTRY.register(controller)
 
 
-for _c in (DEFAULT, JointPD(), CapturePoint()):
+for _c in (DEFAULT, JointPD(), CapturePoint(), BalanceQP(), HipCMP()):
     register(_c)
 
 
@@ -569,7 +989,7 @@ def builtin_names() -> tuple[str, ...]:
     Returns
     -------
     tuple of str
-        lqr, pd, dcm.
+        lqr, pd, dcm, qp, hip.
     """
     return _BUILTINS
 
