@@ -179,8 +179,8 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
     lqr : LQRDesign, optional
         The default law's LQR weights (default: the paper's).
     controller : str or Controller, optional
-        The default law (``lqr``, ``pd``, ``dcm``, ``path/to/file.py:Name``; :mod:`balance_opt.sim.controllers`);
-        default ``lqr``.
+        The default law (``lqr``, ``pd``, ``dcm``, ``qp``, ``hip``, ``path/to/file.py:Name``;
+        :mod:`balance_opt.sim.controllers`); default ``lqr``.
     **options
         Fields of :class:`~balance_opt.options.BoundSearch` replacing those of ``search`` (``tol=1e-3``).
 

@@ -26,7 +26,7 @@ logger = logging.getLogger("balance_opt.cli")
 
 STRATEGY_HELP = ("a strategy name (lqr, atr, utr, mnp: see 'balance-opt strategies') or a user strategy "
                  "path/to/file.py:Name")
-CONTROLLER_HELP = ("the default law applied inside the Region of Trust: a controller name (lqr, pd, dcm: see "
+CONTROLLER_HELP = ("the default law applied inside the Region of Trust: a controller name (lqr, pd, dcm, qp, hip: see "
                    "'balance-opt controllers') or a user controller path/to/file.py:Name")
 
 

@@ -4,8 +4,8 @@ A simulation starts with the robot at rest at its setpoint ``q_ref``, applies an
 impulse ``p`` [kg m/s] along +x at its overall CoM (``dq+ = M^-1 J_com,x^T p``; or another
 :class:`~balance_opt.options.Push`: at a point, in a direction, or a force pulse, :mod:`balance_opt.sim.pushes`) and
 integrates the closed loop under a strategy (``lqr``, ``atr``, ``utr``, ``mnp`` or a user's, see
-:mod:`balance_opt.sim.strategies`) on top of a default-law controller (``lqr``, the default, ``pd``, ``dcm``
-or a user's, see :mod:`balance_opt.sim.controllers`) for the
+:mod:`balance_opt.sim.strategies`) on top of a default-law controller (``lqr``, the default, ``pd``, ``dcm``,
+``qp``, ``hip`` or a user's, see :mod:`balance_opt.sim.controllers`) for the
 horizon with the compiled RK4 rollout of :mod:`balance_opt.sim.rollout`.
 
 Failure criteria (:class:`Criteria`), all explicit and configurable:
@@ -130,7 +130,7 @@ class Simulator:
     criteria : Criteria, optional
         What counts as surviving (default: ``Criteria()``, the paper's).
     controller : str, Controller or LQR, optional
-        The default law applied inside the RoT: a registered controller name (``lqr``, ``pd``, ``dcm``;
+        The default law applied inside the RoT: a registered controller name (``lqr``, ``pd``, ``dcm``, ``qp``, ``hip``;
         :mod:`balance_opt.sim.controllers`), ``path/to/file.py:Name``, a
         :class:`~balance_opt.sim.controllers.Controller` instance, or a designed
         :class:`~balance_opt.dynamics.lqr.LQR` (any object with ``K`` and ``tau_ref``, used as the linear
