@@ -159,3 +159,17 @@ def test_the_command_line_builds_the_options_from_its_flags():
                                       "--viability-projection", "atr", "--side", "plus"])
     o = option_set_from_args(args, ViabilitySearch, "viability")
     assert (o.mesh, o.projection, o.intervals, args.side) == (0.02, "atr", 125, "plus")
+
+
+@pytest.mark.slow
+def test_a_warm_start_from_a_neighbour_reaches_the_cold_bound_from_one_start():
+    """The certified p+ of the stick at one lean, warm-started from the neighbouring lean's bounds: one start
+    (the neighbour's optimum, labelled warm) and the same certified bound as from the strategy's rollout."""
+    model = Model(stick())
+    near = viability_bounds(model, np.array([THETA0 + 0.01]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    cold = viability_bounds(model, np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    warm = viability_bounds(model, np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,), warm=near)
+    assert [o["start"] for o in warm.plus.optima] == ["warm"]
+    assert [o["start"] for o in cold.plus.optima] == ["lqr"]
+    assert warm.plus.bound == pytest.approx(cold.plus.bound, abs=cold.plus.tol)
+    assert near.plus.bound < cold.plus.bound  # leaning further toward the toes leaves less room forward
