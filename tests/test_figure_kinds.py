@@ -79,7 +79,21 @@ def tables_for(n: int) -> dict:
             outcomes.append({"pose": "effort", "y_target": y, "strategy": s, "locked": locked,
                              "push_from": "unlocked LQR bound p+", "push": 25.0, "survived": True,
                              "reason": "survived", "effort": effort, "effort_rel": effort / 20, "task_status": "ok"})
-    return {"poses": poses, "bounds": bounds, "outcomes": outcomes, "trajectories": trajectories, "tasks": []}
+    viability = []
+    for lb in ("effort", "robust-atr"):
+        for y in HEIGHTS:
+            rows = {b["strategy"]: b for b in bounds if b["pose"] == lb and b["y_target"] == y and not b["locked"]}
+            vp, vm = 1.9 * rows["mnp"]["p_plus"], 1.7 * rows["mnp"]["p_minus"]
+            base = {"viability": "limited", "pose": lb, "y_target": y}
+            viability.append(base | {"law": "viability", "p_plus": vp, "p_minus": vm, "share_plus": 1.0,
+                                     "share_minus": 1.0, "task_status": "ok"})
+            viability.append(base | {"law": "optimum", "p_plus": 1.3 * vp, "p_minus": vm, "share_plus": 1.3,
+                                     "share_minus": 1.0})
+            viability += [base | {"law": s, "p_plus": b["p_plus"], "p_minus": b["p_minus"],
+                                  "share_plus": b["p_plus"] / vp, "share_minus": b["p_minus"] / vm}
+                          for s, b in rows.items()]
+    return {"poses": poses, "bounds": bounds, "outcomes": outcomes, "trajectories": trajectories, "tasks": [],
+            "viability": viability}
 
 
 def manifest_for(n: int, name: str = "my-robot") -> dict:
@@ -87,6 +101,7 @@ def manifest_for(n: int, name: str = "my-robot") -> dict:
              for i in range(n)]
     return {"name": name, "robot": {"foot": [-0.05, 0.2], "rot": [-0.04, 0.18], "links": links},
             "config": {"criteria": {"q_tol": 0.01, "dq_tol": 0.05, "success": "final"},
+                       "viability": [{"name": "limited", "criteria": {"torque_limit": [300.0] * n}}],
                        "simulation": {"horizon": 4.0}, "bounds": {"p_max": 2000.0}}}
 
 

@@ -67,7 +67,35 @@ def tables() -> dict:
             outcomes.append({"pose": "effort", "y_target": y, "strategy": s, "locked": locked,
                              "push_from": "unlocked LQR bound p+", "push": 25.0, "survived": True,
                              "reason": "survived", "effort": effort, "effort_rel": effort / 20, "task_status": "ok"})
-    return {"poses": poses, "bounds": bounds, "outcomes": outcomes, "trajectories": trajectories, "tasks": []}
+    viability = []
+    for lb in ("effort", "robust-atr"):
+        for y in HEIGHTS:
+            vp, vm = 2.0 * _bound(lb, y, "atr")["p_plus"], 1.8 * _bound(lb, y, "atr")["p_minus"]
+            base = {"viability": "free", "pose": lb, "y_target": y}
+            viability.append(base | {"law": "viability", "p_plus": vp, "p_minus": vm, "share_plus": 1.0,
+                                     "share_minus": 1.0, "task_status": "ok"})
+            viability.append(base | {"law": "optimum", "p_plus": 1.02 * vp, "p_minus": 1.01 * vm,
+                                     "share_plus": 1.02, "share_minus": 1.01})
+            for st in ("lqr", "atr", "utr"):
+                b = _bound(lb, y, st)
+                viability.append(base | {"law": st, "p_plus": b["p_plus"], "p_minus": b["p_minus"],
+                                         "share_plus": b["p_plus"] / vp, "share_minus": b["p_minus"] / vm})
+    return {"poses": poses, "bounds": bounds, "outcomes": outcomes, "trajectories": trajectories, "tasks": [],
+            "viability": viability}
+
+
+def test_the_bound_figures_draw_the_viability_bound_as_a_reference(tables, tmp_path, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(figures, "save", lambda fig, path: drawn.append(fig) or [])
+    figures.draw("fig4d", tables, MANIFEST, tmp_path)
+    lines = {ln.get_label(): ln for ln in drawn[0].axes[0].lines}
+    plus = next(ln for label, ln in lines.items() if label.startswith("viability (free)") and "+" in label)
+    expected = [r["p_plus"] for r in tables["viability"] if r["law"] == "viability" and r["pose"] == "effort"]
+    assert list(plus.get_ydata()) == pytest.approx(expected)
+    tables["viability"] = []
+    drawn.clear()
+    figures.draw("fig4d", tables, MANIFEST, tmp_path)
+    assert not any(ln.get_label().startswith("viability") for ln in drawn[0].axes[0].lines)
 
 
 MANIFEST = {"name": "synthetic", "robot": {"foot": [-0.05, 0.2], "rot": [-0.04, 0.18]}}
@@ -159,3 +187,16 @@ def test_the_comparison_puts_the_papers_numbers_beside_ours(tables, tmp_path):
     text = write_comparison(tmp_path, {"s": headline_numbers(tables, MANIFEST)}).read_text()
     assert text.count("\n| ") == len(rows) + 2  # header, separator, one line per claim: no stray "|" in cells
     assert all(line.count("|") == 4 for line in text.splitlines() if line.startswith("| "))
+
+
+def test_the_share_figure_keeps_an_optimum_above_the_certified_bound_in_view(tables, tmp_path, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(figures, "save", lambda fig, path: drawn.append(fig) or [])
+    for r in tables["viability"]:
+        if r["law"] == "optimum":
+            r["share_plus"] = 1.5
+    figures.draw("viability_share", tables, MANIFEST, tmp_path)
+    for ax in drawn[0].axes:
+        assert ax.get_ylim()[1] >= 1.5
+        optimum = [ln for ln in ax.lines if ln.get_label().startswith("NLP optimum") and "+" in ln.get_label()]
+        assert optimum and max(optimum[0].get_ydata()) == pytest.approx(1.5)

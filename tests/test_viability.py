@@ -173,3 +173,19 @@ def test_a_warm_start_from_a_neighbour_reaches_the_cold_bound_from_one_start():
     assert [o["start"] for o in cold.plus.optima] == ["lqr"]
     assert warm.plus.bound == pytest.approx(cold.plus.bound, abs=cold.plus.tol)
     assert near.plus.bound < cold.plus.bound  # leaning further toward the toes leaves less room forward
+
+
+@pytest.mark.slow
+def test_a_warm_start_that_fails_falls_back_on_the_strategies_rollouts():
+    """A neighbour whose optimum IPOPT cannot start from (NaN states) is tried, fails, and the side is solved
+    from the strategy's rollout instead: the same certified bound as a cold start."""
+    from dataclasses import replace
+
+    model = Model(stick())
+    cold = viability_bounds(model, np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,))
+    broken = replace(cold.plus.optimum, x=np.full_like(cold.plus.optimum.x, np.nan))
+    warm = replace(cold, plus=replace(cold.plus, optimum=broken))
+    b = viability_bounds(model, np.array([THETA0]), criteria=CRITERIA, strategies=("lqr",), sides=(1,), warm=warm)
+    starts = [o["start"] for o in b.plus.optima]
+    assert starts == ["warm", "lqr"] and not b.plus.optima[0]["ok"]
+    assert b.plus.bound == pytest.approx(cold.plus.bound, abs=cold.plus.tol)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from balance_opt import Criteria, Model, Robot, Settings
+from balance_opt import Criteria, Model, Push, Robot, Settings
 from balance_opt.robot.model import Link
 from balance_opt.viability.region import viability_slice
 
@@ -57,9 +57,21 @@ def test_the_certified_rates_meet_the_energy_bound_at_every_offset(region):
 
 
 @pytest.mark.slow
-def test_the_nlp_edges_lie_beyond_the_certified_ones(region):
-    assert np.all(region.nlp[:, 0] <= region.certified[:, 0] + 1e-9)
-    assert np.all(region.nlp[:, 1] >= region.certified[:, 1] - 1e-9)
+def test_the_slice_at_the_setpoint_is_the_push_lines_viability_bound(region):
+    """At offset 0 the one-link slice's rates are the push line's: its certified edges equal the viability
+    bounds p+ and p- (:func:`viability_bounds`, another search) times the rate of a unit impulse."""
+    from balance_opt.sim.pushes import unit_impulse
+    from balance_opt.viability.search import viability_bounds
+
+    model = Model(stick())
+    criteria = Criteria(torque_limit=[U], torque_limit_action="saturate")
+    b = viability_bounds(model, np.array([THETA0]), criteria=criteria, settings=Settings(horizon=3.0),
+                         strategies=("lqr",))
+    unit = float(unit_impulse(model, np.array([THETA0]), Push())[0])  # [rad/s per kg m/s]
+    (k,) = np.flatnonzero(region.angles == 0.0)
+    tol = region.tol + b.plus.tol * unit  # the two bisections' tolerances, as rates
+    assert region.certified[k, 1] == pytest.approx(b.p_plus * unit, abs=tol)
+    assert region.certified[k, 0] == pytest.approx(b.p_minus * unit, abs=tol)
     # leaning toward the toes leaves less room forward and more backward
     assert np.all(np.diff(region.certified[:, 1]) < 0) and np.all(np.diff(region.certified[:, 0]) < 0)
 

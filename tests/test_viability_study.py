@@ -78,19 +78,21 @@ def test_a_viability_entry_plans_one_task_per_pose_and_height(tmp_path):
     assert spec.deps == ("pose:effort@0.9900",)
 
 
-@pytest.mark.parametrize("change, expected", [
-    ("    search: {recovery: 2.5", "    search: {bogus: 1, recovery: 2.5"),
-    ("    criteria: {torque_limit", "    criteria: {fall_angel: 1, torque_limit"),
-    ("  - name: limited\n", "  - name: limited\n    poses: [robust-atr]\n"),
+@pytest.mark.parametrize("change, expected, word", [
+    ("    search: {recovery: 2.5", "    search: {bogus: 1, recovery: 2.5", "bogus: not a key of the viability search"),
+    ("    criteria: {torque_limit", "    criteria: {fall_angel: 1, torque_limit", "fall_angel"),
+    ("  - name: limited\n", "  - name: limited\n    poses: [robust-atr]\n", "'robust-atr' is not among"),
+    ("strategies: [lqr, atr], certify_tol", "strategies: [lqr, atrr], certify_tol", "unknown strategy 'atrr'"),
+    (f"torque_limit: [{U}]", f"torque_limit: [{U}, {U}]", "gives 2 limits but the robot has 1 joints"),
 ])
-def test_a_bad_viability_entry_is_refused_naming_the_key(tmp_path, change, expected):
+def test_a_bad_viability_entry_is_refused_naming_the_key(tmp_path, change, expected, word):
     cfg = tmp_path / "s.yaml"
+    assert change in STUDY
     cfg.write_text(STUDY.replace(change, expected))
     with pytest.raises(ConfigError) as err:
         load_config(cfg)
     text = str(err.value)
-    assert "viability" in text
-    assert any(word in text for word in ("bogus", "fall_angel", "robust-atr"))
+    assert "viability[0]" in text and word in text, text
 
 
 @pytest.mark.slow

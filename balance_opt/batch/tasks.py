@@ -581,7 +581,9 @@ class ViabilityTask(Task):
     lqr: LQRDesign = LQRDesign()
     search: ViabilitySearch = ViabilitySearch()
     controller: str = "lqr"  # the default law of the strategies' floor (default: the paper's LQR)
+    bound_search: BoundSearch = BoundSearch()  # the strategies' floor's bound search (a study's bounds:)
     controller_digest: str | None = field(default=None, init=False)
+    strategies_digest: tuple[str | None, ...] = field(default=(), init=False)  # of search.strategies' files
 
     def __post_init__(self) -> None:
         t = type(self).__name__
@@ -595,9 +597,15 @@ class ViabilityTask(Task):
                               "joints")
         self._set("q", q)
         for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
-                          ("lqr", LQRDesign), ("search", ViabilitySearch)):
+                          ("lqr", LQRDesign), ("search", ViabilitySearch), ("bound_search", BoundSearch)):
             self._set(name, _typed(t, name, getattr(self, name), cls))
         self._set("criteria", _cop_in_rot_refs(t, self.criteria))
+        # the floor's strategies by reference (a worker finds a user strategy by its file; editing it
+        # invalidates the stored result through its digest)
+        refs = tuple(_strategy_ref(t, "search.strategies", s) for s in self.search.strategies)
+        if refs != self.search.strategies:
+            self._set("search", replace(self.search, strategies=refs))
+        self._set("strategies_digest", tuple(_digest(r) for r in refs))
         self._set("controller", _controller_ref(t, "controller", self.controller))
         self._set("controller_digest", _controller_digest(self.controller))
 
@@ -605,7 +613,8 @@ class ViabilityTask(Task):
         from balance_opt.viability.search import viability_bounds
 
         b = viability_bounds(self.model(), np.asarray(self.q, float), self.search, settings=self.settings,
-                             criteria=self.criteria, push=self.perturbation, lqr=self.lqr, controller=self.controller)
+                             criteria=self.criteria, push=self.perturbation, lqr=self.lqr, controller=self.controller,
+                             bound_search=self.bound_search)
         out = b.to_dict()
         out["recoveries"] = {}
         for name, side in (("plus", b.plus), ("minus", b.minus)):

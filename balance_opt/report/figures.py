@@ -90,16 +90,19 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
 VIABILITY_STYLES = ("-", "-.", ":")  # one line style per viability entry (p- drawn thinner)
 
 
-def _viability_lines(ax, tables: dict, pose: str, color="k", label: str = "") -> None:
+def _viability_lines(ax, tables: dict, pose: str, color="k", label: str = "", manifest: dict | None = None) -> None:
     """The certified viability bounds of every viability entry at the poses of ``pose``: the reference the
-    strategies' bounds are measured against (thin, with crosses; one line style per entry)."""
+    strategies' bounds are measured against (thin, with crosses; one line style per entry). An entry that
+    replaces criteria keys (its manifest entry's ``criteria``) says so in its label: the strategies drawn
+    beside it are under the study's criteria."""
+    own = {e.get("name") for e in ((manifest or {}).get("config") or {}).get("viability", []) if e.get("criteria")}
     for k, entry in enumerate(_viability_entries(tables)):
         rows = _viability(tables, pose, entry)
         if not rows:
             continue
         y = [r["y_target"] for r in rows]
         ls = VIABILITY_STYLES[k % len(VIABILITY_STYLES)]
-        name = f"viability ({entry}){label}"
+        name = f"viability ({entry}{', its own criteria' if entry in own else ''}){label}"
         ax.plot(y, [r["p_plus"] for r in rows], ls, color=color, lw=0.9, marker="x", ms=4,
                 label=f"{name}: {P_PLUS}")
         ax.plot(y, [r["p_minus"] for r in rows], ls, color=color, lw=0.6, marker="x", ms=3.5,
@@ -208,7 +211,7 @@ def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
             drawn += rows
             reasons |= _bound_lines(ax, rows, _color(tables, s), f"{s.upper()} at {s.upper()}-robust poses",
                                     marker=POSE_MARKERS.get(f"robust-{s}", "o"))
-            _viability_lines(ax, tables, f"robust-{s}", _color(tables, s), f" at {s.upper()}-robust poses")
+            _viability_lines(ax, tables, f"robust-{s}", _color(tables, s), f" at {s.upper()}-robust poses", manifest)
         _finish_bounds(fig, ax, figure_title(manifest, "4c", "bounds of each strategy at its own robust poses",
                                              tables), reasons, drawn, manifest)
         return save(fig, folder / "fig4c")
@@ -224,7 +227,7 @@ def _bounds_at(pose: str, tag: str, title: str) -> Callable:
                 rows = _bounds(tables, pose, s)
                 drawn += rows
                 reasons |= _bound_lines(ax, rows, _color(tables, s), s.upper())
-            _viability_lines(ax, tables, pose)
+            _viability_lines(ax, tables, pose, manifest=manifest)
             _finish_bounds(fig, ax, figure_title(manifest, tag, f"bounds at the {title} poses", tables), reasons,
                            drawn, manifest)
             return save(fig, folder / f"fig{tag}")
@@ -425,7 +428,9 @@ def viability_share(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                 ax.axhline(1.0, color="k", lw=0.8)
                 ax.set_title(pose_name(label), fontsize=8)
                 ax.set_xlabel(Y_COM)
-                ax.set_ylim(0.0, 1.1)
+                shares = [r[k] for r in tables["viability"] if r["viability"] == entry
+                          for k in ("share_plus", "share_minus") if r.get(k) is not None]
+                ax.set_ylim(0.0, max([1.1, *(1.05 * v for v in shares)]))  # the optimum's share above 1 shows
             axes[0, 0].set_ylabel(r"share of the viability bound $p / p_\mathrm{viability}$ [-]")
             say_hidden(axes[0, -1])
             axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))

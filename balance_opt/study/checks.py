@@ -305,7 +305,7 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
         for i, e in enumerate(entries):
             if e.pose not in labels:
                 problems.append(f"{key}[{i}].pose: {e.pose!r} is not among this study's poses {labels}")
-    problems += _viability_entries(cfg, labels)
+    problems += _viability_entries(cfg, labels, n)
     for name in cfg.figures:
         missing = _figure_needs(name, cfg, labels, bounds)
         if missing:
@@ -313,8 +313,9 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
     return problems
 
 
-def _viability_entries(cfg: StudyConfig, labels: list[str]) -> list[str]:
-    """Each viability entry names this study's poses, a unique name, and criteria keys that make valid criteria."""
+def _viability_entries(cfg: StudyConfig, labels: list[str], n: int) -> list[str]:
+    """Each viability entry names this study's poses, a unique name, and criteria keys that make valid criteria
+    for the study's n-link robot (one torque limit per joint)."""
     from pydantic import ValidationError
 
     from balance_opt.options import build, describe_error
@@ -327,14 +328,12 @@ def _viability_entries(cfg: StudyConfig, labels: list[str]) -> list[str]:
         for label in v.poses or []:
             if label not in labels:
                 problems.append(f"viability[{i}].poses: {label!r} is not among this study's poses {labels}")
-        from balance_opt.sim.strategies import names as strategy_names
-
-        unknown = [s for s in v.options().strategies if s not in strategy_names()]
-        if unknown:
-            problems.append(f"viability[{i}].search.strategies: {', '.join(unknown)}: not a strategy; choose from "
-                            f"{', '.join(strategy_names())}")
         try:
-            build(type(cfg.criteria), cfg.criteria, **v.criteria)
+            limits = build(type(cfg.criteria), cfg.criteria, **v.criteria).torque_limit
+            if limits is not None and len(limits) != n:
+                problems.append(f"viability[{i}].criteria.torque_limit: gives {len(limits)} limit"
+                                f"{'s' if len(limits) != 1 else ''} but the robot has {n} joints; give one per joint, "
+                                f"ankle first (null: unlimited)")
         except ValidationError as exc:
             problems.append(f"viability[{i}].criteria: {describe_error(exc)}")
         except (ConfigError, TypeError, ValueError) as exc:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, TypeAdapter, ValidationError, ValidationInfo, field_validator, model_validator
 
+from balance_opt.options import describe_error
 from balance_opt.study.base import NAME, HeightRange, Section, Strategy, builtin_strategies, positive_int
 
 
@@ -134,7 +135,6 @@ class AnimationSpec(Section):
                               samples=True, sample_every=self.sample_every)
 
 
-
 class ViabilitySpec(Section):
     """Certified viability bounds (:func:`balance_opt.viability.search.viability_bounds`) at the poses of
     the criteria ``poses`` (default: every pose of the study) and ``heights`` (default: the study's), one
@@ -154,11 +154,22 @@ class ViabilitySpec(Section):
     def _ranges(cls, v: Any) -> Any:
         return HeightRange.model_validate(v).values() if isinstance(v, dict) else v
 
+    @field_validator("search")
+    @classmethod
+    def _strategies_known(cls, v: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        """``search.strategies`` name strategies as every strategy key does (a user strategy through
+        user_strategies; left unchecked where those files were not loaded)."""
+        names = v.get("strategies")
+        if isinstance(names, (list, tuple)):
+            try:
+                TypeAdapter(list[Strategy]).validate_python(list(names), context=info.context)
+            except ValidationError as exc:
+                raise ValueError(f"strategies: {describe_error(exc)}") from None
+        return v
+
     @model_validator(mode="after")
     def _check(self) -> "ViabilitySpec":
-        from pydantic import ValidationError
-
-        from balance_opt.options import describe_error, option_fields
+        from balance_opt.options import option_fields
         from balance_opt.viability.options import ViabilitySearch
 
         if not NAME.match(self.name):
@@ -176,8 +187,13 @@ class ViabilitySpec(Section):
             raise ValueError(f"search: {describe_error(exc)}") from None
         return self
 
-    def options(self):
-        """The entry's :class:`~balance_opt.viability.options.ViabilitySearch`."""
+    def options(self) -> Any:
+        """The entry's search options.
+
+        Returns
+        -------
+        balance_opt.viability.options.ViabilitySearch
+        """
         from balance_opt.viability.options import ViabilitySearch
 
         return ViabilitySearch(**self.search)

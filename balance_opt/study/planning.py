@@ -151,7 +151,7 @@ class _Planner:
 
         def build_task(deps):
             return ViabilityTask(self.robot, tuple(deps[pid]["q"]), cfg.simulation, criteria, cfg.perturbation,
-                                 cfg.lqr, search, controller=cfg.controller)
+                                 cfg.lqr, search, controller=cfg.controller, bound_search=cfg.bounds.search)
 
         self.add(sid, "viability", build_task, (pid,), "viability",
                  {"viability": entry.name, "pose": label, "y_target": y, "pose_id": pid})

@@ -17,7 +17,14 @@ interval of rates that **some** admissible torque history recovers from, under t
    certified midpoint and the optimum, each candidate a recovery at that rate, to ``tol``.
 
 The certified interval is the one drawn as the viability region; the NLP's beside it. Neighbouring offsets
-warm-start each other (each solve starts from the previous offset's solution).
+warm-start each other (each solve starts from the previous offset's solution). Like a bound's bisection
+(:mod:`balance_opt.bounds.search`), the interval assumes that the recoverable rates at an offset are
+connected and that certification is monotone along them: the midpoint and each edge are tracked, the
+rates between them are not. Where the two solves' optima come out inverted (the low edge above the high
+one: two local optima), no interval is reported at that offset. Of the
+:class:`~balance_opt.viability.options.ViabilitySearch` options, the transcription's (``recovery``,
+``mesh``, ``substeps``, the margins and limits, ``max_iter``, ``tol``) and the tracking law's (``projection``,
+``track_*``) apply; the multistart's and the strategies' do not (the slice starts from rest).
 """
 
 from __future__ import annotations
@@ -132,7 +139,7 @@ def viability_slice(model: Model, q_ref, angles, *, settings: Settings | None = 
         edges = _optima(tr, previous)
         for side, r in edges.items():
             nlp[k, 0 if side < 0 else 1] = r.push
-        if len(edges) == 2:
+        if len(edges) == 2 and edges[-1].push <= edges[1].push:
             previous = dict(edges)
             certified[k] = _certified(tr, tracker, weights, edges, tol)
         if progress is not None:

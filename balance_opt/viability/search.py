@@ -7,7 +7,7 @@ For each side (p+ toward the toes, p- toward the heel) :func:`viability_bounds`
    ``controller`` (``lqr`` unless given): the floor of the result;
 2. solves the transcription (:mod:`balance_opt.viability.problem`) from the rollouts of the
    ``rollout_starts`` best strategies, each at its own bound (sampled on the mesh, the last node moved to
-   rest), or from a neighbour's optimum and recovery (``warm``) instead, and from ``starts`` seeded
+   rest), or from a neighbour's optimum (``warm``) instead (its rollouts where that fails), and from ``starts`` seeded
    perturbations of the first: a multistart whose local optima are all reported (``ViabilitySide.optima``);
    the best is the NLP optimum;
 3. certifies: the optimum's recovery is tracked (:mod:`balance_opt.viability.tracking`) in the simulation
@@ -109,7 +109,8 @@ class Certifier:
         return (max(o.f_min, o.certify_f_min * self.transcription.weight), max(o.cop_margin, o.certify_cop_margin))
 
     def side(self, side: int, floor: tuple[str, float], guesses: list[tuple[str, np.ndarray]],
-             progress: Callable[[str], None] | None = None) -> ViabilitySide:
+             progress: Callable[[str], None] | None = None,
+             fallback: Callable[[], list[tuple[str, np.ndarray]]] | None = None) -> ViabilitySide:
         """One side's multistart and certificate (module docstring).
 
         Parameters
@@ -122,6 +123,9 @@ class Certifier:
             The labelled starts (scaled NLP variables, :meth:`Transcription.pack`).
         progress : callable, optional
             Called with a short message after each solve.
+        fallback : callable, optional
+            Further starts, solved only where none of ``guesses`` solved (a warm start that failed falls
+            back on the strategies' rollouts).
 
         Returns
         -------
@@ -136,6 +140,12 @@ class Certifier:
             solves.append(r)
             say(f"{'p+' if side > 0 else 'p-'} start {label}: {r.push:.3f} kg m/s ({r.status})")
         good = [r for r in solves if r.ok]
+        if not good and fallback is not None:
+            for label, w0 in fallback():
+                r = tr.maximise(side, w0, label)
+                solves.append(r)
+                say(f"{'p+' if side > 0 else 'p-'} start {label} (fallback): {r.push:.3f} kg m/s ({r.status})")
+            good = [r for r in solves if r.ok]
         best = max(good, key=lambda r: side * r.push) if good else None
         attempts: list[Attempt] = []
         lo: Recovery | None = None  # the largest push tracked to survival
@@ -310,18 +320,22 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
         nearby = [r for r in (() if near is None else (near.optimum, near.recovery))
                   if r is not None and r.x.shape == (tr.N + 1, 2 * tr.n)]
         warm_starts = [("warm", tr.warm(nearby[0]))] if nearby else []
-        guesses = []
-        for name, p in sorted(values.items(), key=lambda kv: -side * kv[1])[: 0 if warm_starts else o.rollout_starts]:
-            p0 = p if side * p > 0 else side * 0.1 * tr.p_scale
-            traj = rollouts[name].trajectory(p0)
-            guesses.append((name, tr.guess_from_samples(p0, traj.t, np.hstack([traj.q, traj.dq]), traj.tau)))
-        if not guesses and not warm_starts:
-            rest = tr.pack(side * 0.1 * tr.p_scale, np.tile(np.r_[tr.q_ref, np.zeros(tr.n)], (tr.N, 1)),
-                           np.tile(tr.tau_ref, (tr.N + 1, 1)))
-            guesses.append(("rest", rest))
-        guesses += warm_starts
+
+        def rollout_guesses(side=side, values=values) -> list[tuple[str, np.ndarray]]:
+            out = []
+            for name, p in sorted(values.items(), key=lambda kv: -side * kv[1])[: o.rollout_starts]:
+                p0 = p if side * p > 0 else side * 0.1 * tr.p_scale
+                traj = rollouts[name].trajectory(p0)
+                out.append((name, tr.guess_from_samples(p0, traj.t, np.hstack([traj.q, traj.dq]), traj.tau)))
+            if not out:
+                rest = np.tile(np.r_[tr.q_ref, np.zeros(tr.n)], (tr.N, 1))
+                out.append(("rest", tr.pack(side * 0.1 * tr.p_scale, rest, np.tile(tr.tau_ref, (tr.N + 1, 1)))))
+            return out
+
+        guesses = warm_starts or rollout_guesses()
         guesses += _perturbed(tr, guesses[0][1], o.starts, o.seed + (0 if side > 0 else 1))
-        result[side] = cert.side(side, (strategy, p_floor), guesses, progress)
+        result[side] = cert.side(side, (strategy, p_floor), guesses, progress,
+                                 fallback=rollout_guesses if warm_starts else None)
     return ViabilityBounds(robot=model.robot.name, q_ref=cert.q_ref, plus=result.get(1), minus=result.get(-1),
                            strategies=found, seconds=time.perf_counter() - t0)
 
