@@ -18,7 +18,8 @@ __all__ = ["gains_over", "limit_reasons", "side_value",
            "beyond_row", "beyond_rows", "beyond_robot", "beyond_person", "beyond_claim", "beyond_spread",
            "beyond_foot_edges", "beyond_foot_side", "beyond_torque_limits", "beyond_torque_onset",
            "beyond_minus_moved", "beyond_moved", "beyond_reasons", "beyond_weight", "beyond_com_pull",
-           "beyond_durations", "beyond_push_points"]
+           "beyond_durations", "beyond_push_points",
+           "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop"]
 
 Folder = Any  # a balance_opt.study.document.Folder (that module imports this one)
 
@@ -710,3 +711,127 @@ def beyond_push_points(folder: Folder, y: float) -> list[dict]:
              "rows": {s: beyond_row(folder, "bounds", {key: o}, pose="effort", y_target=y, strategy=s, locked=False)
                       for s in ("lqr", "atr", "utr", "mnp")}}
             for o in sorted(folder.config["sweep"][key])]
+
+
+# ----------------------------------------------- how close to the best possible (viability_*)
+SHARE_TIE = 1e-3  # [-] strategies whose shares differ by less than this share the lead
+
+
+def viability_points(folder: Folder, entry: str) -> list[dict]:
+    """Per pose and height of the viability entry ``entry`` whose task finished: the certified bound and what
+    certifies it, the NLP optimum, and every strategy's bound and share of the certified one, with the
+    leading strategies per side.
+
+    Returns
+    -------
+    list of dict
+        ``pose``, ``y`` [m], ``plus`` / ``minus`` (the certified p+ / p- [kg m/s]), ``by_plus`` / ``by_minus``,
+        ``nlp_plus`` / ``nlp_minus``, ``gap_plus`` / ``gap_minus`` [kg m/s] (None where a strategy certifies
+        it), ``share`` ({strategy: (share of p+, share of p-)} [-]), ``best_plus`` / ``best_minus`` (the
+        strategies within :data:`SHARE_TIE` of the largest share, in drawing order), in the table's order.
+
+    Raises
+    ------
+    ReportError
+        An entry with no finished task, or a finished task without its optimum's row.
+    """
+    out = []
+    heads = folder.rows("viability", viability=entry, law="viability")
+    for v in heads:
+        if v.get("task_status") != "ok":
+            continue
+        rows = folder.rows("viability", viability=entry, pose=v["pose"], y_target=v["y_target"])
+        laws = {r["law"]: r for r in rows if r["law"] not in ("viability", "optimum")}
+        share = {k: (r["share_plus"], r["share_minus"]) for k, r in laws.items()
+                 if r["share_plus"] is not None and r["share_minus"] is not None}
+        opt = [r for r in rows if r["law"] == "optimum"]
+        if not opt or not share:
+            raise ReportError(f"report: {folder.name}/viability has no optimum or strategy rows for {entry!r} at "
+                              f"{v['pose']} {v['y_target']:g} m")
+        best = {}
+        for k, side in ((0, "plus"), (1, "minus")):
+            top = max(sh[k] for sh in share.values())
+            best[side] = [name for name, sh in share.items() if sh[k] >= top - SHARE_TIE]
+        out.append({"pose": v["pose"], "y": v["y_target"], "plus": v["p_plus"], "minus": v["p_minus"],
+                    "by_plus": v["certified_by_plus"], "by_minus": v["certified_by_minus"],
+                    "nlp_plus": opt[0]["p_plus"], "nlp_minus": opt[0]["p_minus"], "gap_plus": v["gap_plus"],
+                    "gap_minus": v["gap_minus"], "share": share, "best_plus": best["plus"],
+                    "best_minus": best["minus"]})
+    if not out:
+        raise ReportError(f"report: {folder.name}/viability has no finished task of the entry {entry!r} "
+                          f"({len(heads)} planned)")
+    return out
+
+
+def viability_failed(folder: Folder, entry: str) -> int:
+    """How many tasks of the viability entry ``entry`` did not finish (their rows say why)."""
+    return sum(1 for v in folder.rows("viability", viability=entry, law="viability") if v.get("task_status") != "ok")
+
+
+def viability_extremes(points: list[dict], side: str) -> dict:
+    """Over the points of :func:`viability_points`: the leading strategy's share of one side (``plus``: p+,
+    ``minus``: p-) at its lowest and highest, the mean, and how often each strategy leads (ties counted for
+    each).
+
+    Returns
+    -------
+    dict
+        ``low`` and ``high`` (the points, each with ``best`` (names) and ``best_share`` [-]), ``mean`` [-] and
+        ``wins`` (Counter of strategy names).
+
+    Raises
+    ------
+    ReportError
+        A side other than ``plus`` or ``minus``, or no points.
+    """
+    if side not in ("plus", "minus"):
+        raise ReportError(f"report: a side is 'plus' or 'minus', got {side!r}")
+    k = 0 if side == "plus" else 1
+    scored = [dict(p, best=p[f"best_{side}"], best_share=p["share"][p[f"best_{side}"][0]][k]) for p in points]
+    if not scored:
+        raise ReportError(f"report: no viability point for the side {side!r}")
+    return {"low": min(scored, key=lambda p: p["best_share"]), "high": max(scored, key=lambda p: p["best_share"]),
+            "mean": sum(p["best_share"] for p in scored) / len(scored),
+            "wins": Counter(name for p in scored for name in p["best"])}
+
+
+def viability_best_poses(points: list[dict]) -> list[dict]:
+    """Per height: the study's pose whose certified viability bound has the largest min(p+, -p-), the
+    viability-optimal pose among those computed, beside the least-effort pose's.
+
+    Returns
+    -------
+    list of dict
+        ``y`` [m], ``pose`` (its criterion label), ``value`` [kg m/s], ``effort`` (the least-effort pose's
+        min(p+, -p-) [kg m/s], None where not computed), ascending in height.
+    """
+    out = []
+    for y in sorted({p["y"] for p in points}):
+        here = [p for p in points if p["y"] == y]
+        best = max(here, key=lambda p: min(p["plus"], -p["minus"]))
+        effort = next((min(p["plus"], -p["minus"]) for p in here if p["pose"] == "effort"), None)
+        out.append({"y": y, "pose": best["pose"], "value": min(best["plus"], -best["minus"]), "effort": effort})
+    return out
+
+
+def viability_drop(free: list[dict], limited: list[dict]) -> dict:
+    """How the torque limits move the certified bounds: over the points both entries computed, how many of
+    their sides the limited entry's bound is smaller on (in magnitude), and the largest drop.
+
+    Returns
+    -------
+    dict
+        ``smaller`` and ``sides`` (counts) and ``largest`` [kg m/s] (the largest |free| - |limited|).
+    """
+    key = {(p["pose"], p["y"]): p for p in limited}
+    smaller, sides, largest = 0, 0, 0.0
+    for p in free:
+        q = key.get((p["pose"], p["y"]))
+        if q is None:
+            continue
+        for side in ("plus", "minus"):
+            drop = abs(p[side]) - abs(q[side])
+            sides += 1
+            smaller += drop > 0
+            largest = max(largest, drop)
+    return {"smaller": smaller, "sides": sides, "largest": largest}
