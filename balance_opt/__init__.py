@@ -16,7 +16,7 @@ _EXPORTS = {
     "Link": "robot.model", "LinearConstraint": "robot.model", "Robot": "robot.model", "RobotError": "errors",
     "Model": "dynamics.model", "LQR": "dynamics.lqr", "ControlError": "errors",
     "Settings": "options", "Criteria": "options", "Push": "options", "LQRDesign": "options",
-    "BoundSearch": "options", "PoseSearch": "options",
+    "BoundSearch": "options", "PoseSearch": "options", "Noise": "options",
     "Simulator": "sim.simulator",
     "perturbation_bounds": "bounds.search", "Bounds": "bounds.result", "optimise_pose": "poses.optimise",
     "Strategy": "sim.strategies", "Situation": "sim.strategies", "Adaptation": "sim.strategies",

@@ -27,7 +27,7 @@ from pydantic.fields import FieldInfo
 from balance_opt._util.limits import MAX_STARTS
 from balance_opt.errors import OptionError
 
-__all__ = ["Settings", "Criteria", "Push", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
+__all__ = ["Settings", "Criteria", "Push", "Noise", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
            "MIN_RELATIVE_TOL", "METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL", "MAX_HORIZON",
            "MAX_DT", "MAX_FALL_ANGLE", "MAX_HEIGHT", "build",
            "finite_number", "option_fields", "number_fields", "describe_error"]
@@ -415,6 +415,13 @@ class Push:
         The push direction from +x toward +y [rad], within [-2 pi, 2 pi] (0: horizontal, toward the toes).
     duration : float or None
         The pulse's duration [s] (``kind="pulse"`` only; it must end within the horizon).
+    law_sees_force : bool
+        ``kind="pulse"`` only: the law's model includes the pulse's force (its generalised force
+        ``J_r^T F`` and ``-F`` in the ground reaction), so that the switching test and ATR's, UTR's and MNP's
+        edge condition use the true CoP and an adapting strategy keeps it in the RoT during the pulse.
+        False (the default, the paper's law): the law is blind to the force and the true CoP may leave
+        the RoT while the pulse lasts. It is a property of the perturbation (what the robot's sensing knows
+        of it), so it lives here with the pulse it describes.
 
     Raises
     ------
@@ -444,9 +451,13 @@ class Push:
     direction: Annotated[float, BeforeValidator(_direction)] = Field(
         default=0.0, description="push direction from +x toward +y [rad], within [-2 pi, 2 pi] (0: horizontal, +x)")
     duration: Positive | None = Field(default=None, description="pulse duration [s] (kind pulse only)")
+    law_sees_force: StrictBool = Field(default=False, description="the law's model includes the pulse's force "
+                                                                  "(kind pulse only; default: blind to it)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Push":
+        if self.law_sees_force and self.kind != "pulse":
+            raise ValueError("law_sees_force applies to kind pulse only (an impulse has no force during the run)")
         if self.kind == "pulse" and self.duration is None:
             raise ValueError("a pulse needs its duration [s], e.g. duration: 0.05")
         if self.kind == "impulse" and self.duration is not None:
@@ -466,6 +477,60 @@ class Push:
     def is_default(self) -> bool:
         """The paper's push: an impulse along +x at the CoM."""
         return self == Push()
+
+
+@dataclass(frozen=True, config=_CONFIG)
+class Noise:
+    """Measurement noise on the state the law sees (not the plant): seeded, reproducible.
+
+    At every RK4 step k the law acts on ``x_k + w_k`` with ``w_k = (sigma_q e_q, sigma_dq e_dq)``, ``e``
+    independent standard normal numbers drawn by ``numpy.random.default_rng(seed)`` for the whole horizon
+    (held over the step's RK4 stages). Every push of a simulator sees the same sequence, so the outcome of a
+    push is a function of the push and the seed (a bound is well defined); another seed is another
+    realisation. Zero sigmas are no noise (the simulator then runs exactly the noise-free rollout).
+
+    Parameters
+    ----------
+    q : float
+        sigma_q, the standard deviation of the joint angles' noise [rad], >= 0.
+    dq : float
+        sigma_dq, the standard deviation of the joint rates' noise [rad/s], >= 0.
+    seed : int
+        The seed of the noise sequence, >= 0.
+
+    Examples
+    --------
+    >>> from balance_opt.options import Noise
+    >>> Noise(q=1e-3, dq=1e-2, seed=7).is_off, Noise().is_off
+    (False, True)
+    """
+
+    q: NonNegative = Field(default=0.0, description="joint angle noise standard deviation [rad]")
+    dq: NonNegative = Field(default=0.0, description="joint rate noise standard deviation [rad/s]")
+    seed: Annotated[int, _whole(0)] = Field(default=0, description="seed of the noise sequence")
+
+    @property
+    def is_off(self) -> bool:
+        """Whether both standard deviations are zero (no noise)."""
+        return self.q == 0.0 and self.dq == 0.0
+
+    def sequence(self, n: int, steps: int) -> np.ndarray:
+        """The noise sequence of a run: one column per RK4 step, drawn from ``seed``.
+
+        Parameters
+        ----------
+        n : int
+            The chain's joints.
+        steps : int
+            The RK4 steps of the horizon.
+
+        Returns
+        -------
+        ndarray
+            Shape (2n, steps): rows q [rad] then dq [rad/s], column k added to the state the law sees at step k.
+        """
+        e = np.random.default_rng(self.seed).standard_normal((2 * n, steps))
+        return e * np.r_[np.full(n, self.q), np.full(n, self.dq)][:, None]
 
 
 @dataclass(frozen=True, config=_CONFIG)

@@ -33,10 +33,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import newton_euler as ne
 import numpy as np
 from scipy.integrate import solve_ivp
-
-import newton_euler as ne
 
 __all__ = ["ReferenceLoop", "ReferenceRun", "check_adaptation", "ne_cop"]
 
@@ -91,13 +90,18 @@ class ReferenceRun:
 class ReferenceLoop:
     """Closed loop of ``robot`` about the rest pose ``q_ref`` under ``strategy``.
 
-    ``K`` is the (n x 2n) gain of the default law (state order x = (q, dq))."""
+    ``K`` is the (n x 2n) gain of the default law (state order x = (q, dq)). ``plant``: model error,
+    another robot (the same chain layout) whose Newton-Euler dynamics are integrated and give the ground
+    reaction and CoP, while the law (tau_ref, its CoP test and adaptation) keeps ``robot``; the push's
+    dq+ is the plant's."""
 
-    def __init__(self, robot, q_ref, K, strategy: str, control_period: float | None = None, weights=None):
+    def __init__(self, robot, q_ref, K, strategy: str, control_period: float | None = None, weights=None,
+                 plant=None):
         if strategy not in ("lqr", "atr", "utr", "mnp"):
             raise ValueError(strategy)
         self.weights = weights
         self.chain = ne.Chain.from_robot(robot)
+        self.plant_chain = self.chain if plant is None else ne.Chain.from_robot(plant)
         self.n = self.chain.n
         self.lo, self.hi = (float(v) for v in robot.rot)
         self.q_ref = np.asarray(q_ref, float).reshape(self.n)
@@ -107,8 +111,8 @@ class ReferenceLoop:
         self.control_period = control_period
 
     # ------------------------------------------------------------- physics
-    def terms(self, q, dq) -> Terms:
-        n, ch = self.n, self.chain
+    def terms(self, q, dq, chain=None) -> Terms:
+        n, ch = self.n, (self.chain if chain is None else chain)
         cols = [ne.inverse_dynamics(ch, q, np.zeros(n), e, gravity=False) for e in np.eye(n)]
         b = ne.inverse_dynamics(ch, q, dq, np.zeros(n))
         return Terms(
@@ -122,8 +126,8 @@ class ReferenceLoop:
 
     def push(self, p: float) -> np.ndarray:
         """dq+ = M^-1 J_com,x^T p for the robot at rest at q_ref."""
-        M = ne.mass_matrix(self.chain, self.q_ref)
-        jx = ne.com_jacobian(self.chain, self.q_ref)[0]
+        M = ne.mass_matrix(self.plant_chain, self.q_ref)
+        jx = ne.com_jacobian(self.plant_chain, self.q_ref)[0]
         return np.linalg.solve(M, jx * p)
 
     def default(self, x) -> np.ndarray:
@@ -178,7 +182,9 @@ class ReferenceLoop:
             else:
                 alpha = self._on_edge(T, lambda s: s * tau_d, edge)
                 tau = alpha * tau_d
-        if tau is tau_d:
+        if self.plant_chain is not self.chain:  # model error: the plant's response to the law's torques
+            ddq, grf, u1 = self._response(self.terms(q, dq, self.plant_chain), tau)
+        elif tau is tau_d:
             ddq, grf, u1 = ddq_d, grf_d, u1_d
         else:
             ddq, grf, u1 = self._response(T, tau)

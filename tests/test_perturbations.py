@@ -230,7 +230,7 @@ def test_cli_bounds_of_a_pulse_state_their_units(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["bound_units"] == "impulse F * duration [kg m/s]"
     assert out["perturbation"] == {"kind": "pulse", "height": 1.2, "link": None, "offset": 0.0, "direction": 0.0,
-                                   "duration": 0.05}
+                                   "duration": 0.05, "law_sees_force": False}
     b = out["bounds"]["lqr"]
     model = Model(ATLAS)
     sim = Simulator(model, Q_SSE, "lqr", Settings(horizon=1.0), push=Push(kind="pulse", duration=0.05, height=1.2))

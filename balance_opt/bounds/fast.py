@@ -221,9 +221,10 @@ def t0_applies(sim: "Simulator | _Recorded") -> bool:
     """Whether the t = 0+ crossings can set a bound: a strategy that never adapts and fails where
     its CoP leaves the RoT (LQR), under a linear default law (``Controller.linear``: LQR, PD; the
     crossings are solved for ``tau_ref - K (x - x_ref)``), hit by an impulse (a pulse acts over time) and
-    acting on the state without delay (a delayed law acts on the state before the push)."""
+    acting on the state without delay (a delayed law acts on the state before the push), and without model
+    error (the crossings are solved in the law's own model, noise-free)."""
     return (not sim.law.adapts and sim.strategy in sim.criteria.cop_in_rot and sim.push.kind == "impulse"
-            and not sim.settings.delay_steps and sim.control_law.linear)
+            and not sim.settings.delay_steps and sim.control_law.linear and not getattr(sim, "model_error", False))
 
 
 def _cop0_crossings(sim: "Simulator | _Recorded") -> np.ndarray:

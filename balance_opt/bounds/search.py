@@ -142,7 +142,7 @@ def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: BoundSearch | None = None, *,
                         settings: Settings | None = None, criteria: Criteria | None = None,
                         locked: bool = False, allow_infeasible: bool = False, push=None, lqr=None,
-                        controller=None, **options: Any) -> Bounds:
+                        controller=None, plant=None, noise=None, **options: Any) -> Bounds:
     """The largest pushes p+ > 0 and p- < 0 that the robot at rest at ``q_ref`` survives under ``strategy``.
 
     The pushes are impulses at the CoM by default [kg m/s], searched as ``search`` (and ``options``, its
@@ -178,6 +178,9 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
         F * duration [kg m/s]. Default: an impulse along +x at the CoM.
     lqr : LQRDesign, optional
         The default law's LQR weights (default: the paper's).
+    plant, noise : Robot, Noise, optional
+        Model error (:class:`~balance_opt.sim.simulator.Simulator`'s ``plant`` and ``noise``): the robot
+        whose dynamics are integrated, measurement noise on the state the law sees (default: none).
     controller : str or Controller, optional
         The default law (``lqr``, ``pd``, ``dcm``, ``qp``, ``hip``, ``path/to/file.py:Name``;
         :mod:`balance_opt.sim.controllers`); default ``lqr``.
@@ -223,5 +226,5 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
     search = build(BoundSearch, search, **options)
     with single_threaded():  # the LQR design's small solves
         sim = Simulator(model, q_ref, strategy, settings, criteria, locked=locked, allow_infeasible=allow_infeasible,
-                        push=push, lqr=lqr, controller=controller)
+                        push=push, lqr=lqr, controller=controller, plant=plant, noise=noise)
     return bounds_of(sim, search)

@@ -10,9 +10,13 @@ from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
     add_controller,
+    add_model_error,
     emit,
     limit_text,
     load_robot,
+    model_error_from_args,
+    model_error_payload,
+    model_error_text,
     parse_controller,
     parse_strategies,
     setpoint_from_args,
@@ -56,6 +60,9 @@ def cmd_bounds(args: argparse.Namespace) -> None:
              f"{' (joint-locked)' if args.locked else ''}, tol {search.tol:g} kg m/s"]
     if not push.is_default:
         lines.append(f"  p+ and p- are the magnitudes of {push_text(push)}")
+    plant, noise = model_error_from_args(args, model.robot)
+    if model_error_text(plant, noise):
+        lines.append(str(model_error_text(plant, noise)))
     chosen = parse_strategies(args.strategy)
     controller = parse_controller(args.controller)
     if controller.name != "lqr":
@@ -63,7 +70,7 @@ def cmd_bounds(args: argparse.Namespace) -> None:
     width = max([4, *(len(s.label) for s in chosen)])  # a long user strategy name keeps the columns aligned
     for strategy in chosen:
         sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked=args.locked,
-                        allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
+                        allow_infeasible=args.allow_infeasible, push=push, lqr=lqr, plant=plant, noise=noise)
         b = bounds_of(sim, search)
         d = b.to_dict()
         result[strategy.name] = {k: d[k] for k in ("p_plus", "p_minus", "simulations", "monotone", "notes", "method",
@@ -80,6 +87,7 @@ def cmd_bounds(args: argparse.Namespace) -> None:
         "perturbation": asdict(push), "bound_units": ("impulse F * duration [kg m/s]" if push.kind == "pulse"
                                                       else "impulse [kg m/s]"),
         "lqr": asdict(lqr), "controller": controller.name, "bounds": result,
+        "model_error": model_error_payload(args, plant, noise),
         # every reason a side's limit can give, with its meaning; a user strategy's own invalid_reason too
         "reasons": {n: reason(n).meaning for n in dict.fromkeys(
             names("failure", "adaptation", "cap") + tuple(s.invalid_reason for s in chosen))},
@@ -100,6 +108,7 @@ def add_commands(sub) -> None:
                        description="Bisect the largest positive and negative push that is survived.")
     add_common(p)
     add_push_and_lqr(p)
+    add_model_error(p)
     p.add_argument("--strategy", default="all",
                    help=f"comma-separated strategies, each {STRATEGY_HELP}; 'all': every built-in [default: all]")
     add_controller(p)

@@ -19,7 +19,8 @@ from balance_opt.errors import UsageError
 __all__ = [
     "STRATEGY_HELP", "finite", "push_value", "load_robot", "parse_pose", "parse_strategy", "parse_strategies",
     "settings_and_criteria", "setpoint_from_args", "emit", "jsonable", "add_common", "limit_text",
-    "CONTROLLER_HELP", "parse_controller", "add_controller",
+    "CONTROLLER_HELP", "parse_controller", "add_controller", "add_model_error", "model_error_from_args",
+    "model_error_payload", "model_error_text",
 ]
 
 logger = logging.getLogger("balance_opt.cli")
@@ -117,6 +118,69 @@ def load_robot(spec: str):
     if notice:
         logger.info("notice: robot %r has %s", robot.name, notice)
     return robot
+
+
+# ------------------------------------------------------------------ model error
+_PLANT_FACTORS = (("mass", "link masses"), ("com", "CoM offsets along the links"), ("length", "link lengths"),
+                  ("inertia", "link inertias"), ("gravity", "gravity"), ("rot", "Region of Trust edges"),
+                  ("foot", "support polygon edges"))
+
+
+def add_model_error(p: argparse.ArgumentParser) -> None:
+    """The model-error flags: ``--plant-robot``, ``--plant-<field>`` factors, ``--noise-q``, ``--noise-dq``,
+    ``--noise-seed`` (:func:`balance_opt.robot.error.perturbed`, :class:`balance_opt.options.Noise`)."""
+    g = p.add_argument_group("model error (the plant differs from the law's model; measurement noise)")
+    g.add_argument("--plant-robot", metavar="NAME_OR_FILE", default=None,
+                   help="the robot whose dynamics are integrated (a built-in name or a YAML file; the same links "
+                        "and joint signs as --robot); the law keeps --robot [default: --robot itself]")
+    for name, what in _PLANT_FACTORS:
+        g.add_argument(f"--plant-{name}", type=finite, default=1.0, metavar="FACTOR",
+                       help=f"scale the plant's {what} by this factor [-] [default: 1]")
+    g.add_argument("--noise-q", type=finite, default=0.0, metavar="RAD",
+                   help="standard deviation of the noise on the joint angles the law sees [rad] [default: 0]")
+    g.add_argument("--noise-dq", type=finite, default=0.0, metavar="RAD_PER_S",
+                   help="standard deviation of the noise on the joint rates the law sees [rad/s] [default: 0]")
+    g.add_argument("--noise-seed", type=int, default=0, metavar="N", help="seed of the noise sequence [default: 0]")
+
+
+def model_error_from_args(args: argparse.Namespace, robot):
+    """(plant robot or None, Noise or None) of the flags of :func:`add_model_error`; None where a flag
+    leaves the model exact. ``robot`` is the law's (``--robot``) robot."""
+    from balance_opt.errors import BalanceOptError
+    from balance_opt.options import Noise
+    from balance_opt.robot.error import perturbed
+
+    factors = {name: getattr(args, f"plant_{name}") for name, _ in _PLANT_FACTORS}
+    plant = None
+    if args.plant_robot is not None or any(v != 1.0 for v in factors.values()):
+        base = load_robot(args.plant_robot) if args.plant_robot is not None else robot
+        try:
+            plant = perturbed(base, **factors)
+        except BalanceOptError as exc:
+            raise UsageError(f"--plant-*: {exc}") from None
+    try:
+        noise = Noise(q=args.noise_q, dq=args.noise_dq, seed=args.noise_seed)
+    except ValueError as exc:
+        raise UsageError(f"--noise-*: {exc}") from None
+    return plant, (None if noise.is_off else noise)
+
+
+def model_error_payload(args: argparse.Namespace, plant, noise) -> dict:
+    """The ``model_error`` entry of a command's ``--json`` output."""
+    return {"plant_robot": None if plant is None else plant.name, "plant_spec": args.plant_robot,
+            "plant_factors": {name: getattr(args, f"plant_{name}") for name, _ in _PLANT_FACTORS},
+            "plant_parameters": None if plant is None else plant.parameters(),
+            "noise": None if noise is None else {"q": noise.q, "dq": noise.dq, "seed": noise.seed}}
+
+
+def model_error_text(plant, noise) -> str | None:
+    """One line on the model error, None where there is none."""
+    parts = []
+    if plant is not None:
+        parts.append(f"plant {plant.name!r} (the law uses the nominal robot)")
+    if noise is not None:
+        parts.append(f"noise sigma_q = {noise.q:g} rad, sigma_dq = {noise.dq:g} rad/s, seed {noise.seed}")
+    return f"  model error: {'; '.join(parts)}" if parts else None
 
 
 def parse_pose(text: str, n: int) -> np.ndarray:

@@ -204,7 +204,8 @@ def push_text(push) -> str:
              else f"{push.offset:g} m along link {push.link}")
     what = (f"a pulse of {push.duration:g} s (p: its impulse F * duration [kg m/s])" if push.kind == "pulse"
             else "an impulse [kg m/s]")
-    return f"{what} at {where}, direction {push.direction:g} rad from +x"
+    seen = "; the law sees its force" if push.law_sees_force else ""
+    return f"{what} at {where}, direction {push.direction:g} rad from +x{seen}"
 
 
 _NUMBERS = re.compile(r"^-(\d|\.\d)[\d.eE+-]*([,:;]\s*-?(\d|\.\d)[\d.eE+-]*)*,?$")  # -0.3,0.4  -60:60:1  -1,0;0,1

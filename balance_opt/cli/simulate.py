@@ -11,8 +11,12 @@ from balance_opt.cli.common import (
     STRATEGY_HELP,
     add_common,
     add_controller,
+    add_model_error,
     emit,
     load_robot,
+    model_error_from_args,
+    model_error_payload,
+    model_error_text,
     parse_controller,
     parse_strategy,
     push_value,
@@ -55,8 +59,9 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     formats = _plot_formats(args) if args.plot else None  # bad output paths fail before the simulation
     if args.csv:
         _output_file(args.csv, "--csv")
+    plant, noise = model_error_from_args(args, model.robot)
     sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked=args.locked,
-                    allow_infeasible=args.allow_infeasible, push=push, lqr=lqr)
+                    allow_infeasible=args.allow_infeasible, push=push, lqr=lqr, plant=plant, noise=noise)
     traj = sim.trajectory(args.push)
     o = traj.outcome
     # a failed run is integrated on to the horizon, where the model no longer means anything (after a
@@ -78,7 +83,7 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         "effort_rel": effort_rel, "peak_tau": [float(v) for v in peak_tau], "push": args.push,
         "strategy": strategy.name, "controller": controller.name,
         "locked": args.locked, "pose": q_ref.tolist(), "com": sim.model.com(sim.q_ref).tolist(),
-        "perturbation": asdict(push), "lqr": asdict(lqr),
+        "perturbation": asdict(push), "lqr": asdict(lqr), "model_error": model_error_payload(args, plant, noise),
     }
     lines = [
         f"{strategy.label}{'' if controller.name == 'lqr' else ' on ' + controller.label}"
@@ -94,6 +99,8 @@ def cmd_simulate(args: argparse.Namespace) -> None:
         f"{_shown(effort_rel)}{until} (the deviation from the holding torque; it can exceed the total where tau "
         f"opposes Phi)",
     ]
+    if model_error_text(plant, noise):
+        lines.insert(1, str(model_error_text(plant, noise)))
     if not all(np.isfinite([effort, effort_rel, *peak_tau])):
         lines.append("  note:         the simulation overflowed (numbers beyond double precision are shown as "
                      "'overflow'); a smaller push or step dt keeps them finite")
@@ -152,6 +159,7 @@ def add_commands(sub) -> None:
                        description="Push the robot at rest at a pose with an impulse at its CoM and simulate.")
     add_common(p)
     add_push_and_lqr(p)
+    add_model_error(p)
     p.add_argument("--push", type=push_value, required=True,
                    help="the push p [kg m/s]: an impulse along +x at the CoM (negative: backward), or as "
                         "--push-kind etc. say (a pulse: its impulse F * duration); |p| <= 1e6")

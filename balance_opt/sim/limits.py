@@ -33,14 +33,19 @@ from balance_opt.sim.pushes import pulse_kind
 __all__ = ["physics_of", "limit_parameters", "check_torque_limits"]
 
 
-def physics_of(settings: Settings, criteria: Criteria, push: Push | None = None) -> Physics:
-    """The rollout's compile-time structure for these options (the paper's model where all are off)."""
+def physics_of(settings: Settings, criteria: Criteria, push: Push | None = None, *, plant: bool = False,
+               noise: bool = False) -> Physics:
+    """The rollout's compile-time structure for these options (the paper's model where all are off);
+    ``plant``, ``noise``: a plant other than the law's model, measurement noise (model error)."""
     return Physics(
         torque="off" if criteria.torque_limit is None else criteria.torque_limit_action,
         slip=criteria.mu is not None,
         joints=criteria.joint_limits,
         delay=settings.delay_steps,
         pulse="off" if push is None else pulse_kind(push),
+        seen=push is not None and push.law_sees_force,
+        plant=plant,
+        noise=noise,
     )
 
 

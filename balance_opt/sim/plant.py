@@ -14,8 +14,17 @@ link from its lower joint: ``r = p_k + d (sin phi_k, cos phi_k)``.
 
 :class:`Physics` declares, at compile time, which of these (and which limits, and a delay) a rollout
 has; :func:`plant_action` and :func:`limit_events` are the pieces of the rollout's step they add.
-The law does not know the external force: its CoP (and ATR's, UTR's or MNP's edge condition) is the
-model's without it, while the criteria see the true ground reaction and CoP.
+By default the law does not know the external force: its CoP (and ATR's, UTR's or MNP's edge condition)
+is the model's without it, while the criteria see the true ground reaction and CoP. With
+``Physics.seen`` (``Push(law_sees_force=True)``) the law's model includes the pulse's generalised force
+``J_r^T F`` and ``-F`` in its ground reaction (:func:`balance_opt.sim.switching.law`'s ``external``).
+
+Model error (``Physics.plant``, ``Physics.noise``): the law may use a model other than the plant's.
+With ``plant`` the call-time parameters hold a second robot parameter vector ``P_plant``
+(:func:`~balance_opt.sim.rollout.theta_fields`) with which the plant integrates Eq. (1) and computes
+the ground reaction and CoP the criteria see (the law keeps ``P``: its design, CoP test and adaptation
+are the nominal model's). With ``noise`` the law acts on the state plus a per-step measurement noise
+(a call-time input of the rollout), the plant on the true state.
 """
 
 from __future__ import annotations
@@ -28,7 +37,7 @@ import casadi as ca
 from balance_opt.dynamics.model import symbolic
 
 __all__ = ["Physics", "PAPER", "EVENTS", "plant_function", "point_function", "com_jacobian_function", "saturate",
-           "plant_action", "limit_events", "event_active"]
+           "plant_action", "limit_events", "event_active", "model_function", "pulse_force"]
 
 
 @lru_cache(maxsize=None)
@@ -80,17 +89,24 @@ def saturate(tau, tau_max):
 class Physics:
     """What the rollout adds to the paper's model (module docstring): ``torque`` limits (``"off"``,
     ``"fail"``, ``"saturate"``), ``slip`` (friction), ``joints`` (joint limits), a ``delay`` of that many
-    steps and a force ``pulse`` (``"off"``, at the ``"com"``, or at a ``"point"`` of the chain)."""
+    steps and a force ``pulse`` (``"off"``, at the ``"com"``, or at a ``"point"`` of the chain); ``seen``: the
+    law's model includes the pulse's force; ``plant``: the plant has its own parameter vector ``P_plant``;
+    ``noise``: the law sees the state plus a per-step noise input (the module docstring)."""
 
     torque: str = "off"
     slip: bool = False
     joints: bool = False
     delay: int = 0
     pulse: str = "off"
+    seen: bool = False
+    plant: bool = False
+    noise: bool = False
 
     def __post_init__(self) -> None:
         if self.torque not in ("off", "fail", "saturate") or self.pulse not in ("off", "com", "point"):
             raise ValueError(f"bad Physics {self!r}")
+        if self.seen and self.pulse == "off":
+            raise ValueError("Physics.seen (the law sees the pulse's force) needs a pulse")
         if int(self.delay) != self.delay or self.delay < 0:
             raise ValueError(f"delay must be a whole number of steps >= 0, got {self.delay!r}")
 
@@ -99,7 +115,8 @@ class Physics:
         """A short name of the non-default parts ('' for the paper's model)."""
         parts = [f"T{self.torque[0]}" if self.torque != "off" else "", "S" if self.slip else "",
                  "J" if self.joints else "", f"D{self.delay}" if self.delay else "",
-                 f"F{self.pulse[0]}" if self.pulse != "off" else ""]
+                 f"F{self.pulse[0]}" if self.pulse != "off" else "", "V" if self.seen else "",
+                 "E" if self.plant else "", "N" if self.noise else ""]
         return "".join(parts)
 
 
@@ -114,25 +131,45 @@ def event_active(physics: "Physics", attr: str) -> bool:
     return physics.torque == "fail" if attr == "torque" else bool(getattr(physics, attr))
 
 
+@lru_cache(maxsize=None)
+def model_function(n: int, signs: tuple[int, ...]) -> ca.Function:
+    """``(q, dq, tau, P) -> (ddq, grf, cop)``: the model's own Eq. (1)-(3), the same expressions as the
+    law's (:mod:`balance_opt.sim.switching`), so that a plant with the law's parameters gives its numbers."""
+    s = symbolic(n, signs)
+    return ca.Function("model_plant", [s.q, s.dq, s.tau, s.P], [s.ddq, s.grf, s.cop], ["q", "dq", "tau", "P"],
+                       ["ddq", "grf", "cop"])
+
+
+def pulse_force(n: int, signs: tuple[int, ...], ph: "Physics", th: dict, q, P, w_pulse, pulse_F):
+    """``(Q_ext, F_ext)``: the pulse's generalised force [N m] (n) on a chain with parameters ``P`` in
+    pose q and its force [N] (2), weighted by the step's fraction ``w_pulse`` inside the pulse."""
+    F_ext = pulse_F * w_pulse * th["pulse_u"]
+    if ph.pulse == "com":
+        J = com_jacobian_function(n, signs)(q, P)
+    else:
+        J = point_function(n, signs)(q, P, th["pulse_k"], th["pulse_d"])[1]
+    return ca.mtimes(J.T, F_ext), F_ext
+
+
 def plant_action(n: int, signs: tuple[int, ...], ph: "Physics", th: dict, w_pulse, pulse_F):
     """``act(xs, out)``: the law's outputs ``out`` as the plant in state xs turns them (saturated
-    torques, the pulse's force); the outputs unchanged where the plant is the law's own model."""
-    if ph.torque != "saturate" and ph.pulse == "off" and not ph.delay:
+    torques, the pulse's force, the plant's own parameters ``P_plant``, the true state where the law
+    saw a noisy one); the outputs unchanged where the plant is the law's own model."""
+    if ph.torque != "saturate" and ph.pulse == "off" and not ph.delay and not ph.plant and not ph.noise:
         return lambda xs, out: out
     plant = plant_function(n, signs)
+    P = th["P_plant"] if ph.plant else th["P"]
 
     def act(xs, out):
         tau = saturate(out.tau, th["tau_max"]) if ph.torque == "saturate" else out.tau
         if ph.pulse == "off":
+            if ph.torque != "saturate" and not ph.delay:  # model error only: the law's own expressions
+                ddq, grf, cop = model_function(n, signs)(xs[:n], xs[n:], tau, P)
+                return replace(out, tau=tau, ddq=ddq, grf=grf, cop=cop)
             Q_ext, F_ext = ca.SX.zeros(n), ca.SX.zeros(2)
         else:
-            F_ext = pulse_F * w_pulse * th["pulse_u"]
-            if ph.pulse == "com":
-                J = com_jacobian_function(n, signs)(xs[:n], th["P"])
-            else:
-                J = point_function(n, signs)(xs[:n], th["P"], th["pulse_k"], th["pulse_d"])[1]
-            Q_ext = ca.mtimes(J.T, F_ext)
-        ddq, grf, cop = plant(xs[:n], xs[n:], tau, th["P"], Q_ext, F_ext)
+            Q_ext, F_ext = pulse_force(n, signs, ph, th, xs[:n], P, w_pulse, pulse_F)
+        ddq, grf, cop = plant(xs[:n], xs[n:], tau, P, Q_ext, F_ext)
         return replace(out, tau=tau, ddq=ddq, grf=grf, cop=cop)
 
     return act

@@ -17,7 +17,14 @@ column-major), ``tau_ref`` [N m] (n), ``lo``, ``hi`` [m] (the RoT edges), ``P`` 
 the :class:`Physics` of the rollout asks for them: ``tau_max`` [N m] (n, torque limits), ``mu`` [-]
 (friction), ``q_min``, ``q_max`` [rad] (n each, joint limits), ``pulse_T`` [s] (the pulse's duration),
 ``pulse_u`` (2, its unit direction) and, for a pulse at a point of the chain, ``pulse_k`` (the link,
-0-based) and ``pulse_d`` [m] (the distance along it).
+0-based) and ``pulse_d`` [m] (the distance along it), and with a plant that differs from the law's model
+(``Physics.plant``) ``P_plant`` (5n+1, the plant robot's parameters: the dynamics, ground reaction and
+CoP the criteria see; the law keeps ``P``) and ``rot_plant`` [m] (2, the plant's RoT, which the CoP
+failure test uses; the law enforces ``lo``, ``hi``).
+
+With ``Physics.noise`` the compiled function takes a third input ``noise`` (2n x steps): column k is added
+to the state the law sees during step k (at its start and its RK4 stages; to the delayed state with a
+delay); a single block of columns serves every run of a batch.
 
 :class:`Physics` (compile-time, part of the compiled function's name) switches on the limits and
 the pulse; with its defaults the step is exactly the one of the paper's model. The limits act at
@@ -44,7 +51,7 @@ import numpy as np
 from balance_opt.dynamics.compiled import compile_functions
 from balance_opt.dynamics.model import parameter_count
 from balance_opt.sim.controllers import DEFAULT, Controller
-from balance_opt.sim.plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action
+from balance_opt.sim.plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action, pulse_force
 from balance_opt.sim.strategies import Strategy
 from balance_opt.sim.switching import law
 
@@ -121,6 +128,8 @@ def theta_fields(n: int, physics: Physics = PAPER) -> Fields:
         extra += [("pulse_T", 1), ("pulse_u", 2)]
     if physics.pulse == "point":
         extra += [("pulse_k", 1), ("pulse_d", 1)]
+    if physics.plant:
+        extra += [("P_plant", parameter_count(n)), ("rot_plant", 2)]
     return Fields((("q_ref", n), ("K", 2 * n * n), ("tau_ref", n), ("lo", 1), ("hi", 1),
                    ("P", parameter_count(n)), ("dt", 1), ("fall", 1), ("window_start", 1), ("cop_tol", 1),
                    *extra))
@@ -233,10 +242,11 @@ def unpack_theta(theta, n: int, physics: Physics = PAPER) -> dict:
 
 def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_every: int,
                       ph: Physics = PAPER, controller: Controller = DEFAULT):
-    """SX step function aug -> (aug_next, diagnostics at the step's start)."""
+    """SX step function aug -> (aug_next, diagnostics at the step's start); with noise also its input."""
     L = Layout(n, hold_every > 0, ph)
     aug = ca.SX.sym("aug", L.size)
     theta = ca.SX.sym("theta", L.theta_size)
+    noise = ca.SX.sym("noise", 2 * n) if ph.noise else None
     th = unpack_theta(theta, n, ph)
     q_ref, K, tau_ref, lo, hi, P = (th[k] for k in ("q_ref", "K", "tau_ref", "lo", "hi", "P"))
     dt, fall, window_start, cop_tol = (th[k] for k in ("dt", "fall", "window_start", "cop_tol"))
@@ -246,10 +256,16 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     past = aug[L.fields.slice("x_past")] if ph.delay else None
     sensed = past[: 2 * n] if past is not None else x  # the state the law acts on
     w_pulse = ca.fmin(ca.fmax((th["pulse_T"] - t) / dt, 0), 1) if ph.pulse != "off" else None
-    act = plant_action(n, signs, ph, th, w_pulse, aug[L.index("pulse_F")] if ph.pulse != "off" else None)
+    pulse_F = aug[L.index("pulse_F")] if ph.pulse != "off" else None
+    act = plant_action(n, signs, ph, th, w_pulse, pulse_F)
 
     def evaluate(xs, tau_default=None):
-        return law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default, controller)
+        if noise is not None:
+            xs = xs + noise
+        # the pulse's force in the law's model (Push.law_sees_force), with the law's parameters P
+        external = pulse_force(n, signs, ph, th, xs[:n], P, w_pulse, pulse_F) if ph.seen else None
+        return law(strategy, n, signs, xs[:n], xs[n:], q_ref, K, tau_ref, lo, hi, P, tau_default, controller,
+                   external)
 
     ordered = evaluate(sensed)
     if L.hold:
@@ -281,7 +297,9 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     # refuses non-finite states itself
     fallen = ca.logic_not(dev <= fall)
     adapting = now.mode != 0
-    cop_excess = ca.fmax(now.cop - hi, lo - now.cop)
+    # the CoP failure test: the plant's own RoT with a plant (the law enforces the nominal [lo, hi])
+    lo_true, hi_true = (th["rot_plant"][0], th["rot_plant"][1]) if ph.plant else (lo, hi)
+    cop_excess = ca.fmax(now.cop - hi_true, lo_true - now.cop)
     in_window = t >= window_start - 1e-12
 
     new = summaries_after(get, now, t, dt, dz, dev, adapting, in_window, cop_excess, cop_tol, ph, th, x)
@@ -308,7 +326,7 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
             "mode": now.mode, "alpha": now.alpha}
     diag = ca.vertcat(*[rows[name] for name in DIAGNOSTICS], now.tau, now.tau_default)
     both = ca.cse(ca.vertcat(aug_next, diag))
-    return aug, theta, both[: L.size], both[L.size :]
+    return aug, theta, both[: L.size], both[L.size :], noise
 
 
 def controller_tag(controller: Controller) -> str:
@@ -323,11 +341,12 @@ def controller_tag(controller: Controller) -> str:
 def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: int, hold_every: int = 0,
                      trajectory: bool = False, physics: Physics = PAPER, controller: Controller = DEFAULT):
     """(Layout, compiled function) integrating ``steps`` steps: ``summary(aug0, theta) -> aug_N``,
-    or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``. Each is generated
-    and compiled only when first asked for; ``physics`` adds limits, a delay or a pulse; ``controller``
-    gives the default torques (one function per strategy and controller)."""
+    or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``; with ``physics.noise`` each takes a
+    third input ``noise`` (2n x steps). Each is generated
+    and compiled only when first asked for; ``physics`` adds limits, a delay, a pulse or model error;
+    ``controller`` gives the default torques (one function per strategy and controller)."""
     L = Layout(n, hold_every > 0, physics)
-    aug, theta, step_out, diag = _step_expressions(n, signs, strategy, hold_every, physics, controller)
+    aug, theta, step_out, diag, noise = _step_expressions(n, signs, strategy, hold_every, physics, controller)
     params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8]
     tag = f"{strategy.name}_{params}{controller_tag(controller)}_n{n}_{''.join('p' if s > 0 else 'm' for s in signs)}"
     tag += f"_{steps}_h{hold_every}"
@@ -335,14 +354,18 @@ def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: 
         tag += f"_{physics.tag}"
     aug0 = ca.MX.sym("aug0", L.size)
     theta0 = ca.MX.sym("theta", L.theta_size)
+    ins, outs, names = [aug, theta], [aug0, theta0], ["aug0", "theta"]
+    if noise is not None:
+        ins.append(noise)
+        outs.append(ca.MX.sym("noise", 2 * n, steps))
+        names.append("noise")
     if trajectory:
-        step = ca.Function("traj_step", [aug, theta], [step_out, diag])
-        a_all, d_all = step.mapaccum("traj_acc", steps)(aug0, theta0)
-        fn = ca.Function(f"trajectory_{tag}", [aug0, theta0], [a_all, d_all], ["aug0", "theta"], ["aug", "diag"])
+        step = ca.Function("traj_step", ins, [step_out, diag])
+        a_all, d_all = step.mapaccum("traj_acc", steps)(*outs)
+        fn = ca.Function(f"trajectory_{tag}", outs, [a_all, d_all], names, ["aug", "diag"])
     else:
-        step = ca.Function("summary_step", [aug, theta], [step_out])
-        fn = ca.Function(f"summary_{tag}", [aug0, theta0], [step.fold(steps)(aug0, theta0)], ["aug0", "theta"],
-                         ["augN"])
+        step = ca.Function("summary_step", ins, [step_out])
+        fn = ca.Function(f"summary_{tag}", outs, [step.fold(steps)(*outs)], names, ["augN"])
     return L, compile_functions(fn.name(), [fn])[fn.name()]
 
 

@@ -37,7 +37,8 @@ from numpy.typing import ArrayLike
 from balance_opt.dynamics.lqr import LQR
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import ConfigError, ModelError
-from balance_opt.options import Criteria, LQRDesign, Push, Settings
+from balance_opt.options import Criteria, LQRDesign, Noise, Push, Settings
+from balance_opt.robot.model import Robot
 from balance_opt.sim import controllers, strategies
 from balance_opt.sim.continuous import (
     CRITERIA,
@@ -157,6 +158,19 @@ class Simulator:
         the pulse's grid; a delay is refused). :meth:`trajectory` is always sampled at the fixed step.
     tolerances : Tolerances, optional
         The continuous integrator's error control (default: ``Tolerances()``).
+    plant : Robot, optional
+        Model error: the robot whose dynamics are integrated, when it differs from ``model.robot``
+        (e.g. :func:`balance_opt.robot.error.perturbed`). The law (the controller's design, the setpoint, the
+        strategy's CoP test and adaptation, the RoT it enforces) uses ``model.robot``; the integrated
+        dynamics, the push's effect, the ground reaction, the CoP and the failure tests (CoP in the plant's
+        RoT, lift-off) use the plant. It must have the same number of links and joint signs (a
+        :class:`~balance_opt.errors.ModelError` otherwise). None (the default): the plant is the model,
+        and the rollout is exactly the one without model error. The plant's parameters are call-time
+        inputs: another plant robot needs no new compiled function. Fixed-step integrator only.
+    noise : Noise, optional
+        Measurement noise on the state the law sees (:class:`~balance_opt.options.Noise`: sigma_q [rad],
+        sigma_dq [rad/s], seed), the same seeded sequence for every push; None or zero sigmas: none.
+        Fixed-step integrator only.
 
     Attributes
     ----------
@@ -203,7 +217,7 @@ class Simulator:
                  controller: "str | controllers.Controller | LQR | None" = None,
                  locked: bool = False, chunk: int | None = None, *, allow_infeasible: bool = False,
                  push: Push | None = None, lqr: LQRDesign | None = None, integrator: str = "fixed",
-                 tolerances: Tolerances | None = None):
+                 tolerances: Tolerances | None = None, plant: Robot | None = None, noise: Noise | None = None):
         if integrator not in INTEGRATORS:
             raise ConfigError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
         self.integrator = integrator
@@ -214,6 +228,7 @@ class Simulator:
         self.control_law = controllers.get(controller if isinstance(controller, (str, controllers.Controller))
                                            else None)
         self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
+        self._chain_q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
         if not allow_infeasible:
             check_setpoint(model, q_ref)
         strategy = self.law.name
@@ -226,25 +241,52 @@ class Simulator:
             designed = self.control_law.design(self.model, self.q_ref, lqr or LQRDesign())
         self.controller = designed
         self.push = push or Push()
-        # dq+ of a unit push [rad/s per kg m/s]: a push's dq+ is linear in its size
-        self._unit = (np.ravel(self.model.push(self.q_ref, 1.0)) if self.push.is_default
-                      else unit_impulse(self.model, self.q_ref, self.push))
+        self.plant = plant
+        self.plant_model = self._plant_model(plant)
+        self.noise = None if noise is None or noise.is_off else noise
+        # dq+ of a unit push [rad/s per kg m/s]: a push's dq+ is linear in its size (the plant's physics)
+        self._unit = (np.ravel(self.plant_model.push(self.q_ref, 1.0)) if self.push.is_default
+                      else unit_impulse(self.plant_model, self.q_ref, self.push))
         self.chunk = chunk
         self.runs = 0
         self.steps_integrated = 0
         self._variants: dict = {}
         self._compile()
 
+    def _plant_model(self, plant: Robot | None) -> Model:
+        """The model the plant integrates: ``self.model`` without model error, else the plant robot's
+        (its joint-locked lump in a locked simulation); refused unless its chain matches the model's."""
+        if plant is None:
+            return self.model
+        nominal = self.chain.robot
+        if not isinstance(plant, Robot):
+            raise ModelError(f"plant must be a Robot (or None: the model itself), got {type(plant).__name__}")
+        if plant.n != nominal.n or plant.signs != nominal.signs:
+            raise ModelError(f"the plant robot {plant.name!r} ({plant.n} links, joint signs {list(plant.signs)}) "
+                             f"does not match the model's robot {nominal.name!r} ({nominal.n} links, joint signs "
+                             f"{list(nominal.signs)}); a plant must have the same chain layout, only other numbers")
+        return setpoint(Model(plant), self._chain_q_ref, self.locked)[0]
+
+    @property
+    def model_error(self) -> bool:
+        """Whether the plant differs from the law's model or the law sees a noisy state."""
+        return self.plant is not None or self.noise is not None
+
     def _compile(self) -> None:
         """Parameters and chunk functions for the current settings and chunk size."""
         s = self.settings
         n = self.model.n
         window_start = s.horizon - self.criteria.window
-        self.physics = physics_of(s, self.criteria, self.push)
+        self.physics = physics_of(s, self.criteria, self.push, plant=self.plant is not None,
+                                  noise=self.noise is not None)
         extra = limit_parameters(self.model, self.controller.tau_ref, self.criteria,
                                  self.chain.n if self.locked else 0)
-        if self.physics.pulse != "off":
-            extra |= pulse_parameters(self.model, self.q_ref, self.push, s)
+        if self.physics.pulse != "off":  # where the force acts: on the plant's chain
+            extra |= pulse_parameters(self.plant_model, self.q_ref, self.push, s)
+        if self.physics.plant:
+            extra |= {"P_plant": self.plant_model.P, "rot_plant": self.plant_model.robot.rot}
+        # the noise the law sees, (2n, steps), and its columns per chunk of the schedule
+        self._noise = None if self.noise is None else self.noise.sequence(n, s.steps)
         self.theta = pack_theta(
             q_ref=self.q_ref, K=self.controller.K, tau_ref=self.controller.tau_ref, rot=self.model.robot.rot,
             P=self.model.P, dt=s.dt, fall=self.criteria.fall_angle, window_start=window_start,
@@ -252,6 +294,10 @@ class Simulator:
         )
         self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
+        self._noise_chunks: list = [()] * len(self.schedule)
+        if self._noise is not None:
+            starts = np.cumsum([0, *self.schedule])
+            self._noise_chunks = [(ca.DM(self._noise[:, a:a + k]),) for a, k in zip(starts, self.schedule)]
         self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every,
                                                physics=self.physics, controller=self.control_law)[1]
                            for k in set(self.schedule)}
@@ -264,6 +310,10 @@ class Simulator:
     def _compile_continuous(self) -> None:
         """The continuous integrator's functions and call-time control vector."""
         s, c = self.settings, self.criteria
+        if self.physics.plant or self.physics.noise or self.physics.seen:
+            raise ConfigError("the continuous integrator has no model error (plant, noise) nor a law that sees the "
+                              "pulse's force yet; use the fixed-step integrator (integrator='fixed', a bound method "
+                              "'fast', 'fixed' or 'reference')")
         if self.physics.delay:
             raise ConfigError("the continuous integrator has no delayed law yet (Settings.delay > 0); use the "
                               "fixed-step integrator (integrator='fixed', a bound method 'fixed' or 'reference')")
@@ -440,12 +490,12 @@ class Simulator:
         aug = self.layout.initial(x0, pulse_force)
         active = np.arange(x0.shape[0])
         self.runs += x0.shape[0]
-        for steps in self.schedule:
+        for steps, noise in zip(self.schedule, self._noise_chunks):
             self.steps_integrated += steps * active.size
             if active.size == x0.shape[0]:
-                aug = np.asarray(self._chunk_fns[steps](aug, self._theta_dm))
+                aug = np.asarray(self._chunk_fns[steps](aug, self._theta_dm, *noise))
             else:
-                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self._theta_dm))
+                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self._theta_dm, *noise))
             active = active[~self._failed_early(aug[:, active])]
             if active.size == 0:
                 break
@@ -627,7 +677,8 @@ class Simulator:
                                                    trajectory=True, physics=self.physics,
                                                    controller=self.control_law)[1]
         aug0 = L.initial(self.initial_states([push]), self.pulse_forces([push]))
-        aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta))
+        noise = () if self._noise is None else (self._noise,)
+        aug, diag = (np.asarray(v) for v in self._trajectory_fn(aug0, self.theta, *noise))
         aug = np.hstack([aug0, aug])  # samples 0..N
         diag = np.hstack([diag, diag[:, -1:]])
         x = aug[: 2 * n].T
@@ -640,7 +691,7 @@ class Simulator:
             t=t, q=q, dq=dq,
             tau=diag[k : k + n].T, tau_default=diag[k + n : k + 2 * n].T,
             cop=row["cop"], cop_default=row["cop_default"], grf=np.stack([row["fx"], row["fy"]], axis=1),
-            com=self.model.com(q), mode=np.rint(row["mode"]).astype(int), alpha=row["alpha"],
+            com=self.plant_model.com(q), mode=np.rint(row["mode"]).astype(int), alpha=row["alpha"],
             outcome=outcome, strategy=self.strategy, q_ref=self.q_ref,
         )
 
@@ -649,13 +700,13 @@ def simulate(model: Model, q_ref, push: float, strategy: "str | strategies.Strat
              settings: Settings | None = None, criteria: Criteria | None = None,
              controller: "str | controllers.Controller | LQR | None" = None,
              locked: bool = False, allow_infeasible: bool = False, perturbation: Push | None = None,
-             lqr: LQRDesign | None = None) -> Trajectory:
+             lqr: LQRDesign | None = None, plant: Robot | None = None, noise: Noise | None = None) -> Trajectory:
     """Push the robot at rest at ``q_ref`` with ``push`` [kg m/s] and simulate the closed loop.
 
     ``perturbation`` says what the push is (default: an impulse along +x at the CoM), ``controller`` the
     default law (a name, a Controller or a designed LQR; default ``lqr``), ``lqr`` its LQR weights.
     Returns the sampled :class:`Trajectory` with its :class:`Outcome`. An infeasible setpoint is refused
-    unless ``allow_infeasible`` (see :class:`Simulator`)."""
+    unless ``allow_infeasible`` (see :class:`Simulator`); ``plant`` and ``noise`` add model error (see there)."""
     sim = Simulator(model, q_ref, strategy, settings, criteria, controller, locked, allow_infeasible=allow_infeasible,
-                    push=perturbation, lqr=lqr)
+                    push=perturbation, lqr=lqr, plant=plant, noise=noise)
     return sim.trajectory(push)

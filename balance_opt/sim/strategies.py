@@ -89,6 +89,11 @@ class Situation:
         The robot's parameter vector (:meth:`~balance_opt.robot.model.Robot.parameters`).
     sym : Symbolic
         The chain's symbolic model, in its own symbols (use :meth:`evaluate` for its expressions here).
+    external : bool
+        Whether the law's model includes an external force (a pulse with ``Push(law_sees_force=True)``):
+        then ``fy_free`` and ``cop_rhs`` include it, while ``sym``'s expressions (and :meth:`evaluate`) are
+        the force-free model's; a strategy that should see the force uses ``cop_row``, ``cop_rhs``,
+        ``fy_free`` and ``fy_gain`` (as ATR, UTR and MNP do then).
 
     Examples
     --------
@@ -118,6 +123,7 @@ class Situation:
     cop_rhs: ca.SX
     P: ca.SX
     sym: Symbolic
+    external: bool = False
 
     def evaluate(self, expression: ca.SX, tau=None) -> ca.SX:
         """Any expression of the symbolic model in this situation's state and edge.
@@ -299,6 +305,10 @@ class AnkleTorqueReduction(Strategy):
     name = "atr"
 
     def adapt(self, s: Situation) -> Adaptation:
+        if s.external:  # Eq. (14) from the CoP condition that includes the external force
+            rest = s.cop_rhs - (ca.mtimes(s.cop_row[1:], s.tau_default[1:]) if s.n > 1 else 0)
+            tau1 = rest / s.cop_row[0]
+            return Adaptation(ca.vertcat(tau1, s.tau_default[1:]) if s.n > 1 else tau1)
         return Adaptation(s.evaluate(s.sym.atr))
 
 
@@ -311,7 +321,7 @@ class UniformTorqueReduction(Strategy):
     invalid_reason = "alpha_out_of_range"
 
     def adapt(self, s: Situation) -> Adaptation:
-        alpha = s.evaluate(s.sym.utr)
+        alpha = s.cop_rhs / ca.mtimes(s.cop_row, s.tau_default) if s.external else s.evaluate(s.sym.utr)
         valid = ca.logic_and(alpha >= -1e-12, alpha <= 1 + 1e-12)
         return Adaptation(alpha * s.tau_default, alpha, valid)
 

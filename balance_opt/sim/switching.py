@@ -19,6 +19,7 @@ import casadi as ca
 from balance_opt.dynamics.model import parameter_count, symbolic
 from balance_opt.errors import ControllerError, StrategyError
 from balance_opt.sim.controllers import DEFAULT, ControlInput, Controller
+from balance_opt.sim.plant import plant_function
 from balance_opt.sim.strategies import Adaptation, Situation, Strategy
 
 __all__ = ["LawOutputs", "law", "law_function", "default_torques"]
@@ -91,19 +92,26 @@ def default_torques(controller: Controller, n: int, signs: tuple[int, ...], q, d
 
 
 def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau_ref, lo, hi, P,
-        tau_default=None, controller: Controller = DEFAULT) -> LawOutputs:
+        tau_default=None, controller: Controller = DEFAULT, external=None) -> LawOutputs:
     """The switching law of Fig. 3 under ``strategy`` in state (q, dq), as SX expressions.
 
     ``K`` is the (n x 2n) gain, ``tau_ref = Phi(q_ref)``, ``[lo, hi]`` the RoT [m],
     ``P`` the robot's parameter vector. ``tau_default`` overrides the default law
     (used for a zero-order hold of the default torques); else ``controller`` gives it
-    (:func:`default_torques`; default the LQR law)."""
+    (:func:`default_torques`; default the LQR law). ``external = (Q_ext, F_ext)``: an external
+    generalised force [N m] (n) and the force [N] (2) it comes from, which the law's model then
+    includes (Eq. 1 gains ``+Q_ext``, the ground reaction ``-F_ext``; the CoP moment is unchanged), so
+    that its CoP test and the strategy's edge condition are those of the true CoP (None: no external force;
+    the default controller's torques do not see it)."""
     f = _pieces(n, signs)
     if tau_default is None:
         tau_d = default_torques(controller, n, signs, q, dq, q_ref, K, tau_ref, lo, hi, P)
     else:
         tau_d = tau_default
     fy_free, fy_gain = f["fy"](q, dq, P)
+    if external is not None:  # f_y = fy_free + fy_gain (tau + Q_ext) - F_y: the force shifts the free part
+        Q_ext, F_ext = external
+        fy_free = fy_free + ca.mtimes(fy_gain, Q_ext) - F_ext[1]
     fy_d = fy_free + ca.mtimes(fy_gain, tau_d)
     moment_d = f["moment"](tau_d)
     beyond = ca.if_else(moment_d >= 0, ca.inf, -ca.inf)  # f_y,d <= 0: beyond the edge the moment points to
@@ -118,13 +126,19 @@ def law(strategy: Strategy, n: int, signs: tuple[int, ...], q, dq, q_ref, K, tau
         edge = ca.if_else(above, hi, lo)
         mode = above - below
         cop_row, cop_rhs = f["condition"](q, dq, edge, P)
+        if external is not None:  # cop_rhs = edge * fy_free, with the force's fy_free
+            cop_rhs = edge * fy_free
         situation = Situation(n=n, signs=signs, q=q, dq=dq, tau_default=tau_d, edge=edge, side=mode,
                               fy_free=fy_free, fy_gain=fy_gain, cop_row=cop_row, cop_rhs=cop_rhs, P=P,
-                              sym=symbolic(n, signs))
+                              sym=symbolic(n, signs), external=external is not None)
         out = _as_adaptation(strategy, strategy.adapt(situation), n)
         tau = ca.if_else(adapting, out.tau, tau_d)
         alpha = ca.if_else(adapting, out.alpha, 1)
         valid = ca.if_else(adapting, out.valid, 1)
+    if external is not None:
+        ddq, grf, cop = plant_function(n, signs)(q, dq, tau, P, *external)
+        return LawOutputs(tau=tau, tau_default=tau_d, cop=cop, cop_default=cop_d, grf=grf, ddq=ddq, mode=mode,
+                          alpha=alpha, valid=valid)
     grf = f["grf"](q, dq, tau, P)
     return LawOutputs(tau=tau, tau_default=tau_d, cop=f["cop"](q, dq, tau, P), cop_default=cop_d, grf=grf,
                       ddq=f["ddq"](q, dq, tau, P), mode=mode, alpha=alpha, valid=valid)
