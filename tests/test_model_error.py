@@ -237,3 +237,76 @@ def test_law_sees_force_is_a_pulse_option():
     with pytest.raises(ValueError, match="kind pulse only"):
         Push(law_sees_force=True)
     assert Push(kind="pulse", duration=0.1, law_sees_force=True) != PULSE
+
+
+# ------------------------------------------------------------------ in a study (plant:, noise:)
+STUDY = """\
+study: plant
+heights: [0.76]
+poses: [effort]
+bounds: {strategies: [atr], tol: 0.05}
+simulation: {horizon: 2.0}
+criteria: {q_tol: 0.3, dq_tol: 0.3}
+optimiser: {starts: 2}
+plant: {mass: 1.1}
+noise: {q: 0.0, dq: 0.0, seed: 3}
+"""
+
+
+def test_a_study_plans_its_bounds_on_the_plant(tmp_path):
+    from balance_opt.study.load import load_config
+    from balance_opt.study.planning import plan
+
+    (tmp_path / "s.yaml").write_text(STUDY)
+    study = load_config(tmp_path / "s.yaml").studies[0]
+    assert study.plant == perturbed(ATLAS, mass=1.1)
+    (spec,) = [s for s in plan(study) if s.kind == "bound"]
+    task = spec.build({spec.deps[0]: {"q": list(Q_SSE)}})
+    assert task.plant == perturbed(ATLAS, mass=1.1) and task.noise.is_off
+    assert task.robot == ATLAS  # the laws are designed on the study's robot
+
+
+@pytest.mark.parametrize("change, word", [
+    ("plant: {mass: 1.1}", "plant: {mass: -1.0}"),
+    ("plant: {mass: 1.1}", "plant: {robot: {name: two, foot: [-0.1, 0.2], rot: [-0.08, 0.18], links: "
+                           "[{mass: 30, inertia: 1, length: 0.5, com: 0.25}, {mass: 30, inertia: 1, length: 0.5, "
+                           "com: 0.25}]}}"),
+])
+def test_a_bad_plant_is_refused_naming_the_key(tmp_path, change, word):
+    from balance_opt.study.load import load_config
+
+    (tmp_path / "s.yaml").write_text(STUDY.replace(change, word))
+    with pytest.raises(ConfigError, match="plant"):
+        load_config(tmp_path / "s.yaml")
+
+
+@pytest.mark.slow
+def test_a_studys_bound_on_the_plant_is_the_simulators(tmp_path):
+    from balance_opt.bounds.search import bounds_of
+    from balance_opt.options import BoundSearch, Criteria, Settings
+    from balance_opt.study.load import load_config
+    from balance_opt.study.run import run_config
+    from balance_opt.study.tables import read_csv
+
+    (tmp_path / "s.yaml").write_text(STUDY)
+    run_config(load_config(tmp_path / "s.yaml"), out=tmp_path / "out", workers=0, progress=False,
+               log=lambda m: None, figures=False)
+    (row,) = read_csv(tmp_path / "out" / "tables" / "bounds.csv")
+    (pose,) = read_csv(tmp_path / "out" / "tables" / "poses.csv")
+    q = [pose[f"q{i}"] for i in (1, 2, 3)]
+    sim = Simulator(MODEL, q, "atr", Settings(horizon=2.0), Criteria(q_tol=0.3, dq_tol=0.3),
+                    plant=perturbed(ATLAS, mass=1.1))
+    b = bounds_of(sim, BoundSearch(tol=0.05))
+    assert (row["p_plus"], row["p_minus"]) == pytest.approx((b.p_plus, b.p_minus), abs=1e-12)
+    nominal = bounds_of(Simulator(MODEL, q, "atr", Settings(horizon=2.0), Criteria(q_tol=0.3, dq_tol=0.3)),
+                        BoundSearch(tol=0.05))
+    assert row["p_plus"] != pytest.approx(nominal.p_plus, abs=0.1)  # the plant moves the bound
+
+
+def test_a_study_with_a_plant_refuses_maps(tmp_path):
+    from balance_opt.study.load import load_config
+
+    text = STUDY + "maps:\n  - {name: m, strategies: [atr], axis: height, values: [0.5], pushes: [-10, 10]}\n"
+    (tmp_path / "s.yaml").write_text(text)
+    with pytest.raises(ConfigError, match="a survival map takes no plant or noise"):
+        load_config(tmp_path / "s.yaml")

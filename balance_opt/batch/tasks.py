@@ -40,7 +40,17 @@ from pydantic.dataclasses import is_pydantic_dataclass
 
 from balance_opt.batch.store import canonical, nonfinite, plain
 from balance_opt.errors import ConfigError, ControllerError, StrategyError, TaskFailure
-from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings, build, finite_number
+from balance_opt.options import (
+    BoundSearch,
+    Criteria,
+    LQRDesign,
+    Noise,
+    PoseSearch,
+    Push,
+    Settings,
+    build,
+    finite_number,
+)
 from balance_opt.robot.model import Robot
 from balance_opt.version import __version__
 from balance_opt.viability.options import ViabilitySearch
@@ -382,7 +392,9 @@ class PoseTask(Task):
 @dataclass(frozen=True)
 class _AtPose(Task):
     """A task at a pose ``q`` [rad] of a robot, under a strategy, settings and criteria, on the default law
-    ``controller`` the strategy adapts (a registered name or ``path/to/file.py:Name``; default ``lqr``)."""
+    ``controller`` the strategy adapts (a registered name or ``path/to/file.py:Name``; default ``lqr``); with
+    ``plant``, the laws (designed on ``robot``) act on that robot instead (model error), and with ``noise``
+    they see a noisy state (:class:`~balance_opt.sim.simulator.Simulator`)."""
 
     robot: Robot
     q: tuple[float, ...]
@@ -392,12 +404,17 @@ class _AtPose(Task):
     perturbation: Push = Push()  # what a push is (default: the paper's impulse at the CoM)
     lqr: LQRDesign = LQRDesign()  # the default law's weights (default: the paper's)
     controller: str = "lqr"  # the default law the strategy adapts (default: the paper's LQR)
+    plant: Robot | None = None  # the robot the laws act on (None: ``robot``)
+    noise: Noise = Noise()  # measurement noise on the state the laws see (default: none)
     strategy_digest: str | None = field(default=None, init=False)
     controller_digest: str | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         t = type(self).__name__
         self._set("robot", _typed(t, "robot", self.robot, Robot))
+        if self.plant is not None:
+            self._set("plant", _typed(t, "plant", self.plant, Robot))
+        self._set("noise", _typed(t, "noise", self.noise, Noise))
         try:
             q = tuple(finite_number(v) for v in self.q)
         except (TypeError, ValueError):
@@ -419,7 +436,8 @@ class _AtPose(Task):
         from balance_opt.sim.simulator import Simulator
 
         return Simulator(self.model(), list(self.q), self.strategy, self.settings, self.criteria, self.controller,
-                         locked=locked, push=self.perturbation, lqr=self.lqr)
+                         locked=locked, push=self.perturbation, lqr=self.lqr, plant=self.plant,
+                         noise=None if self.noise.is_off else self.noise)
 
 
 @dataclass(frozen=True)
@@ -538,6 +556,8 @@ class MapRowTask(_AtPose):
         t = type(self).__name__
         self._set("value", _finite(t, "value", self.value))
         self._set("pushes", tuple(_finite(t, "pushes", p) for p in self.pushes))
+        if self.plant is not None or not self.noise.is_off:
+            raise ConfigError(f"{t}: a map row takes no plant or noise (model error acts on bounds and pushes)")
         if not self.pushes:
             raise ConfigError(f"{t}.pushes: a map row needs at least one push [kg m/s]")
 

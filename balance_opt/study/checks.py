@@ -306,6 +306,9 @@ def semantic(cfg: StudyConfig, n: int = 3) -> list[str]:
             if e.pose not in labels:
                 problems.append(f"{key}[{i}].pose: {e.pose!r} is not among this study's poses {labels}")
     problems += _viability_entries(cfg, labels, n)
+    if cfg.maps and (cfg.plant is not None or not cfg.noise.is_off):
+        problems.append("maps: a survival map takes no plant or noise yet (model error acts on bounds, pushes and "
+                        "animations); remove plant/noise or the maps")
     for name in cfg.figures:
         missing = _figure_needs(name, cfg, labels, bounds)
         if missing:

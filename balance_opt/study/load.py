@@ -94,6 +94,7 @@ class LoadedStudy:
     reach: tuple[float, float]
     points: list = field(default_factory=list)  # the swept points of a study with a sweep (sweep.Point)
     sweep: dict = field(default_factory=dict)  # swept key -> its values
+    plant: Any = None  # the Robot the laws act on (plant:), None: the study's robot
 
     @property
     def name(self) -> str:
@@ -279,10 +280,11 @@ def _load_study(path: Path, data: dict, loading: _Loading) -> LoadedStudy:
     if robot is not None:
         reach = _reach(robot)
         problems += _unreachable(cfg, robot, reach) + _pose_points(cfg, robot)
+    plant = _plant(path, cfg, robot, problems)
     problems += semantic(cfg, robot.n if robot is not None else 3)
     if problems:
         raise_problems(path, problems)
-    study = LoadedStudy(path, cfg, robot, reach)
+    study = LoadedStudy(path, cfg, robot, reach, plant=plant)
     if cfg.sweep:
         _sweep(study, loading)
     return study
@@ -355,6 +357,33 @@ def _robot(path: Path, cfg: StudyConfig, problems: list[str]):
     except RobotError as exc:  # from_dict's messages start with "robot: " already
         problems.append(str(exc) if isinstance(cfg.robot, dict) else f"robot: {exc}")
         return None
+
+
+def _plant(path: Path, cfg: StudyConfig, robot, problems: list[str]):
+    """The robot of ``plant:`` (its own robot, or the study's, scaled), None without one; its problems
+    (a robot that does not load, a bad factor, another chain layout) are added to ``problems``."""
+    from balance_opt.robot.error import perturbed
+    from balance_opt.robot.model import Robot
+
+    spec = cfg.plant
+    if spec is None or robot is None:
+        return None
+    try:
+        if spec.robot is None:
+            base = robot
+        elif isinstance(spec.robot, dict):
+            base = Robot.from_dict(spec.robot, source="plant.robot")
+        else:
+            base = Robot.load(spec.robot, folder=path.parent)
+        plant = perturbed(base, **spec.factors)
+    except RobotError as exc:
+        problems.append(f"plant: {exc}")
+        return None
+    if plant.n != robot.n or plant.signs != robot.signs:
+        problems.append(f"plant: the plant has {plant.n} links with joint signs {list(plant.signs)}, the study's robot "
+                        f"{robot.n} with {list(robot.signs)}; a plant must have the same chain layout")
+        return None
+    return plant
 
 
 def _reach(robot) -> tuple[float, float]:

@@ -37,6 +37,7 @@ class _Planner:
         self.cfg = cfg = study.config
         self.prefix, self.meta = prefix, meta
         self.robot = study.robot
+        self.plant = study.plant
         self.poses_by = {p.label: p for p in cfg.poses}
         self.specs: dict[str, Any] = {}
 
@@ -44,8 +45,8 @@ class _Planner:
         """The inputs every task at a pose shares."""
         cfg = self.cfg
         return {"robot": self.robot, "q": tuple(q), "strategy": strategy, "settings": cfg.simulation,
-                "criteria": cfg.criteria, "perturbation": cfg.perturbation, "lqr": cfg.lqr,
-                "controller": cfg.controller}
+                "criteria": cfg.criteria, "perturbation": cfg.perturbation, "lqr": cfg.lqr, "plant": self.plant,
+                "noise": cfg.noise, "controller": cfg.controller}
 
     def add(self, sid: str, kind: str, build, deps: tuple, cost: str, meta: dict) -> str:
         from balance_opt.batch.runner import Spec

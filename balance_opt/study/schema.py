@@ -18,6 +18,7 @@ from balance_opt.options import (
     BoundSearch,
     Criteria,
     LQRDesign,
+    Noise,
     PoseSearch,
     Push,
     Settings,
@@ -124,6 +125,30 @@ def usable_name(v: str, why: str = "") -> str:
     return v
 
 
+class PlantSpec(Section):
+    """The plant the laws act on, where it is not the study's robot (model error, ``plant:``): ``robot`` (a
+    robot name, file or mapping, as the study's ``robot``; default: the study's robot) with its fields scaled
+    by factors [-] (:func:`balance_opt.robot.error.perturbed`): ``mass``, ``inertia``, ``length``, ``com``,
+    ``com_perp`` (one for every link or one per link), ``foot``, ``rot``, ``gravity``. The poses, the
+    default laws and the strategies are designed on the study's robot; bounds and pushes simulate the plant."""
+
+    robot: str | dict | None = None
+    mass: float | list[float] = 1.0
+    inertia: float | list[float] = 1.0
+    length: float | list[float] = 1.0
+    com: float | list[float] = 1.0
+    com_perp: float | list[float] = 1.0
+    foot: float = 1.0
+    rot: float = 1.0
+    gravity: float = 1.0
+
+    @property
+    def factors(self) -> dict:
+        """The scaling factors, as :func:`~balance_opt.robot.error.perturbed` takes them."""
+        return {k: getattr(self, k) for k in ("mass", "inertia", "length", "com", "com_perp", "foot", "rot",
+                                              "gravity")}
+
+
 class TableSettings(Section):
     """How a study's result tables are written (``tables:``).
 
@@ -171,6 +196,9 @@ class StudyConfig(Section):
     # what a push p is (default: the paper's impulse at the CoM) and the default law's LQR weights
     perturbation: Push = Field(default_factory=Push)
     lqr: LQRDesign = Field(default_factory=LQRDesign)
+    # model error: the robot the laws act on (null: the study's robot) and noise on the state they see
+    plant: PlantSpec | None = None
+    noise: Noise = Field(default_factory=Noise)
     trajectories: list[TrajectorySpec] = []
     maps: list[MapSpec] = []
     animations: list[AnimationSpec] = []
