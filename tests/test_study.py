@@ -143,7 +143,7 @@ def test_the_cli_prints_config_errors_and_exits_2(tmp_path, capsys):
 
 def test_the_shipped_studies_are_valid():
     root = Path(__file__).resolve().parents[1] / "studies"
-    for name in ("quick", "fig4", "fig5", "fig6", "fig7", "paper"):
+    for name in ("quick", "fig4", "fig5", "fig6", "fig7", "paper", "viability"):
         cfg = load_config(root / f"{name}.yaml")
         assert cfg.studies
     paper = load_config(root / "paper.yaml")
