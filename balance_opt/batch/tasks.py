@@ -179,44 +179,47 @@ def _typed(task: str, name: str, value: Any, cls: type, optional: bool = False) 
     raise ConfigError(f"{where} must be a {cls.__name__} (or a mapping of its fields), got {type(value).__name__}")
 
 
-def _strategy_ref(task: str, name: str, value: Any) -> str:
-    """The reference of the strategy ``value`` names (a registered name or ``path/to/file.py:Name``)."""
-    from balance_opt.sim import strategies
+def _plugin_ref(task: str, name: str, value: Any, kind: str) -> str:
+    """The reference of the strategy or controller (``kind``) ``value`` names (a registered name or
+    ``path/to/file.py:Name``): what a worker process needs to find it."""
+    from balance_opt.sim import controllers, strategies
 
+    registry, error = (strategies, StrategyError) if kind == "strategy" else (controllers, ControllerError)
     if not isinstance(value, str):
-        raise ConfigError(f"{task}.{name} must be a strategy name, got {value!r}")
+        raise ConfigError(f"{task}.{name} must be a {kind} name, got {value!r}")
     try:
-        return strategies.get(value).ref
-    except StrategyError as exc:
+        return registry.get(value).ref
+    except error as exc:
         raise ConfigError(f"{task}.{name}: {exc}") from None
+
+
+def _plugin_digest(ref: str | None, kind: str) -> str | None:
+    """The digest of a user strategy's or controller's (``kind``) file (None for a built-in), part of the key:
+    editing the file invalidates the stored results."""
+    from balance_opt.sim import controllers, strategies
+
+    registry = strategies if kind == "strategy" else controllers
+    return None if ref is None else (registry.digest(registry.get(ref)) or None)
+
+
+def _strategy_ref(task: str, name: str, value: Any) -> str:
+    """The reference of the strategy ``value`` names (:func:`_plugin_ref`)."""
+    return _plugin_ref(task, name, value, "strategy")
 
 
 def _digest(ref: str | None) -> str | None:
-    """The digest of a user strategy's file (None for a built-in), part of the key: editing the file
-    invalidates the stored results."""
-    from balance_opt.sim import strategies
-
-    return None if ref is None else (strategies.digest(strategies.get(ref)) or None)
+    """The digest of a user strategy's file, None for a built-in (:func:`_plugin_digest`)."""
+    return _plugin_digest(ref, "strategy")
 
 
 def _controller_ref(task: str, name: str, value: Any) -> str:
-    """The reference of the controller ``value`` names (a registered name or ``path/to/file.py:Name``)."""
-    from balance_opt.sim import controllers
-
-    if not isinstance(value, str):
-        raise ConfigError(f"{task}.{name} must be a controller name, got {value!r}")
-    try:
-        return controllers.get(value).ref
-    except ControllerError as exc:
-        raise ConfigError(f"{task}.{name}: {exc}") from None
+    """The reference of the controller ``value`` names (:func:`_plugin_ref`)."""
+    return _plugin_ref(task, name, value, "controller")
 
 
 def _controller_digest(ref: str | None) -> str | None:
-    """The digest of a user controller's file (None for a built-in), part of the key: editing the file
-    invalidates the stored results."""
-    from balance_opt.sim import controllers
-
-    return None if ref is None else (controllers.digest(controllers.get(ref)) or None)
+    """The digest of a user controller's file, None for a built-in (:func:`_plugin_digest`)."""
+    return _plugin_digest(ref, "controller")
 
 
 def _finite(task: str, name: str, value: Any) -> float:
