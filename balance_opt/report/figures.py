@@ -90,11 +90,12 @@ def _bound_lines(ax, rows: list[dict], color, label: str, ls_plus="-", ls_minus=
 VIABILITY_STYLES = ("-", "-.", ":")  # one line style per viability entry (p- drawn thinner)
 
 
-def _viability_lines(ax, tables: dict, pose: str, color="k", label: str = "", manifest: dict | None = None) -> None:
+def _viability_lines(ax, tables: dict, pose: str, color="k", label: str = "",
+                     manifest: dict | None = None) -> list[str]:
     """The certified viability bounds of every viability entry at the poses of ``pose``: the reference the
     strategies' bounds are measured against (thin, with crosses; one line style per entry). An entry that
-    replaces criteria keys (its manifest entry's ``criteria``) says so in its label: the strategies drawn
-    beside it are under the study's criteria."""
+    replaces criteria keys (its manifest entry's ``criteria``) is starred in its label; the note returned
+    says so (the strategies drawn beside it are under the study's criteria)."""
     own = {e.get("name") for e in ((manifest or {}).get("config") or {}).get("viability", []) if e.get("criteria")}
     for k, entry in enumerate(_viability_entries(tables)):
         rows = _viability(tables, pose, entry)
@@ -102,15 +103,25 @@ def _viability_lines(ax, tables: dict, pose: str, color="k", label: str = "", ma
             continue
         y = [r["y_target"] for r in rows]
         ls = VIABILITY_STYLES[k % len(VIABILITY_STYLES)]
-        name = f"viability ({entry}{', its own criteria' if entry in own else ''}){label}"
+        name = f"viability ({entry}{'*' if entry in own else ''}){label}"
         ax.plot(y, [r["p_plus"] for r in rows], ls, color=color, lw=0.9, marker="x", ms=4,
                 label=f"{name}: {P_PLUS}")
         ax.plot(y, [r["p_minus"] for r in rows], ls, color=color, lw=0.6, marker="x", ms=3.5,
                 label=f"{name}: {P_MINUS}")
+    drawn = [e for e in _viability_entries(tables) if e in own and _viability(tables, pose, e)]
+    return [f"* viability ({', '.join(drawn)}): under the entry's own criteria "
+            f"({'; '.join(_criteria_text(manifest, e) for e in drawn)}); the strategies drawn are under the study's"
+            ] if drawn else []
+
+
+def _criteria_text(manifest: dict | None, entry: str) -> str:
+    """An entry's criteria keys, as ``key = value`` (for a note)."""
+    spec = next(e for e in ((manifest or {}).get("config") or {}).get("viability", []) if e.get("name") == entry)
+    return ", ".join(f"{k.replace('_', ' ')} = {v}" for k, v in spec["criteria"].items())
 
 
 def _finish_bounds(fig, ax, title: str, reasons: AbstractSet[str] = frozenset(), rows: list[dict] | None = None,
-                   manifest: dict | None = None) -> None:
+                   manifest: dict | None = None, notes: tuple[str, ...] | list[str] = ()) -> None:
     """Axes labels, the curves' legend (saying which curve lies under which) and, for the reasons
     drawn, a legend of the limit markers, both outside the axes (right) so that they never cover
     data; under the axes a note where a bound is set by the settling test or the search's cap."""
@@ -124,7 +135,7 @@ def _finish_bounds(fig, ax, title: str, reasons: AbstractSet[str] = frozenset(),
         ax.add_artist(first)
         ax.legend(handles=limit_handles(reasons), fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0),
                   title="bound limited by (filled $p^+$, open $p^-$)", title_fontsize=7)
-    add_notes(fig, limit_notes(rows or [], manifest or {}))
+    add_notes(fig, [*limit_notes(rows or [], manifest or {}), *notes])
 
 
 # --------------------------------------------------------------------- Fig. 4
@@ -206,14 +217,16 @@ def fig4c(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         fig, ax = subplots()
         reasons: set[str] = set()
         drawn: list[dict] = []
+        notes: list[str] = []
         for s in _strategies(tables, False):
             rows = _bounds(tables, f"robust-{s}", s)
             drawn += rows
             reasons |= _bound_lines(ax, rows, _color(tables, s), f"{s.upper()} at {s.upper()}-robust poses",
                                     marker=POSE_MARKERS.get(f"robust-{s}", "o"))
-            _viability_lines(ax, tables, f"robust-{s}", _color(tables, s), f" at {s.upper()}-robust poses", manifest)
+            notes = _viability_lines(ax, tables, f"robust-{s}", _color(tables, s), f" at {s.upper()}-robust poses",
+                                     manifest) or notes
         _finish_bounds(fig, ax, figure_title(manifest, "4c", "bounds of each strategy at its own robust poses",
-                                             tables), reasons, drawn, manifest)
+                                             tables), reasons, drawn, manifest, notes)
         return save(fig, folder / "fig4c")
 
 
@@ -227,9 +240,9 @@ def _bounds_at(pose: str, tag: str, title: str) -> Callable:
                 rows = _bounds(tables, pose, s)
                 drawn += rows
                 reasons |= _bound_lines(ax, rows, _color(tables, s), s.upper())
-            _viability_lines(ax, tables, pose, manifest=manifest)
+            notes = _viability_lines(ax, tables, pose, manifest=manifest)
             _finish_bounds(fig, ax, figure_title(manifest, tag, f"bounds at the {title} poses", tables), reasons,
-                           drawn, manifest)
+                           drawn, manifest, notes)
             return save(fig, folder / f"fig{tag}")
 
     figure.__name__ = f"fig{tag}"
@@ -401,8 +414,8 @@ def fig7b(tables: dict, manifest: dict, folder: Path) -> list[Path]:
 def viability_share(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """Each strategy's share of the certified viability bound, ``p / p_viability`` (p+ solid, p- dashed), over
     y_CoM: one panel per pose criterion, one figure per viability entry (``viability_share`` for the first,
-    ``viability_share_<name>`` for the others). The uncertified NLP optimum is drawn grey: where it lies
-    above 1 the certificate is below the optimum."""
+    ``viability_share_<name>`` for the others). The uncertified NLP optimum is drawn black and dotted: where
+    it lies above 1 the certificate is below the optimum."""
     entries = _viability_entries(tables)
     if not entries:
         raise ConfigError("no viability bound was computed successfully")
@@ -418,13 +431,18 @@ def viability_share(tables: dict, manifest: dict, folder: Path) -> list[Path]:
                     rows = [r for r in _viability(tables, label, entry, law) if r["share_plus"] is not None]
                     if not rows:
                         continue
-                    color = "0.55" if law == "optimum" else _color(tables, law)
-                    name = "NLP optimum" if law == "optimum" else law.upper()
                     y = [r["y_target"] for r in rows]
+                    if law == "optimum":  # black, dotted: apart from every strategy's colour
+                        ax.plot(y, [r["share_plus"] for r in rows], ":", color="k", lw=1.0, marker="x", ms=4,
+                                label=f"NLP optimum: {P_PLUS}")
+                        ax.plot(y, [r["share_minus"] for r in rows], ":", color="k", lw=1.0, marker="+", ms=5,
+                                label=f"NLP optimum: {P_MINUS}")
+                        continue
+                    color = _color(tables, law)
                     ax.plot(y, [r["share_plus"] for r in rows], "-", color=color, lw=1.2, marker="o", ms=3,
-                            label=f"{name}: {P_PLUS}")
+                            label=f"{law.upper()}: {P_PLUS}")
                     ax.plot(y, [r["share_minus"] for r in rows], "--", color=color, lw=1.2, marker="o", ms=3,
-                            mfc="white", label=f"{name}: {P_MINUS}")
+                            mfc="white", label=f"{law.upper()}: {P_MINUS}")
                 ax.axhline(1.0, color="k", lw=0.8)
                 ax.set_title(pose_name(label), fontsize=8)
                 ax.set_xlabel(Y_COM)
