@@ -730,13 +730,13 @@ class BalanceQP(Controller):
     Inverse Dynamics", RAS 63, 2015, and the TSID library of Del Prete, Mansard et al.; Wensing & Orin,
     "Generation of dynamic humanoid behaviors through task-space control with conic optimization", ICRA 2013),
     here with the exact planar dynamics and the paper's CoP. At every evaluation, with the state (q, dq) fixed,
-    over the torques tau [N m]:
+    over the torques tau [N m]::
 
-        minimise    ``|ddq(tau) - ddq_des|_W^2 + eps |tau - tau_0|^2``
-        subject to  ``lo f_y(tau) <= -s_1 tau_1 <= hi f_y(tau)``     (the CoP in the RoT, Eq. 3)
-                    ``f_y(tau) >= fy_min m g``                       (a least vertical load)
-                    ``|f_x(tau)| <= mu f_y(tau)``                    (friction, where ``mu`` is set)
-                    ``|tau_i| <= tau_max_i``                         (torque limits, where ``tau_max`` is set)
+        minimise    |ddq(tau) - ddq_des|_W^2 + eps |tau - tau_0|^2
+        subject to  lo f_y(tau) <= -s_1 tau_1 <= hi f_y(tau)     (the CoP in the RoT, Eq. 3)
+                    f_y(tau) >= fy_min m g                       (a least vertical load)
+                    |f_x(tau)| <= mu f_y(tau)                    (friction, where mu is set)
+                    |tau_i| <= tau_max_i                         (torque limits, where tau_max is set)
 
     * ``ddq(tau) = M^-1 (tau - H - Phi)`` and ``f = (f_x, f_y)`` are the model's exact expressions, affine in
       tau (:mod:`balance_opt.dynamics.model`);
@@ -790,6 +790,7 @@ class BalanceQP(Controller):
     >>> from balance_opt import Model, Robot
     >>> from balance_opt.options import LQRDesign
     >>> from balance_opt.sim import strategies, switching
+    >>> from balance_opt.sim.controllers import BalanceQP
     >>> model = Model(Robot.atlas())
     >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
     >>> qp = BalanceQP()

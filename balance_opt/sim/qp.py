@@ -23,16 +23,16 @@ strictly convex QP the minimiser ``x*`` is unique, and its multipliers can be ch
 members cannot be active together at a feasible point (the toe and heel CoP rows when ``f_y > 0``, the two
 friction rows, the two sides of a torque bound), so ``S`` takes at most one row per group. Every such ``S``
 is enumerated (a depth-first walk over the groups, at most ``max_active`` rows), and for each the
-equality-constrained QP ``C_S x = d_S`` is solved in closed form:
+equality-constrained QP ``C_S x = d_S`` is solved in closed form::
 
     lambda_S = (C_S G^-1 C_S^T)^-1 (C_S x_u - d_S),      x_S = x_u - G^-1 C_S^T lambda_S,
 
 its cost over the unconstrained one ``1/2 (x_S - x_u)^T G (x_S - x_u) = 1/2 lambda_S^T (C_S x_u - d_S)``.
 The Cholesky factor of the Gram matrix ``C_S G^-1 C_S^T`` is grown one row at a time along the walk (the
-bordered Cholesky step, as stable as Cholesky itself), so a candidate costs O(|S|^2 + m n) operations. A
-candidate that is primal feasible (``C x_S <= d``) and dual feasible (``lambda_S >= 0``) satisfies the KKT
-conditions of the convex QP, so ``x_S = x*``: the enumeration is exact, not an approximation (to round-off;
-the tolerances below only absorb round-off). The selection, by ``casadi.if_else``, is
+bordered Cholesky step, as stable as Cholesky itself), so a candidate costs O(s^2 + m n) operations (s the
+rows of ``S``). A candidate that is primal feasible (``C x_S <= d``) and dual feasible (``lambda_S >= 0``)
+satisfies the KKT conditions of the convex QP, so ``x_S = x*``: the enumeration is exact, not an
+approximation (the tolerances below only absorb round-off). The selection, by ``casadi.if_else``, is
 
 1. among the KKT candidates, the least cost (in exact arithmetic all of them are ``x*``);
 2. else (round-off at a degenerate vertex) among the primal-feasible candidates, the least cost;
@@ -114,6 +114,7 @@ def candidate_sets(groups: Sequence[Sequence[int]], max_active: int) -> list[tup
     --------
     The balance QP's default rows, toe and heel CoP (0, 1) and f_y (2), for 3 joints:
 
+    >>> from balance_opt.sim.qp import candidate_sets
     >>> candidate_sets([(0, 1), (2,)], 3)
     [(), (2,), (0,), (0, 2), (1,), (1, 2)]
     """
@@ -183,6 +184,7 @@ def least_distance(x_u: ca.SX, C: ca.SX, d: ca.SX, G_inv: ca.SX, groups: Sequenc
     The point of the half plane ``x_1 + x_2 <= 1`` nearest to (1, 1), and the same with ``x_1 <= 0.2``:
 
     >>> import casadi as ca
+    >>> from balance_opt.sim.qp import least_distance
     >>> C, d = ca.DM([[1, 1], [1, 0]]), ca.DM([1, 0.2])
     >>> sol = least_distance(ca.DM([1, 1]), C[0, :], d[0], ca.DM.eye(2), [(0,)])
     >>> ca.evalf(sol.x).full().ravel().round(12).tolist()
