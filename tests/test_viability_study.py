@@ -107,7 +107,8 @@ def test_the_study_certifies_the_energy_bound_and_tables_each_strategys_share(ru
     pose = next(r for r in tables["poses"] if r["pose"] == "effort")
     exact = energy_bound(pose["q1"])
     assert 0.985 * exact <= v["p_plus"] <= exact * (1 + 1e-9)
-    # each strategy's row is its bound under the entry's criteria, found here again by hand
+    # each strategy's row is its bound under the entry's criteria and the study's bound search (tol 0.05),
+    # found here again by hand
     from balance_opt import Criteria, Model, Settings, Simulator
     from balance_opt.bounds.search import bounds_of
     from balance_opt.options import BoundSearch
@@ -117,8 +118,8 @@ def test_the_study_certifies_the_energy_bound_and_tables_each_strategys_share(ru
     criteria = Criteria(torque_limit=[U], torque_limit_action="saturate")
     for law in ("lqr", "atr"):
         sim = Simulator(Model(robot), [pose["q1"]], law, Settings(horizon=3.0), criteria)
-        b = bounds_of(sim, BoundSearch())
-        assert rows[law]["p_plus"] == pytest.approx(b.p_plus, abs=0.02)
+        b = bounds_of(sim, BoundSearch(tol=0.05))
+        assert (rows[law]["p_plus"], rows[law]["p_minus"]) == pytest.approx((b.p_plus, b.p_minus), abs=1e-9)
         assert rows[law]["share_plus"] == pytest.approx(rows[law]["p_plus"] / v["p_plus"], rel=1e-12)
         assert rows[law]["p_plus"] <= v["p_plus"] + 1e-9 and rows[law]["p_minus"] >= v["p_minus"] - 1e-9
     assert rows["optimum"]["p_plus"] >= v["p_plus"] - 1e-9
