@@ -418,14 +418,7 @@ class _AtPose(Task):
         if self.plant is not None:
             self._set("plant", _typed(t, "plant", self.plant, Robot))
         self._set("noise", _typed(t, "noise", self.noise, Noise))
-        try:
-            q = tuple(finite_number(v) for v in self.q)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{t}.q must be joint angles [rad], finite numbers, got {self.q!r}") from None
-        if len(q) != len(self.robot.links):
-            raise ConfigError(f"{t}.q has {len(q)} angles; robot {self.robot.name!r} has {len(self.robot.links)} "
-                              "joints")
-        self._set("q", q)
+        self._set("q", _pose_angles(t, self.q, self.robot))
         self._set("strategy", _strategy_ref(t, "strategy", self.strategy))
         self._set("strategy_digest", _digest(self.strategy))
         self._set("controller", _controller_ref(t, "controller", self.controller))
@@ -611,14 +604,7 @@ class ViabilityTask(Task):
     def __post_init__(self) -> None:
         t = type(self).__name__
         self._set("robot", _typed(t, "robot", self.robot, Robot))
-        try:
-            q = tuple(finite_number(v) for v in self.q)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{t}.q must be joint angles [rad], finite numbers, got {self.q!r}") from None
-        if len(q) != len(self.robot.links):
-            raise ConfigError(f"{t}.q has {len(q)} angles; robot {self.robot.name!r} has {len(self.robot.links)} "
-                              "joints")
-        self._set("q", q)
+        self._set("q", _pose_angles(t, self.q, self.robot))
         for name, cls in (("settings", Settings), ("criteria", Criteria), ("perturbation", Push),
                           ("lqr", LQRDesign), ("search", ViabilitySearch), ("bound_search", BoundSearch)):
             self._set(name, _typed(t, name, getattr(self, name), cls))
@@ -661,6 +647,17 @@ class ViabilityTask(Task):
 
 
 TASKS: dict[str, type[Task]] = {t.kind: t for t in (PoseTask, BoundTask, TrajectoryTask, MapRowTask, ViabilityTask)}
+
+
+def _pose_angles(task: str, q: Any, robot: Robot) -> tuple[float, ...]:
+    """The joint angles ``q`` [rad] of a task at a pose: finite numbers, one per joint of ``robot``."""
+    try:
+        angles = tuple(finite_number(v) for v in q)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{task}.q must be joint angles [rad], finite numbers, got {q!r}") from None
+    if len(angles) != len(robot.links):
+        raise ConfigError(f"{task}.q has {len(angles)} angles; robot {robot.name!r} has {len(robot.links)} joints")
+    return angles
 
 
 def _cop_in_rot_refs(task: str, criteria: Criteria) -> Criteria:
