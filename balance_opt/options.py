@@ -309,8 +309,14 @@ class Criteria:
     success : {"final", "window"}
         ``final``: at the horizon ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``; ``window``: over
         the last ``window`` seconds the default law active throughout and ``max |q - q_ref| < q_tol``.
+    settle_at : {"rest", "setpoint"}
+        What the success test measures the joint deviation from. ``rest`` (the default): the pose where the
+        plant comes to rest under the law unpushed, its *rest pose*, which is the setpoint itself unless the
+        plant differs from the law's model (``Simulator(plant=...)``; a 10 % heavier plant under the nominal
+        law sags to rest up to 0.2 rad from the setpoint, a run that settles there recovers). ``setpoint``:
+        always ``q_ref``, so a plant that rests off the setpoint survives no push.
     q_tol : float
-        Success: the largest joint deviation from the setpoint [rad], in (0, pi].
+        Success: the largest joint deviation from the rest pose (``settle_at``) [rad], in (0, pi].
     dq_tol : float
         Success (``final``): the largest joint rate at the horizon [rad/s], > 0.
     window : float
@@ -351,8 +357,11 @@ class Criteria:
         default=True, description="fail where the strategy's adaptation is not meaningful (UTR: alpha outside [0, 1])")
     success: Literal["final", "window"] = Field(
         default="final", description="final: at rest at the horizon; window: settled over the last `window` s")
+    settle_at: Literal["rest", "setpoint"] = Field(
+        default="rest", description="success measures |q - q_rest| from the plant's rest pose under the law (rest; "
+                                    "the setpoint without model error) or |q - q_ref| (setpoint)")
     q_tol: Annotated[float, _at_most(MAX_FALL_ANGLE, "rad", _radians_hint, "pi rad (3.1416)")] = Field(
-        default=1e-2, description="success: max |q - q_ref| below it [rad], at most pi")
+        default=1e-2, description="success: max |q - q_rest| below it [rad], at most pi")
     dq_tol: Positive = Field(default=5e-2, description="success (final): max |dq| below it [rad/s]")
     window: Positive = Field(default=1.0, description="success (window): the settling window before the horizon [s]")
     cop_tol: Annotated[float, BeforeValidator(_cop_tol)] = Field(

@@ -10,17 +10,22 @@ sees a pulse's force.
 * A plant with 10 % more mass agrees with the Newton-Euler closed loop of ``closed_loop_reference``
   run with the law's gain designed on the nominal robot and the plant robot's dynamics, to the
   tolerances of test_simulate.py.
+* A plant that rests off the setpoint: the success test measures from its rest pose under the law
+  (``Criteria.settle_at="rest"``). That pose is checked by Newton-Euler statics (the law's torque there
+  equals the plant's gravity torque) and by the Newton-Euler closed loop run unpushed from the setpoint,
+  which comes to rest there; with ``settle_at="setpoint"`` such a plant survives no push.
 * Noise: a seed reproduces exactly, another seed differs, zero sigmas are no noise.
 * ``Push(law_sees_force=True)`` keeps the true CoP in the RoT during a pulse under ATR and MNP.
 """
 
 from __future__ import annotations
 
+import newton_euler as ne
 import numpy as np
 import pytest
 from closed_loop_reference import ReferenceLoop
 
-from balance_opt import LQR, Model, Push, Robot, perturbation_bounds
+from balance_opt import LQR, Criteria, Model, Push, Robot, perturbation_bounds
 from balance_opt.errors import ConfigError, ModelError, RobotError
 from balance_opt.options import Noise
 from balance_opt.robot.error import perturbed
@@ -136,6 +141,45 @@ def test_a_heavier_plant_agrees_with_the_newton_euler_loop(strategy, push):
     assert np.abs(nominal.q[:N] - ref.q).max() > 100 * Q_ERR
     if strategy != "lqr":  # the law puts its model's CoP on the edge; the plant's true CoP is elsewhere
         assert (ref.mode != 0).any()
+
+
+@pytest.mark.parametrize("factors", [{"mass": 1.1}, {"mass": 0.9, "com": 1.1}, {"length": 1.05}])
+def test_the_rest_pose_of_a_plant_is_its_newton_euler_statics(factors):
+    """The law's torque at the rest pose holds the plant still: tau_ref - K_q (q_rest - q_ref) equals the
+    plant's Newton-Euler gravity torque there; without a plant the rest pose is the setpoint."""
+    plant = perturbed(ATLAS, **factors)
+    sim = Simulator(MODEL, Q_SSE, "atr", plant=plant)
+    K = LQR(MODEL, Q_SSE).K
+    tau_ref = ne.gravity_terms(ne.Chain.from_robot(ATLAS), Q_SSE)
+    held = tau_ref - K[:, :3] @ (sim.q_rest - Q_SSE)
+    assert np.allclose(held, ne.gravity_terms(ne.Chain.from_robot(plant), sim.q_rest), rtol=0, atol=1e-6)
+    assert np.max(np.abs(sim.q_rest - Q_SSE)) > 0.01  # it rests farther than the success test's q_tol
+    assert np.array_equal(Simulator(MODEL, Q_SSE, "atr").q_rest, Q_SSE)
+    strict = Simulator(MODEL, Q_SSE, "atr", plant=plant, criteria=Criteria(settle_at="setpoint"))
+    assert np.array_equal(strict.q_rest, Q_SSE)
+
+
+@pytest.mark.slow
+def test_a_heavier_plant_comes_to_rest_at_its_rest_pose():
+    """Unpushed from the setpoint the Newton-Euler closed loop of the heavier plant ends at rest at the
+    simulator's rest pose; the run passes the success test, and a push it recovers from too."""
+    heavy = perturbed(ATLAS, mass=1.1)
+    sim = Simulator(MODEL, Q_SSE, "atr", plant=heavy)
+    ref = ReferenceLoop(ATLAS, Q_SSE, LQR(MODEL, Q_SSE).K, "atr", plant=heavy).run(0.0, 4.0, dt_sample=0.01)
+    assert np.abs(ref.q[-1] - sim.q_rest).max() < 1e-3
+    assert np.abs(ref.dq[-1]).max() < 1e-2
+    assert sim.survives([0.0, 20.0]).tolist() == [True, True]
+    strict = Simulator(MODEL, Q_SSE, "atr", plant=heavy, criteria=Criteria(settle_at="setpoint"))
+    assert strict.outcomes([0.0])[0].reason == "not_recovered"
+
+
+def test_a_heavier_plant_has_bounds_near_the_nominal_ones():
+    """With the rest-pose test the heavier plant's ATR bounds are within 30 % of the nominal ones (not 0)."""
+    heavy = perturbed(ATLAS, mass=1.1)
+    nominal = perturbation_bounds(MODEL, Q_SSE, "atr", tol=0.1)
+    plant = perturbation_bounds(MODEL, Q_SSE, "atr", tol=0.1, plant=heavy)
+    assert 0.7 < plant.p_plus / nominal.p_plus < 1.3
+    assert 0.7 < plant.p_minus / nominal.p_minus < 1.3
 
 
 def test_a_plant_must_have_the_same_chain_layout():

@@ -64,13 +64,13 @@ def test_flags_reach_every_field():
                   "--fall-angle", "0.5", "--no-lift-off", "--no-alpha-range", "--success", "window", "--q-tol", "0.02",
                   "--dq-tol", "0.1", "--window", "0.5", "--cop-tol", "1e-6", "--delay", "0.004",
                   "--torque-limit", "300,inf,250", "--torque-limit-action", "saturate", "--mu", "0.7",
-                  "--joint-limits")
+                  "--joint-limits", "--settle-at", "setpoint")
     settings, criteria = options_from_args(args)
     assert settings == Settings(horizon=2.0, dt=0.002, control_period=0.004, delay=0.004)
     assert criteria == Criteria(cop_in_rot=("lqr", "utr"), fall_angle=0.5, lift_off=False, alpha_range=False,
                                 success="window", q_tol=0.02, dq_tol=0.1, window=0.5, cop_tol=1e-6,
                                 torque_limit=(300.0, math.inf, 250.0), torque_limit_action="saturate", mu=0.7,
-                                joint_limits=True)
+                                joint_limits=True, settle_at="setpoint")
 
 
 def test_a_bad_flag_value_names_the_flag():
@@ -86,7 +86,7 @@ def test_yaml_takes_every_field_including_cop_tol():
     values = {"cop_in_rot": ["lqr", "atr"], "fall_angle": 0.5, "lift_off": False, "alpha_range": False,
               "success": "window", "q_tol": 0.02, "dq_tol": 0.1, "window": 0.5, "cop_tol": 1e-6,
               "torque_limit": [300.0, math.inf, 250.0], "torque_limit_action": "saturate", "mu": 0.7,
-              "joint_limits": True}
+              "joint_limits": True, "settle_at": "setpoint"}
     cfg = StudyConfig.model_validate({"study": "s", "heights": [0.7], "criteria": values,
                                       "simulation": {"horizon": 2.0, "dt": 0.002, "control_period": 0.004}})
     assert cfg.criteria == Criteria(**values)

@@ -119,6 +119,45 @@ def test_a_bad_sweep_key_or_value_is_one_line_naming_the_key(tmp_path, sweep, ex
     assert msg.startswith(f"{cfg}: ") and expected in msg and "\n" not in msg, msg
 
 
+def test_a_mapping_key_is_swept_by_whole_mappings(tmp_path):
+    """perturbation and plant take whole mappings (null: none): each point's config holds exactly that
+    mapping, the tables' cell its JSON text, and every point plans its own bound tasks."""
+    from balance_opt.study.run import plan_config
+
+    cfg = tmp_path / "whole.yaml"
+    cfg.write_text(BASE + "sweep:\n  perturbation: [{kind: impulse}, {kind: pulse, duration: 0.02}]\n"
+                          "  plant: [null, {mass: 1.1, com: 1.1}]\n")
+    config = load_config(cfg)
+    points = config.studies[0].points
+    got = [(p.study.config.perturbation.kind, p.study.config.perturbation.duration,
+            None if p.study.config.plant is None else (p.study.config.plant.mass, p.study.config.plant.com))
+           for p in points]
+    assert got == [("impulse", None, None), ("impulse", None, (1.1, 1.1)),
+                   ("pulse", 0.02, None), ("pulse", 0.02, (1.1, 1.1))]
+    assert points[3].values == {"perturbation": '{"kind":"pulse","duration":0.02}', "plant": '{"mass":1.1,"com":1.1}'}
+    assert points[3].tag == "perturbation=(kind:pulse;duration:0.02),plant=(mass:1.1;com:1.1)"
+    assert points[0].study.plant is None and points[1].study.plant is not None
+    specs, _ = plan_config(config)
+    bounds = [s.id for s in specs if s.kind == "bound"]
+    assert len(set(bounds)) == 4 * 2  # four points, two strategies
+    assert {b.split("/", 1)[0] for b in bounds} == {p.tag for p in points}
+
+
+@pytest.mark.parametrize("sweep, expected", [
+    ("perturbation: [{kind: pulse}]", "sweep at perturbation=(kind:pulse): perturbation"),
+    ("bounds.tol: [{a: 1}]", "sweep.bounds.tol: is a single value (0.05), not a mapping"),
+    ("perturbation: [{kind: impulse}, 3]", "sweep.perturbation: is a mapping, not a single value"),
+    ("plant: [{mass: 1.1}, {mass: 1.1}]", "sweep.plant: lists a value twice"),
+])
+def test_a_bad_whole_mapping_is_one_line_naming_the_key(tmp_path, sweep, expected):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(BASE + f"sweep:\n  {sweep}\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(cfg)
+    msg = str(err.value)
+    assert msg.startswith(f"{cfg}: ") and expected in msg and "\n" not in msg, msg
+
+
 def test_a_list_value_may_leave_entries_unset_with_null(tmp_path):
     cfg = tmp_path / "limits.yaml"
     cfg.write_text(BASE + "sweep:\n  criteria.torque_limit: [[150, null, null], [250, null, 400]]\n")

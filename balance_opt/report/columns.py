@@ -171,10 +171,11 @@ TABLES = tuple(SCHEMAS)
 
 
 def cell(value):
-    """A swept value as a table holds it: a list (a weight diagonal, a matrix) as its compact JSON text."""
+    """A swept value as a table holds it: a list (a weight diagonal, a matrix) or a mapping (a perturbation,
+    a plant) as its compact JSON text."""
     import json
 
-    return json.dumps(value, separators=(",", ":")) if isinstance(value, list) else value
+    return json.dumps(value, separators=(",", ":")) if isinstance(value, (list, dict)) else value
 
 
 def sweep_columns(sweep: dict | None) -> tuple[Column, ...]:

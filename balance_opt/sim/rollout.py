@@ -19,8 +19,9 @@ the :class:`Physics` of the rollout asks for them: ``tau_max`` [N m] (n, torque 
 ``pulse_u`` (2, its unit direction) and, for a pulse at a point of the chain, ``pulse_k`` (the link,
 0-based) and ``pulse_d`` [m] (the distance along it), and with a plant that differs from the law's model
 (``Physics.plant``) ``P_plant`` (5n+1, the plant robot's parameters: the dynamics, ground reaction and
-CoP the criteria see; the law keeps ``P``) and ``rot_plant`` [m] (2, the plant's RoT, which the CoP
-failure test uses; the law enforces ``lo``, ``hi``).
+CoP the criteria see; the law keeps ``P``), ``rot_plant`` [m] (2, the plant's RoT, which the CoP
+failure test uses; the law enforces ``lo``, ``hi``) and ``q_rest`` [rad] (n, the pose the settling window
+measures from: the plant's rest pose under the law, :func:`rest_function`).
 
 With ``Physics.noise`` the compiled function takes a third input ``noise`` (2n x steps): column k is added
 to the state the law sees during step k (at its start and its RK4 stages; to the delayed state with a
@@ -42,7 +43,7 @@ integrated impulse is ``pulse_F pulse_T`` at any dt (:mod:`balance_opt.sim.plant
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, lru_cache
 
 import casadi as ca
@@ -56,7 +57,7 @@ from balance_opt.sim.strategies import Strategy
 from balance_opt.sim.switching import law
 
 __all__ = ["SUMMARY", "DIAGNOSTICS", "Fields", "Layout", "Physics", "EVENTS", "rollout_function", "theta_fields",
-           "pack_theta", "unpack_theta", "NEVER", "controller_tag", "summaries_after"]
+           "pack_theta", "unpack_theta", "NEVER", "controller_tag", "summaries_after", "rest_function"]
 
 NEVER = 1e30  # "time" of an event that did not happen
 
@@ -129,7 +130,7 @@ def theta_fields(n: int, physics: Physics = PAPER) -> Fields:
     if physics.pulse == "point":
         extra += [("pulse_k", 1), ("pulse_d", 1)]
     if physics.plant:
-        extra += [("P_plant", parameter_count(n)), ("rot_plant", 2)]
+        extra += [("P_plant", parameter_count(n)), ("rot_plant", 2), ("q_rest", n)]
     return Fields((("q_ref", n), ("K", 2 * n * n), ("tau_ref", n), ("lo", 1), ("hi", 1),
                    ("P", parameter_count(n)), ("dt", 1), ("fall", 1), ("window_start", 1), ("cop_tol", 1),
                    *extra))
@@ -301,8 +302,10 @@ def _step_expressions(n: int, signs: tuple[int, ...], strategy: Strategy, hold_e
     lo_true, hi_true = (th["rot_plant"][0], th["rot_plant"][1]) if ph.plant else (lo, hi)
     cop_excess = ca.fmax(now.cop - hi_true, lo_true - now.cop)
     in_window = t >= window_start - 1e-12
+    # the settling test's deviation: from the plant's rest pose, which differs from q_ref only with a plant
+    settle_dev = ca.mmax(ca.fabs(x[:n] - th["q_rest"])) if ph.plant else dev
 
-    new = summaries_after(get, now, t, dt, dz, dev, adapting, in_window, cop_excess, cop_tol, ph, th, x)
+    new = summaries_after(get, now, t, dt, dz, settle_dev, adapting, in_window, cop_excess, cop_tol, ph, th, x)
 
     extra = [new[f] for f, _ in L.events]
     if past is not None:  # ph.delay
@@ -369,6 +372,26 @@ def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: 
     return L, compile_functions(fn.name(), [fn])[fn.name()]
 
 
+@lru_cache(maxsize=None)
+def rest_function(n: int, signs: tuple[int, ...], strategy: Strategy, physics: Physics = PAPER,
+                  controller: Controller = DEFAULT) -> ca.Function:
+    """``(q, theta) -> (ddq, d ddq / dq)``: the plant's joint accelerations [rad/s^2] at rest (dq = 0), under the
+    switching law of ``strategy`` on ``controller`` with the call-time parameters ``theta`` (of ``physics``),
+    after any pulse, and their Jacobian. A zero is the closed loop's *rest pose*: where the law's torques
+    hold the plant still (at the setpoint without model error; elsewhere when the plant's masses or lengths
+    differ from the model the law was designed on)."""
+    q = ca.SX.sym("q", n)
+    theta = ca.SX.sym("theta", theta_fields(n, physics).size)
+    th = unpack_theta(theta, n, physics)
+    zero = ca.SX.zeros(n)
+    out = law(strategy, n, signs, q, zero, th["q_ref"], th["K"], th["tau_ref"], th["lo"], th["hi"], th["P"],
+              None, controller)
+    # at rest the delayed and held states equal the state, the pulse has ended and the law sees no noise
+    still = replace(physics, delay=0, pulse="off", seen=False, noise=False)
+    ddq = plant_action(n, signs, still, th, None, None)(ca.vertcat(q, zero), out).ddq
+    return ca.Function("rest", [q, theta], [ddq, ca.jacobian(ddq, q)], ["q", "theta"], ["ddq", "jacobian"])
+
+
 def summaries_after(get: dict, now, t, dt, dz, dev, adapting, in_window, cop_excess, cop_tol, ph, th, x) -> dict:
     """The running summaries after one RK4 step (symbolic): the augmented state's fields by name.
 
@@ -383,7 +406,8 @@ def summaries_after(get: dict, now, t, dt, dz, dev, adapting, in_window, cop_exc
     dz
         The step's increment of (x, int |tau|^2, int |tau - tau_ref|^2): its entries 2n and 2n + 1 the efforts.
     dev
-        max |q - q_ref| at the step's start [rad].
+        The settling test's deviation at the step's start [rad]: max |q - q_ref| (max |q - q_rest| with a
+        plant that rests elsewhere).
     adapting, in_window
         Whether the law adapts (or otherwise counts as not the default law) and whether t lies in the
         settling window.

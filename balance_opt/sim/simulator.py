@@ -20,9 +20,11 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 * the physical limits, each off by default (:mod:`balance_opt.sim.limits`): ``torque_limit``
   (failure ``torque_limit``, or with ``torque_limit_action="saturate"`` clipped torques), ``mu``
   (failure ``slip``), ``joint_limits`` (failure ``joint_limit``) and ``Settings.delay``;
-* success: ``"final"`` requires ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``
+* success: ``"final"`` requires ``max |q - q_rest| < q_tol`` and ``max |dq| < dq_tol``
   at the horizon; ``"window"`` requires, over the last ``window`` seconds, the default
-  law active throughout and ``max |q - q_ref| < q_tol``.
+  law active throughout and ``max |q - q_rest| < q_tol``. ``q_rest`` is the setpoint ``q_ref``, except
+  with a plant that differs from the law's model: there it is the plant's rest pose under the law
+  (:attr:`Criteria.settle_at`, :attr:`Simulator.q_rest`).
 """
 
 from __future__ import annotations
@@ -53,7 +55,15 @@ from balance_opt.sim.feasibility import check_setpoint
 from balance_opt.sim.limits import limit_parameters, physics_of
 from balance_opt.sim.outcome import Outcome, Trajectory
 from balance_opt.sim.pushes import pulse_parameters, unit_impulse
-from balance_opt.sim.rollout import DIAGNOSTICS, NEVER, Layout, pack_theta, rollout_function
+from balance_opt.sim.rollout import (
+    DIAGNOSTICS,
+    NEVER,
+    Layout,
+    pack_theta,
+    rest_function,
+    rollout_function,
+    theta_fields,
+)
 
 __all__ = ["Settings", "Criteria", "Outcome", "Trajectory", "Simulator", "simulate", "setpoint", "consistency",
            "DT_ACCURACY_LIMIT", "INTEGRATORS"]
@@ -64,6 +74,8 @@ INTEGRATORS = ("fixed", "continuous")  # fixed-step RK4 (rollout), error-control
 # LQR, ATR and UTR at Atlas's least-effort pose at y_CoM = 0.76 m are the same at dt = 0.5, 1, 2, 4 and
 # 5 ms; at 10 ms UTR's p+ moves by 0.009 kg m/s, about the tolerance.
 DT_ACCURACY_LIMIT = 5e-3
+REST_TOL = 1e-10  # [rad/s^2] a rest pose's accelerations (max |ddq|)
+REST_ITERATIONS = 50  # Newton steps toward a rest pose
 
 # A batched run is integrated in chunks so that failed runs drop out early: a few short
 # chunks over the first second (where most failures happen), then the rest in one call.
@@ -287,11 +299,16 @@ class Simulator:
             extra |= {"P_plant": self.plant_model.P, "rot_plant": self.plant_model.robot.rot}
         # the noise the law sees, (2n, steps), and its columns per chunk of the schedule
         self._noise = None if self.noise is None else self.noise.sequence(n, s.steps)
+        if self.physics.plant:  # a first value; the rest pose is found with these parameters below
+            extra["q_rest"] = self.q_ref
         self.theta = pack_theta(
             q_ref=self.q_ref, K=self.controller.K, tau_ref=self.controller.tau_ref, rot=self.model.robot.rot,
             P=self.model.P, dt=s.dt, fall=self.criteria.fall_angle, window_start=window_start,
             cop_tol=self.criteria.cop_tol, physics=self.physics, **extra,
         )
+        self.q_rest = self._rest_pose()
+        if self.physics.plant:
+            self.theta[theta_fields(n, self.physics).slice("q_rest")] = self.q_rest
         self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
         self._noise_chunks: list = [()] * len(self.schedule)
@@ -306,6 +323,43 @@ class Simulator:
         self._trajectory_fn: ca.Function | None = None
         if self.integrator == "continuous":
             self._compile_continuous()
+
+    def _rest_pose(self) -> np.ndarray:
+        """The pose the success test measures from [rad] (:attr:`Criteria.settle_at`): the setpoint, or with a
+        plant that differs from the law's model the plant's rest pose under the law, a zero of the accelerations
+        at rest found by damped Newton from the setpoint. Where none lies within the fall angle of the
+        setpoint (the plant cannot be held still near it), the setpoint: no run then passes the test."""
+        if not self.physics.plant or self.criteria.settle_at == "setpoint":
+            return self.q_ref.copy()
+        fn = rest_function(self.model.n, self.model.signs, self.law, self.physics, self.control_law)
+        theta = ca.DM(self.theta)
+
+        def residual(q):
+            ddq, jac = fn(q, theta)
+            return np.ravel(ddq.full()), jac.full()
+
+        q = self.q_ref.copy()
+        r, jac = residual(q)
+        for _ in range(REST_ITERATIONS):
+            if not np.all(np.isfinite(r)) or np.max(np.abs(r)) < REST_TOL:
+                break
+            try:
+                step = np.linalg.solve(jac, -r)
+            except np.linalg.LinAlgError:
+                break
+            scale = 1.0
+            while scale > 1e-4:  # backtracking: the residual's norm must fall
+                r_new, jac_new = residual(q + scale * step)
+                if np.all(np.isfinite(r_new)) and np.linalg.norm(r_new) < np.linalg.norm(r):
+                    break
+                scale /= 2
+            else:
+                break
+            q, r, jac = q + scale * step, r_new, jac_new
+        near = np.max(np.abs(q - self.q_ref)) < self.criteria.fall_angle
+        if np.all(np.isfinite(r)) and np.max(np.abs(r)) < REST_TOL and near:
+            return q
+        return self.q_ref.copy()
 
     def _compile_continuous(self) -> None:
         """The continuous integrator's functions and call-time control vector."""
@@ -596,7 +650,7 @@ class Simulator:
         x = aug[: 2 * n]
         ok = ~self._failed_early(aug) & np.all(np.isfinite(x), axis=0)
         if c.success == "final":
-            ok &= np.max(np.abs(x[:n] - self.q_ref[:, None]), axis=0) < c.q_tol
+            ok &= np.max(np.abs(x[:n] - self.q_rest[:, None]), axis=0) < c.q_tol
             ok &= np.max(np.abs(x[n:]), axis=0) < c.dq_tol
         else:
             ok &= (aug[L.index("window_dev_max")] < c.q_tol) & (aug[L.index("window_adapted")] < 0.5)
@@ -621,7 +675,7 @@ class Simulator:
         residual = None
         if t_fail >= NEVER:
             if c.success == "final":
-                dev, rate = float(np.max(np.abs(x[:n] - self.q_ref))), float(np.max(np.abs(x[n:])))
+                dev, rate = float(np.max(np.abs(x[:n] - self.q_rest))), float(np.max(np.abs(x[n:])))
                 ok = dev < c.q_tol and rate < c.dq_tol
             else:
                 dev, rate = g("window_dev_max"), float(g("window_adapted") >= 0.5)

@@ -19,7 +19,9 @@ __all__ = ["gains_over", "limit_reasons", "side_value",
            "beyond_foot_edges", "beyond_foot_side", "beyond_torque_limits", "beyond_torque_onset",
            "beyond_minus_moved", "beyond_moved", "beyond_reasons", "beyond_weight", "beyond_com_pull",
            "beyond_durations", "beyond_push_points",
-           "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop"]
+           "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop",
+           "controllers_law_name", "controllers_bounds", "controllers_ranking", "controllers_at", "controllers_reasons",
+           "controllers_compositions", "controllers_viability"]
 
 Folder = Any  # a balance_opt.study.document.Folder (that module imports this one)
 
@@ -835,3 +837,187 @@ def viability_drop(free: list[dict], limited: list[dict]) -> dict:
             smaller += drop > 0
             largest = max(largest, drop)
     return {"smaller": smaller, "sides": sides, "largest": largest}
+
+
+# ------------------------------------ the field's controllers against the switching laws (controllers_*)
+# The benchmark's laws: (controller, strategy), the switching laws on the LQR default law and the field's
+# controllers alone (under the strategy "lqr": never adapted, failing once their CoP leaves the RoT).
+CONTROLLER_LAWS = (("lqr", "lqr"), ("lqr", "atr"), ("lqr", "utr"), ("lqr", "mnp"),
+                   ("qp", "lqr"), ("dcm", "lqr"), ("hip", "lqr"))
+# The conditions of the benchmark's sweep: (pulse, model error, delay), each on or off.
+CONDITIONS = tuple((pulse, error, delay) for pulse in (False, True) for error in (False, True)
+                   for delay in (False, True))
+
+
+def controllers_law_name(controller: str, strategy: str) -> str:
+    """A benchmark law's name: ``ATR`` (a strategy on the LQR default law), ``QP`` (a controller alone),
+    ``ATR on DCM`` (a strategy on another controller)."""
+    if controller == "lqr":
+        return strategy.upper()
+    return controller.upper() if strategy == "lqr" else f"{strategy.upper()} on {controller.upper()}"
+
+
+def _condition(row: dict) -> tuple[bool, bool, bool]:
+    """The (pulse, model error, delay) of a row of the benchmark's swept tables."""
+    import json
+
+    push = row["perturbation"]
+    push = json.loads(push) if isinstance(push, str) else (push or {})
+    return (push.get("kind") == "pulse", row.get("plant") not in (None, "", "null"),
+            float(row.get("simulation.delay") or 0.0) > 0)
+
+
+def controllers_bounds(folder: Folder) -> dict:
+    """The benchmark's effort-pose bounds of one robot (``beyond/controllers/<robot>``), by law and condition.
+
+    Returns
+    -------
+    dict
+        ``(controller, strategy, condition, y)`` -> the bounds row, ``condition`` as in :data:`CONDITIONS`,
+        ``y`` the target CoM height [m]; rows whose task did not finish are left out.
+
+    Raises
+    ------
+    ReportError
+        A folder without the benchmark's swept columns.
+    """
+    out = {}
+    for row in folder.rows("bounds", pose="effort", locked=False):
+        if "controller" not in row or "perturbation" not in row:
+            raise ReportError(f"report: {folder.name}/bounds is no controller benchmark (no swept controller "
+                              "and perturbation columns)")
+        if row.get("task_status") not in (None, "ok") or row["p_plus"] is None or row["p_minus"] is None:
+            continue
+        out[(row["controller"], row["strategy"], _condition(row), round(float(row["y_target"]), 6))] = row
+    return out
+
+
+def controllers_ranking(folders: list) -> list[dict]:
+    """The benchmark's laws (:data:`CONTROLLER_LAWS`) ranked per condition over robots and heights.
+
+    A law's *score* at one robot, height and condition is its min(p+, -p-) [kg m/s] over the largest of the
+    seven laws' there (so 1 is the best law there; a share of the best, comparable across robots); its
+    condition's score is the mean over robots and heights.
+
+    Returns
+    -------
+    list of dict
+        Per law, in :data:`CONTROLLER_LAWS` order: ``name``, ``controller``, ``strategy``, ``score``
+        ({condition: mean score [-]}), ``rank`` ({condition: 1 = the highest mean score}), ``first``
+        ({condition: in how many robot-height cases the law is the best or within 1e-9 of it}), ``cases``
+        ({condition: how many}) and ``retained`` ({condition: the mean over cases of the law's
+        min(p+, -p-) there over its own nominal one (impulse, no error, no delay) [-]}).
+    """
+    tables = [controllers_bounds(f) for f in folders]
+    out: list[dict[str, Any]] = [{"name": controllers_law_name(c, s), "controller": c, "strategy": s, "score": {},
+                                  "rank": {}, "first": {}, "cases": {}, "retained": {}} for c, s in CONTROLLER_LAWS]
+    nominal = (False, False, False)
+    for cond in CONDITIONS:
+        scores: list[list[float]] = [[] for _ in CONTROLLER_LAWS]
+        kept: list[list[float]] = [[] for _ in CONTROLLER_LAWS]
+        firsts = [0] * len(CONTROLLER_LAWS)
+        for table in tables:
+            for y in sorted({k[3] for k in table}):
+                rows = [table.get((c, s, cond, y)) for c, s in CONTROLLER_LAWS]
+                if any(r is None for r in rows):
+                    continue
+                value = [min(r["p_plus"], -r["p_minus"]) for r in rows if r is not None]
+                top = max(value)
+                for i, v in enumerate(value):
+                    scores[i].append(v / top if top > 0 else 0.0)
+                    firsts[i] += v >= top - 1e-9
+                    base = table.get((CONTROLLER_LAWS[i][0], CONTROLLER_LAWS[i][1], nominal, y))
+                    if base is not None and min(base["p_plus"], -base["p_minus"]) > 0:
+                        kept[i].append(v / min(base["p_plus"], -base["p_minus"]))
+        means = [sum(v) / len(v) if v else None for v in scores]
+        order = sorted((m, i) for i, m in enumerate(means) if m is not None)[::-1]
+        for rank, (_, i) in enumerate(order, start=1):
+            out[i]["rank"][cond] = rank
+        for i, law in enumerate(out):
+            law["score"][cond] = means[i]
+            law["first"][cond] = firsts[i]
+            law["cases"][cond] = len(scores[i])
+            law["retained"][cond] = sum(kept[i]) / len(kept[i]) if kept[i] else None
+    return out
+
+
+def controllers_at(folder: Folder, y: float) -> list[dict]:
+    """Per benchmark law (:data:`CONTROLLER_LAWS`), its bounds at the least-effort pose at ``y`` [m] of one
+    robot under every condition: ``name`` and ``rows`` ({condition: the bounds row, None where missing})."""
+    table = controllers_bounds(folder)
+    y = round(float(y), 6)
+    return [{"name": controllers_law_name(c, s), "rows": {cond: table.get((c, s, cond, y)) for cond in CONDITIONS}}
+            for c, s in CONTROLLER_LAWS]
+
+
+def controllers_reasons(folders: list, condition: tuple = (False, False, False)) -> dict:
+    """Why each benchmark law's bound ends under ``condition``: per law name, a Counter of the reasons the
+    push just beyond each side fails with (``limit_plus_reason``, ``limit_minus_reason``) over robots and
+    heights, as ``{name: {"plus": Counter, "minus": Counter}}``."""
+    out: dict[str, dict[str, Counter]] = {controllers_law_name(c, s): {"plus": Counter(), "minus": Counter()}
+                                          for c, s in CONTROLLER_LAWS}
+    for folder in folders:
+        for (c, s, cond, _), row in controllers_bounds(folder).items():
+            name = controllers_law_name(c, s)
+            if cond != tuple(condition) or name not in out:
+                continue
+            for side in ("plus", "minus"):
+                out[name][side][row[f"limit_{side}_reason"] or "none"] += 1
+    return out
+
+
+def controllers_compositions(folders: list, condition: tuple = (False, False, False)) -> list[dict]:
+    """What a strategy adds on top of a field controller: per controller (qp, dcm, hip) and strategy (atr,
+    utr, mnp), over robots and heights under ``condition``, the largest and the mean change of min(p+, -p-)
+    over the controller alone [kg m/s].
+
+    Returns
+    -------
+    list of dict
+        ``name`` (e.g. ``ATR on DCM``), ``mean`` and ``largest`` [kg m/s] (signed; > 0: the strategy helps), ``cases``.
+    """
+    tables = [controllers_bounds(f) for f in folders]
+    out = []
+    for c in ("qp", "dcm", "hip"):
+        for s in ("atr", "utr", "mnp"):
+            diffs = []
+            for table in tables:
+                for (cc, ss, cond, y), row in table.items():
+                    alone = table.get((c, "lqr", cond, y))
+                    if cc == c and ss == s and cond == tuple(condition) and alone is not None:
+                        diffs.append(min(row["p_plus"], -row["p_minus"]) - min(alone["p_plus"], -alone["p_minus"]))
+            if diffs:
+                out.append({"name": controllers_law_name(c, s), "mean": sum(diffs) / len(diffs),
+                            "largest": max(diffs, key=abs), "cases": len(diffs)})
+    return out
+
+
+def controllers_viability(folder: Folder, viability: Folder, entry: str = "free", atol: float = 1e-6) -> list[dict]:
+    """Each benchmark law's share of the certified viability bound (``viability``'s entry ``entry``) at the
+    heights where both computed the least-effort pose, nominal impulses only, and only where the two
+    studies' least-effort poses are the same (CoM within ``atol`` [m]).
+
+    Returns
+    -------
+    list of dict
+        Per height: ``y`` [m], ``plus`` / ``minus`` (the certified bound [kg m/s]) and ``share``
+        ({law name: (p+ / p+_viability, p- / p-_viability)} [-]).
+    """
+    table = controllers_bounds(folder)
+    nominal = (False, False, False)
+    out = []
+    for v in viability.rows("viability", viability=entry, law="viability", pose="effort"):
+        if v.get("task_status") != "ok":
+            continue
+        y = round(float(v["y_target"]), 6)
+        here = [r for r in folder.rows("poses", pose="effort", y_target=y)]
+        there = viability.rows("poses", pose="effort", y_target=y)
+        if not here or not there or abs(here[0]["x_com"] - there[0]["x_com"]) > atol:
+            continue
+        share = {}
+        for c, s in CONTROLLER_LAWS:
+            row = table.get((c, s, nominal, y))
+            if row is not None:
+                share[controllers_law_name(c, s)] = (row["p_plus"] / v["p_plus"], row["p_minus"] / v["p_minus"])
+        out.append({"y": y, "plus": v["p_plus"], "minus": v["p_minus"], "share": share})
+    return out

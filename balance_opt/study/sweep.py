@@ -2,11 +2,12 @@
 
 ``sweep:`` maps dotted key paths into the study (``criteria.fall_angle``, ``simulation.dt``,
 ``robot.links[0].mass``, ``robot.rot[1]``, ``bounds.tol``, ...) to lists of values (or
-``{start, stop, step}`` ranges). Keys under ``robot`` address the robot description the study
-resolves (a built-in, a file or a mapping). Each combination is a *point*: the study with those
-values set, validated like any study (so a bad value gets the same message, prefixed with the
-sweep key), planned as its own tasks (tasks shared by several points run once) and written to
-the same tables, whose leading columns are the swept keys.
+``{start, stop, step}`` ranges); a key whose value is a mapping (``perturbation``, ``plant``) takes
+whole mappings, each replacing it (null: none, where the key may be null). Keys under ``robot``
+address the robot description the study resolves (a built-in, a file or a mapping). Each
+combination is a *point*: the study with those values set, validated like any study (so a bad
+value gets the same message, prefixed with the sweep key), planned as its own tasks (tasks shared
+by several points run once) and written to the same tables, whose leading columns are the swept keys.
 """
 
 from __future__ import annotations
@@ -102,9 +103,22 @@ def sweep_values(key: str, values: Any, base: dict) -> list:
     if path[0] in FIXED:
         raise ValueError(f"{path[0]!r} cannot be swept (it names the study, its outputs or its figures)")
     current = _lookup(base, path, key)
-    if isinstance(current, dict):
-        raise ValueError(f"is a mapping, not a single value; sweep one of its keys: "
-                         f"{', '.join(f'{key}.{k}' for k in current)}")
+    whole = isinstance(values, list) and bool(values) and all(isinstance(v, dict) or v is None for v in values) \
+        and any(isinstance(v, dict) for v in values)
+    if isinstance(current, dict) and not whole:
+        raise ValueError(f"is a mapping, not a single value; sweep one of its keys "
+                         f"({', '.join(f'{key}.{k}' for k in current)}) or give whole mappings as the values")
+    if whole:  # whole mappings (a perturbation, a plant): each replaces the key's mapping, null removes it
+        if not (isinstance(current, dict) or current is None):
+            raise ValueError(f"is a single value ({current!r}), not a mapping; give single values")
+        for i, v in enumerate(values):
+            bad = [k for k, e in (v or {}).items() if not (isinstance(k, str) and _finite(e))]
+            if bad:
+                raise ValueError(f"[{i}] has the key(s) {', '.join(map(str, bad))} whose value is not a finite "
+                                 f"number, true/false, a string, null or a list of those")
+        if len({cell(v) for v in values}) != len(values):
+            raise ValueError(f"lists a value twice: {values}")
+        return values
     if isinstance(values, dict):
         try:
             values = HeightRange.model_validate(values).values()
@@ -128,6 +142,8 @@ def sweep_values(key: str, values: Any, base: dict) -> list:
 def _tag_value(v: Any) -> str:
     if isinstance(v, list):
         return cell(v)
+    if isinstance(v, dict):  # a whole mapping: (key:value;...), without the quotes and commas of JSON
+        return "(" + ";".join(f"{k}:{_tag_value(e)}" for k, e in v.items()) + ")"
     return repr(v) if isinstance(v, float) else str(v).lower() if isinstance(v, bool) else str(v)
 
 
