@@ -283,6 +283,18 @@ def test_a_sweep_figure_is_drawn_against_the_quantity_and_its_unit(tmp_path, mon
         assert "settling test" not in notes  # every bound here is limited by a failure event
 
 
+def test_a_sweep_figure_of_too_many_panels_is_not_drawn_and_says_so(tmp_path, monkeypatch):
+    """A key whose figure would need more panels than MAX_PANELS is skipped with a message, never cut."""
+    drawn = _keep(monkeypatch)
+    tables, manifest = sweep_tables()
+    monkeypatch.setattr(sweepplots, "MAX_PANELS", 1)  # each key's figure here has two or three panels
+    said: list[str] = []
+    assert sweepplots.draw_sweeps(tables, manifest, tmp_path / "figures", log=said.append) == []
+    assert drawn == [] and len(said) == 2
+    assert said[0].startswith("the sweep figure of criteria.torque_limit_action is not drawn: it would need")
+    assert "tables/bounds.csv" in said[0]
+
+
 @pytest.mark.parametrize("key, words", [("robot.rot[1]", "Region of Trust, toe edge [m]"),
                                         ("criteria.mu", r"friction coefficient $\mu$ [-]"),
                                         ("perturbation.duration", "pulse duration [s]"),

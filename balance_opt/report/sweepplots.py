@@ -39,7 +39,7 @@ from balance_opt.report.words import quantity
 
 __all__ = ["draw_sweeps", "bound_label", "sweep_axis"]
 
-MAX_PANELS = 30
+MAX_PANELS = 30  # a figure of more panels is not drawn (draw_sweeps)
 
 
 def _panels(rows: list[dict], key: str, others: list[str]) -> dict[tuple, list[dict]]:
@@ -157,7 +157,7 @@ def bound_label(config: dict | None) -> str:
 
 def _figure(key: str, rows: list[dict], values: list, others: list[str], manifest: dict):
     groups = _panels(rows, key, others)
-    contexts = sorted(groups, key=repr)[:MAX_PANELS]
+    contexts = sorted(groups, key=repr)
     ncols = min(len(contexts), 3)
     nrows = math.ceil(len(contexts) / ncols)
     fig, axes = subplots(nrows, ncols, figsize=(4.6 * ncols + 1.6, 3.4 * nrows), squeeze=False)
@@ -189,8 +189,10 @@ def _figure(key: str, rows: list[dict], values: list, others: list[str], manifes
     return fig
 
 
-def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+def draw_sweeps(tables: dict, manifest: dict, folder: Path, log=None) -> list[Path]:
     """The sweep figures of a study (none without ``sweep``): one per swept key, see the module docstring.
+    A key whose figure would need more than :data:`MAX_PANELS` panels (many heights and other swept keys)
+    is not drawn; ``log`` (a callable taking a message; default: none) says so.
 
     Parameters
     ----------
@@ -200,6 +202,8 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
         Its manifest (``sweep``, ``config``, ``name``).
     folder : Path
         Where the figures are written (created if missing, its parent must exist).
+    log : callable, optional
+        Told of each key whose figure is not drawn for its number of panels.
 
     Returns
     -------
@@ -214,6 +218,12 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     make_dirs(folder, folder.parent)  # no link followed
     written: list[Path] = []
     for key, values in sweep.items():
+        panels = len(_panels(rows, key, [k for k in sweep if k != key]))
+        if panels > MAX_PANELS:
+            if log is not None:
+                log(f"the sweep figure of {key} is not drawn: it would need {panels} panels (at most {MAX_PANELS}: one "
+                    f"per pose, height and value of the other swept keys); its bounds are in tables/bounds.csv")
+            continue
         with matplotlib.rc_context(STYLE):
             fig = _figure(key, rows, values, [k for k in sweep if k != key], manifest)
             written += save(fig, folder / f"sweep_{re.sub(r'[^A-Za-z0-9_.=-]', '_', key)}")

@@ -113,7 +113,7 @@ def draw_figures(folder: Path, manifest: dict, tables: dict, log) -> list[str]:
         written += _draw_view(folder, sub, m, t, log)
     check_path(folder / "figures", folder)
     try:
-        written += draw_sweeps(tables, manifest, folder / "figures")
+        written += draw_sweeps(tables, manifest, folder / "figures", log=log)
     except StoreError:
         raise
     except Exception as exc:  # noqa: BLE001

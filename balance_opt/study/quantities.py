@@ -21,7 +21,7 @@ __all__ = ["gains_over", "limit_reasons", "side_value",
            "beyond_durations", "beyond_push_points",
            "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop",
            "controllers_law_name", "controllers_bounds", "controllers_ranking", "controllers_at", "controllers_reasons",
-           "controllers_compositions", "controllers_viability"]
+           "controllers_compositions", "controllers_viability", "controllers_same", "controllers_none"]
 
 Folder = Any  # a balance_opt.study.document.Folder (that module imports this one)
 
@@ -844,9 +844,9 @@ def viability_drop(free: list[dict], limited: list[dict]) -> dict:
 # controllers alone (under the strategy "lqr": never adapted, failing once their CoP leaves the RoT).
 CONTROLLER_LAWS = (("lqr", "lqr"), ("lqr", "atr"), ("lqr", "utr"), ("lqr", "mnp"),
                    ("qp", "lqr"), ("dcm", "lqr"), ("hip", "lqr"))
-# The conditions of the benchmark's sweep: (pulse, model error, delay), each on or off.
-CONDITIONS = tuple((pulse, error, delay) for pulse in (False, True) for error in (False, True)
-                   for delay in (False, True))
+# The conditions of the benchmark's sweep, by name: its parts (a 20 ms pulse instead of the impulse, model
+# error, delay) joined by "+", "nominal" for none.
+CONDITIONS = ("nominal", "delay", "error", "error+delay", "pulse", "pulse+delay", "pulse+error", "pulse+error+delay")
 
 
 def controllers_law_name(controller: str, strategy: str) -> str:
@@ -857,14 +857,16 @@ def controllers_law_name(controller: str, strategy: str) -> str:
     return controller.upper() if strategy == "lqr" else f"{strategy.upper()} on {controller.upper()}"
 
 
-def _condition(row: dict) -> tuple[bool, bool, bool]:
-    """The (pulse, model error, delay) of a row of the benchmark's swept tables."""
+def _condition(row: dict) -> str:
+    """The condition (:data:`CONDITIONS`) of a row of the benchmark's swept tables."""
     import json
 
     push = row["perturbation"]
     push = json.loads(push) if isinstance(push, str) else (push or {})
-    return (push.get("kind") == "pulse", row.get("plant") not in (None, "", "null"),
-            float(row.get("simulation.delay") or 0.0) > 0)
+    parts = [name for name, on in (("pulse", push.get("kind") == "pulse"),
+                                   ("error", row.get("plant") not in (None, "", "null")),
+                                   ("delay", float(row.get("simulation.delay") or 0.0) > 0)) if on]
+    return "+".join(parts) or "nominal"
 
 
 def controllers_bounds(folder: Folder) -> dict:
@@ -873,7 +875,7 @@ def controllers_bounds(folder: Folder) -> dict:
     Returns
     -------
     dict
-        ``(controller, strategy, condition, y)`` -> the bounds row, ``condition`` as in :data:`CONDITIONS`,
+        ``(controller, strategy, condition, y)`` -> the bounds row, ``condition`` a name of :data:`CONDITIONS`,
         ``y`` the target CoM height [m]; rows whose task did not finish are left out.
 
     Raises
@@ -911,7 +913,7 @@ def controllers_ranking(folders: list) -> list[dict]:
     tables = [controllers_bounds(f) for f in folders]
     out: list[dict[str, Any]] = [{"name": controllers_law_name(c, s), "controller": c, "strategy": s, "score": {},
                                   "rank": {}, "first": {}, "cases": {}, "retained": {}} for c, s in CONTROLLER_LAWS]
-    nominal = (False, False, False)
+    nominal = "nominal"
     for cond in CONDITIONS:
         scores: list[list[float]] = [[] for _ in CONTROLLER_LAWS]
         kept: list[list[float]] = [[] for _ in CONTROLLER_LAWS]
@@ -950,7 +952,7 @@ def controllers_at(folder: Folder, y: float) -> list[dict]:
             for c, s in CONTROLLER_LAWS]
 
 
-def controllers_reasons(folders: list, condition: tuple = (False, False, False)) -> dict:
+def controllers_reasons(folders: list, condition: str = "nominal") -> dict:
     """Why each benchmark law's bound ends under ``condition``: per law name, a Counter of the reasons the
     push just beyond each side fails with (``limit_plus_reason``, ``limit_minus_reason``) over robots and
     heights, as ``{name: {"plus": Counter, "minus": Counter}}``."""
@@ -959,14 +961,14 @@ def controllers_reasons(folders: list, condition: tuple = (False, False, False))
     for folder in folders:
         for (c, s, cond, _), row in controllers_bounds(folder).items():
             name = controllers_law_name(c, s)
-            if cond != tuple(condition) or name not in out:
+            if cond != condition or name not in out:
                 continue
             for side in ("plus", "minus"):
                 out[name][side][row[f"limit_{side}_reason"] or "none"] += 1
     return out
 
 
-def controllers_compositions(folders: list, condition: tuple = (False, False, False)) -> list[dict]:
+def controllers_compositions(folders: list, condition: str = "nominal") -> list[dict]:
     """What a strategy adds on top of a field controller: per controller (qp, dcm, hip) and strategy (atr,
     utr, mnp), over robots and heights under ``condition``, the largest and the mean change of min(p+, -p-)
     over the controller alone [kg m/s].
@@ -984,7 +986,7 @@ def controllers_compositions(folders: list, condition: tuple = (False, False, Fa
             for table in tables:
                 for (cc, ss, cond, y), row in table.items():
                     alone = table.get((c, "lqr", cond, y))
-                    if cc == c and ss == s and cond == tuple(condition) and alone is not None:
+                    if cc == c and ss == s and cond == condition and alone is not None:
                         diffs.append(min(row["p_plus"], -row["p_minus"]) - min(alone["p_plus"], -alone["p_minus"]))
             if diffs:
                 out.append({"name": controllers_law_name(c, s), "mean": sum(diffs) / len(diffs),
@@ -1004,7 +1006,7 @@ def controllers_viability(folder: Folder, viability: Folder, entry: str = "free"
         ({law name: (p+ / p+_viability, p- / p-_viability)} [-]).
     """
     table = controllers_bounds(folder)
-    nominal = (False, False, False)
+    nominal = "nominal"
     out = []
     for v in viability.rows("viability", viability=entry, law="viability", pose="effort"):
         if v.get("task_status") != "ok":
@@ -1021,3 +1023,53 @@ def controllers_viability(folder: Folder, viability: Folder, entry: str = "free"
                 share[controllers_law_name(c, s)] = (row["p_plus"] / v["p_plus"], row["p_minus"] / v["p_minus"])
         out.append({"y": y, "plus": v["p_plus"], "minus": v["p_minus"], "share": share})
     return out
+
+
+def controllers_same(folders: list, condition: str, side: str,
+                     laws: tuple = ("LQR", "ATR", "UTR", "MNP", "QP")) -> dict:
+    """In how many robot-height cases of ``condition`` the bounds of one side (``plus`` or ``minus``) of the
+    laws ``laws`` (names of :func:`controllers_law_name`) are the same push (within the largest of their
+    bisection tolerances), and when the push just beyond fails there.
+
+    Returns
+    -------
+    dict
+        ``same`` and ``cases`` (counts), ``reasons`` (Counter of the failure reasons of the push just beyond, one
+        per law and case where they are the same) and ``latest`` ({reason: the latest failure time with it
+        [s]}).
+    """
+    if side not in ("plus", "minus"):
+        raise ReportError(f"report: a side is 'plus' or 'minus', got {side!r}")
+    same = cases = 0
+    reasons: Counter = Counter()
+    latest: dict[str, float] = {}
+    for folder in folders:
+        table = controllers_bounds(folder)
+        for y in sorted({k[3] for k in table}):
+            rows = [table.get((c, s, condition, y)) for c, s in CONTROLLER_LAWS if controllers_law_name(c, s) in laws]
+            if len(rows) != len(laws) or any(r is None for r in rows):
+                continue
+            cases += 1
+            values = [side_value(r, side) for r in rows if r is not None]
+            tol = max(float(r["tol"] or 0.0) for r in rows if r is not None)
+            if max(values) - min(values) <= tol:
+                same += 1
+                for r in rows:
+                    if r is None:
+                        continue
+                    reason, t = r[f"limit_{side}_reason"], r.get(f"limit_{side}_t")
+                    reasons[reason] += 1
+                    if t is not None:
+                        latest[reason] = max(latest.get(reason, t), t)
+    return {"same": same, "cases": cases, "reasons": reasons, "latest": latest}
+
+
+def controllers_none(folders: list, condition: str, name: str) -> list[tuple[str, float]]:
+    """The (robot folder name, height [m]) cases of ``condition`` where the law ``name`` survives no push of
+    either side (both bounds 0)."""
+    out = []
+    for folder in folders:
+        for (c, s, cond, y), row in controllers_bounds(folder).items():
+            if cond == condition and controllers_law_name(c, s) == name and row["p_plus"] == 0 == row["p_minus"]:
+                out.append((folder.name, y))
+    return sorted(out)
