@@ -307,14 +307,17 @@ class Criteria:
         Fail where a strategy's adaptation is not meaningful (its ``invalid_reason``; UTR:
         ``alpha_out_of_range`` for alpha outside [0, 1]).
     success : {"final", "window"}
-        ``final``: at the horizon ``max |q - q_ref| < q_tol`` and ``max |dq| < dq_tol``; ``window``: over
-        the last ``window`` seconds the default law active throughout and ``max |q - q_ref| < q_tol``.
+        ``final``: at the horizon ``max |q - q_rest| < q_tol`` and ``max |dq| < dq_tol``; ``window``: over
+        the last ``window`` seconds the default law active throughout and ``max |q - q_rest| < q_tol``
+        (``q_rest``: see ``settle_at``).
     settle_at : {"rest", "setpoint"}
-        What the success test measures the joint deviation from. ``rest`` (the default): the pose where the
-        plant comes to rest under the law unpushed, its *rest pose*, which is the setpoint itself unless the
-        plant differs from the law's model (``Simulator(plant=...)``; a 10 % heavier plant under the nominal
-        law sags to rest up to 0.2 rad from the setpoint, a run that settles there recovers). ``setpoint``:
-        always ``q_ref``, so a plant that rests off the setpoint survives no push.
+        Where a run starts at rest and must come back to. ``rest`` (the default): the plant's *rest pose*
+        under the law, the equilibrium where the law's torques hold the plant still, which is the setpoint
+        itself unless the plant differs from the law's model (``Simulator(plant=...)``; a 10 % heavier
+        plant under the nominal law rests up to 0.2 rad from the setpoint): the plant stands there before
+        the push, is pushed there and recovers by coming back to rest there. Where no rest pose lies within
+        the fall angle of the setpoint, the setpoint. ``setpoint``: always ``q_ref``, so a plant that rests
+        off the setpoint starts out of equilibrium and survives no push.
     q_tol : float
         Success: the largest joint deviation from the rest pose (``settle_at``) [rad], in (0, pi].
     dq_tol : float

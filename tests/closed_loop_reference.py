@@ -93,10 +93,10 @@ class ReferenceLoop:
     ``K`` is the (n x 2n) gain of the default law (state order x = (q, dq)). ``plant``: model error,
     another robot (the same chain layout) whose Newton-Euler dynamics are integrated and give the ground
     reaction and CoP, while the law (tau_ref, its CoP test and adaptation) keeps ``robot``; the push's
-    dq+ is the plant's."""
+    dq+ is the plant's. ``q0``: the pose the plant rests in before the push (default ``q_ref``)."""
 
     def __init__(self, robot, q_ref, K, strategy: str, control_period: float | None = None, weights=None,
-                 plant=None):
+                 plant=None, q0=None):
         if strategy not in ("lqr", "atr", "utr", "mnp"):
             raise ValueError(strategy)
         self.weights = weights
@@ -105,6 +105,8 @@ class ReferenceLoop:
         self.n = self.chain.n
         self.lo, self.hi = (float(v) for v in robot.rot)
         self.q_ref = np.asarray(q_ref, float).reshape(self.n)
+        # where the plant rests before the push (default the setpoint; a plant with model error rests elsewhere)
+        self.q0 = self.q_ref if q0 is None else np.asarray(q0, float).reshape(self.n)
         self.K = np.asarray(K, float).reshape(self.n, 2 * self.n)
         self.tau_ref = ne.gravity_terms(self.chain, self.q_ref)  # Phi(q_ref), statics by Newton-Euler
         self.strategy = strategy
@@ -125,9 +127,9 @@ class ReferenceLoop:
         )
 
     def push(self, p: float) -> np.ndarray:
-        """dq+ = M^-1 J_com,x^T p for the robot at rest at q_ref."""
-        M = ne.mass_matrix(self.plant_chain, self.q_ref)
-        jx = ne.com_jacobian(self.plant_chain, self.q_ref)[0]
+        """dq+ = M^-1 J_com,x^T p for the plant at rest at q0 (the setpoint unless given)."""
+        M = ne.mass_matrix(self.plant_chain, self.q0)
+        jx = ne.com_jacobian(self.plant_chain, self.q0)[0]
         return np.linalg.solve(M, jx * p)
 
     def default(self, x) -> np.ndarray:
@@ -196,7 +198,7 @@ class ReferenceLoop:
             atol: float = 1e-11, max_step: float = 5e-3) -> ReferenceRun:
         """Push and integrate to ``t_end`` [s]; samples every ``dt_sample`` [s] (t = 0 included)."""
         n = self.n
-        x0 = np.r_[self.q_ref, self.push(push)]
+        x0 = np.r_[self.q0, self.push(push)]
         count = int(round(t_end / dt_sample))
         t_s = np.arange(count + 1) * dt_sample
         if self.control_period is None:

@@ -128,7 +128,8 @@ def test_a_heavier_plant_agrees_with_the_newton_euler_loop(strategy, push):
     sim = Simulator(MODEL, Q_SSE, strategy, plant=heavy)
     assert np.array_equal(sim.controller.K, K)
     tr = sim.trajectory(push)
-    ref = ReferenceLoop(ATLAS, Q_SSE, K, strategy, plant=heavy).run(push, 1.0)
+    assert np.max(np.abs(sim.q_rest - Q_SSE)) > 0.05  # the plant rests off the setpoint, and is pushed there
+    ref = ReferenceLoop(ATLAS, Q_SSE, K, strategy, plant=heavy, q0=sim.q_rest).run(push, 1.0)
     N = len(ref.t)
     assert np.allclose(tr.t[:N], ref.t, atol=1e-12)
     assert np.abs(tr.q[:N] - ref.q).max() <= Q_ERR
@@ -161,14 +162,18 @@ def test_the_rest_pose_of_a_plant_is_its_newton_euler_statics(factors):
 
 @pytest.mark.slow
 def test_a_heavier_plant_comes_to_rest_at_its_rest_pose():
-    """Unpushed from the setpoint the Newton-Euler closed loop of the heavier plant ends at rest at the
-    simulator's rest pose; the run passes the success test, and a push it recovers from too."""
+    """Released at the setpoint, the Newton-Euler closed loop of the heavier plant ends at rest at the
+    simulator's rest pose; the simulator's runs start there (at rest, then pushed), so the unpushed run
+    passes the success test, and a push it recovers from too."""
     heavy = perturbed(ATLAS, mass=1.1)
     sim = Simulator(MODEL, Q_SSE, "atr", plant=heavy)
     ref = ReferenceLoop(ATLAS, Q_SSE, LQR(MODEL, Q_SSE).K, "atr", plant=heavy).run(0.0, 4.0, dt_sample=0.01)
     assert np.abs(ref.q[-1] - sim.q_rest).max() < 1e-3
     assert np.abs(ref.dq[-1]).max() < 1e-2
     assert sim.survives([0.0, 20.0]).tolist() == [True, True]
+    assert np.array_equal(sim.initial_states([0.0])[0], np.r_[sim.q_rest, np.zeros(3)])
+    still = sim.trajectory(0.0)
+    assert np.abs(still.q - sim.q_rest).max() < 1e-9  # at rest it stays at rest
     strict = Simulator(MODEL, Q_SSE, "atr", plant=heavy, criteria=Criteria(settle_at="setpoint"))
     assert strict.outcomes([0.0])[0].reason == "not_recovered"
 
@@ -263,7 +268,7 @@ def test_noise_acts_on_the_law_not_on_the_plant():
 
 
 # ------------------------------------------------------------------ the pulse's force seen by the law
-@pytest.mark.parametrize("strategy", ["atr", "mnp"])
+@pytest.mark.parametrize("strategy", ["atr", "utr", "mnp"])
 def test_a_law_that_sees_the_pulse_keeps_the_true_cop_in_the_rot(strategy):
     lo, hi = ATLAS.rot
     during = {}

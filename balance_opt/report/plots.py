@@ -416,7 +416,9 @@ def limit_notes(rows: Iterable[dict], manifest: dict, where: str = "y_target") -
             horizon = sim.get("horizon", 4.0)
             q_tol, dq_tol = crit.get("q_tol", 0.01), crit.get("dq_tol", 0.05)
             nb = "\u00a0"  # a space at which a note is not broken (between a number and its unit)
-            q_test = rf"$|q - q_\mathrm{{ref}}| \leq$ {q_tol:g}{nb}rad"
+            # with model error the runs start at, and come back to, the plant's rest pose (Criteria.settle_at)
+            rest = config.get("plant") is not None and crit.get("settle_at", "rest") == "rest"
+            q_test = rf"$|q - q_\mathrm{{{'rest' if rest else 'ref'}}}| \leq$ {q_tol:g}{nb}rad"
             if crit.get("success") == "window":
                 test = f"{q_test} over the last {crit.get('window', 1.0):g}{nb}s of the {horizon:g}{nb}s horizon"
             else:

@@ -44,9 +44,10 @@ class Outcome:
         The smallest vertical ground reaction f_y [N].
     residual : (float, float) or None
         For ``not_recovered`` only (else None), how far the run is from the success test at the
-        horizon: (``max |q - q_ref|`` [rad], ``max |dq|`` [rad/s]) for ``success="final"``,
-        (``max |q - q_ref|`` over the window [rad], 1.0 if the adapted law acted inside the window
-        else 0.0) for ``success="window"``.
+        horizon: (``max |q - q_rest|`` [rad], ``max |dq|`` [rad/s]) for ``success="final"``,
+        (``max |q - q_rest|`` over the window [rad], 1.0 if the adapted law acted inside the window
+        else 0.0) for ``success="window"``; ``q_rest`` is the setpoint unless a plant rests elsewhere
+        (:attr:`balance_opt.options.Criteria.settle_at`).
     """
 
     push: float

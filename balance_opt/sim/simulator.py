@@ -256,9 +256,6 @@ class Simulator:
         self.plant = plant
         self.plant_model = self._plant_model(plant)
         self.noise = None if noise is None or noise.is_off else noise
-        # dq+ of a unit push [rad/s per kg m/s]: a push's dq+ is linear in its size (the plant's physics)
-        self._unit = (np.ravel(self.plant_model.push(self.q_ref, 1.0)) if self.push.is_default
-                      else unit_impulse(self.plant_model, self.q_ref, self.push))
         self.chunk = chunk
         self.runs = 0
         self.steps_integrated = 0
@@ -309,6 +306,9 @@ class Simulator:
         self.q_rest = self._rest_pose()
         if self.physics.plant:
             self.theta[theta_fields(n, self.physics).slice("q_rest")] = self.q_rest
+        # dq+ of a unit push [rad/s per kg m/s] on the plant at rest (a push's dq+ is linear in its size)
+        self._unit = (np.ravel(self.plant_model.push(self.q_rest, 1.0)) if self.push.is_default
+                      else unit_impulse(self.plant_model, self.q_rest, self.push))
         self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
         self.schedule = chunk_schedule(s.steps, self.chunk)
         self._noise_chunks: list = [()] * len(self.schedule)
@@ -440,7 +440,8 @@ class Simulator:
 
     # --------------------------------------------------------------- pushes
     def initial_states(self, pushes: ArrayLike) -> np.ndarray:
-        """The initial states x0 = (q_ref, dq+) right after each push.
+        """The initial states x0 = (q_rest, dq+) right after each push: the plant at rest (at the setpoint
+        q_ref unless the plant differs from the law's model, :attr:`q_rest`), then pushed.
 
         Parameters
         ----------
@@ -469,7 +470,7 @@ class Simulator:
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         if not np.all(np.isfinite(pushes)):
             raise ConfigError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
-        q = np.tile(self.q_ref, (len(pushes), 1))
+        q = np.tile(self.q_rest, (len(pushes), 1))  # at rest: the setpoint, or a plant's rest pose
         if self.push.kind == "pulse":
             return np.hstack([q, np.zeros_like(q)])
         dq = np.outer(pushes, self._unit)
