@@ -9,6 +9,11 @@ import os
 import numpy as np
 import pytest
 
+# The viability NLP through CasADi's virtual machine: compiling it takes seconds to minutes per problem shape
+# (chain layout, mesh, push kind), and the tests build dozens of shapes; test_viability_compiled.py checks the
+# compiled path against this one. Set BALANCE_OPT_COMPILE_NLP=1 to run every test on the compiled path.
+os.environ.setdefault("BALANCE_OPT_COMPILE_NLP", "0")
+
 # The least-effort pose of Atlas at y_CoM = 0.76 m [rad] (absolute link angles from the vertical).
 Q_SSE = (0.3546, 1.2473, 1.6096)
 

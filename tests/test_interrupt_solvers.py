@@ -99,7 +99,7 @@ def test_every_nlp_solver_of_the_package_is_built_by_the_guarded_entry():
                 around = [f for f in functions if f.lineno <= node.lineno <= (f.end_lineno or f.lineno)]
                 inner = max(around, key=lambda f: f.lineno).name if around else "<module>"
                 found.append((path.relative_to(PACKAGE).as_posix(), inner))
-    assert found == [("poses/problem.py", "ipopt_solver")], found
+    assert found and set(found) == {("poses/problem.py", "ipopt_solver")}, found
 
 
 # ------------------------------------------------------------- the command line

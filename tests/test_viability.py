@@ -189,3 +189,27 @@ def test_a_warm_start_that_fails_falls_back_on_the_strategies_rollouts():
     starts = [o["start"] for o in b.plus.optima]
     assert starts == ["warm", "lqr"] and not b.plus.optima[0]["ok"]
     assert b.plus.bound == pytest.approx(cold.plus.bound, abs=cold.plus.tol)
+
+
+@pytest.mark.slow
+def test_the_neighbours_multipliers_start_ipopt_nearer_the_optimum(atlas):
+    """Atlas's NLP at the 0.76 m least-effort pose, from the 0.75 m pose's optimum: with that solve's
+    multipliers too (IPOPT's warm start) an optimum within 0.1 % in fewer iterations than from its primal
+    point alone (27 against 56 when written); multipliers of another shape are ignored (the primal start)."""
+    from balance_opt.poses.effort import least_effort_pose
+    from balance_opt.viability.problem import Transcription
+
+    fast = ViabilitySearch(recovery=1.5, mesh=0.02)
+    near = Transcription(atlas, least_effort_pose(atlas, 0.75).q, options=fast)
+    rest = np.tile(np.r_[near.q_ref, np.zeros(3)], (near.N, 1))
+    rollout = near.pack(60.0, rest, np.tile(near.tau_ref, (near.N + 1, 1)))
+    r_near = near.maximise(1, rollout)
+    assert r_near.ok and r_near.multipliers is not None
+    tr = Transcription(atlas, least_effort_pose(atlas, 0.76).q, options=fast)
+    primal = tr.maximise(1, tr.warm(r_near), "primal")
+    warm = tr.maximise(1, tr.warm(r_near), "warm", multipliers=r_near.multipliers)
+    assert primal.ok and warm.ok
+    assert warm.push == pytest.approx(primal.push, rel=1e-3)  # a local optimum: on this coarse mesh 0.06 % apart
+    assert warm.iterations < primal.iterations
+    other = tr.maximise(1, tr.warm(r_near), "mismatched", multipliers=(np.zeros(3), np.zeros(2)))
+    assert other.iterations == primal.iterations and other.push == primal.push

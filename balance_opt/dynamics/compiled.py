@@ -27,18 +27,22 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import casadi as ca
 from filelock import FileLock
 
 from balance_opt._util.lifeline import run_tied, scratch_dir, sweep_scratch
 
-__all__ = ["Compiled", "compile_functions", "cache_dir", "compiler", "compiles", "compile_summary"]
+__all__ = ["Compiled", "compile_functions", "compile_nlp", "compiled_nlp", "cache_dir", "compiler", "compiles",
+           "compile_summary"]
 
 logger = logging.getLogger(__name__)
 
 _FLAGS = ["-O3", "-fPIC", "-shared"]
+# an NLP's derivatives are megabytes of C: -O1 compiles them in a fraction of -O3's time, nearly as fast
+_NLP_FLAGS = ["-O1", "-fPIC", "-shared"]
+_NLP_SOURCE = "oracle+functions/1"  # how _nlp_source makes the C (in the cache key: a change rebuilds)
 LARGE_SOURCE_MB = 1.0  # [MB] a generated source larger than this (a robot of more than about 12 links) takes minutes
 
 
@@ -53,6 +57,7 @@ class Compiled:
 
 
 _COMPILED: list[Compiled] = []  # what this process compiled, in order
+_FAILED_NLP: set[str] = set()  # the keys of NLPs whose compile failed in this process
 
 
 def compiles(since: int = 0) -> list[Compiled]:
@@ -135,7 +140,70 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
             return _fallback(name, cc, exc2 or exc, functions)
 
 
-def _build_once(cc: str, name: str, source: str, folder: Path, library: Path) -> None:
+def compiled_nlp() -> bool:
+    """Whether optimisation problems (the viability NLP) are compiled to C: a compiler exists
+    (:func:`compiler`) and ``BALANCE_OPT_COMPILE_NLP`` is not ``0``."""
+    return compiler() is not None and os.environ.get("BALANCE_OPT_COMPILE_NLP", "1") != "0"
+
+
+def compile_nlp(name: str, nlp: dict, solver: Callable[[], ca.Function]) -> Path | None:
+    """A shared library of the functions IPOPT evaluates for ``nlp`` (the objective, the constraints, their
+    derivatives and the Hessian of the Lagrangian), for ``casadi.nlpsol(name, "ipopt", library)``; None where
+    it cannot be built (no compiler, or the compiler failed: a warning says why).
+
+    The library is cached like :func:`compile_functions`'s, keyed by the NLP's expressions (serialised), the
+    CasADi version and the flags: an NLP whose numbers are all parameters (``nlp["p"]``) is compiled once
+    for every problem of its shape.
+
+    Parameters
+    ----------
+    name : str
+        The solver's name, a C identifier.
+    nlp : dict
+        ``{"x", "f", "g", "p"}`` as for ``casadi.nlpsol``.
+    solver : callable
+        Makes the ``nlpsol`` of ``nlp`` whose functions are generated (called only where the library is not
+        cached; :func:`balance_opt.poses.problem.ipopt_solver` builds every solver of the package).
+
+    Returns
+    -------
+    Path or None
+    """
+    cc = compiler()
+    if cc is None:
+        return None
+    shape = ca.Function(f"{name}_shape", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
+    version = ca.__version__  # type: ignore[attr-defined]  # casadi's stubs (__init__.pyi) omit __version__
+    key = hashlib.sha256((shape.serialize() + version + " ".join(_NLP_FLAGS) + _NLP_SOURCE).encode()).hexdigest()[:20]
+    folder = cache_dir()
+    library = folder / f"nlp_{name}_{key}.so"
+    if _verified(library):
+        return library
+    if key in _FAILED_NLP:  # failed before in this process: not minutes of compiling again
+        return None
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        source = _nlp_source(name, solver())
+        _build_once(cc, f"nlp_{name}", source, folder, library, flags=_NLP_FLAGS, what="an optimisation problem")
+    except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
+        _FAILED_NLP.add(key)
+        _fallback(f"the {name} problem", cc, exc, [])
+        return None
+    return library
+
+
+def _nlp_source(name: str, solver: ca.Function) -> str:
+    """The C source of an ``nlpsol``'s functions for IPOPT: what ``generate_dependencies`` would write (the
+    NLP itself, its objective, constraints, derivatives and Hessian of the Lagrangian), made in memory."""
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    gen.add(solver.oracle())
+    for function in solver.get_function():
+        gen.add(solver.get_function(function))
+    return gen.dump()
+
+
+def _build_once(cc: str, name: str, source: str, folder: Path, library: Path, flags: Sequence[str] = _FLAGS,
+                what: str = "the simulations") -> None:
     """Build ``library`` unless another process did while this one waited for its lock (``locks/`` of the cache)."""
     locks = folder / "locks"
     locks.mkdir(parents=True, exist_ok=True)
@@ -147,11 +215,11 @@ def _build_once(cc: str, name: str, source: str, folder: Path, library: Path) ->
         size = len(source) / 1e6  # [MB]; a 0.2 MB source takes about 3 s at -O3, a larger one more than linearly
         slow = f"; {size:.1f} MB of C: this may take minutes" if size > LARGE_SOURCE_MB else ""
         level = logging.INFO if not _COMPILED else logging.DEBUG
-        logger.log(level, "compiling the simulations to C with %s (first run only; cached in %s%s)%s", cc, folder,
+        logger.log(level, "compiling %s to C with %s (first run only; cached in %s%s)%s", what, cc, folder,
                    slow, "" if level == logging.DEBUG else " ...")
         logger.debug("compiling %s (%.2f MB of C)", name, size)
         t0 = time.perf_counter()
-        _build(cc, name, source, folder, library)
+        _build(cc, name, source, folder, library, flags)
         _COMPILED.append(Compiled(name, time.perf_counter() - t0, size))
 
 
@@ -172,7 +240,7 @@ def _verified(library: Path) -> bool:
         return False
 
 
-def _build(cc: str, name: str, source: str, folder: Path, library: Path) -> None:
+def _build(cc: str, name: str, source: str, folder: Path, library: Path, flags: Sequence[str] = _FLAGS) -> None:
     """Compile ``source`` into ``library`` and record its content hash next to it, each file
     moved into place atomically (concurrent processes see all or nothing).
 
@@ -185,7 +253,7 @@ def _build(cc: str, name: str, source: str, folder: Path, library: Path) -> None
         c_file = tmp / f"{name}.c"
         c_file.write_text(source)
         so_tmp = tmp / f"{name}.so"
-        run_tied([cc, *_FLAGS, str(c_file), "-o", str(so_tmp), "-lm"], cleanup=[tmp],
+        run_tied([cc, *flags, str(c_file), "-o", str(so_tmp), "-lm"], cleanup=[tmp],
                  env={**os.environ, "TMPDIR": str(tmp)})
         digest_tmp = tmp / "digest"
         digest_tmp.write_text(_digest(so_tmp) + "\n")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
 
@@ -33,6 +34,7 @@ from scipy.stats import qmc
 
 from balance_opt._util.interrupts import uninterrupted
 from balance_opt.bounds.result import Bounds
+from balance_opt.dynamics.compiled import compile_nlp
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import PoseError
 from balance_opt.options import finite_number
@@ -233,10 +235,13 @@ class IpoptSolver:
     ----------
     solver : casadi.Function
         The ``nlpsol``.
+    library : Path, optional
+        The compiled library of the NLP's functions it was built from (:func:`ipopt_solver`), None for none.
     """
 
-    def __init__(self, solver: ca.Function):
+    def __init__(self, solver: ca.Function, library=None):
         self.function = solver
+        self.library = library  # the compiled library its functions come from (a Path), None: CasADi's VM
 
     def __call__(self, **inputs) -> dict:
         """One solve (``x0``, ``lbx``, ``ubx``, ``lbg``, ``ubg``, ``p``, as for the ``nlpsol``).
@@ -258,7 +263,7 @@ class IpoptSolver:
         return self.function.stats()
 
 
-def ipopt_solver(name: str, nlp: dict, options: dict[str, Any] | None = None) -> IpoptSolver:
+def ipopt_solver(name: str, nlp: dict, options: dict[str, Any] | None = None, compiled: bool = False) -> IpoptSolver:
     """The IPOPT solver of an NLP, silent, guarded against interrupts: the one place the package
     calls ``casadi.nlpsol``.
 
@@ -270,12 +275,26 @@ def ipopt_solver(name: str, nlp: dict, options: dict[str, Any] | None = None) ->
         ``{"x": ..., "f": ..., "g": ..., "p": ...}`` as for ``casadi.nlpsol``.
     options : dict, optional
         CasADi and IPOPT options, added to ``IPOPT_QUIET``.
+    compiled : bool
+        Evaluate the NLP's functions from a compiled library (:func:`balance_opt.dynamics.compiled.compile_nlp`,
+        cached; the same iterates, several times faster where the derivatives dominate), or where it cannot be
+        built, by CasADi's virtual machine as without it.
 
     Returns
     -------
     IpoptSolver
     """
-    return IpoptSolver(ca.nlpsol(name, "ipopt", nlp, IPOPT_QUIET | (options or {})))
+    opts = IPOPT_QUIET | (options or {})
+    library = compile_nlp(name, nlp, lambda: ca.nlpsol(name, "ipopt", nlp, opts)) if compiled else None
+    if library is not None:
+        try:
+            # a compiled problem has no expressions left to expand
+            return IpoptSolver(ca.nlpsol(name, "ipopt", str(library), {k: v for k, v in opts.items()
+                                                                       if k != "expand"}), library)
+        except RuntimeError as exc:  # a library that does not load: the expressions, as without one
+            warnings.warn(f"the compiled {name} problem {library} did not load ({exc}); solving it without",
+                          RuntimeWarning, stacklevel=2)
+    return IpoptSolver(ca.nlpsol(name, "ipopt", nlp, opts))
 
 
 # ------------------------------------------------------------------ multistart

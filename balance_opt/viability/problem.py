@@ -42,20 +42,29 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from balance_opt.dynamics.model import Model
+from balance_opt.dynamics.compiled import compiled_nlp
+from balance_opt.dynamics.model import Model, parameter_count
 from balance_opt.errors import ConfigError
 from balance_opt.options import Criteria, Push, Settings
-from balance_opt.poses.problem import SOLVED, ipopt_solver, solver_status
+from balance_opt.poses.problem import SOLVED, IpoptSolver, ipopt_solver, solver_status
 from balance_opt.sim.limits import check_torque_limits
 from balance_opt.sim.plant import com_jacobian_function, plant_function, point_function
 from balance_opt.sim.pushes import point_of, unit_impulse
+from balance_opt.sim.rollout import Fields
 from balance_opt.viability.options import ViabilitySearch
 
-__all__ = ["Recovery", "Transcription", "UNLIMITED_TORQUE", "PUSH_SPEED", "SMOOTHING_MESH"]
+__all__ = ["Recovery", "Transcription", "UNLIMITED_TORQUE", "PUSH_SPEED", "SMOOTHING_MESH", "WARM_MU", "WARM_OPTIONS"]
 
 UNLIMITED_TORQUE = 10.0  # [-] the torque box where no limit is set, in units of weight x CoM height
 PUSH_SPEED = 0.5  # [m/s] the push's scale is the robot's mass times this
 SMOOTHING_MESH = 0.02  # [s] the smoothing weight is per torque increment over this time (scaled to the mesh)
+# [-] IPOPT's initial barrier parameter in a solve started from a neighbour's multipliers: at the Fig. 5 pose,
+# warm-started from the 0.75 m pose, 36 iterations (1e-6: 62, 1e-4: 44, 1e-9: 50; from the primal start alone 60)
+WARM_MU = 1e-8
+# IPOPT's warm start: the given point and multipliers, pushed only slightly off the bounds
+WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": WARM_MU,
+                "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
+                "ipopt.warm_start_mult_bound_push": 1e-9}
 
 
 @dataclass(frozen=True)
@@ -87,6 +96,9 @@ class Recovery:
     ok : bool
         Whether IPOPT solved it (a status of :data:`balance_opt.poses.problem.SOLVED`) and the
         continuity defect is below 1e-6.
+    multipliers : (ndarray, ndarray) or None
+        IPOPT's multipliers of the bounds and of the constraints at the solution (``lam_x``, ``lam_g``), to
+        warm-start a solve of another problem of the same shape (:meth:`Transcription.maximise`).
     """
 
     side: int
@@ -99,6 +111,7 @@ class Recovery:
     seconds: float
     start: str
     ok: bool
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None
 
     def summary(self) -> dict:
         """The solve without its trajectory, as plain data.
@@ -205,7 +218,9 @@ class Transcription:
             self.unit = np.asarray(start[1], dtype=float).reshape(n)
             self.p_scale = 1.0  # [rad/s]
         self.duration = float(self.push.duration or 0.0)  # [s] the pulse's (0 for an impulse)
-        self._build()
+        self._build(fold=not compiled_nlp())
+        if self.solver.library is None and not self._folded:  # the compile failed: the faster VM problem
+            self._build(fold=True)
 
     # ------------------------------------------------------------------ the NLP
     def force_weights(self, t0: float, h: float, steps: int) -> np.ndarray:
@@ -232,55 +247,111 @@ class Transcription:
         assert self.push.duration is not None
         return np.clip((self.push.duration - t) / h, 0.0, 1.0)
 
-    def external(self, q, force):
-        """The pulse's generalised force ``J_r(q)^T F`` [N m] (n) of the force ``F`` [N] (2), symbolic."""
-        n, signs, P = self.n, self.model.signs, ca.DM(self.model.P)
-        where = point_of(self.model, self.q_ref, self.push)
+    def external(self, q, force, P, where=None):
+        """The pulse's generalised force ``J_r(q)^T F`` [N m] (n) of the force ``F`` [N] (2), symbolic: ``P`` the
+        robot's parameters, ``where`` the push point's (link index, distance along it [m]) or None for the CoM."""
+        n, signs = self.n, self.model.signs
         if where is None:
             J = com_jacobian_function(n, signs)(q, P)
         else:
             J = point_function(n, signs)(q, P, where[0], where[1])[1]
         return ca.mtimes(J.T, force)
 
-    def _build(self) -> None:
+    def _fields(self) -> tuple[Fields, Fields]:
+        """The NLP's parameter vector and the interval's data vector, declared by name: what one robot,
+        setpoint and push put in (so that one NLP, and its compiled library, serves every robot of a chain
+        layout, every setpoint and every push of one kind)."""
+        o, n = self.options, self.n
+        point = self.push.kind == "pulse" and point_of(self.model, self.q_ref, self.push) is not None
+        data = [("P", parameter_count(n)), ("rot", 2), ("weight", 1), ("foot", 1), ("direction", 2)]
+        data += [("mu", 1)] * (self.criteria.mu is not None) + [("where", 2)] * point
+        par = [("objective", 3), ("f_least", 1), ("margin", 1), ("data", Fields(tuple(data)).size),
+               ("tau_scale", 1), ("p_scale", 1), ("x0", n), ("unit", n), ("u_ss", n)]
+        if self.push.kind == "pulse":
+            par += [("inv_duration", 1), ("W", o.substeps * self.N)]
+        k = len(self._constraints()[1])
+        if k:
+            par += [("A", k * n), ("b", k)]
+        return Fields(tuple(par)), Fields(tuple(data))
+
+    def _constraints(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's linear joint constraints in force, ``A q >= b`` (Eq. 15): (k, n) and (k,), k = 0 without."""
+        robot, n = self.model.robot, self.n
+        if (self.options.robot_limits or self.criteria.joint_limits) and robot.constraints:
+            A = np.array([con.coeffs for con in robot.constraints], dtype=float).reshape(-1, n)
+            return A, np.array([con.min for con in robot.constraints], dtype=float)
+        return np.zeros((0, n)), np.zeros(0)
+
+    def _data(self) -> dict:
+        """The numeric values of the parameter vector's fields but the objective's and the margins'."""
+        o, c, n, model = self.options, self.criteria, self.n, self.model
+        lo, hi = model.robot.rot
+        foot = float(np.ptp(model.robot.foot)) if np.ptp(model.robot.foot) > 0 else 0.25
+        data = {"P": model.P, "rot": [lo, hi], "weight": self.weight, "foot": foot,
+                "direction": [math.cos(self.push.direction), math.sin(self.push.direction)]}
+        if c.mu is not None:
+            data["mu"] = c.mu
+        where = point_of(model, self.q_ref, self.push) if self.push.kind == "pulse" else None
+        if where is not None:
+            data["where"] = list(where)
+        values = {"data": self._data_fields.pack(data), "tau_scale": self.tau_scale, "p_scale": self.p_scale,
+                  "x0": self.q_ref + self.offset, "unit": np.zeros(n) if self.unit is None else self.unit,
+                  "u_ss": self.tau_ref / self.tau_scale}
+        if self.push.kind == "pulse":
+            h = o.mesh / o.substeps
+            W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(self.N)])
+            values |= {"inv_duration": 1.0 / self.duration, "W": W.ravel(order="F")}
+        A, b = self._constraints()
+        if b.size:
+            values |= {"A": A.ravel(order="F"), "b": b}
+        return values
+
+    def _build(self, fold: bool) -> None:
+        """The NLP and its solver; ``fold``: the robot's numbers put into the interval's expressions (for
+        CasADi's virtual machine), else kept as parameters (for a compiled library that serves every robot)."""
         o, c, n = self.options, self.criteria, self.n
         model = self.model
         plant = plant_function(n, model.signs)
-        P = ca.DM(model.P)
         h = o.mesh / o.substeps
-        direction = ca.DM([math.cos(self.push.direction), math.sin(self.push.direction)])
         lo, hi = model.robot.rot
         if not o.cop_margin < (hi - lo) / 2:
             raise ConfigError(f"cop_margin {o.cop_margin:g} m leaves no Region of Trust of [{lo:g}, {hi:g}] m")
-        foot = float(np.ptp(model.robot.foot)) if np.ptp(model.robot.foot) > 0 else 0.25
+        self._par_fields, self._data_fields = self._fields()
+        self._values = self._data()
         x = ca.SX.sym("x", 2 * n)
         tau_a = ca.SX.sym("tau_a", n)  # [N m] the torques at the interval's start node
         tau_b = ca.SX.sym("tau_b", n)  # [N m] ... and at its end node
         fmag = ca.SX.sym("F")  # [N] the pulse's force magnitude
         w = ca.SX.sym("w", o.substeps)  # the pulse's fraction of each substep
+        d = ca.SX.sym("d", self._data_fields.size)  # the robot's data (_fields)
+        dv = self._data_fields.unpack(d)
+        P, weight, foot, direction = dv["P"], dv["weight"], dv["foot"], dv["direction"]
+        rot_lo, rot_hi = dv["rot"][0], dv["rot"][1]
+        where = (dv["where"][0], dv["where"][1]) if "where" in dv else None
 
         def torque(s):
             """The first-order hold at the fraction ``s`` of the interval [N m]."""
             return tau_a + s * (tau_b - tau_a)
 
-        def flow(xs, tau, weight):
-            force = fmag * weight * direction
+        def flow(xs, tau, share):
+            force = fmag * share * direction
             q, dq = xs[:n], xs[n:]
-            q_ext = self.external(q, force) if self.push.kind == "pulse" else ca.SX.zeros(n)
+            q_ext = self.external(q, force, P, where) if self.push.kind == "pulse" else ca.SX.zeros(n)
             ddq, grf, _ = plant(q, dq, tau, P, q_ext, force)
             return ca.vertcat(dq, ddq), grf
 
         f_least = ca.SX.sym("f_least")  # [N] the least f_y
         margin = ca.SX.sym("margin")  # [m] the CoP's distance from the RoT edges
 
-        def ground(xs, tau, weight):
+        def ground(xs, tau, share):
             """The ground-reaction constraints, each >= 0, scaled by the weight (and the foot)."""
-            _, grf = flow(xs, tau, weight)
+            _, grf = flow(xs, tau, share)
             moment = -model.signs[0] * tau[0]  # xi f_y = -s1 tau_1 (Eq. 3)
-            rows = [(grf[1] - f_least) / self.weight, (moment - (lo + margin) * grf[1]) / (self.weight * foot),
-                    ((hi - margin) * grf[1] - moment) / (self.weight * foot)]
+            rows = [(grf[1] - f_least) / weight, (moment - (rot_lo + margin) * grf[1]) / (weight * foot),
+                    ((rot_hi - margin) * grf[1] - moment) / (weight * foot)]
             if c.mu is not None:
-                rows += [(c.mu * grf[1] - grf[0]) / self.weight, (c.mu * grf[1] + grf[0]) / self.weight]
+                mu = dv["mu"]
+                rows += [(mu * grf[1] - grf[0]) / weight, (mu * grf[1] + grf[0]) / weight]
             return ca.vertcat(*rows)
 
         xe = x
@@ -296,8 +367,14 @@ class Transcription:
             k4 = flow(xe + h * k3, torque(s2), w[k])[0]
             xe = xe + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         path = ca.vertcat(*checks)
-        interval = ca.Function("interval", [x, tau_a, tau_b, fmag, w, f_least, margin], [xe, path],
-                               ["x", "tau_a", "tau_b", "F", "w", "f_least", "margin"], ["x_end", "path"])
+        self._folded = fold
+        self.compiled = not fold
+        if fold:
+            # CasADi's virtual machine evaluates what it is given: the robot's numbers put in fold into the
+            # expressions (about half the operations), where a compiled library keeps them as inputs
+            xe, path = ca.substitute([xe, path], [d], [ca.DM(self._values["data"])])
+        interval = ca.Function("interval", [x, tau_a, tau_b, fmag, w, f_least, margin, d], [xe, path],
+                               ["x", "tau_a", "tau_b", "F", "w", "f_least", "margin", "d"], ["x_end", "path"])
         self.interval = interval
         self.rows = int(path.shape[0])
 
@@ -305,40 +382,42 @@ class Transcription:
         zp = ca.MX.sym("zp")
         Z = ca.MX.sym("Z", 2 * n, N)  # nodes 1..N
         U = ca.MX.sym("U", n, N + 1)  # scaled torques at nodes 0..N
-        # the objective's weights of p, of the increments and of the deviation from Phi; f_min [N]; cop margin [m]
-        par = ca.MX.sym("par", 5)
-        p = zp * self.p_scale
-        x0: ca.MX | ca.DM
-        if self.unit is None:
-            x0 = ca.vertcat(ca.DM(self.q_ref), ca.DM.zeros(n))
-            F = p / self.duration
+        par = ca.MX.sym("par", self._par_fields.size)
+        pv = self._par_fields.unpack(par)
+        p = zp * pv["p_scale"]
+        tau_scale = pv["tau_scale"]
+        if self.unit is None:  # a pulse: at rest at t = 0, the force p / duration
+            x0 = ca.vertcat(pv["x0"], ca.MX.zeros(n))
+            F = p * pv["inv_duration"]
+            W = ca.reshape(pv["W"], o.substeps, N)
         else:
-            x0 = ca.vertcat(ca.DM(self.q_ref + self.offset), ca.DM(self.unit) * p)
+            x0 = ca.vertcat(pv["x0"], pv["unit"] * p)
             F = ca.MX(0)
-        W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(N)]).reshape(o.substeps, N)
+            W = ca.MX.zeros(o.substeps, N)
         starts = ca.horzcat(x0, Z[:, : N - 1])
-        ends, paths = interval.map(N)(starts, U[:, :N] * self.tau_scale, U[:, 1:] * self.tau_scale,
-                                      ca.repmat(F, 1, N), ca.DM(W), par[3], par[4])
+        ends, paths = interval.map(N)(starts, U[:, :N] * tau_scale, U[:, 1:] * tau_scale,
+                                      ca.repmat(F, 1, N), W, pv["f_least"], pv["margin"], pv["data"])
         g = [ca.vec(ends - Z), ca.vec(paths)]
         lbg = [np.zeros(2 * n * N), np.zeros(self.rows * N)]
         ubg = [np.zeros(2 * n * N), np.full(self.rows * N, np.inf)]
         robot = model.robot
-        if (o.robot_limits or c.joint_limits) and robot.constraints:
-            A = np.array([con.coeffs for con in robot.constraints], dtype=float).reshape(-1, n)
-            b = np.array([con.min for con in robot.constraints], dtype=float)
-            g.append(ca.vec(ca.mtimes(ca.DM(A), Z[:n, :]) - ca.repmat(ca.DM(b), 1, N)))
-            lbg.append(np.zeros(A.shape[0] * N))
-            ubg.append(np.full(A.shape[0] * N, np.inf))
-        u_ss = ca.DM(self.tau_ref / self.tau_scale)
+        A, b = self._constraints()
+        if b.size:
+            g.append(ca.vec(ca.mtimes(ca.reshape(pv["A"], b.size, n), Z[:n, :]) - ca.repmat(pv["b"], 1, N)))
+            lbg.append(np.zeros(b.size * N))
+            ubg.append(np.full(b.size * N, np.inf))
+        u_ss = pv["u_ss"]
         increments = ca.sumsqr(U[:, 1:] - U[:, :N]) * (SMOOTHING_MESH / o.mesh)
         deviation = ca.sumsqr(U - ca.repmat(u_ss, 1, N + 1)) / (N + 1)
-        f = par[0] * zp + par[1] * increments + par[2] * deviation
+        objective = pv["objective"]
+        f = objective[0] * zp + objective[1] * increments + objective[2] * deviation
         self._w = ca.vertcat(zp, ca.vec(Z), ca.vec(U))
-        nlp = {"x": self._w, "f": f, "g": ca.vertcat(*g), "p": par}
-        self.solver = ipopt_solver("viability", nlp, {
-            "ipopt.max_iter": o.max_iter, "ipopt.tol": o.tol, "ipopt.acceptable_tol": 1e-6,
-            "ipopt.acceptable_iter": 10, "expand": o.expand,
-        })
+        self._nlp = {"x": self._w, "f": f, "g": ca.vertcat(*g), "p": par}
+        self._solver_options = {"ipopt.max_iter": o.max_iter, "ipopt.tol": o.tol, "ipopt.acceptable_tol": 1e-6,
+                                "ipopt.acceptable_iter": 10, "expand": o.expand}
+        self.solver = ipopt_solver("viability", self._nlp, self._solver_options, compiled=self.compiled)
+        self.compiled = self.solver.library is not None
+        self._warm: IpoptSolver | None = None
         self.lbg = np.concatenate(lbg)
         self.ubg = np.concatenate(ubg)
         # the boxes of the nodes (the last one: the setpoint at rest) and of the torques
@@ -356,6 +435,12 @@ class Transcription:
         u_lo[-1] = u_hi[-1] = self.tau_ref / self.tau_scale  # at rest at T: the steady torque
         self._z_box = (z_lo.ravel(), z_hi.ravel())  # column-major vec of Z: node after node
         self._u_box = (u_lo.ravel(), u_hi.ravel())  # node after node
+
+    def parameters(self, objective, f_least: float, margin: float) -> np.ndarray:
+        """The NLP's parameter vector: the objective's weights (of p, of the torque increments, of the
+        deviation from the steady torque), the least f_y [N] and the CoP's margin [m], with this robot's,
+        setpoint's and push's data."""
+        return self._par_fields.pack(self._values | {"objective": objective, "f_least": f_least, "margin": margin})
 
     # ------------------------------------------------------------------ guesses
     def guess_from_samples(self, push: float, t, x, tau) -> np.ndarray:
@@ -431,31 +516,52 @@ class Transcription:
         W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(self.N)])
         tau = np.asarray(tau, dtype=float)
         ends, _ = self.interval.map(self.N)(np.asarray(x[:-1]).T, tau[:-1].T, tau[1:].T, np.full((1, self.N), F), W,
-                                            0, 0)
+                                            0, 0, self._values["data"])
         return float(np.max(np.abs(np.asarray(ends) - np.asarray(x[1:]).T)))
 
     # ------------------------------------------------------------------ solves
-    def _solve(self, side: int, w0, fixed: float | None, start: str, margins: tuple[float, float] | None) -> Recovery:
+    def _fits(self, multipliers) -> bool:
+        """Whether multipliers (``lam_x``, ``lam_g``) are of this problem's shape."""
+        return (np.size(multipliers[0]) == self._w.shape[0] and np.size(multipliers[1]) == self.lbg.size)
+
+    def _warm_solver(self):
+        """The solver that starts from given multipliers too: IPOPT's warm start, its barrier parameter at
+        :data:`WARM_MU` (built at first use, from the same compiled library where there is one)."""
+        if self._warm is None:
+            self._warm = ipopt_solver("viability", self._nlp, self._solver_options | WARM_OPTIONS,
+                                      compiled=self.compiled)
+        return self._warm
+
+    def _solve(self, side: int, w0, fixed: float | None, start: str, margins: tuple[float, float] | None,
+               multipliers=None) -> Recovery:
         p_lo, p_hi = ((0.0, 1e6) if side > 0 else (-1e6, 0.0)) if self.signed else (-1e6, 1e6)
         o = self.options
         f_least, margin = (o.f_min, o.cop_margin) if margins is None else margins
         if fixed is not None:
             p_lo = p_hi = fixed
-            par = [0.0, 1.0, 1e-2, f_least, margin]
+            par = self.parameters([0.0, 1.0, 1e-2], f_least, margin)
         else:
-            par = [-float(side), o.smoothing, 0.0, f_least, margin]
+            par = self.parameters([-float(side), o.smoothing, 0.0], f_least, margin)
         lbx = np.r_[p_lo / self.p_scale, self._z_box[0], self._u_box[0]]
         ubx = np.r_[p_hi / self.p_scale, self._z_box[1], self._u_box[1]]
         w0 = np.clip(np.asarray(w0, float), lbx, ubx)
         t0 = time.perf_counter()
-        sol = self.solver(x0=w0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, p=par)
+        if multipliers is not None and self._fits(multipliers):
+            solver = self._warm_solver()
+            sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, p=par, lam_x0=multipliers[0],
+                         lam_g0=multipliers[1])
+        else:
+            solver = self.solver
+            sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, p=par)
         seconds = time.perf_counter() - t0
-        status, iterations = solver_status(self.solver)
+        status, iterations = solver_status(solver)
         p, x, tau = self.unpack(sol["x"])
         ok = status in SOLVED and np.all(np.isfinite(x)) and self.defect(p, x, tau) < 1e-6
-        return Recovery(side, p, self.t, x, tau, status, iterations, seconds, start, bool(ok))
+        multipliers = (np.ravel(sol["lam_x"].full()), np.ravel(sol["lam_g"].full()))
+        return Recovery(side, p, self.t, x, tau, status, iterations, seconds, start, bool(ok), multipliers)
 
-    def maximise(self, side: int, w0, start: str = "guess", margins: tuple[float, float] | None = None) -> Recovery:
+    def maximise(self, side: int, w0, start: str = "guess", margins: tuple[float, float] | None = None,
+                 multipliers=None) -> Recovery:
         """The largest push of one side (``side * p`` maximised) from the guess ``w0``.
 
         Parameters
@@ -469,13 +575,19 @@ class Transcription:
         margins : (float, float), optional
             The least f_y [N] and the CoP's distance from the RoT edges [m] (default: the options'
             ``f_min`` and ``cop_margin``).
+        multipliers : (ndarray, ndarray), optional
+            The multipliers of a solve of a problem of this shape (:attr:`Recovery.multipliers`, a
+            neighbouring pose's): IPOPT then starts from them and ``w0`` with a small barrier parameter
+            (:data:`WARM_OPTIONS`), which took 36 iterations instead of 60 at the Fig. 5 pose from the 0.75 m
+            pose's solve.
+            Multipliers of another shape are ignored.
 
         Returns
         -------
         Recovery
             The solve (``ok`` says whether it succeeded).
         """
-        return self._solve(side, w0, None, start, margins)
+        return self._solve(side, w0, None, start, margins, multipliers)
 
     def recover(self, push: float, w0, start: str = "fixed", margins: tuple[float, float] | None = None) -> Recovery:
         """A smooth recovery from the push ``push`` [kg m/s] (fixed), from the guess ``w0``.

@@ -110,7 +110,8 @@ class Certifier:
 
     def side(self, side: int, floor: tuple[str, float], guesses: list[tuple[str, np.ndarray]],
              progress: Callable[[str], None] | None = None,
-             fallback: Callable[[], list[tuple[str, np.ndarray]]] | None = None) -> ViabilitySide:
+             fallback: Callable[[], list[tuple[str, np.ndarray]]] | None = None,
+             multipliers: dict | None = None) -> ViabilitySide:
         """One side's multistart and certificate (module docstring).
 
         Parameters
@@ -126,6 +127,9 @@ class Certifier:
         fallback : callable, optional
             Further starts, solved only where none of ``guesses`` solved (a warm start that failed falls
             back on the strategies' rollouts).
+        multipliers : dict, optional
+            Per label of ``guesses``, the multipliers IPOPT starts that solve from too (a warm start's: those
+            of the neighbour's solve, :attr:`~balance_opt.viability.problem.Recovery.multipliers`).
 
         Returns
         -------
@@ -136,7 +140,7 @@ class Certifier:
         say = progress or (lambda message: None)
         solves = []
         for label, w0 in guesses:
-            r = tr.maximise(side, w0, label)
+            r = tr.maximise(side, w0, label, multipliers=(multipliers or {}).get(label))
             solves.append(r)
             say(f"{'p+' if side > 0 else 'p-'} start {label}: {r.push:.3f} kg m/s ({r.status})")
         good = [r for r in solves if r.ok]
@@ -320,6 +324,10 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
         nearby = [r for r in (() if near is None else (near.optimum, near.recovery))
                   if r is not None and r.x.shape == (tr.N + 1, 2 * tr.n)]
         warm_starts = [("warm", tr.warm(nearby[0]))] if nearby else []
+        # the multipliers of the neighbour's optimum (not of a fixed-push recovery: another objective's)
+        multipliers: dict = {}
+        if nearby and near is not None and nearby[0] is near.optimum and nearby[0].ok:
+            multipliers = {"warm": nearby[0].multipliers} if nearby[0].multipliers is not None else {}
 
         def rollout_guesses(side=side, values=values) -> list[tuple[str, np.ndarray]]:
             out = []
@@ -335,7 +343,7 @@ def viability_bounds(model: Model, q_ref, search: ViabilitySearch | None = None,
         guesses = warm_starts or rollout_guesses()
         guesses += _perturbed(tr, guesses[0][1], o.starts, o.seed + (0 if side > 0 else 1))
         result[side] = cert.side(side, (strategy, p_floor), guesses, progress,
-                                 fallback=rollout_guesses if warm_starts else None)
+                                 fallback=rollout_guesses if warm_starts else None, multipliers=multipliers)
     return ViabilityBounds(robot=model.robot.name, q_ref=cert.q_ref, plus=result.get(1), minus=result.get(-1),
                            strategies=found, seconds=time.perf_counter() - t0)
 
