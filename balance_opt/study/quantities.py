@@ -890,7 +890,11 @@ def controllers_bounds(folder: Folder) -> dict:
                               "and perturbation columns)")
         if row.get("task_status") not in (None, "ok") or row["p_plus"] is None or row["p_minus"] is None:
             continue
-        out[(row["controller"], row["strategy"], _condition(row), round(float(row["y_target"]), 6))] = row
+        key = (row["controller"], row["strategy"], _condition(row), round(float(row["y_target"]), 6))
+        if key in out:
+            raise ReportError(f"report: {folder.name}/bounds has two rows of {key[1]} on {key[0]} at "
+                              f"{key[3]:g} m under the condition {key[2]!r} (two plants or pushes of one kind?)")
+        out[key] = row
     return out
 
 

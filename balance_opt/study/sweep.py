@@ -116,7 +116,9 @@ def sweep_values(key: str, values: Any, base: dict) -> list:
             if bad:
                 raise ValueError(f"[{i}] has the key(s) {', '.join(map(str, bad))} whose value is not a finite "
                                  f"number, true/false, a string, null or a list of those")
-        if len({cell(v) for v in values}) != len(values):
+        import json
+
+        if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):  # the same mapping in another order
             raise ValueError(f"lists a value twice: {values}")
         return values
     if isinstance(values, dict):

@@ -17,8 +17,8 @@ from collections import Counter
 import numpy as np
 
 from balance_opt import Model, Robot
-from balance_opt.simulate import Criteria, Settings, Simulator
-from balance_opt.study import read_study
+from balance_opt import Criteria, Settings, Simulator
+from balance_opt.study.tables import read_study
 
 
 def main() -> None:
