@@ -480,3 +480,21 @@ def test_the_hip_closed_loop_matches_the_newton_euler_reference(push, record_dev
     tr = sim.trajectory(push)
     ref = HipReference(robot, Q_ATLAS, sim.controller.K, "lqr").run(push, 1.0)
     compare(tr, ref, robot, record_deviation, f"atlas hip {push:+g}")
+
+
+@pytest.mark.slow
+def test_the_benchmark_times_each_default_law_beside_atr():
+    """`balance-opt bench`'s controller figures: every built-in default law alone and ATR, their bounds those
+    of perturbation_bounds, each time over ATR's its ratio (no time is asserted)."""
+    from balance_opt import Model, Robot, Settings, perturbation_bounds
+    from balance_opt.analysis.bench import BENCH_POSE, controller_costs
+    from balance_opt.sim import controllers
+
+    model = Model(Robot.atlas())
+    out = controller_costs(model, np.array(BENCH_POSE), Settings(), repeats=1)
+    assert set(out) == {"atr", *controllers.builtin_names()}
+    for name in controllers.builtin_names():
+        row = out[name]
+        assert row["atr_ratio"] == pytest.approx(row["ms"] / out["atr"]["ms"])
+        b = perturbation_bounds(model, np.array(BENCH_POSE), "lqr", tol=0.01, controller=name)
+        assert (row["p_plus"], row["p_minus"]) == pytest.approx((b.p_plus, b.p_minus), abs=1e-12)

@@ -9,6 +9,9 @@ Figures (median of repeats, wall time on this machine):
   ``ms``, the bounds, simulations per bound pair and steps per simulation (RK4 steps, or the
   continuous integrator's trial steps), and ``ratio`` (reference over continuous) and ``fixed_ratio``
   (fixed over continuous); ``bound_ms`` is the continuous pair of the timed strategy;
+* ``controllers``: one bound pair (the default method) of each built-in default law alone (strategy
+  ``lqr``: LQR, PD, DCM, the QP, hip/CMP) and of ATR on the LQR law, and each one's time over ATR's
+  (``atr_ratio``; :func:`controller_costs`);
 * ``scaling`` (with ``scaling=True``): the same three figures of LQR and ATR for a chain of n = 1..6
   equal links (:func:`chain_robot`) at rest with its CoM over the middle of the RoT;
 * ``setup_ms``: making a :class:`Simulator` for a new pose (LQR design included);
@@ -102,6 +105,26 @@ def bound_pair_costs(sim: Simulator, repeats: int) -> dict:
     return out
 
 
+def controller_costs(model: Model, q, settings: Settings, repeats: int) -> dict:
+    """Median wall time [ms] of one bound pair (the default method, tol 0.01) of each built-in default law
+    (:mod:`balance_opt.sim.controllers`) alone (strategy ``lqr``), and of ATR on the LQR law, in one run: per
+    controller ``ms``, ``p_plus`` and ``p_minus`` [kg m/s] and ``atr_ratio`` (its time over ATR's)."""
+    from balance_opt.sim import controllers
+
+    def pair(strategy: str, controller: str) -> dict:
+        sim = Simulator(model, q, strategy, settings, controller=controller)
+        b = bounds_of(sim, tol=0.01)  # compiles or loads its library first
+        return {"ms": _median_ms(lambda: bounds_of(sim, tol=0.01), repeats), "p_plus": b.p_plus,
+                "p_minus": b.p_minus}
+
+    atr = pair("atr", "lqr")
+    out = {"atr": atr}
+    for name in controllers.builtin_names():
+        row = pair("lqr", name)
+        out[name] = row | {"atr_ratio": row["ms"] / atr["ms"]}
+    return out
+
+
 def chain_robot(n: int) -> tuple[Robot, np.ndarray]:
     """A chain of n equal links (80 kg and 1.6 m in all, joint signs +1) and its pose leaning every link
     by the same angle so that the CoM is over x = 0.07 m (the middle of the RoT): (robot, q_ref [rad])."""
@@ -163,6 +186,8 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
                  f"{r['p_plus']:.3f}, p- = {c['p_minus']:.3f} / {f['p_minus']:.3f} / {r['p_minus']:.3f} kg m/s; "
                  f"steps/sim {c['steps_per_simulation']:.0f} / {f['steps_per_simulation']:.0f} / "
                  f"{r['steps_per_simulation']:.0f}")
+    progress("bound pairs of each default law (controller) alone, beside ATR's ...")
+    out["controllers"] = controller_costs(model, q, settings, repeats)
     main = out["bounds"].get(strategy) or bound_pair_costs(sim, repeats)
     out["bound_ms"] = main["continuous"]["ms"]
     out["bound"] = {k: main["continuous"][k] for k in ("p_plus", "p_minus", "simulations")}

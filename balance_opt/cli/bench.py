@@ -38,6 +38,14 @@ def cmd_bench(args) -> None:
     lines.append("  bound pairs at the bench pose (tol 0.01 kg m/s, monotonicity check), continuous / fixed / "
                  "reference:")
     lines += _bound_table(out["bounds"], "strategy")
+    ctl = out.get("controllers") or {}
+    if ctl:
+        lines.append(f"  bound pairs of each default law alone (strategy lqr, tol 0.01), beside ATR on LQR's "
+                     f"{ctl['atr']['ms']:.1f} ms:")
+        for name, row in ctl.items():
+            if name != "atr":
+                lines.append(f"    {name:10s} {row['ms']:8.1f} ms  {row['atr_ratio']:5.1f}x ATR  "
+                             f"p+ {row['p_plus']:8.3f}  p- {row['p_minus']:8.3f} kg m/s")
     for n, rows in out.get("scaling", {}).items():
         lines.append(f"  chain of {n} link{'s' if n > 1 else ''} (bench.chain_robot):")
         lines += _bound_table(rows, "strategy")[1:]

@@ -192,6 +192,10 @@ class Simulator:
         Its design at the setpoint: ``K`` (n x 2n) and ``tau_ref`` (n) [N m] (an
         :class:`~balance_opt.dynamics.lqr.LQR` for ``lqr``, a :class:`~balance_opt.sim.controllers.Feedback`
         for ``pd``).
+    q_rest : ndarray
+        Where every run starts at rest and the success test measures from [rad], shape (n,): the setpoint,
+        or with a plant that differs from the law's model (and ``Criteria.settle_at="rest"``, the default)
+        the plant's rest pose under the law.
     runs : int
         The simulations this simulator has integrated so far.
     steps_integrated : int
@@ -440,8 +444,10 @@ class Simulator:
 
     # --------------------------------------------------------------- pushes
     def initial_states(self, pushes: ArrayLike) -> np.ndarray:
-        """The initial states x0 = (q_rest, dq+) right after each push: the plant at rest (at the setpoint
-        q_ref unless the plant differs from the law's model, :attr:`q_rest`), then pushed.
+        """The initial states x0 = (q_rest, dq+) right after each push.
+
+        The plant starts at rest at :attr:`q_rest` (the setpoint q_ref unless the plant differs from the
+        law's model), then is pushed.
 
         Parameters
         ----------
