@@ -316,8 +316,8 @@ class Criteria:
         itself unless the plant differs from the law's model (``Simulator(plant=...)``; a 10 % heavier
         plant under the nominal law rests up to 0.2 rad from the setpoint): the plant stands there before
         the push, is pushed there and recovers by coming back to rest there. Where no rest pose lies within
-        the fall angle of the setpoint, the setpoint. ``setpoint``: always ``q_ref``, so a plant that rests
-        off the setpoint starts out of equilibrium and survives no push.
+        the fall angle of the setpoint, the setpoint (with a warning). ``setpoint``: always ``q_ref``, so a
+        plant that rests off the setpoint starts out of equilibrium and survives no push.
     q_tol : float
         Success: the largest joint deviation from the rest pose (``settle_at``) [rad], in (0, pi].
     dq_tol : float

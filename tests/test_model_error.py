@@ -178,6 +178,15 @@ def test_a_heavier_plant_comes_to_rest_at_its_rest_pose():
     assert strict.outcomes([0.0])[0].reason == "not_recovered"
 
 
+def test_a_plant_with_no_rest_pose_near_the_setpoint_is_said_and_measured_from_the_setpoint():
+    """Twice the mass: the nominal law holds no rest pose within the fall angle; a warning says so, the runs
+    start at the setpoint and the unpushed run does not recover."""
+    with pytest.warns(RuntimeWarning, match="has no rest pose under the law within the fall angle"):
+        sim = Simulator(MODEL, Q_SSE, "atr", plant=perturbed(ATLAS, mass=2.0))
+    assert np.array_equal(sim.q_rest, Q_SSE)
+    assert not sim.survives([0.0])[0]
+
+
 def test_a_heavier_plant_has_bounds_near_the_nominal_ones():
     """With the rest-pose test the heavier plant's ATR bounds are within 30 % of the nominal ones (not 0)."""
     heavy = perturbed(ATLAS, mass=1.1)

@@ -30,6 +30,7 @@ Failure criteria (:class:`Criteria`), all explicit and configurable:
 from __future__ import annotations
 
 import copy
+import warnings
 from typing import Any
 
 import casadi as ca
@@ -363,6 +364,10 @@ class Simulator:
         near = np.max(np.abs(q - self.q_ref)) < self.criteria.fall_angle
         if np.all(np.isfinite(r)) and np.max(np.abs(r)) < REST_TOL and near:
             return q
+        warnings.warn(f"the plant {self.plant_model.robot.name!r} has no rest pose under the law within the fall "
+                      f"angle of the setpoint: its runs start at, and are measured from, the setpoint, where it is "
+                      f"not at rest (a plant this far from the law's model may survive no push)", RuntimeWarning,
+                      stacklevel=4)
         return self.q_ref.copy()
 
     def _compile_continuous(self) -> None:
