@@ -109,6 +109,11 @@ def test_a_rerun_of_a_sweep_reuses_every_task_and_plot_redraws_its_figures(swept
     ("bounds.tol: [0.1, 0.1]", "sweep.bounds.tol: lists a value twice"),
     ("criteria..x: [1]", "sweep.criteria..x: 'criteria..x' is not a key path"),
     ("criteria.torque_limit: [[150, .nan, null]]", "sweep.criteria.torque_limit[0][1]: must be a finite number, got nan"),
+    # whole mappings (a mapping key's values)
+    ("perturbation: [{kind: pulse}]", "sweep at perturbation=(kind:pulse): perturbation"),
+    ("bounds.tol: [{a: 1}]", "sweep.bounds.tol: is a single value (0.05), not a mapping"),
+    ("perturbation: [{kind: impulse}, 3]", "sweep.perturbation: is a mapping, not a single value"),
+    ("plant: [{mass: 1.1}, {mass: 1.1}]", "sweep.plant: lists a value twice"),
 ])
 def test_a_bad_sweep_key_or_value_is_one_line_naming_the_key(tmp_path, sweep, expected):
     cfg = tmp_path / "bad.yaml"
@@ -141,21 +146,6 @@ def test_a_mapping_key_is_swept_by_whole_mappings(tmp_path):
     bounds = [s.id for s in specs if s.kind == "bound"]
     assert len(set(bounds)) == 4 * 2  # four points, two strategies
     assert {b.split("/", 1)[0] for b in bounds} == {p.tag for p in points}
-
-
-@pytest.mark.parametrize("sweep, expected", [
-    ("perturbation: [{kind: pulse}]", "sweep at perturbation=(kind:pulse): perturbation"),
-    ("bounds.tol: [{a: 1}]", "sweep.bounds.tol: is a single value (0.05), not a mapping"),
-    ("perturbation: [{kind: impulse}, 3]", "sweep.perturbation: is a mapping, not a single value"),
-    ("plant: [{mass: 1.1}, {mass: 1.1}]", "sweep.plant: lists a value twice"),
-])
-def test_a_bad_whole_mapping_is_one_line_naming_the_key(tmp_path, sweep, expected):
-    cfg = tmp_path / "bad.yaml"
-    cfg.write_text(BASE + f"sweep:\n  {sweep}\n")
-    with pytest.raises(ConfigError) as err:
-        load_config(cfg)
-    msg = str(err.value)
-    assert msg.startswith(f"{cfg}: ") and expected in msg and "\n" not in msg, msg
 
 
 def test_a_list_value_may_leave_entries_unset_with_null(tmp_path):
