@@ -155,8 +155,8 @@ def bound_label(config: dict | None) -> str:
     return "impulse at the CoM [kg m/s]"
 
 
-def _figure(key: str, rows: list[dict], values: list, others: list[str], manifest: dict):
-    groups = _panels(rows, key, others)
+def _figure(key: str, groups: dict[tuple, list[dict]], values: list, others: list[str], manifest: dict):
+    rows = [r for group in groups.values() for r in group]
     contexts = sorted(groups, key=repr)
     ncols = min(len(contexts), 3)
     nrows = math.ceil(len(contexts) / ncols)
@@ -218,13 +218,15 @@ def draw_sweeps(tables: dict, manifest: dict, folder: Path, log=None) -> list[Pa
     make_dirs(folder, folder.parent)  # no link followed
     written: list[Path] = []
     for key, values in sweep.items():
-        panels = len(_panels(rows, key, [k for k in sweep if k != key]))
-        if panels > MAX_PANELS:
+        others = [k for k in sweep if k != key]
+        groups = _panels(rows, key, others)
+        if len(groups) > MAX_PANELS:
             if log is not None:
-                log(f"the sweep figure of {key} is not drawn: it would need {panels} panels (at most {MAX_PANELS}: one "
-                    f"per pose, height and value of the other swept keys); its bounds are in tables/bounds.csv")
+                log(f"the sweep figure of {key} is not drawn: it would need {len(groups)} panels (at most "
+                    f"{MAX_PANELS}: one per pose, height and value of the other swept keys); its bounds are in "
+                    f"tables/bounds.csv")
             continue
         with matplotlib.rc_context(STYLE):
-            fig = _figure(key, rows, values, [k for k in sweep if k != key], manifest)
+            fig = _figure(key, groups, values, others, manifest)
             written += save(fig, folder / f"sweep_{re.sub(r'[^A-Za-z0-9_.=-]', '_', key)}")
     return written
