@@ -218,6 +218,9 @@ class Transcription:
             self.unit = np.asarray(start[1], dtype=float).reshape(n)
             self.p_scale = 1.0  # [rad/s]
         self.duration = float(self.push.duration or 0.0)  # [s] the pulse's (0 for an impulse)
+        # a pulse's point (link index, distance along it [m]; None at the CoM) and the joint constraints in force
+        self._where = point_of(model, self.q_ref, self.push) if self.push.kind == "pulse" else None
+        self._A, self._b = self._constraints()
         self._build(fold=not compiled_nlp())
         if self.solver.library is None and not self._folded:  # the compile failed: the faster VM problem
             self._build(fold=True)
@@ -262,14 +265,14 @@ class Transcription:
         setpoint and push put in (so that one NLP, and its compiled library, serves every robot of a chain
         layout, every setpoint and every push of one kind)."""
         o, n = self.options, self.n
-        point = self.push.kind == "pulse" and point_of(self.model, self.q_ref, self.push) is not None
+        point = self._where is not None
         data = [("P", parameter_count(n)), ("rot", 2), ("weight", 1), ("foot", 1), ("direction", 2)]
         data += [("mu", 1)] * (self.criteria.mu is not None) + [("where", 2)] * point
         par = [("objective", 3), ("f_least", 1), ("margin", 1), ("data", Fields(tuple(data)).size),
                ("tau_scale", 1), ("p_scale", 1), ("x0", n), ("unit", n), ("u_ss", n)]
         if self.push.kind == "pulse":
             par += [("inv_duration", 1), ("W", o.substeps * self.N)]
-        k = len(self._constraints()[1])
+        k = self._b.size
         if k:
             par += [("A", k * n), ("b", k)]
         return Fields(tuple(par)), Fields(tuple(data))
@@ -291,9 +294,8 @@ class Transcription:
                 "direction": [math.cos(self.push.direction), math.sin(self.push.direction)]}
         if c.mu is not None:
             data["mu"] = c.mu
-        where = point_of(model, self.q_ref, self.push) if self.push.kind == "pulse" else None
-        if where is not None:
-            data["where"] = list(where)
+        if self._where is not None:
+            data["where"] = list(self._where)
         values = {"data": self._data_fields.pack(data), "tau_scale": self.tau_scale, "p_scale": self.p_scale,
                   "x0": self.q_ref + self.offset, "unit": np.zeros(n) if self.unit is None else self.unit,
                   "u_ss": self.tau_ref / self.tau_scale}
@@ -301,9 +303,8 @@ class Transcription:
             h = o.mesh / o.substeps
             W = np.column_stack([self.force_weights(k * o.mesh, h, o.substeps) for k in range(self.N)])
             values |= {"inv_duration": 1.0 / self.duration, "W": W.ravel(order="F")}
-        A, b = self._constraints()
-        if b.size:
-            values |= {"A": A.ravel(order="F"), "b": b}
+        if self._b.size:
+            values |= {"A": self._A.ravel(order="F"), "b": self._b}
         return values
 
     def _build(self, fold: bool) -> None:
@@ -401,11 +402,11 @@ class Transcription:
         lbg = [np.zeros(2 * n * N), np.zeros(self.rows * N)]
         ubg = [np.zeros(2 * n * N), np.full(self.rows * N, np.inf)]
         robot = model.robot
-        A, b = self._constraints()
-        if b.size:
-            g.append(ca.vec(ca.mtimes(ca.reshape(pv["A"], b.size, n), Z[:n, :]) - ca.repmat(pv["b"], 1, N)))
-            lbg.append(np.zeros(b.size * N))
-            ubg.append(np.full(b.size * N, np.inf))
+        k = self._b.size
+        if k:
+            g.append(ca.vec(ca.mtimes(ca.reshape(pv["A"], k, n), Z[:n, :]) - ca.repmat(pv["b"], 1, N)))
+            lbg.append(np.zeros(k * N))
+            ubg.append(np.full(k * N, np.inf))
         u_ss = pv["u_ss"]
         increments = ca.sumsqr(U[:, 1:] - U[:, :N]) * (SMOOTHING_MESH / o.mesh)
         deviation = ca.sumsqr(U - ca.repmat(u_ss, 1, N + 1)) / (N + 1)
