@@ -2,6 +2,8 @@
 # torque history recovers, found by optimal control and certified by a tracking law in the 1 ms simulation)
 # at the least-effort and every robust pose of Fig. 4, without torque limits and with |tau_i| <= 300 N m,
 # beside the strategies' bounds under the same criteria. Fig. 5's pose is the least-effort pose at 0.76 m.
+# The strategies' runs at their own bounds at Fig. 5's pose are kept beside the optimal recoveries, for the
+# figure that sets the two side by side (viability_recovery).
 #   balance-opt study studies/viability.yaml        (about an hour on 2 cores)
 study: viability
 description: Certified viability bounds by optimal control at the poses of Fig. 4, with and without torque limits.
@@ -19,11 +21,18 @@ criteria:                     # the paper's failure criteria, as in fig4.yaml
   q_tol: 0.01
   dq_tol: 0.05
 optimiser: {starts: 16, seed: 0, refine: 2, opt_tol: 0.001, max_iter: 25}
-viability:                    # at three of Fig. 4's heights (each pose's two sides take 2-5 minutes)
+trajectories:                 # each strategy at its own bound at Fig. 5's pose (the least-effort pose at 0.76 m)
+  - {pose: effort, heights: [0.76], strategies: [lqr], push_from: {strategy: lqr, side: plus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [lqr], push_from: {strategy: lqr, side: minus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [atr], push_from: {strategy: atr, side: plus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [atr], push_from: {strategy: atr, side: minus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [utr], push_from: {strategy: utr, side: plus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [utr], push_from: {strategy: utr, side: minus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [mnp], push_from: {strategy: mnp, side: plus}, sample_every: 10}
+  - {pose: effort, heights: [0.76], strategies: [mnp], push_from: {strategy: mnp, side: minus}, sample_every: 10}
+viability:                    # at Fig. 4's nine heights
   - name: free                # no torque limit (the paper's setting)
-    heights: [0.56, 0.76, 0.96]
   - name: limited             # every joint limited to 300 N m; the strategies saturate there
-    heights: [0.56, 0.76, 0.96]
     criteria: {torque_limit: [300, 300, 300], torque_limit_action: saturate}
-figures: [fig4c, fig4d, fig4e, fig4f, viability_share]
+figures: [fig4c, fig4d, fig4e, fig4f, viability_share, viability_recovery]
 out: results/viability

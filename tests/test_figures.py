@@ -14,6 +14,7 @@ from balance_opt.report.comparison import comparison_rows, headline_numbers, wri
 HEIGHTS = (0.66, 0.76, 0.86)
 LQR = {"effort": (25.0, -12.0), "robust-lqr": (20.0, -20.0), "robust-atr": (22.0, -21.0), "robust-utr": (18.0, -19.0)}
 FACTOR = {"lqr": 1.0, "atr": 1.5, "utr": 1.2}
+Q_REF = (0.35, 1.25, 1.6)  # [rad] every hand-made pose's angles
 
 
 def _pose(label: str, y: float) -> dict:
@@ -22,7 +23,8 @@ def _pose(label: str, y: float) -> dict:
     # a three-link stick figure ending above the CoM, in the layout of tables/poses.csv
     joints = [(0.0, 0.0), (0.1, 0.4), (-0.1, 0.75), (x + 0.05, 2 * y)]
     row = {"pose": label, "criterion": crit, "strategy": strategy or None, "y_target": y, "x_com": x, "y_com": y,
-           "effort": 3e4 * (1 - y) + (5e3 if crit == "robust" else 0.0), "task_status": "ok", "task_reason": None}
+           "effort": 3e4 * (1 - y) + (5e3 if crit == "robust" else 0.0), "task_status": "ok", "task_reason": None,
+           "q1": Q_REF[0], "q2": Q_REF[1], "q3": Q_REF[2]}
     for j, (jx, jy) in enumerate(joints):
         row |= {f"joint{j}_x": jx, f"joint{j}_y": jy}
     return row
@@ -80,8 +82,22 @@ def tables() -> dict:
                 b = _bound(lb, y, st)
                 viability.append(base | {"law": st, "p_plus": b["p_plus"], "p_minus": b["p_minus"],
                                          "share_plus": b["p_plus"] / vp, "share_minus": b["p_minus"] / vm})
+    recoveries = []
+    for side, sign in (("plus", 1.0), ("minus", -1.0)):
+        push = next(r for r in viability if r["law"] == "viability" and r["pose"] == "effort"
+                    and r["y_target"] == 0.76)[f"p_{side}"]
+        for k in range(26):
+            t = 0.1 * k
+            bump = math.sin(math.pi * t / 2.5)
+            recoveries.append({"viability": "free", "pose": "effort", "y_target": 0.76, "side": side, "push": push,
+                               "t": t, "q1": Q_REF[0] + 0.1 * sign * bump, "q2": Q_REF[1],
+                               "q3": Q_REF[2] - 0.4 * sign * bump, "tau1": -20.0, "tau2": -98.0, "tau3": -130.0,
+                               "cop": 0.026 + 0.15 * sign * bump})
+        b = _bound("effort", 0.76, "atr")[f"p_{side}"]  # ATR's run at its own bound
+        trajectories += [r | {"push": b, "q1": Q_REF[0] + 0.05 * sign * r["t"], "q2": Q_REF[1], "q3": Q_REF[2]}
+                         for r in _samples("atr", b, True)]
     return {"poses": poses, "bounds": bounds, "outcomes": outcomes, "trajectories": trajectories, "tasks": [],
-            "viability": viability}
+            "viability": viability, "recoveries": recoveries}
 
 
 def test_the_bound_figures_draw_the_viability_bound_as_a_reference(tables, tmp_path, monkeypatch):

@@ -41,7 +41,9 @@ viability:
   - name: limited
     criteria: {{torque_limit: [{U}], torque_limit_action: saturate}}
     search: {{recovery: 2.5, strategies: [lqr, atr], certify_tol: 0.2}}
-figures: [fig4d, viability_share]
+trajectories:
+  - {{pose: effort, strategies: [atr], push_from: {{strategy: atr, side: plus}}}}
+figures: [fig4d, viability_share, viability_recovery]
 """
 
 
@@ -132,7 +134,7 @@ def test_a_rerun_reuses_the_viability_tasks_and_draws_the_figures(run):
     kinds = again["timings"]["by_kind"]
     assert kinds["viability"]["cached"] == 1 and all(k["computed"] == 0 for k in kinds.values())
     figures = sorted(p.name for p in (Path(out) / "figures").glob("*.png"))
-    assert figures == ["fig4d.png", "viability_share.png"]
+    assert figures == ["fig4d.png", "viability_recovery.png", "viability_share.png"]
 
 
 @pytest.mark.slow
@@ -149,3 +151,48 @@ def test_the_stored_recovery_is_the_certified_one(run):
     x = np.asarray(rec_plus["x"])
     assert np.allclose(x[-1], [res["q_ref"][0], 0.0], atol=1e-9)
     assert x[0][1] > 0  # rates right after a forward push
+
+
+@pytest.mark.slow
+def test_the_recoveries_table_holds_each_certified_recovery_with_newton_eulers_cop(run):
+    """Every mesh node of each stored recovery is a row, and its CoP and ground force are those the
+    Newton-Euler recursion of tests/newton_euler.py gives for its state and torque."""
+    import json
+
+    import newton_euler as ne
+    from balance_opt.robot.model import Robot
+
+    _, out, manifest = run
+    _, tables = read_study(out)
+    (path,) = (Path(out) / "tasks" / "viability").glob("*.json")
+    stored = json.loads(path.read_text())["result"]["recoveries"]
+    chain = ne.Chain.from_robot(Robot.from_dict(manifest["robot"]))
+    for side in ("plus", "minus"):
+        rows = sorted((r for r in tables["recoveries"] if r["side"] == side), key=lambda r: r["t"])
+        rc = stored[side]
+        assert len(rows) == len(rc["t"]) and rows[0]["push"] == pytest.approx(rc["push"], abs=1e-12)
+        for r, t, x, tau in zip(rows, rc["t"], rc["x"], rc["tau"]):
+            assert (r["t"], r["q1"], r["dq1"], r["tau1"]) == pytest.approx((t, x[0], x[1], tau[0]), abs=1e-12)
+            ddq = ne.forward_dynamics(chain, [x[0]], [x[1]], tau)
+            ref = ne.inverse_dynamics(chain, [x[0]], [x[1]], ddq)
+            assert (r["fx"], r["fy"]) == pytest.approx(tuple(ref.grf), rel=1e-9, abs=1e-7)
+            assert r["cop"] == pytest.approx(ref.cop, rel=1e-9, abs=1e-10)
+
+
+@pytest.mark.slow
+def test_the_recovery_comparison_sets_the_optimum_beside_the_strategy_at_its_bound(run):
+    from balance_opt.study import quantities as q
+    from balance_opt.study.document import Folder
+
+    _, out, _ = run
+    folder = Folder(out, "vstudy")
+    pose = folder.rows("poses", pose="effort")[0]
+    rows = q.viability_compare(folder, "limited", "effort", pose["y_target"])
+    assert [(r["side"], r["law"]) for r in rows] == [("plus", "optimum"), ("plus", "atr"), ("minus", "optimum")]
+    atr = folder.rows("bounds", pose="effort", strategy="atr", locked=False)[0]
+    assert rows[1]["push"] == pytest.approx(atr["p_plus"], abs=1e-12)
+    # the stick's one joint leads every recovery; the optimum drives the CoP no further than the RoT's toe
+    assert all(r["lead_joint"] == 1 for r in rows)
+    assert rows[0]["cop_range"][1] <= 0.95 + 1e-6
+    summary = q.viability_motion_summary(q.viability_motions(folder, "limited"))
+    assert summary["sides"] == 2 and summary["lead"] == {1: 2}

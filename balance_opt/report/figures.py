@@ -44,7 +44,10 @@ from balance_opt.report.rows import labels as _labels
 from balance_opt.report.rows import ok as _ok
 from balance_opt.report.rows import pose_name, strategy_order
 from balance_opt.report.rows import poses as _poses
+from balance_opt.report.rows import recoveries as _recoveries
 from balance_opt.report.rows import rot as _rot
+from balance_opt.report.rows import runs_at_bounds as _runs_at_bounds
+from balance_opt.report.rows import setpoint as _setpoint
 from balance_opt.report.rows import sorted_rows as _sorted
 from balance_opt.report.rows import strategies as _strategies
 from balance_opt.report.rows import trajectories as _trajectories
@@ -459,9 +462,77 @@ def viability_share(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     return out
 
 
+def _recovery_case(tables: dict, manifest: dict) -> tuple[str, str, float]:
+    """The (entry, pose, height) the recovery figure shows: of the first entry under the study's own criteria
+    (no ``criteria`` of its own: the criteria of the strategies' runs), else of the first entry, the first
+    recovery whose pose also has the strategies' runs at their bounds, else its first recovery."""
+    keys = list(_recoveries(tables))
+    if not keys:
+        raise ConfigError("no viability recovery in the results (tables/recoveries.csv)")
+    entries = (manifest.get("config") or {}).get("viability") or []
+    own = [e["name"] for e in entries if not e.get("criteria")]
+    first = next((k[0] for k in keys if k[0] in own), keys[0][0])
+    mine = [k for k in keys if k[0] == first]
+    for entry, pose, y, _ in mine:
+        if _runs_at_bounds(tables, pose, y, "plus") or _runs_at_bounds(tables, pose, y, "minus"):
+            return entry, pose, y
+    return mine[0][:3]
+
+
+def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]:
+    """The certified optimal recovery beside each strategy's run at its own bound, at one pose
+    (:func:`_recovery_case`): the CoP with the RoT, and the ankle's and the hip's (last joint's) excursion
+    q_i - q_ref,i over time, p+ left and p- right. The optimum is black; a strategy's run (under the study's
+    criteria) is drawn to the optimum's recovery horizon."""
+    entry, pose, y = _recovery_case(tables, manifest)
+    rcs = _recoveries(tables)
+    q_ref = _setpoint(tables, pose, y)
+    if q_ref is None:
+        raise ConfigError(f"no pose row for the recovery at {pose} {y:g} m")
+    n = len(q_ref)
+    joints = [0] if n == 1 else [0, n - 1]
+    names = {n - 1: "hip" if n == 3 else f"joint {n}", 0: "ankle"}  # the ankle's name where n = 1
+    heel, toe = _rot(manifest)
+    with matplotlib.rc_context(STYLE):
+        fig, axes = subplots(1 + len(joints), 2, figsize=(8.4, 2.0 + 1.7 * len(joints)), sharex=True,
+                             squeeze=False)
+        for col, side in enumerate(("plus", "minus")):
+            rc = rcs.get((entry, pose, y, side))
+            if rc is None:
+                axes[0, col].set_title(f"{P_PLUS if side == 'plus' else P_MINUS}: no recovery", fontsize=9)
+                continue
+            horizon = float(rc.t[-1])
+            lines = [("optimum", rc, "k", "-")] + [
+                (s, tr, _color(tables, s), "--") for s, tr in _runs_at_bounds(tables, pose, y, side).items()]
+            for law, tr, color, style in lines:
+                keep = tr.t <= horizon + 1e-9
+                label = (f"optimal recovery, {tr.push:.1f} kg m/s" if law == "optimum"
+                         else f"{law.upper()} at its bound, {tr.push:.1f} kg m/s")
+                axes[0, col].plot(tr.t[keep], tr.cop[keep], style, color=color, lw=1.2 if law == "optimum" else 1.0,
+                                  label=label)
+                for row, j in enumerate(joints, start=1):
+                    axes[row, col].plot(tr.t[keep], tr.q[keep, j] - q_ref[j], style, color=color,
+                                        lw=1.2 if law == "optimum" else 1.0)
+            for v in (heel, toe):
+                axes[0, col].axhline(v, color="0.5", lw=0.8, ls=":")
+            axes[0, col].set_title(f"{P_PLUS if side == 'plus' else P_MINUS} side", fontsize=9)
+            axes[0, col].legend(fontsize=6.5, loc="best")
+            axes[-1, col].set_xlabel("time after the push [s]")
+        for col in (0, 1):  # each side's panels keep their own scale: both are labelled
+            axes[0, col].set_ylabel(r"CoP $\xi_x$ [m]")
+            for row, j in enumerate(joints, start=1):
+                axes[row, col].set_ylabel(f"{names[j]} " + r"$q_{%d} - q_{\mathrm{ref},%d}$ [rad]" % (j + 1, j + 1))
+                axes[row, col].axhline(0.0, color="0.5", lw=0.6)
+        fig.suptitle(figure_title(manifest, "", f"the optimal recovery against the strategies at their bounds "
+                                                f"({pose_name(pose)} pose, " + r"$y_\mathrm{CoM}$" + f" = {y:g} m; "
+                                                f"{entry}; dotted: the RoT)", tables), fontsize=9)
+        fig.set_layout_engine("constrained")
+        return save(fig, folder / "viability_recovery")
+
+
 FIGURES: dict[str, Callable] = {"fig4a": fig4a, "fig4b": fig4b, "fig4c": fig4c, "fig4d": fig4d, "fig4e": fig4e,
                                 "fig4f": fig4f, "fig5": fig5, "fig6": fig6, "fig7a": fig7a, "fig7b": fig7b,
-                                "viability_share": viability_share}
+                                "viability_share": viability_share, "viability_recovery": viability_recovery}
 
 
 def draw(name: str, tables: dict, manifest: dict, folder: str | Path) -> list[Path]:

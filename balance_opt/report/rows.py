@@ -10,10 +10,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from balance_opt.report.columns import TRAJECTORIES
+from balance_opt.report.columns import POSES, RECOVERIES, TRAJECTORIES
 
 __all__ = ["pose_name", "strategy_order", "ok", "sorted_rows", "bounds", "strategies", "adapting", "poses", "labels",
-           "rot", "foot", "trajectories", "viability", "viability_entries"]
+           "rot", "foot", "trajectories", "viability", "viability_entries", "recoveries", "setpoint",
+           "runs_at_bounds"]
 
 
 def pose_name(label: str) -> str:
@@ -123,8 +124,54 @@ def trajectories(tables: dict) -> dict[tuple, SimpleNamespace]:
             q=np.array([[r.get(c, np.nan) for c in q_cols] for r in rows]),
             grf=np.array([[r.get("fx", np.nan), r.get("fy", np.nan)] for r in rows]),
             mode=np.array([r.get("mode", 0) for r in rows]),
-            strategy=key[2],
+            strategy=key[2], push=key[4],
             outcome=SimpleNamespace(survived=bool(o.get("survived")), reason=o.get("reason", "?"),
                                     t_fail=o.get("t_fail"), last_switch_s=o.get("last_switch_s")),
         )
     return out
+
+
+def recoveries(tables: dict) -> dict[tuple, SimpleNamespace]:
+    """The certified optimal recoveries of the viability bounds by (entry, pose, y, side), as arrays: ``t``
+    [s], ``q`` [rad], ``tau`` [N m] (N, n), ``cop`` [m] (N,; NaN where the table leaves it empty), ``push``
+    [kg m/s] and ``side`` (``plus`` / ``minus``)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in tables["recoveries"] if "recoveries" in tables else []:  # a lazy table mapping reads it here
+        groups.setdefault((r["viability"], r["pose"], r["y_target"], r["side"]), []).append(r)
+    out = {}
+    for key, rows in groups.items():
+        rows = sorted(rows, key=lambda r: r["t"])
+        n = RECOVERIES.links("tau{}", rows[0])
+        q_cols, tau_cols = RECOVERIES.names("q{}", n), RECOVERIES.names("tau{}", n)
+        out[key] = SimpleNamespace(
+            t=np.array([r["t"] for r in rows]),
+            q=np.array([[r[c] for c in q_cols] for r in rows]),
+            tau=np.array([[r[c] for c in tau_cols] for r in rows]),
+            cop=np.array([np.nan if r.get("cop") is None else r["cop"] for r in rows]),
+            push=rows[0]["push"], side=key[3])
+    return out
+
+
+def setpoint(tables: dict, label: str, y: float) -> np.ndarray | None:
+    """The joint angles [rad] of the finished pose of criterion ``label`` at target height ``y`` [m] (None:
+    not found)."""
+    for r in poses(tables, label):
+        if abs(r["y_target"] - y) < 1e-9:
+            n = POSES.links("q{}", r)
+            return np.array([r[c] for c in POSES.names("q{}", n)])
+    return None
+
+
+def runs_at_bounds(tables: dict, pose: str, y: float, side: str) -> dict[str, SimpleNamespace]:
+    """The sampled runs (:func:`trajectories`) at the pose of criterion ``pose`` at height ``y`` [m] whose push
+    is their strategy's own unlocked bound on ``side`` (``plus`` / ``minus``), by strategy in drawing
+    order."""
+    bound = {r["strategy"]: r[f"p_{side}"] for r in ok(tables["bounds"])
+             if r["pose"] == pose and abs(r["y_target"] - y) < 1e-9 and not r["locked"]}
+    found = {}
+    for (p, yy, strategy, locked, push), tr in trajectories(tables).items():
+        b = bound.get(strategy)
+        if (p == pose and abs(yy - y) < 1e-9 and not locked and b is not None
+                and abs(push - b) <= 1e-9 * max(1.0, abs(b))):
+            found[strategy] = tr
+    return {k: found[k] for k in strategy_order(found)}

@@ -370,5 +370,8 @@ def _figure_needs(name: str, cfg: StudyConfig, labels: list[str], bounds: set) -
         return None if ok else "a trajectories entry with push_from (pushes equal to a bound)"
     if name == "viability_share":
         return None if cfg.viability else "a viability entry (viability: [{name: ...}])"
+    if name == "viability_recovery":
+        return None if cfg.viability else "a viability entry (viability: [{name: ...}]; trajectories with " \
+            "push_from at one of its poses add the strategies' runs)"
     return None
 

@@ -155,7 +155,8 @@ class _Planner:
                                  cfg.lqr, search, controller=cfg.controller, bound_search=cfg.bounds.search)
 
         self.add(sid, "viability", build_task, (pid,), "viability",
-                 {"viability": entry.name, "pose": label, "y_target": y, "pose_id": pid})
+                 {"viability": entry.name, "pose": label, "y_target": y, "pose_id": pid,
+                  "push_kind": cfg.perturbation.kind})
 
     def all(self) -> list:
         cfg = self.cfg

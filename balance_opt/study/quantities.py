@@ -8,6 +8,8 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
+import numpy as np
+
 from balance_opt.study.queries import ReportError, gain, where
 
 __all__ = ["gains_over", "limit_reasons", "side_value",
@@ -20,6 +22,7 @@ __all__ = ["gains_over", "limit_reasons", "side_value",
            "beyond_minus_moved", "beyond_moved", "beyond_reasons", "beyond_weight", "beyond_com_pull",
            "beyond_durations", "beyond_push_points",
            "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop",
+           "viability_motions", "viability_motion_summary", "viability_compare",
            "controllers_law_name", "controllers_bounds", "controllers_ranking", "controllers_at", "controllers_reasons",
            "controllers_compositions", "controllers_viability", "controllers_same", "controllers_none"]
 
@@ -837,6 +840,111 @@ def viability_drop(free: list[dict], limited: list[dict]) -> dict:
             smaller += drop > 0
             largest = max(largest, drop)
     return {"smaller": smaller, "sides": sides, "largest": largest}
+
+
+def _features(t, q, q_ref, cop, rot, tau) -> dict:
+    from balance_opt.analysis.recovery import motion_features
+
+    f = motion_features(t, q, q_ref, cop, rot, tau)
+    return f | {"peak_dev": [float(v) for v in f["peak_dev"]], "peak_tau": [float(v) for v in f["peak_tau"]],
+                "lead_joint": int(f["peak_dev"].argmax()) + 1}
+
+
+def viability_motions(folder: Folder, entry: str) -> list[dict]:
+    """What each certified optimal recovery of the viability entry ``entry`` does
+    (:func:`balance_opt.analysis.recovery.motion_features` on the recoveries table, RoT of the manifest's
+    robot).
+
+    Returns
+    -------
+    list of dict
+        Per pose, height and side: ``pose``, ``y`` [m], ``side``, ``push`` [kg m/s], the features
+        (``peak_dev`` [rad] per joint, ``toe_time`` / ``heel_time`` [s], ``last_edge`` [s], ``peak_tau``
+        [N m] per joint) and ``lead_joint`` (the 1-based joint of the largest excursion).
+
+    Raises
+    ------
+    ReportError
+        No recovery of the entry in the table, or one without its CoP or setpoint.
+    """
+    from balance_opt.report.rows import recoveries, setpoint
+
+    rot = folder.manifest["robot"]["rot"]
+    out = []
+    for (name, pose, y, side), rc in recoveries(folder.tables).items():
+        if name != entry:
+            continue
+        q_ref = setpoint(folder.tables, pose, y)
+        if q_ref is None or np.isnan(rc.cop).any():
+            raise ReportError(f"report: {folder.name}/recoveries: the {side} recovery at {pose} {y:g} m has no "
+                              "CoP or no pose row (run the study again to rewrite its tables)")
+        out.append({"pose": pose, "y": y, "side": side, "push": rc.push}
+                   | _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau))
+    if not out:
+        raise ReportError(f"report: {folder.name} has no recovery of the viability entry {entry!r} "
+                          "(tables/recoveries.csv)")
+    return out
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def viability_motion_summary(motions: list[dict]) -> dict:
+    """Over the recoveries of :func:`viability_motions`: which joint moves most, and how the CoP uses the
+    foot (the edge a push drives it to, p+ the toe and p- the heel, and the opposite one).
+
+    Returns
+    -------
+    dict
+        ``sides`` (count); ``lead`` (Counter of 1-based joints of the largest excursion); ``peak_dev``
+        (per joint: (min, median, max) [rad]); ``push_edge`` and ``far_edge`` [s] (median time on the push's
+        edge and on the opposite one); ``far_used`` (count of recoveries with the CoP on the opposite edge
+        at some sample); ``last_edge`` [s] (median of the last time on an edge).
+    """
+    n = len(motions[0]["peak_dev"]) if motions else 0
+    push_edge = [m["toe_time"] if m["side"] == "plus" else m["heel_time"] for m in motions]
+    far_edge = [m["heel_time"] if m["side"] == "plus" else m["toe_time"] for m in motions]
+    return {"sides": len(motions), "lead": Counter(m["lead_joint"] for m in motions),
+            "peak_dev": [(min(v), float(np.median(v)), max(v)) for v in
+                         ([m["peak_dev"][j] for m in motions] for j in range(n))],
+            "push_edge": _median(push_edge), "far_edge": _median(far_edge),
+            "far_used": sum(1 for v in far_edge if v > 0),
+            "last_edge": _median([m["last_edge"] for m in motions if m["last_edge"] is not None])}
+
+
+def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[dict]:
+    """At one pose: the certified optimal recovery of each side beside each strategy's run at its own bound
+    (the study's trajectories at that pose whose push equals the strategy's bound on that side), measured by
+    the same features (:func:`balance_opt.analysis.recovery.motion_features`).
+
+    Returns
+    -------
+    list of dict
+        ``side``, ``law`` (``optimum`` or a strategy), ``push`` [kg m/s] and the features of
+        :func:`viability_motions`; per side the optimum first, then the strategies in drawing order.
+
+    Raises
+    ------
+    ReportError
+        Where the recovery or its setpoint is missing.
+    """
+    from balance_opt.report.rows import recoveries, runs_at_bounds, setpoint
+
+    rot = folder.manifest["robot"]["rot"]
+    q_ref = setpoint(folder.tables, pose, y)
+    rcs = recoveries(folder.tables)
+    out = []
+    for side in ("plus", "minus"):
+        rc = rcs.get((entry, pose, y, side))
+        if rc is None or q_ref is None:
+            raise ReportError(f"report: {folder.name} has no {side} recovery of {entry!r} at {pose} {y:g} m")
+        out.append({"side": side, "law": "optimum", "push": rc.push}
+                   | _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau))
+        for strategy, tr in runs_at_bounds(folder.tables, pose, y, side).items():
+            out.append({"side": side, "law": strategy, "push": float(tr.push)}
+                       | _features(tr.t, tr.q, q_ref, tr.cop, rot, tr.tau))
+    return out
 
 
 # ------------------------------------ the field's controllers against the switching laws (controllers_*)

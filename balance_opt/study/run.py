@@ -149,7 +149,7 @@ def run_config(config: LoadedConfig, out: str | Path | None = None, workers: int
 def _write_study(folder: Path, st: LoadedStudy, records: list, store, summary, common: dict,
                  log) -> tuple[dict, dict]:
     """A study's tables and numbers.json; returns its manifest (without the figures) and its tables."""
-    tables = write_tables(folder, st.robot.n, records, st.sweep, st.config.tables.parquet_rows)
+    tables = write_tables(folder, st.robot.n, records, st.sweep, st.config.tables.parquet_rows, robot=st.robot)
     manifest = {
         "format": 1, "kind": "study", "name": st.name, "config_file": str(st.path),
         "config": st.config.model_dump(mode="json"), "robot": st.robot.to_dict(),

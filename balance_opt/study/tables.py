@@ -12,13 +12,17 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from balance_opt._util.atomic import atomic_write
 from balance_opt._util.confined import make_dirs
 from balance_opt._util.textfiles import MAX_TABLE_BYTES, read_bytes, read_json
+from balance_opt.analysis.recovery import recovery_samples
 from balance_opt.errors import ConfigError
 from balance_opt.report.columns import (
     OUTCOMES,
     POSES,
+    RECOVERIES,
     SCHEMAS,
     TABLES,
     TRAJECTORIES,
@@ -207,14 +211,49 @@ def _viability_rows(rec, pose) -> list[dict]:
     return rows
 
 
+def _recovery_rows(rec, model) -> list[dict]:
+    """One row per mesh node of each side's certified recovery, with the CoP and ground force its torques
+    produce (``model``: the study robot's Model, or None to leave them empty; left empty too for a push other
+    than an impulse, whose force acts on the robot during the recovery)."""
+    m, r = rec.spec.meta, rec.result
+    if rec.status != "ok" or not r or not r.get("recoveries"):
+        return []
+    rows = []
+    for side, rc in r["recoveries"].items():
+        if not rc:
+            continue
+        n = len(rc["tau"][0])
+        names = {k: RECOVERIES.names(f"{k}{{}}", n) for k in ("q", "dq", "tau")}
+        base = {"viability": m["viability"], "pose": m["pose"], "y_target": m["y_target"], "side": side,
+                "push": rc["push"]}
+        x = np.asarray(rc["x"], dtype=float)
+        s = None
+        if model is not None and m.get("push_kind", "impulse") == "impulse":
+            s = recovery_samples(model, rc["t"], x, rc["tau"])
+        for k, t in enumerate(rc["t"]):
+            row = base | {"t": t} | dict(zip(names["q"], x[k, :n].tolist())) | dict(zip(names["dq"], x[k, n:].tolist()))
+            row |= dict(zip(names["tau"], rc["tau"][k]))
+            if s is not None:
+                row |= {"cop": float(s["cop"][k]), "fx": float(s["grf"][k, 0]), "fy": float(s["grf"][k, 1]),
+                        "x_com": float(s["com"][k, 0]), "y_com": float(s["com"][k, 1])}
+            rows.append(row)
+    return rows
+
+
 def _task_row(rec) -> dict:
     return {"id": rec.spec.id, "kind": rec.spec.kind, "class": rec.spec.cost, "key": rec.key, "status": rec.status,
             "cached": rec.cached, "seconds": rec.seconds, "reason": rec.reason}
 
 
-def _rows(records: list, n: int) -> dict[str, list[dict]]:
-    """Every table's rows (each row led by the swept values of its spec, if any)."""
+def _rows(records: list, n: int, robot=None) -> dict[str, list[dict]]:
+    """Every table's rows (each row led by the swept values of its spec, if any); ``robot`` (a Robot, or
+    None) gives the CoP of the viability recoveries."""
     by_id = {r.spec.id: r for r in records}
+    model = None
+    if robot is not None and any(r.spec.kind == "viability" and r.result for r in records):
+        from balance_opt.dynamics.model import Model
+
+        model = Model(robot)
 
     def pose_of(rec):
         r = by_id.get(rec.spec.meta.get("pose_id"))
@@ -235,12 +274,13 @@ def _rows(records: list, n: int) -> dict[str, list[dict]]:
             out["maps"] += [sweep | row for row in _map_rows(rec)]
         elif kind == "viability":
             out["viability"] += [sweep | row for row in _viability_rows(rec, pose_of(rec))]
+            out["recoveries"] += [sweep | row for row in _recovery_rows(rec, model)]
         out["tasks"].append(sweep | _task_row(rec))
     return out
 
 
 def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None,
-                 parquet_rows: int | None = None) -> dict[str, list[dict]]:
+                 parquet_rows: int | None = None, robot=None) -> dict[str, list[dict]]:
     """Write the tidy tables of a study of a robot of ``n`` links to ``folder/tables`` and their descriptor
     (:data:`DESCRIPTOR`); returns them as lists of rows.
 
@@ -258,13 +298,16 @@ def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None,
     parquet_rows : int, optional
         A table of more rows than this is written as Parquet (``<name>.parquet``, needs pyarrow), the others
         as CSV; None [default]: every table as CSV. The other format's file of a table is removed.
+    robot : Robot, optional
+        The study's robot: the recoveries table's CoP, ground force and CoM come from its model (None
+        [default]: those columns are left empty).
 
     Returns
     -------
     dict
         Table name -> rows (dicts of column -> value).
     """
-    rows = _rows(records, n)
+    rows = _rows(records, n, robot)
     write_rows(folder, n, rows, sweep, parquet_rows)
     return rows
 
