@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 import pytest
+import yaml
 
 from balance_opt.report.comparison import (
     CLAIMS,
@@ -27,9 +28,11 @@ RESULTS = Path(__file__).resolve().parents[1] / "results"
 BEYOND = sorted(p for p in (RESULTS / "beyond").iterdir() if (p / "comparison.md").is_file())
 
 
-def _numbers(root: Path) -> dict[str, dict]:
-    """The numbers of the studies of a results folder, from their tables (a suite's studies, or the one study)."""
-    folders = sorted(p.parent for p in root.glob("*/manifest.json")) or [root]
+def _numbers(root: Path, only: set[str] | None = None) -> dict[str, dict]:
+    """The numbers of the studies of a results folder, from their tables (a suite's studies, or the one study;
+    ``only``: the folders of these names alone)."""
+    folders = sorted(p.parent for p in root.glob("*/manifest.json") if only is None or p.parent.name in only)
+    folders = folders or [root]
     out = {}
     for f in folders:
         manifest, tables = read_study(f)
@@ -39,7 +42,10 @@ def _numbers(root: Path) -> dict[str, dict]:
 
 @pytest.fixture(scope="module")
 def committed() -> dict[str, dict]:
-    return _numbers(RESULTS)
+    """The numbers of the paper suite's studies (studies/paper.yaml), from which results/comparison.md is
+    written; the other study folders of results/ (viability) have their own comparison.md."""
+    suite = yaml.safe_load((RESULTS.parent / "studies" / "paper.yaml").read_text())
+    return _numbers(RESULTS, {Path(name).stem for name in suite["studies"]})
 
 
 def _by_id(numbers: dict[str, dict]) -> dict:

@@ -17,7 +17,9 @@ if TYPE_CHECKING:  # the model only types an argument here
 
 __all__ = ["EDGE", "recovery_samples", "motion_features"]
 
-EDGE = 1e-3  # [m] a CoP this close to an end of the RoT counts as on that edge
+# [m] a CoP this close to an end of the RoT counts as on that edge: wide enough for a recovery that keeps the
+# viability certificate's margin (2 mm by default) inside the RoT, narrow against the RoT (22 cm on Atlas)
+EDGE = 5e-3
 
 
 def recovery_samples(model: "Model", t, x, tau) -> dict[str, np.ndarray]:

@@ -494,7 +494,7 @@ def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]
     names = {n - 1: "hip" if n == 3 else f"joint {n}", 0: "ankle"}  # the ankle's name where n = 1
     heel, toe = _rot(manifest)
     with matplotlib.rc_context(STYLE):
-        fig, axes = subplots(1 + len(joints), 2, figsize=(8.4, 2.0 + 1.7 * len(joints)), sharex=True,
+        fig, axes = subplots(1 + len(joints), 2, figsize=(8.4, 2.6 + 1.7 * len(joints)), sharex=True,
                              squeeze=False)
         for col, side in enumerate(("plus", "minus")):
             rc = rcs.get((entry, pose, y, side))
@@ -516,7 +516,9 @@ def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]
             for v in (heel, toe):
                 axes[0, col].axhline(v, color="0.5", lw=0.8, ls=":")
             axes[0, col].set_title(f"{P_PLUS if side == 'plus' else P_MINUS} side", fontsize=9)
-            axes[0, col].legend(fontsize=6.5, loc="best")
+            handles, texts = axes[0, col].get_legend_handles_labels()  # below the panels: clear of the curves
+            axes[-1, col].legend(handles, texts, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.32),
+                                 ncol=2, frameon=False)
             axes[-1, col].set_xlabel("time after the push [s]")
         for col in (0, 1):  # each side's panels keep their own scale: both are labelled
             axes[0, col].set_ylabel(r"CoP $\xi_x$ [m]")

@@ -22,7 +22,7 @@ __all__ = ["gains_over", "limit_reasons", "side_value",
            "beyond_minus_moved", "beyond_moved", "beyond_reasons", "beyond_weight", "beyond_com_pull",
            "beyond_durations", "beyond_push_points",
            "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop",
-           "viability_motions", "viability_motion_summary", "viability_compare",
+           "viability_motions", "viability_motion_summary", "viability_reach", "viability_compare", "viability_edge",
            "controllers_law_name", "controllers_bounds", "controllers_ranking", "controllers_at", "controllers_reasons",
            "controllers_compositions", "controllers_viability", "controllers_same", "controllers_none"]
 
@@ -842,6 +842,16 @@ def viability_drop(free: list[dict], limited: list[dict]) -> dict:
     return {"smaller": smaller, "sides": sides, "largest": largest}
 
 
+REACH_TOL = 0.01  # [rad] an excursion this close to the transcription's reach counts as at it
+
+
+def viability_edge() -> float:
+    """How close [m] to an end of the RoT a CoP counts as on that edge (:data:`balance_opt.analysis.recovery.EDGE`)."""
+    from balance_opt.analysis.recovery import EDGE
+
+    return EDGE
+
+
 def _features(t, q, q_ref, cop, rot, tau) -> dict:
     from balance_opt.analysis.recovery import motion_features
 
@@ -878,7 +888,7 @@ def viability_motions(folder: Folder, entry: str) -> list[dict]:
         if q_ref is None or np.isnan(rc.cop).any():
             raise ReportError(f"report: {folder.name}/recoveries: the {side} recovery at {pose} {y:g} m has no "
                               "CoP or no pose row (run the study again to rewrite its tables)")
-        out.append({"pose": pose, "y": y, "side": side, "push": rc.push}
+        out.append({"pose": pose, "y": y, "side": side, "push": rc.push, "horizon": float(rc.t[-1])}
                    | _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau))
     if not out:
         raise ReportError(f"report: {folder.name} has no recovery of the viability entry {entry!r} "
@@ -890,27 +900,53 @@ def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def viability_motion_summary(motions: list[dict]) -> dict:
+def viability_motion_summary(motions: list[dict], reach: float | None = None) -> dict:
     """Over the recoveries of :func:`viability_motions`: which joint moves most, and how the CoP uses the
     foot (the edge a push drives it to, p+ the toe and p- the heel, and the opposite one).
 
     Returns
     -------
     dict
-        ``sides`` (count); ``lead`` (Counter of 1-based joints of the largest excursion); ``peak_dev``
-        (per joint: (min, median, max) [rad]); ``push_edge`` and ``far_edge`` [s] (median time on the push's
-        edge and on the opposite one); ``far_used`` (count of recoveries with the CoP on the opposite edge
-        at some sample); ``last_edge`` [s] (median of the last time on an edge).
+        ``sides`` (count); ``lead`` (Counter of 1-based joints of the largest excursion); ``peak_dev`` [rad]
+        and ``peak_tau`` [N m] (per joint: (min, median, max)); ``horizon`` [s] (the longest recovery);
+        ``push_edge`` and ``far_edge`` [s] (median time on the push's edge and on the opposite one);
+        ``far_used`` (count of recoveries with the CoP on the opposite edge at some sample); ``last_edge``
+        [s] (median of the last time on an edge); ``at_reach`` (per joint, how many recoveries take it to
+        within :data:`REACH_TOL` of ``reach`` [rad], the largest excursion the transcription allows: see
+        :func:`viability_reach`; None without ``reach``) and ``any_at_reach`` (how many take some joint
+        there).
     """
     n = len(motions[0]["peak_dev"]) if motions else 0
     push_edge = [m["toe_time"] if m["side"] == "plus" else m["heel_time"] for m in motions]
     far_edge = [m["heel_time"] if m["side"] == "plus" else m["toe_time"] for m in motions]
+
+    def spread(key: str) -> list[tuple[float, float, float]]:
+        return [(min(v), float(np.median(v)), max(v)) for v in ([m[key][j] for m in motions] for j in range(n))]
+
     return {"sides": len(motions), "lead": Counter(m["lead_joint"] for m in motions),
-            "peak_dev": [(min(v), float(np.median(v)), max(v)) for v in
-                         ([m["peak_dev"][j] for m in motions] for j in range(n))],
+            "peak_dev": spread("peak_dev"), "peak_tau": spread("peak_tau"),
+            "horizon": max((m["horizon"] for m in motions if "horizon" in m), default=None),
             "push_edge": _median(push_edge), "far_edge": _median(far_edge),
             "far_used": sum(1 for v in far_edge if v > 0),
-            "last_edge": _median([m["last_edge"] for m in motions if m["last_edge"] is not None])}
+            "last_edge": _median([m["last_edge"] for m in motions if m["last_edge"] is not None]),
+            "at_reach": None if reach is None else [sum(1 for m in motions if m["peak_dev"][j] >= reach - REACH_TOL)
+                                                    for j in range(n)],
+            "any_at_reach": None if reach is None else sum(1 for m in motions
+                                                           if max(m["peak_dev"]) >= reach - REACH_TOL)}
+
+
+def viability_reach(folder: Folder, entry: str) -> float:
+    """The largest joint excursion [rad] the viability entry ``entry``'s transcription allows: its fall angle
+    less the search's angle margin (:class:`~balance_opt.viability.options.ViabilitySearch`), at least half the
+    fall angle."""
+    from balance_opt.viability.options import ViabilitySearch
+
+    spec = next((e for e in folder.config["viability"] if e["name"] == entry), None)
+    if spec is None:
+        raise ReportError(f"report: {folder.name} has no viability entry {entry!r}")
+    fall = float((spec.get("criteria") or {}).get("fall_angle", folder.config["criteria"]["fall_angle"]))
+    margin = ViabilitySearch(**(spec.get("search") or {})).angle_margin
+    return max(fall - margin, 0.5 * fall)
 
 
 def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[dict]:

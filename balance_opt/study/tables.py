@@ -211,10 +211,13 @@ def _viability_rows(rec, pose) -> list[dict]:
     return rows
 
 
+RECOVERY_EVERY = 2  # the recoveries table keeps every second mesh node (and the last): 20 ms at the default mesh
+
+
 def _recovery_rows(rec, model) -> list[dict]:
-    """One row per mesh node of each side's certified recovery, with the CoP and ground force its torques
-    produce (``model``: the study robot's Model, or None to leave them empty; left empty too for a push other
-    than an impulse, whose force acts on the robot during the recovery)."""
+    """Every :data:`RECOVERY_EVERY`-th mesh node (and the last) of each side's certified recovery, with the
+    CoP and f_y its torques produce (``model``: the study robot's Model, or None to leave them empty; left
+    empty too for a push other than an impulse, whose force acts on the robot during the recovery)."""
     m, r = rec.spec.meta, rec.result
     if rec.status != "ok" or not r or not r.get("recoveries"):
         return []
@@ -222,20 +225,22 @@ def _recovery_rows(rec, model) -> list[dict]:
     for side, rc in r["recoveries"].items():
         if not rc:
             continue
-        n = len(rc["tau"][0])
-        names = {k: RECOVERIES.names(f"{k}{{}}", n) for k in ("q", "dq", "tau")}
-        base = {"viability": m["viability"], "pose": m["pose"], "y_target": m["y_target"], "side": side,
-                "push": rc["push"]}
-        x = np.asarray(rc["x"], dtype=float)
+        keep = sorted(set(range(0, len(rc["t"]), RECOVERY_EVERY)) | {len(rc["t"]) - 1})
+        t = np.asarray(rc["t"], dtype=float)[keep]
+        x = np.asarray(rc["x"], dtype=float)[keep]
+        tau = np.asarray(rc["tau"], dtype=float)[keep]
+        n = tau.shape[1]
         s = None
         if model is not None and m.get("push_kind", "impulse") == "impulse":
-            s = recovery_samples(model, rc["t"], x, rc["tau"])
-        for k, t in enumerate(rc["t"]):
-            row = base | {"t": t} | dict(zip(names["q"], x[k, :n].tolist())) | dict(zip(names["dq"], x[k, n:].tolist()))
-            row |= dict(zip(names["tau"], rc["tau"][k]))
+            s = recovery_samples(model, t, x, tau)
+        base = {"viability": m["viability"], "pose": m["pose"], "y_target": m["y_target"], "side": side,
+                "push": rc["push"]}
+        q_names, tau_names = RECOVERIES.names("q{}", n), RECOVERIES.names("tau{}", n)
+        for k in range(t.size):
+            row = base | {"t": float(t[k])} | dict(zip(q_names, x[k, :n].tolist()))
+            row |= dict(zip(tau_names, tau[k].tolist()))
             if s is not None:
-                row |= {"cop": float(s["cop"][k]), "fx": float(s["grf"][k, 0]), "fy": float(s["grf"][k, 1]),
-                        "x_com": float(s["com"][k, 0]), "y_com": float(s["com"][k, 1])}
+                row |= {"cop": float(s["cop"][k]), "fy": float(s["grf"][k, 1])}
             rows.append(row)
     return rows
 
