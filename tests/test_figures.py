@@ -216,3 +216,17 @@ def test_the_share_figure_keeps_an_optimum_above_the_certified_bound_in_view(tab
         assert ax.get_ylim()[1] >= 1.5
         optimum = [ln for ln in ax.lines if ln.get_label().startswith("NLP optimum") and "+" in ln.get_label()]
         assert optimum and max(optimum[0].get_ydata()) == pytest.approx(1.5)
+
+
+def test_the_runs_at_bounds_are_each_strategys_own_bound_on_that_side(tables):
+    from balance_opt.report.rows import runs_at_bounds
+
+    atr = _bound("effort", 0.76, "atr")
+    # decoys: UTR pushed with ATR's p+ (not UTR's own bound), the 45 kg m/s runs of every strategy, and ATR's
+    # p- run, which belongs to the other side
+    tables["trajectories"] += [r | {"push": atr["p_plus"]} for r in _samples("utr", atr["p_plus"], True)]
+    plus = runs_at_bounds(tables, "effort", 0.76, "plus")
+    minus = runs_at_bounds(tables, "effort", 0.76, "minus")
+    assert list(plus) == ["atr"] and plus["atr"].push == atr["p_plus"]
+    assert list(minus) == ["atr"] and minus["atr"].push == atr["p_minus"]
+    assert runs_at_bounds(tables, "effort", 0.86, "plus") == {}

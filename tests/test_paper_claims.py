@@ -87,7 +87,10 @@ def test_comparison_md_regenerated_from_the_committed_tables_equals_the_committe
     assert write_comparison(tmp_path, committed).read_text() == (RESULTS / "comparison.md").read_text()
 
 
-@pytest.mark.parametrize("folder", BEYOND, ids=[p.name for p in BEYOND])
+OWN = [*BEYOND, RESULTS / "viability"]  # the study folders with a comparison.md of their own
+
+
+@pytest.mark.parametrize("folder", OWN, ids=[p.name for p in OWN])
 def test_the_beyond_comparisons_regenerated_equal_the_committed_files(folder, tmp_path):
     assert write_comparison(tmp_path, _numbers(folder)).read_text() == (folder / "comparison.md").read_text()
 

@@ -44,13 +44,18 @@ def test_edge_times_and_excursions_of_a_known_trace():
     t = np.linspace(0.0, 2.0, 20001)
     cop = np.interp(t, [0.0, 0.3, 0.5, 0.8, 1.0, 2.0], [0.18, 0.18, -0.04, -0.04, 0.05, 0.05])
     q_ref = np.array([0.1, 0.5, 1.2])
-    q = q_ref + np.stack([0.01 * t, 0 * t, 0.2 * np.sin(np.pi * np.minimum(t, 1.0))], axis=1)
-    f = motion_features(t, q, q_ref, cop, rot, edge=1e-3)
+    q = q_ref + np.stack([0.01 * t, 0 * t, -0.2 * np.sin(np.pi * np.minimum(t, 1.0))], axis=1)
+    fy = 800.0 + 100.0 * np.cos(t)
+    f = motion_features(t, q, q_ref, cop, rot, fy=fy, edge=1e-3)
     # within the edge tolerance for 1 mm of each 0.22 m crossing (0.2 s): about 0.9 ms more on each side
     assert f["toe_time"] == pytest.approx(0.3 + 0.2 * 1e-3 / 0.22, abs=2e-4)
     assert f["heel_time"] == pytest.approx(0.3 + 0.2 * 1e-3 / 0.22 + 0.2 * 1e-3 / 0.09, abs=2e-4)
     assert f["last_edge"] == pytest.approx(0.8 + 0.2 * 1e-3 / 0.09, abs=2e-4)
     assert f["peak_dev"] == pytest.approx([0.02, 0.0, 0.2], abs=1e-9)
+    assert f["peak_signed"] == pytest.approx([0.02, 0.0, -0.2], abs=1e-9)  # the hip went furthest backwards
+    assert f["toe_first"] == 0.0
+    assert f["heel_first"] == pytest.approx(0.5 - 0.2 * 1e-3 / 0.22, abs=2e-4)
+    assert f["fy_range"] == pytest.approx((800.0 + 100.0 * np.cos(2.0), 900.0))
     assert f["t_peak_dev"][2] == pytest.approx(0.5, abs=1e-4)
     assert f["cop_range"] == pytest.approx(rot)
     assert f["peak_tau"] is None
@@ -60,4 +65,5 @@ def test_a_cop_that_never_reaches_an_edge_has_no_edge_time():
     t = np.linspace(0.0, 1.0, 11)
     f = motion_features(t, np.zeros((11, 2)), np.zeros(2), np.full(11, 0.05), (-0.04, 0.18), np.ones((11, 2)))
     assert (f["toe_time"], f["heel_time"], f["last_edge"]) == (0.0, 0.0, None)
+    assert (f["toe_first"], f["heel_first"], f["fy_range"]) == (None, None, None)
     assert list(f["peak_tau"]) == [1.0, 1.0]

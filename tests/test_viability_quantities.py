@@ -3,6 +3,8 @@ ties, failed tasks, the torque limits' drop and the viability-optimal pose per h
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from balance_opt.study import quantities as q
@@ -67,3 +69,31 @@ def test_a_missing_entry_or_side_is_a_report_error():
         q.viability_points(FakeFolder(ROWS), "nothing")
     with pytest.raises(ReportError, match="'plus' or 'minus'"):
         q.viability_extremes(q.viability_points(FakeFolder(ROWS), "free"), "forward")
+
+
+def _motion(side, toe, heel, toe_first, heel_first, dev, signed, fy_min=400.0):
+    return {"side": side, "toe_time": toe, "heel_time": heel, "toe_first": toe_first, "heel_first": heel_first,
+            "last_edge": 2.4, "peak_dev": dev, "peak_signed": signed, "peak_tau": [100.0, 200.0, 300.0],
+            "horizon": 2.5, "lead_joint": max(range(3), key=lambda j: dev[j]) + 1, "fy_range": (fy_min, 2000.0),
+            "fy_share": (fy_min / 800.0, 2.5)}
+
+
+def test_the_motion_summary_takes_the_toe_for_forward_pushes_and_the_heel_for_backward_ones():
+    motions = [_motion("plus", 2.0, 0.3, 0.0, 2.1, [0.4, 1.1, 1.55], [-0.4, -1.1, 1.55], fy_min=1.0),
+               _motion("plus", 1.8, 0.0, 0.0, None, [0.2, 0.5, 0.9], [0.2, -0.5, 0.9]),
+               _motion("minus", 0.1, 2.2, 2.3, 0.0, [0.5, 1.55, 0.7], [0.5, 1.55, -0.7])]
+    s = q.viability_motion_summary(motions, reach=1.5508)
+    assert s["push_edge"] == pytest.approx(2.0)  # the toe's 2.0 and 1.8 and the heel's 2.2: median 2.0
+    assert s["far_edge"] == pytest.approx(0.1)  # the heel's 0.3 and 0.0 and the toe's 0.1
+    assert s["far_used"] == 2 and s["far_first"] == pytest.approx(2.2)  # 2.1 (heel) and 2.3 (toe)
+    assert s["at_reach"] == [0, 1, 1] and s["any_at_reach"] == 2
+    assert s["lead"] == {3: 2, 2: 1}
+    assert s["signed"]["plus"] == pytest.approx([-0.1, -0.8, 1.225]) and s["signed"]["minus"][2] == -0.7
+    assert s["low_fy"] == 1 and s["fy_min"] == 1.0
+
+
+def test_the_reach_is_the_fall_angle_less_the_margin_at_least_half_of_it():
+    from balance_opt.viability.options import ViabilitySearch
+
+    assert ViabilitySearch().reach(math.pi / 2) == pytest.approx(math.pi / 2 - 0.02)
+    assert ViabilitySearch(angle_margin=0.5).reach(0.6) == pytest.approx(0.3)

@@ -155,8 +155,8 @@ def test_the_stored_recovery_is_the_certified_one(run):
 
 @pytest.mark.slow
 def test_the_recoveries_table_holds_each_certified_recovery_with_newton_eulers_cop(run):
-    """Every second mesh node (and the last) of each stored recovery is a row, and its CoP and f_y are those
-    the Newton-Euler recursion of tests/newton_euler.py gives for its state and torque."""
+    """Every mesh node of each stored recovery is a row (to 10 digits), and its CoP and f_y are those the
+    Newton-Euler recursion of tests/newton_euler.py gives for its state and torque."""
     import json
 
     import newton_euler as ne
@@ -170,16 +170,14 @@ def test_the_recoveries_table_holds_each_certified_recovery_with_newton_eulers_c
     for side in ("plus", "minus"):
         rows = sorted((r for r in tables["recoveries"] if r["side"] == side), key=lambda r: r["t"])
         rc = stored[side]
-        nodes = [*range(0, len(rc["t"]) - 1, 2), len(rc["t"]) - 1]
-        assert [r["t"] for r in rows] == pytest.approx([rc["t"][k] for k in nodes], abs=1e-12)
+        assert [r["t"] for r in rows] == pytest.approx(rc["t"], abs=1e-12)
         assert rows[0]["push"] == pytest.approx(rc["push"], abs=1e-12)
-        for r, k in zip(rows, nodes):
-            x, tau = rc["x"][k], rc["tau"][k]
-            assert (r["q1"], r["tau1"]) == pytest.approx((x[0], tau[0]), abs=1e-12)
+        for r, x, tau in zip(rows, rc["x"], rc["tau"]):
+            assert (r["q1"], r["tau1"]) == pytest.approx((x[0], tau[0]), rel=1e-9, abs=1e-12)
             ddq = ne.forward_dynamics(chain, [x[0]], [x[1]], tau)
             ref = ne.inverse_dynamics(chain, [x[0]], [x[1]], ddq)
             assert r["fy"] == pytest.approx(ref.grf[1], rel=1e-9, abs=1e-7)
-            assert r["cop"] == pytest.approx(ref.cop, rel=1e-9, abs=1e-10)
+            assert r["cop"] == pytest.approx(ref.cop, rel=1e-9, abs=1e-9)
 
 
 @pytest.mark.slow

@@ -81,7 +81,7 @@ def _time_where(t: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sum(w[mask]))
 
 
-def motion_features(t, q, q_ref, cop, rot, tau=None, *, edge: float = EDGE) -> dict:
+def motion_features(t, q, q_ref, cop, rot, tau=None, fy=None, *, edge: float = EDGE) -> dict:
     """How a recorded recovery moves: each joint's largest excursion from the setpoint, and how long the CoP
     rides each edge of the Region of Trust.
 
@@ -99,17 +99,21 @@ def motion_features(t, q, q_ref, cop, rot, tau=None, *, edge: float = EDGE) -> d
         The Region of Trust (heel end, toe end) [m] on the ground x axis.
     tau : array_like, optional
         The torques [N m], shape (N, n), for ``peak_tau``.
+    fy : array_like, optional
+        The vertical ground force [N], shape (N,), for ``fy_range``.
     edge : float
         A CoP within this distance [m] of an end of the RoT counts as on it (default :data:`EDGE`).
 
     Returns
     -------
     dict
-        ``peak_dev`` [rad] (n,): max |q_i - q_ref,i|; ``t_peak_dev`` [s] (n,): when it is reached;
+        ``peak_dev`` [rad] (n,): max |q_i - q_ref,i|; ``peak_signed`` [rad] (n,): q_i - q_ref,i there (its
+        sign: which way the joint went furthest); ``t_peak_dev`` [s] (n,): when it is reached;
         ``toe_time`` / ``heel_time`` [s]: how long the CoP is on the toe / heel edge (each sample stands
-        for half of each interval beside it); ``last_edge`` [s]: the last time the CoP is on either edge
-        (None: never); ``cop_range`` [m]: (min, max) of the CoP; ``peak_tau`` [N m] (n,): max |tau_i|
-        (None without ``tau``).
+        for half of each interval beside it); ``toe_first`` / ``heel_first`` [s]: the first sample on that
+        edge (None: never); ``last_edge`` [s]: the last sample on either edge (None: never); ``cop_range``
+        [m]: (min, max) of the CoP; ``peak_tau`` [N m] (n,): max |tau_i| (None without ``tau``);
+        ``fy_range`` [N]: (min, max) of f_y (None without ``fy``).
 
     Examples
     --------
@@ -126,13 +130,22 @@ def motion_features(t, q, q_ref, cop, rot, tau=None, *, edge: float = EDGE) -> d
         raise ValueError(f"motion_features needs q of shape (N, n) and a CoP of shape (N,) for {t.size} times; "
                          f"got {q.shape} and {cop.shape}")
     heel, toe = float(rot[0]), float(rot[1])
-    dev = np.abs(q - np.asarray(q_ref, dtype=float).reshape(1, -1))
+    signed = q - np.asarray(q_ref, dtype=float).reshape(1, -1)
+    dev = np.abs(signed)
+    k = dev.argmax(axis=0)
     at_toe, at_heel = cop >= toe - edge, cop <= heel + edge
     on_edge = np.flatnonzero(at_toe | at_heel)
+
+    def first(mask: np.ndarray) -> float | None:
+        return float(t[np.argmax(mask)]) if mask.any() else None
+
+    fy = None if fy is None else np.asarray(fy, dtype=float).reshape(-1)
     return {
-        "peak_dev": dev.max(axis=0), "t_peak_dev": t[dev.argmax(axis=0)],
+        "peak_dev": dev.max(axis=0), "peak_signed": signed[k, np.arange(q.shape[1])], "t_peak_dev": t[k],
         "toe_time": _time_where(t, at_toe), "heel_time": _time_where(t, at_heel),
+        "toe_first": first(at_toe), "heel_first": first(at_heel),
         "last_edge": float(t[on_edge[-1]]) if on_edge.size else None,
         "cop_range": (float(cop.min()), float(cop.max())),
         "peak_tau": None if tau is None else np.abs(np.asarray(tau, dtype=float)).max(axis=0),
+        "fy_range": None if fy is None else (float(fy.min()), float(fy.max())),
     }

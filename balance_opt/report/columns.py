@@ -162,9 +162,9 @@ VIABILITY = Table("viability", (
     Column("law", "str"), *_cols("p_plus", "p_minus", unit="kg m/s"), *_cols("share_plus", "share_minus"),
     *_cols("certified_by_plus", "certified_by_minus", kind="str"), *_cols("gap_plus", "gap_minus", unit="kg m/s"),
     *_cols("spread_plus", "spread_minus", unit="kg m/s"), Column("seconds", unit="s"), *TASK_STATUS))
-# one row per sampled mesh node of each side's certified optimal recovery (the trajectory the tracking law
-# followed); cop and fy are those its torques produce in its states (Eq. 3; for an impulse push, no external
-# force). The whole recovery (every node, with the rates) is in the study's task store.
+# one row per mesh node of each side's certified optimal recovery (the trajectory the tracking law followed),
+# to 10 significant digits; cop and fy are those its torques produce in its states (Eq. 3; for an impulse
+# push, no external force). The rates are in the study's task store.
 RECOVERIES = Table("recoveries", (
     *_cols("viability", "pose", kind="str"), Column("y_target", unit="m"), Column("side", "str"),
     Column("push", unit="kg m/s"), Column("t", unit="s"), PerIndex(("q{}",), unit="rad"),

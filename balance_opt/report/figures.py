@@ -468,7 +468,8 @@ def _recovery_case(tables: dict, manifest: dict) -> tuple[str, str, float]:
     recovery whose pose also has the strategies' runs at their bounds, else its first recovery."""
     keys = list(_recoveries(tables))
     if not keys:
-        raise ConfigError("no viability recovery in the results (tables/recoveries.csv)")
+        raise ConfigError("no viability recovery in the results (tables/recoveries.csv; a study run before that "
+                          "table was written: run it again, its tasks are reused)")
     entries = (manifest.get("config") or {}).get("viability") or []
     own = [e["name"] for e in entries if not e.get("criteria")]
     first = next((k[0] for k in keys if k[0] in own), keys[0][0])
@@ -481,17 +482,17 @@ def _recovery_case(tables: dict, manifest: dict) -> tuple[str, str, float]:
 
 def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     """The certified optimal recovery beside each strategy's run at its own bound, at one pose
-    (:func:`_recovery_case`): the CoP with the RoT, and the ankle's and the hip's (last joint's) excursion
-    q_i - q_ref,i over time, p+ left and p- right. The optimum is black; a strategy's run (under the study's
-    criteria) is drawn to the optimum's recovery horizon."""
+    (:func:`_recovery_case`): the CoP with the RoT, and each joint's excursion q_i - q_ref,i over time (for
+    more than three links the ankle's and the last joint's), p+ left and p- right. The optimum is black; a
+    strategy's run (under the study's criteria) is drawn to the optimum's recovery horizon."""
     entry, pose, y = _recovery_case(tables, manifest)
     rcs = _recoveries(tables)
     q_ref = _setpoint(tables, pose, y)
     if q_ref is None:
         raise ConfigError(f"no pose row for the recovery at {pose} {y:g} m")
     n = len(q_ref)
-    joints = [0] if n == 1 else [0, n - 1]
-    names = {n - 1: "hip" if n == 3 else f"joint {n}", 0: "ankle"}  # the ankle's name where n = 1
+    joints = list(range(n)) if n <= 3 else [0, n - 1]  # every joint of a chain up to Atlas's three
+    names = {j: f"joint {j + 1}" for j in joints} | ({0: "ankle", 1: "knee", 2: "hip"} if n == 3 else {0: "ankle"})
     heel, toe = _rot(manifest)
     with matplotlib.rc_context(STYLE):
         fig, axes = subplots(1 + len(joints), 2, figsize=(8.4, 2.6 + 1.7 * len(joints)), sharex=True,
@@ -515,6 +516,9 @@ def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]
                                         lw=1.2 if law == "optimum" else 1.0)
             for v in (heel, toe):
                 axes[0, col].axhline(v, color="0.5", lw=0.8, ls=":")
+            if np.isnan(rc.cop).all():
+                axes[0, col].text(0.5, 0.5, "no CoP for a pulse's recovery (its force acts on the robot)",
+                                  transform=axes[0, col].transAxes, ha="center", fontsize=7)
             axes[0, col].set_title(f"{P_PLUS if side == 'plus' else P_MINUS} side", fontsize=9)
             handles, texts = axes[0, col].get_legend_handles_labels()  # below the panels: clear of the curves
             axes[-1, col].legend(handles, texts, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.32),

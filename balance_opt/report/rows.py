@@ -133,8 +133,8 @@ def trajectories(tables: dict) -> dict[tuple, SimpleNamespace]:
 
 def recoveries(tables: dict) -> dict[tuple, SimpleNamespace]:
     """The certified optimal recoveries of the viability bounds by (entry, pose, y, side), as arrays: ``t``
-    [s], ``q`` [rad], ``tau`` [N m] (N, n), ``cop`` [m] (N,; NaN where the table leaves it empty), ``push``
-    [kg m/s] and ``side`` (``plus`` / ``minus``)."""
+    [s], ``q`` [rad], ``tau`` [N m] (N, n), ``cop`` [m] and ``fy`` [N] (N,; NaN where the table leaves them
+    empty), ``push`` [kg m/s] and ``side`` (``plus`` / ``minus``)."""
     groups: dict[tuple, list[dict]] = {}
     for r in tables["recoveries"] if "recoveries" in tables else []:  # a lazy table mapping reads it here
         groups.setdefault((r["viability"], r["pose"], r["y_target"], r["side"]), []).append(r)
@@ -148,6 +148,7 @@ def recoveries(tables: dict) -> dict[tuple, SimpleNamespace]:
             q=np.array([[r[c] for c in q_cols] for r in rows]),
             tau=np.array([[r[c] for c in tau_cols] for r in rows]),
             cop=np.array([np.nan if r.get("cop") is None else r["cop"] for r in rows]),
+            fy=np.array([np.nan if r.get("fy") is None else r["fy"] for r in rows]),
             push=rows[0]["push"], side=key[3])
     return out
 

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from balance_opt.analysis.recovery import EDGE, motion_features
+from balance_opt.report.rows import recoveries, runs_at_bounds, setpoint
 from balance_opt.study.queries import ReportError, gain, where
 
 __all__ = ["gains_over", "limit_reasons", "side_value",
@@ -843,56 +845,67 @@ def viability_drop(free: list[dict], limited: list[dict]) -> dict:
 
 
 REACH_TOL = 0.01  # [rad] an excursion this close to the transcription's reach counts as at it
+LOW_FY = 0.02  # [-] an f_y below this share of the weight: the foot all but unloaded
 
 
 def viability_edge() -> float:
     """How close [m] to an end of the RoT a CoP counts as on that edge (:data:`balance_opt.analysis.recovery.EDGE`)."""
-    from balance_opt.analysis.recovery import EDGE
-
     return EDGE
 
 
-def _features(t, q, q_ref, cop, rot, tau) -> dict:
-    from balance_opt.analysis.recovery import motion_features
+def _features(t, q, q_ref, cop, rot, tau, fy=None) -> dict:
+    f = motion_features(t, q, q_ref, cop, rot, tau, fy)
+    return f | {"peak_dev": [float(v) for v in f["peak_dev"]], "peak_signed": [float(v) for v in f["peak_signed"]],
+                "peak_tau": [float(v) for v in f["peak_tau"]], "lead_joint": int(f["peak_dev"].argmax()) + 1}
 
-    f = motion_features(t, q, q_ref, cop, rot, tau)
-    return f | {"peak_dev": [float(v) for v in f["peak_dev"]], "peak_tau": [float(v) for v in f["peak_tau"]],
-                "lead_joint": int(f["peak_dev"].argmax()) + 1}
+
+def _weight(folder: Folder) -> float:
+    """The manifest robot's weight [N]."""
+    robot = folder.manifest["robot"]
+    return float(sum(link["mass"] for link in robot["links"])) * float(robot["gravity"])
 
 
 def viability_motions(folder: Folder, entry: str) -> list[dict]:
-    """What each certified optimal recovery of the viability entry ``entry`` does
+    """What each optimal recovery of the viability entry ``entry`` that the tracking law certifies does
     (:func:`balance_opt.analysis.recovery.motion_features` on the recoveries table, RoT of the manifest's
-    robot).
+    robot). A side whose bound a strategy's own push certifies is left out: its stored recovery is at a
+    smaller push than the bound.
 
     Returns
     -------
     list of dict
-        Per pose, height and side: ``pose``, ``y`` [m], ``side``, ``push`` [kg m/s], the features
-        (``peak_dev`` [rad] per joint, ``toe_time`` / ``heel_time`` [s], ``last_edge`` [s], ``peak_tau``
-        [N m] per joint) and ``lead_joint`` (the 1-based joint of the largest excursion).
+        Per pose, height and side: ``pose``, ``y`` [m], ``side``, ``push`` [kg m/s], ``horizon`` [s], the
+        features (``peak_dev`` and ``peak_signed`` [rad] per joint, ``toe_time`` / ``heel_time`` [s],
+        ``toe_first`` / ``heel_first`` / ``last_edge`` [s], ``peak_tau`` [N m] per joint, ``fy_range`` [N]),
+        ``fy_share`` (min and max f_y over the weight [-]) and ``lead_joint`` (the 1-based joint of the
+        largest excursion).
 
     Raises
     ------
     ReportError
-        No recovery of the entry in the table, or one without its CoP or setpoint.
+        No such recovery in the table; one without its setpoint; a study whose push is not an impulse (the
+        table holds no CoP for a pulse's recovery).
     """
-    from balance_opt.report.rows import recoveries, setpoint
-
-    rot = folder.manifest["robot"]["rot"]
+    if (folder.config.get("perturbation") or {}).get("kind", "impulse") != "impulse":
+        raise ReportError(f"report: {folder.name}: the recoveries of a pulse have no CoP in tables/recoveries.csv "
+                          "(the pulse's force acts on the robot); their motion is not measured")
+    rot, weight = folder.manifest["robot"]["rot"], _weight(folder)
+    certified = {(v["pose"], v["y_target"], side): v[f"certified_by_{side}"]
+                 for v in folder.rows("viability", viability=entry, law="viability") for side in ("plus", "minus")}
     out = []
     for (name, pose, y, side), rc in recoveries(folder.tables).items():
-        if name != entry:
+        if name != entry or certified.get((pose, y, side)) != "tracking":
             continue
         q_ref = setpoint(folder.tables, pose, y)
         if q_ref is None or np.isnan(rc.cop).any():
             raise ReportError(f"report: {folder.name}/recoveries: the {side} recovery at {pose} {y:g} m has no "
                               "CoP or no pose row (run the study again to rewrite its tables)")
-        out.append({"pose": pose, "y": y, "side": side, "push": rc.push, "horizon": float(rc.t[-1])}
-                   | _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau))
+        f = _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau, rc.fy)
+        out.append({"pose": pose, "y": y, "side": side, "push": rc.push, "horizon": float(rc.t[-1])} | f
+                   | {"fy_share": (f["fy_range"][0] / weight, f["fy_range"][1] / weight)})
     if not out:
-        raise ReportError(f"report: {folder.name} has no recovery of the viability entry {entry!r} "
-                          "(tables/recoveries.csv)")
+        raise ReportError(f"report: {folder.name} has no certified recovery of the viability entry {entry!r} "
+                          "(tables/recoveries.csv; a study run before it was written: run the study again)")
     return out
 
 
@@ -901,34 +914,45 @@ def _median(values: list[float]) -> float | None:
 
 
 def viability_motion_summary(motions: list[dict], reach: float | None = None) -> dict:
-    """Over the recoveries of :func:`viability_motions`: which joint moves most, and how the CoP uses the
-    foot (the edge a push drives it to, p+ the toe and p- the heel, and the opposite one).
+    """Over the recoveries of :func:`viability_motions`: which joint moves most and which way, how the CoP
+    uses the foot (the edge a push drives it to, p+ the toe and p- the heel, and the opposite one) and how
+    far the ground force falls.
 
     Returns
     -------
     dict
         ``sides`` (count); ``lead`` (Counter of 1-based joints of the largest excursion); ``peak_dev`` [rad]
-        and ``peak_tau`` [N m] (per joint: (min, median, max)); ``horizon`` [s] (the longest recovery);
-        ``push_edge`` and ``far_edge`` [s] (median time on the push's edge and on the opposite one);
-        ``far_used`` (count of recoveries with the CoP on the opposite edge at some sample); ``last_edge``
-        [s] (median of the last time on an edge); ``at_reach`` (per joint, how many recoveries take it to
-        within :data:`REACH_TOL` of ``reach`` [rad], the largest excursion the transcription allows: see
-        :func:`viability_reach`; None without ``reach``) and ``any_at_reach`` (how many take some joint
-        there).
+        and ``peak_tau`` [N m] (per joint: (min, median, max)); ``signed`` ({side: per joint the median of
+        ``peak_signed`` [rad]}); ``horizon`` [s] ((shortest, longest) recovery); ``push_edge`` and
+        ``far_edge`` [s] (median time on the push's edge and on the opposite one, over all recoveries);
+        ``far_used`` (count of recoveries with the CoP on the opposite edge at some sample) and ``far_first``
+        [s] (their median first time there); ``last_edge`` [s] (median of the last time on an edge);
+        ``low_fy`` (count of recoveries whose f_y falls below :data:`LOW_FY` of the weight), ``fy_max`` [-]
+        (the largest f_y over the weight), ``fy_min`` [N] (the smallest f_y); ``at_reach`` (per joint, how
+        many recoveries take it to within :data:`REACH_TOL` of ``reach`` [rad], the largest excursion the
+        transcription allows: see :func:`viability_reach`; None without ``reach``) and ``any_at_reach`` (how
+        many take some joint there).
     """
     n = len(motions[0]["peak_dev"]) if motions else 0
     push_edge = [m["toe_time"] if m["side"] == "plus" else m["heel_time"] for m in motions]
     far_edge = [m["heel_time"] if m["side"] == "plus" else m["toe_time"] for m in motions]
+    far_first = [m["heel_first"] if m["side"] == "plus" else m["toe_first"] for m in motions]
 
     def spread(key: str) -> list[tuple[float, float, float]]:
         return [(min(v), float(np.median(v)), max(v)) for v in ([m[key][j] for m in motions] for j in range(n))]
 
+    signed = {side: [float(np.median([m["peak_signed"][j] for m in motions if m["side"] == side]))
+                     for j in range(n)] for side in ("plus", "minus") if any(m["side"] == side for m in motions)}
     return {"sides": len(motions), "lead": Counter(m["lead_joint"] for m in motions),
-            "peak_dev": spread("peak_dev"), "peak_tau": spread("peak_tau"),
-            "horizon": max((m["horizon"] for m in motions if "horizon" in m), default=None),
+            "peak_dev": spread("peak_dev"), "peak_tau": spread("peak_tau"), "signed": signed,
+            "horizon": (min(m["horizon"] for m in motions), max(m["horizon"] for m in motions)) if motions else None,
             "push_edge": _median(push_edge), "far_edge": _median(far_edge),
             "far_used": sum(1 for v in far_edge if v > 0),
+            "far_first": _median([v for v in far_first if v is not None]),
             "last_edge": _median([m["last_edge"] for m in motions if m["last_edge"] is not None]),
+            "low_fy": sum(1 for m in motions if m["fy_share"][0] < LOW_FY),
+            "fy_max": max((m["fy_share"][1] for m in motions), default=None),
+            "fy_min": min((m["fy_range"][0] for m in motions), default=None),
             "at_reach": None if reach is None else [sum(1 for m in motions if m["peak_dev"][j] >= reach - REACH_TOL)
                                                     for j in range(n)],
             "any_at_reach": None if reach is None else sum(1 for m in motions
@@ -936,23 +960,22 @@ def viability_motion_summary(motions: list[dict], reach: float | None = None) ->
 
 
 def viability_reach(folder: Folder, entry: str) -> float:
-    """The largest joint excursion [rad] the viability entry ``entry``'s transcription allows: its fall angle
-    less the search's angle margin (:class:`~balance_opt.viability.options.ViabilitySearch`), at least half the
-    fall angle."""
+    """The largest joint excursion [rad] the viability entry ``entry``'s transcription allows
+    (:meth:`balance_opt.viability.options.ViabilitySearch.reach` of its fall angle)."""
     from balance_opt.viability.options import ViabilitySearch
 
     spec = next((e for e in folder.config["viability"] if e["name"] == entry), None)
     if spec is None:
         raise ReportError(f"report: {folder.name} has no viability entry {entry!r}")
     fall = float((spec.get("criteria") or {}).get("fall_angle", folder.config["criteria"]["fall_angle"]))
-    margin = ViabilitySearch(**(spec.get("search") or {})).angle_margin
-    return max(fall - margin, 0.5 * fall)
+    return ViabilitySearch(**(spec.get("search") or {})).reach(fall)
 
 
 def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[dict]:
     """At one pose: the certified optimal recovery of each side beside each strategy's run at its own bound
-    (the study's trajectories at that pose whose push equals the strategy's bound on that side), measured by
-    the same features (:func:`balance_opt.analysis.recovery.motion_features`).
+    (the study's trajectories at that pose whose push equals the strategy's bound on that side, under the
+    study's criteria), measured by the same features (:func:`balance_opt.analysis.recovery.motion_features`)
+    over the optimum's recovery horizon; a strategy's peak torques are its whole run's (outcomes table).
 
     Returns
     -------
@@ -965,8 +988,6 @@ def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[d
     ReportError
         Where the recovery or its setpoint is missing.
     """
-    from balance_opt.report.rows import recoveries, runs_at_bounds, setpoint
-
     rot = folder.manifest["robot"]["rot"]
     q_ref = setpoint(folder.tables, pose, y)
     rcs = recoveries(folder.tables)
@@ -977,9 +998,14 @@ def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[d
             raise ReportError(f"report: {folder.name} has no {side} recovery of {entry!r} at {pose} {y:g} m")
         out.append({"side": side, "law": "optimum", "push": rc.push}
                    | _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau))
+        horizon = float(rc.t[-1])
         for strategy, tr in runs_at_bounds(folder.tables, pose, y, side).items():
-            out.append({"side": side, "law": strategy, "push": float(tr.push)}
-                       | _features(tr.t, tr.q, q_ref, tr.cop, rot, tr.tau))
+            keep = tr.t <= horizon + 1e-9  # over the optimum's recovery horizon, as the figure draws them
+            f = _features(tr.t[keep], tr.q[keep], q_ref, tr.cop[keep], rot, tr.tau[keep])
+            run = folder.rows("outcomes", pose=pose, y_target=y, strategy=strategy, locked=False, push=tr.push)
+            if run:  # the peak torques of the whole run at every step, not of its samples
+                f["peak_tau"] = [float(run[0][f"peak_tau{j + 1}"]) for j in range(len(q_ref))]
+            out.append({"side": side, "law": strategy, "push": float(tr.push)} | f)
     return out
 
 

@@ -18,6 +18,7 @@ from balance_opt._util.atomic import atomic_write
 from balance_opt._util.confined import make_dirs
 from balance_opt._util.textfiles import MAX_TABLE_BYTES, read_bytes, read_json
 from balance_opt.analysis.recovery import recovery_samples
+from balance_opt.dynamics.model import Model
 from balance_opt.errors import ConfigError
 from balance_opt.report.columns import (
     OUTCOMES,
@@ -211,24 +212,28 @@ def _viability_rows(rec, pose) -> list[dict]:
     return rows
 
 
-RECOVERY_EVERY = 2  # the recoveries table keeps every second mesh node (and the last): 20 ms at the default mesh
+RECOVERY_DIGITS = 10  # significant digits of the recoveries table's numbers: every node, at half the size
 
 
 def _recovery_rows(rec, model) -> list[dict]:
-    """Every :data:`RECOVERY_EVERY`-th mesh node (and the last) of each side's certified recovery, with the
-    CoP and f_y its torques produce (``model``: the study robot's Model, or None to leave them empty; left
-    empty too for a push other than an impulse, whose force acts on the robot during the recovery)."""
+    """Every mesh node of each side's certified recovery (its numbers to :data:`RECOVERY_DIGITS` significant
+    digits), with the CoP and f_y its torques produce (``model``: the study robot's Model, or None to leave
+    them empty; left empty too for a push other than an impulse, whose force acts on the robot during the
+    recovery)."""
     m, r = rec.spec.meta, rec.result
     if rec.status != "ok" or not r or not r.get("recoveries"):
         return []
+
+    def cut(v) -> float:
+        return float(f"{float(v):.{RECOVERY_DIGITS}g}")
+
     rows = []
     for side, rc in r["recoveries"].items():
         if not rc:
             continue
-        keep = sorted(set(range(0, len(rc["t"]), RECOVERY_EVERY)) | {len(rc["t"]) - 1})
-        t = np.asarray(rc["t"], dtype=float)[keep]
-        x = np.asarray(rc["x"], dtype=float)[keep]
-        tau = np.asarray(rc["tau"], dtype=float)[keep]
+        t = np.asarray(rc["t"], dtype=float)
+        x = np.asarray(rc["x"], dtype=float)
+        tau = np.asarray(rc["tau"], dtype=float)
         n = tau.shape[1]
         s = None
         if model is not None and m.get("push_kind", "impulse") == "impulse":
@@ -237,10 +242,10 @@ def _recovery_rows(rec, model) -> list[dict]:
                 "push": rc["push"]}
         q_names, tau_names = RECOVERIES.names("q{}", n), RECOVERIES.names("tau{}", n)
         for k in range(t.size):
-            row = base | {"t": float(t[k])} | dict(zip(q_names, x[k, :n].tolist()))
-            row |= dict(zip(tau_names, tau[k].tolist()))
+            row = base | {"t": cut(t[k])} | {c: cut(v) for c, v in zip(q_names, x[k, :n])}
+            row |= {c: cut(v) for c, v in zip(tau_names, tau[k])}
             if s is not None:
-                row |= {"cop": float(s["cop"][k]), "fy": float(s["grf"][k, 1])}
+                row |= {"cop": cut(s["cop"][k]), "fy": cut(s["grf"][k, 1])}
             rows.append(row)
     return rows
 
@@ -256,8 +261,6 @@ def _rows(records: list, n: int, robot=None) -> dict[str, list[dict]]:
     by_id = {r.spec.id: r for r in records}
     model = None
     if robot is not None and any(r.spec.kind == "viability" and r.result for r in records):
-        from balance_opt.dynamics.model import Model
-
         model = Model(robot)
 
     def pose_of(rec):

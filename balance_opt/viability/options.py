@@ -189,3 +189,16 @@ class ViabilitySearch:
     def intervals(self) -> int:
         """The mesh intervals of the recovery horizon, ``recovery / mesh``."""
         return int(round(self.recovery / self.mesh))
+
+    def reach(self, fall_angle: float) -> float:
+        """The largest excursion [rad] of any joint from the setpoint the transcription allows: the fall angle
+        ``fall_angle`` [rad] less ``angle_margin``, at least half the fall angle (the robot's joint ranges can
+        stop a joint sooner).
+
+        Examples
+        --------
+        >>> import math
+        >>> round(ViabilitySearch().reach(math.pi / 2), 4)
+        1.5508
+        """
+        return max(fall_angle - self.angle_margin, 0.5 * fall_angle)

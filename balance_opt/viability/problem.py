@@ -374,8 +374,11 @@ class Transcription:
             # CasADi's virtual machine evaluates what it is given: the robot's numbers put in fold into the
             # expressions (about half the operations), where a compiled library keeps them as inputs
             xe, path = ca.substitute([xe, path], [d], [ca.DM(self._values["data"])])
+        # the weights, margins and robot data are parameters of the NLP: no derivative with respect to them is
+        # ever needed, and leaving them out of the AD makes the Hessian of the Lagrangian far cheaper
         interval = ca.Function("interval", [x, tau_a, tau_b, fmag, w, f_least, margin, d], [xe, path],
-                               ["x", "tau_a", "tau_b", "F", "w", "f_least", "margin", "d"], ["x_end", "path"])
+                               ["x", "tau_a", "tau_b", "F", "w", "f_least", "margin", "d"], ["x_end", "path"],
+                               {"is_diff_in": [True, True, True, True, False, False, False, False]})
         self.interval = interval
         self.rows = int(path.shape[0])
 
@@ -422,7 +425,7 @@ class Transcription:
         self.lbg = np.concatenate(lbg)
         self.ubg = np.concatenate(ubg)
         # the boxes of the nodes (the last one: the setpoint at rest) and of the torques
-        reach = max(c.fall_angle - o.angle_margin, 0.5 * c.fall_angle)
+        reach = o.reach(c.fall_angle)
         q_lo, q_hi = self.q_ref - reach, self.q_ref + reach
         if o.robot_limits or c.joint_limits:
             inset = o.angle_margin if c.joint_limits else 0.0  # counted limits: kept clear of them
