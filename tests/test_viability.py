@@ -213,3 +213,19 @@ def test_the_neighbours_multipliers_start_ipopt_nearer_the_optimum(atlas):
     assert warm.iterations < primal.iterations
     other = tr.maximise(1, tr.warm(r_near), "mismatched", multipliers=(np.zeros(3), np.zeros(2)))
     assert other.iterations == primal.iterations and other.push == primal.push
+
+
+@pytest.mark.slow
+def test_halving_the_mesh_moves_atlas_certified_bounds_by_at_most_half_a_percent():
+    """Converged in the mesh: at the Fig. 5 pose (the least-effort pose at 0.76 m) the certified bounds at the
+    default mesh (10 ms) and at half of it lie within 0.5 % of each other (measured: +0.33 % / +0.10 %; p+
+    converges at about first order, so the 5 ms bound is the larger)."""
+    from balance_opt.poses.effort import least_effort_pose
+
+    model = Model(Robot.atlas())
+    q = least_effort_pose(model, 0.76).q
+    default = viability_bounds(model, q)
+    half = viability_bounds(model, q, mesh=ViabilitySearch().mesh / 2)
+    for a, b in ((default.plus, half.plus), (default.minus, half.minus)):
+        assert a.certified_by == b.certified_by == "tracking", (a, b)
+        assert abs(b.bound - a.bound) <= 0.005 * abs(a.bound), (a.bound, b.bound)
