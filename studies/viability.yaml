@@ -4,7 +4,7 @@
 # beside the strategies' bounds under the same criteria. Fig. 5's pose is the least-effort pose at 0.76 m.
 # The strategies' runs at their own bounds at Fig. 5's pose are kept beside the optimal recoveries, for the
 # figure that sets the two side by side (viability_recovery).
-#   balance-opt study studies/viability.yaml        (about an hour on 2 cores)
+#   balance-opt study studies/viability.yaml        (38 minutes on 2 cores at its last run)
 study: viability
 description: Certified viability bounds by optimal control at the poses of Fig. 4, with and without torque limits.
 heights: {start: 0.56, stop: 0.96, step: 0.05}
