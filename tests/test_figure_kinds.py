@@ -30,7 +30,7 @@ def _pose(label: str, y: float, n: int) -> dict:
            "task_status": "ok"}
     for j in range(n + 1):  # a zig-zag chain from the ankle up to 2 y
         row |= {f"joint{j}_x": 0.05 * (-1) ** j * (j > 0) + x * j / n, f"joint{j}_y": 2 * y * j / n}
-    return row
+    return row | {f"q{j + 1}": 0.1 * (j + 1) for j in range(n)}
 
 
 def _bound(label: str, y: float, s: str, locked: bool = False, **extra) -> dict:
@@ -92,8 +92,20 @@ def tables_for(n: int) -> dict:
             viability += [base | {"law": s, "p_plus": b["p_plus"], "p_minus": b["p_minus"],
                                   "share_plus": b["p_plus"] / vp, "share_minus": b["p_minus"] / vm}
                           for s, b in rows.items()]
+    recoveries = []  # the optimal recoveries at the least-effort pose at 0.76 m, and MNP's run at its own p+
+    for side, sign in (("plus", 1.0), ("minus", -1.0)):
+        v = next(r for r in viability if r["law"] == "viability" and r["pose"] == "effort" and r["y_target"] == 0.76)
+        for k in range(126):
+            t, bump = 0.02 * k, math.sin(math.pi * k / 125)
+            row = {"viability": "limited", "pose": "effort", "y_target": 0.76, "side": side, "push": v[f"p_{side}"],
+                   "t": t, "cop": 0.026 + 0.15 * sign * bump, "fy": 800.0 * (1 - 0.9 * bump)}
+            recoveries.append(row | {f"q{j + 1}": 0.1 * (j + 1) + 0.3 * sign * bump for j in range(n)}
+                              | {f"tau{j + 1}": -20.0 * (j + 1) for j in range(n)})
+    mnp = next(b for b in bounds if b["pose"] == "effort" and b["y_target"] == 0.76 and b["strategy"] == "mnp"
+               and not b["locked"])
+    trajectories += _samples("mnp", n, True, mnp["p_plus"])
     return {"poses": poses, "bounds": bounds, "outcomes": outcomes, "trajectories": trajectories, "tasks": [],
-            "viability": viability}
+            "viability": viability, "recoveries": recoveries}
 
 
 def manifest_for(n: int, name: str = "my-robot") -> dict:

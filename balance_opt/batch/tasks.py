@@ -38,6 +38,7 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 from pydantic.dataclasses import is_pydantic_dataclass
 
+from balance_opt._util.interrupts import Remembered
 from balance_opt.batch.store import canonical, nonfinite, plain
 from balance_opt.errors import ConfigError, ControllerError, StrategyError, TaskFailure
 from balance_opt.options import (
@@ -721,14 +722,17 @@ def result_problem(kind: str, result: Any) -> str | None:
 
 # ------------------------------------------------------------------ execute
 def execute(task: Task) -> dict:
-    """Run one task; never raises: returns ``{"status": "ok", "result": ...}`` or a failure with its reason."""
+    """Run one task; returns ``{"status": "ok", "result": ...}`` or a failure with its reason, and raises only
+    KeyboardInterrupt: where a Ctrl-C or SIGTERM arrived during the task, even one that a CasADi call swallowed
+    and answered with another error (:class:`balance_opt._util.interrupts.Remembered`)."""
     from balance_opt.dynamics.compiled import compiles
 
     t0 = time.perf_counter()
     mark = len(compiles())
     info = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
-        result = task.run()
+        with Remembered():  # an interrupt that CasADi turned into another error ends the run, not the task
+            result = task.run()
         bad = nonfinite(result)
         if bad is not None:
             raise TaskFailure(f"non-finite value at {bad} (a diverging simulation?)")
