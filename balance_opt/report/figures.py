@@ -462,10 +462,11 @@ def viability_share(tables: dict, manifest: dict, folder: Path) -> list[Path]:
     return out
 
 
-def _recovery_case(tables: dict, manifest: dict) -> tuple[str, str, float]:
+def _recovery_case(tables: dict, manifest: dict, runs: dict) -> tuple[str, str, float]:
     """The (entry, pose, height) the recovery figure shows: of the first entry under the study's own criteria
     (no ``criteria`` of its own: the criteria of the strategies' runs), else of the first entry, the first
-    recovery whose pose also has the strategies' runs at their bounds, else its first recovery."""
+    recovery whose pose also has the strategies' runs at their bounds (``runs``: the tables' trajectories), else
+    its first recovery."""
     keys = list(_recoveries(tables))
     if not keys:
         raise ConfigError("no viability recovery in the results (tables/recoveries.csv; a study run before that "
@@ -475,7 +476,7 @@ def _recovery_case(tables: dict, manifest: dict) -> tuple[str, str, float]:
     first = next((k[0] for k in keys if k[0] in own), keys[0][0])
     mine = [k for k in keys if k[0] == first]
     for entry, pose, y, _ in mine:
-        if _runs_at_bounds(tables, pose, y, "plus") or _runs_at_bounds(tables, pose, y, "minus"):
+        if _runs_at_bounds(tables, pose, y, "plus", runs) or _runs_at_bounds(tables, pose, y, "minus", runs):
             return entry, pose, y
     return mine[0][:3]
 
@@ -485,7 +486,8 @@ def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]
     (:func:`_recovery_case`): the CoP with the RoT, and each joint's excursion q_i - q_ref,i over time (for
     more than three links the ankle's and the last joint's), p+ left and p- right. The optimum is black; a
     strategy's run (under the study's criteria) is drawn to the optimum's recovery horizon."""
-    entry, pose, y = _recovery_case(tables, manifest)
+    runs = _trajectories(tables)  # grouped once for every pose and side asked about
+    entry, pose, y = _recovery_case(tables, manifest, runs)
     rcs = _recoveries(tables)
     q_ref = _setpoint(tables, pose, y)
     if q_ref is None:
@@ -504,7 +506,7 @@ def viability_recovery(tables: dict, manifest: dict, folder: Path) -> list[Path]
                 continue
             horizon = float(rc.t[-1])
             lines = [("optimum", rc, "k", "-")] + [
-                (s, tr, _color(tables, s), "--") for s, tr in _runs_at_bounds(tables, pose, y, side).items()]
+                (s, tr, _color(tables, s), "--") for s, tr in _runs_at_bounds(tables, pose, y, side, runs).items()]
             for law, tr, color, style in lines:
                 keep = tr.t <= horizon + 1e-9
                 label = (f"optimal recovery, {tr.push:.1f} kg m/s" if law == "optimum"

@@ -163,14 +163,15 @@ def setpoint(tables: dict, label: str, y: float) -> np.ndarray | None:
     return None
 
 
-def runs_at_bounds(tables: dict, pose: str, y: float, side: str) -> dict[str, SimpleNamespace]:
+def runs_at_bounds(tables: dict, pose: str, y: float, side: str,
+                   runs: dict[tuple, SimpleNamespace] | None = None) -> dict[str, SimpleNamespace]:
     """The sampled runs (:func:`trajectories`) at the pose of criterion ``pose`` at height ``y`` [m] whose push
     is their strategy's own unlocked bound on ``side`` (``plus`` / ``minus``), by strategy in drawing
-    order."""
+    order; ``runs``: the tables' :func:`trajectories`, where a caller asks about several poses or sides."""
     bound = {r["strategy"]: r[f"p_{side}"] for r in ok(tables["bounds"])
              if r["pose"] == pose and abs(r["y_target"] - y) < 1e-9 and not r["locked"]}
     found = {}
-    for (p, yy, strategy, locked, push), tr in trajectories(tables).items():
+    for (p, yy, strategy, locked, push), tr in (trajectories(tables) if runs is None else runs).items():
         b = bound.get(strategy)
         if (p == pose and abs(yy - y) < 1e-9 and not locked and b is not None
                 and abs(push - b) <= 1e-9 * max(1.0, abs(b))):

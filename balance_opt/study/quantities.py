@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 
 from balance_opt.analysis.recovery import EDGE, motion_features
-from balance_opt.report.rows import recoveries, runs_at_bounds, setpoint
+from balance_opt.report.rows import recoveries, runs_at_bounds, setpoint, trajectories
 from balance_opt.study.queries import ReportError, gain, where
+from balance_opt.viability.options import ViabilitySearch
 
 __all__ = ["gains_over", "limit_reasons", "side_value",
            "why_paper", "why_unsettled", "why_gains", "why_where", "why_sign_order", "why_own", "why_effort",
@@ -24,7 +25,7 @@ __all__ = ["gains_over", "limit_reasons", "side_value",
            "beyond_minus_moved", "beyond_moved", "beyond_reasons", "beyond_weight", "beyond_com_pull",
            "beyond_durations", "beyond_push_points",
            "viability_points", "viability_failed", "viability_extremes", "viability_best_poses", "viability_drop",
-           "viability_motions", "viability_motion_summary", "viability_reach", "viability_compare", "viability_edge",
+           "viability_motions", "viability_motion_summary", "viability_reach", "viability_compare",
            "controllers_law_name", "controllers_bounds", "controllers_ranking", "controllers_at", "controllers_reasons",
            "controllers_compositions", "controllers_viability", "controllers_same", "controllers_none"]
 
@@ -846,11 +847,7 @@ def viability_drop(free: list[dict], limited: list[dict]) -> dict:
 
 REACH_TOL = 0.01  # [rad] an excursion this close to the transcription's reach counts as at it
 LOW_FY = 0.02  # [-] an f_y below this share of the weight: the foot all but unloaded
-
-
-def viability_edge() -> float:
-    """How close [m] to an end of the RoT a CoP counts as on that edge (:data:`balance_opt.analysis.recovery.EDGE`)."""
-    return EDGE
+RECOVERY_EDGE = EDGE  # [m] a CoP this close to an end of the RoT counts as on that edge (motion_features')
 
 
 def _features(t, q, q_ref, cop, rot, tau, fy=None) -> dict:
@@ -962,8 +959,6 @@ def viability_motion_summary(motions: list[dict], reach: float | None = None) ->
 def viability_reach(folder: Folder, entry: str) -> float:
     """The largest joint excursion [rad] the viability entry ``entry``'s transcription allows
     (:meth:`balance_opt.viability.options.ViabilitySearch.reach` of its fall angle)."""
-    from balance_opt.viability.options import ViabilitySearch
-
     spec = next((e for e in folder.config["viability"] if e["name"] == entry), None)
     if spec is None:
         raise ReportError(f"report: {folder.name} has no viability entry {entry!r}")
@@ -990,7 +985,7 @@ def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[d
     """
     rot = folder.manifest["robot"]["rot"]
     q_ref = setpoint(folder.tables, pose, y)
-    rcs = recoveries(folder.tables)
+    rcs, runs = recoveries(folder.tables), trajectories(folder.tables)
     out = []
     for side in ("plus", "minus"):
         rc = rcs.get((entry, pose, y, side))
@@ -999,7 +994,7 @@ def viability_compare(folder: Folder, entry: str, pose: str, y: float) -> list[d
         out.append({"side": side, "law": "optimum", "push": rc.push}
                    | _features(rc.t, rc.q, q_ref, rc.cop, rot, rc.tau))
         horizon = float(rc.t[-1])
-        for strategy, tr in runs_at_bounds(folder.tables, pose, y, side).items():
+        for strategy, tr in runs_at_bounds(folder.tables, pose, y, side, runs).items():
             keep = tr.t <= horizon + 1e-9  # over the optimum's recovery horizon, as the figure draws them
             f = _features(tr.t[keep], tr.q[keep], q_ref, tr.cop[keep], rot, tr.tau[keep])
             run = folder.rows("outcomes", pose=pose, y_target=y, strategy=strategy, locked=False, push=tr.push)

@@ -307,8 +307,8 @@ def write_tables(folder: Path, n: int, records: list, sweep: dict | None = None,
         A table of more rows than this is written as Parquet (``<name>.parquet``, needs pyarrow), the others
         as CSV; None [default]: every table as CSV. The other format's file of a table is removed.
     robot : Robot, optional
-        The study's robot: the recoveries table's CoP, ground force and CoM come from its model (None
-        [default]: those columns are left empty).
+        The study's robot: the recoveries table's CoP and f_y come from its model (None [default]: those
+        columns are left empty).
 
     Returns
     -------
