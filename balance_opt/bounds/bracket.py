@@ -7,6 +7,7 @@ until each bracket is at most ``tol`` wide.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from balance_opt.bounds.result import Bounds, Limit
@@ -14,9 +15,19 @@ from balance_opt.options import BoundSearch
 from balance_opt.sim.outcome import Outcome
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["PROBES", "Side", "capped_note", "limits_of", "search", "start", "steps_of", "unpushed_fails"]
+__all__ = ["PROBES", "Side", "capped_note", "limits_of", "search", "start", "steps_of", "tol_above", "unpushed_fails"]
 
 PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity check
+
+
+def tol_above(lo: float, tol: float, p_max: float = math.inf) -> float:
+    """The magnitude ``lo + tol`` (at most ``p_max``) as the largest float whose distance from ``lo`` is at
+    most ``tol``: a bracket ``[lo, tol_above(lo, tol)]`` is closed (``lo + tol`` rounds above ``lo`` by more
+    than ``tol`` about half the time, which would cost one more run to close)."""
+    hi = min(lo + tol, p_max)
+    while hi - lo > tol:
+        hi = math.nextafter(hi, -math.inf)
+    return hi
 
 
 @dataclass

@@ -17,6 +17,7 @@ from balance_opt.bounds.bracket import (
     search,
     start,
     steps_of,
+    tol_above,
     unpushed_fails,
 )
 from balance_opt.bounds.reference import reference_bounds
@@ -147,7 +148,7 @@ def _confirm(sim: _Recorded, sides: list[Side], tol: float, p_max: float) -> int
             assert s.lo is not None and s.hi is not None  # a bracket, predicted at the coarse step
             s.centre = 0.5 * (s.lo + s.hi)
             lo = max(s.centre + s.shift - 0.5 * tol, 0.0)
-            mags = [lo, min(lo + tol, p_max)]
+            mags = [lo, tol_above(lo, tol, p_max)]
         trials += [(s, m) for m in mags]
     outcomes = sim.survives([s.sign * m for s, m in trials]) if trials else np.zeros(0, dtype=bool)
     for s in sides:
@@ -172,7 +173,7 @@ def _reset(s: Side, seen: list[tuple[float, bool]], tol: float, p_max: float) ->
         if s.trial <= tol:
             s.lo, s.zero_assumed = 0.0, True  # the unpushed robot survives (checked where it matters)
     elif s.hi is None and not s.capped:
-        s.trial = min(s.lo + tol, p_max)
+        s.trial = tol_above(s.lo, tol, p_max)
 
 
 def _probe(coarse: Simulator, fine: _Recorded, result: dict[int, float]) -> tuple[int, list[float]]:
@@ -204,7 +205,7 @@ def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float) ->
         if crossing.size:
             c = float(np.min(np.abs(crossing)))
             lo = max(c - 0.5 * tol, 0.0)
-            trials += [(s, lo), (s, min(lo + tol, p_max))]
+            trials += [(s, lo), (s, tol_above(lo, tol, p_max))]
     if not trials:
         return 0
     outcomes = fine.survives([s.sign * m for s, m in trials])
@@ -234,17 +235,39 @@ def _cop0_crossings(sim: "Simulator | _Recorded") -> np.ndarray:
     Right after a push p the state is (q_ref, p v) with v = push(q_ref, 1), so tau_d is affine
     in p, and f_y (affine in tau, quadratic in dq) is a quadratic D(p); the CoP moment
     N(p) = cop f_y is affine. cop(p) = e  <=>  N(p) - e D(p) = 0, a quadratic; both are
-    fitted exactly from three pushes."""
+    fitted exactly from the pushes -1, 0 and 1 (one batch of the model's functions)."""
     model, q, n = sim.model, sim.q_ref, sim.model.n
     ps = np.array([-1.0, 0.0, 1.0])
     Q = np.tile(q, (3, 1))
     dq = sim.initial_states(ps)[:, n:]  # the simulator's own impulse model (linear in p)
     tau = sim.controller.tau_ref - dq @ sim.controller.K[:, n:].T
     fy = model.grf(Q, dq, tau)[:, 1]
-    D = np.polyfit(ps, fy, 2)
-    N = np.polyfit(ps, model.cop(Q, dq, tau) * fy, 2)
+    D = _quadratic(fy)
+    N = _quadratic(model.cop(Q, dq, tau) * fy)
     lo, hi = model.robot.rot
     tol = sim.criteria.cop_tol
-    roots = [np.roots(D)] + [np.roots(N - e * D) for e in (hi + tol, lo - tol)]
-    r = np.concatenate(roots)
-    return r[np.abs(r.imag) < 1e-9 * np.maximum(1.0, np.abs(r.real))].real
+    return np.concatenate([_real_roots(D)] + [_real_roots(N - e * D) for e in (hi + tol, lo - tol)])
+
+
+def _quadratic(values: np.ndarray) -> np.ndarray:
+    """(a, b, c) of a p^2 + b p + c through its values at p = -1, 0, 1."""
+    f_m, f_0, f_p = values
+    return np.array([0.5 * (f_p + f_m) - f_0, 0.5 * (f_p - f_m), f_0])
+
+
+def _real_roots(coefficients: np.ndarray) -> np.ndarray:
+    """The real roots of a p^2 + b p + c (of b p + c where a vanishes against b and c; none of a constant)."""
+    a, b, c = (float(v) for v in coefficients)
+    scale = max(abs(a), abs(b), abs(c))
+    if scale == 0.0 or not np.isfinite(scale):
+        return np.zeros(0)
+    if abs(a) <= 1e-12 * scale:  # affine (the moment N of a law whose f_y does not depend on p)
+        return np.array([-c / b]) if abs(b) > 1e-12 * scale else np.zeros(0)
+    disc = b * b - 4 * a * c
+    if disc < -1e-12 * (b * b + abs(4 * a * c)):
+        return np.zeros(0)
+    root = np.sqrt(max(disc, 0.0))
+    k = -0.5 * (b + np.copysign(root, b))  # the root of larger magnitude, without cancellation
+    if k == 0.0:
+        return np.zeros(1)
+    return np.array([k / a, c / k])

@@ -83,18 +83,25 @@ class Fields:
 
     items: tuple[tuple[str, int], ...]
 
-    @property
+    @cached_property
     def size(self) -> int:
         return sum(k for _, k in self.items)
 
-    def slice(self, name: str) -> slice:
-        """The segment of ``name`` (a KeyError for an undeclared name)."""
+    @cached_property
+    def _segments(self) -> dict[str, slice]:
+        segments: dict[str, slice] = {}
         start = 0
         for field, k in self.items:
-            if field == name:
-                return slice(start, start + k)
+            segments.setdefault(field, slice(start, start + k))
             start += k
-        raise KeyError(f"no field {name!r}; declared: {', '.join(f for f, _ in self.items)}")
+        return segments
+
+    def slice(self, name: str) -> slice:
+        """The segment of ``name`` (a KeyError for an undeclared name)."""
+        try:
+            return self._segments[name]  # looked up on every call of the hot loops: kept, not searched
+        except KeyError:
+            raise KeyError(f"no field {name!r}; declared: {', '.join(f for f, _ in self.items)}") from None
 
     def pack(self, values: dict) -> np.ndarray:
         """The flat vector of ``values`` (one entry per declared name, each of its declared size)."""
@@ -182,11 +189,11 @@ class Layout:
         except KeyError:
             return self.fields.slice(name).start  # raises, naming the declared fields
 
-    @property
+    @cached_property
     def peak_tau(self) -> slice:
         return self.fields.slice("peak_tau")
 
-    @property
+    @cached_property
     def held_tau(self) -> slice:
         return self.fields.slice("held_tau")
 
