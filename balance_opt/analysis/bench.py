@@ -61,7 +61,8 @@ def _median_ms(fn, repeats: int) -> float:
 
 
 def api_call_costs(model: Model, q: np.ndarray, repeats: int = 2000) -> dict[str, float]:
-    """Microseconds per call of each compiled model function through its numpy wrapper (one state)."""
+    """Microseconds per call of each compiled model function through its numpy wrapper (one state; the best
+    of five batches of ``repeats`` calls)."""
     dq = model.push(q, 20.0)
     tau = model.Phi(q)
     calls = {
@@ -73,10 +74,13 @@ def api_call_costs(model: Model, q: np.ndarray, repeats: int = 2000) -> dict[str
     out = {}
     for name, fn in calls.items():
         fn()
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        out[name] = 1e6 * (time.perf_counter() - t0) / repeats
+        batches = []
+        for _ in range(5):  # the best of five batches: what a call costs, not what else the machine did
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                fn()
+            batches.append(1e6 * (time.perf_counter() - t0) / repeats)
+        out[name] = min(batches)
     return out
 
 

@@ -34,8 +34,8 @@ from filelock import FileLock
 
 from balance_opt._util.lifeline import run_tied, scratch_dir, sweep_scratch
 
-__all__ = ["Compiled", "compile_functions", "compile_nlp", "compiled_nlp", "cache_dir", "compiler", "compiles",
-           "compile_summary"]
+__all__ = ["Compiled", "compile_functions", "compile_library", "compile_nlp", "compiled_nlp", "cache_dir", "compiler",
+           "compiles", "compile_summary"]
 
 logger = logging.getLogger(__name__)
 
@@ -114,9 +114,19 @@ def compiler() -> str | None:
 
 def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, ca.Function]:
     """Native versions of ``functions`` (by name); the originals where compiling is impossible."""
+    library = compile_library(name, functions)
+    if library is None:
+        return {f.name(): f for f in functions}
+    return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+
+
+def compile_library(name: str, functions: Sequence[ca.Function]) -> Path | None:
+    """The shared library of ``functions`` (each under its own name), built or found in the cache and
+    checked to load; None where compiling is impossible (no compiler: silently; a failed compile: with a
+    warning that says why)."""
     cc = compiler()
     if cc is None:
-        return {f.name(): f for f in functions}
+        return None
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     for f in functions:
         gen.add(f)
@@ -129,15 +139,21 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
         try:
             _build_once(cc, name, source, folder, library)
         except (OSError, subprocess.CalledProcessError) as exc:
-            return _fallback(name, cc, exc, functions)
+            _fallback(name, cc, exc)
+            return None
     try:
-        return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+        for f in functions:
+            ca.external(f.name(), str(library))
+        return library
     except RuntimeError as exc:  # a library that verifies but does not load: rebuild it once
         try:
             _build(cc, name, source, folder, library)
-            return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+            for f in functions:
+                ca.external(f.name(), str(library))
+            return library
         except (OSError, RuntimeError, subprocess.CalledProcessError) as exc2:
-            return _fallback(name, cc, exc2 or exc, functions)
+            _fallback(name, cc, exc2 or exc)
+            return None
 
 
 def compiled_nlp() -> bool:
@@ -187,7 +203,7 @@ def compile_nlp(name: str, nlp: dict, solver: Callable[[], ca.Function]) -> Path
         _build_once(cc, f"nlp_{name}", source, folder, library, flags=_NLP_FLAGS, what="an optimisation problem")
     except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
         _FAILED_NLP.add(key)
-        _fallback(f"the {name} problem", cc, exc, [])
+        _fallback(f"the {name} problem", cc, exc, stacklevel=3)
         return None
     return library
 
@@ -263,12 +279,11 @@ def _build(cc: str, name: str, source: str, folder: Path, library: Path, flags: 
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _fallback(name: str, cc: str, exc: Exception, functions) -> dict[str, ca.Function]:
+def _fallback(name: str, cc: str, exc: Exception, stacklevel: int = 4) -> None:
     detail = getattr(exc, "stderr", b"") or b""
     warnings.warn(
         f"compiling {name} with {cc} failed ({exc}; {detail.decode(errors='replace')[:300]}); "
         "falling back to the slower interpreted CasADi functions",
         RuntimeWarning,
-        stacklevel=3,
+        stacklevel=stacklevel,
     )
-    return {f.name(): f for f in functions}

@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Sequence
 
 import casadi as ca
 import numpy as np
 
 from balance_opt._util.limits import LARGE_ROBOT_LINKS
+from balance_opt.dynamics.native import NativeFunction, native_functions
 from balance_opt.robot.model import Link, Robot
 
 __all__ = ["Model", "Symbolic", "parameter_count", "symbolic", "compile_notice", "C_BYTES_PER_LINK2"]
@@ -255,7 +256,9 @@ class Model:
 
     Every method takes numpy arrays: a state of shape ``(n,)`` or a batch of shape
     ``(B, n)`` (scalars: a number or shape ``(B,)``), and returns numpy arrays of
-    the matching shape. All are thin calls of compiled CasADi functions (``casadi.Function``).
+    the matching shape. All are thin calls of compiled CasADi functions (``casadi.Function``): a single
+    point goes straight into their generated C (:mod:`balance_opt.dynamics.native`, a few microseconds a
+    call; compiled on the first numeric call), a batch through CasADi.
 
     Units: q [rad], dq [rad/s], tau [N m] (generalised forces conjugate to q),
     xi [m] (ground x), p [kg m/s] (impulse along +x).
@@ -305,11 +308,34 @@ class Model:
     def __repr__(self) -> str:
         return f"Model({self.robot.name!r}, n={self.n})"
 
+    @cached_property
+    def _native(self) -> dict[str, NativeFunction]:
+        """The functions called straight into their compiled code for single points (compiled on first use;
+        empty where nothing can be compiled, and for a robot of more than ``LARGE_ROBOT_LINKS`` links, whose
+        compile would take minutes for calls that CasADi makes in tens of microseconds)."""
+        if self.n > LARGE_ROBOT_LINKS:
+            return {}
+        tag = "".join("p" if s > 0 else "m" for s in self.signs)
+        return native_functions(f"model_n{self.n}_{tag}", list(self.functions.values()), fixed=[self.P])
+
     # ------------------------------------------------------------ plumbing
     def _eval(self, name: str, args: Sequence[tuple[object, str, str]], scalar: bool = False):
         """Evaluate function ``name``; args are (value, kind, label) with kind 'v' (n-vector) or 's' (scalar).
 
         Vector outputs come back as (rows,) or (B, rows); scalar outputs (``scalar=True``) as a number or (B,)."""
+        native = self._native.get(name)
+        if native is not None:  # a single point: straight into the compiled code (a few us, not 60-110)
+            points, point = [], (self.n,)
+            for value, kind, _ in args:
+                a = np.asarray(value, dtype=float)
+                if a.shape != (point if kind == "v" else ()) and not (kind == "v" and a.ndim == 0 and self.n == 1):
+                    break
+                points.append(a)
+            else:
+                values = native(*points)
+                if len(values) == 1:
+                    return float(values[0][0]) if scalar else values[0]
+                return tuple(float(v[0]) for v in values) if scalar else tuple(values)
         cols, batched, batch = [], False, 1
         for value, kind, label in args:
             a, b = _columns(value, self.n, label) if kind == "v" else _scalars(value, label)
@@ -354,6 +380,9 @@ class Model:
         >>> model.M(q).shape
         (3, 3)
         """
+        native = self._native.get("M")
+        if native is not None and np.shape(q) == (self.n,):
+            return native(np.asarray(q, dtype=float))[0].reshape((self.n, self.n), order="F")
         a, batched = _columns(q, self.n, "q")
         out = self.functions["M"](a, self.P)
         out = np.asarray(out)
@@ -519,6 +548,11 @@ class Model:
 
     # ---------------------------------------------------------- kinematics
     def _kin(self, q):
+        native = self._native.get("kin")
+        if native is not None and np.shape(q) == (self.n,):
+            outs = native(np.asarray(q, dtype=float))
+            joints, coms, com, J_com = (o.reshape(shape, order="F") for o, shape in zip(outs, native.shape_out))
+            return joints, coms, com, J_com, False, 1
         a, batched = _columns(q, self.n, "q")
         joints, coms, com, J_com = (np.asarray(v) for v in self.functions["kin"](a, self.P))
         return joints, coms, com, J_com, batched, a.shape[1]
@@ -597,6 +631,9 @@ class Model:
         >>> model.com(q).round(3)
         array([0.026, 0.76 ])
         """
+        native = self._native.get("kin")
+        if native is not None and np.shape(q) == (self.n,):
+            return native(np.asarray(q, dtype=float))[2]
         _, _, com, _, batched, _ = self._kin(q)
         return com.T if batched else com[:, 0]
 

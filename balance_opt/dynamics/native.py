@@ -1,0 +1,154 @@
+"""Numeric calls of compiled CasADi functions straight into their C code, through ctypes.
+
+A ``casadi.Function`` called from Python with numpy arrays converts every argument to a ``DM`` and every
+result back: 20-70 us a call for functions that evaluate in well under 1 us. :class:`NativeFunction`
+calls the same generated C (the library of :func:`balance_opt.dynamics.compiled.compile_library`) with
+buffers allocated once, so that a call costs a few microseconds: the numeric wrappers of
+:class:`~balance_opt.dynamics.model.Model` use it for single points, where the Python layer, not the
+arithmetic, is the cost.
+
+The generated code's calling convention (CasADi's C API)::
+
+    int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+    int f_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_real* sz_w);
+
+with ``casadi_real`` a double and ``casadi_int`` a ``long long`` (both checked when a library is opened);
+inputs and outputs are the nonzeros of their sparsity, column by column.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from pathlib import Path
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from balance_opt.dynamics.compiled import compile_library
+
+__all__ = ["NativeFunction", "native_functions"]
+
+_INT = ctypes.c_longlong  # casadi_int of the generated code (its default)
+_INT_P = ctypes.POINTER(_INT)
+
+
+class NativeFunction:
+    """One function of a compiled library, called with numpy arrays of its inputs' nonzeros.
+
+    Parameters
+    ----------
+    library : ctypes.CDLL
+        The opened library.
+    function : casadi.Function
+        The function it was generated from (its name, sparsities and sizes).
+    fixed : sequence of array_like, optional
+        Values of its last inputs, set once (e.g. a robot's parameters): a call passes only the others.
+
+    Notes
+    -----
+    Each thread gets its own work buffers, so calls from several threads do not share memory. A call
+    returns new arrays (the outputs' nonzeros, dense outputs column-major), never views of the buffers.
+    """
+
+    def __init__(self, library: ctypes.CDLL, function: ca.Function, fixed: Sequence = ()):
+        name = function.name()
+        self.name = name
+        self._fn = getattr(library, name)
+        self._fn.restype = ctypes.c_int
+        self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        work = getattr(library, f"{name}_work")
+        work.restype = ctypes.c_int
+        work.argtypes = [_INT_P] * 4
+        sizes = [_INT() for _ in range(4)]
+        if work(*(ctypes.byref(v) for v in sizes)) != 0:
+            raise RuntimeError(f"{name}_work failed")
+        self._sizes = tuple(int(v.value) for v in sizes)  # sz_arg, sz_res, sz_iw, sz_w
+        self.n_in, self.n_out = function.n_in(), function.n_out()
+        self.nnz_in = tuple(function.nnz_in(i) for i in range(self.n_in))
+        self.nnz_out = tuple(function.nnz_out(i) for i in range(self.n_out))
+        self.shape_out = tuple(function.size_out(i) for i in range(self.n_out))
+        self._scatter = []  # per output: None (dense), or the column-major positions of its nonzeros
+        for i in range(self.n_out):
+            sp = function.sparsity_out(i)
+            rows, cols = sp.get_triplet()
+            self._scatter.append(None if sp.is_dense() else np.array(rows) + sp.size1() * np.array(cols, dtype=int))
+        self._all_dense = all(at is None for at in self._scatter)
+        self._fixed = [np.asarray(v, dtype=float).ravel() for v in fixed]
+        self.n_args = self.n_in - len(self._fixed)  # the inputs a call passes
+        self._local = threading.local()
+
+    def _buffers(self):
+        """This thread's (inputs, outputs, ctypes arguments of the call)."""
+        b = getattr(self._local, "buffers", None)
+        if b is None:
+            sz_arg, sz_res, sz_iw, sz_w = self._sizes
+            ins = [np.zeros(k) for k in self.nnz_in]
+            for buf, value in zip(ins[self.n_args :], self._fixed):
+                buf[:] = value
+            outs = [np.zeros(k) for k in self.nnz_out]
+            iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
+            w = np.zeros(max(sz_w, 1))
+            arg = (ctypes.c_void_p * max(sz_arg, 1))(*[a.ctypes.data for a in ins])
+            res = (ctypes.c_void_p * max(sz_res, 1))(*[o.ctypes.data for o in outs])
+            call = (ctypes.addressof(arg), ctypes.addressof(res), iw.ctypes.data, w.ctypes.data, 0)
+            b = self._local.buffers = (ins, outs, call, (arg, res, iw, w))  # the last keeps them alive
+        return b
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """The outputs, each dense and flat in column-major order (``shape_out`` gives their shapes), for
+        inputs ``args`` (each an array of that input's nonzeros: its values where it is dense).
+
+        Raises
+        ------
+        ValueError
+            An input of the wrong size.
+        RuntimeError
+            The generated code reported an error.
+        """
+        b = getattr(self._local, "buffers", None) or self._buffers()
+        if len(args) != self.n_args:
+            raise ValueError(f"{self.name} takes {self.n_args} inputs, got {len(args)}")
+        ins, outs, call = b[0], b[1], b[2]
+        for buf, a in zip(ins, args):
+            buf[:] = a
+        if self._fn(*call) != 0:
+            raise RuntimeError(f"the compiled {self.name} failed")
+        if self._all_dense:
+            return [o.copy() for o in outs]
+        return [o.copy() if at is None else _dense(o, at, shape) for o, at, shape in zip(outs, self._scatter,
+                                                                                     self.shape_out)]
+
+
+def _dense(nonzeros: np.ndarray, at: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    out = np.zeros(shape[0] * shape[1])
+    out[at] = nonzeros
+    return out
+
+
+def _opened(library: Path) -> ctypes.CDLL | None:
+    """The library opened by ctypes, or None where its number types are not double and long long."""
+    lib = ctypes.CDLL(str(library))
+    prefix = library.name.rsplit("_", 1)[0]  # the generated file's name: the library's name before its key
+    try:
+        int_size, real_size = getattr(lib, f"{prefix}_casadi_int_size"), getattr(lib, f"{prefix}_casadi_real_size")
+    except AttributeError:
+        return None
+    int_size.restype = real_size.restype = ctypes.c_int
+    if int_size() != ctypes.sizeof(_INT) or real_size() != ctypes.sizeof(ctypes.c_double):
+        return None
+    return lib
+
+
+def native_functions(name: str, functions: Sequence[ca.Function], fixed: Sequence = ()) -> dict[str, NativeFunction]:
+    """:class:`NativeFunction` of each of ``functions`` (by name), compiled into the library ``name``, with
+    the values ``fixed`` of their last inputs; an empty dict where nothing can be compiled (no compiler) or
+    the library's number types differ (the callers then use the CasADi functions themselves)."""
+    library = compile_library(name, functions)
+    if library is None:
+        return {}
+    lib = _opened(library)
+    if lib is None:
+        return {}
+    return {f.name(): NativeFunction(lib, f, fixed) for f in functions}

@@ -1,0 +1,111 @@
+"""The native calls of the model's compiled functions (:mod:`balance_opt.dynamics.native`) are the CasADi
+functions: every numeric wrapper of :class:`~balance_opt.Model` at a single point (the native path) equals
+the same wrapper on a batch of one (CasADi's own call) and the CasADi virtual machine, on random robots of
+1-5 links; its forward dynamics equal the Newton-Euler recursion of ``tests/``; a sparse output is
+scattered where it belongs; threads do not share buffers; and without a compiler
+the wrappers take CasADi's path with the same numbers."""
+
+from __future__ import annotations
+
+import threading
+
+import casadi as ca
+import newton_euler as ne
+import numpy as np
+import pytest
+
+from balance_opt import Model, Robot
+from balance_opt.dynamics.native import native_functions
+
+
+def _calls(model: Model, q, dq, tau, xi, p):
+    return {
+        "M": lambda b: model.M(b(q)), "H": lambda b: model.H(b(q), b(dq)), "Phi": lambda b: model.Phi(b(q)),
+        "ddq": lambda b: model.ddq(b(q), b(dq), b(tau)), "com": lambda b: model.com(b(q)),
+        "joints": lambda b: model.joint_positions(b(q)), "J_com": lambda b: model.com_jacobian(b(q)),
+        "grf": lambda b: model.grf(b(q), b(dq), b(tau)), "cop": lambda b: model.cop(b(q), b(dq), b(tau)),
+        "atr": lambda b: model.atr(b(q), b(dq), b(tau), b(xi)), "utr": lambda b: model.utr(b(q), b(dq), b(tau), b(xi)),
+        "push": lambda b: model.push(b(q), b(p)), "energy": lambda b: model.energy(b(q), b(dq)),
+    }
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, pytest.param(5, marks=pytest.mark.slow)])
+def test_a_point_by_the_native_path_is_a_batch_of_one_by_casadi(n):
+    rng = np.random.default_rng(40 + n)
+    model = Model(ne.random_robot(rng, n))
+    assert model._native, "a compiler is present: the native path is what this test checks"
+    chain = ne.Chain.from_robot(model.robot)
+    for _ in range(10):
+        q, dq, tau = rng.uniform(-1, 1, n), rng.uniform(-3, 3, n), rng.uniform(-200, 200, n)
+        xi, p = float(rng.uniform(-0.1, 0.2)), float(rng.uniform(-40, 40))
+        for name, call in _calls(model, q, dq, tau, xi, p).items():
+            point = np.asarray(call(lambda v: v))
+            batch = np.asarray(call(lambda v: np.asarray(v, float).reshape(1, -1) if np.ndim(v) else np.array([v])))
+            assert point.shape == batch.shape[1:], name
+            np.testing.assert_allclose(point, batch[0], rtol=1e-12, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(model.ddq(q, dq, tau), ne.forward_dynamics(chain, q, dq, tau), rtol=1e-9,
+                                   atol=1e-9)
+        np.testing.assert_allclose(model.com(q), ne.com(chain, q), rtol=1e-12, atol=1e-12)
+
+
+def test_the_native_path_is_the_casadi_virtual_machine():
+    model = Model(Robot.atlas())
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        q, dq, tau = rng.uniform(-1, 1, 3), rng.uniform(-3, 3, 3), rng.uniform(-300, 300, 3)
+        vm = model.functions["ddq"](q, dq, tau, model.P)  # an SX Function, run by CasADi's interpreter
+        np.testing.assert_allclose(model.ddq(q, dq, tau), np.asarray(vm).ravel(), rtol=1e-12, atol=1e-12)
+        vm = model.functions["cop"](q, dq, tau, model.P)
+        assert model.cop(q, dq, tau) == pytest.approx(float(vm), rel=1e-12, abs=1e-12)
+
+
+def test_a_sparse_output_is_scattered_to_its_place(tmp_path, monkeypatch):
+    monkeypatch.setenv("BALANCE_OPT_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    out = ca.SX(3, 2)
+    out[2, 0], out[0, 1] = x[0] * x[1], ca.sin(x[1])  # four structural zeros
+    f = ca.Function("sparse_test", [x], [out, ca.sum1(x)])
+    native = native_functions("native_sparse_test", [f])["sparse_test"]
+    got, total = native(np.array([2.0, 0.5]))
+    expected = np.array(f(np.array([2.0, 0.5]))[0])
+    np.testing.assert_array_equal(got.reshape(native.shape_out[0], order="F"), expected)
+    assert total.shape == (1,) and total[0] == 2.5
+    with pytest.raises(ValueError, match="takes 1 inputs, got 2"):
+        native(np.zeros(2), np.zeros(2))
+
+
+def test_threads_do_not_share_buffers():
+    model = Model(Robot.atlas())
+    rng = np.random.default_rng(9)
+    states = [rng.uniform(-1, 1, 3) for _ in range(8)]
+    expected = [model.com(q) for q in states]
+    errors = []
+
+    def work(k):
+        for _ in range(2000):
+            q = states[k]
+            if not np.array_equal(model.com(q), expected[k]):
+                errors.append(k)
+                return
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(len(states))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+
+
+def test_without_a_compiler_the_wrappers_take_casadis_path(monkeypatch):
+    monkeypatch.setenv("BALANCE_OPT_COMPILE", "0")
+    model = Model(Robot.atlas())
+    q, dq = np.array([0.3546, 1.2473, 1.6096]), np.array([0.4, -0.2, 0.1])
+    tau = model.Phi(q)
+    assert model._native == {}
+    monkeypatch.delenv("BALANCE_OPT_COMPILE")
+    native = Model(Robot.atlas())
+    assert native._native
+    for name in ("M", "cop", "grf", "com", "energy"):
+        a = {"M": lambda m: m.M(q), "cop": lambda m: m.cop(q, dq, tau), "grf": lambda m: m.grf(q, dq, tau),
+             "com": lambda m: m.com(q), "energy": lambda m: m.energy(q, dq)}[name]
+        np.testing.assert_allclose(a(model), a(native), rtol=1e-12, atol=1e-12, err_msg=name)
