@@ -628,12 +628,12 @@ class BoundSearch:
         Test survival at 0.25, 0.5 and 0.75 of each bound (monotonicity; a violation is noted in
         ``Bounds.notes``).
     method : {"continuous", "fixed", "fast", "reference"}
-        ``fast`` (the default; ``fixed`` is the same path): the bounds at the fixed RK4 step
-        ``Settings.dt``, a coarse-step prediction confirmed at that step; ``continuous``: the bounds of
-        the continuous-time model (error-controlled integration, failures located in time);
-        ``reference``: bisection at the fixed step. ``fixed`` and ``reference`` give the same bounds to within
-        ``tol``, and ``continuous`` too where the fixed step resolves the criteria (see
-        :mod:`balance_opt.bounds.search`).
+        ``continuous`` (the default): the bounds of the continuous-time model (error-controlled
+        integration, failures located in time; a delayed law or a model error takes the fixed-step path,
+        noted); ``fixed`` (``fast`` is its former name): the bounds at the fixed RK4 step ``Settings.dt``, a
+        coarse-step prediction confirmed at that step; ``reference``: bisection at the fixed step. ``fixed``
+        and ``reference`` give the same bounds to within ``tol``, and ``continuous`` too where the fixed
+        step resolves the criteria (see :mod:`balance_opt.bounds.search`).
     guess : float or (float, float)
         Where each side's bracketing starts [kg m/s]: one magnitude, or ``(p+, |p-|)``.
     spread : float
@@ -651,7 +651,7 @@ class BoundSearch:
     --------
     >>> from balance_opt import BoundSearch
     >>> BoundSearch().tol, BoundSearch().method
-    (0.01, 'fast')
+    (0.01, 'continuous')
     >>> BoundSearch(guess=(45.0, 20.0)).magnitudes
     (45.0, 20.0)
     """
@@ -660,9 +660,10 @@ class BoundSearch:
     check: StrictBool = Field(default=True, description="test survival at 0.25, 0.5 and 0.75 of each bound "
                                                         "(monotonicity; a violation is noted)")
     method: Literal["fast", "fixed", "continuous", "reference"] = Field(
-        default="fast", description="continuous: the continuous-time model's bounds (error-controlled steps, "
-                                    "located failures); fixed (or fast): coarse-step prediction confirmed at the "
-                                    "fixed RK4 step; reference: bisection at that step (the same bounds to within tol)")
+        default="continuous", description="continuous: the continuous-time model's bounds (error-controlled steps, "
+                                          "located failures); fixed (or fast): coarse-step prediction confirmed at "
+                                          "the fixed RK4 step; reference: bisection at that step (the same bounds "
+                                          "to within tol)")
     guess: Annotated[float | tuple[float, float], BeforeValidator(_guess)] = Field(
         default=40.0, description="where each side's bracketing starts: one magnitude, or p+,|p-| [kg m/s]")
     spread: Positive = Field(default=1.0, description="the first bracketing step as a multiple of the guess [-]")

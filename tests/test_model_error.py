@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from closed_loop_reference import ReferenceLoop
 
-from balance_opt import LQR, Criteria, Model, Push, Robot, perturbation_bounds
+from balance_opt import LQR, Criteria, Model, Push, Robot, Settings, perturbation_bounds
 from balance_opt.errors import ConfigError, ModelError, RobotError
 from balance_opt.options import Noise
 from balance_opt.robot.error import perturbed
@@ -368,3 +368,17 @@ def test_a_study_with_a_plant_refuses_maps(tmp_path):
     (tmp_path / "s.yaml").write_text(text)
     with pytest.raises(ConfigError, match="a survival map takes no plant or noise"):
         load_config(tmp_path / "s.yaml")
+
+
+def test_the_default_bounds_of_a_plant_or_noise_are_the_fixed_step_ones_and_say_so():
+    """The continuous-time integration has no model error: the default bound method takes the fixed-step
+    path there, names it in ``Bounds.method`` and says why in its notes; its bounds are ``method="fixed"``'s."""
+    from balance_opt.bounds.continuous import MODEL_ERROR_NOTE
+    from balance_opt.bounds.search import bounds_of
+    for sim in (Simulator(MODEL, Q_SSE, "atr", Settings(horizon=2.0), plant=perturbed(ATLAS, mass=1.1)),
+                Simulator(MODEL, Q_SSE, "lqr", Settings(horizon=2.0), noise=Noise(q=1e-4, seed=3))):
+        b, fixed = bounds_of(sim, tol=0.05), bounds_of(sim, tol=0.05, method="fixed")
+        assert b.method == "fixed" and MODEL_ERROR_NOTE in b.notes
+        assert (b.p_plus, b.p_minus) == (fixed.p_plus, fixed.p_minus)
+    nominal = bounds_of(Simulator(MODEL, Q_SSE, "atr", Settings(horizon=2.0)), tol=0.05)
+    assert nominal.method == "continuous" and MODEL_ERROR_NOTE not in nominal.notes

@@ -68,7 +68,7 @@ def test_one_canonical_form_one_key():
     assert typed.key() == mapped.key()
     assert typed.key() != BoundTask(**at_pose(settings={"horizon": 2.0}, search={"tol": 0.03})).key()
     # the inputs a record stores name every option, defaults included
-    assert typed.inputs()["search"] == {"tol": 0.02, "check": True, "method": "fast",
+    assert typed.inputs()["search"] == {"tol": 0.02, "check": True, "method": "continuous",
                                         "guess": 40.0, "spread": 1.0,
                                         "p_max": 2000.0}
     assert typed.inputs()["robot"] == ATLAS.to_dict()

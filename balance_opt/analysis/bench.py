@@ -39,7 +39,7 @@ from balance_opt._util.executors import default_workers
 from balance_opt._util.lifeline import tied_pool
 from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
 from balance_opt.bounds.search import bounds_of
-from balance_opt.dynamics.model import Model
+from balance_opt.dynamics.model import NATIVE_AFTER, Model
 from balance_opt.options import Settings
 from balance_opt.robot.model import Link, Robot
 from balance_opt.sim.simulator import Simulator
@@ -73,7 +73,8 @@ def api_call_costs(model: Model, q: np.ndarray, repeats: int = 2000) -> dict[str
     }
     out = {}
     for name, fn in calls.items():
-        fn()
+        for _ in range(NATIVE_AFTER + 1):  # past the calls after which the model's functions are compiled
+            fn()
         batches = []
         for _ in range(5):  # the best of five batches: what a call costs, not what else the machine did
             t0 = time.perf_counter()

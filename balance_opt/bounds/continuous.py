@@ -25,10 +25,12 @@ from balance_opt.options import BoundSearch
 from balance_opt.sim.continuous import Tolerances
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["continuous_bounds", "DELAY_NOTE", "PREDICTION"]
+__all__ = ["continuous_bounds", "DELAY_NOTE", "MODEL_ERROR_NOTE", "PREDICTION"]
 
 PREDICTION = Tolerances(rtol=1e-5, atol=1e-5, h_switch=2e-3)  # the error control of the predictions
 DELAY_NOTE = "a delayed law is sampled at the simulator's step: these are the fixed-step bounds"
+MODEL_ERROR_NOTE = ("the continuous-time integration has no model error (a plant other than the law's model, "
+                    "measurement noise, a pulse's force seen by the law): these are the fixed-step bounds")
 
 
 def continuous_bounds(sim, options: BoundSearch, limits: bool = True,
@@ -56,10 +58,13 @@ def continuous_bounds(sim, options: BoundSearch, limits: bool = True,
     """
     if not isinstance(sim, Simulator):
         return replace(reference_bounds(sim, options, limits), method="continuous")
-    if sim.settings.delay_steps:
+    ph = sim.physics
+    unsupported = (DELAY_NOTE if sim.settings.delay_steps else
+                   MODEL_ERROR_NOTE if ph.plant or ph.noise or ph.seen else None)
+    if unsupported:
         fixed = sim.variant(integrator="fixed")
         b = fast_bounds(fixed, coarse_simulator(fixed), options, limits, shift)
-        return replace(b, method="fixed", notes=(*b.notes, DELAY_NOTE))
+        return replace(b, method="fixed", notes=(*b.notes, unsupported))
     cont = sim.variant(integrator="continuous")
     loose = cont.variant(tolerances=PREDICTION)
     return replace(fast_bounds(cont, loose, options, limits, shift), method="continuous")

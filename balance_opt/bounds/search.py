@@ -5,16 +5,18 @@ one of the same sign is). "Survived" is judged by one integration of the closed 
 continuous-time model (``method="continuous"``) or fixed-step RK4 at the simulator's step (by default
 dt = 1 ms over 4 s), the *reference step* (the other methods).
 
-``method="continuous"`` (:mod:`balance_opt.bounds.continuous`): every run by the error-controlled,
-event-locating Dormand-Prince 5(4) integration of :mod:`balance_opt.sim.continuous`; the search is the
-fast path below with predictions at loose tolerances (rtol = atol = 1e-5) in place of the coarse step and
+``method="continuous"`` (the default; :mod:`balance_opt.bounds.continuous`): every run by the error-
+controlled, event-locating Dormand-Prince 5(4) integration of :mod:`balance_opt.sim.continuous`; the search is
+the fast path below with predictions at loose tolerances (rtol = atol = 1e-5) in place of the coarse step and
 the confirmation at the simulator's tolerances (1e-8): the bound is a push survived by the continuous-time
-model with a push at most ``tol`` larger failed. A delayed law is sampled at the simulator's step; its
-bounds are the fixed-step ones (noted). Measured over 781 cases (``tests/test_continuous_bounds.py``) the
-continuous bound is within tol of the 1 ms and the 0.25 ms RK4 bounds, but where the fixed step misses the
-peak of a criterion: the CoP at the end of a force pulse (the force stops within a step, the criteria
-are checked at step starts), at the end of a hold period, or at a saturation's kink; there the RK4
-bound is off by up to 0.23 kg m/s at 1 ms and converges to the continuous bound as dt -> 0.
+model with a push at most ``tol`` larger failed. A delayed law is sampled at the simulator's step, and the
+integration has no model error (a plant other than the law's model, noise, a pulse's force seen by the law):
+there the bounds are the fixed-step ones (noted). Measured over 781 cases
+(``tests/test_continuous_bounds.py``) the continuous bound is within tol of the 1 ms and the 0.25 ms RK4
+bounds, but where the fixed step misses the peak of a criterion: the CoP at the end of a force pulse (the
+force stops within a step, the criteria are checked at step starts), at the end of a hold period, or at a
+saturation's kink; there the RK4 bound is off by up to 0.23 kg m/s at 1 ms and converges to the continuous
+bound as dt -> 0.
 
 The search's options are a :class:`~balance_opt.options.BoundSearch` (tolerance, path, first guess,
 spread, largest push), the same for the Python API, the command line and a study's ``bounds:``.
@@ -23,7 +25,7 @@ spread, largest push), the same for the Python API, the command line and a study
 guess, then the bracket is shrunk by bisection to ``tol``; both sides run together
 in one batch per round, every run at the reference step.
 
-``method="fast"`` (the default; ``"fixed"`` names the same path; :mod:`balance_opt.bounds.fast`)
+``method="fixed"`` (``"fast"``, its former name, is the same path; :mod:`balance_opt.bounds.fast`)
 reaches the same guarantee as the reference path with far fewer RK4 steps:
 
 1. *predict*: the same bracketing and bisection, to ``tol / 4``, with runs at a coarse
@@ -147,11 +149,11 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
 
     The pushes are impulses at the CoM by default [kg m/s], searched as ``search`` (and ``options``, its
     fields) says. See :class:`~balance_opt.options.Criteria` for what counts as survived. Both search
-    paths (``method`` ``"fast"``, the default, ``"fixed"``, ``"continuous"`` or ``"reference"``; see the module
-    docstring) give the
+    paths (``method`` ``"continuous"``, the default, ``"fixed"`` (or ``"fast"``) or ``"reference"``; see the
+    module docstring) give the
     same bounds to within tol, with the guarantee ``p_plus <= true bound < p_plus + tol`` (and the same
     for p-) where survival is monotone in the push; ``"continuous"`` gives the bounds of the continuous-time
-    model, ``"fixed"`` is ``"fast"``. ``perturbation_bounds(model, q, "atr", tol=1e-3)``
+    model, ``"fast"`` is ``"fixed"``. ``perturbation_bounds(model, q, "atr", tol=1e-3)``
     is ``perturbation_bounds(model, q, "atr", BoundSearch(tol=1e-3))``.
 
     Parameters
@@ -163,7 +165,7 @@ def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: Boun
     strategy : str or Strategy
         A strategy name (``lqr``, ``atr``, ``utr``, ``mnp``), ``path/to/file.py:Name`` or an instance.
     search : BoundSearch, optional
-        The search's options (default: ``BoundSearch()``: tol 0.01 kg m/s, the fast path).
+        The search's options (default: ``BoundSearch()``: tol 0.01 kg m/s, the continuous-time bounds).
     settings : Settings, optional
         Horizon, RK4 step, control period and delay (default: the paper's, 4 s at 1 ms).
     criteria : Criteria, optional

@@ -251,6 +251,9 @@ def _scalars(x, name: str) -> tuple[np.ndarray, bool]:
     raise ValueError(f"{name} must be a number or a 1-D array, got shape {a.shape}")
 
 
+NATIVE_AFTER = 200  # single-point calls of one Model through CasADi before its functions are compiled
+
+
 class Model:
     """Equations of motion, GRF, CoP, ATR, UTR and the impulse map of a :class:`Robot`.
 
@@ -258,7 +261,8 @@ class Model:
     ``(B, n)`` (scalars: a number or shape ``(B,)``), and returns numpy arrays of
     the matching shape. All are thin calls of compiled CasADi functions (``casadi.Function``): a single
     point goes straight into their generated C (:mod:`balance_opt.dynamics.native`, a few microseconds a
-    call; compiled on the first numeric call), a batch through CasADi.
+    call; compiled, or loaded from the cache, after ``NATIVE_AFTER`` single-point calls), a batch through
+    CasADi.
 
     Units: q [rad], dq [rad/s], tau [N m] (generalised forces conjugate to q),
     xi [m] (ground x), p [kg m/s] (impulse along +x).
@@ -308,6 +312,17 @@ class Model:
     def __repr__(self) -> str:
         return f"Model({self.robot.name!r}, n={self.n})"
 
+    def _point_function(self, name: str) -> NativeFunction | None:
+        """The native function of a single-point call of ``name``; None while this model has made fewer than
+        ``NATIVE_AFTER`` such calls (a few CasADi calls cost less than compiling) or where none exists."""
+        native = self.__dict__.get("_native")
+        if native is None:
+            self._point_calls = getattr(self, "_point_calls", 0) + 1
+            if self._point_calls <= NATIVE_AFTER:
+                return None
+            native = self._native
+        return native.get(name)
+
     @cached_property
     def _native(self) -> dict[str, NativeFunction]:
         """The functions called straight into their compiled code for single points (compiled on first use;
@@ -323,7 +338,7 @@ class Model:
         """Evaluate function ``name``; args are (value, kind, label) with kind 'v' (n-vector) or 's' (scalar).
 
         Vector outputs come back as (rows,) or (B, rows); scalar outputs (``scalar=True``) as a number or (B,)."""
-        native = self._native.get(name)
+        native = self._point_function(name)
         if native is not None:  # a single point: straight into the compiled code (a few us, not 60-110)
             points, point = [], (self.n,)
             for value, kind, _ in args:
@@ -380,7 +395,7 @@ class Model:
         >>> model.M(q).shape
         (3, 3)
         """
-        native = self._native.get("M")
+        native = self._point_function("M")
         if native is not None and np.shape(q) == (self.n,):
             return native(np.asarray(q, dtype=float))[0].reshape((self.n, self.n), order="F")
         a, batched = _columns(q, self.n, "q")
@@ -548,7 +563,7 @@ class Model:
 
     # ---------------------------------------------------------- kinematics
     def _kin(self, q):
-        native = self._native.get("kin")
+        native = self._point_function("kin")
         if native is not None and np.shape(q) == (self.n,):
             outs = native(np.asarray(q, dtype=float))
             joints, coms, com, J_com = (o.reshape(shape, order="F") for o, shape in zip(outs, native.shape_out))
@@ -631,7 +646,7 @@ class Model:
         >>> model.com(q).round(3)
         array([0.026, 0.76 ])
         """
-        native = self._native.get("kin")
+        native = self._point_function("kin")
         if native is not None and np.shape(q) == (self.n,):
             return native(np.asarray(q, dtype=float))[2]
         _, _, com, _, batched, _ = self._kin(q)

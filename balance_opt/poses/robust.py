@@ -19,8 +19,8 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
    returned pose, else that of the search that ended nearest it: stopped at the iteration limit
    (``"Maximum_Iterations_Exceeded"``) or where no difference step stayed feasible
    (``"Stopped_No_Feasible_Difference"``) or converged farther away;
-3. *confirmation*: the search compares bounds integrated at ``SEARCH_DT`` = 20 ms (the largest
-   multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
+3. *confirmation*: the search compares fixed-step bounds integrated at ``SEARCH_DT`` = 20 ms (the
+   largest multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
    heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
    of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR), for impulses; for a pulse the
    step is at most a quarter of its duration (a 20 ms step smears a 5 ms pulse: LQR's p+ at the
@@ -28,8 +28,9 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
    paper's LQR (``controller``) the step is also at most ``POLE_STEP`` over the fastest closed-loop pole
    of its design at the least-effort pose (LQR's poles are below 10 1/s, 0.2 at 20 ms; the built-in PD's
    reach 240 1/s there, where RK4 at 20 ms diverges and every bound would be 0). Its ``CONFIRMED`` best poses
-   are evaluated again at the reference step (the simulator's own settings), and the best of
-   those by the reference bounds is returned, with those bounds. For ``robust``, where that pose
+   are evaluated again with the simulator's own settings by the default bound method (the
+   continuous-time model's bounds; where no coarser step exists the search itself uses it), and the best
+   of those by these bounds is returned, with them. For ``robust``, where that pose
    is symmetric at the search step but not to sym_tol at the reference step, the penalised search
    runs once more at the reference step from it (first radius ``POLISH_STEP``, at most
    ``POLISH_ITER`` iterations);
@@ -56,7 +57,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -102,25 +103,30 @@ CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at 
 
 class BoundsAt:
     """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
-    manifold first), each bisection started from the bounds of the nearest pose evaluated."""
+    manifold first), each bisection started from the bounds of the nearest pose evaluated; ``method``
+    the bound method (None: the default, the continuous-time bounds; the search step's are ``"fixed"``)."""
 
-    def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None, controller=None):
+    def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None, controller=None,
+                 method: str | None = None):
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
+        self.method = method
+        self.method_used = "none"  # the path of the last bounds found (a fallback may differ from ``method``)
         self.settings, self.criteria = settings, criteria
         self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
         self.controller = controller  # the default law (a name, a file reference or a Controller; None: lqr)
         self.cache: dict[bytes, tuple[np.ndarray, BoundPair]] = {}
         self.evaluations = 0
-        self.interrupts = None  # a Remembered while a search runs
+        self.interrupts: Remembered | None = None  # a Remembered while a search runs
         self._poses: list[np.ndarray] = []
         self._values: list[BoundPair] = []
         self._offsets: list = []
 
-    def like(self, tol: float | None = None, settings=None) -> "BoundsAt":
-        """The same bounds with another tolerance or settings, memoised apart (the interrupts shared)."""
+    def like(self, tol: float | None = None, settings=None, method: str | None = "same") -> "BoundsAt":
+        """The same bounds with another tolerance, settings or method (``"same"``: this one's), memoised
+        apart (the interrupts shared)."""
         other = BoundsAt(self.model, self.y_des, self.strategy, self.tol if tol is None else tol,
                          self.settings if settings is None else settings, self.criteria, self.push, self.lqr,
-                         self.controller)
+                         self.controller, self.method if method == "same" else method)
         other.interrupts = self.interrupts
         return other
 
@@ -170,8 +176,10 @@ class BoundsAt:
             if width:  # the middle of each side's bracket, stepping by half its width
                 guess = (hint.magnitudes[0] + 0.5 * width, hint.magnitudes[1] + 0.5 * width)
                 spread = 0.5 * width / max(guess)
+        method: dict[str, Any] = {} if self.method is None else {"method": self.method}
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
-                      limits=False, shift=shift)
+                      limits=False, shift=shift, **method)
+        self.method_used = b.method
         self._poses.append(np.asarray(q, dtype=float))
         self._values.append(b.pair)
         self._offsets.append(b.offsets)
@@ -296,9 +304,11 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: Pos
     coarse = min(SEARCH_DT, push.duration / 4) if pulse else SEARCH_DT
     coarse = min(coarse, _law_step(model, effort_pose.q, controller, lqr))
     step = coarse_settings(settings, coarse) or settings
-    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, push, lqr, controller)
+    # the search compares fixed-step bounds at its coarse step; the confirmation takes the default method
+    fn = BoundsAt(model, y_des, strategy, opt_tol, step, criteria, push, lqr, controller,
+                  method=None if step is settings else "fixed")
     fn.interrupts = interrupts
-    ref = fn if step is settings else fn.like(settings=settings)
+    ref = fn if step is settings else fn.like(settings=settings, method=None)
     interior = manifold_scan(model, pb, y_des, 2 * starts, seed, face_count=0)[:starts]  # some fail a constraint
     faces = manifold_scan(model, pb, y_des, 0, seed, face_count=max(1, starts // 16))
     candidates = np.vstack([effort_pose.q[None, :], interior, faces])
@@ -351,7 +361,7 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: Pos
     q_best, b_best = _returned(model, pb, y_des, criterion, sym_tol, step_min, ref, feasible, ends, progress)
     status = _status(ends, q_best, 2 * step_min)
     cert = None if dense is None else _certificate(criterion, sym_tol, opt_tol, dense, b_before, q_best, b_best)
-    bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0)
+    bounds = Bounds(_strategies.get(strategy).name, b_best[0], b_best[1], opt_tol, 0, method=ref.method_used)
     evaluations = fn.evaluations + (ref.evaluations if ref is not fn else 0)
     return Found(q_best, bounds, ends, evaluations, cert, status)
 
