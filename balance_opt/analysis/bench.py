@@ -9,6 +9,8 @@ Figures (median of repeats, wall time on this machine):
   ``ms``, the bounds, simulations per bound pair and steps per simulation (RK4 steps, or the
   continuous integrator's trial steps), and ``ratio`` (reference over continuous) and ``fixed_ratio``
   (fixed over continuous); ``bound_ms`` is the continuous pair of the timed strategy;
+* ``bounds_effort``: the same at the least-effort pose at y_CoM = ``POSE_HEIGHT`` (the Fig. 5 pose, each law
+  designed there) and its ``pose`` [rad];
 * ``controllers``: one bound pair (the default method) of each built-in default law alone (strategy
   ``lqr``: LQR, PD, DCM, the QP, hip/CMP) and of ATR on the LQR law, and each one's time over ATR's
   (``atr_ratio``; :func:`controller_costs`);
@@ -41,6 +43,7 @@ from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import NATIVE_AFTER, Model
 from balance_opt.options import Settings
+from balance_opt.poses.optimise import optimise_pose
 from balance_opt.robot.model import Link, Robot
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import builtin_names
@@ -191,6 +194,14 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
                  f"{r['p_plus']:.3f}, p- = {c['p_minus']:.3f} / {f['p_minus']:.3f} / {r['p_minus']:.3f} kg m/s; "
                  f"steps/sim {c['steps_per_simulation']:.0f} / {f['steps_per_simulation']:.0f} / "
                  f"{r['steps_per_simulation']:.0f}")
+    q_effort = optimise_pose(model, POSE_HEIGHT, "effort").q
+    out["bounds_effort"] = {"pose": [float(v) for v in q_effort]}
+    progress(f"bound pairs at the least-effort pose at y_CoM = {POSE_HEIGHT} m ...")
+    for name in strategies:
+        row = bound_pair_costs(Simulator(model, q_effort, name, settings), repeats)
+        out["bounds_effort"][name] = row
+        progress(f"  {name}: continuous {row['continuous']['ms']:.1f} ms, fixed {row['fixed']['ms']:.1f} ms, "
+                 f"reference {row['reference']['ms']:.1f} ms ({row['ratio']:.1f}x)")
     progress("bound pairs of each default law (controller) alone, beside ATR's ...")
     out["controllers"] = controller_costs(model, q, settings, repeats)
     main = out["bounds"].get(strategy) or bound_pair_costs(sim, repeats)
@@ -284,8 +295,6 @@ def viability_costs(model: Model, progress=print) -> dict:
 def robust_pose_cost(model: Model, strategy: str, scan: int = 100) -> dict:
     """One robust pose search (the paper's settings) at POSE_HEIGHT: its wall time [s] without
     and with a dense-scan certificate of ``scan`` poses, what it found and the certificate."""
-    from balance_opt.poses.optimise import optimise_pose
-
     t0 = time.perf_counter()
     res = optimise_pose(model, POSE_HEIGHT, "robust", strategy)
     seconds = time.perf_counter() - t0

@@ -38,6 +38,12 @@ def cmd_bench(args) -> None:
     lines.append("  bound pairs at the bench pose (tol 0.01 kg m/s, monotonicity check), continuous / fixed / "
                  "reference:")
     lines += _bound_table(out["bounds"], "strategy")
+    effort = dict(out.get("bounds_effort") or {})
+    if effort:
+        pose = effort.pop("pose")
+        lines.append(f"  bound pairs at the least-effort pose at y_CoM 0.76 m, q = {[round(v, 4) for v in pose]} rad "
+                     f"(each law designed there):")
+        lines += _bound_table(effort, "strategy")[1:]
     ctl = out.get("controllers") or {}
     if ctl:
         lines.append(f"  bound pairs of each default law alone (strategy lqr, tol 0.01), beside ATR on LQR's "
