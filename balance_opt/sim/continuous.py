@@ -419,43 +419,33 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
     return B, ca.cse(nxt)
 
 
-def _locate_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
+def _locate_parts(n, signs, strategy, hold, ph, controller=DEFAULT):
+    """(Builder, stages, failing) of the locator: ``stages(aug, theta, ctrl)`` the seven stage derivatives of
+    the failing step (flat), ``failing(theta_s, ks, aug, theta, ctrl)`` whether a failure that counts holds at
+    fraction theta_s of it on the dense output, and the margins there. One evaluation of the law each, so
+    that the bisection calls them instead of unrolling 30 copies of the law (built in a fraction of the time)."""
     B = _Builder(n, signs, strategy, hold, ph, controller)
     L, c, get = B.L, B.c, B.get
     aug = B.aug
     x = aug[L.fields.slice("x_ev")]
-    t, h, top = get["t_ev"], get["h_ev"], get["theta_ev"]
+    t, h = get["t_ev"], get["h_ev"]
     # the held torques of the failing step are those it started with (kept in the state)
     held, act = B.context(t, x, aug[L.base.held_tau] if hold else None)
     if hold:
         held = aug[L.base.held_tau]
     ks, _, _, _, _ = B.stages(x, h, held, act)
-    ks = [k[: 2 * n] for k in ks]
+    stages = ca.Function("locate_stages", [aug, B.theta, B.ctrl], [ca.cse(ca.vertcat(*[k[: 2 * n] for k in ks]))])
+    theta_s, flat = ca.SX.sym("theta_s"), ca.SX.sym("ks", 7 * 2 * n)
+    ks_sym = ca.vertsplit(flat, 2 * n)
+    xs = _dense(x, h, ks_sym, theta_s)
+    m = B.margins(xs, B.evaluate(xs, held, act)[1])
     counts = c["counts"]
-
-    def failing(theta):
-        xs = _dense(x, h, ks, theta)
-        m = B.margins(xs, B.evaluate(xs, held, act)[1])
-        any_fail = ca.SX(0)
-        for j, (i, _) in enumerate(B.active):
-            any_fail = ca.logic_or(any_fail, ca.logic_and(counts[i] > 0.5, m[j] > 0))
-        return any_fail, m
-
-    lo, hi = ca.SX(0), top
-    for _ in range(BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        f, _ = failing(mid)
-        lo, hi = ca.if_else(f, lo, mid), ca.if_else(f, mid, hi)
-    f_hi, m_hi = failing(hi)
-    out = ca.SX(aug)
-    t_hit = t + hi * h
-    for j, (i, field) in enumerate(B.active):
-        k = L.index(field)
-        located = ca.logic_and(counts[i] > 0.5, m_hi[j] > 0)
-        out[k] = ca.if_else(located, ca.fmin(t_hit, aug[k]), aug[k])
-    # a failure that counts but is not seen at the located instant (the bisection crossed a second,
-    # earlier excursion of another criterion) keeps its sampled time
-    return B, ca.cse(out)
+    any_fail = ca.SX(0)
+    for j, (i, _) in enumerate(B.active):
+        any_fail = ca.logic_or(any_fail, ca.logic_and(counts[i] > 0.5, m[j] > 0))
+    failing = ca.Function("locate_failing", [theta_s, flat, aug, B.theta, B.ctrl],
+                          [any_fail, ca.cse(ca.vertcat(*m))])
+    return B, stages, failing
 
 
 def _tag(kind: str, n: int, signs, strategy: Strategy, hold: bool, ph: Physics, trials: int = 0,
@@ -538,8 +528,27 @@ def locate_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bo
     casadi.Function
         Columns of :class:`ContinuousLayout` states in, the same with located event times out.
     """
-    B, out = _locate_expressions(n, signs, strategy, hold, physics, controller)
+    B, stages, failing = _locate_parts(n, signs, strategy, hold, physics, controller)
+    L, counts = B.L, control_fields().slice("counts")
+    aug = ca.MX.sym("aug", L.size)
+    theta = ca.MX.sym("theta", B.theta.numel())
+    ctrl = ca.MX.sym("ctrl", B.ctrl.numel())
+    ks = stages(aug, theta, ctrl)
+    lo, hi = ca.MX(0), aug[L.index("theta_ev")]
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        f, _ = failing(mid, ks, aug, theta, ctrl)
+        lo, hi = ca.if_else(f, lo, mid), ca.if_else(f, mid, hi)
+    _, m_hi = failing(hi, ks, aug, theta, ctrl)
+    t_hit = aug[L.index("t_ev")] + hi * aug[L.index("h_ev")]
+    rows = [aug[k] for k in range(L.size)]
+    for j, (i, field) in enumerate(B.active):
+        k = L.index(field)
+        located = ca.logic_and(ctrl[counts.start + i] > 0.5, m_hi[j] > 0)
+        rows[k] = ca.if_else(located, ca.fmin(t_hit, aug[k]), aug[k])
+    # a failure that counts but is not seen at the located instant (the bisection crossed a second,
+    # earlier excursion of another criterion) keeps its sampled time
     name = _tag("dp54locate", n, signs, strategy, hold, physics, controller=controller)
-    fn = ca.Function(name, [B.aug, B.theta, B.ctrl], [out], ["aug", "theta", "ctrl"], ["aug_located"])
+    fn = ca.Function(name, [aug, theta, ctrl], [ca.vertcat(*rows)], ["aug", "theta", "ctrl"], ["aug_located"])
     return compile_functions(name, [fn])[name]
 
