@@ -80,7 +80,7 @@ def test_the_cli_prints_the_limits_and_its_json_describes_itself(q_sse):
                       "--tol", "0.02", "--json")
     out = json.loads(res.stdout)
     assert out["pose"] == q_sse.tolist() and out["tol"] == 0.02 and out["settings"]["horizon"] == 2.0
-    assert out["criteria"]["success"] == "final" and out["method"] == "fast" and out["robot"] == "atlas"
+    assert out["criteria"]["success"] == "final" and out["method"] == "continuous" and out["robot"] == "atlas"
     assert set(out["bounds"]) == {"lqr", "atr"}
     for b in out["bounds"].values():
         for key, bound in (("limit_plus", b["p_plus"]), ("limit_minus", b["p_minus"])):

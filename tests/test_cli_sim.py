@@ -54,13 +54,13 @@ def test_bounds_json_has_p_plus_and_p_minus_per_strategy():
 
 
 @pytest.mark.slow
-def test_bounds_by_the_reference_method_agree_with_the_fast_default():
-    fast = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")["bounds"]
+def test_bounds_by_the_reference_method_agree_with_the_continuous_default():
+    default = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--json")["bounds"]
     ref = ok_json("bounds", "--pose", POSE, "--strategy", "lqr,atr", "--method", "reference", "--json")["bounds"]
     for name in ("lqr", "atr"):
-        assert (fast[name]["method"], ref[name]["method"]) == ("fast", "reference")
+        assert (default[name]["method"], ref[name]["method"]) == ("continuous", "reference")
         for side in ("p_plus", "p_minus"):
-            assert abs(fast[name][side] - ref[name][side]) < 0.01
+            assert abs(default[name][side] - ref[name][side]) < 0.01
 
 
 @pytest.mark.slow

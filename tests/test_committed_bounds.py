@@ -4,13 +4,15 @@
 fixed_step_bounds.csv.gz`` the bounds the same studies committed at the fixed 1 ms RK4 step
 (``tests/data/make_fixed_step_bounds.py``). Wherever a row's conditions and pose are the same in both (a
 robust pose found again elsewhere is a new pose, not compared), each side's bound is within the row's tol of
-the fixed-step one, except where the fixed step cannot resolve what limits it (:data:`UNRESOLVED`).
+the fixed-step one, except where the fixed step cannot resolve the run (``_allowed``: pulses, failing torque
+limits, the stiff DCM and hip/CMP laws at 0.96 m).
 """
 
 from __future__ import annotations
 
 import csv
 import gzip
+import json
 import sys
 from collections import Counter
 from pathlib import Path
@@ -47,13 +49,25 @@ def test_the_snapshot_and_the_tables_share_most_rows(pairs):
     assert len(both) >= 0.8 * len(fixed), (len(both), len(fixed))
 
 
+def _conditions(key: str) -> dict[str, str]:
+    return dict(item.split("=", 1) for item in key.split(";"))
+
+
+def _pulse_duration(conditions: dict[str, str]) -> float | None:
+    """The duration [s] of a row's force pulse, None for an impulse."""
+    if "perturbation.duration" in conditions:
+        return float(conditions["perturbation.duration"])
+    perturbation = json.loads(conditions.get("perturbation") or "{}")
+    return float(perturbation["duration"]) if perturbation.get("kind") == "pulse" else None
+
+
 def _kind(key: str) -> str:
     """What the fixed 1 ms step cannot resolve in a row's conditions: ``pulse`` (a force pulse: the CoP's peak
     at its end falls between steps), ``torque`` (a torque limit that fails a run: a torque's peak between
     steps), ``stiff`` (the DCM and hip/CMP default laws, whose fast poles 1 ms RK4 integrates inaccurately
     after a large push), else ``resolved``."""
-    conditions = dict(item.split("=", 1) for item in key.split(";"))
-    if '"kind":"pulse"' in conditions.get("perturbation", "") or "perturbation.duration" in conditions:
+    conditions = _conditions(key)
+    if _pulse_duration(conditions) is not None:
         return "pulse"
     if conditions.get("criteria.torque_limit_action") == "fail":
         return "torque"
@@ -62,22 +76,35 @@ def _kind(key: str) -> str:
     return "resolved"
 
 
-# the largest difference from the 1 ms bound allowed where that step does not resolve the run [kg m/s], as a
-# fraction of the bound (beyond tol); the slow test below shows the fixed step converging to the continuous
-# bound there as dt shrinks. Measured on the committed tables: pulses up to 17 % (a 5 ms pulse), torque
-# limits 0.22 %; the stiff laws 79 % at one height (0.96 m), within tol elsewhere.
-ALLOWED = {"resolved": 0.0, "pulse": 0.2, "torque": 0.005, "stiff": 1.0}
+STEP = 0.001  # [s] the fixed step of the snapshot's bounds
+# Where the 1 ms step does not resolve the run, the difference allowed beyond tol [kg m/s]: for a pulse the
+# push one step of it delivers (|p| dt / duration: the step may misplace the pulse's end; measured up to 0.98
+# of that), for a failing torque limit 0.5 % of the bound (measured 0.22 %), and for the stiff laws only at
+# the height where they differ (measured up to 79 % of the bound; the slow test below shows 1 ms RK4 is what
+# is off there). Elsewhere, tol alone.
+STIFF_HEIGHTS = ("0.96",)
+
+
+def _allowed(key: str, bound: float) -> float:
+    conditions, kind = _conditions(key), _kind(key)
+    if kind == "pulse":
+        return abs(bound) * STEP / _pulse_duration(conditions)
+    if kind == "torque":
+        return 0.005 * abs(bound)
+    if kind == "stiff" and conditions.get("y_target") in STIFF_HEIGHTS:
+        return abs(bound)
+    return 0.0
 
 
 def test_every_shared_bound_is_within_tol_of_the_fixed_step_one_where_that_step_resolves_the_run(pairs):
     _, _, both = pairs
     off, seen = [], Counter()
     for (study, key), old, new in both:
-        tol, kind = max(float(old["tol"]), float(new["tol"])), _kind(key)
+        tol = max(float(old["tol"]), float(new["tol"]))
         for side in ("p_plus", "p_minus"):
             d = abs(float(new[side]) - float(old[side]))
-            seen[kind, d > tol * (1 + 1e-9)] += 1
-            if d > tol * (1 + 1e-9) + ALLOWED[kind] * abs(float(new[side])):
+            seen[_kind(key), d > tol * (1 + 1e-9)] += 1
+            if d > tol * (1 + 1e-9) + _allowed(key, float(new[side])):
                 off.append((study, key, side, d))
     assert not off, f"{len(off)} of {2 * len(both)} sides differ by more than allowed: {off[:5]}"
     assert seen["resolved", True] == 0 and seen["resolved", False] > 1000, seen

@@ -360,7 +360,13 @@ def test_with_every_limit_off_bounds_equal_those_before_the_limits():
         b = bounds_of(Simulator(model, ref["poses"][pose], strategy, Settings(), Criteria()), tol=0.01, method=method)
         got = [b.p_plus, b.p_minus, b.limit_plus.reason, b.limit_minus.reason, b.limit_plus.t_fail,
                b.limit_minus.t_fail]
-        _assert_same_outcomes(got, [float(expected[0]), float(expected[1]), *expected[2:]], key)
+        expected = [float(expected[0]), float(expected[1]), *expected[2:]]
+        if method == "fast":  # its confirmed brackets are closed now (tol_above): where rounding left one wider
+            # than tol, the old search bisected once more, so a bound moves by up to tol / 2 and its limit is
+            # another failed push within tol of it (its reason and time may differ)
+            assert got[:2] == pytest.approx(expected[:2], abs=0.5 * 0.01 + 1e-9), key
+            continue
+        _assert_same_outcomes(got, expected, key)
 
 
 def test_the_locked_lump_takes_the_ankle_limit_of_the_chain():

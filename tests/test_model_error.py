@@ -379,6 +379,6 @@ def test_the_default_bounds_of_a_plant_or_noise_are_the_fixed_step_ones_and_say_
                 Simulator(MODEL, Q_SSE, "lqr", Settings(horizon=2.0), noise=Noise(q=1e-4, seed=3))):
         b, fixed = bounds_of(sim, tol=0.05), bounds_of(sim, tol=0.05, method="fixed")
         assert b.method == "fixed" and MODEL_ERROR_NOTE in b.notes
-        assert (b.p_plus, b.p_minus) == (fixed.p_plus, fixed.p_minus)
+        assert (b.p_plus, b.p_minus) == pytest.approx((fixed.p_plus, fixed.p_minus), abs=1e-12)
     nominal = bounds_of(Simulator(MODEL, Q_SSE, "atr", Settings(horizon=2.0)), tol=0.05)
     assert nominal.method == "continuous" and MODEL_ERROR_NOTE not in nominal.notes

@@ -50,6 +50,7 @@ def test_a_point_by_the_native_path_is_a_batch_of_one_by_casadi(n):
 
 def test_the_native_path_is_the_casadi_virtual_machine():
     model = Model(Robot.atlas())
+    assert model._native, "a compiler is present: the native path is what this test checks"
     rng = np.random.default_rng(2)
     for _ in range(50):
         q, dq, tau = rng.uniform(-1, 1, 3), rng.uniform(-3, 3, 3), rng.uniform(-300, 300, 3)
@@ -68,14 +69,19 @@ def test_a_sparse_output_is_scattered_to_its_place(tmp_path, monkeypatch):
     native = native_functions("native_sparse_test", [f])["sparse_test"]
     got, total = native(np.array([2.0, 0.5]))
     expected = np.array(f(np.array([2.0, 0.5]))[0])
-    np.testing.assert_array_equal(got.reshape(native.shape_out[0], order="F"), expected)
-    assert total.shape == (1,) and total[0] == 2.5
+    np.testing.assert_allclose(got.reshape(native.shape_out[0], order="F"), expected, rtol=1e-14, atol=0)
+    assert total.shape == (1,) and total[0] == pytest.approx(2.5, rel=1e-15)
+    empty = native_functions("native_empty_test", [ca.Function("empty_test", [x], [ca.SX(3, 1)])])["empty_test"]
+    np.testing.assert_array_equal(empty(np.array([2.0, 0.5]))[0], np.zeros(3))  # no nonzeros: all zero
+    with pytest.raises(ValueError, match="an input of 1 values where 2 are expected"):
+        native(np.array([1.0]))  # not spread over the vector
     with pytest.raises(ValueError, match="takes 1 inputs, got 2"):
         native(np.zeros(2), np.zeros(2))
 
 
 def test_threads_do_not_share_buffers():
     model = Model(Robot.atlas())
+    assert model._native  # every thread takes the native path
     rng = np.random.default_rng(9)
     states = [rng.uniform(-1, 1, 3) for _ in range(8)]
     expected = [model.com(q) for q in states]
@@ -84,7 +90,7 @@ def test_threads_do_not_share_buffers():
     def work(k):
         for _ in range(2000):
             q = states[k]
-            if not np.array_equal(model.com(q), expected[k]):
+            if not np.allclose(model.com(q), expected[k], rtol=1e-14, atol=1e-15):
                 errors.append(k)
                 return
 

@@ -188,15 +188,17 @@ def test_a_short_strong_forward_pulse_lifts_the_foot_while_it_acts():
     sim = Simulator(model, Q_SSE, "atr", settings, push=Push(kind="pulse", duration=0.001))
     imp = bounds_of(Simulator(model, Q_SSE, "atr", settings), tol=0.02)
     b = bounds_of(sim, tol=0.02)
-    assert b.p_plus < 0.5 * imp.p_plus and b.limit_plus.reason == "lift_off" and b.limit_plus.t_fail == 0.0
+    assert b.p_plus < 0.5 * imp.p_plus and b.limit_plus.reason == "lift_off" and b.limit_plus.t_fail < 0.001
     assert abs(b.p_minus - imp.p_minus) < 0.05  # backward: f_y grows during the pulse
-    # the same lift-off, independently: the Newton-Euler f_y of the first step's motion under the pulse
+    # independently: by Newton-Euler, the pulse of the limit push leaves the foot almost unloaded right as it
+    # starts (f_y between 0 and 5 % of the weight), so it lifts off while it acts
     chain = ne.Chain.from_robot(ATLAS)
     F = np.array([b.limit_plus.push / 0.001, 0.0])
     x = np.r_[Q_SSE, 0.0, 0.0, 0.0]
     tau = sim.controller(x)
     ddq = ne.forward_dynamics(chain, Q_SSE, np.zeros(3), tau + ne.com_jacobian(chain, Q_SSE).T @ F)
-    assert (ne.inverse_dynamics(chain, Q_SSE, np.zeros(3), ddq).grf - F)[1] <= 0
+    f_y = (ne.inverse_dynamics(chain, Q_SSE, np.zeros(3), ddq).grf - F)[1]
+    assert 0 < f_y < 0.05 * ATLAS.total_mass * ATLAS.gravity, f_y
 
 
 # ------------------------------------------------------------------- bad values

@@ -83,7 +83,7 @@ def test_a_robust_pose_asymmetric_beyond_sym_tol_only_at_the_reference_step_is_p
         f"(search step: {abs(sum(search_step)):.4f}); polish messages: "
         f"{[m for m in messages if 'polish' in m]}")
     # the premise: without the polish the search step's symmetric optimum would have been off by `shift`
-    assert any("polish at the reference step" in m for m in messages), messages
+    assert any("polish on the reference bounds" in m for m in messages), messages
 
 
 def test_a_robust_pose_symmetric_to_sym_tol_at_the_reference_step_is_returned_without_a_polish(monkeypatch):

@@ -21,9 +21,26 @@ PROBES = (0.25, 0.5, 0.75)  # fractions of a bound probed by the monotonicity ch
 
 
 def tol_above(lo: float, tol: float, p_max: float = math.inf) -> float:
-    """The magnitude ``lo + tol`` (at most ``p_max``) as the largest float whose distance from ``lo`` is at
-    most ``tol``: a bracket ``[lo, tol_above(lo, tol)]`` is closed (``lo + tol`` rounds above ``lo`` by more
-    than ``tol`` about half the time, which would cost one more run to close)."""
+    """The push magnitude a tol above ``lo`` whose bracket with ``lo`` is closed.
+
+    ``lo + tol`` rounds to more than ``tol`` above ``lo`` about half the time, and a bracket that rounding
+    left wider than ``tol`` costs one more run to close.
+
+    Parameters
+    ----------
+    lo : float
+        A magnitude known survived [kg m/s], >= 0.
+    tol : float
+        The bracket's width [kg m/s], > 0.
+    p_max : float, optional
+        The largest magnitude tried [kg m/s].
+
+    Returns
+    -------
+    float
+        The largest float at most ``min(lo + tol, p_max)`` whose distance from ``lo`` is at most ``tol``
+        [kg m/s].
+    """
     hi = min(lo + tol, p_max)
     while hi - lo > tol:
         hi = math.nextafter(hi, -math.inf)

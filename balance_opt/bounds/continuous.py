@@ -11,14 +11,15 @@ are confirmed first (they hold for the continuous-time model as for any step).
 
 A delayed law acts on samples of the state at the simulator's step ``dt`` with its torques held over
 each step: that sampled-data law has no continuous-time form here, and its bounds are those of the
-fixed-step path (noted in ``Bounds.notes``).
+fixed-step path (noted in ``Bounds.notes``). So are the bounds under a model error (a plant other than the
+law's model, measurement noise, a pulse's force seen by the law), which the integration does not model.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 
-from balance_opt.bounds.fast import coarse_simulator, fast_bounds
+from balance_opt.bounds.fast import coarse_simulator, fast_bounds, t0_applies
 from balance_opt.bounds.reference import reference_bounds
 from balance_opt.bounds.result import Bounds
 from balance_opt.options import BoundSearch
@@ -54,17 +55,22 @@ def continuous_bounds(sim, options: BoundSearch, limits: bool = True,
     -------
     Bounds
         p+ >= 0 and p- <= 0 [kg m/s], ``method="continuous"``; ``steps`` counts trial steps (accepted and
-        rejected).
+        rejected). With a delay or a model error the fixed-step bounds (``method`` ``"fixed"``, or
+        ``"reference"`` where the simulator has no coarser step), with a note saying why.
     """
     if not isinstance(sim, Simulator):
         return replace(reference_bounds(sim, options, limits), method="continuous")
     ph = sim.physics
     unsupported = (DELAY_NOTE if sim.settings.delay_steps else
                    MODEL_ERROR_NOTE if ph.plant or ph.noise or ph.seen else None)
-    if unsupported:
+    if unsupported:  # the path of method="fixed" (the reference path where it has no coarser step)
         fixed = sim.variant(integrator="fixed")
-        b = fast_bounds(fixed, coarse_simulator(fixed), options, limits, shift)
-        return replace(b, method="fixed", notes=(*b.notes, unsupported))
+        coarse = coarse_simulator(fixed)
+        if coarse is None and not t0_applies(fixed):
+            b = reference_bounds(fixed, options, limits)
+        else:
+            b = replace(fast_bounds(fixed, coarse, options, limits, shift), method="fixed")
+        return replace(b, notes=(*b.notes, unsupported))
     cont = sim.variant(integrator="continuous")
     loose = cont.variant(tolerances=PREDICTION)
     return replace(fast_bounds(cont, loose, options, limits, shift), method="continuous")

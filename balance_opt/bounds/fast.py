@@ -257,9 +257,11 @@ def _quadratic(values: np.ndarray) -> np.ndarray:
 
 def _real_roots(coefficients: np.ndarray) -> np.ndarray:
     """The real roots of a p^2 + b p + c (of b p + c where a vanishes against b and c; none of a constant)."""
+    if not np.all(np.isfinite(coefficients)):
+        return np.zeros(0)
     a, b, c = (float(v) for v in coefficients)
     scale = max(abs(a), abs(b), abs(c))
-    if scale == 0.0 or not np.isfinite(scale):
+    if scale == 0.0:
         return np.zeros(0)
     if abs(a) <= 1e-12 * scale:  # affine (the moment N of a law whose f_y does not depend on p)
         return np.array([-c / b]) if abs(b) > 1e-12 * scale else np.zeros(0)

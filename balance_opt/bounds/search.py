@@ -128,7 +128,7 @@ def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool
         A bad option (tol <= 0, a tol double precision cannot resolve at p_max, an unknown name).
     """
     search = build(BoundSearch, search, **options)
-    with single_threaded():  # the small least-squares and eigenvalue solves (t = 0+ crossings)
+    with single_threaded():  # numpy's small linear algebra on the way: BLAS threads cost more than they save
         if search.method == "continuous":
             return continuous_bounds(sim, search, limits, shift)
         if isinstance(sim, Simulator) and sim.integrator != "fixed":

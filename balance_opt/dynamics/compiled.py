@@ -121,9 +121,21 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
 
 
 def compile_library(name: str, functions: Sequence[ca.Function]) -> Path | None:
-    """The shared library of ``functions`` (each under its own name), built or found in the cache and
-    checked to load; None where compiling is impossible (no compiler: silently; a failed compile: with a
-    warning that says why)."""
+    """The shared library of ``functions``, built or found in the cache and checked to load.
+
+    Parameters
+    ----------
+    name : str
+        The library's name (the cache file is ``<name>_<hash of the source, CasADi version and flags>.so``).
+    functions : sequence of casadi.Function
+        The functions, each exported under its own name.
+
+    Returns
+    -------
+    Path or None
+        The library; None where compiling is impossible (no compiler: silently; a failed compile: with a
+        warning that says why).
+    """
     cc = compiler()
     if cc is None:
         return None

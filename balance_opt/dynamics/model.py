@@ -338,19 +338,19 @@ class Model:
         """Evaluate function ``name``; args are (value, kind, label) with kind 'v' (n-vector) or 's' (scalar).
 
         Vector outputs come back as (rows,) or (B, rows); scalar outputs (``scalar=True``) as a number or (B,)."""
-        native = self._point_function(name)
-        if native is not None:  # a single point: straight into the compiled code (a few us, not 60-110)
-            points, point = [], (self.n,)
-            for value, kind, _ in args:
-                a = np.asarray(value, dtype=float)
-                if a.shape != (point if kind == "v" else ()) and not (kind == "v" and a.ndim == 0 and self.n == 1):
-                    break
-                points.append(a)
-            else:
+        points, point = [], (self.n,)
+        for value, kind, _ in args:
+            a = np.asarray(value, dtype=float)
+            if a.shape != (point if kind == "v" else ()) and not (kind == "v" and a.ndim == 0 and self.n == 1):
+                break
+            points.append(a)
+        else:  # a single point: straight into the compiled code (a few us, not 60-110)
+            native = self._point_function(name)
+            if native is not None:
                 values = native(*points)
                 if len(values) == 1:
-                    return float(values[0][0]) if scalar else values[0]
-                return tuple(float(v[0]) for v in values) if scalar else tuple(values)
+                    return values[0][0] if scalar else values[0]  # a numpy scalar, as CasADi's path gives
+                return tuple(v[0] for v in values) if scalar else tuple(values)
         cols, batched, batch = [], False, 1
         for value, kind, label in args:
             a, b = _columns(value, self.n, label) if kind == "v" else _scalars(value, label)
@@ -395,8 +395,8 @@ class Model:
         >>> model.M(q).shape
         (3, 3)
         """
-        native = self._point_function("M")
-        if native is not None and np.shape(q) == (self.n,):
+        native = self._point_function("M") if np.shape(q) == (self.n,) else None
+        if native is not None:
             return native(np.asarray(q, dtype=float))[0].reshape((self.n, self.n), order="F")
         a, batched = _columns(q, self.n, "q")
         out = self.functions["M"](a, self.P)
@@ -563,8 +563,9 @@ class Model:
 
     # ---------------------------------------------------------- kinematics
     def _kin(self, q):
-        native = self._point_function("kin")
-        if native is not None and np.shape(q) == (self.n,):
+        """(joints, coms, com, J_com, batched, B) of ``q`` (a single point by the native call where there is one)."""
+        native = self._point_function("kin") if np.shape(q) == (self.n,) else None
+        if native is not None:
             outs = native(np.asarray(q, dtype=float))
             joints, coms, com, J_com = (o.reshape(shape, order="F") for o, shape in zip(outs, native.shape_out))
             return joints, coms, com, J_com, False, 1
@@ -646,9 +647,12 @@ class Model:
         >>> model.com(q).round(3)
         array([0.026, 0.76 ])
         """
-        native = self._point_function("kin")
-        if native is not None and np.shape(q) == (self.n,):
-            return native(np.asarray(q, dtype=float))[2]
+        if np.shape(q) == (self.n,):
+            native = self._point_function("kin")
+            if native is not None:
+                return native(np.asarray(q, dtype=float))[2]
+            a = np.asarray(q, dtype=float).reshape(self.n, 1)  # counted once: CasADi's path from here
+            return np.asarray(self.functions["kin"](a, self.P)[2])[:, 0]
         _, _, com, _, batched, _ = self._kin(q)
         return com.T if batched else com[:, 0]
 

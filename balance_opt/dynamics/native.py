@@ -10,7 +10,7 @@ arithmetic, is the cost.
 The generated code's calling convention (CasADi's C API)::
 
     int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-    int f_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_real* sz_w);
+    int f_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
 
 with ``casadi_real`` a double and ``casadi_int`` a ``long long`` (both checked when a library is opened);
 inputs and outputs are the nonzeros of their sparsity, column by column.
@@ -73,7 +73,8 @@ class NativeFunction:
         for i in range(self.n_out):
             sp = function.sparsity_out(i)
             rows, cols = sp.get_triplet()
-            self._scatter.append(None if sp.is_dense() else np.array(rows) + sp.size1() * np.array(cols, dtype=int))
+            self._scatter.append(None if sp.is_dense() else np.asarray(rows, dtype=np.intp)
+                                 + sp.size1() * np.asarray(cols, dtype=np.intp))
         self._all_dense = all(at is None for at in self._scatter)
         self._fixed = [np.asarray(v, dtype=float).ravel() for v in fixed]
         self.n_args = self.n_in - len(self._fixed)  # the inputs a call passes
@@ -112,6 +113,8 @@ class NativeFunction:
             raise ValueError(f"{self.name} takes {self.n_args} inputs, got {len(args)}")
         ins, outs, call = b[0], b[1], b[2]
         for buf, a in zip(ins, args):
+            if np.size(a) != buf.size:  # (numpy would spread one number over a vector input)
+                raise ValueError(f"{self.name}: an input of {np.size(a)} values where {buf.size} are expected")
             buf[:] = a
         if self._fn(*call) != 0:
             raise RuntimeError(f"the compiled {self.name} failed")
@@ -142,9 +145,23 @@ def _opened(library: Path) -> ctypes.CDLL | None:
 
 
 def native_functions(name: str, functions: Sequence[ca.Function], fixed: Sequence = ()) -> dict[str, NativeFunction]:
-    """:class:`NativeFunction` of each of ``functions`` (by name), compiled into the library ``name``, with
-    the values ``fixed`` of their last inputs; an empty dict where nothing can be compiled (no compiler) or
-    the library's number types differ (the callers then use the CasADi functions themselves)."""
+    """Native calls of ``functions``, compiled into one cached library.
+
+    Parameters
+    ----------
+    name : str
+        The library's name (its cache file is ``<name>_<hash>.so``).
+    functions : sequence of casadi.Function
+        The functions (each exported under its own name).
+    fixed : sequence of array_like, optional
+        Values of every function's last inputs, set once (e.g. a robot's parameters [SI units]).
+
+    Returns
+    -------
+    dict of str to NativeFunction
+        By function name; empty where nothing can be compiled (no compiler) or the library's number types
+        are not double and long long (the callers then use the CasADi functions themselves).
+    """
     library = compile_library(name, functions)
     if library is None:
         return {}

@@ -65,7 +65,7 @@ class PoseResult:
     """The chosen pose and how it was found.
 
     ``bounds`` holds, for robust criteria, the bounds under ``strategy`` at the pose
-    (bisected to ``opt_tol`` at the reference step); ``optima`` every distinct local optimum
+    (bisected to ``opt_tol`` on the reference bounds); ``optima`` every distinct local optimum
     (best first; for the robust criteria the returned ``q`` is always ``optima[0]``, a local
     search's end point or the best pose evaluated; ``objective`` there is the search's merit);
     ``failed_starts`` the starts whose solve failed (effort: IPOPT's status; robust: the local

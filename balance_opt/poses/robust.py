@@ -21,7 +21,7 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
    (``"Stopped_No_Feasible_Difference"``) or converged farther away;
 3. *confirmation*: the search compares fixed-step bounds integrated at ``SEARCH_DT`` = 20 ms (the
    largest multiple of the simulator's dt up to it), a twentieth of the steps; measured at 24 poses of
-   heights 0.61-0.91 m, 48 sides per strategy, they differ from the reference step's by a median
+   heights 0.61-0.91 m, 48 sides per strategy, they differ from the 1 ms step's by a median
    of 3e-4 kg m/s, 90 % within 0.015 and at most 0.29 kg m/s (UTR), for impulses; for a pulse the
    step is at most a quarter of its duration (a 20 ms step smears a 5 ms pulse: LQR's p+ at the
    0.76 m least-effort pose is 26.10 kg m/s at 20 ms, 21.83 at 1 ms); for a default law other than the
@@ -29,14 +29,14 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
    of its design at the least-effort pose (LQR's poles are below 10 1/s, 0.2 at 20 ms; the built-in PD's
    reach 240 1/s there, where RK4 at 20 ms diverges and every bound would be 0). Its ``CONFIRMED`` best poses
    are evaluated again with the simulator's own settings by the default bound method (the
-   continuous-time model's bounds; where no coarser step exists the search itself uses it), and the best
-   of those by these bounds is returned, with them. For ``robust``, where that pose
-   is symmetric at the search step but not to sym_tol at the reference step, the penalised search
-   runs once more at the reference step from it (first radius ``POLISH_STEP``, at most
+   continuous-time model's bounds; where no coarser step exists the search itself uses it): the
+   *reference bounds*; the best of those by these bounds is returned, with them. For ``robust``, where that pose
+   is symmetric at the search step but not to sym_tol on the reference bounds, the penalised search
+   runs once more on the reference bounds from it (first radius ``POLISH_STEP``, at most
    ``POLISH_ITER`` iterations);
 4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
-   ``CONFIRMED`` best by min(p+, -p-) at the reference step (every scan pose is bisected to
+   ``CONFIRMED`` best by min(p+, -p-) on the reference bounds (every scan pose is bisected to
    ``SCAN_TOL`` first, and only those that can still be the best, min(p+, -p-) within SCAN_TOL of
    the largest, to ``opt_tol``: the scan pose of the largest min(p+, -p-) at the search step is
    among them, so the scan's best is within opt_tol of it; under both criteria: for ``robust``
@@ -48,7 +48,7 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
 
 The merit of the second, robust search (linearised by it) is the exact penalty
 ``min(p+, -p-) - PENALTY * max(0, |p+ + p-| - sym_tol / 2)``. The pose returned is the best
-evaluated at the reference step by the criterion's score (:func:`score`), so it matches or beats
+evaluated on the reference bounds by the criterion's score (:func:`score`), so it matches or beats
 every start and scan pose confirmed there (and, up to the search step's effect on the bounds,
 every other).
 """
@@ -68,7 +68,7 @@ from balance_opt.bounds.result import BoundPair, Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.lqr import linearise
 from balance_opt.errors import ControlError, PoseError
-from balance_opt.options import Criteria, LQRDesign, PoseSearch, Push, Settings
+from balance_opt.options import BoundSearch, Criteria, LQRDesign, PoseSearch, Push, Settings
 from balance_opt.poses.effort import least_effort_pose
 from balance_opt.poses.manifold import CONVERGED, manifold_scan, trust_region_search
 from balance_opt.poses.manifold import feasible as on_manifold
@@ -97,8 +97,8 @@ SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the b
 # a local search also starts from the best joint-limit-face start where its min(p+, -p-) is at least this
 # share of the best start's (Talos's MNP optimum at 0.716 m, knee straight, from a face start at 0.91 of it)
 FACE_SHARE = 0.85
-POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search at the reference step (module docstring)
-CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated at the reference step
+POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search on the reference bounds (module docstring)
+CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated on the reference bounds
 
 
 class BoundsAt:
@@ -110,7 +110,8 @@ class BoundsAt:
                  method: str | None = None):
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
         self.method = method
-        self.method_used = "none"  # the path of the last bounds found (a fallback may differ from ``method``)
+        # the path of the bounds found (a delay or a model error takes the fixed-step one whatever ``method``)
+        self.method_used = method or BoundSearch().method
         self.settings, self.criteria = settings, criteria
         self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
         self.controller = controller  # the default law (a name, a file reference or a Controller; None: lqr)
@@ -342,7 +343,7 @@ def _search_pose(model, pb, y_des: float, criterion: str, strategy, options: Pos
         return [(q, b) for q, b in fn.cache.values() if feasible(q)]
 
     def confirmed(pairs, by=criterion):
-        """The best few by ``by``'s score at the reference step: [(pose, reference bounds)]."""
+        """The best few by ``by``'s score on the reference bounds: [(pose, reference bounds)]."""
         return [(q, ref(q, hint=b)) for q, b in _top(pairs, by, sym_tol, CONFIRMED)]
 
     chosen = _starts(evaluated, refine, evaluated[len(candidates) - len(faces):])
@@ -386,16 +387,16 @@ def _law_step(model, q, controller, lqr) -> float:
 
 
 def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, feasible, ends: list, progress):
-    """The returned (pose, reference bounds): the best at the reference step by the criterion's score;
+    """The returned (pose, reference bounds): the best on the reference bounds by the criterion's score;
     for ``robust``, where that is not symmetric to sym_tol there (it was at the search step), after the
-    penalised search once more at the reference step (its end is added to ``ends``)."""
+    penalised search once more on the reference bounds (its end is added to ``ends``)."""
     def best():
         return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
 
     q_best, b_best = best()
     if criterion == "robust" and abs(BoundPair(*b_best).asymmetry) > sym_tol:
         if progress:
-            progress(f"polish at the reference step: |p+ + p-| = {abs(BoundPair(*b_best).asymmetry):.3f} > sym_tol")
+            progress(f"polish on the reference bounds: |p+ + p-| = {abs(BoundPair(*b_best).asymmetry):.3f} > sym_tol")
         ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
                                         POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
                                         penalty=PENALTY))
@@ -417,7 +418,7 @@ def _status(ends, q_best: np.ndarray, near: float) -> str:
 
 def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion, sym_tol, progress):
     """(pose, reference bounds, poses scanned) of the scan's best, or None: every scan pose at the
-    search step, the best CONFIRMED of them at the reference step."""
+    search step, the best CONFIRMED of them on the reference bounds."""
     t0 = time.perf_counter()
     if progress:
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")

@@ -291,7 +291,7 @@ def paper_search_constants() -> dict:
     dict
         ``search_dt`` (the RK4 step of the bounds the search compares [s]), ``scan_tol`` (the scan's
         first bisection [kg m/s]), ``confirmed`` (how many best poses of the search and of the scan are
-        re-evaluated at the reference step), ``face_share`` (a local search also starts from the best
+        re-evaluated on the reference bounds), ``face_share`` (a local search also starts from the best
         joint-limit-face start whose min(p+, -p-) is at least this share of the best start's),
         ``first_step`` (the first trust-region radius [rad]) and ``penalty`` (the exact penalty's weight).
     """
