@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from balance_opt.bounds.fast import coarse_simulator, fast_bounds, t0_applies
+from balance_opt.bounds.fast import fast_bounds, fixed_bounds
 from balance_opt.bounds.reference import reference_bounds
 from balance_opt.bounds.result import Bounds
 from balance_opt.options import BoundSearch
@@ -63,13 +63,8 @@ def continuous_bounds(sim, options: BoundSearch, limits: bool = True,
     ph = sim.physics
     unsupported = (DELAY_NOTE if sim.settings.delay_steps else
                    MODEL_ERROR_NOTE if ph.plant or ph.noise or ph.seen else None)
-    if unsupported:  # the path of method="fixed" (the reference path where it has no coarser step)
-        fixed = sim.variant(integrator="fixed")
-        coarse = coarse_simulator(fixed)
-        if coarse is None and not t0_applies(fixed):
-            b = reference_bounds(fixed, options, limits)
-        else:
-            b = replace(fast_bounds(fixed, coarse, options, limits, shift), method="fixed")
+    if unsupported:
+        b = fixed_bounds(sim.variant(integrator="fixed"), options, limits, shift)
         return replace(b, notes=(*b.notes, unsupported))
     cont = sim.variant(integrator="continuous")
     loose = cont.variant(tolerances=PREDICTION)

@@ -26,7 +26,7 @@ from balance_opt.options import BoundSearch, Settings
 from balance_opt.sim.outcome import Outcome
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["COARSE_DT", "coarse_settings", "coarse_simulator", "fast_bounds", "t0_applies"]
+__all__ = ["COARSE_DT", "coarse_settings", "coarse_simulator", "fast_bounds", "fixed_bounds", "t0_applies"]
 
 COARSE_DT = 0.02  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
 COARSE_CHUNK = 50  # steps per call at the coarse step (1 s at 20 ms)
@@ -53,6 +53,33 @@ def coarse_simulator(sim, coarse_dt: float | None = None) -> Simulator | None:
         return None
     settings = coarse_settings(sim.settings, coarse_dt)
     return None if settings is None else sim.variant(settings, COARSE_CHUNK)
+
+
+def fixed_bounds(sim, options: BoundSearch, limits: bool = True,
+                 shift: tuple[float | None, float | None] | None = None) -> Bounds:
+    """The bounds at ``sim``'s fixed step (``method="fixed"``).
+
+    Parameters
+    ----------
+    sim : Simulator
+        A fixed-step simulator (another oracle with ``survives(pushes)`` takes the reference path).
+    options : BoundSearch
+        The search's options (its ``method`` aside).
+    limits : bool
+        Say what limits each side.
+    shift : (float or None, float or None), optional
+        The expected offset of each side's bound from its coarse prediction [kg m/s].
+
+    Returns
+    -------
+    Bounds
+        p+ >= 0 and p- <= 0 [kg m/s]: by the fast path (``method="fixed"``) where a coarser step or the
+        t = 0+ crossings serve, else by the reference path (``method="reference"``).
+    """
+    coarse = coarse_simulator(sim)
+    if coarse is None and not (isinstance(sim, Simulator) and t0_applies(sim)):
+        return reference_bounds(sim, options, limits)  # no coarser step
+    return replace(fast_bounds(sim, coarse, options, limits, shift), method="fixed")
 
 
 class _Recorded:

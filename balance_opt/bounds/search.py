@@ -81,7 +81,7 @@ from typing import Any
 
 from balance_opt._util.blas import single_threaded
 from balance_opt.bounds.continuous import continuous_bounds
-from balance_opt.bounds.fast import coarse_simulator, fast_bounds, t0_applies
+from balance_opt.bounds.fast import fixed_bounds
 from balance_opt.bounds.reference import reference_bounds
 from balance_opt.bounds.result import Bounds
 from balance_opt.dynamics.model import Model
@@ -133,12 +133,10 @@ def bounds_of(sim: Simulator, search: BoundSearch | None = None, *, limits: bool
             return continuous_bounds(sim, search, limits, shift)
         if isinstance(sim, Simulator) and sim.integrator != "fixed":
             sim = sim.variant(integrator="fixed")
-        fast = search.method in ("fast", "fixed")
-        coarse = coarse_simulator(sim) if fast else None
-        if coarse is None and not (fast and isinstance(sim, Simulator) and t0_applies(sim)):
-            return reference_bounds(sim, search, limits)  # or no coarser step
-        b = fast_bounds(sim, coarse, search, limits, shift)
-        return b if search.method == "fast" else replace(b, method="fixed")
+        if search.method == "reference":
+            return reference_bounds(sim, search, limits)
+        b = fixed_bounds(sim, search, limits, shift)
+        return replace(b, method="fast") if search.method == "fast" and b.method == "fixed" else b
 
 
 def perturbation_bounds(model: Model, q_ref, strategy: str = "lqr", search: BoundSearch | None = None, *,

@@ -27,7 +27,7 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Sequence, TypeVar
 
 import casadi as ca
 from filelock import FileLock
@@ -38,6 +38,7 @@ __all__ = ["Compiled", "compile_functions", "compile_library", "compile_nlp", "c
            "compiles", "compile_summary"]
 
 logger = logging.getLogger(__name__)
+T = TypeVar("T")
 
 _FLAGS = ["-O3", "-fPIC", "-shared"]
 # an NLP's derivatives are megabytes of C: -O1 compiles them in a fraction of -O3's time, nearly as fast
@@ -114,14 +115,15 @@ def compiler() -> str | None:
 
 def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, ca.Function]:
     """Native versions of ``functions`` (by name); the originals where compiling is impossible."""
-    library = compile_library(name, functions)
-    if library is None:
-        return {f.name(): f for f in functions}
-    return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+    def load(library: Path) -> dict[str, ca.Function]:
+        return {f.name(): ca.external(f.name(), str(library)) for f in functions}
+
+    loaded = compile_library(name, functions, load)
+    return {f.name(): f for f in functions} if loaded is None else loaded
 
 
-def compile_library(name: str, functions: Sequence[ca.Function]) -> Path | None:
-    """The shared library of ``functions``, built or found in the cache and checked to load.
+def compile_library(name: str, functions: Sequence[ca.Function], load: Callable[[Path], T]) -> T | None:
+    """The shared library of ``functions``, built or found in the cache, loaded by ``load``.
 
     Parameters
     ----------
@@ -129,12 +131,15 @@ def compile_library(name: str, functions: Sequence[ca.Function]) -> Path | None:
         The library's name (the cache file is ``<name>_<hash of the source, CasADi version and flags>.so``).
     functions : sequence of casadi.Function
         The functions, each exported under its own name.
+    load : callable
+        Opens the library (its path) for use; a ``RuntimeError`` or ``OSError`` from it (a library that
+        verifies but does not load) rebuilds the library once.
 
     Returns
     -------
-    Path or None
-        The library; None where compiling is impossible (no compiler: silently; a failed compile: with a
-        warning that says why).
+    object or None
+        What ``load`` returned; None where compiling is impossible (no compiler: silently; a failed compile
+        or load: with a warning that says why).
     """
     cc = compiler()
     if cc is None:
@@ -154,15 +159,11 @@ def compile_library(name: str, functions: Sequence[ca.Function]) -> Path | None:
             _fallback(name, cc, exc)
             return None
     try:
-        for f in functions:
-            ca.external(f.name(), str(library))
-        return library
-    except RuntimeError as exc:  # a library that verifies but does not load: rebuild it once
+        return load(library)
+    except (OSError, RuntimeError) as exc:  # a library that verifies but does not load: rebuild it once
         try:
             _build(cc, name, source, folder, library)
-            for f in functions:
-                ca.external(f.name(), str(library))
-            return library
+            return load(library)
         except (OSError, RuntimeError, subprocess.CalledProcessError) as exc2:
             _fallback(name, cc, exc2 or exc)
             return None

@@ -569,6 +569,10 @@ class Model:
             outs = native(np.asarray(q, dtype=float))
             joints, coms, com, J_com = (o.reshape(shape, order="F") for o, shape in zip(outs, native.shape_out))
             return joints, coms, com, J_com, False, 1
+        return self._kin_casadi(q)
+
+    def _kin_casadi(self, q):
+        """:meth:`_kin` by CasADi's call."""
         a, batched = _columns(q, self.n, "q")
         joints, coms, com, J_com = (np.asarray(v) for v in self.functions["kin"](a, self.P))
         return joints, coms, com, J_com, batched, a.shape[1]
@@ -647,13 +651,10 @@ class Model:
         >>> model.com(q).round(3)
         array([0.026, 0.76 ])
         """
-        if np.shape(q) == (self.n,):
-            native = self._point_function("kin")
-            if native is not None:
-                return native(np.asarray(q, dtype=float))[2]
-            a = np.asarray(q, dtype=float).reshape(self.n, 1)  # counted once: CasADi's path from here
-            return np.asarray(self.functions["kin"](a, self.P)[2])[:, 0]
-        _, _, com, _, batched, _ = self._kin(q)
+        native = self._point_function("kin") if np.shape(q) == (self.n,) else None
+        if native is not None:  # the CoM alone: no reshaping of the other outputs
+            return native(np.asarray(q, dtype=float))[2]
+        _, _, com, _, batched, _ = self._kin_casadi(q)  # (a single point counted once, above)
         return com.T if batched else com[:, 0]
 
     def com_jacobian(self, q) -> np.ndarray:

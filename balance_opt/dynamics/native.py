@@ -80,21 +80,19 @@ class NativeFunction:
         self.n_args = self.n_in - len(self._fixed)  # the inputs a call passes
         self._local = threading.local()
 
-    def _buffers(self):
-        """This thread's (inputs, outputs, ctypes arguments of the call)."""
-        b = getattr(self._local, "buffers", None)
-        if b is None:
-            sz_arg, sz_res, sz_iw, sz_w = self._sizes
-            ins = [np.zeros(k) for k in self.nnz_in]
-            for buf, value in zip(ins[self.n_args :], self._fixed):
-                buf[:] = value
-            outs = [np.zeros(k) for k in self.nnz_out]
-            iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
-            w = np.zeros(max(sz_w, 1))
-            arg = (ctypes.c_void_p * max(sz_arg, 1))(*[a.ctypes.data for a in ins])
-            res = (ctypes.c_void_p * max(sz_res, 1))(*[o.ctypes.data for o in outs])
-            call = (ctypes.addressof(arg), ctypes.addressof(res), iw.ctypes.data, w.ctypes.data, 0)
-            b = self._local.buffers = (ins, outs, call, (arg, res, iw, w))  # the last keeps them alive
+    def _new_buffers(self):
+        """This thread's (inputs, outputs, ctypes arguments of the call), made and kept on its first call."""
+        sz_arg, sz_res, sz_iw, sz_w = self._sizes
+        ins = [np.zeros(k) for k in self.nnz_in]
+        for buf, value in zip(ins[self.n_args :], self._fixed):
+            buf[:] = value
+        outs = [np.zeros(k) for k in self.nnz_out]
+        iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
+        w = np.zeros(max(sz_w, 1))
+        arg = (ctypes.c_void_p * max(sz_arg, 1))(*[a.ctypes.data for a in ins])
+        res = (ctypes.c_void_p * max(sz_res, 1))(*[o.ctypes.data for o in outs])
+        call = (ctypes.addressof(arg), ctypes.addressof(res), iw.ctypes.data, w.ctypes.data, 0)
+        b = self._local.buffers = (ins, outs, call, (arg, res, iw, w))  # the last keeps them alive
         return b
 
     def __call__(self, *args) -> list[np.ndarray]:
@@ -108,7 +106,7 @@ class NativeFunction:
         RuntimeError
             The generated code reported an error.
         """
-        b = getattr(self._local, "buffers", None) or self._buffers()
+        b = getattr(self._local, "buffers", None) or self._new_buffers()
         if len(args) != self.n_args:
             raise ValueError(f"{self.name} takes {self.n_args} inputs, got {len(args)}")
         ins, outs, call = b[0], b[1], b[2]
@@ -162,10 +160,7 @@ def native_functions(name: str, functions: Sequence[ca.Function], fixed: Sequenc
         By function name; empty where nothing can be compiled (no compiler) or the library's number types
         are not double and long long (the callers then use the CasADi functions themselves).
     """
-    library = compile_library(name, functions)
-    if library is None:
-        return {}
-    lib = _opened(library)
+    lib = compile_library(name, functions, _opened)
     if lib is None:
         return {}
     return {f.name(): NativeFunction(lib, f, fixed) for f in functions}

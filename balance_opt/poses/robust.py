@@ -57,7 +57,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Callable, NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -109,9 +109,9 @@ class BoundsAt:
     def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None, controller=None,
                  method: str | None = None):
         self.model, self.y_des, self.strategy, self.tol = model, y_des, strategy, tol
-        self.method = method
+        self.method = method or BoundSearch().method
         # the path of the bounds found (a delay or a model error takes the fixed-step one whatever ``method``)
-        self.method_used = method or BoundSearch().method
+        self.method_used = self.method
         self.settings, self.criteria = settings, criteria
         self.push, self.lqr = push, lqr  # what a push is and the LQR weights (None: the paper's)
         self.controller = controller  # the default law (a name, a file reference or a Controller; None: lqr)
@@ -177,9 +177,8 @@ class BoundsAt:
             if width:  # the middle of each side's bracket, stepping by half its width
                 guess = (hint.magnitudes[0] + 0.5 * width, hint.magnitudes[1] + 0.5 * width)
                 spread = 0.5 * width / max(guess)
-        method: dict[str, Any] = {} if self.method is None else {"method": self.method}
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
-                      limits=False, shift=shift, **method)
+                      limits=False, shift=shift, method=self.method)
         self.method_used = b.method
         self._poses.append(np.asarray(q, dtype=float))
         self._values.append(b.pair)
