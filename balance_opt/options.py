@@ -28,8 +28,8 @@ from balance_opt._util.limits import MAX_STARTS
 from balance_opt.errors import OptionError
 
 __all__ = ["Settings", "Criteria", "Push", "Noise", "LQRDesign", "BoundSearch", "PoseSearch", "MAX_STEPS", "FALL_ANGLE",
-           "MIN_RELATIVE_TOL", "METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL", "MAX_HORIZON",
-           "MAX_DT", "MAX_FALL_ANGLE", "MAX_HEIGHT", "build",
+           "MIN_RELATIVE_TOL", "METHODS", "MAP_METHODS", "MAX_PUSH", "MAX_ANGLE", "MAX_DIRECTION", "MAX_COP_TOL",
+           "MAX_HORIZON", "MAX_DT", "MAX_FALL_ANGLE", "MAX_HEIGHT", "build",
            "finite_number", "option_fields", "number_fields", "describe_error"]
 
 # The most RK4 steps one push may take (the 60 s horizon at dt = 6 us): beyond it a trajectory alone needs gigabytes.
@@ -37,6 +37,7 @@ MAX_STEPS = 10_000_000
 FALL_ANGLE = math.pi / 2  # [rad] default fall angle
 MIN_RELATIVE_TOL = 1e-12  # a bound's tol / p_max below this: the bisection would go below double resolution
 METHODS = ("continuous", "fixed", "fast", "reference")  # the paths of the bound search (balance_opt.bounds.search)
+MAP_METHODS = ("continuous", "fixed")  # how a survival map's cells and row bounds are integrated
 # The plausible ranges of the inputs with no natural bound: a push (an impulse or a pulse's F * duration) beyond
 # MAX_PUSH overflows the state to inf and nan in the first step; a joint angle beyond MAX_ANGLE or a push direction
 # beyond MAX_DIRECTION is no angle anyone means (cos and sin of 1e300 are rounding noise).

@@ -50,3 +50,17 @@ def test_overlapping_blocks_in_threads_restore_the_count_only_when_the_last_one_
     t.join(5)
     assert inside == [1] * len(libs)
     assert [get() for get, _ in libs] == before
+
+
+def test_a_pool_worker_keeps_every_openblas_on_one_thread():
+    """The workers of a map's pool (and of a study's) set BLAS to one thread for their whole life."""
+    from balance_opt._util.blas import single_threaded_process
+    from balance_opt._util.lifeline import tied_pool
+
+    with tied_pool(1, context="spawn", initializer=single_threaded_process) as pool:
+        counts = pool.submit(_thread_counts).result(timeout=120)
+    assert counts and all(k == 1 for k in counts)
+
+
+def _thread_counts() -> list[int]:
+    return [get() for get, _ in openblas_libraries()]

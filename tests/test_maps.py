@@ -21,6 +21,7 @@ import pytest
 from balance_opt import Model
 from balance_opt.analysis.maps import basin_slice, survival_map
 from balance_opt.reasons import REASONS
+from balance_opt.reasons import index as reason_index
 from balance_opt.errors import MapError, PushPointError
 from balance_opt.sim.perturbations import PointPushSimulator, point_impulse
 from balance_opt.sim.pushes import push_point
@@ -83,6 +84,50 @@ def test_the_map_boundary_agrees_with_the_bisected_bounds(atlas, q_sse):
                     assert abs(b - c) <= step + m.tol, (strategy, b, c)
                     checked += 1
         assert checked >= 4
+
+
+def test_continuous_cells_agree_with_the_fixed_step_cells_away_from_the_bounds(atlas, q_sse):
+    """The default cells (the continuous-time model) against RK4 at 1 ms, run by the simulator itself:
+    every cell farther than the two methods' bounds differ (plus tol) from either bound has the same
+    verdict, and the failures name the same reason but where two failures fall within a step."""
+    from balance_opt.analysis.maps import map_cells
+    from balance_opt.bounds.search import bounds_of
+    from balance_opt.options import Push
+
+    pushes = np.linspace(-60, 60, 61)
+    same = total = 0
+    for strategy in ("lqr", "atr", "utr", "mnp"):
+        m = survival_map(atlas, q_sse, strategy, axis="height", values=[0.4, 0.76, 1.1], pushes=pushes,
+                         settings=Settings(horizon=2.0), workers=0)
+        assert m.meta["method"] == "continuous"
+        for i, h in enumerate(m.values):
+            sim = Simulator(atlas, q_sse, strategy, Settings(horizon=2.0), push=Push(height=float(h)))
+            assert map_cells(sim, "fixed") is sim
+            fixed = sim.outcomes(pushes)
+            b = bounds_of(sim, tol=m.tol, check=False, method="fixed", limits=False)
+            for side, (bc, bf) in enumerate(((m.bounds[i, 0], b.p_plus), (m.bounds[i, 1], b.p_minus))):
+                band = abs(bc - bf) + 2 * m.tol
+                for j, p in enumerate(pushes):
+                    if p * (1 - 2 * side) > 0 and min(abs(p - bc), abs(p - bf)) > band:
+                        assert (m.reasons[i, j] == 0) == fixed[j].survived, (strategy, h, p)
+            reasons = [reason_index(o.reason) for o in fixed]
+            same += int(np.sum(m.reasons[i] == reasons))
+            total += len(pushes)
+    assert same >= 0.99 * total, (same, total)  # 731 of 732 when written
+
+
+def test_a_map_by_the_fixed_step_and_a_delayed_map(atlas, q_sse):
+    pushes = np.linspace(-30, 30, 7)
+    m = survival_map(atlas, q_sse, "lqr", axis="height", values=[0.76], pushes=pushes,
+                     settings=Settings(horizon=1.0), workers=0, method="fixed")
+    sim = Simulator(atlas, q_sse, "lqr", Settings(horizon=1.0))
+    assert m.meta["method"] == "fixed"
+    assert m.reasons[0].tolist() == [reason_index(o.reason) for o in sim.outcomes(pushes)]
+    delayed = survival_map(atlas, q_sse, "lqr", axis="height", values=[0.76], pushes=pushes,
+                           settings=Settings(horizon=1.0, delay=0.005), workers=0)
+    assert delayed.meta["method"] == "fixed"  # the continuous-time model has no delayed law
+    with pytest.raises(MapError, match="method must be one of continuous, fixed"):
+        survival_map(atlas, q_sse, "lqr", axis="height", values=[0.76], pushes=pushes, workers=0, method="rk4")
 
 
 def test_a_map_over_a_criteria_field_and_bad_axes(atlas, q_sse):

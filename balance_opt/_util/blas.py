@@ -14,7 +14,7 @@ import ctypes
 import threading
 from functools import lru_cache
 
-__all__ = ["single_threaded", "openblas_libraries"]
+__all__ = ["single_threaded", "single_threaded_process", "openblas_libraries"]
 
 _PAIRS = (("openblas_get_num_threads", "openblas_set_num_threads"),
           ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
@@ -70,3 +70,11 @@ def single_threaded():
             if _DEPTH[0] == 0:
                 for (_, set_), k in zip(libs, _SAVED):
                     set_(k)
+
+
+def single_threaded_process() -> None:
+    """Set every loaded OpenBLAS to one thread for the rest of this process: a pool worker, one of as many
+    processes as cores, whose BLAS threads would only take a core from another worker (measured: a map row's
+    integration ran at half speed beside the threads its LQR design had left spinning)."""
+    for _, set_ in openblas_libraries():
+        set_(1)

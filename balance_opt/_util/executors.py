@@ -16,6 +16,7 @@ import os
 import signal
 from concurrent.futures.process import BrokenProcessPool
 
+from balance_opt._util.blas import single_threaded_process
 from balance_opt._util.lifeline import tied_pool
 from balance_opt._util.limits import MAX_WORKERS, MAX_WORKERS_PER_CORE, max_workers
 from balance_opt.errors import UsageError
@@ -107,7 +108,9 @@ class InlineBackend(Backend):
 # ------------------------------------------------------------------ local pool
 def _worker_init(pids) -> None:
     """Start of a pool worker (already tied to its parent by :func:`~balance_opt._util.lifeline.tied_pool`):
-    report its pid and ignore Ctrl-C (the runner handles it and ends the workers)."""
+    report its pid, ignore Ctrl-C (the runner handles it and ends the workers) and keep BLAS on one thread
+    (the pool's processes use the cores)."""
+    single_threaded_process()
     pids.put(os.getpid())
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 

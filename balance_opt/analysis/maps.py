@@ -13,7 +13,9 @@ batch of compiled rollouts (failed runs drop out early); rows run on all cores. 
 bisected bounds of each row are computed beside it (``bounds_of``, starting from the
 bracket the row's own outcomes give) so that the map's boundary can be checked against them: along a row
 the last survived cell before the first failure lies within one grid step of the bound
-wherever survival is monotone.
+wherever survival is monotone. Cells and bounds are those of one ``method``: by default the
+continuous-time model (:mod:`balance_opt.sim.continuous`; a delayed law takes the fixed step, which
+it acts on), or ``fixed``, RK4 at the simulation step.
 
 A **basin slice** simulates initial states on a 2-D grid of (theta_1 - theta_1,ref,
 dtheta_1) with every other state at the setpoint, and draws the push line
@@ -29,18 +31,19 @@ from typing import Any
 
 import numpy as np
 
+from balance_opt._util.blas import single_threaded, single_threaded_process
 from balance_opt._util.executors import check_workers
 from balance_opt._util.limits import MAX_MAP_CELLS, refusal
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
 from balance_opt.errors import MapError
-from balance_opt.options import MAX_ANGLE, MAX_PUSH, Criteria, LQRDesign, Push, Settings, number_fields
+from balance_opt.options import MAP_METHODS, MAX_ANGLE, MAX_PUSH, Criteria, LQRDesign, Push, Settings, number_fields
 from balance_opt.reasons import REASONS
 from balance_opt.reasons import index as reason_index
 from balance_opt.robot.model import Robot
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "check_map_size"]
+__all__ = ["SurvivalMap", "survival_map", "BasinSlice", "basin_slice", "check_map_size", "map_cells"]
 
 
 @dataclass(frozen=True)
@@ -109,15 +112,27 @@ def _default_tol(pushes: np.ndarray) -> float:
     return float(np.min(np.diff(np.unique(pushes)))) / 10
 
 
+def map_cells(sim: Simulator, method: str = "continuous") -> Simulator:
+    """The simulator that runs a map's cells by ``method`` (one of :data:`~balance_opt.options.MAP_METHODS`):
+    the continuous integrator's variant of ``sim``, or ``sim`` at its fixed step where the method is
+    ``fixed`` or the continuous integrator does not model ``sim`` (:attr:`Simulator.fixed_step_only`)."""
+    if method not in MAP_METHODS:
+        raise MapError(f"a map's method must be one of {', '.join(MAP_METHODS)}, got {method!r}")
+    integrator = "fixed" if method == "fixed" or sim.fixed_step_only else "continuous"
+    return sim if sim.integrator == integrator else sim.variant(integrator=integrator)
+
+
 def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria: Criteria, axis: str,
             value: float, pushes, tol: float | None = None, push: Push | None = None,
-            lqr: LQRDesign | None = None, controller=None) -> tuple[list[str], tuple[float, float]]:
+            lqr: LQRDesign | None = None, controller=None,
+            method: str = "continuous") -> tuple[list[str], tuple[float, float]]:
     """One row of a map: the outcome reason of every push [kg m/s] at ``value`` of ``axis`` (the
     push point height [m], a criteria field, or ``y_com``, whose row is simply the pose q_ref), and
     the row's bisected bounds (p+, p-) to ``tol`` (default: a tenth of the push spacing). ``push``
     and ``lqr``: what a push is (on a height axis, at that height) and the LQR weights (default: the paper's);
     ``controller``: the default law the strategy adapts (a name, ``path/to/file.py:Name`` or a Controller;
-    default: lqr)."""
+    default: lqr); ``method``: how cells and bounds are integrated (:data:`~balance_opt.options.MAP_METHODS`,
+    see :func:`map_cells`)."""
     pushes = np.asarray(pushes, float)
     tol = _default_tol(pushes) if tol is None else tol
     height = float(value) if axis == "height" else None
@@ -125,9 +140,10 @@ def map_row(robot_dict: dict, q_ref, strategy: str, settings: Settings, criteria
         changed: dict[str, Any] = {axis: float(value)}  # axis: one of the criteria's number fields
         criteria = replace(criteria, **changed)
     sim = _simulator(robot_dict, q_ref, strategy, settings, criteria, height, push, lqr, controller)
-    outcomes = sim.outcomes(pushes)
+    outcomes = map_cells(sim, method).outcomes(pushes)
     guess, spread = _row_start(pushes, np.array([o.survived for o in outcomes]))
-    b = bounds_of(sim, tol=tol, guess=guess, spread=spread, check=False, p_max=max(abs(pushes).max() * 4, 1.0))
+    b = bounds_of(sim, tol=tol, guess=guess, spread=spread, check=False, p_max=max(abs(pushes).max() * 4, 1.0),
+                  method=method)
     return [o.reason for o in outcomes], (b.p_plus, b.p_minus)
 
 
@@ -193,7 +209,8 @@ def _row(args) -> tuple[list[str], tuple[float, float]]:
 def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str = "height", values=None,
                  pushes=None, settings: Settings | None = None, criteria: Criteria | None = None,
                  tol: float | None = None, workers: int | None = None, progress=None,
-                 push: Push | None = None, lqr: LQRDesign | None = None, controller=None) -> SurvivalMap:
+                 push: Push | None = None, lqr: LQRDesign | None = None, controller=None,
+                 method: str = "continuous") -> SurvivalMap:
     """The outcome of every (axis value, push) cell; see the module docstring for ``axis``.
 
     ``q_ref`` is the setpoint [rad] (not used for ``axis="y_com"``, whose rows are least-effort
@@ -203,7 +220,9 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     ``push`` what a push is (:class:`~balance_opt.options.Push`; on the ``height`` axis its point is
     the axis, so it may not name one), ``lqr`` the LQR weights (default: the paper's) and ``controller``
     the default law the strategy adapts (a name, ``path/to/file.py:Name`` or a Controller; default: lqr; the
-    rows' processes find it by its reference, as they find the strategy)."""
+    rows' processes find it by its reference, as they find the strategy); ``method`` how cells and row bounds
+    are integrated (:data:`~balance_opt.options.MAP_METHODS`: ``continuous``, the default, or ``fixed``; see
+    :func:`map_cells`)."""
     import time
 
     from balance_opt.sim import controllers, strategies
@@ -223,13 +242,16 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
         raise MapError(f"values of {axis!r} must be a list of finite numbers")
     check_map_size(values.size, pushes, "values")
     check_workers(workers, "workers")
+    if method not in MAP_METHODS:
+        raise MapError(f"a map's method must be one of {', '.join(MAP_METHODS)}, got {method!r}")
     tol = _default_tol(pushes) if tol is None else float(tol)
     if axis == "height" and push is not None and not push.at_com:
         raise MapError("the map's axis is the push point's height; give a push without a point "
                        "(no height, link or offset), or map another axis")
     robot_dict = model.robot.to_dict()
     setpoints, meta = _row_setpoints(model, q_ref, axis, values)
-    jobs = [(robot_dict, q, strategy, settings, criteria, axis, v, pushes, tol, push, lqr, ref)
+    meta["method"] = "fixed" if method == "fixed" or settings.delay_steps else method
+    jobs = [(robot_dict, q, strategy, settings, criteria, axis, v, pushes, tol, push, lqr, ref, method)
             for q, v in zip(setpoints, values)]
     t0 = time.perf_counter()
     from balance_opt._util.executors import default_workers
@@ -238,12 +260,13 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
     workers = default_workers() if workers is None else workers
     if workers == 0 or len(jobs) == 1:
         rows = []
-        for i, j in enumerate(jobs):
-            rows.append(_row(j))
-            if progress:
-                progress(i + 1, len(jobs))
+        with single_threaded():  # the LQR designs' small solves: BLAS threads cost more than they save
+            for i, j in enumerate(jobs):
+                rows.append(_row(j))
+                if progress:
+                    progress(i + 1, len(jobs))
     else:
-        with tied_pool(min(workers, len(jobs))) as pool:  # its workers end with this process
+        with tied_pool(min(workers, len(jobs)), initializer=single_threaded_process) as pool:  # tied to this process
             rows = []
             for i, r in enumerate(pool.map(_row, jobs)):
                 rows.append(r)

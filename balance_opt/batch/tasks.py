@@ -42,6 +42,7 @@ from balance_opt._util.interrupts import Remembered
 from balance_opt.batch.store import canonical, nonfinite, plain
 from balance_opt.errors import ConfigError, ControllerError, StrategyError, TaskFailure
 from balance_opt.options import (
+    MAP_METHODS,
     BoundSearch,
     Criteria,
     LQRDesign,
@@ -547,10 +548,13 @@ class MapRowTask(_AtPose):
     axis: str = "height"
     value: float = 0.0
     pushes: tuple[float, ...] = ()
+    method: str = "continuous"  # how cells and bounds are integrated (balance_opt.options.MAP_METHODS)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         t = type(self).__name__
+        if self.method not in MAP_METHODS:
+            raise ConfigError(f"{t}.method must be one of {', '.join(MAP_METHODS)}, got {self.method!r}")
         self._set("value", _finite(t, "value", self.value))
         self._set("pushes", tuple(_finite(t, "pushes", p) for p in self.pushes))
         if self.plant is not None or not self.noise.is_off:
@@ -564,7 +568,7 @@ class MapRowTask(_AtPose):
         reasons, (p_plus, p_minus) = map_row(self.robot.to_dict(), np.asarray(self.q, float), self.strategy,
                                              self.settings, self.criteria, self.axis, self.value,
                                              list(self.pushes), push=self.perturbation, lqr=self.lqr,
-                                             controller=self.controller)
+                                             controller=self.controller, method=self.method)
         return {"pushes": [float(p) for p in self.pushes], "reasons": reasons, "p_plus": p_plus, "p_minus": p_minus}
 
     def shape_problem(self, result: Any) -> str | None:

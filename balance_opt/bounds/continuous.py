@@ -60,9 +60,7 @@ def continuous_bounds(sim, options: BoundSearch, limits: bool = True,
     """
     if not isinstance(sim, Simulator):
         return replace(reference_bounds(sim, options, limits), method="continuous")
-    ph = sim.physics
-    unsupported = (DELAY_NOTE if sim.settings.delay_steps else
-                   MODEL_ERROR_NOTE if ph.plant or ph.noise or ph.seen else None)
+    unsupported = {"delay": DELAY_NOTE, "model error": MODEL_ERROR_NOTE, None: None}[sim.fixed_step_only]
     if unsupported:
         b = fixed_bounds(sim.variant(integrator="fixed"), options, limits, shift)
         return replace(b, notes=(*b.notes, unsupported))

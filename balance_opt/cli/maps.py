@@ -23,6 +23,7 @@ from balance_opt.cli.common import (
 )
 from balance_opt.cli.flags import add_push_and_lqr, push_and_lqr, push_text
 from balance_opt.errors import UsageError
+from balance_opt.options import MAP_METHODS
 
 __all__ = ["add_commands", "parse_values"]
 
@@ -88,7 +89,7 @@ def cmd_map(args) -> None:
         bar.set_postfix_str(s.name)
         maps.append(survival_map(model, q_ref, s, axis=args.axis, values=values, pushes=pushes, settings=settings,
                                  criteria=criteria, workers=args.workers, progress=lambda i, total: bar.update(1),
-                                 push=push, lqr=lqr, controller=controller))
+                                 push=push, lqr=lqr, controller=controller, method=args.method))
     bar.close()
     written = plot_maps(maps, args.out, title=args.title)
     cells = sum(m.reasons.size for m in maps)
@@ -96,7 +97,8 @@ def cmd_map(args) -> None:
     payload = {"maps": [m.to_dict() for m in maps], "figures": [str(w) for w in written], "cells": cells,
                "seconds": seconds, "controller": controller.name}
     lines = [f"survival map of {model.robot.name}: {len(values)} x {len(pushes)} cells per strategy, "
-             f"{cells} simulations in {seconds:.1f} s ({cells / max(seconds, 1e-9):.0f} per s)", *_law_line(controller)]
+             f"{cells} simulations in {seconds:.1f} s ({cells / max(seconds, 1e-9):.0f} per s), "
+             f"{maps[0].meta['method']} integration", *_law_line(controller)]
     width = max([5, *(len(m.strategy) for m in maps)])  # a long user strategy name keeps the columns aligned
     for m in maps:
         share = 100.0 * m.survived.mean()
@@ -233,6 +235,9 @@ def add_commands(sub) -> None:
     p.add_argument("--pushes", default="-60:60:1.5", help="impulses [kg m/s]: START:STOP:STEP or a list "
                                                             "[default: -60:60:1.5]")
     p.add_argument("--workers", type=int, default=None, help="processes [default: all cores; 0: this process]")
+    p.add_argument("--method", choices=MAP_METHODS, default="continuous",
+                   help="how cells and row bounds are integrated: continuous (the continuous-time model; a delayed "
+                        "law takes the fixed step) or fixed (RK4 at --dt) [default: continuous]")
     add_push_and_lqr(p)  # on the height axis the push point is the axis
 
     p = _command(sub, "basin", "basin-of-attraction slice (theta_1, dtheta_1) with the push line",

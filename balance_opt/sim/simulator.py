@@ -370,14 +370,26 @@ class Simulator:
                       stacklevel=4)
         return self.q_ref.copy()
 
+    @property
+    def fixed_step_only(self) -> str | None:
+        """Why only the fixed-step integrator can run this simulator, or None where the continuous one can.
+
+        The continuous integrator models neither a delayed law (a law acting on samples of the state at
+        the step ``dt``: ``"delay"``) nor a model error (a plant other than the law's model, measurement
+        noise, a pulse's force seen by the law: ``"model error"``).
+        """
+        if self.physics.plant or self.physics.noise or self.physics.seen:
+            return "model error"
+        return "delay" if self.physics.delay else None
+
     def _compile_continuous(self) -> None:
         """The continuous integrator's functions and call-time control vector."""
         s, c = self.settings, self.criteria
-        if self.physics.plant or self.physics.noise or self.physics.seen:
+        if self.fixed_step_only == "model error":
             raise ConfigError("the continuous integrator has no model error (plant, noise) nor a law that sees the "
                               "pulse's force yet; use the fixed-step integrator (integrator='fixed', a bound method "
                               "'fast', 'fixed' or 'reference')")
-        if self.physics.delay:
+        if self.fixed_step_only == "delay":
             raise ConfigError("the continuous integrator has no delayed law yet (Settings.delay > 0); use the "
                               "fixed-step integrator (integrator='fixed', a bound method 'fixed' or 'reference')")
         hold = s.hold_every > 0

@@ -128,12 +128,14 @@ class _Planner:
 
         pid = self.pose(mp.pose, y)
         pushes = tuple(float(p) for p in mp.pushes)
+        method = "continuous" if self.cfg.bounds.search.method == "continuous" else "fixed"  # as the bounds
         for s in mp.strategies:
             for v in mp.values:
                 sid = f"{self.prefix}map:{mp.name}:{mp.pose}@{height_key(y)}:{s}:{mp.axis}={v!r}"
 
                 def build(deps, s=s, v=v):
-                    return MapRowTask(**self.at_pose(deps[pid]["q"], s), axis=mp.axis, value=float(v), pushes=pushes)
+                    return MapRowTask(**self.at_pose(deps[pid]["q"], s), axis=mp.axis, value=float(v), pushes=pushes,
+                                      method=method)
 
                 self.add(sid, "map_row", build, (pid,), "map_row",
                          {"map": mp.name, "pose": mp.pose, "y_target": y, "strategy": s, "axis": mp.axis,
