@@ -54,6 +54,7 @@ def test_a_report_whose_table_is_an_endless_device_is_refused(tmp_path, capsys):
     (["bench", "--repeats", "0"], "--repeats must be a whole number from 1 to"),
     (["bench", "--repeats", "1000000000"], "--repeats must be a whole number from 1 to"),
     (["bench", "--pose-scan", "1000000000"], "--pose-scan must be a whole number from 0 to"),
+    (["bench", "--map", "100000"], "--map must be a whole number from 0 to"),
 ])
 def test_a_size_beyond_its_bound_is_refused_before_any_work(argv, message, capsys, monkeypatch):
     monkeypatch.chdir(RESULTS.parent)

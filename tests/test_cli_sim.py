@@ -94,3 +94,16 @@ def test_bad_input_exits_with_2_and_a_message(args, hint):
 def test_bench_help():
     res = balance_opt("bench", "--help")
     assert res.returncode == 0 and "usage" in res.stdout and "--strategy" in res.stdout
+
+
+def test_the_bench_map_figure_times_both_methods_on_the_same_cells():
+    """Both methods of a small bench map see the same share survived (3 x 3 cells, far from the bounds but
+    one) and report positive wall times."""
+    from balance_opt import Model, Robot
+    from balance_opt.analysis.bench import map_costs
+
+    out = map_costs(Model(Robot.atlas()), 3, workers=0, progress=lambda *a: None)
+    assert out["size"] == 3
+    for method in ("continuous", "fixed"):
+        assert out[method]["cells"] == 9 and out[method]["seconds"] > 0
+    assert out["continuous"]["survived"] == out["fixed"]["survived"]

@@ -25,6 +25,10 @@ Figures (median of repeats, wall time on this machine):
   and its certificate (a second search with a dense scan of ``pose_scan`` poses, timed whole):
   the scan's best min(p+, -p-), ``search_gap`` (the search's merit before the scan minus the
   scan's best; < 0: the scan found a better pose) and ``gap`` (the returned pose's, >= 0);
+* ``map`` (with ``map_size=N``): one N x N survival map of LQR over the push height at the least-effort pose at
+  y_CoM = ``POSE_HEIGHT`` (pushes -60..60 kg m/s, heights 0.2..1.2 m, each row's bounds beside it) on
+  ``workers`` processes, by each of :data:`~balance_opt.options.MAP_METHODS`: its wall time ``seconds``
+  (process start and the first compile included) and the share of survived cells;
 * ``api_us``: microseconds per call of each model function (M, H, Phi, ddq, grf, cop, atr, ...).
 """
 
@@ -48,7 +52,7 @@ from balance_opt.robot.model import Link, Robot
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import builtin_names
 
-__all__ = ["run_bench", "BENCH_POSE", "BENCH_METHODS", "bound_pair_costs", "chain_robot", "scaling_costs"]
+__all__ = ["run_bench", "BENCH_POSE", "BENCH_METHODS", "bound_pair_costs", "chain_robot", "map_costs", "scaling_costs"]
 
 # An upright-ish Atlas pose with the CoM over the middle of the RoT (x_com = 0.07 m).
 BENCH_POSE = (0.25, 0.30, 0.20)
@@ -163,7 +167,8 @@ def scaling_costs(repeats: int, sizes=range(1, 7), strategies=("lqr", "atr"), pr
 
 def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True, workers: int | None = None,
               batch: int = 64, progress=print, strategies: tuple[str, ...] | None = None,
-              poses: bool = False, pose_scan: int = 100, scaling: bool = False, viability: bool = False) -> dict:
+              poses: bool = False, pose_scan: int = 100, scaling: bool = False, viability: bool = False,
+              map_size: int = 0) -> dict:
     """Run the benchmark and return its figures (see the module docstring); ``strategies``
     (default: the built-ins) are those whose bound pairs are timed by every method."""
     strategies = tuple(builtin_names()) if strategies is None else tuple(strategies)
@@ -249,6 +254,35 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
                      f"{r['scan_poses']} poses {r['seconds_with_scan']:.1f} s, search gap {r['search_gap']:.3f} kg m/s")
     if viability:
         out["viability"] = viability_costs(model, progress)
+    if map_size:
+        out["map"] = map_costs(model, map_size, workers, progress)
+    return out
+
+
+def map_costs(model: Model, size: int, workers: int | None = None, progress=print) -> dict:
+    """One ``size`` x ``size`` survival map of LQR over the push height (0.2..1.2 m) and the push
+    (-60..60 kg m/s) at the least-effort pose at ``POSE_HEIGHT``, by each method of
+    :data:`~balance_opt.options.MAP_METHODS`, on ``workers`` processes (default: all cores).
+
+    Returns
+    -------
+    dict
+        By method: ``seconds`` (wall, the pool's start included), ``cells``, ``survived`` (share of the cells).
+    """
+    from balance_opt.analysis.maps import survival_map
+    from balance_opt.options import MAP_METHODS
+
+    q = optimise_pose(model, POSE_HEIGHT, "effort").q
+    heights, pushes = np.linspace(0.2, 1.2, size), np.linspace(-60.0, 60.0, size)
+    out: dict = {"size": size, "workers": workers or default_workers()}
+    for method in MAP_METHODS:
+        progress(f"a {size} x {size} survival map of LQR ({method}) ...")
+        t0 = time.perf_counter()
+        m = survival_map(model, q, "lqr", axis="height", values=heights, pushes=pushes, workers=workers,
+                         method=method)
+        out[method] = {"seconds": time.perf_counter() - t0, "cells": int(m.reasons.size),
+                       "survived": float(m.survived.mean())}
+        progress(f"  {out[method]['seconds']:.1f} s")
     return out
 
 

@@ -7,6 +7,8 @@ import sys
 from balance_opt.cli.common import STRATEGY_HELP, emit
 from balance_opt.errors import UsageError
 
+MAX_MAP_SIZE = 400  # the largest --map: 160,000 cells a method
+
 
 def cmd_bench(args) -> None:
     from balance_opt.analysis.bench import run_bench
@@ -16,13 +18,13 @@ def cmd_bench(args) -> None:
     from balance_opt._util.limits import MAX_REPEATS, MAX_STARTS
 
     for flag, value, lo, hi in (("--repeats", args.repeats, 1, MAX_REPEATS),
-                                ("--pose-scan", args.pose_scan, 0, MAX_STARTS)):
+                                ("--pose-scan", args.pose_scan, 0, MAX_STARTS), ("--map", args.map, 0, MAX_MAP_SIZE)):
         if not lo <= value <= hi:
             raise UsageError(f"{flag} must be a whole number from {lo} to {hi:,}, got {value}")
     check_workers(args.workers)
     out = run_bench(strategy=args.strategy, repeats=args.repeats, numpy_bound=not args.no_numpy_bound,
                     workers=args.workers, progress=log, poses=not args.no_poses, pose_scan=args.pose_scan,
-                    scaling=not args.no_scaling, viability=args.viability)
+                    scaling=not args.no_scaling, viability=args.viability, map_size=args.map)
     lines = [
         "",
         f"three-link Atlas at the bench pose q = {[round(v, 4) for v in out['pose']]} rad (bench.BENCH_POSE), "
@@ -72,6 +74,13 @@ def cmd_bench(args) -> None:
                      f"(first solve {v['cold']['solve_s']:.1f} s, {v['cold']['attempts']} tracked), warm-started from "
                      f"0.75 m {v['warm']['seconds']:.1f} s (first solve {v['warm']['solve_s']:.1f} s); p+ "
                      f"{v['cold']['bound']:.3f} / {v['warm']['bound']:.3f} kg m/s")
+    mp = out.get("map")
+    if mp:
+        c, f = mp["continuous"], mp["fixed"]
+        lines.append(f"  a {mp['size']} x {mp['size']} survival map (LQR, push x push height, 0.76 m pose) on "
+                     f"{mp['workers']} processes: continuous {c['seconds']:.1f} s, fixed {f['seconds']:.1f} s "
+                     f"({f['seconds'] / c['seconds']:.1f}x); survived {100 * c['survived']:.1f} / "
+                     f"{100 * f['survived']:.1f} % of the cells")
     lines.append("  model functions, one call [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in out["api_us"].items()))
     emit(args, out, "\n".join(lines))
 
@@ -110,5 +119,8 @@ def add_commands(sub) -> None:
     p.add_argument("--viability", action="store_true",
                    help="also time one certified viability side at the Fig. 5 pose, cold and warm-started from "
                         "the 0.75 m pose (about a minute)")
+    p.add_argument("--map", type=int, default=0, metavar="N",
+                   help=f"also time an N x N survival map of LQR by each method (N = 200: about half a minute), "
+                        f"at most {MAX_MAP_SIZE} [default: 0, none]")
     p.add_argument("--json", action="store_true", help="print one JSON object (progress goes to stderr)")
     p.set_defaults(func=cmd_bench)
