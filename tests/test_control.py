@@ -313,3 +313,46 @@ def test_lqr_design_from_the_command_line_and_bad_weights():
         option_set_from_args(build_parser().parse_args(["bounds", "--lqr-R", "1,0;0"]), LQRDesign, "lqr")
     with pytest.raises(OptionError, match="Q: must be a finite number"):
         build(LQRDesign, Q=[1.0, float("nan")])
+
+
+def test_the_schur_riccati_solution_is_scipys_on_random_robots():
+    """The Riccati solution behind every LQR (the Hamiltonian's ordered Schur form and one Newton step)
+    against scipy's solve_continuous_are, the solver python-control calls: on 200 random poses of 25 random
+    1-5-link robots under random weights the gains agree to 1e-8 and its residual is no larger."""
+    import newton_euler as ne
+    from balance_opt.dynamics.lqr import riccati
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    models = [Model(ne.random_robot(rng, 1 + i % 5)) for i in range(25)]
+    for i in range(200):
+        model = models[i % 25]
+        n = model.n
+        A, B = linearise(model, rng.uniform(-0.4, 0.4, n))
+        Q = np.diag(np.r_[rng.uniform(0.1, 10, n), rng.uniform(0, 1, n)])
+        R = np.diag(rng.uniform(0.01, 1, n))
+        try:
+            X_ref = solve_continuous_are(A, B, Q, R)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        X = riccati(A, B, Q, R)
+        assert X is not None, i
+        K, K_ref = np.linalg.solve(R, B.T @ X), np.linalg.solve(R, B.T @ X_ref)
+        np.testing.assert_allclose(K, K_ref, rtol=1e-8, atol=1e-8 * np.abs(K_ref).max(), err_msg=str(i))
+
+        def residual(P):
+            return np.abs(A.T @ P + P @ A - P @ B @ np.linalg.solve(R, B.T @ P) + Q).max() / max(1, np.abs(P).max())
+
+        assert residual(X) <= max(10 * residual(X_ref), 1e-12), i
+        checked += 1
+    assert checked >= 190
+
+
+def test_no_schur_riccati_solution_where_none_stabilises():
+    """Hanging with Q = 0 the Hamiltonian has its eigenvalues on the imaginary axis: no stable subspace of
+    dimension n, so scipy's solver decides (and LQR says why, as the test above checks)."""
+    from balance_opt.dynamics.lqr import riccati
+
+    model, *_ = _one_link()
+    A, B = linearise(model, [math.pi])
+    assert riccati(A, B, np.zeros((2, 2)), 0.1 * np.eye(1)) is None

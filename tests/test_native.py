@@ -1,6 +1,6 @@
 """The native calls of the model's compiled functions (:mod:`balance_opt.dynamics.native`) are the CasADi
 functions: every numeric wrapper of :class:`~balance_opt.Model` at a single point (the native path) equals
-the same wrapper on a batch of one (CasADi's own call) and the CasADi virtual machine, on random robots of
+the same wrapper on a batch (CasADi's own call), as does a batch of one, and the CasADi virtual machine, on random robots of
 1-5 links; its forward dynamics equal the Newton-Euler recursion of ``tests/``; a sparse output is
 scattered where it belongs; threads do not share buffers; and without a compiler
 the wrappers take CasADi's path with the same numbers."""
@@ -40,9 +40,13 @@ def test_a_point_by_the_native_path_is_a_batch_of_one_by_casadi(n):
         xi, p = float(rng.uniform(-0.1, 0.2)), float(rng.uniform(-40, 40))
         for name, call in _calls(model, q, dq, tau, xi, p).items():
             point = np.asarray(call(lambda v: v))
-            batch = np.asarray(call(lambda v: np.asarray(v, float).reshape(1, -1) if np.ndim(v) else np.array([v])))
-            assert point.shape == batch.shape[1:], name
+            # a batch of two is CasADi's own call (a batch of one may take the native path, as a point does)
+            batch = np.asarray(call(lambda v: np.tile(np.asarray(v, float).reshape(1, -1), (2, 1)) if np.ndim(v)
+                                    else np.array([v, v])))
+            one = np.asarray(call(lambda v: np.asarray(v, float).reshape(1, -1) if np.ndim(v) else np.array([v])))
+            assert point.shape == batch.shape[1:] == one.shape[1:] and len(one) == 1, name
             np.testing.assert_allclose(point, batch[0], rtol=1e-12, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(one[0], batch[1], rtol=1e-12, atol=1e-12, err_msg=name)
         np.testing.assert_allclose(model.ddq(q, dq, tau), ne.forward_dynamics(chain, q, dq, tau), rtol=1e-9,
                                    atol=1e-9)
         np.testing.assert_allclose(model.com(q), ne.com(chain, q), rtol=1e-12, atol=1e-12)

@@ -563,12 +563,13 @@ class Model:
 
     # ---------------------------------------------------------- kinematics
     def _kin(self, q):
-        """(joints, coms, com, J_com, batched, B) of ``q`` (a single point by the native call where there is one)."""
-        native = self._point_function("kin") if np.shape(q) == (self.n,) else None
+        """(joints, coms, com, J_com, batched, B) of ``q`` (a single point, or a batch of one, by the native call
+        where there is one: a batch of one point has the single point's output columns)."""
+        native = self._point_function("kin") if np.shape(q) in ((self.n,), (1, self.n)) else None
         if native is not None:
-            outs = native(np.asarray(q, dtype=float))
+            outs = native(np.asarray(q, dtype=float).reshape(self.n))
             joints, coms, com, J_com = (o.reshape(shape, order="F") for o, shape in zip(outs, native.shape_out))
-            return joints, coms, com, J_com, False, 1
+            return joints, coms, com, J_com, np.ndim(q) == 2, 1
         return self._kin_casadi(q)
 
     def _kin_casadi(self, q):
@@ -651,9 +652,10 @@ class Model:
         >>> model.com(q).round(3)
         array([0.026, 0.76 ])
         """
-        native = self._point_function("kin") if np.shape(q) == (self.n,) else None
+        native = self._point_function("kin") if np.shape(q) in ((self.n,), (1, self.n)) else None
         if native is not None:  # the CoM alone: no reshaping of the other outputs
-            return native(np.asarray(q, dtype=float))[2]
+            com = native(np.asarray(q, dtype=float).reshape(self.n))[2]
+            return com[None, :] if np.ndim(q) == 2 else com
         _, _, com, _, batched, _ = self._kin_casadi(q)  # (a single point counted once, above)
         return com.T if batched else com[:, 0]
 
