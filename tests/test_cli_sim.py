@@ -107,3 +107,16 @@ def test_the_bench_map_figure_times_both_methods_on_the_same_cells():
     for method in ("continuous", "fixed"):
         assert out[method]["cells"] == 9 and out[method]["seconds"] > 0
     assert out["continuous"]["survived"] == out["fixed"]["survived"]
+
+
+@pytest.mark.slow
+def test_a_bench_robust_pose_without_its_scan_reports_the_search_alone():
+    """``bench --pose-scan 0``: the robust pose's line and figures without a certificate (once a crash)."""
+    from balance_opt import Model, Robot
+    from balance_opt.analysis.bench import pose_line, robust_pose_cost
+
+    r = robust_pose_cost(Model(Robot.atlas()), "lqr", scan=0)
+    assert r["seconds_with_scan"] is None and r["scan_poses"] == 0 and r["gap"] is None
+    assert r["smaller"] > 0 and r["evaluations"] > 0
+    line = pose_line(r)
+    assert "bound evaluations" in line and "scan" not in line

@@ -52,7 +52,8 @@ from balance_opt.robot.model import Link, Robot
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import builtin_names
 
-__all__ = ["run_bench", "BENCH_POSE", "BENCH_METHODS", "bound_pair_costs", "chain_robot", "map_costs", "scaling_costs"]
+__all__ = ["run_bench", "BENCH_POSE", "BENCH_METHODS", "bound_pair_costs", "chain_robot", "map_costs", "pose_line",
+           "robust_pose_cost", "scaling_costs"]
 
 # An upright-ish Atlas pose with the CoM over the middle of the RoT (x_com = 0.07 m).
 BENCH_POSE = (0.25, 0.30, 0.20)
@@ -250,8 +251,7 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
             progress(f"robust pose ({name}) at y_CoM = {POSE_HEIGHT} m ...")
             out["poses"][name] = robust_pose_cost(model, name, pose_scan)
             r = out["poses"][name]
-            progress(f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}; with a scan of "
-                     f"{r['scan_poses']} poses {r['seconds_with_scan']:.1f} s, search gap {r['search_gap']:.3f} kg m/s")
+            progress(pose_line(r))
     if viability:
         out["viability"] = viability_costs(model, progress)
     if map_size:
@@ -324,6 +324,15 @@ def viability_costs(model: Model, progress=print) -> dict:
     out["warm"] = side(viability_bounds(model, q, sides=(1,), warm=near))
     progress(f"  {out['warm']['seconds']:.1f} s, p+ {out['warm']['bound']:.3f} kg m/s")
     return out
+
+
+def pose_line(r: dict) -> str:
+    """The progress line of one :func:`robust_pose_cost` (its certificate's part only where it ran)."""
+    line = f"  {r['seconds']:.1f} s, {r['evaluations']} bound evaluations, {r['status']}"
+    if r["seconds_with_scan"] is not None:
+        line += (f"; with a scan of {r['scan_poses']} poses {r['seconds_with_scan']:.1f} s, "
+                 f"search gap {r['search_gap']:.3f} kg m/s")
+    return line
 
 
 def robust_pose_cost(model: Model, strategy: str, scan: int = 100) -> dict:
