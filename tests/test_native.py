@@ -1,7 +1,7 @@
 """The native calls of the model's compiled functions (:mod:`balance_opt.dynamics.native`) are the CasADi
 functions: every numeric wrapper of :class:`~balance_opt.Model` at a single point (the native path) equals
-the same wrapper on a batch (CasADi's own call), as does a batch of one, and the CasADi virtual machine, on random robots of
-1-5 links; its forward dynamics equal the Newton-Euler recursion of ``tests/``; a sparse output is
+the same wrapper on a large batch (CasADi's own call), as do small batches (point by point) and the CasADi
+virtual machine, on random robots of 1-5 links; a column function runs each column as CasADi does; its forward dynamics equal the Newton-Euler recursion of ``tests/``; a sparse output is
 scattered where it belongs; threads do not share buffers; and without a compiler
 the wrappers take CasADi's path with the same numbers."""
 
@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from balance_opt import Model, Robot
+from balance_opt.dynamics.model import NATIVE_BATCH
 from balance_opt.dynamics.native import native_functions
 
 
@@ -40,16 +41,38 @@ def test_a_point_by_the_native_path_is_a_batch_of_one_by_casadi(n):
         xi, p = float(rng.uniform(-0.1, 0.2)), float(rng.uniform(-40, 40))
         for name, call in _calls(model, q, dq, tau, xi, p).items():
             point = np.asarray(call(lambda v: v))
-            # a batch of two is CasADi's own call (a batch of one may take the native path, as a point does)
-            batch = np.asarray(call(lambda v: np.tile(np.asarray(v, float).reshape(1, -1), (2, 1)) if np.ndim(v)
-                                    else np.array([v, v])))
+            # a batch larger than NATIVE_BATCH is CasADi's own call; a batch of one or two takes the native
+            # path point by point, as a point does
+            big = NATIVE_BATCH + 1
+            batch = np.asarray(call(lambda v: np.tile(np.asarray(v, float).reshape(1, -1), (big, 1)) if np.ndim(v)
+                                    else np.full(big, v)))
             one = np.asarray(call(lambda v: np.asarray(v, float).reshape(1, -1) if np.ndim(v) else np.array([v])))
-            assert point.shape == batch.shape[1:] == one.shape[1:] and len(one) == 1, name
+            two = np.asarray(call(lambda v: np.tile(np.asarray(v, float).reshape(1, -1), (2, 1)) if np.ndim(v)
+                                  else np.array([v, v])))
+            assert point.shape == batch.shape[1:] == one.shape[1:] == two.shape[1:] and len(one) == 1, name
+            assert len(batch) == big and len(two) == 2, name
             np.testing.assert_allclose(point, batch[0], rtol=1e-12, atol=1e-12, err_msg=name)
             np.testing.assert_allclose(one[0], batch[1], rtol=1e-12, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(two, batch[:2], rtol=1e-12, atol=1e-12, err_msg=name)
         np.testing.assert_allclose(model.ddq(q, dq, tau), ne.forward_dynamics(chain, q, dq, tau), rtol=1e-9,
                                    atol=1e-9)
         np.testing.assert_allclose(model.com(q), ne.com(chain, q), rtol=1e-12, atol=1e-12)
+
+
+def test_a_small_batch_of_distinct_points_is_each_point():
+    """A batch of up to NATIVE_BATCH points (the native path, point by point) and a larger one (CasADi's) give
+    each row's own point, in order."""
+    rng = np.random.default_rng(7)
+    model = Model(ne.random_robot(rng, 3))
+    assert model._native, "a compiler is present: the native path is what this test checks"
+    for size in (2, NATIVE_BATCH, NATIVE_BATCH + 3):
+        q, dq, tau = rng.uniform(-1, 1, (size, 3)), rng.uniform(-3, 3, (size, 3)), rng.uniform(-200, 200, (size, 3))
+        xi, p = rng.uniform(-0.1, 0.2, size), rng.uniform(-40, 40, size)
+        for name, call in _calls(model, q, dq, tau, xi, p).items():
+            rows = np.asarray(call(lambda v: v))
+            for j in range(size):
+                point = np.asarray(_calls(model, q[j], dq[j], tau[j], float(xi[j]), float(p[j]))[name](lambda v: v))
+                np.testing.assert_allclose(rows[j], point, rtol=1e-12, atol=1e-12, err_msg=f"{name} row {j}")
 
 
 def test_the_native_path_is_the_casadi_virtual_machine():
@@ -119,3 +142,33 @@ def test_without_a_compiler_the_wrappers_take_casadis_path(monkeypatch):
         a = {"M": lambda m: m.M(q), "cop": lambda m: m.cop(q, dq, tau), "grf": lambda m: m.grf(q, dq, tau),
              "com": lambda m: m.com(q), "energy": lambda m: m.energy(q, dq)}[name]
         np.testing.assert_allclose(a(model), a(native), rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_a_column_function_runs_each_column_as_casadi_does(tmp_path, monkeypatch):
+    """The column-by-column native call of a simulation-like function (a column in, shared parameters)
+    gives CasADi's own results for every column, any number of columns, one column as a vector; a wrong
+    size is refused, and so is a function of another form."""
+    from balance_opt.dynamics.native import CasadiColumns, ColumnFunction, column_functions
+
+    monkeypatch.setenv("BALANCE_OPT_CACHE", str(tmp_path))
+    x, theta, noise = ca.SX.sym("x", 4), ca.SX.sym("theta", 3), ca.SX.sym("noise", 2, 3)
+    y = ca.vertcat(ca.sin(x[0]) * theta[0] + x[3], x[1] * theta[1] - ca.sum2(noise)[0], x[2] ** 2 + theta[2],
+                   ca.exp(x[3]) * noise[1, 2], x[0] * x[1])
+    f = ca.Function("column_test", [x, theta, noise], [y])
+    fns = column_functions("native_column_test", [f])
+    assert isinstance(fns["column_test"], ColumnFunction)
+    rng = np.random.default_rng(3)
+    th, nz = rng.normal(size=3), rng.normal(size=(2, 3))
+    for cols in (1, 2, 7):
+        X = rng.normal(size=(4, cols))
+        got = fns["column_test"](X, th, nz)
+        assert got.shape == (5, cols)
+        np.testing.assert_allclose(got, np.asarray(f(X, th, nz)), rtol=1e-15, atol=0)
+        np.testing.assert_allclose(got, CasadiColumns(f)(X, th, nz), rtol=1e-15, atol=0)
+    np.testing.assert_allclose(fns["column_test"](X[:, 0], th, nz)[:, 0], got[:, 0], rtol=1e-15, atol=0)
+    with pytest.raises(ValueError, match="columns of 4 values"):
+        fns["column_test"](rng.normal(size=(3, 2)), th, nz)
+    with pytest.raises(ValueError, match="a shared input of 2 values where 3 are expected"):
+        fns["column_test"](X, th[:2], nz)
+    with pytest.raises(ValueError, match="not a dense function of one column"):
+        column_functions("native_pair_test", [ca.Function("pair_test", [x], [x[:2], x[2:]])])  # two outputs

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 import balance_opt.dynamics.compiled
+import balance_opt.sim.continuous
 import balance_opt.sim.rollout
 import newton_euler as ne
 from balance_opt import LQR, Link, Model, Robot
@@ -435,12 +436,14 @@ def test_locked_simulator_is_the_lumped_one_link_model(strategy):
 
 # ---------------------------------------------- compiled vs interpreted
 def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
-    """BALANCE_OPT_COMPILE=0 makes the rollout run in CasADi's virtual machine; outcomes and a
-    trajectory agree with the compiled library to round-off."""
+    """BALANCE_OPT_COMPILE=0 makes the rollout and the continuous-time integrator run in CasADi's virtual
+    machine; outcomes and a trajectory agree with the compiled library (its native calls) to round-off."""
     settings = Settings(horizon=1.0)
     pushes = [10.0, 40.0, -15.0, 80.0, -30.0]
     compiled = {s: Simulator(model("atlas"), Q_SSE, s, settings).outcomes(pushes) for s in ("lqr", "atr", "utr")}
     compiled_traj = Simulator(model("atlas"), Q_SSE, "utr", settings).trajectory(40.0)
+    continuous = {s: Simulator(model("atlas"), Q_SSE, s, settings, integrator="continuous").outcomes(pushes)
+                  for s in ("lqr", "atr")}
     try:
         with monkeypatch.context() as mp:
             mp.setenv("BALANCE_OPT_COMPILE", "0")
@@ -456,8 +459,20 @@ def test_compiled_and_interpreted_rollouts_agree(monkeypatch):
             tr = Simulator(model("atlas"), Q_SSE, "utr", settings).trajectory(40.0)
             assert np.allclose(tr.q, compiled_traj.q, rtol=0, atol=1e-10)
             assert np.array_equal(tr.mode, compiled_traj.mode)
+            # the continuous-time integrator in CasADi's virtual machine (CasADi's own column-by-column call)
+            balance_opt.sim.continuous.continuous_function.cache_clear()
+            balance_opt.sim.continuous.locate_function.cache_clear()
+            for s in ("lqr", "atr"):
+                interpreted = Simulator(model("atlas"), Q_SSE, s, settings, integrator="continuous").outcomes(pushes)
+                for a, b in zip(continuous[s], interpreted):
+                    assert a.reason == b.reason
+                    assert b.t_fail == pytest.approx(a.t_fail, rel=1e-9, abs=1e-12) if a.t_fail is not None \
+                        else b.t_fail is None
+                    assert b.peak_cop == pytest.approx(a.peak_cop, rel=1e-9, abs=1e-12)
     finally:
         balance_opt.sim.rollout.rollout_function.cache_clear()  # later tests get compiled functions again
+        balance_opt.sim.continuous.continuous_function.cache_clear()
+        balance_opt.sim.continuous.locate_function.cache_clear()
 
 
 @pytest.mark.parametrize("criteria", [Criteria(), Criteria(success="window"), Criteria(lift_off=False, alpha_range=False)],

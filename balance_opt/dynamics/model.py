@@ -251,6 +251,7 @@ def _scalars(x, name: str) -> tuple[np.ndarray, bool]:
     raise ValueError(f"{name} must be a number or a 1-D array, got shape {a.shape}")
 
 
+NATIVE_BATCH = 8  # a batch of at most this many points is evaluated point by point by the native call
 NATIVE_AFTER = 200  # single-point calls of one Model through CasADi before its functions are compiled
 
 
@@ -261,8 +262,8 @@ class Model:
     ``(B, n)`` (scalars: a number or shape ``(B,)``), and returns numpy arrays of
     the matching shape. All are thin calls of compiled CasADi functions (``casadi.Function``): a single
     point goes straight into their generated C (:mod:`balance_opt.dynamics.native`, a few microseconds a
-    call; compiled, or loaded from the cache, after ``NATIVE_AFTER`` single-point calls), a batch through
-    CasADi.
+    call; compiled, or loaded from the cache, after ``NATIVE_AFTER`` single-point calls), and so does a
+    batch of up to ``NATIVE_BATCH`` points, point by point; a larger batch goes through CasADi.
 
     Units: q [rad], dq [rad/s], tau [N m] (generalised forces conjugate to q),
     xi [m] (ground x), p [kg m/s] (impulse along +x).
@@ -361,6 +362,12 @@ class Model:
             if a.shape[1] not in (1, batch):
                 raise ValueError(f"batch sizes differ: {label} has {a.shape[1]} rows, others {batch}")
         cols = [np.repeat(a, batch, axis=1) if a.shape[1] == 1 and batch > 1 else a for a in cols]
+        native = self._point_function(name) if batch <= NATIVE_BATCH else None
+        if native is not None:  # a small batch: point by point into the compiled code (CasADi's call costs more)
+            per_point = [native(*(a[:, j] for a in cols)) for j in range(batch)]
+            stacked = [np.stack([values[k] for values in per_point]) for k in range(len(per_point[0]))]
+            result = [(o[:, 0] if batched else o[0, 0]) if scalar else (o if batched else o[0]) for o in stacked]
+            return result[0] if len(result) == 1 else tuple(result)
         out = self.functions[name](*cols, self.P)
         outs = out if isinstance(out, tuple) else (out,)
         result = []

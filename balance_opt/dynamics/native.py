@@ -26,9 +26,9 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from balance_opt.dynamics.compiled import compile_library
+from balance_opt.dynamics.compiled import compile_functions, compile_library
 
-__all__ = ["NativeFunction", "native_functions"]
+__all__ = ["ColumnFunction", "NativeFunction", "column_functions", "native_functions"]
 
 _INT = ctypes.c_longlong  # casadi_int of the generated code (its default)
 _INT_P = ctypes.POINTER(_INT)
@@ -120,6 +120,123 @@ class NativeFunction:
             return [o.copy() for o in outs]
         return [o.copy() if at is None else _dense(o, at, shape) for o, at, shape in zip(outs, self._scatter,
                                                                                      self.shape_out)]
+
+
+class ColumnFunction:
+    """A compiled function of one column applied to every column of a matrix, straight into its C code.
+
+    The function's first input and first (only) output are dense column vectors (a simulation's augmented
+    state); its other inputs, dense too, are shared by every column (the parameters). Called with a
+    matrix of B columns it runs the generated C once per column, reading and writing the columns in place
+    of a copy: a few microseconds a call where a ``casadi.Function`` called from Python spends 50-100 us
+    converting its arguments and results (a simulation's search calls it thousands of times).
+
+    Parameters
+    ----------
+    library : ctypes.CDLL
+        The opened library.
+    function : casadi.Function
+        The function it was generated from.
+
+    Raises
+    ------
+    ValueError
+        A function of another form (a sparse input or output, a first input that is not a column, or
+        more than one output).
+    """
+
+    def __init__(self, library: ctypes.CDLL, function: ca.Function):
+        _check_column_form(function)
+        self.name = function.name()
+        self._native = NativeFunction(library, function)  # its symbol, work sizes and shared buffers
+        self.size_in, self.size_out = function.size1_in(0), function.size1_out(0)
+
+    def __call__(self, x: np.ndarray, *shared) -> np.ndarray:
+        """The output for each column of ``x``, shape (size_out, B), ``x`` of shape (size_in, B) (or
+        (size_in,)), the other inputs as arrays of their values (column-major), shared by every column.
+
+        Raises
+        ------
+        ValueError
+            An input of the wrong size.
+        RuntimeError
+            The generated code reported an error.
+        """
+        native = self._native
+        b = getattr(native._local, "buffers", None) or native._new_buffers()
+        ins, outs, call, (arg, res, _, _) = b
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            x = x[:, None]
+        if x.shape[0] != self.size_in or len(shared) != native.n_in - 1:
+            raise ValueError(f"{self.name} takes columns of {self.size_in} values and {native.n_in - 1} shared "
+                             f"inputs, got shape {x.shape} and {len(shared)}")
+        x = np.asfortranarray(x)  # each column contiguous
+        for buf, a in zip(ins[1:], shared):
+            a = np.asarray(a, dtype=float)
+            if a.size != buf.size:
+                raise ValueError(f"{self.name}: a shared input of {a.size} values where {buf.size} are expected")
+            buf[:] = a.ravel(order="F")
+        out = np.empty((self.size_out, x.shape[1]), order="F")
+        fn, x0, y0 = native._fn, x.ctypes.data, out.ctypes.data
+        step_in, step_out = 8 * self.size_in, 8 * self.size_out
+        try:
+            for j in range(x.shape[1]):
+                arg[0], res[0] = x0 + j * step_in, y0 + j * step_out
+                if fn(*call) != 0:
+                    raise RuntimeError(f"the compiled {self.name} failed")
+        finally:  # the buffers' own addresses back, for this thread's next call
+            arg[0], res[0] = ins[0].ctypes.data, outs[0].ctypes.data
+        return out
+
+
+class CasadiColumns:
+    """The same call as :class:`ColumnFunction` through a ``casadi.Function`` (where nothing is compiled
+    natively): CasADi evaluates a matrix of columns column by column itself."""
+
+    def __init__(self, function: ca.Function):
+        self.name = function.name()
+        self.function = function
+
+    def __call__(self, x: np.ndarray, *shared) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        return np.asarray(self.function(x[:, None] if x.ndim == 1 else x, *shared))
+
+
+def _check_column_form(function: ca.Function) -> None:
+    dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in()))
+    if function.n_out() != 1 or function.size2_in(0) != 1 or function.size2_out(0) != 1 or not dense \
+            or not function.sparsity_out(0).is_dense():
+        raise ValueError(f"{function.name()} is not a dense function of one column and shared inputs")
+
+
+def column_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, ColumnFunction | CasadiColumns]:
+    """Column-by-column calls of ``functions`` (see :class:`ColumnFunction`), compiled into one cached library.
+
+    Parameters
+    ----------
+    name : str
+        The library's name.
+    functions : sequence of casadi.Function
+        Functions of one column and shared inputs.
+
+    Returns
+    -------
+    dict of str to ColumnFunction or CasadiColumns
+        By function name: native calls where the library opens with double and long long number types,
+        else calls of the loaded library through CasADi (or, with no compiler, of the CasADi functions).
+
+    Raises
+    ------
+    ValueError
+        A function not of that form.
+    """
+    for f in functions:
+        _check_column_form(f)
+    lib = compile_library(name, functions, _opened)
+    if lib is not None:
+        return {f.name(): ColumnFunction(lib, f) for f in functions}
+    return {f.name(): CasadiColumns(f) for f in compile_functions(name, functions).values()}
 
 
 def _dense(nonzeros: np.ndarray, at: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

@@ -56,7 +56,7 @@ from functools import cached_property, lru_cache
 import casadi as ca
 import numpy as np
 
-from balance_opt.dynamics.compiled import compile_functions
+from balance_opt.dynamics.native import CasadiColumns, ColumnFunction, column_functions
 from balance_opt.sim.controllers import DEFAULT, Controller
 from balance_opt.sim.plant import PAPER, Physics, plant_action
 from balance_opt.sim.rollout import NEVER, Fields, Layout, controller_tag, unpack_theta
@@ -155,9 +155,16 @@ class ContinuousLayout:
     def size(self) -> int:
         return self.fields.size
 
+    @cached_property
+    def _starts(self) -> dict[str, int]:
+        return {name: self.fields.slice(name).start for name, _ in self.fields.items}
+
     def index(self, name: str) -> int:
-        """The row of ``name``'s (first) entry."""
-        return self.fields.slice(name).start
+        """The row of ``name``'s (first) entry (a KeyError for an undeclared name)."""
+        try:
+            return self._starts[name]
+        except KeyError:
+            return self.fields.slice(name).start  # raises, naming the declared fields
 
     def initial(self, x0: np.ndarray, h0: float, pulse_force=None) -> np.ndarray:
         """Augmented initial states (size, B) of a batch of x0 (B, 2n) with first trial step ``h0`` [s]."""
@@ -481,9 +488,9 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
 
     Returns
     -------
-    (ContinuousLayout, casadi.Function)
-        ``aug`` (size, B), ``theta`` (:func:`~balance_opt.sim.rollout.theta_fields`), ``ctrl``
-        (:func:`control_fields`).
+    (ContinuousLayout, ColumnFunction or CasadiColumns)
+        Called as ``fn(aug, theta, ctrl)`` with numpy arrays, returning the next ``aug``: ``aug`` (size, B),
+        ``theta`` (:func:`~balance_opt.sim.rollout.theta_fields`), ``ctrl`` (:func:`control_fields`).
     """
     B, nxt = _trial_expressions(n, signs, strategy, hold, physics, controller)
     step = ca.Function("trial_step", [B.aug, B.theta, B.ctrl], [nxt])
@@ -498,12 +505,12 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
     name = _tag("dp54", n, signs, strategy, hold, physics, trials, controller)
     fn = ca.Function(name, [aug0, theta0, ctrl0], [guarded.fold(trials)(aug0, theta0, ctrl0)],
                      ["aug", "theta", "ctrl"], ["aug_next"])
-    return B.L, compile_functions(name, [fn])[name]
+    return B.L, column_functions(name, [fn])[name]
 
 
 @lru_cache(maxsize=None)
 def locate_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bool = False,
-                    physics: Physics = PAPER, controller: Controller = DEFAULT) -> ca.Function:
+                    physics: Physics = PAPER, controller: Controller = DEFAULT) -> "ColumnFunction | CasadiColumns":
     """The compiled ``(aug, theta, ctrl) -> aug`` that locates the failure of a run that ended with one:
     each counted failure true at the first failing instant of its step (bisection of the dense output)
     gets that instant as its time [s].
@@ -525,8 +532,9 @@ def locate_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bo
 
     Returns
     -------
-    casadi.Function
-        Columns of :class:`ContinuousLayout` states in, the same with located event times out.
+    ColumnFunction or CasadiColumns
+        Columns of :class:`ContinuousLayout` states in, the same with located event times out
+        (:func:`~balance_opt.dynamics.native.column_functions`).
     """
     B, stages, failing = _locate_parts(n, signs, strategy, hold, physics, controller)
     L, counts = B.L, control_fields().slice("counts")
@@ -550,5 +558,5 @@ def locate_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold: bo
     # earlier excursion of another criterion) keeps its sampled time
     name = _tag("dp54locate", n, signs, strategy, hold, physics, controller=controller)
     fn = ca.Function(name, [aug, theta, ctrl], [ca.vertcat(*rows)], ["aug", "theta", "ctrl"], ["aug_located"])
-    return compile_functions(name, [fn])[name]
+    return column_functions(name, [fn])[name]
 

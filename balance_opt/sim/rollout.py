@@ -51,6 +51,7 @@ import numpy as np
 
 from balance_opt.dynamics.compiled import compile_functions
 from balance_opt.dynamics.model import parameter_count
+from balance_opt.dynamics.native import column_functions
 from balance_opt.sim.controllers import DEFAULT, Controller
 from balance_opt.sim.plant import EVENTS, PAPER, Physics, event_active, limit_events, plant_action, pulse_force
 from balance_opt.sim.strategies import Strategy
@@ -354,7 +355,9 @@ def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: 
     or with ``trajectory`` ``(aug0, theta) -> (aug_1..N, diag_0..N-1)``; with ``physics.noise`` each takes a
     third input ``noise`` (2n x steps). Each is generated
     and compiled only when first asked for; ``physics`` adds limits, a delay, a pulse or model error;
-    ``controller`` gives the default torques (one function per strategy and controller)."""
+    ``controller`` gives the default torques (one function per strategy and controller). The summary is
+    called column by column on numpy arrays (:func:`~balance_opt.dynamics.native.column_functions`), the
+    trajectory is a ``casadi.Function``."""
     L = Layout(n, hold_every > 0, physics)
     aug, theta, step_out, diag, noise = _step_expressions(n, signs, strategy, hold_every, physics, controller)
     params = hashlib.sha256(repr(strategy).encode()).hexdigest()[:8]
@@ -376,7 +379,9 @@ def rollout_function(n: int, signs: tuple[int, ...], strategy: Strategy, steps: 
     else:
         step = ca.Function("summary_step", ins, [step_out])
         fn = ca.Function(f"summary_{tag}", outs, [step.fold(steps)(*outs)], names, ["augN"])
-    return L, compile_functions(fn.name(), [fn])[fn.name()]
+    if trajectory:
+        return L, compile_functions(fn.name(), [fn])[fn.name()]
+    return L, column_functions(fn.name(), [fn])[fn.name()]
 
 
 @lru_cache(maxsize=None)

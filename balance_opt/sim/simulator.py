@@ -314,12 +314,13 @@ class Simulator:
         # dq+ of a unit push [rad/s per kg m/s] on the plant at rest (a push's dq+ is linear in its size)
         self._unit = (np.ravel(self.plant_model.push(self.q_rest, 1.0)) if self.push.is_default
                       else unit_impulse(self.plant_model, self.q_rest, self.push))
-        self._theta_dm = ca.DM(self.theta)  # converted once: a numpy argument is converted at every call
+        self._theta_args = np.array(self.theta, dtype=float)  # the compiled calls' shared parameters
         self.schedule = chunk_schedule(s.steps, self.chunk)
         self._noise_chunks: list = [()] * len(self.schedule)
         if self._noise is not None:
             starts = np.cumsum([0, *self.schedule])
-            self._noise_chunks = [(ca.DM(self._noise[:, a:a + k]),) for a, k in zip(starts, self.schedule)]
+            self._noise_chunks = [(np.asfortranarray(self._noise[:, a:a + k]),)
+                                  for a, k in zip(starts, self.schedule)]
         self._chunk_fns = {k: rollout_function(n, self.model.signs, self.law, k, s.hold_every,
                                                physics=self.physics, controller=self.control_law)[1]
                            for k in set(self.schedule)}
@@ -401,7 +402,7 @@ class Simulator:
         counted = {"t_fall": True, "t_cop_exit": self.strategy in c.cop_in_rot, "t_liftoff": c.lift_off,
                    "t_invalid": c.alpha_range} | {field: True for field, _ in self.layout.events}
         tol = self.tolerances
-        self._ctrl_dm = ca.DM(control_fields().pack({
+        self._ctrl = np.asarray(control_fields().pack({
             "rtol": tol.rtol, "atol": tol.atol, "h_max": tol.h_max, "h0": tol.h0, "h_switch": tol.h_switch,
             "h_min": tol.h_min, "horizon": s.horizon,
             "period": s.hold_every * s.dt, "counts": [float(counted.get(field, False)) for field, _ in CRITERIA]}))
@@ -571,9 +572,9 @@ class Simulator:
         for steps, noise in zip(self.schedule, self._noise_chunks):
             self.steps_integrated += steps * active.size
             if active.size == x0.shape[0]:
-                aug = np.asarray(self._chunk_fns[steps](aug, self._theta_dm, *noise))
+                aug = self._chunk_fns[steps](aug, self._theta_args, *noise)
             else:
-                aug[:, active] = np.asarray(self._chunk_fns[steps](aug[:, active], self._theta_dm, *noise))
+                aug[:, active] = self._chunk_fns[steps](aug[:, active], self._theta_args, *noise)
             active = active[~self._failed_early(aug[:, active])]
             if active.size == 0:
                 break
@@ -584,24 +585,35 @@ class Simulator:
         then each failure located; the augmented states of :attr:`layout`."""
         C = self.continuous_layout
         aug = C.initial(x0, self.tolerances.h0, pulse_force)
-        done_row, trials = C.index("done"), [C.index("accepted"), C.index("rejected")]
+        done_row, h_ev_row = C.index("done"), C.index("h_ev")
+        fn, theta, ctrl = self._continuous_fn, self._theta_args, self._ctrl
         self.runs += x0.shape[0]
-        active = np.arange(x0.shape[0])
-        before = aug[trials].sum()
+        active = None  # every run is still going (no copy of its columns needed)
         calls = 2 * int(self.settings.horizon / self.tolerances.h_min / TRIALS_PER_CALL) + 10  # h_min all along
         for _ in range(calls):
-            out = np.asarray(self._continuous_fn(aug[:, active], self._theta_dm, self._ctrl_dm))
-            aug[:, active] = out
-            active = active[out[done_row] < 0.5]
-            if active.size == 0:
-                break
+            if active is None:
+                aug = fn(aug, theta, ctrl)
+                going = aug[done_row] < 0.5
+                if not going.any():
+                    break
+                if not going.all():
+                    active = np.flatnonzero(going)
+            else:
+                out = fn(aug[:, active], theta, ctrl)
+                aug[:, active] = out
+                active = active[out[done_row] < 0.5]
+                if active.size == 0:
+                    break
         else:
-            raise ModelError(f"the continuous integration of {active.size} run(s) did not reach the horizon in "
+            left = x0.shape[0] if active is None else active.size
+            raise ModelError(f"the continuous integration of {left} run(s) did not reach the horizon in "
                              f"{calls} calls; loosen Tolerances or use integrator='fixed'")
-        self.steps_integrated += int(aug[trials].sum() - before)
-        failed = np.flatnonzero(aug[C.index("h_ev")] > 0)  # the step of a failure that counts
-        if failed.size:
-            aug[:, failed] = np.asarray(self._locate_fn(aug[:, failed], self._theta_dm, self._ctrl_dm))
+        self.steps_integrated += int(aug[C.index("accepted")].sum() + aug[C.index("rejected")].sum())
+        failed = np.flatnonzero(aug[h_ev_row] > 0)  # the step of a failure that counts
+        if failed.size == aug.shape[1]:
+            aug = self._locate_fn(aug, theta, ctrl)
+        elif failed.size:
+            aug[:, failed] = self._locate_fn(aug[:, failed], theta, ctrl)
         return aug[: self.layout.size]
 
     def outcomes(self, pushes) -> list[Outcome]:
