@@ -112,12 +112,16 @@ def _default_tol(pushes: np.ndarray) -> float:
     return float(np.min(np.diff(np.unique(pushes)))) / 10
 
 
+def _check_method(method: str) -> None:
+    if method not in MAP_METHODS:
+        raise MapError(f"a map's method must be one of {', '.join(MAP_METHODS)}, got {method!r}")
+
+
 def map_cells(sim: Simulator, method: str = "continuous") -> Simulator:
     """The simulator that runs a map's cells by ``method`` (one of :data:`~balance_opt.options.MAP_METHODS`):
     the continuous integrator's variant of ``sim``, or ``sim`` at its fixed step where the method is
     ``fixed`` or the continuous integrator does not model ``sim`` (:attr:`Simulator.fixed_step_only`)."""
-    if method not in MAP_METHODS:
-        raise MapError(f"a map's method must be one of {', '.join(MAP_METHODS)}, got {method!r}")
+    _check_method(method)
     integrator = "fixed" if method == "fixed" or sim.fixed_step_only else "continuous"
     return sim if sim.integrator == integrator else sim.variant(integrator=integrator)
 
@@ -242,8 +246,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
         raise MapError(f"values of {axis!r} must be a list of finite numbers")
     check_map_size(values.size, pushes, "values")
     check_workers(workers, "workers")
-    if method not in MAP_METHODS:
-        raise MapError(f"a map's method must be one of {', '.join(MAP_METHODS)}, got {method!r}")
+    _check_method(method)  # before any row runs
     tol = _default_tol(pushes) if tol is None else float(tol)
     if axis == "height" and push is not None and not push.at_com:
         raise MapError("the map's axis is the push point's height; give a push without a point "

@@ -26,7 +26,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from balance_opt.dynamics.compiled import compile_functions, compile_library
+from balance_opt.dynamics.compiled import compile_library
 
 __all__ = ["ColumnFunction", "NativeFunction", "column_functions", "native_functions"]
 
@@ -95,6 +95,10 @@ class NativeFunction:
         b = self._local.buffers = (ins, outs, call, (arg, res, iw, w))  # the last keeps them alive
         return b
 
+    def _buffers(self):
+        """This thread's buffers (:meth:`_new_buffers`)."""
+        return getattr(self._local, "buffers", None) or self._new_buffers()
+
     def __call__(self, *args) -> list[np.ndarray]:
         """The outputs, each dense and flat in column-major order (``shape_out`` gives their shapes), for
         inputs ``args`` (each an array of that input's nonzeros: its values where it is dense).
@@ -106,7 +110,7 @@ class NativeFunction:
         RuntimeError
             The generated code reported an error.
         """
-        b = getattr(self._local, "buffers", None) or self._new_buffers()
+        b = self._buffers()
         if len(args) != self.n_args:
             raise ValueError(f"{self.name} takes {self.n_args} inputs, got {len(args)}")
         ins, outs, call = b[0], b[1], b[2]
@@ -163,8 +167,7 @@ class ColumnFunction:
             The generated code reported an error.
         """
         native = self._native
-        b = getattr(native._local, "buffers", None) or native._new_buffers()
-        ins, outs, call, (arg, res, _, _) = b
+        ins, outs, call, (arg, res, _, _) = native._buffers()
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:
             x = x[:, None]
@@ -233,10 +236,15 @@ def column_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, C
     """
     for f in functions:
         _check_column_form(f)
-    lib = compile_library(name, functions, _opened)
-    if lib is not None:
+
+    def load(library: Path) -> dict[str, ColumnFunction | CasadiColumns]:
+        lib = _opened(library)
+        if lib is None:  # other number types: CasADi's own call of the same library
+            return {f.name(): CasadiColumns(ca.external(f.name(), str(library))) for f in functions}
         return {f.name(): ColumnFunction(lib, f) for f in functions}
-    return {f.name(): CasadiColumns(f) for f in compile_functions(name, functions).values()}
+
+    loaded = compile_library(name, functions, load)  # one build (or one failed attempt), not a second for CasADi
+    return loaded if loaded is not None else {f.name(): CasadiColumns(f) for f in functions}
 
 
 def _dense(nonzeros: np.ndarray, at: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
