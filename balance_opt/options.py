@@ -602,15 +602,24 @@ class LQRDesign:
         return full(self.Q), full(self.R)
 
 
-def _guess(v: Any) -> float | tuple[float, float]:
-    """Where a bound's bracketing starts [kg m/s]: one magnitude for both sides, or (p+, |p-|)."""
-    if isinstance(v, (list, tuple, np.ndarray)) and not isinstance(v, str):
-        if len(v) == 1:
-            return _push_size(v[0])
-        if len(v) != 2:
-            raise ValueError(f"must be one magnitude or two, (p+, |p-|) [kg m/s], got {v!r}")
-        return (_push_size(v[0]), _push_size(v[1]))
-    return _push_size(v)
+def _one_or_pair(item, what: str, pair: str):
+    """A validator of one value for both sides of a bound search, or a pair ``pair`` (p+ first), each by
+    ``item``."""
+    def check(v: Any):
+        if isinstance(v, (list, tuple, np.ndarray)) and not isinstance(v, str):
+            if len(v) == 1:
+                return item(v[0])
+            if len(v) != 2:
+                raise ValueError(f"must be one {what} or two, {pair}, got {v!r}")
+            return (item(v[0]), item(v[1]))
+        return item(v)
+    return check
+
+
+# where a bound's bracketing starts [kg m/s], and its first step as a multiple of that [-]:
+# one for both sides, or (p+, |p-|)
+_guess = _one_or_pair(_push_size, "magnitude", "(p+, |p-|) [kg m/s]")
+_spread = _one_or_pair(_positive, "multiple", "(p+, p-) of the guess [-]")
 
 
 @dataclass(frozen=True, config=_CONFIG)
@@ -637,8 +646,9 @@ class BoundSearch:
         step resolves the criteria (see :mod:`balance_opt.bounds.search`).
     guess : float or (float, float)
         Where each side's bracketing starts [kg m/s]: one magnitude, or ``(p+, |p-|)``.
-    spread : float
-        The first bracketing step as a multiple of the guess [-], > 0.
+    spread : float or (float, float)
+        The first bracketing step as a multiple of the guess [-], > 0: one for both sides, or
+        ``(p+, p-)``.
     p_max : float
         No larger push is tried [kg m/s], at most 1e6; a side that survives it is reported as ``p_max``.
 
@@ -667,7 +677,8 @@ class BoundSearch:
                                           "to within tol)")
     guess: Annotated[float | tuple[float, float], BeforeValidator(_guess)] = Field(
         default=40.0, description="where each side's bracketing starts: one magnitude, or p+,|p-| [kg m/s]")
-    spread: Positive = Field(default=1.0, description="the first bracketing step as a multiple of the guess [-]")
+    spread: Annotated[float | tuple[float, float], BeforeValidator(_spread)] = Field(
+        default=1.0, description="the first bracketing step as a multiple of the guess: one, or p+,p- [-]")
     p_max: Annotated[float, BeforeValidator(_push_size)] = Field(
         default=2000.0, description="no larger push is tried; a side that survives it is reported as p_max [kg m/s], "
                                     "at most 1e6")
@@ -683,6 +694,11 @@ class BoundSearch:
     def magnitudes(self) -> tuple[float, float]:
         """The guess as ``(p+, |p-|)`` [kg m/s]."""
         return self.guess if isinstance(self.guess, tuple) else (self.guess, self.guess)
+
+    @property
+    def spreads(self) -> tuple[float, float]:
+        """The spread as ``(p+, p-)`` [-]."""
+        return self.spread if isinstance(self.spread, tuple) else (self.spread, self.spread)
 
 
 @dataclass(frozen=True, config=_CONFIG)

@@ -190,3 +190,20 @@ def test_p_max_note_only_when_p_max_itself_is_survived():
     assert max(abs(p) for p in stub.calls) <= 15.0
     b = bounds_of(Stub(lambda p: True), tol=TOL, guess=10.0, p_max=100.0)
     assert (b.p_plus, b.p_minus) == (100.0, -100.0) and len(b.notes) == 2
+
+
+def test_each_side_brackets_from_its_own_spread():
+    """spread = (p+, p-): each side's first step is its own multiple of its guess; a side searched with a
+    pair runs the same pushes as that side searched with its spread alone (the sides do not interact)."""
+    edge = lambda p: -20.3 < p < 10.004  # noqa: E731
+    pushes = {}
+    for spread in ((0.001, 0.5), 0.001, 0.5):
+        stub = Stub(edge)
+        b = bounds_of(stub, tol=TOL, guess=(10.0, 20.0), spread=spread, check=False, limits=False)
+        assert 10.004 - TOL <= b.p_plus < 10.004 and -20.3 < b.p_minus <= -20.3 + TOL
+        pushes[spread] = stub.calls
+    plus = lambda calls: [p for p in calls if p > 0]  # noqa: E731
+    minus = lambda calls: [p for p in calls if p < 0]  # noqa: E731
+    assert plus(pushes[(0.001, 0.5)]) == plus(pushes[0.001])
+    assert minus(pushes[(0.001, 0.5)]) == minus(pushes[0.5])
+    assert len(plus(pushes[0.001])) < len(plus(pushes[0.5]))  # the guess 10 lies 0.004 below p+

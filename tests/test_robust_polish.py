@@ -96,3 +96,34 @@ def test_a_robust_pose_symmetric_to_sym_tol_at_the_reference_step_is_returned_wi
     assert not any("polish" in m for m in messages), messages
     # the maximin of two equal paraboloids: the largest min(p+, -p-) on the manifold, up to the shift
     assert min(at_reference[0], -at_reference[1]) > 30.0
+
+
+def test_a_better_pose_asymmetric_at_the_reference_step_is_polished_though_a_symmetric_one_outranks_it(
+        monkeypatch):
+    """Of the poses confirmed at the reference step, a symmetric one (min(p+, -p-) 32.9) outranks one off by
+    0.2 > sym_tol (34.1): the polish starts from the second and its symmetric end (34.2) is returned; where
+    the asymmetric pose is not better by more than tol, nothing is polished."""
+    sym, off, polished = np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.5, 0.6]), np.array([0.41, 0.5, 0.6])
+
+    class Reference:
+        tol = 1e-3
+        cache: dict = {}
+
+    starts = []
+
+    def polish(fn, merit, model, pb, y_des, q0, *args, **kwargs):
+        starts.append(q0)
+        fn.cache[polished.tobytes()] = (polished, (34.2, -34.2))
+        return "end"
+
+    monkeypatch.setattr(robust, "trust_region_search", polish)
+    for off_bounds, expected in (((34.3, -34.1), polished), ((32.95, -32.75), sym)):
+        ref, ends = Reference(), []
+        ref.cache = {sym.tobytes(): (sym, (32.9, -32.9)), off.tobytes(): (off, off_bounds)}
+        starts.clear()
+        q, b = robust._returned(ATLAS, PB, Y, "robust", SYM_TOL, 5e-3, ref, lambda q: True, ends, None)
+        assert np.array_equal(q, expected)
+        if expected is polished:
+            assert len(starts) == 1 and np.array_equal(starts[0], off) and ends == ["end"] and b == (34.2, -34.2)
+        else:
+            assert starts == [] and ends == [] and b == (32.9, -32.9)

@@ -111,7 +111,8 @@ def test_an_optimum_on_a_joint_limit_face_is_found_from_a_face_start():
 
     talos = Model(Robot.load(Path(__file__).parents[1] / "balance_opt" / "robots" / "talos.yaml"))
     res = optimise_pose(talos, 0.716, "robust", "mnp")
-    assert res.q[1] == pytest.approx(0.0, abs=1e-9)  # the knee on its lower limit
+    # the knee on its lower limit (the polish's last trust-region step may end up to 1e-7 rad inside it)
+    assert res.q[1] == pytest.approx(0.0, abs=1e-6)
     # symmetric to sym_tol at the reference step (the 20 ms search step alone left |p+ + p-| = 0.19 here)
     assert abs(res.bounds.p_plus + res.bounds.p_minus) <= 0.05
     b = perturbation_bounds(talos, res.q, "mnp", tol=0.01, check=False)

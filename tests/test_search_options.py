@@ -34,6 +34,8 @@ def test_every_search_option_is_a_flag_with_its_description(command, sets, capsy
     (["bounds", "--y-com", "0.76", "--p-max", "nan"], "--p-max: must be a finite number"),
     (["bounds", "--y-com", "0.76", "--tol", "1e-12"], "double precision"),
     (["bounds", "--y-com", "0.76", "--guess", "1,2,3"], "--guess: must be one magnitude or two"),
+    (["bounds", "--y-com", "0.76", "--spread", "0.1,0"], "--spread: must be > 0, got 0"),
+    (["bounds", "--y-com", "0.76", "--spread", "1,2,3"], "--spread: must be one multiple or two"),
     (["pose", "--y-com", "0.76", "--sym-tol", "-1"], "--sym-tol: must be > 0, got -1"),
     (["pose", "--y-com", "0.76", "--scan", "-5"], "--scan: must be a whole number >= 0, got -5"),
 ])

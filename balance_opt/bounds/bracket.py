@@ -112,10 +112,10 @@ def search(survives, sides: list[Side], tol: float, p_max: float, notes: list[st
 
 
 def start(search: BoundSearch) -> list[Side]:
-    """The two sides (+1, -1) of a search, each at its guess (at least 4 tol) stepping by ``spread`` times it."""
+    """The two sides (+1, -1) of a search, each at its guess (at least 4 tol) stepping by its ``spread`` times it."""
     # never try beyond p_max: the cap is itself a trial, so a capped bound has p_max survived
     mags = [min(max(g, 4 * search.tol), search.p_max) for g in search.magnitudes]
-    return [Side(sign, m, search.spread * m) for sign, m in zip((+1, -1), mags)]
+    return [Side(sign, m, f * m) for sign, m, f in zip((+1, -1), mags, search.spreads)]
 
 
 def unpushed_fails(sim, tol: float, sims: int, method: str) -> Bounds:

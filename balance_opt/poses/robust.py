@@ -31,9 +31,10 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
    are evaluated again with the simulator's own settings by the default bound method (the
    continuous-time model's bounds; where no coarser step exists the search itself uses it): the
    *reference bounds*; the best of those by these bounds is returned, with them. For ``robust``, where that pose
-   is symmetric at the search step but not to sym_tol on the reference bounds, the penalised search
-   runs once more on the reference bounds from it (first radius ``POLISH_STEP``, at most
-   ``POLISH_ITER`` iterations);
+   is symmetric at the search step but not to sym_tol on the reference bounds, or where a pose confirmed
+   there is not symmetric to sym_tol but beats the best's min(p+, -p-) by more than its tol (a symmetric
+   pose outranks it, yet it may be made symmetric and better), the penalised search runs once more on the
+   reference bounds from it (first radius ``POLISH_STEP``, at most ``POLISH_ITER`` iterations);
 4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
    ``CONFIRMED`` best by min(p+, -p-) on the reference bounds (every scan pose is bisected to
@@ -85,7 +86,7 @@ from balance_opt.sim import strategies as _strategies
 from balance_opt.sim.simulator import Simulator
 
 __all__ = ["Found", "robust_pose", "robust_pose_result", "score", "merit", "BoundsAt", "PENALTY", "FIRST_STEP",
-           "CONVERGED"]
+           "CONVERGED", "predicted_bounds"]
 
 PENALTY = 4.0  # the exact penalty's weight on |p+ + p-| beyond sym_tol / 2 (criterion "robust")
 FIRST_STEP = 0.04  # [rad] the first trust-region radius of each local search
@@ -99,11 +100,17 @@ SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the b
 FACE_SHARE = 0.85
 POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search on the reference bounds (module docstring)
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated on the reference bounds
+# the bisections' starts (predicted_bounds): a pose within NEAR [rad] (max norm) of one evaluated is predicted by
+# a local linear model of NEIGHBOURS poses, weighted by 1 / (distance + WEIGHT_AT [rad]), ridge RIDGE [rad]; its
+# first step STEP_SHARE of the change predicted; a pose farther off starts at the nearest's bounds, stepping by
+# STARTS_SPREAD of them (NEAR_SPREAD where too few poses were evaluated for the model)
+NEAR, NEIGHBOURS, WEIGHT_AT, RIDGE, STEP_SHARE = 0.05, 5, 1e-3, 1e-2, 0.01
+STARTS_SPREAD, NEAR_SPREAD = 0.25, 0.03
 
 
 class BoundsAt:
     """Memoised perturbation bounds (p+, p-) [kg m/s] at a pose (moved onto the height
-    manifold first), each bisection started from the bounds of the nearest pose evaluated; ``method``
+    manifold first), each bisection started where the poses evaluated predict it (:func:`predicted_bounds`); ``method``
     the bound method (None: the default, the continuous-time bounds; the search step's are ``"fixed"``)."""
 
     def __init__(self, model, y_des, strategy, tol, settings, criteria, push=None, lqr=None, controller=None,
@@ -152,15 +159,15 @@ class BoundsAt:
         return self.cache[key][1]
 
     def _guess(self, q: np.ndarray):
-        """(guess, spread, shift) for bounds_of from the nearest pose evaluated."""
+        """(guess, spread, shift) for bounds_of from the poses evaluated (:func:`predicted_bounds`)."""
         if not self._poses:
             return None, 1.0, None
-        d = np.max(np.abs(np.asarray(self._poses) - q), axis=1)
-        i = int(np.argmin(d))
-        b = self._values[i]
-        if b.smaller <= 0:
+        poses = np.asarray(self._poses)
+        i = int(np.argmin(np.max(np.abs(poses - q), axis=1)))
+        if self._values[i].smaller <= 0:
             return None, 1.0, None
-        return b.magnitudes, (0.03 if d[i] < 0.05 else 0.25), self._offsets[i]
+        guess, spread = predicted_bounds(poses, np.array([b.magnitudes for b in self._values]), q, self.tol)
+        return guess, spread, self._offsets[i]
 
     def _bounds(self, q: np.ndarray, hint=None, width=None) -> BoundPair:
         self.evaluations += 1
@@ -176,7 +183,7 @@ class BoundsAt:
             guess, spread = hint.magnitudes, 0.03
             if width:  # the middle of each side's bracket, stepping by half its width
                 guess = (hint.magnitudes[0] + 0.5 * width, hint.magnitudes[1] + 0.5 * width)
-                spread = 0.5 * width / max(guess)
+                spread = (0.5 * width / guess[0], 0.5 * width / guess[1])
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
                       limits=False, shift=shift, method=self.method)
         self.method_used = b.method
@@ -184,6 +191,59 @@ class BoundsAt:
         self._values.append(b.pair)
         self._offsets.append(b.offsets)
         return self._values[-1]
+
+
+def predicted_bounds(poses: np.ndarray, magnitudes: np.ndarray, q: np.ndarray,
+                     tol: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Where the bisections at pose ``q`` start: each side's predicted bound and first step, from the bounds
+    found at the poses evaluated before.
+
+    Within NEAR of the nearest pose evaluated (an evaluation of the local search: a difference step, a trial
+    step), the bounds there plus a local linear model: the gradient of each side's bound fitted through the
+    nearest pose to the NEIGHBOURS poses nearest to it (least squares weighted by 1 / (distance + WEIGHT_AT),
+    ridge RIDGE; poses where a side survives nothing are left out). The first bracketing step is
+    STEP_SHARE of the predicted change, and at least ``tol``: on the robust search of the 0.76 m Atlas pose
+    the prediction's error has a median of 5e-4 (ATR) to 3e-3 kg m/s (UTR) where the change predicted is about
+    0.1-0.4, and the search ran 40-50 % fewer simulations than from the nearest pose's bounds with a step of
+    3 % of them. Farther from every pose evaluated (the starts), the nearest pose's bounds, stepping by
+    STARTS_SPREAD of them. Any start gives bounds within ``tol`` of the true ones; a good one saves runs.
+
+    Parameters
+    ----------
+    poses : ndarray
+        The poses evaluated [rad], shape (E, n), E >= 1.
+    magnitudes : ndarray
+        Their bounds (p+, |p-|) [kg m/s], shape (E, 2).
+    q : ndarray
+        The new pose [rad], shape (n,).
+    tol : float
+        The bisection tolerance [kg m/s].
+
+    Returns
+    -------
+    guess : (float, float)
+        The predicted (p+, |p-|) [kg m/s], each > 0.
+    spread : (float, float)
+        Each side's first bracketing step as a multiple of its guess [-].
+    """
+    d = np.max(np.abs(poses - q), axis=1)
+    i = int(np.argmin(d))
+    near = magnitudes[i]
+    if d[i] >= NEAR:
+        return (float(near[0]), float(near[1])), (STARTS_SPREAD, STARTS_SPREAD)
+    others = np.flatnonzero((np.arange(len(d)) != i) & (magnitudes.min(axis=1) > 0))
+    others = others[np.argsort(d[others], kind="stable")][:NEIGHBOURS]
+    if others.size < 2:
+        return (float(near[0]), float(near[1])), (NEAR_SPREAD, NEAR_SPREAD)
+    w = 1.0 / (d[others] + WEIGHT_AT)
+    X, Y = (poses[others] - poses[i]) * w[:, None], (magnitudes[others] - near) * w[:, None]
+    n = poses.shape[1]
+    gradient = np.linalg.lstsq(np.vstack([X, RIDGE * np.eye(n)]), np.vstack([Y, np.zeros((n, 2))]), rcond=None)[0]
+    change = (q - poses[i]) @ gradient
+    guess = np.where(near + change > 0, near + change, near)
+    step = np.maximum(tol, STEP_SHARE * np.abs(change))
+    spread = step / np.maximum(guess, 4 * tol)  # bracket.start steps from a guess of at least 4 tol
+    return (float(guess[0]), float(guess[1])), (float(spread[0]), float(spread[1]))
 
 
 def score(criterion: str, b: tuple[float, float], sym_tol: float) -> tuple:
@@ -387,20 +447,33 @@ def _law_step(model, q, controller, lqr) -> float:
 
 def _returned(model, pb, y_des, criterion, sym_tol, step_min, ref: BoundsAt, feasible, ends: list, progress):
     """The returned (pose, reference bounds): the best on the reference bounds by the criterion's score;
-    for ``robust``, where that is not symmetric to sym_tol there (it was at the search step), after the
-    penalised search once more on the reference bounds (its end is added to ``ends``)."""
-    def best():
-        return _top([(q, b) for q, b in ref.cache.values() if feasible(q)], criterion, sym_tol, 1)[0]
+    for ``robust``, after the penalised search once more on the reference bounds where a pose there is not
+    symmetric to sym_tol (it was at the search step) and is either that best or a pose whose min(p+, -p-)
+    beats the best's by more than the bounds' tol (a symmetric pose ranks above it, yet the polish may make
+    it symmetric and better); from the first, else from the one of the largest min(p+, -p-). Its end is added
+    to ``ends``."""
+    def evaluated():
+        return [(q, b) for q, b in ref.cache.values() if feasible(q)]
 
+    def best():
+        return _top(evaluated(), criterion, sym_tol, 1)[0]
+
+    smaller = lambda b: BoundPair(*b).smaller  # noqa: E731
     q_best, b_best = best()
-    if criterion == "robust" and abs(BoundPair(*b_best).asymmetry) > sym_tol:
-        if progress:
-            progress(f"polish on the reference bounds: |p+ + p-| = {abs(BoundPair(*b_best).asymmetry):.3f} > sym_tol")
-        ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, q_best,
-                                        POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2,
-                                        penalty=PENALTY))
-        q_best, b_best = best()
-    return q_best, b_best
+    if criterion != "robust":
+        return q_best, b_best
+    start, b_start = q_best, b_best
+    if abs(BoundPair(*b_best).asymmetry) <= sym_tol:
+        better = [(q, b) for q, b in evaluated() if smaller(b) > smaller(b_best) + ref.tol]
+        if not better:
+            return q_best, b_best
+        start, b_start = max(better, key=lambda e: smaller(e[1]))
+    if progress:
+        progress(f"polish on the reference bounds: |p+ + p-| = {abs(BoundPair(*b_start).asymmetry):.3f} > sym_tol "
+                 f"at min(p+, -p-) {smaller(b_start):.3f} kg m/s")
+    ends.append(trust_region_search(ref, lambda b: merit("robust", b, sym_tol), model, pb, y_des, start,
+                                    POLISH_STEP, step_min, step_min, POLISH_ITER, sym=sym_tol / 2, penalty=PENALTY))
+    return best()
 
 
 def _status(ends, q_best: np.ndarray, near: float) -> str:

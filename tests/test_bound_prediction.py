@@ -1,0 +1,78 @@
+"""Where the robust search's bisections start (:func:`balance_opt.poses.robust.predicted_bounds`): exact on a
+bound field that is linear in the pose, the nearest pose's bounds far from every pose evaluated, and, on real
+simulations, bounds from the predicted starts within tol of bisections started cold at the reference step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from balance_opt import Model, Robot, Settings, Simulator
+from balance_opt.bounds.search import bounds_of
+from balance_opt.options import PoseSearch
+from balance_opt.poses import robust
+from balance_opt.poses.manifold import manifold_scan
+from balance_opt.poses.problem import pose_problem
+from balance_opt.poses.robust import BoundsAt, predicted_bounds
+
+TOL = 1e-3
+
+
+def test_a_linear_field_is_predicted_to_within_the_ridge_and_steps_by_a_share_of_the_change():
+    rng = np.random.default_rng(3)
+    gradient = rng.normal(0.0, 20.0, (3, 2))  # [kg m/s per rad]
+    base = np.array([0.3, 1.2, 1.6])
+    poses = base + rng.uniform(-0.03, 0.03, (8, 3))
+    field = lambda q: np.array([30.0, 25.0]) + (q - base) @ gradient  # noqa: E731
+    values = np.array([field(q) for q in poses])
+    q = poses[0] + np.array([0.005, -0.004, 0.002])
+    guess, spread = predicted_bounds(poses, values, q, TOL)
+    change = field(q) - values[0]
+    # the ridge (1e-2 against weighted differences of 10-60) shrinks the gradient by well under 1 %
+    assert np.allclose(guess, field(q), atol=0.01 * np.abs(change).max() + 1e-9)
+    steps = np.asarray(spread) * np.asarray(guess)
+    assert np.allclose(steps, np.maximum(TOL, robust.STEP_SHARE * np.abs(np.asarray(guess) - values[0])), rtol=1e-6)
+
+
+def test_far_from_every_pose_the_nearest_bounds_start_with_the_starts_spread():
+    poses = np.array([[0.0, 0.0, 0.0], [0.3, 0.3, 0.3]])
+    values = np.array([[30.0, 20.0], [10.0, 12.0]])
+    guess, spread = predicted_bounds(poses, values, np.array([0.2, 0.25, 0.3]), TOL)
+    assert guess == (10.0, 12.0) and spread == (robust.STARTS_SPREAD,) * 2
+    # near one pose, but too few others for a model
+    guess, spread = predicted_bounds(poses, values, np.array([0.01, 0.0, 0.0]), TOL)
+    assert guess == (30.0, 20.0) and spread == (robust.NEAR_SPREAD,) * 2
+
+
+def test_a_pose_that_survives_nothing_is_left_out_of_the_model_and_a_guess_stays_positive():
+    poses = np.array([[0.0, 0.0], [0.01, 0.0], [0.0, 0.01], [0.01, 0.01], [0.02, 0.0]])
+    values = np.array([[5.0, 5.0], [0.0, 0.0], [1.0, 5.0], [2.0, 6.0], [6.0, 4.0]])  # pose 1 survives nothing
+    q = np.array([0.004, -0.006])  # nearest: pose 0
+    without = predicted_bounds(np.delete(poses, 1, 0), np.delete(values, 1, 0), q, TOL)
+    assert predicted_bounds(poses, values, q, TOL) == without
+    # p+ falls by 4 per 0.01 rad of the second joint from pose 2 on: at 0.04 the line predicts about -11,
+    # so the nearest pose's 1 is kept, and the step stays positive
+    guess, spread = predicted_bounds(poses, values, np.array([0.0, 0.04]), TOL)
+    assert guess[0] == 1.0 and guess[1] > 0 and all(s > 0 for s in spread)
+
+
+@pytest.mark.parametrize("strategy", ["atr", "utr"])
+def test_bounds_from_predicted_starts_match_cold_bisections_at_nearby_poses(strategy):
+    """Difference-step-like poses around two manifold poses of Atlas at 0.76 m, at the search's 20 ms step:
+    each pose's bounds from BoundsAt (its starts predicted from the poses before it) against a bisection from
+    the default start (guess 40, spread 1) at the reference step."""
+    model = Model(Robot.atlas())
+    pb, y = pose_problem(model), 0.76
+    settings = Settings(dt=0.02)
+    fn = BoundsAt(model, y, strategy, TOL, settings, None, method="fixed")
+    rng = np.random.default_rng(11)
+    cases = 0
+    for centre in manifold_scan(model, pb, y, 2, PoseSearch().seed)[:2]:
+        for q in [centre] + [centre + rng.uniform(-0.01, 0.01, 3) for _ in range(5)]:
+            b = fn(q)
+            pose = fn.cache[np.asarray(q, dtype=float).tobytes()][0]
+            sim = Simulator(model, pose, strategy, settings, allow_infeasible=True)
+            cold = bounds_of(sim, tol=TOL, method="reference", check=False, limits=False)
+            assert abs(b[0] - cold.p_plus) < TOL and abs(b[1] - cold.p_minus) < TOL, (q, b, cold)
+            cases += 1
+    assert cases == 12
