@@ -34,14 +34,25 @@ def test_a_linear_field_is_predicted_to_within_the_ridge_and_steps_by_a_share_of
     assert np.allclose(steps, np.maximum(TOL, robust.STEP_SHARE * np.abs(np.asarray(guess) - values[0])), rtol=1e-6)
 
 
-def test_far_from_every_pose_the_nearest_bounds_start_with_the_starts_spread():
+def test_with_too_few_poses_for_a_model_the_nearest_bounds_start_with_a_fixed_spread():
     poses = np.array([[0.0, 0.0, 0.0], [0.3, 0.3, 0.3]])
     values = np.array([[30.0, 20.0], [10.0, 12.0]])
     guess, spread = predicted_bounds(poses, values, np.array([0.2, 0.25, 0.3]), TOL)
     assert guess == (10.0, 12.0) and spread == (robust.STARTS_SPREAD,) * 2
-    # near one pose, but too few others for a model
     guess, spread = predicted_bounds(poses, values, np.array([0.01, 0.0, 0.0]), TOL)
     assert guess == (30.0, 20.0) and spread == (robust.NEAR_SPREAD,) * 2
+
+
+def test_far_from_every_pose_the_model_predicts_and_steps_by_a_share_of_the_guess():
+    rng = np.random.default_rng(5)
+    gradient = rng.normal(0.0, 20.0, (3, 2))  # [kg m/s per rad]
+    poses = rng.uniform(-0.3, 0.3, (12, 3))
+    field = lambda q: np.array([30.0, 25.0]) + q @ gradient  # noqa: E731
+    q = poses[0] + np.array([0.08, -0.06, 0.07])  # beyond NEAR of every pose evaluated
+    poses = poses[np.max(np.abs(poses - q), axis=1) >= robust.NEAR]
+    guess, spread = predicted_bounds(poses, np.array([field(p) for p in poses]), q, TOL)
+    assert np.allclose(guess, field(q), rtol=0.01)
+    assert np.allclose(spread, robust.FAR_SHARE)  # FAR_SHARE * guess exceeds tol here
 
 
 def test_a_pose_that_survives_nothing_is_left_out_of_the_model_and_a_guess_stays_positive():
@@ -76,3 +87,59 @@ def test_bounds_from_predicted_starts_match_cold_bisections_at_nearby_poses(stra
             assert abs(b[0] - cold.p_plus) < TOL and abs(b[1] - cold.p_minus) < TOL, (q, b, cold)
             cases += 1
     assert cases == 12
+
+
+def test_a_search_stops_where_its_stop_says_so():
+    from balance_opt.bounds.bracket import Side, search
+
+    sides = [Side(+1, 10.0, 1.0), Side(-1, 10.0, 1.0)]
+    calls = []
+
+    def survives(pushes):
+        calls.append(list(pushes))
+        return [abs(p) < 12.34 for p in pushes]
+
+    search(survives, sides, TOL, 100.0, [], stop=lambda s: any(side.hi is not None for side in s))
+    assert len(calls) == 3 and all(side.lo == 11.0 and side.hi == 13.0 for side in sides)  # 10, 11, 13: stop
+
+
+@pytest.mark.parametrize("strategy", ["atr", "mnp"])
+def test_a_pose_stopped_below_the_floor_is_below_it_and_one_kept_has_its_full_bounds(strategy):
+    """BoundsAt.above on scan poses of Atlas at 0.76 m (the search's 20 ms step, tol 0.05 as the scan's): a
+    pose it stops is below the floor by a cold bisection at the reference step; a pose it keeps has that
+    bisection's bounds to within tol."""
+    model = Model(Robot.atlas())
+    pb, y, tol = pose_problem(model), 0.76, robust.SCAN_TOL
+    settings = Settings(dt=0.02)
+    poses = manifold_scan(model, pb, y, 12, 5)
+    stopped = kept = 0
+    for floor in (-np.inf, 20.0, 30.0):
+        fn = BoundsAt(model, y, strategy, tol, settings, None, method="fixed")
+        for q in poses:
+            b = fn.above(q, floor)
+            pose = fn.below.get(q.tobytes(), None) if b is None else fn.cache[q.tobytes()][0]
+            cold = bounds_of(Simulator(model, pose, strategy, settings, allow_infeasible=True), tol=tol,
+                             method="reference", check=False, limits=False)
+            if b is None:
+                assert min(cold.p_plus, -cold.p_minus) < floor, (q, floor, cold)
+                stopped += 1
+            else:
+                assert abs(b[0] - cold.p_plus) < tol and abs(b[1] - cold.p_minus) < tol, (q, b, cold)
+                kept += 1
+    assert stopped >= 3 and kept >= 12
+
+
+@pytest.mark.slow
+def test_the_scan_finds_the_same_best_as_without_stopping_below_the_floor(monkeypatch):
+    """A robust search's certificate with the scan's poses stopped below the floor against the same search
+    with every scan pose bisected in full: the same poses counted, the best min(p+, -p-) within opt_tol."""
+    from balance_opt.poses.optimise import optimise_pose
+
+    model = Model(Robot.atlas())
+    kw = dict(starts=4, refine=1, scan=40, max_iter=4, settings=Settings(horizon=2.0))
+    stopping = optimise_pose(model, 0.81, "robust", "atr", **kw).certificate
+    monkeypatch.setattr(BoundsAt, "above", lambda self, q, floor: self(q))
+    full = optimise_pose(model, 0.81, "robust", "atr", **kw).certificate
+    smaller = lambda c: min(c["scan_bounds"][0], -c["scan_bounds"][1])  # noqa: E731
+    assert stopping["scan_poses"] == full["scan_poses"] >= 30
+    assert abs(smaller(stopping) - smaller(full)) <= 2 * PoseSearch().opt_tol

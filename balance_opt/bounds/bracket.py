@@ -99,11 +99,12 @@ class Side:
                     self.zero_assumed = True
 
 
-def search(survives, sides: list[Side], tol: float, p_max: float, notes: list[str]) -> int:
+def search(survives, sides: list[Side], tol: float, p_max: float, notes: list[str], stop=None) -> int:
     """Bracket and bisect every side to ``tol`` with the batch oracle ``survives(pushes)``;
-    returns the number of simulations."""
+    returns the number of simulations. ``stop(sides)``, where given, is asked before each round: True
+    ends the search there, the open sides' brackets as they are (wider than ``tol``)."""
     sims = 0
-    while open_sides := [s for s in sides if s.is_open(tol)]:
+    while (open_sides := [s for s in sides if s.is_open(tol)]) and not (stop is not None and stop(sides)):
         pushes = [s.next_push() for s in open_sides]
         for s, p, survived in zip(open_sides, pushes, survives(pushes)):
             s.record(abs(p), bool(survived), tol, p_max, notes)

@@ -64,7 +64,8 @@ import numpy as np
 
 from balance_opt._util.blas import single_threaded
 from balance_opt._util.interrupts import Remembered
-from balance_opt.bounds.fast import coarse_settings
+from balance_opt.bounds import bracket
+from balance_opt.bounds.fast import coarse_settings, coarse_simulator, t0_applies
 from balance_opt.bounds.result import BoundPair, Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.lqr import linearise
@@ -100,11 +101,11 @@ SCAN_TOL = 0.05  # [kg m/s] the scan's first bisection (its contenders for the b
 FACE_SHARE = 0.85
 POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search on the reference bounds (module docstring)
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated on the reference bounds
-# the bisections' starts (predicted_bounds): a pose within NEAR [rad] (max norm) of one evaluated is predicted by
-# a local linear model of NEIGHBOURS poses, weighted by 1 / (distance + WEIGHT_AT [rad]), ridge RIDGE [rad]; its
-# first step STEP_SHARE of the change predicted; a pose farther off starts at the nearest's bounds, stepping by
-# STARTS_SPREAD of them (NEAR_SPREAD where too few poses were evaluated for the model)
-NEAR, NEIGHBOURS, WEIGHT_AT, RIDGE, STEP_SHARE = 0.05, 5, 1e-3, 1e-2, 0.01
+# the bisections' starts (predicted_bounds): a local linear model of NEIGHBOURS poses, weighted by
+# 1 / (distance + WEIGHT_AT [rad]), ridge RIDGE [rad]; the first step STEP_SHARE of the change predicted within
+# NEAR [rad] (max norm) of the nearest pose evaluated, FAR_SHARE of the guess farther off; where too few poses
+# were evaluated for the model, the nearest's bounds, stepping by NEAR_SPREAD (near) or STARTS_SPREAD of them
+NEAR, NEIGHBOURS, WEIGHT_AT, RIDGE, STEP_SHARE, FAR_SHARE = 0.05, 5, 1e-3, 1e-2, 0.01, 0.005
 STARTS_SPREAD, NEAR_SPREAD = 0.25, 0.03
 
 
@@ -125,6 +126,7 @@ class BoundsAt:
         self.cache: dict[bytes, tuple[np.ndarray, BoundPair]] = {}
         self.evaluations = 0
         self.interrupts: Remembered | None = None  # a Remembered while a search runs
+        self.below: dict[bytes, np.ndarray] = {}  # the poses (moved onto the manifold) :meth:`above` found below
         self._poses: list[np.ndarray] = []
         self._values: list[BoundPair] = []
         self._offsets: list = []
@@ -169,13 +171,70 @@ class BoundsAt:
         guess, spread = predicted_bounds(poses, np.array([b.magnitudes for b in self._values]), q, self.tol)
         return guess, spread, self._offsets[i]
 
-    def _bounds(self, q: np.ndarray, hint=None, width=None) -> BoundPair:
+    def above(self, q: np.ndarray, floor: float) -> BoundPair | None:
+        """(p+, p-) at q as a call gives them, or None where a side fails a push ``hi`` with
+        ``hi + tol <= floor`` [kg m/s]: where survival is monotone in the push (as every bound assumes),
+        min(p+, -p-) there is below ``hi``, so the pose cannot come within ``tol`` of a pose whose min(p+, -p-)
+        is ``floor``. Each side is tried first at ``floor - tol`` (a pose below the floor costs one round),
+        then bracketed from there and bisected to tol. Only on the bisection path at the simulator's step
+        (``method="fixed"`` where no coarser step or t = 0+ crossing serves); elsewhere the bounds in full. A
+        None is not memoised."""
+        key = np.asarray(q, dtype=float).tobytes()
+        if key in self.cache:
+            return self.cache[key][1]
+        pose = to_height(self.model, q, self.y_des)
+        sim = self._simulator(pose)
+        if sim is None or self.method != "fixed" or coarse_simulator(sim) is not None or t0_applies(sim):
+            return self(q)  # (a pose without a design is evaluated again there: BoundPair(0, 0))
         self.evaluations += 1
+        tol, p_max = self.tol, BoundSearch().p_max
+        with single_threaded():
+            if not sim.survives([0.0])[0]:
+                value = BoundPair(0.0, 0.0)
+            else:
+                guess, spread, _ = self._guess(pose)
+                options = BoundSearch(tol=tol, guess=40.0 if guess is None else guess, spread=spread)
+                sides = bracket.start(options)
+                if floor - tol > 4 * tol:  # each side first at floor - tol: one failure there settles the pose
+                    for side, m in zip(sides, options.magnitudes):
+                        side.trial, side.step = floor - tol, max(m - (floor - tol), side.step)
+                below = lambda sides: any(s.hi is not None and s.hi + tol <= floor for s in sides)  # noqa: E731
+                bracket.search(sim.survives, sides, tol, p_max, [], stop=below)
+                if below(sides):
+                    self.below[key] = pose
+                    return None
+                value = BoundPair(sides[0].lo or 0.0, -(sides[1].lo or 0.0))
+        self._record(pose, value, None)
+        self.cache[key] = (pose, value)
+        return value
+
+    def predicted(self, q: np.ndarray) -> tuple[float, float] | None:
+        """(p+, |p-|) [kg m/s] at pose q as the poses evaluated predict them (:func:`predicted_bounds`), or None
+        before any pose was evaluated."""
+        if not self._poses:
+            return None
+        values = np.array([b.magnitudes for b in self._values])
+        return predicted_bounds(np.asarray(self._poses), values, np.asarray(q, dtype=float), self.tol)[0]
+
+    def _simulator(self, q: np.ndarray) -> Simulator | None:
+        """The simulator of the bounds at pose q, or None where the default law has no design there."""
         try:
             with single_threaded():  # the LQR design's small solves
-                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, self.controller,
-                                allow_infeasible=True, push=self.push, lqr=self.lqr)
+                return Simulator(self.model, q, self.strategy, self.settings, self.criteria, self.controller,
+                                 allow_infeasible=True, push=self.push, lqr=self.lqr)
         except ControlError:
+            return None
+
+    def _record(self, q: np.ndarray, value: BoundPair, offsets) -> None:
+        """Keep a pose's bounds (and fast-path offsets) for the predictions of the next poses' bisections."""
+        self._poses.append(np.asarray(q, dtype=float))
+        self._values.append(value)
+        self._offsets.append(offsets)
+
+    def _bounds(self, q: np.ndarray, hint=None, width=None) -> BoundPair:
+        self.evaluations += 1
+        sim = self._simulator(q)
+        if sim is None:
             return BoundPair(0.0, 0.0)
         guess, spread, shift = self._guess(q)
         hint = None if hint is None else BoundPair(*hint)
@@ -187,10 +246,8 @@ class BoundsAt:
         b = bounds_of(sim, tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False,
                       limits=False, shift=shift, method=self.method)
         self.method_used = b.method
-        self._poses.append(np.asarray(q, dtype=float))
-        self._values.append(b.pair)
-        self._offsets.append(b.offsets)
-        return self._values[-1]
+        self._record(q, b.pair, b.offsets)
+        return b.pair
 
 
 def predicted_bounds(poses: np.ndarray, magnitudes: np.ndarray, q: np.ndarray,
@@ -198,15 +255,19 @@ def predicted_bounds(poses: np.ndarray, magnitudes: np.ndarray, q: np.ndarray,
     """Where the bisections at pose ``q`` start: each side's predicted bound and first step, from the bounds
     found at the poses evaluated before.
 
-    Within NEAR of the nearest pose evaluated (an evaluation of the local search: a difference step, a trial
-    step), the bounds there plus a local linear model: the gradient of each side's bound fitted through the
-    nearest pose to the NEIGHBOURS poses nearest to it (least squares weighted by 1 / (distance + WEIGHT_AT),
-    ridge RIDGE; poses where a side survives nothing are left out). The first bracketing step is
-    STEP_SHARE of the predicted change, and at least ``tol``: on the robust search of the 0.76 m Atlas pose
-    the prediction's error has a median of 5e-4 (ATR) to 3e-3 kg m/s (UTR) where the change predicted is about
-    0.1-0.4, and the search ran 40-50 % fewer simulations than from the nearest pose's bounds with a step of
-    3 % of them. Farther from every pose evaluated (the starts), the nearest pose's bounds, stepping by
-    STARTS_SPREAD of them. Any start gives bounds within ``tol`` of the true ones; a good one saves runs.
+    The bounds at the nearest pose evaluated plus a local linear model: the gradient of each side's bound
+    fitted through the nearest pose to the NEIGHBOURS poses nearest to it (least squares weighted by
+    1 / (distance + WEIGHT_AT), ridge RIDGE; poses where a side survives nothing are left out). Within NEAR
+    of the nearest pose (an evaluation of the local search: a difference step, a trial step) the first
+    bracketing step is STEP_SHARE of the change predicted; farther (the starts, a scan's poses) it is
+    FAR_SHARE of the guess; at least ``tol`` either way. Where fewer than two other poses were evaluated,
+    the nearest pose's bounds, stepping by NEAR_SPREAD (near) or STARTS_SPREAD (far) of them. On the robust
+    search at the 0.76 m Atlas pose the model's error near a pose has a median of 5e-4 (ATR) to 3e-3 kg m/s
+    (UTR) where the change predicted is 0.1-0.4 kg m/s, and the search ran 40-49 % fewer simulations than
+    from the nearest pose's bounds stepping by 3 % of them (ATR 3,426 -> 1,752, UTR 6,457 -> 3,890, MNP 3,151
+    -> 1,682), its 200-pose scan 9-12 % fewer (far from each other, the poses are predicted to a median
+    0.1 kg m/s, but a change of failure mode between them misses by tens). Any start gives bounds within
+    ``tol`` of the true ones; a good one saves runs.
 
     Parameters
     ----------
@@ -229,19 +290,18 @@ def predicted_bounds(poses: np.ndarray, magnitudes: np.ndarray, q: np.ndarray,
     d = np.max(np.abs(poses - q), axis=1)
     i = int(np.argmin(d))
     near = magnitudes[i]
-    if d[i] >= NEAR:
-        return (float(near[0]), float(near[1])), (STARTS_SPREAD, STARTS_SPREAD)
     others = np.flatnonzero((np.arange(len(d)) != i) & (magnitudes.min(axis=1) > 0))
     others = others[np.argsort(d[others], kind="stable")][:NEIGHBOURS]
     if others.size < 2:
-        return (float(near[0]), float(near[1])), (NEAR_SPREAD, NEAR_SPREAD)
+        spread = NEAR_SPREAD if d[i] < NEAR else STARTS_SPREAD
+        return (float(near[0]), float(near[1])), (spread, spread)
     w = 1.0 / (d[others] + WEIGHT_AT)
     X, Y = (poses[others] - poses[i]) * w[:, None], (magnitudes[others] - near) * w[:, None]
     n = poses.shape[1]
     gradient = np.linalg.lstsq(np.vstack([X, RIDGE * np.eye(n)]), np.vstack([Y, np.zeros((n, 2))]), rcond=None)[0]
     change = (q - poses[i]) @ gradient
     guess = np.where(near + change > 0, near + change, near)
-    step = np.maximum(tol, STEP_SHARE * np.abs(change))
+    step = np.maximum(tol, STEP_SHARE * np.abs(change) if d[i] < NEAR else FAR_SHARE * guess)
     spread = step / np.maximum(guess, 4 * tol)  # bracket.start steps from a guess of at least 4 tol
     return (float(guess[0]), float(guess[1])), (float(spread[0]), float(spread[1]))
 
@@ -496,12 +556,23 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
         progress(f"certificate: bounds at a dense scan of {scan} poses of the height manifold")
     tol = max(SCAN_TOL, fn.tol)
     rough = fn.like(tol=tol)
-    # the scan's poses lie on the height manifold already
+    # the scan's poses lie on the height manifold already; the most promising first, as the search's poses
+    # predict them, so that a high floor is known early
     poses = [q for q in manifold_scan(model, pb, y_des, scan, seed + 7919) if feasible(q)]
-    for q in poses:
-        rough(q)
-    scanned = [rough.cache[np.asarray(q, dtype=float).tobytes()] for q in poses]
-    scanned = [(q, b) for q, b in scanned if feasible(q)]
+    promise = [fn.predicted(q) for q in poses]
+    order = sorted(range(len(poses)), key=lambda k: -min(promise[k]) if promise[k] is not None else 0.0)
+    # a pose whose bisection finds min(p+, -p-) below the floor - tol (the largest m of a feasible pose so far)
+    # cannot be a contender below: it stops there (BoundsAt.above)
+    scanned, below, best = [], 0, -math.inf
+    for k in order:
+        b = rough.above(poses[k], best)
+        if b is None:
+            below += feasible(rough.below[np.asarray(poses[k], dtype=float).tobytes()])
+            continue
+        q = rough.cache[np.asarray(poses[k], dtype=float).tobytes()][0]
+        if feasible(q):
+            scanned.append((q, b))
+            best = max(best, BoundPair(*b).smaller)
     if not scanned:
         return None
     # each side lies in [b, b + tol), so min(p+, -p-) in [m, m + tol) with m = min(b+, -b-): only
@@ -512,9 +583,9 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     contenders = [(q, fn(q, hint=b, width=tol)) for (q, b), m in zip(scanned, smaller) if m + tol > floor]
     q_s, b_s = _top(confirmed(contenders, "maximin"), "maximin", sym_tol, 1)[0]
     if progress:
-        progress(f"  scan of {len(scanned)} poses ({len(contenders)} bisected to {fn.tol:g} kg m/s) in "
-                 f"{time.perf_counter() - t0:.1f} s")
-    return q_s, b_s, len(scanned)
+        progress(f"  scan of {len(scanned) + below} poses ({below} stopped below the best, {len(contenders)} "
+                 f"bisected to {fn.tol:g} kg m/s) in {time.perf_counter() - t0:.1f} s")
+    return q_s, b_s, len(scanned) + below
 
 
 def robust_pose_result(model, y_des: float, criterion: str, strategy: str, search: PoseSearch, *,
