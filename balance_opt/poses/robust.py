@@ -178,14 +178,27 @@ class BoundsAt:
         is ``floor``. Each side is tried first at ``floor - tol`` (a pose below the floor costs one round),
         then bracketed from there and bisected to tol. Only on the bisection path at the simulator's step
         (``method="fixed"`` where no coarser step or t = 0+ crossing serves); elsewhere the bounds in full. A
-        None is not memoised."""
+        None is not memoised. An interrupt that CasADi swallowed on the way is raised here, as by a call."""
         key = np.asarray(q, dtype=float).tobytes()
         if key in self.cache:
             return self.cache[key][1]
+        try:
+            value = self._above(q, key, floor)
+        except Exception:
+            if self.interrupts is not None:
+                self.interrupts.check()
+            raise
+        if self.interrupts is not None:
+            self.interrupts.check()
+        return value
+
+    def _above(self, q: np.ndarray, key: bytes, floor: float) -> BoundPair | None:
         pose = to_height(self.model, q, self.y_des)
         sim = self._simulator(pose)
         if sim is None or self.method != "fixed" or coarse_simulator(sim) is not None or t0_applies(sim):
-            return self(q)  # (a pose without a design is evaluated again there: BoundPair(0, 0))
+            value = self._bounds(pose, sim=sim)
+            self.cache[key] = (pose, value)
+            return value
         self.evaluations += 1
         tol, p_max = self.tol, BoundSearch().p_max
         with single_threaded():
@@ -231,9 +244,10 @@ class BoundsAt:
         self._values.append(value)
         self._offsets.append(offsets)
 
-    def _bounds(self, q: np.ndarray, hint=None, width=None) -> BoundPair:
+    def _bounds(self, q: np.ndarray, hint=None, width=None, sim: Simulator | None = None) -> BoundPair:
+        """The bounds at pose q (on the manifold) by ``bounds_of``; ``sim``: its simulator, made already."""
         self.evaluations += 1
-        sim = self._simulator(q)
+        sim = sim or self._simulator(q)
         if sim is None:
             return BoundPair(0.0, 0.0)
         guess, spread, shift = self._guess(q)
