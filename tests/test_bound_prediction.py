@@ -67,40 +67,46 @@ def test_a_pose_that_survives_nothing_is_left_out_of_the_model_and_a_guess_stays
     assert guess[0] == 1.0 and guess[1] > 0 and all(s > 0 for s in spread)
 
 
+def nearest_only(poses, magnitudes, q, tol):
+    """The bisections' start before the prediction: the nearest pose's bounds, stepping by 3 % of them
+    (25 % beyond NEAR)."""
+    d = np.max(np.abs(poses - q), axis=1)
+    i = int(np.argmin(d))
+    spread = robust.NEAR_SPREAD if d[i] < robust.NEAR else robust.STARTS_SPREAD
+    return (float(magnitudes[i][0]), float(magnitudes[i][1])), (spread, spread)
+
+
 @pytest.mark.parametrize("strategy", ["atr", "utr"])
-def test_bounds_from_predicted_starts_match_cold_bisections_at_nearby_poses(strategy):
+def test_bounds_from_predicted_starts_match_cold_bisections_at_nearby_poses_with_fewer_runs(strategy,
+                                                                                           monkeypatch):
     """Difference-step-like poses around two manifold poses of Atlas at 0.76 m, at the search's 20 ms step:
     each pose's bounds from BoundsAt (its starts predicted from the poses before it) against a bisection from
-    the default start (guess 40, spread 1) at the reference step."""
+    the default start (guess 40, spread 1) at the reference step; the predicted starts take fewer
+    simulations than starts at the nearest pose's bounds."""
     model = Model(Robot.atlas())
     pb, y = pose_problem(model), 0.76
     settings = Settings(dt=0.02)
-    fn = BoundsAt(model, y, strategy, TOL, settings, None, method="fixed")
     rng = np.random.default_rng(11)
-    cases = 0
-    for centre in manifold_scan(model, pb, y, 2, PoseSearch().seed)[:2]:
-        for q in [centre] + [centre + rng.uniform(-0.01, 0.01, 3) for _ in range(5)]:
-            b = fn(q)
-            pose = fn.cache[np.asarray(q, dtype=float).tobytes()][0]
-            sim = Simulator(model, pose, strategy, settings, allow_infeasible=True)
-            cold = bounds_of(sim, tol=TOL, method="reference", check=False, limits=False)
-            assert abs(b[0] - cold.p_plus) < TOL and abs(b[1] - cold.p_minus) < TOL, (q, b, cold)
-            cases += 1
-    assert cases == 12
-
-
-def test_a_search_stops_where_its_stop_says_so():
-    from balance_opt.bounds.bracket import Side, search
-
-    sides = [Side(+1, 10.0, 1.0), Side(-1, 10.0, 1.0)]
-    calls = []
-
-    def survives(pushes):
-        calls.append(list(pushes))
-        return [abs(p) < 12.34 for p in pushes]
-
-    search(survives, sides, TOL, 100.0, [], stop=lambda s: any(side.hi is not None for side in s))
-    assert len(calls) == 3 and all(side.lo == 11.0 and side.hi == 13.0 for side in sides)  # 10, 11, 13: stop
+    poses = [q for centre in manifold_scan(model, pb, y, 2, PoseSearch().seed)[:2]
+             for q in [centre] + [centre + rng.uniform(-0.01, 0.01, 3) for _ in range(5)]]
+    runs = []
+    bounds_of_search = robust.bounds_of
+    monkeypatch.setattr(robust, "bounds_of", lambda *a, **k: runs.append(b := bounds_of_search(*a, **k)) or b)
+    fn = BoundsAt(model, y, strategy, TOL, settings, None, method="fixed")
+    for q in poses:
+        b = fn(q)
+        pose = fn.cache[np.asarray(q, dtype=float).tobytes()][0]
+        sim = Simulator(model, pose, strategy, settings, allow_infeasible=True)
+        cold = bounds_of(sim, tol=TOL, method="reference", check=False, limits=False)
+        assert abs(b[0] - cold.p_plus) < TOL and abs(b[1] - cold.p_minus) < TOL, (q, b, cold)
+    predicted = sum(b.simulations for b in runs)
+    runs.clear()
+    monkeypatch.setattr(robust, "predicted_bounds", nearest_only)
+    fn = BoundsAt(model, y, strategy, TOL, settings, None, method="fixed")
+    for q in poses:
+        fn(q)
+    assert len(runs) == len(poses) == 12
+    assert predicted < 0.9 * sum(b.simulations for b in runs)
 
 
 @pytest.mark.parametrize("strategy", ["atr", "mnp"])
@@ -121,7 +127,7 @@ def test_a_pose_stopped_below_the_floor_is_below_it_and_one_kept_has_its_full_bo
             cold = bounds_of(Simulator(model, pose, strategy, settings, allow_infeasible=True), tol=tol,
                              method="reference", check=False, limits=False)
             if b is None:
-                assert min(cold.p_plus, -cold.p_minus) < floor, (q, floor, cold)
+                assert min(cold.p_plus, -cold.p_minus) < floor - tol, (q, floor, cold)
                 stopped += 1
             else:
                 assert abs(b[0] - cold.p_plus) < tol and abs(b[1] - cold.p_minus) < tol, (q, b, cold)
@@ -137,7 +143,16 @@ def test_the_scan_finds_the_same_best_as_without_stopping_below_the_floor(monkey
 
     model = Model(Robot.atlas())
     kw = dict(starts=4, refine=1, scan=40, max_iter=4, settings=Settings(horizon=2.0))
+    above, stopped = BoundsAt.above, []
+
+    def counted(self, q, floor):
+        b = above(self, q, floor)
+        stopped.append(b is None)
+        return b
+
+    monkeypatch.setattr(BoundsAt, "above", counted)
     stopping = optimise_pose(model, 0.81, "robust", "atr", **kw).certificate
+    assert sum(stopped) >= 10  # most scan poses stop below the floor
     monkeypatch.setattr(BoundsAt, "above", lambda self, q, floor: self(q))
     full = optimise_pose(model, 0.81, "robust", "atr", **kw).certificate
     smaller = lambda c: min(c["scan_bounds"][0], -c["scan_bounds"][1])  # noqa: E731

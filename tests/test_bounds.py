@@ -12,8 +12,11 @@ from scipy.optimize import brentq
 
 import newton_euler as ne
 from balance_opt import Link, Model, Robot
+from balance_opt.bounds.bracket import Side, search
+from balance_opt.bounds.reference import bounds_above
 from balance_opt.bounds.result import Bounds
 from balance_opt.bounds.search import bounds_of, perturbation_bounds
+from balance_opt.options import BoundSearch
 from balance_opt.sim.simulator import Simulator
 
 TOL = 0.01  # [kg m/s]
@@ -207,3 +210,32 @@ def test_each_side_brackets_from_its_own_spread():
     assert plus(pushes[(0.001, 0.5)]) == plus(pushes[0.001])
     assert minus(pushes[(0.001, 0.5)]) == minus(pushes[0.5])
     assert len(plus(pushes[0.001])) < len(plus(pushes[0.5]))  # the guess 10 lies 0.004 below p+
+
+
+def test_a_search_stops_where_its_stop_says_so():
+    sides = [Side(+1, 10.0, 1.0), Side(-1, 10.0, 1.0)]
+    calls = []
+
+    def survives(pushes):
+        calls.append(list(pushes))
+        return [abs(p) < 12.34 for p in pushes]
+
+    search(survives, sides, TOL, 100.0, [], stop=lambda s: any(side.hi is not None for side in s))
+    assert len(calls) == 3 and all(side.lo == 11.0 and side.hi == 13.0 for side in sides)  # 10, 11, 13: stop
+
+
+def test_bounds_above_a_floor_stop_after_one_round_below_it_and_equal_the_reference_above_it():
+    """bounds_above: a floor above p+ = 12.3 ends after the unpushed run and one round at floor - tol (p+
+    fails there); a floor below both bounds gives the reference path's bounds to within tol."""
+    edge = lambda p: -20.3 < p < 12.3  # noqa: E731
+    stub = Stub(edge)
+    options = BoundSearch(tol=TOL, guess=(12.0, 20.0), spread=0.01, check=False)
+    assert bounds_above(stub, options, 15.0) is None
+    assert stub.calls == [0.0, 15.0 - TOL, -(15.0 - TOL)]
+    b = bounds_above(Stub(edge), options, 10.0)
+    assert 12.3 - TOL <= b.p_plus < 12.3 and -20.3 < b.p_minus <= -20.3 + TOL
+    assert b.p_plus + TOL > 10.0  # kept: within tol of the floor or above it
+    ref = bounds_of(Stub(edge), tol=TOL, method="reference", check=False, limits=False)
+    assert abs(b.p_plus - ref.p_plus) < TOL and abs(b.p_minus - ref.p_minus) < TOL
+    assert bounds_above(Stub(edge), options, -math.inf).simulations == bounds_of(
+        Stub(edge), options, limits=False, method="reference").simulations

@@ -102,7 +102,7 @@ def test_a_better_pose_asymmetric_at_the_reference_step_is_polished_though_a_sym
         monkeypatch):
     """Of the poses confirmed at the reference step, a symmetric one (min(p+, -p-) 32.9) outranks one off by
     0.2 > sym_tol (34.1): the polish starts from the second and its symmetric end (34.2) is returned; where
-    the asymmetric pose is not better by more than tol, nothing is polished."""
+    the asymmetric pose is worse, or better by no more than tol, nothing is polished."""
     sym, off, polished = np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.5, 0.6]), np.array([0.41, 0.5, 0.6])
 
     class Reference:
@@ -117,7 +117,8 @@ def test_a_better_pose_asymmetric_at_the_reference_step_is_polished_though_a_sym
         return "end"
 
     monkeypatch.setattr(robust, "trust_region_search", polish)
-    for off_bounds, expected in (((34.3, -34.1), polished), ((32.95, -32.75), sym)):
+    # polished where better by more than tol; not where worse, nor where better by less than tol (0.0005)
+    for off_bounds, expected in (((34.3, -34.1), polished), ((32.95, -32.75), sym), ((33.1005, -32.9005), sym)):
         ref, ends = Reference(), []
         ref.cache = {sym.tobytes(): (sym, (32.9, -32.9)), off.tobytes(): (off, off_bounds)}
         starts.clear()

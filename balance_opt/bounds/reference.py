@@ -6,7 +6,7 @@ from balance_opt.bounds.bracket import PROBES, limits_of, search, start, steps_o
 from balance_opt.bounds.result import Bounds, Limit
 from balance_opt.options import BoundSearch
 
-__all__ = ["reference_bounds"]
+__all__ = ["reference_bounds", "bounds_above"]
 
 
 def reference_bounds(sim, options: BoundSearch, limits: bool = True) -> Bounds:
@@ -38,3 +38,48 @@ def reference_bounds(sim, options: BoundSearch, limits: bool = True) -> Bounds:
                   steps_of(sim) - steps0, "reference", lim[+1], lim[-1])
 
 
+
+
+def bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None:
+    """The reference path's bounds (no monotonicity probes, no limits), or None as soon as a side fails a
+    push ``hi <= floor - tol`` [kg m/s].
+
+    Where survival is monotone in the push (as every bound assumes), min(p+, -p-) is then below
+    ``floor - tol``: a caller that keeps only the poses whose min(p+, -p-) may come within ``tol`` of
+    ``floor`` (a dense scan's contenders for its best) need not bisect further. Where ``floor - tol``
+    exceeds 4 tol, each side is tried there first (a pose below the floor costs one round), then
+    bracketed from there (stepping toward its guess) and bisected to tol; otherwise the search is
+    :func:`reference_bounds`'s.
+
+    Parameters
+    ----------
+    sim : Simulator or oracle
+        Anything with ``survives(pushes)`` (and ``strategy``), as for :func:`reference_bounds`.
+    options : BoundSearch
+        The tolerance, guess, spread and cap (``check`` and ``method`` aside).
+    floor : float
+        The min(p+, -p-) [kg m/s] a pose must come within ``tol`` of to be kept (-inf: every pose).
+
+    Returns
+    -------
+    Bounds or None
+        p+ >= 0 and p- <= 0 [kg m/s] to ``tol`` (``method="reference"``), or None where the search stopped
+        below the floor.
+    """
+    tol, p_max = options.tol, options.p_max
+    steps0 = steps_of(sim)
+    if not sim.survives([0.0])[0]:
+        return unpushed_fails(sim, tol, 1, "reference")
+    sides = start(options)
+    if floor - tol > 4 * tol:  # (the smallest guess start() takes)
+        for side, m in zip(sides, options.magnitudes):
+            side.trial, side.step = min(floor - tol, p_max), max(m - (floor - tol), side.step)
+    # (hi <= floor - tol, not hi + tol <= floor: the first trial is floor - tol itself, and the sum may round up)
+    below = lambda sides: any(s.hi is not None and s.hi <= floor - tol for s in sides)  # noqa: E731
+    notes: list[str] = []
+    sims = 1 + search(sim.survives, sides, tol, p_max, notes, stop=below)
+    if below(sides):
+        return None
+    result = {s.sign: s.lo or 0.0 for s in sides}
+    return Bounds(sim.strategy, result[+1], -result[-1], tol, sims, True, tuple(notes), steps_of(sim) - steps0,
+                  "reference")

@@ -38,8 +38,10 @@ reaches its limit): no gradient is taken. The search (:mod:`balance_opt.poses.ma
 4. *certificate* (``scan = N``): the bounds at a dense scan of the manifold (N space-filling poses,
    N / 10 more on each joint-limit face; another seed than the starts') at the search step, its
    ``CONFIRMED`` best by min(p+, -p-) on the reference bounds (every scan pose is bisected to
-   ``SCAN_TOL`` first, and only those that can still be the best, min(p+, -p-) within SCAN_TOL of
-   the largest, to ``opt_tol``: the scan pose of the largest min(p+, -p-) at the search step is
+   ``SCAN_TOL`` first, the most promising first as the search's poses predict them, and stopped as soon
+   as a side fails a push SCAN_TOL below the largest min(p+, -p-) of the scan so far: it cannot be a
+   contender below; only those that can still be the best, min(p+, -p-) within SCAN_TOL of the largest,
+   are bisected to ``opt_tol``: the scan pose of the largest min(p+, -p-) at the search step is
    among them, so the scan's best is within opt_tol of it; under both criteria: for ``robust``
    the largest min(p+, -p-) of any pose, symmetric or not, is what a symmetric pose can at best
    reach where the maximin optimum is symmetric). Where the scan's best min(p+, -p-) beats the
@@ -64,8 +66,8 @@ import numpy as np
 
 from balance_opt._util.blas import single_threaded
 from balance_opt._util.interrupts import Remembered
-from balance_opt.bounds import bracket
 from balance_opt.bounds.fast import coarse_settings, coarse_simulator, t0_applies
+from balance_opt.bounds.reference import bounds_above
 from balance_opt.bounds.result import BoundPair, Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.lqr import linearise
@@ -102,7 +104,7 @@ FACE_SHARE = 0.85
 POLISH_STEP, POLISH_ITER = 0.01, 8  # [rad], iterations: the robust search on the reference bounds (module docstring)
 CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated on the reference bounds
 # the bisections' starts (predicted_bounds): a local linear model of NEIGHBOURS poses, weighted by
-# 1 / (distance + WEIGHT_AT [rad]), ridge RIDGE [rad]; the first step STEP_SHARE of the change predicted within
+# 1 / (distance + WEIGHT_AT [rad]), ridge RIDGE [-]; the first step STEP_SHARE of the change predicted within
 # NEAR [rad] (max norm) of the nearest pose evaluated, FAR_SHARE of the guess farther off; where too few poses
 # were evaluated for the model, the nearest's bounds, stepping by NEAR_SPREAD (near) or STARTS_SPREAD of them
 NEAR, NEIGHBOURS, WEIGHT_AT, RIDGE, STEP_SHARE, FAR_SHARE = 0.05, 5, 1e-3, 1e-2, 0.01, 0.005
@@ -172,13 +174,13 @@ class BoundsAt:
         return guess, spread, self._offsets[i]
 
     def above(self, q: np.ndarray, floor: float) -> BoundPair | None:
-        """(p+, p-) at q as a call gives them, or None where a side fails a push ``hi`` with
-        ``hi + tol <= floor`` [kg m/s]: where survival is monotone in the push (as every bound assumes),
-        min(p+, -p-) there is below ``hi``, so the pose cannot come within ``tol`` of a pose whose min(p+, -p-)
-        is ``floor``. Each side is tried first at ``floor - tol`` (a pose below the floor costs one round),
-        then bracketed from there and bisected to tol. Only on the bisection path at the simulator's step
-        (``method="fixed"`` where no coarser step or t = 0+ crossing serves); elsewhere the bounds in full. A
-        None is not memoised. An interrupt that CasADi swallowed on the way is raised here, as by a call."""
+        """(p+, p-) at q as a call gives them, or None where a side fails a push ``hi <= floor - tol``
+        [kg m/s] (:func:`~balance_opt.bounds.reference.bounds_above`): where survival is
+        monotone in the push (as every bound assumes), min(p+, -p-) there is below ``floor - tol``, so the
+        pose cannot come within ``tol`` of a pose whose min(p+, -p-) is ``floor``. Only on the bisection path
+        at the simulator's step (``method="fixed"`` where no coarser step or t = 0+ crossing serves);
+        elsewhere the bounds in full. A None is not memoised. An interrupt that CasADi swallowed on the way
+        is raised here, as by a call."""
         key = np.asarray(q, dtype=float).tobytes()
         if key in self.cache:
             return self.cache[key][1]
@@ -196,27 +198,19 @@ class BoundsAt:
         pose = to_height(self.model, q, self.y_des)
         sim = self._simulator(pose)
         if sim is None or self.method != "fixed" or coarse_simulator(sim) is not None or t0_applies(sim):
-            value = self._bounds(pose, sim=sim)
+            value = BoundPair(0.0, 0.0) if sim is None else self._bounds(pose, sim=sim)
+            self.evaluations += sim is None
             self.cache[key] = (pose, value)
             return value
         self.evaluations += 1
-        tol, p_max = self.tol, BoundSearch().p_max
+        guess, spread, _ = self._guess(pose)
+        options = BoundSearch(tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False)
         with single_threaded():
-            if not sim.survives([0.0])[0]:
-                value = BoundPair(0.0, 0.0)
-            else:
-                guess, spread, _ = self._guess(pose)
-                options = BoundSearch(tol=tol, guess=40.0 if guess is None else guess, spread=spread)
-                sides = bracket.start(options)
-                if floor - tol > 4 * tol:  # each side first at floor - tol: one failure there settles the pose
-                    for side, m in zip(sides, options.magnitudes):
-                        side.trial, side.step = floor - tol, max(m - (floor - tol), side.step)
-                below = lambda sides: any(s.hi is not None and s.hi + tol <= floor for s in sides)  # noqa: E731
-                bracket.search(sim.survives, sides, tol, p_max, [], stop=below)
-                if below(sides):
-                    self.below[key] = pose
-                    return None
-                value = BoundPair(sides[0].lo or 0.0, -(sides[1].lo or 0.0))
+            b = bounds_above(sim, options, floor)
+        if b is None:
+            self.below[key] = pose
+            return None
+        value = b.pair
         self._record(pose, value, None)
         self.cache[key] = (pose, value)
         return value
@@ -297,14 +291,17 @@ def predicted_bounds(poses: np.ndarray, magnitudes: np.ndarray, q: np.ndarray,
     Returns
     -------
     guess : (float, float)
-        The predicted (p+, |p-|) [kg m/s], each > 0.
+        The predicted (p+, |p-|) [kg m/s], each > 0 where the nearest pose's is (a side the nearest
+        pose survives nothing on is 0 unless the model predicts more).
     spread : (float, float)
         Each side's first bracketing step as a multiple of its guess [-].
     """
     d = np.max(np.abs(poses - q), axis=1)
     i = int(np.argmin(d))
     near = magnitudes[i]
-    others = np.flatnonzero((np.arange(len(d)) != i) & (magnitudes.min(axis=1) > 0))
+    # a side that survives nothing, or survives the cap (its bound is only known to be beyond it), is no sample
+    usable = (magnitudes.min(axis=1) > 0) & (magnitudes.max(axis=1) < BoundSearch().p_max)
+    others = np.flatnonzero((np.arange(len(d)) != i) & usable)
     others = others[np.argsort(d[others], kind="stable")][:NEIGHBOURS]
     if others.size < 2:
         spread = NEAR_SPREAD if d[i] < NEAR else STARTS_SPREAD
@@ -312,8 +309,14 @@ def predicted_bounds(poses: np.ndarray, magnitudes: np.ndarray, q: np.ndarray,
     w = 1.0 / (d[others] + WEIGHT_AT)
     X, Y = (poses[others] - poses[i]) * w[:, None], (magnitudes[others] - near) * w[:, None]
     n = poses.shape[1]
-    gradient = np.linalg.lstsq(np.vstack([X, RIDGE * np.eye(n)]), np.vstack([Y, np.zeros((n, 2))]), rcond=None)[0]
-    change = (q - poses[i]) @ gradient
+    try:
+        gradient = np.linalg.lstsq(np.vstack([X, RIDGE * np.eye(n)]), np.vstack([Y, np.zeros((n, 2))]),
+                                   rcond=None)[0]
+        change = (q - poses[i]) @ gradient
+    except np.linalg.LinAlgError:  # (a non-finite pose)
+        change = np.full(2, np.nan)
+    if not np.all(np.isfinite(change)):
+        return (float(near[0]), float(near[1])), (NEAR_SPREAD, NEAR_SPREAD)
     guess = np.where(near + change > 0, near + change, near)
     step = np.maximum(tol, STEP_SHARE * np.abs(change) if d[i] < NEAR else FAR_SHARE * guess)
     spread = step / np.maximum(guess, 4 * tol)  # bracket.start steps from a guess of at least 4 tol
@@ -575,7 +578,7 @@ def _dense_scan(model, pb, y_des, scan, seed, fn, feasible, confirmed, criterion
     poses = [q for q in manifold_scan(model, pb, y_des, scan, seed + 7919) if feasible(q)]
     promise = [fn.predicted(q) for q in poses]
     order = sorted(range(len(poses)), key=lambda k: -min(promise[k]) if promise[k] is not None else 0.0)
-    # a pose whose bisection finds min(p+, -p-) below the floor - tol (the largest m of a feasible pose so far)
+    # a pose whose bisection finds min(p+, -p-) below best - tol (best: the largest m of a feasible pose so far)
     # cannot be a contender below: it stops there (BoundsAt.above)
     scanned, below, best = [], 0, -math.inf
     for k in order:
