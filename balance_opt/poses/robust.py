@@ -109,6 +109,7 @@ CONFIRMED = 3  # the best poses of the search, and of the scan, re-evaluated on 
 # were evaluated for the model, the nearest's bounds, stepping by NEAR_SPREAD (near) or STARTS_SPREAD of them
 NEAR, NEIGHBOURS, WEIGHT_AT, RIDGE, STEP_SHARE, FAR_SHARE = 0.05, 5, 1e-3, 1e-2, 0.01, 0.005
 STARTS_SPREAD, NEAR_SPREAD = 0.25, 0.03
+_MADE_HERE = object()  # BoundsAt._bounds: no simulator passed, make one
 
 
 class BoundsAt:
@@ -150,17 +151,25 @@ class BoundsAt:
         (``self.interrupts``) is raised here."""
         key = np.asarray(q, dtype=float).tobytes()
         if key not in self.cache:
-            try:
+            def evaluated():
                 pose = to_height(self.model, q, self.y_des)
-                value = self._bounds(pose, hint, width)
-            except Exception:
-                if self.interrupts is not None:
-                    self.interrupts.check()
-                raise
+                return pose, self._bounds(pose, hint, width)
+
+            self.cache[key] = self._interruptible(evaluated)
+        return self.cache[key][1]
+
+    def _interruptible(self, compute):
+        """``compute()``; an interrupt that CasADi swallowed while it ran (``self.interrupts``) is raised on the
+        way out, after it or in place of the exception it raised."""
+        try:
+            value = compute()
+        except Exception:
             if self.interrupts is not None:
                 self.interrupts.check()
-            self.cache[key] = (pose, value)
-        return self.cache[key][1]
+            raise
+        if self.interrupts is not None:
+            self.interrupts.check()
+        return value
 
     def _guess(self, q: np.ndarray):
         """(guess, spread, shift) for bounds_of from the poses evaluated (:func:`predicted_bounds`)."""
@@ -184,22 +193,13 @@ class BoundsAt:
         key = np.asarray(q, dtype=float).tobytes()
         if key in self.cache:
             return self.cache[key][1]
-        try:
-            value = self._above(q, key, floor)
-        except Exception:
-            if self.interrupts is not None:
-                self.interrupts.check()
-            raise
-        if self.interrupts is not None:
-            self.interrupts.check()
-        return value
+        return self._interruptible(lambda: self._above(q, key, floor))
 
     def _above(self, q: np.ndarray, key: bytes, floor: float) -> BoundPair | None:
         pose = to_height(self.model, q, self.y_des)
         sim = self._simulator(pose)
         if sim is None or self.method != "fixed" or coarse_simulator(sim) is not None or t0_applies(sim):
-            value = BoundPair(0.0, 0.0) if sim is None else self._bounds(pose, sim=sim)
-            self.evaluations += sim is None
+            value = self._bounds(pose, sim=sim)
             self.cache[key] = (pose, value)
             return value
         self.evaluations += 1
@@ -238,10 +238,12 @@ class BoundsAt:
         self._values.append(value)
         self._offsets.append(offsets)
 
-    def _bounds(self, q: np.ndarray, hint=None, width=None, sim: Simulator | None = None) -> BoundPair:
-        """The bounds at pose q (on the manifold) by ``bounds_of``; ``sim``: its simulator, made already."""
+    def _bounds(self, q: np.ndarray, hint=None, width=None, sim=_MADE_HERE) -> BoundPair:
+        """The bounds at pose q (on the manifold) by ``bounds_of``; ``sim``: its simulator where made already
+        (None: the default law has no design there, and the bounds are 0)."""
         self.evaluations += 1
-        sim = sim or self._simulator(q)
+        if sim is _MADE_HERE:
+            sim = self._simulator(q)
         if sim is None:
             return BoundPair(0.0, 0.0)
         guess, spread, shift = self._guess(q)
