@@ -116,6 +116,28 @@ def test_forward_dynamics_inverts_newton_euler(robot, record_deviation):
         assert dev < TOL
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 8])
+def test_the_mass_matrix_solve_is_numpys_solve(n):
+    """spd_solve (the LDL^T factorisation every compiled evaluation of the dynamics runs) against numpy's
+    LU solve on random symmetric positive definite matrices, several right-hand sides, one of them
+    ill-conditioned (condition number about 1e8), reading only the lower triangle."""
+    import casadi as ca
+
+    from balance_opt.dynamics.model import spd_solve
+
+    M_sym, b_sym = ca.SX.sym("M", n, n), ca.SX.sym("b", n, 3)
+    f = ca.Function("f", [M_sym, b_sym], [spd_solve(M_sym, b_sym)])
+    rng = np.random.default_rng(n)
+    for spread in (1.0, 1e8):
+        Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        M = Q @ np.diag(np.geomspace(1.0, spread, n)) @ Q.T
+        b = rng.normal(size=(n, 3))
+        upper_junk = np.triu(rng.normal(size=(n, n)), 1)  # not read
+        got = np.asarray(f(np.tril(M) + upper_junk, b))
+        want = np.linalg.solve(M, b)
+        assert np.abs(got - want).max() <= 1e-12 * spread * np.abs(want).max(), (spread, got, want)
+
+
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_ground_reaction_force_is_the_force_the_foot_transmits(robot, record_deviation):
     """Eq. (2): the GRF equals the Newton-Euler base force f_1 at the ankle."""

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from typing import Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
@@ -34,7 +34,7 @@ from balance_opt._util.limits import LARGE_ROBOT_LINKS
 from balance_opt.dynamics.native import NativeFunction, native_functions
 from balance_opt.robot.model import Link, Robot
 
-__all__ = ["Model", "Symbolic", "parameter_count", "symbolic", "compile_notice", "C_BYTES_PER_LINK2"]
+__all__ = ["Model", "Symbolic", "parameter_count", "symbolic", "spd_solve", "compile_notice", "C_BYTES_PER_LINK2"]
 
 # The C source of one compiled simulation grows about as n^2 (measured: 0.05 MB at 3 links, 0.94 MB at 12,
 # 3.2 MB at 20), its generation and compilation faster (a 0.2 MB source: 3 s with gcc -O3).
@@ -109,6 +109,45 @@ def _split_parameters(P: ca.SX, n: int):
     return P[0:n], P[n : 2 * n], P[2 * n : 3 * n], P[3 * n : 4 * n], P[4 * n], P[4 * n + 1 : 5 * n + 1]
 
 
+def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
+    """``M^-1 b`` for a symmetric positive definite M (a mass matrix) by its LDL^T factorisation, written out.
+
+    Only M's lower triangle is read. Without pivoting (none is needed where M is positive definite) the
+    factorisation of an n x n matrix is about n^3 / 6 multiplications and no square root, where CasADi's
+    general ``solve`` of a symbolic matrix (a QR factorisation) takes about twice the operations at n = 3 and
+    three times at n = 6; every evaluation of the dynamics in a compiled simulation pays it.
+
+    Parameters
+    ----------
+    M : casadi.SX
+        Symmetric positive definite, n x n.
+    b : casadi.SX
+        Right-hand sides, n x k.
+
+    Returns
+    -------
+    casadi.SX
+        The solution, n x k.
+    """
+    n = M.size1()
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    D: list[Any] = []
+    for j in range(n):
+        D.append(M[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0)))
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))) / D[j]
+    columns = []
+    for c in range(b.size2()):
+        y: list = []
+        for i in range(n):  # L y = b
+            y.append(b[i, c] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0)))
+        x: list = [None] * n
+        for i in reversed(range(n)):  # D L^T x = y
+            x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+        columns.append(ca.vertcat(*x))
+    return ca.horzcat(*columns)
+
+
 @lru_cache(maxsize=None)
 def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     """Build the symbolic model of an n-link chain with joint signs ``signs``."""
@@ -168,7 +207,7 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     Phi = ca.gradient(potential, q)
     # Lagrange: d/dt(M dq) - dT/dq + dV/dq = tau  =>  H = (dM/dt) dq - dT/dq
     H = ca.jtimes(ca.mtimes(M, dq), q, dq) - ca.gradient(kinetic, q)
-    ddq = ca.solve(M, tau - H - Phi)
+    ddq = spd_solve(M, tau - H - Phi)
 
     # Eq. (2): d/dt (m_total * v_com) = grf - m_total g e_y
     momentum = m_total * ca.mtimes(J_com, dq)
@@ -195,7 +234,7 @@ def symbolic(n: int, signs: tuple[int, ...]) -> Symbolic:
     # UTR: cop_row @ (alpha tau) = cop_rhs
     utr = cop_rhs / ca.mtimes(cop_row, tau)
 
-    push = ca.solve(M, J_com[0, :].T * p)
+    push = spd_solve(M, J_com[0, :].T * p)
 
     return Symbolic(
         n=n, signs=signs, q=q, dq=dq, tau=tau, xi=xi, P=P, phi=phi, joints=joints, coms=coms,

@@ -34,7 +34,7 @@ from functools import lru_cache
 
 import casadi as ca
 
-from balance_opt.dynamics.model import symbolic
+from balance_opt.dynamics.model import spd_solve, symbolic
 
 __all__ = ["Physics", "PAPER", "EVENTS", "plant_function", "point_function", "com_jacobian_function", "saturate",
            "plant_action", "limit_events", "event_active", "model_function", "pulse_force"]
@@ -72,7 +72,7 @@ def plant_function(n: int, signs: tuple[int, ...]) -> ca.Function:
     F_ext = ca.SX.sym("F_ext", 2)
     m_total = ca.sum1(s.P[0:n])
     g = s.P[4 * n]
-    ddq = ca.solve(s.M, s.tau + Q_ext - s.H - s.Phi)
+    ddq = spd_solve(s.M, s.tau + Q_ext - s.H - s.Phi)
     momentum = m_total * ca.mtimes(s.J_com, s.dq)
     grf = ca.jtimes(momentum, s.q, s.dq) + m_total * ca.mtimes(s.J_com, ddq) + ca.vertcat(0, m_total * g) - F_ext
     cop = -signs[0] * s.tau[0] / grf[1]
