@@ -101,6 +101,27 @@ def test_a_failure_is_located_where_a_fine_fixed_step_sees_it(atlas, strategy, p
     assert dev <= 1e-4 + 1e-7, (oc.t_fail, of.t_fail)
 
 
+@pytest.mark.parametrize("push, joint", [(25.0, 2), (10.0, 1)])
+def test_a_torque_peak_between_the_samples_is_caught_at_the_parabolas_peak(atlas, push, joint, record_deviation):
+    """A torque limit set halfway between the largest torque at the integrator's samples and the true peak
+    (RK4 at 0.1 ms): no sample exceeds it, so only the criterion evaluated at the peak of the parabola
+    through the samples sees the failure; the same reason as RK4 at 0.1 ms and a time within 1 ms of it."""
+    settings = Settings(horizon=2.0)
+    fine_settings = Settings(horizon=2.0, dt=1e-4)
+    sampled = Simulator(atlas, Q_SSE, "lqr", settings, integrator="continuous").outcomes([push])[0].peak_tau[joint]
+    true = Simulator(atlas, Q_SSE, "lqr", fine_settings).outcomes([push])[0].peak_tau[joint]
+    assert true > sampled + 1e-6, (sampled, true)  # the samples miss the peak by more than roundoff
+    limits = [1e4] * atlas.n
+    limits[joint] = 0.5 * (sampled + true)
+    criteria = Criteria(torque_limit=tuple(limits))
+    oc = Simulator(atlas, Q_SSE, "lqr", settings, criteria, integrator="continuous").outcomes([push])[0]
+    of = Simulator(atlas, Q_SSE, "lqr", fine_settings, criteria).outcomes([push])[0]
+    assert oc.reason == of.reason == "torque_limit", (oc, of)
+    dev = record_deviation("continuous integrator: |t_fail - 0.1 ms RK4| of a peak between samples [s]",
+                           abs(oc.t_fail - of.t_fail))
+    assert dev < 1e-3, (oc.t_fail, of.t_fail)
+
+
 def test_a_survived_run_ends_at_the_horizon_as_a_fine_fixed_step(atlas, record_deviation):
     sim = Simulator(atlas, Q_SSE, "atr", integrator="continuous")
     fine = sim.variant(Settings(dt=2.5e-4), integrator="fixed")

@@ -34,6 +34,14 @@ The step
   largest sample (the first margin whose parabola, not its samples, exceeds 0): an excursion shorter
   than the sample spacing is caught where that parabola sees it. The running summaries (peak CoP and
   torques, f_y, alpha, switches, the settling window) are taken at the same samples.
+* What is not evaluated twice. First same as last: a step's first stage and its samples at ``theta = 0``
+  are the last accepted step's at ``theta = 1`` (the same state, law and inputs), kept in the augmented
+  state (``k1``, ``m0``) rather than evaluated again; a run is *primed* (its derivative and criteria
+  evaluated, a failure that counts ending it there) at its start and after a step that lands on an instant
+  where the inputs change (a hold instant, a pulse's end). The parabola's peak is evaluated only in the
+  rare accepted step where a peak was chosen (a branch, ``Function.conditional``). Both leave every
+  verdict, failure time and state as they were (the same expressions at the same points): about 10 %
+  less work per trial step.
 * Events: a step at whose samples a failure that counts (``counts`` of :func:`control_fields`) holds
   ends the run; its start state, time, size and the first failing sample are kept, and
   :func:`locate_function` then bisects the dense output of that step (30 halvings) for the first
@@ -135,7 +143,10 @@ class ContinuousLayout:
     """The augmented state of the continuous-time integration: the fields of :class:`Layout` (same
     order, same meaning), then ``h`` [s] (the next trial step), ``done`` (0/1), ``accepted`` and
     ``rejected`` (trial steps so far), and of the step where a failure was seen: ``x_ev`` (its start
-    state), ``t_ev`` [s], ``h_ev`` [s] and ``theta_ev`` (its first failing sample, a fraction of the step)."""
+    state), ``t_ev`` [s], ``h_ev`` [s] and ``theta_ev`` (its first failing sample, a fraction of the step);
+    then what the next trial step reuses of the last one (first same as last): ``primed`` (0/1: the rest is
+    that of the current state), ``k1`` (the derivative of x and of the two effort integrands there, 2n + 2)
+    and ``m0`` (the active criteria's margins there, :attr:`criteria`)."""
 
     n: int
     hold: bool
@@ -147,9 +158,16 @@ class ContinuousLayout:
         return Layout(self.n, self.hold, self.physics)
 
     @cached_property
+    def criteria(self) -> tuple[tuple[int, str], ...]:
+        """((position in :data:`CRITERIA`, summary field), ...) of the criteria this layout records."""
+        names = {name for name, _ in self.base.fields.items}
+        return tuple((i, field) for i, (field, _) in enumerate(CRITERIA) if field in names)
+
+    @cached_property
     def fields(self) -> Fields:
         return Fields((*self.base.fields.items, ("h", 1), ("done", 1), ("accepted", 1), ("rejected", 1),
-                       ("x_ev", 2 * self.n), ("t_ev", 1), ("h_ev", 1), ("theta_ev", 1)))
+                       ("x_ev", 2 * self.n), ("t_ev", 1), ("h_ev", 1), ("theta_ev", 1),
+                       ("primed", 1), ("k1", 2 * self.n + 2), ("m0", len(self.criteria))))
 
     @cached_property
     def size(self) -> int:
@@ -203,8 +221,8 @@ class _Builder:
         self.ctrl = ca.SX.sym("ctrl", control_fields().size)
         self.th = unpack_theta(self.theta, n, ph)
         self.c = control_fields().unpack(self.ctrl)
-        self.get = {name: self.aug[self.L.index(name)] for name, _ in self.L.fields.items if name != "x_ev"}
-        self.active = [(i, field) for i, (field, _) in enumerate(CRITERIA) if field in self.get]
+        self.get = {name: self.aug[self.L.index(name)] for name, size in self.L.fields.items if size == 1}
+        self.active = list(self.L.criteria)
 
     def context(self, t, x, held):
         """The step's piecewise-constant inputs at its start t: the held default torques and the pulse."""
@@ -251,13 +269,14 @@ class _Builder:
             values["t_joint"] = ca.mmax(ca.fmax(th["q_min"] - xs[:n], xs[:n] - th["q_max"]))
         return [values[field] for _, field in self.active]
 
-    def stages(self, x, h, held, act):
-        """The seven stage derivatives of a step of size h from x, the order-5 state and the law at its ends."""
+    def stages(self, x, h, held, act, k1=None):
+        """The seven stage derivatives of a step of size h from x, the order-5 state and the law at its ends
+        (None at the start where its derivative ``k1`` is given: the last step's, first same as last)."""
         nz = 2 * self.n + 2
         z = ca.vertcat(x, 0, 0)
-        ks: list = []
-        outs: list = []
-        for i in range(6):
+        ks: list = [] if k1 is None else [k1]
+        outs: list = [] if k1 is None else [None]
+        for i in range(len(ks), 6):
             zi = z
             for a, k in zip(_A[i], ks):
                 zi = zi + h * a * k
@@ -322,10 +341,10 @@ def _peak_theta(B: "_Builder", margins: list):
 def _summaries(B: "_Builder", new: dict, samples: list, t, h_eff):
     """Update the running summaries in ``new`` from the samples ``(theta, x, law outputs)`` of a step of
     size h_eff from t; returns the new peak torques."""
-    n, th, get = B.n, B.th, B.get
+    n, th = B.n, B.th
     ws = th["window_start"]
-    mode_prev, last_switch = get["mode_prev"], get["t_last_switch"]
-    wmax, wadapt = get["window_dev_max"], get["window_adapted"]
+    mode_prev, last_switch = new["mode_prev"], new["t_last_switch"]
+    wmax, wadapt = new["window_dev_max"], new["window_adapted"]
     peak_tau = B.aug[B.L.base.peak_tau]
     inside = t >= ws - 1e-12  # a step never straddles the window's start
     for s, xs, out in samples:
@@ -345,7 +364,64 @@ def _summaries(B: "_Builder", new: dict, samples: list, t, h_eff):
     return peak_tau
 
 
+def _first_times(B: "_Builder", new: dict, samples: list, margins: list, t, h_eff, extra=None):
+    """Each active criterion's first failing sample (a fraction of the step, inf: none; ``extra`` = (theta,
+    chosen, margins) of the parabola's peak) recorded as its time in ``new``; returns the first fraction where
+    a failure that counts holds (inf: none)."""
+    counts, get = B.c["counts"], B.get
+    counted_theta = ca.SX(ca.inf)
+    for j, (i, field) in enumerate(B.active):
+        first = ca.SX(ca.inf)
+        for (s, _, _), m in zip(reversed(samples), reversed(margins)):
+            first = ca.if_else(m[j] > 0, s, first)
+        if extra is not None:
+            extra_theta, chosen, m_extra = extra
+            first = ca.if_else(ca.logic_and(chosen > 0.5, m_extra[j] > 0), ca.fmin(first, extra_theta), first)
+        new[field] = ca.fmin(get[field], ca.if_else(first < ca.inf, t + first * h_eff, NEVER))
+        counted_theta = ca.if_else(counts[i] > 0.5, ca.fmin(counted_theta, first), counted_theta)
+    return counted_theta
+
+
+def _moved(B: "_Builder", new: dict, vectors: dict) -> ca.SX:
+    """The augmented state of ``new`` (scalars by name) and ``vectors`` (the other fields)."""
+    return ca.vertcat(*[vectors[name] if name in vectors else new[name] for name, _ in B.L.fields.items])
+
+
+def _context_changes(B: "_Builder") -> bool:
+    """Whether a step that lands on an instant can start the next in another context (a held torque
+    refreshed, a pulse ended), so that the last step's derivative and margins are not the next one's."""
+    return B.hold or B.ph.pulse != "off"
+
+
+def _prime_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
+    """(Builder, next aug) of the priming of a run at its current state (at its start, and after a step that
+    landed on an instant where the context changes): the derivative and the criteria there, which the next
+    trial step takes as its first stage and its first sample; a failure that counts there ends the run."""
+    B = _Builder(n, signs, strategy, hold, ph, controller)
+    L, get, aug = B.L, B.get, B.aug
+    x, t = aug[: 2 * n], get["t"]
+    held, act = B.context(t, x, aug[L.base.held_tau] if hold else None)
+    k1, out0 = B.evaluate(x, held, act)
+    samples = [(0.0, x, out0)]
+    margins = [B.margins(x, out0)]
+    new = dict(get)
+    counted_theta = _first_times(B, new, samples, margins, t, get["h"])
+    event = counted_theta < ca.inf
+    peak_tau = _summaries(B, new, samples, t, get["h"])
+    new["primed"] = ca.SX(1)
+    new["done"] = ca.if_else(event, 1, get["done"])
+    new["t_ev"] = ca.if_else(event, t, get["t_ev"])
+    new["h_ev"] = ca.if_else(event, get["h"], get["h_ev"])
+    new["theta_ev"] = ca.if_else(event, 0, get["theta_ev"])
+    vectors = {"x": x, "peak_tau": peak_tau, "held_tau": held if hold else ca.SX(0, 1),
+               "x_ev": ca.if_else(event, x, aug[L.fields.slice("x_ev")]), "k1": k1,
+               "m0": ca.vertcat(ca.SX(0, 1), *margins[0])}
+    return B, ca.cse(_moved(B, new, vectors))
+
+
 def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
+    """(Builder, next aug) of one trial step from a primed state (its first stage and first sample are the
+    last step's last, first same as last: ``k1``, ``m0``, ``mode_prev``)."""
     B = _Builder(n, signs, strategy, hold, ph, controller)
     L, c, get = B.L, B.c, B.get
     aug = B.aug
@@ -354,11 +430,13 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
     held, act = B.context(t, x, aug[L.base.held_tau] if hold else None)
     h_eff, lands, boundary = _step_size(B, t, h)
 
-    ks, z5, err, out0, out1 = B.stages(x, h_eff, held, act)
+    ks, z5, err, _, out1 = B.stages(x, h_eff, held, act, k1=aug[L.fields.slice("k1")])
     kx = [k[: 2 * n] for k in ks]
     x5 = z5[: 2 * n]
-    # the criteria and summaries at the samples of the step, and at the peak of a parabola
-    samples = [(0.0, x, out0)]
+    # the criteria and summaries at the samples of the step, and at the peak of a parabola; those at its
+    # start (theta = 0) are the last step's at its end (or the priming's)
+    m0 = ca.vertsplit(aug[L.fields.slice("m0")], 1) if B.active else []
+    samples = []
     for s in SAMPLES:
         xs = _dense(x, h_eff, kx, s)
         samples.append((s, xs, B.evaluate(xs, held, act)[1]))
@@ -369,9 +447,10 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
     scale = c["atol"] + c["rtol"] * ca.fmax(ca.fabs(x), ca.fabs(x5))
     norm = ca.sqrt(ca.sumsqr(err[: 2 * n] / scale) / (2 * n))
     finite = ca.logic_and(norm == norm, norm < ca.inf)
+    mode0 = get["mode_prev"]  # the law's mode at the step's start
     switch_theta = ca.SX(ca.inf)  # the first sample in another mode than the step's start
-    for s, _, out in reversed(samples[1:]):
-        switch_theta = ca.if_else(out.mode != out0.mode, s, switch_theta)
+    for s, _, out in reversed(samples):
+        switch_theta = ca.if_else(out.mode != mode0, s, switch_theta)
     # (both the step and its proposal: a step stretched onto an instant by 10 % is not retried for it)
     too_long = ca.logic_and(switch_theta < ca.inf,
                             ca.logic_and(h_eff > c["h_switch"], h > c["h_switch"] * (1 + 1e-9)))
@@ -387,22 +466,17 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
     h_next = ca.fmax(ca.fmin(ca.if_else(accept, h_acc, h_rej), c["h_max"]), c["h_min"])
     t_new = ca.if_else(lands, boundary, t + h_eff)
 
-    extra_theta, chosen = _peak_theta(B, margins)
-    x_extra = _dense(x, h_eff, kx, extra_theta)
-    m_extra = B.margins(x_extra, B.evaluate(x_extra, held, act)[1])
-
-    counts = c["counts"]
+    extra_theta, chosen = _peak_theta(B, [m0, *margins])  # the parabola's peak: see _peak_expressions
     new = dict(get)
-    counted_theta = ca.SX(ca.inf)  # the first sample where a failure that counts holds
-    for j, (i, field) in enumerate(B.active):
-        first = ca.SX(ca.inf)
-        for (s, _, _), m in zip(reversed(samples), reversed(margins)):
-            first = ca.if_else(m[j] > 0, s, first)
-        first = ca.if_else(ca.logic_and(chosen > 0.5, m_extra[j] > 0), ca.fmin(first, extra_theta), first)
-        new[field] = ca.fmin(get[field], ca.if_else(first < ca.inf, t + first * h_eff, NEVER))
-        counted_theta = ca.if_else(counts[i] > 0.5, ca.fmin(counted_theta, first), counted_theta)
+    counted_theta = _first_times(B, new, samples, margins, t, h_eff)
     event = counted_theta < ca.inf
 
+    # the settling window's summaries at the step's start: a step never straddles the window's start, so
+    # the first step inside it starts there, and the last step's end was outside it
+    inside = t >= B.th["window_start"] - 1e-12
+    dev0 = ca.mmax(ca.fabs(x[:n] - B.th["q_ref"]))
+    new["window_dev_max"] = ca.if_else(inside, ca.fmax(new["window_dev_max"], dev0), new["window_dev_max"])
+    new["window_adapted"] = ca.if_else(ca.logic_and(inside, mode0 != 0), 1, new["window_adapted"])
     peak_tau = _summaries(B, new, samples, t, h_eff)
     new["t"] = t_new
     new["effort"] = get["effort"] + z5[2 * n]
@@ -413,9 +487,11 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
     new["t_ev"] = ca.if_else(event, t, get["t_ev"])
     new["h_ev"] = ca.if_else(event, h_eff, get["h_ev"])
     new["theta_ev"] = ca.if_else(event, counted_theta, get["theta_ev"])
+    new["primed"] = ca.if_else(lands, 0, 1) if _context_changes(B) else ca.SX(1)
     vectors = {"x": x5, "peak_tau": peak_tau, "held_tau": held if hold else ca.SX(0, 1),
-               "x_ev": ca.if_else(event, x, aug[L.fields.slice("x_ev")])}
-    moved = ca.vertcat(*[vectors[name] if name in vectors else new[name] for name, _ in L.fields.items])
+               "x_ev": ca.if_else(event, x, aug[L.fields.slice("x_ev")]), "k1": ks[6],
+               "m0": ca.vertcat(ca.SX(0, 1), *margins[-1])}
+    moved = _moved(B, new, vectors)
     rejected = ca.SX(aug)
     rejected[L.index("h")] = h_next
     rejected[L.index("rejected")] = get["rejected"] + 1
@@ -423,7 +499,38 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
         rejected[L.base.held_tau] = held
     nxt = ca.if_else(accept, moved, rejected)
     nxt = ca.if_else(done > 0.5, aug, nxt)
-    return B, ca.cse(nxt)
+    peak = ca.vertcat(ca.logic_and(chosen > 0.5, accept), h_eff, extra_theta, counted_theta, *kx)
+    return B, ca.cse(ca.vertcat(nxt, peak))
+
+
+def _peak_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
+    """(Builder, symbols (nxt, peak), next aug) of the criteria at the peak of a trial step's parabola
+    (:func:`_peak_theta`), evaluated only where one was chosen and the step accepted (rare: a margin whose
+    samples stay below 0 and whose parabola does not): ``nxt`` the trial's next augmented state without
+    them, ``peak`` = (chosen, h_eff, theta, the first fraction where a failure that counts holds, the
+    step's stage derivatives of x)."""
+    B = _Builder(n, signs, strategy, hold, ph, controller)
+    L, get, aug, counts = B.L, B.get, B.aug, B.c["counts"]
+    nxt = ca.SX.sym("nxt", L.size)
+    peak = ca.SX.sym("peak", 4 + 7 * 2 * n)
+    h_eff, theta, counted = peak[1], peak[2], peak[3]
+    kx = ca.vertsplit(peak[4:], 2 * n)
+    x, t = aug[: 2 * n], get["t"]
+    held, act = B.context(t, x, aug[L.base.held_tau] if hold else None)
+    xs = _dense(x, h_eff, kx, theta)
+    m = B.margins(xs, B.evaluate(xs, held, act)[1])
+    rows = [nxt[k] for k in range(L.size)]
+    for j, (i, field) in enumerate(B.active):
+        k = L.index(field)
+        rows[k] = ca.if_else(m[j] > 0, ca.fmin(nxt[k], t + theta * h_eff), nxt[k])
+        counted = ca.if_else(ca.logic_and(counts[i] > 0.5, m[j] > 0), ca.fmin(counted, theta), counted)
+    event = counted < ca.inf
+    for name, value in (("done", 1), ("t_ev", t), ("h_ev", h_eff), ("theta_ev", counted)):
+        k = L.index(name)
+        rows[k] = ca.if_else(event, value, nxt[k])
+    for k, xk in zip(range(L.fields.slice("x_ev").start, L.fields.slice("x_ev").stop), ca.vertsplit(x, 1)):
+        rows[k] = ca.if_else(event, xk, nxt[k])
+    return B, (nxt, peak), ca.cse(ca.vertcat(*rows))
 
 
 def _locate_parts(n, signs, strategy, hold, ph, controller=DEFAULT):
@@ -492,16 +599,28 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
         Called as ``fn(aug, theta, ctrl)`` with numpy arrays, returning the next ``aug``: ``aug`` (size, B),
         ``theta`` (:func:`~balance_opt.sim.rollout.theta_fields`), ``ctrl`` (:func:`control_fields`).
     """
-    B, nxt = _trial_expressions(n, signs, strategy, hold, physics, controller)
-    step = ca.Function("trial_step", [B.aug, B.theta, B.ctrl], [nxt])
+    B, out = _trial_expressions(n, signs, strategy, hold, physics, controller)
+    size = B.L.size
+    lite = ca.Function("trial_lite", [B.aug, B.theta, B.ctrl], [out[:size], out[size:]])
+    E, (nxt_e, peak_e), patched = _peak_expressions(n, signs, strategy, hold, physics, controller)
+    at_peak = ca.Function("trial_peak", [nxt_e, peak_e, E.aug, E.theta, E.ctrl], [patched])
+    as_is = ca.Function("trial_as_is", [nxt_e, peak_e, E.aug, E.theta, E.ctrl], [nxt_e])
+    with_peak = ca.Function.conditional("trial_peak_or_not", [as_is], at_peak)
+    P, primed = _prime_expressions(n, signs, strategy, hold, physics, controller)
+    prime = ca.Function("prime", [P.aug, P.theta, P.ctrl], [primed])
     aug0 = ca.MX.sym("aug0", B.L.size)
     theta0 = ca.MX.sym("theta", B.theta.numel())
     ctrl0 = ca.MX.sym("ctrl", B.ctrl.numel())
-    # a done run skips the trial step altogether (a branch evaluated only when taken)
+    nxt0, peak0 = lite(aug0, theta0, ctrl0)
+    step = ca.Function("trial_step", [aug0, theta0, ctrl0],
+                       [with_peak(peak0[0] > 0.5, nxt0, peak0, aug0, theta0, ctrl0)])
+    # a trial step from a primed state, the priming of one that is not, and a done run skips both (a
+    # branch is evaluated only when taken)
     frozen = ca.Function("frozen", [aug0, theta0, ctrl0], [aug0])
-    branch = ca.Function.conditional("trial_or_frozen", [step], frozen)
-    done = aug0[B.L.index("done")]
-    guarded = ca.Function("guarded_trial", [aug0, theta0, ctrl0], [branch(done > 0.5, aug0, theta0, ctrl0)])
+    branch = ca.Function.conditional("trial_prime_or_frozen", [step, prime], frozen)
+    done, ready = aug0[B.L.index("done")], aug0[B.L.index("primed")]
+    which = ca.if_else(done > 0.5, 2, ca.if_else(ready > 0.5, 0, 1))
+    guarded = ca.Function("guarded_trial", [aug0, theta0, ctrl0], [branch(which, aug0, theta0, ctrl0)])
     name = _tag("dp54", n, signs, strategy, hold, physics, trials, controller)
     fn = ca.Function(name, [aug0, theta0, ctrl0], [guarded.fold(trials)(aug0, theta0, ctrl0)],
                      ["aug", "theta", "ctrl"], ["aug_next"])
