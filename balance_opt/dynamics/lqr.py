@@ -94,6 +94,20 @@ def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
     return K, np.linalg.eigvals(A - B @ K)
 
 
+@lru_cache(maxsize=64)
+def _weights_problem(Q_bytes: bytes, R_bytes: bytes, n: int) -> str | None:
+    """What is wrong with the weights Q (2n x 2n) and R (n x n) given by their bytes (float64, C order), or
+    None: Q finite, symmetric positive semi-definite; R finite, symmetric positive definite."""
+    Q = np.frombuffer(Q_bytes).reshape(2 * n, 2 * n)
+    R = np.frombuffer(R_bytes).reshape(n, n)
+    if (not (np.all(np.isfinite(Q)) and np.allclose(Q, Q.T))
+            or np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max())):
+        return "Q must be a finite, symmetric positive semi-definite matrix; check the state weights"
+    if not (np.all(np.isfinite(R)) and np.allclose(R, R.T)) or np.linalg.eigvalsh(R).min() <= 0:
+        return "R must be a finite, symmetric positive definite matrix (a positive weight on every torque)"
+    return None
+
+
 @dataclass(frozen=True)
 class LQR:
     """The default controller: LQR about the rest pose ``q_ref``.
@@ -167,12 +181,9 @@ class LQR:
         if Q.shape != (2 * n, 2 * n) or R.shape != (n, n):
             raise ControlError(f"Q must be {2*n}x{2*n} and R {n}x{n} for this {n}-link model; "
                                f"got {Q.shape} and {R.shape}")
-        if (not (np.all(np.isfinite(Q)) and np.allclose(Q, Q.T))
-                or np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max())):
-            raise ControlError("Q must be a finite, symmetric positive semi-definite matrix; check the state weights")
-        if not (np.all(np.isfinite(R)) and np.allclose(R, R.T)) or np.linalg.eigvalsh(R).min() <= 0:
-            raise ControlError("R must be a finite, symmetric positive definite matrix "
-                               "(a positive weight on every torque)")
+        problem = _weights_problem(Q.tobytes(), R.tobytes(), n)  # once per pair of weights, not per pose
+        if problem:
+            raise ControlError(problem)
         if self.coordinates not in ("relative", "absolute"):
             raise ControlError(f"coordinates must be 'relative' (joint angles) or 'absolute' (link angles), "
                                f"got {self.coordinates!r}")
