@@ -172,3 +172,88 @@ def test_a_column_function_runs_each_column_as_casadi_does(tmp_path, monkeypatch
         fns["column_test"](X, th[:2], nz)
     with pytest.raises(ValueError, match="not a dense function of one column"):
         column_functions("native_pair_test", [ca.Function("pair_test", [x], [x[:2], x[2:]])])  # two outputs
+
+
+def test_a_batch_split_over_two_threads_is_the_batch_on_one(monkeypatch):
+    """A batch of simulations run with the helper thread (its work estimate forced above the split) gives
+    exactly the columns of the same batch on one thread, for the fixed-step and the continuous integrator,
+    batches of 2, 3 and 9 pushes; and the helper thread was used."""
+    import balance_opt.dynamics.native as native
+    from balance_opt._util import threads
+    from balance_opt.sim.simulator import Simulator
+
+    model = Model(Robot.atlas())
+    q = np.array([0.3546, 1.2473, 1.6096])
+    used = []
+    real = threads.column_helper
+
+    def counted():
+        helper = real()
+        used.append(helper is not None)
+        return helper
+
+    monkeypatch.setattr(native, "column_helper", counted)
+    monkeypatch.setattr(native, "SPLIT_WORK_S", 0.0)  # split every batch of two or more
+    try:
+        for integrator in ("fixed", "continuous"):
+            sim = Simulator(model, q, "atr", integrator=integrator)
+            for pushes in ([5.0, -30.0], [20.0, 45.0, -12.0], np.linspace(-25.0, 50.0, 9)):
+                threads.set_column_threads(1)
+                one = sim.run(pushes)
+                threads.set_column_threads(2)
+                two = sim.run(pushes)
+                np.testing.assert_array_equal(one, two)
+    finally:
+        threads.set_column_threads(threads.default_column_threads())
+    assert any(used)
+
+
+def test_pool_workers_and_a_setting_of_one_use_one_thread(monkeypatch):
+    """A pool worker runs its simulations on one thread (the pool's processes use the cores); so does a
+    process told BALANCE_OPT_THREADS=1; an unreadable value is taken as 1."""
+    from balance_opt._util import threads
+    from balance_opt._util.executors import LocalPool
+
+    pool = LocalPool(1)
+    try:
+        assert pool.submit(threads.column_threads).result(timeout=120) == 1
+    finally:
+        pool.close()
+    for value, want in (("1", 1), ("2", 2), ("many", 1)):
+        monkeypatch.setenv(threads.THREADS_ENV, value)
+        assert threads.default_column_threads() == want
+
+
+_FORKED: dict = {}  # what a forked child finds in its copy of this module
+
+
+def _run_forked(pushes):
+    return _FORKED["sim"].run(pushes)
+
+
+def test_a_forked_child_makes_its_own_helper_thread():
+    """A child forked after the helper thread started (its copy of the executor has no thread) runs a split
+    batch to the end with the same columns as its parent."""
+    import multiprocessing
+
+    import balance_opt.dynamics.native as native
+    from balance_opt._util import threads
+    from balance_opt.sim.simulator import Simulator
+
+    model = Model(Robot.atlas())
+    sim = Simulator(model, np.array([0.3546, 1.2473, 1.6096]), "lqr", integrator="continuous")
+    pushes = np.array([5.0, 20.0, -8.0])
+    saved = native.SPLIT_WORK_S
+    native.SPLIT_WORK_S = 0.0
+    threads.set_column_threads(2)
+    try:
+        want = sim.run(pushes)
+        assert threads.column_helper() is not None
+        _FORKED["sim"] = sim
+        ctx = multiprocessing.get_context("fork")
+        with ctx.Pool(1) as pool:
+            got = pool.apply_async(_run_forked, (pushes,)).get(timeout=120)
+    finally:
+        native.SPLIT_WORK_S = saved
+        threads.set_column_threads(threads.default_column_threads())
+    np.testing.assert_array_equal(got, want)

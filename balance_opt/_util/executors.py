@@ -19,6 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from balance_opt._util.blas import single_threaded_process
 from balance_opt._util.lifeline import tied_pool
 from balance_opt._util.limits import MAX_WORKERS, MAX_WORKERS_PER_CORE, max_workers
+from balance_opt._util.threads import set_column_threads
 from balance_opt.errors import UsageError
 
 __all__ = [
@@ -109,8 +110,9 @@ class InlineBackend(Backend):
 def _worker_init(pids) -> None:
     """Start of a pool worker (already tied to its parent by :func:`~balance_opt._util.lifeline.tied_pool`):
     report its pid, ignore Ctrl-C (the runner handles it and ends the workers) and keep BLAS on one thread
-    (the pool's processes use the cores)."""
+    (the pool's processes use the cores), as its compiled simulations."""
     single_threaded_process()
+    set_column_threads(1)
     pids.put(os.getpid())
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -165,6 +167,12 @@ class LocalPool(Backend):
 
 
 # ------------------------------------------------------------------------ dask
+def _on_one_thread(fn, *args):
+    """Run a task in a Dask worker, whose threads use its cores: its simulations on one thread each."""
+    set_column_threads(1)
+    return fn(*args)
+
+
 class DaskBackend(Backend):
     """A Dask distributed cluster (``pip install 'balance-opt[dask]'``): tasks become Dask futures."""
 
@@ -183,7 +191,7 @@ class DaskBackend(Backend):
         self._executor = self.client.get_executor(pure=False)
 
     def submit(self, fn, *args) -> cf.Future:
-        return self._executor.submit(fn, *args)
+        return self._executor.submit(_on_one_thread, fn, *args)
 
     def alive(self) -> bool:
         return self.client.status == "running"

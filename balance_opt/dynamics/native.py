@@ -20,17 +20,20 @@ from __future__ import annotations
 
 import ctypes
 import threading
+import time
 from pathlib import Path
 from typing import Sequence
 
 import casadi as ca
 import numpy as np
 
+from balance_opt._util.threads import column_helper
 from balance_opt.dynamics.compiled import compile_library
 
 __all__ = ["ColumnFunction", "NativeFunction", "column_functions", "native_functions"]
 
 _INT = ctypes.c_longlong  # casadi_int of the generated code (its default)
+SPLIT_WORK_S = 4e-4  # [s] a batch estimated to take this long or more is split over two threads (where allowed)
 _INT_P = ctypes.POINTER(_INT)
 
 
@@ -133,7 +136,10 @@ class ColumnFunction:
     state); its other inputs, dense too, are shared by every column (the parameters). Called with a
     matrix of B columns it runs the generated C once per column, reading and writing the columns in place
     of a copy: a few microseconds a call where a ``casadi.Function`` called from Python spends 50-100 us
-    converting its arguments and results (a simulation's search calls it thousands of times).
+    converting its arguments and results (a simulation's search calls it thousands of times). A batch
+    estimated (from the last calls) to take :data:`SPLIT_WORK_S` or more runs its second half on a helper
+    thread where this process may use two cores (:mod:`balance_opt._util.threads`); the columns are the
+    same either way.
 
     Parameters
     ----------
@@ -152,8 +158,9 @@ class ColumnFunction:
     def __init__(self, library: ctypes.CDLL, function: ca.Function):
         _check_column_form(function)
         self.name = function.name()
-        self._native = NativeFunction(library, function)  # its symbol, work sizes and shared buffers
+        self._native = NativeFunction(library, function)  # its symbol, work sizes and per-thread buffers
         self.size_in, self.size_out = function.size1_in(0), function.size1_out(0)
+        self._seconds_per_column = 0.0  # a running estimate: a batch goes on two threads where it pays
 
     def __call__(self, x: np.ndarray, *shared) -> np.ndarray:
         """The output for each column of ``x``, shape (size_out, B), ``x`` of shape (size_in, B) (or
@@ -167,7 +174,6 @@ class ColumnFunction:
             The generated code reported an error.
         """
         native = self._native
-        ins, outs, call, (arg, res, _, _) = native._buffers()
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:
             x = x[:, None]
@@ -175,22 +181,45 @@ class ColumnFunction:
             raise ValueError(f"{self.name} takes columns of {self.size_in} values and {native.n_in - 1} shared "
                              f"inputs, got shape {x.shape} and {len(shared)}")
         x = np.asfortranarray(x)  # each column contiguous
-        for buf, a in zip(ins[1:], shared):
-            a = np.asarray(a, dtype=float)
-            if a.size != buf.size:
-                raise ValueError(f"{self.name}: a shared input of {a.size} values where {buf.size} are expected")
-            buf[:] = a.ravel(order="F")
+        values = []
+        for k, a in enumerate(shared, start=1):
+            a = np.asarray(a, dtype=float).ravel(order="F")
+            if a.size != native.nnz_in[k]:
+                raise ValueError(f"{self.name}: a shared input of {a.size} values where {native.nnz_in[k]} are "
+                                 "expected")
+            values.append(a)
         out = np.empty((self.size_out, x.shape[1]), order="F")
+        B = x.shape[1]
+        helper = column_helper() if B >= 2 and self._seconds_per_column * B >= SPLIT_WORK_S else None
+        start = time.perf_counter()
+        if helper is None:
+            self._columns(x, out, values, 0, B)
+        else:  # the second half on the helper thread, the first here (each call releases the GIL)
+            half = (B + 1) // 2
+            other = helper.submit(self._columns, x, out, values, half, B)
+            try:
+                self._columns(x, out, values, 0, half)
+            finally:
+                other.result()  # (an interrupt here leaves the helper to finish its columns into `out`)
+        per_column = (time.perf_counter() - start) * (1 if helper is None else 2) / B
+        self._seconds_per_column = 0.5 * (self._seconds_per_column + per_column)
+        return out
+
+    def _columns(self, x: np.ndarray, out: np.ndarray, shared: list[np.ndarray], first: int, stop: int) -> None:
+        """Columns ``first .. stop - 1`` of ``x`` through the C code into ``out``, with this thread's buffers."""
+        native = self._native
+        ins, outs, call, (arg, res, _, _) = native._buffers()
+        for buf, a in zip(ins[1:], shared):
+            buf[:] = a
         fn, x0, y0 = native._fn, x.ctypes.data, out.ctypes.data
         step_in, step_out = 8 * self.size_in, 8 * self.size_out
         try:
-            for j in range(x.shape[1]):
+            for j in range(first, stop):
                 arg[0], res[0] = x0 + j * step_in, y0 + j * step_out
                 if fn(*call) != 0:
                     raise RuntimeError(f"the compiled {self.name} failed")
         finally:  # the buffers' own addresses back, for this thread's next call
             arg[0], res[0] = ins[0].ctypes.data, outs[0].ctypes.data
-        return out
 
 
 class CasadiColumns:
