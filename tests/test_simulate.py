@@ -490,3 +490,19 @@ def test_survives_is_the_outcomes_verdict(strategy, criteria):
             assert list(other.survives(pushes)) == verdicts
             reasons = {o.reason for o in other.outcomes(pushes)}
             assert len(reasons) >= 2
+
+
+@pytest.mark.parametrize("strategy", ["lqr", "atr", "utr", "mnp"])
+def test_survives_without_locating_the_failures_is_the_outcomes_verdict(strategy):
+    """The continuous integrator's survives() (no failure located) gives every push the verdict of its
+    outcome (each failure located), also with the torque and joint limits: 41 pushes each."""
+    model = Model(Robot.atlas())
+    q = np.array([0.3546, 1.2473, 1.6096])
+    limits = tuple(float(v) for v in 1.5 * np.abs(model.Phi(q)) + 20.0)
+    pushes = np.linspace(-60.0, 70.0, 41)
+    for criteria in (None, Criteria(torque_limit=limits, joint_limits=True)):
+        sim = Simulator(model, q, strategy, Settings(horizon=2.0), criteria, integrator="continuous")
+        verdicts = sim.survives(pushes)
+        outcomes = sim.outcomes(pushes)
+        assert verdicts.tolist() == [o.survived for o in outcomes]
+        assert 0 < verdicts.sum() < len(pushes)  # both kinds of push

@@ -6,7 +6,10 @@ of Dormand and Prince (order 5 with an order-4 error estimate and its order-4 co
 each trial is accepted or rejected and the next step size chosen inside the function
 (``if_else``), so Python only calls it again, chunk after chunk, until every run is done. A run is done
 at the horizon or at the first failure that counts; a done run is frozen, its remaining trials a
-branch not taken (``Function.conditional``), so that they cost nothing.
+branch not taken (``Function.conditional``), in blocks of :data:`BLOCK` trials skipped whole (a frozen
+trial still passes the state through its branch), so that they cost next to nothing. The failures'
+location (:func:`locate_function`) is a second call, made where the times are asked for
+(``Simulator.run``), not where only survival is (``Simulator.survives``).
 
 The step
 --------
@@ -72,9 +75,10 @@ from balance_opt.sim.strategies import Strategy
 from balance_opt.sim.switching import default_torques, law
 
 __all__ = ["Tolerances", "ContinuousLayout", "CRITERIA", "control_fields", "continuous_function",
-           "locate_function", "TRIALS_PER_CALL", "BISECTIONS"]
+           "locate_function", "TRIALS_PER_CALL", "BLOCK", "BISECTIONS"]
 
 TRIALS_PER_CALL = 128  # trial steps per call of the compiled function (a done run costs nothing more)
+BLOCK = 16  # trial steps per block of a call, a block skipped as a whole by a done run
 BISECTIONS = 30  # halvings of the failing step when an event is located (2^-30 of a step)
 SAMPLES = (0.25, 0.5, 0.75)  # interior points of each step where the criteria are evaluated
 
@@ -622,7 +626,14 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
     which = ca.if_else(done > 0.5, 2, ca.if_else(ready > 0.5, 0, 1))
     guarded = ca.Function("guarded_trial", [aug0, theta0, ctrl0], [branch(which, aug0, theta0, ctrl0)])
     name = _tag("dp54", n, signs, strategy, hold, physics, trials, controller)
-    fn = ca.Function(name, [aug0, theta0, ctrl0], [guarded.fold(trials)(aug0, theta0, ctrl0)],
+    # blocks of BLOCK trials, each skipped as a whole once the run is done: a run that ends early in a call
+    # passes through at most BLOCK - 1 frozen trials and the blocks' checks, not every remaining trial
+    # (a frozen trial still copies the state through the branch: about 0.4 us)
+    inner = ca.Function("trial_block", [aug0, theta0, ctrl0], [guarded.fold(min(BLOCK, trials))(aug0, theta0, ctrl0)])
+    block = ca.Function.conditional("block_or_frozen", [inner], frozen)
+    blocked = ca.Function("guarded_block", [aug0, theta0, ctrl0], [block(done > 0.5, aug0, theta0, ctrl0)])
+    blocks = -(-trials // BLOCK)
+    fn = ca.Function(name, [aug0, theta0, ctrl0], [blocked.fold(blocks)(aug0, theta0, ctrl0)],
                      ["aug", "theta", "ctrl"], ["aug_next"])
     return B.L, column_functions(name, [fn])[name]
 

@@ -545,7 +545,7 @@ class Simulator:
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
         return self.run_states(self.initial_states(pushes), self.pulse_forces(pushes))
 
-    def run_states(self, x0, pulse_force=None) -> np.ndarray:
+    def run_states(self, x0, pulse_force=None, locate: bool = True) -> np.ndarray:
         """The final augmented states of runs from any initial states; failed runs stop early, as in :meth:`run`.
 
         Parameters
@@ -555,6 +555,10 @@ class Simulator:
             a push.
         pulse_force : array_like, optional
             With a pulse, its force per run [N], shape (B,) (default 0).
+        locate : bool
+            With the continuous integrator, locate each failure in its step (the failure times then those of
+            the continuous-time model; False: the time of the first sample where it was seen, which decides
+            survival alike, as :meth:`survives` needs no more).
 
         Returns
         -------
@@ -565,7 +569,7 @@ class Simulator:
         if self.physics.pulse != "off" and pulse_force is None:
             pulse_force = np.zeros(x0.shape[0])
         if self.integrator == "continuous":
-            return self._run_continuous(x0, pulse_force)
+            return self._run_continuous(x0, pulse_force, locate)
         aug = self.layout.initial(x0, pulse_force)
         active = np.arange(x0.shape[0])
         self.runs += x0.shape[0]
@@ -580,7 +584,7 @@ class Simulator:
                 break
         return aug
 
-    def _run_continuous(self, x0: np.ndarray, pulse_force) -> np.ndarray:
+    def _run_continuous(self, x0: np.ndarray, pulse_force, locate: bool = True) -> np.ndarray:
         """:meth:`run_states` by the continuous integrator: chunks of trial steps until every run is done,
         then each failure located; the augmented states of :attr:`layout`."""
         C = self.continuous_layout
@@ -610,9 +614,9 @@ class Simulator:
                              f"{calls} calls; loosen Tolerances or use integrator='fixed'")
         self.steps_integrated += int(aug[C.index("accepted")].sum() + aug[C.index("rejected")].sum())
         failed = np.flatnonzero(aug[h_ev_row] > 0)  # the step of a failure that counts
-        if failed.size == aug.shape[1]:
+        if locate and failed.size == aug.shape[1]:
             aug = self._locate_fn(aug, theta, ctrl)
-        elif failed.size:
+        elif locate and failed.size:
             aug[:, failed] = self._locate_fn(aug[:, failed], theta, ctrl)
         return aug[: self.layout.size]
 
@@ -665,7 +669,8 @@ class Simulator:
         >>> sim.survives([30.0, 50.0])
         array([ True, False])
         """
-        return self.survived(self.run(pushes))
+        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))  # (no failure need be located to say it)
+        return self.survived(self.run_states(self.initial_states(pushes), self.pulse_forces(pushes), locate=False))
 
     def survived(self, aug: np.ndarray) -> np.ndarray:
         """Which columns of final augmented states are survived runs.
