@@ -13,6 +13,10 @@ import pytest
 # (chain layout, mesh, push kind), and the tests build dozens of shapes; test_viability_compiled.py checks the
 # compiled path against this one. Set BALANCE_OPT_COMPILE_NLP=1 to run every test on the compiled path.
 os.environ.setdefault("BALANCE_OPT_COMPILE_NLP", "0")
+# A test process of several (pytest -n) is one of as many processes as cores: its compiled simulations keep to
+# one thread, as a pool worker's do (the tests of the second thread ask for it themselves).
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("BALANCE_OPT_THREADS", "1")
 
 # The least-effort pose of Atlas at y_CoM = 0.76 m [rad] (absolute link angles from the vertical).
 Q_SSE = (0.3546, 1.2473, 1.6096)

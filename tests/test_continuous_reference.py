@@ -101,13 +101,15 @@ def test_a_failure_is_located_where_a_fine_fixed_step_sees_it(atlas, strategy, p
     assert dev <= 1e-4 + 1e-7, (oc.t_fail, of.t_fail)
 
 
-@pytest.mark.parametrize("push, joint", [(25.0, 2), (10.0, 1)])
-def test_a_torque_peak_between_the_samples_is_caught_at_the_parabolas_peak(atlas, push, joint, record_deviation):
+@pytest.mark.parametrize("push, joint, horizon", [(25.0, 2, 0.5), pytest.param(10.0, 1, 2.0, marks=pytest.mark.slow)])
+def test_a_torque_peak_between_the_samples_is_caught_at_the_parabolas_peak(atlas, push, joint, horizon,
+                                                                           record_deviation):
     """A torque limit set halfway between the largest torque at the integrator's samples and the true peak
     (RK4 at 0.1 ms): no sample exceeds it, so only the criterion evaluated at the peak of the parabola
-    through the samples sees the failure; the same reason as RK4 at 0.1 ms and a time within 1 ms of it."""
-    settings = Settings(horizon=2.0)
-    fine_settings = Settings(horizon=2.0, dt=1e-4)
+    through the samples sees the failure (at 0.14 s and at 1.47 s); the same reason as RK4 at 0.1 ms and a
+    time within 1 ms of it."""
+    settings = Settings(horizon=horizon)
+    fine_settings = Settings(horizon=horizon, dt=1e-4)
     sampled = Simulator(atlas, Q_SSE, "lqr", settings, integrator="continuous").outcomes([push])[0].peak_tau[joint]
     true = Simulator(atlas, Q_SSE, "lqr", fine_settings).outcomes([push])[0].peak_tau[joint]
     assert true > sampled + 1e-6, (sampled, true)  # the samples miss the peak by more than roundoff

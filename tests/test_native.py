@@ -194,6 +194,7 @@ def test_a_batch_split_over_two_threads_is_the_batch_on_one(monkeypatch):
 
     monkeypatch.setattr(native, "column_helper", counted)
     monkeypatch.setattr(native, "SPLIT_WORK_S", 0.0)  # split every batch of two or more
+    before = threads.column_threads()
     try:
         for integrator in ("fixed", "continuous"):
             sim = Simulator(model, q, "atr", integrator=integrator)
@@ -204,7 +205,7 @@ def test_a_batch_split_over_two_threads_is_the_batch_on_one(monkeypatch):
                 two = sim.run(pushes)
                 np.testing.assert_array_equal(one, two)
     finally:
-        threads.set_column_threads(threads.default_column_threads())
+        threads.set_column_threads(before)
     assert any(used)
 
 
@@ -231,7 +232,7 @@ def _run_forked(pushes):
     return _FORKED["sim"].run(pushes)
 
 
-def test_a_forked_child_makes_its_own_helper_thread():
+def test_a_forked_child_makes_its_own_helper_thread(monkeypatch):
     """A child forked after the helper thread started (its copy of the executor has no thread) runs a split
     batch to the end with the same columns as its parent."""
     import multiprocessing
@@ -243,8 +244,8 @@ def test_a_forked_child_makes_its_own_helper_thread():
     model = Model(Robot.atlas())
     sim = Simulator(model, np.array([0.3546, 1.2473, 1.6096]), "lqr", integrator="continuous")
     pushes = np.array([5.0, 20.0, -8.0])
-    saved = native.SPLIT_WORK_S
-    native.SPLIT_WORK_S = 0.0
+    monkeypatch.setattr(native, "SPLIT_WORK_S", 0.0)  # split every batch of two or more
+    before = threads.column_threads()
     threads.set_column_threads(2)
     try:
         want = sim.run(pushes)
@@ -254,6 +255,5 @@ def test_a_forked_child_makes_its_own_helper_thread():
         with ctx.Pool(1) as pool:
             got = pool.apply_async(_run_forked, (pushes,)).get(timeout=120)
     finally:
-        native.SPLIT_WORK_S = saved
-        threads.set_column_threads(threads.default_column_threads())
+        threads.set_column_threads(before)
     np.testing.assert_array_equal(got, want)

@@ -31,6 +31,7 @@ __all__ = [
     "check_workers",
     "default_workers",
     "make_backend",
+    "one_core_process",
 ]
 
 
@@ -107,12 +108,18 @@ class InlineBackend(Backend):
 
 
 # ------------------------------------------------------------------ local pool
-def _worker_init(pids) -> None:
-    """Start of a pool worker (already tied to its parent by :func:`~balance_opt._util.lifeline.tied_pool`):
-    report its pid, ignore Ctrl-C (the runner handles it and ends the workers) and keep BLAS on one thread
-    (the pool's processes use the cores), as its compiled simulations."""
+def one_core_process() -> None:
+    """Keep this process to one core for the rest of its life, as a pool worker (one of as many processes as
+    cores) should: every loaded OpenBLAS and the batches of its compiled simulations on one thread each."""
     single_threaded_process()
     set_column_threads(1)
+
+
+def _worker_init(pids) -> None:
+    """Start of a pool worker (already tied to its parent by :func:`~balance_opt._util.lifeline.tied_pool`):
+    report its pid, ignore Ctrl-C (the runner handles it and ends the workers) and keep to one core
+    (:func:`one_core_process`: the pool's processes use the cores)."""
+    one_core_process()
     pids.put(os.getpid())
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 

@@ -18,15 +18,21 @@ import threading
 
 __all__ = ["column_threads", "default_column_threads", "set_column_threads", "column_helper", "THREADS_ENV"]
 
-THREADS_ENV = "BALANCE_OPT_THREADS"  # 1: no second thread; 2 (the default where two cores are free): one
+THREADS_ENV = "BALANCE_OPT_THREADS"  # 1: no second thread; 2 (the default where the process may use 2 cores): one
 
 _state: dict = {"threads": None, "helper": None, "pid": None}
 _LOCK = threading.Lock()
 
 
 def default_column_threads() -> int:
-    """1 or 2: :data:`THREADS_ENV` where set (an unreadable value: 1), else 2 where this process may use two
-    cores or more."""
+    """The threads of this process's batches unless set otherwise.
+
+    Returns
+    -------
+    int
+        1 or 2: :data:`THREADS_ENV` where set (2 for 2 or more, an unreadable value 1), else 2 where this
+        process may use two cores or more (its CPU affinity).
+    """
     value = os.environ.get(THREADS_ENV, "").strip()
     if value:
         try:
@@ -41,21 +47,38 @@ def default_column_threads() -> int:
 
 
 def column_threads() -> int:
-    """The threads a batch of compiled columns may use in this process: 1 or 2 (:data:`THREADS_ENV`, else 2
-    where this process may use two cores or more)."""
+    """The threads a batch of compiled columns may use in this process.
+
+    Returns
+    -------
+    int
+        1 or 2: as :func:`set_column_threads` set it, else :func:`default_column_threads`.
+    """
     if _state["threads"] is None:
         _state["threads"] = default_column_threads()
     return _state["threads"]
 
 
 def set_column_threads(threads: int) -> None:
-    """Use ``threads`` (1 or 2) for batches of compiled columns from now on in this process (a pool or Dask
-    worker: 1)."""
+    """Use ``threads`` for batches of compiled columns from now on in this process.
+
+    Parameters
+    ----------
+    threads : int
+        1 (a pool or Dask worker, one of as many as cores) or 2 (any larger number counts as 2).
+    """
     _state["threads"] = 2 if threads >= 2 else 1
 
 
 def column_helper() -> cf.ThreadPoolExecutor | None:
-    """The helper thread's executor, or None where a batch runs on this thread alone."""
+    """The helper thread.
+
+    Returns
+    -------
+    concurrent.futures.ThreadPoolExecutor or None
+        Its executor (one worker thread, made in this process on first use), or None where a batch runs on
+        the calling thread alone (:func:`column_threads` is 1).
+    """
     if column_threads() < 2:
         return None
     with _LOCK:

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from balance_opt._util.blas import single_threaded
-from balance_opt._util.executors import default_workers
+from balance_opt._util.executors import default_workers, one_core_process
 from balance_opt._util.lifeline import tied_pool
 from balance_opt.analysis.numpy_reference import NumpyChain, numpy_bounds, numpy_outcome
 from balance_opt.bounds.search import bounds_of
@@ -237,7 +237,7 @@ def run_bench(strategy: str = "atr", repeats: int = 7, numpy_bound: bool = True,
     workers = workers or default_workers()
     progress(f"batch throughput on {workers} worker process(es), {batch} simulations each ...")
     pushes = np.linspace(-2.0, 5.0, batch)
-    with tied_pool(workers) as pool:  # its workers end with this process
+    with tied_pool(workers, initializer=one_core_process) as pool:  # its workers end with this process
         list(pool.map(_batch_worker, [(strategy, pushes[:2])] * workers))  # warm up: import, load library
         t0 = time.perf_counter()
         total = sum(pool.map(_batch_worker, [(strategy, pushes)] * (2 * workers)))

@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from balance_opt._util.blas import single_threaded, single_threaded_process
-from balance_opt._util.executors import check_workers
+from balance_opt._util.blas import single_threaded
+from balance_opt._util.executors import check_workers, one_core_process
 from balance_opt._util.limits import MAX_MAP_CELLS, refusal
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.model import Model
@@ -269,7 +269,7 @@ def survival_map(model: Model, q_ref=None, strategy: str = "lqr", *, axis: str =
                 if progress:
                     progress(i + 1, len(jobs))
     else:
-        with tied_pool(min(workers, len(jobs)), initializer=single_threaded_process) as pool:  # tied to this process
+        with tied_pool(min(workers, len(jobs)), initializer=one_core_process) as pool:  # tied to this process
             rows = []
             for i, r in enumerate(pool.map(_row, jobs)):
                 rows.append(r)

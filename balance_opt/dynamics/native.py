@@ -191,17 +191,22 @@ class ColumnFunction:
         out = np.empty((self.size_out, x.shape[1]), order="F")
         B = x.shape[1]
         helper = column_helper() if B >= 2 and self._seconds_per_column * B >= SPLIT_WORK_S else None
+        half = (B + 1) // 2
         start = time.perf_counter()
-        if helper is None:
+        other = None
+        if helper is not None:  # the second half on the helper thread, the first here (each call releases the GIL)
+            try:
+                other = helper.submit(self._columns, x, out, values, half, B)
+            except RuntimeError:  # the interpreter is shutting down: no new work for threads
+                other = None
+        if other is None:
             self._columns(x, out, values, 0, B)
-        else:  # the second half on the helper thread, the first here (each call releases the GIL)
-            half = (B + 1) // 2
-            other = helper.submit(self._columns, x, out, values, half, B)
+        else:
             try:
                 self._columns(x, out, values, 0, half)
             finally:
                 other.result()  # (an interrupt here leaves the helper to finish its columns into `out`)
-        per_column = (time.perf_counter() - start) * (1 if helper is None else 2) / B
+        per_column = (time.perf_counter() - start) * (1 if other is None else 2) / B
         self._seconds_per_column = 0.5 * (self._seconds_per_column + per_column)
         return out
 

@@ -39,12 +39,12 @@ The step
   torques, f_y, alpha, switches, the settling window) are taken at the same samples.
 * What is not evaluated twice. First same as last: a step's first stage and its samples at ``theta = 0``
   are the last accepted step's at ``theta = 1`` (the same state, law and inputs), kept in the augmented
-  state (``k1``, ``m0``) rather than evaluated again; a run is *primed* (its derivative and criteria
-  evaluated, a failure that counts ending it there) at its start and after a step that lands on an instant
-  where the inputs change (a hold instant, a pulse's end). The parabola's peak is evaluated only in the
-  rare accepted step where a peak was chosen (a branch, ``Function.conditional``). Both leave every
-  verdict, failure time and state as they were (the same expressions at the same points): about 10 %
-  less work per trial step.
+  state (``k1``, ``m0``) rather than evaluated again; a run is *primed* (its derivative, its criteria's
+  margins and its summaries evaluated, for the next trial step to take as its start) at its start and,
+  with a hold or a pulse, after every step that lands on an instant (the held torques or the pulse may
+  change there). The parabola's peak is evaluated only in the rare accepted step where a peak was chosen
+  (a branch, ``Function.conditional``). Both leave every verdict, failure time, summary and state as they
+  were (the same expressions at the same points): about 10 % less work per trial step.
 * Events: a step at whose samples a failure that counts (``counts`` of :func:`control_fields`) holds
   ends the run; its start state, time, size and the first failing sample are kept, and
   :func:`locate_function` then bisects the dense output of that step (30 halvings) for the first
@@ -77,7 +77,7 @@ from balance_opt.sim.switching import default_torques, law
 __all__ = ["Tolerances", "ContinuousLayout", "CRITERIA", "control_fields", "continuous_function",
            "locate_function", "TRIALS_PER_CALL", "BLOCK", "BISECTIONS"]
 
-TRIALS_PER_CALL = 128  # trial steps per call of the compiled function (a done run costs nothing more)
+TRIALS_PER_CALL = 128  # trial steps (and primings) per call of the compiled function, a multiple of BLOCK
 BLOCK = 16  # trial steps per block of a call, a block skipped as a whole by a done run
 BISECTIONS = 30  # halvings of the failing step when an event is located (2^-30 of a step)
 SAMPLES = (0.25, 0.5, 0.75)  # interior points of each step where the criteria are evaluated
@@ -368,19 +368,16 @@ def _summaries(B: "_Builder", new: dict, samples: list, t, h_eff):
     return peak_tau
 
 
-def _first_times(B: "_Builder", new: dict, samples: list, margins: list, t, h_eff, extra=None):
-    """Each active criterion's first failing sample (a fraction of the step, inf: none; ``extra`` = (theta,
-    chosen, margins) of the parabola's peak) recorded as its time in ``new``; returns the first fraction where
-    a failure that counts holds (inf: none)."""
+def _first_times(B: "_Builder", new: dict, thetas: list, margins: list, t, h_eff):
+    """Each active criterion's first failing sample (``thetas``, fractions of the step, with their
+    ``margins``) recorded as its time in ``new``; returns the first fraction where a failure that counts
+    holds (inf: none)."""
     counts, get = B.c["counts"], B.get
     counted_theta = ca.SX(ca.inf)
     for j, (i, field) in enumerate(B.active):
         first = ca.SX(ca.inf)
-        for (s, _, _), m in zip(reversed(samples), reversed(margins)):
+        for s, m in zip(reversed(thetas), reversed(margins)):
             first = ca.if_else(m[j] > 0, s, first)
-        if extra is not None:
-            extra_theta, chosen, m_extra = extra
-            first = ca.if_else(ca.logic_and(chosen > 0.5, m_extra[j] > 0), ca.fmin(first, extra_theta), first)
         new[field] = ca.fmin(get[field], ca.if_else(first < ca.inf, t + first * h_eff, NEVER))
         counted_theta = ca.if_else(counts[i] > 0.5, ca.fmin(counted_theta, first), counted_theta)
     return counted_theta
@@ -398,28 +395,20 @@ def _context_changes(B: "_Builder") -> bool:
 
 
 def _prime_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
-    """(Builder, next aug) of the priming of a run at its current state (at its start, and after a step that
-    landed on an instant where the context changes): the derivative and the criteria there, which the next
-    trial step takes as its first stage and its first sample; a failure that counts there ends the run."""
+    """(Builder, next aug) of the priming of a run at its current state (at its start, and, with a hold or a
+    pulse, after every step that landed on an instant): the derivative and the criteria's margins there, which
+    the next trial step takes as its first stage and its first sample (a failure there is that step's, at
+    theta = 0), and the running summaries there."""
     B = _Builder(n, signs, strategy, hold, ph, controller)
     L, get, aug = B.L, B.get, B.aug
     x, t = aug[: 2 * n], get["t"]
     held, act = B.context(t, x, aug[L.base.held_tau] if hold else None)
     k1, out0 = B.evaluate(x, held, act)
-    samples = [(0.0, x, out0)]
-    margins = [B.margins(x, out0)]
     new = dict(get)
-    counted_theta = _first_times(B, new, samples, margins, t, get["h"])
-    event = counted_theta < ca.inf
-    peak_tau = _summaries(B, new, samples, t, get["h"])
+    peak_tau = _summaries(B, new, [(0.0, x, out0)], t, get["h"])
     new["primed"] = ca.SX(1)
-    new["done"] = ca.if_else(event, 1, get["done"])
-    new["t_ev"] = ca.if_else(event, t, get["t_ev"])
-    new["h_ev"] = ca.if_else(event, get["h"], get["h_ev"])
-    new["theta_ev"] = ca.if_else(event, 0, get["theta_ev"])
     vectors = {"x": x, "peak_tau": peak_tau, "held_tau": held if hold else ca.SX(0, 1),
-               "x_ev": ca.if_else(event, x, aug[L.fields.slice("x_ev")]), "k1": k1,
-               "m0": ca.vertcat(ca.SX(0, 1), *margins[0])}
+               "x_ev": aug[L.fields.slice("x_ev")], "k1": k1, "m0": ca.vertcat(ca.SX(0, 1), *B.margins(x, out0))}
     return B, ca.cse(_moved(B, new, vectors))
 
 
@@ -472,7 +461,7 @@ def _trial_expressions(n, signs, strategy, hold, ph, controller=DEFAULT):
 
     extra_theta, chosen = _peak_theta(B, [m0, *margins])  # the parabola's peak: see _peak_expressions
     new = dict(get)
-    counted_theta = _first_times(B, new, samples, margins, t, h_eff)
+    counted_theta = _first_times(B, new, [0.0, *(s for s, _, _ in samples)], [m0, *margins], t, h_eff)
     event = counted_theta < ca.inf
 
     # the settling window's summaries at the step's start: a step never straddles the window's start, so
@@ -632,7 +621,9 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
     inner = ca.Function("trial_block", [aug0, theta0, ctrl0], [guarded.fold(min(BLOCK, trials))(aug0, theta0, ctrl0)])
     block = ca.Function.conditional("block_or_frozen", [inner], frozen)
     blocked = ca.Function("guarded_block", [aug0, theta0, ctrl0], [block(done > 0.5, aug0, theta0, ctrl0)])
-    blocks = -(-trials // BLOCK)
+    if trials % min(BLOCK, trials):
+        raise ValueError(f"trials must be at most {BLOCK} or a multiple of it, got {trials}")
+    blocks = trials // min(BLOCK, trials)
     fn = ca.Function(name, [aug0, theta0, ctrl0], [blocked.fold(blocks)(aug0, theta0, ctrl0)],
                      ["aug", "theta", "ctrl"], ["aug_next"])
     return B.L, column_functions(name, [fn])[name]
