@@ -7,7 +7,7 @@ Dask worker runs on one thread (:func:`set_column_threads`), as its BLAS does; s
 by ``BALANCE_OPT_THREADS=1``.
 
 The helper is one ``concurrent.futures.ThreadPoolExecutor`` thread, made on first use and made again in a
-forked child (whose copy of it has no thread).
+forked child (whose copy of it has no thread: an at-fork hook forgets it).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ __all__ = ["column_threads", "default_column_threads", "set_column_threads", "co
 
 THREADS_ENV = "BALANCE_OPT_THREADS"  # 1: no second thread; 2 (the default where the process may use 2 cores): one
 
-_state: dict = {"threads": None, "helper": None, "pid": None}
+_state: dict = {"threads": None, "helper": None}
 _LOCK = threading.Lock()
 
 
@@ -82,9 +82,8 @@ def column_helper() -> cf.ThreadPoolExecutor | None:
     if column_threads() < 2:
         return None
     with _LOCK:
-        if _state["helper"] is None or _state["pid"] != os.getpid():
+        if _state["helper"] is None:
             _state["helper"] = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="balance-opt-columns")
-            _state["pid"] = os.getpid()
         return _state["helper"]
 
 
@@ -92,7 +91,6 @@ def _forget_helper() -> None:  # a forked child: the parent's thread is not ther
     global _LOCK
     _LOCK = threading.Lock()
     _state["helper"] = None
-    _state["pid"] = None
 
 
 if hasattr(os, "register_at_fork"):

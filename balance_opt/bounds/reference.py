@@ -38,8 +38,6 @@ def reference_bounds(sim, options: BoundSearch, limits: bool = True) -> Bounds:
                   steps_of(sim) - steps0, "reference", lim[+1], lim[-1])
 
 
-
-
 def bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None:
     """The reference path's bounds (no monotonicity probes, no limits), or None as soon as a side fails a
     push ``hi <= floor - tol`` [kg m/s].

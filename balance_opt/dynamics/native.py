@@ -33,8 +33,8 @@ from balance_opt.dynamics.compiled import compile_library
 __all__ = ["ColumnFunction", "NativeFunction", "column_functions", "native_functions"]
 
 _INT = ctypes.c_longlong  # casadi_int of the generated code (its default)
-SPLIT_WORK_S = 4e-4  # [s] a batch estimated to take this long or more is split over two threads (where allowed)
 _INT_P = ctypes.POINTER(_INT)
+SPLIT_WORK_S = 4e-4  # [s] a batch estimated to take this long or more is split over two threads (where allowed)
 
 
 class NativeFunction:

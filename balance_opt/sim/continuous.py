@@ -592,6 +592,8 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
         Called as ``fn(aug, theta, ctrl)`` with numpy arrays, returning the next ``aug``: ``aug`` (size, B),
         ``theta`` (:func:`~balance_opt.sim.rollout.theta_fields`), ``ctrl`` (:func:`control_fields`).
     """
+    if trials % min(BLOCK, trials):
+        raise ValueError(f"trials must be at most {BLOCK} or a multiple of it, got {trials}")
     B, out = _trial_expressions(n, signs, strategy, hold, physics, controller)
     size = B.L.size
     lite = ca.Function("trial_lite", [B.aug, B.theta, B.ctrl], [out[:size], out[size:]])
@@ -621,8 +623,6 @@ def continuous_function(n: int, signs: tuple[int, ...], strategy: Strategy, hold
     inner = ca.Function("trial_block", [aug0, theta0, ctrl0], [guarded.fold(min(BLOCK, trials))(aug0, theta0, ctrl0)])
     block = ca.Function.conditional("block_or_frozen", [inner], frozen)
     blocked = ca.Function("guarded_block", [aug0, theta0, ctrl0], [block(done > 0.5, aug0, theta0, ctrl0)])
-    if trials % min(BLOCK, trials):
-        raise ValueError(f"trials must be at most {BLOCK} or a multiple of it, got {trials}")
     blocks = trials // min(BLOCK, trials)
     fn = ca.Function(name, [aug0, theta0, ctrl0], [blocked.fold(blocks)(aug0, theta0, ctrl0)],
                      ["aug", "theta", "ctrl"], ["aug_next"])

@@ -528,13 +528,15 @@ class Simulator:
     def _failed_early(self, aug: np.ndarray) -> np.ndarray:
         return np.any(aug[self._failure_index] < NEVER, axis=0)
 
-    def run(self, pushes) -> np.ndarray:
+    def run(self, pushes, locate: bool = True) -> np.ndarray:
         """The final augmented states of a batch of pushes; failed runs are not integrated further.
 
         Parameters
         ----------
         pushes : float or array_like
             Push magnitudes p [kg m/s] (signed: > 0 toward the toes), a number or shape (B,).
+        locate : bool
+            With the continuous integrator, locate each failure in its step (:meth:`run_states`).
 
         Returns
         -------
@@ -543,7 +545,7 @@ class Simulator:
             :class:`~balance_opt.sim.rollout.Layout`), shape (size, B); a failed run's summaries stop there.
         """
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
-        return self.run_states(self.initial_states(pushes), self.pulse_forces(pushes))
+        return self.run_states(self.initial_states(pushes), self.pulse_forces(pushes), locate)
 
     def run_states(self, x0, pulse_force=None, locate: bool = True) -> np.ndarray:
         """The final augmented states of runs from any initial states; failed runs stop early, as in :meth:`run`.
@@ -669,8 +671,7 @@ class Simulator:
         >>> sim.survives([30.0, 50.0])
         array([ True, False])
         """
-        pushes = np.atleast_1d(np.asarray(pushes, dtype=float))  # (no failure need be located to say it)
-        return self.survived(self.run_states(self.initial_states(pushes), self.pulse_forces(pushes), locate=False))
+        return self.survived(self.run(pushes, locate=False))  # (no failure need be located to say it)
 
     def survived(self, aug: np.ndarray) -> np.ndarray:
         """Which columns of final augmented states are survived runs.
