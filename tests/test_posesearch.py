@@ -139,3 +139,37 @@ def test_an_iteration_limit_is_reported_as_such():
     end = trust_region_search(_two, lambda b: min(b[0], -b[1]), ATLAS, PB, 0.76,
                               manifold_scan(ATLAS, PB, 0.76, 4, seed=0)[0], 0.04, 1e-6, 1e-4, 2)
     assert end.status == "Maximum_Iterations_Exceeded" and end.iterations == 2
+
+
+@pytest.mark.parametrize("through", ["casadi", "scipy"])
+def test_the_linear_program_of_a_search_step_is_scipys(through, monkeypatch):
+    """``linear_program`` (HiGHS through CasADi, or scipy's where CasADi has no HiGHS plugin) against scipy's
+    ``linprog`` on 400 random programs of the search step's sizes (2-8 variables, 1-20 inequalities, some
+    bounds infinite): the same verdict (an optimum or none) on each, the same minimum, and a minimiser that
+    satisfies every constraint."""
+    from scipy.optimize import linprog
+
+    from balance_opt.poses import manifold
+    from balance_opt.poses.manifold import linear_program
+
+    if through == "scipy":
+        monkeypatch.setattr(manifold, "_lp_solver", lambda rows, columns: None)
+
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(400):
+        k, r = int(rng.integers(2, 9)), int(rng.integers(1, 21))
+        c, A, b = rng.normal(size=k), rng.normal(size=(r, k)), rng.uniform(-0.2, 1.0, r)
+        lower = np.where(rng.random(k) < 0.7, -rng.uniform(0.01, 1.0, k), -np.inf)
+        upper = np.where(rng.random(k) < 0.7, rng.uniform(0.01, 1.0, k), np.inf)
+        box = [(None if lo == -np.inf else lo, None if hi == np.inf else hi) for lo, hi in zip(lower, upper)]
+        ref = linprog(c, A_ub=A, b_ub=b, bounds=box, method="highs")
+        got = linear_program(c, A, b, lower, upper)
+        assert (got is not None) == (ref.status == 0)
+        if got is not None:
+            solved += 1
+            x, value = got
+            assert value == pytest.approx(ref.fun, rel=1e-9, abs=1e-9)
+            assert value == pytest.approx(c @ x, rel=1e-9, abs=1e-9)
+            assert np.all(A @ x <= b + 1e-7) and np.all(x >= lower - 1e-9) and np.all(x <= upper + 1e-9)
+    assert solved >= 100  # most have an optimum; the others are infeasible or unbounded

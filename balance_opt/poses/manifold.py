@@ -32,6 +32,7 @@ min(p+, -p-) changes side or the failure mode changes, and optima can sit on a j
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -51,7 +52,7 @@ from balance_opt.poses.problem import (
 )
 
 __all__ = ["project", "feasible", "manifold_scan", "feasible_poses", "tangent_basis", "trust_region_search",
-           "SearchEnd", "CONVERGED", "ITERATION_LIMIT", "STALLED"]
+           "linear_program", "SearchEnd", "CONVERGED", "ITERATION_LIMIT", "STALLED"]
 
 CONVERGED = "Converged"
 ITERATION_LIMIT = "Maximum_Iterations_Exceeded"
@@ -233,8 +234,6 @@ def _lp_step(model, f, G, radius, q, T, pb, sym: float | None, penalty: float):
     """The step d (m,) maximising the linearised min(f1, f2) (minus ``penalty`` times the
     linearised |f1 - f2| beyond ``sym``, where given) in the box |d_i| <= radius within the joint
     limits, the RoT (CoM x, linearised) and the linear constraints, and its predicted merit."""
-    from scipy.optimize import linprog
-
     m = T.shape[1]
     # variables (d, t, s): maximise t - penalty s
     c = np.r_[np.zeros(m), -1.0, penalty if sym is not None else 0.0]
@@ -259,11 +258,57 @@ def _lp_step(model, f, G, radius, q, T, pb, sym: float | None, penalty: float):
     if pb.lin_A.size:  # lin_A (q + T d) >= lin_b
         A += [np.r_[-row, 0.0, 0.0] for row in pb.lin_A @ T]
         b += list(pb.lin_A @ q - pb.lin_b)
-    bounds = [(-radius, radius)] * m + [(None, None), (0.0, None)]
-    res = linprog(c, A_ub=np.array(A), b_ub=np.array(b), bounds=bounds, method="highs")
-    if res.status != 0:
+    lower = np.r_[np.full(m, -radius), -np.inf, 0.0]
+    upper = np.r_[np.full(m, radius), np.inf, np.inf]
+    solved = linear_program(c, np.array(A), np.array(b), lower, upper)
+    if solved is None:
         return np.zeros(m), -math.inf
-    return res.x[:m], -float(res.fun)
+    return solved[0][:m], -solved[1]
+
+
+def linear_program(c, A, b, lower, upper) -> tuple[np.ndarray, float] | None:
+    """The minimum of ``c . x`` subject to ``A x <= b`` and ``lower <= x <= upper`` (bounds may be infinite).
+
+    HiGHS solves it, through CasADi's interface (one solver per shape of ``A``, kept), which costs about a
+    third of a call of scipy's ``linprog`` with the same solver (the trust-region search solves one such
+    program per iteration); scipy's ``linprog`` where CasADi has no HiGHS plugin.
+
+    Parameters
+    ----------
+    c : array_like
+        The cost, shape (k,).
+    A, b : array_like
+        The inequalities, shapes (r, k) and (r,).
+    lower, upper : array_like
+        The bounds of x, shape (k,) each (-inf / inf: none).
+
+    Returns
+    -------
+    (ndarray, float) or None
+        The minimiser x (k,) and the minimum; None where there is none (infeasible or unbounded).
+    """
+    c, A, b = (np.asarray(v, dtype=float) for v in (c, A, b))
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    solver = _lp_solver(*A.shape)
+    if solver is None:
+        from scipy.optimize import linprog
+
+        box = [(None if lo == -math.inf else lo, None if hi == math.inf else hi) for lo, hi in zip(lower, upper)]
+        res = linprog(c, A_ub=A, b_ub=b, bounds=box, method="highs")
+        return (res.x, float(res.fun)) if res.status == 0 else None
+    sol = solver(g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)
+    if not solver.stats()["success"]:
+        return None
+    return sol["x"].full().ravel(), float(sol["cost"])
+
+
+@functools.lru_cache(maxsize=32)
+def _lp_solver(rows: int, columns: int) -> ca.Function | None:
+    """CasADi's HiGHS linear program of a dense rows x columns constraint matrix (None: no HiGHS plugin)."""
+    if not ca.has_conic("highs"):
+        return None
+    shapes = {"a": ca.Sparsity.dense(rows, columns), "h": ca.Sparsity(columns, columns)}
+    return ca.conic("linear_program", "highs", shapes, {"error_on_fail": False, "highs": {"output_flag": False}})
 
 
 def trust_region_search(bounds: Callable[[np.ndarray], tuple[float, float]], merit: Callable, model, pb,
