@@ -506,3 +506,58 @@ def test_survives_without_locating_the_failures_is_the_outcomes_verdict(strategy
         outcomes = sim.outcomes(pushes)
         assert verdicts.tolist() == [o.survived for o in outcomes]
         assert 0 < verdicts.sum() < len(pushes)  # both kinds of push
+
+
+def _moved_cases():
+    """(id, model, pose, other pose, Simulator keywords) of Simulator.at's test."""
+    from balance_opt.options import Noise, Push
+    from balance_opt.robot.error import perturbed
+
+    atlas = Model(ATLAS)
+    q1, q2 = np.array([0.3546, 1.2473, 1.6096]), np.array([0.40, 1.30, 1.60])
+    rng = np.random.default_rng(5)
+    chain = Model(ne.random_robot(rng, 4))
+    c1, c2 = np.array([0.05, -0.1, 0.08, 0.02]), np.array([0.02, -0.05, 0.1, -0.03])
+    limits = Criteria(torque_limit=tuple(float(v) for v in 1.5 * np.abs(atlas.Phi(q1)) + 20.0))
+    cases = [(f"atlas-{s}-{i}", atlas, q1, q2, {"strategy": s, "integrator": i})
+             for s in ("lqr", "atr", "utr", "mnp") for i in ("fixed", "continuous")]
+    cases += [
+        ("atlas-atr-locked", atlas, q1, q2, {"strategy": "atr", "locked": True}),
+        ("atlas-utr-limits", atlas, q1, q2, {"strategy": "utr", "criteria": limits, "integrator": "continuous"}),
+        ("atlas-atr-pulse", atlas, q1, q2, {"strategy": "atr", "push": Push(kind="pulse", duration=0.05, height=1.0),
+                                            "integrator": "continuous"}),
+        ("atlas-lqr-hold", atlas, q1, q2, {"strategy": "lqr", "settings": Settings(horizon=2.0, control_period=0.005)}),
+        ("atlas-atr-plant", atlas, q1, q2, {"strategy": "atr", "plant": perturbed(ATLAS, mass=1.1)}),
+        ("atlas-lqr-noise", atlas, q1, q2, {"strategy": "lqr", "noise": Noise(q=1e-3, dq=1e-2, seed=3)}),
+        ("atlas-mnp-delay", atlas, q1, q2, {"strategy": "mnp", "settings": Settings(horizon=2.0, delay=0.005)}),
+        ("chain4-atr", chain, c1, c2, {"strategy": "atr", "integrator": "continuous"}),
+    ]
+    return cases
+
+
+@pytest.mark.parametrize("case", _moved_cases(), ids=lambda c: c[0])
+def test_a_simulator_moved_to_another_pose_runs_as_one_made_there(case):
+    """Simulator.at keeps the compiled functions of every variant and designs the law anew: its runs (final
+    augmented states), outcomes and bounds at the new pose are a new Simulator's there, bit for bit, with the
+    variants the first pose's bound search made (continuous, loose, fine chunks) moved along."""
+    _, model, q1, q2, kw = case
+    kw = dict(kw, allow_infeasible=True)
+    first = Simulator(model, q1, **kw)
+    bounds_of(first, tol=0.05)  # its variants, moved by at()
+    moved, made = first.at(q2), Simulator(model, q2, **kw)
+    assert np.array_equal(moved.q_ref, made.q_ref) and np.array_equal(moved.controller.K, made.controller.K)
+    pushes = [0.0, 5.0, 15.0, -8.0, 40.0]
+    assert np.array_equal(moved.run(pushes), made.run(pushes))
+    assert moved.outcomes(pushes) == made.outcomes(pushes)
+    assert bounds_of(moved, tol=0.05) == bounds_of(made, tol=0.05)
+    assert np.array_equal(first.run(pushes), Simulator(model, q1, **kw).run(pushes))  # the first one unchanged
+
+
+def test_a_simulator_with_a_design_passed_in_refuses_another_pose():
+    from balance_opt.errors import ConfigError
+
+    model = Model(ATLAS)
+    q = np.array([0.3546, 1.2473, 1.6096])
+    sim = Simulator(model, q, "atr", controller=LQR(model, q))
+    with pytest.raises(ConfigError, match="designed outside"):
+        sim.at([0.40, 1.30, 1.60])

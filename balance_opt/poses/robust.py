@@ -130,6 +130,7 @@ class BoundsAt:
         self.evaluations = 0
         self.interrupts: Remembered | None = None  # a Remembered while a search runs
         self.below: dict[bytes, np.ndarray] = {}  # the poses (moved onto the manifold) :meth:`above` found below
+        self._template: Simulator | None = None  # the first simulator made, moved to each next pose
         self._poses: list[np.ndarray] = []
         self._values: list[BoundPair] = []
         self._offsets: list = []
@@ -224,13 +225,18 @@ class BoundsAt:
         return predicted_bounds(np.asarray(self._poses), values, np.asarray(q, dtype=float), self.tol)[0]
 
     def _simulator(self, q: np.ndarray) -> Simulator | None:
-        """The simulator of the bounds at pose q, or None where the default law has no design there."""
+        """The simulator of the bounds at pose q, or None where the default law has no design there: the
+        first one made, moved to q (:meth:`Simulator.at`: its compiled functions kept)."""
         try:
             with single_threaded():  # the LQR design's small solves
-                return Simulator(self.model, q, self.strategy, self.settings, self.criteria, self.controller,
-                                 allow_infeasible=True, push=self.push, lqr=self.lqr)
+                if self._template is not None:
+                    return self._template.at(q)
+                sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, self.controller,
+                                allow_infeasible=True, push=self.push, lqr=self.lqr)
         except ControlError:
             return None
+        self._template = sim  # (a name or a Controller: the law is designed at each pose)
+        return sim
 
     def _record(self, q: np.ndarray, value: BoundPair, offsets) -> None:
         """Keep a pose's bounds (and fast-path offsets) for the predictions of the next poses' bisections."""

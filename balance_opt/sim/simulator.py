@@ -76,6 +76,9 @@ INTEGRATORS = ("fixed", "continuous")  # fixed-step RK4 (rollout), error-control
 # 5 ms; at 10 ms UTR's p+ moves by 0.009 kg m/s, about the tolerance.
 DT_ACCURACY_LIMIT = 5e-3
 REST_TOL = 1e-10  # [rad/s^2] a rest pose's accelerations (max |ddq|)
+# What Simulator.at changes: the attributes of the setpoint, and those its parameters (Simulator._parameters) set
+_POSE = ("model", "q_ref", "_chain_q_ref", "controller", "plant_model")
+_PARAMETERS = ("physics", "_noise", "theta", "q_rest", "_unit", "_theta_args")
 REST_ITERATIONS = 50  # Newton steps toward a rest pose
 
 # A batched run is integrated in chunks so that failed runs drop out early: a few short
@@ -244,28 +247,92 @@ class Simulator:
         designed: Any = None if named else controller
         self.control_law = controllers.get(controller if isinstance(controller, (str, controllers.Controller))
                                            else None)
-        self.model, self.q_ref = setpoint(model, q_ref, locked)  # refuses a non-finite q_ref first
-        self._chain_q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
-        if not allow_infeasible:
-            check_setpoint(model, q_ref)
-        strategy = self.law.name
         self.chain = model
         self.locked = locked
-        self.strategy = strategy
+        self._allow_infeasible = allow_infeasible
+        self._lqr = lqr or LQRDesign()
+        self._designed_outside = designed is not None  # a design passed in holds at its own pose only
+        self.plant = plant
+        self._set_pose(q_ref, designed)
+        self.strategy = self.law.name
         self.settings = settings or Settings()
         self.criteria = strategies.resolve_criteria(criteria or Criteria())
-        if designed is None:
-            designed = self.control_law.design(self.model, self.q_ref, lqr or LQRDesign())
-        self.controller = designed
         self.push = push or Push()
-        self.plant = plant
-        self.plant_model = self._plant_model(plant)
         self.noise = None if noise is None or noise.is_off else noise
         self.chunk = chunk
         self.runs = 0
         self.steps_integrated = 0
         self._variants: dict = {}
         self._compile()
+
+    def _set_pose(self, q_ref, designed: Any = None) -> None:
+        """The setpoint q_ref [rad] and what depends on it alone: the (locked) model, the law's design (or
+        ``designed``), the plant's model; refuses an infeasible setpoint unless allowed."""
+        self.model, self.q_ref = setpoint(self.chain, q_ref, self.locked)  # refuses a non-finite q_ref first
+        self._chain_q_ref = np.asarray(q_ref, dtype=float).reshape(self.chain.n)
+        if not self._allow_infeasible:
+            check_setpoint(self.chain, q_ref)
+        self.controller = designed if designed is not None else self.control_law.design(self.model, self.q_ref,
+                                                                                         self._lqr)
+        self.plant_model = self._plant_model(self.plant)
+
+    def at(self, q_ref) -> "Simulator":
+        """This simulator at another setpoint: the same robot, strategy, law, settings, criteria, push, plant
+        and noise, the law designed anew at ``q_ref``, and the compiled functions (of every variant made so
+        far) kept, not looked up again: a pose search's next pose costs the design and the parameters only.
+        Its runs are those of ``Simulator(model, q_ref, ...)`` with the same arguments, bit for bit.
+
+        Parameters
+        ----------
+        q_ref : array_like
+            The new setpoint [rad], shape (n,).
+
+        Returns
+        -------
+        Simulator
+            A new simulator (this one is unchanged), its ``runs`` and ``steps_integrated`` at 0.
+
+        Raises
+        ------
+        ConfigError
+            The law's design was passed in (``controller`` a designed LQR or an object with ``K`` and
+            ``tau_ref``): it holds at its own pose; make a Simulator with a design for the other pose.
+        InfeasibleSetpoint, ControlError
+            As the constructor's.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot, Simulator
+        >>> model = Model(Robot.atlas())
+        >>> sim = Simulator(model, [0.3546, 1.2473, 1.6096], "atr")
+        >>> other = sim.at([0.40, 1.30, 1.60])
+        >>> bool(np.array_equal(other.run([20.0]), Simulator(model, [0.40, 1.30, 1.60], "atr").run([20.0])))
+        True
+        """
+        if self._designed_outside:
+            raise ConfigError("this simulator's law was designed outside it (a designed controller was passed): "
+                              "that design holds at its own pose; make a Simulator with a design for the other pose")
+        other = copy.copy(self)
+        other._set_pose(q_ref)
+        other._parameters()
+        other._variants = {key: v._moved_to(other) for key, v in self._variants.items()}
+        other.runs = other.steps_integrated = 0
+        return other
+
+    def _moved_to(self, base: "Simulator") -> "Simulator":
+        """This variant at ``base``'s pose (its own settings, integrator and chunk; its functions kept)."""
+        other = copy.copy(self)
+        for name in _POSE:
+            setattr(other, name, getattr(base, name))
+        if other.settings == base.settings:  # the same parameters as the base's
+            for name in _PARAMETERS:
+                setattr(other, name, getattr(base, name))
+        else:
+            other._parameters()
+        other._variants = {key: v._moved_to(base) for key, v in self._variants.items()}
+        other.runs = other.steps_integrated = 0
+        return other
 
     def _plant_model(self, plant: Robot | None) -> Model:
         """The model the plant integrates: ``self.model`` without model error, else the plant robot's
@@ -287,7 +354,13 @@ class Simulator:
         return self.plant is not None or self.noise is not None
 
     def _compile(self) -> None:
-        """Parameters and chunk functions for the current settings and chunk size."""
+        """Parameters and functions for the current pose, settings, chunk size and integrator."""
+        self._parameters()
+        self._functions()
+
+    def _parameters(self) -> None:
+        """The compiled calls' parameters of the current pose and settings (the attributes of :data:`_PARAMETERS`):
+        theta, the rest pose, a unit push's dq+, the noise sequence."""
         s = self.settings
         n = self.model.n
         window_start = s.horizon - self.criteria.window
@@ -299,7 +372,7 @@ class Simulator:
             extra |= pulse_parameters(self.plant_model, self.q_ref, self.push, s)
         if self.physics.plant:
             extra |= {"P_plant": self.plant_model.P, "rot_plant": self.plant_model.robot.rot}
-        # the noise the law sees, (2n, steps), and its columns per chunk of the schedule
+        # the noise the law sees, (2n, steps) (its columns per chunk of the schedule: _functions)
         self._noise = None if self.noise is None else self.noise.sequence(n, s.steps)
         if self.physics.plant:  # a first value; the rest pose is found with these parameters below
             extra["q_rest"] = self.q_ref
@@ -315,6 +388,10 @@ class Simulator:
         self._unit = (np.ravel(self.plant_model.push(self.q_rest, 1.0)) if self.push.is_default
                       else unit_impulse(self.plant_model, self.q_rest, self.push))
         self._theta_args = np.array(self.theta, dtype=float)  # the compiled calls' shared parameters
+
+    def _functions(self) -> None:
+        """The compiled functions of the current settings, chunk size and integrator (the same at every pose)."""
+        s, n = self.settings, self.model.n
         self.schedule = chunk_schedule(s.steps, self.chunk)
         self._noise_chunks: list = [()] * len(self.schedule)
         if self._noise is not None:
@@ -457,7 +534,10 @@ class Simulator:
         other.tolerances = tolerances
         other.runs = 0
         other.steps_integrated = 0
-        other._compile()
+        if settings == self.settings:  # the parameters are this simulator's
+            other._functions()
+        else:
+            other._compile()
         return other
 
     # --------------------------------------------------------------- pushes
