@@ -188,14 +188,20 @@ class ContinuousLayout:
         except KeyError:
             return self.fields.slice(name).start  # raises, naming the declared fields
 
+    @cached_property
+    def _initial_column(self) -> np.ndarray:
+        """The augmented state's initial values but x, x_ev and h (zeros there), (size, 1)."""
+        col = np.zeros((self.size, 1))
+        col[: self.base.size] = self.base.initial_column
+        col[self.index("theta_ev")] = 1.0
+        return col
+
     def initial(self, x0: np.ndarray, h0: float, pulse_force=None) -> np.ndarray:
         """Augmented initial states (size, B) of a batch of x0 (B, 2n) with first trial step ``h0`` [s]."""
-        base = self.base.initial(x0, pulse_force)
-        extra = np.zeros((self.size - self.base.size, x0.shape[0]))
-        aug = np.vstack([base, extra])
+        aug = np.repeat(self._initial_column, x0.shape[0], axis=1)
+        self.base.fill(aug, x0, pulse_force)
         aug[self.index("h")] = h0
         aug[self.fields.slice("x_ev")] = x0.T
-        aug[self.index("theta_ev")] = 1.0
         return aug
 
 

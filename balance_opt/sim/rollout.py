@@ -207,7 +207,7 @@ class Layout:
         return theta_fields(self.n, self.physics).size
 
     @cached_property
-    def _initial_column(self) -> np.ndarray:
+    def initial_column(self) -> np.ndarray:
         """The augmented state's initial values but x (zeros there), (size, 1)."""
         col = np.zeros((self.size, 1))
         for name, value in _INIT.items():
@@ -219,8 +219,14 @@ class Layout:
     def initial(self, x0: np.ndarray, pulse_force=None) -> np.ndarray:
         """Augmented initial states for a batch of x0 of shape (B, 2n): (size, B); with a pulse,
         ``pulse_force`` [N] (B) is each run's force. A delay's buffer holds the rest state (q0, 0)."""
+        aug = np.repeat(self.initial_column, x0.shape[0], axis=1)
+        self.fill(aug, x0, pulse_force)
+        return aug
+
+    def fill(self, aug: np.ndarray, x0: np.ndarray, pulse_force=None) -> None:
+        """Write a batch's x0 (B, 2n), its delay buffer and its pulse forces into the initial columns ``aug``
+        (at least this layout's rows, B columns), in place (see :meth:`initial`)."""
         B = x0.shape[0]
-        aug = np.repeat(self._initial_column, B, axis=1)
         aug[: self.nx] = x0.T
         if self.physics.delay:
             rest = np.hstack([x0[:, : self.n], np.zeros((B, self.n))])
@@ -229,7 +235,6 @@ class Layout:
             if pulse_force is None:
                 raise TypeError("a layout with a pulse needs each run's pulse_force [N]")
             aug[self.index("pulse_F")] = np.broadcast_to(np.asarray(pulse_force, dtype=float), (B,))
-        return aug
 
 
 def pack_theta(*, q_ref, K, rot, physics: Physics = PAPER, **rest) -> np.ndarray:

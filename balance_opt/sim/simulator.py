@@ -572,13 +572,16 @@ class Simulator:
         array([[ 0.355,  1.247,  1.61 ,  0.712,  0.424, -0.328]])
         """
         pushes = np.atleast_1d(np.asarray(pushes, dtype=float))
-        if not np.all(np.isfinite(pushes)):
+        if not np.isfinite(pushes).all():
             raise ConfigError(f"push must be a finite impulse [kg m/s], got {pushes[~np.isfinite(pushes)][0]}")
-        q = np.tile(self.q_rest, (len(pushes), 1))  # at rest: the setpoint, or a plant's rest pose
+        n = self.model.n
+        x0 = np.empty((pushes.size, 2 * n))
+        x0[:, :n] = self.q_rest  # at rest: the setpoint, or a plant's rest pose
         if self.push.kind == "pulse":
-            return np.hstack([q, np.zeros_like(q)])
-        dq = np.outer(pushes, self._unit)
-        return np.hstack([q, dq])
+            x0[:, n:] = 0.0
+        else:
+            np.multiply(pushes.reshape(-1, 1), self._unit, out=x0[:, n:])
+        return x0
 
     def pulse_forces(self, pushes) -> np.ndarray | None:
         """The force of the pulse of each push: its impulse over the duration.
@@ -770,11 +773,12 @@ class Simulator:
         """
         L, c, n = self.layout, self.criteria, self.model.n
         x = aug[: 2 * n]
-        ok = ~self._failed_early(aug) & np.all(np.isfinite(x), axis=0)
-        if c.success == "final":
-            ok &= np.max(np.abs(x[:n] - self.q_rest[:, None]), axis=0) < c.q_tol
-            ok &= np.max(np.abs(x[n:]), axis=0) < c.dq_tol
+        ok = ~self._failed_early(aug)
+        if c.success == "final":  # (a state that is not finite fails both comparisons)
+            ok &= np.abs(x[:n] - self.q_rest[:, None]).max(axis=0) < c.q_tol
+            ok &= np.abs(x[n:]).max(axis=0) < c.dq_tol
         else:
+            ok &= np.isfinite(x).all(axis=0)
             ok &= (aug[L.index("window_dev_max")] < c.q_tol) & (aug[L.index("window_adapted")] < 0.5)
         return ok
 
