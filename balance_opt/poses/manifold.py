@@ -67,8 +67,12 @@ def _gauss_newton_step(Q, err, G, lower, upper, fixed):
     move = ~np.broadcast_to(fixed, Q.shape)
     for _ in range(3):
         Gm = G * move[:, None, :]
-        gram = Gm @ np.swapaxes(Gm, 1, 2) + 1e-14 * np.eye(G.shape[1])
-        step = -np.einsum("bkn,bk->bn", Gm, np.linalg.solve(gram, err[..., None])[..., 0])
+        gram = Gm @ np.swapaxes(Gm, 1, 2)
+        if G.shape[1] == 1:  # the height alone (every search step): the 1 x 1 solve is a division
+            step = -Gm[:, 0, :] * (err[:, 0] / (gram[:, 0, 0] + 1e-14))[:, None]
+        else:
+            gram += 1e-14 * np.eye(G.shape[1])
+            step = -np.einsum("bkn,bk->bn", Gm, np.linalg.solve(gram, err[..., None])[..., 0])
         out = ((Q <= lower + 1e-12) & (step < 0)) | ((Q >= upper - 1e-12) & (step > 0))
         if not np.any(out & move):
             break
