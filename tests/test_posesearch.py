@@ -173,3 +173,45 @@ def test_the_linear_program_of_a_search_step_is_scipys(through, monkeypatch):
             assert value == pytest.approx(c @ x, rel=1e-9, abs=1e-9)
             assert np.all(A @ x <= b + 1e-7) and np.all(x >= lower - 1e-9) and np.all(x <= upper + 1e-9)
     assert solved >= 100  # most have an optimum; the others are infeasible or unbounded
+
+
+def test_a_linear_program_refuses_numbers_that_are_not_finite_and_reports_an_empty_box():
+    from balance_opt.poses.manifold import linear_program
+
+    c, A, b = np.array([1.0, -1.0]), np.array([[1.0, 1.0]]), np.array([1.0])
+    with pytest.raises(ValueError, match="finite"):
+        linear_program(c, np.array([[np.nan, 1.0]]), b, [-1, -1], [1, 1])
+    with pytest.raises(ValueError, match="finite"):
+        linear_program(c, A, np.array([np.inf]), [-1, -1], [1, 1])
+    assert linear_program(c, A, b, [0.5, -1], [0.2, 1]) is None  # lower > upper: no feasible point
+    x, value = linear_program(c, A, b, [-1, -1], [1, 1])
+    assert value == pytest.approx(-2.0) and np.allclose(x, [-1.0, 1.0])
+
+
+def test_linear_programs_solved_from_two_threads_get_their_own_answers():
+    """The solver of a shape is shared by the process: two threads alternating feasible and infeasible
+    programs of one shape each get the verdict and optimum of their own program."""
+    import threading
+
+    from balance_opt.poses.manifold import linear_program
+
+    c = np.array([1.0, 1.0])
+    A = np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, 1.0]])
+    feasible_b, infeasible_b = np.array([0.0, 0.0, 1.0]), np.array([-2.0, -2.0, 1.0])  # x >= 2 and x1 + x2 <= 1
+    box = ([-5.0, -5.0], [5.0, 5.0])
+    wrong: list[str] = []
+
+    def solve(b, expect_optimum):
+        for _ in range(300):
+            got = linear_program(c, A, b, *box)
+            if (got is not None) != expect_optimum or (got is not None and abs(got[1]) > 1e-9):
+                wrong.append(f"b={b.tolist()}: {got}")
+                return
+
+    threads = [threading.Thread(target=solve, args=(feasible_b, True)),
+               threading.Thread(target=solve, args=(infeasible_b, False))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not wrong, wrong[:3]

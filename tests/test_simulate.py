@@ -551,6 +551,42 @@ def test_a_simulator_moved_to_another_pose_runs_as_one_made_there(case):
     assert moved.outcomes(pushes) == made.outcomes(pushes)
     assert bounds_of(moved, tol=0.05) == bounds_of(made, tol=0.05)
     assert np.array_equal(first.run(pushes), Simulator(model, q1, **kw).run(pushes))  # the first one unchanged
+    for v_first, v_moved in zip(first._variants.values(), moved._variants.values()):  # the functions are kept
+        assert v_moved._chunk_fns is v_first._chunk_fns and v_moved is not v_first
+
+
+def test_a_moved_simulator_refuses_what_a_new_one_refuses():
+    """An infeasible setpoint (unless allowed), a non-finite one, and a torque limit the new pose cannot hold."""
+    from balance_opt.errors import ConfigError, InfeasibleSetpoint, ModelError
+
+    model = Model(ATLAS)
+    q = np.array([0.3546, 1.2473, 1.6096])
+    sim = Simulator(model, q, "atr")
+    with pytest.raises(InfeasibleSetpoint):
+        sim.at([3.0, 1.2473, 1.6096])
+    with pytest.raises(ModelError):
+        sim.at([np.nan, 1.2473, 1.6096])
+    tight = Criteria(torque_limit=tuple(float(v) for v in np.abs(model.Phi(q)) + 1.0))
+    limited = Simulator(model, q, "atr", criteria=tight)
+    lower = np.array([0.3956, 1.5334, 2.0030])  # the least-effort pose at 0.66 m: more torque at the knee and hip
+    assert np.any(np.abs(model.Phi(lower)) > np.abs(model.Phi(q)) + 1.0)
+    with pytest.raises(ConfigError, match="torque_limit"):
+        limited.at(lower)
+
+
+def test_survived_fails_a_run_whose_state_is_not_finite():
+    """The final-state test fails a state with a NaN or an infinity (no separate finiteness pass needed), as
+    the window test does."""
+    model = Model(ATLAS)
+    q = np.array([0.3546, 1.2473, 1.6096])
+    for criteria in (Criteria(), Criteria(success="window")):
+        sim = Simulator(model, q, "lqr", Settings(horizon=2.0), criteria)
+        aug = np.repeat(sim.run([5.0]), 7, axis=1)
+        assert sim.survived(aug).all()
+        for j, (row, value) in enumerate([(0, np.nan), (1, np.inf), (2, -np.inf), (3, np.nan), (4, np.inf),
+                                          (5, -np.inf)], start=1):
+            aug[row, j] = value
+        assert sim.survived(aug).tolist() == [True] + [False] * 6
 
 
 def test_a_simulator_with_a_design_passed_in_refuses_another_pose():

@@ -34,6 +34,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import threading
 from dataclasses import dataclass
 from typing import Callable
 
@@ -289,10 +290,22 @@ def linear_program(c, A, b, lower, upper) -> tuple[np.ndarray, float] | None:
     Returns
     -------
     (ndarray, float) or None
-        The minimiser x (k,) and the minimum; None where there is none (infeasible or unbounded).
+        The minimiser x (k,) and the minimum; None where there is none (infeasible or unbounded). Where several
+        minimisers exist, which one comes back may differ between the two routes.
+
+    Raises
+    ------
+    ValueError
+        A cost, matrix or right-hand side that is not finite, or a bound that is NaN.
     """
     c, A, b = (np.asarray(v, dtype=float) for v in (c, A, b))
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    if not (np.isfinite(c).all() and np.isfinite(A).all() and np.isfinite(b).all()):
+        raise ValueError("a linear program's cost, matrix and right-hand side must be finite")
+    if np.isnan(lower).any() or np.isnan(upper).any():
+        raise ValueError("a linear program's bounds must be numbers (-inf / inf: none)")
+    if np.any(lower > upper):
+        return None  # an empty box: infeasible
     solver = _lp_solver(*A.shape)
     if solver is None:
         from scipy.optimize import linprog
@@ -300,10 +313,17 @@ def linear_program(c, A, b, lower, upper) -> tuple[np.ndarray, float] | None:
         box = [(None if lo == -math.inf else lo, None if hi == math.inf else hi) for lo, hi in zip(lower, upper)]
         res = linprog(c, A_ub=A, b_ub=b, bounds=box, method="highs")
         return (res.x, float(res.fun)) if res.status == 0 else None
-    sol = solver(g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)
-    if not solver.stats()["success"]:
-        return None
+    with _LP_LOCK:  # one solver per shape for the process: its call and its stats are not thread-safe
+        try:
+            sol = solver(g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)
+        except RuntimeError:  # HiGHS failed outright
+            return None
+        if not solver.stats()["success"]:
+            return None
     return sol["x"].full().ravel(), float(sol["cost"])
+
+
+_LP_LOCK = threading.Lock()
 
 
 @functools.lru_cache(maxsize=32)

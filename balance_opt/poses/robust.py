@@ -130,7 +130,7 @@ class BoundsAt:
         self.evaluations = 0
         self.interrupts: Remembered | None = None  # a Remembered while a search runs
         self.below: dict[bytes, np.ndarray] = {}  # the poses (moved onto the manifold) :meth:`above` found below
-        self._template: Simulator | None = None  # the first simulator made, moved to each next pose
+        self._template: Simulator | None = None  # the last pose's simulator, moved to the next pose
         self._poses: list[np.ndarray] = []
         self._values: list[BoundPair] = []
         self._offsets: list = []
@@ -226,11 +226,12 @@ class BoundsAt:
 
     def _simulator(self, q: np.ndarray) -> Simulator | None:
         """The simulator of the bounds at pose q, or None where the default law has no design there: the
-        first one made, moved to q (:meth:`Simulator.at`: its compiled functions kept)."""
+        last one, moved to q (:meth:`Simulator.at`: its compiled functions kept)."""
         try:
             with single_threaded():  # the LQR design's small solves
-                if self._template is not None:
-                    return self._template.at(q)
+                if self._template is not None:  # the last pose's, with every variant made so far
+                    self._template = self._template.at(q)
+                    return self._template
                 sim = Simulator(self.model, q, self.strategy, self.settings, self.criteria, self.controller,
                                 allow_infeasible=True, push=self.push, lqr=self.lqr)
         except ControlError:

@@ -194,6 +194,7 @@ class ContinuousLayout:
         col = np.zeros((self.size, 1))
         col[: self.base.size] = self.base.initial_column
         col[self.index("theta_ev")] = 1.0
+        col.setflags(write=False)  # kept: every batch's initial columns are copies of it
         return col
 
     def initial(self, x0: np.ndarray, h0: float, pulse_force=None) -> np.ndarray:

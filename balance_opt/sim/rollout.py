@@ -214,6 +214,7 @@ class Layout:
             col[self.index(name)] = value
         for field, _ in self.events:
             col[self.index(field)] = NEVER
+        col.setflags(write=False)  # kept: every batch's initial columns are copies of it
         return col
 
     def initial(self, x0: np.ndarray, pulse_force=None) -> np.ndarray:

@@ -76,10 +76,10 @@ INTEGRATORS = ("fixed", "continuous")  # fixed-step RK4 (rollout), error-control
 # 5 ms; at 10 ms UTR's p+ moves by 0.009 kg m/s, about the tolerance.
 DT_ACCURACY_LIMIT = 5e-3
 REST_TOL = 1e-10  # [rad/s^2] a rest pose's accelerations (max |ddq|)
+REST_ITERATIONS = 50  # Newton steps toward a rest pose
 # What Simulator.at changes: the attributes of the setpoint, and those its parameters (Simulator._parameters) set
 _POSE = ("model", "q_ref", "_chain_q_ref", "controller", "plant_model")
-_PARAMETERS = ("physics", "_noise", "theta", "q_rest", "_unit", "_theta_args")
-REST_ITERATIONS = 50  # Newton steps toward a rest pose
+_PARAMETERS = ("physics", "theta", "q_rest", "_unit", "_theta_args")
 
 # A batched run is integrated in chunks so that failed runs drop out early: a few short
 # chunks over the first second (where most failures happen), then the rest in one call.
@@ -296,7 +296,10 @@ class Simulator:
         ------
         ConfigError
             The law's design was passed in (``controller`` a designed LQR or an object with ``K`` and
-            ``tau_ref``): it holds at its own pose; make a Simulator with a design for the other pose.
+            ``tau_ref``): it holds at its own pose; make a Simulator with a design for the other pose. Also, as
+            the constructor's, a torque limit below the steady torque at ``q_ref``.
+        ModelError
+            A ``q_ref`` that is not finite.
         InfeasibleSetpoint, ControlError
             As the constructor's.
 
@@ -360,7 +363,7 @@ class Simulator:
 
     def _parameters(self) -> None:
         """The compiled calls' parameters of the current pose and settings (the attributes of :data:`_PARAMETERS`):
-        theta, the rest pose, a unit push's dq+, the noise sequence."""
+        theta, the rest pose, a unit push's dq+."""
         s = self.settings
         n = self.model.n
         window_start = s.horizon - self.criteria.window
@@ -372,8 +375,6 @@ class Simulator:
             extra |= pulse_parameters(self.plant_model, self.q_ref, self.push, s)
         if self.physics.plant:
             extra |= {"P_plant": self.plant_model.P, "rot_plant": self.plant_model.robot.rot}
-        # the noise the law sees, (2n, steps) (its columns per chunk of the schedule: _functions)
-        self._noise = None if self.noise is None else self.noise.sequence(n, s.steps)
         if self.physics.plant:  # a first value; the rest pose is found with these parameters below
             extra["q_rest"] = self.q_ref
         self.theta = pack_theta(
@@ -393,6 +394,8 @@ class Simulator:
         """The compiled functions of the current settings, chunk size and integrator (the same at every pose)."""
         s, n = self.settings, self.model.n
         self.schedule = chunk_schedule(s.steps, self.chunk)
+        # the noise the law sees, (2n, steps) (seeded: the same at every pose), and its columns per chunk
+        self._noise = None if self.noise is None else self.noise.sequence(n, s.steps)
         self._noise_chunks: list = [()] * len(self.schedule)
         if self._noise is not None:
             starts = np.cumsum([0, *self.schedule])
