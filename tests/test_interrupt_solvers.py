@@ -88,7 +88,8 @@ def test_a_real_ipopt_solve_is_unchanged_by_the_guard():
 
 
 def test_every_nlp_solver_of_the_package_is_built_by_the_guarded_entry():
-    """``nlpsol`` (and any other CasADi solver constructor) is called in ``ipopt_solver`` alone."""
+    """``nlpsol`` (and any other CasADi solver constructor) is called in ``ipopt_solver`` alone, but for the
+    trust-region step's linear program (``conic`` in ``_lp_solver``), whose one call site is guarded too."""
     constructors = {"nlpsol", "qpsol", "conic", "rootfinder", "integrator"}
     found = []
     for path in PACKAGE.rglob("*.py"):
@@ -99,7 +100,14 @@ def test_every_nlp_solver_of_the_package_is_built_by_the_guarded_entry():
                 around = [f for f in functions if f.lineno <= node.lineno <= (f.end_lineno or f.lineno)]
                 inner = max(around, key=lambda f: f.lineno).name if around else "<module>"
                 found.append((path.relative_to(PACKAGE).as_posix(), inner))
-    assert found and set(found) == {("poses/problem.py", "ipopt_solver")}, found
+    assert found and set(found) == {("poses/problem.py", "ipopt_solver"), ("poses/manifold.py", "_lp_solver")}, found
+    source = (PACKAGE / "poses" / "manifold.py").read_text()
+    program = next(f for f in ast.walk(ast.parse(source)) if isinstance(f, ast.FunctionDef)
+                   and f.name == "linear_program")
+    calls = [n for n in ast.walk(program) if isinstance(n, ast.Call)]
+    guarded = [n for n in calls if isinstance(n.func, ast.Name) and n.func.id == "uninterrupted"]
+    assert guarded and all(isinstance(n.args[0], ast.Name) and n.args[0].id == "solver" for n in guarded)
+    assert not [n for n in calls if isinstance(n.func, ast.Name) and n.func.id == "solver"]  # never unguarded
 
 
 # ------------------------------------------------------------- the command line

@@ -41,6 +41,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from balance_opt._util.interrupts import uninterrupted
 from balance_opt.bounds.result import BoundPair
 from balance_opt.dynamics.model import Model
 from balance_opt.poses.problem import (
@@ -314,8 +315,8 @@ def linear_program(c, A, b, lower, upper) -> tuple[np.ndarray, float] | None:
         res = linprog(c, A_ub=A, b_ub=b, bounds=box, method="highs")
         return (res.x, float(res.fun)) if res.status == 0 else None
     with _LP_LOCK:  # one solver per shape for the process: its call and its stats are not thread-safe
-        try:
-            sol = solver(g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)
+        try:  # (an interrupt that CasADi swallows is raised all the same)
+            sol = uninterrupted(solver, g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)
         except RuntimeError:  # HiGHS failed outright
             return None
         if not solver.stats()["success"]:
