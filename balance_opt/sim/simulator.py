@@ -277,10 +277,12 @@ class Simulator:
         self.plant_model = self._plant_model(self.plant)
 
     def at(self, q_ref) -> "Simulator":
-        """This simulator at another setpoint: the same robot, strategy, law, settings, criteria, push, plant
-        and noise, the law designed anew at ``q_ref``, and the compiled functions (of every variant made so
-        far) kept, not looked up again: a pose search's next pose costs the design and the parameters only.
-        Its runs are those of ``Simulator(model, q_ref, ...)`` with the same arguments, bit for bit.
+        """This simulator at another setpoint q_ref [rad], its law designed there and its functions kept.
+
+        The same robot, strategy, law, settings, criteria, push, plant and noise; the compiled functions of
+        every variant made so far are kept, not looked up again: a pose search's next pose costs the design
+        and the parameters only. Its runs are those of ``Simulator(model, q_ref, ...)`` with the same
+        arguments, bit for bit.
 
         Parameters
         ----------
