@@ -36,7 +36,7 @@ import functools
 import math
 import threading
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -316,7 +316,7 @@ def linear_program(c, A, b, lower, upper) -> tuple[np.ndarray, float] | None:
         return (res.x, float(res.fun)) if res.status == 0 else None
     with _LP_LOCK:  # one solver per shape for the process: its call and its stats are not thread-safe
         try:  # (an interrupt that CasADi swallows is raised all the same)
-            sol = uninterrupted(solver, g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)
+            sol: Any = uninterrupted(solver, g=c, a=A, lba=-np.inf, uba=b, lbx=lower, ubx=upper)  # {name: DM}
         except RuntimeError:  # HiGHS failed outright
             return None
         if not solver.stats()["success"]:
