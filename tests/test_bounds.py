@@ -225,13 +225,13 @@ def test_a_search_stops_where_its_stop_says_so():
 
 
 def test_bounds_above_a_floor_stop_after_one_round_below_it_and_equal_the_reference_above_it():
-    """bounds_above: a floor above p+ = 12.3 ends after the unpushed run and one round at floor - tol (p+
-    fails there); a floor below both bounds gives the reference path's bounds to within tol."""
+    """bounds_above: a floor above p+ = 12.3 ends after one round at floor - tol (p+ fails there; the unpushed
+    robot need not run); a floor below both bounds gives the reference path's bounds to within tol."""
     edge = lambda p: -20.3 < p < 12.3  # noqa: E731
     stub = Stub(edge)
     options = BoundSearch(tol=TOL, guess=(12.0, 20.0), spread=0.01, check=False)
     assert bounds_above(stub, options, 15.0) is None
-    assert stub.calls == [0.0, 15.0 - TOL, -(15.0 - TOL)]
+    assert stub.calls == [15.0 - TOL, -(15.0 - TOL)]
     b = bounds_above(Stub(edge), options, 10.0)
     assert 12.3 - TOL <= b.p_plus < 12.3 and -20.3 < b.p_minus <= -20.3 + TOL
     assert b.p_plus + TOL > 10.0  # kept: within tol of the floor or above it
@@ -239,3 +239,24 @@ def test_bounds_above_a_floor_stop_after_one_round_below_it_and_equal_the_refere
     assert abs(b.p_plus - ref.p_plus) < TOL and abs(b.p_minus - ref.p_minus) < TOL
     assert bounds_above(Stub(edge), options, -math.inf).simulations == bounds_of(
         Stub(edge), options, limits=False, method="reference").simulations
+
+
+def test_bounds_above_runs_the_unpushed_robot_after_the_floor_round_and_keeps_its_verdict():
+    """Both sides survive the floor round: the unpushed robot runs next (once) and the search goes on from the
+    round; where the unpushed robot fails (a survival set that is not monotone), its bounds are 0 as the
+    reference path's; below the floor the unpushed robot's failure does not matter (None either way)."""
+    edge = lambda p: -20.3 < p < 12.3  # noqa: E731
+    stub = Stub(edge)
+    b = bounds_above(stub, BoundSearch(tol=TOL, guess=(12.0, 20.0), spread=0.01, check=False), 8.0)
+    assert stub.calls[:3] == [8.0 - TOL, -(8.0 - TOL), 0.0] and stub.calls.count(0.0) == 1
+    assert 12.3 - TOL <= b.p_plus < 12.3 and -20.3 < b.p_minus <= -20.3 + TOL
+
+    class FailsUnpushed(Stub):
+        def outcomes(self, pushes):
+            return Simulator(ATLAS, Q_SSE, "lqr").outcomes([400.0])  # a failure, for its reason
+
+    not_monotone = lambda p: p != 0.0 and edge(p)  # noqa: E731
+    b = bounds_above(FailsUnpushed(not_monotone), BoundSearch(tol=TOL, guess=(12.0, 20.0), check=False), 8.0)
+    assert (b.p_plus, b.p_minus) == (0.0, 0.0) and "unpushed" in b.notes[0]
+    assert bounds_above(FailsUnpushed(not_monotone), BoundSearch(tol=TOL, guess=(12.0, 20.0), check=False),
+                        15.0) is None

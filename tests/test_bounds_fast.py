@@ -6,6 +6,7 @@ reference step (survived there, and tol more failed)."""
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import newton_euler as ne
@@ -13,9 +14,9 @@ import numpy as np
 import pytest
 
 from balance_opt import Model, Robot
-from balance_opt.bounds.fast import coarse_settings
+from balance_opt.bounds.fast import coarse_settings, fixed_bounds, fixed_bounds_above
 from balance_opt.bounds.search import bounds_of
-from balance_opt.options import Criteria, Settings
+from balance_opt.options import BoundSearch, Criteria, Settings
 from balance_opt.poses.manifold import feasible_poses
 from balance_opt.sim.simulator import Simulator
 from balance_opt.sim.strategies import Adaptation, Strategy, builtin_names
@@ -226,3 +227,44 @@ def test_probes_at_the_reference_step_report_their_failures():
     oracle = Oracle()
     sims, violations = _probe(oracle, SimpleNamespace(sim=oracle, survives=oracle.survives), {+1: 10.0, -1: 10.0})
     assert sims == 6 and sorted(violations) == [-7.5, -5.0, 5.0, 7.5]
+
+
+@pytest.mark.parametrize("strategy", ["lqr", "atr"])
+def test_bounds_above_a_floor_at_the_search_step_are_the_fixed_bounds_or_lie_below_the_floor(strategy):
+    """fixed_bounds_above at a 20 ms step (no coarser step: LQR takes its t = 0+ crossings, ATR the
+    bisection), at 16 random feasible Atlas poses and floors about each one's min(p+, -p-): where it gives
+    bounds they are fixed_bounds' own (LQR: the pair bit for bit; ATR, bracketed from the floor: within tol);
+    where it gives None, fixed_bounds' min(p+, -p-) lies below floor - tol (a failed push there was seen); a
+    floor below the bounds never gives None."""
+    tol = 0.05
+    step = coarse_settings(Settings(), 0.02)
+    options = BoundSearch(tol=tol, guess=30.0, spread=0.2, check=False)
+    seen = {"none": 0, "kept": 0}
+    for _, q in _atlas_poses()[::6]:
+        sim = Simulator(ATLAS, q, strategy, step)
+        full = fixed_bounds(sim, options, limits=False)
+        m = min(full.p_plus, -full.p_minus)
+        for floor in (-math.inf, 0.5 * m, m - 3 * tol, m, m + 3 * tol, m + 10.0):
+            b = fixed_bounds_above(sim, options, floor)
+            if b is None:
+                seen["none"] += 1
+                assert m < floor - tol, (q, floor, full)
+            else:
+                seen["kept"] += 1
+                assert b.method == full.method
+                if strategy == "lqr":  # the same search, stopped nowhere
+                    assert (b.p_plus, b.p_minus) == (full.p_plus, full.p_minus), (q, floor)
+                else:  # the bisection starts at the floor instead of the guess: another bracket of the same edge
+                    assert abs(b.p_plus - full.p_plus) < tol and abs(b.p_minus - full.p_minus) < tol, (q, floor)
+            if floor <= m - 3 * tol:
+                assert b is not None, (q, floor, full)
+    assert seen["none"] >= 16 and seen["kept"] >= 48, seen
+
+
+def test_bounds_above_a_floor_with_a_coarser_step_are_the_fixed_bounds():
+    """At the 1 ms step (a coarser step serves) the floor does not stop the search: the fixed bounds."""
+    sim = Simulator(ATLAS, _atlas_poses()[0][1], "lqr")
+    options = BoundSearch(tol=TOL, check=False)
+    full = fixed_bounds(sim, options, limits=False)
+    b = fixed_bounds_above(sim, options, 1e3)
+    assert b is not None and (b.p_plus, b.p_minus) == (full.p_plus, full.p_minus)

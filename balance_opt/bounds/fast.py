@@ -20,13 +20,14 @@ from balance_opt.bounds.bracket import (
     tol_above,
     unpushed_fails,
 )
-from balance_opt.bounds.reference import reference_bounds
+from balance_opt.bounds.reference import bounds_above, reference_bounds
 from balance_opt.bounds.result import Bounds, Limit
 from balance_opt.options import BoundSearch, Settings
 from balance_opt.sim.outcome import Outcome
 from balance_opt.sim.simulator import Simulator
 
-__all__ = ["COARSE_DT", "coarse_settings", "coarse_simulator", "fast_bounds", "fixed_bounds", "t0_applies"]
+__all__ = ["COARSE_DT", "coarse_settings", "coarse_simulator", "fast_bounds", "fixed_bounds", "fixed_bounds_above",
+           "t0_applies"]
 
 COARSE_DT = 0.02  # [s] the step of the fast path's predictions (the largest whole multiple of dt up to it)
 COARSE_CHUNK = 50  # steps per call at the coarse step (1 s at 20 ms)
@@ -99,10 +100,49 @@ class _Recorded:
         return np.array([o.survived for o in outcomes], dtype=bool)
 
 
+def fixed_bounds_above(sim: Simulator, options: BoundSearch, floor: float) -> Bounds | None:
+    """:func:`fixed_bounds` without monotonicity probes or limits, or None as soon as a side fails a push
+    ``hi <= floor - tol`` [kg m/s] (as :func:`~balance_opt.bounds.reference.bounds_above`, whose search this
+    is where neither a coarser step nor the t = 0+ crossings serve).
+
+    On the t = 0+ path (LQR at the simulator's own step) the crossings' confirmation runs first: where a
+    side's bound is set at t = 0+ below the floor, its failed push says so in that one round.
+
+    Parameters
+    ----------
+    sim : Simulator
+        A fixed-step simulator.
+    options : BoundSearch
+        The tolerance, guess, spread and cap (``check`` and ``method`` aside).
+    floor : float
+        The min(p+, -p-) [kg m/s] a pose must come within ``tol`` of to be kept (-inf: every pose).
+
+    Returns
+    -------
+    Bounds or None
+        As :func:`fixed_bounds` gives them with ``check`` off and no limits (``method`` ``"fixed"`` or
+        ``"reference"``), or None where the search stopped below the floor.
+    """
+    options = replace(options, check=False)
+    coarse = coarse_simulator(sim)
+    if coarse is None and not t0_applies(sim):
+        return bounds_above(sim, options, floor)
+    try:
+        return replace(fast_bounds(sim, coarse, options, False, floor=floor), method="fixed")
+    except _BelowFloor:
+        return None
+
+
+class _BelowFloor(Exception):
+    """Raised by :func:`fast_bounds` where a side fails a push at most its ``floor - tol``."""
+
+
 def fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, limits: bool = True,
-                shift: tuple[float | None, float | None] | None = None) -> Bounds:
+                shift: tuple[float | None, float | None] | None = None, floor: float = -math.inf) -> Bounds:
     """The fast path of :func:`balance_opt.bounds.search.bounds_of` (see that module's docstring) with
-    ``coarse`` the simulator of its predictions (None: the simulator has no coarser step)."""
+    ``coarse`` the simulator of its predictions (None: the simulator has no coarser step); ``floor``: raises
+    ``_BelowFloor`` as soon as a side is known to fail a push at most ``floor - tol`` at the simulator's step
+    (for :func:`fixed_bounds_above`)."""
     tol, p_max = options.tol, options.p_max
     fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
     if coarse is None:  # no coarser step: the t = 0+ crossings, then the search at the simulator's step
@@ -113,22 +153,33 @@ def fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, 
     def steps() -> int:
         return sum(steps_of(v) for v in used) - steps0
 
+    def below(sides: list[Side]) -> bool:  # confirmed at the simulator's step, where ``hi`` always is
+        return coarse is fine.sim and any(s.hi is not None and s.hi <= floor - tol for s in sides)
+
     notes: list[str] = []
-    sims = 1
-    if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
-        b = reference_bounds(fine.sim, options, limits)
-        return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
+    sims = 0
     sides = start(options)
     for s, d in zip(sides, shift or (None, None)):
         if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
             s.shift = float(d)
+    t0_first = coarse is fine.sim and floor - tol > 0  # (monotone survival: a failed push below the floor
+    if t0_first:                                        # says so whatever the unpushed robot does)
+        sims += _predict_t0(fine, sides, tol, p_max, floor)
+        if below(sides):
+            raise _BelowFloor
+    sims += 1
+    if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
+        b = reference_bounds(fine.sim, options, limits)
+        return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
     if coarse is fine.sim:
-        sims += _predict_t0(fine, sides, tol, p_max)
+        sims += 0 if t0_first else _predict_t0(fine, sides, tol, p_max)
     else:
         sims += _predict(coarse, fine, sides, tol, p_max)
         sims += _confirm(fine, sides, tol, p_max)
     notes += [capped_note(s, p_max) for s in sides if s.capped]
-    sims += search(fine.survives, sides, tol, p_max, notes)  # the repair, where the confirmation failed
+    sims += search(fine.survives, sides, tol, p_max, notes, stop=below)  # the repair, where the confirmation failed
+    if below(sides):
+        raise _BelowFloor
     if coarse is not fine.sim and any(s.zero_assumed for s in sides):  # a bound of 0 needs p = 0 survived
         sims += 1                                                        # at the reference step
         if not fine.survives([0.0])[0]:
@@ -217,12 +268,15 @@ def _probe(coarse: Simulator, fine: _Recorded, result: dict[int, float]) -> tupl
     return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
 
 
-def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float) -> int:
+def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float, floor: float = -math.inf) -> int:
     """For a strategy that never adapts and fails where its CoP leaves the RoT (LQR): the push
     at which the CoP right after it (t = 0+, the same at every step size) reaches the RoT edge
     is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
     ``c - tol/2`` survived and ``c + tol/2`` failed at the reference step and is then done;
-    otherwise the side starts its prediction below c. Returns the number of simulations."""
+    otherwise the side starts its prediction below c. Returns the number of simulations.
+
+    With a ``floor`` (:func:`fixed_bounds_above`) the pushes ``c + tol/2`` at most ``floor - tol`` run
+    first, alone: where one fails (at t = 0+, at no cost of integration) ``_BelowFloor`` is raised."""
     if not t0_applies(fine):
         return 0
     roots = _cop0_crossings(fine)
@@ -235,6 +289,9 @@ def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float) ->
             trials += [(s, lo), (s, tol_above(lo, tol, p_max))]
     if not trials:
         return 0
+    under = [(s, m) for s, m in trials[1::2] if m <= floor - tol]  # each side's c + tol/2 below the floor
+    if under and not all(fine.survives([s.sign * m for s, m in under])):
+        raise _BelowFloor  # (monotone survival: min(p+, -p-) < floor - tol; c - tol/2 need not run)
     outcomes = fine.survives([s.sign * m for s, m in trials])
     for s in sides:
         seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
@@ -242,7 +299,7 @@ def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float) ->
             s.lo, s.hi, s.done = seen[0][0], seen[1][0], True
         elif seen and not seen[0][1]:  # the bound is set later, below c (and c - tol/2 fails)
             s.hi, s.trial, s.step = seen[0][0], 0.75 * seen[0][0], 0.25 * seen[0][0]
-    return len(trials)
+    return len(trials) + len(under)
 
 
 def t0_applies(sim: "Simulator | _Recorded") -> bool:

@@ -45,8 +45,9 @@ def bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None:
     Where survival is monotone in the push (as every bound assumes), min(p+, -p-) is then below
     ``floor - tol``: a caller that keeps only the poses whose min(p+, -p-) may come within ``tol`` of
     ``floor`` (a dense scan's contenders for its best) need not bisect further. Where ``floor - tol``
-    exceeds 4 tol, each side is tried there first (a pose below the floor costs one round), then
-    bracketed from there (stepping toward its guess) and bisected to tol; otherwise the search is
+    exceeds 4 tol, each side is tried there first (a pose below the floor costs that one round: a failed push
+    below the floor says so whether or not the unpushed robot survives), then the unpushed robot, then each
+    side is bracketed from there (stepping toward its guess) and bisected to tol; otherwise the search is
     :func:`reference_bounds`'s.
 
     Parameters
@@ -66,16 +67,22 @@ def bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None:
     """
     tol, p_max = options.tol, options.p_max
     steps0 = steps_of(sim)
-    if not sim.survives([0.0])[0]:
-        return unpushed_fails(sim, tol, 1, "reference")
     sides = start(options)
-    if floor - tol > 4 * tol:  # (the smallest guess start() takes)
-        for side, m in zip(sides, options.magnitudes):
-            side.trial, side.step = min(floor - tol, p_max), max(m - (floor - tol), side.step)
     # (hi <= floor - tol, not hi + tol <= floor: the first trial is floor - tol itself, and the sum may round up)
     below = lambda sides: any(s.hi is not None and s.hi <= floor - tol for s in sides)  # noqa: E731
     notes: list[str] = []
-    sims = 1 + search(sim.survives, sides, tol, p_max, notes, stop=below)
+    sims = 0
+    if floor - tol > 4 * tol:  # (the smallest guess start() takes)
+        for side, m in zip(sides, options.magnitudes):
+            side.trial, side.step = min(floor - tol, p_max), max(m - (floor - tol), side.step)
+        rounds = iter((False,))  # one round: search's stop is asked before each
+        sims += search(sim.survives, sides, tol, p_max, notes, stop=lambda _: next(rounds, True))
+        if below(sides):  # (monotone survival: whatever the unpushed robot does, min(p+, -p-) < floor - tol)
+            return None
+    sims += 1
+    if not sim.survives([0.0])[0]:
+        return unpushed_fails(sim, tol, sims - 1, "reference")
+    sims += search(sim.survives, sides, tol, p_max, notes, stop=below)
     if below(sides):
         return None
     result = {s.sign: s.lo or 0.0 for s in sides}

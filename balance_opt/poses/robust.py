@@ -66,8 +66,7 @@ import numpy as np
 
 from balance_opt._util.blas import single_threaded
 from balance_opt._util.interrupts import Remembered
-from balance_opt.bounds.fast import coarse_settings, coarse_simulator, t0_applies
-from balance_opt.bounds.reference import bounds_above
+from balance_opt.bounds.fast import coarse_settings, coarse_simulator, fixed_bounds_above
 from balance_opt.bounds.result import BoundPair, Bounds
 from balance_opt.bounds.search import bounds_of
 from balance_opt.dynamics.lqr import linearise
@@ -185,12 +184,12 @@ class BoundsAt:
 
     def above(self, q: np.ndarray, floor: float) -> BoundPair | None:
         """(p+, p-) at q as a call gives them, or None where a side fails a push ``hi <= floor - tol``
-        [kg m/s] (:func:`~balance_opt.bounds.reference.bounds_above`): where survival is
+        [kg m/s] (:func:`~balance_opt.bounds.fast.fixed_bounds_above`): where survival is
         monotone in the push (as every bound assumes), min(p+, -p-) there is below ``floor - tol``, so the
-        pose cannot come within ``tol`` of a pose whose min(p+, -p-) is ``floor``. Only on the bisection path
-        at the simulator's step (``method="fixed"`` where no coarser step or t = 0+ crossing serves);
-        elsewhere the bounds in full. A None is not memoised. An interrupt that CasADi swallowed on the way
-        is raised here, as by a call."""
+        pose cannot come within ``tol`` of a pose whose min(p+, -p-) is ``floor``. Only at the simulator's
+        step (``method="fixed"`` where no coarser step serves: the bisection there, or the t = 0+ crossings
+        confirmed there); elsewhere the bounds in full. A None is not memoised. An interrupt that CasADi
+        swallowed on the way is raised here, as by a call."""
         key = np.asarray(q, dtype=float).tobytes()
         if key in self.cache:
             return self.cache[key][1]
@@ -199,7 +198,7 @@ class BoundsAt:
     def _above(self, q: np.ndarray, key: bytes, floor: float) -> BoundPair | None:
         pose = to_height(self.model, q, self.y_des)
         sim = self._simulator(pose)
-        if sim is None or self.method != "fixed" or coarse_simulator(sim) is not None or t0_applies(sim):
+        if sim is None or self.method != "fixed" or coarse_simulator(sim) is not None:
             value = self._bounds(pose, sim=sim)
             self.cache[key] = (pose, value)
             return value
@@ -207,7 +206,7 @@ class BoundsAt:
         guess, spread, _ = self._guess(pose)
         options = BoundSearch(tol=self.tol, guess=40.0 if guess is None else guess, spread=spread, check=False)
         with single_threaded():
-            b = bounds_above(sim, options, floor)
+            b = fixed_bounds_above(sim, options, floor)
         if b is None:
             self.below[key] = pose
             return None
