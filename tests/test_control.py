@@ -356,3 +356,16 @@ def test_no_schur_riccati_solution_where_none_stabilises():
     model, *_ = _one_link()
     A, B = linearise(model, [math.pi])
     assert riccati(A, B, np.zeros((2, 2)), 0.1 * np.eye(1)) is None
+
+
+def test_no_schur_riccati_solution_of_numbers_that_are_not_finite():
+    """A NaN or an infinity anywhere gives None (scipy's solver then refuses it with its own message)."""
+    from balance_opt.dynamics.lqr import riccati
+
+    A, B = linearise(Model(Robot.atlas()), [0.3546, 1.2473, 1.6096])
+    Q, R = np.diag(np.r_[np.ones(3), np.zeros(3)]), 0.1 * np.eye(3)
+    assert riccati(A, B, Q, R) is not None
+    for which in range(4):
+        args = [a.copy() for a in (A, B, Q, R)]
+        args[which][0, 0] = (math.nan, math.inf, -math.inf, math.nan)[which]
+        assert riccati(*args) is None, which

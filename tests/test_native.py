@@ -257,3 +257,37 @@ def test_a_forked_child_makes_its_own_helper_thread(monkeypatch):
     finally:
         threads.set_column_threads(before)
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("n", [1, 3, 4])
+def test_linearised_is_the_newton_euler_dynamics_differenced_by_either_path(n):
+    """Model.linearised at random points (moving, any torque) by the native call and by CasADi's: the central
+    differences of the Newton-Euler forward dynamics of tests/ (an independent route), A's upper half [0 I]
+    and B's upper half 0 exactly; a batch or a wrong length is refused."""
+    rng = np.random.default_rng(70 + n)
+    model = Model(ne.random_robot(rng, n))
+    assert model._native, "a compiler is present: the native path is what this test checks"
+    chain = ne.Chain.from_robot(model.robot)
+    h = 1e-6
+    for _ in range(5):
+        q, dq, tau = rng.uniform(-0.8, 0.8, n), rng.uniform(-2, 2, n), rng.uniform(-100, 100, n)
+        A, B = model.linearised(q, dq, tau)
+        A_vm, B_vm = (np.asarray(v) for v in model.functions["linearised"](q, dq, tau, model.P))
+        np.testing.assert_allclose(A, A_vm, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(B, B_vm, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(A[:n], np.c_[np.zeros((n, n)), np.eye(n)]) and np.array_equal(B[:n], np.zeros((n, n)))
+        x = np.r_[q, dq]
+        for j in range(2 * n):
+            e = np.zeros(2 * n)
+            e[j] = h
+            up, down = (ne.forward_dynamics(chain, *np.split(x + s * e, 2), tau) for s in (1, -1))
+            np.testing.assert_allclose(A[n:, j], (up - down) / (2 * h), rtol=1e-5, atol=1e-4 * np.abs(A).max())
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = h * 100
+            up, down = (ne.forward_dynamics(chain, q, dq, tau + s * e) for s in (1, -1))
+            np.testing.assert_allclose(B[n:, j], (up - down) / (2 * h * 100), rtol=1e-6, atol=1e-9)
+    with pytest.raises(ValueError, match="one point"):
+        model.linearised(np.zeros((2, n)), np.zeros(n), np.zeros(n))
+    with pytest.raises(ValueError, match="entries"):
+        model.linearised(np.zeros(n + 1), np.zeros(n), np.zeros(n))

@@ -11,33 +11,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from balance_opt.dynamics.model import Model, symbolic
+from balance_opt.dynamics.model import Model
 from balance_opt.errors import ControlError
 
 __all__ = ["LQR", "linearise", "lqr_gain", "link_angle_map", "riccati", "RICCATI_RESIDUAL"]
 
 
-@lru_cache(maxsize=None)
-def _linearisation(n: int, signs: tuple[int, ...]) -> ca.Function:
-    s = symbolic(n, signs)
-    x = ca.vertcat(s.q, s.dq)
-    f = ca.vertcat(s.dq, s.ddq)
-    return ca.Function(
-        "linearisation", [s.q, s.dq, s.tau, s.P], [ca.jacobian(f, x), ca.jacobian(f, s.tau)],
-        ["q", "dq", "tau", "P"], ["A", "B"],
-    )
-
-
 def linearise(model: Model, q_ref) -> tuple[np.ndarray, np.ndarray]:
     """A, B of ``d/dt x = A (x - x_ref) + B (tau - Phi(q_ref))`` about the rest pose q_ref."""
     q_ref = np.asarray(q_ref, dtype=float).reshape(model.n)
-    tau_ref = model.Phi(q_ref)
-    A, B = _linearisation(model.n, model.signs)(q_ref, np.zeros(model.n), tau_ref, model.P)
-    return np.asarray(A), np.asarray(B)
+    return model.linearised(q_ref, np.zeros(model.n), model.Phi(q_ref))
 
 
 def link_angle_map(signs) -> np.ndarray:
@@ -61,22 +47,41 @@ def riccati(A, B, Q, R) -> np.ndarray | None:
     residual is smaller (7e-13 against 4e-11 relative on 300 Atlas poses).
     """
     n = A.shape[0]
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(R))):
+        return None
     RiBt = np.linalg.solve(R, B.T)
     H = np.block([[A, -B @ RiBt], [-Q, -A.T]])
     try:
-        _, Z, stable = scipy.linalg.schur(H, output="real", sort="lhp")
+        _, Z, stable = scipy.linalg.schur(H, output="real", sort="lhp", check_finite=False)
         if stable != n:
             return None
         X = np.linalg.solve(Z[:n, :n].T, Z[n:, :n].T).T
         K = RiBt @ (0.5 * (X + X.T))
-        X = scipy.linalg.solve_continuous_lyapunov((A - B @ K).T, -(Q + K.T @ R @ K))
+        X = _lyapunov((A - B @ K).T, -(Q + K.T @ R @ K))
     except (ValueError, np.linalg.LinAlgError):
+        return None
+    if X is None:
         return None
     X = 0.5 * (X + X.T)
     residual = A.T @ X + X @ A - X @ B @ (RiBt @ X) + Q
     if not np.all(np.isfinite(X)) or np.abs(residual).max() > RICCATI_RESIDUAL * max(1.0, np.abs(X).max()):
         return None
     return X
+
+
+def _lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+    """X with ``a X + X a^T = q`` (real, finite arguments) by the Bartels-Stewart method, as scipy's
+    ``solve_continuous_lyapunov`` (the real Schur form of a, then LAPACK's triangular Sylvester solver) without
+    its argument checks (a third of its time here); None where a and -a^T share an eigenvalue (trsyl's
+    info 1) or LAPACK refuses."""
+    r, u = scipy.linalg.schur(a, output="real", check_finite=False)
+    y, scale, info = _TRSYL(r, r, u.T @ q @ u, tranb="T")
+    if info != 0:
+        return None
+    return u @ (y * scale) @ u.T
+
+
+_TRSYL = scipy.linalg.lapack.dtrsyl  # the real triangular Sylvester solver: op(A) X + isgn X op(B) = scale C
 
 
 def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:

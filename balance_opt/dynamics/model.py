@@ -249,6 +249,8 @@ def _functions(n: int, signs: tuple[int, ...]) -> dict[str, ca.Function]:
     s = symbolic(n, signs)
     q, dq, tau, xi, P, p = s.q, s.dq, s.tau, s.xi, s.P, s.impulse
 
+    x, f = ca.vertcat(q, dq), ca.vertcat(dq, s.ddq)  # the state and its rate, Eq. (1)
+
     def fn(name, ins, outs, in_names, out_names):
         return ca.Function(name, ins + [P], outs, in_names + ["P"], out_names)
 
@@ -264,6 +266,8 @@ def _functions(n: int, signs: tuple[int, ...]) -> dict[str, ca.Function]:
         "utr": fn("utr", [q, dq, tau, xi], [s.utr], ["q", "dq", "tau", "xi"], ["alpha"]),
         "push": fn("push", [q, p], [s.push], ["q", "p"], ["dq"]),
         "energy": fn("energy", [q, dq], [s.kinetic, s.potential], ["q", "dq"], ["T", "V"]),
+        "linearised": fn("linearised", [q, dq, tau], [ca.jacobian(f, x), ca.jacobian(f, tau)], ["q", "dq", "tau"],
+                         ["A", "B"]),
     }
 
 
@@ -530,6 +534,54 @@ class Model:
         True
         """
         return self._eval("ddq", [(q, "v", "q"), (dq, "v", "dq"), (tau, "v", "tau")])
+
+    def linearised(self, q, dq, tau) -> tuple[np.ndarray, np.ndarray]:
+        """The Jacobians of Eq. (1) as a first-order system, d/dt x = f(x, tau) with x = (q, dq), at one point.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape (n,).
+        dq : array_like
+            Joint rates [rad/s], shape (n,).
+        tau : array_like
+            Joint torques [N m], shape (n,).
+
+        Returns
+        -------
+        A : ndarray
+            df/dx, shape (2n, 2n) [1/s, 1/s^2 per rad, 1/s per rad/s], in the SI units of x.
+        B : ndarray
+            df/dtau, shape (2n, n) [rad/s^2 per N m in its lower half, 0 above].
+
+        Raises
+        ------
+        ValueError
+            An argument that is not a single point of n entries.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from balance_opt import Model, Robot
+        >>> model = Model(Robot.atlas())
+        >>> q = np.array([0.3546, 1.2473, 1.6096])  # [rad]
+        >>> A, B = model.linearised(q, np.zeros(3), model.Phi(q))
+        >>> A.shape, B.shape, bool(np.array_equal(A[:3], np.c_[np.zeros((3, 3)), np.eye(3)]))
+        ((6, 6), (6, 3), True)
+        """
+        args = []
+        for value, label in ((q, "q"), (dq, "dq"), (tau, "tau")):
+            a, batched = _columns(value, self.n, label)
+            if batched:
+                raise ValueError(f"{label} must be one point of shape ({self.n},), got a batch of shape "
+                                 f"{np.shape(value)}")
+            args.append(a[:, 0])
+        native = self._point_function("linearised")
+        if native is not None:  # straight into the compiled code (a few us, not about 120)
+            A, B = (o.reshape(shape, order="F") for o, shape in zip(native(*args), native.shape_out))
+            return A, B
+        A, B = self.functions["linearised"](*args, self.P)
+        return np.asarray(A), np.asarray(B)
 
     def steady_torque(self, q) -> np.ndarray:
         """The torque that holds pose q at rest: tau_ss = Phi(q).
