@@ -37,6 +37,29 @@ def test_scanned_poses_are_feasible_by_newton_euler_and_cover_the_faces(y):
     assert on_face  # joint-limit faces are sampled (the 0.96 m LQR optimum has the knee on its limit)
 
 
+def test_a_kept_scan_is_the_scan_of_its_own_inputs():
+    """Scans are kept per process: each of several inputs (height, count, seed, face count, a joint limit, an
+    equal robot's model) gives its own poses in either order of calls, feasible by Newton-Euler for its own
+    height and limits, none another's; a kept scan cannot be written to."""
+    import dataclasses
+
+    narrow = dataclasses.replace(PB, lower=PB.lower + np.array([0.0, 0.2, 0.0]))
+    variants = [(ATLAS, PB, 0.76, 24, 5, None), (ATLAS, PB, 0.80, 24, 5, None), (ATLAS, PB, 0.76, 32, 5, None),
+                (ATLAS, PB, 0.76, 24, 6, None), (ATLAS, PB, 0.76, 24, 5, 0), (ATLAS, narrow, 0.76, 24, 5, None),
+                (Model(Robot.atlas()), _problem(ATLAS), 0.76, 24, 5, None)]
+    first = [manifold_scan(*v) for v in variants]
+    again = [manifold_scan(*v) for v in reversed(variants)][::-1]
+    for (model, pb, y, *_), a, b in zip(variants, first, again):
+        assert np.array_equal(a, b) and len(a) > 10
+        lower = pb.lower
+        assert all(_ne_ok(q, y) and np.all(q >= lower - 1e-12) for q in a)
+    assert np.array_equal(first[0], first[-1])  # an equal robot and problem: the same scan
+    for i in range(1, len(variants) - 1):
+        assert first[i].shape != first[0].shape or not np.array_equal(first[i], first[0]), variants[i][2:]
+    with pytest.raises(ValueError):
+        first[0][0, 0] = 1.0
+
+
 def test_a_step_beyond_a_joint_limit_is_projected_inside_the_limits_or_onto_the_face():
     q = manifold_scan(ATLAS, PB, 0.96, 16, seed=1)[0]
     target = q.copy()

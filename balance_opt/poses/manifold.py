@@ -31,6 +31,7 @@ min(p+, -p-) changes side or the failure mode changes, and optima can sit on a j
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import math
@@ -114,10 +115,36 @@ def feasible(model, pb, Q, y_des: float) -> np.ndarray:
     return ok & np.all(np.isfinite(Q), axis=1)
 
 
+_SCANS: "collections.OrderedDict[tuple, np.ndarray]" = collections.OrderedDict()  # manifold_scan's, newest last
+_SCANS_KEPT = 32  # the scans kept per process (a robust search makes three; a suite's searches share a height's)
+_SCANS_LOCK = threading.Lock()
+
+
 def manifold_scan(model, pb, y_des: float, count: int, seed: int, face_count: int | None = None) -> np.ndarray:
     """Feasible poses (k, n) of the height manifold: ``count`` projected space-filling points and
-    ``face_count`` (default max(6, count // 10)) on each face with a joint held on a finite limit."""
+    ``face_count`` (default max(6, count // 10)) on each face with a joint held on a finite limit.
+
+    The scan is a function of the robot, the problem's limits and constraints, the height and the seeds alone:
+    the last ``_SCANS_KEPT`` are kept (read-only), so the searches of other strategies at the same height in
+    one process project no point again."""
     face_count = max(6, count // 10) if face_count is None else face_count
+    key = (model.robot, pb.lower.tobytes(), pb.upper.tobytes(), tuple(pb.rot), pb.lin_A.tobytes(), pb.lin_b.tobytes(),
+           float(y_des), int(count), int(seed), int(face_count))
+    with _SCANS_LOCK:
+        if key in _SCANS:
+            _SCANS.move_to_end(key)
+            return _SCANS[key]
+    poses = _scan(model, pb, y_des, count, seed, face_count)
+    poses.setflags(write=False)
+    with _SCANS_LOCK:
+        _SCANS[key] = poses
+        while len(_SCANS) > _SCANS_KEPT:
+            _SCANS.popitem(last=False)
+    return poses
+
+
+def _scan(model, pb, y_des: float, count: int, seed: int, face_count: int) -> np.ndarray:
+    """:func:`manifold_scan` computed."""
     n = model.n
     lo, hi = pb.rot
     margin = 0.05 * (hi - lo)  # the CoM x targets: the RoT less 5 % of its width at each edge
