@@ -78,6 +78,7 @@ def api_call_costs(model: Model, q: np.ndarray, repeats: int = 2000) -> dict[str
         "ddq": lambda: model.ddq(q, dq, tau), "com": lambda: model.com(q), "grf": lambda: model.grf(q, dq, tau),
         "cop": lambda: model.cop(q, dq, tau), "atr": lambda: model.atr(q, dq, tau, 0.18),
         "utr": lambda: model.utr(q, dq, tau, 0.18), "push": lambda: model.push(q, 20.0),
+        "linearised": lambda: model.linearised(q, dq, tau),
     }
     out = {}
     for name, fn in calls.items():

@@ -55,14 +55,14 @@ def riccati(A, B, Q, R) -> np.ndarray | None:
         _, Z, stable = scipy.linalg.schur(H, output="real", sort="lhp", check_finite=False)
         if stable != n:
             return None
-        X = np.linalg.solve(Z[:n, :n].T, Z[n:, :n].T).T
-        K = RiBt @ (0.5 * (X + X.T))
-        X = _lyapunov((A - B @ K).T, -(Q + K.T @ R @ K))
+        X0 = np.linalg.solve(Z[:n, :n].T, Z[n:, :n].T).T
+        K = RiBt @ (0.5 * (X0 + X0.T))
+        refined = _lyapunov((A - B @ K).T, -(Q + K.T @ R @ K))
     except (ValueError, np.linalg.LinAlgError):
         return None
-    if X is None:
+    if refined is None:
         return None
-    X = 0.5 * (X + X.T)
+    X = 0.5 * (refined + refined.T)
     residual = A.T @ X + X @ A - X @ B @ (RiBt @ X) + Q
     if not np.all(np.isfinite(X)) or np.abs(residual).max() > RICCATI_RESIDUAL * max(1.0, np.abs(X).max()):
         return None

@@ -133,6 +133,7 @@ class BoundsAt:
         self._poses: list[np.ndarray] = []
         self._values: list[BoundPair] = []
         self._offsets: list = []
+        self._arrays: tuple[np.ndarray, np.ndarray] | None = None  # _evaluated()'s, for len(self._poses) poses
 
     def like(self, tol: float | None = None, settings=None, method: str | None = "same") -> "BoundsAt":
         """The same bounds with another tolerance, settings or method (``"same"``: this one's), memoised
@@ -175,12 +176,19 @@ class BoundsAt:
         """(guess, spread, shift) for bounds_of from the poses evaluated (:func:`predicted_bounds`)."""
         if not self._poses:
             return None, 1.0, None
-        poses = np.asarray(self._poses)
+        poses, magnitudes = self._evaluated()
         i = int(np.argmin(np.max(np.abs(poses - q), axis=1)))
         if self._values[i].smaller <= 0:
             return None, 1.0, None
-        guess, spread = predicted_bounds(poses, np.array([b.magnitudes for b in self._values]), q, self.tol)
+        guess, spread = predicted_bounds(poses, magnitudes, q, self.tol)
         return guess, spread, self._offsets[i]
+
+    def _evaluated(self) -> tuple[np.ndarray, np.ndarray]:
+        """The poses evaluated (E, n) [rad] and their (p+, |p-|) (E, 2) [kg m/s], as arrays (made again only
+        after a new pose was recorded: a search asks for them at every pose)."""
+        if self._arrays is None or len(self._arrays[0]) != len(self._poses):
+            self._arrays = (np.asarray(self._poses), np.array([b.magnitudes for b in self._values]))
+        return self._arrays
 
     def above(self, q: np.ndarray, floor: float) -> BoundPair | None:
         """(p+, p-) at q as a call gives them, or None where a side fails a push ``hi <= floor - tol``
@@ -220,8 +228,8 @@ class BoundsAt:
         before any pose was evaluated."""
         if not self._poses:
             return None
-        values = np.array([b.magnitudes for b in self._values])
-        return predicted_bounds(np.asarray(self._poses), values, np.asarray(q, dtype=float), self.tol)[0]
+        poses, magnitudes = self._evaluated()
+        return predicted_bounds(poses, magnitudes, np.asarray(q, dtype=float), self.tol)[0]
 
     def _simulator(self, q: np.ndarray) -> Simulator | None:
         """The simulator of the bounds at pose q, or None where the default law has no design there: the
