@@ -261,10 +261,19 @@ def test_bounds_above_a_floor_at_the_search_step_are_the_fixed_bounds_or_lie_bel
     assert seen["none"] >= 16 and seen["kept"] >= 48, seen
 
 
-def test_bounds_above_a_floor_with_a_coarser_step_are_the_fixed_bounds():
-    """At the 1 ms step (a coarser step serves) the floor does not stop the search: the fixed bounds."""
-    sim = Simulator(ATLAS, _atlas_poses()[0][1], "lqr")
+def test_bounds_above_a_floor_with_a_coarser_step():
+    """At the 1 ms step (a coarser step serves) only a push failed at the 1 ms step stops the search: LQR's
+    t = 0+ confirmation there (a floor above its bounds gives None, one below them the fixed bounds bit for
+    bit), never ATR's coarse predictions (the fixed bounds bit for bit, whatever the floor)."""
+    q = _atlas_poses()[0][1]
     options = BoundSearch(tol=TOL, check=False)
-    full = fixed_bounds(sim, options, limits=False)
-    b = fixed_bounds_above(sim, options, 1e3)
-    assert b is not None and (b.p_plus, b.p_minus) == (full.p_plus, full.p_minus)
+    for strategy in ("lqr", "atr"):
+        sim = Simulator(ATLAS, q, strategy)
+        full = fixed_bounds(sim, options, limits=False)
+        low = fixed_bounds_above(sim, options, 0.5 * min(full.p_plus, -full.p_minus))
+        assert low is not None and (low.p_plus, low.p_minus) == (full.p_plus, full.p_minus), strategy
+        high = fixed_bounds_above(sim, options, 1e3)
+        if strategy == "lqr":
+            assert high is None
+        else:
+            assert high is not None and (high.p_plus, high.p_minus) == (full.p_plus, full.p_minus)

@@ -162,19 +162,23 @@ def fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, 
     for s, d in zip(sides, shift or (None, None)):
         if d is not None and math.isfinite(d) and abs(d) < 100 * tol:
             s.shift = float(d)
-    t0_first = coarse is fine.sim and floor - tol > 0  # (monotone survival: a failed push below the floor
-    if t0_first:                                        # says so whatever the unpushed robot does)
-        sims += _predict_t0(fine, sides, tol, p_max, floor)
-        if below(sides):
-            raise _BelowFloor
-    sims += 1
-    if not coarse.survives([0.0])[0]:  # rare: let the reference step decide from the start
+    # the t = 0+ crossings first, at the reference step (a failed push below the floor says so whatever the
+    # unpushed robot does, under monotone survival), with the unpushed robot in their batch where its run costs
+    # no more there than where the predictions run (the same simulator, or the continuous integration: at rest
+    # its steps grow to h_max at once)
+    with_zero = coarse is fine.sim or fine.sim.integrator == "continuous"
+    run, zero = _predict_t0(fine, sides, tol, p_max, floor, with_zero)
+    sims += run
+    if below(sides):
+        raise _BelowFloor
+    if zero is None:  # no crossing ran: the unpushed robot where the predictions run
+        sims += 1
+        zero = bool(coarse.survives([0.0])[0])
+    if not zero:  # rare: let the reference step decide from the start
         b = reference_bounds(fine.sim, options, limits)
         return replace(b, simulations=b.simulations + sims, steps=steps(), method="fast")
-    if coarse is fine.sim:
-        sims += 0 if t0_first else _predict_t0(fine, sides, tol, p_max)
-    else:
-        sims += _predict(coarse, fine, sides, tol, p_max)
+    if coarse is not fine.sim:
+        sims += _predict(coarse, sides, tol, p_max)
         sims += _confirm(fine, sides, tol, p_max)
     notes += [capped_note(s, p_max) for s in sides if s.capped]
     sims += search(fine.survives, sides, tol, p_max, notes, stop=below)  # the repair, where the confirmation failed
@@ -202,13 +206,12 @@ def fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, 
                   lim[+1], lim[-1], offsets)
 
 
-def _predict(coarse: Simulator, fine: _Recorded, sides: list[Side], tol: float, p_max: float) -> int:
-    """Step 1 of the fast path: each side's bracket of width <= tol / COARSE_FRACTION at the
-    coarse step (or, from the t = 0+ crossing, done). Returns the number of simulations."""
-    sims = _predict_t0(fine, sides, tol, p_max)
-    sims += search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
+def _predict(coarse: Simulator, sides: list[Side], tol: float, p_max: float) -> int:
+    """Step 1 of the fast path (after the t = 0+ crossings, :func:`_predict_t0`): each side not done by them
+    bracketed to a width <= tol / COARSE_FRACTION at the coarse step. Returns the number of simulations."""
+    sims = search(coarse.survives, sides, tol / COARSE_FRACTION, p_max, [])  # p_max notes come later
     for s in sides:
-        s.zero_assumed = False  # p = 0 survives at the coarse step (checked before)
+        s.zero_assumed = False  # p = 0 survives (checked before, at the coarse or the reference step)
     return sims
 
 
@@ -268,17 +271,19 @@ def _probe(coarse: Simulator, fine: _Recorded, result: dict[int, float]) -> tupl
     return len(probes) + len(suspects), [p for p, ok in zip(suspects, fine.survives(suspects)) if not ok]
 
 
-def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float, floor: float = -math.inf) -> int:
+def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float, floor: float = -math.inf,
+                with_zero: bool = False) -> tuple[int, bool | None]:
     """For a strategy that never adapts and fails where its CoP leaves the RoT (LQR): the push
     at which the CoP right after it (t = 0+, the same at every step size) reaches the RoT edge
     is the bound wherever the bound is set at t = 0+. Each side with such a push confirms
     ``c - tol/2`` survived and ``c + tol/2`` failed at the reference step and is then done;
-    otherwise the side starts its prediction below c. Returns the number of simulations.
+    otherwise the side starts its prediction below c. With ``with_zero`` the unpushed robot runs in the
+    same batch. Returns (the number of simulations, whether p = 0 survived; None where it did not run).
 
     With a ``floor`` (:func:`fixed_bounds_above`) the pushes ``c + tol/2`` at most ``floor - tol`` run
     first, alone: where one fails (at t = 0+, at no cost of integration) ``_BelowFloor`` is raised."""
     if not t0_applies(fine):
-        return 0
+        return 0, None
     roots = _cop0_crossings(fine)
     trials: list[tuple[Side, float]] = []
     for s in sides:
@@ -288,18 +293,21 @@ def _predict_t0(fine: _Recorded, sides: list[Side], tol: float, p_max: float, fl
             lo = max(c - 0.5 * tol, 0.0)
             trials += [(s, lo), (s, tol_above(lo, tol, p_max))]
     if not trials:
-        return 0
+        return 0, None
     under = [(s, m) for s, m in trials[1::2] if m <= floor - tol]  # each side's c + tol/2 below the floor
     if under and not all(fine.survives([s.sign * m for s, m in under])):
         raise _BelowFloor  # (monotone survival: min(p+, -p-) < floor - tol; c - tol/2 need not run)
-    outcomes = fine.survives([s.sign * m for s, m in trials])
+    pushes = [s.sign * m for s, m in trials]
+    verdicts = fine.survives([0.0, *pushes] if with_zero else pushes)
+    zero = bool(verdicts[0]) if with_zero else None
+    outcomes = verdicts[1:] if with_zero else verdicts
     for s in sides:
         seen = [(m, bool(ok)) for (side, m), ok in zip(trials, outcomes) if side is s]
         if len(seen) == 2 and seen[0][1] and not seen[1][1]:
             s.lo, s.hi, s.done = seen[0][0], seen[1][0], True
         elif seen and not seen[0][1]:  # the bound is set later, below c (and c - tol/2 fails)
             s.hi, s.trial, s.step = seen[0][0], 0.75 * seen[0][0], 0.25 * seen[0][0]
-    return len(trials) + len(under)
+    return with_zero + len(trials) + len(under), zero
 
 
 def t0_applies(sim: "Simulator | _Recorded") -> bool:
