@@ -258,5 +258,9 @@ def test_bounds_above_runs_the_unpushed_robot_after_the_floor_round_and_keeps_it
     not_monotone = lambda p: p != 0.0 and edge(p)  # noqa: E731
     b = bounds_above(FailsUnpushed(not_monotone), BoundSearch(tol=TOL, guess=(12.0, 20.0), check=False), 8.0)
     assert (b.p_plus, b.p_minus) == (0.0, 0.0) and "unpushed" in b.notes[0]
+    assert b.simulations == 4  # the floor round, the unpushed robot, and its outcome run again for its reason
+    ref = bounds_of(FailsUnpushed(not_monotone), tol=TOL, method="reference", check=False, limits=False)
+    assert bounds_above(FailsUnpushed(not_monotone), BoundSearch(tol=TOL, check=False),
+                        -math.inf).simulations == ref.simulations == 2
     assert bounds_above(FailsUnpushed(not_monotone), BoundSearch(tol=TOL, guess=(12.0, 20.0), check=False),
                         15.0) is None

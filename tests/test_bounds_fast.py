@@ -244,7 +244,7 @@ def test_bounds_above_a_floor_at_the_search_step_are_the_fixed_bounds_or_lie_bel
         sim = Simulator(ATLAS, q, strategy, step)
         full = fixed_bounds(sim, options, limits=False)
         m = min(full.p_plus, -full.p_minus)
-        for floor in (-math.inf, 0.5 * m, m - 3 * tol, m, m + 3 * tol, m + 10.0):
+        for floor in (-math.inf, 0.5 * m, m - 3 * tol, m, m + 0.5 * tol, m + tol, m + 3 * tol, m + 10.0):
             b = fixed_bounds_above(sim, options, floor)
             if b is None:
                 seen["none"] += 1
@@ -256,9 +256,11 @@ def test_bounds_above_a_floor_at_the_search_step_are_the_fixed_bounds_or_lie_bel
                     assert (b.p_plus, b.p_minus) == (full.p_plus, full.p_minus), (q, floor)
                 else:  # the bisection starts at the floor instead of the guess: another bracket of the same edge
                     assert abs(b.p_plus - full.p_plus) < tol and abs(b.p_minus - full.p_minus) < tol, (q, floor)
-            if floor <= m - 3 * tol:
+            if floor <= m + tol:  # every failed push lies above the smaller bound m
                 assert b is not None, (q, floor, full)
-    assert seen["none"] >= 16 and seen["kept"] >= 48, seen
+            if floor == -math.inf:  # no floor: the same search, run for run
+                assert (b.p_plus, b.p_minus, b.simulations) == (full.p_plus, full.p_minus, full.simulations)
+    assert seen["none"] >= 16 and seen["kept"] >= 64, seen
 
 
 def test_bounds_above_a_floor_with_a_coarser_step():

@@ -38,26 +38,34 @@ def test_scanned_poses_are_feasible_by_newton_euler_and_cover_the_faces(y):
 
 
 def test_a_kept_scan_is_the_scan_of_its_own_inputs():
-    """Scans are kept per process: each of several inputs (height, count, seed, face count, a joint limit, an
-    equal robot's model) gives its own poses in either order of calls, feasible by Newton-Euler for its own
-    height and limits, none another's; a kept scan cannot be written to."""
+    """Scans are kept per process: each of several inputs (height, count, seed, face count, a joint limit, a
+    robot with a longer thigh and the same limits, an equal robot's model) gives its own poses in either order
+    of calls, feasible for its own height and limits, none another's; computed again once it was dropped (after
+    40 other scans) it is the same; a kept scan cannot be written to."""
     import dataclasses
 
     narrow = dataclasses.replace(PB, lower=PB.lower + np.array([0.0, 0.2, 0.0]))
+    links = list(ATLAS.robot.links)
+    links[1] = dataclasses.replace(links[1], length=links[1].length + 0.05)
+    longer = Model(dataclasses.replace(ATLAS.robot, links=tuple(links)))
+    assert np.array_equal(_problem(longer).lower, PB.lower) and np.array_equal(_problem(longer).upper, PB.upper)
     variants = [(ATLAS, PB, 0.76, 24, 5, None), (ATLAS, PB, 0.80, 24, 5, None), (ATLAS, PB, 0.76, 32, 5, None),
                 (ATLAS, PB, 0.76, 24, 6, None), (ATLAS, PB, 0.76, 24, 5, 0), (ATLAS, narrow, 0.76, 24, 5, None),
-                (Model(Robot.atlas()), _problem(ATLAS), 0.76, 24, 5, None)]
-    first = [manifold_scan(*v) for v in variants]
+                (longer, _problem(longer), 0.76, 24, 5, None), (Model(Robot.atlas()), _problem(ATLAS), 0.76, 24, 5, None)]
+    first = [np.array(manifold_scan(*v)) for v in variants]
     again = [manifold_scan(*v) for v in reversed(variants)][::-1]
     for (model, pb, y, *_), a, b in zip(variants, first, again):
         assert np.array_equal(a, b) and len(a) > 10
-        lower = pb.lower
-        assert all(_ne_ok(q, y) and np.all(q >= lower - 1e-12) for q in a)
-    assert np.array_equal(first[0], first[-1])  # an equal robot and problem: the same scan
+        assert all(abs(model.com(q)[1] - y) < 1e-9 and np.all(q >= pb.lower - 1e-12) for q in a)
+    chain = ne.Chain.from_robot(longer.robot)
+    assert all(abs(ne.com(chain, q)[1] - 0.76) < 1e-9 for q in first[6])  # its own robot's height
     for i in range(1, len(variants) - 1):
         assert first[i].shape != first[0].shape or not np.array_equal(first[i], first[0]), variants[i][2:]
+    for seed in range(100, 140):  # more scans than are kept: the first is dropped
+        manifold_scan(ATLAS, PB, 0.7, 4, seed, 0)
+    assert np.array_equal(manifold_scan(*variants[0]), first[0]) and np.array_equal(first[-1], first[0])
     with pytest.raises(ValueError):
-        first[0][0, 0] = 1.0
+        manifold_scan(*variants[0])[0, 0] = 1.0
 
 
 def test_a_step_beyond_a_joint_limit_is_projected_inside_the_limits_or_onto_the_face():

@@ -100,18 +100,20 @@ class _Recorded:
         return np.array([o.survived for o in outcomes], dtype=bool)
 
 
-def fixed_bounds_above(sim: Simulator, options: BoundSearch, floor: float) -> Bounds | None:
+def fixed_bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None:
     """:func:`fixed_bounds` without monotonicity probes or limits, or None as soon as a side fails a push
-    ``hi <= floor - tol`` [kg m/s] (as :func:`~balance_opt.bounds.reference.bounds_above`, whose search this
-    is where neither a coarser step nor the t = 0+ crossings serve).
+    ``hi <= floor - tol`` [kg m/s] at the simulator's own step (as
+    :func:`~balance_opt.bounds.reference.bounds_above`, whose search this is where neither a coarser step nor
+    the t = 0+ crossings serve).
 
-    On the t = 0+ path (LQR at the simulator's own step) the crossings' confirmation runs first: where a
-    side's bound is set at t = 0+ below the floor, its failed push says so in that one round.
+    On the t = 0+ path (LQR) the crossings' confirmation runs first: where a side's bound is set at t = 0+
+    below the floor, its failed push says so in that one round, at no cost of integration. The coarse step's
+    predictions, not being runs at the simulator's step, never stop the search.
 
     Parameters
     ----------
     sim : Simulator
-        A fixed-step simulator.
+        A fixed-step simulator (another oracle with ``survives(pushes)`` takes ``bounds_above``).
     options : BoundSearch
         The tolerance, guess, spread and cap (``check`` and ``method`` aside).
     floor : float
@@ -121,28 +123,34 @@ def fixed_bounds_above(sim: Simulator, options: BoundSearch, floor: float) -> Bo
     -------
     Bounds or None
         As :func:`fixed_bounds` gives them with ``check`` off and no limits (``method`` ``"fixed"`` or
-        ``"reference"``), or None where the search stopped below the floor.
+        ``"reference"``; on the bisection path within ``tol`` of them, its bracket started at the floor), or
+        None where the search stopped below the floor.
     """
     options = replace(options, check=False)
     coarse = coarse_simulator(sim)
-    if coarse is None and not t0_applies(sim):
+    if coarse is None and not (isinstance(sim, Simulator) and t0_applies(sim)):
         return bounds_above(sim, options, floor)
     try:
-        return replace(fast_bounds(sim, coarse, options, False, floor=floor), method="fixed")
+        return replace(_fast_bounds(sim, coarse, options, False, None, floor), method="fixed")
     except _BelowFloor:
         return None
 
 
 class _BelowFloor(Exception):
-    """Raised by :func:`fast_bounds` where a side fails a push at most its ``floor - tol``."""
+    """Raised by :func:`_fast_bounds` where a side fails a push at most its ``floor - tol``."""
 
 
 def fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, limits: bool = True,
-                shift: tuple[float | None, float | None] | None = None, floor: float = -math.inf) -> Bounds:
+                shift: tuple[float | None, float | None] | None = None) -> Bounds:
     """The fast path of :func:`balance_opt.bounds.search.bounds_of` (see that module's docstring) with
-    ``coarse`` the simulator of its predictions (None: the simulator has no coarser step); ``floor``: raises
-    ``_BelowFloor`` as soon as a side is known to fail a push at most ``floor - tol`` at the simulator's step
-    (for :func:`fixed_bounds_above`)."""
+    ``coarse`` the simulator of its predictions (None: the simulator has no coarser step)."""
+    return _fast_bounds(sim, coarse, options, limits, shift)
+
+
+def _fast_bounds(sim: Simulator, coarse: Simulator | None, options: BoundSearch, limits: bool = True,
+                 shift: tuple[float | None, float | None] | None = None, floor: float = -math.inf) -> Bounds:
+    """:func:`fast_bounds`; with a ``floor``, raises ``_BelowFloor`` as soon as a side is known to fail a push
+    at most ``floor - tol`` at the simulator's step (for :func:`fixed_bounds_above`)."""
     tol, p_max = options.tol, options.p_max
     fine = _Recorded(sim.variant(sim.settings, FINE_CHUNK))
     if coarse is None:  # no coarser step: the t = 0+ crossings, then the search at the simulator's step

@@ -81,7 +81,7 @@ def bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None:
             return None
     sims += 1
     if not sim.survives([0.0])[0]:
-        return unpushed_fails(sim, tol, sims - 1, "reference")
+        return unpushed_fails(sim, tol, sims, "reference")
     sims += search(sim.survives, sides, tol, p_max, notes, stop=below)
     if below(sides):
         return None

@@ -39,7 +39,10 @@ reaches the same guarantee as the reference path with far fewer RK4 steps:
 3. *repair*, only where the confirmation fails: from what the reference step has shown,
    bracket (steps of tol, doubling) and bisect again at the reference step. A bound of 0
    that rests on the unpushed robot surviving is checked at the reference step, as is the
-   unpushed robot whenever the coarse step says it fails (then the reference path runs).
+   unpushed robot whenever the coarse step says it fails (then the reference path runs). Where the t = 0+
+   crossings are confirmed at the reference step and the predictions would run at the same simulator or on
+   the continuous-time model, the unpushed robot runs in their batch instead (at the reference step's own
+   settings), and where it fails, the crossings' runs before it count in ``simulations`` too.
 
 Where the simulator has no coarser step (a 20 ms step, or a horizon whose steps no larger step
 divides), the fast path of LQR is the t = 0+ crossings confirmed at the simulator's own step, then

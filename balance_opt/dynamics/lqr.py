@@ -73,12 +73,13 @@ def _lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray | None:
     """X with ``a X + X a^T = q`` (real, finite arguments) by the Bartels-Stewart method, as scipy's
     ``solve_continuous_lyapunov`` (the real Schur form of a, then LAPACK's triangular Sylvester solver) without
     its argument checks (a third of its time here); None where a and -a^T share an eigenvalue (trsyl's
-    info 1) or LAPACK refuses."""
+    info 1), LAPACK refuses, or trsyl scaled the right-hand side down to avoid an overflow (its solution is
+    then of a size no stabilising design has)."""
     r, u = scipy.linalg.schur(a, output="real", check_finite=False)
-    y, scale, info = _TRSYL(r, r, u.T @ q @ u, tranb="T")
-    if info != 0:
+    y, scale, info = _TRSYL(r, r, u.T @ q @ u, tranb="T")  # r y + y r^T = scale (u^T q u)
+    if info != 0 or scale != 1.0:
         return None
-    return u @ (y * scale) @ u.T
+    return u @ y @ u.T
 
 
 _TRSYL = scipy.linalg.lapack.dtrsyl  # the real triangular Sylvester solver: op(A) X + isgn X op(B) = scale C

@@ -550,9 +550,10 @@ class Model:
         Returns
         -------
         A : ndarray
-            df/dx, shape (2n, 2n) [1/s, 1/s^2 per rad, 1/s per rad/s], in the SI units of x.
+            df/dx, shape (2n, 2n), in the SI units of x: ``[[0, I], [d ddq/dq, d ddq/d dq]]``, its lower blocks in
+            [1/s^2] (rad/s^2 per rad) and [1/s] (rad/s^2 per rad/s), the upper right I [-].
         B : ndarray
-            df/dtau, shape (2n, n) [rad/s^2 per N m in its lower half, 0 above].
+            df/dtau, shape (2n, n): 0 in its upper half, d ddq/d tau [rad/s^2 per N m] in its lower half.
 
         Raises
         ------
