@@ -69,6 +69,9 @@ def riccati(A, B, Q, R) -> np.ndarray | None:
     return X
 
 
+_TRSYL = scipy.linalg.lapack.dtrsyl  # the real triangular Sylvester solver: op(A) X + isgn X op(B) = scale C
+
+
 def _lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray | None:
     """X with ``a X + X a^T = q`` (real, finite arguments) by the Bartels-Stewart method, as scipy's
     ``solve_continuous_lyapunov`` (the real Schur form of a, then LAPACK's triangular Sylvester solver) without
@@ -80,9 +83,6 @@ def _lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray | None:
     if info != 0 or scale != 1.0:
         return None
     return u @ y @ u.T
-
-
-_TRSYL = scipy.linalg.lapack.dtrsyl  # the real triangular Sylvester solver: op(A) X + isgn X op(B) = scale C
 
 
 def lqr_gain(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
