@@ -232,8 +232,9 @@ def test_probes_at_the_reference_step_report_their_failures():
 @pytest.mark.parametrize("strategy", ["lqr", "atr"])
 def test_bounds_above_a_floor_at_the_search_step_are_the_fixed_bounds_or_lie_below_the_floor(strategy):
     """fixed_bounds_above at a 20 ms step (no coarser step: LQR takes its t = 0+ crossings, ATR the
-    bisection), at 15 random feasible Atlas poses (every sixth of 89) and floors about each one's min(p+, -p-): where it gives
-    bounds they are fixed_bounds' own (LQR: the pair bit for bit; ATR, bracketed from the floor: within tol);
+    bisection), at 15 random feasible Atlas poses (every sixth of 89) and floors about each one's
+    min(p+, -p-): where it gives bounds they are fixed_bounds' own (LQR: the pair bit for bit; ATR, bracketed
+    from the floor: within tol);
     where it gives None, fixed_bounds' min(p+, -p-) lies below floor - tol (a failed push there was seen); a
     floor below the bounds never gives None."""
     tol = 0.05
