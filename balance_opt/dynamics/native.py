@@ -34,7 +34,7 @@ __all__ = ["ColumnFunction", "NativeFunction", "column_functions", "native_funct
 
 _INT = ctypes.c_longlong  # casadi_int of the generated code (its default)
 _INT_P = ctypes.POINTER(_INT)
-SPLIT_WORK_S = 4e-4  # [s] a batch estimated to take this long or more is split over two threads (where allowed)
+SPLIT_WORK_S = 1.5e-4  # [s] a batch estimated to take this long or more is split over two threads (where allowed)
 
 
 class NativeFunction:
