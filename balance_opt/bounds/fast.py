@@ -78,9 +78,15 @@ def fixed_bounds(sim, options: BoundSearch, limits: bool = True,
         t = 0+ crossings serve, else by the reference path (``method="reference"``).
     """
     coarse = coarse_simulator(sim)
-    if coarse is None and not (isinstance(sim, Simulator) and t0_applies(sim)):
+    if not _fast_path_serves(sim, coarse):
         return reference_bounds(sim, options, limits)  # no coarser step
     return replace(fast_bounds(sim, coarse, options, limits, shift), method="fixed")
+
+
+def _fast_path_serves(sim, coarse: Simulator | None) -> bool:
+    """Whether the fast path has anything over plain bisection at ``sim``'s step: a coarser step for its
+    predictions (``coarse``), or the t = 0+ crossings of a Simulator's strategy."""
+    return coarse is not None or (isinstance(sim, Simulator) and t0_applies(sim))
 
 
 class _Recorded:
@@ -128,7 +134,7 @@ def fixed_bounds_above(sim, options: BoundSearch, floor: float) -> Bounds | None
     """
     options = replace(options, check=False)
     coarse = coarse_simulator(sim)
-    if coarse is None and not (isinstance(sim, Simulator) and t0_applies(sim)):
+    if not _fast_path_serves(sim, coarse):
         return bounds_above(sim, options, floor)
     try:
         return replace(_fast_bounds(sim, coarse, options, False, None, floor), method="fixed")
